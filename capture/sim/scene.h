@@ -1,0 +1,68 @@
+// Simulated rig scene: cameras (intrinsics + rig_from_camera), rigid marker objects
+// (object_from_marker) and a smooth trajectory rig_from_object(t). Units m, s, px.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/geometry/calibration.h"
+#include "core/geometry/result.h"
+
+namespace mct::sim {
+
+// rig_from_object(t) = Translation(center + sum_k amp_k sin(2 pi f_k t + phase_k))
+//                      * Rotation(exp(rot_amp .* sin(2 pi rot_freq t + rot_phase))) * base.
+struct Trajectory {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  Eigen::Vector3d amplitude = Eigen::Vector3d::Zero();   // m
+  Eigen::Vector3d frequency = Eigen::Vector3d::Zero();   // Hz
+  Eigen::Vector3d phase = Eigen::Vector3d::Zero();       // rad
+  Eigen::Vector3d rot_amplitude = Eigen::Vector3d::Zero();  // rad, rotation vector components
+  Eigen::Vector3d rot_frequency = Eigen::Vector3d::Zero();  // Hz
+  Eigen::Vector3d rot_phase = Eigen::Vector3d::Zero();      // rad
+  double spin_rate = 0.0;  // rad/s about the object's z axis (turns every face to the cameras)
+  Eigen::Quaterniond base = Eigen::Quaterniond::Identity();
+  Rigid3d RigFromObject(double t_s) const;
+};
+
+struct SimObject {
+  RigidObject object;  // id, reference_marker, markers with size and object_from_marker
+  Trajectory trajectory;
+};
+
+struct RenderOptions {
+  int supersample = 4;         // samples per pixel per axis
+  double blur_sigma_px = 0.8;  // Gaussian optics blur
+  double noise_sigma = 2.0;    // additive sensor noise, grey levels
+  int black = 25;              // printed black, grey level
+  int white = 225;             // printed white / marker margin
+  double margin = 0.25;        // white quiet zone around each marker, fraction of its side
+  int background_texture = 1;  // 0 flat grey, 1 smooth random texture
+};
+
+struct Scene {
+  std::string name;
+  std::string dictionary = "DICT_4X4_50";
+  std::vector<CalibratedCamera> cameras;  // cameras[0] is the reference (rig frame)
+  std::vector<SimObject> objects;
+  int num_frames = 300;
+  double fps = 30.0;
+  uint64_t seed = 1;
+  RenderOptions render;
+
+  Calibration GroundTruthCalibration() const;
+  int64_t FrameTimeNs(int frame) const;  // frame / fps, from t = 0
+};
+
+// Presets: "paper-r0.7", "paper-r0.9", "paper-r1.1", "paper-r1.3" (5 x 640x480 on a circle,
+// four-faced object with 4 cm markers), "box" (random markers on a box), "rig3" (3 cameras),
+// "fisheye" (fisheye-equidistant cameras).
+std::vector<std::string> PresetNames();
+Result<Scene> MakePreset(const std::string& name, uint64_t seed);
+
+// Scene files (YAML). Reading validates every field and names the key that is wrong.
+Result<Scene> ReadScene(const std::string& path);
+Status WriteScene(const std::string& path, const Scene& scene);
+
+}  // namespace mct::sim

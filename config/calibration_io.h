@@ -1,0 +1,20 @@
+// calibration.yaml (format mctrack-calibration v1) and trajectory.csv, see docs/formats.md.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/geometry/calibration.h"
+#include "core/geometry/result.h"
+
+namespace mct {
+
+Result<Calibration> ReadCalibration(const std::string& path);
+Status WriteCalibration(const std::string& path, const Calibration& calibration);
+std::string CalibrationToYaml(const Calibration& calibration);
+
+// Header: frame,t_ns,object,qw,qx,qy,qz,tx,ty,tz,rms_px,cameras,markers
+Result<std::vector<TrajectoryRow>> ReadTrajectory(const std::string& path);
+Status WriteTrajectory(const std::string& path, const std::vector<TrajectoryRow>& rows);
+
+}  // namespace mct

@@ -1,0 +1,1 @@
+// Placeholder until the module's sources land; delete when adding the first real .cc.

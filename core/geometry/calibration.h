@@ -1,0 +1,59 @@
+// The rig model shared by mapping, tracking and files: cameras with rig_from_camera (rig frame =
+// reference camera frame) and rigid objects with object_from_marker (object frame = reference
+// marker frame). Marker frame: centre, x right, y up, z out of the face.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/geometry/camera.h"
+#include "core/geometry/rigid.h"
+
+namespace mct {
+
+// Corner c_i of a marker of side s in its own frame, OpenCV detection order:
+// c0 = (-s/2, +s/2, 0), c1 = (+s/2, +s/2, 0), c2 = (+s/2, -s/2, 0), c3 = (-s/2, -s/2, 0).
+std::array<Eigen::Vector3d, 4> MarkerCorners(double side);
+
+struct CalibratedCamera {
+  Camera camera;
+  Rigid3d rig_from_camera;
+};
+
+struct MarkerPlacement {
+  int id = -1;
+  double size = 0.0;  // side length, m
+  Rigid3d object_from_marker;
+};
+
+struct RigidObject {
+  std::string id;
+  int reference_marker = -1;
+  std::vector<MarkerPlacement> markers;  // sorted by id
+  const MarkerPlacement* Find(int marker_id) const;
+};
+
+struct Calibration {
+  std::string reference_camera;
+  std::vector<CalibratedCamera> cameras;
+  std::vector<RigidObject> objects;
+  int CameraIndex(const std::string& id) const;  // -1 if absent
+};
+
+// One row of trajectory.csv: the pose of one object in one frame set.
+struct TrajectoryRow {
+  int64_t frame = 0;
+  int64_t t_ns = 0;
+  std::string object;
+  Rigid3d rig_from_object;
+  double rms_px = 0.0;
+  int cameras = 0;
+  int markers = 0;
+};
+
+}  // namespace mct

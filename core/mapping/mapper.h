@@ -1,0 +1,76 @@
+// MC-Mapper (Sarmadi et al. 2019): from synchronised marker detections of N fixed cameras, the
+// rig (rig_from_camera), the rigid marker object (object_from_marker) and rig_from_object per
+// frame, by IPPE hypotheses -> pair-wise medoids -> MST -> per-frame poses -> bundle adjustment
+// (paper eq. 7, Ceres, distortion inside the projection).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "core/geometry/calibration.h"
+#include "core/geometry/result.h"
+#include "core/markers/detection.h"
+
+namespace mct {
+
+struct MapperOptions {
+  double tau_e = 2.0;   // keep both IPPE solutions when ambiguity ratio < tau_e (eq. 9)
+  double tau_n = 10.0;  // edge weight penalty below tau_n observations (eq. 16)
+  std::string reference_camera;  // empty: the first camera of the session
+  int reference_marker = -1;     // -1: the smallest marker id that is mapped
+  std::string object_id = "object";
+  bool refine_intrinsics = false;
+  double huber_px = 2.0;         // robust loss scale on each corner residual, px
+  int max_iterations = 100;
+  double function_tolerance = 1e-9;
+  int medoid_samples = 64;       // candidates of the sampled medoid (exact when s <= this)
+  int num_threads = 1;           // >1 is faster but not bit-for-bit reproducible
+  uint64_t seed = 1;
+  std::function<void(const std::string& stage, double fraction)> progress;  // may be empty
+  bool Check(std::string* why) const;
+};
+
+struct CameraReport {
+  std::string id;
+  int observations = 0;  // marker detections used
+  double rms_px = 0.0;
+  bool mapped = false;
+  std::string why_not;   // when !mapped
+};
+
+struct MarkerReport {
+  int id = -1;
+  int observations = 0;
+  double rms_px = 0.0;
+  bool mapped = false;
+  std::string why_not;
+};
+
+struct MapperSummary {
+  std::vector<CameraReport> cameras;
+  std::vector<MarkerReport> markers;
+  int frames_total = 0;
+  int frames_posed = 0;
+  std::map<std::string, int> skipped;  // reason -> count (frames or detections)
+  std::vector<std::string> warnings;
+  double initial_rms_px = 0.0;
+  double final_rms_px = 0.0;
+  int iterations = 0;
+  double init_seconds = 0.0;
+  double solve_seconds = 0.0;
+};
+
+struct MapperResult {
+  Calibration calibration;             // one object (options.object_id)
+  std::vector<TrajectoryRow> trajectory;  // one row per posed frame
+  MapperSummary summary;
+};
+
+// Fails (with a message naming cameras / markers) when nothing sensible can be solved, e.g. the
+// reference camera has no detections or the camera graph is disconnected.
+Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options);
+
+}  // namespace mct

@@ -1,0 +1,50 @@
+// Square-marker detection: OpenCV aruco candidates and decoding, then sub-pixel corners.
+// Default corner estimator: edge points along each outer side, a line fitted per side (in
+// undistorted coordinates when the camera is known), corners = intersections of adjacent lines.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/geometry/camera.h"
+#include "core/geometry/result.h"
+#include "core/markers/detection.h"
+
+namespace mct {
+
+enum class CornerRefinement {
+  kEdgeLines,  // ours (default): unbiased line-fit corners
+  kSubpix,     // OpenCV CORNER_REFINE_SUBPIX
+  kContour,    // OpenCV CORNER_REFINE_CONTOUR
+  kNone,       // OpenCV CORNER_REFINE_NONE
+};
+std::optional<CornerRefinement> CornerRefinementFromName(const std::string& name);  // edge-lines|subpix|contour|none
+
+struct MarkerDetectorOptions {
+  std::string dictionary = "DICT_4X4_50";
+  CornerRefinement refinement = CornerRefinement::kEdgeLines;
+  bool detect_inverted = false;  // white-on-black prints (OpenCV detectInvertedMarker)
+  double min_perimeter_rate = 0.03;  // OpenCV minMarkerPerimeterRate
+  bool Check(std::string* why) const;
+};
+
+class MarkerDetector {
+ public:
+  static Result<std::unique_ptr<MarkerDetector>> Create(const MarkerDetectorOptions& options);
+  ~MarkerDetector();
+
+  // gray: CV_8UC1. camera (borrowed for the call, may be null): lets the edge-line estimator fit
+  // in undistorted coordinates so that curved edges of distorted lenses stay unbiased.
+  // Returns detections sorted by id; thread-compatible (one detector per thread).
+  std::vector<MarkerObservation> Detect(const cv::Mat& gray, const Camera* camera = nullptr) const;
+
+ private:
+  MarkerDetector();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace mct

@@ -1,0 +1,1 @@
+// Keeps mct_test_support non-empty before other helpers exist.
