@@ -47,9 +47,7 @@ std::optional<CameraModel> CameraModelFromName(std::string_view name) {
   return std::nullopt;
 }
 
-int NumDistortionParams(CameraModel model) {
-  return model == CameraModel::kPinholeRadTan ? 5 : 4;
-}
+int NumDistortionParams(CameraModel model) { return model == CameraModel::kPinholeRadTan ? 5 : 4; }
 
 bool Camera::Check(std::string* why) const {
   auto fail = [&](const std::string& msg) {
@@ -93,26 +91,9 @@ bool Unproject(const Camera& cam, const Eigen::Vector2d& uv, Eigen::Vector2d* xy
   const Eigen::Vector2d target((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy());
   const double* d = cam.params.data() + 4;
   if (cam.model == CameraModel::kFisheyeEquidistant) {
-    // Solve theta_d(theta) = |target| in 1D, then r = tan(theta).
-    const double rd = target.norm();
-    if (rd < 1e-15) {
-      *xy = target;
-      return true;
-    }
-    double theta = rd;
-    for (int it = 0; it < 30; ++it) {
-      const double t2 = theta * theta;
-      const double f =
-          theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3])))) - rd;
-      const double df =
-          1.0 + t2 * (3.0 * d[0] + t2 * (5.0 * d[1] + t2 * (7.0 * d[2] + t2 * 9.0 * d[3])));
-      if (!(std::abs(df) > 1e-12)) return false;
-      const double step = f / df;
-      theta -= step;
-      if (std::abs(step) < 1e-15) break;
-    }
-    if (!(theta > 0.0 && theta < 1.5607)) return false;  // < ~89.4 deg
-    *xy = target * (std::tan(theta) / rd);
+    Eigen::Vector3d ray;
+    if (!UnprojectRay(cam, uv, &ray) || !(ray.z() > 1e-6)) return false;
+    *xy = ray.head<2>() / ray.z();
     return true;
   }
   Eigen::Vector2d p = target;
@@ -130,6 +111,38 @@ bool Unproject(const Camera& cam, const Eigen::Vector2d& uv, Eigen::Vector2d* xy
   DistortNormalized(cam.model, d, p.x(), p.y(), &xd, &yd);
   if (std::hypot(xd - target.x(), yd - target.y()) > 1e-9) return false;
   *xy = p;
+  return true;
+}
+
+bool UnprojectRay(const Camera& cam, const Eigen::Vector2d& uv, Eigen::Vector3d* ray) {
+  if (cam.model == CameraModel::kPinholeRadTan) {
+    Eigen::Vector2d xy;
+    if (!Unproject(cam, uv, &xy)) return false;
+    *ray = Eigen::Vector3d(xy.x(), xy.y(), 1.0).normalized();
+    return true;
+  }
+  // Fisheye: solve theta_d(theta) = |target| in 1D; the ray is at angle theta from the axis.
+  const Eigen::Vector2d target((uv.x() - cam.cx()) / cam.fx(), (uv.y() - cam.cy()) / cam.fy());
+  const double* d = cam.params.data() + 4;
+  const double rd = target.norm();
+  if (rd < 1e-15) {
+    *ray = Eigen::Vector3d::UnitZ();
+    return true;
+  }
+  double theta = rd;
+  for (int it = 0; it < 50; ++it) {
+    const double t2 = theta * theta;
+    const double f = theta * (1.0 + t2 * (d[0] + t2 * (d[1] + t2 * (d[2] + t2 * d[3])))) - rd;
+    const double df =
+        1.0 + t2 * (3.0 * d[0] + t2 * (5.0 * d[1] + t2 * (7.0 * d[2] + t2 * 9.0 * d[3])));
+    if (!(df > 1e-9)) return false;  // theta_d must be increasing: outside the valid model
+    const double step = f / df;
+    theta -= step;
+    if (std::abs(step) < 1e-15) break;
+  }
+  if (!(theta > 0.0 && theta < 3.1)) return false;
+  const Eigen::Vector2d dir = target / rd;
+  *ray = Eigen::Vector3d(std::sin(theta) * dir.x(), std::sin(theta) * dir.y(), std::cos(theta));
   return true;
 }
 

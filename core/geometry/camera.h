@@ -89,5 +89,8 @@ bool ProjectWithJacobian(const Camera& cam, const Eigen::Vector3d& p_cam, Eigen:
 // Inverse of the distortion + intrinsics: pixel -> normalised (x, y) with z = 1 (Newton
 // iterations). Returns false if it does not converge (outside the model's valid region).
 bool Unproject(const Camera& cam, const Eigen::Vector2d& uv, Eigen::Vector2d* xy);
+// Pixel -> unit viewing ray in camera coordinates. Unlike Unproject it also covers fisheye
+// directions at or beyond 90 deg from the axis (z <= 0).
+bool UnprojectRay(const Camera& cam, const Eigen::Vector2d& uv, Eigen::Vector3d* ray);
 
 }  // namespace mct

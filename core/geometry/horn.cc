@@ -27,7 +27,8 @@ std::optional<AlignmentSummary> AlignPoints(const std::vector<Eigen::Vector3d>& 
   s.b_from_a = Rigid3d::FromMatrix(sR / s.scale, T.topRightCorner<3, 1>());
   double sum2 = 0.0, sum = 0.0;
   for (int i = 0; i < n; ++i) {
-    const double e = (s.scale * (s.b_from_a.rotation * a[i]) + s.b_from_a.translation - b[i]).norm();
+    const double e =
+        (s.scale * (s.b_from_a.rotation * a[i]) + s.b_from_a.translation - b[i]).norm();
     sum2 += e * e;
     sum += e;
   }

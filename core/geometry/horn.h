@@ -13,8 +13,8 @@ namespace mct {
 
 struct AlignmentSummary {
   Rigid3d b_from_a;
-  double scale = 1.0;      // 1 unless with_scale
-  double rms = 0.0;        // residual after alignment, same units as the points
+  double scale = 1.0;  // 1 unless with_scale
+  double rms = 0.0;    // residual after alignment, same units as the points
   double mean_error = 0.0;
 };
 
