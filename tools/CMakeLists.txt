@@ -1,6 +1,6 @@
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
 add_executable(mctrack ${SRC})
-target_link_libraries(mctrack PRIVATE mct_geometry mct_markers mct_mapping mct_config mct_sim
+target_link_libraries(mctrack PRIVATE mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
                       CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
                       opencv_core opencv_imgcodecs opencv_imgproc opencv_videoio)
 install(TARGETS mctrack RUNTIME DESTINATION bin)

@@ -1,0 +1,36 @@
+// Accuracy of an estimated calibration + trajectory against ground truth, as in the paper's
+// Table 1: errors after a rigid alignment (Horn, no scale fitted) to the truth.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/geometry/calibration.h"
+#include "core/geometry/result.h"
+
+namespace mct {
+
+struct AccuracySummary {
+  int cameras = 0;
+  double camera_translation_mm = 0.0;  // mean camera-centre distance after alignment
+  double camera_rotation_deg = 0.0;    // mean camera orientation error after alignment
+  int markers = 0;
+  double configuration_mm = 0.0;  // mean marker-corner distance after aligning the object frames
+  double scale_error = 0.0;       // |scale - 1| of a similarity fit of the marker corners
+  int frames = 0;
+  double object_translation_mm = 0.0;  // mean, object-origin position in the aligned rig frame
+  double object_rotation_deg = 0.0;    // mean
+  double object_translation_median_mm = 0.0;
+  double object_rotation_median_deg = 0.0;
+  double object_rotation_max_deg = 0.0;
+};
+
+// Cameras are matched by id and markers by id (the first object of each); frames by number.
+// Fails when fewer than 3 cameras / markers can be matched for an alignment.
+Result<AccuracySummary> EvaluateAccuracy(const Calibration& estimate,
+                                         const std::vector<TrajectoryRow>& estimate_trajectory,
+                                         const Calibration& truth,
+                                         const std::vector<TrajectoryRow>& truth_trajectory);
+
+}  // namespace mct

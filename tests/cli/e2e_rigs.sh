@@ -1,0 +1,10 @@
+# The 3-camera rig and the fisheye rig, end to end from rendered images.
+source "$(dirname "$0")/lib.bash"
+for preset in rig3 fisheye box; do
+  "$MCTRACK" simulate --preset $preset --frames 150 --seed 5 --out "$WORK/$preset" >/dev/null
+  "$MCTRACK" recalibrate "$WORK/$preset/detections.jsonl" --out "$WORK/$preset/cal" >/dev/null
+  "$MCTRACK" report "$WORK/$preset/cal" --truth "$WORK/$preset/gt" --json > "$WORK/$preset/acc.json"
+  check_json "$WORK/$preset/acc.json" 'j["camera_translation_mm"] < 2.0 and j["configuration_mm"] < 0.4' "$preset rig"
+  check_json "$WORK/$preset/acc.json" 'j["object_translation_mm"] < 0.6 and j["object_rotation_deg"] < 0.3 and j["object_rotation_max_deg"] < 2.0' "$preset object"
+done
+echo PASS

@@ -1,0 +1,73 @@
+// mctrack detect: layout-A image folder -> detections JSON Lines (format B).
+#include <cstdio>
+
+#include "config/detections_io.h"
+#include "tools/common.h"
+#include "tools/detect_folder.h"
+
+namespace mct::tools {
+namespace {
+
+struct DetectArgs {
+  std::string input;
+  std::string out;
+  std::string dictionary;
+  double marker_size = 0.0;
+  std::string marker_sizes;
+  std::string refinement = "edge-lines";
+  bool inverted = false;
+  int threads = 0;
+};
+
+int Detect(const DetectArgs& a) {
+  const std::string cmd = "detect";
+  DetectFolderOptions o;
+  o.detector.dictionary = a.dictionary;
+  auto ref = CornerRefinementFromName(a.refinement);
+  if (!ref)
+    return Fail(cmd,
+                "unknown --refinement '" + a.refinement + "' (edge-lines, subpix, contour, none)");
+  o.detector.refinement = *ref;
+  o.detector.detect_inverted = a.inverted;
+  o.marker_size = a.marker_size;
+  o.threads = a.threads;
+  auto sizes = ParseMarkerSizes(a.marker_sizes);
+  if (!sizes.ok()) return Fail(cmd, sizes.error().message);
+  o.marker_sizes = *sizes;
+  auto session = DetectImageFolder(a.input, o);
+  if (!session.ok()) return Fail(cmd, session.error().message);
+  if (auto s = WriteDetections(a.out, *session); !s.ok()) return Fail(cmd, s.error().message);
+  long detections = 0;
+  for (const auto& f : session->frames)
+    for (const auto& c : f.cameras) detections += static_cast<long>(c.size());
+  std::printf("%zu frame sets, %zu cameras, %ld detections -> %s\n", session->frames.size(),
+              session->cameras.size(), detections, a.out.c_str());
+  return 0;
+}
+
+}  // namespace
+
+void RegisterDetect(CLI::App& app, int* exit_code) {
+  auto a = std::make_shared<DetectArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "detect",
+      "Detect square markers in a layout-A folder (DIR/<k>/calib.xml, DIR/<k>/<n>.png) and write "
+      "a detections file (JSON Lines, docs/formats.md).");
+  sub->add_option("input", a->input, "Layout-A folder")->required()->check(CLI::ExistingDirectory);
+  sub->add_option("--out", a->out, "Output detections file (.jsonl)")->required();
+  sub->add_option("--dictionary", a->dictionary,
+                  "OpenCV predefined dictionary, with or without DICT_ (e.g. DICT_4X4_50, "
+                  "DICT_APRILTAG_36h11)")
+      ->required();
+  sub->add_option("--marker-size", a->marker_size, "Default marker side length, metres")
+      ->required();
+  sub->add_option("--marker-sizes", a->marker_sizes, "Per-id sizes, e.g. 17:0.025,18:0.03");
+  sub->add_option("--refinement", a->refinement,
+                  "Corner estimator: edge-lines (unbiased, default), subpix, contour, none")
+      ->capture_default_str();
+  sub->add_flag("--inverted", a->inverted, "Also detect inverted (white-on-black) markers");
+  sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
+  sub->callback([a, exit_code] { *exit_code = Detect(*a); });
+}
+
+}  // namespace mct::tools

@@ -1,0 +1,39 @@
+// Shared pieces of the mctrack subcommands: one-line errors with trustworthy exit codes and a
+// progress bar on stderr (redrawn in place on a terminal, a line per 10% otherwise).
+#pragma once
+
+#include <chrono>
+#include <cstdio>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+namespace mct::tools {
+
+// Exit codes: 0 success, 1 bad input or failed job (one line on stderr), 2 usage error (CLI11).
+constexpr int kExitFailure = 1;
+
+int Fail(const std::string& command, const std::string& message);
+
+class Progress {
+ public:
+  Progress(std::string label, long total);
+  void Update(long done);
+  void Done();
+
+ private:
+  std::string label_;
+  long total_;
+  int last_decile_ = -1;
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+  std::chrono::steady_clock::time_point last_draw_;
+};
+
+// Subcommands. Each registers itself and returns a pointer to its exit code slot.
+void RegisterSimulate(CLI::App& app, int* exit_code);
+void RegisterDetect(CLI::App& app, int* exit_code);
+void RegisterRecalibrate(CLI::App& app, int* exit_code);
+void RegisterReport(CLI::App& app, int* exit_code);
+
+}  // namespace mct::tools

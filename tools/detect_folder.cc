@@ -1,0 +1,110 @@
+// Parallel detection over the frames of a layout-A folder.
+#include "tools/detect_folder.h"
+
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "config/image_folder.h"
+#include "tools/common.h"
+
+namespace mct::tools {
+
+Result<std::map<int, double>> ParseMarkerSizes(const std::string& text) {
+  std::map<int, double> out;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.empty()) continue;
+    const auto colon = item.find(':');
+    try {
+      if (colon == std::string::npos) throw std::invalid_argument(item);
+      size_t used = 0;
+      const int id = std::stoi(item.substr(0, colon), &used);
+      const double size = std::stod(item.substr(colon + 1));
+      if (!(size > 0.0) || !std::isfinite(size))
+        return MakeError("marker size of id " + std::to_string(id) + " must be > 0");
+      out[id] = size;
+    } catch (const std::exception&) {
+      return MakeError("bad --marker-sizes entry '" + item + "' (expected ID:SIZE)");
+    }
+  }
+  return out;
+}
+
+Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectFolderOptions& o) {
+  if (!(o.marker_size > 0.0) || !std::isfinite(o.marker_size))
+    return MakeError("--marker-size must be > 0 (metres)");
+  std::string why;
+  if (!o.detector.Check(&why)) return MakeError(why);
+  auto folder = ReadImageFolder(dir);
+  if (!folder.ok()) return folder.error();
+  DetectionSession session;
+  session.dictionary = o.detector.dictionary;
+  session.marker_size = o.marker_size;
+  session.marker_sizes = o.marker_sizes;
+  for (const auto& c : folder->cameras) session.cameras.push_back(c.camera);
+  const auto& numbers = folder->frame_numbers;
+  const int n = static_cast<int>(numbers.size());
+  session.frames.resize(n);
+  std::atomic<int> next{0}, done{0};
+  std::mutex mutex;
+  std::string first_error;
+  Progress progress("detect", n);
+  auto worker = [&]() {
+    auto det = MarkerDetector::Create(o.detector);
+    if (!det.ok()) {
+      std::lock_guard<std::mutex> lock(mutex);
+      first_error = det.error().message;
+      return;
+    }
+    for (int i; (i = next.fetch_add(1)) < n;) {
+      FrameSet& fs = session.frames[i];
+      fs.frame = numbers[i];
+      auto t = folder->t_ns.find(fs.frame);
+      fs.t_ns = t != folder->t_ns.end() ? t->second : 0;
+      fs.cameras.resize(folder->cameras.size());
+      for (size_t c = 0; c < folder->cameras.size(); ++c) {
+        const auto& cam = folder->cameras[c];
+        auto it = cam.frames.find(fs.frame);
+        if (it == cam.frames.end()) continue;  // this camera has no image of the frame
+        const cv::Mat img = cv::imread(it->second, cv::IMREAD_GRAYSCALE);
+        if (img.empty()) {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (first_error.empty()) first_error = "cannot read image " + it->second;
+          next = n;
+          return;
+        }
+        if (img.cols != cam.camera.width || img.rows != cam.camera.height) {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (first_error.empty())
+            first_error = it->second + ": image is " + std::to_string(img.cols) + "x" +
+                          std::to_string(img.rows) + " but calib.xml says " +
+                          std::to_string(cam.camera.width) + "x" +
+                          std::to_string(cam.camera.height);
+          next = n;
+          return;
+        }
+        fs.cameras[c] = (*det)->Detect(img, &cam.camera);
+      }
+      const int d = ++done;
+      std::lock_guard<std::mutex> lock(mutex);
+      progress.Update(d);
+    }
+  };
+  const int threads = o.threads > 0
+                          ? o.threads
+                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  if (!first_error.empty()) return MakeError(first_error);
+  progress.Done();
+  return session;
+}
+
+}  // namespace mct::tools
