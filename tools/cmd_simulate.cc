@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <mutex>
 #include <random>
+#include <set>
 #include <thread>
 
 #include <opencv2/imgcodecs.hpp>
@@ -63,6 +64,7 @@ Status RunFrames(const sim::Scene& scene, const SimulateArgs& a, std::vector<Fra
         fo.set.cameras.resize(ncam);
         std::mt19937_64 rng(a.seed * 1000003ULL + f);
         std::normal_distribution<double> noise(0.0, a.corner_noise);
+        std::set<int> ids;  // distinct markers seen by any camera
         for (int c = 0; c < ncam; ++c) {
           std::vector<MarkerObservation> visible;
           if (a.corners == "exact") {
@@ -82,8 +84,9 @@ Status RunFrames(const sim::Scene& scene, const SimulateArgs& a, std::vector<Fra
             }
           }
           if (!visible.empty()) ++fo.gt_cameras;
-          fo.gt_markers += static_cast<int>(visible.size());
+          for (const auto& m : visible) ids.insert(m.id);
         }
+        fo.gt_markers = static_cast<int>(ids.size());
         const int d = ++done;
         if (d % 8 == 0 || d == n) {
           std::lock_guard<std::mutex> lock(error_mutex);
@@ -153,12 +156,12 @@ int Simulate(const SimulateArgs& a) {
   std::string timestamps = "frame,t_ns\n";
   for (auto& fo : frames) {
     timestamps += std::to_string(fo.set.frame) + "," + std::to_string(fo.set.t_ns) + "\n";
-    for (const auto& o : scene.objects) {
+    for (size_t oi = 0; oi < scene.objects.size(); ++oi) {
       TrajectoryRow r;
       r.frame = fo.set.frame;
       r.t_ns = fo.set.t_ns;
-      r.object = o.object.id;
-      r.rig_from_object = o.trajectory.RigFromObject(fo.set.t_ns * 1e-9);
+      r.object = scene.objects[oi].object.id;
+      r.rig_from_object = scene.GroundTruthRigFromObject(static_cast<int>(oi), r.frame);
       r.cameras = fo.gt_cameras;
       r.markers = fo.gt_markers;
       truth.push_back(r);
