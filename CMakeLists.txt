@@ -30,6 +30,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
+find_package(Threads REQUIRED)
 
 # Layer rule (see README): geometry <- markers <- mapping; config and capture/sim use core;
 # tools use everything. core/ never links capture, config-file libraries, LCM or systemd.
@@ -37,8 +38,11 @@ add_subdirectory(core/geometry)
 add_subdirectory(core/markers)
 add_subdirectory(core/mapping)
 add_subdirectory(core/evaluation)
+add_subdirectory(core/tracking)
 add_subdirectory(config)
 add_subdirectory(capture/sim)
+add_subdirectory(capture/source)
+add_subdirectory(lcmtypes)
 add_subdirectory(tools)
 
 if(MCT_BUILD_TESTS)

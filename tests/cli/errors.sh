@@ -14,10 +14,10 @@ expect_fail "calib.xml" "$MCTRACK" recalibrate "$WORK/bad" --dictionary DICT_4X4
 # A malformed JSON line is named by its line number.
 head -n 5 "$WORK/s/detections.jsonl" > "$WORK/broken.jsonl"
 echo '{"frame": 99, "t_ns": 1, "cameras": {"cam0": [{"id": 1, "corners": [[1,2],[3' >> "$WORK/broken.jsonl"
-expect_fail "line 6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/c"
+expect_fail "broken.jsonl:6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/c"
 # A failed recalibration leaves an existing calibration untouched, and no temp file behind.
 mkdir -p "$WORK/keep" && echo "previous" > "$WORK/keep/calibration.yaml"
-expect_fail "line 6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/keep"
+expect_fail "broken.jsonl:6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/keep"
 [ "$(cat "$WORK/keep/calibration.yaml")" = previous ] || fail "calibration.yaml was touched"
 [ -z "$(ls "$WORK/keep" | grep -v '^calibration.yaml$')" ] || fail "left files: $(ls "$WORK/keep")"
 # A camera that never sees the object: the error names it.

@@ -11,9 +11,12 @@ expect_fail() {
   local err rc=0
   err=$("$@" 2>&1 >/dev/null) || rc=$?
   [ "$rc" -ne 0 ] || fail "expected failure: $*"
-  [ "$(printf '%s\n' "$err" | wc -l)" -le 3 ] || fail "error is not short: $err"
-  printf '%s' "$err" | grep -qF -- "$want" || fail "stderr of '$*' lacks '$want': $err"
-  echo "ok (exit $rc): $err"
+  # Progress lines may come first; the reason is the last line, one line, naming the command.
+  local last
+  last=$(printf '%s\n' "$err" | tail -n 1)
+  printf '%s' "$last" | grep -qF -- "$want" || fail "last stderr line of '$*' lacks '$want': $err"
+  printf '%s' "$last" | grep -qE -- '^mctrack [a-z]+: error: ' || fail "unclear error: $last"
+  echo "ok (exit $rc): $last"
 }
 # check_json FILE 'python expression over j' message
 check_json() {
