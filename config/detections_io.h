@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "core/geometry/result.h"
 #include "core/markers/detection.h"
@@ -12,8 +13,14 @@ namespace mct {
 struct DetectionsReadSummary {
   int lines = 0;
   int frames = 0;
-  int skipped_detections = 0;  // e.g. NaN corners, unknown camera: skipped with a warning
+  int skipped_detections = 0;         // e.g. NaN corners, unknown camera: skipped with a warning
   std::vector<std::string> warnings;  // at most a few, then counted
+  // Breakdown (added): detections kept, and why the skipped ones were skipped.
+  int detections = 0;
+  int skipped_unknown_camera = 0;  // listed under a camera id absent from the header
+  int skipped_malformed = 0;       // not exactly 4 finite [x, y] corners, bad id
+  int skipped_duplicate = 0;       // marker id listed twice for one camera: all copies dropped
+  int warning_count = 0;           // total, including those not kept in `warnings`
 };
 
 Result<DetectionSession> ReadDetections(const std::string& path,

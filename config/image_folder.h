@@ -18,8 +18,8 @@ Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_i
 Status WriteCalibXml(const std::string& path, const Camera& camera);
 
 struct ImageFolderCamera {
-  int index = 0;               // folder number k
-  Camera camera;               // id "cam<k>"
+  int index = 0;                          // folder number k
+  Camera camera;                          // id "cam<k>"
   std::map<int64_t, std::string> frames;  // frame number -> image path
 };
 

@@ -32,13 +32,15 @@ foreach(def ${MCT_LCM_DEFS})
   list(APPEND MCT_LCM_OUTPUTS ${MCT_LCM_CPP_DIR}/mctrack/${type}.hpp ${MCT_LCM_PY_DIR}/mctrack/${type}.py)
 endforeach()
 
-# lcm-gen appends to an existing python __init__.py, so the python package is regenerated from
-# scratch (a removed type must not stay importable).
+# --cpp-std c++11 makes the constants constexpr (implicitly inline in C++17: no undefined
+# reference when a constant binds to a const&). lcm-gen appends to an existing python
+# __init__.py, so the python package is regenerated from scratch (a removed type must not stay
+# importable).
 add_custom_command(
   OUTPUT ${MCT_LCM_OUTPUTS}
   COMMAND ${CMAKE_COMMAND} -E rm -rf ${MCT_LCM_PY_DIR}/mctrack
   COMMAND ${CMAKE_COMMAND} -E make_directory ${MCT_LCM_CPP_DIR} ${MCT_LCM_PY_DIR}
-  COMMAND ${LCM_GEN} --cpp --cpp-hpath ${MCT_LCM_CPP_DIR} --python --ppath ${MCT_LCM_PY_DIR} ${MCT_LCM_DEFS}
+  COMMAND ${LCM_GEN} --cpp --cpp-std c++11 --cpp-hpath ${MCT_LCM_CPP_DIR} --python --ppath ${MCT_LCM_PY_DIR} ${MCT_LCM_DEFS}
   DEPENDS ${MCT_LCM_DEFS}
   COMMENT "lcm-gen: C++ and Python for mctrack LCM types"
   VERBATIM)

@@ -40,7 +40,9 @@ int Report(const ReportArgs& a) {
                              {"object_rotation_deg", s->object_rotation_deg},
                              {"object_translation_median_mm", s->object_translation_median_mm},
                              {"object_rotation_median_deg", s->object_rotation_median_deg},
-                             {"object_rotation_max_deg", s->object_rotation_max_deg}};
+                             {"object_rotation_max_deg", s->object_rotation_max_deg},
+                             {"object_translation_direct_mm", s->object_translation_direct_mm},
+                             {"object_rotation_direct_deg", s->object_rotation_direct_deg}};
     std::printf("%s\n", j.dump(2).c_str());
     return 0;
   }
@@ -53,6 +55,8 @@ int Report(const ReportArgs& a) {
       "(median %.4f, max %.3f)\n",
       s->frames, s->object_translation_mm, s->object_translation_median_mm, s->object_rotation_deg,
       s->object_rotation_median_deg, s->object_rotation_max_deg);
+  std::printf("        without alignment (rig = reference camera): %.3f mm, %.4f deg\n",
+              s->object_translation_direct_mm, s->object_rotation_direct_deg);
   return 0;
 }
 

@@ -31,6 +31,7 @@ struct SimulateArgs {
   uint64_t seed = 1;
   std::string corners = "detected";
   double corner_noise = 0.2;
+  double max_view_angle_deg = 75.0;
   bool images = true;
   int threads = 0;
 };
@@ -68,7 +69,12 @@ Status RunFrames(const sim::Scene& scene, const SimulateArgs& a, std::vector<Fra
         for (int c = 0; c < ncam; ++c) {
           std::vector<MarkerObservation> visible;
           if (a.corners == "exact") {
-            visible = renderer.VisibleCorners(c, f);
+            // Exact mode stands in for a detector: markers seen at grazing angles, which no
+            // detector finds, are left out.
+            std::vector<double> angle;
+            const auto all = renderer.VisibleCorners(c, f, &angle);
+            for (size_t k = 0; k < all.size(); ++k)
+              if (angle[k] < a.max_view_angle_deg) visible.push_back(all[k]);
             fo.set.cameras[c] = visible;
             for (auto& m : fo.set.cameras[c])
               for (auto& p : m.corners) p += Eigen::Vector2d(noise(rng), noise(rng));
@@ -209,6 +215,9 @@ void RegisterSimulate(CLI::App& app, int* exit_code) {
                   "exact projected corners plus Gaussian noise (fast, for large benchmarks)")
       ->capture_default_str();
   sub->add_option("--corner-noise", a->corner_noise, "Noise sigma in px for --corners exact")
+      ->capture_default_str();
+  sub->add_option("--max-view-angle", a->max_view_angle_deg,
+                  "For --corners exact: leave out markers seen more obliquely than this, deg")
       ->capture_default_str();
   sub->add_flag("!--no-images", a->images, "Do not write the PNG images (detections only)");
   sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");

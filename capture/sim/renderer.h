@@ -4,6 +4,7 @@
 // exact projections of the marker corners.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -28,8 +29,8 @@ class Renderer {
   // Deterministic given (scene.seed, frame, camera).
   RenderedView Render(int camera_index, int frame) const;
   // Exact visible corners without rendering the image (fast; the same visibility rules).
-  std::vector<MarkerObservation> VisibleCorners(int camera_index, int frame,
-                                                std::vector<double>* view_angle_deg = nullptr) const;
+  std::vector<MarkerObservation> VisibleCorners(
+      int camera_index, int frame, std::vector<double>* view_angle_deg = nullptr) const;
 
  private:
   struct Impl;

@@ -11,18 +11,21 @@
 
 namespace mct::sim {
 
-// rig_from_object(t) = Translation(center + sum_k amp_k sin(2 pi f_k t + phase_k))
-//                      * Rotation(exp(rot_amp .* sin(2 pi rot_freq t + rot_phase))) * base.
+// rig_from_object(t) = rig_from_world * world_from_object(t), with
+// world_from_object(t) = Translation(center + amp .* sin(2 pi freq t + phase))
+//                        * Rotation(exp(rot_amp .* sin(2 pi rot_freq t + rot_phase))) * base
+//                        * RotZ(spin_rate t)   (spin about the object's own z axis).
 struct Trajectory {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
-  Eigen::Vector3d amplitude = Eigen::Vector3d::Zero();   // m
-  Eigen::Vector3d frequency = Eigen::Vector3d::Zero();   // Hz
-  Eigen::Vector3d phase = Eigen::Vector3d::Zero();       // rad
+  Eigen::Vector3d amplitude = Eigen::Vector3d::Zero();      // m
+  Eigen::Vector3d frequency = Eigen::Vector3d::Zero();      // Hz
+  Eigen::Vector3d phase = Eigen::Vector3d::Zero();          // rad
   Eigen::Vector3d rot_amplitude = Eigen::Vector3d::Zero();  // rad, rotation vector components
   Eigen::Vector3d rot_frequency = Eigen::Vector3d::Zero();  // Hz
   Eigen::Vector3d rot_phase = Eigen::Vector3d::Zero();      // rad
   double spin_rate = 0.0;  // rad/s about the object's z axis (turns every face to the cameras)
   Eigen::Quaterniond base = Eigen::Quaterniond::Identity();
+  Rigid3d rig_from_world;  // presets define the motion in a world frame at the circle centre
   Rigid3d RigFromObject(double t_s) const;
 };
 
@@ -39,6 +42,7 @@ struct RenderOptions {
   int white = 225;             // printed white / marker margin
   double margin = 0.25;        // white quiet zone around each marker, fraction of its side
   int background_texture = 1;  // 0 flat grey, 1 smooth random texture
+  bool Check(std::string* why = nullptr) const;
 };
 
 struct Scene {
@@ -51,8 +55,14 @@ struct Scene {
   uint64_t seed = 1;
   RenderOptions render;
 
+  // Conventions of every estimator: rig frame = cameras[0]'s frame (its rig_from_camera is the
+  // identity), object frame = frame of its reference marker (the smallest id).
   Calibration GroundTruthCalibration() const;
+  // Ground-truth pose of objects[object_index] at `frame`, expressed in the frames of
+  // GroundTruthCalibration() (camera-0 rig frame, reference-marker object frame).
+  Rigid3d GroundTruthRigFromObject(int object_index, int frame) const;
   int64_t FrameTimeNs(int frame) const;  // frame / fps, from t = 0
+  double FrameTimeS(int frame) const { return frame / fps; }
 };
 
 // Presets: "paper-r0.7", "paper-r0.9", "paper-r1.1", "paper-r1.3" (5 x 640x480 on a circle,

@@ -78,14 +78,27 @@ Result<AccuracySummary> EvaluateAccuracy(const Calibration& estimate,
   std::map<int64_t, const TrajectoryRow*> truth_rows;
   for (const auto& r : truth_trajectory)
     if (r.object == ot.id || truth_trajectory.size() == 0) truth_rows[r.frame] = &r;
-  std::vector<double> et, er;
+  std::vector<std::pair<const Rigid3d*, const Rigid3d*>> matched;  // (estimate, truth)
   for (const auto& r : estimate_trajectory) {
     auto it = truth_rows.find(r.frame);
-    if (it == truth_rows.end()) continue;
-    const Rigid3d est = truth_from_est * r.rig_from_object * truthobj_from_estobj.Inverse();
-    const Rigid3d& gt = it->second->rig_from_object;
-    et.push_back((est.translation - gt.translation).norm() * 1e3);
-    er.push_back(RotationAngleBetween(est, gt) * kRadToDeg);
+    if (it != truth_rows.end())
+      matched.emplace_back(&r.rig_from_object, &it->second->rig_from_object);
+  }
+  std::vector<Eigen::Vector3d> pe, pt;
+  for (const auto& [e, t] : matched) {
+    pe.push_back((*e * truthobj_from_estobj.Inverse()).translation);
+    pt.push_back(t->translation);
+  }
+  const auto traj = AlignPoints(pe, pt);
+  const Rigid3d truth_from_est_traj = traj ? traj->b_from_a : truth_from_est;
+  std::vector<double> et, er, dt, dr;
+  for (const auto& [e, t] : matched) {
+    const Rigid3d est = truth_from_est_traj * *e * truthobj_from_estobj.Inverse();
+    et.push_back((est.translation - t->translation).norm() * 1e3);
+    er.push_back(RotationAngleBetween(est, *t) * kRadToDeg);
+    const Rigid3d direct = *e * truthobj_from_estobj.Inverse();
+    dt.push_back((direct.translation - t->translation).norm() * 1e3);
+    dr.push_back(RotationAngleBetween(direct, *t) * kRadToDeg);
   }
   s.frames = static_cast<int>(et.size());
   if (s.frames == 0) return MakeError("no trajectory frame matches the ground truth");
@@ -94,6 +107,8 @@ Result<AccuracySummary> EvaluateAccuracy(const Calibration& estimate,
   s.object_translation_median_mm = Median(et);
   s.object_rotation_median_deg = Median(er);
   s.object_rotation_max_deg = *std::max_element(er.begin(), er.end());
+  s.object_translation_direct_mm = Mean(dt);
+  s.object_rotation_direct_deg = Mean(dr);
   return s;
 }
 

@@ -18,12 +18,18 @@ struct AccuracySummary {
   int markers = 0;
   double configuration_mm = 0.0;  // mean marker-corner distance after aligning the object frames
   double scale_error = 0.0;       // |scale - 1| of a similarity fit of the marker corners
+  // Object poses as in the paper: the estimated trajectory (object-origin positions) rigidly
+  // aligned to the true one, object frames aligned by their marker corners.
   int frames = 0;
-  double object_translation_mm = 0.0;  // mean, object-origin position in the aligned rig frame
+  double object_translation_mm = 0.0;  // mean
   double object_rotation_deg = 0.0;    // mean
   double object_translation_median_mm = 0.0;
   double object_rotation_median_deg = 0.0;
   double object_rotation_max_deg = 0.0;
+  // Without any alignment: rig frame = reference camera frame in both (what a user of the
+  // tracker gets), object frames aligned by their marker corners only.
+  double object_translation_direct_mm = 0.0;  // mean
+  double object_rotation_direct_deg = 0.0;    // mean
 };
 
 // Cameras are matched by id and markers by id (the first object of each); frames by number.

@@ -17,18 +17,21 @@
 namespace mct {
 
 struct MapperOptions {
-  double tau_e = 2.0;   // keep both IPPE solutions when ambiguity ratio < tau_e (eq. 9)
-  double tau_n = 10.0;  // edge weight penalty below tau_n observations (eq. 16)
+  double tau_e = 2.0;            // keep both IPPE solutions when ambiguity ratio < tau_e (eq. 9)
+  double tau_n = 10.0;           // edge weight penalty below tau_n observations (eq. 16)
   std::string reference_camera;  // empty: the first camera of the session
   int reference_marker = -1;     // -1: the smallest marker id that is mapped
   std::string object_id = "object";
   bool refine_intrinsics = false;
-  double huber_px = 2.0;         // robust loss scale on each corner residual, px
+  double huber_px = 2.0;  // robust loss scale on a detection's corner RMS, px
   int max_iterations = 100;
   double function_tolerance = 1e-9;
-  int medoid_samples = 64;       // candidates of the sampled medoid (exact when s <= this)
-  int num_threads = 1;           // >1 is faster but not bit-for-bit reproducible
+  int medoid_samples = 64;  // candidates of the sampled medoid (exact when s <= this)
+  int num_threads = 1;      // >1 is faster but not bit-for-bit reproducible
   uint64_t seed = 1;
+  // false: a camera that cannot be mapped is an Error (a calibration missing a camera is
+  // useless); true: it is left out of the calibration and reported.
+  bool allow_unmapped_cameras = false;
   std::function<void(const std::string& stage, double fraction)> progress;  // may be empty
   bool Check(std::string* why) const;
 };
@@ -38,7 +41,7 @@ struct CameraReport {
   int observations = 0;  // marker detections used
   double rms_px = 0.0;
   bool mapped = false;
-  std::string why_not;   // when !mapped
+  std::string why_not;  // when !mapped
 };
 
 struct MarkerReport {
@@ -64,7 +67,7 @@ struct MapperSummary {
 };
 
 struct MapperResult {
-  Calibration calibration;             // one object (options.object_id)
+  Calibration calibration;                // one object (options.object_id)
   std::vector<TrajectoryRow> trajectory;  // one row per posed frame
   MapperSummary summary;
 };

@@ -12,6 +12,7 @@
 #include "core/geometry/camera.h"
 #include "core/geometry/result.h"
 #include "core/markers/detection.h"
+#include "core/markers/edge_refine.h"
 
 namespace mct {
 
@@ -21,13 +22,15 @@ enum class CornerRefinement {
   kContour,    // OpenCV CORNER_REFINE_CONTOUR
   kNone,       // OpenCV CORNER_REFINE_NONE
 };
-std::optional<CornerRefinement> CornerRefinementFromName(const std::string& name);  // edge-lines|subpix|contour|none
+std::optional<CornerRefinement> CornerRefinementFromName(
+    const std::string& name);  // edge-lines|subpix|contour|none
 
 struct MarkerDetectorOptions {
   std::string dictionary = "DICT_4X4_50";
   CornerRefinement refinement = CornerRefinement::kEdgeLines;
-  bool detect_inverted = false;  // white-on-black prints (OpenCV detectInvertedMarker)
+  bool detect_inverted = false;      // white-on-black prints (OpenCV detectInvertedMarker)
   double min_perimeter_rate = 0.03;  // OpenCV minMarkerPerimeterRate
+  EdgeLineOptions edge_lines;        // used by kEdgeLines
   bool Check(std::string* why) const;
 };
 
@@ -40,6 +43,8 @@ class MarkerDetector {
   // in undistorted coordinates so that curved edges of distorted lenses stay unbiased.
   // Returns detections sorted by id; thread-compatible (one detector per thread).
   std::vector<MarkerObservation> Detect(const cv::Mat& gray, const Camera* camera = nullptr) const;
+  // Markers (since Create) whose edge-line fit failed and that kept OpenCV's unrefined corners.
+  int edge_line_fallbacks() const;
 
  private:
   MarkerDetector();

@@ -1,1 +1,0 @@
-// Placeholder until the module's sources land; delete when adding the first real .cc.

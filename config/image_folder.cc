@@ -1,0 +1,206 @@
+// Input layout A: DIR/<k>/calib.xml and DIR/<k>/<n>.png. Camera folders are sorted by their
+// number k (the authors' loader used directory order and so mixed up intrinsics; we do not).
+#include "config/image_folder.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include <opencv2/core.hpp>
+
+#include "config/atomic_file.h"
+#include "config/format_util.h"
+
+namespace mct {
+namespace fs = std::filesystem;
+namespace {
+
+// Non-negative decimal without zero padding ("0", "12"; not "012", "", "1a").
+bool ParseIndexName(const std::string& s, int64_t* v) {
+  if (s.empty() || s.size() > 15 || (s.size() > 1 && s[0] == '0')) return false;
+  if (!std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; })) return false;
+  return config_internal::ParseInt64(s, v);
+}
+
+bool AllDigits(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+// OpenCV radtan order k1,k2,p1,p2[,k3[,k4,k5,k6[,s1..s4[,tx,ty]]]]: only the first five are in
+// our model, so any further coefficient must be zero.
+Status RadTanFromOpenCv(const std::string& path, const std::vector<double>& d, Camera* cam) {
+  const size_t n = d.size();
+  if (n != 4 && n != 5 && n != 8 && n != 12 && n != 14)
+    return MakeError(path + ": distortion_coefficients has " + std::to_string(n) +
+                     " values, expected 4, 5 or 8 (or 4 with camera_model fisheye-equidistant)");
+  for (size_t i = 5; i < n; ++i)
+    if (d[i] != 0.0)
+      return MakeError(path + ": distortion_coefficients[" + std::to_string(i) +
+                       "] is non-zero; only k1,k2,p1,p2,k3 are supported (rational/thin-prism "
+                       "models are not)");
+  for (size_t i = 0; i < std::min<size_t>(n, 5); ++i) cam->params[4 + i] = d[i];
+  return OkStatus();
+}
+
+}  // namespace
+
+Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_id) {
+  if (!fs::is_regular_file(path)) return MakeError(path + ": missing calib.xml (cannot open)");
+  try {
+    cv::FileStorage fsx(path, cv::FileStorage::READ);
+    if (!fsx.isOpened()) return MakeError(path + ": cannot open as OpenCV FileStorage");
+    Camera cam;
+    cam.id = camera_id;
+    const cv::FileNode w = fsx["image_width"], h = fsx["image_height"];
+    if (!w.isInt() || !h.isInt())
+      return MakeError(path + ": image_width and image_height must be integers");
+    cam.width = static_cast<int>(w);
+    cam.height = static_cast<int>(h);
+    cv::Mat K, D;
+    fsx["camera_matrix"] >> K;
+    fsx["distortion_coefficients"] >> D;
+    if (K.rows != 3 || K.cols != 3 || K.channels() != 1)
+      return MakeError(path + ": camera_matrix must be a 3x3 matrix");
+    K.convertTo(K, CV_64F);
+    const double eps = 1e-12;
+    if (std::abs(K.at<double>(0, 1)) > eps || std::abs(K.at<double>(1, 0)) > eps ||
+        std::abs(K.at<double>(2, 0)) > eps || std::abs(K.at<double>(2, 1)) > eps ||
+        std::abs(K.at<double>(2, 2) - 1.0) > eps)
+      return MakeError(path + ": camera_matrix must be [fx 0 cx; 0 fy cy; 0 0 1] (no skew)");
+    cam.params[0] = K.at<double>(0, 0);
+    cam.params[1] = K.at<double>(1, 1);
+    cam.params[2] = K.at<double>(0, 2);
+    cam.params[3] = K.at<double>(1, 2);
+    if (D.empty() || (D.rows != 1 && D.cols != 1) || D.channels() != 1)
+      return MakeError(path + ": distortion_coefficients must be a 1xN or Nx1 matrix");
+    D.convertTo(D, CV_64F);
+    std::vector<double> d(D.begin<double>(), D.end<double>());
+    std::string model_name = "pinhole-radtan";
+    if (!fsx["camera_model"].empty()) {
+      if (!fsx["camera_model"].isString())
+        return MakeError(path + ": camera_model must be a string");
+      model_name = static_cast<std::string>(fsx["camera_model"]);
+    }
+    const auto model = CameraModelFromName(model_name);
+    if (!model) return MakeError(path + ": unknown camera_model '" + model_name + "'");
+    cam.model = *model;
+    if (cam.model == CameraModel::kFisheyeEquidistant) {
+      if (d.size() != 4)
+        return MakeError(path + ": fisheye-equidistant needs 4 distortion_coefficients, got " +
+                         std::to_string(d.size()));
+      for (int i = 0; i < 4; ++i) cam.params[4 + i] = d[i];
+    } else if (auto st = RadTanFromOpenCv(path, d, &cam); !st.ok()) {
+      return st.error();
+    }
+    std::string why;
+    if (!cam.Check(&why)) return MakeError(path + ": " + why);
+    return cam;
+  } catch (const cv::Exception& e) {
+    return MakeError(path + ": malformed calib.xml: " + e.msg);
+  }
+}
+
+Status WriteCalibXml(const std::string& path, const Camera& camera) {
+  std::string why;
+  if (!camera.Check(&why)) return MakeError("cannot write '" + path + "': " + why);
+  cv::FileStorage fsx(".xml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
+  fsx << "image_width" << camera.width << "image_height" << camera.height;
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << camera.fx(), 0.0, camera.cx(), 0.0, camera.fy(),
+                     camera.cy(), 0.0, 0.0, 1.0);
+  const std::vector<double> d = config_internal::CameraDist(camera);
+  fsx << "camera_matrix" << K << "distortion_coefficients" << cv::Mat(d, true).reshape(1, 1);
+  fsx << "camera_model" << std::string(CameraModelName(camera.model));
+  return WriteFileAtomic(path, fsx.releaseAndGetString());
+}
+
+namespace {
+
+Status ReadTimestamps(const std::string& path, std::map<int64_t, int64_t>* t_ns) {
+  std::ifstream in(path);
+  if (!in) return MakeError("cannot open '" + path + "'");
+  std::string line;
+  int line_no = 0;
+  bool have_header = false;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string_view t = config_internal::Trim(line);
+    if (t.empty()) continue;
+    const std::string loc = path + ":" + std::to_string(line_no) + ": ";
+    if (!have_header) {
+      if (t != "frame,t_ns") return MakeError(loc + "header must be 'frame,t_ns'");
+      have_header = true;
+      continue;
+    }
+    const auto f = config_internal::SplitCommas(t);
+    int64_t frame = 0, ns = 0;
+    if (f.size() != 2 || !config_internal::ParseInt64(f[0], &frame) ||
+        !config_internal::ParseInt64(f[1], &ns))
+      return MakeError(loc + "expected two integers 'frame,t_ns', got '" + std::string(t) + "'");
+    if (!t_ns->emplace(frame, ns).second)
+      return MakeError(loc + "duplicate frame " + std::to_string(frame));
+  }
+  if (!have_header) return MakeError(path + ":1: empty file, expected header 'frame,t_ns'");
+  return OkStatus();
+}
+
+Status ListFrames(const fs::path& dir, std::map<int64_t, std::string>* frames) {
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (!e.is_regular_file() || e.path().extension() != ".png") continue;
+    const std::string stem = e.path().stem().string();
+    int64_t n = 0;
+    if (!ParseIndexName(stem, &n)) {
+      if (AllDigits(stem))
+        return MakeError(e.path().string() +
+                         ": zero-padded frame number; layout A names frames "
+                         "<n>.png without padding");
+      continue;  // other images (e.g. "preview.png") are not frames
+    }
+    (*frames)[n] = e.path().string();
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+Result<ImageFolder> ReadImageFolder(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return MakeError(dir + ": not a directory");
+  ImageFolder out;
+  out.root = dir;
+  std::map<int64_t, fs::path> camera_dirs;  // numeric order, whatever the directory order is
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    int64_t k = 0;
+    if (!e.is_directory() || !AllDigits(name)) continue;
+    if (!ParseIndexName(name, &k))
+      return MakeError(e.path().string() + ": camera folder must be numbered without zero padding");
+    camera_dirs[k] = e.path();
+  }
+  if (ec) return MakeError(dir + ": cannot list: " + ec.message());
+  if (camera_dirs.empty()) return MakeError(dir + ": no camera folders 0/, 1/, ... (layout A)");
+  for (const auto& [k, path] : camera_dirs) {
+    ImageFolderCamera cam;
+    cam.index = static_cast<int>(k);
+    auto c = ReadCalibXml((path / "calib.xml").string(), "cam" + std::to_string(k));
+    if (!c.ok()) return c.error();
+    cam.camera = std::move(c.value());
+    try {
+      if (auto st = ListFrames(path, &cam.frames); !st.ok()) return st.error();
+    } catch (const fs::filesystem_error& e) {
+      return MakeError(path.string() + ": cannot list: " + e.what());
+    }
+    out.cameras.push_back(std::move(cam));
+  }
+  std::set<int64_t> all;
+  for (const auto& c : out.cameras)
+    for (const auto& [n, p] : c.frames) all.insert(n);
+  out.frame_numbers.assign(all.begin(), all.end());
+  const fs::path ts = fs::path(dir) / "timestamps.csv";
+  if (fs::exists(ts, ec))
+    if (auto st = ReadTimestamps(ts.string(), &out.t_ns); !st.ok()) return st.error();
+  return out;
+}
+
+}  // namespace mct

@@ -1,0 +1,38 @@
+// Bundle adjustment of eq. 7 with Ceres: per non-reference camera camera_from_rig, per
+// non-reference marker object_from_marker, per frame rig_from_object (unit quaternion on
+// EigenQuaternionManifold + translation), optionally per-camera intrinsics; 8 residuals per
+// detection through ProjectPoint<T> (distortion inside), Huber on the detection's corner RMS.
+#pragma once
+
+#include "core/mapping/hypotheses.h"
+#include "core/mapping/mapper.h"
+#include "core/mapping/state.h"
+
+namespace ceres {
+class CostFunction;
+}
+
+namespace mct::mapping {
+
+// The residual of one detection, parameter blocks (camera_from_rig, rig_from_object,
+// object_from_marker), each 7 doubles [qx qy qz qw tx ty tz]; analytic or autodiff Jacobians
+// (the bundle uses the analytic one unless intrinsics are refined). Exposed for tests.
+ceres::CostFunction* MakeDetectionCost(const Detection& d, const Camera& camera, bool analytic);
+
+struct BundleSummary {
+  int iterations = 0;
+  int outliers = 0;  // detections dropped by the outlier pass
+  double initial_rms_px = 0.0;
+  double final_rms_px = 0.0;
+  bool converged = false;
+  std::string report;  // Ceres BriefReport of the last solve
+};
+
+// RMS over the 4 corners of every active detection in posed frames, px.
+double StateRmsPx(const MapState& state, const HypothesisSet& hyps);
+
+// Optimises *state in place; reference_camera / reference_marker stay fixed (gauge).
+BundleSummary RunBundle(const HypothesisSet& hyps, int reference_camera, int reference_marker,
+                        const MapperOptions& options, MapState* state);
+
+}  // namespace mct::mapping

@@ -1,0 +1,49 @@
+// Per-frame rig_from_object (eq. 22-23): candidates rig_from_camera * camera_from_marker *
+// marker_from_object from every detection and IPPE solution, the one with the lowest Huber
+// reprojection cost over all the frame's detections wins (this resolves the IPPE ambiguity with
+// the other cameras and markers), then a pose-only Gauss-Newton refinement.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "core/geometry/camera.h"
+
+#include "core/mapping/hypotheses.h"
+#include "core/mapping/state.h"
+
+namespace mct::mapping {
+
+// One detection seen as p_cam = camera_from_target * pose * point: the solvers below estimate
+// `pose` (left perturbation in the target frame) with everything else fixed. For a frame
+// pose = rig_from_object, target = rig, points = object_from_marker * u_l.
+struct PoseObservation {
+  const Camera* camera;
+  Rigid3d camera_from_target;
+  Eigen::Matrix3d R_ct;
+  std::array<Eigen::Vector3d, 4> points;
+  const std::array<Eigen::Vector2d, 4>* observed;
+};
+
+// Huber cost (per corner, delta px); stops summing once above stop_above.
+double PoseCost(const std::vector<PoseObservation>& obs, const Rigid3d& pose, double delta,
+                double stop_above);
+// Iteratively reweighted Gauss-Newton; never increases PoseCost.
+Rigid3d RefinePose(const std::vector<PoseObservation>& obs, const Rigid3d& pose, double delta,
+                   int iterations);
+
+// Huber cost of the frame's active mapped detections at rig_from_object (per corner, delta px).
+double FrameCost(const MapState& state, const HypothesisSet& hyps, int frame,
+                 const Rigid3d& rig_from_object, double delta, double stop_above);
+
+// Iteratively reweighted Gauss-Newton on rig_from_object only (left perturbation in the rig
+// frame); never increases FrameCost.
+Rigid3d RefineFramePose(const MapState& state, const HypothesisSet& hyps, int frame,
+                        const Rigid3d& rig_from_object, double delta, int iterations);
+
+// Fills state->frame_posed / rig_from_object for every frame; counts skipped frames.
+void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,
+                    std::map<std::string, int>* skipped);
+
+}  // namespace mct::mapping

@@ -1,0 +1,78 @@
+// IPPE hypotheses per detection (eq. 9). Duplicated ids in one image are dropped: which of the
+// two is the real marker cannot be told, and either could poison the pair-wise transforms.
+#include "core/mapping/hypotheses.h"
+
+#include <algorithm>
+
+#include "core/markers/ippe.h"
+
+namespace mct::mapping {
+namespace {
+
+bool CornersFinite(const std::array<Eigen::Vector2d, 4>& c) {
+  for (const auto& p : c)
+    if (!p.allFinite()) return false;
+  return true;
+}
+
+}  // namespace
+
+Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double tau_e,
+                                      std::map<std::string, int>* skipped) {
+  HypothesisSet out;
+  const int num_cameras = static_cast<int>(session.cameras.size());
+  out.frame_begin.reserve(session.frames.size() + 1);
+  for (size_t f = 0; f < session.frames.size(); ++f) {
+    out.frame_begin.push_back(static_cast<int>(out.detections.size()));
+    const FrameSet& fs = session.frames[f];
+    if (static_cast<int>(fs.cameras.size()) > num_cameras)
+      return MakeError("frame " + std::to_string(fs.frame) + " has detections for " +
+                       std::to_string(fs.cameras.size()) + " cameras but the session has " +
+                       std::to_string(num_cameras));
+    for (int c = 0; c < static_cast<int>(fs.cameras.size()); ++c) {
+      std::vector<const MarkerObservation*> obs;
+      for (const auto& o : fs.cameras[c]) obs.push_back(&o);
+      std::stable_sort(obs.begin(), obs.end(), [](auto* a, auto* b) { return a->id < b->id; });
+      for (size_t k = 0; k < obs.size(); ++k) {
+        const MarkerObservation& o = *obs[k];
+        const bool dup =
+            (k > 0 && obs[k - 1]->id == o.id) || (k + 1 < obs.size() && obs[k + 1]->id == o.id);
+        if (dup) {
+          ++(*skipped)["detection: marker id seen twice in one image"];
+          continue;
+        }
+        if (o.id < 0) {
+          ++(*skipped)["detection: negative marker id"];
+          continue;
+        }
+        if (!CornersFinite(o.corners)) {
+          ++(*skipped)["detection: non-finite corners"];
+          continue;
+        }
+        const double side = session.MarkerSize(o.id);
+        if (!(side > 0.0))
+          return MakeError("marker " + std::to_string(o.id) + " has no positive size");
+        const auto hyp = SolveMarkerPose(session.cameras[c], o.corners, side);
+        if (!hyp) {
+          ++(*skipped)["detection: IPPE failed (degenerate or not undistortable)"];
+          continue;
+        }
+        Detection d;
+        d.frame = static_cast<int>(f);
+        d.camera = c;
+        d.marker = o.id;
+        d.side = side;
+        d.corners = o.corners;
+        d.camera_from_marker = hyp->camera_from_marker;
+        d.ambiguity_ratio = hyp->ambiguity_ratio;
+        d.num_hypotheses = (hyp->num_solutions == 2 && hyp->ambiguity_ratio < tau_e) ? 2 : 1;
+        out.detections.push_back(d);
+        ++out.marker_detections[o.id];
+      }
+    }
+  }
+  out.frame_begin.push_back(static_cast<int>(out.detections.size()));
+  return out;
+}
+
+}  // namespace mct::mapping

@@ -1,0 +1,40 @@
+// Per-detection IPPE hypotheses (paper eq. 8-9): camera_from_marker for every usable detection,
+// both solutions when the ambiguity ratio e2/e1 < tau_e, else only the better one.
+#pragma once
+
+#include <array>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/geometry/result.h"
+#include "core/geometry/rigid.h"
+#include "core/markers/detection.h"
+
+namespace mct::mapping {
+
+struct Detection {
+  int frame = 0;   // index into DetectionSession::frames
+  int camera = 0;  // index into DetectionSession::cameras
+  int marker = -1;
+  double side = 0.0;
+  std::array<Eigen::Vector2d, 4> corners;
+  std::array<Rigid3d, 2> camera_from_marker;  // [0] best; [1] valid when num_hypotheses == 2
+  int num_hypotheses = 1;
+  double ambiguity_ratio = 1.0;
+};
+
+struct HypothesisSet {
+  std::vector<Detection> detections;  // sorted by (frame, camera, marker)
+  std::vector<int> frame_begin;       // detections of frame f: [frame_begin[f], frame_begin[f+1])
+  std::map<int, int> marker_detections;  // marker id -> usable detections
+};
+
+// Fails on malformed sessions (more detection lists than cameras, non-positive marker size).
+// Unusable detections are counted in *skipped by reason.
+Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double tau_e,
+                                      std::map<std::string, int>* skipped);
+
+}  // namespace mct::mapping

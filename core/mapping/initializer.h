@@ -1,0 +1,35 @@
+// Initial marker map (eq. 18-21 -> medoid -> MST) and rig (eq. 10-13, extended through the
+// object: cameras seeing different markers of the object in the same frame are linked too).
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "core/geometry/result.h"
+#include "core/geometry/rigid.h"
+#include "core/mapping/hypotheses.h"
+#include "core/mapping/mapper.h"
+
+namespace mct::mapping {
+
+struct MarkerMapInit {
+  int reference_marker = -1;
+  std::map<int, Rigid3d> object_from_marker;  // mapped markers only (object = reference marker)
+  std::vector<int> unconnected;               // detected but not linked to the reference
+};
+
+struct RigInit {
+  std::vector<bool> mapped;              // per session camera
+  std::vector<Rigid3d> rig_from_camera;  // identity when !mapped
+};
+
+// Reference: options.reference_marker, else the smallest id of the component with the most
+// detections. Fails if the requested reference marker was never detected.
+Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptions& options);
+
+// camera_i_from_camera_j candidates from every frame where both cameras see mapped markers.
+RigInit InitRig(const HypothesisSet& hyps, const MarkerMapInit& markers, int num_cameras,
+                int reference_camera, const MapperOptions& options);
+
+}  // namespace mct::mapping

@@ -1,0 +1,260 @@
+// RunMapper: hypotheses -> marker map -> rig -> frame poses -> bundle adjustment -> reports.
+// Everything iterates ordered containers and seeded samples, single-threaded by default, so the
+// same session gives the same result bit for bit.
+#include "core/mapping/mapper.h"
+
+#include <chrono>
+#include <cmath>
+#include <set>
+
+#include "core/mapping/bundle.h"
+#include "core/mapping/frame_poses.h"
+#include "core/mapping/hypotheses.h"
+#include "core/mapping/initializer.h"
+#include "core/mapping/map_refine.h"
+#include "core/mapping/state.h"
+
+namespace mct {
+namespace {
+
+using mapping::Detection;
+using mapping::HypothesisSet;
+using mapping::MapState;
+
+// Resection passes between the initial frame poses and the bundle adjustment (see map_refine.h).
+// Two passes: initial RMS 2.4 -> 0.9 px on 4 cm markers, and 4/6 instead of 3/6 seeds escape
+// the mirrored minimum with 2 cm markers (three passes: no further gain).
+constexpr int kResectionPasses = 2;
+
+double Seconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+void Progress(const MapperOptions& o, const std::string& stage, double fraction) {
+  if (o.progress) o.progress(stage, fraction);
+}
+
+std::string JoinIds(const std::vector<std::string>& ids) {
+  std::string s;
+  for (size_t i = 0; i < ids.size(); ++i) s += (i ? ", " : "") + ids[i];
+  return s;
+}
+
+// Names why each unmapped camera is unmapped and what recording would connect it.
+std::vector<std::string> ExplainUnmappedCameras(const DetectionSession& session,
+                                                const HypothesisSet& hyps,
+                                                const mapping::RigInit& rig, int reference,
+                                                MapperSummary* summary) {
+  std::vector<int> dets(session.cameras.size(), 0);
+  for (const Detection& d : hyps.detections) ++dets[d.camera];
+  std::vector<std::string> connected;
+  for (size_t c = 0; c < session.cameras.size(); ++c)
+    if (rig.mapped[c]) connected.push_back(session.cameras[c].id);
+  std::vector<std::string> messages;
+  for (size_t c = 0; c < session.cameras.size(); ++c) {
+    if (rig.mapped[c]) continue;
+    const std::string& id = session.cameras[c].id;
+    std::string why;
+    if (dets[c] == 0)
+      why = "camera " + id + " has no usable marker detection: record frames where " + id +
+            " sees the object";
+    else
+      why = "camera " + id + " never saw a marker in a frame where a camera connected to " +
+            session.cameras[reference].id + " also saw the object: record frames where " + id +
+            " and one of [" + JoinIds(connected) + "] see the object together";
+    summary->cameras[c].why_not = why;
+    messages.push_back(why);
+  }
+  return messages;
+}
+
+void FillReports(const DetectionSession& session, const HypothesisSet& hyps, const MapState& st,
+                 MapperSummary* summary) {
+  std::vector<double> cam_sq(session.cameras.size(), 0.0);
+  std::map<int, double> marker_sq;
+  for (size_t k = 0; k < hyps.detections.size(); ++k) {
+    const Detection& d = hyps.detections[k];
+    if (!st.detection_active[k] || !st.frame_posed[d.frame] || !mapping::DetectionMapped(st, d))
+      continue;
+    const double e = mapping::DetectionSquaredError(st, d);
+    if (e < 0) continue;
+    ++summary->cameras[d.camera].observations;
+    cam_sq[d.camera] += e;
+    for (auto& m : summary->markers)
+      if (m.id == d.marker) {
+        ++m.observations;
+        marker_sq[d.marker] += e;
+      }
+  }
+  for (size_t c = 0; c < session.cameras.size(); ++c) {
+    auto& r = summary->cameras[c];
+    if (r.observations > 0) r.rms_px = std::sqrt(cam_sq[c] / (4.0 * r.observations));
+  }
+  for (auto& m : summary->markers)
+    if (m.observations > 0) m.rms_px = std::sqrt(marker_sq[m.id] / (4.0 * m.observations));
+}
+
+}  // namespace
+
+bool MapperOptions::Check(std::string* why) const {
+  auto fail = [why](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(tau_e >= 1.0)) return fail("tau_e must be >= 1");
+  if (!(tau_n > 0.0)) return fail("tau_n must be > 0");
+  if (!(huber_px > 0.0)) return fail("huber_px must be > 0");
+  if (max_iterations < 1) return fail("max_iterations must be >= 1");
+  if (!(function_tolerance > 0.0)) return fail("function_tolerance must be > 0");
+  if (medoid_samples < 1) return fail("medoid_samples must be >= 1");
+  if (num_threads < 1) return fail("num_threads must be >= 1");
+  if (object_id.empty()) return fail("object_id must not be empty");
+  return true;
+}
+
+Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::string why;
+  if (!options.Check(&why)) return MakeError("mapper options: " + why);
+  if (session.cameras.empty()) return MakeError("the session has no cameras");
+  for (const Camera& cam : session.cameras)
+    if (!cam.Check(&why)) return MakeError("camera " + cam.id + ": " + why);
+  int ref_cam = 0;
+  if (!options.reference_camera.empty()) {
+    ref_cam = -1;
+    for (size_t c = 0; c < session.cameras.size(); ++c)
+      if (session.cameras[c].id == options.reference_camera) ref_cam = static_cast<int>(c);
+    if (ref_cam < 0)
+      return MakeError("reference camera " + options.reference_camera + " is not in the session");
+  }
+  const std::string& ref_id = session.cameras[ref_cam].id;
+
+  MapperResult result;
+  MapperSummary& summary = result.summary;
+  summary.frames_total = static_cast<int>(session.frames.size());
+  Progress(options, "hypotheses", 0.0);
+  auto hyps_or = mapping::BuildHypotheses(session, options.tau_e, &summary.skipped);
+  if (!hyps_or) return hyps_or.error();
+  const HypothesisSet& hyps = *hyps_or;
+  bool ref_seen = false;
+  for (const Detection& d : hyps.detections) ref_seen |= d.camera == ref_cam;
+  if (!ref_seen) return MakeError("reference camera " + ref_id + " has no usable marker detection");
+
+  Progress(options, "marker map", 0.2);
+  auto markers_or = mapping::InitMarkerMap(hyps, options);
+  if (!markers_or) return markers_or.error();
+  const mapping::MarkerMapInit& markers = *markers_or;
+  for (const auto& [id, n] : hyps.marker_detections) {
+    MarkerReport r;
+    r.id = id;
+    r.mapped = markers.object_from_marker.count(id) > 0;
+    if (!r.mapped) {
+      r.why_not = "marker " + std::to_string(id) +
+                  " was never seen in one image together with a "
+                  "marker linked to reference marker " +
+                  std::to_string(markers.reference_marker) +
+                  ": record frames where a camera sees both";
+      summary.warnings.push_back(r.why_not + " (dropped)");
+    }
+    summary.markers.push_back(r);
+  }
+
+  Progress(options, "rig", 0.4);
+  const int num_cams = static_cast<int>(session.cameras.size());
+  const mapping::RigInit rig = mapping::InitRig(hyps, markers, num_cams, ref_cam, options);
+  summary.cameras.resize(num_cams);
+  for (int c = 0; c < num_cams; ++c) {
+    summary.cameras[c].id = session.cameras[c].id;
+    summary.cameras[c].mapped = rig.mapped[c];
+  }
+  const auto unmapped = ExplainUnmappedCameras(session, hyps, rig, ref_cam, &summary);
+  if (!unmapped.empty()) {
+    if (!options.allow_unmapped_cameras) {
+      std::string msg = "cannot calibrate every camera: ";
+      for (size_t i = 0; i < unmapped.size(); ++i) msg += (i ? "; " : "") + unmapped[i];
+      return MakeError(msg);
+    }
+    for (const auto& m : unmapped) summary.warnings.push_back(m + " (left out)");
+  }
+
+  MapState st;
+  st.cameras = session.cameras;
+  st.camera_mapped = rig.mapped;
+  for (const Rigid3d& r : rig.rig_from_camera) st.camera_from_rig.push_back(r.Inverse());
+  st.object_from_marker = markers.object_from_marker;
+  st.detection_active.assign(hyps.detections.size(), true);
+  Progress(options, "frame poses", 0.5);
+  mapping::InitFramePoses(hyps, options.huber_px, &st, &summary.skipped);
+  Progress(options, "map refinement", 0.55);
+  for (int pass = 0; pass < kResectionPasses; ++pass)
+    mapping::RefineMapByResection(hyps, ref_cam, markers.reference_marker, options, &st);
+  summary.init_seconds = Seconds(t0);
+
+  Progress(options, "bundle adjustment", 0.6);
+  const auto t1 = std::chrono::steady_clock::now();
+  const mapping::BundleSummary ba =
+      mapping::RunBundle(hyps, ref_cam, markers.reference_marker, options, &st);
+  summary.solve_seconds = Seconds(t1);
+  summary.initial_rms_px = ba.initial_rms_px;
+  summary.final_rms_px = ba.final_rms_px;
+  summary.iterations = ba.iterations;
+  if (ba.outliers > 0) summary.skipped["detection: outlier after bundle adjustment"] = ba.outliers;
+  if (!ba.converged) summary.warnings.push_back("bundle adjustment: " + ba.report);
+
+  // Frames whose every detection was rejected lose their pose.
+  std::vector<int> active(st.frame_posed.size(), 0);
+  for (size_t k = 0; k < hyps.detections.size(); ++k)
+    if (st.detection_active[k] && mapping::DetectionMapped(st, hyps.detections[k]))
+      ++active[hyps.detections[k].frame];
+  for (size_t f = 0; f < st.frame_posed.size(); ++f)
+    if (st.frame_posed[f] && active[f] == 0) {
+      st.frame_posed[f] = false;
+      ++summary.skipped["frame: every detection rejected as outlier"];
+    }
+  FillReports(session, hyps, st, &summary);
+
+  Calibration& cal = result.calibration;
+  cal.reference_camera = ref_id;
+  for (int c = 0; c < num_cams; ++c)
+    if (st.camera_mapped[c])
+      cal.cameras.push_back(
+          {st.cameras[c], c == ref_cam ? Rigid3d() : st.camera_from_rig[c].Inverse()});
+  RigidObject object;
+  object.id = options.object_id;
+  object.reference_marker = markers.reference_marker;
+  for (const auto& [id, pose] : st.object_from_marker)  // std::map: sorted by id
+    object.markers.push_back(
+        {id, session.MarkerSize(id), id == markers.reference_marker ? Rigid3d() : pose});
+  cal.objects.push_back(object);
+
+  for (size_t f = 0; f < st.frame_posed.size(); ++f) {
+    if (!st.frame_posed[f]) continue;
+    TrajectoryRow row;
+    row.frame = session.frames[f].frame;
+    row.t_ns = session.frames[f].t_ns;
+    row.object = options.object_id;
+    row.rig_from_object = st.rig_from_object[f];
+    std::set<int> cams, mks;
+    double sq = 0.0;
+    int n = 0;
+    for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1]; ++k) {
+      const Detection& d = hyps.detections[k];
+      if (!st.detection_active[k] || !mapping::DetectionMapped(st, d)) continue;
+      const double e = mapping::DetectionSquaredError(st, d);
+      if (e < 0) continue;
+      sq += e;
+      n += 4;
+      cams.insert(d.camera);
+      mks.insert(d.marker);
+    }
+    row.rms_px = n > 0 ? std::sqrt(sq / n) : 0.0;
+    row.cameras = static_cast<int>(cams.size());
+    row.markers = static_cast<int>(mks.size());
+    result.trajectory.push_back(row);
+  }
+  summary.frames_posed = static_cast<int>(result.trajectory.size());
+  Progress(options, "done", 1.0);
+  return result;
+}
+
+}  // namespace mct

@@ -1,0 +1,345 @@
+// Edge-line corner estimator. Profiles are sampled along the outward side normal n (s < 0 inside
+// the border, s > 0 in the white margin) with bilinear interpolation; intensities are flipped for
+// inverted prints so that the border is always dark. Lines n.x = c are fitted by total least
+// squares in normalised (undistorted) coordinates if a camera is given, else in pixels.
+#include "core/markers/edge_refine.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Eigenvalues>
+
+namespace mct {
+namespace {
+
+struct Line {
+  Eigen::Vector2d n;  // unit normal
+  double c = 0.0;     // n . x = c
+};
+
+// Bilinear intensity; false outside the image (the 2x2 stencil must fit). The 50% crossing of
+// the interpolated profile has a pixel-phase error of a few 0.01 px that is zero-mean over phases
+// (bicubic interpolation was measured not to reduce it for sigma ~0.8 px blur).
+inline bool Bilinear(const cv::Mat& g, double x, double y, float* v) {
+  if (!(x >= 0.0 && y >= 0.0 && x < g.cols - 1.0 && y < g.rows - 1.0)) return false;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
+  const unsigned char* r0 = g.ptr<unsigned char>(y0) + x0;
+  const unsigned char* r1 = r0 + g.step[0];
+  const float top = r0[0] + fx * (r0[1] - r0[0]);
+  const float bottom = r1[0] + fx * (r1[1] - r1[0]);
+  *v = top + fy * (bottom - top);
+  return true;
+}
+
+// Per-sample levels of a dark-to-bright profile: darkest of the inner half, brightest of the outer.
+inline void ProfileLevels(const float* v, int m, float* dark, float* bright) {
+  const int mid = m / 2;
+  *dark = v[0];
+  *bright = v[m - 1];
+  for (int k = 0; k <= mid; ++k) *dark = std::min(*dark, v[k]);
+  for (int k = mid; k < m; ++k) *bright = std::max(*bright, v[k]);
+}
+
+// Sub-sample position (in steps from the profile start) where the profile rises through thr,
+// the crossing nearest to the steepest rise among samples [lo, hi]; noise crossings on the
+// plateaus are far from it.
+bool LocateHalfLevel(const float* v, int lo, int hi, float thr, double* pos) {
+  int steep = lo;
+  for (int k = lo; k < hi; ++k)
+    if (v[k + 1] - v[k] > v[steep + 1] - v[steep]) steep = k;
+  for (int d = 0; d <= hi - lo; ++d) {
+    for (int k : {steep - d, steep + d}) {
+      if (k < lo || k >= hi) continue;
+      if (v[k] < thr && v[k + 1] >= thr) {
+        *pos = k + (thr - v[k]) / (v[k + 1] - v[k]);
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
+bool LocateGradientPeak(const float* v, int m, double min_contrast, double* pos) {
+  int best = -1;
+  float g_best = 0.0f;
+  for (int k = 1; k + 1 < m; ++k) {
+    const float g = v[k + 1] - v[k - 1];
+    if (g > g_best) g_best = g, best = k;
+  }
+  if (best < 2 || best > m - 3) return false;
+  float lo = v[0], hi = v[m - 1];
+  for (int k = 0; k < m; ++k) lo = std::min(lo, v[k]), hi = std::max(hi, v[k]);
+  if (hi - lo < min_contrast) return false;
+  const double gm = v[best] - v[best - 2], g0 = g_best, gp = v[best + 2] - v[best];
+  double off = 0.0;
+  if (gm > 0.0 && gp > 0.0) {  // log-parabola: exact for a Gaussian-blurred step
+    const double a = std::log(gm), b = std::log(g0), c = std::log(gp);
+    const double den = a - 2.0 * b + c;
+    if (den < 0.0) off = 0.5 * (a - c) / den;
+  } else {
+    const double den = gm - 2.0 * g0 + gp;
+    if (den < 0.0) off = 0.5 * (gm - gp) / den;
+  }
+  *pos = best + std::clamp(off, -1.0, 1.0);
+  return true;
+}
+
+// Whether the sample at fraction u in [0,1] along side `side` has border-coloured inner
+// neighbours within +-guard (fraction) along the side.
+bool CleanSample(const MarkerBits& bits, int side, double u, double guard) {
+  const int total = bits.n + 2;  // one border module on each side
+  for (double uu : {u - guard, u, u + guard}) {
+    const int j = std::clamp(static_cast<int>(uu * total), 0, total - 1);
+    if (j == 0 || j == total - 1) continue;  // corner module: neighbour is the border
+    const int b = j - 1, n = bits.n;
+    bool ok = true;
+    switch (side) {
+      case 0:
+        ok = bits.BorderColoured(0, b);
+        break;  // top, left to right
+      case 1:
+        ok = bits.BorderColoured(b, n - 1);
+        break;  // right, top to bottom
+      case 2:
+        ok = bits.BorderColoured(n - 1, n - 1 - b);
+        break;  // bottom, right to left
+      default:
+        ok = bits.BorderColoured(n - 1 - b, 0);
+        break;  // left, bottom to top
+    }
+    if (!ok) return false;
+  }
+  return true;
+}
+
+// Total least squares line through points[k] with use[k]; one round of outlier rejection.
+bool FitLine(const std::vector<Eigen::Vector2d>& pts, std::vector<double>& use,
+             std::vector<double>& res, double min_tol, double sigmas, Line* line) {
+  for (int round = 0; round < 2; ++round) {
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    double w = 0.0;
+    for (size_t k = 0; k < pts.size(); ++k) mean += use[k] * pts[k], w += use[k];
+    if (w < 3.0) return false;
+    mean /= w;
+    Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+    for (size_t k = 0; k < pts.size(); ++k) {
+      const Eigen::Vector2d d = pts[k] - mean;
+      cov += use[k] * d * d.transpose();
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+    line->n = eig.eigenvectors().col(0);
+    line->c = line->n.dot(mean);
+    if (round == 1) break;
+    res.clear();
+    for (size_t k = 0; k < pts.size(); ++k)
+      if (use[k] > 0.0) res.push_back(std::abs(line->n.dot(pts[k]) - line->c));
+    std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+    const double tol = std::max(min_tol, sigmas * 1.4826 * res[res.size() / 2]);
+    for (size_t k = 0; k < pts.size(); ++k)
+      if (std::abs(line->n.dot(pts[k]) - line->c) > tol) use[k] = 0.0;
+  }
+  return true;
+}
+
+// +1 if the border is darker than its surroundings, -1 for inverted prints, 0 if unclear.
+int Polarity(const cv::Mat& g, const std::array<Eigen::Vector2d, 4>& c, double r) {
+  const Eigen::Vector2d centre = 0.25 * (c[0] + c[1] + c[2] + c[3]);
+  double sum = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector2d mid = 0.5 * (c[i] + c[(i + 1) % 4]);
+    const Eigen::Vector2d out = (mid - centre).normalized();
+    float a, b;
+    if (!Bilinear(g, mid.x() + r * out.x(), mid.y() + r * out.y(), &a) ||
+        !Bilinear(g, mid.x() - r * out.x(), mid.y() - r * out.y(), &b))
+      continue;
+    sum += a - b;
+  }
+  return sum > 0.0 ? 1 : (sum < 0.0 ? -1 : 0);
+}
+
+}  // namespace
+
+bool EdgeLineOptions::Check(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(corner_margin_fraction >= 0.0 && corner_margin_fraction < 0.45))
+    return fail("corner_margin_fraction must be in [0, 0.45)");
+  if (!(min_corner_margin_px >= 0.0)) return fail("min_corner_margin_px must be >= 0");
+  if (!(sample_spacing_px > 0.0)) return fail("sample_spacing_px must be > 0");
+  if (max_samples_per_side < 3) return fail("max_samples_per_side must be >= 3");
+  if (!(search_half_width_px >= 1.0)) return fail("search_half_width_px must be >= 1");
+  if (!(profile_step_px > 0.0 && profile_step_px <= 0.5 * search_half_width_px))
+    return fail("profile_step_px must be in (0, search_half_width_px / 2]");
+  if (!(outlier_sigmas > 0.0 && min_outlier_px > 0.0)) return fail("outlier limits must be > 0");
+  if (iterations < 1) return fail("iterations must be >= 1");
+  return true;
+}
+
+namespace {
+
+// Interior angle at corner i of the quad, radians.
+double InteriorAngle(const std::array<Eigen::Vector2d, 4>& c, int i) {
+  const Eigen::Vector2d u = (c[(i + 1) % 4] - c[i]).normalized();
+  const Eigen::Vector2d w = (c[(i + 3) % 4] - c[i]).normalized();
+  return std::acos(std::clamp(u.dot(w), -1.0, 1.0));
+}
+
+// Samples the profiles of one side (appended to scratch) around the current quad `c`.
+// Near an acute corner the inner half of a profile would leave the marker through the adjacent
+// side, so the corner margin grows as 1 / tan(angle).
+bool SampleSide(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c, int side,
+                int polarity, const MarkerBits* bits, const EdgeLineOptions& o, int m, double s0,
+                EdgeLineScratch* sc) {
+  const Eigen::Vector2d a = c[side], b = c[(side + 1) % 4];
+  const double len = (b - a).norm();
+  const double reach = o.search_half_width_px + 1.5;  // profile depth + blur clearance
+  double margins[2];
+  for (int e = 0; e < 2; ++e) {
+    const double angle = InteriorAngle(c, (side + e) % 4);
+    margins[e] = std::max(o.corner_margin_fraction * len, o.min_corner_margin_px);
+    if (angle < 0.5 * M_PI) margins[e] = std::max(margins[e], reach / std::tan(angle));
+  }
+  const double usable = len - margins[0] - margins[1];
+  if (usable < std::max(2.0, 0.25 * len)) return false;
+  const Eigen::Vector2d d = (b - a) / len;
+  const Eigen::Vector2d centre = 0.25 * (c[0] + c[1] + c[2] + c[3]);
+  Eigen::Vector2d n(d.y(), -d.x());
+  if (n.dot(0.5 * (a + b) - centre) < 0.0) n = -n;
+  const int k_max =
+      std::min(o.max_samples_per_side, 1 + static_cast<int>(usable / o.sample_spacing_px));
+  const double spacing = usable / std::max(1, k_max - 1);
+  const bool with_bits = bits && bits->n > 0 && o.use_marker_bits;
+  const double guard = with_bits ? 0.35 / (bits->n + 2) : 0.0;
+  for (int k = 0; k < k_max; ++k) {
+    const double t = margins[0] + k * spacing;
+    const Eigen::Vector2d p = a + t * d;
+    const size_t base = sc->profiles.size();
+    sc->profiles.resize(base + m);
+    float* v = sc->profiles.data() + base;
+    bool inside = true;
+    for (int j = 0; j < m && inside; ++j) {
+      const double s = s0 + j * o.profile_step_px;
+      inside = Bilinear(gray, p.x() + s * n.x(), p.y() + s * n.y(), &v[j]);
+      if (polarity < 0) v[j] = 255.0f - v[j];
+    }
+    if (!inside) {
+      sc->profiles.resize(base);
+      continue;
+    }
+    EdgeSample es;
+    es.side = side;
+    es.base = p;
+    es.normal = n;
+    es.clean = with_bits && CleanSample(*bits, side, t / len, guard);
+    ProfileLevels(v, m, &es.dark, &es.bright);
+    sc->samples.push_back(es);
+  }
+  return true;
+}
+
+float Median(std::vector<float>& v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// Dark and bright levels of one side: the bright margin from all its samples, the dark border
+// from samples whose inner neighbour is border-coloured (elsewhere a white bit within the blur
+// radius lifts the profile minimum, and a too-bright dark level moves the crossing outward),
+// falling back to the marker's clean samples, then to all samples of the side.
+void SideLevels(const EdgeLineScratch& sc, int side, std::vector<float>& tmp, float* dark,
+                float* bright) {
+  tmp.clear();
+  for (const EdgeSample& e : sc.samples)
+    if (e.side == side) tmp.push_back(e.bright);
+  *bright = tmp.empty() ? 255.0f : Median(tmp);
+  for (int pass = 0; pass < 3; ++pass) {
+    tmp.clear();
+    for (const EdgeSample& e : sc.samples)
+      if ((pass == 2 || e.clean) && (pass == 1 || e.side == side)) tmp.push_back(e.dark);
+    if (tmp.size() >= 3 || (pass == 2 && !tmp.empty())) {
+      *dark = Median(tmp);
+      return;
+    }
+  }
+  *dark = 0.0f;
+}
+
+bool IntersectLines(const std::array<Line, 4>& lines, const Camera* camera,
+                    std::array<Eigen::Vector2d, 4>* c) {
+  for (int i = 0; i < 4; ++i) {  // corner i = side (i-1) x side i
+    const Line& l1 = lines[(i + 3) % 4];
+    const Line& l2 = lines[i];
+    const double det = l1.n.x() * l2.n.y() - l1.n.y() * l2.n.x();
+    if (std::abs(det) < 0.17) return false;  // sides closer than ~10 deg to parallel
+    Eigen::Vector2d x((l1.c * l2.n.y() - l2.c * l1.n.y()) / det,
+                      (l1.n.x() * l2.c - l2.n.x() * l1.c) / det);
+    if (camera && !Project(*camera, Eigen::Vector3d(x.x(), x.y(), 1.0), &x)) return false;
+    if (!x.allFinite()) return false;
+    (*c)[i] = x;
+  }
+  return true;
+}
+
+}  // namespace
+
+bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const MarkerBits* bits,
+                            const EdgeLineOptions& o, EdgeLineScratch* sc,
+                            std::array<Eigen::Vector2d, 4>* corners) {
+  CV_Assert(gray.type() == CV_8UC1);
+  const int polarity = Polarity(gray, *corners, o.search_half_width_px);
+  if (polarity == 0) return false;
+  const int m = 2 * static_cast<int>(std::lround(o.search_half_width_px / o.profile_step_px)) + 1;
+  const double s0 = -0.5 * (m - 1) * o.profile_step_px;
+  const double unit = camera ? 2.0 / (camera->fx() + camera->fy()) : 1.0;  // px -> normalised
+  std::array<Eigen::Vector2d, 4> c = *corners;
+  for (int iter = 0; iter < o.iterations; ++iter) {
+    sc->profiles.clear();
+    sc->samples.clear();
+    for (int side = 0; side < 4; ++side)
+      if (!SampleSide(gray, c, side, polarity, bits, o, m, s0, sc)) return false;
+    // After the first pass the lines are within a few 0.1 px: search the crossing near s = 0 only.
+    const int half = (m - 1) / 2;
+    const int window =
+        iter == 0 ? half : std::min(half, static_cast<int>(std::ceil(1.25 / o.profile_step_px)));
+    std::array<Line, 4> lines;
+    for (int side = 0; side < 4; ++side) {
+      float dark = 0.0f, bright = 0.0f;
+      SideLevels(*sc, side, sc->levels, &dark, &bright);
+      if (bright - dark < o.min_contrast) return false;
+      sc->points.clear();
+      sc->weights.clear();
+      for (size_t k = 0; k < sc->samples.size(); ++k) {
+        const EdgeSample& e = sc->samples[k];
+        if (e.side != side) continue;
+        const float* v = sc->profiles.data() + k * m;
+        double pos = 0.0;
+        const bool found =
+            o.locator == EdgeLocator::kHalfLevel
+                ? LocateHalfLevel(v, half - window, half + window, 0.5f * (dark + bright), &pos)
+                : LocateGradientPeak(v, m, o.min_contrast, &pos);
+        if (!found) continue;
+        Eigen::Vector2d q = e.base + (s0 + pos * o.profile_step_px) * e.normal;
+        if (camera && !Unproject(*camera, q, &q)) continue;
+        sc->points.push_back(q);
+        sc->weights.push_back(1.0);
+      }
+      if (sc->points.size() < 4) return false;
+      if (!FitLine(sc->points, sc->weights, sc->residuals, o.min_outlier_px * unit,
+                   o.outlier_sigmas, &lines[side]))
+        return false;
+    }
+    if (!IntersectLines(lines, camera, &c)) return false;
+  }
+  // Sanity: the refinement is a sub-pixel correction of OpenCV's corners, not a jump.
+  for (int i = 0; i < 4; ++i) {
+    const double side = ((*corners)[(i + 1) % 4] - (*corners)[i]).norm();
+    if ((c[i] - (*corners)[i]).norm() > std::max(3.0, 0.2 * side)) return false;
+  }
+  *corners = c;
+  return true;
+}
+
+}  // namespace mct

@@ -1,0 +1,73 @@
+// Unbiased marker corners from the four outer edges of the black border. For each side, edge
+// points are located to sub-pixel precision along the side normal, a straight line is fitted
+// (in undistorted normalised coordinates when the camera is known) and corner i is the
+// intersection of side (i-1) and side i; side i runs from corner i to corner i+1 (OpenCV order).
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/geometry/camera.h"
+
+namespace mct {
+
+enum class EdgeLocator {
+  kHalfLevel,     // 50% crossing between local dark and bright levels (default: least biased)
+  kGradientPeak,  // peak of the directional derivative, sub-sample log-parabola fit
+};
+
+struct EdgeLineOptions {
+  EdgeLocator locator = EdgeLocator::kHalfLevel;
+  double corner_margin_fraction = 0.15;  // samples skip this fraction of the side at each end
+  double min_corner_margin_px = 2.0;     // ... and at least this many pixels
+  double sample_spacing_px = 0.75;       // between edge samples along a side
+  int max_samples_per_side = 32;
+  double search_half_width_px = 2.5;  // edge search range along the normal, +-
+  double profile_step_px = 0.25;      // profile sampling step along the normal
+  double min_contrast = 20.0;         // grey levels between dark and bright sides
+  double outlier_sigmas = 3.0;        // rejection: |residual| > this * robust sigma
+  double min_outlier_px = 0.15;       // ... but never tighter than this
+  int iterations = 2;                 // re-sample along the refined sides
+  bool use_marker_bits = true;        // prefer samples next to border-coloured modules
+  bool Check(std::string* why) const;
+};
+
+// Bits of the decoded marker in canonical orientation (c0 = top-left of the printed bitmap),
+// n x n row-major, 0 = same colour as the border. Lets the estimator prefer edge samples whose
+// inner neighbour module is border-coloured, where the neighbouring bit edge cannot bias them.
+struct MarkerBits {
+  int n = 0;
+  std::vector<unsigned char> bits;
+  bool BorderColoured(int row, int col) const { return bits[row * n + col] == 0; }
+};
+
+// One edge sample: profile base point and outward normal (pixels), levels, marker-bits flag.
+struct EdgeSample {
+  int side = 0;
+  Eigen::Vector2d base, normal;
+  float dark = 0.0f, bright = 0.0f;
+  bool clean = false;  // inner neighbour modules are border-coloured
+};
+
+// Reusable buffers (one per detector / thread) so that refinement does not allocate per call.
+struct EdgeLineScratch {
+  std::vector<EdgeSample> samples;  // all four sides
+  std::vector<float> profiles;      // samples.size() x profile length
+  std::vector<float> levels;
+  std::vector<Eigen::Vector2d> points;  // edge points of one side (pixels or normalised)
+  std::vector<double> weights;
+  std::vector<double> residuals;
+};
+
+// Refines `corners` (pixels, OpenCV order) in place. gray: CV_8UC1. camera and bits may be
+// null. Returns false (corners unchanged) when a side has too few edge points or the fit is
+// degenerate; the caller then keeps its own corners.
+bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const MarkerBits* bits,
+                            const EdgeLineOptions& options, EdgeLineScratch* scratch,
+                            std::array<Eigen::Vector2d, 4>* corners);
+
+}  // namespace mct

@@ -1,0 +1,50 @@
+// Synthetic mapping data: N cameras on a circle aimed at its centre, a four-faced object with two
+// markers per face moving and spinning inside; exact projected corners + seeded Gaussian noise,
+// kept when the marker faces the camera and all corners are inside the image. Rig = camera 0.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/geometry/calibration.h"
+#include "core/mapping/mapper.h"
+#include "core/markers/detection.h"
+
+namespace mct::synth {
+
+struct MappingSynthOptions {
+  int num_cameras = 5;
+  double radius = 0.9;  // m, circle of the cameras
+  double height = 0.3;  // m, cameras above the object's mean height
+  CameraModel model = CameraModel::kPinholeRadTan;
+  double focal = 520.0;  // px
+  double marker_size = 0.04;
+  double face_offset = 0.05;  // m, faces at +-face_offset from the object centre
+  int num_frames = 150;
+  double noise_px = 0.2;
+  double min_facing_cos = 0.25;  // marker normal vs direction to the camera
+  uint64_t seed = 7;
+};
+
+struct MappingSynth {
+  DetectionSession session;
+  Calibration truth;                     // object "object": body frame, not a marker frame
+  std::vector<Rigid3d> rig_from_object;  // per frame, body frame
+  int detections = 0;
+};
+
+MappingSynth MakeMappingSynth(const MappingSynthOptions& options);
+
+struct MappingErrors {
+  double camera_max_m = 0.0;  // camera centres, after rigid alignment
+  double marker_max_m = 0.0;  // marker corners in the object frame, after rigid alignment
+  double pose_mean_m = 0.0;   // rig_from_object translation of the reference marker frame
+  double pose_mean_deg = 0.0;
+  double pose_max_deg = 0.0;
+  int frames_compared = 0;
+};
+
+// Compares a mapper result with the truth (cameras by id, markers by id, frames by number).
+MappingErrors CompareWithTruth(const MappingSynth& synth, const MapperResult& result);
+
+}  // namespace mct::synth

@@ -1,0 +1,23 @@
+// Test helpers for the simulated rig: marker pixel sizes and small hand-built scenes.
+#pragma once
+
+#include <vector>
+
+#include "capture/sim/scene.h"
+#include "core/markers/detection.h"
+
+namespace mct::sim::testing {
+
+// Mean / longest side length of the projected quadrilateral, px.
+double MeanSidePx(const MarkerObservation& obs);
+double MaxSidePx(const MarkerObservation& obs);
+
+// One 640x480 pinhole camera at the rig origin looking down +z, no distortion, and one static
+// object whose markers are given in the camera frame (rig_from_object = identity).
+Scene SingleCameraScene(const std::vector<MarkerPlacement>& markers);
+
+// A marker of side `size` at `center` (camera frame) whose face normal points along `normal`.
+MarkerPlacement MarkerFacing(int id, double size, const Eigen::Vector3d& center,
+                             const Eigen::Vector3d& normal);
+
+}  // namespace mct::sim::testing

@@ -1,0 +1,225 @@
+// RunMapper end to end on synthetic rigs (tests/support/mapping_synth.h).
+#include <gtest/gtest.h>
+
+#include "core/mapping/mapper.h"
+#include "core/markers/ippe.h"
+#include "tests/support/mapping_synth.h"
+
+namespace mct {
+namespace {
+
+using synth::CompareWithTruth;
+using synth::MakeMappingSynth;
+using synth::MappingSynth;
+using synth::MappingSynthOptions;
+
+MapperResult RunOk(const DetectionSession& session, const MapperOptions& options = {}) {
+  auto r = RunMapper(session, options);
+  EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().message);
+  if (!r.ok()) return {};
+  return std::move(r).value();
+}
+
+// Bounds: cameras < 1 mm, marker corners < 0.2 mm, object poses < 0.3 mm / 0.15 deg mean.
+void ExpectAccurate(const MappingSynth& s, const MapperResult& r, double pose_mean_m = 0.3e-3,
+                    double pose_mean_deg = 0.15, double pose_max_deg = 1.0) {
+  const auto e = CompareWithTruth(s, r);
+  const auto& sum = r.summary;
+  EXPECT_EQ(r.calibration.cameras.size(), s.truth.cameras.size());
+  EXPECT_EQ(r.calibration.objects.at(0).markers.size(), 8u);
+  EXPECT_LT(e.camera_max_m, 1e-3);
+  EXPECT_LT(e.marker_max_m, 0.2e-3);
+  EXPECT_LT(e.pose_mean_m, pose_mean_m);
+  EXPECT_LT(e.pose_mean_deg, pose_mean_deg);
+  EXPECT_LT(e.pose_max_deg, pose_max_deg);
+  EXPECT_LT(sum.final_rms_px, 0.4);
+  EXPECT_TRUE(sum.warnings.empty()) << sum.warnings.front();
+  printf(
+      "cams %.3f mm, markers %.3f mm, poses %.3f mm %.3f deg (max %.3f), frames %d/%d, rms %.3f -> "
+      "%.3f px, %d it, init %.3f s, solve %.3f s\n",
+      e.camera_max_m * 1e3, e.marker_max_m * 1e3, e.pose_mean_m * 1e3, e.pose_mean_deg,
+      e.pose_max_deg, sum.frames_posed, sum.frames_total, sum.initial_rms_px, sum.final_rms_px,
+      sum.iterations, sum.init_seconds, sum.solve_seconds);
+}
+
+TEST(Mapping, FiveCameras) {
+  const auto s = MakeMappingSynth({});
+  const MapperResult r = RunOk(s.session);
+  ExpectAccurate(s, r);
+}
+
+TEST(Mapping, ThreeCameras) {
+  MappingSynthOptions o;
+  o.num_cameras = 3;
+  o.num_frames = 200;
+  const auto s = MakeMappingSynth(o);
+  // Per-frame pose accuracy is noise-limited: with 3 cameras 120 deg apart many frames are seen
+  // by one camera only, whose depth from 4 cm markers at 0.9 m is ~3x worse (measured 0.42 mm,
+  // 0.165 deg mean over 6 seeds 0.21-0.53 mm); cameras and markers keep the 5-camera bounds.
+  ExpectAccurate(s, RunOk(s.session), 0.6e-3, 0.25);
+}
+
+TEST(Mapping, FisheyeRig) {
+  MappingSynthOptions o;
+  o.model = CameraModel::kFisheyeEquidistant;
+  o.focal = 420.0;
+  const auto s = MakeMappingSynth(o);
+  ExpectAccurate(s, RunOk(s.session));
+}
+
+TEST(Mapping, SmallAmbiguousMarkersNoFlippedFrames) {
+  MappingSynthOptions o;
+  o.marker_size = 0.02;
+  o.num_frames = 200;
+  const auto s = MakeMappingSynth(o);
+  // The data must really be ambiguous for this test to mean something.
+  int ambiguous = 0, total = 0;
+  for (const auto& fs : s.session.frames)
+    for (size_t c = 0; c < fs.cameras.size(); ++c)
+      for (const auto& obs : fs.cameras[c]) {
+        const auto h = SolveMarkerPose(s.session.cameras[c], obs.corners, o.marker_size);
+        ++total;
+        ambiguous += h && h->ambiguity_ratio < 2.0;
+      }
+  EXPECT_GT(ambiguous, total / 4) << ambiguous << " of " << total;
+  const MapperResult r = RunOk(s.session);
+  const auto e = CompareWithTruth(s, r);
+  EXPECT_LT(e.pose_max_deg, 1.0);  // no flipped frame
+  EXPECT_LT(e.camera_max_m, 2e-3);
+  EXPECT_LT(e.marker_max_m, 0.3e-3);
+  printf(
+      "small markers: %d/%d ambiguous; cams %.3f mm markers %.3f mm poses %.3f mm %.3f deg max "
+      "%.3f\n",
+      ambiguous, total, e.camera_max_m * 1e3, e.marker_max_m * 1e3, e.pose_mean_m * 1e3,
+      e.pose_mean_deg, e.pose_max_deg);
+}
+
+TEST(Mapping, DisconnectedCameraIsAnErrorNamingIt) {
+  auto s = MakeMappingSynth({});
+  // cam3's detections move to frames of their own: it sees markers, never with another camera.
+  DetectionSession session = s.session;
+  std::vector<FrameSet> extra;
+  for (auto& fs : session.frames) {
+    FrameSet only = fs;
+    for (size_t c = 0; c < only.cameras.size(); ++c)
+      if (c != 3) only.cameras[c].clear();
+    only.frame += 100000;
+    fs.cameras[3].clear();
+    extra.push_back(only);
+  }
+  session.frames.insert(session.frames.end(), extra.begin(), extra.end());
+  auto r = RunMapper(session, {});
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("camera cam3 never saw a marker"), std::string::npos)
+      << r.error().message;
+  EXPECT_EQ(r.error().message.find("cam1 never"), std::string::npos) << r.error().message;
+
+  // A camera without any detection.
+  DetectionSession blind = s.session;
+  for (auto& fs : blind.frames) fs.cameras[2].clear();
+  auto b = RunMapper(blind, {});
+  ASSERT_FALSE(b.ok());
+  EXPECT_NE(b.error().message.find("camera cam2 has no usable marker detection"), std::string::npos)
+      << b.error().message;
+  // Opt-in: left out and reported, the others still calibrated.
+  MapperOptions allow;
+  allow.allow_unmapped_cameras = true;
+  auto a = RunMapper(blind, allow);
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  EXPECT_EQ(a->calibration.cameras.size(), 4u);
+  EXPECT_FALSE(a->summary.cameras[2].mapped);
+  EXPECT_FALSE(a->summary.cameras[2].why_not.empty());
+
+  // The reference camera without detections.
+  DetectionSession no_ref = s.session;
+  for (auto& fs : no_ref.frames) fs.cameras[0].clear();
+  auto n = RunMapper(no_ref, {});
+  ASSERT_FALSE(n.ok());
+  EXPECT_NE(n.error().message.find("reference camera cam0"), std::string::npos);
+}
+
+bool SameBits(const Rigid3d& a, const Rigid3d& b) {
+  return a.rotation.coeffs() == b.rotation.coeffs() && a.translation == b.translation;
+}
+
+TEST(Mapping, DeterministicBitForBit) {
+  MappingSynthOptions o;
+  o.num_frames = 80;
+  const auto s = MakeMappingSynth(o);
+  const MapperResult a = RunOk(s.session), b = RunOk(s.session);
+  ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
+  for (size_t i = 0; i < a.trajectory.size(); ++i) {
+    EXPECT_TRUE(SameBits(a.trajectory[i].rig_from_object, b.trajectory[i].rig_from_object)) << i;
+    EXPECT_EQ(a.trajectory[i].rms_px, b.trajectory[i].rms_px);
+  }
+  ASSERT_EQ(a.calibration.cameras.size(), b.calibration.cameras.size());
+  for (size_t i = 0; i < a.calibration.cameras.size(); ++i)
+    EXPECT_TRUE(SameBits(a.calibration.cameras[i].rig_from_camera,
+                         b.calibration.cameras[i].rig_from_camera));
+  for (size_t i = 0; i < a.calibration.objects[0].markers.size(); ++i)
+    EXPECT_TRUE(SameBits(a.calibration.objects[0].markers[i].object_from_marker,
+                         b.calibration.objects[0].markers[i].object_from_marker));
+  EXPECT_EQ(a.summary.final_rms_px, b.summary.final_rms_px);
+}
+
+TEST(Mapping, RefineIntrinsicsRecoversFocalLength) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  const auto s = MakeMappingSynth(o);
+  DetectionSession perturbed = s.session;
+  perturbed.cameras[2].params[0] *= 1.03;
+  perturbed.cameras[2].params[1] *= 1.03;
+  MapperOptions opt;
+  const MapperResult fixed = RunOk(perturbed, opt);
+  opt.refine_intrinsics = true;
+  const MapperResult refined = RunOk(perturbed, opt);
+  const double truth = s.session.cameras[2].params[0];
+  const double fx = refined.calibration.cameras[2].camera.params[0];
+  EXPECT_NEAR(fx, truth, 0.004 * truth);  // 3 % off -> within 0.4 %
+  EXPECT_LT(refined.summary.final_rms_px, 0.4);
+  EXPECT_GT(fixed.summary.final_rms_px, refined.summary.final_rms_px);
+  // Unrefined cameras keep their input intrinsics exactly.
+  EXPECT_EQ(fixed.calibration.cameras[2].camera.params, perturbed.cameras[2].params);
+  printf("fx %.2f (truth %.2f, start %.2f), rms fixed %.3f refined %.3f\n", fx, truth,
+         perturbed.cameras[2].params[0], fixed.summary.final_rms_px, refined.summary.final_rms_px);
+}
+
+TEST(Mapping, ReportsAndTrajectoryRows) {
+  const auto s = MakeMappingSynth({});
+  std::vector<std::string> stages;
+  MapperOptions opt;
+  opt.object_id = "wand";
+  opt.progress = [&](const std::string& stage, double) { stages.push_back(stage); };
+  const MapperResult r = RunOk(s.session, opt);
+  EXPECT_GE(stages.size(), 5u);
+  ASSERT_EQ(r.summary.cameras.size(), 5u);
+  int obs = 0;
+  for (const auto& c : r.summary.cameras) {
+    EXPECT_TRUE(c.mapped);
+    EXPECT_GT(c.observations, 0);
+    EXPECT_GT(c.rms_px, 0.1);
+    EXPECT_LT(c.rms_px, 0.5);
+    obs += c.observations;
+  }
+  EXPECT_EQ(obs, s.detections);
+  ASSERT_EQ(r.summary.markers.size(), 8u);
+  const RigidObject& object = r.calibration.objects.at(0);
+  EXPECT_EQ(object.id, "wand");
+  EXPECT_EQ(object.reference_marker, 0);
+  for (size_t i = 0; i < object.markers.size(); ++i) {
+    EXPECT_EQ(object.markers[i].id, static_cast<int>(i));
+    EXPECT_DOUBLE_EQ(object.markers[i].size, 0.04);
+  }
+  EXPECT_EQ(r.calibration.reference_camera, "cam0");
+  EXPECT_EQ(r.trajectory.size(), s.session.frames.size());
+  for (const auto& row : r.trajectory) {
+    EXPECT_EQ(row.object, "wand");
+    EXPECT_EQ(row.t_ns, s.session.frames[row.frame].t_ns);
+    EXPECT_GE(row.cameras, 1);
+    EXPECT_GE(row.markers, 1);
+    EXPECT_LT(row.rms_px, 1.0);
+  }
+}
+
+}  // namespace
+}  // namespace mct

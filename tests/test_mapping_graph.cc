@@ -1,0 +1,149 @@
+// Sampled medoid (eq. 14-15), eq. 16 edge weights and the spanning tree (eq. 17).
+#include <cmath>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include <ceres/ceres.h>
+
+#include "core/geometry/calibration.h"
+#include "core/mapping/bundle.h"
+#include "core/mapping/medoid.h"
+#include "core/mapping/pose_graph.h"
+
+namespace mct::mapping {
+namespace {
+
+Rigid3d RandomPose(std::mt19937_64& rng, double angle, double dist) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  const Eigen::Vector3d axis = Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized();
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)),
+                 dist * Eigen::Vector3d(n(rng), n(rng), n(rng)));
+}
+
+TEST(MappingMedoid, PicksInlierWithFortyPercentOutliers) {
+  std::mt19937_64 rng(3);
+  const Rigid3d truth(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())),
+      Eigen::Vector3d(0.3, -0.1, 0.5));
+  for (int s : {10, 50, 2000}) {  // exact (s <= samples) and sampled
+    std::vector<Rigid3d> hyps;
+    std::vector<bool> inlier;
+    for (int k = 0; k < s; ++k) {
+      const bool out = k % 5 < 2;  // 40 %
+      // Inliers: 0.2 deg / 0.5 mm noise; outliers: flipped-like, 20-170 deg, 5 cm.
+      const Rigid3d noise =
+          out ? RandomPose(rng, 0.35 + 2.6 * (k % 7) / 7.0, 0.05) : RandomPose(rng, 0.0035, 0.0005);
+      hyps.push_back(noise * truth);
+      inlier.push_back(!out);
+    }
+    const MedoidResult m = SampledMedoid(hyps, ProbePoints(1.0), 64, 11);
+    ASSERT_GE(m.index, 0);
+    EXPECT_EQ(m.count, s);
+    EXPECT_TRUE(inlier[m.index]) << "s=" << s;
+    EXPECT_LT(RotationAngleBetween(hyps[m.index], truth), 0.01);
+    // distance_sum is d(C~) over all s hypotheses, recomputed here.
+    double d = 0.0;
+    for (const auto& h : hyps)
+      for (const auto& v : ProbePoints(1.0)) d += (hyps[m.index] * v - h * v).norm();
+    EXPECT_NEAR(m.distance_sum, d, 1e-9 * d);
+    // Same seed -> same pick.
+    EXPECT_EQ(SampledMedoid(hyps, ProbePoints(1.0), 64, 11).index, m.index);
+  }
+}
+
+TEST(MappingMedoid, EdgeWeightIsEquation16) {
+  // Average distance times max(1, tau_n / s), not the raw sum.
+  EXPECT_DOUBLE_EQ(EdgeWeight(20.0, 4, 10.0), 20.0 / 4 * (10.0 / 4));
+  EXPECT_DOUBLE_EQ(EdgeWeight(20.0, 10, 10.0), 2.0);
+  EXPECT_DOUBLE_EQ(EdgeWeight(200.0, 100, 10.0), 2.0);
+  // Many consistent observations beat few with the same average.
+  EXPECT_LT(EdgeWeight(100.0, 50, 10.0), EdgeWeight(6.0, 3, 10.0));
+  EXPECT_TRUE(std::isinf(EdgeWeight(1.0, 0, 10.0)));
+}
+
+TEST(MappingGraph, SpanningTreeOnHandMadeGraph) {
+  // Nodes 0..4, node 5 isolated. Truth root_from_node; edges carry a_from_b = inv(T_a) T_b.
+  std::mt19937_64 rng(5);
+  std::vector<Rigid3d> truth(6);
+  for (int i = 1; i < 6; ++i) truth[i] = RandomPose(rng, 0.5 * i, 0.3);
+  auto edge = [&](int a, int b, double w, bool corrupt) {
+    Rigid3d t = truth[a].Inverse() * truth[b];
+    if (corrupt) t = RandomPose(rng, 1.0, 0.2) * t;  // bad edges must not be used
+    return GraphEdge{a, b, w, t};
+  };
+  std::vector<GraphEdge> edges = {
+      edge(0, 1, 1.0, false), edge(1, 2, 2.0, false), edge(0, 2, 5.0, true), edge(3, 2, 1.5, false),
+      edge(0, 3, 4.0, true),  edge(4, 3, 0.5, false), edge(1, 4, 3.0, true)};
+  const SpanningTree tree = MinimumSpanningTree(6, edges, 0);
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(tree.reached[i]) << i;
+    EXPECT_LT((tree.root_from_node[i].translation - truth[i].translation).norm(), 1e-12) << i;
+    EXPECT_LT(RotationAngleBetween(tree.root_from_node[i], truth[i]), 1e-9) << i;
+  }
+  EXPECT_FALSE(tree.reached[5]);
+  EXPECT_EQ(tree.parent[1], 0);
+  EXPECT_EQ(tree.parent[2], 1);
+  EXPECT_EQ(tree.parent[3], 2);
+  EXPECT_EQ(tree.parent[4], 3);
+  // Edge order does not matter; a different root re-expresses the same tree.
+  std::reverse(edges.begin(), edges.end());
+  const SpanningTree again = MinimumSpanningTree(6, edges, 0);
+  EXPECT_EQ(again.parent, tree.parent);
+  const SpanningTree from3 = MinimumSpanningTree(6, edges, 3);
+  const Rigid3d expect = truth[3].Inverse() * truth[1];
+  EXPECT_LT((from3.root_from_node[1].translation - expect.translation).norm(), 1e-12);
+}
+
+// The analytic detection cost must match the autodiff one on the manifold tangent space (the
+// ambient quaternion columns may differ along q, which the manifold never moves along).
+TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
+  Camera cam;
+  cam.id = "c";
+  cam.width = 640;
+  cam.height = 480;
+  cam.params = {520, 522, 318, 242, -0.12, 0.03, 0.001, -0.0008, 0.002};
+  std::mt19937_64 rng(9);
+  Rigid3d poses[3] = {RandomPose(rng, 0.3, 0.05), RandomPose(rng, 0.4, 0.02),
+                      RandomPose(rng, 0.5, 0.03)};
+  poses[1].translation += Eigen::Vector3d(0, 0, 0.8);
+  Detection d;
+  d.side = 0.04;
+  const auto corners = MarkerCorners(d.side);
+  for (int l = 0; l < 4; ++l) {
+    ASSERT_TRUE(Project(cam, poses[0] * poses[1] * poses[2] * corners[l], &d.corners[l]));
+    d.corners[l] += Eigen::Vector2d(0.3 * l, -0.2 * l);
+  }
+  double blocks[3][7];
+  for (int b = 0; b < 3; ++b) {
+    const Eigen::Quaterniond q = poses[b].rotation;
+    const double v[7] = {q.x(),
+                         q.y(),
+                         q.z(),
+                         q.w(),
+                         poses[b].translation.x(),
+                         poses[b].translation.y(),
+                         poses[b].translation.z()};
+    std::copy(v, v + 7, blocks[b]);
+  }
+  const double* params[3] = {blocks[0], blocks[1], blocks[2]};
+  std::unique_ptr<ceres::CostFunction> analytic(MakeDetectionCost(d, cam, true));
+  std::unique_ptr<ceres::CostFunction> autodiff(MakeDetectionCost(d, cam, false));
+  double ra[8], rb[8], ja[3][56], jb[3][56];
+  double* jpa[3] = {ja[0], ja[1], ja[2]};
+  double* jpb[3] = {jb[0], jb[1], jb[2]};
+  ASSERT_TRUE(analytic->Evaluate(params, ra, jpa));
+  ASSERT_TRUE(autodiff->Evaluate(params, rb, jpb));
+  for (int i = 0; i < 8; ++i) EXPECT_NEAR(ra[i], rb[i], 1e-9);
+  ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>> manifold;
+  for (int b = 0; b < 3; ++b) {
+    Eigen::Matrix<double, 7, 6, Eigen::RowMajor> P;
+    manifold.PlusJacobian(blocks[b], P.data());
+    const Eigen::Map<Eigen::Matrix<double, 8, 7, Eigen::RowMajor>> A(ja[b]), B(jb[b]);
+    const Eigen::Matrix<double, 8, 6> la = A * P, lb = B * P;
+    EXPECT_LT((la - lb).norm(), 1e-6 * lb.norm()) << "block " << b << "\n" << la << "\n\n" << lb;
+  }
+}
+
+}  // namespace
+}  // namespace mct::mapping

@@ -1,0 +1,291 @@
+// MarkerDetector: ids, options, inverted prints, a real photo, and corner accuracy of the
+// edge-line estimator vs OpenCV's refinements on seeded synthetic views of 12-30 px markers.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/aruco.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "core/markers/detector.h"
+#include "core/markers/dictionary.h"
+#include "tests/support/markers_synth.h"
+
+namespace mct {
+namespace {
+
+std::unique_ptr<MarkerDetector> MakeDetector(const std::string& dict, CornerRefinement r,
+                                             bool inverted = false) {
+  MarkerDetectorOptions o;
+  o.dictionary = dict;
+  o.refinement = r;
+  o.detect_inverted = inverted;
+  auto det = MarkerDetector::Create(o);
+  EXPECT_TRUE(det.ok()) << (det.ok() ? "" : det.error().message);
+  return det.ok() ? std::move(det.value()) : nullptr;
+}
+
+// Three markers of 4X4_50 at known places in one image.
+std::vector<test::SynthMarker> ThreeMarkers() {
+  std::vector<test::SynthMarker> m(3);
+  const int ids[3] = {7, 3, 21};
+  const double x0[3] = {20, 80, 140};
+  for (int j = 0; j < 3; ++j) {
+    m[j].id = ids[j];
+    const double s = 30.0 + 4 * j;
+    m[j].corners = {Eigen::Vector2d(x0[j], 30), Eigen::Vector2d(x0[j] + s, 32),
+                    Eigen::Vector2d(x0[j] + s + 1, 30 + s), Eigen::Vector2d(x0[j] - 2, 28 + s)};
+  }
+  return m;
+}
+
+TEST(MarkerDetector, DetectsIdsSortedWithAccurateCorners) {
+  test::SynthOptions so;
+  so.width = 200;
+  so.height = 100;
+  const auto truth = ThreeMarkers();
+  const cv::Mat img = RenderSynthMarkers(*DictionaryIdFromName("4X4_50"), truth, so, 1);
+  for (CornerRefinement r : {CornerRefinement::kEdgeLines, CornerRefinement::kSubpix,
+                             CornerRefinement::kContour, CornerRefinement::kNone}) {
+    auto det = MakeDetector("DICT_4X4_50", r);
+    const auto obs = det->Detect(img);
+    ASSERT_EQ(obs.size(), 3u);
+    EXPECT_EQ(obs[0].id, 3);
+    EXPECT_EQ(obs[1].id, 7);
+    EXPECT_EQ(obs[2].id, 21);
+    for (const auto& o : obs) {
+      const auto& t = std::find_if(truth.begin(), truth.end(), [&](const test::SynthMarker& m) {
+                        return m.id == o.id;
+                      })->corners;
+      // OpenCV's unrefined corners are contour pixels, up to ~1 px inside.
+      const double tol = r == CornerRefinement::kNone        ? 1.5
+                         : r == CornerRefinement::kEdgeLines ? 0.3
+                                                             : 1.0;
+      for (int i = 0; i < 4; ++i) EXPECT_LT((o.corners[i] - t[i]).norm(), tol) << o.id << " " << i;
+    }
+  }
+}
+
+TEST(MarkerDetector, OptionsAreValidated) {
+  MarkerDetectorOptions o;
+  o.dictionary = "DICT_9X9_7";
+  auto det = MarkerDetector::Create(o);
+  ASSERT_FALSE(det.ok());
+  EXPECT_NE(det.error().message.find("DICT_9X9_7"), std::string::npos) << det.error().message;
+  o.dictionary = "6X6_250";
+  o.min_perimeter_rate = 0.0;
+  EXPECT_FALSE(MarkerDetector::Create(o).ok());
+  o.min_perimeter_rate = 0.03;
+  o.edge_lines.sample_spacing_px = 0.0;
+  EXPECT_FALSE(MarkerDetector::Create(o).ok());
+  o.edge_lines = EdgeLineOptions();
+  EXPECT_TRUE(MarkerDetector::Create(o).ok());
+  EXPECT_EQ(CornerRefinementFromName("edge-lines"), CornerRefinement::kEdgeLines);
+  EXPECT_EQ(CornerRefinementFromName("subpix"), CornerRefinement::kSubpix);
+  EXPECT_EQ(CornerRefinementFromName("contour"), CornerRefinement::kContour);
+  EXPECT_EQ(CornerRefinementFromName("none"), CornerRefinement::kNone);
+  EXPECT_FALSE(CornerRefinementFromName("apriltag").has_value());
+}
+
+TEST(MarkerDetector, InvertedMarkersNeedTheOption) {
+  test::SynthOptions so;
+  so.width = 200;
+  so.height = 100;
+  so.inverted = true;
+  so.background = 200;
+  const auto truth = ThreeMarkers();
+  const cv::Mat img = RenderSynthMarkers(*DictionaryIdFromName("4X4_50"), truth, so, 2);
+  EXPECT_TRUE(MakeDetector("4X4_50", CornerRefinement::kEdgeLines)->Detect(img).empty());
+  auto det = MakeDetector("4X4_50", CornerRefinement::kEdgeLines, true);
+  const auto obs = det->Detect(img);
+  ASSERT_EQ(obs.size(), 3u);
+  EXPECT_EQ(det->edge_line_fallbacks(), 0);
+  for (const auto& o : obs) {
+    const auto& t = std::find_if(truth.begin(), truth.end(), [&](const test::SynthMarker& m) {
+                      return m.id == o.id;
+                    })->corners;
+    for (int i = 0; i < 4; ++i) EXPECT_LT((o.corners[i] - t[i]).norm(), 0.3) << o.id << " " << i;
+  }
+}
+
+TEST(MarkerDetector, RealPhotoMatchesOpenCvTutorial) {
+  const cv::Mat img =
+      cv::imread(std::string(MCT_SHARED_DATA) + "/opencv-aruco-photos/singlemarkersoriginal.jpg",
+                 cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(img.empty());
+  struct Expected {
+    int id;
+    double c[8];
+  };
+  // From the folder's README (OpenCV's own tutorial test), order c0..c3.
+  const std::vector<Expected> expected = {{23, {298, 185, 334, 186, 335, 212, 297, 211}},
+                                          {40, {359, 310, 404, 310, 410, 350, 362, 350}},
+                                          {62, {233, 273, 190, 273, 196, 241, 237, 241}},
+                                          {98, {427, 255, 469, 256, 477, 289, 434, 288}},
+                                          {124, {425, 163, 430, 186, 394, 186, 390, 162}},
+                                          {203, {195, 155, 230, 155, 227, 178, 190, 178}}};
+  // The README corners are OpenCV's integer contour corners, up to ~1 px inside the true edges;
+  // ours are at the edges and still within 1 px of them.
+  for (CornerRefinement r : {CornerRefinement::kEdgeLines}) {
+    auto det = MakeDetector("DICT_6X6_250", r);
+    const auto obs = det->Detect(img);
+    ASSERT_EQ(obs.size(), expected.size());
+    for (size_t k = 0; k < obs.size(); ++k) {
+      EXPECT_EQ(obs[k].id, expected[k].id);
+      for (int i = 0; i < 4; ++i) {
+        const Eigen::Vector2d e(expected[k].c[2 * i], expected[k].c[2 * i + 1]);
+        EXPECT_LT((obs[k].corners[i] - e).norm(), 1.0) << obs[k].id << " c" << i;
+      }
+    }
+    EXPECT_EQ(det->edge_line_fallbacks(), 0);
+  }
+}
+
+struct Accuracy {
+  test::CornerErrorStats stats;
+  int missed = 0;
+  int fallbacks = 0;
+  double us_per_marker = 0.0;
+};
+
+// Seeded random views of one 4X4_50 marker of 12-30 px, tilt up to 65 deg.
+Accuracy MeasureSynthetic(const MarkerDetectorOptions& o, int views, double max_tilt_deg = 65.0) {
+  auto det = MarkerDetector::Create(o);
+  const int dict_id = *DictionaryIdFromName(o.dictionary);
+  const int dict_size = GetDictionary(dict_id)->bytesList.rows;
+  std::mt19937_64 rng(2024);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<double> inward, errors;
+  Accuracy acc;
+  double seconds = 0.0;
+  test::SynthOptions so;
+  so.width = so.height = 64;
+  for (int v = 0; v < views; ++v) {
+    test::SynthMarker m;
+    m.id = static_cast<int>(u(rng) * dict_size);
+    const double side = 12.0 + 18.0 * u(rng);
+    m.corners = test::RandomMarkerQuad(rng, Eigen::Vector2d(31.5 + 2 * u(rng), 31.5 + 2 * u(rng)),
+                                       side, max_tilt_deg);
+    const cv::Mat img = RenderSynthMarkers(dict_id, {m}, so, 100 + v);
+    if (const char* dump = std::getenv("MCT_DUMP_VIEW"); dump && std::atoi(dump) == v) {
+      cv::Mat big;
+      cv::resize(img, big, cv::Size(), 8, 8, cv::INTER_NEAREST);
+      cv::imwrite("/tmp/markers_view.png", big);
+      for (int i = 0; i < 4; ++i)
+        std::printf("true c%d %.2f %.2f\n", i, m.corners[i].x(), m.corners[i].y());
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto obs = (*det)->Detect(img);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (obs.size() != 1 || obs[0].id != m.id) {
+      ++acc.missed;
+      continue;
+    }
+    test::AccumulateCornerErrors(m.corners, obs[0].corners, &inward, &errors);
+    if (const char* dump = std::getenv("MCT_DUMP_VIEW"); dump && std::atoi(dump) == v)
+      for (int i = 0; i < 4; ++i)
+        std::printf("det c%d %.2f %.2f\n", i, obs[0].corners[i].x(), obs[0].corners[i].y());
+    if (std::getenv("MCT_DUMP_ERRORS"))
+      std::printf("view %d side %.1f err %.3f %.3f %.3f %.3f\n", v, side, errors.end()[-4],
+                  errors.end()[-3], errors.end()[-2], errors.end()[-1]);
+  }
+  acc.stats = test::SummariseCornerErrors(inward, errors);
+  acc.fallbacks = (*det)->edge_line_fallbacks();
+  acc.us_per_marker = 1e6 * seconds / std::max(1, acc.stats.markers);
+  return acc;
+}
+
+void Print(const char* name, const Accuracy& a) {
+  std::printf(
+      "%-22s markers %4d missed %3d fallbacks %3d  inward %+.3f px  rms %.3f px  p95 %.3f"
+      " px  %.0f us/detect\n",
+      name, a.stats.markers, a.missed, a.fallbacks, a.stats.mean_inward_px, a.stats.rms_px,
+      a.stats.p95_px, a.us_per_marker);
+}
+
+MarkerDetectorOptions Options(CornerRefinement r, const std::string& dict = "4X4_50") {
+  MarkerDetectorOptions o;
+  o.dictionary = dict;
+  o.refinement = r;
+  return o;
+}
+
+TEST(MarkerDetector, EdgeLinesAreUnbiasedAndBeatOpenCvSubpix) {
+  const int views = 150;
+  const Accuracy ours = MeasureSynthetic(Options(CornerRefinement::kEdgeLines), views);
+  const Accuracy subpix = MeasureSynthetic(Options(CornerRefinement::kSubpix), views);
+  const Accuracy contour = MeasureSynthetic(Options(CornerRefinement::kContour), views);
+  const Accuracy none = MeasureSynthetic(Options(CornerRefinement::kNone), views);
+  Print("edge-lines", ours);
+  Print("opencv subpix", subpix);
+  Print("opencv contour", contour);
+  Print("opencv none", none);
+  EXPECT_EQ(ours.stats.markers, none.stats.markers);  // refinement never loses a detection
+  EXPECT_GE(ours.stats.markers, views * 2 / 3);
+  EXPECT_LE(ours.fallbacks, views / 50);
+  EXPECT_LE(std::abs(ours.stats.mean_inward_px), 0.05);
+  EXPECT_LE(ours.stats.rms_px, 0.25);
+  // Why ours is the default: OpenCV's refinements are biased and less accurate.
+  EXPECT_GT(subpix.stats.rms_px, ours.stats.rms_px);
+  EXPECT_GT(std::abs(contour.stats.mean_inward_px), 0.1);
+}
+
+double ThreadCpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+TEST(MarkerDetector, EdgeLineRefinementIsFastAndAllocationFree) {
+  test::SynthOptions so;
+  so.width = so.height = 64;
+  std::mt19937_64 rng(5);
+  test::SynthMarker m;
+  m.id = 9;
+  m.corners = test::RandomMarkerQuad(rng, Eigen::Vector2d(32, 32), 28.0, 40.0);
+  const cv::Mat img = RenderSynthMarkers(*DictionaryIdFromName("4X4_50"), {m}, so, 3);
+  EdgeLineOptions o;
+  EdgeLineScratch scratch;
+  std::array<Eigen::Vector2d, 4> start = m.corners;
+  for (auto& c : start) c += Eigen::Vector2d(0.6, -0.5);  // like OpenCV's unrefined corners
+  std::array<Eigen::Vector2d, 4> c = start;
+  ASSERT_TRUE(RefineCornersEdgeLines(img, nullptr, nullptr, o, &scratch, &c));
+  const size_t capacity = scratch.profiles.capacity();
+  const int reps = 2000;
+  // Thread CPU time: the shared test machine is often oversubscribed.
+  const double t0 = ThreadCpuSeconds();
+  for (int r = 0; r < reps; ++r) {
+    c = start;
+    ASSERT_TRUE(RefineCornersEdgeLines(img, nullptr, nullptr, o, &scratch, &c));
+  }
+  const double us = 1e6 * (ThreadCpuSeconds() - t0) / reps;
+  std::printf("edge-line refinement of a 28 px marker: %.1f us CPU\n", us);
+  EXPECT_EQ(scratch.profiles.capacity(), capacity);  // buffers reused, not regrown
+  EXPECT_LT(us, 100.0);  // target < 50 us (optimised build); margin for sanitizer-free debug
+  for (int i = 0; i < 4; ++i) EXPECT_LT((c[i] - m.corners[i]).norm(), 0.25);
+}
+
+// Design measurements (not asserted beyond sanity): locators and the marker-bits preference.
+TEST(MarkerDetector, EdgeLineVariants) {
+  const int views = 150;
+  for (const char* dict : {"4X4_50", "6X6_250"}) {
+    for (int variant = 0; variant < 3; ++variant) {
+      MarkerDetectorOptions o = Options(CornerRefinement::kEdgeLines, dict);
+      o.edge_lines.use_marker_bits = variant != 1;
+      if (variant == 2) o.edge_lines.locator = EdgeLocator::kGradientPeak;
+      const Accuracy a = MeasureSynthetic(o, views);
+      const std::string name = std::string(dict) + (variant == 0   ? " half+bits"
+                                                    : variant == 1 ? " half"
+                                                                   : " grad+bits");
+      Print(name.c_str(), a);
+      EXPECT_LT(a.stats.rms_px, 0.6);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace mct
