@@ -35,5 +35,6 @@ void RegisterSimulate(CLI::App& app, int* exit_code);
 void RegisterDetect(CLI::App& app, int* exit_code);
 void RegisterRecalibrate(CLI::App& app, int* exit_code);
 void RegisterReport(CLI::App& app, int* exit_code);
+void RegisterImport(CLI::App& app, int* exit_code);  // import caliscope, transfer-error
 
 }  // namespace mct::tools

@@ -1,4 +1,5 @@
-// mctrack: one binary, thin subcommands (simulate, detect, recalibrate, report).
+// mctrack: one binary, thin subcommands (simulate, detect, recalibrate, report, import,
+// transfer-error).
 #include <cstdio>
 
 #include "tools/common.h"
@@ -15,6 +16,7 @@ int main(int argc, char** argv) {
   mct::tools::RegisterDetect(app, &exit_code);
   mct::tools::RegisterRecalibrate(app, &exit_code);
   mct::tools::RegisterReport(app, &exit_code);
+  mct::tools::RegisterImport(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
