@@ -1,0 +1,109 @@
+// Camera source interface shared by every backend (sim, replay; later Aravis, V4L2, libcamera).
+// All times are CLOCK_MONOTONIC ns. Lifecycle (anything else returns an Error, state unchanged):
+//
+//   closed --Configure--> configured --Start--> streaming --Stop--> stopping --> configured
+//   configured --Configure--> configured (reconfigure; refused while frame handles are held)
+//   streaming --(backend fault / watchdog: no frame for stall_timeout_ns)--> error
+//   error --Stop--> stopping --> configured        configured|error --Close--> closed
+//   streaming --Close--> stopping --> closed
+//
+// Ownership: the source owns its FramePool; consumers borrow it through frames() and receive
+// FrameHandles (move-only leases, see frame_pool.h). Capture callbacks / backend threads do O(1)
+// work per frame (copy into a pool buffer, stamp, Push) and never wait for the consumer.
+// Entering `error` or `stopping` stops the pool, which wakes a consumer blocked in Pop().
+// Control calls (Configure/Start/Stop/Close) are serialised; call them from one control thread.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <string_view>
+
+#include "capture/source/frame_pool.h"
+#include "core/geometry/result.h"
+
+namespace mct::capture {
+
+int64_t MonotonicNowNs();
+void SleepUntilMonotonicNs(int64_t t_ns);  // absolute CLOCK_MONOTONIC deadline
+
+enum class SourceState { kClosed, kConfigured, kStreaming, kStopping, kError };
+std::string_view SourceStateName(SourceState state);
+
+struct SourceConfig {
+  std::string camera_id;  // e.g. "cam0"
+  int camera_index = 0;   // position in the rig
+  int width = 0;
+  int height = 0;
+  PixelFormat format = PixelFormat::kMono8;
+  FramePoolOptions pool;                     // buffers allocated once, at Configure
+  int64_t stall_timeout_ns = 1'000'000'000;  // watchdog; <= 0 disables it
+  bool Check(std::string* why = nullptr) const;
+};
+
+struct SourceCounters {
+  uint64_t frames_captured = 0;   // frames the backend produced (before pool drops)
+  uint64_t trigger_overruns = 0;  // triggers ignored because the camera was still busy
+  PoolCounters pool;
+};
+
+class CameraSource {
+ public:
+  CameraSource() = default;
+  // Derived classes must call Shutdown() in their own destructor (their threads use their
+  // members, which are gone by the time this destructor runs).
+  virtual ~CameraSource() = default;
+  CameraSource(const CameraSource&) = delete;
+  CameraSource& operator=(const CameraSource&) = delete;
+
+  Status Configure(const SourceConfig& config);
+  Status Start();
+  Status Stop();
+  Status Close();
+
+  SourceState state() const { return state_.load(std::memory_order_acquire); }
+  std::string error_message() const;  // why the source entered `error` (empty otherwise)
+  SourceCounters counters() const;
+  const SourceConfig& config() const { return config_; }
+  // Consumer side: Pop() frames from here. Borrowed; valid while the source lives.
+  FramePool& frames() { return pool_; }
+
+  // Watchdog: enters `error` when streaming and no frame was delivered for stall_timeout_ns
+  // (since Start or the last frame). Called periodically by whoever drives the source (the sim
+  // rig's trigger thread; a real backend's own loop). Returns true if the source is in error.
+  bool CheckStall(int64_t now_ns);
+
+ protected:
+  // Hooks run under the control lock. OnConfigure: after the pool is allocated (preload etc.).
+  // OnStart: start the backend (threads); on failure the state stays `configured`.
+  // OnStop: stop and join the backend; must not fail (the pool is already stopped).
+  virtual Status OnConfigure(const SourceConfig& config) = 0;
+  virtual Status OnStart() = 0;
+  virtual void OnStop() = 0;
+
+  // Backend side, any thread: a fault (camera lost, bad image) -> `error` (if streaming).
+  void ReportError(const std::string& why);
+  // Backend side, one thread: stamps arrival, counts, queues the frame, feeds the watchdog.
+  void Deliver(FrameHandle frame);
+  void CountCaptured() { captured_.fetch_add(1, std::memory_order_relaxed); }
+  void CountTriggerOverrun() { overruns_.fetch_add(1, std::memory_order_relaxed); }
+  // Stop (if streaming or in error) then Close; for derived destructors.
+  void Shutdown();
+
+  FramePool pool_;
+
+ private:
+  void StopLocked(SourceState final_state);
+
+  mutable std::mutex control_mu_;  // serialises control calls
+  mutable std::mutex error_mu_;
+  std::atomic<SourceState> state_{SourceState::kClosed};
+  SourceConfig config_;
+  std::string error_message_;
+  std::atomic<int64_t> last_frame_ns_{0};
+  std::atomic<uint64_t> captured_{0};
+  std::atomic<uint64_t> overruns_{0};
+};
+
+}  // namespace mct::capture

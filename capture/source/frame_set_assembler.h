@@ -1,0 +1,200 @@
+// Groups per-camera items (detections of one frame) into frame sets by trigger time. An item
+// belongs to a pending set when |t_item - t_set| <= tolerance_fraction * frame_period_ns
+// (t_set = trigger time of the set's first item). A set is emitted when every camera reported,
+// or at now >= deadline (its first item's arrival + deadline_ns) with the missing cameras
+// flagged. Sets are emitted in trigger order: emitting a set first emits every older pending
+// set (each camera's items arrive in order, so what an older set lacks will never come).
+// Late items (not newer than the last emitted set, beyond the tolerance) and duplicates are
+// counted and discarded. At most max_pending_sets are pending; a new set beyond that emits the
+// oldest early (counted). The clock is passed in (now_ns) so tests can use a fake clock.
+// Not thread-safe: one assembler thread feeds it.
+#pragma once
+
+#include <algorithm>
+#include <cassert>
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <deque>
+#include <limits>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace mct::capture {
+
+struct FrameSetAssemblerOptions {
+  int num_cameras = 0;
+  int64_t frame_period_ns = 33'333'333;
+  double tolerance_fraction = 0.25;  // of the frame period; < 0.5 so that sets cannot overlap
+  int64_t deadline_ns = 50'000'000;  // wait after a set's first item before emitting it
+  int max_pending_sets = 4;
+  bool Check(std::string* why = nullptr) const {
+    auto fail = [&](const std::string& m) {
+      if (why) *why = m;
+      return false;
+    };
+    if (num_cameras < 1) return fail("frame set assembler: num_cameras must be >= 1");
+    if (frame_period_ns <= 0) return fail("frame set assembler: frame_period_ns must be > 0");
+    if (!(tolerance_fraction > 0.0 && tolerance_fraction < 0.5))
+      return fail("frame set assembler: tolerance_fraction must be in (0, 0.5)");
+    if (deadline_ns < 0) return fail("frame set assembler: deadline_ns must be >= 0");
+    if (max_pending_sets < 1) return fail("frame set assembler: max_pending_sets must be >= 1");
+    return true;
+  }
+  int64_t tolerance_ns() const {
+    return static_cast<int64_t>(tolerance_fraction * frame_period_ns);
+  }
+};
+
+template <typename Payload>
+struct FrameSetItem {
+  int camera_index = 0;
+  int64_t trigger_ns = 0;
+  Payload payload{};
+};
+
+enum class EmitReason { kComplete, kDeadline, kEvicted, kSuperseded, kFlushed };
+
+template <typename Payload>
+struct AssembledSet {
+  int64_t trigger_ns = 0;                     // the set's reference time (first item)
+  std::vector<std::optional<Payload>> items;  // per camera; nullopt = missing
+  std::vector<int64_t> camera_trigger_ns;     // per camera; 0 when missing
+  std::vector<int> missing;                   // camera indices without an item, ascending
+  EmitReason reason = EmitReason::kComplete;
+  bool complete() const { return missing.empty(); }
+};
+
+struct AssemblerCounters {
+  uint64_t emitted_complete = 0;
+  uint64_t emitted_incomplete = 0;  // deadline, superseded, evicted or flushed with gaps
+  uint64_t evicted = 0;             // emitted early because max_pending_sets was reached
+  uint64_t late_items = 0;          // discarded: older than an emitted set
+  uint64_t duplicate_items = 0;     // discarded: camera already in the matching set
+  uint64_t invalid_items = 0;       // discarded: camera index out of range
+};
+
+template <typename Payload>
+class FrameSetAssembler {
+ public:
+  using Item = FrameSetItem<Payload>;
+  using Set = AssembledSet<Payload>;
+
+  explicit FrameSetAssembler(const FrameSetAssemblerOptions& options) : options_(options) {
+    assert(options_.Check());
+  }
+
+  // Adds an item that arrived at now_ns; appends the sets that became ready to *out.
+  void Add(Item item, int64_t now_ns, std::vector<Set>* out) {
+    Poll(now_ns, out);
+    if (item.camera_index < 0 || item.camera_index >= options_.num_cameras) {
+      ++counters_.invalid_items;
+      return;
+    }
+    const int64_t tol = options_.tolerance_ns();
+    size_t pos = 0;  // first pending set not older than the item (beyond tolerance)
+    while (pos < pending_.size() && pending_[pos].set.trigger_ns < item.trigger_ns - tol) ++pos;
+    if (pos < pending_.size() &&
+        std::llabs(pending_[pos].set.trigger_ns - item.trigger_ns) <= tol) {
+      Pending& p = pending_[pos];
+      auto& slot = p.set.items[item.camera_index];
+      if (slot) {
+        ++counters_.duplicate_items;
+        return;
+      }
+      p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
+      slot = std::move(item.payload);
+      if (++p.count == options_.num_cameras) EmitThrough(pos, EmitReason::kComplete, out);
+      return;
+    }
+    if (have_emitted_ && item.trigger_ns <= last_emitted_ns_ + tol) {
+      ++counters_.late_items;
+      return;
+    }
+    // Bound reached: the oldest set goes out early. If the new item is itself older than
+    // every pending set, its own set is that oldest one.
+    const bool evict = static_cast<int>(pending_.size()) == options_.max_pending_sets;
+    if (evict && pos > 0) {
+      ++counters_.evicted;
+      EmitThrough(0, EmitReason::kEvicted, out);
+      --pos;  // the pending sets shifted by one
+    }
+    Pending p;
+    p.deadline_ns = now_ns + options_.deadline_ns;
+    p.set.trigger_ns = item.trigger_ns;
+    p.set.items.resize(options_.num_cameras);
+    p.set.camera_trigger_ns.assign(options_.num_cameras, 0);
+    p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
+    p.set.items[item.camera_index] = std::move(item.payload);
+    p.count = 1;
+    pending_.insert(pending_.begin() + static_cast<std::ptrdiff_t>(pos), std::move(p));
+    if (options_.num_cameras == 1) {
+      EmitThrough(pos, EmitReason::kComplete, out);
+    } else if (evict && pos == 0) {
+      ++counters_.evicted;
+      EmitThrough(0, EmitReason::kEvicted, out);
+    }
+  }
+
+  // Emits the sets whose deadline passed (and every older pending set before them).
+  void Poll(int64_t now_ns, std::vector<Set>* out) {
+    for (size_t i = pending_.size(); i-- > 0;)
+      if (pending_[i].deadline_ns <= now_ns) {
+        EmitThrough(i, EmitReason::kDeadline, out);
+        return;
+      }
+  }
+
+  // Emits every pending set (end of stream).
+  void Flush(std::vector<Set>* out) {
+    if (!pending_.empty()) EmitThrough(pending_.size() - 1, EmitReason::kFlushed, out);
+  }
+
+  // Earliest pending deadline (for the caller's wait), or INT64_MAX when nothing is pending.
+  int64_t NextDeadlineNs() const {
+    int64_t d = std::numeric_limits<int64_t>::max();
+    for (const auto& p : pending_) d = std::min(d, p.deadline_ns);
+    return d;
+  }
+  int pending() const { return static_cast<int>(pending_.size()); }
+  const AssemblerCounters& counters() const { return counters_; }
+  const FrameSetAssemblerOptions& options() const { return options_; }
+
+ private:
+  struct Pending {
+    Set set;
+    int count = 0;
+    int64_t deadline_ns = 0;
+  };
+
+  // Emits pending_[0..last] in trigger order; the older ones as kSuperseded unless `reason`
+  // is a bulk reason (flush).
+  void EmitThrough(size_t last, EmitReason reason, std::vector<Set>* out) {
+    assert(last < pending_.size());
+    for (size_t i = 0; i <= last; ++i) {
+      Set& s = pending_.front().set;
+      const bool bulk = reason == EmitReason::kFlushed || reason == EmitReason::kDeadline;
+      s.reason = (i == last || bulk) ? reason : EmitReason::kSuperseded;
+      for (int c = 0; c < options_.num_cameras; ++c)
+        if (!s.items[c]) s.missing.push_back(c);
+      if (s.missing.empty())
+        ++counters_.emitted_complete;
+      else
+        ++counters_.emitted_incomplete;
+      last_emitted_ns_ = s.trigger_ns;
+      have_emitted_ = true;
+      out->push_back(std::move(s));
+      pending_.pop_front();
+    }
+  }
+
+  FrameSetAssemblerOptions options_;
+  std::deque<Pending> pending_;  // ascending trigger time, at most max_pending_sets
+  int64_t last_emitted_ns_ = 0;
+  bool have_emitted_ = false;
+  AssemblerCounters counters_;
+};
+
+}  // namespace mct::capture

@@ -1,0 +1,263 @@
+// Simulated cameras and their software trigger (see sim_source.h).
+#include "capture/source/sim_source.h"
+
+#include <chrono>
+#include <cstring>
+
+namespace mct::capture {
+namespace {
+
+std::chrono::steady_clock::time_point SteadyFromNs(int64_t t_ns) {
+  // libstdc++ on Linux: steady_clock is CLOCK_MONOTONIC, so the epochs agree.
+  return std::chrono::steady_clock::time_point(std::chrono::nanoseconds(t_ns));
+}
+
+void CopyImage(const cv::Mat& src, const FrameHandle& dst) {
+  const FrameMetadata& m = dst.meta();
+  const size_t row = static_cast<size_t>(m.width) * BytesPerPixel(m.format);
+  if (src.isContinuous() && static_cast<size_t>(m.stride) == row) {
+    std::memcpy(dst.data(), src.data, row * m.height);
+    return;
+  }
+  for (int y = 0; y < m.height; ++y) std::memcpy(dst.data() + y * m.stride, src.ptr(y), row);
+}
+
+}  // namespace
+
+bool SimCameraOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (preload_frames < 0) return fail("sim camera: preload_frames must be >= 0");
+  if (first_frame < 0) return fail("sim camera: first_frame must be >= 0");
+  if (delay_ns < 0) return fail("sim camera: delay_ns must be >= 0");
+  return true;
+}
+
+SimSource::SimSource(const sim::Scene& scene, const sim::Renderer& renderer, int camera_index,
+                     SimCameraOptions options)
+    : scene_(scene), renderer_(renderer), camera_index_(camera_index), options_(options) {}
+
+SimSource::~SimSource() { Shutdown(); }
+
+int SimSource::SceneFrameFor(uint64_t sequence) const {
+  const uint64_t cycle = options_.preload_frames > 0
+                             ? static_cast<uint64_t>(options_.preload_frames)
+                             : static_cast<uint64_t>(std::max(1, scene_.num_frames));
+  return options_.first_frame + static_cast<int>(sequence % cycle);
+}
+
+Status SimSource::OnConfigure(const SourceConfig& config) {
+  std::string why;
+  if (!options_.Check(&why)) return MakeError(why);
+  if (camera_index_ < 0 || camera_index_ >= static_cast<int>(scene_.cameras.size()))
+    return MakeError("sim camera index " + std::to_string(camera_index_) + " not in the scene");
+  const Camera& cam = scene_.cameras[camera_index_].camera;
+  if (config.width != cam.width || config.height != cam.height ||
+      config.format != PixelFormat::kMono8)
+    return MakeError("sim camera '" + cam.id + "': config size " + std::to_string(config.width) +
+                     "x" + std::to_string(config.height) + " differs from the scene's " +
+                     std::to_string(cam.width) + "x" + std::to_string(cam.height));
+  if (static_cast<int>(preloaded_.size()) != options_.preload_frames) {
+    preloaded_.clear();
+    for (int k = 0; k < options_.preload_frames; ++k) {
+      cv::Mat img = renderer_.Render(camera_index_, SceneFrameFor(k)).image;
+      preloaded_.push_back(img.isContinuous() ? img : img.clone());
+    }
+  }
+  return OkStatus();
+}
+
+Status SimSource::OnStart() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    quit_ = false;
+    pending_ = false;
+    delivered_ = 0;
+  }
+  thread_ = std::thread([this] { Run(); });
+  return OkStatus();
+}
+
+void SimSource::OnStop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    quit_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+}
+
+void SimSource::Trigger(uint64_t sequence, int64_t t_ns) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (pending_) {
+      CountTriggerOverrun();
+      return;
+    }
+    pending_ = true;
+    pending_sequence_ = sequence;
+    pending_t_ns_ = t_ns;
+  }
+  cv_.notify_one();
+}
+
+void SimSource::Run() {
+  std::unique_lock<std::mutex> lock(mu_);
+  while (true) {
+    cv_.wait(lock, [&] { return quit_ || pending_; });
+    if (quit_) return;
+    const uint64_t seq = pending_sequence_;
+    const int64_t t_ns = pending_t_ns_;
+    pending_ = false;
+    if (options_.delay_ns > 0) {  // latency of exposure + transfer; interruptible by Stop
+      cv_.wait_until(lock, SteadyFromNs(t_ns + options_.delay_ns), [&] { return quit_; });
+      if (quit_) return;
+    }
+    if (options_.stop_after_frames >= 0 && delivered_ >= options_.stop_after_frames) continue;
+    ++delivered_;
+    lock.unlock();
+    Capture(seq, t_ns);
+    lock.lock();
+  }
+}
+
+void SimSource::Capture(uint64_t sequence, int64_t t_ns) {
+  CountCaptured();
+  FrameHandle frame = pool_.Acquire();
+  if (!frame) return;  // counted by the pool (no_free_buffer) or stopping
+  const int scene_frame = SceneFrameFor(sequence);
+  if (!preloaded_.empty()) {
+    CopyImage(preloaded_[sequence % preloaded_.size()], frame);
+  } else {
+    CopyImage(renderer_.Render(camera_index_, scene_frame).image, frame);
+  }
+  FrameMetadata& m = frame.meta();
+  m.sequence = sequence;
+  m.trigger_ns = t_ns;
+  m.source_frame = scene_frame;
+  Deliver(std::move(frame));
+}
+
+// ---------------------------------------------------------------------------------------------
+bool SimRigOptions::Check(int num_cameras, std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (fps < 0.0) return fail("sim rig: fps must be >= 0 (0 = scene fps)");
+  if (preload_frames < 0) return fail("sim rig: preload_frames must be >= 0");
+  if (!camera_delay_ns.empty() && static_cast<int>(camera_delay_ns.size()) != num_cameras)
+    return fail("sim rig: camera_delay_ns needs one value per camera");
+  if (stop_camera >= num_cameras) return fail("sim rig: stop_camera is not a camera of the scene");
+  return pool.Check(why);
+}
+
+SimRig::SimRig(sim::Scene scene, SimRigOptions options)
+    : scene_(std::move(scene)), options_(std::move(options)) {
+  renderer_ = std::make_unique<sim::Renderer>(scene_);
+  for (int k = 0; k < static_cast<int>(scene_.cameras.size()); ++k) {
+    SimCameraOptions co;
+    co.preload_frames = options_.preload_frames;
+    co.first_frame = options_.first_frame;
+    if (!options_.camera_delay_ns.empty() && k < static_cast<int>(options_.camera_delay_ns.size()))
+      co.delay_ns = options_.camera_delay_ns[k];
+    if (k == options_.stop_camera) co.stop_after_frames = options_.stop_after_frames;
+    sources_.push_back(std::make_unique<SimSource>(scene_, *renderer_, k, co));
+  }
+}
+
+SimRig::~SimRig() {
+  (void)Stop();
+  sources_.clear();  // before the renderer they borrow
+}
+
+Status SimRig::Configure() {
+  std::string why;
+  if (!options_.Check(num_cameras(), &why)) return MakeError(why);
+  if (!(fps() > 0.0)) return MakeError("sim rig: fps must be positive");
+  for (auto& s : sources_) {
+    const Camera& cam = scene_.cameras[s->camera_index()].camera;
+    SourceConfig c;
+    c.camera_id = cam.id.empty() ? "cam" + std::to_string(s->camera_index()) : cam.id;
+    c.camera_index = s->camera_index();
+    c.width = cam.width;
+    c.height = cam.height;
+    c.pool = options_.pool;
+    c.stall_timeout_ns = options_.stall_timeout_ns;
+    if (auto st = s->Configure(c); !st.ok()) return st;
+  }
+  return OkStatus();
+}
+
+Status SimRig::Start() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (running_) return MakeError("sim rig: already streaming");
+  for (auto& s : sources_)
+    if (auto st = s->Start(); !st.ok()) {
+      for (auto& t : sources_)
+        if (t->state() == SourceState::kStreaming) (void)t->Stop();
+      return st;
+    }
+  quit_ = false;
+  sent_ = skipped_ = 0;
+  running_ = true;
+  thread_ = std::thread([this] { RunTriggers(); });
+  return OkStatus();
+}
+
+Status SimRig::Stop() {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (!running_) return MakeError("sim rig: not streaming");
+    quit_ = true;
+  }
+  cv_.notify_all();
+  if (thread_.joinable()) thread_.join();
+  std::lock_guard<std::mutex> lock(mu_);
+  running_ = false;
+  for (auto& s : sources_) {
+    const SourceState st = s->state();
+    if (st == SourceState::kStreaming || st == SourceState::kError) (void)s->Stop();
+  }
+  return OkStatus();
+}
+
+uint64_t SimRig::triggers_sent() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return sent_;
+}
+
+uint64_t SimRig::triggers_skipped() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return skipped_;
+}
+
+void SimRig::RunTriggers() {
+  const int64_t period = static_cast<int64_t>(1e9 / fps() + 0.5);
+  const int64_t t0 = MonotonicNowNs() + period;
+  uint64_t tick = 0, sequence = 0;
+  std::unique_lock<std::mutex> lock(mu_);
+  while (options_.max_triggers < 0 || static_cast<int64_t>(sent_) < options_.max_triggers) {
+    const int64_t due = t0 + static_cast<int64_t>(tick) * period;
+    if (cv_.wait_until(lock, SteadyFromNs(due), [&] { return quit_; })) return;
+    const int64_t now = MonotonicNowNs();
+    // Woke more than a period late (overloaded host): skip the missed ticks, keep the grid.
+    const uint64_t late = static_cast<uint64_t>((now - due) / period);
+    skipped_ += late;
+    tick += late;
+    // The stamp is the grid instant, as a hardware trigger timer would fire it; host wake-up
+    // latency shows in arrival_ns instead.
+    const int64_t trigger_ns = t0 + static_cast<int64_t>(tick) * period;
+    ++tick;
+    ++sent_;
+    lock.unlock();
+    for (auto& s : sources_) s->Trigger(sequence, trigger_ns);  // one common trigger stamp
+    ++sequence;
+    for (auto& s : sources_) s->CheckStall(now);
+    lock.lock();
+  }
+}
+
+}  // namespace mct::capture

@@ -1,0 +1,121 @@
+// Simulated camera backend: a SimRig owns one SimSource per scene camera and a trigger thread
+// that, every 1/fps, stamps one common trigger time (CLOCK_MONOTONIC ns, = exposure start; the
+// instant of the fixed grid t0 + n / fps, ticks the thread woke too late for are skipped) and
+// triggers every camera (software-triggered frame sets). Each SimSource has its own capture
+// thread that waits for a trigger, optionally sleeps a per-camera delay, and copies the image
+// (pre-rendered, or rendered on the spot) into a pool buffer: no allocation per frame when
+// preloaded. Trigger n shows scene frame first_frame + n mod K (K = preload_frames, else
+// scene.num_frames); FrameMetadata::source_frame carries it for ground truth look-ups.
+#pragma once
+
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "capture/sim/renderer.h"
+#include "capture/sim/scene.h"
+#include "capture/source/camera_source.h"
+
+namespace mct::capture {
+
+struct SimCameraOptions {
+  int preload_frames = 0;          // K > 0: render K frames at Configure and cycle them
+  int first_frame = 0;             // first scene frame shown
+  int64_t delay_ns = 0;            // fault injection: trigger -> delivery latency
+  int64_t stop_after_frames = -1;  // fault injection: go silent after this many frames
+  bool Check(std::string* why = nullptr) const;
+};
+
+class SimSource final : public CameraSource {
+ public:
+  // Borrows scene and renderer (owned by the SimRig, which outlives its sources).
+  SimSource(const sim::Scene& scene, const sim::Renderer& renderer, int camera_index,
+            SimCameraOptions options);
+  ~SimSource() override;
+
+  // Trigger thread: O(1); queues trigger `sequence` stamped t_ns. A trigger arriving while the
+  // previous one has not been picked up yet is ignored (counted as trigger_overruns), as a busy
+  // camera would.
+  void Trigger(uint64_t sequence, int64_t t_ns);
+  int camera_index() const { return camera_index_; }
+  int num_preloaded() const { return static_cast<int>(preloaded_.size()); }
+  int SceneFrameFor(uint64_t sequence) const;
+
+ protected:
+  Status OnConfigure(const SourceConfig& config) override;
+  Status OnStart() override;
+  void OnStop() override;
+
+ private:
+  void Run();
+  void Capture(uint64_t sequence, int64_t t_ns);
+
+  const sim::Scene& scene_;
+  const sim::Renderer& renderer_;
+  const int camera_index_;
+  SimCameraOptions options_;
+  std::vector<cv::Mat> preloaded_;  // CV_8UC1, contiguous
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool quit_ = false;
+  bool pending_ = false;
+  uint64_t pending_sequence_ = 0;
+  int64_t pending_t_ns_ = 0;
+  int64_t delivered_ = 0;  // frames produced since Start (for stop_after_frames)
+  std::thread thread_;
+};
+
+struct SimRigOptions {
+  double fps = 0.0;  // trigger rate; 0 = scene.fps
+  int preload_frames = 0;
+  int first_frame = 0;
+  FramePoolOptions pool;
+  int64_t stall_timeout_ns = 250'000'000;  // watchdog per camera (rig thread checks each tick)
+  std::vector<int64_t> camera_delay_ns;    // empty or one per camera
+  int stop_camera = -1;                    // fault injection: this camera goes silent ...
+  int64_t stop_after_frames = 0;           // ... after this many frames
+  int64_t max_triggers = -1;               // stop triggering after this many (-1: unbounded)
+  bool Check(int num_cameras, std::string* why = nullptr) const;
+};
+
+class SimRig {
+ public:
+  SimRig(sim::Scene scene, SimRigOptions options);
+  ~SimRig();
+  SimRig(const SimRig&) = delete;
+  SimRig& operator=(const SimRig&) = delete;
+
+  Status Configure();  // configures (and preloads) every camera
+  Status Start();      // starts every camera, then the trigger thread
+  Status Stop();       // stops the trigger thread, then every camera (streaming or in error)
+
+  int num_cameras() const { return static_cast<int>(sources_.size()); }
+  SimSource& camera(int k) { return *sources_[k]; }
+  const sim::Scene& scene() const { return scene_; }
+  const sim::Renderer& renderer() const { return *renderer_; }
+  const SimRigOptions& options() const { return options_; }
+  uint64_t triggers_sent() const;
+  uint64_t triggers_skipped() const;  // ticks missed because the trigger thread woke too late
+  double fps() const { return options_.fps > 0 ? options_.fps : scene_.fps; }
+
+ private:
+  void RunTriggers();
+
+  sim::Scene scene_;
+  SimRigOptions options_;
+  std::unique_ptr<sim::Renderer> renderer_;
+  std::vector<std::unique_ptr<SimSource>> sources_;
+  mutable std::mutex mu_;
+  std::condition_variable cv_;
+  bool quit_ = false;
+  bool running_ = false;
+  uint64_t sent_ = 0;
+  uint64_t skipped_ = 0;
+  std::thread thread_;
+};
+
+}  // namespace mct::capture

@@ -1,0 +1,38 @@
+// MultiObjectTracker: validation of the calibration (disjoint marker ids) and the per-object loop.
+#include "core/tracking/multi_tracker.h"
+
+#include <map>
+
+namespace mct {
+
+Result<MultiObjectTracker> MultiObjectTracker::Create(const Calibration& calibration,
+                                                      const TrackerOptions& options) {
+  std::map<int, std::string> owner;
+  for (size_t i = 0; i < calibration.objects.size(); ++i) {
+    if (Status s = ObjectTracker::Validate(calibration, static_cast<int>(i), options); !s.ok())
+      return s.error();
+    const RigidObject& object = calibration.objects[i];
+    for (const MarkerPlacement& m : object.markers) {
+      auto [it, inserted] = owner.emplace(m.id, object.id);
+      if (!inserted)
+        return MakeError("tracker: marker " + std::to_string(m.id) + " belongs to objects '" +
+                         it->second + "' and '" + object.id + "'");
+    }
+  }
+  MultiObjectTracker multi;
+  for (size_t i = 0; i < calibration.objects.size(); ++i)
+    multi.trackers_.emplace_back(calibration, static_cast<int>(i), options);
+  return multi;
+}
+
+void MultiObjectTracker::Track(std::span<const std::vector<MarkerObservation>> per_camera,
+                               int64_t t_ns, std::vector<TrackSummary>* out) {
+  out->resize(trackers_.size());
+  for (size_t i = 0; i < trackers_.size(); ++i) (*out)[i] = trackers_[i].Track(per_camera, t_ns);
+}
+
+void MultiObjectTracker::Reset() {
+  for (ObjectTracker& t : trackers_) t.Reset();
+}
+
+}  // namespace mct

@@ -1,0 +1,31 @@
+// Several rigid objects of one Calibration, one ObjectTracker each. Objects have disjoint marker
+// id sets, so each detection belongs to at most one object; objects are solved independently.
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include "core/tracking/tracker.h"
+
+namespace mct {
+
+class MultiObjectTracker {
+ public:
+  // Error if an object fails ObjectTracker::Validate or two objects share a marker id.
+  static Result<MultiObjectTracker> Create(const Calibration& calibration,
+                                           const TrackerOptions& options);
+
+  // One summary per object, in calibration order; *out is resized (no allocation once sized).
+  void Track(std::span<const std::vector<MarkerObservation>> per_camera, int64_t t_ns,
+             std::vector<TrackSummary>* out);
+
+  int size() const { return static_cast<int>(trackers_.size()); }
+  ObjectTracker& object(int i) { return trackers_[i]; }
+  const ObjectTracker& object(int i) const { return trackers_[i]; }
+  void Reset();
+
+ private:
+  std::vector<ObjectTracker> trackers_;
+};
+
+}  // namespace mct

@@ -1,0 +1,229 @@
+// ObjectTracker: input gathering, the state machine and the motion model. The solves (warm
+// start, outlier rejection, cold start) are in tracker_solve.cc.
+#include "core/tracking/tracker.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+
+namespace mct {
+
+const char* TrackStateName(TrackState state) {
+  switch (state) {
+    case TrackState::kSearching:
+      return "searching";
+    case TrackState::kTracking:
+      return "tracking";
+    case TrackState::kLost:
+      return "lost";
+  }
+  return "?";
+}
+
+const char* TrackFailureName(TrackFailure failure) {
+  switch (failure) {
+    case TrackFailure::kNone:
+      return "none";
+    case TrackFailure::kNoDetections:
+      return "no-detections";
+    case TrackFailure::kNoCandidate:
+      return "no-candidate";
+    case TrackFailure::kNotConverged:
+      return "not-converged";
+    case TrackFailure::kDegenerate:
+      return "degenerate";
+    case TrackFailure::kHighResidual:
+      return "high-residual";
+  }
+  return "?";
+}
+
+TrajectoryRow ToTrajectoryRow(const TrackSummary& summary, const std::string& object,
+                              int64_t frame) {
+  TrajectoryRow row;
+  row.frame = frame;
+  row.t_ns = summary.t_ns;
+  row.object = object;
+  row.rig_from_object = summary.rig_from_object;
+  row.rms_px = summary.rms_px;
+  row.cameras = summary.cameras;
+  row.markers = summary.markers;
+  return row;
+}
+
+Status ObjectTracker::Validate(const Calibration& calibration, int object_index,
+                               const TrackerOptions& options) {
+  std::string why;
+  if (!options.Check(&why)) return MakeError("tracker options: " + why);
+  if (object_index < 0 || object_index >= static_cast<int>(calibration.objects.size()))
+    return MakeError("tracker: no object with index " + std::to_string(object_index));
+  const RigidObject& object = calibration.objects[object_index];
+  if (object.markers.empty())
+    return MakeError("tracker: object '" + object.id + "' has no markers");
+  for (const MarkerPlacement& m : object.markers)
+    if (!(m.size > 0.0) || !std::isfinite(m.size))
+      return MakeError("tracker: marker " + std::to_string(m.id) + " has no positive size");
+  if (calibration.cameras.empty()) return MakeError("tracker: calibration has no cameras");
+  for (const CalibratedCamera& c : calibration.cameras)
+    if (!c.camera.Check(&why)) return MakeError("tracker: camera '" + c.camera.id + "': " + why);
+  return OkStatus();
+}
+
+ObjectTracker::ObjectTracker(const Calibration& calibration, int object_index,
+                             const TrackerOptions& options)
+    : options_(options) {
+  assert(Validate(calibration, object_index, options).ok());
+  const RigidObject& object = calibration.objects[object_index];
+  object_id_ = object.id;
+  for (const CalibratedCamera& c : calibration.cameras) {
+    const Rigid3d camera_from_rig = c.rig_from_camera.Inverse();
+    cameras_.push_back(
+        {c.camera, camera_from_rig.rotation.toRotationMatrix(), camera_from_rig.translation});
+    rig_from_camera_.push_back(c.rig_from_camera);
+  }
+  for (const MarkerPlacement& m : object.markers) {
+    MarkerModel model{m.id, m.size, m.object_from_marker, {}};
+    const auto local = MarkerCorners(m.size);
+    for (int l = 0; l < 4; ++l) model.corners_object[l] = m.object_from_marker * local[l];
+    markers_.push_back(model);
+  }
+  std::sort(markers_.begin(), markers_.end(),
+            [](const MarkerModel& a, const MarkerModel& b) { return a.id < b.id; });
+  const size_t max_detections = cameras_.size() * markers_.size();
+  detections_.reserve(max_detections);
+  corners_.reserve(4 * max_detections);
+  active_.reserve(max_detections);
+  all_active_.reserve(max_detections);
+  rms_.reserve(max_detections);
+  counts_.reserve(max_detections);
+  scratch_.reserve(max_detections);
+  marker_used_.assign(markers_.size(), 0);
+  camera_used_.assign(cameras_.size(), 0);
+}
+
+int ObjectTracker::MarkerSlot(int marker_id) const {
+  auto it = std::lower_bound(markers_.begin(), markers_.end(), marker_id,
+                             [](const MarkerModel& m, int id) { return m.id < id; });
+  if (it == markers_.end() || it->id != marker_id) return -1;
+  return static_cast<int>(it - markers_.begin());
+}
+
+void ObjectTracker::Gather(std::span<const std::vector<MarkerObservation>> per_camera,
+                           TrackSummary* summary) {
+  detections_.clear();
+  corners_.clear();
+  const size_t num_cameras = std::min(per_camera.size(), cameras_.size());
+  for (size_t c = 0; c < num_cameras; ++c)
+    for (const MarkerObservation& obs : per_camera[c]) {
+      const int slot = MarkerSlot(obs.id);
+      if (slot < 0) continue;
+      bool finite = true;
+      for (const Eigen::Vector2d& uv : obs.corners) finite = finite && uv.allFinite();
+      if (!finite) {
+        ++summary->invalid_detections;
+        continue;
+      }
+      const int d = static_cast<int>(detections_.size());
+      detections_.push_back({static_cast<int>(c), slot, &obs});
+      for (int l = 0; l < 4; ++l)
+        corners_.push_back(
+            {markers_[slot].corners_object[l], obs.corners[l], static_cast<int>(c), d});
+    }
+  const size_t n = detections_.size();
+  active_.assign(n, 1);
+  all_active_.assign(n, 1);
+  rms_.assign(n, 0.0);
+  counts_.assign(n, 0);
+}
+
+TrackSummary ObjectTracker::Track(std::span<const std::vector<MarkerObservation>> per_camera,
+                                  int64_t t_ns) {
+  TrackSummary summary;
+  summary.t_ns = t_ns;
+  Gather(per_camera, &summary);
+  if (detections_.empty()) {
+    Miss(TrackFailure::kNoDetections, &summary);
+    return summary;
+  }
+  const std::optional<Rigid3d> prediction =
+      state_ == TrackState::kTracking ? Predict(t_ns) : std::nullopt;
+  TrackFailure failure = TrackFailure::kNone;
+  if (prediction) {
+    Attempt warm = SolveWithRejection(*prediction);
+    // Losing more than half of the detections suggests a wrong minimum: try a cold start too.
+    if (warm.valid && 2 * warm.rejected <= static_cast<int>(detections_.size())) {
+      Accept(warm, t_ns, &summary);
+      return summary;
+    }
+    summary.iterations += warm.iterations;
+    failure = warm.failure;
+  }
+  const int warm_iterations = summary.iterations;
+  Attempt cold = ColdStart(prediction, &failure);
+  if (!cold.valid) {
+    summary.iterations += cold.iterations;
+    Miss(failure, &summary);
+    return summary;
+  }
+  Accept(cold, t_ns, &summary);
+  summary.iterations += warm_iterations;
+  summary.cold_start = true;
+  return summary;
+}
+
+void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary) {
+  summary->has_pose = true;
+  summary->rig_from_object = a.pose;
+  summary->covariance = a.covariance;
+  summary->rms_px = a.corners > 0 ? std::sqrt(a.squared_error / a.corners) : 0.0;
+  summary->cost = a.cost;
+  summary->cameras = a.cameras;
+  summary->markers = a.markers;
+  summary->detections = a.detections;
+  summary->corners = a.corners;
+  summary->iterations = a.iterations;
+  summary->outliers_rejected = a.rejected;
+  summary->failure = TrackFailure::kNone;
+  if (has_last_) {
+    prev_pose_ = last_pose_;
+    prev_t_ns_ = last_t_ns_;
+    has_prev_ = true;
+  }
+  last_pose_ = a.pose;
+  last_t_ns_ = t_ns;
+  has_last_ = true;
+  misses_ = 0;
+  state_ = TrackState::kTracking;
+  summary->state = state_;
+}
+
+void ObjectTracker::Miss(TrackFailure failure, TrackSummary* summary) {
+  summary->has_pose = false;
+  summary->failure = failure;
+  if (state_ == TrackState::kTracking && ++misses_ >= options_.lost_after_frames) {
+    state_ = TrackState::kLost;
+    has_prev_ = false;  // the velocity is stale once lost
+  }
+  summary->state = state_;
+}
+
+std::optional<Rigid3d> ObjectTracker::Predict(int64_t t_ns) const {
+  if (!has_last_) return std::nullopt;
+  if (options_.motion_model != MotionModel::kConstantVelocity || !has_prev_) return last_pose_;
+  const int64_t gap = t_ns - last_t_ns_;
+  const int64_t span = last_t_ns_ - prev_t_ns_;
+  if (gap < 0 || gap > options_.max_prediction_gap_ns || span <= 0 ||
+      span > options_.max_prediction_gap_ns)
+    return last_pose_;
+  const Vector6d step = PerturbationBetween(prev_pose_, last_pose_) *
+                        (static_cast<double>(gap) / static_cast<double>(span));
+  return ApplyPerturbation(last_pose_, step);
+}
+
+void ObjectTracker::Reset() {
+  state_ = TrackState::kSearching;
+  misses_ = 0;
+  has_last_ = has_prev_ = false;
+}
+
+}  // namespace mct

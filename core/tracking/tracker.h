@@ -1,0 +1,148 @@
+// Per-frame-set tracking of one rigid object (paper eq. 26): rig_from_object minimising the robust
+// reprojection error of every detected corner of the object's markers in every camera, cameras
+// (rig_from_camera, intrinsics) and object_from_marker fixed from a Calibration.
+//
+// State machine (TrackState), one transition per Track() call:
+//   kSearching --pose--> kTracking                 (first sight; always a cold start)
+//   kTracking  --pose--> kTracking                 (warm start from the prediction; cold start
+//                                                   only if the warm solve fails)
+//   kTracking  --no pose, misses < N--> kTracking  (coasting: the next call still warm starts)
+//   kTracking  --no pose, N-th miss in a row--> kLost   (N = lost_after_frames)
+//   kLost      --pose--> kTracking                 (re-acquired by a cold start)
+//   any        --Reset()--> kSearching
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/geometry/calibration.h"
+#include "core/geometry/result.h"
+#include "core/markers/detection.h"
+#include "core/tracking/pose_problem.h"
+#include "core/tracking/tracker_options.h"
+
+namespace mct {
+
+enum class TrackState { kSearching, kTracking, kLost };
+const char* TrackStateName(TrackState state);
+
+// Why a Track() call produced no pose.
+enum class TrackFailure {
+  kNone,
+  kNoDetections,  // no finite detection of this object's markers
+  kNoCandidate,   // cold start: IPPE failed on every detection
+  kNotConverged,  // LM did not converge / pose not finite
+  kDegenerate,    // too few markers, corner behind a camera, or J^T W J rank deficient
+  kHighResidual,  // RMS above max_rms_px after outlier rejection
+};
+const char* TrackFailureName(TrackFailure failure);
+
+struct TrackSummary {
+  int64_t t_ns = 0;
+  bool has_pose = false;
+  Rigid3d rig_from_object;  // object frame = the calibration's object frame
+  // 6x6 covariance, order [w (rad), v (m)] as in pose_problem.h: rotation about the object
+  // origin in rig axes, then the object origin's position in the rig frame. Zero without pose.
+  Matrix6d covariance = Matrix6d::Zero();
+  double rms_px = 0.0;         // corner distance RMS over the used corners
+  double cost = 0.0;           // robust cost sum rho(|r|^2), px^2
+  int cameras = 0;             // cameras with at least one used detection
+  int markers = 0;             // distinct markers used
+  int detections = 0;          // (camera, marker) observations used
+  int corners = 0;             // = 4 x detections
+  int iterations = 0;          // LM steps over all solves of this call
+  int outliers_rejected = 0;   // detections dropped by the per-detection RMS test
+  int invalid_detections = 0;  // detections of this object with a non-finite corner (ignored)
+  bool cold_start = false;     // the pose came from IPPE candidates, not from the prediction
+  TrackState state = TrackState::kSearching;  // state after this call
+  TrackFailure failure = TrackFailure::kNone;
+};
+
+TrajectoryRow ToTrajectoryRow(const TrackSummary& summary, const std::string& object,
+                              int64_t frame);
+
+class ObjectTracker {
+ public:
+  // OK if options.Check(), the object index exists, it has markers of positive size and every
+  // camera passes Camera::Check().
+  static Status Validate(const Calibration& calibration, int object_index,
+                         const TrackerOptions& options);
+  // Requires Validate() to pass (asserted). Copies what it needs from the calibration.
+  ObjectTracker(const Calibration& calibration, int object_index, const TrackerOptions& options);
+
+  // per_camera[i] = detections of calibration.cameras[i] (raw pixels); missing trailing cameras
+  // have no detections, extra entries are ignored, ids not on this object are ignored.
+  // No heap allocation on the warm path (buffers sized for every marker in every camera).
+  TrackSummary Track(std::span<const std::vector<MarkerObservation>> per_camera, int64_t t_ns);
+
+  // Warm-start pose for time t_ns from the motion model; nullopt before the first pose.
+  std::optional<Rigid3d> Predict(int64_t t_ns) const;
+  void Reset();
+
+  TrackState state() const { return state_; }
+  const std::string& object_id() const { return object_id_; }
+  bool HasMarker(int marker_id) const { return MarkerSlot(marker_id) >= 0; }
+  const TrackerOptions& options() const { return options_; }
+
+ private:
+  struct Detection {
+    int camera;
+    int marker;  // slot in markers_
+    const MarkerObservation* observation;
+  };
+  struct MarkerModel {
+    int id;
+    double size;
+    Rigid3d object_from_marker;
+    std::array<Eigen::Vector3d, 4> corners_object;
+  };
+  struct Attempt {
+    bool valid = false;
+    TrackFailure failure = TrackFailure::kNone;
+    Rigid3d pose;
+    double cost = 0.0;
+    double squared_error = 0.0;
+    int iterations = 0;
+    int rejected = 0;
+    int cameras = 0, markers = 0, detections = 0, corners = 0;
+    Matrix6d covariance = Matrix6d::Zero();
+  };
+
+  int MarkerSlot(int marker_id) const;
+  void Gather(std::span<const std::vector<MarkerObservation>> per_camera, TrackSummary* summary);
+  Attempt SolveWithRejection(const Rigid3d& start);
+  bool RejectOutliers(const Rigid3d& pose, int* rejected);
+  Attempt ColdStart(const std::optional<Rigid3d>& prediction, TrackFailure* failure);
+  double ScoreAll(const Rigid3d& pose);
+  void Accept(const Attempt& attempt, int64_t t_ns, TrackSummary* summary);
+  void Miss(TrackFailure failure, TrackSummary* summary);
+
+  TrackerOptions options_;
+  std::string object_id_;
+  std::vector<TrackerCamera> cameras_;
+  std::vector<Rigid3d> rig_from_camera_;
+  std::vector<MarkerModel> markers_;  // sorted by id
+
+  // Per-call buffers, reserved for every marker in every camera.
+  std::vector<Detection> detections_;
+  std::vector<PoseCorner> corners_;
+  std::vector<char> active_;
+  std::vector<char> all_active_;
+  std::vector<double> rms_;
+  std::vector<int> counts_;
+  std::vector<double> scratch_;
+  std::vector<char> marker_used_;
+  std::vector<char> camera_used_;
+
+  TrackState state_ = TrackState::kSearching;
+  int misses_ = 0;
+  bool has_last_ = false, has_prev_ = false;
+  Rigid3d last_pose_, prev_pose_;
+  int64_t last_t_ns_ = 0, prev_t_ns_ = 0;
+};
+
+}  // namespace mct

@@ -1,0 +1,67 @@
+// Options of the rigid-object tracker (paper eq. 26 per frame set). Pixel quantities are corner
+// distances |uv_projected - uv_detected| in raw (distorted) pixels; times in ns.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace mct {
+
+// Robust loss applied to the squared corner distance s = |r|^2 (one 2D residual per corner):
+// Huber: rho(s) = s if s <= k^2 else 2k sqrt(s) - k^2;  Cauchy: rho(s) = k^2 log(1 + s / k^2);
+// kTrivial: rho(s) = s. k = loss_scale_px.
+enum class RobustLoss { kTrivial, kHuber, kCauchy };
+
+enum class MotionModel { kConstantPose, kConstantVelocity };
+
+struct TrackerOptions {
+  RobustLoss loss = RobustLoss::kHuber;
+  double loss_scale_px = 2.0;
+
+  // Levenberg-Marquardt.
+  int max_iterations = 20;
+  // Stop when the step's rotation and translation parts are both below these (1 urad, 1 um:
+  // ~1% of the noise-induced sigma of a 5-camera rig), or the relative cost decrease is below
+  // function_tolerance (a step with dx^T H dx = 1e-10 cost is ~1e-4 sigma).
+  double rotation_tolerance_rad = 1e-6;
+  double translation_tolerance_m = 1e-6;
+  double function_tolerance = 1e-10;
+  // Also stop when the next Gauss-Newton step is below this many standard deviations of the
+  // pose (Mahalanobis norm under the covariance); 1e-2 adds 0.005% to the error variance.
+  double step_tolerance_sigma = 1e-2;
+  double initial_damping = 1e-4;  // lambda, relative to diag(J^T W J)
+
+  // Per-detection (one marker in one camera) outlier rejection after a solve: a detection whose
+  // corner RMS exceeds outlier_threshold_px AND outlier_ratio x the lower median RMS of all used
+  // detections is dropped and the pose re-solved, at most max_outlier_rounds times.
+  double outlier_threshold_px = 2.5;
+  double outlier_ratio = 3.0;
+  int max_outlier_rounds = 3;
+  // A final pose whose corner RMS exceeds this is not reported (wrong minimum or bad input).
+  double max_rms_px = 3.0;
+
+  // Constraints for a pose: distinct markers used (4 corners each, so 1 already gives 8
+  // residuals for 6 unknowns).
+  int min_markers = 1;
+
+  // Cold start (first sight, after loss, or when the warm start fails): IPPE candidates of the
+  // cold_start_detections detections with the highest ambiguity ratio (paper eq. 8) are scored
+  // on all corners of all cameras; every candidate whose score is within tau_e x the best one
+  // (at most max_refined_candidates) is refined, and the lowest final cost wins.
+  int cold_start_detections = 3;
+  double tau_e = 2.0;
+  int max_refined_candidates = 2;
+
+  // State machine: after lost_after_frames consecutive frame sets without a pose, the object is
+  // lost (the next pose comes from a cold start).
+  int lost_after_frames = 5;
+
+  // Warm-start prediction. Constant velocity extrapolates the last two poses when the gap since
+  // the last pose is at most max_prediction_gap_ns; otherwise the last pose is used.
+  MotionModel motion_model = MotionModel::kConstantVelocity;
+  int64_t max_prediction_gap_ns = 200'000'000;
+
+  bool Check(std::string* why = nullptr) const;
+};
+
+}  // namespace mct

@@ -1,0 +1,152 @@
+// ObjectTracker solves: LM + per-detection outlier rejection, validity checks, and the cold start
+// from IPPE candidates (paper eq. 8 ratio) scored on all corners of all cameras.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/markers/ippe.h"
+#include "core/tracking/pose_solver.h"
+#include "core/tracking/tracker.h"
+
+namespace mct {
+namespace {
+
+bool PoseIsFinite(const Rigid3d& p) {
+  return p.rotation.coeffs().allFinite() && p.translation.allFinite() &&
+         std::abs(p.rotation.norm() - 1.0) < 1e-6;
+}
+
+}  // namespace
+
+bool ObjectTracker::RejectOutliers(const Rigid3d& pose, int* rejected) {
+  *rejected = 0;
+  DetectionRms(cameras_, corners_, active_, pose, &rms_, &counts_);
+  scratch_.clear();
+  for (size_t d = 0; d < detections_.size(); ++d)
+    if (active_[d]) scratch_.push_back(rms_[d]);
+  if (scratch_.size() < 2) return false;                          // nothing to compare with
+  const auto mid = scratch_.begin() + (scratch_.size() - 1) / 2;  // lower median
+  std::nth_element(scratch_.begin(), mid, scratch_.end());
+  const double limit = std::max(options_.outlier_threshold_px, options_.outlier_ratio * *mid);
+  for (size_t d = 0; d < detections_.size(); ++d)
+    if (active_[d] && !(rms_[d] <= limit)) {
+      active_[d] = 0;
+      ++*rejected;
+    }
+  return *rejected > 0;
+}
+
+ObjectTracker::Attempt ObjectTracker::SolveWithRejection(const Rigid3d& start) {
+  Attempt a;
+  a.failure = TrackFailure::kNotConverged;
+  a.pose = start;
+  std::fill(active_.begin(), active_.end(), 1);
+  PoseSolveSummary s;
+  if (!PoseIsFinite(start) || !SolvePose(cameras_, corners_, active_, options_, &a.pose, &s))
+    return a;
+  a.iterations = s.iterations;
+  for (int round = 0; round < options_.max_outlier_rounds; ++round) {
+    int rejected = 0;
+    if (!RejectOutliers(a.pose, &rejected)) break;
+    a.rejected += rejected;
+    if (!SolvePose(cameras_, corners_, active_, options_, &a.pose, &s)) return a;
+    a.iterations += s.iterations;
+  }
+  if (!s.converged || !PoseIsFinite(a.pose)) return a;
+
+  std::fill(marker_used_.begin(), marker_used_.end(), 0);
+  std::fill(camera_used_.begin(), camera_used_.end(), 0);
+  for (size_t d = 0; d < detections_.size(); ++d) {
+    if (!active_[d]) continue;
+    ++a.detections;
+    a.markers += !marker_used_[detections_[d].marker];
+    a.cameras += !camera_used_[detections_[d].camera];
+    marker_used_[detections_[d].marker] = camera_used_[detections_[d].camera] = 1;
+  }
+  a.corners = 4 * a.detections;
+  a.cost = s.cost;
+  a.squared_error = s.squared_error;
+  a.failure = TrackFailure::kDegenerate;
+  if (s.behind > 0 || a.markers < options_.min_markers) return a;
+  const std::optional<Matrix6d> cov = PoseCovariance(s.H, s.cost, a.corners);
+  if (!cov) return a;
+  a.covariance = *cov;
+  if (!(std::sqrt(s.squared_error / a.corners) <= options_.max_rms_px)) {
+    a.failure = TrackFailure::kHighResidual;
+    return a;
+  }
+  a.failure = TrackFailure::kNone;
+  a.valid = true;
+  return a;
+}
+
+double ObjectTracker::ScoreAll(const Rigid3d& pose) {
+  PoseEvaluation eval;
+  EvaluatePose(cameras_, corners_, all_active_, pose, options_, false, &eval);
+  return std::isfinite(eval.cost) ? eval.cost : std::numeric_limits<double>::infinity();
+}
+
+// Allocates (OpenCV IPPE, candidate lists): only on first sight, after loss, or a failed warm
+// start.
+ObjectTracker::Attempt ObjectTracker::ColdStart(const std::optional<Rigid3d>& prediction,
+                                                TrackFailure* failure) {
+  struct Hypotheses {
+    double ratio;
+    int detection;
+    MarkerPoseHypotheses h;
+  };
+  std::vector<Hypotheses> hyps;
+  for (size_t d = 0; d < detections_.size(); ++d) {
+    const Detection& det = detections_[d];
+    if (auto h = SolveMarkerPose(cameras_[det.camera].camera, det.observation->corners,
+                                 markers_[det.marker].size))
+      hyps.push_back({h->ambiguity_ratio, static_cast<int>(d), *h});
+  }
+  std::stable_sort(hyps.begin(), hyps.end(),
+                   [](const Hypotheses& a, const Hypotheses& b) { return a.ratio > b.ratio; });
+  struct Candidate {
+    double score;
+    Rigid3d pose;
+  };
+  std::vector<Candidate> candidates;
+  const int top = std::min<int>(options_.cold_start_detections, hyps.size());
+  for (int i = 0; i < top; ++i) {
+    const Detection& det = detections_[hyps[i].detection];
+    const Rigid3d marker_from_object = markers_[det.marker].object_from_marker.Inverse();
+    for (int k = 0; k < hyps[i].h.num_solutions; ++k) {
+      const Rigid3d pose =
+          rig_from_camera_[det.camera] * hyps[i].h.camera_from_marker[k] * marker_from_object;
+      if (PoseIsFinite(pose)) candidates.push_back({ScoreAll(pose), pose});
+    }
+  }
+  if (prediction) candidates.push_back({ScoreAll(*prediction), *prediction});
+  Attempt best;
+  if (candidates.empty()) {
+    if (*failure == TrackFailure::kNone) *failure = TrackFailure::kNoCandidate;
+    return best;
+  }
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const Candidate& a, const Candidate& b) { return a.score < b.score; });
+  // Candidates scoring within tau_e of the best are ambiguous: refine each, keep the lowest.
+  double best_score = std::numeric_limits<double>::infinity();
+  int iterations = 0;
+  const int refine = std::min<int>(options_.max_refined_candidates, candidates.size());
+  for (int i = 0; i < refine; ++i) {
+    if (i > 0 && !(candidates[i].score <= options_.tau_e * candidates[0].score)) break;
+    Attempt a = SolveWithRejection(candidates[i].pose);
+    iterations += a.iterations;
+    if (!a.valid) {
+      if (i == 0) *failure = a.failure;
+      continue;
+    }
+    const double score = ScoreAll(a.pose);
+    if (score < best_score) {
+      best_score = score;
+      best = a;
+    }
+  }
+  best.iterations = iterations;
+  return best;
+}
+
+}  // namespace mct

@@ -1,0 +1,171 @@
+// Frame-set assembly with a fake clock: complete sets, a missing camera (deadline), a late
+// camera (discarded), trigger-time tolerance, in-order emission and the pending-set bound.
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "capture/source/frame_set_assembler.h"
+
+namespace mct::capture {
+namespace {
+
+using Assembler = FrameSetAssembler<std::string>;
+using Set = AssembledSet<std::string>;
+constexpr int64_t kPeriod = 10'000'000;  // 100 Hz
+constexpr int64_t kMs = 1'000'000;
+
+FrameSetAssemblerOptions Options(int cameras, int max_pending = 4) {
+  FrameSetAssemblerOptions o;
+  o.num_cameras = cameras;
+  o.frame_period_ns = kPeriod;
+  o.tolerance_fraction = 0.25;
+  o.deadline_ns = 30 * kMs;
+  o.max_pending_sets = max_pending;
+  return o;
+}
+
+FrameSetItem<std::string> Item(int cam, int64_t t) {
+  return {cam, t, "c" + std::to_string(cam) + "@" + std::to_string(t / kMs)};
+}
+
+TEST(CaptureAssembler, CompleteSetIsEmittedWhenTheLastCameraReports) {
+  Assembler a(Options(3));
+  std::vector<Set> out;
+  a.Add(Item(2, 100 * kMs), 101 * kMs, &out);
+  a.Add(Item(0, 100 * kMs + kMs), 102 * kMs, &out);  // 1 ms jitter, within 2.5 ms tolerance
+  EXPECT_TRUE(out.empty());
+  a.Add(Item(1, 100 * kMs - kMs), 103 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  const Set& s = out[0];
+  EXPECT_TRUE(s.complete());
+  EXPECT_EQ(s.reason, EmitReason::kComplete);
+  EXPECT_EQ(s.trigger_ns, 100 * kMs);  // reference = first item
+  EXPECT_EQ(*s.items[0], "c0@101");
+  EXPECT_EQ(*s.items[1], "c1@99");
+  EXPECT_EQ(*s.items[2], "c2@100");
+  EXPECT_EQ(s.camera_trigger_ns[1], 99 * kMs);
+  EXPECT_EQ(a.pending(), 0);
+  EXPECT_EQ(a.counters().emitted_complete, 1u);
+}
+
+TEST(CaptureAssembler, MissingCameraAtTheDeadlineThenLateItemIsDiscarded) {
+  Assembler a(Options(3));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 105 * kMs, &out);
+  a.Add(Item(1, 100 * kMs), 106 * kMs, &out);
+  EXPECT_EQ(a.NextDeadlineNs(), 135 * kMs);
+  a.Poll(134 * kMs, &out);
+  EXPECT_TRUE(out.empty());
+  a.Poll(135 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(out[0].complete());
+  EXPECT_EQ(out[0].reason, EmitReason::kDeadline);
+  EXPECT_EQ(out[0].missing, std::vector<int>{2});
+  EXPECT_FALSE(out[0].items[2].has_value());
+  EXPECT_EQ(a.counters().emitted_incomplete, 1u);
+  // Camera 2's frame of that set turns up late: counted, discarded, nothing pending.
+  out.clear();
+  a.Add(Item(2, 100 * kMs + 2 * kMs), 140 * kMs, &out);
+  EXPECT_TRUE(out.empty());
+  EXPECT_EQ(a.pending(), 0);
+  EXPECT_EQ(a.counters().late_items, 1u);
+  a.Add(Item(2, 50 * kMs), 141 * kMs, &out);  // even older
+  EXPECT_EQ(a.counters().late_items, 2u);
+  // The next set is unaffected.
+  for (int c = 0; c < 3; ++c) a.Add(Item(c, 110 * kMs), 142 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].complete());
+}
+
+TEST(CaptureAssembler, CompletingANewerSetEmitsOlderIncompleteSetsFirst) {
+  Assembler a(Options(2));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 100 * kMs, &out);  // camera 1 skips this frame
+  a.Add(Item(0, 110 * kMs), 110 * kMs, &out);
+  a.Add(Item(1, 110 * kMs), 111 * kMs, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].trigger_ns, 100 * kMs);
+  EXPECT_EQ(out[0].reason, EmitReason::kSuperseded);
+  EXPECT_EQ(out[0].missing, std::vector<int>{1});
+  EXPECT_EQ(out[1].trigger_ns, 110 * kMs);
+  EXPECT_TRUE(out[1].complete());
+}
+
+TEST(CaptureAssembler, ToleranceSeparatesSetsAndIsConfigurable) {
+  for (const double fraction : {0.25, 0.4}) {
+    FrameSetAssemblerOptions o = Options(2);
+    o.tolerance_fraction = fraction;
+    Assembler a(o);
+    std::vector<Set> out;
+    a.Add(Item(0, 100 * kMs), 100 * kMs, &out);
+    a.Add(Item(1, 100 * kMs + 3 * kMs), 101 * kMs, &out);  // 0.3 periods off
+    if (fraction < 0.3) {
+      EXPECT_TRUE(out.empty());
+      EXPECT_EQ(a.pending(), 2);  // two distinct sets
+    } else {
+      ASSERT_EQ(out.size(), 1u);
+      EXPECT_TRUE(out[0].complete());
+    }
+  }
+  FrameSetAssemblerOptions bad = Options(2);
+  bad.tolerance_fraction = 0.5;  // adjacent sets could overlap
+  EXPECT_FALSE(bad.Check());
+  bad = Options(0);
+  EXPECT_FALSE(bad.Check());
+}
+
+TEST(CaptureAssembler, PendingSetsAreBoundedAndEmittedInOrder) {
+  Assembler a(Options(3, /*max_pending=*/2));
+  std::vector<Set> out;
+  for (int i = 0; i < 6; ++i) {  // only camera 0 reports; the others are stuck
+    a.Add(Item(0, (100 + 10 * i) * kMs), (100 + 10 * i) * kMs / 10, &out);  // no deadline hit
+    EXPECT_LE(a.pending(), 2);
+  }
+  EXPECT_EQ(a.counters().evicted, 4u);
+  ASSERT_EQ(out.size(), 4u);
+  for (size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].trigger_ns, (100 + 10 * static_cast<int64_t>(i)) * kMs);
+    EXPECT_EQ(out[i].reason, EmitReason::kEvicted);
+    EXPECT_EQ(out[i].missing, (std::vector<int>{1, 2}));
+  }
+  // An item older than every pending set while full becomes its own (evicted) set, in order.
+  a.Add(Item(1, 135 * kMs), 20 * kMs, &out);
+  EXPECT_EQ(a.counters().late_items, 0u);
+  ASSERT_EQ(out.size(), 5u);
+  EXPECT_EQ(out[4].trigger_ns, 135 * kMs);
+  EXPECT_EQ(out[4].missing, (std::vector<int>{0, 2}));
+  EXPECT_EQ(a.pending(), 2);
+  a.Flush(&out);
+  ASSERT_EQ(out.size(), 7u);
+  EXPECT_EQ(out[5].trigger_ns, 140 * kMs);
+  EXPECT_EQ(out[6].trigger_ns, 150 * kMs);
+  EXPECT_EQ(out[6].reason, EmitReason::kFlushed);
+  EXPECT_EQ(a.pending(), 0);
+}
+
+TEST(CaptureAssembler, DuplicatesAndInvalidCamerasAreCounted) {
+  Assembler a(Options(2));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 100 * kMs, &out);
+  a.Add(Item(0, 100 * kMs + kMs), 101 * kMs, &out);  // same camera, same set
+  a.Add(Item(5, 100 * kMs), 101 * kMs, &out);
+  a.Add(Item(-1, 100 * kMs), 101 * kMs, &out);
+  EXPECT_EQ(a.counters().duplicate_items, 1u);
+  EXPECT_EQ(a.counters().invalid_items, 2u);
+  a.Add(Item(1, 100 * kMs), 102 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(*out[0].items[0], "c0@100");  // the first item wins
+}
+
+TEST(CaptureAssembler, SingleCameraSetsAreEmittedAtOnce) {
+  Assembler a(Options(1));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 100 * kMs, &out);
+  a.Add(Item(0, 110 * kMs), 110 * kMs, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_TRUE(out[1].complete());
+}
+
+}  // namespace
+}  // namespace mct::capture

@@ -1,0 +1,174 @@
+// Simulated rig backend: trigger rate, common trigger stamps, preloaded cycling with exact
+// image content, per-camera delay, and "camera stops delivering -> error state".
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <memory>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "capture/source/sim_source.h"
+#include "tests/support/capture_util.h"
+
+namespace mct::capture {
+namespace {
+
+using testing::RecordingConsumer;
+
+SimRigOptions Options(double fps, int preload) {
+  SimRigOptions o;
+  o.fps = fps;
+  o.preload_frames = preload;
+  o.first_frame = 10;
+  o.pool.num_buffers = 6;
+  o.pool.queue_capacity = 4;
+  return o;
+}
+
+// Streams for `ms` with one recording consumer per camera; returns their records.
+std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms) {
+  std::vector<std::unique_ptr<RecordingConsumer>> consumers;
+  for (int k = 0; k < rig->num_cameras(); ++k)
+    consumers.push_back(std::make_unique<RecordingConsumer>(&rig->camera(k)));
+  EXPECT_TRUE(rig->Start().ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(ms));
+  EXPECT_TRUE(rig->Stop().ok());
+  std::vector<std::vector<RecordingConsumer::Record>> out;
+  for (auto& c : consumers) {
+    c->Finish();
+    out.push_back(c->records());
+  }
+  return out;
+}
+
+TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
+  SimRig rig(testing::FastRig3Scene(), Options(50.0, 2));
+  ASSERT_TRUE(rig.Configure().ok());
+  const auto rec = Stream(&rig, 700);
+  const int64_t period = 20'000'000;
+  std::map<uint64_t, std::vector<int64_t>> by_seq;  // sequence -> trigger stamps of cameras
+  for (int k = 0; k < 3; ++k) {
+    const auto& r = rec[k];
+    ASSERT_GE(r.size(), 25u) << "camera " << k;  // ~34 expected at 50 Hz in 0.7 s
+    EXPECT_LE(r.size(), 37u);
+    for (size_t i = 0; i < r.size(); ++i) {
+      EXPECT_EQ(r[i].meta.camera_index, k);
+      EXPECT_EQ(r[i].meta.width, 640);
+      EXPECT_GE(r[i].meta.arrival_ns, r[i].meta.trigger_ns);
+      by_seq[r[i].meta.sequence].push_back(r[i].meta.trigger_ns);
+      if (i == 0) continue;
+      EXPECT_GT(r[i].meta.sequence, r[i - 1].meta.sequence);
+      const int64_t dt = r[i].meta.trigger_ns - r[i - 1].meta.trigger_ns;
+      EXPECT_GE(dt, period);  // stamps sit on the 1/fps grid (ticks may be skipped under load)
+      EXPECT_NEAR(static_cast<double>(dt % period), 0.0, 2.0) << dt;
+    }
+    // Every grid tick between the first and last frame was either triggered or counted as
+    // skipped (the trigger thread woke too late on a loaded host).
+    const int64_t ticks = (r.back().meta.trigger_ns - r.front().meta.trigger_ns) / period;
+    const int64_t triggered =
+        static_cast<int64_t>(r.back().meta.sequence - r.front().meta.sequence);
+    EXPECT_LE(ticks - triggered, static_cast<int64_t>(rig.triggers_skipped())) << "camera " << k;
+  }
+  int common = 0;
+  for (const auto& [seq, stamps] : by_seq) {
+    if (stamps.size() != 3) continue;
+    ++common;
+    EXPECT_EQ(stamps[0], stamps[1]);
+    EXPECT_EQ(stamps[0], stamps[2]);
+  }
+  EXPECT_GE(common, 20);
+  EXPECT_EQ(rig.camera(0).counters().pool.no_free_buffer, 0u);
+  EXPECT_LE(rig.triggers_skipped(), rig.triggers_sent() / 4);
+}
+
+TEST(CaptureSim, PreloadedFramesCycleWithExactContent) {
+  const int K = 3;
+  SimRig rig(testing::FastRig3Scene(), Options(100.0, K));
+  ASSERT_TRUE(rig.Configure().ok());
+  EXPECT_EQ(rig.camera(1).num_preloaded(), K);
+  // Reference hashes straight from the renderer.
+  std::vector<uint64_t> expected;
+  for (int k = 0; k < K; ++k) {
+    const cv::Mat img = rig.renderer().Render(1, 10 + k).image;
+    expected.push_back(testing::HashPixels(img.data, img.cols, img.rows, img.step));
+  }
+  ASSERT_NE(expected[0], expected[1]);  // the object moves between frames
+  const auto rec = Stream(&rig, 200);
+  ASSERT_GE(rec[1].size(), 8u);
+  for (const auto& r : rec[1]) {
+    EXPECT_EQ(r.meta.source_frame, 10 + static_cast<int64_t>(r.meta.sequence % K));
+    EXPECT_EQ(r.image_hash, expected[r.meta.sequence % K]) << "sequence " << r.meta.sequence;
+  }
+}
+
+TEST(CaptureSim, PerCameraDelayShowsInArrivalTimes) {
+  SimRigOptions o = Options(40.0, 1);
+  o.camera_delay_ns = {0, 15'000'000, 0};
+  SimRig rig(testing::FastRig3Scene(), o);
+  ASSERT_TRUE(rig.Configure().ok());
+  const auto rec = Stream(&rig, 400);
+  auto median_latency = [](const std::vector<RecordingConsumer::Record>& r) {
+    std::vector<int64_t> d;
+    for (const auto& x : r) d.push_back(x.meta.arrival_ns - x.meta.trigger_ns);
+    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+    return d[d.size() / 2];
+  };
+  ASSERT_GE(rec[1].size(), 8u);
+  for (const auto& r : rec[1]) EXPECT_GE(r.meta.arrival_ns - r.meta.trigger_ns, 15'000'000);
+  EXPECT_LT(median_latency(rec[0]), 10'000'000);
+  EXPECT_GE(median_latency(rec[1]), 15'000'000);
+}
+
+TEST(CaptureSim, CameraThatStopsDeliveringEntersTheErrorState) {
+  SimRigOptions o = Options(50.0, 1);
+  o.stop_camera = 1;
+  o.stop_after_frames = 4;
+  o.stall_timeout_ns = 100'000'000;
+  SimRig rig(testing::FastRig3Scene(), o);
+  ASSERT_TRUE(rig.Configure().ok());
+  RecordingConsumer c1(&rig.camera(1));  // blocks in Pop once camera 1 goes silent
+  ASSERT_TRUE(rig.Start().ok());
+  const auto t0 = std::chrono::steady_clock::now();
+  while (rig.camera(1).state() != SourceState::kError &&
+         std::chrono::steady_clock::now() - t0 < std::chrono::seconds(3))
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_EQ(rig.camera(1).state(), SourceState::kError);
+  EXPECT_NE(rig.camera(1).error_message().find("no frame"), std::string::npos);
+  EXPECT_EQ(rig.camera(0).state(), SourceState::kStreaming);
+  EXPECT_EQ(rig.camera(2).state(), SourceState::kStreaming);
+  c1.Finish();  // returns: the error stopped camera 1's pool, waking the consumer
+  EXPECT_EQ(c1.records().size(), 4u);
+  EXPECT_EQ(rig.camera(1).counters().frames_captured, 4u);
+  EXPECT_GT(rig.camera(0).counters().frames_captured, 5u);
+  ASSERT_TRUE(rig.Stop().ok());
+  for (int k = 0; k < 3; ++k) EXPECT_EQ(rig.camera(k).state(), SourceState::kConfigured);
+}
+
+TEST(CaptureSim, StalledConsumerLosesOldFramesNotTriggers) {
+  SimRigOptions o = Options(100.0, 1);
+  o.pool.num_buffers = 3;
+  o.pool.queue_capacity = 2;
+  SimRig rig(testing::FastRig3Scene(), o);
+  ASSERT_TRUE(rig.Configure().ok());
+  ASSERT_TRUE(rig.Start().ok());  // nobody consumes
+  std::this_thread::sleep_for(std::chrono::milliseconds(250));
+  const uint64_t sent = rig.triggers_sent();
+  ASSERT_TRUE(rig.Stop().ok());
+  const SourceCounters c = rig.camera(0).counters();
+  EXPECT_GE(sent, 15u);
+  EXPECT_GE(c.frames_captured + c.trigger_overruns + 1, sent);
+  EXPECT_EQ(c.pool.no_free_buffer, 0u);
+  EXPECT_EQ(c.pool.dropped_oldest, c.pool.pushed - 2);  // the queue kept the newest two
+}
+
+TEST(CaptureSim, RejectsBadOptions) {
+  SimRigOptions o = Options(30.0, 1);
+  o.camera_delay_ns = {1, 2};  // 3 cameras
+  SimRig rig(testing::FastRig3Scene(), o);
+  EXPECT_FALSE(rig.Configure().ok());
+  EXPECT_FALSE(rig.Stop().ok());
+}
+
+}  // namespace
+}  // namespace mct::capture

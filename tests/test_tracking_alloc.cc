@@ -1,0 +1,76 @@
+// The warm tracking path must not touch the heap: global operator new is counted while a primed
+// ObjectTracker / MultiObjectTracker tracks frame sets (inputs are rendered beforehand).
+#include <atomic>
+#include <cstdlib>
+#include <new>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/tracking/multi_tracker.h"
+#include "core/tracking/tracker.h"
+#include "tests/support/tracking_synth.h"
+
+// The replacement new/delete pair malloc/free, which GCC cannot see through when inlining.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+void* operator new(std::size_t n) {
+  g_allocations.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace mct {
+namespace {
+
+constexpr int64_t kFrameNs = 33'333'333;
+
+TEST(TrackingAlloc, WarmTrackDoesNotAllocate) {
+  synth::TrackingSynthOptions o;
+  o.num_objects = 2;
+  const synth::TrackingRig rig = synth::MakeTrackingRig(o);
+  std::mt19937_64 rng(5);
+  std::vector<synth::PerCamera> frames;
+  for (int f = 0; f < 30; ++f)
+    frames.push_back(synth::Render(
+        rig, {synth::TruthPose(rig, 0, f / 30.0), synth::TruthPose(rig, 1, f / 30.0)}, 0.3, &rng));
+  // One outlier marker in a late frame, so the rejection path runs too.
+  frames[20][1].front().corners[0] += Eigen::Vector2d(12.0, 0.0);
+
+  ObjectTracker tracker(rig.calibration, 0, {});
+  auto multi = MultiObjectTracker::Create(rig.calibration, {});
+  ASSERT_TRUE(multi.ok());
+  std::vector<TrackSummary> out;
+  ASSERT_TRUE(tracker.Track(frames[0], 0).has_pose);  // cold start (allowed to allocate)
+  multi->Track(frames[0], 0, &out);
+  int poses = 0;
+  const long before = g_allocations.load();
+  for (int f = 1; f < 30; ++f) {
+    const TrackSummary s = tracker.Track(frames[f], f * kFrameNs);
+    poses += s.has_pose && !s.cold_start;
+    multi->Track(frames[f], f * kFrameNs, &out);
+    poses += out[0].has_pose && out[1].has_pose;
+  }
+  const long allocations = g_allocations.load() - before;
+  EXPECT_EQ(poses, 2 * 29);
+  EXPECT_EQ(allocations, 0);
+}
+
+TEST(TrackingAlloc, CounterWorks) {
+  const long before = g_allocations.load();
+  auto* v = new std::vector<int>(100);
+  delete v;
+  EXPECT_GE(g_allocations.load() - before, 2);
+}
+
+}  // namespace
+}  // namespace mct
