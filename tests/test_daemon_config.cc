@@ -1,0 +1,269 @@
+// mctrackd.yaml (config/daemon_config.h): the shipped example parses to the documented values,
+// defaults apply, and every kind of bad config fails with one line naming the file and the key.
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+
+#include "config/daemon_config.h"
+#include "tests/support/config_temp_dir.h"
+
+namespace mct {
+namespace {
+
+using testing::ConfigTempDir;
+
+const std::string kSource = MCT_SOURCE_DIR;
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Fixture calibration: cameras cam0, cam1; object "box" with markers 3 and 7.
+std::string Calib() { return ReadText(kSource + "/tests/data/config/calibration_good.yaml"); }
+
+const char* kMinimal =
+    "calibration: calibration.yaml\n"
+    "cameras:\n"
+    "  - id: cam0\n"
+    "    backend: v4l2\n"
+    "    params: {device: /dev/video0}\n";
+
+class DaemonConfigTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_.Write("calibration.yaml", Calib()); }
+  Result<DaemonOptions> Read(const std::string& text) {
+    return ReadDaemonConfig(dir_.Write("mctrackd.yaml", text));
+  }
+  // The config must fail with one line that starts with the file and line, and names the key.
+  void ExpectError(const std::string& text, const std::string& key, const std::string& what) {
+    auto r = Read(text);
+    ASSERT_FALSE(r.ok()) << text;
+    const std::string& m = r.error().message;
+    EXPECT_EQ(m.find('\n'), std::string::npos) << m;
+    EXPECT_EQ(m.rfind(dir_.File("mctrackd.yaml") + ":", 0), 0u) << m;
+    EXPECT_NE(m.find(": " + key + ": "), std::string::npos) << "want key '" << key << "': " << m;
+    EXPECT_NE(m.find(what), std::string::npos) << "want '" << what << "': " << m;
+  }
+  ConfigTempDir dir_;
+};
+
+TEST_F(DaemonConfigTest, ExampleParses) {
+  auto r = Read(ReadText(kSource + "/daemon/config/example.yaml"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const DaemonOptions& o = *r;
+  EXPECT_EQ(o.calibration_path, dir_.File("calibration.yaml"));
+  ASSERT_EQ(o.calibration.cameras.size(), 2u);
+  EXPECT_EQ(o.lcm.url, "udpm://239.255.76.67:7667?ttl=0");
+  ASSERT_EQ(o.cameras.size(), 2u);
+  EXPECT_EQ(o.cameras[0].id, "cam0");
+  const auto* ar = std::get_if<AravisBackendOptions>(&o.cameras[0].backend);
+  ASSERT_NE(ar, nullptr);
+  EXPECT_EQ(ar->serial, "21234567");
+  EXPECT_TRUE(ar->device.empty());
+  EXPECT_EQ(ar->trigger, TriggerMode::kHardware);
+  ASSERT_TRUE(ar->exposure_us.has_value());
+  EXPECT_EQ(*ar->exposure_us, 2000.0);
+  EXPECT_EQ(o.cameras[0].cpu, std::optional<int>(2));
+  EXPECT_EQ(o.cameras[0].rt_priority, std::optional<int>(10));
+  const auto* v = std::get_if<V4l2BackendOptions>(&o.cameras[1].backend);
+  ASSERT_NE(v, nullptr);
+  EXPECT_EQ(v->device, "/dev/video0");
+  EXPECT_EQ(std::string(BackendName(o.cameras[1].backend)), "v4l2");
+  EXPECT_FALSE(o.cameras[1].cpu.has_value());
+  EXPECT_EQ(o.objects, std::vector<std::string>{"box"});
+  EXPECT_EQ(o.detector.markers.refinement, CornerRefinement::kEdgeLines);
+  EXPECT_EQ(o.log_level, LogLevel::kInfo);
+  std::string why;
+  EXPECT_TRUE(o.Check(&why)) << why;
+}
+
+TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
+  auto r = Read(kMinimal);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const DaemonOptions d;  // what an absent key means
+  EXPECT_EQ(r->lcm.url, d.lcm.url);
+  EXPECT_EQ(r->lcm.pose_channel_prefix, "MCTRACK_POSE_");
+  EXPECT_EQ(r->lcm.detections_channel_prefix, "MCTRACK_DETECTIONS_");
+  EXPECT_EQ(r->lcm.status_channel, "MCTRACK_STATUS");
+  EXPECT_FALSE(r->lcm.publish_detections);
+  EXPECT_EQ(r->cameras[0].pool_frames, 8);
+  EXPECT_EQ(std::get<V4l2BackendOptions>(r->cameras[0].backend).format, "GREY");
+  EXPECT_EQ(r->objects, std::vector<std::string>{"box"});  // default: all calibrated objects
+  EXPECT_EQ(r->frame_sets.tolerance_fraction, 0.25);
+  EXPECT_EQ(r->tracker.lost_after_frames, 5);
+  EXPECT_EQ(r->watchdog_stall_ms, 250.0);
+
+  const std::string scene = dir_.Write("sub/scene.yaml", "x: 1\n");
+  std::filesystem::create_directories(dir_.File("rec"));
+  auto e = Read(std::string(
+      "calibration: ./calibration.yaml\n"
+      "lcm: {url: 'memq://', publish_detections: yes, status_channel: S}\n"
+      "cameras:\n"
+      "  - {id: cam1, backend: sim, params: {scene: sub/scene.yaml, fps: 60}, pool_frames: 3}\n"
+      "  - {id: cam0, backend: sim, params: {scene: sub/../sub/scene.yaml, fps: 60}}\n"
+      "detector: {dictionary: 4X4_100, refinement: contour, inverted: true, roi_search: off,\n"
+      "           full_frame_every_n: 1}\n"
+      "tracker: {loss: cauchy, loss_px: 1.5, outlier_px: 4, lost_after_frames: 2}\n"
+      "frame_sets: {tolerance_fraction: 0.1, deadline_ms: 20}\n"
+      "threads: 3\nlog_level: debug\nwatchdog: {stall_ms: 500}\n"));
+  ASSERT_TRUE(e.ok()) << e.error().message;
+  EXPECT_EQ(e->lcm.url, "memq://");
+  EXPECT_TRUE(e->lcm.publish_detections);
+  EXPECT_EQ(e->lcm.status_channel, "S");
+  const auto& sim = std::get<SimBackendOptions>(e->cameras[0].backend);
+  EXPECT_EQ(sim.scene_file, scene);  // resolved against the config's folder
+  EXPECT_EQ(sim.fps, 60.0);
+  EXPECT_EQ(e->cameras[0].pool_frames, 3);
+  EXPECT_EQ(e->detector.markers.dictionary, "4X4_100");
+  EXPECT_EQ(e->detector.markers.refinement, CornerRefinement::kContour);
+  EXPECT_TRUE(e->detector.markers.detect_inverted);
+  EXPECT_FALSE(e->detector.roi_search);
+  EXPECT_EQ(e->tracker.loss, DaemonLoss::kCauchy);
+  EXPECT_EQ(e->tracker.loss_px, 1.5);
+  EXPECT_EQ(e->tracker.outlier_px, 4.0);
+  EXPECT_EQ(e->frame_sets.deadline_ms, 20.0);
+  EXPECT_EQ(e->threads, 3);
+  EXPECT_EQ(e->log_level, LogLevel::kDebug);
+  EXPECT_EQ(e->watchdog_stall_ms, 500.0);
+}
+
+// kMinimal with `from` replaced by `to` (from must occur).
+std::string Edit(const std::string& from, const std::string& to) {
+  std::string s = kMinimal;
+  const size_t at = s.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  return s.replace(at, from.size(), to);
+}
+std::string Append(const std::string& more) { return std::string(kMinimal) + more; }
+
+TEST_F(DaemonConfigTest, StructureErrorsNameTheKey) {
+  ExpectError(Edit("backend: v4l2", "backend: gige"), "cameras[0].backend",
+              "unknown backend 'gige' (sim, replay, aravis, v4l2, libcamera)");
+  ExpectError(Append("colour: red\n"), "colour", "unknown key");
+  ExpectError(Append("lcm: {urls: 'memq://'}\n"), "lcm.urls", "unknown key");
+  ExpectError(Append("    fps: 30\n"), "cameras[0].fps", "unknown key");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, exposure_us: 5}"),
+              "cameras[0].params.exposure_us", "unknown key for backend 'v4l2'");
+  ExpectError(Append("threads: many\n"), "threads", "must be an integer");
+  ExpectError(Append("    pool_frames: 2.5\n"), "cameras[0].pool_frames", "must be an integer");
+  ExpectError(Append("lcm: {publish_detections: maybe}\n"), "lcm.publish_detections",
+              "true or false");
+  ExpectError(Append("tracker: {loss_px: [1]}\n"), "tracker.loss_px", "must be a number");
+  ExpectError(Append("detector: 3\n"), "detector", "must be a mapping");
+  ExpectError(Append("log_level: verbose\n"), "log_level", "unknown log level 'verbose'");
+  ExpectError(Append("detector: {refinement: best}\n"), "detector.refinement", "'best'");
+  ExpectError("cameras: []\ncalibration: calibration.yaml\n", "cameras", "non-empty list");
+  ExpectError("cameras: [{id: cam0, backend: sim, params: {preset: rig3}}]\n", "calibration",
+              "missing");
+  ExpectError(Edit("    backend: v4l2\n", ""), "cameras[0].backend", "missing");
+}
+
+TEST_F(DaemonConfigTest, ValueErrorsNameTheKeyAndLine) {
+  auto r = Read(Append("frame_sets:\n  tolerance_fraction: 0.6\n"));
+  ASSERT_FALSE(r.ok());
+  // kMinimal has 5 lines; tolerance_fraction is on line 7.
+  EXPECT_EQ(
+      r.error().message.rfind(dir_.File("mctrackd.yaml") + ":7: frame_sets.tolerance_fraction", 0),
+      0u)
+      << r.error().message;
+  ExpectError(Append("    pool_frames: 1\n"), "cameras[0].pool_frames", "2..1024");
+  ExpectError(Append("    rt_priority: 0\n"), "cameras[0].rt_priority", "1..99");
+  ExpectError(Append("    cpu: -1\n"), "cameras[0].cpu", "CPU number");
+  ExpectError(Edit("/dev/video0", "/dev/sda"), "cameras[0].params.device", "/dev/videoN");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, format: RGB3}"),
+              "cameras[0].params.format", "'RGB3'");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: aravis\n    params: {device: a, serial: b}"),
+              "cameras[0].params", "exactly one of device, serial");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: aravis\n    params: {serial: b, trigger: line1}"),
+              "cameras[0].params.trigger", "unknown trigger mode 'line1'");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: sim\n    params: {preset: rig3, scene: s.yaml}"),
+              "cameras[0].params", "exactly one of preset, scene");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}", "backend: libcamera"),
+              "cameras[0].params.camera", "missing");
+  ExpectError(Append("tracker: {loss_px: 0}\n"), "tracker.loss_px", "> 0");
+  ExpectError(Append("tracker: {lost_after_frames: 0}\n"), "tracker.lost_after_frames", ">= 1");
+  ExpectError(Append("detector: {dictionary: DICT_9X9_1}\n"), "detector.dictionary",
+              "unknown marker dictionary");
+  ExpectError(Append("detector: {full_frame_every_n: 0}\n"), "detector.full_frame_every_n", ">= 1");
+  ExpectError(Append("watchdog: {stall_ms: 0}\n"), "watchdog.stall_ms", "> 0");
+  ExpectError(Append("threads: -2\n"), "threads", "0..256");
+  ExpectError(Append("lcm: {pose_channel_prefix: ''}\n"), "lcm.pose_channel_prefix", "empty");
+  // All sim cameras come from one SimRig.
+  ExpectError(
+      "calibration: calibration.yaml\ncameras:\n"
+      "  - {id: cam0, backend: sim, params: {preset: rig3}}\n"
+      "  - {id: cam1, backend: sim, params: {preset: box}}\n",
+      "cameras[1].params", "must equal cameras[0]'s");
+}
+
+TEST_F(DaemonConfigTest, LcmUrl) {
+  ExpectError(Append("lcm: {url: 'tcp://1.2.3.4:5'}\n"), "lcm.url",
+              "unsupported scheme (udpm://, memq://, file://)");
+  ExpectError(Append("lcm: {url: 'udpm://192.168.1.2:7667'}\n"), "lcm.url", "multicast");
+  ExpectError(Append("lcm: {url: 'udpm://239.1.1.1:70000'}\n"), "lcm.url", "port");
+  ExpectError(Append("lcm: {url: 'file://'}\n"), "lcm.url", "needs a path");
+  for (const char* ok :
+       {"udpm://239.1.1.1:7667?ttl=1", "udpm://", "memq://", "file:///tmp/x.lcm?mode=w"}) {
+    auto r = Read(Append(std::string("lcm: {url: '") + ok + "'}\n"));
+    EXPECT_TRUE(r.ok()) << ok << ": " << r.error().message;
+  }
+}
+
+TEST_F(DaemonConfigTest, CrossChecksAgainstTheCalibration) {
+  ExpectError(Edit("calibration.yaml", "nosuch.yaml"), "calibration", "nosuch.yaml");
+  ExpectError(Edit("id: cam0", "id: cam7"), "cameras[0].id",
+              "camera 'cam7' is not in the calibration (cam0, cam1)");
+  ExpectError(Append("  - {id: cam0, backend: v4l2, params: {device: /dev/video1}}\n"),
+              "cameras[1].id", "duplicate camera id 'cam0' (also cameras[0])");
+  ExpectError(Append("objects: [box, lid]\n"), "objects[1]",
+              "object 'lid' is not in the calibration (box)");
+  ExpectError(Append("objects: [box, box]\n"), "objects[1]", "duplicate object 'box'");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: replay\n    params: {path: nosuch}"),
+              "cameras[0].params.path", "no such folder '" + dir_.File("nosuch") + "'");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: sim\n    params: {scene: none.yaml}"),
+              "cameras[0].params.scene", "no such file");
+  // A broken calibration: its own message, under the calibration key.
+  std::string bad = Calib();
+  bad.replace(bad.find("version: 1"), 10, "version: 2");
+  dir_.Write("calibration.yaml", bad);
+  ExpectError(kMinimal, "calibration", "unsupported version");
+}
+
+TEST_F(DaemonConfigTest, MarkerIdsAcrossObjects) {
+  // A second object re-using marker 7 of "box".
+  const std::string lid =
+      "  - id: lid\n    reference_marker: 7\n    markers:\n"
+      "      - {id: 7, size: 0.04, object_from_marker: {q: [1.0, 0.0, 0.0, 0.0], t: [0, 0, 0]}}\n";
+  dir_.Write("calibration.yaml", Calib() + lid);
+  ExpectError(kMinimal, "calibration", "marker 7 is on both objects 'box' and 'lid'");
+  // Distinct ids are fine, but must fit the dictionary.
+  std::string ok = lid;
+  for (const std::string from : {"marker: 7", "id: 7,"})
+    ok.replace(ok.find(from), from.size(), from == "id: 7," ? "id: 60," : "marker: 60");
+  dir_.Write("calibration.yaml", Calib() + ok);
+  ExpectError(kMinimal, "detector.dictionary", "marker 60 of object 'lid' is outside");
+  auto r = Read(Append("detector: {dictionary: DICT_4X4_100}\n"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->objects, (std::vector<std::string>{"box", "lid"}));
+}
+
+TEST_F(DaemonConfigTest, SyntaxErrorAndMissingFile) {
+  auto r = Read("cameras: [\n");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("YAML syntax error"), std::string::npos) << r.error().message;
+  auto m = ReadDaemonConfig(dir_.File("absent.yaml"));
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.error().message.find("absent.yaml"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mct
