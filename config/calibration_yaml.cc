@@ -195,14 +195,7 @@ std::string Pose(const Rigid3d& p) {
 
 Result<Calibration> ReadCalibration(const std::string& path) {
   YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    return MakeError("cannot open '" + path + "'");
-  } catch (const YAML::Exception& e) {
-    return MakeError(path + ":" + std::to_string(e.mark.line + 1) +
-                     ": YAML syntax error: " + e.msg);
-  }
+  if (auto st = config_internal::LoadYamlFile(path, &root); !st.ok()) return st.error();
   Calibration cal;
   try {
     if (auto st = YamlReader(path).Top(root, &cal); !st.ok()) return st.error();

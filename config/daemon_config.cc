@@ -12,6 +12,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include "config/calibration_io.h"
+#include "config/format_util.h"
 #include "core/markers/dictionary.h"
 
 namespace mct {
@@ -505,14 +506,7 @@ Status DaemonYamlReader::CrossCheck(DaemonOptions* o) const {
 
 Result<DaemonOptions> ReadDaemonConfig(const std::string& path) {
   YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    return MakeError("cannot open '" + path + "'");
-  } catch (const YAML::Exception& e) {
-    return MakeError(path + ":" + std::to_string(e.mark.line + 1) +
-                     ": YAML syntax error: " + e.msg);
-  }
+  if (auto st = config_internal::LoadYamlFile(path, &root); !st.ok()) return st.error();
   DaemonOptions o;
   o.config_path = path;
   try {

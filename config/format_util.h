@@ -11,6 +11,10 @@
 #include "core/geometry/result.h"
 #include "core/geometry/rigid.h"
 
+namespace YAML {
+class Node;
+}
+
 namespace mct::config_internal {
 
 // Shortest round-trip decimal; always has a '.' or exponent with '.', e.g. "1.0", "2.5e-06" (as
@@ -28,6 +32,9 @@ Result<Camera> CameraFromFields(const std::string& id, int64_t width, int64_t he
                                 const std::string& model, const std::vector<double>& K,
                                 const std::vector<double>& dist);
 std::vector<double> CameraK(const Camera& camera);
+
+// Loads a YAML file into *root; errors say "cannot open 'PATH'" or "PATH:LINE: YAML syntax error".
+Status LoadYamlFile(const std::string& path, YAML::Node* root);
 std::vector<double> CameraDist(const Camera& camera);
 
 // A unit quaternion [w, x, y, z] and translation from a file. Norm must be 1 within 1e-3;
