@@ -1,4 +1,6 @@
 // RunMapper end to end on synthetic rigs (tests/support/mapping_synth.h).
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 #include "core/mapping/mapper.h"
@@ -136,6 +138,68 @@ TEST(Mapping, DisconnectedCameraIsAnErrorNamingIt) {
   auto n = RunMapper(no_ref, {});
   ASSERT_FALSE(n.ok());
   EXPECT_NE(n.error().message.find("reference camera cam0"), std::string::npos);
+}
+
+TEST(Mapping, RareMarkerIsNotMappedAndReported) {
+  auto s = MakeMappingSynth({});
+  // A false detection: id 33 (not on the object) twice in cam1 with arbitrary corners.
+  for (int f : {10, 40}) {
+    MarkerObservation o;
+    o.id = 33;
+    o.corners = {Eigen::Vector2d(100, 100), Eigen::Vector2d(112, 101), Eigen::Vector2d(111, 113),
+                 Eigen::Vector2d(99, 112)};
+    s.session.frames[f].cameras[1].push_back(o);
+  }
+  const MapperResult r = RunOk(s.session);
+  const auto& markers = r.summary.markers;
+  ASSERT_EQ(markers.size(), 9u);
+  EXPECT_EQ(markers.back().id, 33);
+  EXPECT_FALSE(markers.back().mapped);
+  EXPECT_EQ(markers.back().observations, 2);
+  EXPECT_NE(markers.back().why_not.find("min_marker_observations"), std::string::npos);
+  EXPECT_EQ(r.calibration.objects.at(0).Find(33), nullptr);
+  const auto e = CompareWithTruth(s, r);
+  EXPECT_LT(e.marker_max_m, 0.2e-3);
+  EXPECT_LT(e.camera_max_m, 1e-3);
+  // With the threshold lowered to 2 it is kept (and mapped somewhere).
+  MapperOptions keep;
+  keep.min_marker_observations = 2;
+  const MapperResult k = RunOk(s.session, keep);
+  EXPECT_EQ(k.summary.markers.size(), 9u);
+  EXPECT_TRUE(k.summary.markers.back().mapped || !k.summary.markers.back().why_not.empty());
+  EXPECT_EQ(k.summary.markers.back().why_not.find("min_marker_observations"), std::string::npos);
+  // A garbage detection must not stop the bundle adjustment of the rest.
+  EXPECT_LT(k.summary.final_rms_px, 0.4);
+  const auto ek = CompareWithTruth(s, k);
+  EXPECT_LT(ek.camera_max_m, 1e-3);
+}
+
+TEST(Mapping, MarkerWithoutPairEdgeIsPlacedThroughTheCameras) {
+  auto s = MakeMappingSynth({});
+  // Every image showing marker 7 shows nothing else: no marker-pair edge reaches it. (Even frames
+  // keep only marker 7, odd frames lose it, so that marker 6 beside it keeps its own edges.)
+  int alone = 0;
+  for (auto& fs : s.session.frames)
+    for (auto& cam : fs.cameras) {
+      std::vector<MarkerObservation> kept;
+      for (const auto& o : cam)
+        if ((o.id == 7) == (fs.frame % 2 == 0)) kept.push_back(o);
+      const bool has7 = std::any_of(cam.begin(), cam.end(), [](auto& o) { return o.id == 7; });
+      if (!has7) continue;
+      alone += fs.frame % 2 == 0;
+      cam = kept;
+    }
+  ASSERT_GT(alone, 20);
+  const MapperResult r = RunOk(s.session);
+  ASSERT_EQ(r.summary.markers.size(), 8u);
+  EXPECT_TRUE(r.summary.markers[7].mapped) << r.summary.markers[7].why_not;
+  ASSERT_NE(r.calibration.objects.at(0).Find(7), nullptr);
+  const auto e = CompareWithTruth(s, r);
+  EXPECT_LT(e.marker_max_m, 0.2e-3);
+  EXPECT_LT(e.camera_max_m, 1e-3);
+  EXPECT_LT(e.pose_max_deg, 1.0);
+  EXPECT_LT(r.summary.final_rms_px, 0.4);
+  EXPECT_TRUE(r.summary.warnings.empty()) << r.summary.warnings.front();
 }
 
 bool SameBits(const Rigid3d& a, const Rigid3d& b) {

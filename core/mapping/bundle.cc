@@ -205,6 +205,12 @@ int Solve(const HypothesisSet& hyps, int reference_camera, int reference_marker,
     const Detection& d = hyps.detections[k];
     if (!state->detection_active[k] || !state->frame_posed[d.frame] || !DetectionMapped(*state, d))
       continue;
+    // A corner behind the camera at the start would make Ceres abort the whole solve (its
+    // initial evaluation fails): such a detection cannot be right, drop it.
+    if (DetectionSquaredError(*state, d) < 0) {
+      state->detection_active[k] = false;
+      continue;
+    }
     double* c = par.camera(d.camera);
     double* f = par.frame(d.frame);
     double* m = par.marker(d.marker);

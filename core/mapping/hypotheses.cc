@@ -75,4 +75,23 @@ Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double ta
   return out;
 }
 
+std::map<int, int> DropRareMarkers(int min_detections, HypothesisSet* hyps) {
+  std::map<int, int> dropped;
+  for (const auto& [id, n] : hyps->marker_detections)
+    if (n < min_detections) dropped[id] = n;
+  if (dropped.empty()) return dropped;
+  std::vector<Detection> kept;
+  std::vector<int> begin;
+  for (size_t f = 0; f + 1 < hyps->frame_begin.size(); ++f) {
+    begin.push_back(static_cast<int>(kept.size()));
+    for (int k = hyps->frame_begin[f]; k < hyps->frame_begin[f + 1]; ++k)
+      if (!dropped.count(hyps->detections[k].marker)) kept.push_back(hyps->detections[k]);
+  }
+  begin.push_back(static_cast<int>(kept.size()));
+  hyps->detections = std::move(kept);
+  hyps->frame_begin = std::move(begin);
+  for (const auto& [id, n] : dropped) hyps->marker_detections.erase(id);
+  return dropped;
+}
+
 }  // namespace mct::mapping

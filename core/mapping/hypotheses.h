@@ -37,4 +37,8 @@ struct HypothesisSet {
 Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double tau_e,
                                       std::map<std::string, int>* skipped);
 
+// Removes the detections of markers with fewer than min_detections usable detections (and
+// their marker_detections entries); returns the removed marker id -> detection count.
+std::map<int, int> DropRareMarkers(int min_detections, HypothesisSet* hyps);
+
 }  // namespace mct::mapping

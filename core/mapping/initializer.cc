@@ -3,6 +3,7 @@
 #include "core/mapping/initializer.h"
 
 #include <algorithm>
+#include <array>
 #include <utility>
 
 #include "core/mapping/medoid.h"
@@ -17,13 +18,15 @@ uint64_t PairSeed(uint64_t seed, int a, int b) {
          static_cast<uint64_t>(b);
 }
 
-std::vector<GraphEdge> BuildEdges(const std::map<std::pair<int, int>, std::vector<Rigid3d>>& pairs,
-                                  double probe_scale, const MapperOptions& options) {
+using PairLists = std::map<std::pair<int, int>, std::vector<Rigid3d>>;
+
+std::vector<GraphEdge> BuildEdges(const PairLists& pairs, double probe_scale,
+                                  const MapperOptions& options, uint64_t salt = 0) {
   const auto probes = ProbePoints(probe_scale);
   std::vector<GraphEdge> edges;
   for (const auto& [key, list] : pairs) {
     const MedoidResult m = SampledMedoid(list, probes, options.medoid_samples,
-                                         PairSeed(options.seed, key.first, key.second));
+                                         PairSeed(options.seed + salt, key.first, key.second));
     if (m.index < 0) continue;
     edges.push_back(
         {key.first, key.second, EdgeWeight(m.distance_sum, m.count, options.tau_n), list[m.index]});
@@ -33,7 +36,13 @@ std::vector<GraphEdge> BuildEdges(const std::map<std::pair<int, int>, std::vecto
 
 }  // namespace
 
-Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptions& options) {
+// Hypotheses of a pair from observations with at most `tier` ambiguous detections, for the
+// lowest tier that has kMinTierHypotheses of them: an unambiguous detection's single solution is
+// right far more often than either solution of an ambiguous one, so these medoids are cleaner.
+constexpr int kMinTierHypotheses = 6;
+
+Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptions& options,
+                                    const MarkerMapVariant& variant) {
   MarkerMapInit out;
   std::vector<int> ids;
   for (const auto& [id, n] : hyps.marker_detections) ids.push_back(id);
@@ -42,7 +51,8 @@ Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptio
   for (size_t i = 0; i < ids.size(); ++i) node[ids[i]] = static_cast<int>(i);
 
   // Eq. 18-21: markers i < j in the same image, every hypothesis combination: i_from_j.
-  std::map<std::pair<int, int>, std::vector<Rigid3d>> pairs;
+  PairLists pairs;
+  std::array<PairLists, 2> tiers;  // [t]: observations with <= t ambiguous detections
   double side_sum = 0.0;
   const auto& det = hyps.detections;
   size_t begin = 0;
@@ -54,17 +64,31 @@ Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptio
     for (size_t i = begin; i < end; ++i) {
       side_sum += det[i].side;
       for (size_t j = i + 1; j < end; ++j) {
-        auto& list = pairs[{node[det[i].marker], node[det[j].marker]}];
+        const std::pair<int, int> key{node[det[i].marker], node[det[j].marker]};
+        auto& list = pairs[key];
+        const int tier = (det[i].num_hypotheses > 1) + (det[j].num_hypotheses > 1);
         for (int a = 0; a < det[i].num_hypotheses; ++a)
-          for (int b = 0; b < det[j].num_hypotheses; ++b)
+          for (int b = 0; b < det[j].num_hypotheses; ++b) {
             list.push_back(det[i].camera_from_marker[a].Inverse() * det[j].camera_from_marker[b]);
+            for (int t = tier; t < 2 && variant.prefer_unambiguous; ++t)
+              tiers[t][key].push_back(list.back());
+          }
       }
     }
     begin = end;
   }
   const double mean_side = side_sum / static_cast<double>(det.size());
   // Probes at the marker scale (tried 5x and 25x on 2 cm markers: no better).
-  const auto edges = BuildEdges(pairs, mean_side, options);
+  if (variant.prefer_unambiguous)
+    for (auto& [key, list] : pairs)
+      for (const PairLists& tier : tiers) {
+        auto it = tier.find(key);
+        if (it != tier.end() && static_cast<int>(it->second.size()) >= kMinTierHypotheses) {
+          list = it->second;
+          break;
+        }
+      }
+  const auto edges = BuildEdges(pairs, mean_side, options, variant.seed_salt);
 
   int root = -1;
   if (options.reference_marker >= 0) {
@@ -93,9 +117,22 @@ Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptio
       }
     }
   }
-  const SpanningTree tree = MinimumSpanningTree(static_cast<int>(ids.size()), edges, root);
+  const int n = static_cast<int>(ids.size());
+  SpanningTree tree = MinimumSpanningTree(n, edges, root);
   out.reference_marker = ids[root];
-  for (size_t k = 0; k < ids.size(); ++k) {
+  if (variant.tree_root_rank > 0) {
+    std::vector<int> members;
+    for (int k = 0; k < n; ++k)
+      if (tree.reached[k]) members.push_back(k);
+    const int alt = members[variant.tree_root_rank % static_cast<int>(members.size())];
+    tree = MinimumSpanningTree(n, edges, alt);
+    // Same component, other root: re-express in the reference marker's frame.
+    const Rigid3d ref_from_alt = tree.root_from_node[root].Inverse();
+    for (int k = 0; k < n; ++k)
+      if (tree.reached[k]) tree.root_from_node[k] = ref_from_alt * tree.root_from_node[k];
+    tree.root_from_node[root] = Rigid3d();
+  }
+  for (int k = 0; k < n; ++k) {
     if (tree.reached[k])
       out.object_from_marker[ids[k]] = tree.root_from_node[k];
     else

@@ -24,9 +24,22 @@ struct RigInit {
   std::vector<Rigid3d> rig_from_camera;  // identity when !mapped
 };
 
+// Alternative initialisations (retries when the first one ends in a wrong optimum): pair-wise
+// medoids over the hypotheses of unambiguous detections where a pair has enough of them, other
+// medoid samples, and the tree composed from another root (the MST's edges do not depend on the
+// root, so this only changes rounding; kept as a cheap perturbation, the others matter).
+struct MarkerMapVariant {
+  int tree_root_rank = 0;  // k-th marker of the reference component (by id) roots the tree
+  bool prefer_unambiguous = false;
+  uint64_t seed_salt = 0;  // re-seeds the sampled medoids and the resection samples
+  bool best_only = false;  // map and rig from the better IPPE solution of every detection only
+};
+
 // Reference: options.reference_marker, else the smallest id of the component with the most
-// detections. Fails if the requested reference marker was never detected.
-Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptions& options);
+// detections. Fails if the requested reference marker was never detected. The map is always
+// expressed in the reference marker's frame, whatever the variant's tree root.
+Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptions& options,
+                                    const MarkerMapVariant& variant = {});
 
 // camera_i_from_camera_j candidates from every frame where both cameras see mapped markers.
 RigInit InitRig(const HypothesisSet& hyps, const MarkerMapInit& markers, int num_cameras,

@@ -21,8 +21,18 @@ struct MapperOptions {
   double tau_n = 10.0;           // edge weight penalty below tau_n observations (eq. 16)
   std::string reference_camera;  // empty: the first camera of the session
   int reference_marker = -1;     // -1: the smallest marker id that is mapped
+  // Markers with fewer usable detections are not mapped (reported): a detector's false positive
+  // (an id not on the object) is typically seen once or twice, and would get a meaningless pose.
+  int min_marker_observations = 5;
   std::string object_id = "object";
   bool refine_intrinsics = false;
+  // A final RMS above this (px) means a wrong optimum (typically frames left on the wrong IPPE
+  // solution with small markers: 3.2-15 px measured; a right one ends near the corner noise,
+  // 0.1-0.5 px synthetic, 1.7 px on the TagSLAM recording): the mapper re-initialises
+  // differently, up to max_attempts runs in all (each costs a full run), keeps the lowest robust
+  // cost. 2.5 px sits between real-data noise floors and the lowest wrong optimum seen.
+  double retry_above_rms_px = 2.5;
+  int max_attempts = 6;
   double huber_px = 2.0;  // robust loss scale on a detection's corner RMS, px
   int max_iterations = 100;
   double function_tolerance = 1e-9;

@@ -135,6 +135,7 @@ MappingErrors CompareWithTruth(const MappingSynth& synth, const MapperResult& re
   a.clear(), b.clear();
   for (const auto& m : est.markers) {
     const MarkerPlacement* g = gt.Find(m.id);
+    if (!g) continue;  // not on the object (a false detection mapped anyway)
     for (const auto& c : MarkerCorners(m.size)) {
       a.push_back(m.object_from_marker * c);
       b.push_back(g->object_from_marker * c);
