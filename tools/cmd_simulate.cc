@@ -105,12 +105,7 @@ Status RunFrames(const sim::Scene& scene, const SimulateArgs& a, std::vector<Fra
       next = n;
     }
   };
-  const int threads = a.threads > 0
-                          ? a.threads
-                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+  RunOnThreads(a.threads, worker);
   if (!first_error.empty()) return MakeError(first_error);
   progress.Done();
   return OkStatus();

@@ -3,11 +3,23 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <thread>
+#include <vector>
+
 namespace mct::tools {
 
 int Fail(const std::string& command, const std::string& message) {
   std::fprintf(stderr, "mctrack %s: error: %s\n", command.c_str(), message.c_str());
   return kExitFailure;
+}
+
+void RunOnThreads(int threads, const std::function<void()>& worker) {
+  const int n =
+      threads > 0 ? threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  std::vector<std::thread> pool;
+  for (int t = 0; t < n; ++t) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
 }
 
 Progress::Progress(std::string label, long total)

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -14,6 +15,10 @@ namespace mct::tools {
 constexpr int kExitFailure = 1;
 
 int Fail(const std::string& command, const std::string& message);
+
+// Runs `worker` on `threads` threads (<= 0: all cores) and joins them. The worker must not let
+// an exception escape (no exception crosses a thread).
+void RunOnThreads(int threads, const std::function<void()>& worker);
 
 class Progress {
  public:

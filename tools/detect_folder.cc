@@ -96,12 +96,7 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
       progress.Update(d);
     }
   };
-  const int threads = o.threads > 0
-                          ? o.threads
-                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+  RunOnThreads(o.threads, worker);
   if (!first_error.empty()) return MakeError(first_error);
   progress.Done();
   return session;
