@@ -33,7 +33,7 @@ find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 
 # Layer rule (see README): geometry <- markers <- mapping; config and capture/sim use core;
-# tools use everything. core/ never links capture, config-file libraries, LCM or systemd.
+# tools and daemon use everything; nothing uses them. core/ never links capture, config-file libraries, LCM or systemd.
 add_subdirectory(core/geometry)
 add_subdirectory(core/markers)
 add_subdirectory(core/mapping)
@@ -44,6 +44,7 @@ add_subdirectory(capture/sim)
 add_subdirectory(capture/source)
 add_subdirectory(lcmtypes)
 add_subdirectory(tools)
+add_subdirectory(daemon)
 
 if(MCT_BUILD_TESTS)
   enable_testing()

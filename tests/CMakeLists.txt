@@ -24,5 +24,7 @@ file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)
 foreach(script ${CLI_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME cli.${name} COMMAND bash ${script} $<TARGET_FILE:mctrack> ${PROJECT_SOURCE_DIR})
-  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600)
+  # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
+  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600
+                       ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
 endforeach()

@@ -1,0 +1,43 @@
+// The daemon's cameras: one group per backend family behind one interface (a sim rig shares one
+// scene and trigger clock; a replay session shares one recording). Camera k of the group is
+// cameras[k] of the daemon config, in config order.
+// Ownership: the group owns its sources; camera(k) borrows for the group's lifetime.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "capture/source/camera_source.h"
+#include "config/daemon_config.h"
+#include "core/geometry/result.h"
+
+namespace mct::daemon {
+
+class CameraGroup {
+ public:
+  virtual ~CameraGroup() = default;
+  virtual int num_cameras() const = 0;
+  virtual capture::CameraSource& camera(int k) = 0;
+  virtual Status Configure() = 0;
+  virtual Status Start() = 0;
+  virtual Status Stop() = 0;
+  // Nominal frame period (frame-set assembly tolerance and deadlines).
+  virtual double fps() const = 0;
+  // A finite source (replay without loop) delivered everything: the daemon's job is done.
+  virtual bool finished() const { return false; }
+  // Re-arms one camera after an error (Stop + Start of that source).
+  virtual Status RestartCamera(int k);
+};
+
+// Test-only fault injection, from the environment (documented in docs/daemon.md):
+// MCTRACKD_TEST_SIM_STOP_CAMERA="k:n": sim camera k goes silent after n frames.
+struct GroupFaults {
+  int stop_camera = -1;
+  int64_t stop_after_frames = 0;
+};
+
+// Builds the group for options.cameras (all of one backend: sim or replay in this build).
+Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& options,
+                                                     const GroupFaults& faults);
+
+}  // namespace mct::daemon

@@ -1,0 +1,73 @@
+// One detection thread per camera: pops frames from the camera's pool, detects markers (full
+// frame, or around the tracker's predictions in tracking mode), hands the detections to the
+// tracker thread. The frame buffer goes back to the pool as soon as detection is done.
+// Ownership: the worker borrows the source, the output queue, the prediction board and the
+// snapshot holder; all outlive it (the Service owns them and joins the worker first).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <thread>
+
+#include "capture/source/camera_source.h"
+#include "core/markers/detector.h"
+#include "daemon/bounded_queue.h"
+#include "daemon/pipeline_types.h"
+#include "daemon/stats.h"
+
+namespace mct::daemon {
+
+struct DetectionWorkerOptions {
+  int camera = 0;  // daemon camera index
+  MarkerDetectorOptions markers;
+  bool roi_search = true;
+  int full_frame_every_n = 10;
+  std::optional<int> cpu;
+  std::optional<int> rt_priority;
+};
+
+class DetectionWorker {
+ public:
+  using SnapshotFn = std::function<std::shared_ptr<const RigSnapshot>()>;
+  // Error if the detector options are bad.
+  static Result<std::unique_ptr<DetectionWorker>> Create(const DetectionWorkerOptions& options,
+                                                         capture::CameraSource* source,
+                                                         BoundedQueue<CameraDetections>* out,
+                                                         const PredictionBoard* predictions,
+                                                         SnapshotFn snapshot);
+  ~DetectionWorker();
+  void Start();
+  void Stop();  // joins
+
+  // Supervisor: monotonic time of the last loop iteration (liveness) and of the last frame.
+  int64_t heartbeat_ns() const { return heartbeat_ns_.load(std::memory_order_relaxed); }
+  int64_t last_frame_ns() const { return last_frame_ns_.load(std::memory_order_relaxed); }
+  uint64_t frames() const { return frames_.load(std::memory_order_relaxed); }
+  uint64_t full_frames() const { return full_frames_.load(std::memory_order_relaxed); }
+  RollingStats& detection_ms() { return detection_ms_; }
+
+ private:
+  DetectionWorker() = default;
+  void Run();
+  void ApplyThreadSettings();
+
+  DetectionWorkerOptions options_;
+  capture::CameraSource* source_ = nullptr;
+  BoundedQueue<CameraDetections>* out_ = nullptr;
+  const PredictionBoard* predictions_ = nullptr;
+  SnapshotFn snapshot_;
+  std::unique_ptr<MarkerDetector> detector_;
+  std::vector<PredictedQuad> quads_;
+  std::atomic<bool> quit_{false};
+  std::atomic<int64_t> heartbeat_ns_{0};
+  std::atomic<int64_t> last_frame_ns_{0};
+  std::atomic<uint64_t> frames_{0};
+  std::atomic<uint64_t> full_frames_{0};
+  RollingStats detection_ms_;
+  std::thread thread_;
+};
+
+}  // namespace mct::daemon

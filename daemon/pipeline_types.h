@@ -1,0 +1,71 @@
+// Items passed between the daemon's stages (camera -> detection -> tracker -> publisher) and
+// the calibration snapshot they share. Times CLOCK_MONOTONIC ns; corners raw (distorted) px.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/geometry/calibration.h"
+#include "core/markers/detection.h"
+
+namespace mct::daemon {
+
+// Detections of one camera frame, detection thread -> tracker thread.
+struct CameraDetections {
+  int camera = -1;  // daemon camera index (config order)
+  uint64_t sequence = 0;
+  int64_t source_frame = -1;
+  int64_t trigger_ns = 0;
+  int64_t arrival_ns = 0;
+  int64_t detect_done_ns = 0;
+  bool full_frame = true;
+  std::vector<MarkerObservation> markers;
+};
+
+// The calibration in use. Replaced as a whole on reload (SIGHUP); stages hold a shared_ptr to
+// the snapshot they started a frame with, so a reload never changes data under a running solve.
+struct RigSnapshot {
+  Calibration calibration;             // only the configured objects
+  std::vector<int> calibration_index;  // daemon camera k -> calibration.cameras index
+  std::string calibration_id;          // content hash of the calibration file
+  const Camera& camera(int k) const { return calibration.cameras[calibration_index[k]].camera; }
+};
+
+// Where the tracked objects' markers are expected in the next frame of each camera (tracker ->
+// detection threads). One slot per camera; the writer replaces, readers copy, under a mutex.
+struct PredictedQuad {
+  int id = -1;
+  std::array<Eigen::Vector2d, 4> corners;
+};
+
+class PredictionBoard {
+ public:
+  explicit PredictionBoard(int num_cameras) : slots_(num_cameras) {}
+  void Write(int camera, const std::vector<PredictedQuad>& quads, int64_t for_t_ns) {
+    std::lock_guard<std::mutex> lock(slots_[camera].mu);
+    slots_[camera].quads.assign(quads.begin(), quads.end());
+    slots_[camera].t_ns = for_t_ns;
+  }
+  void Clear(int camera) { Write(camera, {}, 0); }
+  // Copies the camera's prediction into *out (capacity reused); returns its time.
+  int64_t Read(int camera, std::vector<PredictedQuad>* out) const {
+    std::lock_guard<std::mutex> lock(slots_[camera].mu);
+    out->assign(slots_[camera].quads.begin(), slots_[camera].quads.end());
+    return slots_[camera].t_ns;
+  }
+
+ private:
+  struct Slot {
+    mutable std::mutex mu;
+    std::vector<PredictedQuad> quads;
+    int64_t t_ns = 0;
+  };
+  std::vector<Slot> slots_;
+};
+
+}  // namespace mct::daemon

@@ -1,0 +1,103 @@
+#include "daemon/publisher.h"
+
+#include <time.h>
+
+#include <cmath>
+
+#include "capture/source/camera_source.h"
+#include "mctrack/marker_detections_t.hpp"
+#include "mctrack/object_pose_t.hpp"
+
+namespace mct::daemon {
+
+int64_t MonotonicToUnixUs(int64_t mono_ns) {
+  timespec rt{}, mt{};
+  clock_gettime(CLOCK_REALTIME, &rt);
+  clock_gettime(CLOCK_MONOTONIC, &mt);
+  const int64_t offset = (rt.tv_sec - mt.tv_sec) * 1'000'000'000LL + (rt.tv_nsec - mt.tv_nsec);
+  return (mono_ns + offset) / 1000;
+}
+
+Result<std::unique_ptr<Publisher>> Publisher::Create(const LcmOptions& options) {
+  std::unique_ptr<Publisher> p(new Publisher());
+  p->options_ = options;
+  p->lcm_ = std::make_unique<lcm::LCM>(options.url);
+  if (!p->lcm_->good())
+    return MakeError("lcm.url: cannot open LCM at '" + options.url +
+                     "' (bad URL, or no multicast route: see docs/lcm.md)");
+  return p;
+}
+
+uint64_t Publisher::failures() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return failures_;
+}
+
+int64_t Publisher::PublishPose(const PoseRecord& r) {
+  const TrackSummary& s = *r.summary;
+  mctrack::object_pose_t m;
+  m.utime = MonotonicToUnixUs(r.exposure_ns);
+  m.frame_set_seq = r.frame_set_seq;
+  m.object_id = *r.object_id;
+  // A pose leaves only if every number in it is finite (NaN never reaches a subscriber).
+  const Rigid3d& pose = s.has_pose ? s.rig_from_object : *r.last_pose;
+  Eigen::Quaterniond q = pose.rotation.normalized();
+  if (q.w() < 0) q.coeffs() *= -1.0;
+  const bool finite = pose.translation.allFinite() && q.coeffs().allFinite() &&
+                      s.covariance.allFinite() && std::isfinite(s.rms_px);
+  const bool tracking = s.has_pose && finite;
+  for (int i = 0; i < 3; ++i) m.rig_from_object_position[i] = finite ? pose.translation[i] : 0.0;
+  const double qv[4] = {q.w(), q.x(), q.y(), q.z()};
+  for (int i = 0; i < 4; ++i) m.rig_from_object_quaternion[i] = finite ? qv[i] : (i == 0);
+  for (int i = 0; i < 36; ++i) m.covariance[i] = tracking ? s.covariance(i / 6, i % 6) : 0.0;
+  m.rms_reprojection_px = tracking ? static_cast<float>(s.rms_px) : 0.0f;
+  if (tracking) {
+    m.camera_ids = *r.camera_ids;
+    m.marker_ids.assign(r.marker_ids->begin(), r.marker_ids->end());
+  }
+  m.num_cameras = static_cast<int16_t>(m.camera_ids.size());
+  m.num_markers = static_cast<int16_t>(m.marker_ids.size());
+  if (tracking)
+    m.state = mctrack::object_pose_t::TRACKING;
+  else if (s.state == TrackState::kSearching)
+    m.state = mctrack::object_pose_t::SEARCHING;
+  else
+    m.state = mctrack::object_pose_t::LOST;
+  m.exposure_mono_ns = r.exposure_ns;
+  m.detection_done_mono_ns = r.detection_done_ns;
+  m.solve_done_mono_ns = r.solve_done_ns;
+  std::lock_guard<std::mutex> lock(mu_);
+  m.publish_mono_ns = capture::MonotonicNowNs();
+  if (lcm_->publish(options_.pose_channel_prefix + *r.object_id, &m) != 0) {
+    ++failures_;
+    return -1;
+  }
+  return m.publish_mono_ns;
+}
+
+void Publisher::PublishDetections(const std::string& camera_id, const CameraDetections& d) {
+  mctrack::marker_detections_t m;
+  m.utime = MonotonicToUnixUs(d.trigger_ns);
+  m.camera_id = camera_id;
+  m.frame_seq = static_cast<int64_t>(d.sequence);
+  m.exposure_mono_ns = d.trigger_ns;
+  m.num_markers = static_cast<int32_t>(d.markers.size());
+  for (const MarkerObservation& o : d.markers) {
+    m.marker_ids.push_back(o.id);
+    std::vector<float> c(8);
+    for (int k = 0; k < 4; ++k) {
+      c[2 * k] = static_cast<float>(o.corners[k].x());
+      c[2 * k + 1] = static_cast<float>(o.corners[k].y());
+    }
+    m.corners.push_back(std::move(c));
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  if (lcm_->publish(options_.detections_channel_prefix + camera_id, &m) != 0) ++failures_;
+}
+
+void Publisher::PublishStatus(const mctrack::tracker_status_t& status) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (lcm_->publish(options_.status_channel, &status) != 0) ++failures_;
+}
+
+}  // namespace mct::daemon

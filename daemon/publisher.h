@@ -1,0 +1,57 @@
+// LCM output of the daemon: pose, detection and status messages (docs/lcm.md). Thread-safe: the
+// tracker thread publishes poses and detections, the supervisor the status; one mutex
+// serialises lcm_publish. Time stamps: monotonic ns in, utime (us since the Unix epoch) out,
+// converted with the realtime-minus-monotonic offset read at publish time.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include "config/daemon_config.h"
+#include "core/geometry/result.h"
+#include "core/tracking/tracker.h"
+#include "daemon/pipeline_types.h"
+#include "mctrack/tracker_status_t.hpp"
+
+namespace mct::daemon {
+
+// Pose message content for one object of one frame set (the tracker's summary plus the lists
+// and stamps it does not carry).
+struct PoseRecord {
+  const TrackSummary* summary = nullptr;
+  const std::string* object_id = nullptr;
+  int64_t frame_set_seq = 0;
+  int64_t exposure_ns = 0;
+  int64_t detection_done_ns = 0;
+  int64_t solve_done_ns = 0;
+  const std::vector<std::string>* camera_ids = nullptr;  // cameras used
+  const std::vector<int>* marker_ids = nullptr;          // markers used
+  // Last published pose (kept in LOST messages, as docs/lcm.md says).
+  const Rigid3d* last_pose = nullptr;
+};
+
+int64_t MonotonicToUnixUs(int64_t mono_ns);
+
+class Publisher {
+ public:
+  static Result<std::unique_ptr<Publisher>> Create(const LcmOptions& options);
+  // Returns the publish stamp (monotonic ns), or -1 if LCM refused the message.
+  int64_t PublishPose(const PoseRecord& record);
+  void PublishDetections(const std::string& camera_id, const CameraDetections& detections);
+  void PublishStatus(const mctrack::tracker_status_t& status);
+  uint64_t failures() const;
+
+ private:
+  Publisher() = default;
+  LcmOptions options_;
+  std::unique_ptr<lcm::LCM> lcm_;
+  mutable std::mutex mu_;
+  uint64_t failures_ = 0;
+};
+
+}  // namespace mct::daemon

@@ -1,0 +1,300 @@
+#include "daemon/service.h"
+
+#include <signal.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include <spdlog/spdlog.h>
+
+#include "config/calibration_io.h"
+#include "daemon/camera_group.h"
+#include "daemon/detection_worker.h"
+#include "daemon/notify.h"
+#include "daemon/publisher.h"
+#include "daemon/status.h"
+#include "daemon/tracking_stage.h"
+
+namespace mct::daemon {
+namespace {
+
+using capture::MonotonicNowNs;
+
+std::string FileHash(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  const std::string bytes = ss.str();
+  uint64_t h = 1469598103934665603ULL;  // FNV-1a 64: an id, not a security measure
+  for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ULL;
+  char buf[17];
+  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+TrackerOptions ToTrackerOptions(const DaemonTrackerOptions& d) {
+  TrackerOptions t;
+  t.loss = d.loss == DaemonLoss::kNone    ? RobustLoss::kTrivial
+           : d.loss == DaemonLoss::kHuber ? RobustLoss::kHuber
+                                          : RobustLoss::kCauchy;
+  t.loss_scale_px = d.loss_px;
+  t.outlier_threshold_px = d.outlier_px;
+  t.lost_after_frames = d.lost_after_frames;
+  return t;
+}
+
+// Fault injection for tests (docs/daemon.md); absent in normal operation.
+GroupFaults FaultsFromEnv() {
+  GroupFaults f;
+  if (const char* v = std::getenv("MCTRACKD_TEST_SIM_STOP_CAMERA")) {
+    int k = -1;
+    long long n = 0;
+    if (std::sscanf(v, "%d:%lld", &k, &n) == 2) {
+      f.stop_camera = k;
+      f.stop_after_frames = n;
+    }
+  }
+  return f;
+}
+
+int64_t HangAfterNsFromEnv() {
+  const char* v = std::getenv("MCTRACKD_TEST_HANG_AFTER_S");
+  return v ? static_cast<int64_t>(std::atof(v) * 1e9) : 0;
+}
+
+}  // namespace
+
+Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& o,
+                                                           const Calibration& calibration,
+                                                           const std::string& file) {
+  auto rig = std::make_shared<RigSnapshot>();
+  rig->calibration.reference_camera = calibration.reference_camera;
+  rig->calibration.cameras = calibration.cameras;
+  for (const DaemonCameraOptions& cam : o.cameras) {
+    const int idx = calibration.CameraIndex(cam.id);
+    if (idx < 0) return MakeError(file + ": camera '" + cam.id + "' is not in the calibration");
+    rig->calibration_index.push_back(idx);
+  }
+  for (const std::string& id : o.objects) {
+    auto it = std::find_if(calibration.objects.begin(), calibration.objects.end(),
+                           [&](const RigidObject& ob) { return ob.id == id; });
+    if (it == calibration.objects.end())
+      return MakeError(file + ": object '" + id + "' is not in the calibration");
+    rig->calibration.objects.push_back(*it);
+  }
+  rig->calibration_id = FileHash(file);
+  return std::shared_ptr<const RigSnapshot>(std::move(rig));
+}
+
+struct Service::Impl {
+  DaemonOptions options;
+  Notifier notifier;
+  std::unique_ptr<CameraGroup> cameras;
+  std::unique_ptr<Publisher> publisher;
+  std::unique_ptr<BoundedQueue<CameraDetections>> detections;
+  std::unique_ptr<PredictionBoard> predictions;
+  std::unique_ptr<TrackingStage> tracking;
+  std::vector<std::unique_ptr<DetectionWorker>> workers;
+  std::unique_ptr<StatusReporter> status;
+  std::vector<int64_t> camera_retry_ns;
+
+  Status Build();
+  void Reload();
+  bool Healthy(int64_t now) const;
+  void RearmCameras(int64_t now);
+  void Shutdown();
+};
+
+Status Service::Impl::Build() {
+  const DaemonOptions& o = options;
+  auto rig = MakeRigSnapshot(o, o.calibration, o.calibration_path);
+  if (!rig.ok()) return rig.error();
+  auto group = MakeCameraGroup(o, FaultsFromEnv());
+  if (!group.ok()) return group.error();
+  cameras = std::move(*group);
+  auto pub = Publisher::Create(o.lcm);
+  if (!pub.ok()) return pub.error();
+  publisher = std::move(*pub);
+  const int n = cameras->num_cameras();
+  // Room for a few frame sets; a stalled tracker drops the oldest detections.
+  detections = std::make_unique<BoundedQueue<CameraDetections>>(8 * n);
+  predictions = std::make_unique<PredictionBoard>(n);
+
+  TrackingStageOptions ts;
+  ts.assembler.num_cameras = n;
+  ts.assembler.frame_period_ns = static_cast<int64_t>(1e9 / cameras->fps());
+  ts.assembler.tolerance_fraction = o.frame_sets.tolerance_fraction;
+  ts.assembler.deadline_ns = static_cast<int64_t>(o.frame_sets.deadline_ms * 1e6);
+  ts.tracker = ToTrackerOptions(o.tracker);
+  ts.publish_detections = o.lcm.publish_detections;
+  ts.test_hang_after_ns = HangAfterNsFromEnv();
+  auto stage =
+      TrackingStage::Create(ts, *rig, detections.get(), publisher.get(), predictions.get());
+  if (!stage.ok()) return MakeError("calibration: " + stage.error().message);
+  tracking = std::move(*stage);
+
+  if (o.threads != 0 && o.threads != n)
+    spdlog::warn("threads: {} requested; this build runs one detection thread per camera ({})",
+                 o.threads, n);
+  for (int k = 0; k < n; ++k) {
+    DetectionWorkerOptions wo;
+    wo.camera = k;
+    wo.markers = o.detector.markers;
+    wo.roi_search = o.detector.roi_search;
+    wo.full_frame_every_n = o.detector.full_frame_every_n;
+    wo.cpu = o.cameras[k].cpu;
+    wo.rt_priority = o.cameras[k].rt_priority;
+    TrackingStage* st = tracking.get();
+    auto w = DetectionWorker::Create(wo, &cameras->camera(k), detections.get(), predictions.get(),
+                                     [st] { return st->snapshot(); });
+    if (!w.ok()) return MakeError("detector: " + w.error().message);
+    workers.push_back(std::move(*w));
+  }
+  camera_retry_ns.assign(n, 0);
+  status = std::make_unique<StatusReporter>(&o, cameras.get(), tracking.get(), &workers,
+                                            detections.get(), publisher.get());
+  return cameras->Configure();
+}
+
+void Service::Impl::Reload() {
+  notifier.Reloading();
+  const std::string& path = options.calibration_path;
+  spdlog::info("SIGHUP: reloading the calibration {}", path);
+  auto cal = ReadCalibration(path);
+  Status st = cal.ok() ? OkStatus() : Status(cal.error());
+  std::shared_ptr<const RigSnapshot> rig;
+  if (st.ok()) {
+    auto snap = MakeRigSnapshot(options, *cal, path);
+    if (snap.ok())
+      rig = *snap;
+    else
+      st = snap.error();
+  }
+  if (st.ok()) st = tracking->Replace(rig);
+  if (st.ok())
+    spdlog::info("calibration {} in use from the next frame set", rig->calibration_id);
+  else
+    spdlog::error("reload rejected, calibration {} keeps running: {}",
+                  tracking->snapshot()->calibration_id, st.error().message);
+  notifier.Ready();
+}
+
+bool Service::Impl::Healthy(int64_t now) const {
+  const int64_t stall = static_cast<int64_t>(options.watchdog_stall_ms * 1e6);
+  const auto& c = tracking->counters();
+  if (now - c.heartbeat_ns.load() > stall) return false;  // tracker thread stuck
+  for (const auto& w : workers)
+    if (now - w->heartbeat_ns() > stall) return false;  // a detection thread stuck
+  // Frame sets must flow (at least one camera delivering); the first set gets a grace period.
+  const int64_t last = c.last_set_ns.load();
+  return last == 0 ? true : now - last <= std::max<int64_t>(stall, 4e9 / cameras->fps());
+}
+
+void Service::Impl::RearmCameras(int64_t now) {
+  for (int k = 0; k < cameras->num_cameras(); ++k) {
+    capture::CameraSource& s = cameras->camera(k);
+    if (s.state() != capture::SourceState::kError) continue;
+    if (now - camera_retry_ns[k] < 2'000'000'000) continue;  // retry every 2 s
+    camera_retry_ns[k] = now;
+    spdlog::warn("{}: {}; re-arming", s.config().camera_id, s.error_message());
+    if (auto st = cameras->RestartCamera(k); !st.ok())
+      spdlog::error("{}: re-arm failed: {}", s.config().camera_id, st.error().message);
+  }
+}
+
+void Service::Impl::Shutdown() {
+  // Cameras first (their pools stop, detection threads drain), then detection, then tracker.
+  (void)cameras->Stop();
+  for (auto& w : workers) w->Stop();
+  detections->Stop();
+  tracking->Stop();
+}
+
+Service::Service(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Service::~Service() = default;
+
+Result<std::unique_ptr<Service>> Service::Create(const DaemonOptions& options) {
+  auto impl = std::make_unique<Impl>();
+  impl->options = options;
+  if (auto st = impl->Build(); !st.ok()) return st.error();
+  return std::unique_ptr<Service>(new Service(std::move(impl)));
+}
+
+int Service::Run(const ServiceRunOptions& run) {
+  Impl& m = *impl_;
+  m.tracking->Start();
+  for (auto& w : m.workers) w->Start();
+  if (auto st = m.cameras->Start(); !st.ok()) {
+    spdlog::error("cameras: {}", st.error().message);
+    m.Shutdown();
+    return 1;
+  }
+  const int64_t start = MonotonicNowNs();
+  spdlog::info("streaming {} cameras at {:.1f} fps, tracking {} objects, calibration {}",
+               m.cameras->num_cameras(), m.cameras->fps(), m.options.objects.size(),
+               m.tracking->snapshot()->calibration_id);
+  sigset_t set;
+  sigemptyset(&set);
+  for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&set, s);
+  bool ready = false;
+  int64_t last_watchdog = 0, last_status = start;
+  const int64_t wd_period = m.notifier.watchdog_period_ns() / 2;
+  while (true) {
+    const timespec tick{0, 20'000'000};
+    const int sig = sigtimedwait(&set, nullptr, &tick);
+    if (sig == SIGTERM || sig == SIGINT) {
+      spdlog::info("{}: stopping", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+      break;
+    }
+    if (sig == SIGHUP) m.Reload();
+    const int64_t now = MonotonicNowNs();
+    if (run.run_for_s > 0 && now - start >= static_cast<int64_t>(run.run_for_s * 1e9)) {
+      spdlog::info("run time of {} s elapsed: stopping", run.run_for_s);
+      break;
+    }
+    if (m.cameras->finished() && m.detections->size() == 0 &&
+        now - m.tracking->counters().last_set_ns.load() > 200'000'000) {
+      spdlog::info("replay finished: stopping");
+      break;
+    }
+    if (!ready && m.status->AllStreaming() && m.tracking->counters().sets.load() > 0) {
+      ready = true;
+      m.notifier.Ready();
+      spdlog::info("ready: every camera streams and frame sets are tracked");
+    }
+    if (wd_period > 0 && now - last_watchdog >= wd_period && m.Healthy(now)) {
+      m.notifier.Watchdog();
+      last_watchdog = now;
+    }
+    m.RearmCameras(now);
+    if (now - last_status >= 1'000'000'000) {
+      const std::string text = m.status->Publish(now - last_status);
+      m.notifier.Status(text);
+      spdlog::debug("status: {}", text);
+      last_status = now;
+    }
+  }
+  m.notifier.Stopping();
+  m.Shutdown();
+  const auto& c = m.tracking->counters();
+  spdlog::info(
+      "stopped after {:.1f} s: {} frame sets ({} incomplete, {} late frames), {} pose "
+      "messages not sent",
+      (MonotonicNowNs() - start) * 1e-9, c.sets.load(), c.sets_incomplete.load(),
+      m.tracking->late_items(), m.publisher->failures());
+  for (int k = 0; k < m.cameras->num_cameras(); ++k) {
+    const capture::SourceCounters sc = m.cameras->camera(k).counters();
+    spdlog::info(
+        "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
+        "missing from {} sets",
+        m.cameras->camera(k).config().camera_id, sc.frames_captured,
+        sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns,
+        sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load());
+  }
+  return 0;
+}
+
+}  // namespace mct::daemon

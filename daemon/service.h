@@ -1,0 +1,46 @@
+// mctrackd's service: builds the pipeline from a DaemonOptions (cameras -> per-camera frame
+// pools -> one detection thread per camera -> tracker thread -> LCM) and supervises it from the
+// main thread: signals (SIGTERM/SIGINT stop, SIGHUP reloads the calibration), sd_notify (READY,
+// WATCHDOG from the pipeline's health, STATUS), the 1 Hz status message, camera re-arming.
+// Ownership: the Service owns every stage; stages borrow each other through raw pointers that
+// the Service keeps valid until it has joined them (stop order: cameras, detection, tracker).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "config/daemon_config.h"
+#include "core/geometry/result.h"
+#include "daemon/pipeline_types.h"
+
+namespace mct::daemon {
+
+struct ServiceRunOptions {
+  double run_for_s = 0.0;  // > 0: stop by itself after this long
+};
+
+// Builds the snapshot of a calibration for the configured cameras and objects; error naming
+// what does not match (used at start and on reload).
+Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& options,
+                                                           const Calibration& calibration,
+                                                           const std::string& calibration_file);
+
+class Service {
+ public:
+  // Everything that can fail before streaming fails here (cameras, detector, LCM URL).
+  static Result<std::unique_ptr<Service>> Create(const DaemonOptions& options);
+  ~Service();
+  // SIGTERM/SIGINT/SIGHUP must already be blocked in every thread (main does it first).
+  // Starts the pipeline, supervises until a stop signal, the run time, or the end of a finite
+  // replay; returns the process exit code (0 clean stop, 1 start-up failure).
+  int Run(const ServiceRunOptions& run);
+
+ private:
+  struct Impl;
+  explicit Service(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace mct::daemon

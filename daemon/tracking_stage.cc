@@ -1,0 +1,213 @@
+#include "daemon/tracking_stage.h"
+
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+
+#include <spdlog/spdlog.h>
+
+#include "capture/source/camera_source.h"
+#include "core/geometry/camera.h"
+
+namespace mct::daemon {
+
+TrackingStage::TrackingStage(const TrackingStageOptions& options, int num_cameras)
+    : options_(options), assembler_(options.assembler), counters_(num_cameras) {}
+
+Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStageOptions& options,
+                                                             std::shared_ptr<const RigSnapshot> rig,
+                                                             BoundedQueue<CameraDetections>* in,
+                                                             Publisher* publisher,
+                                                             PredictionBoard* predictions) {
+  std::string why;
+  if (!options.assembler.Check(&why)) return MakeError(why);
+  auto tracker = MultiObjectTracker::Create(rig->calibration, options.tracker);
+  if (!tracker.ok()) return tracker.error();
+  std::unique_ptr<TrackingStage> s(
+      new TrackingStage(options, static_cast<int>(rig->calibration_index.size())));
+  s->in_ = in;
+  s->publisher_ = publisher;
+  s->predictions_ = predictions;
+  s->tracker_ = std::make_unique<MultiObjectTracker>(std::move(*tracker));
+  s->rig_ = rig;
+  s->active_rig_ = rig;
+  s->per_camera_.resize(rig->calibration.cameras.size());
+  s->last_pose_.resize(rig->calibration.objects.size());
+  s->sets_.reserve(8);
+  return s;
+}
+
+TrackingStage::~TrackingStage() { Stop(); }
+
+void TrackingStage::Start() {
+  quit_ = false;
+  start_ns_ = capture::MonotonicNowNs();
+  counters_.heartbeat_ns = start_ns_;
+  thread_ = std::thread([this] { Run(); });
+}
+
+void TrackingStage::Stop() {
+  quit_ = true;
+  if (thread_.joinable()) thread_.join();
+}
+
+Status TrackingStage::Replace(std::shared_ptr<const RigSnapshot> rig) {
+  auto tracker = MultiObjectTracker::Create(rig->calibration, options_.tracker);
+  if (!tracker.ok()) return tracker.error();
+  std::lock_guard<std::mutex> lock(rig_mu_);
+  pending_tracker_ = std::make_unique<MultiObjectTracker>(std::move(*tracker));
+  pending_rig_ = rig;
+  rig_ = std::move(rig);
+  return OkStatus();
+}
+
+std::shared_ptr<const RigSnapshot> TrackingStage::snapshot() const {
+  std::lock_guard<std::mutex> lock(rig_mu_);
+  return rig_;
+}
+
+void TrackingStage::MaybeHang() {
+  if (options_.test_hang_after_ns <= 0) return;
+  if (capture::MonotonicNowNs() - start_ns_ < options_.test_hang_after_ns) return;
+  spdlog::warn("MCTRACKD_TEST_HANG_AFTER_S: the tracker thread hangs now (fault injection)");
+  // Hang without progress but still honour Stop(), so SIGTERM keeps working.
+  while (!quit_.load()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+}
+
+void TrackingStage::Run() {
+  CameraDetections item;
+  while (!quit_.load(std::memory_order_relaxed)) {
+    MaybeHang();
+    const bool got = in_->PopFor(&item, 5'000'000);
+    const int64_t now = capture::MonotonicNowNs();
+    counters_.heartbeat_ns.store(now, std::memory_order_relaxed);
+    {
+      std::lock_guard<std::mutex> lock(rig_mu_);
+      if (pending_tracker_) {  // a reload: new calibration from this set on
+        tracker_ = std::move(pending_tracker_);
+        active_rig_ = std::move(pending_rig_);
+        last_pose_.assign(active_rig_->calibration.objects.size(), Rigid3d());
+        per_camera_.resize(active_rig_->calibration.cameras.size());
+      }
+    }
+    sets_.clear();
+    const uint64_t late_before = assembler_.counters().late_items;
+    if (got) {
+      if (options_.publish_detections)
+        publisher_->PublishDetections(active_rig_->camera(item.camera).id, item);
+      capture::FrameSetItem<CameraDetections> fi;
+      fi.camera_index = item.camera;
+      fi.trigger_ns = item.trigger_ns;
+      std::swap(fi.payload, item);
+      assembler_.Add(std::move(fi), now, &sets_);
+    } else {
+      assembler_.Poll(now, &sets_);
+    }
+    late_items_.fetch_add(assembler_.counters().late_items - late_before,
+                          std::memory_order_relaxed);
+    for (auto& set : sets_) ProcessSet(set);
+  }
+}
+
+void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
+  const RigSnapshot& rig = *active_rig_;
+  const int num_cams = static_cast<int>(rig.calibration_index.size());
+  for (auto& v : per_camera_) v.clear();
+  int64_t detection_done = 0, first_arrival = INT64_MAX;
+  int64_t seq = -1;
+  for (int k = 0; k < num_cams; ++k) {
+    auto& slot = set.items[k];
+    if (!slot) {
+      counters_.missing[k].fetch_add(1, std::memory_order_relaxed);
+      continue;
+    }
+    if (seq < 0) seq = static_cast<int64_t>(slot->sequence);
+    detection_done = std::max(detection_done, slot->detect_done_ns);
+    first_arrival = std::min(first_arrival, slot->arrival_ns);
+    std::swap(per_camera_[rig.calibration_index[k]], slot->markers);
+  }
+  const int64_t t_ns = set.trigger_ns;  // sim / replay: instantaneous exposure
+  const int64_t t0 = capture::MonotonicNowNs();
+  tracker_->Track(per_camera_, t_ns, &summaries_);
+  const int64_t solved = capture::MonotonicNowNs();
+  solve_us_.Add((solved - t0) * 1e-3);
+  int tracking = 0;
+  for (int i = 0; i < tracker_->size(); ++i) {
+    const TrackSummary& s = summaries_[i];
+    const ObjectTracker& ot = tracker_->object(i);
+    camera_ids_.clear();
+    marker_ids_.clear();
+    if (s.has_pose) {
+      // Cameras and markers of this object present in the set (the tracker reports counts).
+      for (size_t c = 0; c < per_camera_.size(); ++c) {
+        bool used = false;
+        for (const MarkerObservation& o : per_camera_[c]) {
+          if (!ot.HasMarker(o.id)) continue;
+          used = true;
+          if (std::find(marker_ids_.begin(), marker_ids_.end(), o.id) == marker_ids_.end())
+            marker_ids_.push_back(o.id);
+        }
+        if (used) camera_ids_.push_back(rig.calibration.cameras[c].camera.id);
+      }
+      std::sort(marker_ids_.begin(), marker_ids_.end());
+      last_pose_[i] = s.rig_from_object;
+      ++tracking;
+    }
+    PoseRecord r;
+    r.summary = &s;
+    r.object_id = &ot.object_id();
+    r.frame_set_seq = seq;
+    r.exposure_ns = t_ns;
+    r.detection_done_ns = detection_done;
+    r.solve_done_ns = solved;
+    r.camera_ids = &camera_ids_;
+    r.marker_ids = &marker_ids_;
+    r.last_pose = &last_pose_[i];
+    const int64_t published = publisher_->PublishPose(r);
+    if (published > 0 && first_arrival != INT64_MAX)
+      latency_ms_.Add((published - first_arrival) * 1e-6);
+  }
+  counters_.objects_tracking.store(tracking, std::memory_order_relaxed);
+  counters_.sets.fetch_add(1, std::memory_order_relaxed);
+  if (!set.complete()) counters_.sets_incomplete.fetch_add(1, std::memory_order_relaxed);
+  counters_.last_set_ns.store(solved, std::memory_order_relaxed);
+  Predict(t_ns + options_.assembler.frame_period_ns);
+}
+
+// Expected image quads of every tracked object's markers in each camera at next_t_ns: markers
+// facing the camera, in front of it, fully inside the image.
+void TrackingStage::Predict(int64_t next_t_ns) {
+  const RigSnapshot& rig = *active_rig_;
+  const int num_cams = static_cast<int>(rig.calibration_index.size());
+  for (int k = 0; k < num_cams; ++k) {
+    quads_.clear();
+    const CalibratedCamera& cc = rig.calibration.cameras[rig.calibration_index[k]];
+    const Rigid3d camera_from_rig = cc.rig_from_camera.Inverse();
+    for (int i = 0; i < tracker_->size(); ++i) {
+      const ObjectTracker& ot = tracker_->object(i);
+      if (ot.state() != TrackState::kTracking) continue;
+      const std::optional<Rigid3d> rig_from_object = ot.Predict(next_t_ns);
+      if (!rig_from_object) continue;
+      const Rigid3d camera_from_object = camera_from_rig * *rig_from_object;
+      for (const MarkerPlacement& m : rig.calibration.objects[i].markers) {
+        const Rigid3d camera_from_marker = camera_from_object * m.object_from_marker;
+        const Eigen::Vector3d normal = camera_from_marker.rotation * Eigen::Vector3d::UnitZ();
+        if (normal.dot(camera_from_marker.translation) >= 0.0) continue;  // back-facing
+        PredictedQuad q;
+        q.id = m.id;
+        bool ok = true;
+        const auto corners = MarkerCorners(m.size);
+        for (int c = 0; c < 4 && ok; ++c) {
+          const Eigen::Vector3d p = camera_from_marker * corners[c];
+          ok = p.z() > 0.0 && Project(cc.camera, p, &q.corners[c]) && q.corners[c].x() >= 0 &&
+               q.corners[c].y() >= 0 && q.corners[c].x() <= cc.camera.width - 1 &&
+               q.corners[c].y() <= cc.camera.height - 1;
+        }
+        if (ok) quads_.push_back(q);
+      }
+    }
+    predictions_->Write(k, quads_, next_t_ns);
+  }
+}
+
+}  // namespace mct::daemon

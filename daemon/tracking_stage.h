@@ -1,0 +1,105 @@
+// The tracker thread: groups per-camera detections into frame sets by trigger time
+// (FrameSetAssembler), solves every configured object per set (MultiObjectTracker, paper eq. 26),
+// publishes the poses, and predicts where each object's markers appear in the next frame for
+// the detection threads' tracking mode.
+// Ownership: borrows the input queue, the publisher and the prediction board (the Service owns
+// them and outlives this stage); owns the assembler and the tracker. A new calibration arrives
+// through Replace() (any thread) and takes effect between two frame sets.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "capture/source/frame_set_assembler.h"
+#include "core/tracking/multi_tracker.h"
+#include "daemon/bounded_queue.h"
+#include "daemon/pipeline_types.h"
+#include "daemon/publisher.h"
+#include "daemon/stats.h"
+
+namespace mct::daemon {
+
+struct TrackingStageOptions {
+  capture::FrameSetAssemblerOptions assembler;
+  TrackerOptions tracker;
+  bool publish_detections = false;
+  int64_t test_hang_after_ns = 0;  // > 0: fault injection, the thread hangs after this long
+};
+
+// Counters the supervisor reads (status message, STATUS=, watchdog).
+struct TrackingCounters {
+  std::atomic<uint64_t> sets{0};
+  std::atomic<uint64_t> sets_incomplete{0};
+  std::atomic<int> objects_tracking{0};
+  std::atomic<int64_t> heartbeat_ns{0};        // last loop iteration
+  std::atomic<int64_t> last_set_ns{0};         // last frame set solved
+  std::vector<std::atomic<uint64_t>> missing;  // per camera: sets without its frame
+  explicit TrackingCounters(int cameras) : missing(cameras) {}
+};
+
+class TrackingStage {
+ public:
+  // The snapshot's calibration holds only the tracked objects. Error if the tracker rejects it.
+  static Result<std::unique_ptr<TrackingStage>> Create(const TrackingStageOptions& options,
+                                                       std::shared_ptr<const RigSnapshot> rig,
+                                                       BoundedQueue<CameraDetections>* in,
+                                                       Publisher* publisher,
+                                                       PredictionBoard* predictions);
+  ~TrackingStage();
+  void Start();
+  void Stop();  // joins
+
+  // Validates a new calibration for this stage (tracker options, objects); on success it is
+  // used from the next frame set on and OK is returned, otherwise nothing changes.
+  Status Replace(std::shared_ptr<const RigSnapshot> rig);
+  std::shared_ptr<const RigSnapshot> snapshot() const;
+
+  const TrackingCounters& counters() const { return counters_; }
+  RollingStats& solve_us() { return solve_us_; }
+  RollingStats& latency_ms() { return latency_ms_; }  // frame arrival -> publish
+  uint64_t late_items() const { return late_items_.load(std::memory_order_relaxed); }
+
+ private:
+  TrackingStage(const TrackingStageOptions& options, int num_cameras);
+  void Run();
+  void ProcessSet(capture::AssembledSet<CameraDetections>& set);
+  void Predict(int64_t next_t_ns);
+  void MaybeHang();
+
+  TrackingStageOptions options_;
+  BoundedQueue<CameraDetections>* in_ = nullptr;
+  Publisher* publisher_ = nullptr;
+  PredictionBoard* predictions_ = nullptr;
+  capture::FrameSetAssembler<CameraDetections> assembler_;
+
+  mutable std::mutex rig_mu_;  // guards rig_ / pending_
+  std::shared_ptr<const RigSnapshot> rig_;
+  std::unique_ptr<MultiObjectTracker> pending_tracker_;
+  std::shared_ptr<const RigSnapshot> pending_rig_;
+  std::unique_ptr<MultiObjectTracker> tracker_;  // tracker thread only
+  std::shared_ptr<const RigSnapshot> active_rig_;
+
+  // Per-set buffers, sized once.
+  std::vector<capture::AssembledSet<CameraDetections>> sets_;
+  std::vector<std::vector<MarkerObservation>> per_camera_;  // calibration camera order
+  std::vector<TrackSummary> summaries_;
+  std::vector<Rigid3d> last_pose_;
+  std::vector<std::string> camera_ids_;
+  std::vector<int> marker_ids_;
+  std::vector<PredictedQuad> quads_;
+
+  TrackingCounters counters_;
+  RollingStats solve_us_;
+  RollingStats latency_ms_;
+  std::atomic<uint64_t> late_items_{0};
+  std::atomic<bool> quit_{false};
+  int64_t start_ns_ = 0;
+  std::thread thread_;
+};
+
+}  // namespace mct::daemon
