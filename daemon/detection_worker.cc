@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <cstdlib>
 #include <cstring>
 
 #include <spdlog/spdlog.h>
@@ -12,7 +13,9 @@ namespace mct::daemon {
 Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
     const DetectionWorkerOptions& options, capture::CameraSource* source,
     BoundedQueue<CameraDetections>* out, const PredictionBoard* predictions, SnapshotFn snapshot) {
-  auto detector = MarkerDetector::Create(options.markers);
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = options.roi_search ? options.full_frame_every_n : 1;
+  auto detector = TrackingDetector::Create(options.markers, to);
   if (!detector.ok()) return detector.error();
   std::unique_ptr<DetectionWorker> w(new DetectionWorker());
   w->options_ = options;
@@ -76,8 +79,16 @@ void DetectionWorker::Run() {
     item.source_frame = meta.source_frame;
     item.trigger_ns = meta.trigger_ns;
     item.arrival_ns = meta.arrival_ns;
-    item.full_frame = true;
-    item.markers = detector_->Detect(frame.image(), &rig->camera(options_.camera));
+    // Tracking mode: search where the tracker expects the markers (none: full frame).
+    quads_.clear();
+    if (options_.roi_search) {
+      const int64_t for_t = predictions_->Read(options_.camera, &quads_);
+      if (std::llabs(for_t - meta.trigger_ns) > options_.frame_period_ns * 3 / 2) quads_.clear();
+    }
+    TrackingDetectSummary summary;
+    detector_->Detect(frame.image(), &rig->camera(options_.camera), quads_, &item.markers,
+                      &summary);
+    item.full_frame = summary.full_frame;
     frame.Reset();  // the buffer is free for the camera again
     item.detect_done_ns = capture::MonotonicNowNs();
     detection_ms_.Add((item.detect_done_ns - t0) * 1e-6);

@@ -13,7 +13,7 @@
 #include <thread>
 
 #include "capture/source/camera_source.h"
-#include "core/markers/detector.h"
+#include "core/markers/roi_detector.h"
 #include "daemon/bounded_queue.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/stats.h"
@@ -25,6 +25,7 @@ struct DetectionWorkerOptions {
   MarkerDetectorOptions markers;
   bool roi_search = true;
   int full_frame_every_n = 10;
+  int64_t frame_period_ns = 33'333'333;  // predictions further than 1.5 periods away are stale
   std::optional<int> cpu;
   std::optional<int> rt_priority;
 };
@@ -59,7 +60,7 @@ class DetectionWorker {
   BoundedQueue<CameraDetections>* out_ = nullptr;
   const PredictionBoard* predictions_ = nullptr;
   SnapshotFn snapshot_;
-  std::unique_ptr<MarkerDetector> detector_;
+  std::unique_ptr<TrackingDetector> detector_;
   std::vector<PredictedQuad> quads_;
   std::atomic<bool> quit_{false};
   std::atomic<int64_t> heartbeat_ns_{0};

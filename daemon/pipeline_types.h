@@ -12,6 +12,7 @@
 
 #include "core/geometry/calibration.h"
 #include "core/markers/detection.h"
+#include "core/markers/roi_detector.h"
 
 namespace mct::daemon {
 
@@ -38,10 +39,7 @@ struct RigSnapshot {
 
 // Where the tracked objects' markers are expected in the next frame of each camera (tracker ->
 // detection threads). One slot per camera; the writer replaces, readers copy, under a mutex.
-struct PredictedQuad {
-  int id = -1;
-  std::array<Eigen::Vector2d, 4> corners;
-};
+using PredictedQuad = PredictedMarker;  // core/markers/roi_detector.h
 
 class PredictionBoard {
  public:

@@ -145,6 +145,7 @@ Status Service::Impl::Build() {
     wo.markers = o.detector.markers;
     wo.roi_search = o.detector.roi_search;
     wo.full_frame_every_n = o.detector.full_frame_every_n;
+    wo.frame_period_ns = ts.assembler.frame_period_ns;
     wo.cpu = o.cameras[k].cpu;
     wo.rt_priority = o.cameras[k].rt_priority;
     TrackingStage* st = tracking.get();
@@ -196,8 +197,14 @@ bool Service::Impl::Healthy(int64_t now) const {
 void Service::Impl::RearmCameras(int64_t now) {
   for (int k = 0; k < cameras->num_cameras(); ++k) {
     capture::CameraSource& s = cameras->camera(k);
-    if (s.state() != capture::SourceState::kError) continue;
-    if (now - camera_retry_ns[k] < 2'000'000'000) continue;  // retry every 2 s
+    if (s.state() != capture::SourceState::kError) {
+      camera_retry_ns[k] = 0;
+      continue;
+    }
+    // Re-arm 2 s after the error was seen, then every 2 s: a flapping camera does not spin,
+    // and the status shows the error for a while.
+    if (camera_retry_ns[k] == 0) camera_retry_ns[k] = now;
+    if (now - camera_retry_ns[k] < 2'000'000'000) continue;
     camera_retry_ns[k] = now;
     spdlog::warn("{}: {}; re-arming", s.config().camera_id, s.error_message());
     if (auto st = cameras->RestartCamera(k); !st.ok())

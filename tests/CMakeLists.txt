@@ -27,4 +27,8 @@ foreach(script ${CLI_TESTS})
   # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
   set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600
                        ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
+  # Real-time pipeline checks (full frame rate) must not share the 2 CI cores with other tests.
+  if(name MATCHES "^daemon_e2e")
+    set_tests_properties(cli.${name} PROPERTIES RUN_SERIAL TRUE)
+  endif()
 endforeach()

@@ -41,5 +41,6 @@ void RegisterDetect(CLI::App& app, int* exit_code);
 void RegisterRecalibrate(CLI::App& app, int* exit_code);
 void RegisterReport(CLI::App& app, int* exit_code);
 void RegisterImport(CLI::App& app, int* exit_code);  // import caliscope, transfer-error
+void RegisterListen(CLI::App& app, int* exit_code);  // live LCM poses of mctrackd
 
 }  // namespace mct::tools

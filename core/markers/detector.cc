@@ -91,6 +91,13 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
 
 std::vector<MarkerObservation> MarkerDetector::Detect(const cv::Mat& gray,
                                                       const Camera* camera) const {
+  std::vector<MarkerObservation> out;
+  Detect(gray, camera, &out);
+  return out;
+}
+
+void MarkerDetector::Detect(const cv::Mat& gray, const Camera* camera,
+                            std::vector<MarkerObservation>* out) const {
   CV_Assert(gray.type() == CV_8UC1);
   Impl& im = *impl_;
   im.cv_corners.clear();
@@ -105,19 +112,55 @@ std::vector<MarkerObservation> MarkerDetector::Detect(const cv::Mat& gray,
     const cv::Point2f& pb = im.cv_corners[b][0];
     return pa.y != pb.y ? pa.y < pb.y : pa.x < pb.x;
   });
-  std::vector<MarkerObservation> out(im.order.size());
-  for (size_t k = 0; k < im.order.size(); ++k) {
-    const int j = im.order[k];
-    out[k].id = im.cv_ids[j];
-    for (int i = 0; i < 4; ++i)
-      out[k].corners[i] = Eigen::Vector2d(im.cv_corners[j][i].x, im.cv_corners[j][i].y);
-    if (im.options.refinement != CornerRefinement::kEdgeLines) continue;
-    const MarkerBits* bits =
-        out[k].id < static_cast<int>(im.bits.size()) ? &im.bits[out[k].id] : nullptr;
-    if (!RefineCornersEdgeLines(gray, camera, bits, im.edge_options, &im.scratch, &out[k].corners))
-      ++im.edge_fallbacks;  // keeps OpenCV's corners
-  }
-  return out;
+  out->clear();
+  for (const int j : im.order) AppendObservation(gray, camera, j, cv::Point(0, 0), out);
+}
+
+void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
+                                    const Camera* camera,
+                                    std::vector<MarkerObservation>* out) const {
+  CV_Assert(gray.type() == CV_8UC1);
+  const cv::Rect r = region & cv::Rect(0, 0, gray.cols, gray.rows);
+  if (r.width <= 0 || r.height <= 0) return;
+  Impl& im = *impl_;
+  // OpenCV converts the perimeter rates to px with the searched image's larger side,
+  // (unsigned)(rate * max(cols, rows)); rescale so the crop keeps the full frame's px limits
+  // (+0.5 px so that the truncation lands on the same integer).
+  const double full_side = std::max(gray.cols, gray.rows);
+  const double roi_side = std::max(r.width, r.height);
+  const auto min_px = static_cast<unsigned>(im.params->minMarkerPerimeterRate * full_side);
+  const auto max_px = static_cast<unsigned>(im.params->maxMarkerPerimeterRate * full_side);
+  struct RestoreRates {  // also if OpenCV throws
+    cv::aruco::DetectorParameters& p;
+    const double min_rate = p.minMarkerPerimeterRate, max_rate = p.maxMarkerPerimeterRate;
+    ~RestoreRates() {
+      p.minMarkerPerimeterRate = min_rate;
+      p.maxMarkerPerimeterRate = max_rate;
+    }
+  } restore{*im.params};
+  im.params->minMarkerPerimeterRate = (min_px + 0.5) / roi_side;
+  im.params->maxMarkerPerimeterRate = (max_px + 0.5) / roi_side;
+  im.cv_corners.clear();
+  im.cv_ids.clear();
+  cv::aruco::detectMarkers(gray(r), im.dictionary, im.cv_corners, im.cv_ids, im.params);
+  for (size_t j = 0; j < im.cv_ids.size(); ++j)
+    AppendObservation(gray, camera, static_cast<int>(j), r.tl(), out);
+}
+
+// Appends aruco result j shifted by `offset` (crop origin) and refined on the full image.
+void MarkerDetector::AppendObservation(const cv::Mat& gray, const Camera* camera, int j,
+                                       const cv::Point& offset,
+                                       std::vector<MarkerObservation>* out) const {
+  Impl& im = *impl_;
+  MarkerObservation& obs = out->emplace_back();
+  obs.id = im.cv_ids[j];
+  for (int i = 0; i < 4; ++i)  // in double: no float rounding of the offset
+    obs.corners[i] = Eigen::Vector2d(im.cv_corners[j][i].x + static_cast<double>(offset.x),
+                                     im.cv_corners[j][i].y + static_cast<double>(offset.y));
+  if (im.options.refinement != CornerRefinement::kEdgeLines) return;
+  const MarkerBits* bits = obs.id < static_cast<int>(im.bits.size()) ? &im.bits[obs.id] : nullptr;
+  if (!RefineCornersEdgeLines(gray, camera, bits, im.edge_options, &im.scratch, &obs.corners))
+    ++im.edge_fallbacks;  // keeps OpenCV's corners
 }
 
 int MarkerDetector::edge_line_fallbacks() const { return impl_->edge_fallbacks; }

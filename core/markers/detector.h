@@ -43,11 +43,22 @@ class MarkerDetector {
   // in undistorted coordinates so that curved edges of distorted lenses stay unbiased.
   // Returns detections sorted by id; thread-compatible (one detector per thread).
   std::vector<MarkerObservation> Detect(const cv::Mat& gray, const Camera* camera = nullptr) const;
+  // The same into *out (cleared, capacity reused).
+  void Detect(const cv::Mat& gray, const Camera* camera, std::vector<MarkerObservation>* out) const;
+  // Searches only gray(region) (clipped to the image) and APPENDS its detections to *out,
+  // unsorted, corners in full-image pixels. Aruco's perimeter limits stay the full image's (in
+  // px) and the edge-line fit runs on the full image, so a marker lying at least ~12 px (the
+  // largest adaptive-threshold half-window) inside the region's interior sides gets the same
+  // id and corners as Detect(gray). OpenCV allocates internally.
+  void DetectInRegion(const cv::Mat& gray, const cv::Rect& region, const Camera* camera,
+                      std::vector<MarkerObservation>* out) const;
   // Markers (since Create) whose edge-line fit failed and that kept OpenCV's unrefined corners.
   int edge_line_fallbacks() const;
 
  private:
   MarkerDetector();
+  void AppendObservation(const cv::Mat& gray, const Camera* camera, int j, const cv::Point& offset,
+                         std::vector<MarkerObservation>* out) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -7,22 +7,11 @@ BUILD=$(cd "$(dirname "$MCTRACK")/.." && pwd)
 PUB=$BUILD/lcmtypes/lcm_publish_sample
 GEN=$BUILD/lcmtypes/python
 CHECK=$SRC/tests/lcm/check_samples.py
-VENV=$BUILD/lcmtypes/pyvenv
 [ -x "$PUB" ] || fail "test helper not built: $PUB"
 [ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN/mctrack"
 
-# .mct-ready is written only after a complete install, so a half-made venv is rebuilt.
-if [ ! -f "$VENV/.mct-ready" ]; then
-  rm -rf "$VENV"
-  python3 -m venv "$VENV" || fail "python3 -m venv failed"
-  timeout 300 "$VENV/bin/python" -m pip install --disable-pip-version-check -q lcm==1.5.3 \
-    || fail "pip install lcm==1.5.3 failed (is PyPI reachable?)"
-  touch "$VENV/.mct-ready"
-fi
-"$VENV/bin/python" -c 'import importlib.metadata as m, sys; sys.exit(m.version("lcm") != "1.5.3")' \
-  || fail "venv $VENV does not hold lcm 1.5.3"
-
-export PY=$VENV/bin/python PUB GEN CHECK READY=$WORK/ready
+lcm_venv
+export PY PUB GEN CHECK READY=$WORK/ready
 export URL='udpm://239.255.76.67:7667?ttl=0'
 timeout 60 unshare -n bash -c '
   set -euo pipefail

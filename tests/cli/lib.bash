@@ -3,7 +3,7 @@ set -euo pipefail
 MCTRACK=$1
 SRC=$2
 WORK=$(mktemp -d /tmp/mctrack-cli.XXXXXX)
-trap 'rm -rf "$WORK"' EXIT
+trap '[ -n "${KEEP_WORK:-}" ] || rm -rf "$WORK"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 # expect_fail "substring" cmd... : the command must exit non-zero with substring on stderr.
 expect_fail() {
@@ -27,4 +27,19 @@ ok = eval(sys.argv[2], {"j": j})
 print(("ok: " if ok else "FAIL: ") + sys.argv[3], {k: j[k] for k in j if not isinstance(j[k], (list, dict))})
 sys.exit(0 if ok else 1)
 PY
+}
+# lcm_venv: a venv with the PyPI lcm 1.5.3 package (the second, independent LCM implementation),
+# cached in the build dir; sets PY. .mct-ready is written only after a complete install.
+lcm_venv() {
+  local venv=${MCT_BUILD_DIR:?}/lcmtypes/pyvenv
+  if [ ! -f "$venv/.mct-ready" ]; then
+    rm -rf "$venv"
+    python3 -m venv "$venv" || fail "python3 -m venv failed"
+    timeout 300 "$venv/bin/python" -m pip install --disable-pip-version-check -q lcm==1.5.3 \
+      || fail "pip install lcm==1.5.3 failed (is PyPI reachable?)"
+    touch "$venv/.mct-ready"
+  fi
+  "$venv/bin/python" -c 'import importlib.metadata as m, sys; sys.exit(m.version("lcm") != "1.5.3")' \
+    || fail "venv $venv does not hold lcm 1.5.3"
+  PY=$venv/bin/python
 }

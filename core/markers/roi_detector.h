@@ -1,0 +1,91 @@
+// Tracking-mode marker detection: each predicted marker's quad (raw px, from the last pose) is
+// grown by a margin into a region of interest, overlapping regions are merged and only those are
+// searched; the full frame is searched when there are no predictions, every n-th call and on the
+// call after a loss: a predicted marker that was detected on the previous call is missing (it
+// moved faster than the margin, or is occluded). Predicted markers never detected (too oblique,
+// too small) do not count as lost, else every call would become a full frame.
+#pragma once
+
+#include <array>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/geometry/camera.h"
+#include "core/geometry/result.h"
+#include "core/markers/detection.h"
+#include "core/markers/detector.h"
+
+namespace mct {
+
+struct PredictedMarker {
+  int id = -1;
+  std::array<Eigen::Vector2d, 4> corners;  // raw (distorted) px, predicted, OpenCV order
+};
+
+struct TrackingDetectorOptions {
+  int full_frame_every_n = 10;   // full-frame search every n-th call (1 = always, 0 = never)
+  double margin_fraction = 0.3;  // region margin per side, fraction of the quad's longer bbox side
+  // ... and at least this (px): the adaptive threshold's half-window (11 px with OpenCV's
+  // defaults) plus aruco's 3 px border distance plus prediction error, so that a marker
+  // predicted within ~8 px gets exactly the full-frame corners.
+  double min_margin_px = 24.0;
+  bool full_frame_on_loss = true;  // after a region call that lost a predicted marker
+  bool Check(std::string* why) const;
+};
+
+struct TrackingDetectSummary {
+  bool full_frame = false;
+  int rois = 0;             // regions searched after merging (0 on full-frame calls)
+  int roi_pixels = 0;       // total pixels of those regions
+  int predicted = 0;        // predictions whose region intersects the image
+  int found_predicted = 0;  // ... whose id was detected in this call
+  int lost = 0;             // ... not detected although detected on the previous call
+};
+
+// One per camera thread; not thread-safe. Member buffers are reused across calls, but OpenCV's
+// aruco (thresholding, contours, candidates) allocates internally on every search.
+class TrackingDetector {
+ public:
+  static Result<std::unique_ptr<TrackingDetector>> Create(const MarkerDetectorOptions& detector,
+                                                          const TrackingDetectorOptions& options);
+  ~TrackingDetector();
+
+  // gray: CV_8UC1. camera borrowed for the call (may be null; lets the edge-line fit undistort).
+  // predictions empty -> full frame. *out is cleared and filled, sorted by id (then first
+  // corner); a marker found in two regions is reported once. summary may be null.
+  void Detect(const cv::Mat& gray, const Camera* camera,
+              std::span<const PredictedMarker> predictions, std::vector<MarkerObservation>* out,
+              TrackingDetectSummary* summary);
+  // The next Detect searches the full frame (e.g. the tracker lost an object).
+  void RequestFullFrame();
+
+  const MarkerDetector& detector() const { return *detector_; }
+  // Regions (after clipping and merging) of the last region call, for tests and visualisation.
+  const std::vector<cv::Rect>& last_regions() const { return regions_; }
+
+  // Grown, clipped boxes of the predictions (empty boxes dropped), then merged until no two
+  // overlap. Exposed for tests.
+  static void ComputeRegions(std::span<const PredictedMarker> predictions, const cv::Size& image,
+                             const TrackingDetectorOptions& options, std::vector<cv::Rect>* boxes,
+                             std::vector<int>* predicted_ids);
+
+ private:
+  TrackingDetector() = default;
+  void DetectRegions(const cv::Mat& gray, const Camera* camera,
+                     std::vector<MarkerObservation>* out);
+
+  std::unique_ptr<MarkerDetector> detector_;
+  TrackingDetectorOptions options_;
+  int calls_since_full_ = 0;
+  bool force_full_ = false;  // predictions on the first call came from somewhere: trust them
+  std::vector<cv::Rect> regions_;
+  std::vector<int> predicted_ids_;
+  std::vector<int> previous_ids_;  // sorted ids detected on the previous call
+};
+
+}  // namespace mct

@@ -1,0 +1,45 @@
+# End to end: mctrackd on the simulated paper-replica rig (5 x 640x480, radius 0.9 m, 30 Hz)
+# with its ground-truth calibration publishes poses over UDP multicast inside a fresh network
+# namespace; a Python subscriber using the PyPI lcm package (a second implementation) decodes
+# them; the poses must match the simulator's ground truth (median <= 0.5 mm and <= 0.2 deg) at
+# the full frame rate (no frame set lost).
+source "$(dirname "$0")/lib.bash"
+D=${MCT_BUILD_DIR:?}/daemon/mctrackd
+GEN=$MCT_BUILD_DIR/lcmtypes/python
+[ -x "$D" ] || fail "mctrackd not built: $D"
+[ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
+lcm_venv
+RUN_S=${MCT_E2E_SECONDS:-8}
+K=30  # preloaded frames the sim cycles: scene frame = seq mod K
+"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
+  --out "$WORK/s" >/dev/null
+{
+  echo "calibration: $WORK/s/gt/calibration.yaml"
+  echo "cameras:"
+  for c in cam0 cam1 cam2 cam3 cam4; do
+    echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: 30, preload_frames: $K, seed: 1}}"
+  done
+} > "$WORK/mctrackd.yaml"
+export PY D GEN WORK RUN_S SRC
+timeout 120 unshare -n bash -c '
+  set -euo pipefail
+  ip link set lo up multicast on
+  ip route add 224.0.0.0/4 dev lo
+  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
+    --timeout $((RUN_S + 60)) --ready "$WORK/ready" &
+  rec=$!
+  for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
+  [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
+  rc=0; "$D" --config "$WORK/mctrackd.yaml" --run-for "$RUN_S" 2>"$WORK/log" || rc=$?
+  sleep 0.5; kill -INT $rec; wait $rec || true
+  exit $rc
+' || fail "mctrackd or the subscriber failed: $(tail -5 "$WORK/log" 2>/dev/null)"
+cat "$WORK/log" | grep -E "stopped after|cam[0-9]:" || true
+"$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
+  --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses $((RUN_S * 30 * 8 / 10)) \
+  --json "$WORK/cmp.json" || fail "tracked trajectory does not match the ground truth"
+# Full rate: every frame set after the first pose tracked and published; at most 1 % lost
+# between (a set is lost only if every camera dropped that frame: a loaded machine).
+check_json "$WORK/cmp.json" "j['tracking'] == j['poses'] and j['seq_gaps'] * 100 <= j['poses']" \
+  "every frame set tracked, <= 1 % lost"
+echo PASS

@@ -1,0 +1,94 @@
+# mctrackd lifecycle on the sim backend (memq:// LCM, no packets): config errors exit 1 with one
+# line naming the key, SIGTERM stops within 1 s with exit 0, SIGHUP reloads a good calibration
+# and rejects a bad one while the old one keeps tracking, a silent camera is re-armed while
+# the other cameras keep tracking.
+source "$(dirname "$0")/lib.bash"
+D=${MCT_BUILD_DIR:?}/daemon/mctrackd
+[ -x "$D" ] || fail "mctrackd not built: $D"
+"$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
+CAL=$WORK/calibration.yaml
+cp "$WORK/s/gt/calibration.yaml" "$CAL"
+write_config() {  # $1 = file, $2 = extra yaml appended
+  {
+    echo "calibration: $CAL"
+    echo 'lcm: {url: "memq://"}'
+    echo "cameras:"
+    for c in cam0 cam1 cam2; do
+      echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: 30, preload_frames: 8, seed: 1}}"
+    done
+    printf '%s\n' "${2:-}"
+  } > "$1"
+}
+daemon_fail() {  # daemon_fail "substring" config: exit 1, last stderr line names it
+  local want=$1 rc=0 err
+  err=$("$D" --config "$2" 2>&1 >/dev/null) || rc=$?
+  [ "$rc" -eq 1 ] || fail "expected exit 1 for $2, got $rc: $err"
+  local last; last=$(printf '%s\n' "$err" | tail -n 1)
+  printf '%s' "$last" | grep -qE '^mctrackd: error: ' || fail "unclear error: $last"
+  printf '%s' "$last" | grep -qF -- "$want" || fail "error lacks '$want': $last"
+  echo "ok: $last"
+}
+# --- Bad configs: nothing starts, one clear line.
+write_config "$WORK/unknown.yaml" "trackr: {loss: huber}"
+daemon_fail "trackr" "$WORK/unknown.yaml"
+write_config "$WORK/badcam.yaml" ""
+sed -i 's/id: cam2/id: cam9/' "$WORK/badcam.yaml"
+daemon_fail "cam9" "$WORK/badcam.yaml"
+write_config "$WORK/nocal.yaml" ""
+sed -i "s|^calibration: .*|calibration: $WORK/missing.yaml|" "$WORK/nocal.yaml"
+daemon_fail "missing.yaml" "$WORK/nocal.yaml"
+write_config "$WORK/badurl.yaml" ""
+sed -i 's|memq://|udpm://999.1.1.1:7667|' "$WORK/badurl.yaml"
+daemon_fail "lcm.url" "$WORK/badurl.yaml"
+rc=0; "$D" --bogus 2>/dev/null || rc=$?; [ $rc -eq 2 ] || fail "usage error exit $rc"
+write_config "$WORK/good.yaml" ""
+"$D" --check-config "$WORK/good.yaml" | grep -q "OK: 3 cameras, 1 objects" || fail "--check-config"
+
+# --- Run, wait for READY in the log.
+wait_log() {  # wait_log "pattern" seconds
+  local i
+  for ((i = 0; i < $2 * 10; i++)); do
+    grep -q -- "$1" "$WORK/log" && return 0
+    kill -0 "$PID" 2>/dev/null || fail "mctrackd died waiting for '$1': $(tail -5 "$WORK/log")"
+    sleep 0.1
+  done
+  fail "no '$1' in the log after $2 s: $(tail -5 "$WORK/log")"
+}
+sets_now() { grep -c "status: tracking 1/1 objects" "$WORK/log" || true; }
+MCTRACKD_TEST_SIM_STOP_CAMERA=2:40 "$D" --config "$WORK/good.yaml" --log-level debug 2>"$WORK/log" &
+PID=$!
+trap 'kill -9 $PID 2>/dev/null || true; [ -n "${KEEP_WORK:-}" ] || rm -rf "$WORK"' EXIT
+wait_log "ready: every camera streams" 30
+wait_log "status: tracking 1/1 objects; 3/3 cameras" 10
+first_id=$(grep -o "calibration [0-9a-f]\{16\}" "$WORK/log" | head -1 | cut -d' ' -f2)
+# Camera 2 goes silent after 40 frames: the watchdog puts it in error, it is re-armed, and the
+# object keeps being tracked by the other two meanwhile.
+wait_log "cam2: .*no frame" 15
+wait_log "cam2: .*re-arming" 5
+n=$(sets_now); sleep 2; [ "$(sets_now)" -gt "$n" ] || fail "tracking stopped with cam2 down"
+grep -q "status: tracking 1/1 objects; 2/3 cameras" "$WORK/log" || fail "status never showed 2/3 cameras"
+# SIGHUP with a broken calibration: rejected, the old calibration keeps running.
+cp "$CAL" "$WORK/cal.good"
+echo "cameras: [oops" > "$CAL"
+kill -HUP $PID
+wait_log "reload rejected, calibration $first_id keeps running" 5
+n=$(sets_now); sleep 1.5; [ "$(sets_now)" -gt "$n" ] || fail "tracking stopped after a bad reload"
+# SIGHUP with a good (changed) calibration: taken from the next frame set on.
+cat "$WORK/cal.good" > "$CAL"; echo "# edited" >> "$CAL"
+kill -HUP $PID
+wait_log "in use from the next frame set" 5
+new_id=$(grep -o "calibration [0-9a-f]\{16\} in use" "$WORK/log" | tail -1 | cut -d' ' -f2)
+[ "$new_id" != "$first_id" ] || fail "calibration id did not change"
+sleep 1.5
+tail -3 "$WORK/log" | grep -q "tracking 1/1 objects.*calibration ${new_id:0:8}" ||
+  grep -q "status: tracking 1/1 objects.*calibration ${new_id:0:8}" "$WORK/log" || fail "new calibration not tracking"
+# SIGTERM: clean exit 0 within 1 s.
+t0=$(date +%s%N)
+kill -TERM $PID
+rc=0; wait $PID || rc=$?
+ms=$(( ($(date +%s%N) - t0) / 1000000 ))
+[ $rc -eq 0 ] || fail "exit $rc after SIGTERM: $(tail -3 "$WORK/log")"
+[ $ms -le 1000 ] || fail "SIGTERM took $ms ms"
+grep -q "stopped after" "$WORK/log" || fail "no stop summary"
+echo "SIGTERM -> exit 0 in $ms ms"
+echo PASS
