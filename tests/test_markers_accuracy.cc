@@ -99,5 +99,66 @@ TEST(MarkerAccuracy, PaperR09) { CheckPreset("paper-r0.9", 20, 13); }
 
 TEST(MarkerAccuracy, Fisheye) { CheckPreset("fisheye", 20, 13); }
 
+// Small markers (paper replica at 1.3 m: 12-18 px, 2-3 px modules, 0.8 px blur): the marker size
+// itself must be unbiased, since every camera distance scales with it (0.2 % = 2.6 mm at 1.3 m).
+// Mean relative side-length error over markers < 18 px seen at <= 55 deg, with the default
+// estimator and with the plain min / max levels (no small-module corrections), which shrink them.
+struct SizeBias {
+  double relative = 0.0, inward_px = 0.0;
+  int markers = 0;
+};
+SizeBias SmallMarkerBias(const EdgeLineOptions& edge) {
+  auto scene = sim::MakePreset("paper-r1.3", 3);
+  EXPECT_TRUE(scene.ok());
+  SizeBias out;
+  if (!scene.ok()) return out;
+  const sim::Renderer renderer(*scene);
+  MarkerDetectorOptions o;
+  o.dictionary = scene->dictionary;
+  o.edge_lines = edge;
+  auto det = MarkerDetector::Create(o);
+  EXPECT_TRUE(det.ok());
+  std::vector<double> inward, errors;
+  for (int f = 0; f < 40; ++f)
+    for (size_t ci = 0; ci < scene->cameras.size(); ++ci) {
+      const sim::RenderedView view = renderer.Render(static_cast<int>(ci), f * 7);
+      const auto obs = (*det)->Detect(view.image, &scene->cameras[ci].camera);
+      for (size_t v = 0; v < view.visible.size(); ++v) {
+        const auto& t = view.visible[v].corners;
+        double side = 0.0, measured = 0.0;
+        const auto it = std::find_if(obs.begin(), obs.end(), [&](const MarkerObservation& m) {
+          return m.id == view.visible[v].id;
+        });
+        if (it == obs.end() || view.view_angle_deg[v] > 55.0) continue;
+        for (int l = 0; l < 4; ++l) {
+          side += 0.25 * (t[(l + 1) % 4] - t[l]).norm();
+          measured += 0.25 * (it->corners[(l + 1) % 4] - it->corners[l]).norm();
+        }
+        if (side >= 18.0) continue;
+        out.relative += (measured - side) / side;
+        ++out.markers;
+        test::AccumulateCornerErrors(t, it->corners, &inward, &errors);
+      }
+    }
+  if (out.markers > 0) out.relative /= out.markers;
+  out.inward_px = test::SummariseCornerErrors(inward, errors).mean_inward_px;
+  return out;
+}
+
+TEST(MarkerAccuracy, SmallMarkersAreNotShrunk) {
+  const SizeBias ours = SmallMarkerBias({});
+  EdgeLineOptions plain;
+  plain.symmetric_level_px = 0.0;
+  plain.correct_bit_lift = false;
+  const SizeBias old = SmallMarkerBias(plain);
+  std::printf(
+      "markers < 18 px: size %+.3f %% inward %+.4f px (%d); plain levels %+.3f %% %+.4f px\n",
+      ours.relative * 100, ours.inward_px, ours.markers, old.relative * 100, old.inward_px);
+  ASSERT_GE(ours.markers, 200);
+  EXPECT_LT(std::abs(ours.relative), 0.0008);
+  EXPECT_LT(std::abs(ours.inward_px), 0.008);
+  EXPECT_LT(old.relative, -0.001);  // what the corrections remove (measured -0.15 %)
+}
+
 }  // namespace
 }  // namespace mct

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "core/mapping/bundle.h"
+#include "core/mapping/frame_check.h"
 #include "core/mapping/frame_poses.h"
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/initializer.h"
@@ -146,6 +147,32 @@ Attempt RunAttempt(const DetectionSession& session, const HypothesisSet& hyps,
   Progress(options, "bundle adjustment", 0.6);
   const auto t1 = std::chrono::steady_clock::now();
   out.ba = mapping::RunBundle(hyps, ref_cam, markers.reference_marker, options, &st);
+  if (options.recheck_frames) {
+    mapping::FrameCheckOptions fo;
+    fo.huber_px = options.huber_px;
+    const auto inactive = [&st] {
+      return std::count(st.detection_active.begin(), st.detection_active.end(), false);
+    };
+    const auto inactive_before = inactive();
+    std::vector<int64_t> t_ns;
+    for (const FrameSet& fs : session.frames) t_ns.push_back(fs.t_ns);
+    const auto check = mapping::RecheckFramePoses(hyps, fo, &t_ns, &st);
+    if (check.frames_unresolved > 0)
+      out.skipped["frame: pose ambiguous between IPPE solutions (no unambiguous neighbour)"] +=
+          check.frames_unresolved;
+    if (!check.frames_changed.empty()) {
+      out.skipped["frame: re-solved from another IPPE solution after the bundle adjustment"] +=
+          static_cast<int>(check.frames_changed.size());
+      const mapping::BundleSummary again =
+          mapping::RunBundle(hyps, ref_cam, markers.reference_marker, options, &st);
+      out.ba.iterations += again.iterations;
+      // Re-activated detections are no longer counted; the second pass counts its own.
+      out.ba.outliers += again.outliers - static_cast<int>(inactive_before - inactive());
+      out.ba.final_rms_px = again.final_rms_px;
+      out.ba.converged = again.converged;
+      out.ba.report = again.report;
+    }
+  }
   out.solve_seconds = Seconds(t1);
   out.cost = RobustCost(hyps, st, options.huber_px);
   return out;

@@ -34,6 +34,10 @@ struct MapperOptions {
   double retry_above_rms_px = 2.5;
   int max_attempts = 6;
   double huber_px = 2.0;  // robust loss scale on a detection's corner RMS, px
+  // After the bundle adjustment, re-score every frame against its IPPE alternatives on all
+  // corners of all cameras (frame_check.h); re-solve the frames that improve, then re-run the
+  // BA. Catches single flipped frames that leave the overall RMS low (no retry fires).
+  bool recheck_frames = true;
   int max_iterations = 100;
   double function_tolerance = 1e-9;
   int medoid_samples = 64;  // candidates of the sampled medoid (exact when s <= this)

@@ -175,6 +175,10 @@ bool EdgeLineOptions::Check(std::string* why) const {
     return fail("profile_step_px must be in (0, search_half_width_px / 2]");
   if (!(outlier_sigmas > 0.0 && min_outlier_px > 0.0)) return fail("outlier limits must be > 0");
   if (iterations < 1) return fail("iterations must be >= 1");
+  if (!(symmetric_level_px >= 0.0 && symmetric_level_px < search_half_width_px))
+    return fail("symmetric_level_px must be in [0, search_half_width_px)");
+  if (!(max_bit_lift_px > 0.0)) return fail("max_bit_lift_px must be > 0");
+  if (!(small_module_px >= 0.0)) return fail("small_module_px must be >= 0");
   return true;
 }
 
@@ -283,6 +287,104 @@ bool IntersectLines(const std::array<Line, 4>& lines, const Camera* camera,
   return true;
 }
 
+// Linear interpolation of a profile at fractional index x (caller keeps x in [0, m - 1]).
+inline double ProfileAt(const float* v, double x) {
+  const int i = static_cast<int>(x);
+  const double f = x - i;
+  return f <= 0.0 ? v[i] : v[i] + f * (v[i + 1] - v[i]);
+}
+
+// Threshold of one side from the point symmetry of a blurred step: for any symmetric blur,
+// v(s0 - W) + v(s0 + W) = dark + bright exactly at the edge s0, however far the plateaus are.
+// The min / max levels of short profiles are not: on 10-20 px markers the white margin's max
+// stays below the printed white (measured: 219 vs 225 at 0.8 px blur), which put the 50 % level
+// low and every edge ~0.01 px inwards. Uses clean samples only (a white bit inside lifts the
+// inner half) at their crossing of the first threshold; the median over the side's samples.
+float SymmetricThreshold(EdgeLineScratch& sc, int side, int m, int half, int window,
+                         const EdgeLineOptions& o, float thr) {
+  const double w = o.symmetric_level_px / o.profile_step_px;  // in profile steps
+  sc.levels.clear();
+  for (size_t k = 0; k < sc.samples.size(); ++k) {
+    const EdgeSample& e = sc.samples[k];
+    if (e.side != side || !e.clean) continue;
+    const float* v = sc.profiles.data() + k * m;
+    double pos = 0.0;
+    if (!LocateHalfLevel(v, half - window, half + window, thr, &pos)) continue;
+    if (pos - w < 0.0 || pos + w > m - 1.0) continue;
+    sc.levels.push_back(static_cast<float>(0.5 * (ProfileAt(v, pos - w) + ProfileAt(v, pos + w))));
+  }
+  if (sc.levels.size() < 3) return thr;
+  return Median(sc.levels);
+}
+
+// Total least squares line of every side over its points (outliers get weight 0).
+bool FitSides(const EdgeLineOptions& o, double unit, EdgeLineScratch* sc,
+              std::array<Line, 4>* lines) {
+  for (int side = 0; side < 4; ++side) {
+    sc->side_points.clear();
+    sc->side_weights.clear();
+    for (size_t k = 0; k < sc->points.size(); ++k)
+      if (sc->point_side[k] == side) {
+        sc->side_points.push_back(sc->points[k]);
+        sc->side_weights.push_back(sc->weights[k]);
+      }
+    if (!FitLine(sc->side_points, sc->side_weights, sc->residuals, o.min_outlier_px * unit,
+                 o.outlier_sigmas, &(*lines)[side]))
+      return false;
+    for (size_t k = 0, j = 0; k < sc->points.size(); ++k)
+      if (sc->point_side[k] == side) sc->weights[k] = sc->side_weights[j++];
+  }
+  return true;
+}
+
+// Edge points whose inner neighbour module is white sit inwards of the true edge: the white
+// module's blur lifts the border near the edge (measured 0.013 px at 13 px markers, 0.8 px blur,
+// growing fast with blur / module ratio). Their common offset delta (one per marker: the same
+// module width and blur on all sides) is estimated by least squares next to each side's own line
+// r = a + b t (+ delta if not clean), on the sides that have both kinds of points, and removed
+// from the points. Returns false (nothing changed) when no side has both kinds.
+bool CorrectBitLift(const EdgeLineOptions& o, double unit, EdgeLineScratch* sc,
+                    const std::array<Line, 4>& lines) {
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  for (const auto& p : sc->points) centre += p;
+  centre /= static_cast<double>(sc->points.size());
+  double num = 0.0, den = 0.0;
+  std::array<Eigen::Vector2d, 4> outward;
+  for (int side = 0; side < 4; ++side) {
+    const Line& l = lines[side];
+    const double sign = l.n.dot(centre) < l.c ? 1.0 : -1.0;  // outward = sign * n
+    outward[side] = sign * l.n;
+    const Eigen::Vector2d d(-l.n.y(), l.n.x());
+    // Regress r (outward distance) and the not-clean indicator I on (1, t); delta is the slope
+    // of r's residual on I's residual (partial regression, pooled over sides).
+    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();  // moments of (1, t, I)
+    Eigen::Vector3d b = Eigen::Vector3d::Zero();  // moments of r
+    int clean = 0, lifted = 0;
+    for (size_t k = 0; k < sc->points.size(); ++k) {
+      if (sc->point_side[k] != side || sc->weights[k] <= 0.0) continue;
+      const Eigen::Vector3d x(1.0, d.dot(sc->points[k]), sc->point_clean[k] ? 0.0 : 1.0);
+      const double r = outward[side].dot(sc->points[k]) - sign * l.c;
+      A += x * x.transpose();
+      b += r * x;
+      (sc->point_clean[k] ? clean : lifted) += 1;
+    }
+    if (clean < 2 || lifted < 2) continue;
+    // Schur complement of the (1, t) block: information and score of delta on this side.
+    const Eigen::Matrix2d Att = A.topLeftCorner<2, 2>();
+    const Eigen::Vector2d Ati = A.block<2, 1>(0, 2);
+    if (std::abs(Att.determinant()) < 1e-30) continue;
+    const Eigen::Vector2d h = Att.ldlt().solve(Ati);
+    den += A(2, 2) - Ati.dot(h);
+    num += b(2) - b.head<2>().dot(h);
+  }
+  if (!(den > 0.0)) return false;
+  const double delta = num / den;
+  if (!(std::abs(delta) <= o.max_bit_lift_px * unit)) return false;  // not this effect
+  for (size_t k = 0; k < sc->points.size(); ++k)
+    if (!sc->point_clean[k]) sc->points[k] -= delta * outward[sc->point_side[k]];
+  return true;
+}
+
 }  // namespace
 
 bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const MarkerBits* bits,
@@ -295,6 +397,10 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
   const double s0 = -0.5 * (m - 1) * o.profile_step_px;
   const double unit = camera ? 2.0 / (camera->fx() + camera->fy()) : 1.0;  // px -> normalised
   std::array<Eigen::Vector2d, 4> c = *corners;
+  double perimeter = 0.0;
+  for (int i = 0; i < 4; ++i) perimeter += (c[(i + 1) % 4] - c[i]).norm();
+  const bool small_modules = bits && bits->n > 0 && o.use_marker_bits &&
+                             perimeter / (4.0 * (bits->n + 2)) < o.small_module_px;
   for (int iter = 0; iter < o.iterations; ++iter) {
     sc->profiles.clear();
     sc->samples.clear();
@@ -305,32 +411,39 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     const int window =
         iter == 0 ? half : std::min(half, static_cast<int>(std::ceil(1.25 / o.profile_step_px)));
     std::array<Line, 4> lines;
+    sc->points.clear();
+    sc->weights.clear();
+    sc->point_side.clear();
+    sc->point_clean.clear();
     for (int side = 0; side < 4; ++side) {
       float dark = 0.0f, bright = 0.0f;
       SideLevels(*sc, side, sc->levels, &dark, &bright);
       if (bright - dark < o.min_contrast) return false;
-      sc->points.clear();
-      sc->weights.clear();
+      float thr = 0.5f * (dark + bright);
+      if (small_modules && o.locator == EdgeLocator::kHalfLevel && o.symmetric_level_px > 0.0)
+        thr = SymmetricThreshold(*sc, side, m, half, window, o, thr);
+      const size_t first = sc->points.size();
       for (size_t k = 0; k < sc->samples.size(); ++k) {
         const EdgeSample& e = sc->samples[k];
         if (e.side != side) continue;
         const float* v = sc->profiles.data() + k * m;
         double pos = 0.0;
-        const bool found =
-            o.locator == EdgeLocator::kHalfLevel
-                ? LocateHalfLevel(v, half - window, half + window, 0.5f * (dark + bright), &pos)
-                : LocateGradientPeak(v, m, o.min_contrast, &pos);
+        const bool found = o.locator == EdgeLocator::kHalfLevel
+                               ? LocateHalfLevel(v, half - window, half + window, thr, &pos)
+                               : LocateGradientPeak(v, m, o.min_contrast, &pos);
         if (!found) continue;
         Eigen::Vector2d q = e.base + (s0 + pos * o.profile_step_px) * e.normal;
         if (camera && !Unproject(*camera, q, &q)) continue;
         sc->points.push_back(q);
         sc->weights.push_back(1.0);
+        sc->point_side.push_back(side);
+        sc->point_clean.push_back(e.clean);
       }
-      if (sc->points.size() < 4) return false;
-      if (!FitLine(sc->points, sc->weights, sc->residuals, o.min_outlier_px * unit,
-                   o.outlier_sigmas, &lines[side]))
-        return false;
+      if (sc->points.size() - first < 4) return false;
     }
+    if (!FitSides(o, unit, sc, &lines)) return false;
+    if (small_modules && o.correct_bit_lift && CorrectBitLift(o, unit, sc, lines))
+      if (!FitSides(o, unit, sc, &lines)) return false;
     if (!IntersectLines(lines, camera, &c)) return false;
   }
   // Sanity: the refinement is a sub-pixel correction of OpenCV's corners, not a jump.

@@ -33,6 +33,16 @@ struct EdgeLineOptions {
   double min_outlier_px = 0.15;       // ... but never tighter than this
   int iterations = 2;                 // re-sample along the refined sides
   bool use_marker_bits = true;        // prefer samples next to border-coloured modules
+  // Half-level threshold from the profile's point symmetry at +-this distance from the edge
+  // (clean samples); 0: the min / max levels of the profile halves (older, biased inwards).
+  double symmetric_level_px = 1.25;
+  // Remove the offset of edge points next to white modules (estimated per marker), needs bits.
+  bool correct_bit_lift = true;
+  double max_bit_lift_px = 0.3;  // a larger estimated offset is not this effect: not corrected
+  // Both corrections above apply to markers whose modules (side / (bits + 2)) are narrower than
+  // this, px (needs bits): there the min / max levels are measured biased (markers 0.15-0.3 %
+  // small at 12-15 px, 0.8 px blur); at >= 3 px modules the plain levels are unbiased already.
+  double small_module_px = 3.0;
   bool Check(std::string* why) const;
 };
 
@@ -58,9 +68,13 @@ struct EdgeLineScratch {
   std::vector<EdgeSample> samples;  // all four sides
   std::vector<float> profiles;      // samples.size() x profile length
   std::vector<float> levels;
-  std::vector<Eigen::Vector2d> points;  // edge points of one side (pixels or normalised)
+  std::vector<Eigen::Vector2d> points;  // edge points of all sides (pixels or normalised)
   std::vector<double> weights;
   std::vector<double> residuals;
+  std::vector<int> point_side;             // side of points[k] (all four sides)
+  std::vector<unsigned char> point_clean;  // EdgeSample::clean of points[k]
+  std::vector<Eigen::Vector2d> side_points;
+  std::vector<double> side_weights;
 };
 
 // Refines `corners` (pixels, OpenCV order) in place. gray: CV_8UC1. camera and bits may be
