@@ -1,10 +1,13 @@
 // Tracker solve time per frame set: 5 cameras (0.9 m circle, 640x480 radtan) x 8 visible 4 cm
-// markers (160 corners), warm start along a smooth trajectory and cold start from IPPE.
+// markers (160 corners), warm start along a smooth trajectory and cold start from IPPE; and the
+// parts of a warm solve on one frame set (Jacobian pass, cost-only pass, chord pass, covariance,
+// one LM solve). Counters: LM steps, Jacobian / chord passes per call.
 #include <random>
 #include <vector>
 
 #include <benchmark/benchmark.h>
 
+#include "core/tracking/pose_solver.h"
 #include "core/tracking/tracker.h"
 // The synthetic generator shared with tests/test_tracking*.cc (no gtest dependency); included
 // as source because benchmarks do not link the test-support library.
@@ -43,7 +46,7 @@ void Run(benchmark::State& state, bool top_grid, bool cold) {
   mct::ObjectTracker tracker(seq.rig.calibration, 0, {});
   int64_t t = 0;
   size_t i = 0;
-  double iterations = 0, poses = 0, cold_starts = 0;
+  double iterations = 0, poses = 0, cold_starts = 0, jacobian_passes = 0, chord_passes = 0;
   // Prime the warm path with one cold start outside the timing.
   tracker.Track(seq.frames[0], t);
   for (auto _ : state) {
@@ -55,18 +58,104 @@ void Run(benchmark::State& state, bool top_grid, bool cold) {
     iterations += s.iterations;
     poses += s.has_pose;
     cold_starts += s.cold_start;
+    jacobian_passes += s.jacobian_passes;
+    chord_passes += s.chord_passes;
   }
   const double n = static_cast<double>(state.iterations());
   state.counters["detections"] = seq.detections;
   state.counters["lm_steps"] = iterations / n;
   state.counters["pose_rate"] = poses / n;
   state.counters["cold_rate"] = cold_starts / n;
+  state.counters["jac_passes"] = jacobian_passes / n;
+  state.counters["chord_passes"] = chord_passes / n;
 }
 
 void BM_TrackWarm_5cams_8markers(benchmark::State& state) { Run(state, true, false); }
 void BM_TrackCold_5cams_8markers(benchmark::State& state) { Run(state, true, true); }
 void BM_TrackWarm_5cams_faces(benchmark::State& state) { Run(state, false, false); }
 void BM_TrackCold_5cams_faces(benchmark::State& state) { Run(state, false, true); }
+
+// Parts of one warm solve, on one frame set of the 8-marker sequence.
+struct Parts {
+  Sequence seq = MakeSequence(true);
+  std::vector<mct::TrackerCamera> cameras;
+  std::vector<mct::PoseCorner> corners;
+  mct::Rigid3d pose;
+  Parts() {
+    for (const auto& c : seq.rig.calibration.cameras) {
+      const mct::Rigid3d cfr = c.rig_from_camera.Inverse();
+      cameras.push_back({c.camera, cfr.rotation.toRotationMatrix(), cfr.translation});
+    }
+    const auto& frame = seq.frames[10];
+    int d = 0;
+    for (size_t c = 0; c < frame.size(); ++c)
+      for (const auto& obs : frame[c]) {
+        const auto local = mct::MarkerCorners(0.04);
+        for (int l = 0; l < 4; ++l)
+          corners.push_back(
+              {seq.rig.calibration.objects[0].Find(obs.id)->object_from_marker * local[l],
+               obs.corners[l], static_cast<int>(c), d});
+        ++d;
+      }
+    pose = mct::synth::TruthPose(seq.rig, 0, 10 * kFrameNs * 1e-9);
+  }
+};
+void BM_PartEvaluateJ(benchmark::State& state) {
+  Parts p;
+  mct::PoseEvaluation e;
+  for (auto _ : state) {
+    mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, true, &e);
+    benchmark::DoNotOptimize(e);
+  }
+  state.counters["corners"] = p.corners.size();
+}
+void BM_PartEvaluateNoJ(benchmark::State& state) {
+  Parts p;
+  mct::PoseEvaluation e;
+  for (auto _ : state) {
+    mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, false, &e);
+    benchmark::DoNotOptimize(e);
+  }
+}
+void BM_PartEvaluateChord(benchmark::State& state) {
+  Parts p;
+  mct::PoseEvaluation e;
+  std::vector<double> D(6 * p.corners.size()), sq(p.corners.size() / 4);
+  mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, true, &e, {nullptr, D.data()});
+  for (auto _ : state) {
+    mct::EvaluatePoseChord(p.cameras, p.corners, {}, p.pose, {}, &e,
+                           {sq.data(), nullptr, D.data()});
+    benchmark::DoNotOptimize(e);
+  }
+}
+void BM_PartCovariance(benchmark::State& state) {
+  Parts p;
+  mct::PoseEvaluation e;
+  mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, true, &e);
+  for (auto _ : state) {
+    auto c = mct::PoseCovariance(e.H, e.cost, static_cast<int>(p.corners.size()));
+    benchmark::DoNotOptimize(c);
+  }
+}
+void BM_PartSolve(benchmark::State& state) {
+  Parts p;
+  mct::PoseSolveSummary s;
+  mct::PoseWorkspace ws;
+  ws.Resize(p.corners.size(), p.corners.size() / 4);
+  for (auto _ : state) {
+    mct::Rigid3d x = p.pose;
+    mct::SolvePose(p.cameras, p.corners, {}, {}, &x, &s, &ws);
+    benchmark::DoNotOptimize(x);
+  }
+  state.counters["lm_steps"] = s.iterations;
+  state.counters["jac"] = s.jacobian_passes;
+  state.counters["chord"] = s.chord_passes;
+}
+BENCHMARK(BM_PartEvaluateJ);
+BENCHMARK(BM_PartEvaluateNoJ);
+BENCHMARK(BM_PartEvaluateChord);
+BENCHMARK(BM_PartCovariance);
+BENCHMARK(BM_PartSolve);
 
 BENCHMARK(BM_TrackWarm_5cams_8markers)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_TrackCold_5cams_8markers)->Unit(benchmark::kMicrosecond);

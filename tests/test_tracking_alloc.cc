@@ -1,5 +1,6 @@
-// The warm tracking path must not touch the heap: global operator new is counted while a primed
-// ObjectTracker / MultiObjectTracker tracks frame sets (inputs are rendered beforehand).
+// The warm tracking path (and the marker prediction) must not touch the heap: global operator new
+// is counted while a primed ObjectTracker / MultiObjectTracker tracks frame sets (inputs are
+// rendered beforehand).
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -50,6 +51,9 @@ TEST(TrackingAlloc, WarmTrackDoesNotAllocate) {
   auto multi = MultiObjectTracker::Create(rig.calibration, {});
   ASSERT_TRUE(multi.ok());
   std::vector<TrackSummary> out;
+  std::vector<MarkerPrediction> predicted;
+  predicted.reserve(16);  // every marker of both objects
+  int predictions = 0;
   ASSERT_TRUE(tracker.Track(frames[0], 0).has_pose);  // cold start (allowed to allocate)
   multi->Track(frames[0], 0, &out);
   int poses = 0;
@@ -59,10 +63,16 @@ TEST(TrackingAlloc, WarmTrackDoesNotAllocate) {
     poses += s.has_pose && !s.cold_start;
     multi->Track(frames[f], f * kFrameNs, &out);
     poses += out[0].has_pose && out[1].has_pose;
+    for (int c = 0; c < 5; ++c) {
+      tracker.PredictMarkerCorners((f + 1) * kFrameNs, c, &predicted);
+      multi->PredictMarkerCorners((f + 1) * kFrameNs, c, &predicted);
+      predictions += static_cast<int>(predicted.size());
+    }
   }
   const long allocations = g_allocations.load() - before;
   EXPECT_EQ(poses, 2 * 29);
   EXPECT_EQ(allocations, 0);
+  EXPECT_GT(predictions, 29 * 5);
 }
 
 TEST(TrackingAlloc, CounterWorks) {

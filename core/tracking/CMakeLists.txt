@@ -1,3 +1,5 @@
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
 add_library(mct_tracking ${SRC})
 target_link_libraries(mct_tracking PUBLIC mct_geometry mct_markers)
+# The per-corner loops of the tracker solve (bench/bench_tracker.cc): -O3 vectorises them.
+set_source_files_properties(pose_problem.cc PROPERTIES COMPILE_OPTIONS "-O3")

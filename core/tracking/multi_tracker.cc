@@ -31,6 +31,12 @@ void MultiObjectTracker::Track(std::span<const std::vector<MarkerObservation>> p
   for (size_t i = 0; i < trackers_.size(); ++i) (*out)[i] = trackers_[i].Track(per_camera, t_ns);
 }
 
+void MultiObjectTracker::PredictMarkerCorners(int64_t t_ns, int camera_index,
+                                              std::vector<MarkerPrediction>* out) const {
+  out->clear();
+  for (const ObjectTracker& t : trackers_) t.AppendMarkerPredictions(t_ns, camera_index, out);
+}
+
 void MultiObjectTracker::Reset() {
   for (ObjectTracker& t : trackers_) t.Reset();
 }

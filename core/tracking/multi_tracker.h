@@ -19,6 +19,10 @@ class MultiObjectTracker {
   void Track(std::span<const std::vector<MarkerObservation>> per_camera, int64_t t_ns,
              std::vector<TrackSummary>* out);
 
+  // Markers of every object as camera `camera_index` should see them at t_ns (see
+  // ObjectTracker::PredictMarkerCorners), objects in calibration order; *out is cleared first.
+  void PredictMarkerCorners(int64_t t_ns, int camera_index,
+                            std::vector<MarkerPrediction>* out) const;
   int size() const { return static_cast<int>(trackers_.size()); }
   ObjectTracker& object(int i) { return trackers_[i]; }
   const ObjectTracker& object(int i) const { return trackers_[i]; }

@@ -56,14 +56,39 @@ struct PoseEvaluation {
   double squared_error = 0.0;  // sum |r|^2 over corners in front of the cameras
   int behind = 0;              // corners behind their camera
   int corners = 0;             // corners in front of their camera
+  double min_depth = 0.0;      // smallest camera-frame depth of those corners (m)
+  double max_lever = 0.0;      // full pass: largest |R p_object| of those corners (m)
   Matrix6d H = Matrix6d::Zero();
   Vector6d g = Vector6d::Zero();
 };
 constexpr double kBehindCameraPenaltyPx = 1000.0;
 
+// Optional outputs/inputs of an evaluation pass.
+struct EvaluationBuffers {
+  // detection_sq[d] += |r|^2 for each active corner of detection d (+inf if one is behind its
+  // camera); the caller zeroes it (one entry per detection).
+  double* detection_sq = nullptr;
+  // Full pass: per corner i, D_i = duv/dp_c (2x3 column-major, 6 doubles at 6 i) is written
+  // here (6 x corners.size() doubles).
+  double* corner_D = nullptr;
+  // Chord pass: the D_i written by an earlier full pass (with the same corners and cameras).
+  const double* corner_D_const = nullptr;
+};
+
 // active[d] == 0 excludes detection d (empty = all active).
 void EvaluatePose(const std::vector<TrackerCamera>& cameras, const std::vector<PoseCorner>& corners,
                   const std::vector<char>& active, const Rigid3d& rig_from_object,
-                  const TrackerOptions& options, bool with_jacobian, PoseEvaluation* eval);
+                  const TrackerOptions& options, bool with_jacobian, PoseEvaluation* eval,
+                  const EvaluationBuffers& buffers = {});
+
+// Cost at rig_from_object and the chord gradient g = sum w J^T r where J uses the projection
+// Jacobians D_i stored by a full pass at a nearby pose (buffers.corner_D_const) and the exact
+// lever arms at rig_from_object; eval->H is left unchanged. About 40% of a full pass; equals the
+// exact gradient at the linearisation point, and differs from it by the relative change of D,
+// ~ (|w| max_lever + |v|) / min_depth for a pose change [w, v].
+void EvaluatePoseChord(const std::vector<TrackerCamera>& cameras,
+                       const std::vector<PoseCorner>& corners, const std::vector<char>& active,
+                       const Rigid3d& rig_from_object, const TrackerOptions& options,
+                       PoseEvaluation* eval, const EvaluationBuffers& buffers);
 
 }  // namespace mct

@@ -80,6 +80,7 @@ ObjectTracker::ObjectTracker(const Calibration& calibration, int object_index,
     cameras_.push_back(
         {c.camera, camera_from_rig.rotation.toRotationMatrix(), camera_from_rig.translation});
     rig_from_camera_.push_back(c.rig_from_camera);
+    fov_r2_.push_back(FieldOfViewR2(c.camera));
   }
   for (const MarkerPlacement& m : object.markers) {
     MarkerModel model{m.id, m.size, m.object_from_marker, {}};
@@ -95,8 +96,8 @@ ObjectTracker::ObjectTracker(const Calibration& calibration, int object_index,
   active_.reserve(max_detections);
   all_active_.reserve(max_detections);
   rms_.reserve(max_detections);
-  counts_.reserve(max_detections);
   scratch_.reserve(max_detections);
+  workspace_.Resize(4 * max_detections, max_detections);
   marker_used_.assign(markers_.size(), 0);
   camera_used_.assign(cameras_.size(), 0);
 }
@@ -133,7 +134,7 @@ void ObjectTracker::Gather(std::span<const std::vector<MarkerObservation>> per_c
   active_.assign(n, 1);
   all_active_.assign(n, 1);
   rms_.assign(n, 0.0);
-  counts_.assign(n, 0);
+  workspace_.Resize(corners_.size(), n);
 }
 
 TrackSummary ObjectTracker::Track(std::span<const std::vector<MarkerObservation>> per_camera,
@@ -182,6 +183,8 @@ void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary
   summary->detections = a.detections;
   summary->corners = a.corners;
   summary->iterations = a.iterations;
+  summary->jacobian_passes = a.jacobian_passes;
+  summary->chord_passes = a.chord_passes;
   summary->outliers_rejected = a.rejected;
   summary->failure = TrackFailure::kNone;
   if (has_last_) {

@@ -23,6 +23,8 @@
 #include "core/geometry/result.h"
 #include "core/markers/detection.h"
 #include "core/tracking/pose_problem.h"
+#include "core/tracking/pose_solver.h"
+#include "core/tracking/prediction.h"
 #include "core/tracking/tracker_options.h"
 
 namespace mct {
@@ -55,12 +57,18 @@ struct TrackSummary {
   int detections = 0;          // (camera, marker) observations used
   int corners = 0;             // = 4 x detections
   int iterations = 0;          // LM steps over all solves of this call
+  int jacobian_passes = 0;     // full residual + Jacobian evaluations of the accepted solve
+  int chord_passes = 0;        // residual + chord-gradient evaluations of the accepted solve
   int outliers_rejected = 0;   // detections dropped by the per-detection RMS test
   int invalid_detections = 0;  // detections of this object with a non-finite corner (ignored)
   bool cold_start = false;     // the pose came from IPPE candidates, not from the prediction
   TrackState state = TrackState::kSearching;  // state after this call
   TrackFailure failure = TrackFailure::kNone;
 };
+
+// Squared normalised radius (x^2 + y^2 of p / z) beyond which a point is outside the camera's
+// image (with a 10% allowance); +inf if an image corner does not unproject.
+double FieldOfViewR2(const Camera& camera);
 
 TrajectoryRow ToTrajectoryRow(const TrackSummary& summary, const std::string& object,
                               int64_t frame);
@@ -81,6 +89,18 @@ class ObjectTracker {
 
   // Warm-start pose for time t_ns from the motion model; nullopt before the first pose.
   std::optional<Rigid3d> Predict(int64_t t_ns) const;
+  // *out = the object's markers as camera `camera_index` should see them at t_ns (Predict()
+  // pose): only markers facing the camera (cos between the face normal and the direction to the
+  // camera above options.prediction_min_facing_cos) with all 4 corners in front of it and at
+  // least options.prediction_margin_px inside the image. Empty unless the state is kTracking
+  // (searching or lost: no trustworthy pose) or for a camera index out of range. No heap
+  // allocation once out has the capacity for every marker.
+  void PredictMarkerCorners(int64_t t_ns, int camera_index,
+                            std::vector<MarkerPrediction>* out) const;
+  // Same, appended to *out (for several objects in one list).
+  void AppendMarkerPredictions(int64_t t_ns, int camera_index,
+                               std::vector<MarkerPrediction>* out) const;
+  int num_markers() const { return static_cast<int>(markers_.size()); }
   void Reset();
 
   TrackState state() const { return state_; }
@@ -107,6 +127,7 @@ class ObjectTracker {
     double cost = 0.0;
     double squared_error = 0.0;
     int iterations = 0;
+    int jacobian_passes = 0, chord_passes = 0;
     int rejected = 0;
     int cameras = 0, markers = 0, detections = 0, corners = 0;
     Matrix6d covariance = Matrix6d::Zero();
@@ -115,7 +136,7 @@ class ObjectTracker {
   int MarkerSlot(int marker_id) const;
   void Gather(std::span<const std::vector<MarkerObservation>> per_camera, TrackSummary* summary);
   Attempt SolveWithRejection(const Rigid3d& start);
-  bool RejectOutliers(const Rigid3d& pose, int* rejected);
+  bool RejectOutliers(int* rejected);
   Attempt ColdStart(const std::optional<Rigid3d>& prediction, TrackFailure* failure);
   double ScoreAll(const Rigid3d& pose);
   void Accept(const Attempt& attempt, int64_t t_ns, TrackSummary* summary);
@@ -126,6 +147,7 @@ class ObjectTracker {
   std::vector<TrackerCamera> cameras_;
   std::vector<Rigid3d> rig_from_camera_;
   std::vector<MarkerModel> markers_;  // sorted by id
+  std::vector<double> fov_r2_;        // per camera: FieldOfViewR2 (prediction.cc)
 
   // Per-call buffers, reserved for every marker in every camera.
   std::vector<Detection> detections_;
@@ -133,10 +155,10 @@ class ObjectTracker {
   std::vector<char> active_;
   std::vector<char> all_active_;
   std::vector<double> rms_;
-  std::vector<int> counts_;
   std::vector<double> scratch_;
   std::vector<char> marker_used_;
   std::vector<char> camera_used_;
+  PoseWorkspace workspace_;
 
   TrackState state_ = TrackState::kSearching;
   int misses_ = 0;

@@ -20,6 +20,8 @@ bool TrackerOptions::Check(std::string* why) const {
   if (!(step_tolerance_sigma >= 0.0) || !std::isfinite(step_tolerance_sigma))
     return fail("step_tolerance_sigma must be >= 0");
   if (!positive(initial_damping)) return fail("initial_damping must be positive");
+  if (!(max_jacobian_change >= 0.0) || !std::isfinite(max_jacobian_change))
+    return fail("max_jacobian_change must be >= 0");
   if (!positive(outlier_threshold_px)) return fail("outlier_threshold_px must be positive");
   if (!(outlier_ratio >= 1.0) || !std::isfinite(outlier_ratio))
     return fail("outlier_ratio must be >= 1");
@@ -31,6 +33,9 @@ bool TrackerOptions::Check(std::string* why) const {
   if (max_refined_candidates < 1) return fail("max_refined_candidates must be >= 1");
   if (lost_after_frames < 1) return fail("lost_after_frames must be >= 1");
   if (max_prediction_gap_ns < 0) return fail("max_prediction_gap_ns must be >= 0");
+  if (!std::isfinite(prediction_margin_px)) return fail("prediction_margin_px must be finite");
+  if (!(prediction_min_facing_cos >= -1.0 && prediction_min_facing_cos <= 1.0))
+    return fail("prediction_min_facing_cos must be in [-1, 1]");
   return true;
 }
 

@@ -29,7 +29,16 @@ struct TrackerOptions {
   // Also stop when the next Gauss-Newton step is below this many standard deviations of the
   // pose (Mahalanobis norm under the covariance); 1e-2 adds 0.005% to the error variance.
   double step_tolerance_sigma = 1e-2;
-  double initial_damping = 1e-4;  // lambda, relative to diag(J^T W J)
+  // lambda, relative to diag(J^T W J). Small: a warm start is in the quadratic region, where
+  // damping only slows convergence (1e-4 left ~0.3% of the first step, often > the tolerance);
+  // after a rejected step lambda restarts from >= 1e-4.
+  double initial_damping = 1e-6;
+  // Trial points within this relative change of the projection Jacobians since the last Jacobian
+  // pass ((|w| lever + |v|) / depth) are evaluated with the stored ones (chord pass, ~40% of the
+  // cost); the chord solution then differs from the Gauss-Newton one by ~this x sigma (measured:
+  // within 0.0104 sigma of the exact minimum vs 0.0100 for full passes, tests/
+  // test_tracking_solver.cc). 0 = a Jacobian pass at every trial point.
+  double max_jacobian_change = 5e-3;
 
   // Per-detection (one marker in one camera) outlier rejection after a solve: a detection whose
   // corner RMS exceeds outlier_threshold_px AND outlier_ratio x the lower median RMS of all used
@@ -60,6 +69,12 @@ struct TrackerOptions {
   // the last pose is at most max_prediction_gap_ns; otherwise the last pose is used.
   MotionModel motion_model = MotionModel::kConstantVelocity;
   int64_t max_prediction_gap_ns = 200'000'000;
+
+  // PredictMarkerCorners: a marker is predicted visible when the cosine between its face normal
+  // and the direction to the camera exceeds prediction_min_facing_cos and all its corners are
+  // at least prediction_margin_px inside the image (negative: allowed that far outside).
+  double prediction_min_facing_cos = 0.0;
+  double prediction_margin_px = 3.0;
 
   bool Check(std::string* why = nullptr) const;
 };

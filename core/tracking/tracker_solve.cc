@@ -18,13 +18,26 @@ bool PoseIsFinite(const Rigid3d& p) {
 
 }  // namespace
 
-bool ObjectTracker::RejectOutliers(const Rigid3d& pose, int* rejected) {
+// Uses the per-detection squared errors SolvePose left in workspace_ (at the solved pose): every
+// detection has 4 corners. The limit is at least outlier_threshold_px, so the median is only
+// needed when some detection exceeds that.
+bool ObjectTracker::RejectOutliers(int* rejected) {
   *rejected = 0;
-  DetectionRms(cameras_, corners_, active_, pose, &rms_, &counts_);
-  scratch_.clear();
+  const std::vector<double>& sq = workspace_.detection_sq;
+  double max_sq = 0.0;
+  int used = 0;
   for (size_t d = 0; d < detections_.size(); ++d)
+    if (active_[d]) {
+      if (!(sq[d] <= max_sq)) max_sq = sq[d];  // a NaN stays (and takes the full test)
+      ++used;
+    }
+  const double threshold = options_.outlier_threshold_px;
+  if (used < 2 || max_sq <= 4.0 * threshold * threshold) return false;
+  scratch_.clear();
+  for (size_t d = 0; d < detections_.size(); ++d) {
+    rms_[d] = active_[d] ? std::sqrt(sq[d] / 4.0) : 0.0;
     if (active_[d]) scratch_.push_back(rms_[d]);
-  if (scratch_.size() < 2) return false;                          // nothing to compare with
+  }
   const auto mid = scratch_.begin() + (scratch_.size() - 1) / 2;  // lower median
   std::nth_element(scratch_.begin(), mid, scratch_.end());
   const double limit = std::max(options_.outlier_threshold_px, options_.outlier_ratio * *mid);
@@ -42,15 +55,20 @@ ObjectTracker::Attempt ObjectTracker::SolveWithRejection(const Rigid3d& start) {
   a.pose = start;
   std::fill(active_.begin(), active_.end(), 1);
   PoseSolveSummary s;
-  if (!PoseIsFinite(start) || !SolvePose(cameras_, corners_, active_, options_, &a.pose, &s))
+  if (!PoseIsFinite(start) ||
+      !SolvePose(cameras_, corners_, active_, options_, &a.pose, &s, &workspace_))
     return a;
   a.iterations = s.iterations;
+  a.jacobian_passes = s.jacobian_passes;
+  a.chord_passes = s.chord_passes;
   for (int round = 0; round < options_.max_outlier_rounds; ++round) {
     int rejected = 0;
-    if (!RejectOutliers(a.pose, &rejected)) break;
+    if (!RejectOutliers(&rejected)) break;
     a.rejected += rejected;
-    if (!SolvePose(cameras_, corners_, active_, options_, &a.pose, &s)) return a;
+    if (!SolvePose(cameras_, corners_, active_, options_, &a.pose, &s, &workspace_)) return a;
     a.iterations += s.iterations;
+    a.jacobian_passes += s.jacobian_passes;
+    a.chord_passes += s.chord_passes;
   }
   if (!s.converged || !PoseIsFinite(a.pose)) return a;
 
