@@ -36,8 +36,11 @@ class SimGroup final : public CameraGroup {
 class ReplayGroup final : public CameraGroup {
  public:
   ReplayGroup(std::unique_ptr<capture::ReplaySession> session, std::vector<int> positions,
-              double fps)
-      : session_(std::move(session)), positions_(std::move(positions)), fps_(fps) {}
+              double fps, bool realtime)
+      : session_(std::move(session)),
+        positions_(std::move(positions)),
+        fps_(fps),
+        realtime_(realtime) {}
   int num_cameras() const override { return static_cast<int>(positions_.size()); }
   capture::CameraSource& camera(int k) override { return session_->camera(positions_[k]); }
   Status Configure() override { return session_->Configure(); }
@@ -45,11 +48,13 @@ class ReplayGroup final : public CameraGroup {
   Status Stop() override { return session_->Stop(); }
   double fps() const override { return fps_; }
   bool finished() const override { return session_->finished(); }
+  bool paced() const override { return realtime_; }
 
  private:
   std::unique_ptr<capture::ReplaySession> session_;
   std::vector<int> positions_;  // config camera k -> session camera
   double fps_;
+  bool realtime_;
 };
 
 Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const GroupFaults& faults) {
@@ -114,7 +119,7 @@ Result<std::unique_ptr<CameraGroup>> MakeReplay(const DaemonOptions& o) {
     positions.push_back(found);
   }
   return std::unique_ptr<CameraGroup>(
-      std::make_unique<ReplayGroup>(std::move(*session), std::move(positions), p.fps));
+      std::make_unique<ReplayGroup>(std::move(*session), std::move(positions), p.fps, p.realtime));
 }
 
 }  // namespace

@@ -25,6 +25,9 @@ class CameraGroup {
   virtual double fps() const = 0;
   // A finite source (replay without loop) delivered everything: the daemon's job is done.
   virtual bool finished() const { return false; }
+  // False for a replay as fast as possible: cameras run unsynchronised and never drop, so frame
+  // sets must wait for every camera however far another one ran ahead.
+  virtual bool paced() const { return true; }
   // Re-arms one camera after an error (Stop + Start of that source).
   virtual Status RestartCamera(int k);
 };

@@ -12,6 +12,7 @@
 #include <spdlog/sinks/stdout_sinks.h>
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
+#include <opencv2/core/utility.hpp>
 
 #include "config/daemon_config.h"
 #include "daemon/service.h"
@@ -124,6 +125,9 @@ int main(int argc, char** argv) {
   for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&set, s);
   pthread_sigmask(SIG_BLOCK, &set, nullptr);
 
+  // Parallelism is one detection thread per camera; OpenCV's own worker pool would only add
+  // threads that spin (measured: 0.5-0.7 s CPU per 10 s at 60 Hz) and compete with them.
+  cv::setNumThreads(1);
   auto service = mct::daemon::Service::Create(*options);
   if (!service.ok()) return Fail(service.error().message);
   mct::daemon::ServiceRunOptions run;

@@ -120,7 +120,7 @@ Status Service::Impl::Build() {
   publisher = std::move(*pub);
   const int n = cameras->num_cameras();
   // Room for a few frame sets; a stalled tracker drops the oldest detections.
-  detections = std::make_unique<BoundedQueue<CameraDetections>>(8 * n);
+  detections = std::make_unique<BoundedQueue<CameraDetections>>(cameras->paced() ? 8 * n : 64 * n);
   predictions = std::make_unique<PredictionBoard>(n);
 
   TrackingStageOptions ts;
@@ -128,6 +128,10 @@ Status Service::Impl::Build() {
   ts.assembler.frame_period_ns = static_cast<int64_t>(1e9 / cameras->fps());
   ts.assembler.tolerance_fraction = o.frame_sets.tolerance_fraction;
   ts.assembler.deadline_ns = static_cast<int64_t>(o.frame_sets.deadline_ms * 1e6);
+  if (!cameras->paced()) {  // offline replay: nothing is late, a set waits for every camera
+    ts.assembler.deadline_ns = 10'000'000'000;
+    ts.assembler.max_pending_sets = 256;
+  }
   ts.tracker = ToTrackerOptions(o.tracker);
   ts.publish_detections = o.lcm.publish_detections;
   ts.test_hang_after_ns = HangAfterNsFromEnv();

@@ -7,7 +7,6 @@
 #include <spdlog/spdlog.h>
 
 #include "capture/source/camera_source.h"
-#include "core/geometry/camera.h"
 
 namespace mct::daemon {
 
@@ -174,39 +173,13 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   Predict(t_ns + options_.assembler.frame_period_ns);
 }
 
-// Expected image quads of every tracked object's markers in each camera at next_t_ns: markers
-// facing the camera, in front of it, fully inside the image.
+// Where every tracked object's markers should appear in each camera's next frame (markers
+// facing the camera, inside the image): the detection threads search there.
 void TrackingStage::Predict(int64_t next_t_ns) {
   const RigSnapshot& rig = *active_rig_;
-  const int num_cams = static_cast<int>(rig.calibration_index.size());
-  for (int k = 0; k < num_cams; ++k) {
-    quads_.clear();
-    const CalibratedCamera& cc = rig.calibration.cameras[rig.calibration_index[k]];
-    const Rigid3d camera_from_rig = cc.rig_from_camera.Inverse();
-    for (int i = 0; i < tracker_->size(); ++i) {
-      const ObjectTracker& ot = tracker_->object(i);
-      if (ot.state() != TrackState::kTracking) continue;
-      const std::optional<Rigid3d> rig_from_object = ot.Predict(next_t_ns);
-      if (!rig_from_object) continue;
-      const Rigid3d camera_from_object = camera_from_rig * *rig_from_object;
-      for (const MarkerPlacement& m : rig.calibration.objects[i].markers) {
-        const Rigid3d camera_from_marker = camera_from_object * m.object_from_marker;
-        const Eigen::Vector3d normal = camera_from_marker.rotation * Eigen::Vector3d::UnitZ();
-        if (normal.dot(camera_from_marker.translation) >= 0.0) continue;  // back-facing
-        PredictedQuad q;
-        q.id = m.id;
-        bool ok = true;
-        const auto corners = MarkerCorners(m.size);
-        for (int c = 0; c < 4 && ok; ++c) {
-          const Eigen::Vector3d p = camera_from_marker * corners[c];
-          ok = p.z() > 0.0 && Project(cc.camera, p, &q.corners[c]) && q.corners[c].x() >= 0 &&
-               q.corners[c].y() >= 0 && q.corners[c].x() <= cc.camera.width - 1 &&
-               q.corners[c].y() <= cc.camera.height - 1;
-        }
-        if (ok) quads_.push_back(q);
-      }
-    }
-    predictions_->Write(k, quads_, next_t_ns);
+  for (size_t k = 0; k < rig.calibration_index.size(); ++k) {
+    tracker_->PredictMarkerCorners(next_t_ns, rig.calibration_index[k], &quads_);
+    predictions_->Write(static_cast<int>(k), quads_, next_t_ns);
   }
 }
 
