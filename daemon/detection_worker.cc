@@ -15,6 +15,8 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
     BoundedQueue<CameraDetections>* out, const PredictionBoard* predictions, SnapshotFn snapshot) {
   TrackingDetectorOptions to;
   to.full_frame_every_n = options.roi_search ? options.full_frame_every_n : 1;
+  to.full_frame_phase =
+      to.full_frame_every_n > 0 ? options.full_frame_phase % to.full_frame_every_n : 0;
   auto detector = TrackingDetector::Create(options.markers, to);
   if (!detector.ok()) return detector.error();
   std::unique_ptr<DetectionWorker> w(new DetectionWorker());

@@ -25,6 +25,7 @@ struct DetectionWorkerOptions {
   MarkerDetectorOptions markers;
   bool roi_search = true;
   int full_frame_every_n = 10;
+  int full_frame_phase = 0;              // staggers the cameras' periodic full frames
   int64_t frame_period_ns = 33'333'333;  // predictions further than 1.5 periods away are stale
   std::optional<int> cpu;
   std::optional<int> rt_priority;

@@ -150,6 +150,8 @@ Status Service::Impl::Build() {
     wo.roi_search = o.detector.roi_search;
     wo.full_frame_every_n = o.detector.full_frame_every_n;
     wo.frame_period_ns = ts.assembler.frame_period_ns;
+    // Spread the cameras' periodic full frames over the period instead of one frame set.
+    wo.full_frame_phase = o.detector.full_frame_every_n * k / n;
     wo.cpu = o.cameras[k].cpu;
     wo.rt_priority = o.cameras[k].rt_priority;
     TrackingStage* st = tracking.get();

@@ -176,6 +176,27 @@ TEST(TrackingDetector, PeriodicRequestedAndEmptyFullFrames) {
   EXPECT_FALSE(sum.full_frame);
 }
 
+TEST(TrackingDetector, PhaseShiftsThePeriodicFullFrame) {
+  const SynthScene s = MakeSynth(320, 240, {{3, {30, 30}}, {7, {200, 150}}});
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = 4;
+  to.full_frame_phase = 2;
+  auto track = MakeTracking(to);
+  const auto pred = Exact(s.truth);
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  std::vector<bool> full;
+  for (int k = 0; k < 7; ++k) {
+    track->Detect(s.image, nullptr, pred, &out, &sum);
+    full.push_back(sum.full_frame);
+  }
+  EXPECT_EQ(full, (std::vector<bool>{false, true, false, false, false, true, false}));
+  to.full_frame_phase = 4;  // must be < n
+  std::string why;
+  EXPECT_FALSE(to.Check(&why));
+  EXPECT_NE(why.find("full_frame_phase"), std::string::npos);
+}
+
 TEST(TrackingDetector, LostMarkerForcesOneFullFrame) {
   const SynthScene s = MakeSynth(320, 240, {{3, {30, 30}}, {7, {200, 150}}});
   TrackingDetectorOptions to;

@@ -13,6 +13,10 @@ bool TrackingDetectorOptions::Check(std::string* why) const {
     if (why) *why = "full_frame_every_n must be >= 0 (0 = never)";
     return false;
   }
+  if (full_frame_phase < 0 || (full_frame_every_n > 0 && full_frame_phase >= full_frame_every_n)) {
+    if (why) *why = "full_frame_phase must be in [0, full_frame_every_n)";
+    return false;
+  }
   if (!(margin_fraction >= 0.0 && margin_fraction <= 10.0)) {
     if (why) *why = "margin_fraction must be in [0, 10]";
     return false;
@@ -33,6 +37,7 @@ Result<std::unique_ptr<TrackingDetector>> TrackingDetector::Create(
   std::unique_ptr<TrackingDetector> t(new TrackingDetector());
   t->detector_ = std::move(det.value());
   t->options_ = options;
+  t->calls_since_full_ = options.full_frame_phase;
   return t;
 }
 

@@ -34,7 +34,10 @@ struct TrackingDetectorOptions {
   // defaults) plus aruco's 3 px border distance plus prediction error, so that a marker
   // predicted within ~8 px gets exactly the full-frame corners.
   double min_margin_px = 24.0;
-  bool full_frame_on_loss = true;  // after a region call that lost a predicted marker
+  bool full_frame_on_loss = true;
+  // Calls already counted towards the first periodic full frame (0 .. n-1): cameras of one rig
+  // get different phases so that their full frames do not all fall on the same frame set.
+  int full_frame_phase = 0;  // after a region call that lost a predicted marker
   bool Check(std::string* why) const;
 };
 

@@ -32,13 +32,17 @@ PY
 # cached in the build dir; sets PY. .mct-ready is written only after a complete install.
 lcm_venv() {
   local venv=${MCT_BUILD_DIR:?}/lcmtypes/pyvenv
-  if [ ! -f "$venv/.mct-ready" ]; then
-    rm -rf "$venv"
-    python3 -m venv "$venv" || fail "python3 -m venv failed"
-    timeout 300 "$venv/bin/python" -m pip install --disable-pip-version-check -q lcm==1.5.3 \
-      || fail "pip install lcm==1.5.3 failed (is PyPI reachable?)"
-    touch "$venv/.mct-ready"
-  fi
+  # Several tests may need it at once (ctest -j): one makes it, under a lock, the others wait.
+  (
+    flock 9
+    if [ ! -f "$venv/.mct-ready" ]; then
+      rm -rf "$venv"
+      python3 -m venv "$venv" || exit 1
+      timeout 300 "$venv/bin/python" -m pip install --disable-pip-version-check -q lcm==1.5.3 ||
+        exit 1
+      touch "$venv/.mct-ready"
+    fi
+  ) 9>"${venv}.lock" || fail "could not make the venv $venv (python3 -m venv / pip install lcm==1.5.3; is PyPI reachable?)"
   "$venv/bin/python" -c 'import importlib.metadata as m, sys; sys.exit(m.version("lcm") != "1.5.3")' \
     || fail "venv $venv does not hold lcm 1.5.3"
   PY=$venv/bin/python

@@ -233,17 +233,8 @@ python3 "$CMP" "$WORK/poses.csv" "$WORK/trajectory.csv" --first-frame 3 --max-me
   >/dev/null || fail "default --period-frames"
 echo "ok: compare_trajectory.py errors, thresholds"
 
-# The Python receiver needs the venv of tests/cli/lcm_python.sh (PyPI lcm 1.5.3); made here
-# too, under a lock, when this test runs first.
-(
-  flock 9
-  if [ ! -f "$VENV/.mct-ready" ]; then
-    rm -rf "$VENV"
-    python3 -m venv "$VENV" || exit 1
-    timeout 300 "$VENV/bin/python" -m pip install --disable-pip-version-check -q lcm==1.5.3 || exit 1
-    touch "$VENV/.mct-ready"
-  fi
-) 9>"$BUILD/lcmtypes/pyvenv.lock" || fail "could not make the venv $VENV (is PyPI reachable?)"
+# The Python receiver needs the shared venv (PyPI lcm 1.5.3; lib.bash, made under a lock).
+lcm_venv
 
 MCT_LISTEN_NETNS=1 timeout 120 unshare -n bash "$0" "$MCTRACK" "$SRC" \
   || fail "network-namespace part failed (see above)"
