@@ -302,10 +302,11 @@ int Service::Run(const ServiceRunOptions& run) {
     const capture::SourceCounters sc = m.cameras->camera(k).counters();
     spdlog::info(
         "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
-        "missing from {} sets",
+        "missing from {} sets; {} of {} detections searched the full frame",
         m.cameras->camera(k).config().camera_id, sc.frames_captured,
         sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns,
-        sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load());
+        sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load(),
+        m.workers[k]->full_frames(), m.workers[k]->frames());
   }
   return 0;
 }
