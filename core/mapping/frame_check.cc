@@ -18,26 +18,6 @@ namespace {
 
 constexpr double kDegToRad = M_PI / 180.0;
 
-// Every mapped detection of the frame, whatever the BA's outlier pass decided.
-std::vector<PoseObservation> GatherAll(const MapState& state, const HypothesisSet& hyps,
-                                       int frame) {
-  std::vector<PoseObservation> out;
-  for (int k = hyps.frame_begin[frame]; k < hyps.frame_begin[frame + 1]; ++k) {
-    const Detection& d = hyps.detections[k];
-    if (!DetectionMapped(state, d)) continue;
-    PoseObservation o;
-    o.camera = &state.cameras[d.camera];
-    o.camera_from_target = state.camera_from_rig[d.camera];
-    o.R_ct = o.camera_from_target.rotation.toRotationMatrix();
-    const Rigid3d& object_from_marker = state.object_from_marker.at(d.marker);
-    const auto corners = MarkerCorners(d.side);
-    for (int l = 0; l < 4; ++l) o.points[l] = object_from_marker * corners[l];
-    o.observed = &d.corners;
-    out.push_back(o);
-  }
-  return out;
-}
-
 // Best alternative pose of one frame and its cost, or cost = +inf if none is distinct.
 std::pair<double, Rigid3d> BestAlternative(const MapState& state, const HypothesisSet& hyps,
                                            int frame, const std::vector<PoseObservation>& obs,
@@ -139,7 +119,8 @@ FrameCheckSummary RecheckFramePoses(const HypothesisSet& hyps, const FrameCheckO
   const double inf = std::numeric_limits<double>::infinity();
   for (int f = 0; f < num_frames; ++f) {
     if (!state->frame_posed[f]) continue;
-    const std::vector<PoseObservation> obs = GatherAll(*state, hyps, f);
+    const std::vector<PoseObservation> obs =
+        FrameObservations(*state, hyps, f, /*include_inactive=*/true);
     if (obs.empty()) continue;
     ++out.frames_checked;
     const double current = PoseCost(obs, state->rig_from_object[f], options.huber_px, inf);

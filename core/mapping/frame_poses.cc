@@ -29,11 +29,14 @@ bool Usable(const MapState& s, const Detection& d, int k) {
   return s.detection_active[k] && DetectionMapped(s, d);
 }
 
-std::vector<PoseObservation> Gather(const MapState& state, const HypothesisSet& hyps, int frame) {
+}  // namespace
+
+std::vector<PoseObservation> FrameObservations(const MapState& state, const HypothesisSet& hyps,
+                                               int frame, bool include_inactive) {
   std::vector<PoseObservation> out;
   for (int k = hyps.frame_begin[frame]; k < hyps.frame_begin[frame + 1]; ++k) {
     const Detection& d = hyps.detections[k];
-    if (!Usable(state, d, k)) continue;
+    if (!(include_inactive ? DetectionMapped(state, d) : Usable(state, d, k))) continue;
     PoseObservation o;
     o.camera = &state.cameras[d.camera];
     o.camera_from_target = state.camera_from_rig[d.camera];
@@ -46,8 +49,6 @@ std::vector<PoseObservation> Gather(const MapState& state, const HypothesisSet& 
   }
   return out;
 }
-
-}  // namespace
 
 double PoseCost(const std::vector<PoseObservation>& obs, const Rigid3d& rig_from_object,
                 double delta, double stop_above) {
@@ -112,12 +113,12 @@ Rigid3d RefinePose(const std::vector<PoseObservation>& obs, const Rigid3d& rig_f
 
 double FrameCost(const MapState& state, const HypothesisSet& hyps, int frame,
                  const Rigid3d& rig_from_object, double delta, double stop_above) {
-  return PoseCost(Gather(state, hyps, frame), rig_from_object, delta, stop_above);
+  return PoseCost(FrameObservations(state, hyps, frame), rig_from_object, delta, stop_above);
 }
 
 Rigid3d RefineFramePose(const MapState& state, const HypothesisSet& hyps, int frame,
                         const Rigid3d& rig_from_object, double delta, int iterations) {
-  return RefinePose(Gather(state, hyps, frame), rig_from_object, delta, iterations);
+  return RefinePose(FrameObservations(state, hyps, frame), rig_from_object, delta, iterations);
 }
 
 void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,
@@ -127,7 +128,7 @@ void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,
   state->rig_from_object.assign(num_frames, Rigid3d());
   std::vector<std::pair<double, Rigid3d>> candidates;
   for (int f = 0; f < num_frames; ++f) {
-    const std::vector<PoseObservation> obs = Gather(*state, hyps, f);
+    const std::vector<PoseObservation> obs = FrameObservations(*state, hyps, f);
     if (obs.empty()) {
       ++(*skipped)["frame: no detection of a mapped marker in a mapped camera"];
       continue;

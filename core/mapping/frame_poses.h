@@ -26,6 +26,11 @@ struct PoseObservation {
   const std::array<Eigen::Vector2d, 4>* observed;
 };
 
+// The frame's mapped detections as pose observations of rig_from_object: only the active ones
+// (the BA's outlier pass kept them), or every mapped one with include_inactive.
+std::vector<PoseObservation> FrameObservations(const MapState& state, const HypothesisSet& hyps,
+                                               int frame, bool include_inactive = false);
+
 // Huber cost (per corner, delta px); stops summing once above stop_above.
 double PoseCost(const std::vector<PoseObservation>& obs, const Rigid3d& pose, double delta,
                 double stop_above);

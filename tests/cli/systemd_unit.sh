@@ -2,19 +2,21 @@
 # `systemd-analyze security` exposure stays <= 2.0. Both run without systemd as PID 1.
 # verify checks that ExecStart/ExecReload binaries exist and that the dependencies resolve, so
 # the shipped unit (unchanged, ExecStart=/usr/bin/mctrackd) is verified inside a temporary root
-# holding a stub /usr/bin/mctrackd, /bin/kill and the host's system units. verify exits 0 even
+# holding the built mctrackd as /usr/bin/mctrackd, /bin/kill and the host's system units. verify exits 0 even
 # for unknown keys, so the test is "stderr and stdout empty", not the exit code.
 source "$(dirname "$0")/lib.bash"
 UNIT="$SRC/daemon/systemd/mctrackd.service"
 MAX_EXPOSURE=2.0
 command -v systemd-analyze >/dev/null || fail "systemd-analyze not installed (Debian package systemd)"
 [ -f "$UNIT" ] || fail "no unit file $UNIT"
+DAEMON=${MCT_BUILD_DIR:?}/daemon/mctrackd
+[ -x "$DAEMON" ] || fail "mctrackd not built: $DAEMON"
 
 make_root() {  # $1 = root dir, $2 = unit text file to install
   mkdir -p "$1/usr/bin" "$1/bin" "$1/etc/systemd/system" "$1/usr/lib/systemd"
   cp -r /usr/lib/systemd/system "$1/usr/lib/systemd/"
   cp /bin/kill "$1/bin/kill"  # ExecReload; procps
-  cp "$MCTRACK" "$1/usr/bin/mctrackd"  # any real executable: verify only checks it exists
+  cp "$DAEMON" "$1/usr/bin/mctrackd"  # the real daemon (verify checks that it exists)
   cp "$2" "$1/etc/systemd/system/mctrackd.service"
 }
 verify_in() {  # prints everything verify says about the unit in root $1
