@@ -375,7 +375,8 @@ Status DaemonYamlReader::Sections(DaemonOptions* o) const {
   if (r["detector"]) {
     const YAML::Node d = r["detector"];
     MCT_TRY(Keys(d, "detector",
-                 {"dictionary", "refinement", "inverted", "roi_search", "full_frame_every_n"}));
+                 {"dictionary", "refinement", "inverted", "roi_search", "full_frame_every_n",
+                  "full_frame_search"}));
     MCT_TRY(Get(d, "detector", "dictionary", &o->detector.markers.dictionary));
     int refine = 0;
     MCT_TRY(Choice(d, "detector", "refinement", {"edge-lines", "subpix", "contour", "none"},
@@ -384,6 +385,10 @@ Status DaemonYamlReader::Sections(DaemonOptions* o) const {
     MCT_TRY(Get(d, "detector", "inverted", &o->detector.markers.detect_inverted));
     MCT_TRY(Get(d, "detector", "roi_search", &o->detector.roi_search));
     MCT_TRY(Get(d, "detector", "full_frame_every_n", &o->detector.full_frame_every_n));
+    int where = o->detector.background_full_frame ? 0 : 1;
+    MCT_TRY(Choice(d, "detector", "full_frame_search", {"background", "inline"},
+                   "full-frame search", &where));
+    o->detector.background_full_frame = where == 0;
   }
   if (r["tracker"]) {
     const YAML::Node t = r["tracker"];

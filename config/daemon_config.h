@@ -73,6 +73,9 @@ struct DaemonDetectorOptions {
   MarkerDetectorOptions markers;  // dictionary, refinement, inverted
   bool roi_search = true;         // tracking mode: search around predicted markers only
   int full_frame_every_n = 10;    // ... with a full-frame detection every n frames (1 = always)
+  // Where those periodic / on-loss full frames run: on a low-priority background thread whose
+  // finds are searched in the next frame (no pose waits for them), or inline in the frame.
+  bool background_full_frame = true;
   bool Check(std::string* why = nullptr) const;
 };
 

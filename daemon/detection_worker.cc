@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 
@@ -12,8 +13,10 @@ namespace mct::daemon {
 
 Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
     const DetectionWorkerOptions& options, capture::CameraSource* source,
-    BoundedQueue<CameraDetections>* out, const PredictionBoard* predictions, SnapshotFn snapshot) {
+    BoundedQueue<CameraDetections>* out, const PredictionBoard* predictions, Discovery* discovery,
+    SnapshotFn snapshot) {
   TrackingDetectorOptions to;
+  to.defer_full_frame = discovery != nullptr && options.roi_search;
   to.full_frame_every_n = options.roi_search ? options.full_frame_every_n : 1;
   to.full_frame_phase =
       to.full_frame_every_n > 0 ? options.full_frame_phase % to.full_frame_every_n : 0;
@@ -24,6 +27,7 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
   w->source_ = source;
   w->out_ = out;
   w->predictions_ = predictions;
+  w->discovery_ = to.defer_full_frame ? discovery : nullptr;
   w->snapshot_ = std::move(snapshot);
   w->detector_ = std::move(*detector);
   return w;
@@ -87,17 +91,42 @@ void DetectionWorker::Run() {
       const int64_t for_t = predictions_->Read(options_.camera, &quads_);
       if (std::llabs(for_t - meta.trigger_ns) > options_.frame_period_ns * 3 / 2) quads_.clear();
     }
+    if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
     detector_->Detect(frame.image(), &rig->camera(options_.camera), quads_, &item.markers,
                       &summary);
     item.full_frame = summary.full_frame;
-    frame.Reset();  // the buffer is free for the camera again
     item.detect_done_ns = capture::MonotonicNowNs();
     detection_ms_.Add((item.detect_done_ns - t0) * 1e-6);
     last_frame_ns_.store(item.detect_done_ns, std::memory_order_relaxed);
     frames_.fetch_add(1, std::memory_order_relaxed);
     if (item.full_frame) full_frames_.fetch_add(1, std::memory_order_relaxed);
     out_->Push(std::move(item));
+    // After the push: the copy for the background search is off the latency path.
+    if (summary.full_frame_due &&
+        discovery_->Submit(options_.camera, frame.image(), rig, meta.trigger_ns))
+      background_.fetch_add(1, std::memory_order_relaxed);
+    frame.Reset();  // the buffer is free for the camera again
+  }
+}
+
+// Markers the last background search found that no prediction covers (a new object, a marker
+// the tracker does not predict yet) become one-off regions: their corners as found, a frame or
+// two old, so grown by half around their centre. Results older than 3 periods are dropped.
+void DetectionWorker::AddDiscovered(int64_t trigger_ns) {
+  int64_t found_t = 0;
+  if (!discovery_->TakeResult(options_.camera, &found_, &found_t)) return;
+  if (std::llabs(trigger_ns - found_t) > 3 * options_.frame_period_ns) return;
+  const size_t predicted = quads_.size();
+  for (const MarkerObservation& m : found_) {
+    const auto same_id = [&](const PredictedQuad& q) { return q.id == m.id; };
+    if (std::any_of(quads_.begin(), quads_.begin() + predicted, same_id)) continue;
+    PredictedQuad& q = quads_.emplace_back();
+    q.id = m.id;
+    const Eigen::Vector2d centre =
+        0.25 * (m.corners[0] + m.corners[1] + m.corners[2] + m.corners[3]);
+    for (int i = 0; i < 4; ++i) q.corners[i] = centre + 1.5 * (m.corners[i] - centre);
+    discovered_.fetch_add(1, std::memory_order_relaxed);
   }
 }
 

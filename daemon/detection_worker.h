@@ -1,8 +1,11 @@
 // One detection thread per camera: pops frames from the camera's pool, detects markers (full
 // frame, or around the tracker's predictions in tracking mode), hands the detections to the
 // tracker thread. The frame buffer goes back to the pool as soon as detection is done.
-// Ownership: the worker borrows the source, the output queue, the prediction board and the
-// snapshot holder; all outlive it (the Service owns them and joins the worker first).
+// With a Discovery, the periodic and on-loss full frames run in the background (discovery.h)
+// and the markers it finds are searched as extra regions in the next frame.
+// Ownership: the worker borrows the source, the output queue, the prediction board, the
+// discovery (may be null) and the snapshot holder; all outlive it (the Service owns them and
+// joins the worker first).
 #pragma once
 
 #include <atomic>
@@ -15,6 +18,7 @@
 #include "capture/source/camera_source.h"
 #include "core/markers/roi_detector.h"
 #include "daemon/bounded_queue.h"
+#include "daemon/discovery.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/stats.h"
 
@@ -39,7 +43,7 @@ class DetectionWorker {
                                                          capture::CameraSource* source,
                                                          BoundedQueue<CameraDetections>* out,
                                                          const PredictionBoard* predictions,
-                                                         SnapshotFn snapshot);
+                                                         Discovery* discovery, SnapshotFn snapshot);
   ~DetectionWorker();
   void Start();
   void Stop();  // joins
@@ -48,26 +52,36 @@ class DetectionWorker {
   int64_t heartbeat_ns() const { return heartbeat_ns_.load(std::memory_order_relaxed); }
   int64_t last_frame_ns() const { return last_frame_ns_.load(std::memory_order_relaxed); }
   uint64_t frames() const { return frames_.load(std::memory_order_relaxed); }
+  // Full frames searched on this thread (no predictions, or inline periodic / on-loss).
   uint64_t full_frames() const { return full_frames_.load(std::memory_order_relaxed); }
+  // Full frames handed to the discovery (background), and markers it found that were then
+  // searched here as extra regions.
+  uint64_t background_requests() const { return background_.load(std::memory_order_relaxed); }
+  uint64_t discovered() const { return discovered_.load(std::memory_order_relaxed); }
   RollingStats& detection_ms() { return detection_ms_; }
 
  private:
   DetectionWorker() = default;
   void Run();
   void ApplyThreadSettings();
+  void AddDiscovered(int64_t trigger_ns);
 
   DetectionWorkerOptions options_;
   capture::CameraSource* source_ = nullptr;
   BoundedQueue<CameraDetections>* out_ = nullptr;
   const PredictionBoard* predictions_ = nullptr;
+  Discovery* discovery_ = nullptr;
   SnapshotFn snapshot_;
   std::unique_ptr<TrackingDetector> detector_;
   std::vector<PredictedQuad> quads_;
+  std::vector<MarkerObservation> found_;  // the last discovery result
   std::atomic<bool> quit_{false};
   std::atomic<int64_t> heartbeat_ns_{0};
   std::atomic<int64_t> last_frame_ns_{0};
   std::atomic<uint64_t> frames_{0};
   std::atomic<uint64_t> full_frames_{0};
+  std::atomic<uint64_t> background_{0};
+  std::atomic<uint64_t> discovered_{0};
   RollingStats detection_ms_;
   std::thread thread_;
 };

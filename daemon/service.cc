@@ -97,6 +97,7 @@ struct Service::Impl {
   std::unique_ptr<BoundedQueue<CameraDetections>> detections;
   std::unique_ptr<PredictionBoard> predictions;
   std::unique_ptr<TrackingStage> tracking;
+  std::unique_ptr<Discovery> discovery;  // background full frames (tracking mode), or null
   std::vector<std::unique_ptr<DetectionWorker>> workers;
   std::unique_ptr<StatusReporter> status;
   std::vector<int64_t> camera_retry_ns;
@@ -143,6 +144,16 @@ Status Service::Impl::Build() {
   if (o.threads != 0 && o.threads != n)
     spdlog::warn("threads: {} requested; this build runs one detection thread per camera ({})",
                  o.threads, n);
+  if (o.detector.roi_search && o.detector.background_full_frame) {
+    std::vector<cv::Size> sizes;
+    for (int k = 0; k < n; ++k) {
+      const capture::SourceConfig& sc = cameras->camera(k).config();
+      sizes.emplace_back(sc.width, sc.height);
+    }
+    auto d = Discovery::Create(o.detector.markers, sizes);
+    if (!d.ok()) return MakeError("detector: " + d.error().message);
+    discovery = std::move(*d);
+  }
   for (int k = 0; k < n; ++k) {
     DetectionWorkerOptions wo;
     wo.camera = k;
@@ -156,7 +167,7 @@ Status Service::Impl::Build() {
     wo.rt_priority = o.cameras[k].rt_priority;
     TrackingStage* st = tracking.get();
     auto w = DetectionWorker::Create(wo, &cameras->camera(k), detections.get(), predictions.get(),
-                                     [st] { return st->snapshot(); });
+                                     discovery.get(), [st] { return st->snapshot(); });
     if (!w.ok()) return MakeError("detector: " + w.error().message);
     workers.push_back(std::move(*w));
   }
@@ -222,6 +233,7 @@ void Service::Impl::Shutdown() {
   // Cameras first (their pools stop, detection threads drain), then detection, then tracker.
   (void)cameras->Stop();
   for (auto& w : workers) w->Stop();
+  if (discovery) discovery->Stop();
   detections->Stop();
   tracking->Stop();
 }
@@ -239,6 +251,7 @@ Result<std::unique_ptr<Service>> Service::Create(const DaemonOptions& options) {
 int Service::Run(const ServiceRunOptions& run) {
   Impl& m = *impl_;
   m.tracking->Start();
+  if (m.discovery) m.discovery->Start();
   for (auto& w : m.workers) w->Start();
   if (auto st = m.cameras->Start(); !st.ok()) {
     spdlog::error("cameras: {}", st.error().message);
@@ -302,11 +315,13 @@ int Service::Run(const ServiceRunOptions& run) {
     const capture::SourceCounters sc = m.cameras->camera(k).counters();
     spdlog::info(
         "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
-        "missing from {} sets; {} of {} detections searched the full frame",
+        "missing from {} sets; {} of {} detections searched the full frame; {} background "
+        "full frames ({} skipped: previous one busy), {} markers found by them",
         m.cameras->camera(k).config().camera_id, sc.frames_captured,
         sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns,
         sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load(),
-        m.workers[k]->full_frames(), m.workers[k]->frames());
+        m.workers[k]->full_frames(), m.workers[k]->frames(), m.workers[k]->background_requests(),
+        m.discovery ? m.discovery->dropped(k) : 0, m.workers[k]->discovered());
   }
   return 0;
 }

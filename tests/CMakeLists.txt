@@ -18,6 +18,9 @@ foreach(src ${TEST_SRC})
                         opencv_calib3d opencv_videoio)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endforeach()
+# mctrackd is an executable; its self-contained stages are compiled into their tests.
+target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
+target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
 
 # Command-line end-to-end tests (shell scripts run against the built mctrack).
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)

@@ -106,7 +106,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
       "  - {id: cam1, backend: sim, params: {scene: sub/scene.yaml, fps: 60}, pool_frames: 3}\n"
       "  - {id: cam0, backend: sim, params: {scene: sub/../sub/scene.yaml, fps: 60}}\n"
       "detector: {dictionary: 4X4_100, refinement: contour, inverted: true, roi_search: off,\n"
-      "           full_frame_every_n: 1}\n"
+      "           full_frame_every_n: 1, full_frame_search: inline}\n"
       "tracker: {loss: cauchy, loss_px: 1.5, outlier_px: 4, lost_after_frames: 2}\n"
       "frame_sets: {tolerance_fraction: 0.1, deadline_ms: 20}\n"
       "threads: 3\nlog_level: debug\nwatchdog: {stall_ms: 500}\n"));
@@ -192,6 +192,8 @@ TEST_F(DaemonConfigTest, ValueErrorsNameTheKeyAndLine) {
   ExpectError(Append("detector: {dictionary: DICT_9X9_1}\n"), "detector.dictionary",
               "unknown marker dictionary");
   ExpectError(Append("detector: {full_frame_every_n: 0}\n"), "detector.full_frame_every_n", ">= 1");
+  ExpectError(Append("detector: {full_frame_search: later}\n"), "detector.full_frame_search",
+              "background, inline");
   ExpectError(Append("watchdog: {stall_ms: 0}\n"), "watchdog.stall_ms", "> 0");
   ExpectError(Append("threads: -2\n"), "threads", "0..256");
   ExpectError(Append("lcm: {pose_channel_prefix: ''}\n"), "lcm.pose_channel_prefix", "empty");

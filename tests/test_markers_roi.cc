@@ -242,6 +242,45 @@ TEST(TrackingDetector, LostMarkerForcesOneFullFrame) {
   EXPECT_EQ(sum.lost, 0);  // 7 was not detected on the previous call
 }
 
+// defer_full_frame (the daemon's background discovery): no call but one without predictions
+// searches the full frame; the periodic and on-loss ones are reported as due instead, on the
+// very call whose image should be searched, and count as done.
+TEST(TrackingDetector, DeferredFullFramesAreReportedNotRun) {
+  const SynthScene s = MakeSynth(320, 240, {{3, {30, 30}}, {7, {200, 150}}, {21, {220, 20}}});
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = 3;
+  to.defer_full_frame = true;
+  auto track = MakeTracking(to);
+  auto pred = Exact(s.truth);
+  pred.pop_back();  // 21 is new: only a full frame would find it
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  std::vector<bool> due;
+  for (int k = 0; k < 6; ++k) {
+    track->Detect(s.image, nullptr, pred, &out, &sum);
+    EXPECT_FALSE(sum.full_frame) << k;
+    EXPECT_EQ(sum.rois, 2) << k;
+    EXPECT_EQ(FindId(out, 21), nullptr) << k;
+    due.push_back(sum.full_frame_due);
+  }
+  EXPECT_EQ(due, (std::vector<bool>{false, false, true, false, false, true}));
+  // 7 predicted beyond its margin: lost, and due on this same call; the counter restarts.
+  auto far = pred;
+  for (auto& c : far[1].corners) c += Eigen::Vector2d(60, -60);
+  track->Detect(s.image, nullptr, far, &out, &sum);
+  EXPECT_FALSE(sum.full_frame);
+  EXPECT_EQ(sum.lost, 1);
+  EXPECT_TRUE(sum.full_frame_due);
+  track->Detect(s.image, nullptr, pred, &out, &sum);
+  EXPECT_FALSE(sum.full_frame);
+  EXPECT_FALSE(sum.full_frame_due);
+  // Without predictions the call still searches the full frame itself.
+  track->Detect(s.image, nullptr, {}, &out, &sum);
+  EXPECT_TRUE(sum.full_frame);
+  EXPECT_FALSE(sum.full_frame_due);
+  EXPECT_NE(FindId(out, 21), nullptr);
+}
+
 TEST(TrackingDetector, NewMarkersOnlyAtFullFrame) {
   const SynthScene s = MakeSynth(320, 240, {{3, {30, 30}}, {7, {200, 150}}, {21, {220, 20}}});
   TrackingDetectorOptions to;

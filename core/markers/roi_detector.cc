@@ -121,19 +121,24 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
   ComputeRegions(predictions, gray.size(), options_, &regions_, &predicted_ids_);
   const int n = options_.full_frame_every_n;
   const bool periodic = n > 0 && calls_since_full_ + 1 >= n;
-  const bool full = force_full_ || periodic || predictions.empty();
+  const bool due = force_full_ || periodic;
+  const bool full = predictions.empty() || (due && !options_.defer_full_frame);
   TrackingDetectSummary s;
   s.full_frame = full;
   out->clear();
   if (full) {
     detector_->Detect(gray, camera, out);
-    calls_since_full_ = 0;
-    force_full_ = false;
   } else {
     DetectRegions(gray, camera, out);
-    ++calls_since_full_;
     s.rois = static_cast<int>(regions_.size());
     for (const cv::Rect& r : regions_) s.roi_pixels += r.area();
+  }
+  if (full || due) {  // deferred: the caller's full frame of this image counts as the search
+    calls_since_full_ = 0;
+    force_full_ = false;
+    s.full_frame_due = !full;
+  } else {
+    ++calls_since_full_;
   }
   s.predicted = static_cast<int>(predicted_ids_.size());
   for (const int id : predicted_ids_) {
@@ -146,7 +151,15 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
   }
   // A loss in a region call (moved beyond the margin, occluded): search the whole frame next
   // time. A loss on a full-frame call means it left the view: no retry.
-  if (!full && options_.full_frame_on_loss && s.lost > 0) force_full_ = true;
+  // Deferred: this very image is the one to search, so the caller is asked now.
+  if (!full && options_.full_frame_on_loss && s.lost > 0) {
+    if (options_.defer_full_frame) {
+      s.full_frame_due = true;
+      calls_since_full_ = 0;
+    } else {
+      force_full_ = true;
+    }
+  }
   previous_ids_.clear();
   for (const MarkerObservation& o : *out)
     if (previous_ids_.empty() || previous_ids_.back() != o.id) previous_ids_.push_back(o.id);

@@ -4,6 +4,9 @@
 // call after a loss: a predicted marker that was detected on the previous call is missing (it
 // moved faster than the margin, or is occluded). Predicted markers never detected (too oblique,
 // too small) do not count as lost, else every call would become a full frame.
+// With defer_full_frame the periodic and on-loss full frames are not run here: the call searches
+// its regions and reports full_frame_due, and the caller runs the full frame off the latency
+// path (the daemon's background discovery) and feeds what it finds back as predictions.
 #pragma once
 
 #include <array>
@@ -37,12 +40,18 @@ struct TrackingDetectorOptions {
   bool full_frame_on_loss = true;
   // Calls already counted towards the first periodic full frame (0 .. n-1): cameras of one rig
   // get different phases so that their full frames do not all fall on the same frame set.
-  int full_frame_phase = 0;  // after a region call that lost a predicted marker
+  int full_frame_phase = 0;
+  // Periodic / on-loss full frames are left to the caller (summary.full_frame_due); only a call
+  // without predictions still searches the full frame itself.
+  bool defer_full_frame = false;
   bool Check(std::string* why) const;
 };
 
 struct TrackingDetectSummary {
   bool full_frame = false;
+  // defer_full_frame: a full frame was due on this call (periodic, or a predicted marker lost
+  // on it); the caller should search this image's full frame elsewhere. Counts as done.
+  bool full_frame_due = false;
   int rois = 0;             // regions searched after merging (0 on full-frame calls)
   int roi_pixels = 0;       // total pixels of those regions
   int predicted = 0;        // predictions whose region intersects the image

@@ -50,6 +50,7 @@ detector:
   inverted: false                   # white-on-black markers
   roi_search: true                  # while tracking, search only around predicted markers
   full_frame_every_n: 10            # ... and the full frame every n frames (new objects)
+  full_frame_search: background     # those full frames off the latency path | inline
 
 tracker:
   loss: huber                       # none | huber | cauchy
