@@ -93,8 +93,9 @@ struct Accuracy {
       }
     }
   }
+  double rate() const { return visible ? static_cast<double>(found) / visible : 0.0; }
   void Report(benchmark::State& state) const {
-    state.counters["rate"] = visible ? static_cast<double>(found) / visible : 0.0;
+    state.counters["rate"] = rate();
     state.counters["rms_px"] = corners ? std::sqrt(sq / corners) : 0.0;
     state.counters["visible"] = visible;
   }
@@ -131,11 +132,15 @@ void BM_ArucoDefault(benchmark::State& state) {
   acc.Report(state);
 }
 
+void SetWindows(int which, MarkerDetectorOptions* o);
+
+// range(0): CornerRefinement; range(1): threshold windows (SetWindows).
 void BM_FullFrame(benchmark::State& state) {
   const Data& d = GetData();
   MarkerDetectorOptions o;
   o.dictionary = d.scene.dictionary;
   o.refinement = static_cast<CornerRefinement>(state.range(0));
+  SetWindows(static_cast<int>(state.range(1)), &o);
   auto det = MarkerDetector::Create(o);
   std::vector<MarkerObservation> out;
   Accuracy acc;
@@ -153,13 +158,21 @@ void BM_FullFrame(benchmark::State& state) {
   acc.Report(state);
 }
 
+// Adaptive-threshold windows by index: OpenCV's default {3, 13, 23}, {13, 23}, {13}, {23}.
+void SetWindows(int which, MarkerDetectorOptions* o) {
+  constexpr int kMin[] = {3, 13, 13, 23}, kMax[] = {23, 23, 13, 23};
+  o->threshold_window_min = kMin[which];
+  o->threshold_window_max = kMax[which];
+}
+
 // range(0): full_frame_every_n (0 = pure region search, no on-loss full frames either);
-// range(1): CornerRefinement.
+// range(1): CornerRefinement; range(2) (optional): threshold windows (SetWindows).
 void BM_Tracking(benchmark::State& state) {
   const Data& d = GetData();
   MarkerDetectorOptions o;
   o.dictionary = d.scene.dictionary;
   o.refinement = static_cast<CornerRefinement>(state.range(1));
+  if (state.range(2) > 0) SetWindows(static_cast<int>(state.range(2)), &o);
   TrackingDetectorOptions t;
   t.full_frame_every_n = static_cast<int>(state.range(0));
   t.full_frame_on_loss = t.full_frame_every_n > 0;
@@ -194,6 +207,53 @@ void BM_Tracking(benchmark::State& state) {
   state.counters["full_frames"] = full / d.images.size();
 }
 
+// The daemon's split (detector.full_frame_search: background), single-threaded: regions on every
+// frame, and when a full frame is due the background detector (threshold windows range(1))
+// searches the whole image; its CPU is counted here too. range(0): full_frame_every_n.
+void BM_TrackingBackground(benchmark::State& state) {
+  const Data& d = GetData();
+  MarkerDetectorOptions o;
+  o.dictionary = d.scene.dictionary;
+  MarkerDetectorOptions bo = o;
+  SetWindows(static_cast<int>(state.range(1)), &bo);
+  TrackingDetectorOptions t;
+  t.full_frame_every_n = static_cast<int>(state.range(0));
+  t.defer_full_frame = true;
+  auto background = MarkerDetector::Create(bo);
+  const auto make = [&] {
+    std::vector<std::unique_ptr<TrackingDetector>> v;
+    for (size_t c = 0; c < d.scene.cameras.size(); ++c)
+      v.push_back(std::move(TrackingDetector::Create(o, t).value()));
+    return v;
+  };
+  std::vector<MarkerObservation> out, found;
+  TrackingDetectSummary s;
+  Accuracy acc, acc_background;
+  double due = 0;
+  auto dets = make();
+  for (const Image& im : d.images) {
+    const Camera* cam = &d.scene.cameras[im.camera].camera;
+    dets[im.camera]->Detect(im.gray, cam, im.predicted, &out, &s);
+    acc.Add(im.visible, out);
+    due += s.full_frame_due ? 1 : 0;
+    (*background)->Detect(im.gray, cam, &found);  // what each background search would find
+    acc_background.Add(im.visible, found);
+  }
+  dets = make();
+  size_t k = 0;
+  for (auto _ : state) {
+    const Image& im = d.images[k];
+    const Camera* cam = &d.scene.cameras[im.camera].camera;
+    dets[im.camera]->Detect(im.gray, cam, im.predicted, &out, &s);
+    if (s.full_frame_due) (*background)->Detect(im.gray, cam, &found);
+    benchmark::DoNotOptimize(out.data());
+    k = (k + 1) % d.images.size();
+  }
+  acc.Report(state);
+  state.counters["full_frames"] = due / d.images.size();
+  state.counters["background_rate"] = acc_background.rate();
+}
+
 // Profiling aid: aruco on a crop of range(0) x range(0) px of the first image (fixed cost of one
 // region search vs its per-pixel cost).
 void BM_ArucoCrop(benchmark::State& state) {
@@ -217,13 +277,23 @@ constexpr int kEdge = static_cast<int>(CornerRefinement::kEdgeLines);
 constexpr int kNone = static_cast<int>(CornerRefinement::kNone);
 
 BENCHMARK(BM_ArucoDefault)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_FullFrame)->Arg(kEdge)->Arg(kNone)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Tracking)
-    ->Args({0, kEdge})
-    ->Args({10, kEdge})
-    ->Args({20, kEdge})
-    ->Args({0, kNone})
+BENCHMARK(BM_FullFrame)
+    ->Args({kEdge, 0})
+    ->Args({kNone, 0})
+    ->Args({kEdge, 1})
+    ->Args({kEdge, 2})
+    ->Args({kEdge, 3})
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Tracking)
+    ->Args({0, kEdge, 0})
+    ->Args({10, kEdge, 0})
+    ->Args({20, kEdge, 0})
+    ->Args({0, kNone, 0})
+    ->Args({0, kEdge, 1})
+    ->Args({0, kEdge, 2})
+    ->Args({0, kEdge, 3})
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrackingBackground)->Args({10, 0})->Args({10, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ArucoCrop)->Arg(32)->Arg(64)->Arg(128)->Arg(256)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -150,7 +150,13 @@ Status Service::Impl::Build() {
       const capture::SourceConfig& sc = cameras->camera(k).config();
       sizes.emplace_back(sc.width, sc.height);
     }
-    auto d = Discovery::Create(o.detector.markers, sizes);
+    // One adaptive-threshold window (13 px, the middle of OpenCV's 3/13/23) at a third of the
+    // cost: bench_detection measured it finds 97 % of the markers the three find (0.651 vs
+    // 0.671 of the visible ones); what it misses is searched with all three by the regions
+    // once the tracker predicts it.
+    MarkerDetectorOptions background = o.detector.markers;
+    background.threshold_window_min = background.threshold_window_max = 13;
+    auto d = Discovery::Create(background, sizes);
     if (!d.ok()) return MakeError("detector: " + d.error().message);
     discovery = std::move(*d);
   }

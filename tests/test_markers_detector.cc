@@ -84,6 +84,13 @@ TEST(MarkerDetector, OptionsAreValidated) {
   EXPECT_FALSE(MarkerDetector::Create(o).ok());
   o.edge_lines = EdgeLineOptions();
   EXPECT_TRUE(MarkerDetector::Create(o).ok());
+  o.threshold_window_min = 15;
+  o.threshold_window_max = 13;
+  det = MarkerDetector::Create(o);
+  ASSERT_FALSE(det.ok());
+  EXPECT_NE(det.error().message.find("threshold windows"), std::string::npos);
+  o.threshold_window_min = 13;  // one window (the daemon's background search)
+  EXPECT_TRUE(MarkerDetector::Create(o).ok());
   EXPECT_EQ(CornerRefinementFromName("edge-lines"), CornerRefinement::kEdgeLines);
   EXPECT_EQ(CornerRefinementFromName("subpix"), CornerRefinement::kSubpix);
   EXPECT_EQ(CornerRefinementFromName("contour"), CornerRefinement::kContour);

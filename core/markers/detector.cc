@@ -29,6 +29,11 @@ bool MarkerDetectorOptions::Check(std::string* why) const {
     if (why) *why = "min_perimeter_rate must be in (0, 4)";
     return false;
   }
+  if (threshold_window_min < 3 || threshold_window_max < threshold_window_min ||
+      threshold_window_step < 1) {
+    if (why) *why = "threshold windows: need 3 <= min <= max and step >= 1";
+    return false;
+  }
   std::string edge_why;
   if (!edge_lines.Check(&edge_why)) {
     if (why) *why = "edge_lines: " + edge_why;
@@ -66,6 +71,9 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
   im.params = cv::aruco::DetectorParameters::create();
   im.params->minMarkerPerimeterRate = options.min_perimeter_rate;
   im.params->detectInvertedMarker = options.detect_inverted;
+  im.params->adaptiveThreshWinSizeMin = options.threshold_window_min;
+  im.params->adaptiveThreshWinSizeMax = options.threshold_window_max;
+  im.params->adaptiveThreshWinSizeStep = options.threshold_window_step;
   switch (options.refinement) {
     case CornerRefinement::kSubpix:
       im.params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;

@@ -30,7 +30,12 @@ struct MarkerDetectorOptions {
   CornerRefinement refinement = CornerRefinement::kEdgeLines;
   bool detect_inverted = false;      // white-on-black prints (OpenCV detectInvertedMarker)
   double min_perimeter_rate = 0.03;  // OpenCV minMarkerPerimeterRate
-  EdgeLineOptions edge_lines;        // used by kEdgeLines
+  // Adaptive-threshold windows (px) OpenCV tries, min, min + step, ... <= max (its defaults);
+  // each costs one thresholding + contour pass over the searched pixels.
+  int threshold_window_min = 3;
+  int threshold_window_max = 23;
+  int threshold_window_step = 10;
+  EdgeLineOptions edge_lines;  // used by kEdgeLines
   bool Check(std::string* why) const;
 };
 
