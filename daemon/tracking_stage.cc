@@ -137,18 +137,9 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     camera_ids_.clear();
     marker_ids_.clear();
     if (s.has_pose) {
-      // Cameras and markers of this object present in the set (the tracker reports counts).
-      for (size_t c = 0; c < per_camera_.size(); ++c) {
-        bool used = false;
-        for (const MarkerObservation& o : per_camera_[c]) {
-          if (!ot.HasMarker(o.id)) continue;
-          used = true;
-          if (std::find(marker_ids_.begin(), marker_ids_.end(), o.id) == marker_ids_.end())
-            marker_ids_.push_back(o.id);
-        }
-        if (used) camera_ids_.push_back(rig.calibration.cameras[c].camera.id);
-      }
-      std::sort(marker_ids_.begin(), marker_ids_.end());
+      // The cameras and markers the accepted solve used (rejected outliers left out).
+      ot.UsedObservations(&used_cameras_, &marker_ids_);
+      for (const int c : used_cameras_) camera_ids_.push_back(rig.calibration.cameras[c].camera.id);
       last_pose_[i] = s.rig_from_object;
       ++tracking;
     }

@@ -91,6 +91,7 @@ class TrackingStage {
   std::vector<Rigid3d> last_pose_;
   std::vector<std::string> camera_ids_;
   std::vector<int> marker_ids_;
+  std::vector<int> used_cameras_;  // calibration camera indices of the accepted solve
   std::vector<PredictedQuad> quads_;
 
   TrackingCounters counters_;

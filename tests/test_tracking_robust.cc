@@ -1,5 +1,6 @@
 // ObjectTracker robustness: outlier markers, NaN / degenerate input, state machine, several
 // objects, determinism.
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -53,9 +54,30 @@ TEST(TrackingRobust, OutlierMarkerIsRejectedAndPoseStaysAccurate) {
     EXPECT_EQ(s.cold_start, cold);
     EXPECT_EQ(s.outliers_rejected, 1);
     EXPECT_EQ(s.detections, synth::CountDetections(dets) - 1);
+    // The used cameras / markers are those of every detection but the rejected one (also after
+    // a cold start, whose later candidates' solves must not leave their flags behind).
+    std::vector<int> want_cams, want_ids, cams, ids;
+    for (int c = 0; c < static_cast<int>(dets.size()); ++c)
+      for (const auto& o : dets[c]) {
+        if (c == cam && o.id == bad_id) continue;
+        want_cams.push_back(c);
+        want_ids.push_back(o.id);
+      }
+    for (auto* v : {&want_cams, &want_ids}) {
+      std::sort(v->begin(), v->end());
+      v->erase(std::unique(v->begin(), v->end()), v->end());
+    }
+    tracker.UsedObservations(&cams, &ids);
+    EXPECT_EQ(cams, want_cams);
+    EXPECT_EQ(ids, want_ids);
+    EXPECT_EQ(static_cast<int>(ids.size()), s.markers);
+    EXPECT_EQ(static_cast<int>(cams.size()), s.cameras);
     EXPECT_LT(s.rms_px, 0.5);
     EXPECT_LT(RotErrDeg(s.rig_from_object, truth), 0.2);
     EXPECT_LT(TransErrMm(s.rig_from_object, truth), 0.8);
+    EXPECT_FALSE(tracker.Track(PerCamera(dets.size()), 2 * kFrameNs).has_pose);
+    tracker.UsedObservations(&cams, &ids);
+    EXPECT_TRUE(cams.empty() && ids.empty());
   }
 }
 

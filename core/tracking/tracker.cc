@@ -95,6 +95,7 @@ ObjectTracker::ObjectTracker(const Calibration& calibration, int object_index,
   corners_.reserve(4 * max_detections);
   active_.reserve(max_detections);
   all_active_.reserve(max_detections);
+  best_active_.reserve(max_detections);
   rms_.reserve(max_detections);
   scratch_.reserve(max_detections);
   workspace_.Resize(4 * max_detections, max_detections);
@@ -172,7 +173,24 @@ TrackSummary ObjectTracker::Track(std::span<const std::vector<MarkerObservation>
   return summary;
 }
 
+void ObjectTracker::UsedObservations(std::vector<int>* camera_indices,
+                                     std::vector<int>* marker_ids) const {
+  camera_indices->clear();
+  marker_ids->clear();
+  if (!has_pose_) return;
+  for (size_t d = 0; d < detections_.size(); ++d) {
+    if (!active_[d]) continue;
+    camera_indices->push_back(detections_[d].camera);
+    marker_ids->push_back(markers_[detections_[d].marker].id);
+  }
+  for (std::vector<int>* v : {camera_indices, marker_ids}) {
+    std::sort(v->begin(), v->end());
+    v->erase(std::unique(v->begin(), v->end()), v->end());
+  }
+}
+
 void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary) {
+  has_pose_ = true;
   summary->has_pose = true;
   summary->rig_from_object = a.pose;
   summary->covariance = a.covariance;
@@ -201,6 +219,7 @@ void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary
 }
 
 void ObjectTracker::Miss(TrackFailure failure, TrackSummary* summary) {
+  has_pose_ = false;
   summary->has_pose = false;
   summary->failure = failure;
   if (state_ == TrackState::kTracking && ++misses_ >= options_.lost_after_frames) {

@@ -101,6 +101,10 @@ class ObjectTracker {
   void AppendMarkerPredictions(int64_t t_ns, int camera_index,
                                std::vector<MarkerPrediction>* out) const;
   int num_markers() const { return static_cast<int>(markers_.size()); }
+  // After a Track() that returned a pose: the detections that pose used (outliers rejected by
+  // the accepted solve left out), as sorted, distinct calibration camera indices and marker ids.
+  // Empty after a Track() without pose. No heap allocation once the vectors have capacity.
+  void UsedObservations(std::vector<int>* camera_indices, std::vector<int>* marker_ids) const;
   void Reset();
 
   TrackState state() const { return state_; }
@@ -152,8 +156,10 @@ class ObjectTracker {
   // Per-call buffers, reserved for every marker in every camera.
   std::vector<Detection> detections_;
   std::vector<PoseCorner> corners_;
-  std::vector<char> active_;
+  std::vector<char> active_;       // detections used by the current / accepted solve
+  std::vector<char> best_active_;  // cold start: active_ of the best attempt so far
   std::vector<char> all_active_;
+  bool has_pose_ = false;  // the last Track() returned a pose (active_ is its set)
   std::vector<double> rms_;
   std::vector<double> scratch_;
   std::vector<char> marker_used_;

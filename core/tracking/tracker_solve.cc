@@ -161,9 +161,12 @@ ObjectTracker::Attempt ObjectTracker::ColdStart(const std::optional<Rigid3d>& pr
     if (score < best_score) {
       best_score = score;
       best = a;
+      best_active_.assign(active_.begin(), active_.end());
     }
   }
   best.iterations = iterations;
+  // The next refinement overwrote active_: restore the accepted attempt's detections.
+  if (best.valid) active_.swap(best_active_);
   return best;
 }
 
