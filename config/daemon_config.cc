@@ -188,8 +188,12 @@ class DaemonYamlReader {
   DaemonYamlReader(std::string path, YAML::Node root) : path_(std::move(path)), root_(root) {}
 
   Error Fail(const YAML::Node& at, const std::string& key, const std::string& what) const {
+    // Appended piecewise: GCC 12 -O3 reports a false -Wrestrict for ":" + std::to_string(...).
     std::string loc = path_;
-    if (at.IsDefined() && !at.Mark().is_null()) loc += ":" + std::to_string(at.Mark().line + 1);
+    if (at.IsDefined() && !at.Mark().is_null()) {
+      loc += ':';
+      loc += std::to_string(at.Mark().line + 1);
+    }
     return MakeError(loc + ": " + key + ": " + what);
   }
   // why = "key.path[i].x: what" from a Check(): the line is that of the deepest node found.
