@@ -91,11 +91,13 @@ void DetectionWorker::Run() {
       const int64_t for_t = predictions_->Read(options_.camera, &quads_);
       if (std::llabs(for_t - meta.trigger_ns) > options_.frame_period_ns * 3 / 2) quads_.clear();
     }
+    const size_t predicted = quads_.size();  // from the tracker (the rest: discovered)
     if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
-    detector_->Detect(frame.image(), &rig->camera(options_.camera), quads_, &item.markers,
-                      &summary);
+    const Camera& camera = rig->camera(options_.camera);
+    detector_->Detect(frame.image(), &camera, quads_, &item.markers, &summary);
     item.full_frame = summary.full_frame;
+    SolveUnpredicted(*rig, camera, predicted, &item);
     item.detect_done_ns = capture::MonotonicNowNs();
     detection_ms_.Add((item.detect_done_ns - t0) * 1e-6);
     last_frame_ns_.store(item.detect_done_ns, std::memory_order_relaxed);
@@ -107,6 +109,21 @@ void DetectionWorker::Run() {
         discovery_->Submit(options_.camera, frame.image(), rig, meta.trigger_ns))
       background_.fetch_add(1, std::memory_order_relaxed);
     frame.Reset();  // the buffer is free for the camera again
+  }
+}
+
+// IPPE for the markers no tracker prediction covered: their object is not tracked (or they are
+// new to it), so the tracker's cold start will need them; solved here, in parallel across the
+// cameras, instead of one after another on the tracker thread. Tracked markers need none.
+void DetectionWorker::SolveUnpredicted(const RigSnapshot& rig, const Camera& camera,
+                                       size_t predicted, CameraDetections* item) const {
+  item->hypotheses.assign(item->markers.size(), std::nullopt);
+  for (size_t j = 0; j < item->markers.size(); ++j) {
+    const MarkerObservation& m = item->markers[j];
+    const auto same_id = [&](const PredictedQuad& q) { return q.id == m.id; };
+    if (std::any_of(quads_.begin(), quads_.begin() + predicted, same_id)) continue;
+    const double size = rig.MarkerSize(m.id);
+    if (size > 0.0) item->hypotheses[j] = SolveMarkerPose(camera, m.corners, size);
   }
 }
 

@@ -65,6 +65,8 @@ class DetectionWorker {
   void Run();
   void ApplyThreadSettings();
   void AddDiscovered(int64_t trigger_ns);
+  void SolveUnpredicted(const RigSnapshot& rig, const Camera& camera, size_t predicted,
+                        CameraDetections* item) const;
 
   DetectionWorkerOptions options_;
   capture::CameraSource* source_ = nullptr;

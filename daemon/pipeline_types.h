@@ -6,12 +6,14 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "core/geometry/calibration.h"
 #include "core/markers/detection.h"
+#include "core/markers/ippe.h"
 #include "core/markers/roi_detector.h"
 
 namespace mct::daemon {
@@ -26,6 +28,9 @@ struct CameraDetections {
   int64_t detect_done_ns = 0;
   bool full_frame = true;
   std::vector<MarkerObservation> markers;
+  // hypotheses[j]: IPPE solutions of markers[j], solved on the detection thread for markers no
+  // prediction covered (the tracker will need them for a cold start); nullopt otherwise.
+  std::vector<std::optional<MarkerPoseHypotheses>> hypotheses;
 };
 
 // The calibration in use. Replaced as a whole on reload (SIGHUP); stages hold a shared_ptr to
@@ -35,6 +40,12 @@ struct RigSnapshot {
   std::vector<int> calibration_index;  // daemon camera k -> calibration.cameras index
   std::string calibration_id;          // content hash of the calibration file
   const Camera& camera(int k) const { return calibration.cameras[calibration_index[k]].camera; }
+  // Side length of a tracked object's marker; 0 if no configured object has it.
+  double MarkerSize(int marker_id) const {
+    for (const RigidObject& o : calibration.objects)
+      if (const MarkerPlacement* m = o.Find(marker_id)) return m->size;
+    return 0.0;
+  }
 };
 
 // Where the tracked objects' markers are expected in the next frame of each camera (tracker ->

@@ -31,6 +31,7 @@ Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStage
   s->rig_ = rig;
   s->active_rig_ = rig;
   s->per_camera_.resize(rig->calibration.cameras.size());
+  s->per_camera_hypotheses_.resize(rig->calibration.cameras.size());
   s->last_pose_.resize(rig->calibration.objects.size());
   s->sets_.reserve(8);
   return s;
@@ -87,6 +88,7 @@ void TrackingStage::Run() {
         active_rig_ = std::move(pending_rig_);
         last_pose_.assign(active_rig_->calibration.objects.size(), Rigid3d());
         per_camera_.resize(active_rig_->calibration.cameras.size());
+        per_camera_hypotheses_.resize(active_rig_->calibration.cameras.size());
       }
     }
     sets_.clear();
@@ -112,6 +114,7 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   const RigSnapshot& rig = *active_rig_;
   const int num_cams = static_cast<int>(rig.calibration_index.size());
   for (auto& v : per_camera_) v.clear();
+  for (auto& v : per_camera_hypotheses_) v.clear();
   int64_t detection_done = 0, first_arrival = INT64_MAX;
   int64_t seq = -1;
   for (int k = 0; k < num_cams; ++k) {
@@ -124,10 +127,13 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     detection_done = std::max(detection_done, slot->detect_done_ns);
     first_arrival = std::min(first_arrival, slot->arrival_ns);
     std::swap(per_camera_[rig.calibration_index[k]], slot->markers);
+    // Solved against the snapshot the detection thread had; right after a reload that may be
+    // the previous calibration's camera: only cold-start candidates, refined with the new one.
+    std::swap(per_camera_hypotheses_[rig.calibration_index[k]], slot->hypotheses);
   }
   const int64_t t_ns = set.trigger_ns;  // sim / replay: instantaneous exposure
   const int64_t t0 = capture::MonotonicNowNs();
-  tracker_->Track(per_camera_, t_ns, &summaries_);
+  tracker_->Track(per_camera_, per_camera_hypotheses_, t_ns, &summaries_);
   const int64_t solved = capture::MonotonicNowNs();
   solve_us_.Add((solved - t0) * 1e-3);
   int tracking = 0;

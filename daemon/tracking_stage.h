@@ -87,6 +87,7 @@ class TrackingStage {
   // Per-set buffers, sized once.
   std::vector<capture::AssembledSet<CameraDetections>> sets_;
   std::vector<std::vector<MarkerObservation>> per_camera_;  // calibration camera order
+  std::vector<std::vector<std::optional<MarkerPoseHypotheses>>> per_camera_hypotheses_;
   std::vector<TrackSummary> summaries_;
   std::vector<Rigid3d> last_pose_;
   std::vector<std::string> camera_ids_;

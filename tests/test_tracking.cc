@@ -119,6 +119,51 @@ TEST(Tracking, ColdStartFromMaxRatioIsCorrectAtManyPoses) {
   RecordProperty("ambiguous_detections", ambiguous_top);
 }
 
+// The daemon solves IPPE on its detection threads: given hypotheses are used as they are (no
+// IPPE on the tracker) and give the same pose; missing entries are solved by the tracker.
+TEST(Tracking, ColdStartUsesGivenHypotheses) {
+  const synth::TrackingRig rig = synth::MakeTrackingRig({});
+  std::mt19937_64 rng(9);
+  const Rigid3d truth = synth::TruthPose(rig, 0, 1.1);
+  const PerCamera dets = synth::Render(rig, {truth}, 0.3, &rng);
+  const int n = synth::CountDetections(dets);
+  ASSERT_GT(n, 3);
+  std::vector<std::vector<std::optional<MarkerPoseHypotheses>>> hyps(dets.size());
+  for (size_t c = 0; c < dets.size(); ++c)
+    for (const auto& obs : dets[c])
+      hyps[c].push_back(SolveMarkerPose(rig.calibration.cameras[c].camera, obs.corners,
+                                        rig.options.marker_size));
+  ObjectTracker own(rig.calibration, 0, {}), given(rig.calibration, 0, {});
+  const TrackSummary a = own.Track(dets, 0);
+  const TrackSummary b = given.Track(dets, hyps, 0);
+  ASSERT_TRUE(a.has_pose && b.has_pose);
+  EXPECT_TRUE(a.cold_start && b.cold_start);
+  EXPECT_EQ(a.ippe_solved, n);
+  EXPECT_EQ(b.ippe_solved, 0);
+  EXPECT_LT(RotErrDeg(a.rig_from_object, b.rig_from_object), 1e-9);
+  EXPECT_LT(TransErrMm(a.rig_from_object, b.rig_from_object), 1e-9);
+  // Wrong hypotheses (another object pose) are taken as given: the start differs.
+  std::vector<std::vector<std::optional<MarkerPoseHypotheses>>> wrong = hyps;
+  int missing = 0;
+  for (auto& v : wrong)
+    for (auto& h : v)
+      if (h) {
+        for (auto& p : h->camera_from_marker) p.translation *= 3.0;  // 3x too far
+      } else {
+        ++missing;
+      }
+  ObjectTracker misled(rig.calibration, 0, {});
+  const TrackSummary w = misled.Track(dets, wrong, 0);
+  EXPECT_EQ(w.ippe_solved, missing);
+  EXPECT_GT(w.iterations, b.iterations);
+  // Short vectors: the rest is solved here.
+  hyps.resize(1);
+  ObjectTracker partial(rig.calibration, 0, {});
+  const TrackSummary p = partial.Track(dets, hyps, 0);
+  EXPECT_EQ(p.ippe_solved, n - static_cast<int>(dets[0].size()));
+  EXPECT_TRUE(p.has_pose);
+}
+
 TEST(Tracking, SingleCameraKeepsTracking) {
   const synth::TrackingRig rig = synth::MakeTrackingRig({});
   ObjectTracker tracker(rig.calibration, 0, {});

@@ -27,8 +27,16 @@ Result<MultiObjectTracker> MultiObjectTracker::Create(const Calibration& calibra
 
 void MultiObjectTracker::Track(std::span<const std::vector<MarkerObservation>> per_camera,
                                int64_t t_ns, std::vector<TrackSummary>* out) {
+  Track(per_camera, {}, t_ns, out);
+}
+
+void MultiObjectTracker::Track(
+    std::span<const std::vector<MarkerObservation>> per_camera,
+    std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses, int64_t t_ns,
+    std::vector<TrackSummary>* out) {
   out->resize(trackers_.size());
-  for (size_t i = 0; i < trackers_.size(); ++i) (*out)[i] = trackers_[i].Track(per_camera, t_ns);
+  for (size_t i = 0; i < trackers_.size(); ++i)
+    (*out)[i] = trackers_[i].Track(per_camera, hypotheses, t_ns);
 }
 
 void MultiObjectTracker::PredictMarkerCorners(int64_t t_ns, int camera_index,

@@ -18,6 +18,10 @@ class MultiObjectTracker {
   // One summary per object, in calibration order; *out is resized (no allocation once sized).
   void Track(std::span<const std::vector<MarkerObservation>> per_camera, int64_t t_ns,
              std::vector<TrackSummary>* out);
+  // With hypotheses solved by the caller (ObjectTracker::Track).
+  void Track(std::span<const std::vector<MarkerObservation>> per_camera,
+             std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+             int64_t t_ns, std::vector<TrackSummary>* out);
 
   // Markers of every object as camera `camera_index` should see them at t_ns (see
   // ObjectTracker::PredictMarkerCorners), objects in calibration order; *out is cleared first.

@@ -110,13 +110,16 @@ int ObjectTracker::MarkerSlot(int marker_id) const {
   return static_cast<int>(it - markers_.begin());
 }
 
-void ObjectTracker::Gather(std::span<const std::vector<MarkerObservation>> per_camera,
-                           TrackSummary* summary) {
+void ObjectTracker::Gather(
+    std::span<const std::vector<MarkerObservation>> per_camera,
+    std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+    TrackSummary* summary) {
   detections_.clear();
   corners_.clear();
   const size_t num_cameras = std::min(per_camera.size(), cameras_.size());
   for (size_t c = 0; c < num_cameras; ++c)
-    for (const MarkerObservation& obs : per_camera[c]) {
+    for (size_t j = 0; j < per_camera[c].size(); ++j) {
+      const MarkerObservation& obs = per_camera[c][j];
       const int slot = MarkerSlot(obs.id);
       if (slot < 0) continue;
       bool finite = true;
@@ -126,7 +129,10 @@ void ObjectTracker::Gather(std::span<const std::vector<MarkerObservation>> per_c
         continue;
       }
       const int d = static_cast<int>(detections_.size());
-      detections_.push_back({static_cast<int>(c), slot, &obs});
+      const MarkerPoseHypotheses* h = nullptr;
+      if (c < hypotheses.size() && j < hypotheses[c].size() && hypotheses[c][j])
+        h = &*hypotheses[c][j];
+      detections_.push_back({static_cast<int>(c), slot, &obs, h});
       for (int l = 0; l < 4; ++l)
         corners_.push_back(
             {markers_[slot].corners_object[l], obs.corners[l], static_cast<int>(c), d});
@@ -140,9 +146,15 @@ void ObjectTracker::Gather(std::span<const std::vector<MarkerObservation>> per_c
 
 TrackSummary ObjectTracker::Track(std::span<const std::vector<MarkerObservation>> per_camera,
                                   int64_t t_ns) {
+  return Track(per_camera, {}, t_ns);
+}
+
+TrackSummary ObjectTracker::Track(
+    std::span<const std::vector<MarkerObservation>> per_camera,
+    std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses, int64_t t_ns) {
   TrackSummary summary;
   summary.t_ns = t_ns;
-  Gather(per_camera, &summary);
+  Gather(per_camera, hypotheses, &summary);
   if (detections_.empty()) {
     Miss(TrackFailure::kNoDetections, &summary);
     return summary;
@@ -161,7 +173,7 @@ TrackSummary ObjectTracker::Track(std::span<const std::vector<MarkerObservation>
     failure = warm.failure;
   }
   const int warm_iterations = summary.iterations;
-  Attempt cold = ColdStart(prediction, &failure);
+  Attempt cold = ColdStart(prediction, &failure, &summary.ippe_solved);
   if (!cold.valid) {
     summary.iterations += cold.iterations;
     Miss(failure, &summary);

@@ -22,6 +22,7 @@
 #include "core/geometry/calibration.h"
 #include "core/geometry/result.h"
 #include "core/markers/detection.h"
+#include "core/markers/ippe.h"
 #include "core/tracking/pose_problem.h"
 #include "core/tracking/pose_solver.h"
 #include "core/tracking/prediction.h"
@@ -61,6 +62,7 @@ struct TrackSummary {
   int chord_passes = 0;        // residual + chord-gradient evaluations of the accepted solve
   int outliers_rejected = 0;   // detections dropped by the per-detection RMS test
   int invalid_detections = 0;  // detections of this object with a non-finite corner (ignored)
+  int ippe_solved = 0;         // cold start: IPPE solves done here (not given by the caller)
   bool cold_start = false;     // the pose came from IPPE candidates, not from the prediction
   TrackState state = TrackState::kSearching;  // state after this call
   TrackFailure failure = TrackFailure::kNone;
@@ -86,6 +88,13 @@ class ObjectTracker {
   // have no detections, extra entries are ignored, ids not on this object are ignored.
   // No heap allocation on the warm path (buffers sized for every marker in every camera).
   TrackSummary Track(std::span<const std::vector<MarkerObservation>> per_camera, int64_t t_ns);
+  // The same, with IPPE hypotheses already solved elsewhere (the daemon's per-camera detection
+  // threads, in parallel): hypotheses[c][j] belongs to per_camera[c][j], solved with this
+  // calibration's camera c and marker size; a missing entry (short vector, nullopt) is solved
+  // here. Only a cold start uses them.
+  TrackSummary Track(std::span<const std::vector<MarkerObservation>> per_camera,
+                     std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+                     int64_t t_ns);
 
   // Warm-start pose for time t_ns from the motion model; nullopt before the first pose.
   std::optional<Rigid3d> Predict(int64_t t_ns) const;
@@ -117,6 +126,7 @@ class ObjectTracker {
     int camera;
     int marker;  // slot in markers_
     const MarkerObservation* observation;
+    const MarkerPoseHypotheses* hypotheses;  // given by the caller, or null
   };
   struct MarkerModel {
     int id;
@@ -138,10 +148,13 @@ class ObjectTracker {
   };
 
   int MarkerSlot(int marker_id) const;
-  void Gather(std::span<const std::vector<MarkerObservation>> per_camera, TrackSummary* summary);
+  void Gather(std::span<const std::vector<MarkerObservation>> per_camera,
+              std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+              TrackSummary* summary);
   Attempt SolveWithRejection(const Rigid3d& start);
   bool RejectOutliers(int* rejected);
-  Attempt ColdStart(const std::optional<Rigid3d>& prediction, TrackFailure* failure);
+  Attempt ColdStart(const std::optional<Rigid3d>& prediction, TrackFailure* failure,
+                    int* ippe_solved);
   double ScoreAll(const Rigid3d& pose);
   void Accept(const Attempt& attempt, int64_t t_ns, TrackSummary* summary);
   void Miss(TrackFailure failure, TrackSummary* summary);

@@ -107,7 +107,7 @@ double ObjectTracker::ScoreAll(const Rigid3d& pose) {
 // Allocates (OpenCV IPPE, candidate lists): only on first sight, after loss, or a failed warm
 // start.
 ObjectTracker::Attempt ObjectTracker::ColdStart(const std::optional<Rigid3d>& prediction,
-                                                TrackFailure* failure) {
+                                                TrackFailure* failure, int* ippe_solved) {
   struct Hypotheses {
     double ratio;
     int detection;
@@ -116,6 +116,11 @@ ObjectTracker::Attempt ObjectTracker::ColdStart(const std::optional<Rigid3d>& pr
   std::vector<Hypotheses> hyps;
   for (size_t d = 0; d < detections_.size(); ++d) {
     const Detection& det = detections_[d];
+    if (det.hypotheses) {
+      hyps.push_back({det.hypotheses->ambiguity_ratio, static_cast<int>(d), *det.hypotheses});
+      continue;
+    }
+    ++*ippe_solved;
     if (auto h = SolveMarkerPose(cameras_[det.camera].camera, det.observation->corners,
                                  markers_[det.marker].size))
       hyps.push_back({h->ambiguity_ratio, static_cast<int>(d), *h});
