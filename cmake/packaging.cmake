@@ -1,9 +1,12 @@
 # Install layout of everything not installed by its own folder, and the Debian package (CPack
 # DEB): `cpack -G DEB` in the build dir gives mctrack_<version>_<arch>.deb for prefix /usr.
 # Included at the end of the top-level CMakeLists.txt. mctrack, mctrackd and the LCM types are
-# installed by tools/, daemon/ and lcmtypes/. Checked by tests/cli/package.sh.
+# installed by tools/, daemon/ and lcmtypes/, the image I/O plugin by capture/imageio/plugin/.
+# Checked by tests/cli/package.sh.
 #
 #   bin/mctrack, bin/mctrackd
+#   lib/mctrack/libmct_imageio_opencv.so      (dlopen'ed from <bin>/../lib/mctrack; plain lib/,
+#                                             not CMAKE_INSTALL_LIBDIR = lib/<multiarch>)
 #   lib/systemd/system/mctrackd.service      (ExecStart follows the install prefix)
 #   share/mctrack/examples/mctrackd.yaml     (daemon/config/example.yaml)
 #   share/doc/mctrack/{README.md,*.md}       (docs/)
@@ -48,7 +51,8 @@ set(CPACK_PACKAGE_DESCRIPTION
 set(CPACK_DEBIAN_PACKAGE_SECTION science)
 set(CPACK_DEBIAN_PACKAGE_PRIORITY optional)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)  # mctrack_0.1.0_amd64.deb
-# Depends: from the ELF files' NEEDED libraries via dpkg-shlibdeps (package dpkg-dev).
+# Depends: from the ELF files' NEEDED libraries via dpkg-shlibdeps (package dpkg-dev); the
+# plugin is an ELF file of the package too, so its libopencv-imgcodecs/videoio are listed.
 set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # Debian ships stripped binaries (debug info belongs in a -dbgsym package); also 5x smaller.
 set(CPACK_STRIP_FILES ON)

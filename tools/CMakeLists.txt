@@ -3,7 +3,7 @@ add_executable(mctrack ${SRC})
 # mct_lcmtypes: the generated <mctrack/*.hpp> and liblcm (mctrack listen); yaml-cpp reads the
 # lcm section of a mctrackd config.
 target_link_libraries(mctrack PRIVATE mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
-                      mct_lcmtypes yaml-cpp
+                      mct_imageio mct_lcmtypes yaml-cpp
                       CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
-                      opencv_core opencv_imgcodecs opencv_imgproc opencv_videoio)
+                      opencv_core opencv_imgproc)
 install(TARGETS mctrack RUNTIME DESTINATION bin)

@@ -15,10 +15,8 @@
 #include <toml++/toml.h>
 #include <nlohmann/json.hpp>
 #include <opencv2/aruco/charuco.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
 
+#include "capture/imageio/image_io.h"
 #include "config/atomic_file.h"
 #include "config/calibration_io.h"
 #include "config/detections_io.h"
@@ -243,10 +241,15 @@ Result<std::vector<SyncRow>> ReadSyncCsv(const std::string& path) {
 // (a trimmed video, as in caliscope's test session), the rank among the camera's rows is used.
 Status ExportVideo(const std::string& video, int k, const std::vector<SyncRow>& rows,
                    const fs::path& out_dir) {
-  cv::VideoCapture cap(video);
-  if (!cap.isOpened()) return MakeError(video + ": cannot open the video (OpenCV videoio)");
-  std::vector<cv::Mat> frames;
-  for (cv::Mat f; cap.read(f);) frames.push_back(f.clone());
+  auto reader = imageio::VideoReader::Open(video);
+  if (!reader.ok()) return reader.error();
+  std::vector<cv::Mat> frames;  // grayscale, decoded in the plugin
+  for (cv::Mat f;;) {
+    auto more = reader->Read(&f, imageio::Pixel::kGray);
+    if (!more.ok()) return more.error();
+    if (!*more) break;
+    frames.push_back(f);  // Read allocates a fresh buffer per frame
+  }
   std::vector<SyncRow> mine;
   for (const auto& r : rows)
     if (r.cam == k) mine.push_back(r);
@@ -263,14 +266,9 @@ Status ExportVideo(const std::string& video, int k, const std::vector<SyncRow>& 
                  video.c_str(), static_cast<long>(mine.front().frame_index),
                  static_cast<long>(mine.back().frame_index), static_cast<long>(n - 1));
   for (size_t i = 0; i < mine.size(); ++i) {
-    const cv::Mat& f = frames[fits ? mine[i].frame_index : static_cast<int64_t>(i)];
-    cv::Mat gray;
-    if (f.channels() == 3)
-      cv::cvtColor(f, gray, cv::COLOR_BGR2GRAY);
-    else
-      gray = f;
+    const cv::Mat& gray = frames[fits ? mine[i].frame_index : static_cast<int64_t>(i)];
     const fs::path png = out_dir / (std::to_string(mine[i].sync_index) + ".png");
-    if (!cv::imwrite(png.string(), gray)) return MakeError(png.string() + ": cannot write");
+    if (auto st = imageio::WriteImage(png.string(), gray); !st.ok()) return st;
   }
   std::fprintf(stderr, "import: cam %d: %zu frames written\n", k, mine.size());
   return OkStatus();

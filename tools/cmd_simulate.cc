@@ -7,8 +7,7 @@
 #include <set>
 #include <thread>
 
-#include <opencv2/imgcodecs.hpp>
-
+#include "capture/imageio/image_io.h"
 #include "capture/sim/renderer.h"
 #include "capture/sim/scene.h"
 #include "config/atomic_file.h"
@@ -85,8 +84,8 @@ Status RunFrames(const sim::Scene& scene, const SimulateArgs& a, std::vector<Fra
             if (a.images) {
               const fs::path p =
                   fs::path(a.out) / "images" / std::to_string(c) / (std::to_string(f) + ".png");
-              if (!cv::imwrite(p.string(), view.image))
-                throw std::runtime_error("cannot write " + p.string());
+              if (auto st = imageio::WriteImage(p.string(), view.image); !st.ok())
+                throw std::runtime_error(st.error().message);
             }
           }
           if (!visible.empty()) ++fo.gt_cameras;

@@ -7,8 +7,7 @@
 #include <sstream>
 #include <thread>
 
-#include <opencv2/imgcodecs.hpp>
-
+#include "capture/imageio/image_io.h"
 #include "config/image_folder.h"
 #include "tools/common.h"
 
@@ -72,13 +71,14 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
         const auto& cam = folder->cameras[c];
         auto it = cam.frames.find(fs.frame);
         if (it == cam.frames.end()) continue;  // this camera has no image of the frame
-        const cv::Mat img = cv::imread(it->second, cv::IMREAD_GRAYSCALE);
-        if (img.empty()) {
+        auto read = imageio::ReadImageGray(it->second);
+        if (!read.ok()) {
           std::lock_guard<std::mutex> lock(mutex);
-          if (first_error.empty()) first_error = "cannot read image " + it->second;
+          if (first_error.empty()) first_error = "cannot read image " + read.error().message;
           next = n;
           return;
         }
+        const cv::Mat& img = *read;
         if (img.cols != cam.camera.width || img.rows != cam.camera.height) {
           std::lock_guard<std::mutex> lock(mutex);
           if (first_error.empty())

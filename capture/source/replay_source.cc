@@ -4,7 +4,7 @@
 #include <chrono>
 #include <cstring>
 
-#include <opencv2/imgcodecs.hpp>
+#include "capture/imageio/image_io.h"
 
 namespace mct::capture {
 
@@ -31,8 +31,9 @@ Status ReplaySource::LoadImage(size_t frame_pos, cv::Mat* image) const {
     *image = cv::Mat();
     return OkStatus();
   }
-  *image = cv::imread(it->second, cv::IMREAD_GRAYSCALE);
-  if (image->empty()) return MakeError(it->second + ": cannot decode image");
+  auto decoded = imageio::ReadImageGray(it->second);
+  if (!decoded.ok()) return decoded.error();
+  *image = std::move(decoded.value());
   if (image->cols != cam.camera.width || image->rows != cam.camera.height)
     return MakeError(it->second + ": image is " + std::to_string(image->cols) + "x" +
                      std::to_string(image->rows) + ", calib.xml says " +

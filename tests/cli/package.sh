@@ -5,8 +5,9 @@
 #    --prefix /opt/mct rewrites the unit's ExecStart to /opt/mct/bin/mctrackd.
 # 2. `cpack -G DEB` (output in a temp dir; needs the built tree, as under ctest): control
 #    fields (name, version from project(), maintainer, Depends from dpkg-shlibdeps naming
-#    OpenCV, LCM, systemd, libc), root-owned contents, maintainer scripts, and the packaged
-#    mctrackd runs. ~30 s.
+#    OpenCV, LCM, systemd, libc), root-owned contents, maintainer scripts, the packaged
+#    mctrackd runs, and the packaged mctrack links no codec library but reads and writes PNGs
+#    through its image I/O plugin (and says where it looked when the plugin is gone). ~30 s.
 source "$(dirname "$0")/lib.bash"
 B=${MCT_BUILD_DIR:?MCT_BUILD_DIR unset}
 [ -f "$B/CPackConfig.cmake" ] || fail "no $B/CPackConfig.cmake: cmake/packaging.cmake not included"
@@ -20,7 +21,8 @@ VERSION=$(sed -n 's/^project(mctrack VERSION \([0-9.]*\).*/\1/p' "$SRC/CMakeList
 R="$WORK/root"
 DESTDIR="$R" cmake --install "$B" --prefix /usr >"$WORK/install.log" 2>&1 ||
   fail "cmake --install: $(tail -n 5 "$WORK/install.log")"
-want=(usr/bin/mctrack usr/bin/mctrackd usr/lib/systemd/system/mctrackd.service
+want=(usr/bin/mctrack usr/bin/mctrackd usr/lib/mctrack/libmct_imageio_opencv.so
+  usr/lib/systemd/system/mctrackd.service
   usr/share/mctrack/examples/mctrackd.yaml usr/share/doc/mctrack/README.md
   usr/share/doc/mctrack/daemon.md usr/share/doc/mctrack/lcm.md
   usr/share/mctrack/lcmtypes/object_pose_t.lcm usr/share/mctrack/python/mctrack/__init__.py
@@ -79,7 +81,8 @@ desc=$(field Description)
 [ "$(printf '%s\n' "$desc" | head -n 1)" = "multi-camera 6-DoF tracking of marker-covered rigid objects" ] &&
   [ "$(printf '%s\n' "$desc" | wc -l)" -ge 2 ] || fail "Description: $desc"
 deps=$(field Depends)
-for d in 'libopencv-core[0-9]' 'libopencv-contrib[0-9]' 'liblcm[0-9]' 'libsystemd0' 'libc6 \(>= ' \
+for d in 'libopencv-core[0-9]' 'libopencv-contrib[0-9]' 'libopencv-imgcodecs[0-9]' \
+  'libopencv-videoio[0-9]' 'liblcm[0-9]' 'libsystemd0' 'libc6 \(>= ' \
   'libstdc\+\+6' 'libyaml-cpp[0-9]' 'libspdlog'; do
   printf '%s' "$deps" | grep -qE "(^|, )$d" || fail "Depends lacks $d: $deps"
 done
@@ -100,6 +103,23 @@ cmp -s "$WORK/x/usr/lib/systemd/system/mctrackd.service" "$SRC/daemon/systemd/mc
   fail "packaged unit differs from the source (ExecStart: $(grep ExecStart= "$WORK/x/usr/lib/systemd/system/mctrackd.service"))"
 "$WORK/x/usr/bin/mctrackd" --help >/dev/null 2>&1 || fail "packaged mctrackd --help fails"
 "$WORK/x/usr/bin/mctrack" --help >/dev/null 2>&1 || fail "packaged mctrack --help fails"
+# Image I/O is a plugin found at <bin>/../lib/mctrack: the packaged mctrack links no codec
+# library, and writes (simulate) and reads (detect) PNGs through the packaged plugin.
+ldd "$WORK/x/usr/bin/mctrack" | grep -qE 'imgcodecs|videoio|gdal|avcodec' &&
+  fail "packaged mctrack links image/video codecs: $(ldd "$WORK/x/usr/bin/mctrack" | grep -E 'imgcodecs|videoio')"
+env -u MCT_IMAGEIO_PLUGIN "$WORK/x/usr/bin/mctrack" simulate --preset box --frames 2 --threads 1 \
+  --out "$WORK/sim" >"$WORK/sim.log" 2>&1 || fail "packaged mctrack simulate: $(tail -n 3 "$WORK/sim.log")"
+env -u MCT_IMAGEIO_PLUGIN "$WORK/x/usr/bin/mctrack" detect "$WORK/sim/images" --out "$WORK/det.jsonl" \
+  --dictionary DICT_4X4_50 --marker-size 0.045 --threads 1 >"$WORK/det.log" 2>&1 ||
+  fail "packaged mctrack detect: $(tail -n 3 "$WORK/det.log")"
+mv "$WORK/x/usr/lib/mctrack" "$WORK/plugin.moved"
+env -u MCT_IMAGEIO_PLUGIN "$WORK/x/usr/bin/mctrack" detect "$WORK/sim/images" --out "$WORK/det2.jsonl" \
+  --dictionary DICT_4X4_50 --marker-size 0.045 --threads 1 >"$WORK/det2.log" 2>&1 &&
+  fail "packaged mctrack detect works without its plugin?"
+grep -q "image I/O plugin not found: looked in $WORK/x/usr/lib/mctrack/" "$WORK/det2.log" ||
+  fail "missing plugin: $(cat "$WORK/det2.log")"
+mv "$WORK/plugin.moved" "$WORK/x/usr/lib/mctrack"
+echo "ok: image I/O plugin: packaged mctrack links no codec library, simulate + detect PNGs through /usr/lib/mctrack"
 echo "ok: contents: $(printf '%s\n' "$list" | grep -c '^-') files, root/root, unit as in the source, binaries run"
 
 dpkg-deb -e "$DEB" "$WORK/ctl"
