@@ -11,12 +11,13 @@
 // kAsFastAsPossible is for offline processing and NEVER drops: the pool is forced to
 // kBlockProducer, the source thread waits for a free buffer and for queue room.
 //
-// Decoding: by default each source's own thread decodes the next PNG (capture/imageio ReadImageGray, which
-// allocates per frame; the copy into the pool buffer does not) before waiting for its due time.
-// With preload = true every image is decoded at Configure, bounded by max_preload_bytes for
-// the whole session (Configure fails beyond it). At the end of a non-looping session a source
-// stops its pool (consumers drain the queue, then Pop returns empty) and finished() turns
-// true; its state stays `streaming` until Stop(). Unreadable or mis-sized images -> `error`.
+// Decoding: by default each source's own thread decodes the next PNG (capture/imageio
+// ReadImageGray, which allocates per frame; the copy into the pool buffer does not) before waiting
+// for its due time. With preload = true every image is decoded at Configure, bounded by
+// max_preload_bytes for the whole session (Configure fails beyond it). At the end of a non-looping
+// session a source stops its pool (consumers drain the queue, then Pop returns empty) and
+// finished() turns true; its state stays `streaming` until Stop(). Unreadable or mis-sized images
+// -> `error`.
 #pragma once
 
 #include <atomic>
