@@ -26,7 +26,11 @@ FrameSetAssemblerOptions Options(int cameras, int max_pending = 4) {
 }
 
 FrameSetItem<std::string> Item(int cam, int64_t t) {
-  return {cam, t, "c" + std::to_string(cam) + "@" + std::to_string(t / kMs)};
+  std::string s = "c";  // appended piecewise: GCC 12 -O3 false -Wrestrict on "c" + to_string()
+  s += std::to_string(cam);
+  s += '@';
+  s += std::to_string(t / kMs);
+  return {cam, t, s};
 }
 
 TEST(CaptureAssembler, CompleteSetIsEmittedWhenTheLastCameraReports) {

@@ -56,6 +56,9 @@ ExecStart=/usr/libexec/mctrack-test/inner.sh $HANG $WD
 StandardOutput=journal+console
 EOF
 ln -s ../mct-test.service "$R/etc/systemd/system/multi-user.target.wants/mct-test.service"
+# No login prompt on the console: agetty there is not part of the test, and a power-off that
+# waited 90 s (DefaultTimeoutStopSec) in ~1 of 4 runs never showed console-getty stopped.
+ln -s /dev/null "$R/etc/systemd/system/console-getty.service"
 
 # The sim config: 5 sim cameras of the paper rig, ground-truth calibration, in-process LCM.
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --out "$WORK/sim" --no-images --corners exact \
@@ -142,10 +145,9 @@ grep -q 'does not support BPF/cgroup firewalling' "$WORK/boot.log" &&
 echo "ok: active after systemctl start in $start_s s as user $user, StatusText '$(get status_text)'"
 echo "ok: ${wline#*]} at +$after s (hang at $HANG s, WatchdogSec=$WD); NRestarts=$(get nrestarts), active again"
 # Power-off is not what this test is about, but a hang past systemd's own stop timeouts is a
-# bug. In about 1 of 4 runs here power-off takes 90 s (= DefaultTimeoutStopSec) although the
-# console shows every unit stopped in order and mctrackd's TimeoutStopSec is 5 s; the cause is
-# not found yet, so a slow power-off is reported (with the units stopping) and only one beyond
-# systemd's own timeout fails.
+# bug. Before console-getty was masked (above), about 1 in 4 power-offs here took 90 s
+# (= DefaultTimeoutStopSec) with console-getty's stop never reported; a slow power-off is still
+# reported (with the units stopping) and only one beyond systemd's own timeout fails.
 if ! awk -v x="$off_s" 'BEGIN { exit !(x <= 20) }'; then
   echo "note: slow poweroff ($off_s s); units stopping:"
   grep -aE 'Stopping|stop job|timed out|Killing' "$WORK/boot.log" | sed 's/\x1b\[[0-9;]*m//g' | tail -n 20
