@@ -86,11 +86,7 @@ void DetectionWorker::Run() {
     item.trigger_ns = meta.trigger_ns;
     item.arrival_ns = meta.arrival_ns;
     // Tracking mode: search where the tracker expects the markers (none: full frame).
-    quads_.clear();
-    if (options_.roi_search) {
-      const int64_t for_t = predictions_->Read(options_.camera, &quads_);
-      if (std::llabs(for_t - meta.trigger_ns) > options_.frame_period_ns * 3 / 2) quads_.clear();
-    }
+    ReadPredictions(meta.trigger_ns);
     const size_t predicted = quads_.size();  // from the tracker (the rest: discovered)
     if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
@@ -110,6 +106,30 @@ void DetectionWorker::Run() {
       background_.fetch_add(1, std::memory_order_relaxed);
     frame.Reset();  // the buffer is free for the camera again
   }
+}
+
+// Under load the tracker can fall a few frames behind the cameras. Searching the full frame
+// then (5-10x a region search) would put it further behind, until every camera searches full
+// frames at a fraction of the rate; so a late prediction is still used, its quads grown about
+// their centres by half a quad per period of lateness, and only a very old one is dropped.
+void DetectionWorker::ReadPredictions(int64_t trigger_ns) {
+  quads_.clear();
+  if (!options_.roi_search) return;
+  const int64_t for_t = predictions_->Read(options_.camera, &quads_);
+  const double late =
+      std::llabs(for_t - trigger_ns) / static_cast<double>(options_.frame_period_ns);
+  if (late <= 1.5) return;
+  if (late > options_.max_late_periods) {
+    quads_.clear();
+    return;
+  }
+  const double grow = 1.0 + 0.5 * (late - 1.0);
+  for (PredictedQuad& q : quads_) {
+    const Eigen::Vector2d centre =
+        0.25 * (q.corners[0] + q.corners[1] + q.corners[2] + q.corners[3]);
+    for (Eigen::Vector2d& c : q.corners) c = centre + grow * (c - centre);
+  }
+  late_predictions_.fetch_add(1, std::memory_order_relaxed);
 }
 
 // IPPE for the markers no tracker prediction covered: their object is not tracked (or they are

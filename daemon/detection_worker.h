@@ -29,8 +29,11 @@ struct DetectionWorkerOptions {
   MarkerDetectorOptions markers;
   bool roi_search = true;
   int full_frame_every_n = 10;
-  int full_frame_phase = 0;              // staggers the cameras' periodic full frames
-  int64_t frame_period_ns = 33'333'333;  // predictions further than 1.5 periods away are stale
+  int full_frame_phase = 0;  // staggers the cameras' periodic full frames
+  // A prediction made for a frame more than 1.5 periods away is late (the tracker is behind):
+  // its regions are grown with the gap; beyond max_late_periods it is not used (full frame).
+  int64_t frame_period_ns = 33'333'333;
+  double max_late_periods = 6.0;
   std::optional<int> cpu;
   std::optional<int> rt_priority;
 };
@@ -58,6 +61,8 @@ class DetectionWorker {
   // searched here as extra regions.
   uint64_t background_requests() const { return background_.load(std::memory_order_relaxed); }
   uint64_t discovered() const { return discovered_.load(std::memory_order_relaxed); }
+  // Frames searched with a late prediction's grown regions (see max_late_periods).
+  uint64_t late_predictions() const { return late_predictions_.load(std::memory_order_relaxed); }
   RollingStats& detection_ms() { return detection_ms_; }
 
  private:
@@ -65,6 +70,7 @@ class DetectionWorker {
   void Run();
   void ApplyThreadSettings();
   void AddDiscovered(int64_t trigger_ns);
+  void ReadPredictions(int64_t trigger_ns);
   void SolveUnpredicted(const RigSnapshot& rig, const Camera& camera, size_t predicted,
                         CameraDetections* item) const;
 
@@ -84,6 +90,7 @@ class DetectionWorker {
   std::atomic<uint64_t> full_frames_{0};
   std::atomic<uint64_t> background_{0};
   std::atomic<uint64_t> discovered_{0};
+  std::atomic<uint64_t> late_predictions_{0};
   RollingStats detection_ms_;
   std::thread thread_;
 };

@@ -322,12 +322,14 @@ int Service::Run(const ServiceRunOptions& run) {
     spdlog::info(
         "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
         "missing from {} sets; {} of {} detections searched the full frame; {} background "
-        "full frames ({} skipped: previous one busy), {} markers found by them",
+        "full frames ({} skipped: previous one busy), {} markers found by them; {} frames "
+        "searched with a late prediction",
         m.cameras->camera(k).config().camera_id, sc.frames_captured,
         sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns,
         sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load(),
         m.workers[k]->full_frames(), m.workers[k]->frames(), m.workers[k]->background_requests(),
-        m.discovery ? m.discovery->dropped(k) : 0, m.workers[k]->discovered());
+        m.discovery ? m.discovery->dropped(k) : 0, m.workers[k]->discovered(),
+        m.workers[k]->late_predictions());
   }
   return 0;
 }
