@@ -92,6 +92,9 @@ struct Row {
   }
 };
 
+// Runs with a frame rotated more than this (deg) are named on stderr (flipped-frame hunting).
+constexpr double kReportFrameDeg = 5.0;
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -127,6 +130,9 @@ int main(int argc, char** argv) {
             auto as = rs.ok() ? EvaluateAccuracy(rs->calibration, rs->trajectory,
                                                  SubsetTruth(truth, keep), truth_rows)
                               : Result<AccuracySummary>(rs.error());
+            if (as.ok() && as->object_rotation_max_deg > kReportFrameDeg)
+              std::fprintf(stderr, "radius %s seed %d cameras %d%d%d: a frame %.2f deg off\n",
+                           radii[r].c_str(), seed, a, b, c, as->object_rotation_max_deg);
             if (as.ok())
               sub3[r].Add(*as);
             else

@@ -95,6 +95,20 @@ int FlipOneMultiCameraFrame(Fixture* f) {
   return -1;
 }
 
+// Picks a middle frame (20..39) with an ambiguous detection whose other IPPE solution gives
+// the flipped object pose *pose, and unmaps every other detection of that frame (as if never
+// seen), so that the frame rests on that one detection. False if there is none.
+bool KeepOneAmbiguousDetection(Fixture* f, int* frame, int* keep, Rigid3d* pose) {
+  *frame = -1;
+  for (int fr = 20; fr < 40 && *frame < 0; ++fr)
+    for (int k = f->hyps.frame_begin[fr]; k < f->hyps.frame_begin[fr + 1] && *frame < 0; ++k)
+      if (FlippedPose(*f, k, pose)) *frame = fr, *keep = k;
+  if (*frame < 0) return false;
+  for (int k = f->hyps.frame_begin[*frame]; k < f->hyps.frame_begin[*frame + 1]; ++k)
+    if (k != *keep) f->hyps.detections[k].marker = 999;
+  return true;
+}
+
 TEST(MappingFlip, FlippedFrameWithOtherCamerasIsRestored) {
   Fixture f = MakeFixture(3, 11);
   const int flipped = FlipOneMultiCameraFrame(&f);
@@ -127,12 +141,7 @@ TEST(MappingFlip, SingleMarkerFrameIsResolvedByItsNeighbours) {
   // solutions apart, the neighbouring frames (33 ms away) can.
   int frame = -1, keep = -1;
   Rigid3d pose;
-  for (int fr = 20; fr < 40 && frame < 0; ++fr)
-    for (int k = f.hyps.frame_begin[fr]; k < f.hyps.frame_begin[fr + 1] && frame < 0; ++k)
-      if (FlippedPose(f, k, &pose)) frame = fr, keep = k;
-  ASSERT_GE(frame, 0);
-  for (int k = f.hyps.frame_begin[frame]; k < f.hyps.frame_begin[frame + 1]; ++k)
-    if (k != keep) f.hyps.detections[k].marker = 999;  // not mapped: as if never seen
+  ASSERT_TRUE(KeepOneAmbiguousDetection(&f, &frame, &keep, &pose));
   f.state.rig_from_object[frame] = pose;
   mapping::FrameCheckOptions o;
 
@@ -147,6 +156,32 @@ TEST(MappingFlip, SingleMarkerFrameIsResolvedByItsNeighbours) {
   EXPECT_LT(RotationAngleBetween(f.state.rig_from_object[frame], f.synth.rig_from_object[frame]) *
                 kRadToDeg,
             5.0);  // one 12-17 px marker: a few degrees of noise, not a flip
+}
+
+// The 46.65 deg frame of the 3-camera paper replica at 1.3 m (cameras 0-2, seed 2, frame 127):
+// one 15 px marker at 23 deg whose noisy corners fit the mirrored pose better (0.02 px RMS)
+// by more than tau_e, so eq. 9 kept that single, wrong, solution. The check must still try the
+// other IPPE solution and let the neighbours decide.
+TEST(MappingFlip, DroppedSecondSolutionIsStillChecked) {
+  Fixture f = MakeFixture(3, 11);
+  int frame = -1, keep = -1;
+  Rigid3d pose;
+  ASSERT_TRUE(KeepOneAmbiguousDetection(&f, &frame, &keep, &pose));
+  // Make the wrong solution the only hypothesis, the right one IPPE's dropped second solution.
+  Detection& d = f.hyps.detections[keep];
+  const Rigid3d rig_from_camera = f.state.camera_from_rig[d.camera].Inverse();
+  const Rigid3d marker_from_object = f.state.object_from_marker.at(d.marker).Inverse();
+  if (RotationAngleBetween(rig_from_camera * d.camera_from_marker[0] * marker_from_object, pose) >
+      1e-9)
+    std::swap(d.camera_from_marker[0], d.camera_from_marker[1]);
+  d.num_hypotheses = 1;
+  d.num_solutions = 2;
+  f.state.rig_from_object[frame] = pose;
+  const auto sum = mapping::RecheckFramePoses(f.hyps, {}, &f.t_ns, &f.state);
+  ASSERT_EQ(sum.frames_changed, std::vector<int>{frame});
+  EXPECT_LT(RotationAngleBetween(f.state.rig_from_object[frame], f.synth.rig_from_object[frame]) *
+                kRadToDeg,
+            5.0);
 }
 
 TEST(MappingFlip, CorrectStateIsLeftUntouched) {

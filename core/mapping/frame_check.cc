@@ -31,7 +31,8 @@ std::pair<double, Rigid3d> BestAlternative(const MapState& state, const Hypothes
     if (!DetectionMapped(state, d)) continue;
     const Rigid3d rig_from_camera = state.camera_from_rig[d.camera].Inverse();
     const Rigid3d marker_from_object = state.object_from_marker.at(d.marker).Inverse();
-    for (int h = 0; h < d.num_hypotheses; ++h) {
+    // Both IPPE solutions, also when eq. 9 dropped one (see Detection::num_solutions).
+    for (int h = 0; h < std::max(d.num_hypotheses, d.num_solutions); ++h) {
       const Rigid3d cand = rig_from_camera * d.camera_from_marker[h] * marker_from_object;
       if (RotationAngleBetween(cand, current) < min_angle) continue;
       bool duplicate = false;  // the same basin as a kept candidate: keep the cheaper one only

@@ -6,6 +6,8 @@
 #include <limits>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 #include "core/geometry/calibration.h"
 
@@ -69,6 +71,22 @@ double PoseCost(const std::vector<PoseObservation>& obs, const Rigid3d& rig_from
   return cost;
 }
 
+namespace {
+// Projection of corner l of o at rig_from_object = pose (R_ro its rotation matrix) and its
+// Jacobian w.r.t. [rotation about the object origin in rig axes, translation]; false if the
+// corner does not project.
+bool CornerJacobian(const PoseObservation& o, int l, const Eigen::Matrix3d& R_ro,
+                    const Rigid3d& pose, Eigen::Vector2d* uv, Eigen::Matrix<double, 2, 6>* J) {
+  const Eigen::Vector3d p_rig = R_ro * o.points[l] + pose.translation;
+  Eigen::Matrix<double, 2, 3> J_p;
+  if (!ProjectWithJacobian(*o.camera, o.R_ct * p_rig + o.camera_from_target.translation, uv, &J_p))
+    return false;
+  J->rightCols<3>() = J_p * o.R_ct;
+  J->leftCols<3>() = -J->rightCols<3>() * Skew(p_rig);
+  return true;
+}
+}  // namespace
+
 Rigid3d RefinePose(const std::vector<PoseObservation>& obs, const Rigid3d& rig_from_object,
                    double delta, int iterations) {
   Rigid3d pose = rig_from_object;
@@ -79,16 +97,10 @@ Rigid3d RefinePose(const std::vector<PoseObservation>& obs, const Rigid3d& rig_f
     const Eigen::Matrix3d R_ro = pose.rotation.toRotationMatrix();
     for (const PoseObservation& o : obs) {
       for (int l = 0; l < 4; ++l) {
-        const Eigen::Vector3d p_rig = R_ro * o.points[l] + pose.translation;
         Eigen::Vector2d uv;
-        Eigen::Matrix<double, 2, 3> J_p;
-        if (!ProjectWithJacobian(*o.camera, o.R_ct * p_rig + o.camera_from_target.translation, &uv,
-                                 &J_p))
-          continue;
-        const Eigen::Vector2d r = uv - (*o.observed)[l];
         Eigen::Matrix<double, 2, 6> J;
-        J.rightCols<3>() = J_p * o.R_ct;
-        J.leftCols<3>() = -J.rightCols<3>() * Skew(p_rig);
+        if (!CornerJacobian(o, l, R_ro, pose, &uv, &J)) continue;
+        const Eigen::Vector2d r = uv - (*o.observed)[l];
         const double n = r.norm();
         const double w = n <= delta ? 1.0 : delta / n;  // IRLS weight of the Huber loss
         H += w * J.transpose() * J;
@@ -119,6 +131,28 @@ double FrameCost(const MapState& state, const HypothesisSet& hyps, int frame,
 Rigid3d RefineFramePose(const MapState& state, const HypothesisSet& hyps, int frame,
                         const Rigid3d& rig_from_object, double delta, int iterations) {
   return RefinePose(FrameObservations(state, hyps, frame), rig_from_object, delta, iterations);
+}
+
+double PoseRotationStdDeg(const std::vector<PoseObservation>& obs, const Rigid3d& pose,
+                          double sigma_px) {
+  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+  const Eigen::Matrix3d R_ro = pose.rotation.toRotationMatrix();
+  int corners = 0;
+  for (const PoseObservation& o : obs)
+    for (int l = 0; l < 4; ++l) {
+      Eigen::Vector2d uv;
+      Eigen::Matrix<double, 2, 6> J;
+      if (!CornerJacobian(o, l, R_ro, pose, &uv, &J)) continue;
+      H += J.transpose() * J;
+      ++corners;
+    }
+  if (corners < 4) return std::numeric_limits<double>::infinity();
+  Eigen::FullPivLU<Eigen::Matrix<double, 6, 6>> lu(H);
+  if (!lu.isInvertible()) return std::numeric_limits<double>::infinity();
+  const Eigen::Matrix3d cov = (sigma_px * sigma_px * lu.inverse()).topLeftCorner<3, 3>();
+  const double max_var =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(cov).eigenvalues().maxCoeff();
+  return std::sqrt(std::max(0.0, max_var)) * 180.0 / M_PI;
 }
 
 void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,

@@ -38,6 +38,12 @@ double PoseCost(const std::vector<PoseObservation>& obs, const Rigid3d& pose, do
 Rigid3d RefinePose(const std::vector<PoseObservation>& obs, const Rigid3d& pose, double delta,
                    int iterations);
 
+// Standard deviation (deg) of the pose's worst-determined rotation direction for corners with
+// isotropic noise sigma_px: sqrt of the largest eigenvalue of the rotation block of
+// sigma^2 (J^T J)^-1 at `pose`. Large when one camera sees small near-frontal coplanar markers.
+double PoseRotationStdDeg(const std::vector<PoseObservation>& obs, const Rigid3d& pose,
+                          double sigma_px);
+
 // Huber cost of the frame's active mapped detections at rig_from_object (per corner, delta px).
 double FrameCost(const MapState& state, const HypothesisSet& hyps, int frame,
                  const Rigid3d& rig_from_object, double delta, double stop_above);

@@ -65,6 +65,7 @@ Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double ta
         d.corners = o.corners;
         d.camera_from_marker = hyp->camera_from_marker;
         d.ambiguity_ratio = hyp->ambiguity_ratio;
+        d.num_solutions = hyp->num_solutions;
         d.num_hypotheses = (hyp->num_solutions == 2 && hyp->ambiguity_ratio < tau_e) ? 2 : 1;
         out.detections.push_back(d);
         ++out.marker_detections[o.id];

@@ -23,6 +23,10 @@ struct Detection {
   std::array<Eigen::Vector2d, 4> corners;
   std::array<Rigid3d, 2> camera_from_marker;  // [0] best; [1] valid when num_hypotheses == 2
   int num_hypotheses = 1;
+  // IPPE's solution count (camera_from_marker[1] valid when 2), also when eq. 9 kept only [0]:
+  // a small near-frontal marker can fit its noisy corners better with the mirrored pose (46 deg
+  // off measured, ratio > tau_e), so the per-frame check still considers the other one.
+  int num_solutions = 1;
   double ambiguity_ratio = 1.0;
 };
 

@@ -349,6 +349,21 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
       st.frame_posed[f] = false;
       ++summary.skipped["frame: every detection rejected as outlier"];
     }
+  // Frames whose own corners leave the rotation undetermined (one camera, small near-frontal
+  // coplanar markers: 1-sigma 5.4 deg, 10 deg off measured on the 3-camera paper rig at 1.3 m)
+  // are dropped and counted rather than output.
+  if (options.max_frame_rotation_std_deg > 0.0) {
+    const double sigma = std::max(ba.final_rms_px, 0.05);
+    for (size_t f = 0; f < st.frame_posed.size(); ++f) {
+      if (!st.frame_posed[f]) continue;
+      const auto obs = mapping::FrameObservations(st, hyps, static_cast<int>(f));
+      const double sd = mapping::PoseRotationStdDeg(obs, st.rig_from_object[f], sigma);
+      if (sd > options.max_frame_rotation_std_deg) {
+        st.frame_posed[f] = false;
+        ++summary.skipped["frame: rotation not determined by its own corners (dropped)"];
+      }
+    }
+  }
   FillReports(session, hyps, st, &summary);
 
   Calibration& cal = result.calibration;

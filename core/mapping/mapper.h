@@ -38,6 +38,11 @@ struct MapperOptions {
   // corners of all cameras (frame_check.h); re-solve the frames that improve, then re-run the
   // BA. Catches single flipped frames that leave the overall RMS low (no retry fires).
   bool recheck_frames = true;
+  // A frame whose rotation its own corners determine worse than this (1-sigma, deg, at the final
+  // corner RMS) is dropped from the trajectory and counted; <= 0: keep every frame. 5 deg = the
+  // flip check's basin separation (FrameCheckOptions::min_rotation_deg): beyond it the pose
+  // cannot even be told from another IPPE basin.
+  double max_frame_rotation_std_deg = 5.0;
   int max_iterations = 100;
   double function_tolerance = 1e-9;
   int medoid_samples = 64;  // candidates of the sampled medoid (exact when s <= this)
