@@ -13,12 +13,14 @@
 # Usage: pipeline.sh [--build DIR] [--fps "60 90 ..."] [--duration S] [--settle S]
 #                    [--repeat N] [--preload N] [--roi "true false"] [--check] [--keep]
 #                    [--nice N] [--rt PRIO] [--env VAR=VALUE]... [--full-every N]
-#                    [--full-search background|inline]
+#                    [--full-search background|inline] [--cam-rt PRIO]
 # --nice runs the daemon under `nice -n N` (root: N < 0 shields it from a shared machine's
 # compile load); --rt runs every daemon thread SCHED_FIFO PRIO (chrt -f; near a dedicated
 # machine; the unit allows <= 20 for detection threads); --full-every sets the detector's
 # full_frame_every_n (default: the daemon's); --full-search sets where those full frames run
-# (detector.full_frame_search, default: the daemon's); --env passes a variable to the daemon, e.g.
+# (detector.full_frame_search, default: the daemon's); --cam-rt gives every camera
+# `rt_priority: PRIO` in the config (the daemon's own per-thread SCHED_FIFO for capture and
+# detection threads, as a deployment sets it; the tracker stays normal); --env passes a variable to the daemon, e.g.
 # OPENCV_FOR_THREADS_NUM=1.
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
@@ -33,9 +35,10 @@ CHECK=0
 NICE=0
 FULL_EVERY=
 FULL_SEARCH=
+CAM_RT=
 RT=0
 DENV=
-usage() { sed -n '2,24p' "$0" >&2; exit 2; }
+usage() { sed -n '2,27p' "$0" >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=${2:?}; shift 2 ;;
@@ -50,6 +53,7 @@ while [ $# -gt 0 ]; do
     --rt) RT=${2:?}; shift 2 ;;
     --full-every) FULL_EVERY=${2:?}; shift 2 ;;
     --full-search) FULL_SEARCH=${2:?}; shift 2 ;;
+    --cam-rt) CAM_RT=${2:?}; shift 2 ;;
     --env) DENV="$DENV ${2:?}"; shift 2 ;;
     --keep) export KEEP_WORK=1; shift ;;
     -h|--help) usage ;;
@@ -82,7 +86,7 @@ run_one() {
     echo "cameras:"
     for c in cam0 cam1 cam2 cam3 cam4; do
       echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $fps," \
-        "preload_frames: $PRELOAD, seed: 1}}"
+        "preload_frames: $PRELOAD, seed: 1}${CAM_RT:+, rt_priority: $CAM_RT}}"
     done
   } > "$dir/mctrackd.yaml"
   "$D" --check-config "$dir/mctrackd.yaml" >/dev/null || fail "bad config $dir/mctrackd.yaml"
@@ -119,7 +123,7 @@ run_one() {
 echo "# mctrackd pipeline benchmark, $(date -u +%FT%TZ)"
 echo "machine: $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) CPUs; kernel $(uname -r)"
 echo "build: $BUILD ($(sed -n 's/^CMAKE_BUILD_TYPE:STRING=//p' "$BUILD/CMakeCache.txt" 2>/dev/null))"
-echo "daemon: nice $NICE, SCHED_FIFO ${RT} (0: off), env:${DENV:- none}, full_frame_every_n ${FULL_EVERY:-default}, full_frame_search ${FULL_SEARCH:-default}"
+echo "daemon: nice $NICE, SCHED_FIFO ${RT} (0: off), env:${DENV:- none}, full_frame_every_n ${FULL_EVERY:-default}, full_frame_search ${FULL_SEARCH:-default}, camera rt_priority ${CAM_RT:-none}"
 echo "5 cameras 640x480 sim paper-r0.9, preload $PRELOAD, window ${DURATION} s after ready + ${SETTLE} s"
 echo "latency = publish_mono_ns - exposure_mono_ns (sim: exposure = trigger; upper bound of arrival -> publish)"
 
