@@ -155,7 +155,9 @@ TEST(MarkerAccuracy, SmallMarkersAreNotShrunk) {
       "markers < 18 px: size %+.3f %% inward %+.4f px (%d); plain levels %+.3f %% %+.4f px\n",
       ours.relative * 100, ours.inward_px, ours.markers, old.relative * 100, old.inward_px);
   ASSERT_GE(ours.markers, 200);
-  EXPECT_LT(std::abs(ours.relative), 0.0008);
+  // Measured -0.008 %; the one-offset-per-marker correction before the per-sample blur model
+  // left -0.045 % (foreshortened sides 0.07 px inward: 1.4 mm camera error at 1.3 m).
+  EXPECT_LT(std::abs(ours.relative), 0.0002);
   EXPECT_LT(std::abs(ours.inward_px), 0.008);
   EXPECT_LT(old.relative, -0.001);  // what the corrections remove (measured -0.15 %)
 }

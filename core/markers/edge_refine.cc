@@ -4,12 +4,72 @@
 // squares in normalised (undistorted) coordinates if a camera is given, else in pixels.
 #include "core/markers/edge_refine.h"
 
+#include "core/markers/edge_model.h"
+
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <Eigen/Eigenvalues>
 
 namespace mct {
+namespace edge_internal {
+
+// Sub-sample position (in steps from the profile start) where the profile rises through thr,
+// the crossing nearest to the steepest rise among samples [lo, hi]; noise crossings on the
+// plateaus are far from it.
+bool LocateHalfLevel(const float* v, int lo, int hi, float thr, double* pos) {
+  int steep = lo;
+  for (int k = lo; k < hi; ++k)
+    if (v[k + 1] - v[k] > v[steep + 1] - v[steep]) steep = k;
+  for (int d = 0; d <= hi - lo; ++d) {
+    for (int k : {steep - d, steep + d}) {
+      if (k < lo || k >= hi) continue;
+      if (v[k] < thr && v[k + 1] >= thr) {
+        *pos = k + (thr - v[k]) / (v[k + 1] - v[k]);
+        return true;
+      }
+    }
+  }
+  return false;
+}
+
+// Whether the sample at fraction u in [0,1] along side `side` has border-coloured inner
+// neighbours within +-guard (fraction) along the side.
+bool CleanSample(const MarkerBits& bits, int side, double u, double guard) {
+  const int total = bits.n + 2;  // one border module on each side
+  for (double uu : {u - guard, u, u + guard}) {
+    const int j = std::clamp(static_cast<int>(uu * total), 0, total - 1);
+    if (j == 0 || j == total - 1) continue;  // corner module: neighbour is the border
+    const int b = j - 1, n = bits.n;
+    bool ok = true;
+    switch (side) {
+      case 0:
+        ok = bits.BorderColoured(0, b);
+        break;  // top, left to right
+      case 1:
+        ok = bits.BorderColoured(b, n - 1);
+        break;  // right, top to bottom
+      case 2:
+        ok = bits.BorderColoured(n - 1, n - 1 - b);
+        break;  // bottom, right to left
+      default:
+        ok = bits.BorderColoured(n - 1 - b, 0);
+        break;  // left, bottom to top
+    }
+    if (!ok) return false;
+  }
+  return true;
+}
+
+float Median(std::vector<float>& v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace edge_internal
+using namespace edge_internal;
+
 namespace {
 
 struct Line {
@@ -41,25 +101,6 @@ inline void ProfileLevels(const float* v, int m, float* dark, float* bright) {
   for (int k = mid; k < m; ++k) *bright = std::max(*bright, v[k]);
 }
 
-// Sub-sample position (in steps from the profile start) where the profile rises through thr,
-// the crossing nearest to the steepest rise among samples [lo, hi]; noise crossings on the
-// plateaus are far from it.
-bool LocateHalfLevel(const float* v, int lo, int hi, float thr, double* pos) {
-  int steep = lo;
-  for (int k = lo; k < hi; ++k)
-    if (v[k + 1] - v[k] > v[steep + 1] - v[steep]) steep = k;
-  for (int d = 0; d <= hi - lo; ++d) {
-    for (int k : {steep - d, steep + d}) {
-      if (k < lo || k >= hi) continue;
-      if (v[k] < thr && v[k + 1] >= thr) {
-        *pos = k + (thr - v[k]) / (v[k + 1] - v[k]);
-        return true;
-      }
-    }
-  }
-  return false;
-}
-
 bool LocateGradientPeak(const float* v, int m, double min_contrast, double* pos) {
   int best = -1;
   float g_best = 0.0f;
@@ -82,34 +123,6 @@ bool LocateGradientPeak(const float* v, int m, double min_contrast, double* pos)
     if (den < 0.0) off = 0.5 * (gm - gp) / den;
   }
   *pos = best + std::clamp(off, -1.0, 1.0);
-  return true;
-}
-
-// Whether the sample at fraction u in [0,1] along side `side` has border-coloured inner
-// neighbours within +-guard (fraction) along the side.
-bool CleanSample(const MarkerBits& bits, int side, double u, double guard) {
-  const int total = bits.n + 2;  // one border module on each side
-  for (double uu : {u - guard, u, u + guard}) {
-    const int j = std::clamp(static_cast<int>(uu * total), 0, total - 1);
-    if (j == 0 || j == total - 1) continue;  // corner module: neighbour is the border
-    const int b = j - 1, n = bits.n;
-    bool ok = true;
-    switch (side) {
-      case 0:
-        ok = bits.BorderColoured(0, b);
-        break;  // top, left to right
-      case 1:
-        ok = bits.BorderColoured(b, n - 1);
-        break;  // right, top to bottom
-      case 2:
-        ok = bits.BorderColoured(n - 1, n - 1 - b);
-        break;  // bottom, right to left
-      default:
-        ok = bits.BorderColoured(n - 1 - b, 0);
-        break;  // left, bottom to top
-    }
-    if (!ok) return false;
-  }
   return true;
 }
 
@@ -244,11 +257,6 @@ bool SampleSide(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c, in
   return true;
 }
 
-float Median(std::vector<float>& v) {
-  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-  return v[v.size() / 2];
-}
-
 // Dark and bright levels of one side: the bright margin from all its samples, the dark border
 // from samples whose inner neighbour is border-coloured (elsewhere a white bit within the blur
 // radius lifts the profile minimum, and a too-bright dark level moves the crossing outward),
@@ -300,13 +308,13 @@ inline double ProfileAt(const float* v, double x) {
 // stays below the printed white (measured: 219 vs 225 at 0.8 px blur), which put the 50 % level
 // low and every edge ~0.01 px inwards. Uses clean samples only (a white bit inside lifts the
 // inner half) at their crossing of the first threshold; the median over the side's samples.
-float SymmetricThreshold(EdgeLineScratch& sc, int side, int m, int half, int window,
-                         const EdgeLineOptions& o, float thr) {
+float SymmetricThreshold(EdgeLineScratch& sc, unsigned side_mask, const std::vector<double>* use,
+                         int m, int half, int window, const EdgeLineOptions& o, float thr) {
   const double w = o.symmetric_level_px / o.profile_step_px;  // in profile steps
   sc.levels.clear();
   for (size_t k = 0; k < sc.samples.size(); ++k) {
     const EdgeSample& e = sc.samples[k];
-    if (e.side != side || !e.clean) continue;
+    if (!(side_mask >> e.side & 1u) || !e.clean || (use && !((*use)[k] > 0.0))) continue;
     const float* v = sc.profiles.data() + k * m;
     double pos = 0.0;
     if (!LocateHalfLevel(v, half - window, half + window, thr, &pos)) continue;
@@ -334,54 +342,6 @@ bool FitSides(const EdgeLineOptions& o, double unit, EdgeLineScratch* sc,
     for (size_t k = 0, j = 0; k < sc->points.size(); ++k)
       if (sc->point_side[k] == side) sc->weights[k] = sc->side_weights[j++];
   }
-  return true;
-}
-
-// Edge points whose inner neighbour module is white sit inwards of the true edge: the white
-// module's blur lifts the border near the edge (measured 0.013 px at 13 px markers, 0.8 px blur,
-// growing fast with blur / module ratio). Their common offset delta (one per marker: the same
-// module width and blur on all sides) is estimated by least squares next to each side's own line
-// r = a + b t (+ delta if not clean), on the sides that have both kinds of points, and removed
-// from the points. Returns false (nothing changed) when no side has both kinds.
-bool CorrectBitLift(const EdgeLineOptions& o, double unit, EdgeLineScratch* sc,
-                    const std::array<Line, 4>& lines) {
-  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
-  for (const auto& p : sc->points) centre += p;
-  centre /= static_cast<double>(sc->points.size());
-  double num = 0.0, den = 0.0;
-  std::array<Eigen::Vector2d, 4> outward;
-  for (int side = 0; side < 4; ++side) {
-    const Line& l = lines[side];
-    const double sign = l.n.dot(centre) < l.c ? 1.0 : -1.0;  // outward = sign * n
-    outward[side] = sign * l.n;
-    const Eigen::Vector2d d(-l.n.y(), l.n.x());
-    // Regress r (outward distance) and the not-clean indicator I on (1, t); delta is the slope
-    // of r's residual on I's residual (partial regression, pooled over sides).
-    Eigen::Matrix3d A = Eigen::Matrix3d::Zero();  // moments of (1, t, I)
-    Eigen::Vector3d b = Eigen::Vector3d::Zero();  // moments of r
-    int clean = 0, lifted = 0;
-    for (size_t k = 0; k < sc->points.size(); ++k) {
-      if (sc->point_side[k] != side || sc->weights[k] <= 0.0) continue;
-      const Eigen::Vector3d x(1.0, d.dot(sc->points[k]), sc->point_clean[k] ? 0.0 : 1.0);
-      const double r = outward[side].dot(sc->points[k]) - sign * l.c;
-      A += x * x.transpose();
-      b += r * x;
-      (sc->point_clean[k] ? clean : lifted) += 1;
-    }
-    if (clean < 2 || lifted < 2) continue;
-    // Schur complement of the (1, t) block: information and score of delta on this side.
-    const Eigen::Matrix2d Att = A.topLeftCorner<2, 2>();
-    const Eigen::Vector2d Ati = A.block<2, 1>(0, 2);
-    if (std::abs(Att.determinant()) < 1e-30) continue;
-    const Eigen::Vector2d h = Att.ldlt().solve(Ati);
-    den += A(2, 2) - Ati.dot(h);
-    num += b(2) - b.head<2>().dot(h);
-  }
-  if (!(den > 0.0)) return false;
-  const double delta = num / den;
-  if (!(std::abs(delta) <= o.max_bit_lift_px * unit)) return false;  // not this effect
-  for (size_t k = 0; k < sc->points.size(); ++k)
-    if (!sc->point_clean[k]) sc->points[k] -= delta * outward[sc->point_side[k]];
   return true;
 }
 
@@ -415,13 +375,31 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     sc->weights.clear();
     sc->point_side.clear();
     sc->point_clean.clear();
+    // Blur-model offsets of every sample (last pass only: earlier passes only place profiles).
+    const unsigned wide = small_modules ? WideSides(c) : 0xFu;
+    const bool model = small_modules && o.correct_bit_lift && iter + 1 == o.iterations &&
+                       o.locator == EdgeLocator::kHalfLevel &&
+                       ModelOffsets(*bits, c, wide, o, m, sc);
+    // Small modules: one threshold per marker, from the sides whose quiet zone and border are
+    // widest across (see WideSides).
+    const bool symmetric =
+        small_modules && o.locator == EdgeLocator::kHalfLevel && o.symmetric_level_px > 0.0;
+    float marker_thr = 0.0f;
+    if (symmetric) {
+      float dark = 0.0f, bright = 0.0f;
+      SideLevels(*sc, WidestSide(c), sc->levels, &dark, &bright);
+      const double sigma = EstimateSigma(*sc, wide, m, o.profile_step_px);
+      const bool clear = sigma > 0.2 && sigma < 3.0 &&
+                         MarkClearSamples(*bits, c, wide, sigma, o.symmetric_level_px, sc) >= 3;
+      marker_thr = SymmetricThreshold(*sc, wide, clear ? &sc->threshold_use : nullptr, m, half,
+                                      window, o, 0.5f * (dark + bright));
+    }
     for (int side = 0; side < 4; ++side) {
       float dark = 0.0f, bright = 0.0f;
       SideLevels(*sc, side, sc->levels, &dark, &bright);
       if (bright - dark < o.min_contrast) return false;
       float thr = 0.5f * (dark + bright);
-      if (small_modules && o.locator == EdgeLocator::kHalfLevel && o.symmetric_level_px > 0.0)
-        thr = SymmetricThreshold(*sc, side, m, half, window, o, thr);
+      if (symmetric) thr = marker_thr;
       const size_t first = sc->points.size();
       for (size_t k = 0; k < sc->samples.size(); ++k) {
         const EdgeSample& e = sc->samples[k];
@@ -432,7 +410,8 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
                                ? LocateHalfLevel(v, half - window, half + window, thr, &pos)
                                : LocateGradientPeak(v, m, o.min_contrast, &pos);
         if (!found) continue;
-        Eigen::Vector2d q = e.base + (s0 + pos * o.profile_step_px) * e.normal;
+        const double shift = model ? sc->offsets[k] : 0.0;
+        Eigen::Vector2d q = e.base + (s0 + pos * o.profile_step_px - shift) * e.normal;
         if (camera && !Unproject(*camera, q, &q)) continue;
         sc->points.push_back(q);
         sc->weights.push_back(1.0);
@@ -442,8 +421,6 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       if (sc->points.size() - first < 4) return false;
     }
     if (!FitSides(o, unit, sc, &lines)) return false;
-    if (small_modules && o.correct_bit_lift && CorrectBitLift(o, unit, sc, lines))
-      if (!FitSides(o, unit, sc, &lines)) return false;
     if (!IntersectLines(lines, camera, &c)) return false;
   }
   // Sanity: the refinement is a sub-pixel correction of OpenCV's corners, not a jump.

@@ -1,0 +1,270 @@
+// Blur model of small-module markers for the edge-line corner estimator (edge_refine.cc):
+// per edge sample, the offset of the threshold crossing caused by white bit modules within the
+// blur, from the marker's own module geometry; and which samples are clear of them.
+#include "core/markers/edge_model.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace mct::edge_internal {
+
+// Blur model of the printed pattern next to each edge point (markers with small modules). The
+// image is the printed pattern blurred by a Gaussian of width sigma (per marker, measured): the
+// white margin (s > 0 along the outward normal) and the white bit modules within the blur reach
+// inside the border. A white module lifts the border's profile near the edge and moves the
+// crossing of a threshold inwards, by up to 0.1-0.4 px where perspective narrows the modules
+// across a side (1.2-1.8 px, 50-65 deg views), so the offset is predicted per edge point from its
+// own module geometry (homography of the current quad) and subtracted. One common offset per
+// marker (the former correction) left -0.07 px on foreshortened sides: 1.4 mm camera error at 1.3
+// m.
+struct Cell {
+  double a, b, along;  // depth interval [a, b] along the profile (s < 0), along-side blur weight
+};
+
+double Phi(double x) { return 0.5 * std::erfc(-x * M_SQRT1_2); }
+
+// Normalised model profile (0 = border, 1 = white) and its derivative at s.
+double ModelProfile(const Cell* cells, int n, double sigma, double s, double* slope) {
+  const double k = 1.0 / (sigma * std::sqrt(2.0 * M_PI));
+  auto pdf = [&](double x) { return k * std::exp(-0.5 * x * x / (sigma * sigma)); };
+  double f = Phi(s / sigma);
+  *slope = pdf(s);
+  for (int i = 0; i < n; ++i) {
+    f += cells[i].along * (Phi((s - cells[i].a) / sigma) - Phi((s - cells[i].b) / sigma));
+    *slope += cells[i].along * (pdf(s - cells[i].a) - pdf(s - cells[i].b));
+  }
+  return f;
+}
+
+// Homography of the unit square (x right, y down; (0,0) = corner 0) onto the quad, pixels.
+Eigen::Matrix3d SquareToQuad(const std::array<Eigen::Vector2d, 4>& c) {
+  const double u[4] = {0, 1, 1, 0}, v[4] = {0, 0, 1, 1};
+  Eigen::Matrix<double, 8, 8> A;
+  Eigen::Matrix<double, 8, 1> b;
+  for (int i = 0; i < 4; ++i) {
+    const double x = c[i].x(), y = c[i].y();
+    A.row(2 * i) << u[i], v[i], 1, 0, 0, 0, -u[i] * x, -v[i] * x;
+    A.row(2 * i + 1) << 0, 0, 0, u[i], v[i], 1, -u[i] * y, -v[i] * y;
+    b(2 * i) = x;
+    b(2 * i + 1) = y;
+  }
+  const Eigen::Matrix<double, 8, 1> h = A.partialPivLu().solve(b);
+  Eigen::Matrix3d H;
+  H << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), 1.0;
+  return H;
+}
+
+// Point of side `side` at fraction u along it and depth d (fraction of the marker) inwards.
+Eigen::Vector2d SidePoint(const Eigen::Matrix3d& H, int side, double u, double d) {
+  Eigen::Vector3d q;
+  switch (side) {
+    case 0:
+      q = {u, d, 1.0};
+      break;
+    case 1:
+      q = {1.0 - d, u, 1.0};
+      break;
+    case 2:
+      q = {1.0 - u, 1.0 - d, 1.0};
+      break;
+    default:
+      q = {d, 1.0 - u, 1.0};
+      break;
+  }
+  const Eigen::Vector3d p = H * q;
+  return p.head<2>() / p.z();
+}
+
+// Whether module (depth r, column j) counted from side `side` (r, j in 1..n) is white.
+bool WhiteModule(const MarkerBits& bits, int side, int r, int j) {
+  const int n = bits.n;
+  switch (side) {
+    case 0:
+      return !bits.BorderColoured(r - 1, j - 1);
+    case 1:
+      return !bits.BorderColoured(j - 1, n - r);
+    case 2:
+      return !bits.BorderColoured(n - r, n - j);
+    default:
+      return !bits.BorderColoured(n - j, r - 1);
+  }
+}
+
+// White modules within the blur reach of sample e at fraction u of its side (depth rows 1-2,
+// the sample's column and its neighbours), with depth intervals along e's normal.
+int NearbyWhiteCells(const MarkerBits& bits, const Eigen::Matrix3d& H, const EdgeSample& e,
+                     double u, double sigma, Cell* cells) {
+  const int total = bits.n + 2;
+  const Eigen::Vector2d dir(-e.normal.y(), e.normal.x());
+  const int col = std::clamp(static_cast<int>(u * total), 0, total - 1);
+  int n = 0;
+  for (int r = 1; r <= std::min(2, bits.n); ++r) {
+    const double a = (SidePoint(H, e.side, u, (r + 1.0) / total) - e.base).dot(e.normal);
+    const double b =
+        (SidePoint(H, e.side, u, static_cast<double>(r) / total) - e.base).dot(e.normal);
+    if (b < -4.0 * sigma - 2.5) break;
+    for (int j = std::max(1, col - 1); j <= std::min(bits.n, col + 1); ++j) {
+      if (!WhiteModule(bits, e.side, r, j)) continue;
+      const double dm = (r + 0.5) / total;
+      const double t1 =
+          (SidePoint(H, e.side, static_cast<double>(j) / total, dm) - e.base).dot(dir);
+      const double t2 = (SidePoint(H, e.side, (j + 1.0) / total, dm) - e.base).dot(dir);
+      const double along = std::abs(Phi(t2 / sigma) - Phi(t1 / sigma));
+      if (along > 1e-4) cells[n++] = {a, b, along};
+    }
+  }
+  return n;
+}
+
+// Blur width of the marker from its clean profiles: 25 %-75 % rise = 1.349 sigma for a Gaussian.
+double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step) {
+  sc.levels.clear();
+  for (size_t k = 0; k < sc.samples.size(); ++k) {
+    const EdgeSample& e = sc.samples[k];
+    if (!(side_mask >> e.side & 1u) || !e.clean || e.bright - e.dark < 1.0f) continue;
+    const float* v = sc.profiles.data() + k * m;
+    double p25 = 0.0, p75 = 0.0;
+    const float c = e.bright - e.dark;
+    if (!LocateHalfLevel(v, 0, m - 1, e.dark + 0.25f * c, &p25) ||
+        !LocateHalfLevel(v, 0, m - 1, e.dark + 0.75f * c, &p75) || p75 <= p25)
+      continue;
+    sc.levels.push_back(static_cast<float>((p75 - p25) * step / 1.349));
+  }
+  if (sc.levels.size() < 8) return 0.0;
+  return Median(sc.levels);
+}
+
+// Predicted crossing (along the normal, px) of level tau for a sample with these white cells.
+double ModelCrossing(const Cell* cells, int n, double sigma, double tau) {
+  double s = 0.0, slope = 0.0;
+  for (int it = 0; it < 3; ++it) {
+    const double f = ModelProfile(cells, n, sigma, s, &slope);
+    if (!(slope > 1e-6)) break;
+    s = std::clamp(s - (f - tau) / slope, -2.0 * sigma, 2.0 * sigma);
+  }
+  return s;
+}
+
+// Per-sample model offsets (scratch.offsets[k] for sample k, px along the normal) for the
+// threshold of the side: the symmetric threshold measures 0.5 * (f(-W) + f(W)) on clean samples.
+bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
+                  unsigned side_mask, const EdgeLineOptions& o, int m, EdgeLineScratch* sc) {
+  const double sigma = EstimateSigma(*sc, side_mask, m, o.profile_step_px);
+  if (!(sigma > 0.2 && sigma < 3.0)) return false;
+  const Eigen::Matrix3d H = SquareToQuad(quad);
+  std::array<double, 4> len;
+  for (int i = 0; i < 4; ++i) len[i] = (quad[(i + 1) % 4] - quad[i]).norm();
+  const double W = o.symmetric_level_px;
+  Cell cells[6];
+  auto cells_of = [&](const EdgeSample& e) {
+    const Eigen::Vector2d& a = quad[e.side];
+    const double u = (e.base - a).dot(quad[(e.side + 1) % 4] - a) / (len[e.side] * len[e.side]);
+    return NearbyWhiteCells(bits, H, e, u, sigma, cells);
+  };
+  // Model value of the symmetric threshold per clean sample, then its median per side.
+  sc->offsets.assign(sc->samples.size(), 0.0);
+  for (size_t k = 0; k < sc->samples.size(); ++k) {
+    const EdgeSample& e = sc->samples[k];
+    if (!e.clean || W <= 0.0) continue;
+    const int n = cells_of(e);
+    double d;
+    sc->offsets[k] =
+        0.5 * (ModelProfile(cells, n, sigma, -W, &d) + ModelProfile(cells, n, sigma, W, &d));
+  }
+  sc->levels.clear();
+  for (size_t k = 0; k < sc->samples.size(); ++k)
+    if ((side_mask >> sc->samples[k].side & 1u) && sc->samples[k].clean && W > 0.0)
+      sc->levels.push_back(static_cast<float>(sc->offsets[k]));
+  const double tau = sc->levels.size() >= 3 ? Median(sc->levels) : 0.5;
+  for (size_t k = 0; k < sc->samples.size(); ++k) {
+    const EdgeSample& e = sc->samples[k];
+    const int n = cells_of(e);
+    const double off = ModelCrossing(cells, n, sigma, tau);
+    sc->offsets[k] = std::clamp(off, -o.max_bit_lift_px, o.max_bit_lift_px);
+  }
+  return true;
+}
+
+// Clean samples whose dark reference point (W inside the edge) is at least kClearSigmas blur
+// widths from every white region: the white modules of the first two bit rows (the sample's
+// column and its neighbours) and the quiet zones beyond the two adjacent sides. On sides that
+// are short in the image (modules narrow along the side), the 0.35-module guard of CleanSample
+// is a fraction of a pixel: diagonal white modules lift v(-W) and the threshold (measured: those
+// sides +0.01 to +0.05 px outwards, markers ~0.1 % large at 1.1 m). Marks threshold_use[k] = 1.
+constexpr double kClearSigmas = 2.5;
+int MarkClearSamples(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
+                     unsigned side_mask, double sigma, double W, EdgeLineScratch* sc) {
+  const Eigen::Matrix3d H = SquareToQuad(quad);
+  const int total = bits.n + 2;
+  sc->threshold_use.assign(sc->samples.size(), 0.0);
+  int count = 0;
+  for (size_t k = 0; k < sc->samples.size(); ++k) {
+    const EdgeSample& e = sc->samples[k];
+    if (!e.clean || !(side_mask >> e.side & 1u)) continue;
+    const Eigen::Vector2d& c0 = quad[e.side];
+    const Eigen::Vector2d& c1 = quad[(e.side + 1) % 4];
+    const double u = (e.base - c0).dot(c1 - c0) / (c1 - c0).squaredNorm();
+    const Eigen::Vector2d p = e.base - W * e.normal;
+    const Eigen::Vector2d dir(-e.normal.y(), e.normal.x());
+    double clear = std::numeric_limits<double>::infinity();
+    for (int a : {(e.side + 3) % 4, (e.side + 1) % 4}) {  // adjacent sides' lines
+      const Eigen::Vector2d q0 = quad[a], d = (quad[(a + 1) % 4] - q0).normalized();
+      clear = std::min(clear, std::abs(d.x() * (p - q0).y() - d.y() * (p - q0).x()));
+    }
+    const int col = std::clamp(static_cast<int>(u * total), 0, total - 1);
+    for (int r = 1; r <= std::min(2, bits.n); ++r)
+      for (int j = std::max(1, col - 1); j <= std::min(bits.n, col + 1); ++j) {
+        if (!WhiteModule(bits, e.side, r, j)) continue;
+        const double dm = (r + 0.5) / total;
+        const double s_far = (SidePoint(H, e.side, u, (r + 1.0) / total) - p).dot(e.normal);
+        const double s_near =
+            (SidePoint(H, e.side, u, static_cast<double>(r) / total) - p).dot(e.normal);
+        double t1 = (SidePoint(H, e.side, static_cast<double>(j) / total, dm) - p).dot(dir);
+        double t2 = (SidePoint(H, e.side, (j + 1.0) / total, dm) - p).dot(dir);
+        if (t1 > t2) std::swap(t1, t2);
+        const double ds = s_near < 0.0 ? -s_near : (s_far > 0.0 ? s_far : 0.0);
+        const double dt = t1 > 0.0 ? t1 : (t2 < 0.0 ? -t2 : 0.0);
+        clear = std::min(clear, std::hypot(ds, dt));
+      }
+    if (clear >= kClearSigmas * sigma) {
+      sc->threshold_use[k] = 1.0;
+      ++count;
+    }
+  }
+  return count;
+}
+
+// Width of the marker across each side (distance of the opposite side's midpoint to the side's
+// line, px): perspective narrows the modules, the border and the quiet zone across the sides
+// facing the tilt. There the symmetric threshold's samples at +-W reach the background beyond
+// the quiet zone and the white modules behind the border (measured: 1.5 px modules, sides
+// -0.07 to -0.15 px inwards). The printed levels are the same on all four sides of a marker.
+std::array<double, 4> AcrossWidths(const std::array<Eigen::Vector2d, 4>& c) {
+  std::array<double, 4> w;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector2d d = (c[(i + 1) % 4] - c[i]).normalized();
+    const Eigen::Vector2d mid = 0.5 * (c[(i + 2) % 4] + c[(i + 3) % 4]);
+    w[i] = std::abs(d.x() * (mid - c[i]).y() - d.y() * (mid - c[i]).x());
+  }
+  return w;
+}
+
+int WidestSide(const std::array<Eigen::Vector2d, 4>& c) {
+  const auto w = AcrossWidths(c);
+  return static_cast<int>(std::max_element(w.begin(), w.end()) - w.begin());
+}
+
+// Bit mask of the sides at least kWideFraction as wide across as the widest one.
+constexpr double kWideFraction = 0.85;
+unsigned WideSides(const std::array<Eigen::Vector2d, 4>& c) {
+  const auto w = AcrossWidths(c);
+  const double widest = *std::max_element(w.begin(), w.end());
+  unsigned mask = 0;
+  for (int i = 0; i < 4; ++i)
+    if (w[i] >= kWideFraction * widest) mask |= 1u << i;
+  return mask;
+}
+
+}  // namespace mct::edge_internal
