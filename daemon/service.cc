@@ -136,6 +136,14 @@ Status Service::Impl::Build() {
   ts.tracker = ToTrackerOptions(o.tracker);
   ts.publish_detections = o.lcm.publish_detections;
   ts.test_hang_after_ns = HangAfterNsFromEnv();
+  // MCTRACKD_TEST_STALL="S:MS": the tracker thread stalls once for MS ms, S s after start.
+  if (const char* v = std::getenv("MCTRACKD_TEST_STALL")) {
+    double after_s = 0.0, ms = 0.0;
+    if (std::sscanf(v, "%lf:%lf", &after_s, &ms) == 2 && after_s >= 0.0 && ms > 0.0) {
+      ts.test_stall_after_ns = static_cast<int64_t>(after_s * 1e9);
+      ts.test_stall_ns = static_cast<int64_t>(ms * 1e6);
+    }
+  }
   auto stage =
       TrackingStage::Create(ts, *rig, detections.get(), publisher.get(), predictions.get());
   if (!stage.ok()) return MakeError("calibration: " + stage.error().message);

@@ -67,6 +67,13 @@ std::shared_ptr<const RigSnapshot> TrackingStage::snapshot() const {
 }
 
 void TrackingStage::MaybeHang() {
+  if (options_.test_stall_ns > 0 && !stalled_ &&
+      capture::MonotonicNowNs() - start_ns_ >= options_.test_stall_after_ns) {
+    stalled_ = true;
+    spdlog::warn("MCTRACKD_TEST_STALL: the tracker thread stalls for {} ms (fault injection)",
+                 options_.test_stall_ns / 1'000'000);
+    std::this_thread::sleep_for(std::chrono::nanoseconds(options_.test_stall_ns));
+  }
   if (options_.test_hang_after_ns <= 0) return;
   if (capture::MonotonicNowNs() - start_ns_ < options_.test_hang_after_ns) return;
   spdlog::warn("MCTRACKD_TEST_HANG_AFTER_S: the tracker thread hangs now (fault injection)");

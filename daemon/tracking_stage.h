@@ -29,6 +29,9 @@ struct TrackingStageOptions {
   TrackerOptions tracker;
   bool publish_detections = false;
   int64_t test_hang_after_ns = 0;  // > 0: fault injection, the thread hangs after this long
+  // > 0: fault injection, the thread stalls once for test_stall_ns after test_stall_after_ns.
+  int64_t test_stall_after_ns = 0;
+  int64_t test_stall_ns = 0;
 };
 
 // Counters the supervisor reads (status message, STATUS=, watchdog).
@@ -70,6 +73,7 @@ class TrackingStage {
   void ProcessSet(capture::AssembledSet<CameraDetections>& set);
   void Predict(int64_t next_t_ns);
   void MaybeHang();
+  bool stalled_ = false;  // the one test stall happened
 
   TrackingStageOptions options_;
   BoundedQueue<CameraDetections>* in_ = nullptr;
