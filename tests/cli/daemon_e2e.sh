@@ -45,19 +45,8 @@ check_json "$WORK/cmp.json" "j['tracking'] == j['poses'] and j['seq_gaps'] * 100
 # Tracking mode: the periodic full frames ran in the background (one per 10 frames, some may be
 # skipped while the previous one runs) and the frames' own searches stayed regions, except the
 # first frames before the object was acquired.
-python3 - "$WORK/log" <<'PY' || fail "full-frame searches not in the background (see the log)"
-import re, sys
-cams = 0
-for line in open(sys.argv[1]):
-    m = re.search(r"(cam\d): .*; (\d+) of (\d+) detections searched the full frame; "
-                  r"(\d+) background full frames \((\d+) skipped", line)
-    if not m: continue
-    cams += 1
-    cam, inline, frames, bg, skipped = m.group(1), *map(int, m.groups()[1:])
-    print(f"{cam}: {inline} of {frames} inline full frames, {bg} background ({skipped} skipped)")
-    assert frames > 100 and inline * 20 <= frames, "inline full frames > 5 %"
-    assert (bg + skipped) * 12 >= frames, "fewer background requests than one per 12 frames"
-    assert bg * 2 >= bg + skipped, "more than half the background requests skipped"
-assert cams == 5, f"{cams} camera summary lines"
-PY
+python3 "$SRC/tests/cli/stop_summary.py" "$WORK/log" 5 \
+  "frames > 100 and inline * 20 <= frames and (background + skipped) * 12 >= frames and \
+   background * 2 >= background + skipped" ||
+  fail "full-frame searches not in the background (see above)"
 echo PASS

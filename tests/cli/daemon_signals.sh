@@ -98,17 +98,6 @@ echo "SIGTERM -> exit 0 in $ms ms"
 MCTRACKD_TEST_STALL=1.5:180 "$D" --config "$WORK/good.yaml" --run-for 3 2>"$WORK/stall.log" ||
   fail "mctrackd with a tracker stall: $(tail -3 "$WORK/stall.log")"
 grep -q "MCTRACKD_TEST_STALL: the tracker thread stalls" "$WORK/stall.log" || fail "no stall injected"
-python3 - "$WORK/stall.log" <<'PY' || fail "late predictions not searched as regions (see above)"
-import re, sys
-n = 0
-for line in open(sys.argv[1]):
-    m = re.search(r"(cam\d): .*; (\d+) of (\d+) detections searched the full frame.*; "
-                  r"(\d+) frames searched with a late prediction", line)
-    if not m: continue
-    n += 1
-    cam, inline, frames, late = m.group(1), int(m.group(2)), int(m.group(3)), int(m.group(4))
-    print(f"{cam}: {inline} of {frames} inline full frames, {late} with a late prediction")
-    assert late >= 2 and inline <= 3, cam
-assert n == 3, n
-PY
+python3 "$SRC/tests/cli/stop_summary.py" "$WORK/stall.log" 3 "late >= 2 and inline <= 3" ||
+  fail "late predictions not searched as regions (see above)"
 echo PASS
