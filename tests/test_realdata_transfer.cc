@@ -145,7 +145,9 @@ TEST(RealdataTransfer, NoiseGivesSubPixelErrorAndStatsAreOrdered) {
 TEST(RealdataTransfer, MarkerFilterAndUnknownMarkers) {
   Scene s = MakeScene(0.0, 4);
   for (auto& fs : s.session.frames)  // a spurious detection, not in the layout
-    fs.cameras[0].push_back(MarkerObservation{77, {}});
+    fs.cameras[0].push_back(MarkerObservation{77,
+                                              {Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero(),
+                                               Eigen::Vector2d::Zero(), Eigen::Vector2d::Zero()}});
   TransferOptions o;
   auto all = CrossCameraTransferError(s.calibration, s.session, o);
   ASSERT_TRUE(all.ok());
