@@ -59,6 +59,10 @@ ln -s ../mct-test.service "$R/etc/systemd/system/multi-user.target.wants/mct-tes
 # No login prompt on the console: agetty there is not part of the test, and a power-off that
 # waited 90 s (DefaultTimeoutStopSec) in ~1 of 4 runs never showed console-getty stopped.
 ln -s /dev/null "$R/etc/systemd/system/console-getty.service"
+# Other units' stop jobs get 15 s instead of 90 (one CI run took 105 s in all, cause not seen);
+# mctrackd.service sets its own TimeoutStopSec, which this does not change.
+mkdir -p "$R/etc/systemd/system.conf.d"
+printf '[Manager]\nDefaultTimeoutStopSec=15s\n' >"$R/etc/systemd/system.conf.d/test.conf"
 
 # The sim config: 5 sim cameras of the paper rig, ground-truth calibration, in-process LCM.
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --out "$WORK/sim" --no-images --corners exact \
