@@ -29,8 +29,10 @@ RecordingConsumer::RecordingConsumer(CameraSource* source) : source_(source) {
     while (!quit_.load()) {
       FrameHandle f = source_->frames().PopFor(20'000'000);
       if (!f) {
-        if (source_->frames().stopped()) return;
-        continue;
+        // Frames pushed between the timeout and this check, before a stop: drain them first.
+        if (!source_->frames().stopped()) continue;
+        f = source_->frames().TryPop();
+        if (!f) return;
       }
       Record r;
       r.meta = f.meta();
