@@ -131,8 +131,8 @@ TEST(Tracking, ColdStartUsesGivenHypotheses) {
   std::vector<std::vector<std::optional<MarkerPoseHypotheses>>> hyps(dets.size());
   for (size_t c = 0; c < dets.size(); ++c)
     for (const auto& obs : dets[c])
-      hyps[c].push_back(SolveMarkerPose(rig.calibration.cameras[c].camera, obs.corners,
-                                        rig.options.marker_size));
+      hyps[c].push_back(
+          SolveMarkerPose(rig.calibration.cameras[c].camera, obs.corners, rig.options.marker_size));
   ObjectTracker own(rig.calibration, 0, {}), given(rig.calibration, 0, {});
   const TrackSummary a = own.Track(dets, 0);
   const TrackSummary b = given.Track(dets, hyps, 0);

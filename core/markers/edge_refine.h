@@ -71,8 +71,8 @@ struct EdgeLineScratch {
   std::vector<Eigen::Vector2d> points;  // edge points of all sides (pixels or normalised)
   std::vector<double> weights;
   std::vector<double> residuals;
-  std::vector<double> offsets;  // per sample: blur-model crossing offset, px
-  std::vector<double> threshold_use;  // per sample: 1 if a reference of the threshold
+  std::vector<double> offsets;             // per sample: blur-model crossing offset, px
+  std::vector<double> threshold_use;       // per sample: 1 if a reference of the threshold
   std::vector<int> point_side;             // side of points[k] (all four sides)
   std::vector<unsigned char> point_clean;  // EdgeSample::clean of points[k]
   std::vector<Eigen::Vector2d> side_points;
