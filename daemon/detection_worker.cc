@@ -108,6 +108,24 @@ void DetectionWorker::Run() {
   }
 }
 
+namespace {
+
+// Corners scaled by `factor` about their centre (a region grown for an uncertain position).
+std::array<Eigen::Vector2d, 4> Grown(const std::array<Eigen::Vector2d, 4>& c, double factor) {
+  const Eigen::Vector2d centre = 0.25 * (c[0] + c[1] + c[2] + c[3]);
+  std::array<Eigen::Vector2d, 4> out;
+  for (int i = 0; i < 4; ++i) out[i] = centre + factor * (c[i] - centre);
+  return out;
+}
+
+// Whether one of the first n quads predicts marker id.
+bool Predicted(const std::vector<PredictedQuad>& quads, size_t n, int id) {
+  return std::any_of(quads.begin(), quads.begin() + static_cast<std::ptrdiff_t>(n),
+                     [id](const PredictedQuad& q) { return q.id == id; });
+}
+
+}  // namespace
+
 // Under load the tracker can fall a few frames behind the cameras. Searching the full frame
 // then (5-10x a region search) would put it further behind, until every camera searches full
 // frames at a fraction of the rate; so a late prediction is still used, its quads grown about
@@ -124,26 +142,25 @@ void DetectionWorker::ReadPredictions(int64_t trigger_ns) {
     return;
   }
   const double grow = 1.0 + 0.5 * (late - 1.0);
-  for (PredictedQuad& q : quads_) {
-    const Eigen::Vector2d centre =
-        0.25 * (q.corners[0] + q.corners[1] + q.corners[2] + q.corners[3]);
-    for (Eigen::Vector2d& c : q.corners) c = centre + grow * (c - centre);
-  }
+  for (PredictedQuad& q : quads_) q.corners = Grown(q.corners, grow);
   late_predictions_.fetch_add(1, std::memory_order_relaxed);
 }
 
 // IPPE for the markers no tracker prediction covered: their object is not tracked (or they are
 // new to it), so the tracker's cold start will need them; solved here, in parallel across the
-// cameras, instead of one after another on the tracker thread. Tracked markers need none.
+// cameras, instead of one after another on the tracker thread. Tracked markers need none, and
+// while every marker is tracked the vector stays empty (no allocation per frame; the tracker
+// reads a short vector as "none given").
 void DetectionWorker::SolveUnpredicted(const RigSnapshot& rig, const Camera& camera,
                                        size_t predicted, CameraDetections* item) const {
-  item->hypotheses.assign(item->markers.size(), std::nullopt);
+  item->hypotheses.clear();
   for (size_t j = 0; j < item->markers.size(); ++j) {
     const MarkerObservation& m = item->markers[j];
-    const auto same_id = [&](const PredictedQuad& q) { return q.id == m.id; };
-    if (std::any_of(quads_.begin(), quads_.begin() + predicted, same_id)) continue;
+    if (Predicted(quads_, predicted, m.id)) continue;
     const double size = rig.MarkerSize(m.id);
-    if (size > 0.0) item->hypotheses[j] = SolveMarkerPose(camera, m.corners, size);
+    if (!(size > 0.0)) continue;
+    item->hypotheses.resize(item->markers.size());
+    item->hypotheses[j] = SolveMarkerPose(camera, m.corners, size);
   }
 }
 
@@ -156,13 +173,8 @@ void DetectionWorker::AddDiscovered(int64_t trigger_ns) {
   if (std::llabs(trigger_ns - found_t) > 3 * options_.frame_period_ns) return;
   const size_t predicted = quads_.size();
   for (const MarkerObservation& m : found_) {
-    const auto same_id = [&](const PredictedQuad& q) { return q.id == m.id; };
-    if (std::any_of(quads_.begin(), quads_.begin() + predicted, same_id)) continue;
-    PredictedQuad& q = quads_.emplace_back();
-    q.id = m.id;
-    const Eigen::Vector2d centre =
-        0.25 * (m.corners[0] + m.corners[1] + m.corners[2] + m.corners[3]);
-    for (int i = 0; i < 4; ++i) q.corners[i] = centre + 1.5 * (m.corners[i] - centre);
+    if (Predicted(quads_, predicted, m.id)) continue;
+    quads_.push_back({m.id, Grown(m.corners, 1.5)});
     discovered_.fetch_add(1, std::memory_order_relaxed);
   }
 }

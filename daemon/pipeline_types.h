@@ -29,7 +29,8 @@ struct CameraDetections {
   bool full_frame = true;
   std::vector<MarkerObservation> markers;
   // hypotheses[j]: IPPE solutions of markers[j], solved on the detection thread for markers no
-  // prediction covered (the tracker will need them for a cold start); nullopt otherwise.
+  // prediction covered (the tracker will need them for a cold start); nullopt otherwise, and
+  // empty when no marker needed one.
   std::vector<std::optional<MarkerPoseHypotheses>> hypotheses;
 };
 
