@@ -189,7 +189,9 @@ void ObjectTracker::UsedObservations(std::vector<int>* camera_indices,
                                      std::vector<int>* marker_ids) const {
   camera_indices->clear();
   marker_ids->clear();
-  if (!has_pose_) return;
+  // The last Track() returned a pose exactly when it left the state tracking with no miss
+  // (Accept); active_ is then that pose's detection set.
+  if (state_ != TrackState::kTracking || misses_ != 0) return;
   for (size_t d = 0; d < detections_.size(); ++d) {
     if (!active_[d]) continue;
     camera_indices->push_back(detections_[d].camera);
@@ -202,7 +204,6 @@ void ObjectTracker::UsedObservations(std::vector<int>* camera_indices,
 }
 
 void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary) {
-  has_pose_ = true;
   summary->has_pose = true;
   summary->rig_from_object = a.pose;
   summary->covariance = a.covariance;
@@ -231,7 +232,6 @@ void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary
 }
 
 void ObjectTracker::Miss(TrackFailure failure, TrackSummary* summary) {
-  has_pose_ = false;
   summary->has_pose = false;
   summary->failure = failure;
   if (state_ == TrackState::kTracking && ++misses_ >= options_.lost_after_frames) {

@@ -172,7 +172,6 @@ class ObjectTracker {
   std::vector<char> active_;       // detections used by the current / accepted solve
   std::vector<char> best_active_;  // cold start: active_ of the best attempt so far
   std::vector<char> all_active_;
-  bool has_pose_ = false;  // the last Track() returned a pose (active_ is its set)
   std::vector<double> rms_;
   std::vector<double> scratch_;
   std::vector<char> marker_used_;
