@@ -100,22 +100,16 @@ struct Parts {
     pose = mct::synth::TruthPose(seq.rig, 0, 10 * kFrameNs * 1e-9);
   }
 };
-void BM_PartEvaluateJ(benchmark::State& state) {
+// range(0): 1 = residuals + Jacobian, 0 = residuals only.
+void BM_PartEvaluate(benchmark::State& state) {
   Parts p;
   mct::PoseEvaluation e;
+  const bool jacobian = state.range(0) != 0;
   for (auto _ : state) {
-    mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, true, &e);
+    mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, jacobian, &e);
     benchmark::DoNotOptimize(e);
   }
   state.counters["corners"] = p.corners.size();
-}
-void BM_PartEvaluateNoJ(benchmark::State& state) {
-  Parts p;
-  mct::PoseEvaluation e;
-  for (auto _ : state) {
-    mct::EvaluatePose(p.cameras, p.corners, {}, p.pose, {}, false, &e);
-    benchmark::DoNotOptimize(e);
-  }
 }
 void BM_PartEvaluateChord(benchmark::State& state) {
   Parts p;
@@ -151,8 +145,7 @@ void BM_PartSolve(benchmark::State& state) {
   state.counters["jac"] = s.jacobian_passes;
   state.counters["chord"] = s.chord_passes;
 }
-BENCHMARK(BM_PartEvaluateJ);
-BENCHMARK(BM_PartEvaluateNoJ);
+BENCHMARK(BM_PartEvaluate)->Arg(1)->Arg(0);
 BENCHMARK(BM_PartEvaluateChord);
 BENCHMARK(BM_PartCovariance);
 BENCHMARK(BM_PartSolve);

@@ -146,26 +146,38 @@ std::vector<PredictedMarker> Exact(const std::vector<MarkerObservation>& truth) 
   return p;
 }
 
+// Calls Detect `calls` times on a two-marker image with exact predictions; which calls searched
+// the full frame. Every call must find both markers (regions: two of them).
+std::vector<bool> FullFrameSchedule(TrackingDetector* track, const SynthScene& s, int calls) {
+  const auto pred = Exact(s.truth);
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  std::vector<bool> full;
+  for (int k = 0; k < calls; ++k) {
+    track->Detect(s.image, nullptr, pred, &out, &sum);
+    full.push_back(sum.full_frame);
+    EXPECT_EQ(sum.predicted, 2);
+    EXPECT_EQ(sum.found_predicted, 2);
+    EXPECT_EQ(out.size(), 2u);
+    if (out.size() == 2u) {
+      EXPECT_EQ(out[0].id, 3);
+      EXPECT_EQ(out[1].id, 7);
+    }
+    EXPECT_EQ(sum.rois, sum.full_frame ? 0 : 2);
+  }
+  return full;
+}
+
 TEST(TrackingDetector, PeriodicRequestedAndEmptyFullFrames) {
   const SynthScene s = MakeSynth(320, 240, {{3, {30, 30}}, {7, {200, 150}}});
   TrackingDetectorOptions to;
   to.full_frame_every_n = 3;
   auto track = MakeTracking(to);
+  EXPECT_EQ(FullFrameSchedule(track.get(), s, 7),
+            (std::vector<bool>{false, false, true, false, false, true, false}));
   const auto pred = Exact(s.truth);
   std::vector<MarkerObservation> out;
   TrackingDetectSummary sum;
-  std::vector<bool> full;
-  for (int k = 0; k < 7; ++k) {
-    track->Detect(s.image, nullptr, pred, &out, &sum);
-    full.push_back(sum.full_frame);
-    EXPECT_EQ(sum.predicted, 2);
-    EXPECT_EQ(sum.found_predicted, 2);
-    ASSERT_EQ(out.size(), 2u);
-    EXPECT_EQ(out[0].id, 3);
-    EXPECT_EQ(out[1].id, 7);
-    EXPECT_EQ(sum.rois, sum.full_frame ? 0 : 2);
-  }
-  EXPECT_EQ(full, (std::vector<bool>{false, false, true, false, false, true, false}));
   track->RequestFullFrame();
   track->Detect(s.image, nullptr, pred, &out, &sum);
   EXPECT_TRUE(sum.full_frame);
@@ -182,15 +194,8 @@ TEST(TrackingDetector, PhaseShiftsThePeriodicFullFrame) {
   to.full_frame_every_n = 4;
   to.full_frame_phase = 2;
   auto track = MakeTracking(to);
-  const auto pred = Exact(s.truth);
-  std::vector<MarkerObservation> out;
-  TrackingDetectSummary sum;
-  std::vector<bool> full;
-  for (int k = 0; k < 7; ++k) {
-    track->Detect(s.image, nullptr, pred, &out, &sum);
-    full.push_back(sum.full_frame);
-  }
-  EXPECT_EQ(full, (std::vector<bool>{false, true, false, false, false, true, false}));
+  EXPECT_EQ(FullFrameSchedule(track.get(), s, 7),
+            (std::vector<bool>{false, true, false, false, false, true, false}));
   to.full_frame_phase = 4;  // must be < n
   std::string why;
   EXPECT_FALSE(to.Check(&why));
