@@ -77,21 +77,6 @@ struct Line {
   double c = 0.0;     // n . x = c
 };
 
-// Bilinear intensity; false outside the image (the 2x2 stencil must fit). The 50% crossing of
-// the interpolated profile has a pixel-phase error of a few 0.01 px that is zero-mean over phases
-// (bicubic interpolation was measured not to reduce it for sigma ~0.8 px blur).
-inline bool Bilinear(const cv::Mat& g, double x, double y, float* v) {
-  if (!(x >= 0.0 && y >= 0.0 && x < g.cols - 1.0 && y < g.rows - 1.0)) return false;
-  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-  const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
-  const unsigned char* r0 = g.ptr<unsigned char>(y0) + x0;
-  const unsigned char* r1 = r0 + g.step[0];
-  const float top = r0[0] + fx * (r0[1] - r0[0]);
-  const float bottom = r1[0] + fx * (r1[1] - r1[0]);
-  *v = top + fy * (bottom - top);
-  return true;
-}
-
 // Per-sample levels of a dark-to-bright profile: darkest of the inner half, brightest of the outer.
 inline void ProfileLevels(const float* v, int m, float* dark, float* bright) {
   const int mid = m / 2;
@@ -357,11 +342,14 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
   const double s0 = -0.5 * (m - 1) * o.profile_step_px;
   const double unit = camera ? 2.0 / (camera->fx() + camera->fy()) : 1.0;  // px -> normalised
   std::array<Eigen::Vector2d, 4> c = *corners;
-  double perimeter = 0.0;
-  for (int i = 0; i < 4; ++i) perimeter += (c[(i + 1) % 4] - c[i]).norm();
-  const bool small_modules = bits && bits->n > 0 && o.use_marker_bits &&
-                             perimeter / (4.0 * (bits->n + 2)) < o.small_module_px;
   for (int iter = 0; iter < o.iterations; ++iter) {
+    // From the current quad, not the initial one: aruco's raw quads are 0.5-1 px small, and a
+    // choice fixed by them made the result depend on where the refinement started (a predicted
+    // quad at the true size gave 0.1-0.25 px larger corners on markers near the limit).
+    double perimeter = 0.0;
+    for (int i = 0; i < 4; ++i) perimeter += (c[(i + 1) % 4] - c[i]).norm();
+    const bool small_modules = bits && bits->n > 0 && o.use_marker_bits &&
+                               perimeter / (4.0 * (bits->n + 2)) < o.small_module_px;
     sc->profiles.clear();
     sc->samples.clear();
     for (int side = 0; side < 4; ++side)

@@ -39,10 +39,12 @@ struct EdgeLineOptions {
   // Remove the offset of edge points next to white modules (estimated per marker), needs bits.
   bool correct_bit_lift = true;
   double max_bit_lift_px = 0.3;  // a larger estimated offset is not this effect: not corrected
-  // Both corrections above apply to markers whose modules (side / (bits + 2)) are narrower than
-  // this, px (needs bits): there the min / max levels are measured biased (markers 0.15-0.3 %
-  // small at 12-15 px, 0.8 px blur); at >= 3 px modules the plain levels are unbiased already.
-  double small_module_px = 3.0;
+  // Both corrections above apply to markers whose modules (side / (bits + 2), of the current
+  // quad) are narrower than this, px (needs bits): there the min / max levels are measured
+  // biased (markers 0.15-0.3 % small at 12-15 px, 0.8 px blur). At 3.0-3.5 px modules the
+  // corrections still remove a 0.1-0.15 px outward bias (sim paper rig, corners started from the
+  // true quad), so the limit is 4 px.
+  double small_module_px = 4.0;
   bool Check(std::string* why) const;
 };
 
