@@ -166,7 +166,8 @@ void SetWindows(int which, MarkerDetectorOptions* o) {
 }
 
 // range(0): full_frame_every_n (0 = pure region search, no on-loss full frames either);
-// range(1): CornerRefinement; range(2) (optional): threshold windows (SetWindows).
+// range(1): CornerRefinement; range(2): threshold windows (SetWindows, 0 = default);
+// range(3): refine_tracked (tracked markers refined in place, not searched).
 void BM_Tracking(benchmark::State& state) {
   const Data& d = GetData();
   MarkerDetectorOptions o;
@@ -176,6 +177,7 @@ void BM_Tracking(benchmark::State& state) {
   TrackingDetectorOptions t;
   t.full_frame_every_n = static_cast<int>(state.range(0));
   t.full_frame_on_loss = t.full_frame_every_n > 0;
+  t.refine_tracked = state.range(3) != 0;
   // One detector per camera, as the daemon's per-camera threads.
   const auto make = [&] {
     std::vector<std::unique_ptr<TrackingDetector>> v;
@@ -186,13 +188,15 @@ void BM_Tracking(benchmark::State& state) {
   std::vector<MarkerObservation> out;
   TrackingDetectSummary s;
   Accuracy acc;
-  double roi_px = 0.0, full = 0.0;
+  double roi_px = 0.0, full = 0.0, refined = 0.0, predicted = 0.0;
   auto dets = make();
   for (const Image& im : d.images) {
     dets[im.camera]->Detect(im.gray, &d.scene.cameras[im.camera].camera, im.predicted, &out, &s);
     acc.Add(im.visible, out);
     roi_px += s.full_frame ? im.gray.total() : s.roi_pixels;
     full += s.full_frame ? 1 : 0;
+    refined += s.refined;
+    predicted += s.predicted;
   }
   dets = make();
   size_t k = 0;
@@ -205,11 +209,13 @@ void BM_Tracking(benchmark::State& state) {
   acc.Report(state);
   state.counters["px_fraction"] = roi_px / (d.images.size() * d.images[0].gray.total());
   state.counters["full_frames"] = full / d.images.size();
+  state.counters["refined"] = refined / std::max(1.0, predicted);
 }
 
 // The daemon's split (detector.full_frame_search: background), single-threaded: regions on every
 // frame, and when a full frame is due the background detector (threshold windows range(1))
-// searches the whole image; its CPU is counted here too. range(0): full_frame_every_n.
+// searches the whole image; its CPU is counted here too. range(0): full_frame_every_n;
+// range(2): refine_tracked.
 void BM_TrackingBackground(benchmark::State& state) {
   const Data& d = GetData();
   MarkerDetectorOptions o;
@@ -219,6 +225,7 @@ void BM_TrackingBackground(benchmark::State& state) {
   TrackingDetectorOptions t;
   t.full_frame_every_n = static_cast<int>(state.range(0));
   t.defer_full_frame = true;
+  t.refine_tracked = state.range(2) != 0;
   auto background = MarkerDetector::Create(bo);
   const auto make = [&] {
     std::vector<std::unique_ptr<TrackingDetector>> v;
@@ -285,15 +292,20 @@ BENCHMARK(BM_FullFrame)
     ->Args({kEdge, 3})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Tracking)
-    ->Args({0, kEdge, 0})
-    ->Args({10, kEdge, 0})
-    ->Args({20, kEdge, 0})
-    ->Args({0, kNone, 0})
-    ->Args({0, kEdge, 1})
-    ->Args({0, kEdge, 2})
-    ->Args({0, kEdge, 3})
+    ->Args({0, kEdge, 0, 1})
+    ->Args({0, kEdge, 0, 0})
+    ->Args({10, kEdge, 0, 1})
+    ->Args({20, kEdge, 0, 1})
+    ->Args({0, kNone, 0, 0})
+    ->Args({0, kEdge, 1, 0})
+    ->Args({0, kEdge, 2, 0})
+    ->Args({0, kEdge, 3, 0})
     ->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_TrackingBackground)->Args({10, 0})->Args({10, 2})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrackingBackground)
+    ->Args({10, 0, 1})
+    ->Args({10, 0, 0})
+    ->Args({10, 2, 1})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_ArucoCrop)->Arg(32)->Arg(64)->Arg(128)->Arg(256)->Unit(benchmark::kMicrosecond);
 
 }  // namespace

@@ -380,7 +380,7 @@ Status DaemonYamlReader::Sections(DaemonOptions* o) const {
     const YAML::Node d = r["detector"];
     MCT_TRY(Keys(d, "detector",
                  {"dictionary", "refinement", "inverted", "roi_search", "full_frame_every_n",
-                  "full_frame_search"}));
+                  "full_frame_search", "refine_tracked"}));
     MCT_TRY(Get(d, "detector", "dictionary", &o->detector.markers.dictionary));
     int refine = 0;
     MCT_TRY(Choice(d, "detector", "refinement", {"edge-lines", "subpix", "contour", "none"},
@@ -389,6 +389,7 @@ Status DaemonYamlReader::Sections(DaemonOptions* o) const {
     MCT_TRY(Get(d, "detector", "inverted", &o->detector.markers.detect_inverted));
     MCT_TRY(Get(d, "detector", "roi_search", &o->detector.roi_search));
     MCT_TRY(Get(d, "detector", "full_frame_every_n", &o->detector.full_frame_every_n));
+    MCT_TRY(Get(d, "detector", "refine_tracked", &o->detector.refine_tracked));
     int where = o->detector.background_full_frame ? 0 : 1;
     MCT_TRY(Choice(d, "detector", "full_frame_search", {"background", "inline"},
                    "full-frame search", &where));

@@ -76,6 +76,9 @@ struct DaemonDetectorOptions {
   // Where those periodic / on-loss full frames run: on a low-priority background thread whose
   // finds are searched in the next frame (no pose waits for them), or inline in the frame.
   bool background_full_frame = true;
+  // While tracking, a marker found in the previous frame is refined from its prediction and
+  // verified by its modules instead of searched (TrackingDetectorOptions::refine_tracked).
+  bool refine_tracked = true;
   bool Check(std::string* why = nullptr) const;
 };
 

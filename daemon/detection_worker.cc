@@ -18,6 +18,7 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
   TrackingDetectorOptions to;
   to.defer_full_frame = discovery != nullptr && options.roi_search;
   to.full_frame_every_n = options.roi_search ? options.full_frame_every_n : 1;
+  to.refine_tracked = options.refine_tracked;
   to.full_frame_phase =
       to.full_frame_every_n > 0 ? options.full_frame_phase % to.full_frame_every_n : 0;
   auto detector = TrackingDetector::Create(options.markers, to);
@@ -99,6 +100,9 @@ void DetectionWorker::Run() {
     last_frame_ns_.store(item.detect_done_ns, std::memory_order_relaxed);
     frames_.fetch_add(1, std::memory_order_relaxed);
     if (item.full_frame) full_frames_.fetch_add(1, std::memory_order_relaxed);
+    refined_.fetch_add(summary.refined, std::memory_order_relaxed);
+    if (!item.full_frame)
+      region_found_.fetch_add(summary.found_predicted - summary.refined, std::memory_order_relaxed);
     out_->Push(std::move(item));
     // After the push: the copy for the background search is off the latency path.
     if (summary.full_frame_due &&
@@ -142,7 +146,10 @@ void DetectionWorker::ReadPredictions(int64_t trigger_ns) {
     return;
   }
   const double grow = 1.0 + 0.5 * (late - 1.0);
-  for (PredictedQuad& q : quads_) q.corners = Grown(q.corners, grow);
+  for (PredictedQuad& q : quads_) {
+    q.corners = Grown(q.corners, grow);
+    q.precise = false;  // places a region only
+  }
   late_predictions_.fetch_add(1, std::memory_order_relaxed);
 }
 
@@ -174,7 +181,7 @@ void DetectionWorker::AddDiscovered(int64_t trigger_ns) {
   const size_t predicted = quads_.size();
   for (const MarkerObservation& m : found_) {
     if (Predicted(quads_, predicted, m.id)) continue;
-    quads_.push_back({m.id, Grown(m.corners, 1.5)});
+    quads_.push_back({m.id, Grown(m.corners, 1.5), /*precise=*/false});
     discovered_.fetch_add(1, std::memory_order_relaxed);
   }
 }

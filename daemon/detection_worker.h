@@ -29,7 +29,8 @@ struct DetectionWorkerOptions {
   MarkerDetectorOptions markers;
   bool roi_search = true;
   int full_frame_every_n = 10;
-  int full_frame_phase = 0;  // staggers the cameras' periodic full frames
+  bool refine_tracked = true;  // TrackingDetectorOptions::refine_tracked
+  int full_frame_phase = 0;    // staggers the cameras' periodic full frames
   // A prediction made for a frame more than 1.5 periods away is late (the tracker is behind):
   // its regions are grown with the gap; beyond max_late_periods it is not used (full frame).
   int64_t frame_period_ns = 33'333'333;
@@ -63,6 +64,9 @@ class DetectionWorker {
   uint64_t discovered() const { return discovered_.load(std::memory_order_relaxed); }
   // Frames searched with a late prediction's grown regions (see max_late_periods).
   uint64_t late_predictions() const { return late_predictions_.load(std::memory_order_relaxed); }
+  // Predicted markers refined in place (refine_tracked) / found by a region search.
+  uint64_t refined() const { return refined_.load(std::memory_order_relaxed); }
+  uint64_t region_found() const { return region_found_.load(std::memory_order_relaxed); }
   RollingStats& detection_ms() { return detection_ms_; }
 
  private:
@@ -91,6 +95,8 @@ class DetectionWorker {
   std::atomic<uint64_t> background_{0};
   std::atomic<uint64_t> discovered_{0};
   std::atomic<uint64_t> late_predictions_{0};
+  std::atomic<uint64_t> refined_{0};
+  std::atomic<uint64_t> region_found_{0};
   RollingStats detection_ms_;
   std::thread thread_;
 };

@@ -174,6 +174,7 @@ Status Service::Impl::Build() {
     wo.markers = o.detector.markers;
     wo.roi_search = o.detector.roi_search;
     wo.full_frame_every_n = o.detector.full_frame_every_n;
+    wo.refine_tracked = o.detector.refine_tracked;
     wo.frame_period_ns = ts.assembler.frame_period_ns;
     // Spread the cameras' periodic full frames over the period instead of one frame set.
     wo.full_frame_phase = o.detector.full_frame_every_n * k / n;
@@ -331,13 +332,14 @@ int Service::Run(const ServiceRunOptions& run) {
         "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
         "missing from {} sets; {} of {} detections searched the full frame; {} background "
         "full frames ({} skipped: previous one busy), {} markers found by them; {} frames "
-        "searched with a late prediction",
+        "searched with a late prediction; {} tracked markers refined in place, {} found in "
+        "regions",
         m.cameras->camera(k).config().camera_id, sc.frames_captured,
         sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns,
         sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load(),
         m.workers[k]->full_frames(), m.workers[k]->frames(), m.workers[k]->background_requests(),
         m.discovery ? m.discovery->dropped(k) : 0, m.workers[k]->discovered(),
-        m.workers[k]->late_predictions());
+        m.workers[k]->late_predictions(), m.workers[k]->refined(), m.workers[k]->region_found());
   }
   return 0;
 }

@@ -106,7 +106,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
       "  - {id: cam1, backend: sim, params: {scene: sub/scene.yaml, fps: 60}, pool_frames: 3}\n"
       "  - {id: cam0, backend: sim, params: {scene: sub/../sub/scene.yaml, fps: 60}}\n"
       "detector: {dictionary: 4X4_100, refinement: contour, inverted: true, roi_search: off,\n"
-      "           full_frame_every_n: 1, full_frame_search: inline}\n"
+      "           full_frame_every_n: 1, full_frame_search: inline, refine_tracked: no}\n"
       "tracker: {loss: cauchy, loss_px: 1.5, outlier_px: 4, lost_after_frames: 2}\n"
       "frame_sets: {tolerance_fraction: 0.1, deadline_ms: 20}\n"
       "threads: 3\nlog_level: debug\nwatchdog: {stall_ms: 500}\n"));
@@ -122,6 +122,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_EQ(e->detector.markers.refinement, CornerRefinement::kContour);
   EXPECT_TRUE(e->detector.markers.detect_inverted);
   EXPECT_FALSE(e->detector.roi_search);
+  EXPECT_FALSE(e->detector.refine_tracked);
   EXPECT_EQ(e->tracker.loss, DaemonLoss::kCauchy);
   EXPECT_EQ(e->tracker.loss_px, 1.5);
   EXPECT_EQ(e->tracker.outlier_px, 4.0);

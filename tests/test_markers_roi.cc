@@ -61,6 +61,7 @@ int ExpectRegionsEqualFull(const sim::Scene& scene, int frames, uint64_t seed) {
   TrackingDetectorOptions to;
   to.full_frame_every_n = 0;      // never periodic and, with the next line, every call with
   to.full_frame_on_loss = false;  // predictions searches regions (GT lists undetectable ones)
+  to.refine_tracked = false;      // every prediction searched (TrackedMarkersRefinedInPlace...)
   auto track = MakeTracking(to, scene.dictionary);
   std::mt19937_64 rng(seed);
   int compared = 0;
@@ -163,7 +164,9 @@ std::vector<bool> FullFrameSchedule(TrackingDetector* track, const SynthScene& s
       EXPECT_EQ(out[0].id, 3);
       EXPECT_EQ(out[1].id, 7);
     }
-    EXPECT_EQ(sum.rois, sum.full_frame ? 0 : 2);
+    // The first call searches both regions; later ones refine the tracked markers in place.
+    EXPECT_EQ(sum.rois, sum.full_frame || k > 0 ? 0 : 2) << k;
+    EXPECT_EQ(sum.refined, sum.full_frame || k == 0 ? 0 : 2) << k;
   }
   return full;
 }
@@ -264,7 +267,7 @@ TEST(TrackingDetector, DeferredFullFramesAreReportedNotRun) {
   for (int k = 0; k < 6; ++k) {
     track->Detect(s.image, nullptr, pred, &out, &sum);
     EXPECT_FALSE(sum.full_frame) << k;
-    EXPECT_EQ(sum.rois, 2) << k;
+    EXPECT_EQ(sum.rois + sum.refined, 2) << k;
     EXPECT_EQ(FindId(out, 21), nullptr) << k;
     due.push_back(sum.full_frame_due);
   }
@@ -312,6 +315,7 @@ TEST(TrackingDetector, ClipsRegionsAtImageEdgesAndMatchesFullFrame) {
   ASSERT_EQ(full_out.size(), 2u);
   TrackingDetectorOptions to;
   to.full_frame_every_n = 0;
+  to.refine_tracked = false;  // regions every call
   auto track = MakeTracking(to);
   std::vector<MarkerObservation> out;
   TrackingDetectSummary sum;

@@ -27,8 +27,8 @@ struct FrameSet {
 };
 
 struct DetectionSession {
-  std::string dictionary;            // OpenCV predefined name, e.g. "ARUCO_4X4_50"
-  double marker_size = 0.0;          // default side length, m
+  std::string dictionary;              // OpenCV predefined name, e.g. "ARUCO_4X4_50"
+  double marker_size = 0.0;            // default side length, m
   std::map<int, double> marker_sizes;  // per-id overrides, m
   std::vector<Camera> cameras;
   std::vector<FrameSet> frames;

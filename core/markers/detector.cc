@@ -9,6 +9,7 @@
 
 #include "core/markers/dictionary.h"
 #include "core/markers/edge_refine.h"
+#include "core/markers/module_check.h"
 
 namespace mct {
 
@@ -86,14 +87,7 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
       im.params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
       break;
   }
-  const int n = im.dictionary->markerSize;
-  im.bits.resize(im.dictionary->bytesList.rows);
-  for (int id = 0; id < im.dictionary->bytesList.rows; ++id) {
-    const cv::Mat b = cv::aruco::Dictionary::getBitsFromByteList(
-        im.dictionary->bytesList.rowRange(id, id + 1), n);
-    im.bits[id].n = n;
-    im.bits[id].bits.assign(b.begin<unsigned char>(), b.end<unsigned char>());
-  }
+  im.bits = DictionaryBits(*DictionaryIdFromName(options.dictionary));
   return det;
 }
 
@@ -169,6 +163,35 @@ void MarkerDetector::AppendObservation(const cv::Mat& gray, const Camera* camera
   const MarkerBits* bits = obs.id < static_cast<int>(im.bits.size()) ? &im.bits[obs.id] : nullptr;
   if (!RefineCornersEdgeLines(gray, camera, bits, im.edge_options, &im.scratch, &obs.corners))
     ++im.edge_fallbacks;  // keeps OpenCV's corners
+}
+
+bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, int id,
+                                     const std::array<Eigen::Vector2d, 4>& predicted,
+                                     int max_module_errors,
+                                     std::vector<MarkerObservation>* out) const {
+  CV_Assert(gray.type() == CV_8UC1);
+  const Impl& im = *impl_;
+  if (im.options.refinement != CornerRefinement::kEdgeLines) return false;
+  if (id < 0 || id >= static_cast<int>(im.bits.size())) return false;
+  std::array<Eigen::Vector2d, 4> c = predicted;
+  if (!RefineCornersEdgeLines(gray, camera, &im.bits[id], im.edge_options, &im.scratch, &c))
+    return false;
+  // The full frame's limits, as aruco applies them (perimeter in px of the image's larger side).
+  double perimeter = 0.0;
+  for (int i = 0; i < 4; ++i) perimeter += (c[(i + 1) % 4] - c[i]).norm();
+  const double side = std::max(gray.cols, gray.rows);
+  if (perimeter < im.params->minMarkerPerimeterRate * side ||
+      perimeter > im.params->maxMarkerPerimeterRate * side)
+    return false;
+  const ModuleCheckSummary check = CheckModules(gray, c, im.bits[id], /*inverted=*/false);
+  ModuleCheckSummary inv;
+  if (im.options.detect_inverted) inv = CheckModules(gray, c, im.bits[id], /*inverted=*/true);
+  const auto accept = [&](const ModuleCheckSummary& m) {
+    return m.valid && m.errors <= max_module_errors && m.contrast >= im.edge_options.min_contrast;
+  };
+  if (!accept(check) && !accept(inv)) return false;
+  out->push_back({id, c});
+  return true;
 }
 
 int MarkerDetector::edge_line_fallbacks() const { return impl_->edge_fallbacks; }

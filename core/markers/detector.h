@@ -3,6 +3,7 @@
 // undistorted coordinates when the camera is known), corners = intersections of adjacent lines.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <string>
 #include <vector>
@@ -57,6 +58,14 @@ class MarkerDetector {
   // id and corners as Detect(gray). OpenCV allocates internally.
   void DetectInRegion(const cv::Mat& gray, const cv::Rect& region, const Camera* camera,
                       std::vector<MarkerObservation>* out) const;
+  // Tracking without a search: refines a predicted quad of marker `id` (raw px, OpenCV order)
+  // with the edge-line fit and appends it to *out if the refined quad lies within the full
+  // frame's perimeter limits and at most max_module_errors of its modules disagree with that
+  // id's bits (CheckModules), at the edge-line contrast. False (nothing appended) otherwise, and
+  // always unless the refinement is kEdgeLines. No allocation once *out has capacity.
+  bool RefinePredicted(const cv::Mat& gray, const Camera* camera, int id,
+                       const std::array<Eigen::Vector2d, 4>& predicted, int max_module_errors,
+                       std::vector<MarkerObservation>* out) const;
   // Markers (since Create) whose edge-line fit failed and that kept OpenCV's unrefined corners.
   int edge_line_fallbacks() const;
 

@@ -1,5 +1,6 @@
 // Dictionary names <-> OpenCV 4.6 predefined ids. The only file that names cv::aruco's
-// dictionary API, so the 4.7 change (cv::aruco::getPredefinedDictionary returns by value) stays here.
+// dictionary API, so the 4.7 change (cv::aruco::getPredefinedDictionary returns by value) stays
+// here.
 #include "core/markers/dictionary.h"
 
 #include <algorithm>
@@ -61,6 +62,18 @@ std::string DictionaryName(int dictionary_id) {
 
 cv::Ptr<cv::aruco::Dictionary> GetDictionary(int dictionary_id) {
   return cv::aruco::getPredefinedDictionary(dictionary_id);
+}
+
+std::vector<MarkerBits> DictionaryBits(int dictionary_id) {
+  const cv::Ptr<cv::aruco::Dictionary> d = GetDictionary(dictionary_id);
+  std::vector<MarkerBits> bits(d->bytesList.rows);
+  for (int id = 0; id < d->bytesList.rows; ++id) {
+    const cv::Mat b = cv::aruco::Dictionary::getBitsFromByteList(d->bytesList.rowRange(id, id + 1),
+                                                                 d->markerSize);
+    bits[id].n = d->markerSize;
+    bits[id].bits.assign(b.begin<unsigned char>(), b.end<unsigned char>());
+  }
+  return bits;
 }
 
 }  // namespace mct

@@ -4,8 +4,11 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <opencv2/aruco.hpp>
+
+#include "core/markers/edge_refine.h"  // MarkerBits
 
 namespace mct {
 
@@ -15,5 +18,7 @@ std::optional<int> DictionaryIdFromName(std::string_view name);
 // Canonical name without the prefix, e.g. "4X4_50", "APRILTAG_36h11", "ARUCO_ORIGINAL".
 std::string DictionaryName(int dictionary_id);
 cv::Ptr<cv::aruco::Dictionary> GetDictionary(int dictionary_id);
+// Every marker's bits in canonical orientation, index = marker id.
+std::vector<MarkerBits> DictionaryBits(int dictionary_id);
 
 }  // namespace mct

@@ -6,12 +6,28 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 #include "core/markers/edge_refine.h"
 
 namespace mct::edge_internal {
 
 // edge_refine.cc
+// Bilinear intensity; false outside the image (the 2x2 stencil must fit). The 50% crossing of
+// the interpolated profile has a pixel-phase error of a few 0.01 px that is zero-mean over phases
+// (bicubic interpolation was measured not to reduce it for sigma ~0.8 px blur).
+inline bool Bilinear(const cv::Mat& g, double x, double y, float* v) {
+  if (!(x >= 0.0 && y >= 0.0 && x < g.cols - 1.0 && y < g.rows - 1.0)) return false;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
+  const unsigned char* r0 = g.ptr<unsigned char>(y0) + x0;
+  const unsigned char* r1 = r0 + g.step[0];
+  const float top = r0[0] + fx * (r0[1] - r0[0]);
+  const float bottom = r1[0] + fx * (r1[1] - r1[0]);
+  *v = top + fy * (bottom - top);
+  return true;
+}
+
 // Sub-sample position (in steps) where the profile v rises through thr, nearest to the
 // steepest rise among samples [lo, hi].
 bool LocateHalfLevel(const float* v, int lo, int hi, float thr, double* pos);
@@ -27,6 +43,8 @@ bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& 
 int MarkClearSamples(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                      unsigned side_mask, double sigma, double W, EdgeLineScratch* sc);
 int WidestSide(const std::array<Eigen::Vector2d, 4>& c);
+// Homography of the unit square (x right, y down; (0,0) = corner 0) onto the quad, pixels.
+Eigen::Matrix3d SquareToQuad(const std::array<Eigen::Vector2d, 4>& c);
 unsigned WideSides(const std::array<Eigen::Vector2d, 4>& c);
 
 }  // namespace mct::edge_internal

@@ -16,8 +16,8 @@ namespace mct {
 struct MarkerPoseHypotheses {
   std::array<Rigid3d, 2> camera_from_marker;  // [0] has the lower reprojection error
   std::array<double, 2> rms_px{0.0, 0.0};
-  int num_solutions = 0;          // 1 or 2
-  double ambiguity_ratio = 1.0;   // rms[1] / rms[0] in [1, inf); large = unambiguous
+  int num_solutions = 0;         // 1 or 2
+  double ambiguity_ratio = 1.0;  // rms[1] / rms[0] in [1, inf); large = unambiguous
 };
 
 // nullopt if the corners cannot be undistorted or IPPE fails (degenerate quad).

@@ -1,6 +1,7 @@
 // TrackingDetector: regions = predicted quad bounding boxes grown by
 // max(min_margin_px, margin_fraction * longer side), clipped, merged while any two overlap; each
 // searched by MarkerDetector::DetectInRegion (same refinement as the full frame, full-image px).
+// Tracked markers (refine_tracked) skip the search: MarkerDetector::RefinePredicted.
 #include "core/markers/roi_detector.h"
 
 #include <algorithm>
@@ -19,6 +20,10 @@ bool TrackingDetectorOptions::Check(std::string* why) const {
   }
   if (!(margin_fraction >= 0.0 && margin_fraction <= 10.0)) {
     if (why) *why = "margin_fraction must be in [0, 10]";
+    return false;
+  }
+  if (max_module_errors < 0) {
+    if (why) *why = "max_module_errors must be >= 0";
     return false;
   }
   if (!(min_margin_px >= 0.0 && min_margin_px <= 10000.0)) {
@@ -93,9 +98,37 @@ void TrackingDetector::ComputeRegions(std::span<const PredictedMarker> predictio
   });
 }
 
+void TrackingDetector::RefineTracked(const cv::Mat& gray, const Camera* camera,
+                                     std::span<const PredictedMarker> predictions,
+                                     std::vector<MarkerObservation>* out) {
+  refined_ids_.clear();
+  untracked_.clear();
+  for (const PredictedMarker& p : predictions) {
+    // Only markers found on the previous call: a marker aruco has not accepted yet (entering the
+    // view, too oblique) is left to aruco: a marker enters tracking only once aruco accepted it.
+    const bool tracked =
+        options_.refine_tracked && p.precise &&
+        std::binary_search(previous_ids_.begin(), previous_ids_.end(), p.id) &&
+        std::find(refined_ids_.begin(), refined_ids_.end(), p.id) == refined_ids_.end();
+    if (tracked &&
+        detector_->RefinePredicted(gray, camera, p.id, p.corners, options_.max_module_errors, out))
+      refined_ids_.push_back(p.id);
+    else
+      untracked_.push_back(p);
+  }
+  std::sort(refined_ids_.begin(), refined_ids_.end());
+}
+
 void TrackingDetector::DetectRegions(const cv::Mat& gray, const Camera* camera,
                                      std::vector<MarkerObservation>* out) {
+  const size_t first = out->size();  // before: the markers refined in place
   for (const cv::Rect& r : regions_) detector_->DetectInRegion(gray, r, camera, out);
+  // A region around an untracked prediction can hold a marker refined in place: keep that one.
+  const auto refined = [&](const MarkerObservation& o) {
+    return std::binary_search(refined_ids_.begin(), refined_ids_.end(), o.id);
+  };
+  out->erase(std::remove_if(out->begin() + static_cast<std::ptrdiff_t>(first), out->end(), refined),
+             out->end());
   const auto less = [](const MarkerObservation& a, const MarkerObservation& b) {
     if (a.id != b.id) return a.id < b.id;
     const Eigen::Vector2d& pa = a.corners[0];
@@ -118,7 +151,6 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
                               std::span<const PredictedMarker> predictions,
                               std::vector<MarkerObservation>* out, TrackingDetectSummary* summary) {
   CV_Assert(gray.type() == CV_8UC1);
-  ComputeRegions(predictions, gray.size(), options_, &regions_, &predicted_ids_);
   const int n = options_.full_frame_every_n;
   const bool periodic = n > 0 && calls_since_full_ + 1 >= n;
   const bool due = force_full_ || periodic;
@@ -127,9 +159,14 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
   s.full_frame = full;
   out->clear();
   if (full) {
+    refined_ids_.clear();
+    ComputeRegions(predictions, gray.size(), options_, &regions_, &predicted_ids_);
     detector_->Detect(gray, camera, out);
   } else {
+    RefineTracked(gray, camera, predictions, out);
+    ComputeRegions(untracked_, gray.size(), options_, &regions_, &predicted_ids_);
     DetectRegions(gray, camera, out);
+    s.refined = static_cast<int>(refined_ids_.size());
     s.rois = static_cast<int>(regions_.size());
     for (const cv::Rect& r : regions_) s.roi_pixels += r.area();
   }
@@ -140,7 +177,8 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
   } else {
     ++calls_since_full_;
   }
-  s.predicted = static_cast<int>(predicted_ids_.size());
+  s.predicted = static_cast<int>(predicted_ids_.size()) + s.refined;
+  s.found_predicted = s.refined;
   for (const int id : predicted_ids_) {
     const auto it =
         std::lower_bound(out->begin(), out->end(), id,

@@ -4,6 +4,9 @@
 // call after a loss: a predicted marker that was detected on the previous call is missing (it
 // moved faster than the margin, or is occluded). Predicted markers never detected (too oblique,
 // too small) do not count as lost, else every call would become a full frame.
+// With refine_tracked, a precise prediction of a marker detected on the previous call is refined
+// in place and verified by its modules (MarkerDetector::RefinePredicted), without aruco's
+// threshold + contour search; only the predictions that fail or are not tracked get regions.
 // With defer_full_frame the periodic and on-loss full frames are not run here: the call searches
 // its regions and reports full_frame_due, and the caller runs the full frame off the latency
 // path (the daemon's background discovery) and feeds what it finds back as predictions.
@@ -28,6 +31,9 @@ namespace mct {
 struct PredictedMarker {
   int id = -1;
   std::array<Eigen::Vector2d, 4> corners;  // raw (distorted) px, predicted, OpenCV order
+  // Within ~2 px (a current pose's projection): may be refined in place (refine_tracked). False
+  // for quads grown around an uncertain position, which only place a region.
+  bool precise = true;
 };
 
 struct TrackingDetectorOptions {
@@ -44,6 +50,11 @@ struct TrackingDetectorOptions {
   // Periodic / on-loss full frames are left to the caller (summary.full_frame_due); only a call
   // without predictions still searches the full frame itself.
   bool defer_full_frame = false;
+  // Tracked markers are refined from their prediction and verified, not searched (see above);
+  // needs CornerRefinement::kEdgeLines. At most max_module_errors of the (n+2)^2 modules may
+  // disagree with the marker's bits (1: a module blurred across the midpoint on a small marker).
+  bool refine_tracked = true;
+  int max_module_errors = 1;
   bool Check(std::string* why) const;
 };
 
@@ -52,9 +63,10 @@ struct TrackingDetectSummary {
   // defer_full_frame: a full frame was due on this call (periodic, or a predicted marker lost
   // on it); the caller should search this image's full frame elsewhere. Counts as done.
   bool full_frame_due = false;
+  int refined = 0;          // predictions refined in place and verified (refine_tracked)
   int rois = 0;             // regions searched after merging (0 on full-frame calls)
   int roi_pixels = 0;       // total pixels of those regions
-  int predicted = 0;        // predictions whose region intersects the image
+  int predicted = 0;        // predictions refined, or whose region intersects the image
   int found_predicted = 0;  // ... whose id was detected in this call
   int lost = 0;             // ... not detected although detected on the previous call
 };
@@ -88,6 +100,11 @@ class TrackingDetector {
 
  private:
   TrackingDetector() = default;
+  // Refines the tracked predictions in place (appended to *out, ids to refined_ids_) and
+  // collects the others in untracked_.
+  void RefineTracked(const cv::Mat& gray, const Camera* camera,
+                     std::span<const PredictedMarker> predictions,
+                     std::vector<MarkerObservation>* out);
   void DetectRegions(const cv::Mat& gray, const Camera* camera,
                      std::vector<MarkerObservation>* out);
 
@@ -97,7 +114,9 @@ class TrackingDetector {
   bool force_full_ = false;  // predictions on the first call came from somewhere: trust them
   std::vector<cv::Rect> regions_;
   std::vector<int> predicted_ids_;
-  std::vector<int> previous_ids_;  // sorted ids detected on the previous call
+  std::vector<int> previous_ids_;           // sorted ids detected on the previous call
+  std::vector<int> refined_ids_;            // sorted ids refined in place on this call
+  std::vector<PredictedMarker> untracked_;  // predictions left to the region search
 };
 
 }  // namespace mct

@@ -44,9 +44,10 @@ check_json "$WORK/cmp.json" "j['tracking'] == j['poses'] and j['seq_gaps'] * 100
   "every frame set tracked, <= 1 % lost"
 # Tracking mode: the periodic full frames ran in the background (one per 10 frames, some may be
 # skipped while the previous one runs) and the frames' own searches stayed regions, except the
-# first frames before the object was acquired.
+# first frames before the object was acquired. Tracked markers were refined in place, not
+# searched (detector.refine_tracked; ~96 % measured).
 python3 "$SRC/tests/cli/stop_summary.py" "$WORK/log" 5 \
   "frames > 100 and inline * 20 <= frames and (background + skipped) * 12 >= frames and \
-   background * 2 >= background + skipped" ||
-  fail "full-frame searches not in the background (see above)"
+   background * 2 >= background + skipped and refined * 5 >= (refined + regions) * 4" ||
+  fail "full-frame searches not in the background or tracked markers searched (see above)"
 echo PASS

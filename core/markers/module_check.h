@@ -1,0 +1,27 @@
+// Verification of a marker quad without a search: the (n+2) x (n+2) module grid (one border
+// module each side) is mapped onto the quad by the homography of the unit grid (c0 = top-left of
+// the printed bitmap, OpenCV corner order) and every module is compared with the expected colour.
+#pragma once
+
+#include <array>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/markers/edge_refine.h"
+
+namespace mct {
+
+struct ModuleCheckSummary {
+  bool valid = false;     // the quad's modules could be sampled (inside the image, non-degenerate)
+  int errors = 0;         // modules whose colour disagrees with border + bits
+  double contrast = 0.0;  // mean of expected-bright minus expected-dark modules (grey levels)
+};
+
+// gray: CV_8UC1. bits: the marker's expected bits. inverted: the print is white-on-black.
+// Each module is the mean of 5 bilinear samples (its centre and +-0.2 module diagonally), and
+// classified against the midpoint of the two expected classes' means. No allocation.
+ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                                const MarkerBits& bits, bool inverted);
+
+}  // namespace mct

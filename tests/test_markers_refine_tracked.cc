@@ -1,0 +1,208 @@
+// Tracked markers refined in place (TrackingDetectorOptions::refine_tracked): the module check
+// that verifies a refined quad, agreement with the full-frame search on the simulated paper rig,
+// and the fallback to the region search when a prediction is wrong.
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "capture/sim/renderer.h"
+#include "capture/sim/scene.h"
+#include "core/markers/dictionary.h"
+#include "core/markers/module_check.h"
+#include "core/markers/roi_detector.h"
+#include "tests/support/markers_synth.h"
+
+namespace mct {
+namespace {
+
+using Quad = std::array<Eigen::Vector2d, 4>;
+
+double MaxDiff(const Quad& a, const Quad& b) {
+  double d = 0.0;
+  for (int i = 0; i < 4; ++i) d = std::max(d, (a[i] - b[i]).norm());
+  return d;
+}
+
+const MarkerObservation* Find(const std::vector<MarkerObservation>& v, int id) {
+  for (const auto& o : v)
+    if (o.id == id) return &o;
+  return nullptr;
+}
+
+Quad Shifted(Quad q, const Eigen::Vector2d& by) {
+  for (auto& c : q) c += by;
+  return q;
+}
+
+// Two 4X4_50 markers (3 and 7), 36 px, slightly tilted, on a 320 x 240 image.
+struct TwoMarkers {
+  cv::Mat image;
+  Quad m3, m7;
+};
+TwoMarkers MakeTwo(bool inverted = false) {
+  std::mt19937_64 rng(5);
+  TwoMarkers t;
+  t.m3 = test::RandomMarkerQuad(rng, {80, 90}, 36.0, 30.0);
+  t.m7 = test::RandomMarkerQuad(rng, {220, 140}, 36.0, 30.0);
+  test::SynthOptions so;
+  so.width = 320;
+  so.height = 240;
+  so.inverted = inverted;
+  t.image =
+      test::RenderSynthMarkers(*DictionaryIdFromName("4X4_50"), {{3, t.m3}, {7, t.m7}}, so, 9);
+  return t;
+}
+
+TEST(CheckModules, AcceptsTheTrueQuadOnly) {
+  const TwoMarkers t = MakeTwo();
+  const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("4X4_50"));
+  const ModuleCheckSummary ok = CheckModules(t.image, t.m3, bits[3], false);
+  ASSERT_TRUE(ok.valid);
+  EXPECT_EQ(ok.errors, 0);
+  EXPECT_GT(ok.contrast, 100.0);
+  EXPECT_EQ(CheckModules(t.image, t.m7, bits[7], false).errors, 0);
+  // Another id, the quad rotated by a quarter turn, shifted by one module, the wrong polarity.
+  EXPECT_GE(CheckModules(t.image, t.m3, bits[7], false).errors, 3);
+  const Quad turned = {t.m3[1], t.m3[2], t.m3[3], t.m3[0]};
+  EXPECT_GE(CheckModules(t.image, turned, bits[3], false).errors, 3);
+  const Eigen::Vector2d module = (t.m3[1] - t.m3[0]) / 6.0;
+  EXPECT_GE(CheckModules(t.image, Shifted(t.m3, module), bits[3], false).errors, 3);
+  EXPECT_GE(CheckModules(t.image, t.m3, bits[3], true).errors, 10);
+  // Outside the image: not valid.
+  EXPECT_FALSE(CheckModules(t.image, Shifted(t.m3, {-70, 0}), bits[3], false).valid);
+  // An inverted print passes with the inverted pattern.
+  const TwoMarkers inv = MakeTwo(true);
+  EXPECT_EQ(CheckModules(inv.image, inv.m3, bits[3], true).errors, 0);
+}
+
+std::unique_ptr<TrackingDetector> Make(bool refine, bool inverted = false) {
+  MarkerDetectorOptions mo;
+  mo.detect_inverted = inverted;
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = 0;
+  to.refine_tracked = refine;
+  return std::move(TrackingDetector::Create(mo, to).value());
+}
+
+TEST(TrackingDetector, WrongPredictionsFallBackToTheRegionSearch) {
+  const TwoMarkers t = MakeTwo();
+  auto full = std::move(MarkerDetector::Create(MarkerDetectorOptions{}).value());
+  const std::vector<MarkerObservation> ref = full->Detect(t.image);
+  ASSERT_EQ(ref.size(), 2u);
+  auto track = Make(true);
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  const std::vector<PredictedMarker> exact = {{3, t.m3}, {7, t.m7}};
+  track->Detect(t.image, nullptr, exact, &out, &sum);  // not tracked yet: regions
+  EXPECT_EQ(sum.refined, 0);
+  EXPECT_EQ(sum.rois, 2);
+  const Eigen::Vector2d err(1.5, -1.2);
+  track->Detect(t.image, nullptr, {{{3, Shifted(t.m3, err)}, {7, Shifted(t.m7, -err)}}}, &out,
+                &sum);
+  EXPECT_EQ(sum.refined, 2);
+  EXPECT_EQ(sum.rois, 0);
+  ASSERT_EQ(out.size(), 2u);
+  for (int k = 0; k < 2; ++k) EXPECT_LT(MaxDiff(out[k].corners, ref[k].corners), 0.05) << k;
+  // Ids swapped, a quarter turn, one module off: each rejected by its modules and searched.
+  const Eigen::Vector2d module = (t.m3[1] - t.m3[0]) / 6.0;
+  const std::vector<std::vector<PredictedMarker>> wrong = {
+      {{3, t.m7}, {7, t.m3}},
+      {{3, {t.m3[1], t.m3[2], t.m3[3], t.m3[0]}}, {7, t.m7}},
+      {{3, Shifted(t.m3, module)}, {7, t.m7}}};
+  for (size_t w = 0; w < wrong.size(); ++w) {
+    track->Detect(t.image, nullptr, wrong[w], &out, &sum);
+    EXPECT_EQ(sum.refined, w == 0 ? 0 : 1) << w;
+    EXPECT_GE(sum.rois, 1) << w;
+    ASSERT_EQ(out.size(), 2u) << w;
+    for (int k = 0; k < 2; ++k) EXPECT_LT(MaxDiff(out[k].corners, ref[k].corners), 0.05) << w;
+  }
+  // Imprecise quads (grown around an uncertain position) only place regions.
+  std::vector<PredictedMarker> grown = exact;
+  for (auto& p : grown) p.precise = false;
+  track->Detect(t.image, nullptr, grown, &out, &sum);
+  EXPECT_EQ(sum.refined, 0);
+  EXPECT_EQ(out.size(), 2u);
+  // Off: every prediction is searched.
+  auto off = Make(false);
+  for (int k = 0; k < 2; ++k) off->Detect(t.image, nullptr, exact, &out, &sum);
+  EXPECT_EQ(sum.refined, 0);
+  EXPECT_EQ(sum.rois, 2);
+}
+
+TEST(TrackingDetector, InvertedPrintsAreRefinedWhenEnabled) {
+  const TwoMarkers t = MakeTwo(true);
+  auto track = Make(true, true);
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  const std::vector<PredictedMarker> exact = {{3, t.m3}, {7, t.m7}};
+  for (int k = 0; k < 2; ++k) track->Detect(t.image, nullptr, exact, &out, &sum);
+  EXPECT_EQ(sum.refined, 2);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_LT(MaxDiff(out[0].corners, t.m3), 0.2);
+}
+
+// Consecutive frames of the paper rig, predictions = truth + 2 px: the markers refined in place
+// are the full frame's markers with the same corners (to 0.05 px, the estimator's start
+// dependence), and those the full frame misses (refined from the previous frame's track) are still
+// accurate.
+TEST(TrackingDetector, TrackedMarkersRefinedInPlaceMatchFullFrame) {
+  auto scene = sim::MakePreset("paper-r0.9", 2);
+  ASSERT_TRUE(scene.ok());
+  const sim::Renderer renderer(*scene);
+  MarkerDetectorOptions mo;
+  mo.dictionary = scene->dictionary;
+  auto full = std::move(MarkerDetector::Create(mo).value());
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = 0;
+  to.full_frame_on_loss = false;
+  std::vector<std::unique_ptr<TrackingDetector>> track;
+  for (size_t c = 0; c < scene->cameras.size(); ++c)
+    track.push_back(std::move(TrackingDetector::Create(mo, to).value()));
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  int refined = 0, common = 0, extra = 0, found_full = 0, found_track = 0;
+  double sq_full = 0.0, sq_track = 0.0;
+  std::vector<MarkerObservation> out;
+  for (int f = 30; f < 42; ++f) {
+    for (int c = 0; c < static_cast<int>(scene->cameras.size()); ++c) {
+      const sim::RenderedView v = renderer.Render(c, f);
+      const Camera* cam = &scene->cameras[c].camera;
+      std::vector<PredictedMarker> pred;
+      for (const auto& m : v.visible)
+        pred.push_back({m.id, Shifted(m.corners, Eigen::Vector2d(u(rng), u(rng)))});
+      TrackingDetectSummary sum;
+      track[c]->Detect(v.image, cam, pred, &out, &sum);
+      const auto ref = full->Detect(v.image, cam);
+      refined += sum.refined;
+      found_full += static_cast<int>(ref.size());
+      found_track += static_cast<int>(out.size());
+      for (const auto& o : out) {
+        const MarkerObservation* truth = Find(v.visible, o.id);
+        ASSERT_NE(truth, nullptr) << "false marker " << o.id;
+        EXPECT_LT(MaxDiff(o.corners, truth->corners), 0.6) << o.id << " frame " << f;
+        const MarkerObservation* r = Find(ref, o.id);
+        if (!r) {
+          ++extra;
+          continue;
+        }
+        // 0.05: the estimator no longer depends on its start (it did by up to 0.09 px here when
+        // the small-module choice came from the initial quad).
+        EXPECT_LT(MaxDiff(o.corners, r->corners), 0.05) << o.id << " frame " << f << " cam " << c;
+        ++common;
+        for (int i = 0; i < 4; ++i) {
+          sq_full += (r->corners[i] - truth->corners[i]).squaredNorm();
+          sq_track += (o.corners[i] - truth->corners[i]).squaredNorm();
+        }
+      }
+      for (const auto& r : ref) EXPECT_NE(Find(out, r.id), nullptr) << r.id << " frame " << f;
+    }
+  }
+  EXPECT_GT(refined, found_full / 2);
+  EXPECT_GE(found_track, found_full);
+  ASSERT_GT(common, 50);
+  EXPECT_LT(std::sqrt(sq_track / common), 1.01 * std::sqrt(sq_full / common));
+  RecordProperty("extra", extra);
+}
+
+}  // namespace
+}  // namespace mct
