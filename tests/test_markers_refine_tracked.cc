@@ -155,6 +155,7 @@ TEST(TrackingDetector, TrackedMarkersRefinedInPlaceMatchFullFrame) {
   TrackingDetectorOptions to;
   to.full_frame_every_n = 0;
   to.full_frame_on_loss = false;
+  to.missed_search_every_n = 1;  // every prediction searched: each full-frame marker is found
   std::vector<std::unique_ptr<TrackingDetector>> track;
   for (size_t c = 0; c < scene->cameras.size(); ++c)
     track.push_back(std::move(TrackingDetector::Create(mo, to).value()));

@@ -62,6 +62,7 @@ int ExpectRegionsEqualFull(const sim::Scene& scene, int frames, uint64_t seed) {
   to.full_frame_every_n = 0;      // never periodic and, with the next line, every call with
   to.full_frame_on_loss = false;  // predictions searches regions (GT lists undetectable ones)
   to.refine_tracked = false;      // every prediction searched (TrackedMarkersRefinedInPlace...)
+  to.missed_search_every_n = 1;   // ... on every call
   auto track = MakeTracking(to, scene.dictionary);
   std::mt19937_64 rng(seed);
   int compared = 0;
@@ -287,6 +288,53 @@ TEST(TrackingDetector, DeferredFullFramesAreReportedNotRun) {
   EXPECT_TRUE(sum.full_frame);
   EXPECT_FALSE(sum.full_frame_due);
   EXPECT_NE(FindId(out, 21), nullptr);
+}
+
+// A prediction not found on its last 2 calls is searched on every 3rd call only; found again, it
+// is searched (refined) every call.
+TEST(TrackingDetector, RepeatedlyMissedPredictionsAreSearchedLessOften) {
+  const SynthScene s = MakeSynth(320, 240, {{3, {30, 30}}, {7, {200, 150}}});
+  const SynthScene without7 = MakeSynth(320, 240, {{3, {30, 30}}});
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = 0;
+  to.full_frame_on_loss = false;
+  auto track = MakeTracking(to);
+  const auto pred = Exact(s.truth);
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  std::vector<int> skipped;
+  for (int k = 0; k < 8; ++k) {
+    track->Detect(without7.image, nullptr, pred, &out, &sum);
+    EXPECT_EQ(sum.predicted, 2);
+    EXPECT_EQ(sum.found_predicted, 1);
+    EXPECT_EQ(sum.rois, (k == 0 ? 2 : 1) - sum.skipped) << k;  // 3: refined after the first call
+    skipped.push_back(sum.skipped);
+  }
+  // Missed on calls 0, 1 (searched), then searched when its miss count is a multiple of 3.
+  EXPECT_EQ(skipped, (std::vector<int>{0, 0, 1, 0, 1, 1, 0, 1}));
+  // 7 appears: found at the latest on its next search, then tracked every call.
+  int k = 0;
+  for (; k < 3; ++k) {
+    track->Detect(s.image, nullptr, pred, &out, &sum);
+    if (FindId(out, 7)) break;
+  }
+  EXPECT_LT(k, 3);
+  for (int j = 0; j < 3; ++j) {
+    track->Detect(s.image, nullptr, pred, &out, &sum);
+    EXPECT_EQ(out.size(), 2u);
+    EXPECT_EQ(sum.skipped, 0);
+    EXPECT_EQ(sum.refined, 2);
+  }
+  // 1: every call searches.
+  to.missed_search_every_n = 1;
+  auto every = MakeTracking(to);
+  for (int j = 0; j < 5; ++j) {
+    every->Detect(without7.image, nullptr, pred, &out, &sum);
+    EXPECT_EQ(sum.skipped, 0);
+  }
+  to.missed_search_every_n = 0;
+  std::string why;
+  EXPECT_FALSE(to.Check(&why));
 }
 
 TEST(TrackingDetector, NewMarkersOnlyAtFullFrame) {

@@ -19,9 +19,7 @@ namespace mct::edge_internal {
 // own module geometry (homography of the current quad) and subtracted. One common offset per
 // marker (the former correction) left -0.07 px on foreshortened sides: 1.4 mm camera error at 1.3
 // m.
-struct Cell {
-  double a, b, along;  // depth interval [a, b] along the profile (s < 0), along-side blur weight
-};
+using Cell = EdgeModelCell;
 
 double Phi(double x) { return 0.5 * std::erfc(-x * M_SQRT1_2); }
 
@@ -142,7 +140,10 @@ double ModelCrossing(const Cell* cells, int n, double sigma, double tau) {
   for (int it = 0; it < 3; ++it) {
     const double f = ModelProfile(cells, n, sigma, s, &slope);
     if (!(slope > 1e-6)) break;
-    s = std::clamp(s - (f - tau) / slope, -2.0 * sigma, 2.0 * sigma);
+    const double next = std::clamp(s - (f - tau) / slope, -2.0 * sigma, 2.0 * sigma);
+    const bool converged = std::abs(next - s) < 1e-4;  // px; Newton: the next step is ~1e-8
+    s = next;
+    if (converged) break;
   }
   return s;
 }
@@ -150,38 +151,43 @@ double ModelCrossing(const Cell* cells, int n, double sigma, double tau) {
 // Per-sample model offsets (scratch.offsets[k] for sample k, px along the normal) for the
 // threshold of the side: the symmetric threshold measures 0.5 * (f(-W) + f(W)) on clean samples.
 bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
-                  unsigned side_mask, const EdgeLineOptions& o, int m, EdgeLineScratch* sc) {
-  const double sigma = EstimateSigma(*sc, side_mask, m, o.profile_step_px);
+                  unsigned side_mask, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc) {
   if (!(sigma > 0.2 && sigma < 3.0)) return false;
   const Eigen::Matrix3d H = SquareToQuad(quad);
   std::array<double, 4> len;
   for (int i = 0; i < 4; ++i) len[i] = (quad[(i + 1) % 4] - quad[i]).norm();
   const double W = o.symmetric_level_px;
-  Cell cells[6];
-  auto cells_of = [&](const EdgeSample& e) {
+  // The white cells of every sample, once (they are needed twice below).
+  const size_t ns = sc->samples.size();
+  sc->model_cells.resize(ns * kMaxEdgeModelCells);
+  sc->model_cell_counts.resize(ns);
+  for (size_t k = 0; k < ns; ++k) {
+    const EdgeSample& e = sc->samples[k];
     const Eigen::Vector2d& a = quad[e.side];
     const double u = (e.base - a).dot(quad[(e.side + 1) % 4] - a) / (len[e.side] * len[e.side]);
-    return NearbyWhiteCells(bits, H, e, u, sigma, cells);
-  };
+    sc->model_cell_counts[k] =
+        NearbyWhiteCells(bits, H, e, u, sigma, &sc->model_cells[k * kMaxEdgeModelCells]);
+  }
+  const auto cells = [&](size_t k) { return &sc->model_cells[k * kMaxEdgeModelCells]; };
   // Model value of the symmetric threshold per clean sample, then its median per side.
-  sc->offsets.assign(sc->samples.size(), 0.0);
-  for (size_t k = 0; k < sc->samples.size(); ++k) {
-    const EdgeSample& e = sc->samples[k];
-    if (!e.clean || W <= 0.0) continue;
-    const int n = cells_of(e);
+  sc->offsets.assign(ns, 0.0);
+  for (size_t k = 0; k < ns; ++k) {
+    if (!sc->samples[k].clean || W <= 0.0) continue;
+    const int n = sc->model_cell_counts[k];
     double d;
     sc->offsets[k] =
-        0.5 * (ModelProfile(cells, n, sigma, -W, &d) + ModelProfile(cells, n, sigma, W, &d));
+        0.5 * (ModelProfile(cells(k), n, sigma, -W, &d) + ModelProfile(cells(k), n, sigma, W, &d));
   }
   sc->levels.clear();
-  for (size_t k = 0; k < sc->samples.size(); ++k)
+  for (size_t k = 0; k < ns; ++k)
     if ((side_mask >> sc->samples[k].side & 1u) && sc->samples[k].clean && W > 0.0)
       sc->levels.push_back(static_cast<float>(sc->offsets[k]));
   const double tau = sc->levels.size() >= 3 ? Median(sc->levels) : 0.5;
-  for (size_t k = 0; k < sc->samples.size(); ++k) {
-    const EdgeSample& e = sc->samples[k];
-    const int n = cells_of(e);
-    const double off = ModelCrossing(cells, n, sigma, tau);
+  // Samples next to no white module all have the plain blurred step's crossing: solved once.
+  const double plain = ModelCrossing(nullptr, 0, sigma, tau);
+  for (size_t k = 0; k < ns; ++k) {
+    const int n = sc->model_cell_counts[k];
+    const double off = n == 0 ? plain : ModelCrossing(cells(k), n, sigma, tau);
     sc->offsets[k] = std::clamp(off, -o.max_bit_lift_px, o.max_bit_lift_px);
   }
   return true;

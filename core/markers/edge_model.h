@@ -16,15 +16,19 @@ namespace mct::edge_internal {
 // Bilinear intensity; false outside the image (the 2x2 stencil must fit). The 50% crossing of
 // the interpolated profile has a pixel-phase error of a few 0.01 px that is zero-mean over phases
 // (bicubic interpolation was measured not to reduce it for sigma ~0.8 px blur).
-inline bool Bilinear(const cv::Mat& g, double x, double y, float* v) {
-  if (!(x >= 0.0 && y >= 0.0 && x < g.cols - 1.0 && y < g.rows - 1.0)) return false;
+// BilinearAt: the caller keeps (x, y) in [0, cols - 1) x [0, rows - 1).
+inline float BilinearAt(const cv::Mat& g, double x, double y) {
   const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
   const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
   const unsigned char* r0 = g.ptr<unsigned char>(y0) + x0;
   const unsigned char* r1 = r0 + g.step[0];
   const float top = r0[0] + fx * (r0[1] - r0[0]);
   const float bottom = r1[0] + fx * (r1[1] - r1[0]);
-  *v = top + fy * (bottom - top);
+  return top + fy * (bottom - top);
+}
+inline bool Bilinear(const cv::Mat& g, double x, double y, float* v) {
+  if (!(x >= 0.0 && y >= 0.0 && x < g.cols - 1.0 && y < g.rows - 1.0)) return false;
+  *v = BilinearAt(g, x, y);
   return true;
 }
 
@@ -38,8 +42,9 @@ float Median(std::vector<float>& v);  // reorders v
 
 // edge_model.cc: the blur model (see there).
 double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step);
+// sigma: EstimateSigma of the same samples and side_mask (false unless in (0.2, 3) px).
 bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
-                  unsigned side_mask, const EdgeLineOptions& o, int m, EdgeLineScratch* sc);
+                  unsigned side_mask, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc);
 int MarkClearSamples(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                      unsigned side_mask, double sigma, double W, EdgeLineScratch* sc);
 int WidestSide(const std::array<Eigen::Vector2d, 4>& c);

@@ -77,6 +77,26 @@ struct Line {
   double c = 0.0;     // n . x = c
 };
 
+// v[j] = intensity at p + (s0 + j * step) n, j < m (flipped for polarity < 0); false if the
+// profile leaves the image. A profile is a segment: with both ends inside the image every
+// sample is, so the samples are taken without Bilinear's per-sample check.
+bool SampleProfile(const cv::Mat& g, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
+                   double step, int m, int polarity, float* v) {
+  const double s1 = s0 + (m - 1) * step;
+  const auto inside = [&](double s) {
+    const double x = p.x() + s * n.x(), y = p.y() + s * n.y();
+    return x >= 0.0 && y >= 0.0 && x < g.cols - 1.001 && y < g.rows - 1.001;
+  };
+  if (!inside(s0) || !inside(s1)) return false;
+  for (int j = 0; j < m; ++j) {
+    const double s = s0 + j * step;
+    v[j] = BilinearAt(g, p.x() + s * n.x(), p.y() + s * n.y());
+  }
+  if (polarity < 0)
+    for (int j = 0; j < m; ++j) v[j] = 255.0f - v[j];
+  return true;
+}
+
 // Per-sample levels of a dark-to-bright profile: darkest of the inner half, brightest of the outer.
 inline void ProfileLevels(const float* v, int m, float* dark, float* bright) {
   const int mid = m / 2;
@@ -221,13 +241,7 @@ bool SampleSide(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c, in
     const size_t base = sc->profiles.size();
     sc->profiles.resize(base + m);
     float* v = sc->profiles.data() + base;
-    bool inside = true;
-    for (int j = 0; j < m && inside; ++j) {
-      const double s = s0 + j * o.profile_step_px;
-      inside = Bilinear(gray, p.x() + s * n.x(), p.y() + s * n.y(), &v[j]);
-      if (polarity < 0) v[j] = 255.0f - v[j];
-    }
-    if (!inside) {
+    if (!SampleProfile(gray, p, n, s0, o.profile_step_px, m, polarity, v)) {
       sc->profiles.resize(base);
       continue;
     }
@@ -365,18 +379,18 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     sc->point_clean.clear();
     // Blur-model offsets of every sample (last pass only: earlier passes only place profiles).
     const unsigned wide = small_modules ? WideSides(c) : 0xFu;
+    const bool half_level = o.locator == EdgeLocator::kHalfLevel;
+    const double sigma =
+        small_modules && half_level ? EstimateSigma(*sc, wide, m, o.profile_step_px) : 0.0;
     const bool model = small_modules && o.correct_bit_lift && iter + 1 == o.iterations &&
-                       o.locator == EdgeLocator::kHalfLevel &&
-                       ModelOffsets(*bits, c, wide, o, m, sc);
+                       half_level && ModelOffsets(*bits, c, wide, o, sigma, sc);
     // Small modules: one threshold per marker, from the sides whose quiet zone and border are
     // widest across (see WideSides).
-    const bool symmetric =
-        small_modules && o.locator == EdgeLocator::kHalfLevel && o.symmetric_level_px > 0.0;
+    const bool symmetric = small_modules && half_level && o.symmetric_level_px > 0.0;
     float marker_thr = 0.0f;
     if (symmetric) {
       float dark = 0.0f, bright = 0.0f;
       SideLevels(*sc, WidestSide(c), sc->levels, &dark, &bright);
-      const double sigma = EstimateSigma(*sc, wide, m, o.profile_step_px);
       const bool clear = sigma > 0.2 && sigma < 3.0 &&
                          MarkClearSamples(*bits, c, wide, sigma, o.symmetric_level_px, sc) >= 3;
       marker_thr = SymmetricThreshold(*sc, wide, clear ? &sc->threshold_use : nullptr, m, half,

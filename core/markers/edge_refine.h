@@ -65,6 +65,13 @@ struct EdgeSample {
   bool clean = false;  // inner neighbour modules are border-coloured
 };
 
+// A white bit module within the blur reach of an edge sample (edge_model.cc's blur model): depth
+// interval [a, b] along the sample's profile (s < 0) and its along-side blur weight.
+struct EdgeModelCell {
+  double a = 0.0, b = 0.0, along = 0.0;
+};
+constexpr int kMaxEdgeModelCells = 6;  // two bit rows x the sample's column and its neighbours
+
 // Reusable buffers (one per detector / thread) so that refinement does not allocate per call.
 struct EdgeLineScratch {
   std::vector<EdgeSample> samples;  // all four sides
@@ -77,6 +84,8 @@ struct EdgeLineScratch {
   std::vector<double> threshold_use;       // per sample: 1 if a reference of the threshold
   std::vector<int> point_side;             // side of points[k] (all four sides)
   std::vector<unsigned char> point_clean;  // EdgeSample::clean of points[k]
+  std::vector<EdgeModelCell> model_cells;  // per sample: kMaxEdgeModelCells slots
+  std::vector<int> model_cell_counts;      // per sample: slots used
   std::vector<Eigen::Vector2d> side_points;
   std::vector<double> side_weights;
 };

@@ -22,6 +22,10 @@ bool TrackingDetectorOptions::Check(std::string* why) const {
     if (why) *why = "margin_fraction must be in [0, 10]";
     return false;
   }
+  if (missed_search_every_n < 1) {
+    if (why) *why = "missed_search_every_n must be >= 1";
+    return false;
+  }
   if (max_module_errors < 0) {
     if (why) *why = "max_module_errors must be >= 0";
     return false;
@@ -110,13 +114,41 @@ void TrackingDetector::RefineTracked(const cv::Mat& gray, const Camera* camera,
         options_.refine_tracked && p.precise &&
         std::binary_search(previous_ids_.begin(), previous_ids_.end(), p.id) &&
         std::find(refined_ids_.begin(), refined_ids_.end(), p.id) == refined_ids_.end();
-    if (tracked &&
-        detector_->RefinePredicted(gray, camera, p.id, p.corners, options_.max_module_errors, out))
+    if (tracked && detector_->RefinePredicted(gray, camera, p.id, p.corners,
+                                              options_.max_module_errors, out)) {
       refined_ids_.push_back(p.id);
-    else
+      continue;
+    }
+    const int missed = Misses(p.id), n = options_.missed_search_every_n;
+    if (missed < 2 || n <= 1 || missed % n == 0)
       untracked_.push_back(p);
+    else
+      ++skipped_;
   }
   std::sort(refined_ids_.begin(), refined_ids_.end());
+}
+
+int TrackingDetector::Misses(int id) const {
+  const auto it = std::lower_bound(misses_.begin(), misses_.end(), std::make_pair(id, 0));
+  return it != misses_.end() && it->first == id ? it->second : 0;
+}
+
+// Predicted ids not in `found` (sorted by id) get one more miss; found or unpredicted ones none.
+void TrackingDetector::UpdateMisses(std::span<const PredictedMarker> predictions,
+                                    const std::vector<MarkerObservation>& found) {
+  next_misses_.clear();
+  for (const PredictedMarker& p : predictions) {
+    const auto it =
+        std::lower_bound(found.begin(), found.end(), p.id,
+                         [](const MarkerObservation& o, int value) { return o.id < value; });
+    if (it != found.end() && it->id == p.id) continue;
+    next_misses_.emplace_back(p.id, Misses(p.id) + 1);
+  }
+  std::sort(next_misses_.begin(), next_misses_.end());
+  next_misses_.erase(std::unique(next_misses_.begin(), next_misses_.end(),
+                                 [](const auto& a, const auto& b) { return a.first == b.first; }),
+                     next_misses_.end());
+  misses_.swap(next_misses_);
 }
 
 void TrackingDetector::DetectRegions(const cv::Mat& gray, const Camera* camera,
@@ -158,6 +190,7 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
   TrackingDetectSummary s;
   s.full_frame = full;
   out->clear();
+  skipped_ = 0;
   if (full) {
     refined_ids_.clear();
     ComputeRegions(predictions, gray.size(), options_, &regions_, &predicted_ids_);
@@ -167,6 +200,7 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
     ComputeRegions(untracked_, gray.size(), options_, &regions_, &predicted_ids_);
     DetectRegions(gray, camera, out);
     s.refined = static_cast<int>(refined_ids_.size());
+    s.skipped = skipped_;
     s.rois = static_cast<int>(regions_.size());
     for (const cv::Rect& r : regions_) s.roi_pixels += r.area();
   }
@@ -177,7 +211,7 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
   } else {
     ++calls_since_full_;
   }
-  s.predicted = static_cast<int>(predicted_ids_.size()) + s.refined;
+  s.predicted = static_cast<int>(predicted_ids_.size()) + s.refined + s.skipped;
   s.found_predicted = s.refined;
   for (const int id : predicted_ids_) {
     const auto it =
@@ -198,6 +232,7 @@ void TrackingDetector::Detect(const cv::Mat& gray, const Camera* camera,
       force_full_ = true;
     }
   }
+  UpdateMisses(predictions, *out);
   previous_ids_.clear();
   for (const MarkerObservation& o : *out)
     if (previous_ids_.empty() || previous_ids_.back() != o.id) previous_ids_.push_back(o.id);

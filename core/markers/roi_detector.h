@@ -55,6 +55,11 @@ struct TrackingDetectorOptions {
   // disagree with the marker's bits (1: a module blurred across the midpoint on a small marker).
   bool refine_tracked = true;
   int max_module_errors = 1;
+  // A prediction not found on its last 2 calls (too oblique to decode, occluded) has its region
+  // searched only on every n-th further call (1 = every call); the rest are skipped (counted).
+  // Such regions cost aruco's whole search and were ~40 % of a region call's time on the sim rig;
+  // n = 3: -20 % instructions per call, 2 % fewer markers found (acquired 1-2 frames later).
+  int missed_search_every_n = 3;
   bool Check(std::string* why) const;
 };
 
@@ -64,9 +69,10 @@ struct TrackingDetectSummary {
   // on it); the caller should search this image's full frame elsewhere. Counts as done.
   bool full_frame_due = false;
   int refined = 0;          // predictions refined in place and verified (refine_tracked)
+  int skipped = 0;          // predictions missed on recent calls and not searched on this one
   int rois = 0;             // regions searched after merging (0 on full-frame calls)
   int roi_pixels = 0;       // total pixels of those regions
-  int predicted = 0;        // predictions refined, or whose region intersects the image
+  int predicted = 0;        // predictions refined, skipped, or whose region meets the image
   int found_predicted = 0;  // ... whose id was detected in this call
   int lost = 0;             // ... not detected although detected on the previous call
 };
@@ -114,9 +120,16 @@ class TrackingDetector {
   bool force_full_ = false;  // predictions on the first call came from somewhere: trust them
   std::vector<cv::Rect> regions_;
   std::vector<int> predicted_ids_;
-  std::vector<int> previous_ids_;           // sorted ids detected on the previous call
-  std::vector<int> refined_ids_;            // sorted ids refined in place on this call
+  std::vector<int> previous_ids_;  // sorted ids detected on the previous call
+  std::vector<int> refined_ids_;   // sorted ids refined in place on this call
+  int skipped_ = 0;                // predictions skipped on this call (missed_search_every_n)
   std::vector<PredictedMarker> untracked_;  // predictions left to the region search
+  // (id, consecutive calls on which it was predicted and not found), sorted by id; next_misses_
+  // is the buffer the next list is built in (no allocation once warm).
+  std::vector<std::pair<int, int>> misses_, next_misses_;
+  int Misses(int id) const;
+  void UpdateMisses(std::span<const PredictedMarker> predictions,
+                    const std::vector<MarkerObservation>& found);
 };
 
 }  // namespace mct
