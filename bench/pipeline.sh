@@ -5,9 +5,11 @@
 # preload excluded), frame -> LCM publish latency from an independent subscriber
 # (tests/lcm/pose_recorder.py, PyPI lcm), frame sets lost (seq gaps + trigger ticks missing
 # from the exposure grid), drops (MCTRACK_STATUS over the window) and the daemon's stop summary.
-# Latency = publish_mono_ns - exposure_mono_ns (same host clock). For the sim, exposure = the
-# trigger grid instant and the frame is copied right after it, so this bounds frame arrival ->
-# publish from above (it includes trigger-thread wake-up and the image copy).
+# Latency (same host clock): publish_mono_ns - exposure_mono_ns, and frame arrival -> publish =
+# publish_mono_ns - arrival_mono_ns (arrival = the earliest host arrival among the set's frames,
+# stamped in the capture callback). For the sim, exposure = the trigger grid instant and
+# arrival = right after the image copy into the pool buffer, so publish - exposure exceeds
+# arrival -> publish by the trigger-thread wake-up and the image copy.
 # A benchmark: exits non-zero only on setup errors, except --check (60 Hz targets: CPU < 35 % of
 # 2 cores, p99 <= 4 ms, nothing lost; best of --repeat runs; exit 1 when no run meets them).
 # Usage: pipeline.sh [--build DIR] [--fps "60 90 ..."] [--duration S] [--settle S]
@@ -38,7 +40,7 @@ FULL_SEARCH=
 CAM_RT=
 RT=0
 DENV=
-usage() { sed -n '2,27p' "$0" >&2; exit 2; }
+usage() { sed -n '2,26p' "$0" >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=${2:?}; shift 2 ;;
@@ -125,7 +127,8 @@ echo "machine: $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) CPUs; kernel $(
 echo "build: $BUILD ($(sed -n 's/^CMAKE_BUILD_TYPE:STRING=//p' "$BUILD/CMakeCache.txt" 2>/dev/null))"
 echo "daemon: nice $NICE, SCHED_FIFO ${RT} (0: off), env:${DENV:- none}, full_frame_every_n ${FULL_EVERY:-default}, full_frame_search ${FULL_SEARCH:-default}, camera rt_priority ${CAM_RT:-none}"
 echo "5 cameras 640x480 sim paper-r0.9, preload $PRELOAD, window ${DURATION} s after ready + ${SETTLE} s"
-echo "latency = publish_mono_ns - exposure_mono_ns (sim: exposure = trigger; upper bound of arrival -> publish)"
+echo "latency = publish_mono_ns - exposure_mono_ns (sim: exposure = trigger)"
+echo "arrival→publish = publish_mono_ns - arrival_mono_ns (earliest frame arrival of the set; sim: after the image copy into the pool buffer)"
 
 if [ $CHECK -eq 1 ]; then
   for i in $(seq "$REPEAT"); do
@@ -138,7 +141,7 @@ fi
 
 echo
 echo "$(python3 -c "import sys; sys.path.insert(0, sys.argv[1]); import latency_stats as l; print(l.ROW_HEADER)" "$(dirname "$STATS")")"
-echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 for roi in $ROI_LIST; do
   for fps in $FPS_LIST; do
     runs=1
@@ -151,9 +154,10 @@ for roi in $ROI_LIST; do
 done
 echo
 echo "Columns: CPU = utime+stime of mctrackd over the window / (window x 2 cores); latency over the"
-echo "poses published in the window; det p99 = max over cameras and 1 s status periods of the"
-echo "daemon's detection p99; sets lost = frame_set_seq gaps (+ trigger ticks missing from the"
-echo "exposure grid, which do not advance seq); drops = camera drops in the window (status);"
+echo "poses published in the window (p50/p99/max: publish - exposure; arrival→publish p50/p99:"
+echo "publish - earliest frame arrival of the set); det p99 = max over cameras and 1 s status"
+echo "periods of the daemon's detection p99; sets lost = frame_set_seq gaps (+ trigger ticks"
+echo "missing from the exposure grid, which do not advance seq); drops = camera drops in the window (status);"
 echo "incomplete = daemon stop summary, whole run. sustained = nothing lost/dropped and p99 <= 4 ms."
 echo "Per-phase latency (ms, p50/p99) and per-thread CPU (s in window; tid order: main, tracker,"
 echo "detection x5, capture x5, trigger, if 13 threads):"

@@ -64,6 +64,7 @@ int64_t Publisher::PublishPose(const PoseRecord& r) {
   else
     m.state = mctrack::object_pose_t::LOST;
   m.exposure_mono_ns = r.exposure_ns;
+  m.arrival_mono_ns = r.arrival_ns;
   m.detection_done_mono_ns = r.detection_done_ns;
   m.solve_done_mono_ns = r.solve_done_ns;
   std::lock_guard<std::mutex> lock(mu_);

@@ -27,6 +27,8 @@ struct PoseRecord {
   const std::string* object_id = nullptr;
   int64_t frame_set_seq = 0;
   int64_t exposure_ns = 0;
+  // Earliest host arrival of the set's frames; exposure_ns when none had an arrival stamp.
+  int64_t arrival_ns = 0;
   int64_t detection_done_ns = 0;
   int64_t solve_done_ns = 0;
   const std::vector<std::string>* camera_ids = nullptr;  // cameras used

@@ -132,13 +132,16 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     }
     if (seq < 0) seq = static_cast<int64_t>(slot->sequence);
     detection_done = std::max(detection_done, slot->detect_done_ns);
-    first_arrival = std::min(first_arrival, slot->arrival_ns);
+    if (slot->arrival_ns > 0) first_arrival = std::min(first_arrival, slot->arrival_ns);
     std::swap(per_camera_[rig.calibration_index[k]], slot->markers);
     // Solved against the snapshot the detection thread had; right after a reload that may be
     // the previous calibration's camera: only cold-start candidates, refined with the new one.
     std::swap(per_camera_hypotheses_[rig.calibration_index[k]], slot->hypotheses);
   }
   const int64_t t_ns = set.trigger_ns;  // sim / replay: instantaneous exposure
+  // No frame with an arrival stamp: the message carries the exposure time instead (docs/lcm.md).
+  const bool arrived = first_arrival != INT64_MAX;
+  const int64_t arrival_ns = arrived ? first_arrival : t_ns;
   const int64_t t0 = capture::MonotonicNowNs();
   tracker_->Track(per_camera_, per_camera_hypotheses_, t_ns, &summaries_);
   const int64_t solved = capture::MonotonicNowNs();
@@ -161,14 +164,14 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     r.object_id = &ot.object_id();
     r.frame_set_seq = seq;
     r.exposure_ns = t_ns;
+    r.arrival_ns = arrival_ns;
     r.detection_done_ns = detection_done;
     r.solve_done_ns = solved;
     r.camera_ids = &camera_ids_;
     r.marker_ids = &marker_ids_;
     r.last_pose = &last_pose_[i];
     const int64_t published = publisher_->PublishPose(r);
-    if (published > 0 && first_arrival != INT64_MAX)
-      latency_ms_.Add((published - first_arrival) * 1e-6);
+    if (published > 0 && arrived) latency_ms_.Add((published - arrival_ns) * 1e-6);
   }
   counters_.objects_tracking.store(tracking, std::memory_order_relaxed);
   counters_.sets.fetch_add(1, std::memory_order_relaxed);

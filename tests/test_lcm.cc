@@ -61,6 +61,7 @@ void ExpectSame(const object_pose_t& a, const object_pose_t& b) {
   EXPECT_EQ(a.marker_ids, b.marker_ids);
   EXPECT_EQ(a.state, b.state);
   EXPECT_EQ(a.exposure_mono_ns, b.exposure_mono_ns);
+  EXPECT_EQ(a.arrival_mono_ns, b.arrival_mono_ns);
   EXPECT_EQ(a.detection_done_mono_ns, b.detection_done_mono_ns);
   EXPECT_EQ(a.solve_done_mono_ns, b.solve_done_mono_ns);
   EXPECT_EQ(a.publish_mono_ns, b.publish_mono_ns);
@@ -179,11 +180,18 @@ TEST(LcmTypes, PoseWireFormatIsLcmBigEndian) {
   EXPECT_EQ(std::string(buf.begin() + 28, buf.begin() + 28 + in.object_id.size()), in.object_id);
   EXPECT_EQ(buf.at(28 + in.object_id.size()), 0);
   EXPECT_EQ(BigEndian(buf, 28 + len, 8), Bits(in.rig_from_object_position[0]));
-  // Fixed part: 8 + 8 + 8 + (4+len) + 3*8 + 4*8 + 36*8 + 4 + 2 + strings + 2 + 4*n + 1 + 4*8.
+  // Fixed part: 8 + 8 + 8 + (4+len) + 3*8 + 4*8 + 36*8 + 4 + 2 + strings + 2 + 4*n + 1 + 5*8.
   size_t strings = 0;
   for (const auto& s : in.camera_ids) strings += 4 + s.size() + 1;
   EXPECT_EQ(buf.size(), 8 + 8 + 8 + 4 + len + 24 + 32 + 288 + 4 + 2 + strings + 2 +
-                            4 * in.marker_ids.size() + 1 + 32);
+                            4 * in.marker_ids.size() + 1 + 40);
+  // The five latency stamps close the message, arrival right after exposure.
+  const size_t stamps = buf.size() - 40;
+  EXPECT_EQ(BigEndian(buf, stamps, 8), static_cast<uint64_t>(in.exposure_mono_ns));
+  EXPECT_EQ(BigEndian(buf, stamps + 8, 8), static_cast<uint64_t>(in.arrival_mono_ns));
+  EXPECT_EQ(BigEndian(buf, stamps + 16, 8), static_cast<uint64_t>(in.detection_done_mono_ns));
+  EXPECT_EQ(BigEndian(buf, stamps + 24, 8), static_cast<uint64_t>(in.solve_done_mono_ns));
+  EXPECT_EQ(BigEndian(buf, stamps + 32, 8), static_cast<uint64_t>(in.publish_mono_ns));
 }
 
 TEST(LcmTypes, DecodeRejectsWrongTypeAndTruncation) {

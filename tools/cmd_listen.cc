@@ -151,16 +151,17 @@ std::string CsvRow(const mctrack::object_pose_t& m) {
   const double* q = m.rig_from_object_quaternion;
   return Format(
       "%lld,%s,%s,%lld,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.9g,%d,%d,%lld,%lld,%lld,"
-      "%lld\n",
+      "%lld,%lld\n",
       static_cast<long long>(m.frame_set_seq), m.object_id.c_str(), StateName(m.state),
       static_cast<long long>(m.utime), p[0], p[1], p[2], q[0], q[1], q[2], q[3],
       static_cast<double>(m.rms_reprojection_px), m.num_cameras, m.num_markers,
-      static_cast<long long>(m.exposure_mono_ns), static_cast<long long>(m.detection_done_mono_ns),
+      static_cast<long long>(m.exposure_mono_ns), static_cast<long long>(m.arrival_mono_ns),
+      static_cast<long long>(m.detection_done_mono_ns),
       static_cast<long long>(m.solve_done_mono_ns), static_cast<long long>(m.publish_mono_ns));
 }
 constexpr const char* kCsvHeader =
     "frame_set_seq,object,state,utime,x_m,y_m,z_m,qw,qx,qy,qz,rms_px,num_cameras,num_markers,"
-    "exposure_mono_ns,detection_done_mono_ns,solve_done_mono_ns,publish_mono_ns\n";
+    "exposure_mono_ns,arrival_mono_ns,detection_done_mono_ns,solve_done_mono_ns,publish_mono_ns\n";
 
 struct ObjectStats {
   mctrack::object_pose_t last;
@@ -478,7 +479,7 @@ void RegisterListen(CLI::App& app, int* exit_code) {
   sub->add_option("--csv", a->csv,
                   "Write every received pose to FILE, flushed per line: frame_set_seq, object, "
                   "state, utime, x_m,y_m,z_m, qw,qx,qy,qz, rms_px, num_cameras, num_markers, "
-                  "exposure/detection_done/solve_done/publish _mono_ns");
+                  "exposure/arrival/detection_done/solve_done/publish _mono_ns");
   sub->add_flag("--json", a->json,
                 "Print JSON lines instead: one per pose (type pose), per status (type status) and "
                 "a final summary (type summary)");

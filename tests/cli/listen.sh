@@ -20,13 +20,14 @@ import sys
 path, n = sys.argv[1], int(sys.argv[2])
 lines = open(path).read().splitlines()
 head = ("frame_set_seq,object,state,utime,x_m,y_m,z_m,qw,qx,qy,qz,rms_px,num_cameras,"
-        "num_markers,exposure_mono_ns,detection_done_mono_ns,solve_done_mono_ns,publish_mono_ns")
+        "num_markers,exposure_mono_ns,arrival_mono_ns,detection_done_mono_ns,solve_done_mono_ns,"
+        "publish_mono_ns")
 assert lines[0] == head, "header: " + lines[0]
 rows = lines[1:]
 assert len(rows) == n, "%d rows, want %d" % (len(rows), n)
 tail = ("0.10000000000000001,-2.5,2.0000000000000004,0.92387953251128674,0,"
         "-0.38268343236508978,1.0000000000000001e-17,0.100000001,3,4,1000000000123,"
-        "1000002500123,1000003100123,1000003200123")
+        "1000000876543,1000002500123,1000003100123,1000003200123")
 last = {}
 for r in rows:
     seq, obj = int(r.split(",")[0]), r.split(",")[1]
@@ -194,10 +195,10 @@ with open(w + "/trajectory.csv", "w") as t:
 dq = quat([0, 0, 1], 1.0)
 with open(w + "/poses.csv", "w") as o:
     o.write("frame_set_seq,object,state,utime,x_m,y_m,z_m,qw,qx,qy,qz,rms_px,num_cameras,"
-            "num_markers,exposure_mono_ns,detection_done_mono_ns,solve_done_mono_ns,"
-            "publish_mono_ns\n")
+            "num_markers,exposure_mono_ns,arrival_mono_ns,detection_done_mono_ns,"
+            "solve_done_mono_ns,publish_mono_ns\n")
     def row(seq, obj, state, p, q):
-        o.write("%d,%s,%s,0,%s,0.2,3,12,0,0,0,0\n" % (seq, obj, state,
+        o.write("%d,%s,%s,0,%s,0.2,3,12,0,0,0,0,0\n" % (seq, obj, state,
                 ",".join("%.17g" % v for v in p + q)))
     for seq in range(5, 25):
         if seq == 12:

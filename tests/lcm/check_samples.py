@@ -40,6 +40,7 @@ def expected_pose():
     m.marker_ids = [0, 7, 49, 2**31 - 1]
     m.state = object_pose_t.TRACKING
     m.exposure_mono_ns = 1000000000123
+    m.arrival_mono_ns = 1000000876543
     m.detection_done_mono_ns = 1000002500123
     m.solve_done_mono_ns = 1000003100123
     m.publish_mono_ns = 1000003200123

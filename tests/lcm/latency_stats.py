@@ -11,7 +11,8 @@
   stats  --csv POSES.csv --fps F [--cpu CPU.json] [--status S.jsonl] [--log LOG] --json OUT
          Pose CSV (pose_recorder.py / `mctrack listen --csv`) -> latency percentiles of the poses
          published inside the cpu window (all poses without --cpu), frame-set losses, and the
-         daemon's stop summary parsed from its log.
+         daemon's stop summary parsed from its log. publish_minus_arrival (frame arrival ->
+         publish) needs the CSV's arrival_mono_ns column (n = 0, NaN for an older CSV).
   row    --json STATS.json [--roi R] [--run N]   one markdown table row (header: ROW_HEADER)
   check  --json STATS.json [--max-cpu 35] [--max-p99 4]   exit 0 when the targets are met
 Percentiles are nearest-rank: p = sorted[ceil(q n) - 1]. Exit 0, 1 on missing/empty input, 2 usage.
@@ -173,7 +174,9 @@ def read_poses(path):
             rows.append({"seq": int(p[col["frame_set_seq"]]), "object": p[col["object"]],
                          "state": p[col["state"]],
                          **{k: int(p[col[k + "_mono_ns"]])
-                            for k in ("exposure", "detection_done", "solve_done", "publish")}})
+                            for k in ("exposure", "detection_done", "solve_done", "publish")},
+                         "arrival": int(p[col["arrival_mono_ns"]])
+                         if "arrival_mono_ns" in col else None})
     return rows
 
 
@@ -215,6 +218,8 @@ def cmd_stats(a):
         "seq_missing": seq_missing, "ticks_skipped": skipped,
         "latency_ms": {
             "publish_minus_exposure": dist_ms([r["publish"] - r["exposure"] for r in rows]),
+            "publish_minus_arrival": dist_ms([r["publish"] - r["arrival"] for r in rows
+                                              if r["arrival"] is not None]),
             "detect_done_minus_exposure": dist_ms([r["detection_done"] - r["exposure"]
                                                    for r in rows]),
             "solve_done_minus_detect_done": dist_ms([r["solve_done"] - r["detection_done"]
@@ -249,7 +254,8 @@ def cmd_stats(a):
 
 # ---------------------------------------------------------------------------------------------
 ROW_HEADER = ("| roi | fps | run | load 1m | CPU % of 2 cores | p50 ms | p99 ms | max ms | "
-              "det p99 ms | sets lost | drops | incomplete | sustained |")
+              "arrival→publish p50 ms | p99 ms | det p99 ms | sets lost | drops | incomplete | "
+              "sustained |")
 
 
 def verdict(j, max_cpu, max_p99):
@@ -265,12 +271,15 @@ def verdict(j, max_cpu, max_p99):
 def cmd_row(a):
     j = json.load(open(a.json))
     lat = j["latency_ms"]["publish_minus_exposure"]
+    arr = j["latency_ms"].get("publish_minus_arrival", {"n": 0})  # absent: stats of an old CSV
+    arr50, arr99 = ("%.2f" % arr["p50"], "%.2f" % arr["p99"]) if arr["n"] else ("-", "-")
     st = j.get("status", {})
     d = j.get("daemon") or {}
     ok, _ = verdict(j, a.max_cpu, a.max_p99)
-    print("| %s | %g | %s | %s | %.1f | %.2f | %.2f | %.2f | %s | %d (+%d ticks) | %s | %s | %s |"
+    print("| %s | %g | %s | %s | %.1f | %.2f | %.2f | %.2f | %s | %s | %s | %d (+%d ticks) | %s "
+          "| %s | %s |"
           % (a.roi, j["fps"], a.run, j["cpu"]["loadavg_start"][0],
-             j["cpu"]["cpu_pct_of_2_cores"], lat["p50"], lat["p99"], lat["max"],
+             j["cpu"]["cpu_pct_of_2_cores"], lat["p50"], lat["p99"], lat["max"], arr50, arr99,
              "%.2f" % st["det_ms_p99_max"] if st else "-", j["seq_missing"],
              j["ticks_skipped"], st.get("drops_window", "-"),
              "%d/%d" % (d.get("incomplete", -1), d.get("sets", -1)) if d else "-",

@@ -16,8 +16,8 @@ import sys
 import time
 
 CSV_HEADER = ("frame_set_seq,object,state,utime,x_m,y_m,z_m,qw,qx,qy,qz,rms_px,num_cameras,"
-              "num_markers,exposure_mono_ns,detection_done_mono_ns,solve_done_mono_ns,"
-              "publish_mono_ns")
+              "num_markers,exposure_mono_ns,arrival_mono_ns,detection_done_mono_ns,"
+              "solve_done_mono_ns,publish_mono_ns")
 STATE_NAMES = {0: "SEARCHING", 1: "TRACKING", 2: "LOST"}
 
 
@@ -29,7 +29,7 @@ def csv_row(m):
     fields += [d(v) for v in m.rig_from_object_position]
     fields += [d(v) for v in m.rig_from_object_quaternion]
     fields += ["%.9g" % m.rms_reprojection_px, str(m.num_cameras), str(m.num_markers)]
-    fields += [str(m.exposure_mono_ns), str(m.detection_done_mono_ns),
+    fields += [str(m.exposure_mono_ns), str(m.arrival_mono_ns), str(m.detection_done_mono_ns),
                str(m.solve_done_mono_ns), str(m.publish_mono_ns)]
     return ",".join(fields)
 

@@ -29,6 +29,7 @@ inline mctrack::object_pose_t SamplePose() {
   m.marker_ids = {0, 7, 49, std::numeric_limits<int32_t>::max()};
   m.state = mctrack::object_pose_t::TRACKING;
   m.exposure_mono_ns = 1000000000123;
+  m.arrival_mono_ns = 1000000876543;  // unlike every other stamp: catches a swapped field
   m.detection_done_mono_ns = 1000002500123;
   m.solve_done_mono_ns = 1000003100123;
   m.publish_mono_ns = 1000003200123;
