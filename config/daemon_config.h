@@ -65,7 +65,7 @@ struct DaemonCameraOptions {
   std::string id;  // must be a camera of the calibration
   BackendOptions backend;
   int pool_frames = 8;             // frame pool buffers
-  std::optional<int> cpu;          // capture thread affinity
+  std::optional<int> cpu;          // the camera's detection thread affinity
   std::optional<int> rt_priority;  // SCHED_FIFO 1..99 (the systemd unit caps it at 20)
 };
 
