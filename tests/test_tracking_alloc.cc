@@ -1,6 +1,6 @@
 // The warm tracking path (and the marker prediction) must not touch the heap: global operator new
 // is counted while a primed ObjectTracker / MultiObjectTracker tracks frame sets (inputs are
-// rendered beforehand).
+// rendered beforehand), and while a TrackingDetector refines tracked markers in place.
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -8,8 +8,11 @@
 
 #include <gtest/gtest.h>
 
+#include "core/markers/dictionary.h"
+#include "core/markers/roi_detector.h"
 #include "core/tracking/multi_tracker.h"
 #include "core/tracking/tracker.h"
+#include "tests/support/markers_synth.h"
 #include "tests/support/tracking_synth.h"
 
 // The replacement new/delete pair malloc/free, which GCC cannot see through when inlining.
@@ -73,6 +76,40 @@ TEST(TrackingAlloc, WarmTrackDoesNotAllocate) {
   EXPECT_EQ(poses, 2 * 29);
   EXPECT_EQ(allocations, 0);
   EXPECT_GT(predictions, 29 * 5);
+}
+
+// Steady-state detection: every predicted marker tracked and refined in place, no region search
+// (OpenCV's aruco allocates inside every search: with one prediction marked imprecise, so that it
+// is searched, the same loop allocated ~250 times per call).
+TEST(TrackingAlloc, RefiningTrackedMarkersDoesNotAllocate) {
+  std::mt19937_64 rng(3);
+  std::vector<test::SynthMarker> marks = {{3, test::RandomMarkerQuad(rng, {70, 80}, 24.0, 45.0)},
+                                          {7, test::RandomMarkerQuad(rng, {200, 150}, 40.0, 30.0)}};
+  test::SynthOptions so;
+  so.width = 320;
+  so.height = 240;
+  const cv::Mat image = test::RenderSynthMarkers(*DictionaryIdFromName("4X4_50"), marks, so, 4);
+  TrackingDetectorOptions to;
+  to.full_frame_every_n = 0;
+  auto det = TrackingDetector::Create(MarkerDetectorOptions{}, to);
+  ASSERT_TRUE(det.ok());
+  std::vector<PredictedMarker> pred;
+  for (const auto& m : marks) pred.push_back({m.id, m.corners});
+  for (auto& p : pred)
+    for (auto& c : p.corners) c += Eigen::Vector2d(0.8, -0.6);
+  std::vector<MarkerObservation> out;
+  TrackingDetectSummary sum;
+  for (int k = 0; k < 3; ++k) (*det)->Detect(image, nullptr, pred, &out, &sum);  // warm up
+  ASSERT_EQ(sum.refined, 2);
+  const long before = g_allocations.load();
+  int refined = 0;
+  for (int k = 0; k < 20; ++k) {
+    (*det)->Detect(image, nullptr, pred, &out, &sum);
+    refined += sum.refined;
+  }
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_EQ(refined, 40);
+  EXPECT_EQ(out.size(), 2u);
 }
 
 TEST(TrackingAlloc, CounterWorks) {
