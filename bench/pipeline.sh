@@ -15,7 +15,7 @@
 # Usage: pipeline.sh [--build DIR] [--fps "60 90 ..."] [--duration S] [--settle S]
 #                    [--repeat N] [--preload N] [--roi "true false"] [--check] [--keep]
 #                    [--nice N] [--rt PRIO] [--env VAR=VALUE]... [--full-every N]
-#                    [--full-search background|inline] [--cam-rt PRIO]
+#                    [--full-search background|inline] [--cam-rt PRIO] [--threads N]
 # --nice runs the daemon under `nice -n N` (root: N < 0 shields it from a shared machine's
 # compile load); --rt runs every daemon thread SCHED_FIFO PRIO (chrt -f; near a dedicated
 # machine; the unit allows <= 20 for detection threads); --full-every sets the detector's
@@ -23,7 +23,7 @@
 # (detector.full_frame_search, default: the daemon's); --cam-rt gives every camera
 # `rt_priority: PRIO` in the config (the daemon's own per-thread SCHED_FIFO for capture and
 # detection threads, as a deployment sets it; the tracker stays normal); --env passes a variable to the daemon, e.g.
-# OPENCV_FOR_THREADS_NUM=1.
+# OPENCV_FOR_THREADS_NUM=1. --threads sets the config's `threads` (cameras detecting at once).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-}
@@ -38,6 +38,7 @@ NICE=0
 FULL_EVERY=
 FULL_SEARCH=
 CAM_RT=
+THREADS=
 RT=0
 DENV=
 usage() { sed -n '2,26p' "$0" >&2; exit 2; }
@@ -56,6 +57,7 @@ while [ $# -gt 0 ]; do
     --full-every) FULL_EVERY=${2:?}; shift 2 ;;
     --full-search) FULL_SEARCH=${2:?}; shift 2 ;;
     --cam-rt) CAM_RT=${2:?}; shift 2 ;;
+    --threads) THREADS=${2:?}; shift 2 ;;
     --env) DENV="$DENV ${2:?}"; shift 2 ;;
     --keep) export KEEP_WORK=1; shift ;;
     -h|--help) usage ;;
@@ -84,6 +86,7 @@ run_one() {
   mkdir -p "$dir"
   {
     echo "calibration: $WORK/s/gt/calibration.yaml"
+    [ -z "$THREADS" ] || echo "threads: $THREADS"
     echo "detector: {roi_search: $roi${FULL_EVERY:+, full_frame_every_n: $FULL_EVERY}${FULL_SEARCH:+, full_frame_search: $FULL_SEARCH}}"
     echo "cameras:"
     for c in cam0 cam1 cam2 cam3 cam4; do

@@ -175,7 +175,7 @@ bool DaemonOptions::Check(std::string* why) const {
   if (!tracker.Check(&w)) return Fail(why, "tracker." + w);
   if (!frame_sets.Check(&w)) return Fail(why, "frame_sets." + w);
   if (threads < 0 || threads > 256)
-    return Fail(why, "threads: must be in 0..256 (0 = one per camera)");
+    return Fail(why, "threads: must be in 0..256 (0 = no cap on concurrent detections)");
   if (!Finite(watchdog_stall_ms) || !(watchdog_stall_ms > 0.0))
     return Fail(why, "watchdog.stall_ms: must be > 0");
   return true;

@@ -110,7 +110,7 @@ struct DaemonOptions {
   DaemonDetectorOptions detector;
   DaemonTrackerOptions tracker;
   DaemonFrameSetOptions frame_sets;
-  int threads = 0;  // detection worker threads; 0 = one per camera
+  int threads = 0;  // cameras detecting at once (DetectionGate); 0 = no cap
   LogLevel log_level = LogLevel::kInfo;
   double watchdog_stall_ms = 250.0;  // a stage without progress this long stops WATCHDOG=1
   // Value checks only (no files); ReadDaemonConfig also cross-checks the calibration.

@@ -14,7 +14,7 @@ namespace mct::daemon {
 Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
     const DetectionWorkerOptions& options, capture::CameraSource* source,
     BoundedQueue<CameraDetections>* out, const PredictionBoard* predictions, Discovery* discovery,
-    SnapshotFn snapshot) {
+    SnapshotFn snapshot, DetectionGate* gate) {
   TrackingDetectorOptions to;
   to.defer_full_frame = discovery != nullptr && options.roi_search;
   to.full_frame_every_n = options.roi_search ? options.full_frame_every_n : 1;
@@ -30,6 +30,7 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
   w->predictions_ = predictions;
   w->discovery_ = to.defer_full_frame ? discovery : nullptr;
   w->snapshot_ = std::move(snapshot);
+  w->gate_ = gate;
   w->detector_ = std::move(*detector);
   return w;
 }
@@ -92,9 +93,13 @@ void DetectionWorker::Run() {
     if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
     const Camera& camera = rig->camera(options_.camera);
-    detector_->Detect(frame.image(), &camera, quads_, &item.markers, &summary);
-    item.full_frame = summary.full_frame;
-    SolveUnpredicted(*rig, camera, predicted, &item);
+    if (!gate_->Enter(quit_)) break;  // stopping while waiting for a slot
+    {
+      const DetectionGate::Held held{gate_};
+      detector_->Detect(frame.image(), &camera, quads_, &item.markers, &summary);
+      item.full_frame = summary.full_frame;
+      SolveUnpredicted(*rig, camera, predicted, &item);
+    }
     item.detect_done_ns = capture::MonotonicNowNs();
     detection_ms_.Add((item.detect_done_ns - t0) * 1e-6);
     last_frame_ns_.store(item.detect_done_ns, std::memory_order_relaxed);

@@ -4,8 +4,8 @@
 // With a Discovery, the periodic and on-loss full frames run in the background (discovery.h)
 // and the markers it finds are searched as extra regions in the next frame.
 // Ownership: the worker borrows the source, the output queue, the prediction board, the
-// discovery (may be null) and the snapshot holder; all outlive it (the Service owns them and
-// joins the worker first).
+// discovery (may be null), the detection gate and the snapshot holder; all outlive it (the Service
+// owns them and joins the worker first).
 #pragma once
 
 #include <atomic>
@@ -18,6 +18,7 @@
 #include "capture/source/camera_source.h"
 #include "core/markers/roi_detector.h"
 #include "daemon/bounded_queue.h"
+#include "daemon/detection_gate.h"
 #include "daemon/discovery.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/stats.h"
@@ -47,7 +48,8 @@ class DetectionWorker {
                                                          capture::CameraSource* source,
                                                          BoundedQueue<CameraDetections>* out,
                                                          const PredictionBoard* predictions,
-                                                         Discovery* discovery, SnapshotFn snapshot);
+                                                         Discovery* discovery, SnapshotFn snapshot,
+                                                         DetectionGate* gate);
   ~DetectionWorker();
   void Start();
   void Stop();  // joins
@@ -95,6 +97,7 @@ class DetectionWorker {
   std::atomic<uint64_t> background_{0};
   std::atomic<uint64_t> discovered_{0};
   std::atomic<uint64_t> late_predictions_{0};
+  DetectionGate* gate_ = nullptr;  // borrowed: caps concurrent detections
   std::atomic<uint64_t> refined_{0};
   std::atomic<uint64_t> region_found_{0};
   RollingStats detection_ms_;

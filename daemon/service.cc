@@ -98,6 +98,7 @@ struct Service::Impl {
   std::unique_ptr<PredictionBoard> predictions;
   std::unique_ptr<TrackingStage> tracking;
   std::unique_ptr<Discovery> discovery;  // background full frames (tracking mode), or null
+  std::unique_ptr<DetectionGate> gate;   // config `threads`: detections running at once
   std::vector<std::unique_ptr<DetectionWorker>> workers;
   std::unique_ptr<StatusReporter> status;
   std::vector<int64_t> camera_retry_ns;
@@ -149,9 +150,8 @@ Status Service::Impl::Build() {
   if (!stage.ok()) return MakeError("calibration: " + stage.error().message);
   tracking = std::move(*stage);
 
-  if (o.threads != 0 && o.threads != n)
-    spdlog::warn("threads: {} requested; this build runs one detection thread per camera ({})",
-                 o.threads, n);
+  // `threads` caps how many cameras detect at once (each keeps its thread); >= cameras: no cap.
+  gate = std::make_unique<DetectionGate>(o.threads > 0 && o.threads < n ? o.threads : 0);
   if (o.detector.roi_search && o.detector.background_full_frame) {
     std::vector<cv::Size> sizes;
     for (int k = 0; k < n; ++k) {
@@ -181,8 +181,9 @@ Status Service::Impl::Build() {
     wo.cpu = o.cameras[k].cpu;
     wo.rt_priority = o.cameras[k].rt_priority;
     TrackingStage* st = tracking.get();
-    auto w = DetectionWorker::Create(wo, &cameras->camera(k), detections.get(), predictions.get(),
-                                     discovery.get(), [st] { return st->snapshot(); });
+    auto w = DetectionWorker::Create(
+        wo, &cameras->camera(k), detections.get(), predictions.get(), discovery.get(),
+        [st] { return st->snapshot(); }, gate.get());
     if (!w.ok()) return MakeError("detector: " + w.error().message);
     workers.push_back(std::move(*w));
   }
@@ -323,9 +324,10 @@ int Service::Run(const ServiceRunOptions& run) {
   const auto& c = m.tracking->counters();
   spdlog::info(
       "stopped after {:.1f} s: {} frame sets ({} incomplete, {} late frames), {} pose "
-      "messages not sent",
+      "messages not sent; at most {} detections ran at once (threads: {})",
       (MonotonicNowNs() - start) * 1e-9, c.sets.load(), c.sets_incomplete.load(),
-      m.tracking->late_items(), m.publisher->failures());
+      m.tracking->late_items(), m.publisher->failures(), m.gate->max_active(),
+      m.gate->slots() > 0 ? std::to_string(m.gate->slots()) : std::string("no cap"));
   for (int k = 0; k < m.cameras->num_cameras(); ++k) {
     const capture::SourceCounters sc = m.cameras->camera(k).counters();
     spdlog::info(

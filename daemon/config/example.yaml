@@ -62,7 +62,7 @@ frame_sets:
   tolerance_fraction: 0.25          # of the frame period: same trigger if closer than this
   deadline_ms: 50                   # emit an incomplete set this long after its first frame
 
-threads: 0                          # detection worker threads; 0 = one per camera
+threads: 0                          # cameras detecting at once; 0 = no cap (one thread per camera either way)
 log_level: info                     # trace | debug | info | warn | error
 watchdog:
   stall_ms: 250                     # no progress this long in a stage -> stop pinging systemd

@@ -100,4 +100,15 @@ MCTRACKD_TEST_STALL=1.5:180 "$D" --config "$WORK/good.yaml" --run-for 3 2>"$WORK
 grep -q "MCTRACKD_TEST_STALL: the tracker thread stalls" "$WORK/stall.log" || fail "no stall injected"
 python3 "$SRC/tests/cli/stop_summary.py" "$WORK/stall.log" 3 "late >= 2 and inline <= 3" ||
   fail "late predictions not searched as regions (see above)"
+# `threads`: without it the three cameras detect concurrently (the frames of a set arrive
+# together); with `threads: 1` one at a time, and every frame still detected.
+grep -qE "at most [2-9] detections ran at once \(threads: no cap\)" "$WORK/stall.log" ||
+  fail "no concurrent detections without a cap: $(grep 'stopped after' "$WORK/stall.log")"
+write_config "$WORK/one.yaml" "threads: 1"
+"$D" --config "$WORK/one.yaml" --run-for 2 2>"$WORK/one.log" ||
+  fail "mctrackd with threads: 1: $(tail -3 "$WORK/one.log")"
+grep -qE "at most 1 detections ran at once \(threads: 1\)" "$WORK/one.log" ||
+  fail "threads: 1 not honoured: $(grep 'stopped after' "$WORK/one.log")"
+python3 "$SRC/tests/cli/stop_summary.py" "$WORK/one.log" 3 "frames >= 45" ||
+  fail "threads: 1 lost frames (see above)"
 echo PASS
