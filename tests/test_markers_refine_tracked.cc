@@ -56,23 +56,23 @@ TwoMarkers MakeTwo(bool inverted = false) {
 TEST(CheckModules, AcceptsTheTrueQuadOnly) {
   const TwoMarkers t = MakeTwo();
   const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("4X4_50"));
-  const ModuleCheckSummary ok = CheckModules(t.image, t.m3, bits[3], false);
+  const ModuleCheckSummary ok = CheckModules(t.image, t.m3, bits[3]);
   ASSERT_TRUE(ok.valid);
   EXPECT_EQ(ok.errors, 0);
   EXPECT_GT(ok.contrast, 100.0);
-  EXPECT_EQ(CheckModules(t.image, t.m7, bits[7], false).errors, 0);
+  EXPECT_EQ(CheckModules(t.image, t.m7, bits[7]).errors, 0);
   // Another id, the quad rotated by a quarter turn, shifted by one module, the wrong polarity.
-  EXPECT_GE(CheckModules(t.image, t.m3, bits[7], false).errors, 3);
+  EXPECT_GE(CheckModules(t.image, t.m3, bits[7]).errors, 3);
   const Quad turned = {t.m3[1], t.m3[2], t.m3[3], t.m3[0]};
-  EXPECT_GE(CheckModules(t.image, turned, bits[3], false).errors, 3);
+  EXPECT_GE(CheckModules(t.image, turned, bits[3]).errors, 3);
   const Eigen::Vector2d module = (t.m3[1] - t.m3[0]) / 6.0;
-  EXPECT_GE(CheckModules(t.image, Shifted(t.m3, module), bits[3], false).errors, 3);
-  EXPECT_GE(CheckModules(t.image, t.m3, bits[3], true).errors, 10);
+  EXPECT_GE(CheckModules(t.image, Shifted(t.m3, module), bits[3]).errors, 3);
+  EXPECT_GE(CheckModules(t.image, t.m3, bits[3]).Inverted().errors, 10);
   // Outside the image: not valid.
-  EXPECT_FALSE(CheckModules(t.image, Shifted(t.m3, {-70, 0}), bits[3], false).valid);
+  EXPECT_FALSE(CheckModules(t.image, Shifted(t.m3, {-70, 0}), bits[3]).valid);
   // An inverted print passes with the inverted pattern.
   const TwoMarkers inv = MakeTwo(true);
-  EXPECT_EQ(CheckModules(inv.image, inv.m3, bits[3], true).errors, 0);
+  EXPECT_EQ(CheckModules(inv.image, inv.m3, bits[3]).Inverted().errors, 0);
 }
 
 std::unique_ptr<TrackingDetector> Make(bool refine, bool inverted = false) {

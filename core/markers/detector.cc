@@ -183,9 +183,9 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
   if (perimeter < im.params->minMarkerPerimeterRate * side ||
       perimeter > im.params->maxMarkerPerimeterRate * side)
     return false;
-  const ModuleCheckSummary check = CheckModules(gray, c, im.bits[id], /*inverted=*/false);
-  ModuleCheckSummary inv;
-  if (im.options.detect_inverted) inv = CheckModules(gray, c, im.bits[id], /*inverted=*/true);
+  const ModuleCheckSummary check = CheckModules(gray, c, im.bits[id]);
+  const ModuleCheckSummary inv =
+      im.options.detect_inverted ? check.Inverted() : ModuleCheckSummary{};
   const auto accept = [&](const ModuleCheckSummary& m) {
     return m.valid && m.errors <= max_module_errors && m.contrast >= im.edge_options.min_contrast;
   };

@@ -30,7 +30,7 @@ bool ModuleMean(const cv::Mat& g, const Eigen::Matrix3d& h, int total, int row, 
 }  // namespace
 
 ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
-                                const MarkerBits& bits, bool inverted) {
+                                const MarkerBits& bits) {
   CV_Assert(gray.type() == CV_8UC1);
   ModuleCheckSummary s;
   const int n = bits.n, total = n + 2;
@@ -38,11 +38,10 @@ ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vec
   const Eigen::Matrix3d h = edge_internal::SquareToQuad(corners);
   if (!h.allFinite()) return s;
   // Expected bright: a 1 bit inside (white module of a black-on-white print), nothing on the
-  // border ring; inverted prints swap the two.
+  // border ring.
   const auto bright = [&](int r, int c) {
     const bool border = r == 0 || c == 0 || r == total - 1 || c == total - 1;
-    const bool white = !border && !bits.BorderColoured(r - 1, c - 1);
-    return white != inverted;
+    return !border && !bits.BorderColoured(r - 1, c - 1);
   };
   // Two passes over at most 12 x 12 modules (DICT_7X7 + border) keep the means on the stack.
   double means[12 * 12];
@@ -60,6 +59,7 @@ ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vec
   if (count[0] == 0 || count[1] == 0) return s;
   const double dark = sum[0] / count[0], light = sum[1] / count[1];
   s.valid = true;
+  s.modules = total * total;
   s.contrast = light - dark;
   const double thr = 0.5 * (dark + light);
   for (int r = 0; r < total; ++r)

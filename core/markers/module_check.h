@@ -14,14 +14,18 @@ namespace mct {
 
 struct ModuleCheckSummary {
   bool valid = false;     // the quad's modules could be sampled (inside the image, non-degenerate)
-  int errors = 0;         // modules whose colour disagrees with border + bits
-  double contrast = 0.0;  // mean of expected-bright minus expected-dark modules (grey levels)
+  int modules = 0;        // (n + 2)^2
+  int errors = 0;         // modules whose colour disagrees with border + bits (black on white)
+  double contrast = 0.0;  // mean of expected-white minus expected-black modules (grey levels)
+  // The same check for a white-on-black print: the two classes swap, their midpoint stays, so
+  // every module's verdict flips.
+  ModuleCheckSummary Inverted() const { return {valid, modules, modules - errors, -contrast}; }
 };
 
-// gray: CV_8UC1. bits: the marker's expected bits. inverted: the print is white-on-black.
-// Each module is the mean of 5 bilinear samples (its centre and +-0.2 module diagonally), and
-// classified against the midpoint of the two expected classes' means. No allocation.
+// gray: CV_8UC1. bits: the marker's expected bits (black-on-white print; Inverted() for the
+// other polarity). Each module is the mean of 5 bilinear samples (its centre and +-0.2 module
+// diagonally), classified against the midpoint of the two expected classes' means. No allocation.
 ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
-                                const MarkerBits& bits, bool inverted);
+                                const MarkerBits& bits);
 
 }  // namespace mct
