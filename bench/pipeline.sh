@@ -21,8 +21,8 @@
 # machine; the unit allows <= 20 for detection threads); --full-every sets the detector's
 # full_frame_every_n (default: the daemon's); --full-search sets where those full frames run
 # (detector.full_frame_search, default: the daemon's); --cam-rt gives every camera
-# `rt_priority: PRIO` in the config (the daemon's own per-thread SCHED_FIFO for capture and
-# detection threads, as a deployment sets it; the tracker stays normal); --env passes a variable to the daemon, e.g.
+# `rt_priority: PRIO` in the config (the daemon's own per-thread SCHED_FIFO for the detection
+# threads, as a deployment sets it; the tracker and the sim's capture threads stay normal); --env passes a variable to the daemon, e.g.
 # OPENCV_FOR_THREADS_NUM=1. --threads sets the config's `threads` (cameras detecting at once).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)

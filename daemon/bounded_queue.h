@@ -1,6 +1,7 @@
 // Bounded multi-producer / single-consumer queue between pipeline stages (detection threads ->
-// tracker thread). Fixed capacity ring allocated once; items are moved in and swapped out, so
-// a payload holding vectors keeps cycling its capacity instead of allocating per item.
+// tracker thread). Fixed capacity ring allocated once; items are swapped in and out, so a
+// payload's vectors keep their capacity as long as the consumer hands back what it swaps out
+// (the tracker thread does not: it keeps each payload with its frame set, docs/daemon.md).
 // Drop policy: Push never blocks the producer; when the ring is full the OLDEST item is
 // dropped (counted). Stop() wakes the consumer; after Stop, Pop drains then returns false.
 #pragma once

@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <cstring>
 
+#include <span>
+
 #include <spdlog/spdlog.h>
 
 namespace mct::daemon {
@@ -79,24 +81,30 @@ void DetectionWorker::Run() {
       if (pool.stopped()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
       continue;
     }
+    // Stopping while waiting for a slot (`threads`): the frame is dropped with the thread.
+    if (!gate_->Enter(quit_, &heartbeat_ns_, capture::MonotonicNowNs)) break;
     const std::shared_ptr<const RigSnapshot> rig = snapshot_();
     const capture::FrameMetadata& meta = frame.meta();
-    const int64_t t0 = capture::MonotonicNowNs();
+    const int64_t t0 = capture::MonotonicNowNs();  // detection time excludes the slot wait
     item.camera = options_.camera;
     item.sequence = meta.sequence;
     item.source_frame = meta.source_frame;
     item.trigger_ns = meta.trigger_ns;
     item.arrival_ns = meta.arrival_ns;
-    // Tracking mode: search where the tracker expects the markers (none: full frame).
+    // Read after the slot wait, so that a capped camera gets the newest prediction.
     ReadPredictions(meta.trigger_ns);
     const size_t predicted = quads_.size();  // from the tracker (the rest: discovered)
     if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
     const Camera& camera = rig->camera(options_.camera);
-    if (!gate_->Enter(quit_)) break;  // stopping while waiting for a slot
     {
       const DetectionGate::Held held{gate_};
-      detector_->Detect(frame.image(), &camera, quads_, &item.markers, &summary);
+      // Tracking mode: search where the tracker expects the markers (none: full frame). Without
+      // it the predictions still tell which markers need no IPPE hypotheses.
+      const std::span<const PredictedQuad> search = options_.roi_search
+                                                        ? std::span<const PredictedQuad>(quads_)
+                                                        : std::span<const PredictedQuad>();
+      detector_->Detect(frame.image(), &camera, search, &item.markers, &summary);
       item.full_frame = summary.full_frame;
       SolveUnpredicted(*rig, camera, predicted, &item);
     }
@@ -141,8 +149,8 @@ bool Predicted(const std::vector<PredictedQuad>& quads, size_t n, int id) {
 // their centres by half a quad per period of lateness, and only a very old one is dropped.
 void DetectionWorker::ReadPredictions(int64_t trigger_ns) {
   quads_.clear();
-  if (!options_.roi_search) return;
   const int64_t for_t = predictions_->Read(options_.camera, &quads_);
+  if (quads_.empty()) return;
   const double late =
       std::llabs(for_t - trigger_ns) / static_cast<double>(options_.frame_period_ns);
   if (late <= 1.5) return;

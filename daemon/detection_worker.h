@@ -66,7 +66,8 @@ class DetectionWorker {
   uint64_t discovered() const { return discovered_.load(std::memory_order_relaxed); }
   // Frames searched with a late prediction's grown regions (see max_late_periods).
   uint64_t late_predictions() const { return late_predictions_.load(std::memory_order_relaxed); }
-  // Predicted markers refined in place (refine_tracked) / found by a region search.
+  // Predicted markers refined in place (refine_tracked) / found by a region search (the latter
+  // includes the background finds searched as extra regions, also counted by discovered()).
   uint64_t refined() const { return refined_.load(std::memory_order_relaxed); }
   uint64_t region_found() const { return region_found_.load(std::memory_order_relaxed); }
   RollingStats& detection_ms() { return detection_ms_; }

@@ -65,6 +65,16 @@ int64_t HangAfterNsFromEnv() {
   return v ? static_cast<int64_t>(std::atof(v) * 1e9) : 0;
 }
 
+// MCTRACKD_TEST_STALL="S:MS": the tracker thread stalls once for MS ms, S s after start.
+void StallFromEnv(TrackingStageOptions* ts) {
+  const char* v = std::getenv("MCTRACKD_TEST_STALL");
+  double after_s = 0.0, ms = 0.0;
+  if (v && std::sscanf(v, "%lf:%lf", &after_s, &ms) == 2 && after_s >= 0.0 && ms > 0.0) {
+    ts->test_stall_after_ns = static_cast<int64_t>(after_s * 1e9);
+    ts->test_stall_ns = static_cast<int64_t>(ms * 1e6);
+  }
+}
+
 }  // namespace
 
 Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& o,
@@ -137,14 +147,7 @@ Status Service::Impl::Build() {
   ts.tracker = ToTrackerOptions(o.tracker);
   ts.publish_detections = o.lcm.publish_detections;
   ts.test_hang_after_ns = HangAfterNsFromEnv();
-  // MCTRACKD_TEST_STALL="S:MS": the tracker thread stalls once for MS ms, S s after start.
-  if (const char* v = std::getenv("MCTRACKD_TEST_STALL")) {
-    double after_s = 0.0, ms = 0.0;
-    if (std::sscanf(v, "%lf:%lf", &after_s, &ms) == 2 && after_s >= 0.0 && ms > 0.0) {
-      ts.test_stall_after_ns = static_cast<int64_t>(after_s * 1e9);
-      ts.test_stall_ns = static_cast<int64_t>(ms * 1e6);
-    }
-  }
+  StallFromEnv(&ts);
   auto stage =
       TrackingStage::Create(ts, *rig, detections.get(), publisher.get(), predictions.get());
   if (!stage.ok()) return MakeError("calibration: " + stage.error().message);

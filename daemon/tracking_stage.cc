@@ -72,7 +72,10 @@ void TrackingStage::MaybeHang() {
     stalled_ = true;
     spdlog::warn("MCTRACKD_TEST_STALL: the tracker thread stalls for {} ms (fault injection)",
                  options_.test_stall_ns / 1'000'000);
-    std::this_thread::sleep_for(std::chrono::nanoseconds(options_.test_stall_ns));
+    // In 10 ms steps, honouring Stop() like the hang below.
+    const int64_t until = capture::MonotonicNowNs() + options_.test_stall_ns;
+    while (!quit_.load() && capture::MonotonicNowNs() < until)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   if (options_.test_hang_after_ns <= 0) return;
   if (capture::MonotonicNowNs() - start_ns_ < options_.test_hang_after_ns) return;
