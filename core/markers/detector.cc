@@ -21,6 +21,21 @@ std::optional<CornerRefinement> CornerRefinementFromName(const std::string& name
   return std::nullopt;
 }
 
+namespace {
+
+// The full frame's marker perimeter limits in px, as aruco computes them from its rates:
+// (unsigned)(rate * the image's larger side).
+struct PerimeterLimitsPx {
+  unsigned min_px, max_px;
+};
+PerimeterLimitsPx FullFramePerimeterPx(const cv::aruco::DetectorParameters& p, const cv::Mat& g) {
+  const double side = std::max(g.cols, g.rows);
+  return {static_cast<unsigned>(p.minMarkerPerimeterRate * side),
+          static_cast<unsigned>(p.maxMarkerPerimeterRate * side)};
+}
+
+}  // namespace
+
 bool MarkerDetectorOptions::Check(std::string* why) const {
   if (!DictionaryIdFromName(dictionary)) {
     if (why) *why = "unknown marker dictionary '" + dictionary + "'";
@@ -128,10 +143,8 @@ void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
   // OpenCV converts the perimeter rates to px with the searched image's larger side,
   // (unsigned)(rate * max(cols, rows)); rescale so the crop keeps the full frame's px limits
   // (+0.5 px so that the truncation lands on the same integer).
-  const double full_side = std::max(gray.cols, gray.rows);
   const double roi_side = std::max(r.width, r.height);
-  const auto min_px = static_cast<unsigned>(im.params->minMarkerPerimeterRate * full_side);
-  const auto max_px = static_cast<unsigned>(im.params->maxMarkerPerimeterRate * full_side);
+  const auto [min_px, max_px] = FullFramePerimeterPx(*im.params, gray);
   struct RestoreRates {  // also if OpenCV throws
     cv::aruco::DetectorParameters& p;
     const double min_rate = p.minMarkerPerimeterRate, max_rate = p.maxMarkerPerimeterRate;
@@ -176,13 +189,11 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
   std::array<Eigen::Vector2d, 4> c = predicted;
   if (!RefineCornersEdgeLines(gray, camera, &im.bits[id], im.edge_options, &im.scratch, &c))
     return false;
-  // The full frame's limits, as aruco applies them (perimeter in px of the image's larger side).
+  // The full frame's limits, the same px as a region search keeps (DetectInRegion).
   double perimeter = 0.0;
   for (int i = 0; i < 4; ++i) perimeter += (c[(i + 1) % 4] - c[i]).norm();
-  const double side = std::max(gray.cols, gray.rows);
-  if (perimeter < im.params->minMarkerPerimeterRate * side ||
-      perimeter > im.params->maxMarkerPerimeterRate * side)
-    return false;
+  const auto [min_px, max_px] = FullFramePerimeterPx(*im.params, gray);
+  if (perimeter < min_px || perimeter > max_px) return false;
   const ModuleCheckSummary check = CheckModules(gray, c, im.bits[id]);
   const ModuleCheckSummary inv =
       im.options.detect_inverted ? check.Inverted() : ModuleCheckSummary{};

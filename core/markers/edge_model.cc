@@ -149,7 +149,8 @@ double ModelCrossing(const Cell* cells, int n, double sigma, double tau) {
 }
 
 // Per-sample model offsets (scratch.offsets[k] for sample k, px along the normal) for the
-// threshold of the side: the symmetric threshold measures 0.5 * (f(-W) + f(W)) on clean samples.
+// marker's threshold (one median over the sides in side_mask): the symmetric threshold measures 0.5
+// * (f(-W) + f(W)) on clean samples.
 bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                   unsigned side_mask, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc) {
   if (!(sigma > 0.2 && sigma < 3.0)) return false;
@@ -169,7 +170,7 @@ bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& 
         NearbyWhiteCells(bits, H, e, u, sigma, &sc->model_cells[k * kMaxEdgeModelCells]);
   }
   const auto cells = [&](size_t k) { return &sc->model_cells[k * kMaxEdgeModelCells]; };
-  // Model value of the symmetric threshold per clean sample, then its median per side.
+  // Model value of the symmetric threshold per clean sample, then its median over side_mask.
   sc->offsets.assign(ns, 0.0);
   for (size_t k = 0; k < ns; ++k) {
     if (!sc->samples[k].clean || W <= 0.0) continue;

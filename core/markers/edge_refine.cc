@@ -306,7 +306,8 @@ inline double ProfileAt(const float* v, double x) {
 // The min / max levels of short profiles are not: on 10-20 px markers the white margin's max
 // stays below the printed white (measured: 219 vs 225 at 0.8 px blur), which put the 50 % level
 // low and every edge ~0.01 px inwards. Uses clean samples only (a white bit inside lifts the
-// inner half) at their crossing of the first threshold; the median over the side's samples.
+// inner half) at their crossing of the first threshold; the median over the samples of the sides in
+// side_mask.
 float SymmetricThreshold(EdgeLineScratch& sc, unsigned side_mask, const std::vector<double>* use,
                          int m, int half, int window, const EdgeLineOptions& o, float thr) {
   const double w = o.symmetric_level_px / o.profile_step_px;  // in profile steps
@@ -376,7 +377,6 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     sc->points.clear();
     sc->weights.clear();
     sc->point_side.clear();
-    sc->point_clean.clear();
     // Blur-model offsets of every sample (last pass only: earlier passes only place profiles).
     const unsigned wide = small_modules ? WideSides(c) : 0xFu;
     const bool half_level = o.locator == EdgeLocator::kHalfLevel;
@@ -418,7 +418,6 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
         sc->points.push_back(q);
         sc->weights.push_back(1.0);
         sc->point_side.push_back(side);
-        sc->point_clean.push_back(e.clean);
       }
       if (sc->points.size() - first < 4) return false;
     }

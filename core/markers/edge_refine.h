@@ -36,9 +36,10 @@ struct EdgeLineOptions {
   // Half-level threshold from the profile's point symmetry at +-this distance from the edge
   // (clean samples); 0: the min / max levels of the profile halves (older, biased inwards).
   double symmetric_level_px = 1.25;
-  // Remove the offset of edge points next to white modules (estimated per marker), needs bits.
+  // Remove the offset of edge points next to white modules (modelled per edge sample from the
+  // marker's module geometry and blur), needs bits.
   bool correct_bit_lift = true;
-  double max_bit_lift_px = 0.3;  // a larger estimated offset is not this effect: not corrected
+  double max_bit_lift_px = 0.3;  // each sample's modelled offset is clamped to +-this
   // Both corrections above apply to markers whose modules (side / (bits + 2), of the current
   // quad) are narrower than this, px (needs bits): there the min / max levels are measured
   // biased (markers 0.15-0.3 % small at 12-15 px, 0.8 px blur). At 3.0-3.5 px modules the
@@ -83,7 +84,6 @@ struct EdgeLineScratch {
   std::vector<double> offsets;             // per sample: blur-model crossing offset, px
   std::vector<double> threshold_use;       // per sample: 1 if a reference of the threshold
   std::vector<int> point_side;             // side of points[k] (all four sides)
-  std::vector<unsigned char> point_clean;  // EdgeSample::clean of points[k]
   std::vector<EdgeModelCell> model_cells;  // per sample: kMaxEdgeModelCells slots
   std::vector<int> model_cell_counts;      // per sample: slots used
   std::vector<Eigen::Vector2d> side_points;

@@ -43,7 +43,7 @@ ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vec
     const bool border = r == 0 || c == 0 || r == total - 1 || c == total - 1;
     return !border && !bits.BorderColoured(r - 1, c - 1);
   };
-  // Two passes over at most 12 x 12 modules (DICT_7X7 + border) keep the means on the stack.
+  // Two passes; the means stay on the stack (the largest dictionary, 7x7 + border, is 9 x 9).
   double means[12 * 12];
   if (total > 12) return s;
   double sum[2] = {0.0, 0.0};

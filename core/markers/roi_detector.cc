@@ -120,7 +120,7 @@ void TrackingDetector::RefineTracked(const cv::Mat& gray, const Camera* camera,
       continue;
     }
     const int missed = Misses(p.id), n = options_.missed_search_every_n;
-    if (missed < 2 || n <= 1 || missed % n == 0)
+    if (missed < 2 || missed % n == 0)
       untracked_.push_back(p);
     else
       ++skipped_;

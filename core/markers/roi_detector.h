@@ -56,7 +56,8 @@ struct TrackingDetectorOptions {
   bool refine_tracked = true;
   int max_module_errors = 1;
   // A prediction not found on its last 2 calls (too oblique to decode, occluded) has its region
-  // searched only on every n-th further call (1 = every call); the rest are skipped (counted).
+  // searched only on the calls where its miss count is a multiple of n (n = 3: misses 3, 6, 9,
+  // ...; 1 = every call); on the others it is skipped (counted).
   // Such regions cost aruco's whole search and were ~40 % of a region call's time on the sim rig;
   // n = 3: -20 % instructions per call, 2 % fewer markers found (acquired 1-2 frames later).
   int missed_search_every_n = 3;
