@@ -170,19 +170,20 @@ bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& 
         NearbyWhiteCells(bits, H, e, u, sigma, &sc->model_cells[k * kMaxEdgeModelCells]);
   }
   const auto cells = [&](size_t k) { return &sc->model_cells[k * kMaxEdgeModelCells]; };
-  // Model value of the symmetric threshold per clean sample, then its median over side_mask.
-  sc->offsets.assign(ns, 0.0);
-  for (size_t k = 0; k < ns; ++k) {
-    if (!sc->samples[k].clean || W <= 0.0) continue;
+  // Model value of the symmetric threshold per clean sample of side_mask, then their median.
+  // Over every clean sample, not only those MarkClearSamples keeps for the measured threshold:
+  // restricting it to those was tried and measured worse (bench_accuracy: camera 0.466 -> 0.484
+  // mm at 1.3 m, 0.693 -> 0.735 mm at 1.1 m).
+  sc->levels.clear();
+  for (size_t k = 0; k < ns && W > 0.0; ++k) {
+    const EdgeSample& e = sc->samples[k];
+    if (!e.clean || !(side_mask >> e.side & 1u)) continue;
     const int n = sc->model_cell_counts[k];
     double d;
-    sc->offsets[k] =
-        0.5 * (ModelProfile(cells(k), n, sigma, -W, &d) + ModelProfile(cells(k), n, sigma, W, &d));
+    sc->levels.push_back(static_cast<float>(0.5 * (ModelProfile(cells(k), n, sigma, -W, &d) +
+                                                   ModelProfile(cells(k), n, sigma, W, &d))));
   }
-  sc->levels.clear();
-  for (size_t k = 0; k < ns; ++k)
-    if ((side_mask >> sc->samples[k].side & 1u) && sc->samples[k].clean && W > 0.0)
-      sc->levels.push_back(static_cast<float>(sc->offsets[k]));
+  sc->offsets.resize(ns);
   const double tau = sc->levels.size() >= 3 ? Median(sc->levels) : 0.5;
   // Samples next to no white module all have the plain blurred step's crossing: solved once.
   const double plain = ModelCrossing(nullptr, 0, sigma, tau);
