@@ -350,10 +350,11 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
       ++summary.skipped["frame: every detection rejected as outlier"];
     }
   // Frames whose own corners leave the rotation undetermined (one camera, small near-frontal
-  // coplanar markers: 1-sigma 5.4 deg, 10 deg off measured on the 3-camera paper rig at 1.3 m)
+  // coplanar markers: 1-sigma 3.8 deg, 10 deg off measured on the 3-camera paper rig at 1.3 m)
   // are dropped and counted rather than output.
   if (options.max_frame_rotation_std_deg > 0.0) {
-    const double sigma = std::max(ba.final_rms_px, 0.05);
+    // final_rms_px is the RMS of the 2-D corner error; the covariance needs sigma per axis.
+    const double sigma = std::max(ba.final_rms_px / std::sqrt(2.0), 0.05);
     for (size_t f = 0; f < st.frame_posed.size(); ++f) {
       if (!st.frame_posed[f]) continue;
       const auto obs = mapping::FrameObservations(st, hyps, static_cast<int>(f));
