@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 
 namespace mct {
 

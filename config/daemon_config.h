@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "core/geometry/calibration.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detector.h"
 
 namespace mct {

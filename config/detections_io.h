@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detection.h"
 
 namespace mct {

@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "core/geometry/camera.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/geometry/rigid.h"
 
 namespace YAML {

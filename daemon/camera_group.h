@@ -9,7 +9,7 @@
 
 #include "capture/source/camera_source.h"
 #include "config/daemon_config.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 
 namespace mct::daemon {
 

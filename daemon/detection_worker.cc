@@ -41,7 +41,7 @@ DetectionWorker::~DetectionWorker() { Stop(); }
 
 void DetectionWorker::Start() {
   quit_ = false;
-  heartbeat_ns_ = capture::MonotonicNowNs();
+  heartbeat_ns_ = MonotonicNowNs();
   thread_ = std::thread([this] { Run(); });
 }
 
@@ -74,7 +74,7 @@ void DetectionWorker::Run() {
   capture::FramePool& pool = source_->frames();
   CameraDetections item;
   while (!quit_.load(std::memory_order_relaxed)) {
-    heartbeat_ns_.store(capture::MonotonicNowNs(), std::memory_order_relaxed);
+    heartbeat_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
     capture::FrameHandle frame = pool.PopFor(20'000'000);
     if (!frame) {
       // A stopped pool (camera in error / being restarted) returns at once: do not spin.
@@ -82,10 +82,10 @@ void DetectionWorker::Run() {
       continue;
     }
     // Stopping while waiting for a slot (`threads`): the frame is dropped with the thread.
-    if (!gate_->Enter(quit_, &heartbeat_ns_, capture::MonotonicNowNs)) break;
+    if (!gate_->Enter(quit_, &heartbeat_ns_, MonotonicNowNs)) break;
     const std::shared_ptr<const RigSnapshot> rig = snapshot_();
     const capture::FrameMetadata& meta = frame.meta();
-    const int64_t t0 = capture::MonotonicNowNs();  // detection time excludes the slot wait
+    const int64_t t0 = MonotonicNowNs();  // detection time excludes the slot wait
     item.camera = options_.camera;
     item.sequence = meta.sequence;
     item.source_frame = meta.source_frame;
@@ -108,7 +108,7 @@ void DetectionWorker::Run() {
       item.full_frame = summary.full_frame;
       SolveUnpredicted(*rig, camera, predicted, &item);
     }
-    item.detect_done_ns = capture::MonotonicNowNs();
+    item.detect_done_ns = MonotonicNowNs();
     detection_ms_.Add((item.detect_done_ns - t0) * 1e-6);
     last_frame_ns_.store(item.detect_done_ns, std::memory_order_relaxed);
     frames_.fetch_add(1, std::memory_order_relaxed);

@@ -105,9 +105,9 @@ void Discovery::Run() {
     }
     Slot& s = *slots_[k];
     s.state.store(kRunning, std::memory_order_relaxed);
-    const int64_t t0 = capture::MonotonicNowNs();
+    const int64_t t0 = MonotonicNowNs();
     detector_->Detect(s.image, s.rig ? &s.rig->camera(k) : nullptr, &s.found);
-    search_ms_.Add((capture::MonotonicNowNs() - t0) * 1e-6);
+    search_ms_.Add((MonotonicNowNs() - t0) * 1e-6);
     searches_.fetch_add(1, std::memory_order_relaxed);
     last_served_ = k;
     s.state.store(kDone, std::memory_order_release);

@@ -20,7 +20,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detector.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/stats.h"

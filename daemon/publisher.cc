@@ -68,7 +68,7 @@ int64_t Publisher::PublishPose(const PoseRecord& r) {
   m.detection_done_mono_ns = r.detection_done_ns;
   m.solve_done_mono_ns = r.solve_done_ns;
   std::lock_guard<std::mutex> lock(mu_);
-  m.publish_mono_ns = capture::MonotonicNowNs();
+  m.publish_mono_ns = MonotonicNowNs();
   if (lcm_->publish(options_.pose_channel_prefix + *r.object_id, &m) != 0) {
     ++failures_;
     return -1;

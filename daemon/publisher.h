@@ -13,7 +13,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "config/daemon_config.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/tracking/tracker.h"
 #include "daemon/pipeline_types.h"
 #include "mctrack/tracker_status_t.hpp"

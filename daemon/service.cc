@@ -21,7 +21,6 @@
 namespace mct::daemon {
 namespace {
 
-using capture::MonotonicNowNs;
 
 std::string FileHash(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "config/daemon_config.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "daemon/pipeline_types.h"
 
 namespace mct::daemon {

@@ -30,7 +30,7 @@ bool StatusReporter::AllStreaming() const {
 std::string StatusReporter::Publish(int64_t period_ns) {
   const double period_s = period_ns * 1e-9;
   mctrack::tracker_status_t m;
-  m.utime = MonotonicToUnixUs(capture::MonotonicNowNs());
+  m.utime = MonotonicToUnixUs(MonotonicNowNs());
   m.calibration_id = tracking_->snapshot()->calibration_id;
   const auto solve = tracking_->solve_us().TakeWindow();
   m.solve_us_p50 = static_cast<float>(solve.p50);

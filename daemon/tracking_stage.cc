@@ -41,7 +41,7 @@ TrackingStage::~TrackingStage() { Stop(); }
 
 void TrackingStage::Start() {
   quit_ = false;
-  start_ns_ = capture::MonotonicNowNs();
+  start_ns_ = MonotonicNowNs();
   counters_.heartbeat_ns = start_ns_;
   thread_ = std::thread([this] { Run(); });
 }
@@ -68,17 +68,17 @@ std::shared_ptr<const RigSnapshot> TrackingStage::snapshot() const {
 
 void TrackingStage::MaybeHang() {
   if (options_.test_stall_ns > 0 && !stalled_ &&
-      capture::MonotonicNowNs() - start_ns_ >= options_.test_stall_after_ns) {
+      MonotonicNowNs() - start_ns_ >= options_.test_stall_after_ns) {
     stalled_ = true;
     spdlog::warn("MCTRACKD_TEST_STALL: the tracker thread stalls for {} ms (fault injection)",
                  options_.test_stall_ns / 1'000'000);
     // In 10 ms steps, honouring Stop() like the hang below.
-    const int64_t until = capture::MonotonicNowNs() + options_.test_stall_ns;
-    while (!quit_.load() && capture::MonotonicNowNs() < until)
+    const int64_t until = MonotonicNowNs() + options_.test_stall_ns;
+    while (!quit_.load() && MonotonicNowNs() < until)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   if (options_.test_hang_after_ns <= 0) return;
-  if (capture::MonotonicNowNs() - start_ns_ < options_.test_hang_after_ns) return;
+  if (MonotonicNowNs() - start_ns_ < options_.test_hang_after_ns) return;
   spdlog::warn("MCTRACKD_TEST_HANG_AFTER_S: the tracker thread hangs now (fault injection)");
   // Hang without progress but still honour Stop(), so SIGTERM keeps working.
   while (!quit_.load()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -89,7 +89,7 @@ void TrackingStage::Run() {
   while (!quit_.load(std::memory_order_relaxed)) {
     MaybeHang();
     const bool got = in_->PopFor(&item, 5'000'000);
-    const int64_t now = capture::MonotonicNowNs();
+    const int64_t now = MonotonicNowNs();
     counters_.heartbeat_ns.store(now, std::memory_order_relaxed);
     {
       std::lock_guard<std::mutex> lock(rig_mu_);
@@ -145,9 +145,9 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   // No frame with an arrival stamp: the message carries the exposure time instead (docs/lcm.md).
   const bool arrived = first_arrival != INT64_MAX;
   const int64_t arrival_ns = arrived ? first_arrival : t_ns;
-  const int64_t t0 = capture::MonotonicNowNs();
+  const int64_t t0 = MonotonicNowNs();
   tracker_->Track(per_camera_, per_camera_hypotheses_, t_ns, &summaries_);
-  const int64_t solved = capture::MonotonicNowNs();
+  const int64_t solved = MonotonicNowNs();
   solve_us_.Add((solved - t0) * 1e-3);
   int tracking = 0;
   for (int i = 0; i < tracker_->size(); ++i) {

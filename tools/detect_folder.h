@@ -5,7 +5,7 @@
 #include <map>
 #include <string>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detection.h"
 #include "core/markers/detector.h"
 

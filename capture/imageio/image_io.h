@@ -12,7 +12,7 @@
 
 #include <opencv2/core/mat.hpp>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 
 struct MctImageioPluginTable;
 struct MctImageioVideo;

@@ -1,25 +1,7 @@
 // Lifecycle state machine shared by every camera backend (see camera_source.h).
 #include "capture/source/camera_source.h"
 
-#include <time.h>
-
-#include <cerrno>
-
 namespace mct::capture {
-
-int64_t MonotonicNowNs() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-void SleepUntilMonotonicNs(int64_t t_ns) {
-  timespec ts{};
-  ts.tv_sec = t_ns / 1'000'000'000;
-  ts.tv_nsec = t_ns % 1'000'000'000;
-  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
-  }
-}
 
 std::string_view SourceStateName(SourceState state) {
   switch (state) {

@@ -21,12 +21,10 @@
 #include <string_view>
 
 #include "capture/source/frame_pool.h"
-#include "core/geometry/result.h"
+#include "core/base/clock.h"
+#include "core/base/result.h"
 
 namespace mct::capture {
-
-int64_t MonotonicNowNs();
-void SleepUntilMonotonicNs(int64_t t_ns);  // absolute CLOCK_MONOTONIC deadline
 
 enum class SourceState { kClosed, kConfigured, kStreaming, kStopping, kError };
 std::string_view SourceStateName(SourceState state);

@@ -30,7 +30,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 
 namespace mct::capture {
 

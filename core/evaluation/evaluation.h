@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "core/geometry/calibration.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 
 namespace mct {
 

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "core/geometry/calibration.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detection.h"
 
 namespace mct {

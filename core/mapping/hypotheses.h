@@ -9,7 +9,7 @@
 
 #include <Eigen/Core>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/geometry/rigid.h"
 #include "core/markers/detection.h"
 

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/geometry/rigid.h"
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/mapper.h"

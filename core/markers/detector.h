@@ -11,7 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/geometry/camera.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detection.h"
 #include "core/markers/edge_refine.h"
 

@@ -20,7 +20,7 @@
 #include <vector>
 
 #include "core/geometry/calibration.h"
-#include "core/geometry/result.h"
+#include "core/base/result.h"
 #include "core/markers/detection.h"
 #include "core/markers/ippe.h"
 #include "core/tracking/pose_problem.h"
