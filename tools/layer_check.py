@@ -1,0 +1,146 @@
+#!/usr/bin/env python3
+"""The layer rule of the README ("Layout and the layer rule"), checked: every #include of a
+source file and every target_link_libraries of a CMakeLists.txt must point down or sideways to
+an allowed folder; third-party headers only where the rule allows them. Run by ctest
+(tests/cli/layer_check.sh). Usage: layer_check.py [SOURCE_DIR]; exit 1 with one line per
+violation, "FILE:LINE: what"."""
+import os
+import re
+import sys
+
+# folder -> folders it may use (besides itself). Order: bottom first. The README's table.
+DEPS = {
+    "core/base": [],
+    "core/geometry": ["core/base"],
+    "core/markers": ["core/geometry"],
+    "core/mapping": ["core/markers"],
+    "core/evaluation": ["core/markers"],
+    "core/tracking": ["core/markers"],
+    "config": ["core/mapping", "core/evaluation", "core/tracking"],
+    "capture/sim": ["core/markers"],
+    "capture/imageio": ["core/geometry"],
+    "capture/source": ["config", "capture/sim", "capture/imageio"],
+    "lcmtypes": [],
+    "tools": ["capture/source", "lcmtypes"],
+    "daemon": ["capture/source", "lcmtypes"],
+}
+# Third-party include prefixes (first path component) each folder may use itself; a folder may
+# also use those of the folders below it (their headers expose them). C/C++/POSIX headers
+# (<cmath>, <fcntl.h>, <sys/stat.h>) are always allowed; any other <a/b> is an unknown library.
+EXTERNAL = {
+    "core/geometry": ["Eigen"],
+    "core/markers": ["opencv2"],
+    "core/mapping": ["ceres"],
+    "config": ["yaml-cpp", "nlohmann"],
+    "capture/sim": ["yaml-cpp"],
+    "capture/imageio": ["opencv2"],
+    "lcmtypes": ["lcm", "mctrack"],
+    "tools": ["CLI", "spdlog", "fmt", "toml++", "yaml-cpp", "nlohmann"],
+    "daemon": ["CLI", "spdlog", "fmt", "systemd", "yaml-cpp"],
+}
+SYSTEM_DIRS = {"sys", "linux", "arpa", "netinet", "net", "asm"}
+# Headers generated in the build dir, by the folder that generates them.
+GENERATED = {"mctrack/": "lcmtypes"}
+SOURCE_EXT = (".h", ".hpp", ".cc", ".cpp")
+
+
+def closure(table, start):
+    """Every folder reachable from `start` in DEPS, itself included."""
+    seen, todo = set(), [start]
+    while todo:
+        f = todo.pop()
+        if f not in seen:
+            seen.add(f)
+            todo.extend(table.get(f, []))
+    return seen
+
+
+def folder_of(path):
+    """The layer folder a repository-relative path belongs to, or None (tests, bench, ...)."""
+    best = None
+    for f in DEPS:
+        if (path == f or path.startswith(f + "/")) and (best is None or len(f) > len(best)):
+            best = f
+    return best
+
+
+def check_includes(src, rel, layer, allowed, errors):
+    ext_ok = set()
+    for f in allowed:
+        ext_ok.update(EXTERNAL.get(f, []))
+    with open(os.path.join(src, rel), encoding="utf-8", errors="replace") as fh:
+        for n, line in enumerate(fh, 1):
+            m = re.match(r'\s*#\s*include\s*([<"])([^>"]+)[>"]', line)
+            if not m:
+                continue
+            kind, name = m.groups()
+            if kind == '"':
+                target = next((f for p, f in GENERATED.items() if name.startswith(p)), None)
+                target = target or folder_of(name)
+                if target is None:
+                    errors.append(f"{rel}:{n}: includes \"{name}\", which is in no layer folder")
+                elif target not in allowed:
+                    errors.append(f"{rel}:{n}: {layer} must not include \"{name}\" ({target} is "
+                                  f"not below {layer} in the layer rule)")
+            elif "/" in name:
+                lib = name.split("/")[0]
+                if lib not in SYSTEM_DIRS and lib not in ext_ok:
+                    errors.append(f"{rel}:{n}: {layer} must not include <{name}> ({lib} is not "
+                                  f"allowed in {layer} by the layer rule)")
+
+
+def cmake_targets(text):
+    return re.findall(r"\badd_(?:library|executable)\s*\(\s*([A-Za-z0-9_]+)", text)
+
+
+def check_links(src, cmake_files, errors):
+    owner = {}  # target -> folder
+    for rel, text in cmake_files:
+        for t in cmake_targets(text):
+            owner[t] = folder_of(rel)
+    for rel, text in cmake_files:
+        layer = folder_of(rel)
+        allowed = closure(DEPS, layer)
+        for m in re.finditer(r"\btarget_link_libraries\s*\(([^)]*)\)", text):
+            words = m.group(1).split()
+            line = text.count("\n", 0, m.start()) + 1
+            user = words[0] if words else ""
+            user_layer = owner.get(user, layer)
+            ok = closure(DEPS, user_layer) if user in owner else allowed
+            for w in words[1:]:
+                if w in owner and owner[w] is not None and owner[w] not in ok:
+                    errors.append(f"{rel}:{line}: {user} ({user_layer}) must not link {w} "
+                                  f"({owner[w]} is not below {user_layer} in the layer rule)")
+
+
+def main():
+    src = os.path.abspath(sys.argv[1] if len(sys.argv) > 1 else
+                          os.path.join(os.path.dirname(__file__), ".."))
+    errors, cmake_files, sources = [], [], 0
+    for layer in DEPS:
+        root = os.path.join(src, layer)
+        for dirpath, dirnames, filenames in os.walk(root):
+            # A nested layer folder (none today) is checked as its own layer.
+            dirnames[:] = [d for d in dirnames
+                           if folder_of(os.path.relpath(os.path.join(dirpath, d), src)) == layer]
+            for name in sorted(filenames):
+                rel = os.path.relpath(os.path.join(dirpath, name), src)
+                if name == "CMakeLists.txt":
+                    with open(os.path.join(src, rel), encoding="utf-8") as fh:
+                        cmake_files.append((rel, fh.read()))
+                elif name.endswith(SOURCE_EXT):
+                    sources += 1
+                    check_includes(src, rel, layer, closure(DEPS, layer), errors)
+    check_links(src, cmake_files, errors)
+    for e in errors:
+        print(e)
+    if errors:
+        print(f"layer_check: {len(errors)} violation(s) of the layer rule (README, "
+              f"'Layout and the layer rule'; the table is in tools/layer_check.py)")
+        return 1
+    print(f"layer_check: OK: {sources} sources, {len(cmake_files)} CMakeLists.txt")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
