@@ -1,8 +1,6 @@
 // mctrackd: the live tracking service. Reads its YAML config (docs/daemon.md), streams the
 // cameras, tracks every configured object and publishes poses over LCM (docs/lcm.md).
 // Exit codes: 0 clean stop, 1 configuration / start-up error (one line on stderr), 2 usage.
-#include <signal.h>
-
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -16,6 +14,7 @@
 
 #include "config/daemon_config.h"
 #include "daemon/service.h"
+#include "daemon/signals.h"
 
 namespace {
 
@@ -73,6 +72,10 @@ int Fail(const std::string& message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // SIGTERM/SIGINT/SIGHUP are blocked since before main (daemon/signals.h); from here on the
+  // signal thread takes them: a stop during start-up exits 0 with a log line.
+  SetUpLogging();
+  mct::daemon::Signals& signals = mct::daemon::Signals::Start();
   CLI::App app{
       "mctrackd - live multi-camera marker tracking service: cameras -> marker detection -> "
       "fused 6-DoF tracker -> poses on LCM.\nRun by systemd (mctrackd.service, Type=notify): "
@@ -102,7 +105,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "mctrackd: give exactly one of --config FILE or --check-config FILE\n");
     return 2;
   }
-  SetUpLogging();
+  mct::daemon::TestStartPause("config");
   auto options = mct::ReadDaemonConfig(check_config.empty() ? config : check_config);
   if (!options.ok()) return Fail(options.error().message);
   if (!check_config.empty()) {
@@ -118,19 +121,20 @@ int main(int argc, char** argv) {
   }
   spdlog::set_level(level);
 
-  // Signals are taken synchronously by the supervisor (sigtimedwait); block them before any
-  // thread starts so that every thread inherits the mask.
-  sigset_t set;
-  sigemptyset(&set);
-  for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&set, s);
-  pthread_sigmask(SIG_BLOCK, &set, nullptr);
-
   // Parallelism is one detection thread per camera; OpenCV's own worker pool would only add
   // threads that spin (measured: 0.5-0.7 s CPU per 10 s at 60 Hz) and compete with them.
   cv::setNumThreads(1);
+  mct::daemon::TestStartPause("service");
   auto service = mct::daemon::Service::Create(*options);
   if (!service.ok()) return Fail(service.error().message);
+  mct::daemon::TestStartPause("run");
   mct::daemon::ServiceRunOptions run;
   run.run_for_s = run_for;
-  return (*service)->Run(run);
+  run.signals = &signals;
+  const int code = (*service)->Run(run);
+  if ((*service)->reload_abandoned()) {  // its thread may wake under the static destructors
+    std::fflush(nullptr);
+    std::_Exit(code);
+  }
+  return code;
 }

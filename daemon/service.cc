@@ -3,30 +3,30 @@
 #include <signal.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cassert>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <sstream>
+#include <optional>
+#include <thread>
 
 #include <spdlog/spdlog.h>
 
 #include "config/calibration_io.h"
+#include "core/base/input_file.h"
 #include "daemon/camera_group.h"
 #include "daemon/detection_worker.h"
 #include "daemon/notify.h"
 #include "daemon/publisher.h"
+#include "daemon/signals.h"
 #include "daemon/status.h"
 #include "daemon/tracking_stage.h"
 
 namespace mct::daemon {
 namespace {
 
-
-std::string FileHash(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  const std::string bytes = ss.str();
+std::string FileHash(const std::string& bytes) {
   uint64_t h = 1469598103934665603ULL;  // FNV-1a 64: an id, not a security measure
   for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ULL;
   char buf[17];
@@ -57,6 +57,12 @@ GroupFaults FaultsFromEnv() {
     }
   }
   return f;
+}
+
+// MCTRACKD_TEST_RELOAD_DELAY_S=S: a reload's file read takes S s more (a slow filesystem).
+void ReloadDelayFromEnv() {
+  if (const char* v = std::getenv("MCTRACKD_TEST_RELOAD_DELAY_S"))
+    std::this_thread::sleep_for(std::chrono::duration<double>(std::atof(v)));
 }
 
 int64_t HangAfterNsFromEnv() {
@@ -94,9 +100,38 @@ Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& 
       return MakeError(file + ": object '" + id + "' is not in the calibration");
     rig->calibration.objects.push_back(*it);
   }
-  rig->calibration_id = FileHash(file);
+  auto bytes = ReadInputFile(file, kMaxConfigFileBytes);
+  if (!bytes.ok()) return bytes.error();
+  rig->calibration_id = FileHash(*bytes);
   return std::shared_ptr<const RigSnapshot>(std::move(rig));
 }
+
+namespace {
+
+// One SIGHUP reload, read and checked on its own thread: a read that blocks (a FIFO, a hung
+// network filesystem) must not keep SIGTERM from stopping the service. The job owns all it
+// touches, so a job still blocked at stop can be abandoned.
+struct ReloadJob {
+  DaemonOptions options;  // a copy: the cameras and objects the snapshot must match
+  std::atomic<bool> done{false};
+  std::optional<Result<std::shared_ptr<const RigSnapshot>>> result;  // set before `done`
+};
+
+std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options) {
+  auto job = std::make_shared<ReloadJob>();
+  job->options = options;
+  std::thread([job] {
+    ReloadDelayFromEnv();
+    const std::string& path = job->options.calibration_path;
+    auto cal = ReadCalibration(path);
+    job->result = cal.ok() ? MakeRigSnapshot(job->options, *cal, path)
+                           : Result<std::shared_ptr<const RigSnapshot>>(cal.error());
+    job->done.store(true, std::memory_order_release);
+  }).detach();
+  return job;
+}
+
+}  // namespace
 
 struct Service::Impl {
   DaemonOptions options;
@@ -111,9 +146,12 @@ struct Service::Impl {
   std::vector<std::unique_ptr<DetectionWorker>> workers;
   std::unique_ptr<StatusReporter> status;
   std::vector<int64_t> camera_retry_ns;
+  std::shared_ptr<ReloadJob> reload;  // in flight, or null
+  bool reload_again = false;          // a SIGHUP came while `reload` was reading
 
   Status Build();
   void Reload();
+  void FinishReload();
   bool Healthy(int64_t now) const;
   void RearmCameras(int64_t now);
   void Shutdown();
@@ -196,19 +234,23 @@ Status Service::Impl::Build() {
 }
 
 void Service::Impl::Reload() {
-  notifier.Reloading();
-  const std::string& path = options.calibration_path;
-  spdlog::info("SIGHUP: reloading the calibration {}", path);
-  auto cal = ReadCalibration(path);
-  Status st = cal.ok() ? OkStatus() : Status(cal.error());
-  std::shared_ptr<const RigSnapshot> rig;
-  if (st.ok()) {
-    auto snap = MakeRigSnapshot(options, *cal, path);
-    if (snap.ok())
-      rig = *snap;
-    else
-      st = snap.error();
+  if (reload) {  // the file is re-read once the running read ends: it may have changed since
+    spdlog::info("SIGHUP: the previous reload is still reading {}; another follows it",
+                 options.calibration_path);
+    reload_again = true;
+    return;
   }
+  notifier.Reloading();
+  spdlog::info("SIGHUP: reloading the calibration {}", options.calibration_path);
+  reload = StartReload(options);
+}
+
+// The supervisor's half of a reload, once its thread is done: swap the tracker's calibration.
+void Service::Impl::FinishReload() {
+  const std::shared_ptr<ReloadJob> job = std::move(reload);
+  const auto& snap = *job->result;
+  Status st = snap.ok() ? OkStatus() : Status(snap.error());
+  std::shared_ptr<const RigSnapshot> rig = snap.ok() ? *snap : nullptr;
   if (st.ok()) st = tracking->Replace(rig);
   if (st.ok())
     spdlog::info("calibration {} in use from the next frame set", rig->calibration_id);
@@ -216,6 +258,10 @@ void Service::Impl::Reload() {
     spdlog::error("reload rejected, calibration {} keeps running: {}",
                   tracking->snapshot()->calibration_id, st.error().message);
   notifier.Ready();
+  if (reload_again) {
+    reload_again = false;
+    Reload();
+  }
 }
 
 bool Service::Impl::Healthy(int64_t now) const {
@@ -266,8 +312,11 @@ Result<std::unique_ptr<Service>> Service::Create(const DaemonOptions& options) {
   return std::unique_ptr<Service>(new Service(std::move(impl)));
 }
 
+bool Service::reload_abandoned() const { return impl_->reload != nullptr; }
+
 int Service::Run(const ServiceRunOptions& run) {
   Impl& m = *impl_;
+  assert(run.signals != nullptr);
   m.tracking->Start();
   if (m.discovery) m.discovery->Start();
   for (auto& w : m.workers) w->Start();
@@ -276,24 +325,23 @@ int Service::Run(const ServiceRunOptions& run) {
     m.Shutdown();
     return 1;
   }
+  TestStartPause("streaming");
+  run.signals->EndStartUp();
   const int64_t start = MonotonicNowNs();
   spdlog::info("streaming {} cameras at {:.1f} fps, tracking {} objects, calibration {}",
                m.cameras->num_cameras(), m.cameras->fps(), m.options.objects.size(),
                m.tracking->snapshot()->calibration_id);
-  sigset_t set;
-  sigemptyset(&set);
-  for (int s : {SIGTERM, SIGINT, SIGHUP}) sigaddset(&set, s);
   bool ready = false;
   int64_t last_watchdog = 0, last_status = start;
   const int64_t wd_period = m.notifier.watchdog_period_ns() / 2;
   while (true) {
-    const timespec tick{0, 20'000'000};
-    const int sig = sigtimedwait(&set, nullptr, &tick);
+    const int sig = run.signals->Wait(20'000'000);
     if (sig == SIGTERM || sig == SIGINT) {
       spdlog::info("{}: stopping", sig == SIGTERM ? "SIGTERM" : "SIGINT");
       break;
     }
     if (sig == SIGHUP) m.Reload();
+    if (m.reload && m.reload->done.load(std::memory_order_acquire)) m.FinishReload();
     const int64_t now = MonotonicNowNs();
     if (run.run_for_s > 0 && now - start >= static_cast<int64_t>(run.run_for_s * 1e9)) {
       spdlog::info("run time of {} s elapsed: stopping", run.run_for_s);
@@ -322,6 +370,9 @@ int Service::Run(const ServiceRunOptions& run) {
     }
   }
   m.notifier.Stopping();
+  if (m.reload)
+    spdlog::warn("the reload of {} is still reading the file: abandoned",
+                 m.options.calibration_path);
   m.Shutdown();
   const auto& c = m.tracking->counters();
   spdlog::info(

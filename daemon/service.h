@@ -17,8 +17,11 @@
 
 namespace mct::daemon {
 
+class Signals;
+
 struct ServiceRunOptions {
-  double run_for_s = 0.0;  // > 0: stop by itself after this long
+  double run_for_s = 0.0;      // > 0: stop by itself after this long
+  Signals* signals = nullptr;  // required: SIGTERM, SIGINT, SIGHUP (daemon/signals.h)
 };
 
 // Builds the snapshot of a calibration for the configured cameras and objects; error naming
@@ -32,10 +35,13 @@ class Service {
   // Everything that can fail before streaming fails here (cameras, detector, LCM URL).
   static Result<std::unique_ptr<Service>> Create(const DaemonOptions& options);
   ~Service();
-  // SIGTERM/SIGINT/SIGHUP must already be blocked in every thread (main does it first).
-  // Starts the pipeline, supervises until a stop signal, the run time, or the end of a finite
-  // replay; returns the process exit code (0 clean stop, 1 start-up failure).
+  // Starts the pipeline, ends the start-up (run.signals->EndStartUp()) and supervises until a
+  // stop signal, the run time, or the end of a finite replay; returns the process exit code
+  // (0 clean stop, 1 start-up failure).
   int Run(const ServiceRunOptions& run);
+  // A SIGHUP reload was still reading its file when Run returned: its thread is abandoned, so
+  // the process must end without running static destructors (std::_Exit).
+  bool reload_abandoned() const;
 
  private:
   struct Impl;

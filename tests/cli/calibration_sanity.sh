@@ -3,9 +3,7 @@
 # finite and well-formed but physically impossible, with one line naming the key path.
 # (The SIGHUP reload of such a file: tests/cli/daemon_start_stop.sh.)
 source "$(dirname "$0")/lib.bash"
-D=${MCT_BUILD_DIR:?}/daemon/mctrackd
-[ -x "$D" ] || fail "mctrackd not built: $D"
-"$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
+daemon_rig3
 GOOD=$WORK/s/gt/calibration.yaml
 
 # mutate OUT FIELD VALUE [camera=I | marker=I]: a copy of the good calibration with FIELD of

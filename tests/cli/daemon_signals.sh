@@ -3,11 +3,7 @@
 # and rejects a bad one while the old one keeps tracking, a silent camera is re-armed while
 # the other cameras keep tracking.
 source "$(dirname "$0")/lib.bash"
-D=${MCT_BUILD_DIR:?}/daemon/mctrackd
-[ -x "$D" ] || fail "mctrackd not built: $D"
-"$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
-CAL=$WORK/calibration.yaml
-cp "$WORK/s/gt/calibration.yaml" "$CAL"
+daemon_rig3
 write_config() {  # $1 = file, $2 = extra yaml appended
   {
     echo "calibration: $CAL"

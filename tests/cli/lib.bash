@@ -47,3 +47,12 @@ lcm_venv() {
     || fail "venv $venv does not hold lcm 1.5.3"
   PY=$venv/bin/python
 }
+# daemon_rig3: D = the built mctrackd, $WORK/s = a simulated rig3 recording (no images), CAL = a
+# copy of its ground-truth calibration for the daemon to use.
+daemon_rig3() {
+  D=${MCT_BUILD_DIR:?}/daemon/mctrackd
+  [ -x "$D" ] || fail "mctrackd not built: $D"
+  "$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
+  CAL=$WORK/calibration.yaml
+  cp "$WORK/s/gt/calibration.yaml" "$CAL"
+}
