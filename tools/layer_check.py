@@ -38,6 +38,8 @@ EXTERNAL = {
     "tools": ["CLI", "spdlog", "fmt", "toml++", "yaml-cpp", "nlohmann"],
     "daemon": ["CLI", "spdlog", "fmt", "systemd", "yaml-cpp"],
 }
+# Top-level subdirectories of the build that sit above every layer and are not checked.
+UNCHECKED = {"tests", "bench"}
 SYSTEM_DIRS = {"sys", "linux", "arpa", "netinet", "net", "asm"}
 # Headers generated in the build dir, by the folder that generates them.
 GENERATED = {"mctrack/": "lcmtypes"}
@@ -113,6 +115,23 @@ def check_links(src, cmake_files, errors):
                                   f"({owner[w]} is not below {user_layer} in the layer rule)")
 
 
+def check_folders(src, errors):
+    """Every folder the build adds, and every folder under core/ and capture/, is in the table:
+    a new library cannot escape the check by not being listed."""
+    with open(os.path.join(src, "CMakeLists.txt"), encoding="utf-8") as fh:
+        text = fh.read()
+    for m in re.finditer(r"add_subdirectory\s*\(\s*([^)\s]+)", text):
+        f = m.group(1)
+        if f not in DEPS and f not in UNCHECKED:
+            line = text.count("\n", 0, m.start()) + 1
+            errors.append(f"CMakeLists.txt:{line}: folder {f} is not in the layer table")
+    for top in ("core", "capture"):
+        for d in sorted(os.listdir(os.path.join(src, top))):
+            f = f"{top}/{d}"
+            if os.path.isdir(os.path.join(src, f)) and f not in DEPS:
+                errors.append(f"{f}: folder {f} is not in the layer table")
+
+
 def main():
     src = os.path.abspath(sys.argv[1] if len(sys.argv) > 1 else
                           os.path.join(os.path.dirname(__file__), ".."))
@@ -132,6 +151,7 @@ def main():
                     sources += 1
                     check_includes(src, rel, layer, closure(DEPS, layer), errors)
     check_links(src, cmake_files, errors)
+    check_folders(src, errors)
     for e in errors:
         print(e)
     if errors:

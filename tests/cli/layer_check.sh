@@ -9,7 +9,7 @@ echo "$out"
 
 COPY=$WORK/copy
 mkdir -p "$COPY"
-for f in core config capture lcmtypes tools daemon; do cp -r "$SRC/$f" "$COPY/"; done
+for f in core config capture lcmtypes tools daemon CMakeLists.txt; do cp -r "$SRC/$f" "$COPY/"; done
 python3 "$CHECK" "$COPY" >/dev/null || fail "the clean copy fails the check"
 # plant FILE LINE WANT: with LINE appended to FILE the check must fail naming FILE and WANT.
 plant() {
@@ -54,4 +54,11 @@ plant capture/sim/CMakeLists.txt 'target_link_libraries(mct_sim PRIVATE mct_conf
 plant config/CMakeLists.txt 'target_link_libraries(mct_config PRIVATE
   mct_capture)' 'must not link mct_capture'
 plant tools/CMakeLists.txt 'target_link_libraries(mctrack PRIVATE mctrackd)' 'must not link mctrackd'
+# A new folder outside the table: a library under core/, a folder the build adds.
+mkdir "$COPY/core/extra" && echo '#include "daemon/service.h"' > "$COPY/core/extra/x.cc"
+got=$(python3 "$CHECK" "$COPY") && fail "core/extra (not in the table) passed"
+printf '%s\n' "$got" | grep -q "^core/extra: folder core/extra is not in the layer table" ||
+  fail "core/extra not named: $got"
+rm -r "$COPY/core/extra"
+plant CMakeLists.txt 'add_subdirectory(plugins)' 'folder plugins is not in the layer table'
 echo PASS
