@@ -33,21 +33,22 @@ std::string CheckPose(const Rigid3d& p) {
   return "";
 }
 
-// Focal lengths plausible for the image size, principal point inside the image, distortion
-// coefficients within the model's bounds. `key` = "cameras[i]".
-std::string CheckIntrinsics(const Camera& c, const std::string& key) {
+}  // namespace
+
+std::string ValidateCameraIntrinsics(const Camera& c, const std::string& key) {
+  const std::string dot = key.empty() ? "" : key + ".";
   const double side = std::max(c.width, c.height);
   const std::string size = std::to_string(c.width) + "x" + std::to_string(c.height);
   for (double f : {c.fx(), c.fy()})
     if (!(f >= L::kMinFocalPerSide * side && f <= L::kMaxFocalPerSide * side))
-      return key + ".K: focal length " + Num(f) + " px is implausible for a " + size +
+      return dot + "K: focal length " + Num(f) + " px is implausible for a " + size +
              " image (limits " + Num(L::kMinFocalPerSide * side) + ".." +
              Num(L::kMaxFocalPerSide * side) + " px)";
   if (!(c.fy() <= L::kMaxAspect * c.fx() && c.fx() <= L::kMaxAspect * c.fy()))
-    return key + ".K: fy / fx = " + Num(c.fy() / c.fx()) + " (limits 1/" + Num(L::kMaxAspect) +
+    return dot + "K: fy / fx = " + Num(c.fy() / c.fx()) + " (limits 1/" + Num(L::kMaxAspect) +
            ".." + Num(L::kMaxAspect) + ")";
   if (!(c.cx() >= 0.0 && c.cx() <= c.width && c.cy() >= 0.0 && c.cy() <= c.height))
-    return key + ".K: principal point (" + Num(c.cx()) + ", " + Num(c.cy()) +
+    return dot + "K: principal point (" + Num(c.cx()) + ", " + Num(c.cy()) +
            ") px is outside the " + size + " image";
   const bool radtan = c.model == CameraModel::kPinholeRadTan;
   static const char* kRadTan[] = {"k1", "k2", "p1", "p2", "k3"};
@@ -59,12 +60,14 @@ std::string CheckIntrinsics(const Camera& c, const std::string& key) {
                                       : L::kMaxRadTanRadial;
     const double d = c.params[4 + i];
     if (!(std::abs(d) <= limit))
-      return Index((key + ".dist").c_str(), i) + " (" + (radtan ? kRadTan[i] : kFisheye[i]) +
+      return Index((dot + "dist").c_str(), i) + " (" + (radtan ? kRadTan[i] : kFisheye[i]) +
              "): " + Num(d) + " is outside +-" + Num(limit) + " for " +
              std::string(CameraModelName(c.model));
   }
   return "";
 }
+
+namespace {
 
 // Camera centres within reach of the reference camera and not coincident with each other.
 std::string CheckCameraPlacement(const Calibration& cal) {
@@ -130,7 +133,7 @@ std::string ValidateCameras(const Calibration& cal) {
     if (!ids.insert(c.camera.id).second)
       return key + ".id: duplicate camera id '" + c.camera.id + "'";
     if (why = CheckPose(c.rig_from_camera); !why.empty()) return key + ".rig_from_camera: " + why;
-    if (why = CheckIntrinsics(c.camera, key); !why.empty()) return why;
+    if (why = ValidateCameraIntrinsics(c.camera, key); !why.empty()) return why;
   }
   const int ref = cal.CameraIndex(cal.reference_camera);
   if (ref < 0) return "reference_camera: '" + cal.reference_camera + "' is not in cameras";

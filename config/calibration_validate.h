@@ -31,6 +31,12 @@ struct CalibrationLimits {
   static constexpr double kMaxAspect = 3.0;
 };
 
+// The intrinsics' part of ValidateCalibration, for every reader of a camera model (also the
+// detections header): focal lengths plausible for the image size, principal point inside the
+// image, distortion within the model's bounds. "" or "KEY.K: ..." / "KEY.dist[0] (k1): ..."
+// (no "KEY." when `key` is empty). Expects Camera::Check to pass.
+std::string ValidateCameraIntrinsics(const Camera& camera, const std::string& key);
+
 // "" if valid, else the first problem, starting with its key path. Rig frame = reference
 // camera frame and object frame = reference marker frame, so those two transforms must be the
 // identity (within 1e-6 rad / 1e-6 m).

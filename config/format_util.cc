@@ -6,6 +6,8 @@
 #include <charconv>
 #include <cmath>
 
+#include "config/calibration_validate.h"
+
 namespace mct::config_internal {
 
 std::string FormatDouble(double v) {
@@ -88,6 +90,8 @@ Result<Camera> CameraFromFields(const std::string& id, int64_t width, int64_t he
   for (size_t i = 0; i < nd; ++i) cam.params[4 + i] = dist[i];
   std::string why;
   if (!cam.Check(&why)) return MakeError(why);
+  if (why = ValidateCameraIntrinsics(cam, ""); !why.empty())
+    return MakeError("camera '" + id + "': " + why);
   return cam;
 }
 
