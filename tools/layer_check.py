@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """The layer rule of the README ("Layout and the layer rule"), checked: every #include of a
-source file and every target_link_libraries of a CMakeLists.txt must point down or sideways to
-an allowed folder; third-party headers only where the rule allows them. Run by ctest
+source file and every target_link_libraries of a CMakeLists.txt must point down to an allowed
+folder; third-party headers only where the rule allows them; a file includes project headers
+only of targets its own target links (what per-target include paths would enforce: a target
+exports only its own headers). Run by ctest
 (tests/cli/layer_check.sh). Usage: layer_check.py [SOURCE_DIR]; exit 1 with one line per
 violation, "FILE:LINE: what"."""
 import os
@@ -66,7 +68,7 @@ def folder_of(path):
     return best
 
 
-def check_includes(src, rel, layer, allowed, errors):
+def check_includes(src, rel, layer, allowed, errors, includes):
     ext_ok = set()
     for f in allowed:
         ext_ok.update(EXTERNAL.get(f, []))
@@ -79,6 +81,8 @@ def check_includes(src, rel, layer, allowed, errors):
             if kind == '"':
                 target = next((f for p, f in GENERATED.items() if name.startswith(p)), None)
                 target = target or folder_of(name)
+                if target is not None:
+                    includes.append((rel, n, name, target))
                 if target is None:
                     errors.append(f"{rel}:{n}: includes \"{name}\", which is in no layer folder")
                 elif target not in allowed:
@@ -95,24 +99,75 @@ def cmake_targets(text):
     return re.findall(r"\badd_(?:library|executable)\s*\(\s*([A-Za-z0-9_]+)", text)
 
 
-def check_links(src, cmake_files, errors):
-    owner = {}  # target -> folder
-    for rel, text in cmake_files:
-        for t in cmake_targets(text):
-            owner[t] = folder_of(rel)
-    for rel, text in cmake_files:
-        layer = folder_of(rel)
-        allowed = closure(DEPS, layer)
-        for m in re.finditer(r"\btarget_link_libraries\s*\(([^)]*)\)", text):
-            words = m.group(1).split()
-            line = text.count("\n", 0, m.start()) + 1
-            user = words[0] if words else ""
-            user_layer = owner.get(user, layer)
-            ok = closure(DEPS, user_layer) if user in owner else allowed
-            for w in words[1:]:
-                if w in owner and owner[w] is not None and owner[w] not in ok:
-                    errors.append(f"{rel}:{line}: {user} ({user_layer}) must not link {w} "
-                                  f"({owner[w]} is not below {user_layer} in the layer rule)")
+class Build:
+    """The project's targets from the CMakeLists.txt files: which folder and directory define
+    each, and what each links (target -> [(dependency, public?)])."""
+
+    def __init__(self, cmake_files):
+        self.owner, self.dir_targets, self.links = {}, {}, {}
+        for rel, text in cmake_files:
+            for t in cmake_targets(text):
+                self.owner[t] = folder_of(rel)
+                self.dir_targets.setdefault(os.path.dirname(rel), []).append(t)
+        self.calls = []  # (CMakeLists.txt, line, user, [dependency])
+        for rel, text in cmake_files:
+            for m in re.finditer(r"\btarget_link_libraries\s*\(([^)]*)\)", text):
+                words = m.group(1).split()
+                line = text.count("\n", 0, m.start()) + 1
+                public = True  # the plain signature propagates like PUBLIC
+                deps = []
+                for w in words[1:]:
+                    if w in ("PUBLIC", "INTERFACE", "PRIVATE"):
+                        public = w != "PRIVATE"
+                    elif w in self.owner:
+                        deps.append(w)
+                        if words[0] in self.owner:
+                            self.links.setdefault(words[0], []).append((w, public))
+                self.calls.append((rel, line, words[0] if words else "", deps))
+
+    def visible(self, target):
+        """Targets whose headers `target` may include: itself, what it links, and what those
+        link publicly (CMake's usage requirements)."""
+        seen = {target}
+        todo = [d for d, _ in self.links.get(target, [])]
+        while todo:
+            t = todo.pop()
+            if t not in seen:
+                seen.add(t)
+                todo.extend(d for d, public in self.links.get(t, []) if public)
+        return seen
+
+    def targets_of(self, rel):
+        """The targets a source file is compiled into: those of the nearest CMakeLists.txt."""
+        d = os.path.dirname(rel)
+        while d and d not in self.dir_targets:
+            d = os.path.dirname(d)
+        return self.dir_targets.get(d, [])
+
+
+def check_links(build, errors):
+    for rel, line, user, deps in build.calls:
+        user_layer = build.owner.get(user, folder_of(rel))
+        ok = closure(DEPS, user_layer)
+        for w in deps:
+            if build.owner[w] is not None and build.owner[w] not in ok:
+                errors.append(f"{rel}:{line}: {user} ({user_layer}) must not link {w} "
+                              f"({build.owner[w]} is not below {user_layer} in the layer rule)")
+
+
+def check_linked_includes(build, includes, errors):
+    """A file includes headers of another folder only if its target links that folder's
+    target (directly, or publicly through another): without per-target include paths the
+    compiler would not notice."""
+    for rel, n, name, folder in includes:
+        targets = build.targets_of(rel)
+        if not targets or folder == folder_of(rel):
+            continue
+        providers = [t for t, f in build.owner.items() if f == folder]
+        visible = set().union(*(build.visible(t) for t in targets))
+        if providers and not visible.intersection(providers):
+            errors.append(f"{rel}:{n}: includes \"{name}\" but {' / '.join(targets)} does not "
+                          f"link {' / '.join(sorted(providers))} ({folder})")
 
 
 def check_folders(src, errors):
@@ -135,7 +190,7 @@ def check_folders(src, errors):
 def main():
     src = os.path.abspath(sys.argv[1] if len(sys.argv) > 1 else
                           os.path.join(os.path.dirname(__file__), ".."))
-    errors, cmake_files, sources = [], [], 0
+    errors, cmake_files, sources, includes = [], [], 0, []
     for layer in DEPS:
         root = os.path.join(src, layer)
         for dirpath, dirnames, filenames in os.walk(root):
@@ -149,8 +204,10 @@ def main():
                         cmake_files.append((rel, fh.read()))
                 elif name.endswith(SOURCE_EXT):
                     sources += 1
-                    check_includes(src, rel, layer, closure(DEPS, layer), errors)
-    check_links(src, cmake_files, errors)
+                    check_includes(src, rel, layer, closure(DEPS, layer), errors, includes)
+    build = Build(cmake_files)
+    check_links(build, errors)
+    check_linked_includes(build, includes, errors)
     check_folders(src, errors)
     for e in errors:
         print(e)

@@ -44,6 +44,11 @@ plant core/geometry/rigid.cc '#include <opencv2/core.hpp>' 'must not include <op
 plant core/evaluation/evaluation.cc '#include <nlohmann/json.hpp>' 'must not include <nlohmann'
 plant core/base/clock.cc '#include <systemd/sd-daemon.h>' 'must not include <systemd'
 plant capture/source/frame_pool.cc '#include <spdlog/spdlog.h>' 'must not include <spdlog'
+# Allowed by the layer rule but not linked: the file's target must link the included header's
+# target (what per-target include paths would enforce).
+plant config/format_util.cc '#include "core/mapping/mapper.h"' 'but mct_config does not link mct_mapping'
+plant capture/source/replay_source.cc '#include "core/tracking/tracker.h"' \
+  'but mct_capture does not link mct_tracking'
 # Upward links.
 plant core/markers/CMakeLists.txt 'target_link_libraries(mct_markers PRIVATE mct_config)' \
   'mct_markers \(core/markers\) must not link mct_config'
