@@ -1,5 +1,8 @@
 // WriteFileAtomic: content lands complete, no temp file is left behind, failures name the path
 // and leave the target untouched, and a concurrent reader never sees a partial file.
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <atomic>
 #include <filesystem>
 #include <thread>
@@ -66,6 +69,46 @@ TEST(ConfigAtomic, ReaderNeverSeesPartialFile) {
   EXPECT_GT(reads.load(), 0);
   EXPECT_EQ(bad.load(), 0);
   EXPECT_EQ(dir.Entries(), std::vector<std::string>{"shared.txt"});
+}
+
+// A symlink planted where the old code put its temp file ("<path>.tmp.<pid>") must not be
+// written through: the temp file is created with O_EXCL|O_NOFOLLOW under an unpredictable name.
+TEST(ConfigAtomic, PlantedSymlinkIsNotWrittenThrough) {
+  ConfigTempDir dir;
+  const std::string victim = dir.Write("victim.txt", "precious");
+  const std::string path = dir.File("out.txt");
+  const std::string planted = path + ".tmp." + std::to_string(::getpid());
+  ASSERT_EQ(::symlink(victim.c_str(), planted.c_str()), 0);
+  ASSERT_TRUE(WriteFileAtomic(path, "new content").ok());
+  EXPECT_EQ(ReadFileToString(victim).value(), "precious");
+  EXPECT_EQ(ReadFileToString(path).value(), "new content");
+  struct stat st {};
+  ASSERT_EQ(::lstat(path.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISREG(st.st_mode));
+  ASSERT_EQ(::lstat(planted.c_str(), &st), 0);  // left alone, still the attacker's symlink
+  EXPECT_TRUE(S_ISLNK(st.st_mode));
+}
+
+// The target itself being a symlink: rename replaces the link, the file it pointed to is kept.
+TEST(ConfigAtomic, SymlinkTargetIsReplacedNotFollowed) {
+  ConfigTempDir dir;
+  const std::string victim = dir.Write("victim.txt", "precious");
+  const std::string path = dir.File("out.txt");
+  ASSERT_EQ(::symlink(victim.c_str(), path.c_str()), 0);
+  ASSERT_TRUE(WriteFileAtomic(path, "new").ok());
+  EXPECT_EQ(ReadFileToString(victim).value(), "precious");
+  EXPECT_EQ(ReadFileToString(path).value(), "new");
+}
+
+TEST(ConfigAtomic, ReadRefusesNonRegularFiles) {
+  ConfigTempDir dir;
+  ASSERT_EQ(::mkfifo(dir.File("fifo").c_str(), 0600), 0);
+  auto r = ReadFileToString(dir.File("fifo"));  // must not block
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("FIFO"), std::string::npos) << r.error().message;
+  r = ReadFileToString(dir.path());
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("directory"), std::string::npos) << r.error().message;
 }
 
 }  // namespace
