@@ -9,6 +9,7 @@
 #include "config/detections_fast.h"
 #include "config/detections_io.h"
 #include "config/format_util.h"
+#include "core/base/input_file.h"
 #include "core/markers/dictionary.h"
 
 namespace mct {
@@ -313,6 +314,8 @@ Result<DetectionSession> ReadDetections(const std::string& path, DetectionsReadS
   DetectionsReadSummary local;
   if (summary == nullptr) summary = &local;
   *summary = DetectionsReadSummary();
+  // Streamed, so checked first: a FIFO or device would block or never end.
+  if (auto st = CheckInputFile(path, kMaxDataFileBytes); !st.ok()) return st.error();
   std::ifstream in(path);
   if (!in) return MakeError("cannot open '" + path + "'");
   DetectionsReader reader(path, summary);

@@ -5,13 +5,14 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <set>
+#include <sstream>
 
 #include <opencv2/core.hpp>
 
 #include "config/atomic_file.h"
 #include "config/format_util.h"
+#include "core/base/input_file.h"
 
 namespace mct {
 namespace fs = std::filesystem;
@@ -44,61 +45,118 @@ Status RadTanFromOpenCv(const std::string& path, const std::vector<double>& d, C
   return OkStatus();
 }
 
+// OpenCV reports a parse error as func = "FILE(LINE): what"; keep "LINE: what" of it, and only a
+// generic description otherwise (its own messages are assertion text: "isMap() in 'operator[]'").
+std::string DescribeCvError(const std::string& path, const cv::Exception& e) {
+  if (e.code == cv::Error::StsParseError) {
+    const size_t open = e.func.rfind('('), close = e.func.find("): ", open);
+    if (open != std::string::npos && close != std::string::npos)
+      return path + ":" + e.func.substr(open + 1, close - open - 1) +
+             ": malformed calib.xml: " + e.func.substr(close + 3);
+  }
+  return path + ": malformed calib.xml: not an OpenCV FileStorage file (XML or YAML)";
+}
+
+// A numeric matrix node (type_id opencv-matrix with integer rows, cols, a one-channel dt and as
+// many finite numbers as rows * cols), checked before OpenCV reads it: its reader asserts.
+Status ReadMatrixNode(const std::string& path, const cv::FileStorage& fsx, const char* key,
+                      cv::Mat* out) {
+  const cv::FileNode n = fsx[key];
+  const std::string where = path + ": " + key + ": ";
+  if (n.empty() || n.isNone()) return MakeError(where + "missing");
+  if (!n.isMap() || !n["rows"].isInt() || !n["cols"].isInt() || !n["dt"].isString() ||
+      !n["data"].isSeq())
+    return MakeError(where + "must be an opencv-matrix (rows, cols, dt, data)");
+  const int rows = static_cast<int>(n["rows"]), cols = static_cast<int>(n["cols"]);
+  if (rows < 1 || cols < 1 || rows > 16 || cols > 16)
+    return MakeError(where + "has " + std::to_string(rows) + "x" + std::to_string(cols) +
+                     " entries, expected at most 16x16");
+  if (n["data"].size() != static_cast<size_t>(rows) * static_cast<size_t>(cols))
+    return MakeError(where + "data holds " + std::to_string(n["data"].size()) +
+                     " values, rows x cols is " + std::to_string(rows * cols));
+  for (const cv::FileNode& v : n["data"])
+    if (!v.isReal() && !v.isInt()) return MakeError(where + "data holds a non-number");
+  try {
+    n >> *out;
+  } catch (const cv::Exception&) {
+    return MakeError(where +
+                     "not a readable numeric matrix (dt must be one of u, c, w, s, i, f, d)");
+  }
+  if (out->channels() != 1 || out->rows != rows || out->cols != cols)
+    return MakeError(where + "must be a one-channel matrix");
+  out->convertTo(*out, CV_64F);
+  for (auto it = out->begin<double>(); it != out->end<double>(); ++it)
+    if (!std::isfinite(*it)) return MakeError(where + "holds a value that is not finite");
+  return OkStatus();
+}
+
+Result<Camera> ParseCalibXml(const std::string& path, const cv::FileStorage& fsx,
+                             const std::string& camera_id) {
+  Camera cam;
+  cam.id = camera_id;
+  const cv::FileNode w = fsx["image_width"], h = fsx["image_height"];
+  if (!w.isInt() || !h.isInt())
+    return MakeError(path + ": image_width and image_height must be integers");
+  const double wd = w.real(), hd = h.real();
+  if (!(wd >= 1 && wd <= 1 << 16 && hd >= 1 && hd <= 1 << 16))
+    return MakeError(path + ": image_width and image_height must be in 1..65536 px");
+  cam.width = static_cast<int>(w);
+  cam.height = static_cast<int>(h);
+  cv::Mat K, D;
+  if (auto st = ReadMatrixNode(path, fsx, "camera_matrix", &K); !st.ok()) {
+    if (fsx["camera_matrix"].empty())
+      return MakeError(path + ": camera_matrix must be a 3x3 matrix");
+    return st.error();
+  }
+  if (K.rows != 3 || K.cols != 3) return MakeError(path + ": camera_matrix must be a 3x3 matrix");
+  const double eps = 1e-12;
+  if (std::abs(K.at<double>(0, 1)) > eps || std::abs(K.at<double>(1, 0)) > eps ||
+      std::abs(K.at<double>(2, 0)) > eps || std::abs(K.at<double>(2, 1)) > eps ||
+      std::abs(K.at<double>(2, 2) - 1.0) > eps)
+    return MakeError(path + ": camera_matrix must be [fx 0 cx; 0 fy cy; 0 0 1] (no skew)");
+  cam.params[0] = K.at<double>(0, 0);
+  cam.params[1] = K.at<double>(1, 1);
+  cam.params[2] = K.at<double>(0, 2);
+  cam.params[3] = K.at<double>(1, 2);
+  if (auto st = ReadMatrixNode(path, fsx, "distortion_coefficients", &D); !st.ok())
+    return st.error();
+  if (D.rows != 1 && D.cols != 1)
+    return MakeError(path + ": distortion_coefficients must be a 1xN or Nx1 matrix");
+  std::vector<double> d(D.begin<double>(), D.end<double>());
+  std::string model_name = "pinhole-radtan";
+  if (!fsx["camera_model"].empty()) {
+    if (!fsx["camera_model"].isString()) return MakeError(path + ": camera_model must be a string");
+    model_name = static_cast<std::string>(fsx["camera_model"]);
+  }
+  const auto model = CameraModelFromName(model_name);
+  if (!model) return MakeError(path + ": unknown camera_model '" + model_name + "'");
+  cam.model = *model;
+  if (cam.model == CameraModel::kFisheyeEquidistant) {
+    if (d.size() != 4)
+      return MakeError(path + ": fisheye-equidistant needs 4 distortion_coefficients, got " +
+                       std::to_string(d.size()));
+    for (int i = 0; i < 4; ++i) cam.params[4 + i] = d[i];
+  } else if (auto st = RadTanFromOpenCv(path, d, &cam); !st.ok()) {
+    return st.error();
+  }
+  std::string why;
+  if (!cam.Check(&why)) return MakeError(path + ": " + why);
+  return cam;
+}
+
 }  // namespace
 
 Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_id) {
-  if (!fs::is_regular_file(path)) return MakeError(path + ": missing calib.xml (cannot open)");
+  // Read by us (regular file, size limit), parsed from memory: OpenCV never opens the path.
+  auto text = ReadInputFile(path, kMaxConfigFileBytes);
+  if (!text.ok()) return MakeError(text.error().message + " (calib.xml)");
+  if (config_internal::Trim(*text).empty()) return MakeError(path + ": empty file");
   try {
-    cv::FileStorage fsx(path, cv::FileStorage::READ);
+    cv::FileStorage fsx(*text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
     if (!fsx.isOpened()) return MakeError(path + ": cannot open as OpenCV FileStorage");
-    Camera cam;
-    cam.id = camera_id;
-    const cv::FileNode w = fsx["image_width"], h = fsx["image_height"];
-    if (!w.isInt() || !h.isInt())
-      return MakeError(path + ": image_width and image_height must be integers");
-    cam.width = static_cast<int>(w);
-    cam.height = static_cast<int>(h);
-    cv::Mat K, D;
-    fsx["camera_matrix"] >> K;
-    fsx["distortion_coefficients"] >> D;
-    if (K.rows != 3 || K.cols != 3 || K.channels() != 1)
-      return MakeError(path + ": camera_matrix must be a 3x3 matrix");
-    K.convertTo(K, CV_64F);
-    const double eps = 1e-12;
-    if (std::abs(K.at<double>(0, 1)) > eps || std::abs(K.at<double>(1, 0)) > eps ||
-        std::abs(K.at<double>(2, 0)) > eps || std::abs(K.at<double>(2, 1)) > eps ||
-        std::abs(K.at<double>(2, 2) - 1.0) > eps)
-      return MakeError(path + ": camera_matrix must be [fx 0 cx; 0 fy cy; 0 0 1] (no skew)");
-    cam.params[0] = K.at<double>(0, 0);
-    cam.params[1] = K.at<double>(1, 1);
-    cam.params[2] = K.at<double>(0, 2);
-    cam.params[3] = K.at<double>(1, 2);
-    if (D.empty() || (D.rows != 1 && D.cols != 1) || D.channels() != 1)
-      return MakeError(path + ": distortion_coefficients must be a 1xN or Nx1 matrix");
-    D.convertTo(D, CV_64F);
-    std::vector<double> d(D.begin<double>(), D.end<double>());
-    std::string model_name = "pinhole-radtan";
-    if (!fsx["camera_model"].empty()) {
-      if (!fsx["camera_model"].isString())
-        return MakeError(path + ": camera_model must be a string");
-      model_name = static_cast<std::string>(fsx["camera_model"]);
-    }
-    const auto model = CameraModelFromName(model_name);
-    if (!model) return MakeError(path + ": unknown camera_model '" + model_name + "'");
-    cam.model = *model;
-    if (cam.model == CameraModel::kFisheyeEquidistant) {
-      if (d.size() != 4)
-        return MakeError(path + ": fisheye-equidistant needs 4 distortion_coefficients, got " +
-                         std::to_string(d.size()));
-      for (int i = 0; i < 4; ++i) cam.params[4 + i] = d[i];
-    } else if (auto st = RadTanFromOpenCv(path, d, &cam); !st.ok()) {
-      return st.error();
-    }
-    std::string why;
-    if (!cam.Check(&why)) return MakeError(path + ": " + why);
-    return cam;
+    return ParseCalibXml(path, fsx, camera_id);
   } catch (const cv::Exception& e) {
-    return MakeError(path + ": malformed calib.xml: " + e.msg);
+    return MakeError(DescribeCvError(path, e));
   }
 }
 
@@ -118,8 +176,9 @@ Status WriteCalibXml(const std::string& path, const Camera& camera) {
 namespace {
 
 Status ReadTimestamps(const std::string& path, std::map<int64_t, int64_t>* t_ns) {
-  std::ifstream in(path);
-  if (!in) return MakeError("cannot open '" + path + "'");
+  auto text = ReadInputFile(path, kMaxConfigFileBytes);
+  if (!text.ok()) return text.error();
+  std::istringstream in(std::move(text.value()));
   std::string line;
   int line_no = 0;
   bool have_header = false;
@@ -198,7 +257,7 @@ Result<ImageFolder> ReadImageFolder(const std::string& dir) {
     for (const auto& [n, p] : c.frames) all.insert(n);
   out.frame_numbers.assign(all.begin(), all.end());
   const fs::path ts = fs::path(dir) / "timestamps.csv";
-  if (fs::exists(ts, ec))
+  if (fs::exists(fs::symlink_status(ts, ec)))  // present at all: a dangling link is an error
     if (auto st = ReadTimestamps(ts.string(), &out.t_ns); !st.ok()) return st.error();
   return out;
 }

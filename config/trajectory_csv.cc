@@ -1,11 +1,12 @@
 // trajectory.csv: one row per (frame, object) with pose rig_from_object, quaternion [w,x,y,z]
 // (written with w >= 0), translation in m, numbers as shortest round-trip decimals.
 #include <cmath>
-#include <fstream>
+#include <sstream>
 
 #include "config/atomic_file.h"
 #include "config/calibration_io.h"
 #include "config/format_util.h"
+#include "core/base/input_file.h"
 
 namespace mct {
 namespace {
@@ -52,8 +53,9 @@ std::string ParseRow(const std::vector<std::string_view>& f, TrajectoryRow* row)
 }  // namespace
 
 Result<std::vector<TrajectoryRow>> ReadTrajectory(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return MakeError("cannot open '" + path + "'");
+  auto text = ReadInputFile(path, kMaxDataFileBytes);
+  if (!text.ok()) return text.error();
+  std::istringstream in(std::move(text.value()));
   std::string line;
   int line_no = 0;
   std::vector<TrajectoryRow> rows;

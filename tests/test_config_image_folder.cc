@@ -1,5 +1,8 @@
 // Layout A: calib.xml read/write (bit-exact), its bad variants, numeric camera-folder order
 // (0, 1, 2, 10 — not directory or string order), frame listing and timestamps.csv.
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -131,6 +134,116 @@ TEST(ConfigImageFolder, CalibXmlVariantsAndErrors) {
   auto missing = ReadCalibXml(dir.File("nope/calib.xml"), "cam0");
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.error().message.find("nope/calib.xml"), std::string::npos);
+}
+
+// Hostile calib.xml: every malformed or wrong file gives one line "FILE: what", never OpenCV's
+// own exception or assertion text, never a crash.
+TEST(ConfigImageFolder, CalibXmlHostileInputsGiveOneLineErrors) {
+  ConfigTempDir dir;
+  const std::string d5 = "<rows>1</rows><cols>5</cols><dt>d</dt><data>0 0 0 0 0</data>";
+  auto matrix = [](const std::string& node, const std::string& body) {
+    return "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
+           "<image_height>480</image_height>\n<" +
+           node + ">" + body + "</" + node + ">\n</opencv_storage>\n";
+  };
+  const std::string k_ok =
+      "<camera_matrix type_id=\"opencv-matrix\"><rows>3</rows><cols>3</cols><dt>d</dt><data>600. "
+      "0. 320. 0. 600. 240. 0. 0. 1.</data></camera_matrix>";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"empty.xml", ""},
+      {"binary.xml", std::string("\x89PNG\r\n\x1a\n\0\0\0\rIHDR", 16)},
+      {"truncated.xml", CalibXml(d5).substr(0, 200)},
+      {"yaml_garbage.xml", "%YAML:1.0\ncamera_matrix: [1, 2\n"},
+      {"json_garbage.xml", "{\"image_width\": 640, \"camera_matrix\": {\"rows\": 3"},
+      {"k_scalar.xml", matrix("camera_matrix", "5")},
+      {"k_string.xml", matrix("camera_matrix", "\"hello\"")},
+      {"k_count.xml", matrix("camera_matrix", "") + "<camera_matrix type_id=\"opencv-matrix\">"},
+      {"k_short_data.xml", CalibXml(d5, "", "600. 0. 320. 0.")},
+      {"k_words.xml", CalibXml(d5, "", "a b c d e f g h i")},
+      {"k_nan.xml", CalibXml(d5, "", "nan 0. 320. 0. 600. 240. 0. 0. 1.")},
+      {"k_inf.xml", CalibXml(d5, "", "600. 0. 1e400 0. 600. 240. 0. 0. 1.")},
+      {"k_type.xml",
+       "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
+       "<image_height>480</image_height>\n<camera_matrix type_id=\"opencv-matrix\"><rows>3</rows>"
+       "<cols>3</cols><dt>q</dt><data>1 2 3 4 5 6 7 8 9</data></camera_matrix>\n"
+       "</opencv_storage>\n"},
+      {"k_channels.xml",
+       "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
+       "<image_height>480</image_height>\n<camera_matrix type_id=\"opencv-matrix\"><rows>1</rows>"
+       "<cols>3</cols><dt>3d</dt><data>1 2 3 4 5 6 7 8 9</data></camera_matrix>\n"
+       "</opencv_storage>\n"},
+      {"k_negative_rows.xml",
+       "<?xml version=\"1.0\"?>\n<opencv_storage>\n<camera_matrix type_id=\"opencv-matrix\">"
+       "<rows>-3</rows><cols>3</cols><dt>d</dt><data>1 2 3</data></camera_matrix>\n"
+       "</opencv_storage>\n"},
+      {"d_string.xml",
+       "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
+       "<image_height>480</image_height>\n" +
+           k_ok +
+           "\n<distortion_coefficients>\"none\"</distortion_coefficients>\n"
+           "</opencv_storage>\n"},
+      {"d_nan.xml", CalibXml("<rows>1</rows><cols>5</cols><dt>d</dt><data>nan 0 0 0 0</data>")},
+      {"size_negative.xml",
+       [&] {
+         std::string t = CalibXml(d5);
+         return t.replace(t.find("640"), 3, "-640");
+       }()},
+      {"size_huge.xml",
+       [&] {
+         std::string t = CalibXml(d5);
+         return t.replace(t.find("640"), 3, "99999999999");
+       }()},
+      {"size_string.xml",
+       [&] {
+         std::string t = CalibXml(d5);
+         return t.replace(t.find("640"), 3, "\"wide\"");
+       }()},
+      {"model_number.xml", CalibXml(d5, "<camera_model>3</camera_model>\n")},
+  };
+  for (const auto& [name, text] : cases) {
+    const std::string path = dir.Write(name, text);
+    auto r = ReadCalibXml(path, "cam0");
+    ASSERT_FALSE(r.ok()) << name;
+    const std::string& msg = r.error().message;
+    EXPECT_EQ(msg.rfind(path + ":", 0), 0u) << name << ": " << msg;  // "FILE: " or "FILE:LINE: "
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << name << ": " << msg;
+    for (const char* opencv : {"OpenCV(", "in function", "error: (", ".cpp", "Assertion"})
+      EXPECT_EQ(msg.find(opencv), std::string::npos) << name << ": " << msg;
+  }
+}
+
+// Not a regular file: a directory, a FIFO and /dev/zero are refused at once (never a hang or OOM).
+TEST(ConfigImageFolder, CalibXmlAndTimestampsMustBeRegularFiles) {
+  ConfigTempDir dir;
+  std::filesystem::create_directories(dir.File("calib_dir.xml"));
+  ASSERT_EQ(::mkfifo(dir.File("calib_fifo.xml").c_str(), 0600), 0);
+  for (const std::string& path :
+       {dir.File("calib_dir.xml"), dir.File("calib_fifo.xml"), std::string("/dev/zero")}) {
+    auto r = ReadCalibXml(path, "cam0");
+    ASSERT_FALSE(r.ok()) << path;
+    EXPECT_NE(r.error().message.find("not a regular file"), std::string::npos) << r.error().message;
+  }
+  // A layout-A folder whose timestamps.csv is a FIFO, then /dev/zero.
+  std::filesystem::create_directories(dir.File("0"));
+  ASSERT_TRUE(
+      WriteCalibXml(dir.File("0/calib.xml"), MakeCamera(CameraModel::kPinholeRadTan, 500)).ok());
+  ASSERT_EQ(::mkfifo(dir.File("timestamps.csv").c_str(), 0600), 0);
+  auto f = ReadImageFolder(dir.path());
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.error().message.find("timestamps.csv': is a FIFO"), std::string::npos)
+      << f.error().message;
+  std::filesystem::remove(dir.File("timestamps.csv"));
+  ASSERT_EQ(::symlink("/dev/zero", dir.File("timestamps.csv").c_str()), 0);
+  f = ReadImageFolder(dir.path());
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.error().message.find("character device"), std::string::npos) << f.error().message;
+  // calib.xml itself a directory inside a camera folder.
+  std::filesystem::remove(dir.File("timestamps.csv"));
+  std::filesystem::remove(dir.File("0/calib.xml"));
+  std::filesystem::create_directories(dir.File("0/calib.xml"));
+  f = ReadImageFolder(dir.path());
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.error().message.find("is a directory"), std::string::npos) << f.error().message;
 }
 
 TEST(ConfigImageFolder, CameraFoldersSortNumerically) {

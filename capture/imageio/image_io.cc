@@ -13,6 +13,7 @@
 #include <system_error>
 
 #include "capture/imageio/imageio_abi.h"
+#include "core/base/input_file.h"
 
 namespace mct::imageio {
 namespace {
@@ -37,6 +38,13 @@ std::string WhyUnreadable(const std::string& path) {
   if (fs::is_directory(path, ec)) return "is a directory";
   if (::access(path.c_str(), R_OK) != 0) return std::strerror(errno);
   return "";
+}
+
+// An image or video named by the user: readable, and a regular file within the size limit (a
+// FIFO would block the decoder, /dev/zero never end).
+Status CheckMediaFile(const std::string& path) {
+  if (std::string why = WhyUnreadable(path); !why.empty()) return MakeError(path + ": " + why);
+  return CheckInputFile(path, kMaxDataFileBytes);
 }
 
 }  // namespace
@@ -107,7 +115,7 @@ Result<const Plugin*> DefaultImageIoPlugin() {
 
 // --- images ----------------------------------------------------------------------------------
 Result<cv::Mat> ReadImage(const Plugin& plugin, const std::string& path, Pixel pixel) {
-  if (std::string why = WhyUnreadable(path); !why.empty()) return MakeError(path + ": " + why);
+  if (auto st = CheckMediaFile(path); !st.ok()) return st.error();
   cv::Mat m;
   char err[kErrSize] = "";
   if (plugin.table().read_image(path.c_str(), ToAbi(pixel), AllocMat, &m, err, sizeof(err)) !=
@@ -144,7 +152,7 @@ Status WriteImage(const std::string& path, const cv::Mat& image) {
 
 // --- video -----------------------------------------------------------------------------------
 Result<VideoReader> VideoReader::Open(const Plugin& plugin, const std::string& path) {
-  if (std::string why = WhyUnreadable(path); !why.empty()) return MakeError(path + ": " + why);
+  if (auto st = CheckMediaFile(path); !st.ok()) return st.error();
   char err[kErrSize] = "";
   MctImageioVideo* v = plugin.table().video_open(path.c_str(), err, sizeof(err));
   if (v == nullptr) return MakeError(path + ": " + err);
