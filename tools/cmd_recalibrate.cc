@@ -1,5 +1,6 @@
 // mctrack recalibrate: detections (format B) or a layout-A folder -> calibration.yaml,
-// trajectory.csv, summary.json (each written atomically) and a readable summary on stdout.
+// trajectory.csv, summary.json (written as one set, config/output_set.h) and a readable summary on
+// stdout.
 #include <cstdio>
 #include <filesystem>
 
@@ -8,6 +9,7 @@
 #include "config/atomic_file.h"
 #include "config/calibration_io.h"
 #include "config/detections_io.h"
+#include "config/output_set.h"
 #include "core/mapping/mapper.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
@@ -31,9 +33,24 @@ struct RecalibrateArgs {
   int threads = 1;
   uint64_t seed = 1;
   std::string object_id = "object";
+  bool overwrite = false;
 };
 
-std::string SummaryJson(const std::string& input, const MapperSummary& s) {
+// What reading a detections file left out (also printed on stderr).
+nlohmann::ordered_json ReadJson(const DetectionsReadSummary& r) {
+  return {{"lines", r.lines},
+          {"frames", r.frames},
+          {"detections", r.detections},
+          {"skipped_detections", r.skipped_detections},
+          {"skipped_unknown_camera", r.skipped_unknown_camera},
+          {"skipped_malformed", r.skipped_malformed},
+          {"skipped_duplicate", r.skipped_duplicate},
+          {"warning_count", r.warning_count},
+          {"warnings", r.warnings}};
+}
+
+std::string SummaryJson(const std::string& input, const DetectionsReadSummary* read,
+                        const MapperSummary& s) {
   nlohmann::ordered_json j;
   j["format"] = "mctrack-recalibration-summary";
   j["version"] = 1;
@@ -62,6 +79,7 @@ std::string SummaryJson(const std::string& input, const MapperSummary& s) {
   j["skipped"] = nlohmann::ordered_json::object();
   for (const auto& [reason, n] : s.skipped) j["skipped"][reason] = n;
   j["warnings"] = s.warnings;
+  if (read) j["read"] = ReadJson(*read);
   return j.dump(2) + "\n";
 }
 
@@ -84,7 +102,11 @@ void PrintSummary(const MapperSummary& s) {
 
 int Recalibrate(const RecalibrateArgs& a) {
   const std::string cmd = "recalibrate";
+  auto set = OutputSet::Begin(a.out, a.overwrite);  // refused before the work, not after it
+  if (!set.ok()) return Fail(cmd, set.error().message);
   Result<DetectionSession> session = MakeError("no input");
+  DetectionsReadSummary rs;
+  const DetectionsReadSummary* read = nullptr;
   if (fs::is_directory(a.input)) {
     if (a.dictionary.empty() || !(a.marker_size > 0.0))
       return Fail(cmd, "an image folder needs --dictionary and --marker-size (> 0)");
@@ -96,18 +118,16 @@ int Recalibrate(const RecalibrateArgs& a) {
     if (!sizes.ok()) return Fail(cmd, sizes.error().message);
     o.marker_sizes = *sizes;
     session = DetectImageFolder(a.input, o);
-  } else if (fs::is_regular_file(a.input)) {
-    DetectionsReadSummary rs;
+  } else {  // a file: ReadDetections refuses FIFOs, devices and oversized files
     session = ReadDetections(a.input, &rs);
     if (session.ok()) {
+      read = &rs;
       for (const auto& w : rs.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
       if (rs.skipped_detections > 0)
         std::fprintf(stderr, "warning: %d detections skipped while reading %s\n",
                      rs.skipped_detections, a.input.c_str());
       if (a.marker_size > 0.0) session->marker_size = a.marker_size;
     }
-  } else {
-    return Fail(cmd, "input '" + a.input + "' is neither a folder nor a file");
   }
   if (!session.ok()) return Fail(cmd, session.error().message);
 
@@ -135,20 +155,19 @@ int Recalibrate(const RecalibrateArgs& a) {
   if (*progress) (*progress)->Done();
   if (!result.ok()) return Fail(cmd, result.error().message);
 
-  std::error_code ec;
-  fs::create_directories(a.out, ec);
-  if (ec) return Fail(cmd, "cannot create " + a.out + ": " + ec.message());
-  const fs::path out(a.out);
-  if (auto s = WriteCalibration((out / "calibration.yaml").string(), result->calibration); !s.ok())
+  OutputSet& out = **set;
+  if (auto s = WriteCalibration(out.File("calibration.yaml"), result->calibration); !s.ok())
     return Fail(cmd, s.error().message);
-  if (auto s = WriteTrajectory((out / "trajectory.csv").string(), result->trajectory); !s.ok())
+  if (auto s = WriteTrajectory(out.File("trajectory.csv"), result->trajectory); !s.ok())
     return Fail(cmd, s.error().message);
   if (auto s =
-          WriteFileAtomic((out / "summary.json").string(), SummaryJson(a.input, result->summary));
+          WriteFileAtomic(out.File("summary.json"), SummaryJson(a.input, read, result->summary));
       !s.ok())
     return Fail(cmd, s.error().message);
+  if (auto s = out.Commit(); !s.ok()) return Fail(cmd, s.error().message);
   PrintSummary(result->summary);
-  std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}\n", a.out.c_str());
+  std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}%s\n", a.out.c_str(),
+              out.backup().empty() ? "" : (" (previous set: " + out.backup() + ")").c_str());
   return 0;
 }
 
@@ -161,9 +180,12 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
       "Estimate the camera rig (rig_from_camera), the marker object (object_from_marker) and the "
       "object trajectory from one recorded session (MC-Mapper + bundle adjustment). INPUT is a "
       "detections file (.jsonl) or a layout-A image folder (then --dictionary and --marker-size "
-      "are required). Writes OUT/calibration.yaml, OUT/trajectory.csv, OUT/summary.json.");
+      "are required). Writes OUT/calibration.yaml, OUT/trajectory.csv, OUT/summary.json as one "
+      "set: "
+      "OUT is replaced whole or not at all. An existing OUT is kept unless --overwrite.");
   sub->add_option("input", a->input, "Detections file or layout-A folder")->required();
   sub->add_option("--out", a->out, "Output directory")->required();
+  sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
   sub->add_option("--dictionary", a->dictionary, "Dictionary (image folder input)");
   sub->add_option("--marker-size", a->marker_size,
                   "Default marker side, metres (image folders; overrides a detections file's)");

@@ -17,9 +17,11 @@ echo '{"frame": 99, "t_ns": 1, "cameras": {"cam0": [{"id": 1, "corners": [[1,2],
 expect_fail "broken.jsonl:6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/c"
 # A failed recalibration leaves an existing calibration untouched, and no temp file behind.
 mkdir -p "$WORK/keep" && echo "previous" > "$WORK/keep/calibration.yaml"
-expect_fail "broken.jsonl:6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/keep"
+expect_fail "--overwrite" "$MCTRACK" recalibrate "$WORK/s/detections.jsonl" --out "$WORK/keep"
+expect_fail "broken.jsonl:6" "$MCTRACK" recalibrate "$WORK/broken.jsonl" --out "$WORK/keep" --overwrite
 [ "$(cat "$WORK/keep/calibration.yaml")" = previous ] || fail "calibration.yaml was touched"
 [ -z "$(ls "$WORK/keep" | grep -v '^calibration.yaml$')" ] || fail "left files: $(ls "$WORK/keep")"
+[ "$(ls -A "$WORK" | grep -c partial)" = 0 ] || fail "staging left: $(ls -A "$WORK")"
 # A camera that never sees the object: the error names it.
 python3 - "$WORK/s/detections.jsonl" "$WORK/blind.jsonl" <<'PY'
 import json, sys
