@@ -125,6 +125,13 @@ std::string OutputSet::File(const std::string& relative) const {
   return (fs::path(staging_) / relative).string();
 }
 
+std::string OutputSet::Explain(const Error& error) const {
+  std::string m = error.message;
+  for (size_t at; (at = m.find(staging_)) != std::string::npos;)
+    m.replace(at, staging_.size(), dir_);
+  return committed_ ? m : m + " ('" + dir_ + "' is unchanged)";
+}
+
 Status OutputSet::Commit() {
   if (committed_) return MakeError("output set '" + dir_ + "' committed twice");
   // Everything written (images too, not only the fsync'ed atomic files) must be on disk before
@@ -150,8 +157,7 @@ Status OutputSet::Commit() {
       if (err != EINVAL && err != ENOSYS)
         return MakeError("cannot swap the new set into '" + dir_ + "': " + Errno(err));
       // No exchange on this file system: DIR is briefly absent (never mixed).
-      std::error_code ec;
-      fs::remove_all(backup_, ec);
+      DiscardBackup();
       if (::rename(dir_.c_str(), backup_.c_str()) != 0 ||
           ::rename(staging_.c_str(), dir_.c_str()) != 0)
         return MakeError("cannot move the new set into '" + dir_ + "': " + Errno(errno));
@@ -160,9 +166,7 @@ Status OutputSet::Commit() {
       return OkStatus();
     }
     committed_ = true;  // DIR is the new set; staging_ now holds the old one
-    std::error_code ec;
-    fs::remove_all(backup_, ec);
-    if (ec || ::rename(staging_.c_str(), backup_.c_str()) != 0)
+    if (!DiscardBackup() || ::rename(staging_.c_str(), backup_.c_str()) != 0)
       return MakeError("new set written to '" + dir_ +
                        "', but the previous one could not be kept as '" + backup_ +
                        "' (it is in '" + staging_ + "')");
@@ -170,6 +174,19 @@ Status OutputSet::Commit() {
   committed_ = true;
   (void)FsyncDirectory(parent);
   return OkStatus();
+}
+
+// An older DIR.prev is first renamed to a staging name (atomic), then deleted: a kill during the
+// deletion leaves a half-deleted directory under a name the next run cleans up, never a
+// half-deleted DIR.prev.
+bool OutputSet::DiscardBackup() {
+  struct stat st {};
+  if (::lstat(backup_.c_str(), &st) != 0) return errno == ENOENT;
+  const std::string trash = staging_ + "-old";
+  if (::rename(backup_.c_str(), trash.c_str()) != 0) return false;
+  std::error_code ec;
+  fs::remove_all(trash, ec);
+  return true;
 }
 
 Status PrepareOutputFile(const std::string& path, bool overwrite, std::string* backup) {

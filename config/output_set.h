@@ -30,6 +30,8 @@ class OutputSet {
   std::string File(const std::string& relative) const;     // staging()/relative
   const std::string& backup() const { return backup_; }    // DIR.prev if one was made
   const std::string& dir() const { return dir_; }
+  // A writer's error about a staging file, told with DIR's name (and that DIR is unchanged).
+  std::string Explain(const Error& error) const;
 
   // Flushes the staging tree to disk (syncfs), then puts it at DIR: a plain rename when DIR is
   // absent or empty, an atomic exchange (renameat2 RENAME_EXCHANGE) with the old set otherwise,
@@ -38,6 +40,7 @@ class OutputSet {
 
  private:
   OutputSet() = default;
+  bool DiscardBackup();
   std::string dir_, staging_, backup_;
   bool overwrite_ = false;
   bool committed_ = false;

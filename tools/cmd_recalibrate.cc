@@ -157,14 +157,14 @@ int Recalibrate(const RecalibrateArgs& a) {
 
   OutputSet& out = **set;
   if (auto s = WriteCalibration(out.File("calibration.yaml"), result->calibration); !s.ok())
-    return Fail(cmd, s.error().message);
+    return Fail(cmd, out.Explain(s.error()));
   if (auto s = WriteTrajectory(out.File("trajectory.csv"), result->trajectory); !s.ok())
-    return Fail(cmd, s.error().message);
+    return Fail(cmd, out.Explain(s.error()));
   if (auto s =
           WriteFileAtomic(out.File("summary.json"), SummaryJson(a.input, read, result->summary));
       !s.ok())
-    return Fail(cmd, s.error().message);
-  if (auto s = out.Commit(); !s.ok()) return Fail(cmd, s.error().message);
+    return Fail(cmd, out.Explain(s.error()));
+  if (auto s = out.Commit(); !s.ok()) return Fail(cmd, out.Explain(s.error()));
   PrintSummary(result->summary);
   std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}%s\n", a.out.c_str(),
               out.backup().empty() ? "" : (" (previous set: " + out.backup() + ")").c_str());
