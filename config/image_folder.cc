@@ -206,7 +206,7 @@ Status ReadTimestamps(const std::string& path, std::map<int64_t, int64_t>* t_ns)
 
 Status ListFrames(const fs::path& dir, std::map<int64_t, std::string>* frames) {
   for (const auto& e : fs::directory_iterator(dir)) {
-    if (!e.is_regular_file() || e.path().extension() != ".png") continue;
+    if (e.path().extension() != ".png") continue;
     const std::string stem = e.path().stem().string();
     int64_t n = 0;
     if (!ParseIndexName(stem, &n)) {
@@ -216,6 +216,8 @@ Status ListFrames(const fs::path& dir, std::map<int64_t, std::string>* frames) {
                          "<n>.png without padding");
       continue;  // other images (e.g. "preview.png") are not frames
     }
+    // A frame that is a FIFO, device or directory is an error, not silently a missing frame.
+    if (auto st = CheckInputFile(e.path().string(), kMaxDataFileBytes); !st.ok()) return st;
     (*frames)[n] = e.path().string();
   }
   return OkStatus();

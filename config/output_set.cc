@@ -189,7 +189,7 @@ bool OutputSet::DiscardBackup() {
   return true;
 }
 
-Status PrepareOutputFile(const std::string& path, bool overwrite, std::string* backup) {
+Status CheckOutputFile(const std::string& path, bool overwrite) {
   if (path.empty()) return MakeError("empty output file name");
   struct stat st {};
   if (::lstat(path.c_str(), &st) != 0) {
@@ -198,6 +198,12 @@ Status PrepareOutputFile(const std::string& path, bool overwrite, std::string* b
   }
   if (S_ISDIR(st.st_mode)) return MakeError("'" + path + "' is a directory, not a file");
   if (!overwrite) return ExistsError(path, "a file");
+  return OkStatus();
+}
+
+Status KeepBackup(const std::string& path, std::string* backup) {
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) != 0) return OkStatus();  // nothing to keep
   const std::string prev = BackupPath(path);
   if (::unlink(prev.c_str()) != 0 && errno != ENOENT)
     return MakeError("cannot replace the backup '" + prev + "': " + Errno(errno));

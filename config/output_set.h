@@ -46,10 +46,12 @@ class OutputSet {
   bool committed_ = false;
 };
 
-// For commands whose --out is a single file: Ok when PATH does not exist; an Error naming PATH
-// and --overwrite when it does and !overwrite; with overwrite the current file is hard-linked as
-// PATH.prev (replacing an older backup), so the atomic replace that follows keeps it there.
-Status PrepareOutputFile(const std::string& path, bool overwrite, std::string* backup = nullptr);
+// For commands whose --out is a single file. CheckOutputFile, before the work: Ok when PATH does
+// not exist or overwrite is set; an Error naming PATH and --overwrite otherwise (and for a
+// directory). KeepBackup, just before the atomic replace: hard-links the current PATH (if any)
+// as PATH.prev, replacing an older backup; *backup = PATH.prev when one was made.
+Status CheckOutputFile(const std::string& path, bool overwrite);
+Status KeepBackup(const std::string& path, std::string* backup = nullptr);
 
 // "PATH.prev": where the previous version of an output is kept with --overwrite.
 std::string BackupPath(const std::string& path);

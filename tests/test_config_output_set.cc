@@ -118,19 +118,25 @@ TEST(ConfigOutputSet, StagingLeftByAKilledRunIsRemoved) {
 TEST(ConfigOutputSet, SingleOutputFileNeedsOverwriteAndKeepsABackup) {
   ConfigTempDir tmp;
   const std::string path = tmp.File("det.jsonl");
-  EXPECT_TRUE(PrepareOutputFile(path, false).ok());  // absent: fine
+  EXPECT_TRUE(CheckOutputFile(path, false).ok());  // absent: fine
+  std::string backup;
+  ASSERT_TRUE(KeepBackup(path, &backup).ok());  // nothing to keep
+  EXPECT_EQ(backup, "");
   tmp.Write("det.jsonl", "old");
-  const Status st = PrepareOutputFile(path, false);
+  const Status st = CheckOutputFile(path, false);
   ASSERT_FALSE(st.ok());
   EXPECT_NE(st.error().message.find(path), std::string::npos);
   EXPECT_NE(st.error().message.find("--overwrite"), std::string::npos);
-  std::string backup;
-  ASSERT_TRUE(PrepareOutputFile(path, true, &backup).ok());
+  ASSERT_TRUE(CheckOutputFile(path, true).ok());
+  ASSERT_TRUE(KeepBackup(path, &backup).ok());
   EXPECT_EQ(backup, path + ".prev");
   ASSERT_TRUE(WriteFileAtomic(path, "new").ok());
   EXPECT_EQ(Read(path), "new");
   EXPECT_EQ(Read(path + ".prev"), "old");
-  EXPECT_FALSE(PrepareOutputFile(tmp.path(), true).ok());  // a directory
+  ASSERT_TRUE(KeepBackup(path).ok());  // the next round: the backup is the file just replaced
+  ASSERT_TRUE(WriteFileAtomic(path, "newer").ok());
+  EXPECT_EQ(Read(path + ".prev"), "new");
+  EXPECT_FALSE(CheckOutputFile(tmp.path(), true).ok());  // a directory
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 #include <cstdio>
 
 #include "config/detections_io.h"
+#include "config/output_set.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
 
@@ -17,10 +18,12 @@ struct DetectArgs {
   std::string refinement = "edge-lines";
   bool inverted = false;
   int threads = 0;
+  bool overwrite = false;
 };
 
 int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
+  if (auto s = CheckOutputFile(a.out, a.overwrite); !s.ok()) return Fail(cmd, s.error().message);
   DetectFolderOptions o;
   o.detector.dictionary = a.dictionary;
   auto ref = CornerRefinementFromName(a.refinement);
@@ -36,12 +39,15 @@ int Detect(const DetectArgs& a) {
   o.marker_sizes = *sizes;
   auto session = DetectImageFolder(a.input, o);
   if (!session.ok()) return Fail(cmd, session.error().message);
+  std::string backup;
+  if (auto s = KeepBackup(a.out, &backup); !s.ok()) return Fail(cmd, s.error().message);
   if (auto s = WriteDetections(a.out, *session); !s.ok()) return Fail(cmd, s.error().message);
   long detections = 0;
   for (const auto& f : session->frames)
     for (const auto& c : f.cameras) detections += static_cast<long>(c.size());
-  std::printf("%zu frame sets, %zu cameras, %ld detections -> %s\n", session->frames.size(),
-              session->cameras.size(), detections, a.out.c_str());
+  std::printf("%zu frame sets, %zu cameras, %ld detections -> %s%s\n", session->frames.size(),
+              session->cameras.size(), detections, a.out.c_str(),
+              backup.empty() ? "" : (" (previous: " + backup + ")").c_str());
   return 0;
 }
 
@@ -52,9 +58,11 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
   CLI::App* sub = app.add_subcommand(
       "detect",
       "Detect square markers in a layout-A folder (DIR/<k>/calib.xml, DIR/<k>/<n>.png) and write "
-      "a detections file (JSON Lines, docs/formats.md).");
+      "a detections file (JSON Lines, docs/formats.md). An existing OUT is kept unless "
+      "--overwrite.");
   sub->add_option("input", a->input, "Layout-A folder")->required()->check(CLI::ExistingDirectory);
   sub->add_option("--out", a->out, "Output detections file (.jsonl)")->required();
+  sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
   sub->add_option("--dictionary", a->dictionary,
                   "OpenCV predefined dictionary, with or without DICT_ (e.g. DICT_4X4_50, "
                   "DICT_APRILTAG_36h11)")

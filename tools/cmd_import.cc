@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <optional>
 #include <set>
@@ -21,6 +20,8 @@
 #include "config/calibration_io.h"
 #include "config/detections_io.h"
 #include "config/image_folder.h"
+#include "config/output_set.h"
+#include "core/base/input_file.h"
 #include "core/evaluation/transfer.h"
 #include "core/markers/dictionary.h"
 #include "tools/common.h"
@@ -110,14 +111,22 @@ Result<CaliscopeCamera> ParseCamera(const std::string& path, int k, const toml::
   return c;
 }
 
-Result<std::map<int, CaliscopeCamera>> ReadCameraArray(const std::string& path) {
-  toml::table root;
+// A TOML file read by us (regular file, size limit: a FIFO would block toml::parse_file).
+Result<toml::table> ParseTomlFile(const std::string& path) {
+  auto text = ReadInputFile(path, kMaxConfigFileBytes);
+  if (!text.ok()) return text.error();
   try {
-    root = toml::parse_file(path);
+    return toml::parse(*text, path);
   } catch (const toml::parse_error& e) {
     return MakeError(path + ":" + std::to_string(e.source().begin.line) + ": " +
                      std::string(e.description()));
   }
+}
+
+Result<std::map<int, CaliscopeCamera>> ReadCameraArray(const std::string& path) {
+  auto parsed = ParseTomlFile(path);
+  if (!parsed.ok()) return parsed.error();
+  toml::table& root = *parsed;
   const toml::table* cams = root["cameras"].as_table();
   if (!cams || cams->empty()) return MakeError(path + ":1: no [cameras.<k>] tables");
   std::map<int, CaliscopeCamera> out;
@@ -137,13 +146,9 @@ Result<std::map<int, CaliscopeCamera>> ReadCameraArray(const std::string& path) 
 // detection order), x = c0->c1, y = c3->c0, so MarkerCorners() reproduces them; object frame =
 // the frame of the marker with the smallest id.
 Result<RigidObject> ReadCharucoBoard(const std::string& path) {
-  toml::table t;
-  try {
-    t = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    return MakeError(path + ":" + std::to_string(e.source().begin.line) + ": " +
-                     std::string(e.description()));
-  }
+  auto parsed = ParseTomlFile(path);
+  if (!parsed.ok()) return parsed.error();
+  toml::table& t = *parsed;
   auto cols = t["columns"].value<int>(), rows = t["rows"].value<int>();
   auto square_cm = t["square_size_override_cm"].value<double>();
   auto scale = t["aruco_scale"].value<double>();
@@ -206,8 +211,9 @@ struct SyncRow {
 };
 
 Result<std::vector<SyncRow>> ReadSyncCsv(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return MakeError("cannot open '" + path + "'");
+  auto text = ReadInputFile(path, kMaxConfigFileBytes);
+  if (!text.ok()) return text.error();
+  std::istringstream in(std::move(text.value()));
   std::string line;
   std::vector<SyncRow> rows;
   int line_no = 0;
@@ -277,11 +283,15 @@ Status ExportVideo(const std::string& video, int k, const std::vector<SyncRow>& 
 struct ImportArgs {
   std::string src;
   std::string out;
+  bool overwrite = false;
 };
 
 int ImportCaliscope(const ImportArgs& a) {
   const std::string cmd = "import caliscope";
-  const fs::path src(a.src), out(a.out);
+  auto set = OutputSet::Begin(a.out, a.overwrite);  // OUT appears whole at the end, or not at all
+  if (!set.ok()) return Fail(cmd, set.error().message);
+  const auto fail = [&](const std::string& m) { return Fail(cmd, (*set)->Explain(MakeError(m))); };
+  const fs::path src(a.src), out((*set)->staging());
   auto cams = ReadCameraArray((src / "camera_array.toml").string());
   if (!cams.ok()) return Fail(cmd, cams.error().message);
   auto board = ReadCharucoBoard((src / "charuco.toml").string());
@@ -304,11 +314,11 @@ int ImportCaliscope(const ImportArgs& a) {
   for (const auto& [k, c] : *cams) {
     const fs::path dir = out / std::to_string(k);
     fs::create_directories(dir, ec);
-    if (ec) return Fail(cmd, "cannot create " + dir.string() + ": " + ec.message());
+    if (ec) return fail("cannot create " + dir.string() + ": " + ec.message());
     if (auto s = WriteCalibXml((dir / "calib.xml").string(), c.camera); !s.ok())
-      return Fail(cmd, s.error().message);
+      return fail(s.error().message);
     const std::string video = (src / ("cam_" + std::to_string(k) + ".mp4")).string();
-    if (auto s = ExportVideo(video, k, *rows, dir); !s.ok()) return Fail(cmd, s.error().message);
+    if (auto s = ExportVideo(video, k, *rows, dir); !s.ok()) return fail(s.error().message);
     CalibratedCamera cc{c.camera, k == cams->begin()->first
                                       ? Rigid3d()
                                       : cam0_from_world * c.camera_from_world.Inverse()};
@@ -324,11 +334,13 @@ int ImportCaliscope(const ImportArgs& a) {
         std::to_string(sync) + "," + std::to_string(std::llround(sum / times.size() * 1e9)) + "\n";
   }
   if (auto s = WriteFileAtomic((out / "timestamps.csv").string(), ts); !s.ok())
-    return Fail(cmd, s.error().message);
+    return fail(s.error().message);
   if (auto s = WriteCalibration((out / "caliscope_calibration.yaml").string(), cal); !s.ok())
-    return Fail(cmd, s.error().message);
-  std::printf("imported %zu cameras, %zu frame sets into %s (+ caliscope_calibration.yaml)\n",
-              cams->size(), sets.size(), a.out.c_str());
+    return fail(s.error().message);
+  if (auto s = (*set)->Commit(); !s.ok()) return fail(s.error().message);
+  std::printf("imported %zu cameras, %zu frame sets into %s (+ caliscope_calibration.yaml)%s\n",
+              cams->size(), sets.size(), a.out.c_str(),
+              (*set)->backup().empty() ? "" : (" (previous: " + (*set)->backup() + ")").c_str());
   return 0;
 }
 
@@ -427,11 +439,13 @@ void RegisterImport(CLI::App& app, int* exit_code) {
       "caliscope",
       "caliscope recording (cam_<k>.mp4, timestamps.csv, camera_array.toml, charuco.toml) -> "
       "OUT/<k>/calib.xml, OUT/<k>/<sync_index>.png, OUT/timestamps.csv and "
-      "OUT/caliscope_calibration.yaml (the recording's own calibration, rig frame = cam 0).");
+      "OUT/caliscope_calibration.yaml (the recording's own calibration, rig frame = cam 0), as one "
+      "set: OUT appears whole or not at all. An existing OUT is kept unless --overwrite.");
   cs->add_option("src", ia->src, "caliscope recording folder")
       ->required()
       ->check(CLI::ExistingDirectory);
   cs->add_option("--out", ia->out, "Output folder (layout A)")->required();
+  cs->add_flag(kOverwriteFlag, ia->overwrite, kOverwriteHelp);
   cs->callback([ia, exit_code] { *exit_code = ImportCaliscope(*ia); });
 
   auto ta = std::make_shared<TransferArgs>();

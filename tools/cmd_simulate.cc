@@ -14,6 +14,7 @@
 #include "config/calibration_io.h"
 #include "config/detections_io.h"
 #include "config/image_folder.h"
+#include "config/output_set.h"
 #include "core/markers/detector.h"
 #include "tools/common.h"
 
@@ -33,6 +34,7 @@ struct SimulateArgs {
   double max_view_angle_deg = 75.0;
   bool images = true;
   int threads = 0;
+  bool overwrite = false;
 };
 
 // Per frame: every camera's detections, and how many cameras / markers truly see the object.
@@ -123,27 +125,32 @@ int Simulate(const SimulateArgs& a) {
   if (a.frames > 0) scene.num_frames = a.frames;
   if (!a.preset.empty()) scene.seed = a.seed;
 
+  // Everything goes into the staging directory of the output set, published whole at the end.
+  auto set = OutputSet::Begin(a.out, a.overwrite);
+  if (!set.ok()) return Fail(cmd, set.error().message);
+  const auto fail = [&](const Error& e) { return Fail(cmd, (*set)->Explain(e)); };
   std::error_code ec;
-  const fs::path out(a.out);
+  const fs::path out((*set)->staging());
   fs::create_directories(out / "gt", ec);
-  if (ec) return Fail(cmd, "cannot create " + (out / "gt").string() + ": " + ec.message());
+  if (ec) return fail(MakeError("cannot create " + (out / "gt").string() + ": " + ec.message()));
   const bool write_images = a.images && a.corners == "detected";
   if (write_images) {
     for (size_t c = 0; c < scene.cameras.size(); ++c) {
       const fs::path dir = out / "images" / std::to_string(c);
       fs::create_directories(dir, ec);
-      if (ec) return Fail(cmd, "cannot create " + dir.string() + ": " + ec.message());
+      if (ec) return fail(MakeError("cannot create " + dir.string() + ": " + ec.message()));
       if (auto s = WriteCalibXml((dir / "calib.xml").string(), scene.cameras[c].camera); !s.ok())
-        return Fail(cmd, s.error().message);
+        return fail(s.error());
     }
   }
   if (auto s = sim::WriteScene((out / "scene.yaml").string(), scene); !s.ok())
-    return Fail(cmd, s.error().message);
+    return fail(s.error());
 
   std::vector<FrameOutput> frames;
   SimulateArgs run = a;
   run.images = write_images;
-  if (auto s = RunFrames(scene, run, &frames); !s.ok()) return Fail(cmd, s.error().message);
+  run.out = out.string();
+  if (auto s = RunFrames(scene, run, &frames); !s.ok()) return fail(s.error());
 
   DetectionSession session;
   session.dictionary = scene.dictionary;
@@ -170,17 +177,19 @@ int Simulate(const SimulateArgs& a) {
   }
   if (write_images)
     if (auto s = WriteFileAtomic((out / "images" / "timestamps.csv").string(), timestamps); !s.ok())
-      return Fail(cmd, s.error().message);
+      return fail(s.error());
   if (auto s = WriteDetections((out / "detections.jsonl").string(), session); !s.ok())
-    return Fail(cmd, s.error().message);
+    return fail(s.error());
   if (auto s = WriteCalibration((out / "gt" / "calibration.yaml").string(),
                                 scene.GroundTruthCalibration());
       !s.ok())
-    return Fail(cmd, s.error().message);
+    return fail(s.error());
   if (auto s = WriteTrajectory((out / "gt" / "trajectory.csv").string(), truth); !s.ok())
-    return Fail(cmd, s.error().message);
-  std::printf("simulated %d frame sets of %zu cameras (%s) into %s\n", scene.num_frames,
-              scene.cameras.size(), scene.name.c_str(), a.out.c_str());
+    return fail(s.error());
+  if (auto s = (*set)->Commit(); !s.ok()) return fail(s.error());
+  std::printf("simulated %d frame sets of %zu cameras (%s) into %s%s\n", scene.num_frames,
+              scene.cameras.size(), scene.name.c_str(), a.out.c_str(),
+              (*set)->backup().empty() ? "" : (" (previous: " + (*set)->backup() + ")").c_str());
   return 0;
 }
 
@@ -192,7 +201,8 @@ void RegisterSimulate(CLI::App& app, int* exit_code) {
       "simulate",
       "Render a simulated multi-camera session. Writes OUT/images/<cam>/{calib.xml,<n>.png} "
       "(layout A), OUT/detections.jsonl (format B), OUT/gt/{calibration.yaml,trajectory.csv} "
-      "(ground truth) and OUT/scene.yaml.");
+      "(ground truth) and OUT/scene.yaml, as one set: OUT appears whole or not at all. An existing "
+      "OUT is kept unless --overwrite.");
   sub->add_option(
       "--preset", a->preset, "Scene preset: " + [] {
         std::string s;
@@ -201,6 +211,7 @@ void RegisterSimulate(CLI::App& app, int* exit_code) {
       }());
   sub->add_option("--scene", a->scene_file, "Scene file (YAML) instead of a preset");
   sub->add_option("--out", a->out, "Output directory")->required();
+  sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
   sub->add_option("--frames", a->frames, "Number of frame sets (default: the scene's)");
   sub->add_option("--seed", a->seed, "Random seed of the preset, noise and rendering")
       ->capture_default_str();

@@ -15,7 +15,7 @@ expect_fail() {
   local last
   last=$(printf '%s\n' "$err" | tail -n 1)
   printf '%s' "$last" | grep -qF -- "$want" || fail "last stderr line of '$*' lacks '$want': $err"
-  printf '%s' "$last" | grep -qE -- '^mctrack [a-z]+: error: ' || fail "unclear error: $last"
+  printf '%s' "$last" | grep -qE -- '^mctrack [a-z -]+: error: ' || fail "unclear error: $last"
   echo "ok (exit $rc): $last"
 }
 # check_json FILE 'python expression over j' message
