@@ -21,7 +21,6 @@
 namespace mct::daemon {
 namespace {
 
-
 std::string FileHash(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::ostringstream ss;
@@ -232,6 +231,7 @@ bool Service::Impl::Healthy(int64_t now) const {
 void Service::Impl::RearmCameras(int64_t now) {
   for (int k = 0; k < cameras->num_cameras(); ++k) {
     capture::CameraSource& s = cameras->camera(k);
+    for (const std::string& notice : s.TakeNotices()) spdlog::warn("{}", notice);  // e.g. skipped
     if (s.state() != capture::SourceState::kError) {
       camera_retry_ns[k] = 0;
       continue;
@@ -332,6 +332,9 @@ int Service::Run(const ServiceRunOptions& run) {
       m.gate->slots() > 0 ? std::to_string(m.gate->slots()) : std::string("no cap"));
   for (int k = 0; k < m.cameras->num_cameras(); ++k) {
     const capture::SourceCounters sc = m.cameras->camera(k).counters();
+    if (sc.frames_skipped > 0)
+      spdlog::warn("{}: {} recorded frames skipped (unusable images, named above)",
+                   m.cameras->camera(k).config().camera_id, sc.frames_skipped);
     spdlog::info(
         "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
         "missing from {} sets; {} of {} detections searched the full frame; {} background "

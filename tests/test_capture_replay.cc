@@ -171,7 +171,48 @@ TEST(CaptureReplay, WithoutTimestampsUsesTheFrameRateAndCanPreload) {
   }
 }
 
-TEST(CaptureReplay, BadImageEntersTheErrorState) {
+// One unusable image in the middle of a session (truncated PNG, or the wrong size): that frame
+// is skipped, counted and named once, and the replay goes on (it used to put the camera in
+// `error`, and the daemon's re-arm replayed from frame 0 into the same image, forever).
+void TruncateInHalf(const std::string& path) {
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) / 2);
+}
+
+TEST(CaptureReplay, CorruptImageIsSkippedCountedAndNamedOnceWhileLooping) {
+  mct::testing::ConfigTempDir tmp;
+  WriteSession(tmp.path(), true);
+  TruncateInHalf(tmp.path() + "/1/2.png");
+  for (const bool preload : {false, true}) {
+    ReplayOptions o;
+    o.pacing = ReplayPacing::kAsFastAsPossible;
+    o.loop = true;
+    o.preload = preload;
+    auto s = Open(tmp.path(), o);
+    ASSERT_TRUE(s);
+    ASSERT_TRUE(s->Configure().ok());
+    ASSERT_TRUE(s->Start().ok());
+    const std::vector<int> expect = {0, 1, 3, 4};
+    for (int i = 0; i < 3 * 4; ++i) {  // three loops
+      FrameHandle f = s->camera(1).frames().PopFor(2'000'000'000);
+      ASSERT_TRUE(f) << "item " << i << " preload " << preload << ": "
+                     << s->camera(1).error_message();
+      EXPECT_EQ(f.meta().source_frame, expect[i % 4]);
+      EXPECT_EQ(f.data()[0], Pixel(1, expect[i % 4]));
+    }
+    for (int i = 0; i < 3 * 5; ++i) ASSERT_TRUE(s->camera(0).frames().PopFor(2'000'000'000));
+    EXPECT_EQ(s->camera(1).state(), SourceState::kStreaming);
+    ASSERT_TRUE(s->Stop().ok());
+    EXPECT_GE(s->camera(1).counters().frames_skipped, 3u);  // once per loop
+    EXPECT_EQ(s->camera(0).counters().frames_skipped, 0u);
+    const std::vector<std::string> notices = s->camera(1).TakeNotices();
+    ASSERT_EQ(notices.size(), 1u) << "named once, not once per loop";
+    EXPECT_NE(notices[0].find("1/2.png"), std::string::npos) << notices[0];
+    EXPECT_NE(notices[0].find("skipped"), std::string::npos) << notices[0];
+    EXPECT_TRUE(s->camera(0).TakeNotices().empty());
+  }
+}
+
+TEST(CaptureReplay, WrongSizeImageIsSkippedAndTheSessionEnds) {
   mct::testing::ConfigTempDir tmp;
   WriteSession(tmp.path(), true);
   cv::imwrite(tmp.path() + "/1/3.png", cv::Mat(10, 10, CV_8UC1, cv::Scalar(0)));  // wrong size
@@ -180,12 +221,35 @@ TEST(CaptureReplay, BadImageEntersTheErrorState) {
   auto s = Open(tmp.path(), o);
   ASSERT_TRUE(s);
   ASSERT_TRUE(s->Configure().ok());
+  const auto rec = PlayToEnd(s.get());
+  ASSERT_EQ(rec[1].size(), 4u);
+  EXPECT_EQ(rec[1][3].meta.source_frame, 4);
+  EXPECT_EQ(rec[0].size(), 5u);
+  EXPECT_EQ(s->camera(1).counters().frames_skipped, 1u);
+  const auto notices = s->camera(1).TakeNotices();
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_NE(notices[0].find("3.png"), std::string::npos);
+  EXPECT_NE(notices[0].find("10x10"), std::string::npos);
+}
+
+// Nothing usable at all: `error` with the reason (a loop over no frame would spin forever).
+TEST(CaptureReplay, NoUsableImageEntersTheErrorState) {
+  mct::testing::ConfigTempDir tmp;
+  WriteSession(tmp.path(), true);
+  for (int f = 0; f < 5; ++f) TruncateInHalf(tmp.path() + "/1/" + std::to_string(f) + ".png");
+  ReplayOptions o;
+  o.pacing = ReplayPacing::kAsFastAsPossible;
+  o.loop = true;
+  auto s = Open(tmp.path(), o);
+  ASSERT_TRUE(s);
+  ASSERT_TRUE(s->Configure().ok());
   RecordingConsumer c1(&s->camera(1));
   ASSERT_TRUE(s->Start().ok());
   c1.Finish();  // woken by the error
   EXPECT_EQ(s->camera(1).state(), SourceState::kError);
-  EXPECT_NE(s->camera(1).error_message().find("3.png"), std::string::npos);
-  EXPECT_EQ(c1.records().size(), 3u);
+  EXPECT_NE(s->camera(1).error_message().find("no usable image"), std::string::npos)
+      << s->camera(1).error_message();
+  EXPECT_EQ(c1.records().size(), 0u);
   EXPECT_TRUE(s->Stop().ok());
   EXPECT_EQ(s->camera(1).state(), SourceState::kConfigured);
 }

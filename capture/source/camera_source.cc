@@ -122,6 +122,7 @@ SourceCounters CameraSource::counters() const {
   SourceCounters c;
   c.frames_captured = captured_.load(std::memory_order_relaxed);
   c.trigger_overruns = overruns_.load(std::memory_order_relaxed);
+  c.frames_skipped = skipped_.load(std::memory_order_relaxed);
   c.pool = pool_.counters();
   return c;
 }
@@ -134,6 +135,21 @@ void CameraSource::ReportError(const std::string& why) {
     error_message_ = "camera '" + config_.camera_id + "': " + why;
   }
   pool_.Stop();  // a consumer blocked in Pop() wakes up and sees state() == error
+}
+
+void CameraSource::ReportSkippedFrame(const std::string& notice) {
+  skipped_.fetch_add(1, std::memory_order_relaxed);
+  if (notice.empty()) return;
+  std::lock_guard<std::mutex> lock(error_mu_);
+  if (notices_.size() < kMaxNotices)
+    notices_.push_back("camera '" + config_.camera_id + "': " + notice);
+}
+
+std::vector<std::string> CameraSource::TakeNotices() {
+  std::lock_guard<std::mutex> lock(error_mu_);
+  std::vector<std::string> out;
+  out.swap(notices_);
+  return out;
 }
 
 void CameraSource::Deliver(FrameHandle frame) {

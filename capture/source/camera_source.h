@@ -19,6 +19,7 @@
 #include <mutex>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "capture/source/frame_pool.h"
 #include "core/base/clock.h"
@@ -43,6 +44,7 @@ struct SourceConfig {
 struct SourceCounters {
   uint64_t frames_captured = 0;   // frames the backend produced (before pool drops)
   uint64_t trigger_overruns = 0;  // triggers ignored because the camera was still busy
+  uint64_t frames_skipped = 0;    // recorded frames that could not be used (replay: bad image)
   PoolCounters pool;
 };
 
@@ -63,6 +65,10 @@ class CameraSource {
   SourceState state() const { return state_.load(std::memory_order_acquire); }
   std::string error_message() const;  // why the source entered `error` (empty otherwise)
   SourceCounters counters() const;
+  // Warnings raised by the backend since the last call ("camera 'cam1': FILE: ... skipped"),
+  // for the owner's log; at most kMaxNotices are kept between calls.
+  std::vector<std::string> TakeNotices();
+  static constexpr size_t kMaxNotices = 64;
   const SourceConfig& config() const { return config_; }
   // Consumer side: Pop() frames from here. Borrowed; valid while the source lives.
   FramePool& frames() { return pool_; }
@@ -86,6 +92,9 @@ class CameraSource {
   void Deliver(FrameHandle frame);
   void CountCaptured() { captured_.fetch_add(1, std::memory_order_relaxed); }
   void CountTriggerOverrun() { overruns_.fetch_add(1, std::memory_order_relaxed); }
+  // Backend side, any thread: one frame could not be used and is skipped (counted); a non-empty
+  // `notice` is queued for TakeNotices (name each bad file once, not on every loop).
+  void ReportSkippedFrame(const std::string& notice);
   // Stop (if streaming or in error) then Close; for derived destructors.
   void Shutdown();
 
@@ -99,9 +108,11 @@ class CameraSource {
   std::atomic<SourceState> state_{SourceState::kClosed};
   SourceConfig config_;
   std::string error_message_;
+  std::vector<std::string> notices_;  // under error_mu_
   std::atomic<int64_t> last_frame_ns_{0};
   std::atomic<uint64_t> captured_{0};
   std::atomic<uint64_t> overruns_{0};
+  std::atomic<uint64_t> skipped_{0};
 };
 
 }  // namespace mct::capture

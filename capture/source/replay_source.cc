@@ -1,6 +1,7 @@
 // Replay of a layout-A recording through the CameraSource interface (see replay_source.h).
 #include "capture/source/replay_source.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
 
@@ -41,15 +42,29 @@ Status ReplaySource::LoadImage(size_t frame_pos, cv::Mat* image) const {
   return OkStatus();
 }
 
+bool ReplaySource::LoadOrSkip(size_t frame_pos, cv::Mat* image) {
+  if (unusable_[frame_pos]) {
+    ReportSkippedFrame("");
+    return false;
+  }
+  if (auto st = LoadImage(frame_pos, image); !st.ok()) {
+    unusable_[frame_pos] = 1;
+    ReportSkippedFrame(st.error().message + "; frame skipped");
+    return false;
+  }
+  return true;
+}
+
 Status ReplaySource::OnConfigure(const SourceConfig& config) {
   const Camera& cam = folder_.cameras[position_].camera;
   if (config.width != cam.width || config.height != cam.height)
     return MakeError("replay camera '" + cam.id + "': config size differs from calib.xml");
   preloaded_.clear();
+  unusable_.assign(timeline_.frame_numbers.size(), 0);
   if (!options_.preload) return OkStatus();
   preloaded_.resize(timeline_.frame_numbers.size());
   for (size_t i = 0; i < preloaded_.size(); ++i)
-    if (auto st = LoadImage(i, &preloaded_[i]); !st.ok()) return st;
+    if (!LoadOrSkip(i, &preloaded_[i])) preloaded_[i] = cv::Mat();
   return OkStatus();
 }
 
@@ -85,15 +100,20 @@ void ReplaySource::Run() {
   cv::Mat decoded;
   uint64_t sequence = 0;
   for (int64_t loop = 0;; ++loop) {
+    bool any_usable = false;
     for (size_t i = 0; i < n; ++i) {
       const cv::Mat* image = &decoded;
       if (options_.preload) {
         image = &preloaded_[i];
-      } else if (auto st = LoadImage(i, &decoded); !st.ok()) {
-        ReportError(st.error().message);
-        return;
+        if (unusable_[i]) {
+          ReportSkippedFrame("");
+          continue;
+        }
+      } else if (!LoadOrSkip(i, &decoded)) {
+        continue;
       }
       if (image->empty()) continue;  // this camera has no image for this frame number
+      any_usable = true;
       const int64_t trigger_ns = timeline_.t_ns[i] + loop * timeline_.loop_span_ns;
       if (options_.pacing == ReplayPacing::kRealTime &&
           !WaitUntil(start_ns_ + (trigger_ns - timeline_.t_ns[0])))
@@ -115,6 +135,11 @@ void ReplaySource::Run() {
       frame.meta().trigger_ns = trigger_ns;
       frame.meta().source_frame = timeline_.frame_numbers[i];
       Deliver(std::move(frame));
+    }
+    if (!any_usable && std::find(unusable_.begin(), unusable_.end(), 1) != unusable_.end()) {
+      ReportError("no usable image in " + folder_.root +
+                  " for this camera (see the skipped frames)");
+      return;
     }
     if (!options_.loop) break;
   }

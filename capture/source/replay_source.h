@@ -16,8 +16,9 @@
 // for its due time. With preload = true every image is decoded at Configure, bounded by
 // max_preload_bytes for the whole session (Configure fails beyond it). At the end of a non-looping
 // session a source stops its pool (consumers drain the queue, then Pop returns empty) and
-// finished() turns true; its state stays `streaming` until Stop(). Unreadable or mis-sized images
-// -> `error`.
+// finished() turns true; its state stays `streaming` until Stop(). An unreadable or mis-sized
+// image is skipped: counted in counters().frames_skipped on every pass, named once in
+// TakeNotices(); a camera none of whose images can be used enters `error` (nothing to replay).
 #pragma once
 
 #include <atomic>
@@ -76,12 +77,15 @@ class ReplaySource final : public CameraSource {
   void Run();
   bool WaitUntil(int64_t host_ns);  // false when stopping
   Status LoadImage(size_t frame_pos, cv::Mat* image) const;
+  // LoadImage, or (already known bad / fails now) skip: false, counted, named the first time.
+  bool LoadOrSkip(size_t frame_pos, cv::Mat* image);
 
   const ImageFolder& folder_;
   const ReplayTimeline& timeline_;
   const int position_;
   const ReplayOptions options_;
   std::vector<cv::Mat> preloaded_;  // per timeline frame (empty Mat: camera lacks the frame)
+  std::vector<uint8_t> unusable_;   // per timeline frame: its image failed once, skip it
   int64_t requested_start_ns_ = 0;  // consumed by the next Start
   int64_t start_ns_ = 0;
   std::atomic<bool> finished_{false};

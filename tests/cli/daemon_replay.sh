@@ -7,13 +7,7 @@ D=${MCT_BUILD_DIR:?}/daemon/mctrackd
 [ -x "$D" ] || fail "mctrackd not built: $D"
 N=40
 "$MCTRACK" simulate --preset rig3 --seed 3 --frames $N --out "$WORK/s" >/dev/null 2>&1
-{
-  echo "calibration: $WORK/s/gt/calibration.yaml"
-  echo "cameras:"
-  for c in cam0 cam1 cam2; do
-    echo "  - {id: $c, backend: replay, params: {path: $WORK/s/images, fps: 30, realtime: false}}"
-  done
-} > "$WORK/replay.yaml"
+replay_config "$WORK/s" > "$WORK/replay.yaml"
 export D MCTRACK WORK N
 timeout 120 unshare -n bash -c '
   set -euo pipefail

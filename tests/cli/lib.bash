@@ -47,3 +47,12 @@ lcm_venv() {
     || fail "venv $venv does not hold lcm 1.5.3"
   PY=$venv/bin/python
 }
+# replay_config SIM_DIR > FILE: mctrackd config replaying SIM_DIR/images (cameras cam0..cam2) as
+# fast as possible with SIM_DIR's ground-truth calibration.
+replay_config() {
+  echo "calibration: $1/gt/calibration.yaml"
+  echo "cameras:"
+  for c in cam0 cam1 cam2; do
+    echo "  - {id: $c, backend: replay, params: {path: $1/images, fps: 30, realtime: false}}"
+  done
+}
