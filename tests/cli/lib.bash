@@ -15,7 +15,7 @@ expect_fail() {
   local last
   last=$(printf '%s\n' "$err" | tail -n 1)
   printf '%s' "$last" | grep -qF -- "$want" || fail "last stderr line of '$*' lacks '$want': $err"
-  printf '%s' "$last" | grep -qE -- '^mctrack [a-z]+: error: ' || fail "unclear error: $last"
+  printf '%s' "$last" | grep -qE -- '^mctrack [a-z -]+: error: ' || fail "unclear error: $last"
   echo "ok (exit $rc): $last"
 }
 # check_json FILE 'python expression over j' message
@@ -55,4 +55,13 @@ daemon_rig3() {
   "$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
   CAL=$WORK/calibration.yaml
   cp "$WORK/s/gt/calibration.yaml" "$CAL"
+}
+# replay_config SIM_DIR > FILE: mctrackd config replaying SIM_DIR/images (cameras cam0..cam2) as
+# fast as possible with SIM_DIR's ground-truth calibration.
+replay_config() {
+  echo "calibration: $1/gt/calibration.yaml"
+  echo "cameras:"
+  for c in cam0 cam1 cam2; do
+    echo "  - {id: $c, backend: replay, params: {path: $1/images, fps: 30, realtime: false}}"
+  done
 }
