@@ -34,6 +34,8 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
   w->snapshot_ = std::move(snapshot);
   w->gate_ = gate;
   w->detector_ = std::move(*detector);
+  w->quads_.reserve(64);  // predicted + discovered markers of one frame: no growth per frame
+  w->found_.reserve(64);
   return w;
 }
 
@@ -84,6 +86,9 @@ void DetectionWorker::Run() {
     // Stopping while waiting for a slot (`threads`): the frame is dropped with the thread.
     if (!gate_->Enter(quit_, &heartbeat_ns_, MonotonicNowNs)) break;
     const std::shared_ptr<const RigSnapshot> rig = snapshot_();
+    // What Push swapped back is an empty shell, unless it was a dropped item: refill the shell
+    // with recycled storage (bounded_queue.h).
+    if (!item.has_storage()) out_->TakeSpare(&item);
     const capture::FrameMetadata& meta = frame.meta();
     const int64_t t0 = MonotonicNowNs();  // detection time excludes the slot wait
     item.camera = options_.camera;

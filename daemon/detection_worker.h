@@ -1,6 +1,7 @@
 // One detection thread per camera: pops frames from the camera's pool, detects markers (full
 // frame, or around the tracker's predictions in tracking mode), hands the detections to the
-// tracker thread. The frame buffer goes back to the pool as soon as detection is done.
+// tracker thread. The frame buffer goes back to the pool as soon as detection is done; the
+// detections' storage comes from the queue's spare pool (the tracker thread hands it back).
 // With a Discovery, the periodic and on-loss full frames run in the background (discovery.h)
 // and the markers it finds are searched as extra regions in the next frame.
 // Ownership: the worker borrows the source, the output queue, the prediction board, the

@@ -18,7 +18,8 @@
 
 namespace mct::daemon {
 
-// Detections of one camera frame, detection thread -> tracker thread.
+// Detections of one camera frame, detection thread -> tracker thread, and back empty through
+// the queue's spare pool (bounded_queue.h): the vectors are reused, never reallocated per frame.
 struct CameraDetections {
   int camera = -1;  // daemon camera index (config order)
   uint64_t sequence = 0;
@@ -32,6 +33,15 @@ struct CameraDetections {
   // prediction covered (the tracker will need them for a cold start); nullopt otherwise, and
   // empty when no marker needed one.
   std::vector<std::optional<MarkerPoseHypotheses>> hypotheses;
+
+  // Room for this many markers per frame from the start (more grow the vectors once, and the
+  // grown storage stays in circulation).
+  static constexpr int kReservedMarkers = 16;
+  void Reserve() {
+    markers.reserve(kReservedMarkers);
+    hypotheses.reserve(kReservedMarkers);
+  }
+  bool has_storage() const { return markers.capacity() > 0; }
 };
 
 // The calibration in use. Replaced as a whole on reload (SIGHUP); stages hold a shared_ptr to

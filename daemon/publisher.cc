@@ -2,11 +2,10 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "capture/source/camera_source.h"
-#include "mctrack/marker_detections_t.hpp"
-#include "mctrack/object_pose_t.hpp"
 
 namespace mct::daemon {
 
@@ -33,9 +32,30 @@ uint64_t Publisher::failures() const {
   return failures_;
 }
 
+template <typename Message>
+int Publisher::Send(const std::string& prefix, const std::string& name, const Message& m) {
+  channel_.assign(prefix);
+  channel_ += name;
+  const int size = m.getEncodedSize();
+  if (buffer_.size() < static_cast<size_t>(size)) buffer_.resize(size);  // the largest so far
+  if (m.encode(buffer_.data(), 0, size) != size) return -1;
+  return lcm_->publish(channel_, buffer_.data(), static_cast<unsigned>(size));
+}
+
+namespace {
+
+// dst[0, n) = src; dst keeps any longer tail (not encoded: the message's count says n).
+void AssignStrings(const std::vector<std::string>& src, std::vector<std::string>* dst) {
+  if (dst->size() < src.size()) dst->resize(src.size());
+  std::copy(src.begin(), src.end(), dst->begin());
+}
+
+}  // namespace
+
 int64_t Publisher::PublishPose(const PoseRecord& r) {
   const TrackSummary& s = *r.summary;
-  mctrack::object_pose_t m;
+  std::lock_guard<std::mutex> lock(mu_);
+  mctrack::object_pose_t& m = pose_;
   m.utime = MonotonicToUnixUs(r.exposure_ns);
   m.frame_set_seq = r.frame_set_seq;
   m.object_id = *r.object_id;
@@ -51,12 +71,14 @@ int64_t Publisher::PublishPose(const PoseRecord& r) {
   for (int i = 0; i < 4; ++i) m.rig_from_object_quaternion[i] = finite ? qv[i] : (i == 0);
   for (int i = 0; i < 36; ++i) m.covariance[i] = tracking ? s.covariance(i / 6, i % 6) : 0.0;
   m.rms_reprojection_px = tracking ? static_cast<float>(s.rms_px) : 0.0f;
+  m.num_cameras = 0;
+  m.num_markers = 0;
   if (tracking) {
-    m.camera_ids = *r.camera_ids;
+    AssignStrings(*r.camera_ids, &m.camera_ids);
     m.marker_ids.assign(r.marker_ids->begin(), r.marker_ids->end());
+    m.num_cameras = static_cast<int16_t>(r.camera_ids->size());
+    m.num_markers = static_cast<int16_t>(r.marker_ids->size());
   }
-  m.num_cameras = static_cast<int16_t>(m.camera_ids.size());
-  m.num_markers = static_cast<int16_t>(m.marker_ids.size());
   if (tracking)
     m.state = mctrack::object_pose_t::TRACKING;
   else if (s.state == TrackState::kSearching)
@@ -67,9 +89,8 @@ int64_t Publisher::PublishPose(const PoseRecord& r) {
   m.arrival_mono_ns = r.arrival_ns;
   m.detection_done_mono_ns = r.detection_done_ns;
   m.solve_done_mono_ns = r.solve_done_ns;
-  std::lock_guard<std::mutex> lock(mu_);
   m.publish_mono_ns = MonotonicNowNs();
-  if (lcm_->publish(options_.pose_channel_prefix + *r.object_id, &m) != 0) {
+  if (Send(options_.pose_channel_prefix, *r.object_id, m) != 0) {
     ++failures_;
     return -1;
   }
@@ -77,28 +98,30 @@ int64_t Publisher::PublishPose(const PoseRecord& r) {
 }
 
 void Publisher::PublishDetections(const std::string& camera_id, const CameraDetections& d) {
-  mctrack::marker_detections_t m;
+  std::lock_guard<std::mutex> lock(mu_);
+  mctrack::marker_detections_t& m = detections_;
   m.utime = MonotonicToUnixUs(d.trigger_ns);
   m.camera_id = camera_id;
   m.frame_seq = static_cast<int64_t>(d.sequence);
   m.exposure_mono_ns = d.trigger_ns;
-  m.num_markers = static_cast<int32_t>(d.markers.size());
-  for (const MarkerObservation& o : d.markers) {
-    m.marker_ids.push_back(o.id);
-    std::vector<float> c(8);
+  const size_t n = d.markers.size();
+  m.num_markers = static_cast<int32_t>(n);
+  m.marker_ids.resize(std::max(m.marker_ids.size(), n));  // grows only (see the header)
+  if (m.corners.size() < n) m.corners.resize(n, std::vector<float>(8));
+  for (size_t j = 0; j < n; ++j) {
+    const MarkerObservation& o = d.markers[j];
+    m.marker_ids[j] = o.id;
     for (int k = 0; k < 4; ++k) {
-      c[2 * k] = static_cast<float>(o.corners[k].x());
-      c[2 * k + 1] = static_cast<float>(o.corners[k].y());
+      m.corners[j][2 * k] = static_cast<float>(o.corners[k].x());
+      m.corners[j][2 * k + 1] = static_cast<float>(o.corners[k].y());
     }
-    m.corners.push_back(std::move(c));
   }
-  std::lock_guard<std::mutex> lock(mu_);
-  if (lcm_->publish(options_.detections_channel_prefix + camera_id, &m) != 0) ++failures_;
+  if (Send(options_.detections_channel_prefix, camera_id, m) != 0) ++failures_;
 }
 
 void Publisher::PublishStatus(const mctrack::tracker_status_t& status) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (lcm_->publish(options_.status_channel, &status) != 0) ++failures_;
+  if (Send(options_.status_channel, std::string(), status) != 0) ++failures_;
 }
 
 }  // namespace mct::daemon

@@ -2,6 +2,9 @@
 // tracker thread publishes poses and detections, the supervisor the status; one mutex
 // serialises lcm_publish. Time stamps: monotonic ns in, utime (us since the Unix epoch) out,
 // converted with the realtime-minus-monotonic offset read at publish time.
+// No allocation per publish outside LCM: each message type has one instance reused under the
+// mutex (its vectors and strings keep their capacity; lcm-gen encodes num_* elements, so the
+// vectors only ever grow), encoded into one reused buffer and sent with the raw lcm_publish.
 #pragma once
 
 #include <cstdint>
@@ -16,6 +19,8 @@
 #include "core/base/result.h"
 #include "core/tracking/tracker.h"
 #include "daemon/pipeline_types.h"
+#include "mctrack/marker_detections_t.hpp"
+#include "mctrack/object_pose_t.hpp"
 #include "mctrack/tracker_status_t.hpp"
 
 namespace mct::daemon {
@@ -50,10 +55,18 @@ class Publisher {
 
  private:
   Publisher() = default;
+  // Encodes m into buffer_ and publishes it on prefix + name; under mu_. 0 or LCM's error.
+  template <typename Message>
+  int Send(const std::string& prefix, const std::string& name, const Message& m);
+
   LcmOptions options_;
   std::unique_ptr<lcm::LCM> lcm_;
   mutable std::mutex mu_;
   uint64_t failures_ = 0;
+  mctrack::object_pose_t pose_;  // the reused messages, channel name and buffer (under mu_)
+  mctrack::marker_detections_t detections_;
+  std::string channel_;
+  std::vector<uint8_t> buffer_;
 };
 
 }  // namespace mct::daemon

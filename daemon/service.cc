@@ -21,7 +21,6 @@
 namespace mct::daemon {
 namespace {
 
-
 std::string FileHash(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::ostringstream ss;
@@ -130,8 +129,14 @@ Status Service::Impl::Build() {
   if (!pub.ok()) return pub.error();
   publisher = std::move(*pub);
   const int n = cameras->num_cameras();
-  // Room for a few frame sets; a stalled tracker drops the oldest detections.
-  detections = std::make_unique<BoundedQueue<CameraDetections>>(cameras->paced() ? 8 * n : 64 * n);
+  // Room for a few frame sets; a stalled tracker drops the oldest detections. Spares: enough
+  // for every item that can be in flight (queue, pending and emitted sets, one per thread).
+  const int queue_items = cameras->paced() ? 8 * n : 64 * n;
+  const int pending_sets =
+      cameras->paced() ? capture::FrameSetAssemblerOptions{}.max_pending_sets : 8;
+  detections = std::make_unique<BoundedQueue<CameraDetections>>(
+      queue_items, queue_items + (2 * pending_sets + 3) * n,
+      [](CameraDetections& d) { d.Reserve(); });
   predictions = std::make_unique<PredictionBoard>(n);
 
   TrackingStageOptions ts;
@@ -345,6 +350,12 @@ int Service::Run(const ServiceRunOptions& run) {
         m.discovery ? m.discovery->dropped(k) : 0, m.workers[k]->discovered(),
         m.workers[k]->late_predictions(), m.workers[k]->refined(), m.workers[k]->region_found());
   }
+  // Recycling (docs/daemon.md, "heap use per frame"): non-zero only under overload.
+  const auto& spares = m.detections->spares();
+  spdlog::info(
+      "storage recycling: {} detections filled without a spare (pool empty), {} freed (pool "
+      "full); {} frame sets made without a spare",
+      spares.misses(), spares.overflows(), m.tracking->sets_allocated());
   return 0;
 }
 

@@ -32,8 +32,11 @@ Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStage
   s->active_rig_ = rig;
   s->per_camera_.resize(rig->calibration.cameras.size());
   s->per_camera_hypotheses_.resize(rig->calibration.cameras.size());
+  // They trade storage with each camera's detections (ProcessSet), which then go back for reuse.
+  for (auto& v : s->per_camera_) v.reserve(CameraDetections::kReservedMarkers);
+  for (auto& v : s->per_camera_hypotheses_) v.reserve(CameraDetections::kReservedMarkers);
   s->last_pose_.resize(rig->calibration.objects.size());
-  s->sets_.reserve(8);
+  s->sets_.reserve(options.assembler.max_pending_sets + 1);  // the most one Add emits
   return s;
 }
 
@@ -111,12 +114,21 @@ void TrackingStage::Run() {
       fi.trigger_ns = item.trigger_ns;
       std::swap(fi.payload, item);
       assembler_.Add(std::move(fi), now, &sets_);
+      // A discarded item (late, duplicate) is still in fi: its storage goes back for reuse.
+      if (fi.payload.has_storage()) in_->GiveBack(&fi.payload);
     } else {
       assembler_.Poll(now, &sets_);
     }
     late_items_.fetch_add(assembler_.counters().late_items - late_before,
                           std::memory_order_relaxed);
-    for (auto& set : sets_) ProcessSet(set);
+    for (auto& set : sets_) {
+      ProcessSet(set);
+      // Storage back: each camera's detections to the detection threads, the set to the
+      // assembler (docs/daemon.md, "heap use per frame").
+      for (auto& slot : set.items)
+        if (slot) in_->GiveBack(&*slot);
+      assembler_.Recycle(std::move(set));
+    }
   }
 }
 

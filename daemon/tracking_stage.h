@@ -3,8 +3,10 @@
 // publishes the poses, and predicts where each object's markers appear in the next frame for
 // the detection threads' tracking mode.
 // Ownership: borrows the input queue, the publisher and the prediction board (the Service owns
-// them and outlives this stage); owns the assembler and the tracker. A new calibration arrives
-// through Replace() (any thread) and takes effect between two frame sets.
+// them and outlives this stage); owns the assembler and the tracker. Each camera's detections
+// are handed back to the input queue's spare pool once their frame set is solved, and each set
+// back to the assembler: nothing is allocated per frame set (docs/daemon.md). A new calibration
+// arrives through Replace() (any thread) and takes effect between two frame sets.
 #pragma once
 
 #include <atomic>
@@ -66,6 +68,8 @@ class TrackingStage {
   RollingStats& solve_us() { return solve_us_; }
   RollingStats& latency_ms() { return latency_ms_; }  // frame arrival -> publish
   uint64_t late_items() const { return late_items_.load(std::memory_order_relaxed); }
+  // Frame sets the assembler made because none was handed back in time; read after Stop().
+  uint64_t sets_allocated() const { return assembler_.counters().sets_allocated; }
 
  private:
   TrackingStage(const TrackingStageOptions& options, int num_cameras);

@@ -35,3 +35,13 @@ foreach(script ${CLI_TESTS})
     set_tests_properties(cli.${name} PROPERTIES RUN_SERIAL TRUE)
   endif()
 endforeach()
+# The allocation test runs the whole service in-process: every daemon source but main.cc, and its
+# symbols exported so that the test can name the function an allocation came from.
+file(GLOB DAEMON_SRC CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/daemon/*.cc)
+list(FILTER DAEMON_SRC EXCLUDE REGEX "/main\\.cc$")
+target_sources(test_daemon_alloc PRIVATE ${DAEMON_SRC})
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
+target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes spdlog::spdlog PkgConfig::SYSTEMD
+                      Threads::Threads)
+set_target_properties(test_daemon_alloc PROPERTIES ENABLE_EXPORTS ON)

@@ -1,5 +1,6 @@
 // Frame-set assembly with a fake clock: complete sets, a missing camera (deadline), a late
-// camera (discarded), trigger-time tolerance, in-order emission and the pending-set bound.
+// camera (discarded), trigger-time tolerance, in-order emission, the pending-set bound, and the
+// recycling of sets and discarded payloads.
 #include <string>
 #include <vector>
 
@@ -169,6 +170,47 @@ TEST(CaptureAssembler, SingleCameraSetsAreEmittedAtOnce) {
   a.Add(Item(0, 110 * kMs), 110 * kMs, &out);
   ASSERT_EQ(out.size(), 2u);
   EXPECT_TRUE(out[1].complete());
+}
+
+// Sets handed back are reused (their vectors' storage with them): a long stream allocates no set
+// beyond the spare pool, and each reused set starts clean.
+TEST(CaptureAssembler, RecycledSetsAreReusedClean) {
+  Assembler a(Options(3));
+  std::vector<Set> out;
+  out.reserve(5);
+  const int* storage = nullptr;
+  for (int f = 0; f < 50; ++f) {
+    const int64_t t = (100 + 10 * f) * kMs;
+    a.Add(Item(0, t), t, &out);
+    if (f % 2 == 0) a.Add(Item(2, t), t + kMs, &out);  // camera 1 never, camera 2 every other
+    a.Poll(t + 31 * kMs, &out);                        // past the deadline
+    ASSERT_EQ(out.size(), 1u) << f;
+    EXPECT_EQ(out[0].missing, (f % 2 == 0 ? std::vector<int>{1} : std::vector<int>{1, 2}));
+    EXPECT_EQ(out[0].camera_trigger_ns[1], 0);
+    EXPECT_EQ(out[0].items[2].has_value(), f % 2 == 0);
+    if (f == 0) storage = out[0].missing.data();
+    EXPECT_EQ(out[0].missing.data(), storage);  // the same set again
+    for (Set& s : out) a.Recycle(std::move(s));
+    out.clear();
+  }
+  EXPECT_EQ(a.counters().sets_allocated, 0u);
+}
+
+// A discarded item's payload stays with the caller (to recycle it); a taken one is moved from.
+TEST(CaptureAssembler, DiscardedPayloadIsLeftWithTheCaller) {
+  Assembler a(Options(2));
+  std::vector<Set> out;
+  FrameSetItem<std::string> first = Item(0, 100 * kMs);
+  a.Add(std::move(first), 100 * kMs, &out);
+  EXPECT_TRUE(first.payload.empty());  // taken (moved from)
+  FrameSetItem<std::string> dup = Item(0, 100 * kMs);
+  a.Add(std::move(dup), 101 * kMs, &out);
+  EXPECT_EQ(dup.payload, "c0@100");  // duplicate: discarded, left as it was
+  a.Poll(200 * kMs, &out);
+  FrameSetItem<std::string> late = Item(1, 100 * kMs);
+  a.Add(std::move(late), 201 * kMs, &out);
+  EXPECT_EQ(late.payload, "c1@100");  // late
+  EXPECT_EQ(a.counters().late_items, 1u);
 }
 
 }  // namespace

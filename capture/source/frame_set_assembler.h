@@ -7,6 +7,11 @@
 // Late items (not newer than the last emitted set, beyond the tolerance) and duplicates are
 // counted and discarded. At most max_pending_sets are pending; a new set beyond that emits the
 // oldest early (counted). The clock is passed in (now_ns) so tests can use a fake clock.
+// Storage is recycled: the sets come from a bounded pool of spare sets made at construction
+// (max_pending_sets + 2, vectors sized for num_cameras); an emitted set is moved into the
+// caller's vector (reserve max_pending_sets + 1 there and it never grows), and the caller hands
+// it back with Recycle() when done, so assembling allocates nothing per set. A discarded item's
+// payload is left in the caller's item (to recycle it); an accepted one is moved from.
 // Not thread-safe: one assembler thread feeds it.
 #pragma once
 
@@ -15,7 +20,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
-#include <deque>
 #include <limits>
 #include <optional>
 #include <string>
@@ -74,6 +78,7 @@ struct AssemblerCounters {
   uint64_t late_items = 0;          // discarded: older than an emitted set
   uint64_t duplicate_items = 0;     // discarded: camera already in the matching set
   uint64_t invalid_items = 0;       // discarded: camera index out of range
+  uint64_t sets_allocated = 0;      // no spare set was left (sets not handed back)
 };
 
 template <typename Payload>
@@ -84,10 +89,14 @@ class FrameSetAssembler {
 
   explicit FrameSetAssembler(const FrameSetAssemblerOptions& options) : options_(options) {
     assert(options_.Check());
+    pending_.reserve(options_.max_pending_sets + 1);
+    spares_.reserve(options_.max_pending_sets + 2);
+    for (int i = 0; i < options_.max_pending_sets + 2; ++i) spares_.push_back(MakeSet());
   }
 
-  // Adds an item that arrived at now_ns; appends the sets that became ready to *out.
-  void Add(Item item, int64_t now_ns, std::vector<Set>* out) {
+  // Adds an item that arrived at now_ns; appends the sets that became ready to *out. The item's
+  // payload is moved from if the item was taken into a set, left as it was if discarded.
+  void Add(Item&& item, int64_t now_ns, std::vector<Set>* out) {
     Poll(now_ns, out);
     if (item.camera_index < 0 || item.camera_index >= options_.num_cameras) {
       ++counters_.invalid_items;
@@ -122,10 +131,9 @@ class FrameSetAssembler {
       --pos;  // the pending sets shifted by one
     }
     Pending p;
+    p.set = TakeSpare();
     p.deadline_ns = now_ns + options_.deadline_ns;
     p.set.trigger_ns = item.trigger_ns;
-    p.set.items.resize(options_.num_cameras);
-    p.set.camera_trigger_ns.assign(options_.num_cameras, 0);
     p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
     p.set.items[item.camera_index] = std::move(item.payload);
     p.count = 1;
@@ -145,6 +153,17 @@ class FrameSetAssembler {
         EmitThrough(i, EmitReason::kDeadline, out);
         return;
       }
+  }
+
+  // Hands an emitted set back for reuse (its payloads are destroyed: take out what you want to
+  // keep first). Beyond the spare pool's bound the set is freed.
+  void Recycle(Set&& set) {
+    if (spares_.size() == spares_.capacity()) return;
+    for (auto& item : set.items) item.reset();
+    std::fill(set.camera_trigger_ns.begin(), set.camera_trigger_ns.end(), 0);
+    set.missing.clear();
+    set.reason = EmitReason::kComplete;
+    spares_.push_back(std::move(set));
   }
 
   // Emits every pending set (end of stream).
@@ -169,12 +188,29 @@ class FrameSetAssembler {
     int64_t deadline_ns = 0;
   };
 
+  Set MakeSet() const {
+    Set s;
+    s.items.resize(options_.num_cameras);
+    s.camera_trigger_ns.assign(options_.num_cameras, 0);
+    s.missing.reserve(options_.num_cameras);
+    return s;
+  }
+  Set TakeSpare() {
+    if (spares_.empty()) {
+      ++counters_.sets_allocated;
+      return MakeSet();
+    }
+    Set s = std::move(spares_.back());
+    spares_.pop_back();
+    return s;
+  }
+
   // Emits pending_[0..last] in trigger order; the older ones as kSuperseded unless `reason`
   // is a bulk reason (flush).
   void EmitThrough(size_t last, EmitReason reason, std::vector<Set>* out) {
     assert(last < pending_.size());
     for (size_t i = 0; i <= last; ++i) {
-      Set& s = pending_.front().set;
+      Set& s = pending_[i].set;
       const bool bulk = reason == EmitReason::kFlushed || reason == EmitReason::kDeadline;
       s.reason = (i == last || bulk) ? reason : EmitReason::kSuperseded;
       for (int c = 0; c < options_.num_cameras; ++c)
@@ -186,12 +222,13 @@ class FrameSetAssembler {
       last_emitted_ns_ = s.trigger_ns;
       have_emitted_ = true;
       out->push_back(std::move(s));
-      pending_.pop_front();
     }
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(last + 1));
   }
 
   FrameSetAssemblerOptions options_;
-  std::deque<Pending> pending_;  // ascending trigger time, at most max_pending_sets
+  std::vector<Pending> pending_;  // ascending trigger time, at most max_pending_sets (+1 briefly)
+  std::vector<Set> spares_;       // recycled sets, at most max_pending_sets + 2
   int64_t last_emitted_ns_ = 0;
   bool have_emitted_ = false;
   AssemblerCounters counters_;

@@ -4,8 +4,10 @@
 #include "core/markers/ippe.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -60,18 +62,21 @@ std::optional<MarkerPoseHypotheses> SolveMarkerPose(const Camera& camera,
   if (IsDegenerate(normalised)) return std::nullopt;
 
   const std::array<Eigen::Vector3d, 4> object = MarkerCorners(side);
-  // Doubles throughout: OpenCV 4.6 works (and reports errors) in float for float inputs.
-  std::vector<cv::Point3d> object_points;
-  std::vector<cv::Point2d> image_points;
+  // Doubles throughout: OpenCV 4.6 works (and reports errors) in float for float inputs. The
+  // inputs are headers over stack arrays and the candidates a fixed array: the only heap use
+  // left is OpenCV's own, inside solvePnPGeneric (docs/daemon.md, "heap use per frame").
+  double object_xyz[4][3], image_xy[4][2];
   for (int i = 0; i < 4; ++i) {
-    object_points.emplace_back(object[i].x(), object[i].y(), object[i].z());
-    image_points.emplace_back(normalised[i].x(), normalised[i].y());
+    for (int a = 0; a < 3; ++a) object_xyz[i][a] = object[i][a];
+    for (int a = 0; a < 2; ++a) image_xy[i][a] = normalised[i][a];
   }
+  const cv::Mat object_points(4, 1, CV_64FC3, object_xyz);
+  const cv::Mat image_points(4, 1, CV_64FC2, image_xy);
   std::vector<cv::Mat> rvecs, tvecs;
   int n = 0;
   try {
-    n = cv::solvePnPGeneric(object_points, image_points, cv::Mat::eye(3, 3, CV_64F), cv::noArray(),
-                            rvecs, tvecs, false, cv::SOLVEPNP_IPPE_SQUARE);
+    n = cv::solvePnPGeneric(object_points, image_points, cv::Matx33d::eye(), cv::noArray(), rvecs,
+                            tvecs, false, cv::SOLVEPNP_IPPE_SQUARE);
   } catch (const cv::Exception&) {
     return std::nullopt;
   }
@@ -80,24 +85,28 @@ std::optional<MarkerPoseHypotheses> SolveMarkerPose(const Camera& camera,
     Rigid3d pose;
     double rms;
   };
-  std::vector<Candidate> candidates;
+  std::array<Candidate, 2> candidates;
+  int num_candidates = 0;
+  const auto element = [](const cv::Mat& m, int i) {
+    return m.depth() == CV_64F ? m.at<double>(i) : static_cast<double>(m.at<float>(i));
+  };
   for (int k = 0; k < std::min<int>(n, 2); ++k) {
-    cv::Mat r, t;
-    rvecs[k].convertTo(r, CV_64F);
-    tvecs[k].convertTo(t, CV_64F);
-    const Eigen::Vector3d aa(r.at<double>(0), r.at<double>(1), r.at<double>(2));
-    const Eigen::Vector3d tr(t.at<double>(0), t.at<double>(1), t.at<double>(2));
+    const cv::Mat& r = rvecs[k];
+    const cv::Mat& t = tvecs[k];
+    if (r.total() != 3 || t.total() != 3) continue;
+    const Eigen::Vector3d aa(element(r, 0), element(r, 1), element(r, 2));
+    const Eigen::Vector3d tr(element(t, 0), element(t, 1), element(t, 2));
     if (!aa.allFinite() || !tr.allFinite()) continue;
     const Rigid3d pose = Rigid3d::FromAngleAxis(aa, tr);
     const double rms = ReprojectionRms(camera, pose, object, corners);
-    if (std::isfinite(rms)) candidates.push_back({pose, rms});
+    if (std::isfinite(rms)) candidates[num_candidates++] = {pose, rms};
   }
-  if (candidates.empty()) return std::nullopt;
-  std::stable_sort(candidates.begin(), candidates.end(),
-                   [](const Candidate& a, const Candidate& b) { return a.rms < b.rms; });
+  if (num_candidates == 0) return std::nullopt;
+  if (num_candidates == 2 && candidates[1].rms < candidates[0].rms)  // a stable sort of two
+    std::swap(candidates[0], candidates[1]);
 
   MarkerPoseHypotheses out;
-  out.num_solutions = static_cast<int>(candidates.size());
+  out.num_solutions = num_candidates;
   for (int k = 0; k < 2; ++k) {
     const Candidate& c = candidates[std::min<int>(k, out.num_solutions - 1)];
     out.camera_from_marker[k] = c.pose;

@@ -47,6 +47,16 @@ Result<std::unique_ptr<TrackingDetector>> TrackingDetector::Create(
   t->detector_ = std::move(det.value());
   t->options_ = options;
   t->calls_since_full_ = options.full_frame_phase;
+  // Room for as many markers per frame as a camera can see, so that a frame with more markers
+  // than any before does not allocate on the detection thread (docs/daemon.md).
+  constexpr int kMarkers = 64;
+  t->regions_.reserve(kMarkers);
+  t->predicted_ids_.reserve(kMarkers);
+  t->previous_ids_.reserve(kMarkers);
+  t->refined_ids_.reserve(kMarkers);
+  t->untracked_.reserve(kMarkers);
+  t->misses_.reserve(kMarkers);
+  t->next_misses_.reserve(kMarkers);
   return t;
 }
 
