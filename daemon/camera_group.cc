@@ -81,6 +81,7 @@ Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const Group
   ro.pool = PoolFor(o.cameras[0]);
   ro.stop_camera = faults.stop_camera;
   ro.stop_after_frames = faults.stop_after_frames;
+  ro.stop_every_frames = faults.stop_every_frames;
   std::string why;
   if (!ro.Check(static_cast<int>(s.cameras.size()), &why)) return MakeError(why);
   return std::unique_ptr<CameraGroup>(

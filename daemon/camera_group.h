@@ -33,10 +33,12 @@ class CameraGroup {
 };
 
 // Test-only fault injection, from the environment (documented in docs/daemon.md):
-// MCTRACKD_TEST_SIM_STOP_CAMERA="k:n": sim camera k goes silent after n frames.
+// MCTRACKD_TEST_SIM_STOP_CAMERA="k:n": sim camera k goes silent after n frames;
+// "k:n:p": silent from trigger n + j * p on, until re-armed (periodic stop and restart).
 struct GroupFaults {
   int stop_camera = -1;
   int64_t stop_after_frames = 0;
+  int64_t stop_every_frames = 0;
 };
 
 // Builds the group for options.cameras (all of one backend: sim or replay in this build).

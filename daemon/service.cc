@@ -49,10 +49,11 @@ GroupFaults FaultsFromEnv() {
   GroupFaults f;
   if (const char* v = std::getenv("MCTRACKD_TEST_SIM_STOP_CAMERA")) {
     int k = -1;
-    long long n = 0;
-    if (std::sscanf(v, "%d:%lld", &k, &n) == 2) {
+    long long n = 0, p = 0;
+    if (std::sscanf(v, "%d:%lld:%lld", &k, &n, &p) >= 2) {
       f.stop_camera = k;
       f.stop_after_frames = n;
+      f.stop_every_frames = p > 0 ? p : 0;
     }
   }
   return f;

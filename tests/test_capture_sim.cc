@@ -145,6 +145,48 @@ TEST(CaptureSim, CameraThatStopsDeliveringEntersTheErrorState) {
   for (int k = 0; k < 3; ++k) EXPECT_EQ(rig.camera(k).state(), SourceState::kConfigured);
 }
 
+// The periodic form (the soak's camera restarts): silent from trigger n + j * p until re-armed,
+// on a fixed grid of trigger sequences that the restarts do not shift.
+TEST(CaptureSim, PeriodicStopSilencesTheCameraOnTheTriggerGrid) {
+  SimRigOptions o = Options(50.0, 1);
+  o.stop_camera = 1;
+  o.stop_after_frames = 4;
+  o.stop_every_frames = 10;
+  o.stall_timeout_ns = 100'000'000;
+  SimRig rig(testing::FastRig3Scene(), o);
+  ASSERT_TRUE(rig.Configure().ok());
+  const auto wait_error = [&] {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (rig.camera(1).state() != SourceState::kError &&
+           std::chrono::steady_clock::now() - t0 < std::chrono::seconds(3))
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    return rig.camera(1).state() == SourceState::kError;
+  };
+  std::vector<uint64_t> first, second;
+  {
+    RecordingConsumer c1(&rig.camera(1));
+    ASSERT_TRUE(rig.Start().ok());
+    ASSERT_TRUE(wait_error());
+    c1.Finish();
+    for (const auto& r : c1.records()) first.push_back(r.meta.sequence);
+  }
+  ASSERT_TRUE(rig.camera(1).Stop().ok());  // the daemon's re-arm
+  ASSERT_TRUE(rig.camera(1).Start().ok());
+  {
+    RecordingConsumer c1(&rig.camera(1));
+    ASSERT_TRUE(wait_error());
+    c1.Finish();
+    for (const auto& r : c1.records()) second.push_back(r.meta.sequence);
+  }
+  ASSERT_TRUE(rig.Stop().ok());
+  EXPECT_EQ(first, (std::vector<uint64_t>{0, 1, 2, 3}));
+  ASSERT_FALSE(second.empty());
+  // Restarted after the block of trigger 4 began: delivers up to the next grid point, 14 + 10 j.
+  EXPECT_GE(second.front(), 4u);
+  EXPECT_EQ((second.back() + 1 - 4) % 10, 0u) << second.back();
+  EXPECT_EQ((second.front() - 4) / 10, (second.back() - 4) / 10);  // one block, no longer
+}
+
 TEST(CaptureSim, StalledConsumerLosesOldFramesNotTriggers) {
   SimRigOptions o = Options(100.0, 1);
   o.pool.num_buffers = 3;

@@ -75,6 +75,7 @@ Status SimSource::OnStart() {
     quit_ = false;
     pending_ = false;
     delivered_ = 0;
+    start_block_ = kNoBlock;
   }
   thread_ = std::thread([this] { Run(); });
   return OkStatus();
@@ -115,12 +116,24 @@ void SimSource::Run() {
       cv_.wait_until(lock, SteadyFromNs(t_ns + options_.delay_ns), [&] { return quit_; });
       if (quit_) return;
     }
-    if (options_.stop_after_frames >= 0 && delivered_ >= options_.stop_after_frames) continue;
+    if (Silent(seq)) continue;
     ++delivered_;
     lock.unlock();
     Capture(seq, t_ns);
     lock.lock();
   }
+}
+
+// Fault injection (stop_after_frames / stop_every_frames); under mu_.
+bool SimSource::Silent(uint64_t sequence) {
+  const int64_t n = options_.stop_after_frames;
+  if (n < 0) return false;
+  const int64_t p = options_.stop_every_frames;
+  if (p <= 0) return delivered_ >= n;
+  const int64_t seq = static_cast<int64_t>(sequence);
+  const int64_t block = seq < n ? -1 : (seq - n) / p;
+  if (start_block_ == kNoBlock) start_block_ = block;
+  return block > start_block_;
 }
 
 void SimSource::Capture(uint64_t sequence, int64_t t_ns) {
@@ -163,7 +176,10 @@ SimRig::SimRig(sim::Scene scene, SimRigOptions options)
     co.first_frame = options_.first_frame;
     if (!options_.camera_delay_ns.empty() && k < static_cast<int>(options_.camera_delay_ns.size()))
       co.delay_ns = options_.camera_delay_ns[k];
-    if (k == options_.stop_camera) co.stop_after_frames = options_.stop_after_frames;
+    if (k == options_.stop_camera) {
+      co.stop_after_frames = options_.stop_after_frames;
+      co.stop_every_frames = options_.stop_every_frames;
+    }
     sources_.push_back(std::make_unique<SimSource>(scene_, *renderer_, k, co));
   }
 }

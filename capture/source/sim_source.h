@@ -27,6 +27,10 @@ struct SimCameraOptions {
   int first_frame = 0;             // first scene frame shown
   int64_t delay_ns = 0;            // fault injection: trigger -> delivery latency
   int64_t stop_after_frames = -1;  // fault injection: go silent after this many frames
+  // With stop_every_frames = p > 0 the silence instead starts at trigger sequence n + j * p
+  // (n = stop_after_frames, j = 0, 1, ...) and lasts until the next Start (a re-arm), so a
+  // camera is stopped and restarted periodically on a grid that restarts do not shift.
+  int64_t stop_every_frames = 0;
   bool Check(std::string* why = nullptr) const;
 };
 
@@ -65,7 +69,10 @@ class SimSource final : public CameraSource {
   bool pending_ = false;
   uint64_t pending_sequence_ = 0;
   int64_t pending_t_ns_ = 0;
-  int64_t delivered_ = 0;  // frames produced since Start (for stop_after_frames)
+  int64_t delivered_ = 0;           // frames produced since Start (for stop_after_frames)
+  int64_t start_block_ = kNoBlock;  // stop_every_frames: the grid block of the first trigger
+  static constexpr int64_t kNoBlock = INT64_MIN;
+  bool Silent(uint64_t sequence);
   std::thread thread_;
 };
 
@@ -78,6 +85,7 @@ struct SimRigOptions {
   std::vector<int64_t> camera_delay_ns;    // empty or one per camera
   int stop_camera = -1;                    // fault injection: this camera goes silent ...
   int64_t stop_after_frames = 0;           // ... after this many frames
+  int64_t stop_every_frames = 0;           // ... and again periodically (SimCameraOptions)
   int64_t max_triggers = -1;               // stop triggering after this many (-1: unbounded)
   bool Check(int num_cameras, std::string* why = nullptr) const;
 };
