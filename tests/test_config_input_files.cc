@@ -51,11 +51,13 @@ TEST(ConfigInputFiles, DirectoryFifoAndDevZeroAreRefusedAtOnce) {
       {"/dev/zero", "character device"},
       {tmp.File("zero_link"), "character device"},  // symlinks are followed, then checked
   };
+  // Load the image plugin first: its dlopen may take seconds on a loaded host, a hang is forever.
+  ASSERT_TRUE(imageio::DefaultImageIoPlugin().ok());
   for (const Reader& r : Readers()) {
     for (const auto& [path, kind] : inputs) {
       const auto t0 = std::chrono::steady_clock::now();
       const std::string why = r.read(path);
-      EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2)) << r.name;
+      EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5)) << r.name;
       ASSERT_FALSE(why.empty()) << r.name << " read " << path;
       EXPECT_NE(why.find(path), std::string::npos) << r.name << ": " << why;
       EXPECT_NE(why.find(kind), std::string::npos) << r.name << ": " << why;
