@@ -35,6 +35,7 @@ find_package(Threads REQUIRED)
 # Layer rule (see README): geometry <- markers <- mapping; config and capture/sim use core;
 # tools and daemon use everything; nothing uses them. core/ never links capture, config-file libraries, LCM or systemd.
 add_subdirectory(core/base)
+add_subdirectory(binder)
 add_subdirectory(core/geometry)
 add_subdirectory(core/markers)
 add_subdirectory(core/mapping)

@@ -2,7 +2,7 @@ include(GoogleTest)
 # Shared test helpers (synthetic rigs, matchers) in tests/support/.
 file(GLOB SUPPORT_SRC CONFIGURE_DEPENDS support/*.cc)
 add_library(mct_test_support STATIC ${SUPPORT_SRC})
-target_link_libraries(mct_test_support PUBLIC mct_geometry mct_markers mct_mapping mct_evaluation mct_tracking mct_capture mct_config
+target_link_libraries(mct_test_support PUBLIC mct_binder mct_geometry mct_markers mct_mapping mct_evaluation mct_tracking mct_capture mct_config
                       mct_sim GTest::gtest opencv_core opencv_imgproc opencv_imgcodecs opencv_aruco)
 target_compile_definitions(mct_test_support PUBLIC
   MCT_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
