@@ -98,6 +98,33 @@ Error Binder::Fail(const YAML::Node& at, const std::string& key, const std::stri
   return MakeError(m + what);
 }
 
+Error Binder::FailPath(const std::string& why) const {
+  const size_t colon = why.find(": ");
+  const std::string key = why.substr(0, colon);
+  YAML::Node n = root_;
+  size_t i = 0;
+  while (i < key.size()) {
+    const size_t end = key.find_first_of(".[", i + 1);
+    std::string tok = key.substr(i, end == std::string::npos ? std::string::npos : end - i);
+    i = end == std::string::npos ? key.size() : end;
+    if (!tok.empty() && tok[0] == '.') tok.erase(0, 1);
+    if (tok.empty()) break;
+    const YAML::Node& cur = n;
+    YAML::Node next;
+    if (tok[0] == '[') {
+      size_t k = 0;
+      std::from_chars(tok.data() + 1, tok.data() + tok.size(), k);
+      if (cur.IsSequence() && k < cur.size()) next.reset(cur[k]);
+      i += 1;  // ']'
+    } else if (cur.IsMap() && cur[tok]) {
+      next.reset(cur[tok]);
+    }
+    if (!next.IsDefined()) break;
+    n.reset(next);
+  }
+  return Fail(n, key, colon == std::string::npos ? "invalid" : why.substr(colon + 2));
+}
+
 Status Binder::Map(const YAML::Node& n, const std::string& key, const std::vector<Field>& fields,
                    const std::string& context) const {
   if (!n.IsMap()) return Fail(n, key, "must be a mapping");

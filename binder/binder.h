@@ -58,6 +58,9 @@ class Binder {
   const YAML::Node& root() const { return root_; }
   // "FILE:LINE: KEY: what" (no ":LINE" for a node without a position, no "KEY: " if empty).
   Error Fail(const YAML::Node& at, const std::string& key, const std::string& what) const;
+  // why = "key.path[i].x: what" from a Check() or validator: Fail() at the deepest node of that
+  // path found in the document (its line), with the key as given.
+  Error FailPath(const std::string& why) const;
 
   // Checks that n is a mapping whose keys are all in `fields` and the required ones present,
   // then binds each present field in table order. `context` follows "unknown key" (" for
@@ -89,12 +92,17 @@ class Binder {
                const char* unit = nullptr) const;
   // A file value in `unit` stored as an integer count of a smaller unit: deadline_ms -> ns.
   Field Scaled(const char* key, int64_t* v, double per_unit, Range r, const char* unit) const;
+  // Without hi: any value the type holds ("must be >= lo"; larger ones are out of range).
   template <typename Int>
   Field Integer(const char* key, Int* v, int64_t lo = std::numeric_limits<Int>::min(),
                 int64_t hi = MaxOf<Int>(), const char* what = nullptr) const {
     return {key, [=, this](const YAML::Node& n, const std::string& k) -> Status {
               int64_t x = 0;
-              if (auto st = GetInteger(n, k, &x, lo, hi, what); !st.ok()) return st;
+              const bool open = hi == MaxOf<Int>();
+              auto st =
+                  GetInteger(n, k, &x, lo, open ? std::numeric_limits<int64_t>::max() : hi, what);
+              if (!st.ok()) return st;
+              if (x > hi) return Fail(n, k, "'" + n.Scalar() + "' is out of range");
               *v = static_cast<Int>(x);
               return OkStatus();
             }};

@@ -6,6 +6,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "binder/binder.h"
 #include "config/atomic_file.h"
 #include "config/calibration_io.h"
 #include "config/calibration_validate.h"
@@ -16,140 +17,120 @@ namespace {
 
 using config_internal::FormatDouble;
 
+using bind::Binder;
+
+// The calibration.yaml table. Value checks that need several fields (camera model and its
+// coefficient count, unit quaternions, reference camera and marker) are in CameraFromFields,
+// RigidFromFields and ValidateCalibration; their messages are placed at the owning key.
 class YamlReader {
  public:
-  explicit YamlReader(std::string path) : path_(std::move(path)) {}
+  explicit YamlReader(const Binder& b) : b_(b) {}
 
-  Error Fail(const YAML::Node& at, const std::string& key, const std::string& what) const {
-    std::string loc = path_;
-    if (at.IsDefined() && !at.Mark().is_null()) loc += ":" + std::to_string(at.Mark().line + 1);
-    return MakeError(loc + ": key '" + key + "': " + what);
-  }
-  Status Map(const YAML::Node& n, const std::string& key, std::initializer_list<const char*> keys) {
-    if (!n.IsMap()) return Fail(n, key, "must be a mapping");
-    for (const auto& kv : n) {
-      const std::string k = kv.first.Scalar();
-      if (std::none_of(keys.begin(), keys.end(), [&](const char* a) { return k == a; }))
-        return Fail(kv.first, Join(key, k), "unknown key");
-    }
-    for (const char* k : keys)
-      if (!Optional(k) && !n[k]) return Fail(n, Join(key, k), "missing");
-    return OkStatus();
-  }
-  template <typename T>
-  Status Get(const YAML::Node& n, const std::string& key, T* v, const char* what) const {
-    if (!n.IsScalar() || !YAML::convert<T>::decode(n, *v)) return Fail(n, key, what);
-    return OkStatus();
-  }
-  Status Numbers(const YAML::Node& n, const std::string& key, std::vector<double>* v) const {
-    v->clear();
-    if (!n.IsSequence()) return Fail(n, key, "must be a list of numbers");
-    for (const auto& e : n) {
-      double d = 0.0;
-      if (!e.IsScalar() || !YAML::convert<double>::decode(e, d))
-        return Fail(e, key,
-                    "'" + (e.IsScalar() ? e.Scalar() : std::string("?")) + "' is not a number");
-      v->push_back(d);
-    }
-    return OkStatus();
-  }
-  Status Pose(const YAML::Node& n, const std::string& key, Rigid3d* pose) {
-    if (auto st = Map(n, key, {"q", "t"}); !st.ok()) return st;
+  Status Pose(const YAML::Node& n, const std::string& key, Rigid3d* pose) const {
     std::vector<double> q, t;
-    if (auto st = Numbers(n["q"], key + ".q", &q); !st.ok()) return st;
-    if (auto st = Numbers(n["t"], key + ".t", &t); !st.ok()) return st;
+    auto st = b_.Map(
+        n, key, {Binder::Required(Numbers("q", 4, &q)), Binder::Required(Numbers("t", 3, &t))});
+    if (!st.ok()) return st;
     auto r = config_internal::RigidFromFields(q, t);
-    if (!r.ok()) return Fail(n, key, r.error().message);
+    if (!r.ok()) return b_.Fail(n, key, r.error().message);
     *pose = *r;
     return OkStatus();
   }
-  Status Camera(const YAML::Node& n, const std::string& key, CalibratedCamera* out);
-  Status Object(const YAML::Node& n, const std::string& key, RigidObject* out);
-  Status Top(const YAML::Node& root, Calibration* cal);
+  Status Camera(const YAML::Node& n, const std::string& key, CalibratedCamera* out) const;
+  Status Object(const YAML::Node& n, const std::string& key, RigidObject* out) const;
+  Status Top(Calibration* cal) const;
 
  private:
-  static std::string Join(const std::string& a, const std::string& b) {
-    return a.empty() ? b : a + "." + b;
+  // A list of numbers; its length is checked with the other fields (CameraFromFields).
+  bind::Field Numbers(const char* key, size_t max, std::vector<double>* v) const {
+    return b_.Custom(key, [this, max, v](const YAML::Node& n, const std::string& k) {
+      return b_.Numbers(n, k, 0, std::max<size_t>(max, 16), v);
+    });
   }
-  static bool Optional(const char* key) { return std::string(key) == "objects"; }
-  std::string path_;
+  bind::Field PoseField(const char* key, Rigid3d* pose) const {
+    return Binder::Required(b_.Custom(
+        key, [this, pose](const YAML::Node& n, const std::string& k) { return Pose(n, k, pose); }));
+  }
+  const Binder& b_;
 };
 
-Status YamlReader::Camera(const YAML::Node& n, const std::string& key, CalibratedCamera* out) {
-  auto st = Map(n, key, {"id", "width", "height", "model", "K", "dist", "rig_from_camera"});
-  if (!st.ok()) return st;
+Status YamlReader::Camera(const YAML::Node& n, const std::string& key,
+                          CalibratedCamera* out) const {
   std::string id, model;
   int64_t w = 0, h = 0;
   std::vector<double> K, dist;
-  if (!(st = Get(n["id"], key + ".id", &id, "must be a string")).ok()) return st;
-  if (!(st = Get(n["width"], key + ".width", &w, "must be an integer")).ok()) return st;
-  if (!(st = Get(n["height"], key + ".height", &h, "must be an integer")).ok()) return st;
-  if (!(st = Get(n["model"], key + ".model", &model, "must be a string")).ok()) return st;
-  if (!(st = Numbers(n["K"], key + ".K", &K)).ok()) return st;
-  if (!(st = Numbers(n["dist"], key + ".dist", &dist)).ok()) return st;
+  auto st =
+      b_.Map(n, key,
+             {Binder::Required(b_.String("id", &id)),
+              Binder::Required(b_.Integer("width", &w, 1, 1000000)),
+              Binder::Required(b_.Integer("height", &h, 1, 1000000)),
+              Binder::Required(b_.String("model", &model)), Binder::Required(Numbers("K", 4, &K)),
+              Binder::Required(Numbers("dist", 8, &dist)),
+              b_.Custom("rig_from_camera",
+                        [](const YAML::Node&, const std::string&) { return OkStatus(); })});
+  if (!st.ok()) return st;
   auto cam = config_internal::CameraFromFields(id, w, h, model, K, dist);
-  if (!cam.ok()) return Fail(n, key, cam.error().message);
+  if (!cam.ok()) return b_.Fail(n, key, cam.error().message);
   out->camera = *cam;
+  if (!n["rig_from_camera"]) return b_.Fail(n, key + ".rig_from_camera", "missing");
   return Pose(n["rig_from_camera"], key + ".rig_from_camera", &out->rig_from_camera);
 }
 
-Status YamlReader::Object(const YAML::Node& n, const std::string& key, RigidObject* out) {
-  auto st = Map(n, key, {"id", "reference_marker", "markers"});
-  if (!st.ok()) return st;
-  if (!(st = Get(n["id"], key + ".id", &out->id, "must be a string")).ok()) return st;
-  if (!(st = Get(n["reference_marker"], key + ".reference_marker", &out->reference_marker,
-                 "must be an integer marker id"))
-           .ok())
+Status YamlReader::Object(const YAML::Node& n, const std::string& key, RigidObject* out) const {
+  auto marker = [&](const YAML::Node& m, const std::string& mk, size_t) -> Status {
+    MarkerPlacement p;
+    auto st = b_.Map(m, mk,
+                     {Binder::Required(b_.Integer("id", &p.id, 0, 1000000)),
+                      Binder::Required(b_.Number("size", &p.size, {}, "m")),
+                      PoseField("object_from_marker", &p.object_from_marker)});
+    if (st.ok()) out->markers.push_back(p);
     return st;
-  const YAML::Node ms = n["markers"];
-  if (!ms.IsSequence()) return Fail(ms, key + ".markers", "must be a list");
-  for (size_t i = 0; i < ms.size(); ++i) {
-    const std::string mk = key + ".markers[" + std::to_string(i) + "]";
-    if (!(st = Map(ms[i], mk, {"id", "size", "object_from_marker"})).ok()) return st;
-    MarkerPlacement m;
-    if (!(st = Get(ms[i]["id"], mk + ".id", &m.id, "must be an integer")).ok()) return st;
-    if (!(st = Get(ms[i]["size"], mk + ".size", &m.size, "must be a number (m)")).ok()) return st;
-    if (!(st = Pose(ms[i]["object_from_marker"], mk + ".object_from_marker", &m.object_from_marker))
-             .ok())
-      return st;
-    out->markers.push_back(m);
-  }
-  return OkStatus();
+  };
+  return b_.Map(
+      n, key,
+      {Binder::Required(b_.String("id", &out->id)),
+       Binder::Required(b_.Integer("reference_marker", &out->reference_marker, 0, 1000000,
+                                   "an integer marker id")),
+       Binder::Required(b_.Custom("markers", [&](const YAML::Node& ms, const std::string& k) {
+         return b_.List(ms, k, 0, marker);
+       }))});
 }
 
-Status YamlReader::Top(const YAML::Node& root, Calibration* cal) {
-  if (!root.IsMap()) return MakeError(path_ + ": not a calibration file (expected a mapping)");
-  auto st = Map(root, "", {"format", "version", "reference_camera", "cameras", "objects"});
-  if (!st.ok()) return st;
+Status YamlReader::Top(Calibration* cal) const {
+  const YAML::Node& root = b_.root();
+  if (!root.IsMap()) return b_.Fail(root, "", "not a calibration file (expected a mapping)");
   std::string format;
-  int version = 0;
-  if (!Get(root["format"], "format", &format, "").ok() || format != "mctrack-calibration")
-    return Fail(root["format"], "format", "must be mctrack-calibration");
-  if (!Get(root["version"], "version", &version, "").ok() || version != 1)
-    return Fail(root["version"], "version",
-                "unsupported version '" + root["version"].Scalar() + "', this reader supports 1");
-  st =
-      Get(root["reference_camera"], "reference_camera", &cal->reference_camera, "must be a string");
+  int64_t version = 0;
+  auto st = b_.Map(
+      root, "",
+      {Binder::Required(b_.String("format", &format)),
+       Binder::Required(b_.Integer("version", &version)),
+       Binder::Required(b_.String("reference_camera", &cal->reference_camera)),
+       Binder::Required(b_.Custom("cameras",
+                                  [&](const YAML::Node& n, const std::string& k) {
+                                    return b_.List(
+                                        n, k, 1,
+                                        [&](const YAML::Node& c, const std::string& ck, size_t) {
+                                          cal->cameras.emplace_back();
+                                          return Camera(c, ck, &cal->cameras.back());
+                                        });
+                                  })),
+       b_.Custom("objects", [&](const YAML::Node& n, const std::string& k) -> Status {
+         if (n.IsNull()) return OkStatus();
+         return b_.List(n, k, 0, [&](const YAML::Node& o, const std::string& ok, size_t) {
+           cal->objects.emplace_back();
+           return Object(o, ok, &cal->objects.back());
+         });
+       })});
   if (!st.ok()) return st;
-  const YAML::Node cams = root["cameras"];
-  if (!cams.IsSequence() || cams.size() == 0)
-    return Fail(cams, "cameras", "must be a non-empty list");
-  for (size_t i = 0; i < cams.size(); ++i) {
-    cal->cameras.emplace_back();
-    st = Camera(cams[i], "cameras[" + std::to_string(i) + "]", &cal->cameras.back());
-    if (!st.ok()) return st;
-  }
-  const YAML::Node objs = root["objects"];
-  if (objs && !objs.IsNull()) {
-    if (!objs.IsSequence()) return Fail(objs, "objects", "must be a list");
-    for (size_t i = 0; i < objs.size(); ++i) {
-      cal->objects.emplace_back();
-      st = Object(objs[i], "objects[" + std::to_string(i) + "]", &cal->objects.back());
-      if (!st.ok()) return st;
-    }
-  }
+  if (format != "mctrack-calibration")
+    return b_.Fail(root["format"], "format", "must be mctrack-calibration");
+  if (version != 1)
+    return b_.Fail(
+        root["version"], "version",
+        "unsupported version '" + root["version"].Scalar() + "', this reader supports 1");
   if (std::string why = config_internal::ValidateCalibration(*cal); !why.empty())
-    return MakeError(path_ + ": " + why);
+    return b_.FailPath(why);
   for (auto& o : cal->objects)
     std::sort(o.markers.begin(), o.markers.end(),
               [](const MarkerPlacement& a, const MarkerPlacement& b) { return a.id < b.id; });
@@ -194,11 +175,11 @@ std::string Pose(const Rigid3d& p) {
 }  // namespace
 
 Result<Calibration> ReadCalibration(const std::string& path) {
-  YAML::Node root;
-  if (auto st = config_internal::LoadYamlFile(path, &root); !st.ok()) return st.error();
+  auto b = Binder::Load(path);
+  if (!b.ok()) return b.error();
   Calibration cal;
   try {
-    if (auto st = YamlReader(path).Top(root, &cal); !st.ok()) return st.error();
+    if (auto st = YamlReader(*b).Top(&cal); !st.ok()) return st.error();
   } catch (const YAML::Exception& e) {  // e.g. a scalar where a mapping is expected
     return MakeError(path + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
   }

@@ -1,8 +1,6 @@
 // Number text and camera field conversion for the config/ readers and writers.
 #include "config/format_util.h"
 
-#include <yaml-cpp/yaml.h>
-
 #include <charconv>
 #include <cmath>
 
@@ -119,18 +117,6 @@ Eigen::Quaterniond FileQuaternion(const Eigen::Quaterniond& q) {
   if (std::abs(out.norm() - 1.0) > 1e-12) out.normalize();
   if (out.w() < 0.0) out.coeffs() = -out.coeffs();
   return out;
-}
-
-Status LoadYamlFile(const std::string& path, YAML::Node* root) {
-  try {
-    *root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    return MakeError("cannot open '" + path + "'");
-  } catch (const YAML::Exception& e) {
-    return MakeError(path + ":" + std::to_string(e.mark.line + 1) +
-                     ": YAML syntax error: " + e.msg);
-  }
-  return OkStatus();
 }
 
 }  // namespace mct::config_internal

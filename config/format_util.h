@@ -7,13 +7,9 @@
 #include <string_view>
 #include <vector>
 
-#include "core/geometry/camera.h"
 #include "core/base/result.h"
+#include "core/geometry/camera.h"
 #include "core/geometry/rigid.h"
-
-namespace YAML {
-class Node;
-}
 
 namespace mct::config_internal {
 
@@ -33,8 +29,6 @@ Result<Camera> CameraFromFields(const std::string& id, int64_t width, int64_t he
                                 const std::vector<double>& dist);
 std::vector<double> CameraK(const Camera& camera);
 
-// Loads a YAML file into *root; errors say "cannot open 'PATH'" or "PATH:LINE: YAML syntax error".
-Status LoadYamlFile(const std::string& path, YAML::Node* root);
 std::vector<double> CameraDist(const Camera& camera);
 
 // A unit quaternion [w, x, y, z] and translation from a file. Norm must be 1 within 1e-3;

@@ -1,11 +1,17 @@
-# mctrackd: the live tracking service (one target). Uses core, capture, config, lcmtypes;
-# nothing depends on it.
+# mctrackd: the live tracking service. Uses core, capture, config, lcmtypes; nothing depends on
+# it. Its configuration reader is a library of its own (mct_daemon_config) for the tests: it
+# embeds capture's FrameSetAssemblerOptions, so it sits above config and capture.
+add_library(mct_daemon_config daemon_config.cc)
+target_include_directories(mct_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(mct_daemon_config PUBLIC mct_config mct_binder mct_tracking mct_markers
+                      mct_geometry)
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
+list(REMOVE_ITEM SRC ${CMAKE_CURRENT_SOURCE_DIR}/daemon_config.cc)
 add_executable(mctrackd ${SRC})
 target_include_directories(mctrackd PRIVATE ${PROJECT_SOURCE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-target_link_libraries(mctrackd PRIVATE mct_geometry mct_markers mct_tracking mct_capture mct_sim
-                      mct_config mct_lcmtypes CLI11::CLI11 spdlog::spdlog PkgConfig::SYSTEMD
-                      Threads::Threads)
+target_link_libraries(mctrackd PRIVATE mct_daemon_config mct_geometry mct_markers mct_tracking
+                      mct_capture mct_sim mct_config mct_lcmtypes CLI11::CLI11 spdlog::spdlog
+                      PkgConfig::SYSTEMD Threads::Threads)
 install(TARGETS mctrackd RUNTIME DESTINATION bin)

@@ -8,8 +8,8 @@
 #include <vector>
 
 #include "capture/source/camera_source.h"
-#include "config/daemon_config.h"
 #include "core/base/result.h"
+#include "daemon/daemon_config.h"
 
 namespace mct::daemon {
 

@@ -17,12 +17,10 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
     const DetectionWorkerOptions& options, capture::CameraSource* source,
     BoundedQueue<CameraDetections>* out, const PredictionBoard* predictions, Discovery* discovery,
     SnapshotFn snapshot, DetectionGate* gate) {
-  TrackingDetectorOptions to;
+  TrackingDetectorOptions to = options.tracking;
   to.defer_full_frame = discovery != nullptr && options.roi_search;
-  to.full_frame_every_n = options.roi_search ? options.full_frame_every_n : 1;
-  to.refine_tracked = options.refine_tracked;
-  to.full_frame_phase =
-      to.full_frame_every_n > 0 ? options.full_frame_phase % to.full_frame_every_n : 0;
+  if (!options.roi_search) to.full_frame_every_n = 1;
+  to.full_frame_phase = to.full_frame_every_n > 0 ? to.full_frame_phase % to.full_frame_every_n : 0;
   auto detector = TrackingDetector::Create(options.markers, to);
   if (!detector.ok()) return detector.error();
   std::unique_ptr<DetectionWorker> w(new DetectionWorker());

@@ -28,10 +28,10 @@ namespace mct::daemon {
 struct DetectionWorkerOptions {
   int camera = 0;  // daemon camera index
   MarkerDetectorOptions markers;
+  // full_frame_every_n, refine_tracked; full_frame_phase staggers the cameras' periodic full
+  // frames. Create() sets defer_full_frame (a discovery is given) and, without roi_search, n = 1.
+  TrackingDetectorOptions tracking;
   bool roi_search = true;
-  int full_frame_every_n = 10;
-  bool refine_tracked = true;  // TrackingDetectorOptions::refine_tracked
-  int full_frame_phase = 0;    // staggers the cameras' periodic full frames
   // A prediction made for a frame more than 1.5 periods away is late (the tracker is behind):
   // its regions are grown with the gap; beyond max_late_periods it is not used (full frame).
   int64_t frame_period_ns = 33'333'333;

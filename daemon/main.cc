@@ -14,7 +14,7 @@
 #include <CLI/CLI.hpp>
 #include <opencv2/core/utility.hpp>
 
-#include "config/daemon_config.h"
+#include "daemon/daemon_config.h"
 #include "daemon/service.h"
 
 namespace {
@@ -100,6 +100,12 @@ int main(int argc, char** argv) {
   }
   if (config.empty() == check_config.empty()) {
     std::fprintf(stderr, "mctrackd: give exactly one of --config FILE or --check-config FILE\n");
+    return 2;
+  }
+  if (!check_config.empty() && (run_for > 0.0 || !log_level.empty())) {  // would be ignored
+    std::fprintf(stderr,
+                 "mctrackd: --run-for and --log-level apply to --config, not to "
+                 "--check-config\n");
     return 2;
   }
   SetUpLogging();

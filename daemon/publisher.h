@@ -12,7 +12,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
-#include "config/daemon_config.h"
+#include "config/lcm_config.h"
 #include "core/base/result.h"
 #include "core/tracking/tracker.h"
 #include "daemon/pipeline_types.h"

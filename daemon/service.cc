@@ -21,7 +21,6 @@
 namespace mct::daemon {
 namespace {
 
-
 std::string FileHash(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   std::ostringstream ss;
@@ -32,17 +31,6 @@ std::string FileHash(const std::string& path) {
   char buf[17];
   std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
   return buf;
-}
-
-TrackerOptions ToTrackerOptions(const DaemonTrackerOptions& d) {
-  TrackerOptions t;
-  t.loss = d.loss == DaemonLoss::kNone    ? RobustLoss::kTrivial
-           : d.loss == DaemonLoss::kHuber ? RobustLoss::kHuber
-                                          : RobustLoss::kCauchy;
-  t.loss_scale_px = d.loss_px;
-  t.outlier_threshold_px = d.outlier_px;
-  t.lost_after_frames = d.lost_after_frames;
-  return t;
 }
 
 // Fault injection for tests (docs/daemon.md); absent in normal operation.
@@ -135,15 +123,14 @@ Status Service::Impl::Build() {
   predictions = std::make_unique<PredictionBoard>(n);
 
   TrackingStageOptions ts;
+  ts.assembler = o.frame_sets;
   ts.assembler.num_cameras = n;
   ts.assembler.frame_period_ns = static_cast<int64_t>(1e9 / cameras->fps());
-  ts.assembler.tolerance_fraction = o.frame_sets.tolerance_fraction;
-  ts.assembler.deadline_ns = static_cast<int64_t>(o.frame_sets.deadline_ms * 1e6);
   if (!cameras->paced()) {  // offline replay: nothing is late, a set waits for every camera
     ts.assembler.deadline_ns = 10'000'000'000;
     ts.assembler.max_pending_sets = 256;
   }
-  ts.tracker = ToTrackerOptions(o.tracker);
+  ts.tracker = o.tracker;
   ts.publish_detections = o.lcm.publish_detections;
   ts.test_hang_after_ns = HangAfterNsFromEnv();
   StallFromEnv(&ts);
@@ -174,12 +161,11 @@ Status Service::Impl::Build() {
     DetectionWorkerOptions wo;
     wo.camera = k;
     wo.markers = o.detector.markers;
+    wo.tracking = o.detector.tracking;
     wo.roi_search = o.detector.roi_search;
-    wo.full_frame_every_n = o.detector.full_frame_every_n;
-    wo.refine_tracked = o.detector.refine_tracked;
     wo.frame_period_ns = ts.assembler.frame_period_ns;
     // Spread the cameras' periodic full frames over the period instead of one frame set.
-    wo.full_frame_phase = o.detector.full_frame_every_n * k / n;
+    wo.tracking.full_frame_phase = o.detector.tracking.full_frame_every_n * k / n;
     wo.cpu = o.cameras[k].cpu;
     wo.rt_priority = o.cameras[k].rt_priority;
     TrackingStage* st = tracking.get();

@@ -11,8 +11,8 @@
 #include <string>
 #include <vector>
 
-#include "config/daemon_config.h"
 #include "core/base/result.h"
+#include "daemon/daemon_config.h"
 #include "daemon/pipeline_types.h"
 
 namespace mct::daemon {

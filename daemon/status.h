@@ -7,9 +7,9 @@
 #include <string>
 #include <vector>
 
-#include "config/daemon_config.h"
 #include "daemon/bounded_queue.h"
 #include "daemon/camera_group.h"
+#include "daemon/daemon_config.h"
 #include "daemon/detection_worker.h"
 #include "daemon/publisher.h"
 #include "daemon/tracking_stage.h"

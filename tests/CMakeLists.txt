@@ -21,6 +21,7 @@ endforeach()
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
+target_link_libraries(test_daemon_config PRIVATE mct_daemon_config)
 
 # Command-line end-to-end tests (shell scripts run against the built mctrack).
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)

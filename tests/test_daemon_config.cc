@@ -5,7 +5,7 @@
 
 #include <gtest/gtest.h>
 
-#include "config/daemon_config.h"
+#include "daemon/daemon_config.h"
 #include "tests/support/config_temp_dir.h"
 
 namespace mct {
@@ -120,13 +120,13 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_EQ(e->cameras[0].pool_frames, 3);
   EXPECT_EQ(e->detector.markers.dictionary, "4X4_100");
   EXPECT_EQ(e->detector.markers.refinement, CornerRefinement::kContour);
-  EXPECT_TRUE(e->detector.markers.detect_inverted);
+  EXPECT_TRUE(e->detector.markers.inverted);
   EXPECT_FALSE(e->detector.roi_search);
-  EXPECT_FALSE(e->detector.refine_tracked);
-  EXPECT_EQ(e->tracker.loss, DaemonLoss::kCauchy);
+  EXPECT_FALSE(e->detector.tracking.refine_tracked);
+  EXPECT_EQ(e->tracker.loss, RobustLoss::kCauchy);
   EXPECT_EQ(e->tracker.loss_px, 1.5);
   EXPECT_EQ(e->tracker.outlier_px, 4.0);
-  EXPECT_EQ(e->frame_sets.deadline_ms, 20.0);
+  EXPECT_EQ(e->frame_sets.deadline_ns, 20000000);
   EXPECT_EQ(e->threads, 3);
   EXPECT_EQ(e->log_level, LogLevel::kDebug);
   EXPECT_EQ(e->watchdog_stall_ms, 500.0);
@@ -266,6 +266,112 @@ TEST_F(DaemonConfigTest, SyntaxErrorAndMissingFile) {
   auto m = ReadDaemonConfig(dir_.File("absent.yaml"));
   ASSERT_FALSE(m.ok());
   EXPECT_NE(m.error().message.find("absent.yaml"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace mct
+
+namespace mct {
+namespace {
+
+// Regressions (issue 12, "silently wrong"): yaml-cpp keeps the first of two equal keys, so a
+// second `cameras:` or `loss_px:` was silently dropped; 1e400 and .nan reached the options.
+TEST_F(DaemonConfigTest, DuplicateKeysAreRefused) {
+  ExpectError(Append("threads: 1\nthreads: 2\n"), "threads", "duplicate key (first on line 6)");
+  ExpectError(Append("tracker:\n  loss_px: 1\n  loss_px: 3\n"), "tracker.loss_px", "duplicate key");
+  ExpectError(Append("    pool_frames: 4\n    pool_frames: 5\n"), "cameras[0].pool_frames",
+              "duplicate key");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, device: /dev/video1}"),
+              "cameras[0].params.device", "duplicate key");
+  ExpectError(Append("cameras: []\n"), "cameras", "duplicate key (first on line 2)");
+  auto r = Read(Append("lcm:\n  url: 'memq://'\n  url: 'udpm://'\n"));
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().message.rfind(dir_.File("mctrackd.yaml") + ":8: lcm.url: duplicate", 0), 0u)
+      << r.error().message;
+}
+
+TEST_F(DaemonConfigTest, NonFiniteAndOverflowingNumbersAreRefused) {
+  ExpectError(Append("tracker: {loss_px: 1e400}\n"), "tracker.loss_px",
+              "'1e400' is out of the range of a double");
+  ExpectError(Append("frame_sets: {deadline_ms: .inf}\n"), "frame_sets.deadline_ms",
+              "not a finite number");
+  ExpectError(Append("watchdog: {stall_ms: .nan}\n"), "watchdog.stall_ms", "not a finite number");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: sim\n    params: {preset: rig3, fps: -1e999}"),
+              "cameras[0].params.fps", "out of the range");
+  ExpectError(Append("    pool_frames: 99999999999999999999\n"), "cameras[0].pool_frames",
+              "out of range");
+  // A deadline in ms whose ns count would overflow int64 is out of range, not wrapped.
+  ExpectError(Append("frame_sets: {deadline_ms: 1e300}\n"), "frame_sets.deadline_ms", "must be in");
+}
+
+TEST_F(DaemonConfigTest, OutOfRangeValuesAreRefused) {
+  ExpectError(Append("frame_sets: {tolerance_fraction: 0.5}\n"), "frame_sets.tolerance_fraction",
+              "in (0, 0.5)");
+  ExpectError(Append("tracker: {outlier_px: -2}\n"), "tracker.outlier_px", "> 0 (px)");
+  ExpectError(Append("threads: 257\n"), "threads", "0..256");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: aravis\n    params: {serial: s, gain: -3}"),
+              "cameras[0].params.gain", ">= 0 (dB)");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: sim\n    params: {preset: rig3, seed: -1}"),
+              "cameras[0].params.seed", ">= 0");
+}
+
+// One options tree: the core structs' defaults are the config's, the keys land in core fields.
+TEST_F(DaemonConfigTest, SectionsAreTheCoreOptions) {
+  auto r =
+      Read(Append("tracker: {loss: none, loss_px: 1.25, outlier_px: 3}\n"
+                  "frame_sets: {deadline_ms: 12.5}\n"
+                  "detector: {full_frame_every_n: 4, refine_tracked: false}\n"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->tracker.loss, RobustLoss::kNone);
+  EXPECT_EQ(r->tracker.loss_px, 1.25);
+  EXPECT_EQ(r->tracker.outlier_px, 3.0);
+  EXPECT_EQ(r->frame_sets.deadline_ns, 12'500'000);
+  EXPECT_EQ(r->detector.tracking.full_frame_every_n, 4);
+  EXPECT_FALSE(r->detector.tracking.refine_tracked);
+  auto d = Read(kMinimal);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  const TrackerOptions t;
+  const capture::FrameSetAssemblerOptions f;
+  const TrackingDetectorOptions td;
+  EXPECT_EQ(d->tracker.loss, t.loss);
+  EXPECT_EQ(d->tracker.loss_px, t.loss_px);
+  EXPECT_EQ(d->tracker.outlier_px, t.outlier_px);
+  EXPECT_EQ(d->tracker.lost_after_frames, t.lost_after_frames);
+  EXPECT_EQ(d->frame_sets.deadline_ns, f.deadline_ns);
+  EXPECT_EQ(d->frame_sets.tolerance_fraction, f.tolerance_fraction);
+  EXPECT_EQ(d->detector.tracking.full_frame_every_n, td.full_frame_every_n);
+  EXPECT_EQ(d->detector.tracking.refine_tracked, td.refine_tracked);
+}
+
+// `mctrack listen --config`: the same lcm table; the rest of the file is not read, but it must
+// be YAML without duplicate keys.
+TEST_F(DaemonConfigTest, ListenReadsTheLcmSection) {
+  const std::string path = dir_.Write(
+      "listen.yaml",
+      "calibration: not/here.yaml\nlcm: {url: 'udpm://239.1.2.3:7000', status_channel: S}\n"
+      "objects: [a, b]\n");
+  auto r = ReadLcmSection(path);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->lcm.url, "udpm://239.1.2.3:7000");
+  EXPECT_EQ(r->lcm.status_channel, "S");
+  EXPECT_EQ(r->objects, (std::vector<std::string>{"a", "b"}));
+  auto fails = [&](const std::string& text, const std::string& want) {
+    auto e = ReadLcmSection(dir_.Write("listen.yaml", text));
+    ASSERT_FALSE(e.ok()) << text;
+    EXPECT_EQ(e.error().message.rfind(path + ":", 0), 0u) << e.error().message;
+    EXPECT_NE(e.error().message.find(want), std::string::npos) << e.error().message;
+  };
+  fails("lcm:\n  url: 'udpm://239.1.2.3:7000'\n  url: 'udpm://239.9.9.9:7000'\n",
+        ":3: lcm.url: duplicate key");
+  fails("lcm: {status_channel: A}\nlcm: {status_channel: B}\n", ":2: lcm: duplicate key");
+  fails("lcm: {channel: A}\n", ":1: lcm.channel: unknown key");
+  fails("lcm: {publish_detections: perhaps}\n", "lcm.publish_detections: must be true or false");
+  fails("lcm: {url: 'tcp://x'}\n", ":1: lcm.url: 'tcp://x': unsupported scheme");
+  fails("objects: [a, [b]]\n", "objects[1]: must be a string");
+  fails("cameras: {x: 1, x: 2}\n", "cameras.x: duplicate key");
 }
 
 }  // namespace

@@ -23,7 +23,7 @@ std::unique_ptr<MarkerDetector> MakeDetector(const std::string& dict, CornerRefi
   MarkerDetectorOptions o;
   o.dictionary = dict;
   o.refinement = r;
-  o.detect_inverted = inverted;
+  o.inverted = inverted;
   auto det = MarkerDetector::Create(o);
   EXPECT_TRUE(det.ok()) << (det.ok() ? "" : det.error().message);
   return det.ok() ? std::move(det.value()) : nullptr;

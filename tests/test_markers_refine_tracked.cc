@@ -77,7 +77,7 @@ TEST(CheckModules, AcceptsTheTrueQuadOnly) {
 
 std::unique_ptr<TrackingDetector> Make(bool refine, bool inverted = false) {
   MarkerDetectorOptions mo;
-  mo.detect_inverted = inverted;
+  mo.inverted = inverted;
   TrackingDetectorOptions to;
   to.full_frame_every_n = 0;
   to.refine_tracked = refine;

@@ -308,10 +308,10 @@ TEST_F(SimSceneFile, ErrorsNameFileAndKey) {
       {Replace(g, "spin_rate: 0.5", "spin_rat: 0.5"),
        "bad.yaml: objects[0].trajectory.spin_rat: unknown key"},
       {Replace(g, "size: 0.04, object_from", "size: big, object_from"),
-       "bad.yaml: objects[0].markers[0].size: expected a number"},
+       "bad.yaml: objects[0].markers[0].size: 'big' is not a number (m)"},
       {Replace(g, "{id: 2, size", "{id: 4, size"), "bad.yaml: objects[0].markers[1].id: duplicate"},
       {Replace(g, "{id: 2, size", "{id: 77, size"),
-       "bad.yaml: objects[0].markers[1].id: marker id must be in 0..49"},
+       "bad.yaml: objects[0].markers[1].id: must be a marker id in 0..49"},
       {Replace(g, "t: [0.5, 0, 0]", "t: [0.5, 0]"),
        "bad.yaml: cameras[1].rig_from_camera.t: expected 3"},
       {Replace(g, "q: [1, 0, 0, 0], t: [0.5", "q: [2, 0, 0, 0], t: [0.5"),
@@ -323,15 +323,30 @@ TEST_F(SimSceneFile, ErrorsNameFileAndKey) {
        "bad.yaml: cameras[1]: camera 'b': image size must be positive"},
       {Replace(g, "id: b,", "id: a,"), "bad.yaml: cameras[1].id: duplicate camera id"},
       {Replace(g, "name: t", "name: t\ndictionary: DICT_9X9"), "bad.yaml: dictionary: unknown"},
-      {Replace(g, "name: t", "name: t\nrender: {supersample: 0}"), "bad.yaml: render: supersample"},
+      {Replace(g, "name: t", "name: t\nrender: {supersample: 0}"),
+       "bad.yaml: render.supersample: must be in 1..16"},
       {Replace(g, "name: t", "name: t\nfps: -1"), "bad.yaml: fps: must be > 0"},
       {Replace(g, "objects:", "objects: [\n"), "bad.yaml:"},
+      // Regressions (issue 12): duplicate keys (the first one won) and 1e400 / .nan.
+      {Replace(g, "name: t", "name: t\nname: u"), "bad.yaml: name: duplicate key (first on line"},
+      {Replace(g, "spin_rate: 0.5", "spin_rate: 0.5, spin_rate: 2"),
+       "bad.yaml: objects[0].trajectory.spin_rate: duplicate key"},
+      {Replace(g, "K: [300, 300, 320, 240]", "K: [300, 1e400, 320, 240]"),
+       "bad.yaml: cameras[1].K[1]: '1e400' is out of the range of a double"},
+      {Replace(g, "spin_rate: 0.5", "spin_rate: .nan"),
+       "bad.yaml: objects[0].trajectory.spin_rate: '.nan' is not a finite number"},
+      {Replace(g, "name: t", "name: t\nnum_frames: 99999999999"),
+       "bad.yaml: num_frames: '99999999999' is out of range"},
   };
   for (const auto& [text, want] : cases) {
     const auto r = ReadScene(WriteText("bad.yaml", text));
     ASSERT_FALSE(r.ok()) << want;
     const std::string msg = r.error().message;
-    const std::string tail = msg.substr(msg.find("bad.yaml"));
+    // "bad.yaml:LINE: KEY: what": compared without the line, which must be there.
+    std::string tail = msg.substr(msg.find("bad.yaml"));
+    const size_t digits = tail.find_first_not_of("0123456789", 9);
+    EXPECT_TRUE(tail[8] == ':' && digits > 9) << "no line: " << msg;
+    if (tail[8] == ':' && digits > 9) tail.erase(8, digits - 8);
     EXPECT_EQ(tail.rfind(want, 0), 0u) << "got: " << msg << "\nwant prefix: " << want;
   }
   const auto missing = ReadScene(Path("nope.yaml"));

@@ -27,7 +27,7 @@ TEST(Tracking, OptionsCheckRejectsBadValues) {
   TrackerOptions o;
   EXPECT_TRUE(o.Check());
   std::string why;
-  o.loss_scale_px = -1.0;
+  o.loss_px = -1.0;
   EXPECT_FALSE(o.Check(&why));
   EXPECT_FALSE(why.empty());
   o = TrackerOptions();
@@ -37,7 +37,7 @@ TEST(Tracking, OptionsCheckRejectsBadValues) {
   o.lost_after_frames = 0;
   EXPECT_FALSE(o.Check());
   o = TrackerOptions();
-  o.outlier_threshold_px = std::nan("");
+  o.outlier_px = std::nan("");
   EXPECT_FALSE(o.Check());
 }
 
@@ -288,7 +288,7 @@ TEST(Tracking, NormalEquationsMatchCornerJacobiansAndNumericGradient) {
   off << 0.01, -0.02, 0.015, 0.004, -0.003, 0.005;  // away from the minimum, Huber active
   const Rigid3d pose = ApplyPerturbation(truth, off);
   TrackerOptions options;
-  options.loss_scale_px = 1.0;
+  options.loss_px = 1.0;
   PoseEvaluation eval;
   EvaluatePose(cams, corners, {}, pose, options, true, &eval);
   Matrix6d H = Matrix6d::Zero();
@@ -299,7 +299,7 @@ TEST(Tracking, NormalEquationsMatchCornerJacobiansAndNumericGradient) {
     Eigen::Matrix<double, 2, 6> J;
     ASSERT_TRUE(CornerResidual(cams[c.camera], pose.rotation.toRotationMatrix(), pose.translation,
                                c, &r, &J));
-    const LossValue l = EvaluateLoss(options.loss, options.loss_scale_px, r.squaredNorm());
+    const LossValue l = EvaluateLoss(options.loss, options.loss_px, r.squaredNorm());
     huber_active += l.weight < 1.0;
     H += l.weight * J.transpose() * J;
     g += l.weight * J.transpose() * r;

@@ -86,7 +86,7 @@ TEST(TrackingRobust, WithoutRejectionTheOutlierWouldBiasThePose) {
   const synth::TrackingRig rig = synth::MakeTrackingRig({});
   std::mt19937_64 rng(31);
   TrackerOptions plain;
-  plain.loss = RobustLoss::kTrivial;
+  plain.loss = RobustLoss::kNone;
   plain.max_outlier_rounds = 0;
   plain.max_rms_px = 100.0;
   const Rigid3d truth = synth::TruthPose(rig, 0, 0.0);

@@ -128,7 +128,7 @@ TEST(TrackingSolver, FullPassMatchesCornerResidualsForBothModels) {
       Eigen::Matrix<double, 2, 6> J;
       ASSERT_TRUE(CornerResidual(p.cameras[c.camera], pose.rotation.toRotationMatrix(),
                                  pose.translation, c, &r, &J));
-      const LossValue l = EvaluateLoss(options.loss, options.loss_scale_px, r.squaredNorm());
+      const LossValue l = EvaluateLoss(options.loss, options.loss_px, r.squaredNorm());
       H += l.weight * J.transpose() * J;
       g += l.weight * J.transpose() * r;
       cost += l.rho;

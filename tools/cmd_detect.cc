@@ -8,29 +8,26 @@
 namespace mct::tools {
 namespace {
 
+// Flags bound straight to DetectFolderOptions: its defaults (and MarkerDetectorOptions') are the
+// command's.
 struct DetectArgs {
   std::string input;
   std::string out;
-  std::string dictionary;
-  double marker_size = 0.0;
+  DetectFolderOptions options;
   std::string marker_sizes;
-  std::string refinement = "edge-lines";
-  bool inverted = false;
-  int threads = 0;
+  std::string refinement;  // empty: the detector's default
 };
 
 int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
-  DetectFolderOptions o;
-  o.detector.dictionary = a.dictionary;
-  auto ref = CornerRefinementFromName(a.refinement);
-  if (!ref)
-    return Fail(cmd,
-                "unknown --refinement '" + a.refinement + "' (edge-lines, subpix, contour, none)");
-  o.detector.refinement = *ref;
-  o.detector.detect_inverted = a.inverted;
-  o.marker_size = a.marker_size;
-  o.threads = a.threads;
+  DetectFolderOptions o = a.options;
+  if (!a.refinement.empty()) {
+    auto ref = CornerRefinementFromName(a.refinement);
+    if (!ref)
+      return Fail(
+          cmd, "unknown --refinement '" + a.refinement + "' (edge-lines, subpix, contour, none)");
+    o.detector.refinement = *ref;
+  }
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return Fail(cmd, sizes.error().message);
   o.marker_sizes = *sizes;
@@ -55,18 +52,17 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
       "a detections file (JSON Lines, docs/formats.md).");
   sub->add_option("input", a->input, "Layout-A folder")->required()->check(CLI::ExistingDirectory);
   sub->add_option("--out", a->out, "Output detections file (.jsonl)")->required();
-  sub->add_option("--dictionary", a->dictionary,
+  DetectFolderOptions& o = a->options;
+  sub->add_option("--dictionary", o.detector.dictionary,
                   "OpenCV predefined dictionary, with or without DICT_ (e.g. DICT_4X4_50, "
                   "DICT_APRILTAG_36h11)")
       ->required();
-  sub->add_option("--marker-size", a->marker_size, "Default marker side length, metres")
-      ->required();
+  sub->add_option("--marker-size", o.marker_size, "Default marker side length, metres")->required();
   sub->add_option("--marker-sizes", a->marker_sizes, "Per-id sizes, e.g. 17:0.025,18:0.03");
   sub->add_option("--refinement", a->refinement,
-                  "Corner estimator: edge-lines (unbiased, default), subpix, contour, none")
-      ->capture_default_str();
-  sub->add_flag("--inverted", a->inverted, "Also detect inverted (white-on-black) markers");
-  sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
+                  "Corner estimator: edge-lines (unbiased, default), subpix, contour, none");
+  sub->add_flag("--inverted", o.detector.inverted, "Also detect inverted (white-on-black) markers");
+  sub->add_option("--threads", o.threads, "Worker threads (default: all cores)");
   sub->callback([a, exit_code] { *exit_code = Detect(*a); });
 }
 

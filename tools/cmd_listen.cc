@@ -19,12 +19,11 @@
 #include <string>
 #include <vector>
 
-#include <yaml-cpp/yaml.h>
 #include <Eigen/Geometry>
 #include <lcm/lcm-cpp.hpp>
 #include <nlohmann/json.hpp>
 
-#include "config/daemon_config.h"
+#include "config/lcm_config.h"
 #include "mctrack/object_pose_t.hpp"
 #include "mctrack/tracker_status_t.hpp"
 #include "tools/common.h"
@@ -47,48 +46,6 @@ struct ListenArgs {
   std::string csv;
   bool json = false;
 };
-
-// The lcm section (and the objects list) of a mctrackd config; the rest of the file, e.g. the
-// calibration it names, need not exist on the listening machine. Unknown lcm keys are errors.
-Result<LcmOptions> ReadLcmSection(const std::string& path, std::vector<std::string>* objects) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::Exception& e) {
-    return MakeError(path + ": " + e.what());
-  }
-  LcmOptions o;
-  auto where = [&](const YAML::Node& n, const std::string& key) {
-    return path + ":" + std::to_string(n.Mark().line + 1) + ": " + key + ": ";
-  };
-  if (!root.IsMap()) return MakeError(path + ": not a YAML mapping");
-  if (const YAML::Node l = root["lcm"]) {
-    if (!l.IsMap()) return MakeError(where(l, "lcm") + "must be a mapping");
-    const std::map<std::string, std::string*> keys = {
-        {"url", &o.url},
-        {"pose_channel_prefix", &o.pose_channel_prefix},
-        {"detections_channel_prefix", &o.detections_channel_prefix},
-        {"status_channel", &o.status_channel}};
-    for (const auto& kv : l) {
-      const std::string k = kv.first.as<std::string>();
-      if (k == "publish_detections") continue;  // the publisher's business
-      const auto it = keys.find(k);
-      if (it == keys.end()) return MakeError(where(kv.first, "lcm." + k) + "unknown key");
-      if (!kv.second.IsScalar())
-        return MakeError(where(kv.second, "lcm." + k) + "must be a string");
-      *it->second = kv.second.as<std::string>();
-    }
-    if (std::string why; !o.Check(&why)) {  // why = "key: what"
-      const std::string key = why.substr(0, why.find(':'));
-      return MakeError(where(l[key] ? l[key] : l, "lcm." + key) + why.substr(key.size() + 2));
-    }
-  }
-  if (const YAML::Node ob = root["objects"]; ob && objects->empty()) {
-    if (!ob.IsSequence()) return MakeError(where(ob, "objects") + "must be a list of ids");
-    for (const auto& id : ob) objects->push_back(id.as<std::string>());
-  }
-  return o;
-}
 
 std::string RegexEscape(const std::string& s) {
   std::string r;
@@ -371,9 +328,10 @@ class Listener {
 Result<LcmOptions> ResolveLcm(ListenArgs* a, bool url_given) {
   LcmOptions lcm;
   if (!a->config.empty()) {
-    auto r = ReadLcmSection(a->config, &a->objects);
+    auto r = ReadLcmSection(a->config);
     if (!r.ok()) return r.error();
-    lcm = *r;
+    lcm = r->lcm;
+    if (a->objects.empty()) a->objects = r->objects;  // --object wins over the config
   }
   if (url_given || a->config.empty()) lcm.url = a->url;  // --url wins over the config
   if (std::string why; !lcm.Check(&why))

@@ -1,7 +1,9 @@
 // mctrack recalibrate: detections (format B) or a layout-A folder -> calibration.yaml,
 // trajectory.csv, summary.json (each written atomically) and a readable summary on stdout.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
@@ -9,6 +11,7 @@
 #include "config/calibration_io.h"
 #include "config/detections_io.h"
 #include "core/mapping/mapper.h"
+#include "core/markers/dictionary.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
 
@@ -17,20 +20,15 @@ namespace fs = std::filesystem;
 namespace mct::tools {
 namespace {
 
+// Flags bound straight to the fields they set: the mapper's defaults are MapperOptions' own.
 struct RecalibrateArgs {
   std::string input;
   std::string out;
   std::string dictionary;
-  double marker_size = 0.0;
+  std::optional<double> marker_size;
   std::string marker_sizes;
   bool inverted = false;
-  std::string reference_camera;
-  int reference_marker = -1;
-  bool refine_intrinsics = false;
-  double huber_px = 2.0;
-  int threads = 1;
-  uint64_t seed = 1;
-  std::string object_id = "object";
+  MapperOptions mapper;
 };
 
 std::string SummaryJson(const std::string& input, const MapperSummary& s) {
@@ -82,43 +80,58 @@ void PrintSummary(const MapperSummary& s) {
   for (const auto& w : s.warnings) std::printf("warning: %s\n", w.c_str());
 }
 
+// Image folder input: detect with --dictionary, --marker-size(s), --inverted.
+Result<DetectionSession> DetectFolder(const RecalibrateArgs& a) {
+  if (a.dictionary.empty() || !a.marker_size)
+    return MakeError("an image folder needs --dictionary and --marker-size (> 0)");
+  DetectFolderOptions o;
+  o.detector.dictionary = a.dictionary;
+  o.detector.inverted = a.inverted;
+  o.marker_size = *a.marker_size;
+  auto sizes = ParseMarkerSizes(a.marker_sizes);
+  if (!sizes.ok()) return sizes.error();
+  o.marker_sizes = *sizes;
+  return DetectImageFolder(a.input, o);
+}
+
+// Detections file input: the detection flags either apply (sizes override the file's) or are
+// refused; none is silently ignored.
+Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a) {
+  if (a.inverted)
+    return MakeError("--inverted applies to an image folder; '" + a.input +
+                     "' holds detections already made");
+  auto sizes = ParseMarkerSizes(a.marker_sizes);
+  if (!sizes.ok()) return sizes.error();
+  if (a.marker_size && !(std::isfinite(*a.marker_size) && *a.marker_size > 0.0))
+    return MakeError("--marker-size must be > 0 (metres)");
+  DetectionsReadSummary rs;
+  auto session = ReadDetections(a.input, &rs);
+  if (!session.ok()) return session;
+  const auto dict = DictionaryIdFromName(a.dictionary);
+  if (!a.dictionary.empty() && (!dict || DictionaryIdFromName(session->dictionary) != dict))
+    return MakeError("--dictionary " + a.dictionary + ": the detections in '" + a.input +
+                     "' are of dictionary " + session->dictionary);
+  for (const auto& w : rs.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
+  if (rs.skipped_detections > 0)
+    std::fprintf(stderr, "warning: %d detections skipped while reading %s\n", rs.skipped_detections,
+                 a.input.c_str());
+  if (a.marker_size) session->marker_size = *a.marker_size;
+  for (const auto& [id, size] : *sizes) session->marker_sizes[id] = size;
+  return session;
+}
+
 int Recalibrate(const RecalibrateArgs& a) {
   const std::string cmd = "recalibrate";
   Result<DetectionSession> session = MakeError("no input");
-  if (fs::is_directory(a.input)) {
-    if (a.dictionary.empty() || !(a.marker_size > 0.0))
-      return Fail(cmd, "an image folder needs --dictionary and --marker-size (> 0)");
-    DetectFolderOptions o;
-    o.detector.dictionary = a.dictionary;
-    o.detector.detect_inverted = a.inverted;
-    o.marker_size = a.marker_size;
-    auto sizes = ParseMarkerSizes(a.marker_sizes);
-    if (!sizes.ok()) return Fail(cmd, sizes.error().message);
-    o.marker_sizes = *sizes;
-    session = DetectImageFolder(a.input, o);
-  } else if (fs::is_regular_file(a.input)) {
-    DetectionsReadSummary rs;
-    session = ReadDetections(a.input, &rs);
-    if (session.ok()) {
-      for (const auto& w : rs.warnings) std::fprintf(stderr, "warning: %s\n", w.c_str());
-      if (rs.skipped_detections > 0)
-        std::fprintf(stderr, "warning: %d detections skipped while reading %s\n",
-                     rs.skipped_detections, a.input.c_str());
-      if (a.marker_size > 0.0) session->marker_size = a.marker_size;
-    }
-  } else {
+  if (fs::is_directory(a.input))
+    session = DetectFolder(a);
+  else if (fs::is_regular_file(a.input))
+    session = ReadDetectionsInput(a);
+  else
     return Fail(cmd, "input '" + a.input + "' is neither a folder nor a file");
-  }
   if (!session.ok()) return Fail(cmd, session.error().message);
 
-  MapperOptions mo;
-  mo.reference_camera = a.reference_camera;
-  mo.reference_marker = a.reference_marker;
-  mo.refine_intrinsics = a.refine_intrinsics;
-  mo.huber_px = a.huber_px;
-  mo.num_threads = a.threads;
-  mo.seed = a.seed;
-  mo.object_id = a.object_id;
+  MapperOptions mo = a.mapper;
   auto progress = std::make_shared<std::unique_ptr<Progress>>();
   auto stage_name = std::make_shared<std::string>();
   mo.progress = [progress, stage_name](const std::string& stage, double fraction) {
@@ -164,22 +177,26 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
       "are required). Writes OUT/calibration.yaml, OUT/trajectory.csv, OUT/summary.json.");
   sub->add_option("input", a->input, "Detections file or layout-A folder")->required();
   sub->add_option("--out", a->out, "Output directory")->required();
-  sub->add_option("--dictionary", a->dictionary, "Dictionary (image folder input)");
+  sub->add_option("--dictionary", a->dictionary,
+                  "Dictionary (image folders; with a detections file it must be the file's)");
   sub->add_option("--marker-size", a->marker_size,
                   "Default marker side, metres (image folders; overrides a detections file's)");
-  sub->add_option("--marker-sizes", a->marker_sizes, "Per-id sizes, e.g. 17:0.025,18:0.03");
-  sub->add_flag("--inverted", a->inverted, "Detect inverted (white-on-black) markers");
-  sub->add_option("--reference-camera", a->reference_camera,
+  sub->add_option("--marker-sizes", a->marker_sizes,
+                  "Per-id sizes, e.g. 17:0.025,18:0.03 (override a detections file's)");
+  sub->add_flag("--inverted", a->inverted,
+                "Detect inverted (white-on-black) markers (image folders only)");
+  MapperOptions& m = a->mapper;
+  sub->add_option("--reference-camera", m.reference_camera,
                   "Camera whose frame is the rig frame (default: the first)");
-  sub->add_option("--reference-marker", a->reference_marker,
+  sub->add_option("--reference-marker", m.reference_marker,
                   "Marker whose frame is the object frame (default: the smallest id)");
-  sub->add_flag("--refine-intrinsics", a->refine_intrinsics,
+  sub->add_flag("--refine-intrinsics", m.refine_intrinsics,
                 "Refine focal lengths, principal points and distortion too");
-  sub->add_option("--huber", a->huber_px, "Robust loss scale, px")->capture_default_str();
-  sub->add_option("--threads", a->threads, "Solver threads (1 = bit-for-bit reproducible)")
+  sub->add_option("--huber", m.huber_px, "Robust loss scale, px")->capture_default_str();
+  sub->add_option("--threads", m.num_threads, "Solver threads (1 = bit-for-bit reproducible)")
       ->capture_default_str();
-  sub->add_option("--seed", a->seed, "Seed of the sampled medoids")->capture_default_str();
-  sub->add_option("--object-id", a->object_id, "Id of the object in the output")
+  sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();
+  sub->add_option("--object-id", m.object_id, "Id of the object in the output")
       ->capture_default_str();
   sub->callback([a, exit_code] { *exit_code = Recalibrate(*a); });
 }

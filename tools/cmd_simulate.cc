@@ -3,6 +3,7 @@
 #include <atomic>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <set>
 #include <thread>
@@ -26,8 +27,10 @@ struct SimulateArgs {
   std::string preset;
   std::string scene_file;
   std::string out;
-  int frames = -1;
+  std::optional<int> frames;  // unset: the scene's
   uint64_t seed = 1;
+  // Given on the command line (a flag that does not apply is an error, not ignored).
+  bool seed_given = false, corner_noise_given = false, max_view_angle_given = false;
   std::string corners = "detected";
   double corner_noise = 0.2;
   double max_view_angle_deg = 75.0;
@@ -116,12 +119,16 @@ int Simulate(const SimulateArgs& a) {
     return Fail(cmd, "give exactly one of --preset or --scene");
   if (a.corners != "detected" && a.corners != "exact")
     return Fail(cmd, "--corners must be 'detected' or 'exact'");
+  if (a.corners != "exact" && (a.corner_noise_given || a.max_view_angle_given))
+    return Fail(cmd, std::string(a.corner_noise_given ? "--corner-noise" : "--max-view-angle") +
+                         " applies to --corners exact only (detected corners come from images)");
+  if (a.frames && *a.frames < 1) return Fail(cmd, "--frames must be >= 1");
   auto scene_r =
       a.preset.empty() ? sim::ReadScene(a.scene_file) : sim::MakePreset(a.preset, a.seed);
   if (!scene_r.ok()) return Fail(cmd, scene_r.error().message);
   sim::Scene scene = std::move(scene_r.value());
-  if (a.frames > 0) scene.num_frames = a.frames;
-  if (!a.preset.empty()) scene.seed = a.seed;
+  if (a.frames) scene.num_frames = *a.frames;
+  if (!a.preset.empty() || a.seed_given) scene.seed = a.seed;  // --seed also overrides a file's
 
   std::error_code ec;
   const fs::path out(a.out);
@@ -202,20 +209,29 @@ void RegisterSimulate(CLI::App& app, int* exit_code) {
   sub->add_option("--scene", a->scene_file, "Scene file (YAML) instead of a preset");
   sub->add_option("--out", a->out, "Output directory")->required();
   sub->add_option("--frames", a->frames, "Number of frame sets (default: the scene's)");
-  sub->add_option("--seed", a->seed, "Random seed of the preset, noise and rendering")
-      ->capture_default_str();
+  auto* seed = sub->add_option("--seed", a->seed,
+                               "Random seed of the preset, noise and rendering (overrides a "
+                               "scene file's seed)")
+                   ->capture_default_str();
   sub->add_option("--corners", a->corners,
                   "'detected': render images and detect markers in them; 'exact': no images, "
                   "exact projected corners plus Gaussian noise (fast, for large benchmarks)")
       ->capture_default_str();
-  sub->add_option("--corner-noise", a->corner_noise, "Noise sigma in px for --corners exact")
-      ->capture_default_str();
-  sub->add_option("--max-view-angle", a->max_view_angle_deg,
-                  "For --corners exact: leave out markers seen more obliquely than this, deg")
-      ->capture_default_str();
+  auto* noise =
+      sub->add_option("--corner-noise", a->corner_noise, "Noise sigma in px for --corners exact")
+          ->capture_default_str();
+  auto* angle =
+      sub->add_option("--max-view-angle", a->max_view_angle_deg,
+                      "For --corners exact: leave out markers seen more obliquely than this, deg")
+          ->capture_default_str();
   sub->add_flag("!--no-images", a->images, "Do not write the PNG images (detections only)");
   sub->add_option("--threads", a->threads, "Worker threads (default: all cores)");
-  sub->callback([a, exit_code] { *exit_code = Simulate(*a); });
+  sub->callback([a, exit_code, seed, noise, angle] {
+    a->seed_given = seed->count() > 0;
+    a->corner_noise_given = noise->count() > 0;
+    a->max_view_angle_given = angle->count() > 0;
+    *exit_code = Simulate(*a);
+  });
 }
 
 }  // namespace mct::tools

@@ -1,7 +1,9 @@
 // Parallel detection over the frames of a layout-A folder.
 #include "tools/detect_folder.h"
 
+#include <algorithm>
 #include <atomic>
+#include <charconv>
 #include <cmath>
 #include <mutex>
 #include <sstream>
@@ -13,6 +15,7 @@
 
 namespace mct::tools {
 
+// Strict: each entry is exactly ID:SIZE (no trailing characters, no overflow, size finite > 0).
 Result<std::map<int, double>> ParseMarkerSizes(const std::string& text) {
   std::map<int, double> out;
   std::stringstream ss(text);
@@ -20,17 +23,20 @@ Result<std::map<int, double>> ParseMarkerSizes(const std::string& text) {
   while (std::getline(ss, item, ',')) {
     if (item.empty()) continue;
     const auto colon = item.find(':');
-    try {
-      if (colon == std::string::npos) throw std::invalid_argument(item);
-      size_t used = 0;
-      const int id = std::stoi(item.substr(0, colon), &used);
-      const double size = std::stod(item.substr(colon + 1));
-      if (!(size > 0.0) || !std::isfinite(size))
-        return MakeError("marker size of id " + std::to_string(id) + " must be > 0");
-      out[id] = size;
-    } catch (const std::exception&) {
+    int id = -1;
+    double size = 0.0;
+    const char* end = item.data() + item.size();
+    const auto rid = std::from_chars(item.data(), item.data() + std::min(colon, item.size()), id);
+    const auto rsize = colon == std::string::npos
+                           ? std::from_chars_result{end, std::errc::invalid_argument}
+                           : std::from_chars(item.data() + colon + 1, end, size);
+    if (colon == std::string::npos || colon == 0 || rid.ec != std::errc() ||
+        rid.ptr != item.data() + colon || id < 0 || rsize.ec != std::errc() || rsize.ptr != end)
       return MakeError("bad --marker-sizes entry '" + item + "' (expected ID:SIZE)");
-    }
+    if (!(size > 0.0) || !std::isfinite(size))
+      return MakeError("marker size of id " + std::to_string(id) + " must be > 0");
+    if (!out.emplace(id, size).second)
+      return MakeError("--marker-sizes: id " + std::to_string(id) + " given twice");
   }
   return out;
 }

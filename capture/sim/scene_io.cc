@@ -6,231 +6,208 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <set>
 
 #include <yaml-cpp/yaml.h>
 
+#include "binder/binder.h"
 #include "capture/sim/scene.h"
 #include "core/markers/dictionary.h"
 
 namespace mct::sim {
 namespace {
 
-struct ParseError {
-  std::string key, what;
+using bind::Binder;
+using bind::Field;
+using bind::Range;
+
+#define MCT_TRY(expr) \
+  if (auto st_ = (expr); !st_.ok()) return st_
+
+// The scene file's tables. Every field is bound by a Binder; what needs several fields (camera
+// model and coefficients, marker ids against the dictionary) is checked after its table.
+class SceneReader {
+ public:
+  explicit SceneReader(const Binder& b) : b_(b) {}
+  Status Scene(sim::Scene* s) const;
+
+ private:
+  Field Vec3(const char* key, Eigen::Vector3d* v) const {
+    return b_.Custom(key, [this, v](const YAML::Node& n, const std::string& k) -> Status {
+      std::vector<double> x;
+      MCT_TRY(b_.Numbers(n, k, 3, 3, &x));
+      *v = Eigen::Vector3d(x[0], x[1], x[2]);
+      return OkStatus();
+    });
+  }
+  Field Quat(const char* key, Eigen::Quaterniond* q) const {
+    return b_.Custom(key, [this, q](const YAML::Node& n, const std::string& k) -> Status {
+      std::vector<double> x;
+      MCT_TRY(b_.Numbers(n, k, 4, 4, &x));
+      Eigen::Quaterniond r(x[0], x[1], x[2], x[3]);
+      const double norm = r.norm();
+      if (std::abs(norm - 1.0) > 1e-3)
+        return b_.Fail(n, k, "expected a unit quaternion [w, x, y, z]");
+      if (std::abs(norm - 1.0) > 1e-15) r.normalize();
+      *q = r;
+      return OkStatus();
+    });
+  }
+  Field Rigid(const char* key, Rigid3d* r) const {
+    return b_.Custom(key, [this, r](const YAML::Node& n, const std::string& k) {
+      return b_.Map(n, k,
+                    {Binder::Required(Quat("q", &r->rotation)),
+                     Binder::Required(Vec3("t", &r->translation))});
+    });
+  }
+  Status Render(const YAML::Node& n, const std::string& key, RenderOptions* o) const;
+  Status Camera(const YAML::Node& n, const std::string& key, CalibratedCamera* c) const;
+  Status Trajectory(const YAML::Node& n, const std::string& key, sim::Trajectory* t) const;
+  Status Object(const YAML::Node& n, const std::string& key, int dict_size, SimObject* so) const;
+  const Binder& b_;
 };
 
-[[noreturn]] void Fail(const std::string& key, const std::string& what) {
-  throw ParseError{key, what};
-}
-
-std::string Join(const std::string& path, const std::string& key) {
-  return path.empty() ? key : path + "." + key;
-}
-
-void CheckKeys(const YAML::Node& map, const std::string& path, std::set<std::string> allowed) {
-  if (!map.IsMap()) Fail(path.empty() ? "(top level)" : path, "expected a mapping");
-  for (const auto& kv : map) {
-    const std::string k = kv.first.as<std::string>();
-    if (!allowed.count(k)) {
-      std::string list;
-      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
-      Fail(Join(path, k), "unknown key (allowed: " + list + ")");
-    }
-  }
-}
-
-YAML::Node Require(const YAML::Node& map, const std::string& path, const std::string& key) {
-  const YAML::Node n = map[key];
-  if (!n) Fail(Join(path, key), "missing");
-  return n;
-}
-
-template <typename T>
-T Scalar(const YAML::Node& n, const std::string& key, const char* type) {
-  if (!n.IsScalar()) Fail(key, std::string("expected ") + type);
-  try {
-    return n.as<T>();
-  } catch (const YAML::Exception&) {
-    Fail(key, std::string("expected ") + type + ", got '" + n.Scalar() + "'");
-  }
-}
-
-double Number(const YAML::Node& n, const std::string& key) {
-  const double v = Scalar<double>(n, key, "a number");
-  if (!std::isfinite(v)) Fail(key, "expected a finite number");
-  return v;
-}
-
-std::vector<double> Numbers(const YAML::Node& n, const std::string& key, size_t lo, size_t hi) {
-  const std::string count =
-      lo == hi ? std::to_string(lo) : std::to_string(lo) + "-" + std::to_string(hi);
-  if (!n.IsSequence() || n.size() < lo || n.size() > hi)
-    Fail(key, "expected " + count + " numbers");
-  std::vector<double> v;
-  for (size_t i = 0; i < n.size(); ++i)
-    v.push_back(Number(n[i], key + "[" + std::to_string(i) + "]"));
-  return v;
-}
-
-Eigen::Vector3d Vec3(const YAML::Node& n, const std::string& key) {
-  const auto v = Numbers(n, key, 3, 3);
-  return Eigen::Vector3d(v[0], v[1], v[2]);
-}
-
-Eigen::Quaterniond Quat(const YAML::Node& n, const std::string& key) {
-  const auto v = Numbers(n, key, 4, 4);
-  Eigen::Quaterniond q(v[0], v[1], v[2], v[3]);
-  const double norm = q.norm();
-  if (std::abs(norm - 1.0) > 1e-3) Fail(key, "expected a unit quaternion [w, x, y, z]");
-  if (std::abs(norm - 1.0) > 1e-15) q.normalize();
-  return q;
-}
-
-Rigid3d ParseRigid(const YAML::Node& n, const std::string& key) {
-  CheckKeys(n, key, {"q", "t"});
-  return Rigid3d(Quat(Require(n, key, "q"), key + ".q"), Vec3(Require(n, key, "t"), key + ".t"));
-}
-
-RenderOptions ParseRender(const YAML::Node& n, const std::string& key) {
-  CheckKeys(n, key,
-            {"supersample", "blur_sigma_px", "noise_sigma", "black", "white", "margin",
-             "background_texture"});
-  RenderOptions o;
-  auto get_int = [&](const char* k, int* out) {
-    if (n[k]) *out = Scalar<int>(n[k], Join(key, k), "an integer");
-  };
-  auto get_num = [&](const char* k, double* out) {
-    if (n[k]) *out = Number(n[k], Join(key, k));
-  };
-  get_int("supersample", &o.supersample);
-  get_num("blur_sigma_px", &o.blur_sigma_px);
-  get_num("noise_sigma", &o.noise_sigma);
-  get_int("black", &o.black);
-  get_int("white", &o.white);
-  get_num("margin", &o.margin);
-  get_int("background_texture", &o.background_texture);
+Status SceneReader::Render(const YAML::Node& n, const std::string& key, RenderOptions* o) const {
+  MCT_TRY(b_.Map(n, key,
+                 {b_.Integer("supersample", &o->supersample, 1, 16),
+                  b_.Number("blur_sigma_px", &o->blur_sigma_px, Range::Closed(0, 10), "px"),
+                  b_.Number("noise_sigma", &o->noise_sigma, Range::Closed(0, 100), "grey levels"),
+                  b_.Integer("black", &o->black, 0, 255), b_.Integer("white", &o->white, 0, 255),
+                  b_.Number("margin", &o->margin, Range::Closed(0, 2), "of the marker side"),
+                  b_.Integer("background_texture", &o->background_texture, 0, 1)}));
   std::string why;
-  if (!o.Check(&why)) Fail(key, why);
-  return o;
+  if (!o->Check(&why)) return b_.Fail(n, key, why);
+  return OkStatus();
 }
 
-CalibratedCamera ParseCamera(const YAML::Node& n, const std::string& key) {
-  CheckKeys(n, key, {"id", "width", "height", "model", "K", "dist", "rig_from_camera"});
-  CalibratedCamera c;
-  c.camera.id = Scalar<std::string>(Require(n, key, "id"), key + ".id", "a string");
-  c.camera.width = Scalar<int>(Require(n, key, "width"), key + ".width", "an integer");
-  c.camera.height = Scalar<int>(Require(n, key, "height"), key + ".height", "an integer");
-  const std::string model =
-      Scalar<std::string>(Require(n, key, "model"), key + ".model", "a string");
-  const auto m = CameraModelFromName(model);
-  if (!m)
-    Fail(key + ".model",
-         "unknown model '" + model + "' (expected pinhole-radtan or fisheye-equidistant)");
-  c.camera.model = *m;
-  const auto K = Numbers(Require(n, key, "K"), key + ".K", 4, 4);
-  const size_t nd = NumDistortionParams(*m);
-  const auto d = Numbers(Require(n, key, "dist"), key + ".dist",
-                         *m == CameraModel::kPinholeRadTan ? 4 : nd, nd);
-  for (int i = 0; i < 4; ++i) c.camera.params[i] = K[i];
-  for (size_t i = 0; i < d.size(); ++i) c.camera.params[4 + i] = d[i];
+Status SceneReader::Camera(const YAML::Node& n, const std::string& key, CalibratedCamera* c) const {
+  std::string model;
+  std::vector<double> K, d;
+  const Status st = b_.Map(
+      n, key,
+      {Binder::Required(b_.String("id", &c->camera.id)),
+       Binder::Required(b_.Integer("width", &c->camera.width)),
+       Binder::Required(b_.Integer("height", &c->camera.height)),
+       Binder::Required(b_.Custom("model",
+                                  [&](const YAML::Node& v, const std::string& k) -> Status {
+                                    MCT_TRY(b_.GetString(v, k, &model));
+                                    const auto m = CameraModelFromName(model);
+                                    if (!m)
+                                      return b_.Fail(v, k,
+                                                     "unknown model '" + model +
+                                                         "' (expected pinhole-radtan or "
+                                                         "fisheye-equidistant)");
+                                    c->camera.model = *m;
+                                    return OkStatus();
+                                  })),
+       Binder::Required(b_.Custom(
+           "K",
+           [&](const YAML::Node& v, const std::string& k) { return b_.Numbers(v, k, 4, 4, &K); })),
+       Binder::Required(b_.Custom("dist",
+                                  [&](const YAML::Node& v, const std::string& k) {
+                                    const size_t nd = NumDistortionParams(c->camera.model);
+                                    const size_t lo =
+                                        c->camera.model == CameraModel::kPinholeRadTan ? 4 : nd;
+                                    return b_.Numbers(v, k, lo, nd, &d);
+                                  })),
+       Binder::Required(Rigid("rig_from_camera", &c->rig_from_camera))});
+  if (!st.ok()) return st;
+  for (int i = 0; i < 4; ++i) c->camera.params[i] = K[i];
+  for (size_t i = 0; i < d.size(); ++i) c->camera.params[4 + i] = d[i];
   std::string why;
-  if (!c.camera.Check(&why)) Fail(key, why);
-  c.rig_from_camera = ParseRigid(Require(n, key, "rig_from_camera"), key + ".rig_from_camera");
-  return c;
+  if (!c->camera.Check(&why)) return b_.Fail(n, key, why);
+  return OkStatus();
 }
 
-Trajectory ParseTrajectory(const YAML::Node& n, const std::string& key) {
-  CheckKeys(n, key,
-            {"center", "amplitude", "frequency", "phase", "rot_amplitude", "rot_frequency",
-             "rot_phase", "spin_rate", "base", "rig_from_world"});
-  Trajectory t;
-  const std::pair<const char*, Eigen::Vector3d*> vecs[] = {{"center", &t.center},
-                                                           {"amplitude", &t.amplitude},
-                                                           {"frequency", &t.frequency},
-                                                           {"phase", &t.phase},
-                                                           {"rot_amplitude", &t.rot_amplitude},
-                                                           {"rot_frequency", &t.rot_frequency},
-                                                           {"rot_phase", &t.rot_phase}};
-  for (const auto& [k, v] : vecs)
-    if (n[k]) *v = Vec3(n[k], Join(key, k));
-  if (n["spin_rate"]) t.spin_rate = Number(n["spin_rate"], Join(key, "spin_rate"));
-  if (n["base"]) t.base = Quat(n["base"], Join(key, "base"));
-  if (n["rig_from_world"])
-    t.rig_from_world = ParseRigid(n["rig_from_world"], Join(key, "rig_from_world"));
-  return t;
+Status SceneReader::Trajectory(const YAML::Node& n, const std::string& key,
+                               sim::Trajectory* t) const {
+  return b_.Map(
+      n, key,
+      {Vec3("center", &t->center), Vec3("amplitude", &t->amplitude),
+       Vec3("frequency", &t->frequency), Vec3("phase", &t->phase),
+       Vec3("rot_amplitude", &t->rot_amplitude), Vec3("rot_frequency", &t->rot_frequency),
+       Vec3("rot_phase", &t->rot_phase), b_.Number("spin_rate", &t->spin_rate, {}, "rad/s"),
+       Quat("base", &t->base), Rigid("rig_from_world", &t->rig_from_world)});
 }
 
-SimObject ParseObject(const YAML::Node& n, const std::string& key, int dict_size) {
-  CheckKeys(n, key, {"id", "reference_marker", "markers", "trajectory"});
-  SimObject so;
-  so.object.id = Scalar<std::string>(Require(n, key, "id"), key + ".id", "a string");
-  const YAML::Node ms = Require(n, key, "markers");
-  if (!ms.IsSequence() || ms.size() == 0) Fail(key + ".markers", "expected a non-empty list");
+Status SceneReader::Object(const YAML::Node& n, const std::string& key, int dict_size,
+                           SimObject* so) const {
   std::set<int> ids;
-  for (size_t i = 0; i < ms.size(); ++i) {
-    const std::string mk = key + ".markers[" + std::to_string(i) + "]";
-    CheckKeys(ms[i], mk, {"id", "size", "object_from_marker"});
+  std::optional<int> reference;
+  auto marker = [&](const YAML::Node& m, const std::string& mk, size_t) -> Status {
     MarkerPlacement mp;
-    mp.id = Scalar<int>(Require(ms[i], mk, "id"), mk + ".id", "an integer");
-    if (mp.id < 0 || mp.id >= dict_size)
-      Fail(mk + ".id", "marker id must be in 0.." + std::to_string(dict_size - 1));
-    if (!ids.insert(mp.id).second) Fail(mk + ".id", "duplicate marker id " + std::to_string(mp.id));
-    mp.size = Number(Require(ms[i], mk, "size"), mk + ".size");
-    if (!(mp.size > 0.0 && mp.size < 10.0))
-      Fail(mk + ".size", "expected a side length in m (0, 10)");
-    mp.object_from_marker =
-        ParseRigid(Require(ms[i], mk, "object_from_marker"), mk + ".object_from_marker");
-    so.object.markers.push_back(mp);
-  }
-  std::sort(so.object.markers.begin(), so.object.markers.end(),
+    MCT_TRY(b_.Map(m, mk,
+                   {Binder::Required(b_.Integer("id", &mp.id, 0, dict_size - 1, "a marker id")),
+                    Binder::Required(b_.Number("size", &mp.size, Range::Open(0, 10), "m")),
+                    Binder::Required(Rigid("object_from_marker", &mp.object_from_marker))}));
+    if (!ids.insert(mp.id).second)
+      return b_.Fail(m["id"], mk + ".id", "duplicate marker id " + std::to_string(mp.id));
+    so->object.markers.push_back(mp);
+    return OkStatus();
+  };
+  const Status st = b_.Map(
+      n, key,
+      {Binder::Required(b_.String("id", &so->object.id)),
+       b_.Integer("reference_marker", &reference, 0, dict_size - 1, "a marker id"),
+       Binder::Required(b_.Custom(
+           "markers",
+           [&](const YAML::Node& ms, const std::string& k) { return b_.List(ms, k, 1, marker); })),
+       b_.Custom("trajectory", [&](const YAML::Node& v, const std::string& k) {
+         return Trajectory(v, k, &so->trajectory);
+       })});
+  if (!st.ok()) return st;
+  std::sort(so->object.markers.begin(), so->object.markers.end(),
             [](const MarkerPlacement& a, const MarkerPlacement& b) { return a.id < b.id; });
-  so.object.reference_marker = *ids.begin();
-  if (n["reference_marker"]) {
-    so.object.reference_marker =
-        Scalar<int>(n["reference_marker"], key + ".reference_marker", "an integer");
-    if (!ids.count(so.object.reference_marker))
-      Fail(key + ".reference_marker", "not one of the object's marker ids");
-  }
-  if (n["trajectory"]) so.trajectory = ParseTrajectory(n["trajectory"], key + ".trajectory");
-  return so;
+  so->object.reference_marker = reference.value_or(*ids.begin());
+  if (!ids.count(so->object.reference_marker))
+    return b_.Fail(n["reference_marker"], key + ".reference_marker",
+                   "not one of the object's marker ids");
+  return OkStatus();
 }
 
-Scene ParseScene(const YAML::Node& root) {
-  CheckKeys(root, "",
-            {"name", "dictionary", "num_frames", "fps", "seed", "render", "cameras", "objects"});
-  Scene s;
-  if (root["name"]) s.name = Scalar<std::string>(root["name"], "name", "a string");
-  if (root["dictionary"])
-    s.dictionary = Scalar<std::string>(root["dictionary"], "dictionary", "a string");
-  const auto dict_id = DictionaryIdFromName(s.dictionary);
-  if (!dict_id) Fail("dictionary", "unknown dictionary '" + s.dictionary + "'");
-  const int dict_size = GetDictionary(*dict_id)->bytesList.rows;
-  if (root["num_frames"])
-    s.num_frames = Scalar<int>(root["num_frames"], "num_frames", "an integer");
-  if (s.num_frames < 1) Fail("num_frames", "must be >= 1");
-  if (root["fps"]) s.fps = Number(root["fps"], "fps");
-  if (!(s.fps > 0.0)) Fail("fps", "must be > 0");
-  if (root["seed"]) s.seed = Scalar<uint64_t>(root["seed"], "seed", "a non-negative integer");
-  if (root["render"]) s.render = ParseRender(root["render"], "render");
-  const YAML::Node cams = Require(root, "", "cameras");
-  if (!cams.IsSequence() || cams.size() == 0) Fail("cameras", "expected a non-empty list");
-  std::set<std::string> cam_ids;
-  for (size_t i = 0; i < cams.size(); ++i) {
-    const std::string ck = "cameras[" + std::to_string(i) + "]";
-    s.cameras.push_back(ParseCamera(cams[i], ck));
-    if (!cam_ids.insert(s.cameras.back().camera.id).second) Fail(ck + ".id", "duplicate camera id");
-  }
-  const YAML::Node objs = Require(root, "", "objects");
-  if (!objs.IsSequence()) Fail("objects", "expected a list");
-  std::set<std::string> obj_ids;
-  for (size_t i = 0; i < objs.size(); ++i) {
-    const std::string ok = "objects[" + std::to_string(i) + "]";
-    s.objects.push_back(ParseObject(objs[i], ok, dict_size));
-    if (!obj_ids.insert(s.objects.back().object.id).second) Fail(ok + ".id", "duplicate object id");
-  }
-  return s;
+Status SceneReader::Scene(sim::Scene* s) const {
+  int dict_size = 0;
+  std::set<std::string> cam_ids, obj_ids;
+  auto dictionary = [&](const YAML::Node& v, const std::string& k) -> Status {
+    MCT_TRY(b_.GetString(v, k, &s->dictionary));
+    if (!DictionaryIdFromName(s->dictionary))
+      return b_.Fail(v, k, "unknown dictionary '" + s->dictionary + "'");
+    return OkStatus();
+  };
+  auto camera = [&](const YAML::Node& c, const std::string& ck, size_t) -> Status {
+    s->cameras.emplace_back();
+    MCT_TRY(Camera(c, ck, &s->cameras.back()));
+    if (!cam_ids.insert(s->cameras.back().camera.id).second)
+      return b_.Fail(c["id"], ck + ".id", "duplicate camera id");
+    return OkStatus();
+  };
+  auto object = [&](const YAML::Node& o, const std::string& ok, size_t) -> Status {
+    s->objects.emplace_back();
+    MCT_TRY(Object(o, ok, dict_size, &s->objects.back()));
+    if (!obj_ids.insert(s->objects.back().object.id).second)
+      return b_.Fail(o["id"], ok + ".id", "duplicate object id");
+    return OkStatus();
+  };
+  const YAML::Node& root = b_.root();
+  if (root["dictionary"]) MCT_TRY(dictionary(root["dictionary"], "dictionary"));
+  dict_size = GetDictionary(*DictionaryIdFromName(s->dictionary))->bytesList.rows;
+  return b_.Map(
+      root, "",
+      {b_.String("name", &s->name), b_.Custom("dictionary", dictionary),
+       b_.Integer("num_frames", &s->num_frames, 1),
+       b_.Number("fps", &s->fps, Range::Above(0), "Hz"), b_.Integer("seed", &s->seed),
+       b_.Custom("render", [&](const YAML::Node& v,
+                               const std::string& k) { return Render(v, k, &s->render); }),
+       Binder::Required(b_.Custom(
+           "cameras",
+           [&](const YAML::Node& v, const std::string& k) { return b_.List(v, k, 1, camera); })),
+       Binder::Required(b_.Custom("objects", [&](const YAML::Node& v, const std::string& k) {
+         return b_.List(v, k, 0, object);
+       }))});
 }
+
+#undef MCT_TRY
 
 void EmitVec(YAML::Emitter& e, const double* v, int n) {
   e << YAML::Flow << YAML::BeginSeq;
@@ -327,22 +304,12 @@ std::string EmitScene(const Scene& s) {
 }  // namespace
 
 Result<Scene> ReadScene(const std::string& path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    return MakeError(path + ": cannot open the file");
-  } catch (const YAML::ParserException& e) {
-    return MakeError(path + ":" + std::to_string(e.mark.line + 1) +
-                     ": YAML syntax error: " + e.msg);
-  }
-  try {
-    return ParseScene(root);
-  } catch (const ParseError& e) {
-    return MakeError(path + ": " + e.key + ": " + e.what);
-  } catch (const YAML::Exception& e) {
-    return MakeError(path + ": " + e.msg);
-  }
+  auto b = Binder::Load(path);
+  if (!b.ok()) return b.error();
+  if (!b->root().IsMap()) return b->Fail(b->root(), "", "not a scene file (expected a mapping)");
+  Scene s;
+  if (auto st = SceneReader(*b).Scene(&s); !st.ok()) return st.error();
+  return s;
 }
 
 Status WriteScene(const std::string& path, const Scene& scene) {

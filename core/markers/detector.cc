@@ -86,7 +86,7 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
   im.dictionary = GetDictionary(*DictionaryIdFromName(options.dictionary));
   im.params = cv::aruco::DetectorParameters::create();
   im.params->minMarkerPerimeterRate = options.min_perimeter_rate;
-  im.params->detectInvertedMarker = options.detect_inverted;
+  im.params->detectInvertedMarker = options.inverted;
   im.params->adaptiveThreshWinSizeMin = options.threshold_window_min;
   im.params->adaptiveThreshWinSizeMax = options.threshold_window_max;
   im.params->adaptiveThreshWinSizeStep = options.threshold_window_step;
@@ -195,8 +195,7 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
   const auto [min_px, max_px] = FullFramePerimeterPx(*im.params, gray);
   if (perimeter < min_px || perimeter > max_px) return false;
   const ModuleCheckSummary check = CheckModules(gray, c, im.bits[id]);
-  const ModuleCheckSummary inv =
-      im.options.detect_inverted ? check.Inverted() : ModuleCheckSummary{};
+  const ModuleCheckSummary inv = im.options.inverted ? check.Inverted() : ModuleCheckSummary{};
   const auto accept = [&](const ModuleCheckSummary& m) {
     return m.valid && m.errors <= max_module_errors && m.contrast >= im.edge_options.min_contrast;
   };

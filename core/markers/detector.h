@@ -10,8 +10,8 @@
 
 #include <opencv2/core.hpp>
 
-#include "core/geometry/camera.h"
 #include "core/base/result.h"
+#include "core/geometry/camera.h"
 #include "core/markers/detection.h"
 #include "core/markers/edge_refine.h"
 
@@ -29,7 +29,7 @@ std::optional<CornerRefinement> CornerRefinementFromName(
 struct MarkerDetectorOptions {
   std::string dictionary = "DICT_4X4_50";
   CornerRefinement refinement = CornerRefinement::kEdgeLines;
-  bool detect_inverted = false;      // white-on-black prints (OpenCV detectInvertedMarker)
+  bool inverted = false;             // white-on-black prints (OpenCV detectInvertedMarker)
   double min_perimeter_rate = 0.03;  // OpenCV minMarkerPerimeterRate
   // Adaptive-threshold windows (px) OpenCV tries, min, min + step, ... <= max (its defaults);
   // each costs one thresholding + contour pass over the searched pixels.

@@ -56,7 +56,7 @@ LossValue EvaluateLoss(RobustLoss loss, double scale_px, double s) {
       }
     case RobustLoss::kCauchy:
       return {k2 * std::log1p(s / k2), 1.0 / (1.0 + s / k2)};
-    case RobustLoss::kTrivial:
+    case RobustLoss::kNone:
       break;
   }
   return {s, 1.0};
@@ -176,7 +176,7 @@ void EvaluateRun(const Camera& camera, const Eigen::Matrix3d& R_co, const Eigen:
     }
     const Eigen::Vector2d r = uv - c->uv;
     const double s = r.squaredNorm();
-    const LossValue l = EvaluateLoss(options.loss, options.loss_scale_px, s);
+    const LossValue l = EvaluateLoss(options.loss, options.loss_px, s);
     eval->cost += l.rho;
     eval->squared_error += s;
     ++eval->corners;
@@ -203,9 +203,9 @@ void EvaluateAll(const std::vector<TrackerCamera>& cameras, const std::vector<Po
                  PoseEvaluation* eval, const EvaluationBuffers& buf) {
   const Eigen::Matrix3d R = rig_from_object.rotation.toRotationMatrix();
   const Eigen::Vector3d& t = rig_from_object.translation;
-  const double penalty = EvaluateLoss(options.loss, options.loss_scale_px,
-                                      kBehindCameraPenaltyPx * kBehindCameraPenaltyPx)
-                             .rho;
+  const double penalty =
+      EvaluateLoss(options.loss, options.loss_px, kBehindCameraPenaltyPx * kBehindCameraPenaltyPx)
+          .rho;
   eval->cost = 0.0;
   eval->squared_error = 0.0;
   eval->behind = 0;

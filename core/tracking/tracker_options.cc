@@ -11,7 +11,7 @@ bool TrackerOptions::Check(std::string* why) const {
     return false;
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
-  if (!positive(loss_scale_px)) return fail("loss_scale_px must be positive");
+  if (!positive(loss_px)) return fail("loss_px must be positive");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (!positive(rotation_tolerance_rad) || !positive(translation_tolerance_m))
     return fail("step tolerances must be positive");
@@ -22,7 +22,7 @@ bool TrackerOptions::Check(std::string* why) const {
   if (!positive(initial_damping)) return fail("initial_damping must be positive");
   if (!(max_jacobian_change >= 0.0) || !std::isfinite(max_jacobian_change))
     return fail("max_jacobian_change must be >= 0");
-  if (!positive(outlier_threshold_px)) return fail("outlier_threshold_px must be positive");
+  if (!positive(outlier_px)) return fail("outlier_px must be positive");
   if (!(outlier_ratio >= 1.0) || !std::isfinite(outlier_ratio))
     return fail("outlier_ratio must be >= 1");
   if (max_outlier_rounds < 0) return fail("max_outlier_rounds must be >= 0");

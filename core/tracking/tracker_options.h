@@ -9,14 +9,14 @@ namespace mct {
 
 // Robust loss applied to the squared corner distance s = |r|^2 (one 2D residual per corner):
 // Huber: rho(s) = s if s <= k^2 else 2k sqrt(s) - k^2;  Cauchy: rho(s) = k^2 log(1 + s / k^2);
-// kTrivial: rho(s) = s. k = loss_scale_px.
-enum class RobustLoss { kTrivial, kHuber, kCauchy };
+// kNone: rho(s) = s. k = loss_px.
+enum class RobustLoss { kNone, kHuber, kCauchy };
 
 enum class MotionModel { kConstantPose, kConstantVelocity };
 
 struct TrackerOptions {
   RobustLoss loss = RobustLoss::kHuber;
-  double loss_scale_px = 2.0;
+  double loss_px = 2.0;
 
   // Levenberg-Marquardt.
   int max_iterations = 20;
@@ -41,9 +41,9 @@ struct TrackerOptions {
   double max_jacobian_change = 5e-3;
 
   // Per-detection (one marker in one camera) outlier rejection after a solve: a detection whose
-  // corner RMS exceeds outlier_threshold_px AND outlier_ratio x the lower median RMS of all used
+  // corner RMS exceeds outlier_px AND outlier_ratio x the lower median RMS of all used
   // detections is dropped and the pose re-solved, at most max_outlier_rounds times.
-  double outlier_threshold_px = 2.5;
+  double outlier_px = 2.5;
   double outlier_ratio = 3.0;
   int max_outlier_rounds = 3;
   // A final pose whose corner RMS exceeds this is not reported (wrong minimum or bad input).

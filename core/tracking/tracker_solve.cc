@@ -19,7 +19,7 @@ bool PoseIsFinite(const Rigid3d& p) {
 }  // namespace
 
 // Uses the per-detection squared errors SolvePose left in workspace_ (at the solved pose): every
-// detection has 4 corners. The limit is at least outlier_threshold_px, so the median is only
+// detection has 4 corners. The limit is at least outlier_px, so the median is only
 // needed when some detection exceeds that.
 bool ObjectTracker::RejectOutliers(int* rejected) {
   *rejected = 0;
@@ -31,7 +31,7 @@ bool ObjectTracker::RejectOutliers(int* rejected) {
       if (!(sq[d] <= max_sq)) max_sq = sq[d];  // a NaN stays (and takes the full test)
       ++used;
     }
-  const double threshold = options_.outlier_threshold_px;
+  const double threshold = options_.outlier_px;
   if (used < 2 || max_sq <= 4.0 * threshold * threshold) return false;
   scratch_.clear();
   for (size_t d = 0; d < detections_.size(); ++d) {
@@ -40,7 +40,7 @@ bool ObjectTracker::RejectOutliers(int* rejected) {
   }
   const auto mid = scratch_.begin() + (scratch_.size() - 1) / 2;  // lower median
   std::nth_element(scratch_.begin(), mid, scratch_.end());
-  const double limit = std::max(options_.outlier_threshold_px, options_.outlier_ratio * *mid);
+  const double limit = std::max(options_.outlier_px, options_.outlier_ratio * *mid);
   for (size_t d = 0; d < detections_.size(); ++d)
     if (active_[d] && !(rms_[d] <= limit)) {
       active_[d] = 0;

@@ -169,6 +169,13 @@ expect_fail "bad.yaml:4: lcm.pose_prefix: unknown key" "$MCTRACK" listen --confi
 printf 'lcm:\n  url: "udpm://239.1.1.1:99999"\n' >"$WORK/port.yaml"
 expect_fail "port.yaml:2: lcm.url: 'udpm://239.1.1.1:99999': port must be in 1..65535" \
   "$MCTRACK" listen --config "$WORK/port.yaml"
+# Duplicate keys are refused (yaml-cpp kept one silently; listen used the last, mctrackd the
+# first). With --url memq:// the old reader got as far as the memq error, without packets.
+printf 'lcm:\n  status_channel: A\n  status_channel: B\n' >"$WORK/dup.yaml"
+expect_fail "dup.yaml:3: lcm.status_channel: duplicate key (first on line 2)" \
+  "$MCTRACK" listen --config "$WORK/dup.yaml" --url memq://
+printf 'lcm: {status_channel: 1e400}\ncameras: [{x: 1, x: 2}]\n' >"$WORK/dup2.yaml"
+expect_fail "dup2.yaml:2: cameras[0].x: duplicate key" "$MCTRACK" listen --config "$WORK/dup2.yaml" --url memq://
 
 # compare_trajectory.py on a made-up trajectory: K = 10 frames of two objects moving 10 cm and
 # 10 deg per frame; poses of frame_set_seq n show frame (3 + n) mod 10 with a 2 mm / 1 deg offset,

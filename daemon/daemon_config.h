@@ -1,8 +1,10 @@
 // mctrackd.yaml: the live tracking daemon's configuration (keys, types and defaults in
-// docs/daemon.md). Plain option structs with defaults; ReadDaemonConfig parses strictly (unknown
-// keys and wrong types are errors), loads the calibration and cross-checks it. Every error is one
-// line "FILE:LINE: KEY: what", e.g. "mctrackd.yaml:9: cameras[1].backend: unknown backend 'gige'
-// (sim, replay, aravis, v4l2, libcamera)". Units: ms / us as named, px, fps.
+// docs/daemon.md). One options tree: the sections embed the core Options structs (TrackerOptions,
+// MarkerDetectorOptions, TrackingDetectorOptions, FrameSetAssemblerOptions), whose defaults are
+// the config's; the key -> field table with types, ranges and units is in daemon_config.cc
+// (strict: mct::bind). Every error is one line "FILE:LINE: KEY: what", e.g. "mctrackd.yaml:9:
+// cameras[1].backend: unknown backend 'gige' (sim, replay, aravis, v4l2, libcamera)".
+// It lives in daemon/ (library mct_daemon_config) because it embeds capture's assembler options.
 #pragma once
 
 #include <cstdint>
@@ -11,20 +13,15 @@
 #include <variant>
 #include <vector>
 
-#include "core/geometry/calibration.h"
+#include "capture/source/frame_set_assembler.h"
+#include "config/lcm_config.h"
 #include "core/base/result.h"
+#include "core/geometry/calibration.h"
 #include "core/markers/detector.h"
+#include "core/markers/roi_detector.h"
+#include "core/tracking/tracker_options.h"
 
 namespace mct {
-
-struct LcmOptions {
-  std::string url = "udpm://239.255.76.67:7667?ttl=0";            // udpm://, memq:// or file://
-  std::string pose_channel_prefix = "MCTRACK_POSE_";              // + object id
-  std::string detections_channel_prefix = "MCTRACK_DETECTIONS_";  // + camera id
-  std::string status_channel = "MCTRACK_STATUS";
-  bool publish_detections = false;
-  bool Check(std::string* why = nullptr) const;
-};
 
 // Backend parameters (cameras[i].params), one struct per backend. Paths are absolute after
 // ReadDaemonConfig (relative ones resolve against the config file's folder).
@@ -47,7 +44,7 @@ struct AravisBackendOptions {
   std::string serial;  // ... serial number (exactly one of the two)
   TriggerMode trigger = TriggerMode::kSoftware;
   std::optional<double> exposure_us;  // unset: keep the camera's setting
-  std::optional<double> gain_db;
+  std::optional<double> gain_db;      // key `gain`
 };
 struct V4l2BackendOptions {
   std::string device;           // /dev/videoN
@@ -69,32 +66,16 @@ struct DaemonCameraOptions {
   std::optional<int> rt_priority;  // SCHED_FIFO 1..99 (the systemd unit caps it at 20)
 };
 
+// detector.*: dictionary, refinement, inverted -> markers; full_frame_every_n, refine_tracked ->
+// tracking (the daemon sets its full_frame_phase and defer_full_frame per camera).
 struct DaemonDetectorOptions {
-  MarkerDetectorOptions markers;  // dictionary, refinement, inverted
-  bool roi_search = true;         // tracking mode: search around predicted markers only
-  int full_frame_every_n = 10;    // ... with a full-frame detection every n frames (1 = always)
-  // Where those periodic / on-loss full frames run: on a low-priority background thread whose
-  // finds are searched in the next frame (no pose waits for them), or inline in the frame.
+  MarkerDetectorOptions markers;
+  TrackingDetectorOptions tracking;
+  bool roi_search = true;  // tracking mode: search around predicted markers only
+  // detector.full_frame_search: where the periodic / on-loss full frames run: on a low-priority
+  // background thread whose finds are searched in the next frame (no pose waits for them), or
+  // inline in the frame.
   bool background_full_frame = true;
-  // While tracking, a marker found in the previous frame is refined from its prediction and
-  // verified by its modules instead of searched (TrackingDetectorOptions::refine_tracked).
-  bool refine_tracked = true;
-  bool Check(std::string* why = nullptr) const;
-};
-
-enum class DaemonLoss { kNone, kHuber, kCauchy };
-struct DaemonTrackerOptions {
-  DaemonLoss loss = DaemonLoss::kHuber;
-  double loss_px = 2.0;     // robust loss scale (TrackerOptions::loss_scale_px)
-  double outlier_px = 2.5;  // TrackerOptions::outlier_threshold_px
-  int lost_after_frames = 5;
-  bool Check(std::string* why = nullptr) const;
-};
-
-struct DaemonFrameSetOptions {
-  double tolerance_fraction = 0.25;  // of the frame period, in (0, 0.5)
-  double deadline_ms = 50.0;         // wait after a set's first item before emitting it
-  bool Check(std::string* why = nullptr) const;
 };
 
 enum class LogLevel { kTrace, kDebug, kInfo, kWarn, kError };
@@ -108,12 +89,14 @@ struct DaemonOptions {
   std::vector<DaemonCameraOptions> cameras;  // non-empty, ids unique and in the calibration
   std::vector<std::string> objects;          // tracked objects; default: all of the calibration
   DaemonDetectorOptions detector;
-  DaemonTrackerOptions tracker;
-  DaemonFrameSetOptions frame_sets;
+  TrackerOptions tracker;  // tracker.{loss, loss_px, outlier_px, lost_after_frames}
+  // frame_sets.{tolerance_fraction, deadline_ms}; the service sets num_cameras, frame_period_ns.
+  capture::FrameSetAssemblerOptions frame_sets;
   int threads = 0;  // cameras detecting at once (DetectionGate); 0 = no cap
   LogLevel log_level = LogLevel::kInfo;
   double watchdog_stall_ms = 250.0;  // a stage without progress this long stops WATCHDOG=1
-  // Value checks only (no files); ReadDaemonConfig also cross-checks the calibration.
+  // Cross-field checks and the core structs' Check()s ("key.path: what"); value ranges are in
+  // the reader's table. ReadDaemonConfig also cross-checks the calibration.
   bool Check(std::string* why = nullptr) const;
 };
 

@@ -1,0 +1,97 @@
+// The lcm section's table and value checks (url schemes, channel names), and the reader that
+// `mctrack listen --config` uses.
+#include "config/lcm_config.h"
+
+#include <algorithm>
+#include <cstdio>
+
+#include "binder/binder.h"
+
+namespace mct {
+namespace {
+
+bool Fail(std::string* why, const std::string& m) {
+  if (why) *why = m;
+  return false;
+}
+
+// udpm://A.B.C.D:PORT?opts with A.B.C.D multicast (224.0.0.0/4); memq://; file://PATH.
+bool CheckLcmUrl(const std::string& url, std::string* why) {
+  const std::string bad = "'" + url + "': ";
+  if (url.rfind("memq://", 0) == 0) return true;
+  if (url.rfind("file://", 0) == 0) {
+    if (url.size() == 7 || url[7] == '?') return Fail(why, bad + "file:// needs a path");
+    return true;
+  }
+  if (url.rfind("udpm://", 0) != 0)
+    return Fail(why, bad + "unsupported scheme (udpm://, memq://, file://)");
+  const std::string hostport = url.substr(7, url.find('?') - 7);
+  if (hostport.empty()) return true;  // LCM's default group and port
+  int a[4] = {0, 0, 0, 0}, port = 7667;
+  char tail = 0;
+  const size_t colon = hostport.find(':');
+  const std::string host = hostport.substr(0, colon);
+  if (std::sscanf(host.c_str(), "%d.%d.%d.%d%c", &a[0], &a[1], &a[2], &a[3], &tail) != 4 ||
+      std::any_of(a, a + 4, [](int b) { return b < 0 || b > 255; }) || a[0] < 224 || a[0] > 239)
+    return Fail(why, bad + "udpm:// needs an IPv4 multicast group (224.0.0.0 - 239.255.255.255)");
+  if (colon != std::string::npos &&
+      (std::sscanf(hostport.c_str() + colon + 1, "%d%c", &port, &tail) != 1 || port < 1 ||
+       port > 65535))
+    return Fail(why, bad + "port must be in 1..65535");
+  return true;
+}
+
+}  // namespace
+
+bool LcmOptions::Check(std::string* why) const {
+  if (std::string w; !CheckLcmUrl(url, &w)) return Fail(why, "url: " + w);
+  if (pose_channel_prefix.empty()) return Fail(why, "pose_channel_prefix: empty");
+  if (detections_channel_prefix.empty()) return Fail(why, "detections_channel_prefix: empty");
+  if (status_channel.empty() || status_channel.size() > kMaxLcmChannel)
+    return Fail(why, "status_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
+  return true;
+}
+
+Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::string& key,
+                      LcmOptions* o) {
+  auto st =
+      b.Map(n, key,
+            {b.String("url", &o->url), b.String("pose_channel_prefix", &o->pose_channel_prefix),
+             b.String("detections_channel_prefix", &o->detections_channel_prefix),
+             b.String("status_channel", &o->status_channel),
+             b.Boolean("publish_detections", &o->publish_detections)});
+  if (!st.ok()) return st;
+  if (std::string why; !o->Check(&why)) {  // why = "field: what"
+    const size_t colon = why.find(": ");
+    const std::string field = why.substr(0, colon);
+    const YAML::Node at = n[field];
+    return b.Fail(at ? at : n, bind::Binder::Join(key, field), why.substr(colon + 2));
+  }
+  return OkStatus();
+}
+
+Status BindIdList(const bind::Binder& b, const YAML::Node& n, const std::string& key,
+                  std::vector<std::string>* ids) {
+  ids->clear();
+  return b.List(n, key, 0, [&](const YAML::Node& e, const std::string& k, size_t) -> Status {
+    std::string id;
+    if (auto st = b.GetString(e, k, &id); !st.ok()) return st;
+    ids->push_back(id);
+    return OkStatus();
+  });
+}
+
+Result<LcmListenConfig> ReadLcmSection(const std::string& path) {
+  auto b = bind::Binder::Load(path);
+  if (!b.ok()) return b.error();
+  const YAML::Node& root = b->root();
+  if (!root.IsMap()) return b->Fail(root, "", "not a mctrackd config (expected a mapping)");
+  LcmListenConfig c;
+  if (const YAML::Node l = root["lcm"])
+    if (auto st = BindLcmOptions(*b, l, "lcm", &c.lcm); !st.ok()) return st.error();
+  if (const YAML::Node ob = root["objects"])
+    if (auto st = BindIdList(*b, ob, "objects", &c.objects); !st.ok()) return st.error();
+  return c;
+}
+
+}  // namespace mct

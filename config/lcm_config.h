@@ -1,0 +1,47 @@
+// The `lcm:` section of a mctrackd config (transport url and channel names): one table of its
+// keys, used by the daemon's reader (daemon/daemon_config.h) and by `mctrack listen`, which reads
+// only this section and `objects` (the calibration the file names need not exist there).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/base/result.h"
+
+namespace YAML {
+class Node;
+}
+
+namespace mct {
+namespace bind {
+class Binder;
+}
+
+struct LcmOptions {
+  std::string url = "udpm://239.255.76.67:7667?ttl=0";            // udpm://, memq:// or file://
+  std::string pose_channel_prefix = "MCTRACK_POSE_";              // + object id
+  std::string detections_channel_prefix = "MCTRACK_DETECTIONS_";  // + camera id
+  std::string status_channel = "MCTRACK_STATUS";
+  bool publish_detections = false;
+  // "key: what" (url format, empty prefixes, channel length).
+  bool Check(std::string* why = nullptr) const;
+};
+inline constexpr size_t kMaxLcmChannel = 63;  // LCM_MAX_CHANNEL_NAME_LENGTH
+
+// Binds the mapping n (at key path `key`, e.g. "lcm") into *o, with the value checks of Check()
+// reported at the offending key's line.
+Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::string& key,
+                      LcmOptions* o);
+// A list of ids (objects).
+Status BindIdList(const bind::Binder& b, const YAML::Node& n, const std::string& key,
+                  std::vector<std::string>* ids);
+
+struct LcmListenConfig {
+  LcmOptions lcm;
+  std::vector<std::string> objects;  // empty when the file has no objects list
+};
+// The lcm section and objects list of a mctrackd config. The whole file must be valid YAML
+// without duplicate keys; keys other than lcm and objects are the daemon's and not read here.
+Result<LcmListenConfig> ReadLcmSection(const std::string& path);
+
+}  // namespace mct

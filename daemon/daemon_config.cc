@@ -1,0 +1,373 @@
+// mctrackd.yaml reader: the key -> field table (types, ranges, units) bound with mct::bind; the
+// cross-field checks in DaemonOptions::Check() (messages "key.path: what", mapped back to the
+// file line), then the cross-checks against the calibration. Where a key is not the core field's
+// name the table row is the one place that maps it: frame_sets.deadline_ms -> deadline_ns (ms),
+// detector.full_frame_search -> background_full_frame, watchdog.stall_ms -> watchdog_stall_ms,
+// params.gain -> gain_db, params.scene -> scene_file.
+#include "daemon/daemon_config.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <set>
+
+#include "binder/binder.h"
+#include "config/calibration_io.h"
+#include "core/markers/dictionary.h"
+
+namespace mct {
+namespace {
+
+namespace fs = std::filesystem;
+using bind::Binder;
+using bind::Field;
+using bind::Range;
+const char* const kBackends[] = {"sim", "replay", "aravis", "v4l2", "libcamera"};  // variant order
+
+bool Fail(std::string* why, const std::string& m) {
+  if (why) *why = m;
+  return false;
+}
+
+std::string JoinNames(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& e : v) s += (s.empty() ? "" : ", ") + e;
+  return s;
+}
+
+std::string CheckBackend(const BackendOptions& b) {
+  if (const auto* s = std::get_if<SimBackendOptions>(&b)) {
+    if (s->preset.empty() == s->scene_file.empty())
+      return "params: give exactly one of preset, scene";
+  } else if (const auto* r = std::get_if<ReplayBackendOptions>(&b)) {
+    if (r->path.empty()) return "params.path: missing";
+  } else if (const auto* g = std::get_if<AravisBackendOptions>(&b)) {
+    if (g->device.empty() == g->serial.empty()) return "params: give exactly one of device, serial";
+  } else if (const auto* v = std::get_if<V4l2BackendOptions>(&b)) {
+    const std::string& d = v->device;
+    if (d.rfind("/dev/video", 0) != 0 || d.size() == 10 ||
+        !std::all_of(d.begin() + 10, d.end(), [](char c) { return c >= '0' && c <= '9'; }))
+      return "params.device: '" + d + "' is not /dev/videoN";
+  } else if (std::get<LibcameraBackendOptions>(b).camera.empty()) {
+    return "params.camera: missing";
+  }
+  return "";
+}
+
+// Sim cameras are driven by one SimRig (one scene, one trigger clock).
+bool SameSimRig(const SimBackendOptions& a, const SimBackendOptions& b) {
+  return a.preset == b.preset && a.scene_file == b.scene_file && a.fps == b.fps &&
+         a.preload_frames == b.preload_frames && a.seed == b.seed;
+}
+
+std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras) {
+  if (cameras.empty()) return "cameras: no cameras";
+  std::map<std::string, size_t> seen;
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    const std::string key = "cameras[" + std::to_string(i) + "]";
+    if (cameras[i].id.empty()) return key + ".id: empty camera id";
+    if (std::string w = CheckBackend(cameras[i].backend); !w.empty()) return key + "." + w;
+    auto [it, fresh] = seen.emplace(cameras[i].id, i);
+    if (!fresh)
+      return key + ".id: duplicate camera id '" + cameras[i].id + "' (also cameras[" +
+             std::to_string(it->second) + "])";
+    const auto* sim = std::get_if<SimBackendOptions>(&cameras[i].backend);
+    for (size_t k = 0; sim && k < i; ++k)
+      if (const auto* first = std::get_if<SimBackendOptions>(&cameras[k].backend)) {
+        if (!SameSimRig(*sim, *first))
+          return key +
+                 ".params: sim cameras share one scene and trigger; preset, scene, fps, "
+                 "preload_frames and seed must equal cameras[" +
+                 std::to_string(k) + "]'s";
+        break;
+      }
+  }
+  return "";
+}
+
+}  // namespace
+
+const char* BackendName(const BackendOptions& backend) { return kBackends[backend.index()]; }
+
+const char* LogLevelName(LogLevel level) {
+  static const char* kNames[] = {"trace", "debug", "info", "warn", "error"};
+  return kNames[static_cast<int>(level)];
+}
+
+bool DaemonOptions::Check(std::string* why) const {
+  std::string w;
+  if (!lcm.Check(&w)) return Fail(why, "lcm." + w);
+  if (w = CheckCameras(cameras); !w.empty()) return Fail(why, w);
+  std::set<std::string> objs;
+  for (size_t i = 0; i < objects.size(); ++i)
+    if (!objs.insert(objects[i]).second)
+      return Fail(why, "objects[" + std::to_string(i) + "]: duplicate object '" + objects[i] + "'");
+  if (!DictionaryIdFromName(detector.markers.dictionary))
+    return Fail(why, "detector.dictionary: unknown marker dictionary '" +
+                         detector.markers.dictionary + "'");
+  if (!detector.markers.Check(&w)) return Fail(why, "detector: " + w);
+  if (!detector.tracking.Check(&w)) return Fail(why, "detector: " + w);
+  if (!tracker.Check(&w)) return Fail(why, "tracker: " + w);
+  capture::FrameSetAssemblerOptions sets = frame_sets;
+  sets.num_cameras = std::max<int>(1, static_cast<int>(cameras.size()));
+  if (!sets.Check(&w)) return Fail(why, "frame_sets: " + w);
+  return true;
+}
+
+namespace {
+
+#define MCT_TRY(expr) \
+  if (auto st_ = (expr); !st_.ok()) return st_.error()
+
+class DaemonYamlReader {
+ public:
+  explicit DaemonYamlReader(const Binder& b) : b_(b), root_(b.root()) {}
+
+  Error FailCheck(const std::string& why) const { return b_.FailPath(why); }
+  std::string Resolve(const std::string& p) const {
+    if (p.empty() || fs::path(p).is_absolute()) return p;
+    return (fs::path(b_.path()).parent_path() / p).lexically_normal().string();
+  }
+
+  Status Top(DaemonOptions* o) const;
+  Status Camera(const YAML::Node& n, const std::string& key, DaemonCameraOptions* c) const;
+  Status Params(const YAML::Node& n, const std::string& key, int backend, BackendOptions* b) const;
+  std::vector<Field> Sections(DaemonOptions* o) const;
+  Status CrossCheck(DaemonOptions* o) const;
+
+ private:
+  const Binder& b_;
+  YAML::Node root_;
+};
+
+Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int backend,
+                                BackendOptions* out) const {
+  const Binder& b = b_;
+  const YAML::Node empty(YAML::NodeType::Map);
+  const YAML::Node& p = n ? n : empty;
+  const std::string context = std::string(" for backend '") + kBackends[backend] + "'";
+  Status st = OkStatus();
+  if (backend == 0) {
+    SimBackendOptions s;
+    st = b.Map(p, key,
+               {b.String("preset", &s.preset), b.String("scene", &s.scene_file),
+                b.Number("fps", &s.fps, Range::AtLeast(0), "Hz; 0 = the scene's rate"),
+                b.Integer("preload_frames", &s.preload_frames, 0), b.Integer("seed", &s.seed)},
+               context);
+    s.scene_file = Resolve(s.scene_file);
+    *out = s;
+  } else if (backend == 1) {
+    ReplayBackendOptions r;
+    st = b.Map(p, key,
+               {b.String("path", &r.path), b.Number("fps", &r.fps, Range::Above(0), "Hz"),
+                b.Boolean("realtime", &r.realtime), b.Boolean("loop", &r.loop)},
+               context);
+    r.path = Resolve(r.path);
+    *out = r;
+  } else if (backend == 2) {
+    AravisBackendOptions a;
+    st = b.Map(
+        p, key,
+        {b.String("device", &a.device), b.String("serial", &a.serial),
+         b.Choice("trigger", &a.trigger,
+                  {{"software", TriggerMode::kSoftware}, {"hardware", TriggerMode::kHardware}},
+                  "trigger mode"),
+         b.Number("exposure_us", &a.exposure_us, Range::Above(0), "us"),
+         b.Number("gain", &a.gain_db, Range::AtLeast(0), "dB")},
+        context);
+    *out = a;
+  } else if (backend == 3) {
+    V4l2BackendOptions v;
+    st = b.Map(p, key,
+               {b.String("device", &v.device), b.Choice("format", &v.format,
+                                                        {{"GREY", std::string("GREY")},
+                                                         {"YUYV", std::string("YUYV")},
+                                                         {"MJPG", std::string("MJPG")}},
+                                                        "format")},
+               context);
+    *out = v;
+  } else {
+    LibcameraBackendOptions l;
+    st = b.Map(p, key, {b.String("camera", &l.camera)}, context);
+    *out = l;
+  }
+  return st;
+}
+
+Status DaemonYamlReader::Camera(const YAML::Node& n, const std::string& key,
+                                DaemonCameraOptions* c) const {
+  const Binder& b = b_;
+  int backend = -1;
+  std::vector<std::pair<std::string, int>> names;
+  for (int i = 0; i < 5; ++i) names.emplace_back(kBackends[i], i);
+  MCT_TRY(
+      b.Map(n, key,
+            {Binder::Required(b.String("id", &c->id)),
+             Binder::Required(b.Choice("backend", &backend, names, "backend")),
+             b.Custom("params", [](const YAML::Node&, const std::string&) { return OkStatus(); }),
+             b.Integer("pool_frames", &c->pool_frames, 2, 1024),
+             b.Integer("cpu", &c->cpu, 0, 4095, "a CPU number"),
+             b.Integer("rt_priority", &c->rt_priority, 1, 99, "a SCHED_FIFO priority")}));
+  return Params(n["params"], key + ".params", backend, &c->backend);
+}
+
+std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
+  const Binder& b = b_;
+  auto section = [this](const char* key, std::function<std::vector<Field>()> fields) {
+    return b_.Custom(key, [this, fields](const YAML::Node& n, const std::string& k) {
+      return b_.Map(n, k, fields());
+    });
+  };
+  return {b.Custom("lcm",
+                   [this, o](const YAML::Node& n, const std::string& k) {
+                     return BindLcmOptions(b_, n, k, &o->lcm);
+                   }),
+          section("detector",
+                  [this, o] {
+                    DaemonDetectorOptions& d = o->detector;
+                    return std::vector<Field>{
+                        b_.String("dictionary", &d.markers.dictionary),
+                        b_.Choice("refinement", &d.markers.refinement,
+                                  {{"edge-lines", CornerRefinement::kEdgeLines},
+                                   {"subpix", CornerRefinement::kSubpix},
+                                   {"contour", CornerRefinement::kContour},
+                                   {"none", CornerRefinement::kNone}},
+                                  "corner refinement"),
+                        b_.Boolean("inverted", &d.markers.inverted),
+                        b_.Boolean("roi_search", &d.roi_search),
+                        b_.Integer("full_frame_every_n", &d.tracking.full_frame_every_n, 1),
+                        b_.Choice("full_frame_search", &d.background_full_frame,
+                                  {{"background", true}, {"inline", false}}, "full-frame search"),
+                        b_.Boolean("refine_tracked", &d.tracking.refine_tracked)};
+                  }),
+          section("tracker",
+                  [this, o] {
+                    TrackerOptions& t = o->tracker;
+                    return std::vector<Field>{
+                        b_.Choice("loss", &t.loss,
+                                  {{"none", RobustLoss::kNone},
+                                   {"huber", RobustLoss::kHuber},
+                                   {"cauchy", RobustLoss::kCauchy}},
+                                  "robust loss"),
+                        b_.Number("loss_px", &t.loss_px, Range::Above(0), "px"),
+                        b_.Number("outlier_px", &t.outlier_px, Range::Above(0), "px"),
+                        b_.Integer("lost_after_frames", &t.lost_after_frames, 1)};
+                  }),
+          section("frame_sets",
+                  [this, o] {
+                    capture::FrameSetAssemblerOptions& f = o->frame_sets;
+                    return std::vector<Field>{
+                        b_.Number("tolerance_fraction", &f.tolerance_fraction, Range::Open(0, 0.5),
+                                  "of the frame period, so that frame sets cannot overlap"),
+                        b_.Scaled("deadline_ms", &f.deadline_ns, 1e6, Range::Above(0), "ms")};
+                  }),
+          section("watchdog",
+                  [this, o] {
+                    return std::vector<Field>{
+                        b_.Number("stall_ms", &o->watchdog_stall_ms, Range::Above(0), "ms")};
+                  }),
+          b.Integer("threads", &o->threads, 0, 256),
+          b.Choice("log_level", &o->log_level,
+                   {{"trace", LogLevel::kTrace},
+                    {"debug", LogLevel::kDebug},
+                    {"info", LogLevel::kInfo},
+                    {"warn", LogLevel::kWarn},
+                    {"error", LogLevel::kError}},
+                   "log level")};
+}
+
+Status DaemonYamlReader::Top(DaemonOptions* o) const {
+  const Binder& b = b_;
+  if (!root_.IsMap()) return b.Fail(root_, "", "not a mctrackd config (expected a mapping)");
+  std::vector<Field> fields = {Binder::Required(b.String("calibration", &o->calibration_path))};
+  fields.push_back(
+      Binder::Required(b.Custom("cameras", [&](const YAML::Node& n, const std::string& key) {
+        return b.List(n, key, 1, [&](const YAML::Node& e, const std::string& k, size_t) {
+          o->cameras.emplace_back();
+          return Camera(e, k, &o->cameras.back());
+        });
+      })));
+  fields.push_back(b.Custom("objects", [&](const YAML::Node& n, const std::string& key) {
+    return BindIdList(b, n, key, &o->objects);
+  }));
+  for (Field& f : Sections(o)) fields.push_back(std::move(f));
+  MCT_TRY(b.Map(root_, "", fields));
+  o->calibration_path = Resolve(o->calibration_path);
+  if (std::string why; !o->Check(&why)) return FailCheck(why);
+  return CrossCheck(o);
+}
+
+Status DaemonYamlReader::CrossCheck(DaemonOptions* o) const {
+  const YAML::Node& r = root_;
+  auto cal = ReadCalibration(o->calibration_path);
+  if (!cal.ok()) return b_.Fail(r["calibration"], "calibration", cal.error().message);
+  o->calibration = std::move(*cal);
+  const Calibration& c = o->calibration;
+  std::vector<std::string> cam_ids, obj_ids;
+  for (const auto& cc : c.cameras) cam_ids.push_back(cc.camera.id);
+  for (const auto& ob : c.objects) obj_ids.push_back(ob.id);
+  for (size_t i = 0; i < o->cameras.size(); ++i) {
+    const auto& cam = o->cameras[i];
+    const std::string key = "cameras[" + std::to_string(i) + "]";
+    if (c.CameraIndex(cam.id) < 0)
+      return FailCheck(key + ".id: camera '" + cam.id + "' is not in the calibration (" +
+                       JoinNames(cam_ids) + ")");
+    if (o->lcm.detections_channel_prefix.size() + cam.id.size() > kMaxLcmChannel)
+      return FailCheck("lcm.detections_channel_prefix: channel for camera '" + cam.id +
+                       "' is longer than 63 chars");
+    const auto* sim = std::get_if<SimBackendOptions>(&cam.backend);
+    if (sim && !sim->scene_file.empty() && !fs::is_regular_file(sim->scene_file))
+      return FailCheck(key + ".params.scene: no such file '" + sim->scene_file + "'");
+    const auto* rep = std::get_if<ReplayBackendOptions>(&cam.backend);
+    if (rep && !fs::is_directory(rep->path))
+      return FailCheck(key + ".params.path: no such folder '" + rep->path + "'");
+  }
+  if (c.objects.empty())
+    return b_.Fail(r["calibration"], "calibration",
+                   "'" + o->calibration_path + "' has no objects to track");
+  for (size_t i = 0; i < o->objects.size(); ++i)
+    if (std::find(obj_ids.begin(), obj_ids.end(), o->objects[i]) == obj_ids.end())
+      return FailCheck("objects[" + std::to_string(i) + "]: object '" + o->objects[i] +
+                       "' is not in the calibration (" + JoinNames(obj_ids) + ")");
+  if (o->objects.empty()) o->objects = obj_ids;
+  // A marker id on two objects would make every detection of it ambiguous.
+  const int dict_size =
+      GetDictionary(*DictionaryIdFromName(o->detector.markers.dictionary))->bytesList.rows;
+  std::map<int, std::string> owner;
+  for (const auto& ob : c.objects) {
+    for (const auto& m : ob.markers) {
+      auto [it, fresh] = owner.emplace(m.id, ob.id);
+      if (!fresh)
+        return b_.Fail(r["calibration"], "calibration",
+                       "marker " + std::to_string(m.id) + " is on both objects '" + it->second +
+                           "' and '" + ob.id + "' in '" + o->calibration_path + "'");
+      if (m.id >= dict_size)
+        return FailCheck("detector.dictionary: marker " + std::to_string(m.id) + " of object '" +
+                         ob.id + "' is outside " + o->detector.markers.dictionary + " (ids 0.." +
+                         std::to_string(dict_size - 1) + ")");
+    }
+    if (o->lcm.pose_channel_prefix.size() + ob.id.size() > kMaxLcmChannel)
+      return FailCheck("lcm.pose_channel_prefix: channel for object '" + ob.id +
+                       "' is longer than 63 chars");
+  }
+  return OkStatus();
+}
+
+#undef MCT_TRY
+
+}  // namespace
+
+Result<DaemonOptions> ReadDaemonConfig(const std::string& path) {
+  auto b = Binder::Load(path);
+  if (!b.ok()) return b.error();
+  DaemonOptions o;
+  o.config_path = path;
+  try {
+    if (auto st = DaemonYamlReader(*b).Top(&o); !st.ok()) return st.error();
+  } catch (const YAML::Exception& e) {
+    return MakeError(path + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
+  return o;
+}
+
+}  // namespace mct
