@@ -1,4 +1,4 @@
-// mctrackd.yaml (config/daemon_config.h): the shipped example parses to the documented values,
+// mctrackd.yaml (daemon/daemon_config.h): the shipped example parses to the documented values,
 // defaults apply, and every kind of bad config fails with one line naming the file and the key.
 #include <fstream>
 #include <sstream>
