@@ -28,6 +28,7 @@ struct Range {
   static Range Above(double lo) { return {lo, Range().hi, true, false}; }
   static Range Closed(double lo, double hi) { return {lo, hi, false, false}; }
   static Range Open(double lo, double hi) { return {lo, hi, true, true}; }
+  static Range AboveUpTo(double lo, double hi) { return {lo, hi, true, false}; }  // (lo, hi]
   bool Contains(double v) const;
   std::string Describe() const;  // "> 0", ">= 0", "in (0, 0.5)", "in [0, 1]"
 };

@@ -22,6 +22,9 @@ namespace fs = std::filesystem;
 using bind::Binder;
 using bind::Field;
 using bind::Range;
+// A frame period below 100 us is no camera; 1e308 Hz made a 0 ns period (the assembler's options
+// are invalid then).
+constexpr double kMaxFps = 10000.0;
 const char* const kBackends[] = {"sim", "replay", "aravis", "v4l2", "libcamera"};  // variant order
 
 bool Fail(std::string* why, const std::string& m) {
@@ -151,17 +154,18 @@ Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int
     SimBackendOptions s;
     st = b.Map(p, key,
                {b.String("preset", &s.preset), b.String("scene", &s.scene_file),
-                b.Number("fps", &s.fps, Range::AtLeast(0), "Hz; 0 = the scene's rate"),
+                b.Number("fps", &s.fps, Range::Closed(0, kMaxFps), "Hz; 0 = the scene's rate"),
                 b.Integer("preload_frames", &s.preload_frames, 0), b.Integer("seed", &s.seed)},
                context);
     s.scene_file = Resolve(s.scene_file);
     *out = s;
   } else if (backend == 1) {
     ReplayBackendOptions r;
-    st = b.Map(p, key,
-               {b.String("path", &r.path), b.Number("fps", &r.fps, Range::Above(0), "Hz"),
-                b.Boolean("realtime", &r.realtime), b.Boolean("loop", &r.loop)},
-               context);
+    st = b.Map(
+        p, key,
+        {b.String("path", &r.path), b.Number("fps", &r.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
+         b.Boolean("realtime", &r.realtime), b.Boolean("loop", &r.loop)},
+        context);
     r.path = Resolve(r.path);
     *out = r;
   } else if (backend == 2) {

@@ -125,6 +125,14 @@ TEST(Binder, SyntaxDepthAndFiles) {
   EXPECT_EQ(Error("name: [a\n").rfind("f.yaml:", 0), 0u);
   EXPECT_NE(Error(std::string(100, '[') + std::string(100, ']')).find("nested deeper than"),
             std::string::npos);
+  // Alias expansion ("billion laughs"): the duplicate-key walk visits each alias again, so the
+  // node cap ends it instead of running for minutes.
+  std::string bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n";
+  for (char c = 'b'; c <= 'h'; ++c)
+    bomb += std::string(1, c) + ": &" + c + " [*" + char(c - 1) + ", *" + char(c - 1) + ", *" +
+            char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + ", *" +
+            char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + ", *" + char(c - 1) + "]\n";
+  EXPECT_NE(Error(bomb).find("nodes (aliases?)"), std::string::npos);
   auto dir = Binder::Load("/");
   ASSERT_FALSE(dir.ok());
   EXPECT_NE(dir.error().message.find("directory"), std::string::npos) << dir.error().message;

@@ -316,6 +316,14 @@ TEST_F(DaemonConfigTest, OutOfRangeValuesAreRefused) {
   ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
                    "backend: sim\n    params: {preset: rig3, seed: -1}"),
               "cameras[0].params.seed", ">= 0");
+  // A huge rate made a 0 ns frame period.
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: sim\n    params: {preset: rig3, fps: 1e308}"),
+              "cameras[0].params.fps", "must be in [0, 10000] (Hz; 0 = the scene's rate)");
+  dir_.Write("rec/x", "");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: replay\n    params: {path: rec, fps: 1e9}"),
+              "cameras[0].params.fps", "must be in (0, 10000] (Hz)");
 }
 
 // One options tree: the core structs' defaults are the config's, the keys land in core fields.

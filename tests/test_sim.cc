@@ -325,7 +325,7 @@ TEST_F(SimSceneFile, ErrorsNameFileAndKey) {
       {Replace(g, "name: t", "name: t\ndictionary: DICT_9X9"), "bad.yaml: dictionary: unknown"},
       {Replace(g, "name: t", "name: t\nrender: {supersample: 0}"),
        "bad.yaml: render.supersample: must be in 1..16"},
-      {Replace(g, "name: t", "name: t\nfps: -1"), "bad.yaml: fps: must be > 0"},
+      {Replace(g, "name: t", "name: t\nfps: -1"), "bad.yaml: fps: must be in (0, 10000]"},
       {Replace(g, "objects:", "objects: [\n"), "bad.yaml:"},
       // Regressions (issue 12): duplicate keys (the first one won) and 1e400 / .nan.
       {Replace(g, "name: t", "name: t\nname: u"), "bad.yaml: name: duplicate key (first on line"},
@@ -335,6 +335,7 @@ TEST_F(SimSceneFile, ErrorsNameFileAndKey) {
        "bad.yaml: cameras[1].K[1]: '1e400' is out of the range of a double"},
       {Replace(g, "spin_rate: 0.5", "spin_rate: .nan"),
        "bad.yaml: objects[0].trajectory.spin_rate: '.nan' is not a finite number"},
+      {Replace(g, "name: t", "name: t\nfps: 1e308"), "bad.yaml: fps: must be in (0, 10000] (Hz)"},
       {Replace(g, "name: t", "name: t\nnum_frames: 99999999999"),
        "bad.yaml: num_frames: '99999999999' is out of range"},
   };

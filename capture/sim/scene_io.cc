@@ -196,7 +196,7 @@ Status SceneReader::Scene(sim::Scene* s) const {
       root, "",
       {b_.String("name", &s->name), b_.Custom("dictionary", dictionary),
        b_.Integer("num_frames", &s->num_frames, 1),
-       b_.Number("fps", &s->fps, Range::Above(0), "Hz"), b_.Integer("seed", &s->seed),
+       b_.Number("fps", &s->fps, Range::AboveUpTo(0, 10000), "Hz"), b_.Integer("seed", &s->seed),
        b_.Custom("render", [&](const YAML::Node& v,
                                const std::string& k) { return Render(v, k, &s->render); }),
        Binder::Required(b_.Custom(
