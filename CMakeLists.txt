@@ -36,6 +36,7 @@ find_package(Threads REQUIRED)
 # tools and daemon use everything; nothing uses them. core/ never links capture, config-file libraries, LCM or systemd.
 # Checked by tools/layer_check.py (ctest cli.layer_check).
 add_subdirectory(core/base)
+add_subdirectory(binder)
 add_subdirectory(core/geometry)
 add_subdirectory(core/markers)
 add_subdirectory(core/mapping)

@@ -2,7 +2,7 @@ include(GoogleTest)
 # Shared test helpers (synthetic rigs, matchers) in tests/support/.
 file(GLOB SUPPORT_SRC CONFIGURE_DEPENDS support/*.cc)
 add_library(mct_test_support STATIC ${SUPPORT_SRC})
-target_link_libraries(mct_test_support PUBLIC mct_geometry mct_markers mct_mapping mct_evaluation mct_tracking mct_capture mct_config
+target_link_libraries(mct_test_support PUBLIC mct_binder mct_geometry mct_markers mct_mapping mct_evaluation mct_tracking mct_capture mct_config
                       mct_sim GTest::gtest opencv_core opencv_imgproc opencv_imgcodecs opencv_aruco)
 target_compile_definitions(mct_test_support PUBLIC
   MCT_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
@@ -21,6 +21,7 @@ endforeach()
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
+target_link_libraries(test_daemon_config PRIVATE mct_daemon_config)
 
 # Command-line end-to-end tests (shell scripts run against the built mctrack).
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)
@@ -38,8 +39,9 @@ endforeach()
 # The allocation test runs the whole service in-process: every daemon source but main.cc, and its
 # symbols exported so that the test can name the function an allocation came from.
 file(GLOB DAEMON_SRC CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/daemon/*.cc)
-list(FILTER DAEMON_SRC EXCLUDE REGEX "/main\\.cc$")
+list(FILTER DAEMON_SRC EXCLUDE REGEX "/(main|daemon_config)\\.cc$")
 target_sources(test_daemon_alloc PRIVATE ${DAEMON_SRC})
+target_link_libraries(test_daemon_alloc PRIVATE mct_daemon_config)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes spdlog::spdlog PkgConfig::SYSTEMD

@@ -29,7 +29,7 @@
 
 #include "capture/sim/scene.h"
 #include "config/calibration_io.h"
-#include "config/daemon_config.h"
+#include "daemon/daemon_config.h"
 #include "daemon/service.h"
 #include "tests/support/config_temp_dir.h"
 
