@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "core/base/result.h"
@@ -25,6 +26,9 @@ struct DetectionsReadSummary {
 
 Result<DetectionSession> ReadDetections(const std::string& path,
                                         DetectionsReadSummary* summary = nullptr);
+// The same from a file's content (`name` stands for the path in messages), e.g. for the fuzzer.
+Result<DetectionSession> ParseDetections(const std::string& name, std::string_view text,
+                                         DetectionsReadSummary* summary = nullptr);
 Status WriteDetections(const std::string& path, const DetectionSession& session);
 // The header / one frame line as JSON text (no newline), for streaming writers.
 std::string DetectionsHeaderLine(const DetectionSession& session);

@@ -2,6 +2,7 @@
 // file is read with std::getline and each line parsed on its own, so memory is one line's DOM.
 #include <cmath>
 #include <fstream>
+#include <sstream>
 #include <unordered_map>
 
 #include <nlohmann/json.hpp>
@@ -61,17 +62,22 @@ std::string CleanJsonError(const std::string& what) {
   return "malformed JSON: " + s;
 }
 
+// Every json::exception is caught, not only parse_error: a number beyond double's range
+// ("1e400") throws out_of_range 406, and that used to end the program.
 bool ParseJsonLine(const std::string& line, json* j, std::string* err) {
   try {
     *j = json::parse(line);
     return true;
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     std::string fixed;
     if (ReplaceNonFiniteLiterals(line, &fixed)) {
       try {
         *j = json::parse(fixed);
         return true;
-      } catch (const json::parse_error&) {
+      } catch (const json::out_of_range& e2) {  // the number, not the literal, is the error
+        *err = CleanJsonError(e2.what());
+        return false;
+      } catch (const json::exception&) {
       }
     }
     *err = CleanJsonError(e.what());
@@ -307,14 +313,12 @@ Status Append(const DetectionsReader& reader, FrameSet fs, DetectionSession* ses
   return OkStatus();
 }
 
-}  // namespace
-
-Result<DetectionSession> ReadDetections(const std::string& path, DetectionsReadSummary* summary) {
+// The whole reader over any stream; `path` names it in messages.
+Result<DetectionSession> ReadDetectionsStream(const std::string& path, std::istream& in,
+                                              DetectionsReadSummary* summary) {
   DetectionsReadSummary local;
   if (summary == nullptr) summary = &local;
   *summary = DetectionsReadSummary();
-  std::ifstream in(path);
-  if (!in) return MakeError("cannot open '" + path + "'");
   DetectionsReader reader(path, summary);
   DetectionSession session;
   std::string line, err;
@@ -344,6 +348,20 @@ Result<DetectionSession> ReadDetections(const std::string& path, DetectionsReadS
   if (!have_header) return MakeError(path + ":1: empty file, expected a detections header line");
   summary->frames = static_cast<int>(session.frames.size());
   return session;
+}
+
+}  // namespace
+
+Result<DetectionSession> ReadDetections(const std::string& path, DetectionsReadSummary* summary) {
+  std::ifstream in(path);
+  if (!in) return MakeError("cannot open '" + path + "'");
+  return ReadDetectionsStream(path, in, summary);
+}
+
+Result<DetectionSession> ParseDetections(const std::string& name, std::string_view text,
+                                         DetectionsReadSummary* summary) {
+  std::istringstream in{std::string(text)};
+  return ReadDetectionsStream(name, in, summary);
 }
 
 }  // namespace mct

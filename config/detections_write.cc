@@ -14,6 +14,10 @@
 namespace mct {
 namespace {
 
+// Camera ids come from other files (a scene, calib.xml folders) and may be any bytes: invalid
+// UTF-8 becomes U+FFFD instead of an exception (nlohmann type_error 316).
+constexpr auto kReplace = nlohmann::json::error_handler_t::replace;
+
 void AppendNumber(double v, std::string* s) {
   if (!std::isfinite(v)) {  // JSON has no NaN; readers skip a detection with a null corner
     *s += "null";
@@ -68,7 +72,7 @@ std::string DetectionsHeaderLine(const DetectionSession& session) {
     cj["dist"] = config_internal::CameraDist(c);
     h["cameras"].push_back(std::move(cj));
   }
-  return h.dump();
+  return h.dump(-1, ' ', false, kReplace);
 }
 
 std::string DetectionsFrameLine(const DetectionSession& session, const FrameSet& frame) {
@@ -78,7 +82,7 @@ std::string DetectionsFrameLine(const DetectionSession& session, const FrameSet&
        ",\"cameras\":{";
   for (size_t i = 0; i < session.cameras.size(); ++i) {
     if (i > 0) s += ',';
-    s += nlohmann::json(session.cameras[i].id).dump();  // escaped JSON string
+    s += nlohmann::json(session.cameras[i].id).dump(-1, ' ', false, kReplace);  // escaped
     s += ":[";
     if (i < frame.cameras.size()) {
       const auto& list = frame.cameras[i];

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <sstream>
 
 #include <opencv2/core.hpp>
 
@@ -44,6 +45,13 @@ Status RadTanFromOpenCv(const std::string& path, const std::vector<double>& d, C
   return OkStatus();
 }
 
+// An OpenCV matrix node (map with integer rows and cols) of at most `max_elements` entries.
+bool SmallMatrix(const cv::FileNode& n, int max_elements) {
+  if (!n.isMap() || !n["rows"].isInt() || !n["cols"].isInt()) return false;
+  const int rows = static_cast<int>(n["rows"]), cols = static_cast<int>(n["cols"]);
+  return rows >= 1 && cols >= 1 && rows <= max_elements && cols <= max_elements / rows;
+}
+
 }  // namespace
 
 Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_id) {
@@ -58,6 +66,12 @@ Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_i
       return MakeError(path + ": image_width and image_height must be integers");
     cam.width = static_cast<int>(w);
     cam.height = static_cast<int>(h);
+    // Checked before OpenCV reads them: it allocates rows x cols as declared, so a file
+    // declaring a 100000 x 100000 matrix asked for 80 GB.
+    if (!SmallMatrix(fsx["camera_matrix"], 9))
+      return MakeError(path + ": camera_matrix must be a 3x3 matrix");
+    if (!SmallMatrix(fsx["distortion_coefficients"], 14))
+      return MakeError(path + ": distortion_coefficients must be a 1xN or Nx1 matrix, N <= 14");
     cv::Mat K, D;
     fsx["camera_matrix"] >> K;
     fsx["distortion_coefficients"] >> D;
@@ -120,6 +134,38 @@ namespace {
 Status ReadTimestamps(const std::string& path, std::map<int64_t, int64_t>* t_ns) {
   std::ifstream in(path);
   if (!in) return MakeError("cannot open '" + path + "'");
+  std::stringstream text;
+  text << in.rdbuf();
+  auto r = ParseTimestampsCsv(path, text.str());
+  if (!r.ok()) return r.error();
+  *t_ns = std::move(r.value());
+  return OkStatus();
+}
+
+Status ListFrames(const fs::path& dir, std::map<int64_t, std::string>* frames) {
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (!e.is_regular_file() || e.path().extension() != ".png") continue;
+    const std::string stem = e.path().stem().string();
+    int64_t n = 0;
+    if (!ParseIndexName(stem, &n)) {
+      if (AllDigits(stem))
+        return MakeError(e.path().string() +
+                         ": zero-padded frame number; layout A names frames "
+                         "<n>.png without padding");
+      continue;  // other images (e.g. "preview.png") are not frames
+    }
+    (*frames)[n] = e.path().string();
+  }
+  return OkStatus();
+}
+
+}  // namespace
+
+Result<std::map<int64_t, int64_t>> ParseTimestampsCsv(const std::string& path,
+                                                      std::string_view text) {
+  std::map<int64_t, int64_t> out;
+  std::map<int64_t, int64_t>* t_ns = &out;
+  std::istringstream in{std::string(text)};
   std::string line;
   int line_no = 0;
   bool have_header = false;
@@ -142,27 +188,8 @@ Status ReadTimestamps(const std::string& path, std::map<int64_t, int64_t>* t_ns)
       return MakeError(loc + "duplicate frame " + std::to_string(frame));
   }
   if (!have_header) return MakeError(path + ":1: empty file, expected header 'frame,t_ns'");
-  return OkStatus();
+  return out;
 }
-
-Status ListFrames(const fs::path& dir, std::map<int64_t, std::string>* frames) {
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (!e.is_regular_file() || e.path().extension() != ".png") continue;
-    const std::string stem = e.path().stem().string();
-    int64_t n = 0;
-    if (!ParseIndexName(stem, &n)) {
-      if (AllDigits(stem))
-        return MakeError(e.path().string() +
-                         ": zero-padded frame number; layout A names frames "
-                         "<n>.png without padding");
-      continue;  // other images (e.g. "preview.png") are not frames
-    }
-    (*frames)[n] = e.path().string();
-  }
-  return OkStatus();
-}
-
-}  // namespace
 
 Result<ImageFolder> ReadImageFolder(const std::string& dir) {
   std::error_code ec;

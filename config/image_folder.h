@@ -5,10 +5,11 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <string_view>
 #include <vector>
 
-#include "core/geometry/camera.h"
 #include "core/base/result.h"
+#include "core/geometry/camera.h"
 
 namespace mct {
 
@@ -31,5 +32,10 @@ struct ImageFolder {
 };
 
 Result<ImageFolder> ReadImageFolder(const std::string& dir);
+
+// DIR/timestamps.csv from its content (`path` names it in messages): header "frame,t_ns", then
+// one "frame,t_ns" row per frame, each frame once.
+Result<std::map<int64_t, int64_t>> ParseTimestampsCsv(const std::string& path,
+                                                      std::string_view text);
 
 }  // namespace mct

@@ -18,6 +18,11 @@ foreach(src ${TEST_SRC})
                         opencv_calib3d opencv_videoio)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endforeach()
+# Tests of mctrack's parsers of outside data (tools/caliscope_io.h, tools/listen_print.h).
+foreach(t test_tools_listen)
+  target_link_libraries(${t} PRIVATE mct_tools_io)
+  target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR})
+endforeach()
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)

@@ -1,4 +1,5 @@
-// core/base: input files are read only when regular and within their size limit.
+// core/base: input files are read only when regular and within their size limit; untrusted
+// text is printed escaped.
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -12,6 +13,7 @@
 
 #include "core/base/clock.h"
 #include "core/base/input_file.h"
+#include "core/base/printable_text.h"
 
 namespace mct {
 namespace {
@@ -70,6 +72,23 @@ TEST(Clock, MonotonicAndSleepUntil) {
   const int64_t t0 = MonotonicNowNs();
   SleepUntilMonotonicNs(t0 + 2'000'000);
   EXPECT_GE(MonotonicNowNs() - t0, 2'000'000);
+}
+
+// Printable UTF-8 passes; control bytes, invalid UTF-8 (overlong, surrogate, truncated, stray
+// continuation) and bidi overrides become \xNN per byte.
+TEST(PrintableText, EscapesControlBytesInvalidUtf8AndBidi) {
+  EXPECT_EQ(PrintableText("cam0 wand_2"), "cam0 wand_2");
+  EXPECT_EQ(PrintableText("rig3-\xce\xb1-\xe2\x82\xac-\xf0\x9f\x98\x80"),
+            "rig3-\xce\xb1-\xe2\x82\xac-\xf0\x9f\x98\x80");
+  EXPECT_EQ(PrintableText("a\x1b[2Jb\r\n\x07\x7f"), "a\\x1b[2Jb\\x0d\\x0a\\x07\\x7f");
+  EXPECT_EQ(PrintableText(std::string("x\0y", 3)), "x\\x00y");
+  EXPECT_EQ(PrintableText("\xc2\x9b"), "\\xc2\\x9b");           // C1 CSI
+  EXPECT_EQ(PrintableText("\xe2\x80\xae"), "\\xe2\\x80\\xae");  // U+202E
+  EXPECT_EQ(PrintableText("\xff\xc0\xaf"), "\\xff\\xc0\\xaf");  // invalid, overlong '/'
+  EXPECT_EQ(PrintableText("\xed\xa0\x80"), "\\xed\\xa0\\x80");  // surrogate
+  EXPECT_EQ(PrintableText("ok\xe2\x82"), "ok\\xe2\\x82");       // truncated
+  EXPECT_EQ(PrintableText("\x80z"), "\\x80z");                  // stray continuation
+  EXPECT_EQ(PrintableText("a,b\"c", ",\""), "a\\x2cb\\x22c");
 }
 
 }  // namespace

@@ -134,6 +134,20 @@ struct BadCase {
   std::string name, text, expect_loc, expect_what;
 };
 
+// Each case must fail with a one-line error holding its path + location and the expected text.
+void ExpectErrors(const ConfigTempDir& dir, const std::vector<BadCase>& cases) {
+  for (const auto& c : cases) {
+    const std::string path = dir.Write(c.name + ".jsonl", c.text);
+    auto r = ReadDetections(path);
+    ASSERT_FALSE(r.ok()) << c.name;
+    const std::string& msg = r.error().message;
+    EXPECT_NE(msg.find(path + c.expect_loc), std::string::npos) << c.name << ": " << msg;
+    EXPECT_NE(msg.find(c.expect_what), std::string::npos) << c.name << ": " << msg;
+    EXPECT_EQ(msg.find('\n'), std::string::npos) << c.name << ": one line";
+    std::printf("%-12s %s\n", c.name.c_str(), msg.c_str());
+  }
+}
+
 TEST(ConfigDetections, BadInputNamesFileAndLine) {
   auto hdr = [](const std::string& from, const std::string& to) {
     std::string h = kHeader;
@@ -165,19 +179,35 @@ TEST(ConfigDetections, BadInputNamesFileAndLine) {
       {"empty", "", ":1:", "empty file"},
   };
   ConfigTempDir dir;
-  for (const auto& c : cases) {
-    const std::string path = dir.Write(c.name + ".jsonl", c.text);
-    auto r = ReadDetections(path);
-    ASSERT_FALSE(r.ok()) << c.name;
-    const std::string& msg = r.error().message;
-    EXPECT_NE(msg.find(path + c.expect_loc), std::string::npos) << c.name << ": " << msg;
-    EXPECT_NE(msg.find(c.expect_what), std::string::npos) << c.name << ": " << msg;
-    EXPECT_EQ(msg.find('\n'), std::string::npos) << c.name << ": one line";
-    std::printf("%-12s %s\n", c.name.c_str(), msg.c_str());
-  }
+  ExpectErrors(dir, cases);
   auto missing = ReadDetections(dir.File("nope.jsonl"));
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.error().message.find("nope.jsonl"), std::string::npos);
+}
+
+// A number outside double's range anywhere (header, frame fields, corners, a line that also
+// holds Python's NaN literal) is a one-line error naming file and line, not an uncaught
+// exception (it was SIGABRT: nlohmann throws out_of_range 406, not parse_error).
+TEST(ConfigDetections, NumberTooLargeForADoubleIsAnError) {
+  auto edit = [](std::string s, const std::string& from, const std::string& to) {
+    const size_t at = s.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return s.replace(at, from.size(), to);
+  };
+  const std::string f0 = kHeader + "\n";
+  const std::vector<BadCase> cases = {
+      {"marker_size", edit(kHeader, "0.04", "1e400") + "\n", ":1:", "1e400"},
+      {"K", edit(kHeader, "[600,600,", "[-1e400,600,") + "\n", ":1:", "1e400"},
+      {"corner", f0 + edit(kFrame0, "[[1,2]", "[[1e400,2]") + "\n", ":2:", "1e400"},
+      {"corner_nan", f0 + edit(kFrame0, "[[1,2],[3,4]", "[[NaN,2],[3,1E+999]") + "\n",
+       ":2:", "1E+999"},
+      {"frame", f0 + edit(kFrame0, "\"frame\":0", "\"frame\":1e400") + "\n", ":2:", "1e400"},
+      {"t_ns", f0 + edit(kFrame0, "\"t_ns\":5", "\"t_ns\":-1e400") + "\n", ":2:", "1e400"},
+      {"unknown_key", f0 + edit(kFrame0, "{\"frame\"", "{\"x\":1e400,\"frame\"") + "\n",
+       ":2:", "1e400"},
+  };
+  ConfigTempDir dir;
+  ExpectErrors(dir, cases);
 }
 
 TEST(ConfigDetections, BadDetectionsAreSkippedAndCounted) {

@@ -112,6 +112,10 @@ TEST(ConfigImageFolder, CalibXmlVariantsAndErrors) {
        CalibXml("<rows>1</rows><cols>5</cols><dt>d</dt><data>0 0 0 0 0</data>", "",
                 "-600. 0. 320. 0. 600. 240. 0. 0. 1."),
        "focal"},
+      // Declared sizes are checked before OpenCV allocates them (this asked for 80 GB).
+      {"huge.xml",
+       CalibXml("<rows>100000</rows><cols>100000</cols><dt>d</dt><data>0 0 0 0 0</data>"),
+       "distortion_coefficients must be a 1xN or Nx1 matrix, N <= 14"},
       {"no_k.xml",
        "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
        "<image_height>480</image_height>\n</opencv_storage>\n",

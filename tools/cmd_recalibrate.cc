@@ -62,7 +62,8 @@ std::string SummaryJson(const std::string& input, const MapperSummary& s) {
   j["skipped"] = nlohmann::ordered_json::object();
   for (const auto& [reason, n] : s.skipped) j["skipped"][reason] = n;
   j["warnings"] = s.warnings;
-  return j.dump(2) + "\n";
+  // Names (the input path) may be any bytes: invalid UTF-8 becomes U+FFFD instead of throwing.
+  return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 void PrintSummary(const MapperSummary& s) {

@@ -7,10 +7,14 @@
 #include <thread>
 #include <vector>
 
+#include "core/base/printable_text.h"
+
 namespace mct::tools {
 
+// The message may quote file contents or names: escaped, so it is one line and no terminal
+// escape sequence or invalid UTF-8 reaches the terminal.
 int Fail(const std::string& command, const std::string& message) {
-  std::fprintf(stderr, "mctrack %s: error: %s\n", command.c_str(), message.c_str());
+  std::fprintf(stderr, "mctrack %s: error: %s\n", command.c_str(), PrintableText(message).c_str());
   return kExitFailure;
 }
 

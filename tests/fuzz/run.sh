@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Runs every libFuzzer harness of a MCT_FUZZ=ON build for a bounded time on a copy of its seed
+# corpus: tests/fuzz/run.sh BUILD_DIR SECONDS_EACH. Prints the executions per harness; exits
+# non-zero on any crash, sanitizer report (UBSan halts too), leak, timeout (> 10 s for one
+# input) or out-of-memory (> 2048 MB), keeping the input that caused it under
+# BUILD_DIR/fuzz-run/<name>/ and printing its path.
+set -uo pipefail
+[ $# -eq 2 ] || { echo "usage: $0 BUILD_DIR SECONDS_EACH" >&2; exit 2; }
+BUILD=$(cd "$1" && pwd) || exit 2
+SECONDS_EACH=$2
+SRC=$(cd "$(dirname "$0")/../.." && pwd)
+OUT=$BUILD/fuzz-run
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1}
+shopt -s nullglob
+harnesses=("$BUILD"/tests/fuzz/fuzz_*)
+[ ${#harnesses[@]} -gt 0 ] || { echo "no fuzz_* in $BUILD/tests/fuzz (MCT_FUZZ=ON, target mct_fuzzers)" >&2; exit 1; }
+status=0 total=0
+for exe in "${harnesses[@]}"; do
+  name=${exe##*/fuzz_}
+  [ -d "$SRC/tests/fuzz/corpus/$name" ] || continue  # fuzz_listen_corpus: the corpus writer
+  dir=$OUT/$name
+  rm -rf "$dir" && mkdir -p "$dir/corpus" "$dir/crashes"
+  cp "$SRC/tests/fuzz/corpus/$name"/* "$dir/corpus/"
+  rc=0
+  (cd "$dir" && "$exe" -max_total_time="$SECONDS_EACH" -rss_limit_mb=2048 -timeout=10 \
+     -print_final_stats=1 -artifact_prefix="$dir/crashes/" corpus >"$dir/log" 2>&1) || rc=$?
+  execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$dir/log" | tail -n 1)
+  total=$((total + ${execs:-0}))
+  printf '%-16s %10s executions in %s s, corpus %d -> %d inputs, exit %d\n' "$name" \
+    "${execs:-?}" "$SECONDS_EACH" "$(ls "$SRC/tests/fuzz/corpus/$name" | wc -l)" \
+    "$(ls "$dir/corpus" | wc -l)" "$rc"
+  found=("$dir"/crashes/*)
+  if [ "$rc" -ne 0 ] || [ ${#found[@]} -gt 0 ]; then
+    status=1
+    grep -E '^(==[0-9]+==ERROR|SUMMARY|.*runtime error|ALARM|.*out-of-memory)' "$dir/log" | head -n 5
+    for f in "${found[@]}"; do echo "  input kept: $f"; done
+    echo "  log: $dir/log"
+  fi
+done
+echo "fuzz total: $total executions, $([ $status -eq 0 ] && echo "no crash" || echo "FAILED")"
+exit $status
