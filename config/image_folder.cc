@@ -113,6 +113,8 @@ Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_i
     return cam;
   } catch (const cv::Exception& e) {
     return MakeError(path + ": malformed calib.xml: " + e.msg);
+  } catch (const std::exception&) {  // OpenCV's parsers also throw std::length_error etc.
+    return MakeError(path + ": malformed calib.xml (OpenCV FileStorage cannot parse it)");
   }
 }
 

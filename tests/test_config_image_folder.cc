@@ -116,6 +116,25 @@ TEST(ConfigImageFolder, CalibXmlVariantsAndErrors) {
       {"huge.xml",
        CalibXml("<rows>100000</rows><cols>100000</cols><dt>d</dt><data>0 0 0 0 0</data>"),
        "distortion_coefficients must be a 1xN or Nx1 matrix, N <= 14"},
+      // Found by fuzz_calib_xml: OpenCV's YAML parser throws std::length_error, not
+      // cv::Exception, on this (it ended the program).
+      {"fuzz_length_error.xml",
+       "%YAML:1.0\n"
+       "---\n"
+       "image_width: 640\n"
+       "image_height: 480\n"
+       "camera_matrix: !!opencv-matrix\n"
+       "   rows: 3\n"
+       "   cols: 3\n"
+       "   :td d\n"
+       "   data: [ 600.5, 0., 3ows: 3\n"
+       "   cols: 3\n"
+       "   dt: d\n"
+       "   data: [ 600.5, 0., 320.,<?xml601.25, 240., 0., 0., 1. ]\n"
+       "distortion_coefficients: !!opencv-matrix\n"
+       "   rows: 1 -0.001, 0., 0., 0., 0. ]\n"
+       "",
+       "malformed calib.xml"},
       {"no_k.xml",
        "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
        "<image_height>480</image_height>\n</opencv_storage>\n",

@@ -18,6 +18,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "config/daemon_config.h"
+#include "core/base/printable_text.h"
 #include "tools/common.h"
 #include "tools/listen_print.h"
 
@@ -155,8 +156,8 @@ int Listen(ListenArgs a, bool url_given) {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
   if (!a.json)
-    std::fprintf(stderr, "mctrack listen: %s on %s%s\n", opt.url.c_str(), channels[0].c_str(),
-                 channels.size() > 1 ? " ..." : "");
+    std::fprintf(stderr, "mctrack listen: %s on %s%s\n", PrintableText(opt.url).c_str(),
+                 PrintableText(channels[0]).c_str(), channels.size() > 1 ? " ..." : "");
 
   const Clock::time_point start = Clock::now();
   std::string lcm_error;
