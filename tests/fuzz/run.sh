@@ -5,9 +5,12 @@
 # input) or out-of-memory (> 2048 MB), keeping the input that caused it under
 # BUILD_DIR/fuzz-run/<name>/ and printing its path.
 set -uo pipefail
-[ $# -eq 2 ] || { echo "usage: $0 BUILD_DIR SECONDS_EACH" >&2; exit 2; }
+# Optional further arguments: only these harnesses (e.g. `run.sh build/asan 60 listen`).
+[ $# -ge 2 ] || { echo "usage: $0 BUILD_DIR SECONDS_EACH [NAME...]" >&2; exit 2; }
 BUILD=$(cd "$1" && pwd) || exit 2
 SECONDS_EACH=$2
+shift 2
+ONLY=" $* "
 SRC=$(cd "$(dirname "$0")/../.." && pwd)
 OUT=$BUILD/fuzz-run
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
@@ -19,6 +22,7 @@ status=0 total=0
 for exe in "${harnesses[@]}"; do
   name=${exe##*/fuzz_}
   [ -d "$SRC/tests/fuzz/corpus/$name" ] || continue  # fuzz_listen_corpus: the corpus writer
+  [ "$ONLY" = "  " ] || [[ $ONLY == *" $name "* ]] || continue
   dir=$OUT/$name
   rm -rf "$dir" && mkdir -p "$dir/corpus" "$dir/crashes"
   cp "$SRC/tests/fuzz/corpus/$name"/* "$dir/corpus/"
