@@ -91,7 +91,35 @@ Result<CaliscopeCamera> ParseCamera(const std::string& path, int k, const toml::
   return c;
 }
 
+// TOML allows non-ASCII only inside strings and comments. toml++ 3.3.0 reaches
+// __builtin_unreachable (undefined behaviour) on e.g. U+0410 where it looks for whitespace
+// (found by fuzz_caliscope), so such a byte is refused before it parses: the line of the first.
+int NonAsciiOutsideStrings(std::string_view t) {
+  int line = 1;
+  for (size_t i = 0; i < t.size(); ++i) {
+    const char c = t[i];
+    if (c == '\n') ++line;
+    if (c == '#') {
+      while (i + 1 < t.size() && t[i + 1] != '\n') ++i;
+    } else if (c == '"' || c == '\'') {
+      const bool multi = t.substr(i, 3) == std::string(3, c);
+      const std::string close(multi ? 3 : 1, c);
+      for (i += close.size(); i < t.size() && t.substr(i, close.size()) != close; ++i) {
+        if (t[i] == '\n') ++line;
+        if (c == '"' && t[i] == '\\') ++i;  // an escape: skip the escaped character
+      }
+      i += close.size() - 1;
+    } else if (static_cast<unsigned char>(c) >= 0x80) {
+      return line;
+    }
+  }
+  return 0;
+}
+
 Result<toml::table> ParseToml(const std::string& name, std::string_view text) {
+  if (const int line = NonAsciiOutsideStrings(text); line > 0)
+    return MakeError(name + ":" + std::to_string(line) +
+                     ": non-ASCII character outside a string or comment");
   try {
     return toml::parse(text, name);
   } catch (const toml::parse_error& e) {

@@ -36,3 +36,10 @@ bad board_dict charuco.toml 's/columns = 4/columns = 20/; s/rows = 5/rows = 21/;
 bad square charuco.toml 's/square_size_override_cm = 5.4/square_size_override_cm = 1e300/' \
   "charuco.toml:1: needs 'square_size_override_cm' in (0, 1000]"
 bad csv_header timestamps.csv '1d' "timestamps.csv:1: header must be"
+# Found by fuzz_caliscope: toml++ 3.3.0 hit __builtin_unreachable (UB) on a Cyrillic letter where
+# it looked for whitespace; non-ASCII outside strings and comments is refused first. Non-ASCII
+# in comments and strings stays fine: that recording gets as far as its (absent) videos.
+bad nonascii camera_array.toml '2s/^/\xd0\x90 /' \
+  "camera_array.toml:2: non-ASCII character outside a string or comment"
+bad in_strings camera_array.toml '1s/$/ # caméra \xd0\x90 "/; 1a name = "caméra \\" \xd0\x90 # "' \
+  "cam_0.mp4"
