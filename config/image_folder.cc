@@ -157,6 +157,8 @@ Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_i
     return ParseCalibXml(path, fsx, camera_id);
   } catch (const cv::Exception& e) {
     return MakeError(DescribeCvError(path, e));
+  } catch (const std::exception&) {  // OpenCV's parsers also throw std::length_error etc.
+    return MakeError(path + ": malformed calib.xml (OpenCV FileStorage cannot parse it)");
   }
 }
 
@@ -178,29 +180,9 @@ namespace {
 Status ReadTimestamps(const std::string& path, std::map<int64_t, int64_t>* t_ns) {
   auto text = ReadInputFile(path, kMaxConfigFileBytes);
   if (!text.ok()) return text.error();
-  std::istringstream in(std::move(text.value()));
-  std::string line;
-  int line_no = 0;
-  bool have_header = false;
-  while (std::getline(in, line)) {
-    ++line_no;
-    const std::string_view t = config_internal::Trim(line);
-    if (t.empty()) continue;
-    const std::string loc = path + ":" + std::to_string(line_no) + ": ";
-    if (!have_header) {
-      if (t != "frame,t_ns") return MakeError(loc + "header must be 'frame,t_ns'");
-      have_header = true;
-      continue;
-    }
-    const auto f = config_internal::SplitCommas(t);
-    int64_t frame = 0, ns = 0;
-    if (f.size() != 2 || !config_internal::ParseInt64(f[0], &frame) ||
-        !config_internal::ParseInt64(f[1], &ns))
-      return MakeError(loc + "expected two integers 'frame,t_ns', got '" + std::string(t) + "'");
-    if (!t_ns->emplace(frame, ns).second)
-      return MakeError(loc + "duplicate frame " + std::to_string(frame));
-  }
-  if (!have_header) return MakeError(path + ":1: empty file, expected header 'frame,t_ns'");
+  auto r = ParseTimestampsCsv(path, *text);
+  if (!r.ok()) return r.error();
+  *t_ns = std::move(r.value());
   return OkStatus();
 }
 
@@ -224,6 +206,36 @@ Status ListFrames(const fs::path& dir, std::map<int64_t, std::string>* frames) {
 }
 
 }  // namespace
+
+Result<std::map<int64_t, int64_t>> ParseTimestampsCsv(const std::string& path,
+                                                      std::string_view text) {
+  std::map<int64_t, int64_t> out;
+  std::map<int64_t, int64_t>* t_ns = &out;
+  std::istringstream in{std::string(text)};
+  std::string line;
+  int line_no = 0;
+  bool have_header = false;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string_view t = config_internal::Trim(line);
+    if (t.empty()) continue;
+    const std::string loc = path + ":" + std::to_string(line_no) + ": ";
+    if (!have_header) {
+      if (t != "frame,t_ns") return MakeError(loc + "header must be 'frame,t_ns'");
+      have_header = true;
+      continue;
+    }
+    const auto f = config_internal::SplitCommas(t);
+    int64_t frame = 0, ns = 0;
+    if (f.size() != 2 || !config_internal::ParseInt64(f[0], &frame) ||
+        !config_internal::ParseInt64(f[1], &ns))
+      return MakeError(loc + "expected two integers 'frame,t_ns', got '" + std::string(t) + "'");
+    if (!t_ns->emplace(frame, ns).second)
+      return MakeError(loc + "duplicate frame " + std::to_string(frame));
+  }
+  if (!have_header) return MakeError(path + ":1: empty file, expected header 'frame,t_ns'");
+  return out;
+}
 
 Result<ImageFolder> ReadImageFolder(const std::string& dir) {
   std::error_code ec;

@@ -18,8 +18,9 @@ DEPS = {
     "core/mapping": ["core/markers"],
     "core/evaluation": ["core/markers"],
     "core/tracking": ["core/markers"],
-    "config": ["core/mapping", "core/evaluation", "core/tracking"],
-    "capture/sim": ["core/markers"],
+    "binder": ["core/base"],
+    "config": ["core/mapping", "core/evaluation", "core/tracking", "binder"],
+    "capture/sim": ["core/markers", "binder"],
     "capture/imageio": ["core/geometry"],
     "capture/source": ["config", "capture/sim", "capture/imageio"],
     "lcmtypes": [],
@@ -33,6 +34,7 @@ EXTERNAL = {
     "core/geometry": ["Eigen"],
     "core/markers": ["opencv2"],
     "core/mapping": ["ceres"],
+    "binder": ["yaml-cpp"],
     "config": ["yaml-cpp", "nlohmann"],
     "capture/sim": ["yaml-cpp"],
     "capture/imageio": ["opencv2"],
@@ -177,7 +179,7 @@ def check_folders(src, errors):
         text = fh.read()
     for m in re.finditer(r"add_subdirectory\s*\(\s*([^)\s]+)", text):
         f = m.group(1)
-        if f not in DEPS and f not in UNCHECKED:
+        if f not in DEPS and f.split("/")[0] not in UNCHECKED:
             line = text.count("\n", 0, m.start()) + 1
             errors.append(f"CMakeLists.txt:{line}: folder {f} is not in the layer table")
     for top in ("core", "capture"):
