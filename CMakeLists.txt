@@ -19,8 +19,9 @@ if(MCT_WERROR)
   add_compile_options(-Werror)
 endif()
 if(MCT_SANITIZE)
-  add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=${MCT_SANITIZE})
+  # -fno-sanitize-recover: a UBSan report aborts the program, so it fails the test that hit it.
+  add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

@@ -16,7 +16,8 @@ foreach(src ${TEST_SRC})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE mct_test_support GTest::gtest_main Ceres::ceres
                         opencv_calib3d opencv_videoio)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  # Labelled with the executable's name: the CI stages select tests by it (tools/run-tests).
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${name})
 endforeach()
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
@@ -28,7 +29,7 @@ foreach(script ${CLI_TESTS})
   get_filename_component(name ${script} NAME_WE)
   add_test(NAME cli.${name} COMMAND bash ${script} $<TARGET_FILE:mctrack> ${PROJECT_SOURCE_DIR})
   # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
-  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600
+  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS cli
                        ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
   # Real-time pipeline checks (full frame rate) must not share the 2 CI cores with other tests.
   if(name MATCHES "^daemon_e2e")

@@ -2,7 +2,9 @@
 # with its ground-truth calibration publishes poses over UDP multicast inside a fresh network
 # namespace; a Python subscriber using the PyPI lcm package (a second implementation) decodes
 # them; the poses must match the simulator's ground truth (median <= 0.5 mm and <= 0.2 deg) at
-# the full frame rate (no frame set lost).
+# the full frame rate (no frame set lost). Under a sanitizer (MCT_SANITIZER set by the CI stage,
+# code several times slower) the rig runs at MCT_E2E_FPS (default 10 Hz) and only what does not
+# depend on keeping up is asserted: the poses' accuracy, most frame sets tracked, nothing crashed.
 source "$(dirname "$0")/lib.bash"
 D=${MCT_BUILD_DIR:?}/daemon/mctrackd
 GEN=$MCT_BUILD_DIR/lcmtypes/python
@@ -10,6 +12,8 @@ GEN=$MCT_BUILD_DIR/lcmtypes/python
 [ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
 lcm_venv
 RUN_S=${MCT_E2E_SECONDS:-8}
+FPS=30
+[ -z "${MCT_SANITIZER:-}" ] || FPS=${MCT_E2E_FPS:-10}
 K=30  # preloaded frames the sim cycles: scene frame = seq mod K
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
   --out "$WORK/s" >/dev/null
@@ -17,7 +21,7 @@ K=30  # preloaded frames the sim cycles: scene frame = seq mod K
   echo "calibration: $WORK/s/gt/calibration.yaml"
   echo "cameras:"
   for c in cam0 cam1 cam2 cam3 cam4; do
-    echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: 30, preload_frames: $K, seed: 1}}"
+    echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $FPS, preload_frames: $K, seed: 1}}"
   done
 } > "$WORK/mctrackd.yaml"
 export PY D GEN WORK RUN_S SRC
@@ -36,8 +40,12 @@ timeout 120 unshare -n bash -c '
 ' || fail "mctrackd or the subscriber failed: $(tail -5 "$WORK/log" 2>/dev/null)"
 cat "$WORK/log" | grep -E "stopped after|cam[0-9]:" || true
 "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
-  --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses $((RUN_S * 30 * 8 / 10)) \
+  --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses $((RUN_S * FPS * 8 / 10)) \
   --json "$WORK/cmp.json" || fail "tracked trajectory does not match the ground truth"
+if [ -n "${MCT_SANITIZER:-}" ]; then
+  echo "PASS (MCT_SANITIZER=$MCT_SANITIZER: $FPS Hz, real-time figures not asserted)"
+  exit 0
+fi
 # Full rate: every frame set after the first pose tracked and published; at most 1 % lost
 # between (a set is lost only if every camera dropped that frame: a loaded machine).
 check_json "$WORK/cmp.json" "j['tracking'] == j['poses'] and j['seq_gaps'] * 100 <= j['poses']" \
