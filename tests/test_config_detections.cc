@@ -8,6 +8,7 @@
 #include "config/atomic_file.h"
 #include "config/detections_io.h"
 #include "tests/support/config_temp_dir.h"
+#include "tests/support/sanitizer.h"
 
 namespace mct {
 namespace {
@@ -262,7 +263,7 @@ TEST(ConfigDetections, RealTagslamRecording) {
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_TRUE(r.ok()) << r.error().message;
   std::printf("tagslam detections.jsonl read in %.3f s\n", seconds);
-  EXPECT_LT(seconds, 1.0);
+  EXPECT_LT(seconds, 1.0 * testing::SanitizerTimeScale());
   EXPECT_EQ(r->dictionary, "APRILTAG_36h11");
   EXPECT_EQ(r->marker_size, 0.125);
   ASSERT_EQ(r->cameras.size(), 4u);

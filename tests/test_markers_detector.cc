@@ -14,6 +14,7 @@
 #include "core/markers/detector.h"
 #include "core/markers/dictionary.h"
 #include "tests/support/markers_synth.h"
+#include "tests/support/sanitizer.h"
 
 namespace mct {
 namespace {
@@ -272,7 +273,8 @@ TEST(MarkerDetector, EdgeLineRefinementIsFastAndAllocationFree) {
   const double us = 1e6 * (ThreadCpuSeconds() - t0) / reps;
   std::printf("edge-line refinement of a 28 px marker: %.1f us CPU\n", us);
   EXPECT_EQ(scratch.profiles.capacity(), capacity);  // buffers reused, not regrown
-  EXPECT_LT(us, 100.0);  // target < 50 us (optimised build); margin for sanitizer-free debug
+  // Target < 50 us (optimised build); margin for a debug build; scaled in a sanitizer stage.
+  EXPECT_LT(us, 100.0 * testing::SanitizerTimeScale());
   for (int i = 0; i < 4; ++i) EXPECT_LT((c[i] - m.corners[i]).norm(), 0.25);
 }
 

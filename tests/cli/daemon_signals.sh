@@ -2,7 +2,11 @@
 # line naming the key, SIGTERM stops within 1 s with exit 0, SIGHUP reloads a good calibration
 # and rejects a bad one while the old one keeps tracking, a silent camera is re-armed while
 # the other cameras keep tracking.
+# Under a sanitizer (MCT_SANITIZER set by the CI stage, code several times slower) waits and the
+# SIGTERM limit are SLOW times longer; the behaviour asserted is the same.
 source "$(dirname "$0")/lib.bash"
+SLOW=1
+[ -z "${MCT_SANITIZER:-}" ] || SLOW=5
 D=${MCT_BUILD_DIR:?}/daemon/mctrackd
 [ -x "$D" ] || fail "mctrackd not built: $D"
 "$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
@@ -47,7 +51,7 @@ write_config "$WORK/good.yaml" ""
 # --- Run, wait for READY in the log.
 wait_log() {  # wait_log "pattern" seconds
   local i
-  for ((i = 0; i < $2 * 10; i++)); do
+  for ((i = 0; i < $2 * 10 * SLOW; i++)); do
     grep -q -- "$1" "$WORK/log" && return 0
     kill -0 "$PID" 2>/dev/null || fail "mctrackd died waiting for '$1': $(tail -5 "$WORK/log")"
     sleep 0.1
@@ -88,7 +92,7 @@ kill -TERM $PID
 rc=0; wait $PID || rc=$?
 ms=$(( ($(date +%s%N) - t0) / 1000000 ))
 [ $rc -eq 0 ] || fail "exit $rc after SIGTERM: $(tail -3 "$WORK/log")"
-[ $ms -le 1000 ] || fail "SIGTERM took $ms ms"
+[ $ms -le $((1000 * SLOW)) ] || fail "SIGTERM took $ms ms"
 grep -q "stopped after" "$WORK/log" || fail "no stop summary"
 echo "SIGTERM -> exit 0 in $ms ms"
 
