@@ -1,23 +1,47 @@
 include(GoogleTest)
-# Shared test helpers (synthetic rigs, matchers) in tests/support/.
-file(GLOB SUPPORT_SRC CONFIGURE_DEPENDS support/*.cc)
-add_library(mct_test_support STATIC ${SUPPORT_SRC})
-target_link_libraries(mct_test_support PUBLIC mct_geometry mct_markers mct_mapping mct_evaluation mct_tracking mct_capture mct_config
+# The daemon's threaded tests (capture pools, sources, assembler, daemon stages, atomic files and
+# the CLI daemon scripts) run again in the CI's TSan stage, which builds only them
+# (mct_threaded_tests) and selects them by label: "unit-threaded" / "cli-threaded" (the other
+# tests: "unit" / "cli"). They need no mapping, evaluation or tracking helpers.
+set(MCT_THREADED_UNIT "^test_(capture_|daemon_|config_atomic$)")
+set(MCT_THREADED_CLI "^(daemon_signals|daemon_e2e)$")
+# The CLI scripts' mctrack (they use it to simulate test data). The TSan stage points it at the
+# main build's so that it need not build the tools.
+set(MCT_TEST_MCTRACK "" CACHE FILEPATH "mctrack used by tests/cli (default: this build's)")
+
+# Shared test helpers (synthetic rigs, matchers) in tests/support/: the threaded tests' part
+# (capture, markers, sim) and the rest.
+set(SUPPORT_THREADED_SRC support/capture_util.cc support/markers_synth.cc support/sim_util.cc)
+add_library(mct_test_support_threaded STATIC ${SUPPORT_THREADED_SRC})
+target_link_libraries(mct_test_support_threaded PUBLIC mct_geometry mct_markers mct_capture mct_config
                       mct_sim GTest::gtest opencv_core opencv_imgproc opencv_imgcodecs opencv_aruco)
-target_compile_definitions(mct_test_support PUBLIC
+target_compile_definitions(mct_test_support_threaded PUBLIC
   MCT_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
   MCT_BINARY_DIR="${PROJECT_BINARY_DIR}"
   MCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+file(GLOB SUPPORT_SRC CONFIGURE_DEPENDS support/*.cc)
+list(REMOVE_ITEM SUPPORT_SRC ${SUPPORT_THREADED_SRC})
+add_library(mct_test_support STATIC ${SUPPORT_SRC})
+target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_mapping mct_evaluation
+                      mct_tracking)
+add_custom_target(mct_threaded_tests)
+add_dependencies(mct_threaded_tests mctrackd mct_lcmtypes_gen)
 
 # One executable per tests/test_<area>.cc; each test case is its own ctest entry.
 file(GLOB TEST_SRC CONFIGURE_DEPENDS test_*.cc)
 foreach(src ${TEST_SRC})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE mct_test_support GTest::gtest_main Ceres::ceres
+  set(support mct_test_support)
+  set(label unit)
+  if(name MATCHES "${MCT_THREADED_UNIT}")
+    set(support mct_test_support_threaded)
+    set(label unit-threaded)
+    add_dependencies(mct_threaded_tests ${name})
+  endif()
+  target_link_libraries(${name} PRIVATE ${support} GTest::gtest_main Ceres::ceres
                         opencv_calib3d opencv_videoio)
-  # Labelled with the executable's name: the CI stages select tests by it (tools/run-tests).
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
 endforeach()
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
@@ -25,11 +49,19 @@ target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
 
 # Command-line end-to-end tests (shell scripts run against the built mctrack).
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)
+set(mctrack $<TARGET_FILE:mctrack>)
+if(MCT_TEST_MCTRACK)
+  set(mctrack ${MCT_TEST_MCTRACK})
+endif()
 foreach(script ${CLI_TESTS})
   get_filename_component(name ${script} NAME_WE)
-  add_test(NAME cli.${name} COMMAND bash ${script} $<TARGET_FILE:mctrack> ${PROJECT_SOURCE_DIR})
+  add_test(NAME cli.${name} COMMAND bash ${script} ${mctrack} ${PROJECT_SOURCE_DIR})
+  set(label cli)
+  if(name MATCHES "${MCT_THREADED_CLI}")
+    set(label cli-threaded)
+  endif()
   # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
-  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS cli
+  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS ${label}
                        ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
   # Real-time pipeline checks (full frame rate) must not share the 2 CI cores with other tests.
   if(name MATCHES "^daemon_e2e")
