@@ -2,11 +2,16 @@
 # line naming the key, SIGTERM stops within 1 s with exit 0, SIGHUP reloads a good calibration
 # and rejects a bad one while the old one keeps tracking, a silent camera is re-armed while
 # the other cameras keep tracking.
-# Under a sanitizer (MCT_SANITIZER set by the CI stage, code several times slower) waits and the
-# SIGTERM limit are SLOW times longer; the behaviour asserted is the same.
+# Under a sanitizer (MCT_SANITIZER set by the CI stage, code several times slower) the cameras run
+# at MCT_DAEMON_FPS (default 10 Hz), waits and the SIGTERM limit are SLOW times longer, and the
+# tracker-stall check (a real-time figure: predictions late by 5 frame periods) is skipped.
 source "$(dirname "$0")/lib.bash"
 SLOW=1
-[ -z "${MCT_SANITIZER:-}" ] || SLOW=5
+FPS=30
+if [ -n "${MCT_SANITIZER:-}" ]; then
+  SLOW=5
+  FPS=${MCT_DAEMON_FPS:-10}
+fi
 D=${MCT_BUILD_DIR:?}/daemon/mctrackd
 [ -x "$D" ] || fail "mctrackd not built: $D"
 "$MCTRACK" simulate --preset rig3 --seed 1 --frames 30 --no-images --corners exact --out "$WORK/s" >/dev/null
@@ -18,7 +23,7 @@ write_config() {  # $1 = file, $2 = extra yaml appended
     echo 'lcm: {url: "memq://"}'
     echo "cameras:"
     for c in cam0 cam1 cam2; do
-      echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: 30, preload_frames: 8, seed: 1}}"
+      echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: $FPS, preload_frames: 8, seed: 1}}"
     done
     printf '%s\n' "${2:-}"
   } > "$1"
@@ -102,8 +107,10 @@ echo "SIGTERM -> exit 0 in $ms ms"
 MCTRACKD_TEST_STALL=1.5:180 "$D" --config "$WORK/good.yaml" --run-for 3 2>"$WORK/stall.log" ||
   fail "mctrackd with a tracker stall: $(tail -3 "$WORK/stall.log")"
 grep -q "MCTRACKD_TEST_STALL: the tracker thread stalls" "$WORK/stall.log" || fail "no stall injected"
-python3 "$SRC/tests/cli/stop_summary.py" "$WORK/stall.log" 3 "late >= 2 and inline <= 3" ||
-  fail "late predictions not searched as regions (see above)"
+if [ -z "${MCT_SANITIZER:-}" ]; then
+  python3 "$SRC/tests/cli/stop_summary.py" "$WORK/stall.log" 3 "late >= 2 and inline <= 3" ||
+    fail "late predictions not searched as regions (see above)"
+fi
 # `threads`: without it the three cameras detect concurrently (the frames of a set arrive
 # together); with `threads: 1` one at a time, and every frame still detected.
 grep -qE "at most [2-9] detections ran at once \(threads: no cap\)" "$WORK/stall.log" ||
@@ -113,6 +120,6 @@ write_config "$WORK/one.yaml" "threads: 1"
   fail "mctrackd with threads: 1: $(tail -3 "$WORK/one.log")"
 grep -qE "at most 1 detections ran at once \(threads: 1\)" "$WORK/one.log" ||
   fail "threads: 1 not honoured: $(grep 'stopped after' "$WORK/one.log")"
-python3 "$SRC/tests/cli/stop_summary.py" "$WORK/one.log" 3 "frames >= 45" ||
+python3 "$SRC/tests/cli/stop_summary.py" "$WORK/one.log" 3 "frames * 30 >= 45 * $FPS" ||
   fail "threads: 1 lost frames (see above)"
 echo PASS
