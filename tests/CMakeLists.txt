@@ -26,6 +26,9 @@ target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_mapp
                       mct_tracking)
 add_custom_target(mct_threaded_tests)
 add_dependencies(mct_threaded_tests mctrackd mct_lcmtypes_gen)
+# Every unit test and what cli.daemon_e2e runs: what the ASan stage builds (not the tools).
+add_custom_target(mct_unit_tests)
+add_dependencies(mct_unit_tests mctrackd mct_lcmtypes_gen)
 
 # One executable per tests/test_<area>.cc; each test case is its own ctest entry.
 file(GLOB TEST_SRC CONFIGURE_DEPENDS test_*.cc)
@@ -39,6 +42,7 @@ foreach(src ${TEST_SRC})
     set(label unit-threaded)
     add_dependencies(mct_threaded_tests ${name})
   endif()
+  add_dependencies(mct_unit_tests ${name})
   target_link_libraries(${name} PRIVATE ${support} GTest::gtest_main Ceres::ceres
                         opencv_calib3d opencv_videoio)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
