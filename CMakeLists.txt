@@ -21,6 +21,9 @@ endif()
 if(MCT_SANITIZE)
   # -fno-sanitize-recover: a UBSan report aborts the program, so it fails the test that hit it.
   add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  # Reports need file:line, not full debug info: line tables only build faster and link smaller
+  # (CI budget, docs/ci.md).
+  add_compile_options($<$<CXX_COMPILER_ID:Clang>:-gline-tables-only> $<$<CXX_COMPILER_ID:GNU>:-g1>)
   add_link_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all)
 endif()
 
