@@ -16,6 +16,7 @@
 #include "capture/source/frame_pool.h"
 #include "capture/source/sim_source.h"
 #include "tests/support/capture_util.h"
+#include "tests/support/sanitizer.h"
 
 // Counts every global allocation of this test executable (the no-allocation test reads it).
 // GCC 12 flags free() in a replaced operator delete as mismatched once inlined; it is not.
@@ -103,10 +104,14 @@ TEST(CapturePool, StalledConsumerDropsOldestWithoutBlockingTheProducer) {
             .count());
   }
   // A producer that waited for the stalled consumer would hang; the timing bounds check that
-  // the path stays O(1) (the max allows for preemption on a loaded host).
+  // the path stays O(1) (the max allows for preemption on a loaded host). Under a sanitizer
+  // (slow code on a shared machine) the percentile is a real-time figure, not checked.
   std::sort(push_ns.begin(), push_ns.end());
-  EXPECT_LT(push_ns[n * 999 / 1000], 200'000) << "99.9th percentile push time, ns";
-  EXPECT_LT(push_ns.back(), 100'000'000) << "max push time, ns";
+  if (!mct::testing::UnderSanitizer()) {
+    EXPECT_LT(push_ns[n * 999 / 1000], 200'000) << "99.9th percentile push time, ns";
+  }
+  EXPECT_LT(push_ns.back(), 100'000'000 * mct::testing::SanitizerTimeScale())
+      << "max push time, ns";
   const PoolCounters c = pool.counters();
   EXPECT_EQ(c.pushed, static_cast<uint64_t>(n) + 2);
   EXPECT_EQ(c.no_free_buffer, 0u);

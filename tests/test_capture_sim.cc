@@ -10,6 +10,7 @@
 
 #include "capture/source/sim_source.h"
 #include "tests/support/capture_util.h"
+#include "tests/support/sanitizer.h"
 
 namespace mct::capture {
 namespace {
@@ -25,6 +26,10 @@ SimRigOptions Options(double fps, int preload) {
   o.pool.queue_capacity = 4;
   return o;
 }
+
+// At least n frames in a normal run; under a sanitizer (slow code on a shared machine) the rates
+// are real-time figures, so only enough frames for the content checks are required.
+size_t MinFrames(size_t n) { return mct::testing::UnderSanitizer() ? 2 : n; }
 
 // Streams for `ms` with one recording consumer per camera; returns their records.
 std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms) {
@@ -50,7 +55,7 @@ TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
   std::map<uint64_t, std::vector<int64_t>> by_seq;  // sequence -> trigger stamps of cameras
   for (int k = 0; k < 3; ++k) {
     const auto& r = rec[k];
-    ASSERT_GE(r.size(), 25u) << "camera " << k;  // ~34 expected at 50 Hz in 0.7 s
+    ASSERT_GE(r.size(), MinFrames(25)) << "camera " << k;  // ~34 expected at 50 Hz in 0.7 s
     EXPECT_LE(r.size(), 37u);
     for (size_t i = 0; i < r.size(); ++i) {
       EXPECT_EQ(r[i].meta.camera_index, k);
@@ -77,7 +82,7 @@ TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
     EXPECT_EQ(stamps[0], stamps[1]);
     EXPECT_EQ(stamps[0], stamps[2]);
   }
-  EXPECT_GE(common, 20);
+  EXPECT_GE(common, static_cast<int>(MinFrames(20)));
   EXPECT_EQ(rig.camera(0).counters().pool.no_free_buffer, 0u);
   EXPECT_LE(rig.triggers_skipped(), rig.triggers_sent() / 4);
 }
@@ -95,7 +100,7 @@ TEST(CaptureSim, PreloadedFramesCycleWithExactContent) {
   }
   ASSERT_NE(expected[0], expected[1]);  // the object moves between frames
   const auto rec = Stream(&rig, 200);
-  ASSERT_GE(rec[1].size(), 8u);
+  ASSERT_GE(rec[1].size(), MinFrames(8));
   for (const auto& r : rec[1]) {
     EXPECT_EQ(r.meta.source_frame, 10 + static_cast<int64_t>(r.meta.sequence % K));
     EXPECT_EQ(r.image_hash, expected[r.meta.sequence % K]) << "sequence " << r.meta.sequence;
@@ -114,9 +119,11 @@ TEST(CaptureSim, PerCameraDelayShowsInArrivalTimes) {
     std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
     return d[d.size() / 2];
   };
-  ASSERT_GE(rec[1].size(), 8u);
+  ASSERT_GE(rec[1].size(), MinFrames(8));
   for (const auto& r : rec[1]) EXPECT_GE(r.meta.arrival_ns - r.meta.trigger_ns, 15'000'000);
-  EXPECT_LT(median_latency(rec[0]), 10'000'000);
+  if (!mct::testing::UnderSanitizer()) {
+    EXPECT_LT(median_latency(rec[0]), 10'000'000);
+  }
   EXPECT_GE(median_latency(rec[1]), 15'000'000);
 }
 
