@@ -14,6 +14,11 @@
 namespace mct::daemon {
 namespace {
 
+// OpenCV on the calling thread, as in mctrackd (daemon/main.cc). With OpenCV's TBB pool, TSan
+// reported every image read on a TBB worker as a race with the discovery thread that wrote it:
+// the hand-off is made of TBB's uninstrumented atomics, and the daemon never runs that way.
+[[maybe_unused]] const bool kOpenCvOnCallingThread = (cv::setNumThreads(1), true);
+
 cv::Mat Image(const std::vector<std::pair<int, Eigen::Vector2d>>& markers) {
   test::SynthOptions so;
   so.width = 320;
