@@ -13,7 +13,11 @@ GEN=$MCT_BUILD_DIR/lcmtypes/python
 lcm_venv
 RUN_S=${MCT_E2E_SECONDS:-8}
 FPS=30
-[ -z "${MCT_SANITIZER:-}" ] || FPS=${MCT_E2E_FPS:-10}
+SLOW=1  # time limits' factor: under a sanitizer start-up alone (the sim's preload) takes a minute
+if [ -n "${MCT_SANITIZER:-}" ]; then
+  FPS=${MCT_E2E_FPS:-10}
+  SLOW=5
+fi
 K=30  # preloaded frames the sim cycles: scene frame = seq mod K
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
   --out "$WORK/s" >/dev/null
@@ -24,13 +28,13 @@ K=30  # preloaded frames the sim cycles: scene frame = seq mod K
     echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $FPS, preload_frames: $K, seed: 1}}"
   done
 } > "$WORK/mctrackd.yaml"
-export PY D GEN WORK RUN_S SRC
-timeout 120 unshare -n bash -c '
+export PY D GEN WORK RUN_S SRC SLOW
+timeout $((120 * SLOW)) unshare -n bash -c '
   set -euo pipefail
   ip link set lo up multicast on
   ip route add 224.0.0.0/4 dev lo
   "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
-    --timeout $((RUN_S + 60)) --ready "$WORK/ready" &
+    --timeout $((RUN_S + 60 * SLOW)) --ready "$WORK/ready" &
   rec=$!
   for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
   [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
