@@ -153,8 +153,11 @@ RigidObject MakeBox(double margin, std::mt19937_64& rng) {
       const int fi = pick_face(rng);
       const Face& f = faces[fi];
       const double s = 0.04 + 0.01 * u01(rng);
-      Square2d black{Eigen::Vector2d((2 * u01(rng) - 1) * f.hu, (2 * u01(rng) - 1) * f.hv),
-                     (2 * u01(rng) - 1) * M_PI, 0.5 * s};
+      // One draw per statement: a call's argument order is unspecified (gcc and clang differ)
+      // and the scene must not depend on the compiler; v before u, as gcc evaluated them.
+      const double v = (2 * u01(rng) - 1) * f.hv;
+      const double u = (2 * u01(rng) - 1) * f.hu;
+      Square2d black{Eigen::Vector2d(u, v), (2 * u01(rng) - 1) * M_PI, 0.5 * s};
       Square2d quiet = black;
       quiet.half = s * (0.5 + margin);
       if (!InsideRect(quiet, f.hu, f.hv)) continue;
@@ -191,10 +194,14 @@ Trajectory CentreTrajectory(const Rigid3d& rig_from_world, std::mt19937_64& rng)
   Trajectory t;
   t.amplitude = Eigen::Vector3d(0.05, 0.05, 0.02);
   t.frequency = Eigen::Vector3d(0.17, 0.23, 0.31);
-  t.phase = Eigen::Vector3d(ph(rng), ph(rng), ph(rng));
+  // One draw per declarator (sequenced), z first as gcc evaluated the former call's arguments:
+  // the trajectory must not depend on the compiler.
+  const double pz = ph(rng), py = ph(rng), px = ph(rng);
+  t.phase = Eigen::Vector3d(px, py, pz);
   t.rot_amplitude = Eigen::Vector3d(14.0, 14.0, 5.0) * kDeg;
   t.rot_frequency = Eigen::Vector3d(0.29, 0.37, 0.19);
-  t.rot_phase = Eigen::Vector3d(ph(rng), ph(rng), ph(rng));
+  const double rz = ph(rng), ry = ph(rng), rx = ph(rng);
+  t.rot_phase = Eigen::Vector3d(rx, ry, rz);
   t.spin_rate = 1.1 * 2.0 * M_PI / 5.0;
   t.rig_from_world = rig_from_world;
   return t;
