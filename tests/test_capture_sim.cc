@@ -48,6 +48,8 @@ std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms) 
 }
 
 TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
+  // The trigger rate is the subject: a real-time figure (under TSan 13 of 20 ticks skipped).
+  if (mct::testing::UnderSanitizer()) GTEST_SKIP() << "real-time rate, MCT_SANITIZER set";
   SimRig rig(testing::FastRig3Scene(), Options(50.0, 2));
   ASSERT_TRUE(rig.Configure().ok());
   const auto rec = Stream(&rig, 700);
@@ -128,6 +130,8 @@ TEST(CaptureSim, PerCameraDelayShowsInArrivalTimes) {
 }
 
 TEST(CaptureSim, CameraThatStopsDeliveringEntersTheErrorState) {
+  // A 100 ms watchdog: under TSan the healthy cameras missed it too (real-time figure).
+  if (mct::testing::UnderSanitizer()) GTEST_SKIP() << "100 ms watchdog, MCT_SANITIZER set";
   SimRigOptions o = Options(50.0, 1);
   o.stop_camera = 1;
   o.stop_after_frames = 4;
