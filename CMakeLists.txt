@@ -22,8 +22,12 @@ if(MCT_WERROR)
   add_compile_options(-Werror)
 endif()
 if(MCT_SANITIZE)
-  add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=${MCT_SANITIZE})
+  # -fno-sanitize-recover: a UBSan report aborts the program, so it fails the test that hit it.
+  add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  # Reports need file:line, not full debug info: line tables only build faster and link smaller
+  # (CI budget, docs/ci.md).
+  add_compile_options($<$<CXX_COMPILER_ID:Clang>:-gline-tables-only> $<$<CXX_COMPILER_ID:GNU>:-g1>)
+  add_link_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all)
 endif()
 if(MCT_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")

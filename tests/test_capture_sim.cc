@@ -10,6 +10,7 @@
 
 #include "capture/source/sim_source.h"
 #include "tests/support/capture_util.h"
+#include "tests/support/sanitizer.h"
 
 namespace mct::capture {
 namespace {
@@ -25,6 +26,10 @@ SimRigOptions Options(double fps, int preload) {
   o.pool.queue_capacity = 4;
   return o;
 }
+
+// At least n frames in a normal run; under a sanitizer (slow code on a shared machine) the rates
+// are real-time figures, so only enough frames for the content checks are required.
+size_t MinFrames(size_t n) { return mct::testing::UnderSanitizer() ? 2 : n; }
 
 // Streams for `ms` with one recording consumer per camera; returns their records.
 std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms) {
@@ -43,6 +48,8 @@ std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms) 
 }
 
 TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
+  // The trigger rate is the subject: a real-time figure (under TSan 13 of 20 ticks skipped).
+  if (mct::testing::UnderSanitizer()) GTEST_SKIP() << "real-time rate, MCT_SANITIZER set";
   SimRig rig(testing::FastRig3Scene(), Options(50.0, 2));
   ASSERT_TRUE(rig.Configure().ok());
   const auto rec = Stream(&rig, 700);
@@ -50,7 +57,7 @@ TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
   std::map<uint64_t, std::vector<int64_t>> by_seq;  // sequence -> trigger stamps of cameras
   for (int k = 0; k < 3; ++k) {
     const auto& r = rec[k];
-    ASSERT_GE(r.size(), 25u) << "camera " << k;  // ~34 expected at 50 Hz in 0.7 s
+    ASSERT_GE(r.size(), MinFrames(25)) << "camera " << k;  // ~34 expected at 50 Hz in 0.7 s
     EXPECT_LE(r.size(), 37u);
     for (size_t i = 0; i < r.size(); ++i) {
       EXPECT_EQ(r[i].meta.camera_index, k);
@@ -77,7 +84,7 @@ TEST(CaptureSim, DeliversAtTheSetRateWithCommonTriggerStamps) {
     EXPECT_EQ(stamps[0], stamps[1]);
     EXPECT_EQ(stamps[0], stamps[2]);
   }
-  EXPECT_GE(common, 20);
+  EXPECT_GE(common, static_cast<int>(MinFrames(20)));
   EXPECT_EQ(rig.camera(0).counters().pool.no_free_buffer, 0u);
   EXPECT_LE(rig.triggers_skipped(), rig.triggers_sent() / 4);
 }
@@ -95,7 +102,7 @@ TEST(CaptureSim, PreloadedFramesCycleWithExactContent) {
   }
   ASSERT_NE(expected[0], expected[1]);  // the object moves between frames
   const auto rec = Stream(&rig, 200);
-  ASSERT_GE(rec[1].size(), 8u);
+  ASSERT_GE(rec[1].size(), MinFrames(8));
   for (const auto& r : rec[1]) {
     EXPECT_EQ(r.meta.source_frame, 10 + static_cast<int64_t>(r.meta.sequence % K));
     EXPECT_EQ(r.image_hash, expected[r.meta.sequence % K]) << "sequence " << r.meta.sequence;
@@ -114,13 +121,17 @@ TEST(CaptureSim, PerCameraDelayShowsInArrivalTimes) {
     std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
     return d[d.size() / 2];
   };
-  ASSERT_GE(rec[1].size(), 8u);
+  ASSERT_GE(rec[1].size(), MinFrames(8));
   for (const auto& r : rec[1]) EXPECT_GE(r.meta.arrival_ns - r.meta.trigger_ns, 15'000'000);
-  EXPECT_LT(median_latency(rec[0]), 10'000'000);
+  if (!mct::testing::UnderSanitizer()) {
+    EXPECT_LT(median_latency(rec[0]), 10'000'000);
+  }
   EXPECT_GE(median_latency(rec[1]), 15'000'000);
 }
 
 TEST(CaptureSim, CameraThatStopsDeliveringEntersTheErrorState) {
+  // A 100 ms watchdog: under TSan the healthy cameras missed it too (real-time figure).
+  if (mct::testing::UnderSanitizer()) GTEST_SKIP() << "100 ms watchdog, MCT_SANITIZER set";
   SimRigOptions o = Options(50.0, 1);
   o.stop_camera = 1;
   o.stop_after_frames = 4;
