@@ -118,7 +118,7 @@ TEST(ConfigImageFolder, CalibXmlVariantsAndErrors) {
       // Declared sizes are checked before OpenCV allocates them (this asked for 80 GB).
       {"huge.xml",
        CalibXml("<rows>100000</rows><cols>100000</cols><dt>d</dt><data>0 0 0 0 0</data>"),
-       "distortion_coefficients must be a 1xN or Nx1 matrix, N <= 14"},
+       "distortion_coefficients: has 100000x100000 entries, expected at most 16x16"},
       // Found by fuzz_calib_xml: OpenCV's YAML parser throws std::length_error, not
       // cv::Exception, on this (it ended the program).
       {"fuzz_length_error.xml",

@@ -31,6 +31,7 @@
 #include "config/calibration_io.h"
 #include "daemon/daemon_config.h"
 #include "daemon/service.h"
+#include "daemon/signals.h"
 #include "tests/support/config_temp_dir.h"
 
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
@@ -244,7 +245,9 @@ TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
   (void)backtrace(warm, 4);  // loads libgcc_s now, not inside a hook
 
   int rc = -1;
-  std::thread run([&] { rc = (*service)->Run({}); });
+  daemon::ServiceRunOptions run_options;
+  run_options.signals = &daemon::Signals::Start();  // takes the SIGTERM below, as in mctrackd
+  std::thread run([&] { rc = (*service)->Run(run_options); });
   for (int i = 0; i < 600 && !sink->ready; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   const bool ready = sink->ready;

@@ -9,7 +9,7 @@ echo "$out"
 
 COPY=$WORK/copy
 mkdir -p "$COPY"
-for f in core config capture lcmtypes tools daemon CMakeLists.txt; do cp -r "$SRC/$f" "$COPY/"; done
+for f in core binder config capture lcmtypes tools daemon CMakeLists.txt; do cp -r "$SRC/$f" "$COPY/"; done
 python3 "$CHECK" "$COPY" >/dev/null || fail "the clean copy fails the check"
 # plant FILE LINE WANT: with LINE appended to FILE the check must fail naming FILE and WANT.
 plant() {
@@ -30,7 +30,8 @@ plant core/markers/detector.h '#include "capture/source/camera_source.h"' 'core/
 plant core/tracking/tracker.cc '#include "daemon/service.h"' 'core/tracking must not include'
 plant core/mapping/mapper.cc '#include "tools/common.h"' 'core/mapping must not include'
 plant config/format_util.h '#include "capture/sim/scene.h"' 'config must not include'
-plant config/daemon_config.cc '#include "daemon/service.h"' 'config must not include'
+plant config/calibration_yaml.cc '#include "daemon/service.h"' 'config must not include'
+plant binder/binder.cc '#include "config/calibration_io.h"' 'binder must not include'
 plant capture/sim/scene.h '#include "config/calibration_io.h"' 'capture/sim must not include'
 plant capture/imageio/image_io.h '#include "core/markers/detector.h"' 'capture/imageio must not'
 plant capture/source/replay_source.cc '#include "tools/common.h"' 'capture/source must not'
