@@ -29,6 +29,15 @@ add_dependencies(mct_threaded_tests mctrackd mct_lcmtypes_gen)
 # Every unit test and what cli.daemon_e2e runs: what the ASan stage builds (not the tools).
 add_custom_target(mct_unit_tests)
 add_dependencies(mct_unit_tests mctrackd mct_lcmtypes_gen)
+# What the ASan stage builds and runs (CI budget, docs/ci.md): the unit tests of the code that
+# handles outside input, memory and threads (base, binder, config, capture, daemon, tools'
+# parsers, markers, tracking, sim, LCM) and mctrackd; not the mapping / evaluation / real-data
+# accuracy sweeps, which exercise Ceres and OpenCV numerics (uninstrumented) for minutes.
+set(MCT_ASAN_UNIT
+    "^test_(base|binder|config_.*|capture_.*|daemon_.*|tools_.*|lcm|sim|sim_render|markers_.*|tracking.*)$")
+set(MCT_ASAN_SKIP "^test_(markers_accuracy|daemon_alloc)$")  # daemon_alloc skips itself under ASan
+add_custom_target(mct_asan_tests)
+add_dependencies(mct_asan_tests mctrackd mct_lcmtypes_gen)
 
 # One executable per tests/test_<area>.cc; each test case is its own ctest entry.
 file(GLOB TEST_SRC CONFIGURE_DEPENDS test_*.cc)
@@ -43,6 +52,9 @@ foreach(src ${TEST_SRC})
     add_dependencies(mct_threaded_tests ${name})
   endif()
   add_dependencies(mct_unit_tests ${name})
+  if(name MATCHES "${MCT_ASAN_UNIT}" AND NOT name MATCHES "${MCT_ASAN_SKIP}")
+    add_dependencies(mct_asan_tests ${name})
+  endif()
   target_link_libraries(${name} PRIVATE ${support} GTest::gtest_main Ceres::ceres
                         opencv_calib3d opencv_videoio)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
