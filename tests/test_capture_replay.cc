@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "capture/imageio/image_io.h"
 #include "capture/source/replay_source.h"
 #include "config/image_folder.h"
 #include "tests/support/capture_util.h"
@@ -78,6 +79,14 @@ TEST(CaptureReplay, RealTimeDeliversAllFramesInOrderWithRecordedTimestamps) {
   mct::testing::ConfigTempDir tmp;
   WriteSession(tmp.path(), true);
   ReplayOptions o;
+  // Room for the whole session in the queue: what is checked is the pacing and the stamps, not
+  // whether the consumer thread is scheduled within 4 frame periods (on a loaded 2-core CI host
+  // it sometimes is not, and the live drop policy then rightly drops the oldest frame).
+  o.pool.num_buffers = 10;
+  o.pool.queue_capacity = 8;
+  // Likewise the one-time load of the image codecs plugin (~60 MB, first decode in the process)
+  // is done before the clock starts: under load it took > 200 ms and made frames 0-1 late.
+  ASSERT_TRUE(mct::imageio::DefaultImageIoPlugin().ok());
   auto s = Open(tmp.path(), o);
   ASSERT_TRUE(s);
   ASSERT_EQ(s->num_cameras(), 2);
