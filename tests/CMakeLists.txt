@@ -41,7 +41,10 @@ set(MCT_ASAN_UNIT
 # capture_imageio: LeakSanitizer reports the image plugin object that is never freed by design
 # (LoadImageIoPlugin, once per load: the tests load it several times) and ~22 kB calloc'ed in an
 # unknown module on a failed video open; not yet diagnosed (session notes).
-set(MCT_ASAN_SKIP "^test_(markers_accuracy|daemon_alloc|markers_refine_tracked|capture_imageio)$")
+# tracking_alloc and sim_render assert allocation counts and speed, which a sanitizer's allocator
+# and instrumentation change (TrackingAlloc.WarmTrackDoesNotAllocate, SimRender.Speed failed).
+set(MCT_ASAN_SKIP
+    "^test_(markers_accuracy|daemon_alloc|markers_refine_tracked|capture_imageio|tracking_alloc|sim_render)$")
 add_custom_target(mct_asan_tests)
 add_dependencies(mct_asan_tests mctrackd mct_lcmtypes_gen)
 
