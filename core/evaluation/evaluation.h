@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "core/geometry/calibration.h"
 #include "core/base/result.h"
+#include "core/geometry/calibration.h"
 
 namespace mct {
 

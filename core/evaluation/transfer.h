@@ -9,8 +9,8 @@
 #include <utility>
 #include <vector>
 
-#include "core/geometry/calibration.h"
 #include "core/base/result.h"
+#include "core/geometry/calibration.h"
 #include "core/markers/detection.h"
 
 namespace mct {

@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "core/geometry/calibration.h"
 #include "core/base/result.h"
+#include "core/geometry/calibration.h"
 #include "core/markers/detection.h"
 
 namespace mct {

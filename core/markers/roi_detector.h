@@ -21,8 +21,8 @@
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
 
-#include "core/geometry/camera.h"
 #include "core/base/result.h"
+#include "core/geometry/camera.h"
 #include "core/markers/detection.h"
 #include "core/markers/detector.h"
 

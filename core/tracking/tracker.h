@@ -19,8 +19,8 @@
 #include <string>
 #include <vector>
 
-#include "core/geometry/calibration.h"
 #include "core/base/result.h"
+#include "core/geometry/calibration.h"
 #include "core/markers/detection.h"
 #include "core/markers/ippe.h"
 #include "core/tracking/pose_problem.h"
