@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <set>
 #include <sstream>
@@ -90,6 +91,24 @@ Status ReadMatrixNode(const std::string& path, const cv::FileStorage& fsx, const
   return OkStatus();
 }
 
+// calib.xml is text (XML or OpenCV's YAML). OpenCV 4.6's parser reads past its buffer on
+// runs of NUL bytes (found by fuzz_calib_xml: a SEGV inside FileStorage::Impl::open), so no
+// control character but tab, LF and CR reaches it. Returns "LINE: what" or "".
+std::string FindControlByte(const std::string& text) {
+  int line = 1;
+  for (const char ch : text) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '\n') ++line;
+    if (c < 0x20 && c != '\t' && c != '\n' && c != '\r') {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02x", c);
+      return std::to_string(line) + ": malformed calib.xml: control character " + hex +
+             " (a calib.xml is a text file)";
+    }
+  }
+  return {};
+}
+
 Result<Camera> ParseCalibXml(const std::string& path, const cv::FileStorage& fsx,
                              const std::string& camera_id) {
   Camera cam;
@@ -151,6 +170,8 @@ Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_i
   auto text = ReadInputFile(path, kMaxConfigFileBytes);
   if (!text.ok()) return MakeError(text.error().message + " (calib.xml)");
   if (config_internal::Trim(*text).empty()) return MakeError(path + ": empty file");
+  if (const std::string bad = FindControlByte(*text); !bad.empty())
+    return MakeError(path + ":" + bad);
   try {
     cv::FileStorage fsx(*text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
     if (!fsx.isOpened()) return MakeError(path + ": cannot open as OpenCV FileStorage");

@@ -138,6 +138,18 @@ TEST(ConfigImageFolder, CalibXmlVariantsAndErrors) {
        "   rows: 1 -0.001, 0., 0., 0., 0. ]\n"
        "",
        "malformed calib.xml"},
+      // Found by fuzz_calib_xml: a run of NUL bytes inside an attribute made OpenCV 4.6's XML
+      // parser read address 0 (SEGV); any control byte is refused before OpenCV sees the text.
+      {"fuzz_nul_run.xml",
+       "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
+       "<image_height>480</image_height>\n<camera_matrix type_id=" +
+           std::string(74, '\0') +
+           "\"opencv-matrix\">\n  <rows>3</rows>\n  <cols>6</cols>\n  <dt>d</dt>\n  <data>\n"
+           "    6.005e+02 0. 3.2e+02 0.\n    6.0125e+02 2.4e+02 0. 0. 1.</data></camera_matrix>\n"
+           "<distortion_coefficients type_id=\"opencv-matrix\">\n  <rows>_mv_storage>\n",
+       "5: malformed calib.xml: control character 0x00"},
+      {"escape.xml", "<?xml version=\"1.0\"?>\n<opencv_storage>\x1b[2J\n</opencv_storage>\n",
+       "2: malformed calib.xml: control character 0x1b"},
       {"no_k.xml",
        "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>640</image_width>\n"
        "<image_height>480</image_height>\n</opencv_storage>\n",
