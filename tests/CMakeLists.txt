@@ -38,13 +38,10 @@ set(MCT_ASAN_UNIT
 # daemon_alloc skips itself under a sanitizer; markers_refine_tracked's 0.05 px agreement bound
 # fails in the clang build (0.22 px on one marker, frame 33 cam 1: clang renders or refines a
 # different scene than gcc, not yet explained; see the session notes) and is checked by gcc's build.
-# capture_imageio: LeakSanitizer reports the image plugin object that is never freed by design
-# (LoadImageIoPlugin, once per load: the tests load it several times) and ~22 kB calloc'ed in an
-# unknown module on a failed video open; not yet diagnosed (session notes).
 # tracking_alloc and sim_render assert allocation counts and speed, which a sanitizer's allocator
 # and instrumentation change (TrackingAlloc.WarmTrackDoesNotAllocate, SimRender.Speed failed).
 set(MCT_ASAN_SKIP
-    "^test_(markers_accuracy|daemon_alloc|markers_refine_tracked|capture_imageio|tracking_alloc|sim_render)$")
+    "^test_(markers_accuracy|daemon_alloc|markers_refine_tracked|tracking_alloc|sim_render)$")
 add_custom_target(mct_asan_tests)
 add_dependencies(mct_asan_tests mctrackd mct_lcmtypes_gen)
 

@@ -9,8 +9,10 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <system_error>
+#include <vector>
 
 #include "capture/imageio/imageio_abi.h"
 #include "core/base/input_file.h"
@@ -69,12 +71,17 @@ Result<const Plugin*> LoadImageIoPlugin(const std::string& path) {
                      std::to_string(MCT_IMAGEIO_ABI_VERSION) + " (rebuild the plugin)");
   }
   // Never dlclose'd: decoded cv::Mats do not point into it, but OpenCV's libraries register
-  // atexit handlers and threads that must outlive any caller.
-  auto* p = new Plugin();
+  // atexit handlers and threads that must outlive any caller. The Plugin objects live as long,
+  // owned by a process-wide list (so LeakSanitizer sees them as reachable, not leaked).
+  static std::mutex kept_mu;
+  static auto* kept = new std::vector<std::unique_ptr<Plugin>>();
+  auto p = std::unique_ptr<Plugin>(new Plugin());
   p->path_ = path;
   p->description_ = table->description != nullptr ? table->description : "";
   p->table_ = table;
-  return static_cast<const Plugin*>(p);
+  const std::lock_guard<std::mutex> lock(kept_mu);
+  kept->push_back(std::move(p));
+  return static_cast<const Plugin*>(kept->back().get());
 }
 
 std::vector<std::string> ImageIoPluginCandidates() {

@@ -70,7 +70,13 @@ int WriteImage(const char* path, int rows, int cols, int cv_type, size_t step,
 MctImageioVideo* VideoOpen(const char* path, char* err, size_t err_size) {
   try {
     auto v = std::make_unique<MctImageioVideo>();
-    if (v->cap.open(path)) return v.release();
+    // File backends only, in this order: with CAP_ANY a file OpenCV cannot read is offered to
+    // every backend, camera ones too (GPHOTO2 enumerates USB devices through libusb and leaks
+    // its device list; GStreamer scans its plugin registry), which takes seconds and depends on
+    // what is plugged in. FFmpeg reads every container we record; OpenCV's own MJPEG reader is
+    // the fallback for MJPEG AVI when FFmpeg is missing.
+    for (const int api : {cv::CAP_FFMPEG, cv::CAP_OPENCV_MJPEG})
+      if (v->cap.open(path, api)) return v.release();
     SetError(err, err_size, "cannot open the video (OpenCV videoio)");
   } catch (const cv::Exception& e) {
     SetError(err, err_size, e.err);  // the one-line reason, not what()'s multi-line report
