@@ -35,13 +35,11 @@ add_dependencies(mct_unit_tests mctrackd mct_lcmtypes_gen)
 # accuracy sweeps, which exercise Ceres and OpenCV numerics (uninstrumented) for minutes.
 set(MCT_ASAN_UNIT
     "^test_(base|binder|config_.*|capture_.*|daemon_.*|tools_.*|lcm|sim|sim_render|markers_.*|tracking.*)$")
-# daemon_alloc skips itself under a sanitizer; markers_refine_tracked's 0.05 px agreement bound
-# fails in the clang build (0.22 px on one marker, frame 33 cam 1: clang renders or refines a
-# different scene than gcc, not yet explained; see the session notes) and is checked by gcc's build.
+# daemon_alloc skips itself under a sanitizer.
 # tracking_alloc and sim_render assert allocation counts and speed, which a sanitizer's allocator
 # and instrumentation change (TrackingAlloc.WarmTrackDoesNotAllocate, SimRender.Speed failed).
 set(MCT_ASAN_SKIP
-    "^test_(markers_accuracy|daemon_alloc|markers_refine_tracked|tracking_alloc|sim_render)$")
+    "^test_(markers_accuracy|daemon_alloc|tracking_alloc|sim_render)$")
 add_custom_target(mct_asan_tests)
 add_dependencies(mct_asan_tests mctrackd mct_lcmtypes_gen)
 

@@ -1,6 +1,7 @@
 // Tracked markers refined in place (TrackingDetectorOptions::refine_tracked): the module check
 // that verifies a refined quad, agreement with the full-frame search on the simulated paper rig,
 // and the fallback to the region search when a prediction is wrong.
+#include <cstdint>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -156,53 +157,63 @@ TEST(TrackingDetector, TrackedMarkersRefinedInPlaceMatchFullFrame) {
   to.full_frame_every_n = 0;
   to.full_frame_on_loss = false;
   to.missed_search_every_n = 1;  // every prediction searched: each full-frame marker is found
-  std::vector<std::unique_ptr<TrackingDetector>> track;
-  for (size_t c = 0; c < scene->cameras.size(); ++c)
-    track.push_back(std::move(TrackingDetector::Create(mo, to).value()));
-  std::mt19937_64 rng(21);
-  std::uniform_real_distribution<double> u(-2.0, 2.0);
-  int refined = 0, common = 0, extra = 0, found_full = 0, found_track = 0;
-  double sq_full = 0.0, sq_track = 0.0;
-  std::vector<MarkerObservation> out;
-  for (int f = 30; f < 42; ++f) {
-    for (int c = 0; c < static_cast<int>(scene->cameras.size()); ++c) {
-      const sim::RenderedView v = renderer.Render(c, f);
-      const Camera* cam = &scene->cameras[c].camera;
-      std::vector<PredictedMarker> pred;
-      for (const auto& m : v.visible)
-        pred.push_back({m.id, Shifted(m.corners, Eigen::Vector2d(u(rng), u(rng)))});
-      TrackingDetectSummary sum;
-      track[c]->Detect(v.image, cam, pred, &out, &sum);
-      const auto ref = full->Detect(v.image, cam);
-      refined += sum.refined;
-      found_full += static_cast<int>(ref.size());
-      found_track += static_cast<int>(out.size());
-      for (const auto& o : out) {
-        const MarkerObservation* truth = Find(v.visible, o.id);
-        ASSERT_NE(truth, nullptr) << "false marker " << o.id;
-        EXPECT_LT(MaxDiff(o.corners, truth->corners), 0.6) << o.id << " frame " << f;
-        const MarkerObservation* r = Find(ref, o.id);
-        if (!r) {
-          ++extra;
-          continue;
+  // Several draws of the prediction errors: with 2 estimator passes, seed 21 passed while 2, 6
+  // and 7 failed (0.06-0.08 px on marker 3, frame 32, camera 1).
+  for (const uint64_t seed : {21u, 2u, 6u}) {
+    SCOPED_TRACE(seed);
+    std::vector<std::unique_ptr<TrackingDetector>> track;  // fresh tracks for each draw
+    for (size_t c = 0; c < scene->cameras.size(); ++c)
+      track.push_back(std::move(TrackingDetector::Create(mo, to).value()));
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-2.0, 2.0);
+    int refined = 0, common = 0, extra = 0, found_full = 0, found_track = 0;
+    double sq_full = 0.0, sq_track = 0.0;
+    std::vector<MarkerObservation> out;
+    for (int f = 30; f < 42; ++f) {
+      for (int c = 0; c < static_cast<int>(scene->cameras.size()); ++c) {
+        const sim::RenderedView v = renderer.Render(c, f);
+        const Camera* cam = &scene->cameras[c].camera;
+        std::vector<PredictedMarker> pred;
+        for (const auto& m : v.visible) {
+          // One draw per statement: the order of a call's arguments is unspecified (gcc and clang
+          // differ), and the test must draw the same offsets whichever compiler built it.
+          const double dy = u(rng);
+          const double dx = u(rng);
+          pred.push_back({m.id, Shifted(m.corners, Eigen::Vector2d(dx, dy))});
         }
-        // 0.05: the estimator no longer depends on its start (it did by up to 0.09 px here when
-        // the small-module choice came from the initial quad).
-        EXPECT_LT(MaxDiff(o.corners, r->corners), 0.05) << o.id << " frame " << f << " cam " << c;
-        ++common;
-        for (int i = 0; i < 4; ++i) {
-          sq_full += (r->corners[i] - truth->corners[i]).squaredNorm();
-          sq_track += (o.corners[i] - truth->corners[i]).squaredNorm();
+        TrackingDetectSummary sum;
+        track[c]->Detect(v.image, cam, pred, &out, &sum);
+        const auto ref = full->Detect(v.image, cam);
+        refined += sum.refined;
+        found_full += static_cast<int>(ref.size());
+        found_track += static_cast<int>(out.size());
+        for (const auto& o : out) {
+          const MarkerObservation* truth = Find(v.visible, o.id);
+          ASSERT_NE(truth, nullptr) << "false marker " << o.id;
+          EXPECT_LT(MaxDiff(o.corners, truth->corners), 0.6) << o.id << " frame " << f;
+          const MarkerObservation* r = Find(ref, o.id);
+          if (!r) {
+            ++extra;
+            continue;
+          }
+          // 0.05: the estimator no longer depends on its start (it did by up to 0.09 px here when
+          // the small-module choice came from the initial quad).
+          EXPECT_LT(MaxDiff(o.corners, r->corners), 0.05) << o.id << " frame " << f << " cam " << c;
+          ++common;
+          for (int i = 0; i < 4; ++i) {
+            sq_full += (r->corners[i] - truth->corners[i]).squaredNorm();
+            sq_track += (o.corners[i] - truth->corners[i]).squaredNorm();
+          }
         }
+        for (const auto& r : ref) EXPECT_NE(Find(out, r.id), nullptr) << r.id << " frame " << f;
       }
-      for (const auto& r : ref) EXPECT_NE(Find(out, r.id), nullptr) << r.id << " frame " << f;
     }
+    EXPECT_GT(refined, found_full / 2);
+    EXPECT_GE(found_track, found_full);
+    ASSERT_GT(common, 50);
+    EXPECT_LT(std::sqrt(sq_track / common), 1.01 * std::sqrt(sq_full / common));
+    RecordProperty("extra", extra);
   }
-  EXPECT_GT(refined, found_full / 2);
-  EXPECT_GE(found_track, found_full);
-  ASSERT_GT(common, 50);
-  EXPECT_LT(std::sqrt(sq_track / common), 1.01 * std::sqrt(sq_full / common));
-  RecordProperty("extra", extra);
 }
 
 }  // namespace

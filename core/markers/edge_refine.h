@@ -31,8 +31,11 @@ struct EdgeLineOptions {
   double min_contrast = 20.0;         // grey levels between dark and bright sides
   double outlier_sigmas = 3.0;        // rejection: |residual| > this * robust sigma
   double min_outlier_px = 0.15;       // ... but never tighter than this
-  int iterations = 2;                 // re-sample along the refined sides
-  bool use_marker_bits = true;        // prefer samples next to border-coloured modules
+  // Re-sample along the refined sides. 3: with 2, a start 2 px off (a tracked prediction) left
+  // corners up to 0.08 px (gcc) and 0.22 px (clang draw order) from the full frame's on one
+  // marker of the paper rig (TrackingDetector.TrackedMarkersRefinedInPlaceMatchFullFrame).
+  int iterations = 3;
+  bool use_marker_bits = true;  // prefer samples next to border-coloured modules
   // Half-level threshold from the profile's point symmetry at +-this distance from the edge
   // (clean samples); 0: the min / max levels of the profile halves (older, biased inwards).
   double symmetric_level_px = 1.25;
