@@ -110,3 +110,11 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes spdlog::spdlog PkgConfig::SYSTEMD
                       Threads::Threads)
 set_target_properties(test_daemon_alloc PROPERTIES ENABLE_EXPORTS ON)
+# The V4L2 backend's tests run it on an in-process fake node (tests/v4l2/fake_v4l2_device.cc);
+# mct_v4l2_check runs it on a real /dev/videoN (the qemu + vivid test boots a kernel for it).
+target_sources(test_capture_v4l2 PRIVATE v4l2/fake_v4l2_device.cc)
+target_include_directories(test_capture_v4l2 PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(test_capture_v4l2 PRIVATE mct_capture_v4l2 opencv_imgcodecs)
+add_executable(mct_v4l2_check v4l2/mct_v4l2_check.cc)
+target_include_directories(mct_v4l2_check PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(mct_v4l2_check PRIVATE mct_capture_v4l2)

@@ -139,7 +139,10 @@ void CameraSource::ReportError(const std::string& why) {
 
 void CameraSource::ReportSkippedFrame(const std::string& notice) {
   skipped_.fetch_add(1, std::memory_order_relaxed);
-  if (notice.empty()) return;
+  if (!notice.empty()) ReportNotice(notice);
+}
+
+void CameraSource::ReportNotice(const std::string& notice) {
   std::lock_guard<std::mutex> lock(error_mu_);
   if (notices_.size() < kMaxNotices)
     notices_.push_back("camera '" + config_.camera_id + "': " + notice);

@@ -95,6 +95,8 @@ class CameraSource {
   // Backend side, any thread: one frame could not be used and is skipped (counted); a non-empty
   // `notice` is queued for TakeNotices (name each bad file once, not on every loop).
   void ReportSkippedFrame(const std::string& notice);
+  // Backend side, any thread: a warning for TakeNotices, nothing counted.
+  void ReportNotice(const std::string& notice);
   // Stop (if streaming or in error) then Close; for derived destructors.
   void Shutdown();
 
