@@ -12,6 +12,9 @@ target_include_directories(mctrackd PRIVATE ${PROJECT_SOURCE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 target_link_libraries(mctrackd PRIVATE mct_daemon_config mct_geometry mct_markers mct_tracking
-                      mct_capture mct_sim mct_config mct_lcmtypes CLI11::CLI11 spdlog::spdlog
-                      PkgConfig::SYSTEMD Threads::Threads)
+                      mct_capture mct_capture_v4l2 mct_sim mct_config mct_lcmtypes CLI11::CLI11
+                      spdlog::spdlog PkgConfig::SYSTEMD Threads::Threads)
+if(TARGET mct_capture_libcamera)  # optional at build time (capture/libcamera/CMakeLists.txt)
+  target_link_libraries(mctrackd PRIVATE mct_capture_libcamera)
+endif()
 install(TARGETS mctrackd RUNTIME DESTINATION bin)

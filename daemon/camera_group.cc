@@ -6,6 +6,10 @@
 #include "capture/sim/scene.h"
 #include "capture/source/replay_source.h"
 #include "capture/source/sim_source.h"
+#include "capture/v4l2/v4l2_source.h"
+#ifdef MCT_HAVE_LIBCAMERA
+#include "capture/libcamera/libcamera_source.h"
+#endif
 
 namespace mct::daemon {
 namespace {
@@ -123,6 +127,99 @@ Result<std::unique_ptr<CameraGroup>> MakeReplay(const DaemonOptions& o) {
       std::make_unique<ReplayGroup>(std::move(*session), std::move(positions), p.fps, p.realtime));
 }
 
+// Free-running cameras (v4l2, libcamera), one source each, started one after the other.
+class SourceListGroup final : public CameraGroup {
+ public:
+  SourceListGroup(std::vector<std::unique_ptr<capture::CameraSource>> sources,
+                  std::vector<capture::SourceConfig> configs, double fps)
+      : sources_(std::move(sources)), configs_(std::move(configs)), fps_(fps) {}
+  int num_cameras() const override { return static_cast<int>(sources_.size()); }
+  capture::CameraSource& camera(int k) override { return *sources_[k]; }
+  Status Configure() override {
+    for (size_t k = 0; k < sources_.size(); ++k)
+      if (auto st = sources_[k]->Configure(configs_[k]); !st.ok()) return st;
+    return OkStatus();
+  }
+  Status Start() override {
+    for (auto& s : sources_)
+      if (auto st = s->Start(); !st.ok()) {
+        (void)Stop();
+        return st;
+      }
+    return OkStatus();
+  }
+  Status Stop() override {
+    for (auto& s : sources_)
+      if (s->state() == capture::SourceState::kStreaming ||
+          s->state() == capture::SourceState::kError)
+        (void)s->Stop();
+    return OkStatus();
+  }
+  double fps() const override { return fps_; }
+
+ private:
+  std::vector<std::unique_ptr<capture::CameraSource>> sources_;
+  std::vector<capture::SourceConfig> configs_;
+  double fps_;
+};
+
+// One source per camera from its params (P: V4l2BackendOptions or LibcameraBackendOptions); the
+// size is the calibrated one (the config reader filled it in), the period the common fps.
+template <typename P, typename MakeSource>
+Result<std::unique_ptr<CameraGroup>> MakeFreeRun(const DaemonOptions& o, MakeSource make) {
+  std::vector<std::unique_ptr<capture::CameraSource>> sources;
+  std::vector<capture::SourceConfig> configs;
+  for (size_t k = 0; k < o.cameras.size(); ++k) {
+    const P& p = std::get<P>(o.cameras[k].backend);
+    sources.push_back(make(p));
+    capture::SourceConfig c;
+    c.camera_id = o.cameras[k].id;
+    c.camera_index = static_cast<int>(k);
+    c.width = p.width;
+    c.height = p.height;
+    c.pool = PoolFor(o.cameras[k]);
+    configs.push_back(c);
+  }
+  const double fps = std::get<P>(o.cameras[0].backend).fps;
+  return std::unique_ptr<CameraGroup>(
+      std::make_unique<SourceListGroup>(std::move(sources), std::move(configs), fps));
+}
+
+Result<std::unique_ptr<CameraGroup>> MakeV4l2(const DaemonOptions& o) {
+  return MakeFreeRun<V4l2BackendOptions>(o, [](const V4l2BackendOptions& p) {
+    capture::V4l2Options v;
+    v.device = p.device;
+    v.format = *capture::V4l2FormatFromName(p.format);  // the config reader's choices
+    v.buffers = p.buffers;
+    v.fps = p.fps;
+    v.exposure_us = p.exposure_us;
+    v.gain = p.gain;
+    return std::make_unique<capture::V4l2Source>(v);
+  });
+}
+
+Result<std::unique_ptr<CameraGroup>> MakeLibcamera(const DaemonOptions& o) {
+#ifdef MCT_HAVE_LIBCAMERA
+  return MakeFreeRun<LibcameraBackendOptions>(o, [](const LibcameraBackendOptions& p) {
+    capture::LibcameraOptions l;
+    l.camera = p.camera;
+    l.role =
+        p.role == "viewfinder" ? capture::LibcameraRole::kViewfinder : capture::LibcameraRole::kRaw;
+    l.format = p.format;
+    l.buffers = p.buffers;
+    l.fps = p.fps;
+    l.exposure_us = p.exposure_us;
+    l.gain = p.gain;
+    return std::make_unique<capture::LibcameraSource>(l);
+  });
+#else
+  (void)o;
+  return MakeError(
+      "cameras[0].backend: this mctrackd was built without libcamera (libcamera-dev was missing "
+      "at build time)");
+#endif
+}
+
 }  // namespace
 
 Status CameraGroup::RestartCamera(int k) {
@@ -142,8 +239,12 @@ Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& o,
                        BackendName(o.cameras[0].backend) + "')");
   if (std::holds_alternative<SimBackendOptions>(o.cameras[0].backend)) return MakeSim(o, faults);
   if (std::holds_alternative<ReplayBackendOptions>(o.cameras[0].backend)) return MakeReplay(o);
+  if (std::holds_alternative<V4l2BackendOptions>(o.cameras[0].backend)) return MakeV4l2(o);
+  if (std::holds_alternative<LibcameraBackendOptions>(o.cameras[0].backend))
+    return MakeLibcamera(o);
   return MakeError(std::string("cameras[0].backend: the '") + BackendName(o.cameras[0].backend) +
-                   "' backend is not built into this mctrackd yet (available: sim, replay)");
+                   "' backend is not built into this mctrackd yet (available: sim, replay, v4l2, "
+                   "libcamera)");
 }
 
 }  // namespace mct::daemon

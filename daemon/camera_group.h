@@ -41,7 +41,7 @@ struct GroupFaults {
   int64_t stop_every_frames = 0;
 };
 
-// Builds the group for options.cameras (all of one backend: sim or replay in this build).
+// Builds the group for options.cameras (all of one backend: sim, replay, v4l2 or libcamera).
 Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& options,
                                                      const GroupFaults& faults);
 

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <set>
 
@@ -26,6 +27,13 @@ using bind::Range;
 // are invalid then).
 constexpr double kMaxFps = 10000.0;
 const char* const kBackends[] = {"sim", "replay", "aravis", "v4l2", "libcamera"};  // variant order
+
+// Choice table for string-valued enums (the name is the value).
+std::vector<std::pair<std::string, std::string>> Names(std::initializer_list<const char*> names) {
+  std::vector<std::pair<std::string, std::string>> v;
+  for (const char* n : names) v.emplace_back(n, n);
+  return v;
+}
 
 bool Fail(std::string* why, const std::string& m) {
   if (why) *why = m;
@@ -51,10 +59,21 @@ std::string CheckBackend(const BackendOptions& b) {
     if (d.rfind("/dev/video", 0) != 0 || d.size() == 10 ||
         !std::all_of(d.begin() + 10, d.end(), [](char c) { return c >= '0' && c <= '9'; }))
       return "params.device: '" + d + "' is not /dev/videoN";
-  } else if (std::get<LibcameraBackendOptions>(b).camera.empty()) {
-    return "params.camera: missing";
+    if ((v->width == 0) != (v->height == 0))
+      return "params: give both width and height, or neither";
+  } else if (const auto* l = std::get_if<LibcameraBackendOptions>(&b)) {
+    if (l->camera.empty()) return "params.camera: missing";
+    if ((l->width == 0) != (l->height == 0))
+      return "params: give both width and height, or neither";
   }
   return "";
+}
+
+// Free-running backends: the frame period of the frame sets is their common fps.
+std::optional<double> FreeRunFps(const BackendOptions& b) {
+  if (const auto* v = std::get_if<V4l2BackendOptions>(&b)) return v->fps;
+  if (const auto* l = std::get_if<LibcameraBackendOptions>(&b)) return l->fps;
+  return std::nullopt;
 }
 
 // Sim cameras are driven by one SimRig (one scene, one trigger clock).
@@ -74,6 +93,13 @@ std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras) {
     if (!fresh)
       return key + ".id: duplicate camera id '" + cameras[i].id + "' (also cameras[" +
              std::to_string(it->second) + "])";
+    if (auto fps = FreeRunFps(cameras[i].backend); fps && i > 0) {
+      const auto first = FreeRunFps(cameras[0].backend);
+      if (first && *first != *fps)
+        return key +
+               ".params.fps: free-running cameras share one frame period; fps must equal "
+               "cameras[0]'s";
+    }
     const auto* sim = std::get_if<SimBackendOptions>(&cameras[i].backend);
     for (size_t k = 0; sim && k < i; ++k)
       if (const auto* first = std::get_if<SimBackendOptions>(&cameras[k].backend)) {
@@ -137,6 +163,8 @@ class DaemonYamlReader {
   Status Params(const YAML::Node& n, const std::string& key, int backend, BackendOptions* b) const;
   std::vector<Field> Sections(DaemonOptions* o) const;
   Status CrossCheck(DaemonOptions* o) const;
+  Status CheckFreeRunSize(const std::string& key, const mct::Camera& calibrated,
+                          DaemonCameraOptions* cam) const;
 
  private:
   const Binder& b_;
@@ -183,16 +211,30 @@ Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int
   } else if (backend == 3) {
     V4l2BackendOptions v;
     st = b.Map(p, key,
-               {b.String("device", &v.device), b.Choice("format", &v.format,
-                                                        {{"GREY", std::string("GREY")},
-                                                         {"YUYV", std::string("YUYV")},
-                                                         {"MJPG", std::string("MJPG")}},
-                                                        "format")},
+               {b.String("device", &v.device),
+                b.Choice("format", &v.format, Names({"GREY", "Y16", "YUYV", "MJPEG"}),
+                         "V4L2 pixel format"),
+                b.Integer("width", &v.width, 1, 65535), b.Integer("height", &v.height, 1, 65535),
+                b.Number("fps", &v.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
+                b.Integer("buffers", &v.buffers, 4, 32),
+                b.Number("exposure_us", &v.exposure_us, Range::Above(0), "us"),
+                b.Integer("gain", &v.gain, std::numeric_limits<int32_t>::min(),
+                          std::numeric_limits<int32_t>::max(), "a V4L2 control value")},
                context);
     *out = v;
   } else {
     LibcameraBackendOptions l;
-    st = b.Map(p, key, {b.String("camera", &l.camera)}, context);
+    st = b.Map(
+        p, key,
+        {b.String("camera", &l.camera),
+         b.Choice("role", &l.role, Names({"raw", "viewfinder"}), "stream role"),
+         b.Choice("format", &l.format, Names({"R8", "YUYV", "MJPEG"}), "libcamera pixel format"),
+         b.Integer("width", &l.width, 1, 65535), b.Integer("height", &l.height, 1, 65535),
+         b.Number("fps", &l.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
+         b.Integer("buffers", &l.buffers, 2, 32),
+         b.Number("exposure_us", &l.exposure_us, Range::Above(0), "us"),
+         b.Number("gain", &l.gain, Range::AtLeast(1), "analogue gain factor")},
+        context);
     *out = l;
   }
   return st;
@@ -301,6 +343,27 @@ Status DaemonYamlReader::Top(DaemonOptions* o) const {
   return CrossCheck(o);
 }
 
+// A free-running camera's image size is the calibration's: defaulted from it, or equal to it.
+Status DaemonYamlReader::CheckFreeRunSize(const std::string& key, const mct::Camera& calibrated,
+                                          DaemonCameraOptions* cam) const {
+  auto check = [&](int* w, int* h) -> Status {
+    if (*w == 0) {
+      *w = calibrated.width;
+      *h = calibrated.height;
+    } else if (*w != calibrated.width || *h != calibrated.height) {
+      return FailCheck(key + ".params.width: " + std::to_string(*w) + "x" + std::to_string(*h) +
+                       " is not the calibrated size of camera '" + cam->id + "' (" +
+                       std::to_string(calibrated.width) + "x" + std::to_string(calibrated.height) +
+                       ")");
+    }
+    return OkStatus();
+  };
+  if (auto* v = std::get_if<V4l2BackendOptions>(&cam->backend)) return check(&v->width, &v->height);
+  if (auto* l = std::get_if<LibcameraBackendOptions>(&cam->backend))
+    return check(&l->width, &l->height);
+  return OkStatus();
+}
+
 Status DaemonYamlReader::CrossCheck(DaemonOptions* o) const {
   const YAML::Node& r = root_;
   auto cal = ReadCalibration(o->calibration_path);
@@ -325,6 +388,7 @@ Status DaemonYamlReader::CrossCheck(DaemonOptions* o) const {
     const auto* rep = std::get_if<ReplayBackendOptions>(&cam.backend);
     if (rep && !fs::is_directory(rep->path))
       return FailCheck(key + ".params.path: no such folder '" + rep->path + "'");
+    MCT_TRY(CheckFreeRunSize(key, c.cameras[c.CameraIndex(cam.id)].camera, &o->cameras[i]));
   }
   if (c.objects.empty())
     return b_.Fail(r["calibration"], "calibration",

@@ -46,12 +46,29 @@ struct AravisBackendOptions {
   std::optional<double> exposure_us;  // unset: keep the camera's setting
   std::optional<double> gain_db;      // key `gain`
 };
+// Free-running cameras (v4l2, libcamera): width/height default to the calibration's size and
+// must equal it; fps is requested from the device and is the frame period of the frame sets
+// (equal for every camera of the config).
 struct V4l2BackendOptions {
   std::string device;           // /dev/videoN
-  std::string format = "GREY";  // GREY, YUYV or MJPG
+  std::string format = "GREY";  // GREY, Y16, YUYV or MJPEG (capture/v4l2 V4l2Format names)
+  int width = 0;                // 0: the calibration's
+  int height = 0;
+  double fps = 30.0;
+  int buffers = 4;                    // driver MMAP buffers, 4..32
+  std::optional<double> exposure_us;  // unset: keep the device's setting
+  std::optional<int64_t> gain;        // V4L2_CID_GAIN in the driver's units; unset: keep
 };
 struct LibcameraBackendOptions {
-  std::string camera;  // libcamera camera id
+  std::string camera;         // libcamera camera id (CameraManager::cameras()[i]->id())
+  std::string role = "raw";   // stream role: raw or viewfinder
+  std::string format = "R8";  // libcamera pixel format name: R8, YUYV, MJPEG
+  int width = 0;              // 0: the calibration's
+  int height = 0;
+  double fps = 30.0;
+  int buffers = 4;                    // FrameBufferAllocator buffers (= requests), 2..32
+  std::optional<double> exposure_us;  // controls::ExposureTime (with AeEnable off)
+  std::optional<double> gain;         // controls::AnalogueGain (a factor, >= 1)
 };
 using BackendOptions = std::variant<SimBackendOptions, ReplayBackendOptions, AravisBackendOptions,
                                     V4l2BackendOptions, LibcameraBackendOptions>;

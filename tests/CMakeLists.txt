@@ -107,8 +107,11 @@ target_sources(test_daemon_alloc PRIVATE ${DAEMON_SRC})
 target_link_libraries(test_daemon_alloc PRIVATE mct_daemon_config)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes spdlog::spdlog PkgConfig::SYSTEMD
-                      Threads::Threads)
+target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes mct_capture_v4l2 spdlog::spdlog
+                      PkgConfig::SYSTEMD Threads::Threads)
+if(TARGET mct_capture_libcamera)
+  target_link_libraries(test_daemon_alloc PRIVATE mct_capture_libcamera)
+endif()
 set_target_properties(test_daemon_alloc PROPERTIES ENABLE_EXPORTS ON)
 # The V4L2 backend's tests run it on an in-process fake node (tests/v4l2/fake_v4l2_device.cc);
 # mct_v4l2_check runs it on a real /dev/videoN (the qemu + vivid test boots a kernel for it).
@@ -118,3 +121,13 @@ target_link_libraries(test_capture_v4l2 PRIVATE mct_capture_v4l2 opencv_imgcodec
 add_executable(mct_v4l2_check v4l2/mct_v4l2_check.cc)
 target_include_directories(mct_v4l2_check PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(mct_v4l2_check PRIVATE mct_capture_v4l2)
+# The libcamera backend's smoke test, when the backend is built (libcamera-dev present).
+if(TARGET mct_capture_libcamera)
+  add_executable(test_capture_libcamera libcamera/test_capture_libcamera.cc)
+  target_include_directories(test_capture_libcamera PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(test_capture_libcamera PRIVATE mct_capture_libcamera GTest::gtest_main)
+  gtest_discover_tests(test_capture_libcamera DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60
+                       LABELS unit-threaded)
+  add_dependencies(mct_unit_tests test_capture_libcamera)
+  add_dependencies(mct_threaded_tests test_capture_libcamera)
+endif()

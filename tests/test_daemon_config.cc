@@ -147,8 +147,8 @@ TEST_F(DaemonConfigTest, StructureErrorsNameTheKey) {
   ExpectError(Append("colour: red\n"), "colour", "unknown key");
   ExpectError(Append("lcm: {urls: 'memq://'}\n"), "lcm.urls", "unknown key");
   ExpectError(Append("    fps: 30\n"), "cameras[0].fps", "unknown key");
-  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, exposure_us: 5}"),
-              "cameras[0].params.exposure_us", "unknown key for backend 'v4l2'");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, serial: 5}"),
+              "cameras[0].params.serial", "unknown key for backend 'v4l2'");
   ExpectError(Append("threads: many\n"), "threads", "must be an integer");
   ExpectError(Append("    pool_frames: 2.5\n"), "cameras[0].pool_frames", "must be an integer");
   ExpectError(Append("lcm: {publish_detections: maybe}\n"), "lcm.publish_detections",
@@ -324,6 +324,64 @@ TEST_F(DaemonConfigTest, OutOfRangeValuesAreRefused) {
   ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
                    "backend: replay\n    params: {path: rec, fps: 1e9}"),
               "cameras[0].params.fps", "must be in (0, 10000] (Hz)");
+}
+
+// The free-running backends' keys: values land in the options, the size defaults to the
+// calibration's and must equal it, the cameras share one fps.
+TEST_F(DaemonConfigTest, V4l2AndLibcameraKeys) {
+  auto r = Read(Edit("{device: /dev/video0}",
+                     "{device: /dev/video3, format: MJPEG, fps: 60, buffers: 6, exposure_us: 800, "
+                     "gain: 12}"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& v = std::get<V4l2BackendOptions>(r->cameras[0].backend);
+  EXPECT_EQ(v.device, "/dev/video3");
+  EXPECT_EQ(v.format, "MJPEG");
+  EXPECT_EQ(v.width, 640);  // cam0's calibrated size
+  EXPECT_EQ(v.height, 480);
+  EXPECT_EQ(v.fps, 60.0);
+  EXPECT_EQ(v.buffers, 6);
+  EXPECT_EQ(v.exposure_us, std::optional<double>(800.0));
+  EXPECT_EQ(v.gain, std::optional<int64_t>(12));
+  const std::string lc =
+      "backend: libcamera\n    params: {camera: \"/base/imx\", role: viewfinder, "
+      "format: YUYV, width: 640, height: 480, fps: 30, buffers: 3, gain: 2.5}";
+  auto l = Read(Edit("backend: v4l2\n    params: {device: /dev/video0}", lc));
+  ASSERT_TRUE(l.ok()) << l.error().message;
+  const auto& lo = std::get<LibcameraBackendOptions>(l->cameras[0].backend);
+  EXPECT_EQ(lo.camera, "/base/imx");
+  EXPECT_EQ(lo.role, "viewfinder");
+  EXPECT_EQ(lo.format, "YUYV");
+  EXPECT_EQ(lo.buffers, 3);
+  EXPECT_EQ(lo.gain, std::optional<double>(2.5));
+
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, width: 320, height: 240}"),
+              "cameras[0].params.width",
+              "320x240 is not the calibrated size of camera 'cam0' (640x480)");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, width: 640}"),
+              "cameras[0].params", "give both width and height, or neither");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, format: MJPG}"),
+              "cameras[0].params.format",
+              "unknown V4L2 pixel format 'MJPG' (GREY, Y16, YUYV, MJPEG)");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, buffers: 3}"),
+              "cameras[0].params.buffers", "4..32");
+  ExpectError(Edit("{device: /dev/video0}", "{device: /dev/video0, fps: 0}"),
+              "cameras[0].params.fps", "(0, 10000]");
+  ExpectError(Append("  - {id: cam1, backend: v4l2, params: {device: /dev/video1, fps: 25}}\n"),
+              "cameras[1].params.fps", "fps must equal cameras[0]'s");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: libcamera\n    params: {camera: x, gain: 0.5}"),
+              "cameras[0].params.gain", ">= 1");
+  ExpectError(Edit("backend: v4l2\n    params: {device: /dev/video0}",
+                   "backend: libcamera\n    params: {camera: x, role: still}"),
+              "cameras[0].params.role", "unknown stream role 'still' (raw, viewfinder)");
+}
+
+TEST_F(DaemonConfigTest, BackendExamplesParse) {
+  for (const char* name : {"v4l2", "libcamera"}) {
+    auto r = Read(ReadText(kSource + "/config/examples/" + name + ".yaml"));
+    ASSERT_TRUE(r.ok()) << name << ": " << r.error().message;
+    EXPECT_EQ(std::string(BackendName(r->cameras[0].backend)), name);
+  }
 }
 
 // One options tree: the core structs' defaults are the config's, the keys land in core fields.

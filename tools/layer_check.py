@@ -24,9 +24,10 @@ DEPS = {
     "capture/imageio": ["core/geometry"],
     "capture/source": ["config", "capture/sim", "capture/imageio"],
     "capture/v4l2": ["capture/source"],
+    "capture/libcamera": ["capture/v4l2"],
     "lcmtypes": [],
     "tools": ["capture/source", "lcmtypes"],
-    "daemon": ["capture/source", "capture/v4l2", "lcmtypes"],
+    "daemon": ["capture/source", "capture/v4l2", "capture/libcamera", "lcmtypes"],
 }
 # Third-party include prefixes (first path component) each folder may use itself; a folder may
 # also use those of the folders below it (their headers expose them). C/C++/POSIX headers
@@ -39,6 +40,7 @@ EXTERNAL = {
     "config": ["yaml-cpp", "nlohmann"],
     "capture/sim": ["yaml-cpp"],
     "capture/imageio": ["opencv2"],
+    "capture/libcamera": ["libcamera"],
     "lcmtypes": ["lcm", "mctrack"],
     "tools": ["CLI", "spdlog", "fmt", "toml++", "yaml-cpp", "nlohmann"],
     "daemon": ["CLI", "spdlog", "fmt", "systemd", "yaml-cpp"],

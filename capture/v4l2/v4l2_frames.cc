@@ -52,25 +52,13 @@ void V4l2Source::HandleFrame(const uint8_t* data, size_t bytesused, uint32_t seq
                              uint32_t flags, int64_t timestamp_ns) {
   CountCaptured();
   // The driver's sequence counts every frame, also those it dropped for lack of a queued
-  // buffer: a jump is that many lost frames. Unsigned differences survive the 32-bit wrap.
-  if (!have_first_) {
-    have_first_ = true;
-    rel_seq_ = 0;
-    last_ts_ = 0;
-  } else {
-    const uint32_t step = sequence - last_seq_;
-    if (step == 0 || step > 0x8000'0000u) {  // repeated or backwards: count it, keep going
-      regressions_.fetch_add(1, std::memory_order_relaxed);
-      rel_seq_ += 1;
-    } else {
-      if (step > 1) {
-        gaps_.fetch_add(1, std::memory_order_relaxed);
-        lost_.fetch_add(step - 1, std::memory_order_relaxed);
-      }
-      rel_seq_ += step;
-    }
+  // buffer: a jump is that many lost frames.
+  const FrameSequence::Step step = sequence_.Next(sequence);
+  if (step.regression) regressions_.fetch_add(1, std::memory_order_relaxed);
+  if (step.lost > 0) {
+    gaps_.fetch_add(1, std::memory_order_relaxed);
+    lost_.fetch_add(step.lost, std::memory_order_relaxed);
   }
-  last_seq_ = sequence;
   if (flags & V4L2_BUF_FLAG_ERROR) {  // the data may be corrupt: never hand it on
     const bool first = error_bufs_.fetch_add(1, std::memory_order_relaxed) == 0;
     ReportSkippedFrame(first ? options_.device +
@@ -110,7 +98,7 @@ void V4l2Source::HandleFrame(const uint8_t* data, size_t bytesused, uint32_t seq
     return;
   }
   FrameMetadata& m = h.meta();
-  m.sequence = rel_seq_;
+  m.sequence = step.sequence;
   m.trigger_ns = t;
   m.source_frame = sequence;
   Deliver(std::move(h));

@@ -265,7 +265,8 @@ Status V4l2Source::OnStart() {
     if (auto st = QueueBuffer(i); !st.ok()) return st;
   int type = static_cast<int>(buf_type_);
   if (Xioctl(VIDIOC_STREAMON, &type) < 0) return Errno("VIDIOC_STREAMON");
-  have_first_ = false;
+  sequence_.Reset();
+  last_ts_ = 0;
   noted_clock_ = false;
   quit_.store(false);
   thread_ = std::thread(&V4l2Source::Run, this);

@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "capture/source/camera_source.h"
+#include "capture/v4l2/frame_sequence.h"
 #include "capture/v4l2/v4l2_device.h"
 
 namespace mct::capture {
@@ -119,9 +120,7 @@ class V4l2Source final : public CameraSource {
   std::atomic<bool> quit_{false};
   std::thread thread_;
   // Capture thread state (reset at Start).
-  bool have_first_ = false;
-  uint32_t last_seq_ = 0;  // the driver's (32-bit, wraps)
-  uint64_t rel_seq_ = 0;   // FrameMetadata::sequence of the last frame
+  FrameSequence sequence_;
   int64_t last_ts_ = 0;
   bool noted_clock_ = false;
   std::atomic<V4l2TimestampSource> ts_source_{V4l2TimestampSource::kUnknown};

@@ -29,7 +29,9 @@ cameras:
     backend: v4l2
     params:
       device: /dev/video0
-      format: GREY                  # GREY (default) | YUYV | MJPG
+      format: GREY                  # GREY (default) | Y16 | YUYV | MJPEG
+      fps: 30                       # requested; all free-running cameras share it
+      # More keys (width/height, buffers, exposure_us, gain): config/examples/v4l2.yaml
   # Other backends:
   # - id: cam2
   #   backend: libcamera
