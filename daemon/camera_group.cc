@@ -224,7 +224,10 @@ Result<std::unique_ptr<CameraGroup>> MakeLibcamera(const DaemonOptions& o) {
 
 Status CameraGroup::RestartCamera(int k) {
   capture::CameraSource& s = camera(k);
-  if (auto st = s.Stop(); !st.ok()) return st;
+  // A camera whose last re-arm failed is `configured` already (Start failed, e.g. a V4L2 node
+  // still unplugged): only Start it again.
+  if (s.state() != capture::SourceState::kConfigured)
+    if (auto st = s.Stop(); !st.ok()) return st;
   return s.Start();
 }
 

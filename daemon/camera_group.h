@@ -28,7 +28,8 @@ class CameraGroup {
   // False for a replay as fast as possible: cameras run unsynchronised and never drop, so frame
   // sets must wait for every camera however far another one ran ahead.
   virtual bool paced() const { return true; }
-  // Re-arms one camera after an error (Stop + Start of that source).
+  // Re-arms one camera after an error (Stop + Start of that source; Start only when a previous
+  // re-arm left it `configured`).
   virtual Status RestartCamera(int k);
 };
 

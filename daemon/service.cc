@@ -273,7 +273,10 @@ void Service::Impl::RearmCameras(int64_t now) {
   for (int k = 0; k < cameras->num_cameras(); ++k) {
     capture::CameraSource& s = cameras->camera(k);
     for (const std::string& notice : s.TakeNotices()) spdlog::warn("{}", notice);  // e.g. skipped
-    if (s.state() != capture::SourceState::kError) {
+    // `configured` here is a camera whose last re-arm failed (e.g. a V4L2 node still unplugged):
+    // it is retried like one in error.
+    if (s.state() != capture::SourceState::kError &&
+        s.state() != capture::SourceState::kConfigured) {
       camera_retry_ns[k] = 0;
       continue;
     }

@@ -118,6 +118,15 @@ set_target_properties(test_daemon_alloc PROPERTIES ENABLE_EXPORTS ON)
 target_sources(test_capture_v4l2 PRIVATE v4l2/fake_v4l2_device.cc)
 target_include_directories(test_capture_v4l2 PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_capture_v4l2 PRIVATE mct_capture_v4l2 opencv_imgcodecs)
+# The daemon's re-arm of a V4L2 camera (daemon/camera_group.cc compiled in) on the fake node.
+target_sources(test_daemon_camera_group PRIVATE v4l2/fake_v4l2_device.cc
+               ${PROJECT_SOURCE_DIR}/daemon/camera_group.cc)
+target_include_directories(test_daemon_camera_group PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(test_daemon_camera_group PRIVATE mct_capture_v4l2 mct_daemon_config
+                      opencv_imgcodecs)
+if(TARGET mct_capture_libcamera)
+  target_link_libraries(test_daemon_camera_group PRIVATE mct_capture_libcamera)
+endif()
 add_executable(mct_v4l2_check v4l2/mct_v4l2_check.cc)
 target_include_directories(mct_v4l2_check PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(mct_v4l2_check PRIVATE mct_capture_v4l2)
@@ -126,8 +135,8 @@ if(TARGET mct_capture_libcamera)
   add_executable(test_capture_libcamera libcamera/test_capture_libcamera.cc)
   target_include_directories(test_capture_libcamera PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(test_capture_libcamera PRIVATE mct_capture_libcamera GTest::gtest_main)
+  # Label unit: it runs none of our threads, only libcamera's (uninstrumented for TSan).
   gtest_discover_tests(test_capture_libcamera DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60
-                       LABELS unit-threaded)
+                       LABELS unit)
   add_dependencies(mct_unit_tests test_capture_libcamera)
-  add_dependencies(mct_threaded_tests test_capture_libcamera)
 endif()
