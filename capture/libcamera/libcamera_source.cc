@@ -90,6 +90,10 @@ static std::string CheckControl(const lc::ControlInfoMap& info, const lc::Contro
                                 const std::string& what, T value) {
   const auto it = info.find(&ctrl);
   if (it == info.end()) return "has no control " + ctrl.name() + " (for " + what + ")";
+  // A range of another type (or none) cannot be compared; the camera checks the value then.
+  if (it->second.min().type() != lc::details::control_type<T>::value ||
+      it->second.max().type() != lc::details::control_type<T>::value)
+    return "";
   const T lo = it->second.min().template get<T>(), hi = it->second.max().template get<T>();
   if (value < lo || value > hi)
     return what + " is out of range: control " + ctrl.name() + " takes " + std::to_string(lo) +
@@ -221,8 +225,10 @@ Status LibcameraSource::OnStart() {
   camera_->disconnected.connect(this, &LibcameraSource::OnDisconnected);
   thread_ = std::thread(&LibcameraSource::Run, this);
   if (camera_->start(&controls) < 0) return Fail("start failed");
-  for (auto& r : requests_)
+  for (auto& r : requests_) {
+    r->reuse(lc::Request::ReuseBuffers);  // those of the last run completed or were cancelled
     if (camera_->queueRequest(r.get()) < 0) return Fail("queueRequest failed");
+  }
   return OkStatus();
 }
 
