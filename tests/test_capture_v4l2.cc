@@ -142,6 +142,10 @@ TEST(CaptureV4l2, SequenceGapsAreLostFramesAndTheWrapIsNot) {
   EXPECT_EQ(r.source.stats().frames_lost, 3u);
   EXPECT_EQ(r.source.stats().sequence_gaps, 1u);
   EXPECT_EQ(r.source.stats().timestamp_regressions, 1u);  // the fake's time wraps with it
+  const auto notices = r.source.TakeNotices();
+  ASSERT_EQ(notices.size(), 1u);
+  EXPECT_EQ(notices[0],
+            "camera 'cam0': /dev/video0: 3 frames lost before sequence 4 (3 lost in total)");
 }
 
 TEST(CaptureV4l2, ErrorBuffersAreSkippedCountedAndRequeued) {

@@ -57,7 +57,15 @@ void V4l2Source::HandleFrame(const uint8_t* data, size_t bytesused, uint32_t seq
   if (step.regression) regressions_.fetch_add(1, std::memory_order_relaxed);
   if (step.lost > 0) {
     gaps_.fetch_add(1, std::memory_order_relaxed);
-    lost_.fetch_add(step.lost, std::memory_order_relaxed);
+    const uint64_t total = lost_.fetch_add(step.lost, std::memory_order_relaxed) + step.lost;
+    // Named in the log at most once a second (the counters keep the exact figures).
+    const int64_t now = MonotonicNowNs();
+    if (last_lost_notice_ns_ == 0 || now - last_lost_notice_ns_ >= 1'000'000'000) {
+      last_lost_notice_ns_ = now;
+      ReportNotice(options_.device + ": " + std::to_string(step.lost) +
+                   " frames lost before sequence " + std::to_string(sequence) + " (" +
+                   std::to_string(total) + " lost in total)");
+    }
   }
   if (flags & V4L2_BUF_FLAG_ERROR) {  // the data may be corrupt: never hand it on
     const bool first = error_bufs_.fetch_add(1, std::memory_order_relaxed) == 0;

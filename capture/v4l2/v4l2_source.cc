@@ -267,6 +267,7 @@ Status V4l2Source::OnStart() {
   if (Xioctl(VIDIOC_STREAMON, &type) < 0) return Errno("VIDIOC_STREAMON");
   sequence_.Reset();
   last_ts_ = 0;
+  last_lost_notice_ns_ = 0;
   noted_clock_ = false;
   quit_.store(false);
   thread_ = std::thread(&V4l2Source::Run, this);

@@ -18,7 +18,8 @@
 // CLOCK_MONOTONIC at dequeue instead, with one notice. FrameMetadata::sequence counts from 0 at
 // the first frame of a run and keeps the driver's gaps; source_frame is the driver's sequence.
 // Faults: buffers flagged V4L2_BUF_FLAG_ERROR are requeued, skipped and counted
-// (frames_skipped); sequence gaps are counted as lost frames (stats()); ENODEV on poll or DQBUF
+// (frames_skipped); sequence gaps are counted as lost frames (stats(); a notice at most once a
+// second names them for the log); ENODEV on poll or DQBUF
 // (device unplugged) puts the source in `error`, and the next Start reopens the node.
 // The node stays open while the source is configured (also after Close, until the next
 // Configure or the destructor: CameraSource has no close hook).
@@ -122,6 +123,7 @@ class V4l2Source final : public CameraSource {
   // Capture thread state (reset at Start).
   FrameSequence sequence_;
   int64_t last_ts_ = 0;
+  int64_t last_lost_notice_ns_ = 0;
   bool noted_clock_ = false;
   std::atomic<V4l2TimestampSource> ts_source_{V4l2TimestampSource::kUnknown};
   std::atomic<uint64_t> lost_{0}, gaps_{0}, error_bufs_{0}, bad_{0}, regressions_{0};
