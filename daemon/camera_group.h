@@ -28,7 +28,8 @@ class CameraGroup {
   // False for a replay as fast as possible: cameras run unsynchronised and never drop, so frame
   // sets must wait for every camera however far another one ran ahead.
   virtual bool paced() const { return true; }
-  // Re-arms one camera after an error (Stop + Start of that source).
+  // Re-arms one camera after an error (Stop + Start of that source; Start only when a previous
+  // re-arm left it `configured`).
   virtual Status RestartCamera(int k);
 };
 
@@ -41,7 +42,7 @@ struct GroupFaults {
   int64_t stop_every_frames = 0;
 };
 
-// Builds the group for options.cameras (all of one backend: sim or replay in this build).
+// Builds the group for options.cameras (all of one backend: sim, replay, v4l2 or libcamera).
 Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& options,
                                                      const GroupFaults& faults);
 
