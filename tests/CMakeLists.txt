@@ -99,6 +99,18 @@ foreach(script ${CLI_TESTS})
     set_tests_properties(cli.${name} PROPERTIES RUN_SERIAL TRUE)
   endif()
 endforeach()
+# cli.v4l2_vivid boots a kernel under qemu and runs mct_v4l2_check in it: exit 77 = skipped (no
+# qemu or kernel, CI unset). Deferred to the end of this file, where mct_v4l2_check is defined;
+# without that target the test is reported as not run (disabled), not as passed.
+function(mct_v4l2_vivid_test)
+  if(TARGET mct_v4l2_check)
+    set_tests_properties(cli.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT
+      "MCT_BUILD_DIR=${PROJECT_BINARY_DIR};MCT_V4L2_CHECK=$<TARGET_FILE:mct_v4l2_check>")
+  else()
+    set_tests_properties(cli.v4l2_vivid PROPERTIES DISABLED TRUE)
+  endif()
+endfunction()
+cmake_language(DEFER CALL mct_v4l2_vivid_test)
 # The allocation test runs the whole service in-process: every daemon source but main.cc, and its
 # symbols exported so that the test can name the function an allocation came from.
 file(GLOB DAEMON_SRC CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/daemon/*.cc)

@@ -1,0 +1,95 @@
+# The V4L2 backend on a real kernel: Debian's kernel booted under qemu -accel tcg with the vivid
+# test driver (tests/v4l2/vm_run.sh), our mct_v4l2_check (V4l2Source, the daemon's backend) run
+# inside on two vivid webcam nodes: /dev/video0 single-planar, /dev/video1 multi-planar.
+# Checked on the host from each run's JSON: GREY, YUYV and Y16 frames at 320x180 — every frame
+# requested, the size and format asked, no sequence gap, every sequence number accounted for
+# (received + lost = last + 1), driver timestamps monotonic (EOF/SOE flags), increasing and one
+# frame period apart, image content (Y16 reduced to 8 bits gives GREY's mean grey, the
+# multi-planar node the single-planar one's). vivid has no MJPEG (nor any compressed format):
+# MJPEG is left to the fake-device unit tests (test_capture_v4l2); a refusal run here would cost
+# another ~5-10 s of TCG for an error path those tests already cover.
+# No qemu or kernel: skipped (exit 77) with a message, but a failure when CI is set (tools/setup
+# installs them there). One boot (~10 s) and four runs of the program (~5-10 s each under TCG:
+# loading and relocating its ~140 shared libraries, OpenCV's and GDAL's, dominates).
+source "$(dirname "$0")/lib.bash"
+B=${MCT_BUILD_DIR:?MCT_BUILD_DIR unset}
+CHECK=${MCT_V4L2_CHECK:-$B/tests/mct_v4l2_check}
+VM="$SRC/tests/v4l2/vm_run.sh"
+rc=0
+why=$(bash "$VM" --check 2>&1) || rc=$?
+if [ "$rc" -eq 77 ]; then
+  case ${CI:-} in
+    "" | false | 0) echo "SKIP: $why (install them with tools/setup)"; exit 77 ;;
+    *) fail "CI=$CI but the VM cannot run: $why (tools/setup installs qemu-system-x86 and linux-image-amd64)" ;;
+  esac
+fi
+[ "$rc" -eq 0 ] || fail "vm_run.sh --check: $why"
+echo "$why"
+[ -x "$CHECK" ] || fail "mct_v4l2_check not built: $CHECK"
+
+FPS=10
+N=15
+# One line per run: "RESULT <name> <exit status> <JSON>" (the program prints one JSON line).
+INNER=$(cat <<EOF
+run() { name=\$1; shift; out=\$("$CHECK" "\$@" --width 320 --height 180 --frames $N --fps $FPS 2>&1); echo "RESULT \$name \$? \$out"; }
+run GREY --device /dev/video0 --format GREY
+run YUYV --device /dev/video0 --format YUYV
+run Y16 --device /dev/video0 --format Y16
+run GREY-mplane --device /dev/video1 --format GREY
+EOF
+)
+VIVID="n_devs=2 node_types=0x1,0x1 input_types=0x0,0x0 multiplanar=1,2"
+VMDIR="$B/tests/v4l2_vivid"  # kept between runs: the unpacked kernel is cached there
+mkdir -p "$VMDIR"
+start=$(date +%s.%N)
+vrc=0
+bash "$VM" --vivid "$VIVID" --timeout 400 "$VMDIR" "$INNER" >"$WORK/vm.out" 2>"$WORK/vm.err" || vrc=$?
+echo "VM run: $(echo "$(date +%s.%N) - $start" | bc) s wall, exit $vrc"
+cat "$WORK/vm.out"
+[ "$vrc" -eq 0 ] || fail "the VM run failed (exit $vrc): $(cat "$WORK/vm.err")"
+
+python3 - "$WORK/vm.out" "$N" "$FPS" <<'PY' || fail "the V4L2 runs on vivid are not as expected (above)"
+import json, sys
+lines = [l.split(" ", 3) for l in open(sys.argv[1]) if l.startswith("RESULT ")]
+runs = {name: (int(rc), json.loads(js)) for _, name, rc, js in lines}
+n, fps = int(sys.argv[2]), float(sys.argv[3])
+bad = []
+def check(name, cond, what):
+    print(("ok: " if cond else "FAIL: ") + f"{name}: {what}")
+    if not cond:
+        bad.append(name)
+for name, dev, fmt, mplane in [("GREY", "/dev/video0", "GREY", False),
+                               ("YUYV", "/dev/video0", "YUYV", False),
+                               ("Y16", "/dev/video0", "Y16", False),
+                               ("GREY-mplane", "/dev/video1", "GREY", True)]:
+    if name not in runs:
+        check(name, False, "no result line")
+        continue
+    rc, j = runs[name]
+    check(name, rc == 0 and j["ok"] and not j["errors"], f"exit {rc}, ok {j['ok']}, errors {j['errors']}")
+    check(name, (j["device"], j["format"], j["width"], j["height"]) == (dev, fmt, 320, 180),
+          f"{j['device']} {j['format']} {j['width']}x{j['height']}")
+    check(name, j["multiplanar"] == mplane, f"multiplanar {j['multiplanar']}")
+    check(name, j["frames"] == n == j["frames_requested"], f"{j['frames']} of {n} frames")
+    check(name, j["sequence_gaps"] == 0 and j["frames_lost"] == 0,
+          f"{j['sequence_gaps']} sequence gaps, {j['frames_lost']} frames lost")
+    check(name, j["last_sequence"] + 1 == j["frames"] + j["frames_lost"],
+          f"sequence numbers accounted: last {j['last_sequence']} + 1 == "
+          f"{j['frames']} received + {j['frames_lost']} lost")
+    check(name, j["error_buffers"] == 0 and j["bad_payload"] == 0,
+          f"{j['error_buffers']} error buffers, {j['bad_payload']} bad payloads")
+    check(name, j["timestamps_monotonic"] and j["timestamp_source"] in ("eof", "soe"),
+          f"monotonic {j['timestamps_monotonic']}, source {j['timestamp_source']}")
+    check(name, j["timestamps_increasing"] and j["timestamp_regressions"] == 0,
+          f"increasing {j['timestamps_increasing']}, {j['timestamp_regressions']} regressions")
+    # The driver's timestamps, not arrival times: their span is (n - 1) frame periods.
+    check(name, abs(j["measured_fps"] / fps - 1) < 0.2 and abs(j["driver_fps"] - fps) < 0.01,
+          f"{j['measured_fps']} fps from the timestamps, driver {j['driver_fps']}, asked {fps}")
+    check(name, 1 < j["mean_pixel"] < 254, f"mean grey {j['mean_pixel']} (the test pattern)")
+if all(k in runs for k in ("GREY", "Y16", "GREY-mplane")):
+    g, y, m = (runs[k][1]["mean_pixel"] for k in ("GREY", "Y16", "GREY-mplane"))
+    check("Y16", abs(g - y) < 1, f"Y16 reduced to 8 bits: mean {y} vs GREY's {g}")
+    check("GREY-mplane", abs(g - m) < 1, f"multi-planar mean {m} vs single-planar {g}")
+sys.exit(1 if bad else 0)
+PY
+echo PASS
