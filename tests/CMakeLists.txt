@@ -102,10 +102,11 @@ endforeach()
 # cli.v4l2_vivid boots a kernel under qemu and runs mct_v4l2_check in it: exit 77 = skipped (no
 # qemu or kernel, CI unset). Deferred to the end of this file, where mct_v4l2_check is defined;
 # without that target the test is reported as not run (disabled), not as passed.
+add_executable(mct_v4l2_set_ctrl v4l2/v4l2_set_ctrl.cc)
 function(mct_v4l2_vivid_test)
   if(TARGET mct_v4l2_check)
     set_tests_properties(cli.v4l2_vivid PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT
-      "MCT_BUILD_DIR=${PROJECT_BINARY_DIR};MCT_V4L2_CHECK=$<TARGET_FILE:mct_v4l2_check>")
+      "MCT_BUILD_DIR=${PROJECT_BINARY_DIR};MCT_V4L2_CHECK=$<TARGET_FILE:mct_v4l2_check>;MCT_V4L2_SET_CTRL=$<TARGET_FILE:mct_v4l2_set_ctrl>")
   else()
     set_tests_properties(cli.v4l2_vivid PROPERTIES DISABLED TRUE)
   endif()

@@ -14,6 +14,7 @@
 source "$(dirname "$0")/lib.bash"
 B=${MCT_BUILD_DIR:?MCT_BUILD_DIR unset}
 CHECK=${MCT_V4L2_CHECK:-$B/tests/mct_v4l2_check}
+SETCTRL=${MCT_V4L2_SET_CTRL:-$B/tests/mct_v4l2_set_ctrl}
 VM="$SRC/tests/v4l2/vm_run.sh"
 rc=0
 why=$(bash "$VM" --check 2>&1) || rc=$?
@@ -26,25 +27,28 @@ fi
 [ "$rc" -eq 0 ] || fail "vm_run.sh --check: $why"
 echo "$why"
 [ -x "$CHECK" ] || fail "mct_v4l2_check not built: $CHECK"
+[ -x "$SETCTRL" ] || fail "mct_v4l2_set_ctrl not built: $SETCTRL"
 
 FPS=10
 N=15
 # One line per run: "RESULT <name> <exit status> <JSON>" (the program prints one JSON line).
 INNER=$(cat <<EOF
-run() { name=\$1; shift; out=\$("$CHECK" "\$@" --width 320 --height 180 --frames $N --fps $FPS 2>&1); echo "RESULT \$name \$? \$out"; }
-run GREY --device /dev/video0 --format GREY
-run YUYV --device /dev/video0 --format YUYV
-run Y16 --device /dev/video0 --format Y16
-run GREY-mplane --device /dev/video1 --format GREY
+run() { name=\$1; shift; out=\$("$CHECK" --width 320 --height 180 --frames $N "\$@" 2>&1); echo "RESULT \$name \$? \$out"; }
+run GREY --device /dev/video0 --format GREY --fps $FPS
+run YUYV --device /dev/video0 --format YUYV --fps $FPS
+run Y16 --device /dev/video0 --format Y16 --fps $FPS
+run GREY-mplane --device /dev/video1 --format GREY --fps $FPS
+"$SETCTRL" /dev/video0 "Percentage of Dropped Buffers=50" "Inject V4L2_BUF_FLAG_ERROR=1" &&
+  run faults --device /dev/video0 --format GREY --fps 30
 EOF
 )
 VIVID="n_devs=2 node_types=0x1,0x1 input_types=0x0,0x0 multiplanar=1,2"
 VMDIR="$B/tests/v4l2_vivid"  # kept between runs: the unpacked kernel is cached there
 mkdir -p "$VMDIR"
-start=$(date +%s.%N)
+start=$(date +%s%N)
 vrc=0
 bash "$VM" --vivid "$VIVID" --timeout 400 "$VMDIR" "$INNER" >"$WORK/vm.out" 2>"$WORK/vm.err" || vrc=$?
-echo "VM run: $(echo "$(date +%s.%N) - $start" | bc) s wall, exit $vrc"
+echo "VM run: $((($(date +%s%N) - start) / 1000000)) ms wall, exit $vrc"
 cat "$WORK/vm.out"
 [ "$vrc" -eq 0 ] || fail "the VM run failed (exit $vrc): $(cat "$WORK/vm.err")"
 
@@ -58,6 +62,10 @@ def check(name, cond, what):
     print(("ok: " if cond else "FAIL: ") + f"{name}: {what}")
     if not cond:
         bad.append(name)
+def accounted(name, j):  # vivid numbers frames from 0 at STREAMON
+    check(name, j["last_sequence"] + 1 == j["frames"] + j["frames_lost"] + j["error_buffers"],
+          f"sequence numbers accounted: last {j['last_sequence']} + 1 == {j['frames']} received"
+          f" + {j['frames_lost']} lost + {j['error_buffers']} flagged ERROR")
 for name, dev, fmt, mplane in [("GREY", "/dev/video0", "GREY", False),
                                ("YUYV", "/dev/video0", "YUYV", False),
                                ("Y16", "/dev/video0", "Y16", False),
@@ -73,9 +81,7 @@ for name, dev, fmt, mplane in [("GREY", "/dev/video0", "GREY", False),
     check(name, j["frames"] == n == j["frames_requested"], f"{j['frames']} of {n} frames")
     check(name, j["sequence_gaps"] == 0 and j["frames_lost"] == 0,
           f"{j['sequence_gaps']} sequence gaps, {j['frames_lost']} frames lost")
-    check(name, j["last_sequence"] + 1 == j["frames"] + j["frames_lost"],
-          f"sequence numbers accounted: last {j['last_sequence']} + 1 == "
-          f"{j['frames']} received + {j['frames_lost']} lost")
+    accounted(name, j)
     check(name, j["error_buffers"] == 0 and j["bad_payload"] == 0,
           f"{j['error_buffers']} error buffers, {j['bad_payload']} bad payloads")
     check(name, j["timestamps_monotonic"] and j["timestamp_source"] in ("eof", "soe"),
@@ -90,6 +96,18 @@ if all(k in runs for k in ("GREY", "Y16", "GREY-mplane")):
     g, y, m = (runs[k][1]["mean_pixel"] for k in ("GREY", "Y16", "GREY-mplane"))
     check("Y16", abs(g - y) < 1, f"Y16 reduced to 8 bits: mean {y} vs GREY's {g}")
     check("GREY-mplane", abs(g - m) < 1, f"multi-planar mean {m} vs single-planar {g}")
+# vivid's fault injection: half the buffers dropped (sequence numbers skipped), one flagged ERROR.
+if "faults" not in runs:
+    check("faults", False, "no result line (mct_v4l2_set_ctrl failed?)")
+else:
+    rc, j = runs["faults"]
+    check("faults", rc == 0 and j["frames"] == n, f"exit {rc}, {j['frames']} of {n} frames")
+    check("faults", j["sequence_gaps"] >= 1 and j["frames_lost"] >= j["sequence_gaps"],
+          f"{j['sequence_gaps']} sequence gaps, {j['frames_lost']} frames lost")
+    check("faults", j["error_buffers"] == 1, f"{j['error_buffers']} buffers flagged ERROR")
+    accounted("faults", j)
+    check("faults", j["timestamps_increasing"] and j["timestamp_regressions"] == 0,
+          f"increasing {j['timestamps_increasing']}, {j['timestamp_regressions']} regressions")
 sys.exit(1 if bad else 0)
 PY
 echo PASS

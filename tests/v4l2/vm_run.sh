@@ -128,7 +128,7 @@ chmod 0755 "$INITRD_DIR/init"
 # ~12 s in all. Cached in WORK_DIR; the bzImage is the fallback if no xz stream is found.
 BOOT=$WORK/vmlinux-$KVER
 if [ ! -s "$BOOT" ] || [ "$BOOT" -ot "$KERNEL" ]; then
-  off=$(grep -abo -m 1 $'\xfd7zXZ\x00' "$KERNEL" | head -n 1 | cut -d: -f1) || off=
+  off=$(LC_ALL=C grep -abo -m 1 $'\xfd7zXZ\x00' "$KERNEL" | head -n 1 | cut -d: -f1) || off=
   # From a file, not a pipe: xz stops after the stream, so tail's SIGPIPE would fail pipefail.
   if [ -n "$off" ] && tail -c +$((off + 1)) "$KERNEL" >"$BOOT.xz" &&
      xz -dc --single-stream "$BOOT.xz" >"$BOOT.tmp" 2>/dev/null &&
