@@ -2,15 +2,16 @@
 # test driver (tests/v4l2/vm_run.sh), our mct_v4l2_check (V4l2Source, the daemon's backend) run
 # inside on two vivid webcam nodes: /dev/video0 single-planar, /dev/video1 multi-planar.
 # Checked on the host from each run's JSON: GREY, YUYV and Y16 frames at 320x180 — every frame
-# requested, the size and format asked, no sequence gap, every sequence number accounted for
-# (received + lost = last + 1), driver timestamps monotonic (EOF/SOE flags), increasing and one
-# frame period apart, image content (Y16 reduced to 8 bits gives GREY's mean grey, the
-# multi-planar node the single-planar one's). vivid has no MJPEG (nor any compressed format):
-# MJPEG is left to the fake-device unit tests (test_capture_v4l2); a refusal run here would cost
-# another ~5-10 s of TCG for an error path those tests already cover.
+# requested, the size and format asked, no sequence gap, every sequence number accounted for,
+# driver timestamps monotonic (EOF/SOE flags), increasing and one frame period apart, image
+# content (Y16 reduced to 8 bits gives GREY's mean grey, the multi-planar node the single-planar
+# one's); then with vivid's fault injection (half the buffers dropped, one flagged ERROR): gaps
+# and lost frames counted, the ERROR buffer skipped and counted, received + lost + ERROR = last
+# sequence + 1. vivid has no MJPEG (nor any compressed format): MJPEG is left to the fake-device
+# unit tests (test_capture_v4l2). docs/cameras.md, "Testing V4L2 on a real kernel".
 # No qemu or kernel: skipped (exit 77) with a message, but a failure when CI is set (tools/setup
-# installs them there). One boot (~10 s) and four runs of the program (~5-10 s each under TCG:
-# loading and relocating its ~140 shared libraries, OpenCV's and GDAL's, dominates).
+# installs them there). One boot (~6-8 s CPU) and five runs of the program (~5 s CPU each under
+# TCG: loading and relocating its ~140 shared libraries, OpenCV's and GDAL's, dominates).
 source "$(dirname "$0")/lib.bash"
 B=${MCT_BUILD_DIR:?MCT_BUILD_DIR unset}
 CHECK=${MCT_V4L2_CHECK:-$B/tests/mct_v4l2_check}
@@ -21,7 +22,7 @@ why=$(bash "$VM" --check 2>&1) || rc=$?
 if [ "$rc" -eq 77 ]; then
   case ${CI:-} in
     "" | false | 0) echo "SKIP: $why (install them with tools/setup)"; exit 77 ;;
-    *) fail "CI=$CI but the VM cannot run: $why (tools/setup installs qemu-system-x86 and linux-image-amd64)" ;;
+    *) fail "CI=$CI but the VM cannot run: $why (tools/setup installs qemu and the kernel)" ;;
   esac
 fi
 [ "$rc" -eq 0 ] || fail "vm_run.sh --check: $why"
@@ -33,7 +34,11 @@ FPS=10
 N=15
 # One line per run: "RESULT <name> <exit status> <JSON>" (the program prints one JSON line).
 INNER=$(cat <<EOF
-run() { name=\$1; shift; out=\$("$CHECK" --width 320 --height 180 --frames $N "\$@" 2>&1); echo "RESULT \$name \$? \$out"; }
+run() {
+  name=\$1; shift
+  out=\$("$CHECK" --width 320 --height 180 --frames $N "\$@" 2>&1)
+  echo "RESULT \$name \$? \$out"
+}
 run GREY --device /dev/video0 --format GREY --fps $FPS
 run YUYV --device /dev/video0 --format YUYV --fps $FPS
 run Y16 --device /dev/video0 --format Y16 --fps $FPS

@@ -7,16 +7,18 @@
 #   vm_run.sh --check      # prints the kernel/qemu it would use; exit 77 if something is missing
 #
 # The command's output (stdout + stderr) is printed on stdout, and its exit status is this
-# script's. Exit 77: qemu, the kernel, busybox-static or cpio is missing (message on stderr).
-# Exit 124: the VM did not report an exit status in time (its console is in WORK_DIR/console.log).
+# script's. Exit 77: qemu, a kernel with vivid.ko, busybox-static, cpio or xz is missing (message
+# on stderr). Exit 124: the VM reported no exit status in time (console: WORK_DIR/console.log.txt).
+# docs/cameras.md, "Testing V4L2 on a real kernel", says how and how long.
 #
 # Inside the VM: an initramfs (built here, in WORK_DIR) of busybox-static and the modules of
 # virtio_pci, 9pnet_virtio, 9p and vivid with their dependencies (from the kernel's own
 # modules.dep), loaded in dependency order; then the host root mounted read-only over virtio-9p
 # (the host's /tmp included: the command may read its files there) with the VM's own devtmpfs,
 # proc and sysfs on it and a tmpfs on /run (TMPDIR, HOME: the only writable place), and the
-# command run there in a chroot (as root, by /bin/sh). No network device (-nic none). The command's exit status comes
-# back as a marker line on the serial console (stdio), then the VM powers off.
+# command run there in a chroot (as root, by /bin/sh). No network device (-nic none). The
+# command's exit status comes back as a marker line on the serial console (stdio), then the VM
+# powers off. The kernel is unpacked once and cached in WORK_DIR (see below).
 # Environment: MCT_VM_KERNEL=VERSION picks a kernel in /boot (default: the newest with vivid.ko),
 # MCT_VM_DEBUG=1 shows the kernel's boot messages on stderr.
 set -euo pipefail
@@ -54,7 +56,8 @@ pick_kernel() {
   done
 }
 KVER=$(pick_kernel)
-[ -n "$KVER" ] || unavailable "no kernel in /boot with $VIVID_KO in /lib/modules/VERSION (package linux-image-amd64)"
+[ -n "$KVER" ] ||
+  unavailable "no kernel in /boot with $VIVID_KO in /lib/modules/VERSION (package linux-image-amd64)"
 KERNEL=/boot/vmlinuz-$KVER
 MODDIR=/lib/modules/$KVER
 [ -r "$KERNEL" ] || unavailable "cannot read $KERNEL"
