@@ -99,14 +99,18 @@ for m in "${ORDER[@]}"; do
 done
 printf '%s\n' "$VIVID_OPTS" >"$INITRD_DIR/modules/vivid.options"
 printf '%s\n' "$CMD" >"$INITRD_DIR/cmd.sh"
+# Markers with a per-run token, so that no output of the command can pass for one.
+MARK=MCT-VM-$$-$RANDOM$RANDOM
+printf '%s\n' "$MARK" >"$INITRD_DIR/mark"
 cat >"$INITRD_DIR/init" <<'EOF'
 #!/bin/busybox sh
 /bin/busybox --install -s /bin
 export PATH=/bin
+MARK=$(cat /mark)
 mount -t devtmpfs dev /dev
 mount -t proc proc /proc
 mount -t sysfs sys /sys
-die() { echo "MCT-VM-ERROR: $*"; echo "MCT-VM-EXIT=125"; poweroff -f; }
+die() { echo "$MARK-ERROR: $*"; poweroff -f; }
 for m in $(cat /modules/order); do
   opts=
   [ "$m" = vivid.ko ] && opts=$(cat /modules/vivid.options)
@@ -117,10 +121,12 @@ mount -t 9p -o ro,trans=virtio,version=9p2000.L,cache=loose,msize=262144 hostroo
 mount -t devtmpfs dev /mnt/dev && mount -t proc proc /mnt/proc && mount -t sysfs sys /mnt/sys &&
   mount -t tmpfs run /mnt/run || die "mounts in the chroot failed"
 cp /cmd.sh /mnt/run/mct-vm-cmd.sh
-echo MCT-VM-BEGIN
+echo "$MARK-BEGIN"
 chroot /mnt /usr/bin/env -i PATH=/usr/local/bin:/usr/bin:/bin:/usr/sbin:/sbin HOME=/run \
   TMPDIR=/run /bin/sh /run/mct-vm-cmd.sh </dev/null 2>&1
-echo "MCT-VM-EXIT=$?"
+rc=$?
+# A newline first: the output's last line may lack one (the host drops one empty line).
+printf '\n%s-EXIT=%s\n' "$MARK" "$rc"
 poweroff -f
 EOF
 chmod 0755 "$INITRD_DIR/init"
@@ -159,14 +165,13 @@ timeout --kill-after=5 "$TIMEOUT" "$QEMU" -accel tcg -cpu qemu64 -m 512 -smp 1 -
   -device virtio-9p-pci,fsdev=hostroot,mount_tag=hostroot \
   </dev/null >"$LOG" 2>"$WORK/qemu.stderr" || rc=$?
 tr -d '\r' <"$LOG" >"$LOG.txt"
-[ -z "${MCT_VM_DEBUG:-}" ] || sed '/^MCT-VM-BEGIN$/,$d' "$LOG.txt" >&2
-status=$(sed -n 's/^MCT-VM-EXIT=\([0-9]*\)$/\1/p' "$LOG.txt" | tail -n 1)
-if ! grep -qx MCT-VM-BEGIN "$LOG.txt" || [ -z "$status" ]; then
+[ -z "${MCT_VM_DEBUG:-}" ] || sed "/^$MARK-BEGIN\$/,\$d" "$LOG.txt" >&2
+status=$(sed -n "s/^$MARK-EXIT=\([0-9]*\)\$/\1/p" "$LOG.txt")
+if ! grep -qx -- "$MARK-BEGIN" "$LOG.txt" || [ -z "$status" ]; then
   echo "vm_run: the VM gave no exit status (qemu exit $rc; console: $LOG.txt):" >&2
   tail -n 20 "$LOG.txt" >&2
   cat "$WORK/qemu.stderr" >&2
   exit 124
 fi
-sed -n '/^MCT-VM-BEGIN$/,/^MCT-VM-EXIT=[0-9]*$/p' "$LOG.txt" | sed '1d;$d'
-grep '^MCT-VM-ERROR' "$LOG.txt" >&2 || true
+sed -n "/^$MARK-BEGIN\$/,/^$MARK-EXIT=[0-9]*\$/p" "$LOG.txt" | sed '1d;$d' | sed '${/^$/d}'
 exit "$status"
