@@ -33,6 +33,20 @@ unsigned char* AllocMat(void* ctx, int rows, int cols, int cv_type, size_t* step
   return m->data;
 }
 
+// DecodeImageInto's allocation: the caller's buffer when the decoded image fits it exactly.
+struct IntoTarget {
+  cv::Mat* dst;
+  int rows = 0, cols = 0;  // what the decoder asked for
+};
+unsigned char* AllocInto(void* ctx, int rows, int cols, int cv_type, size_t* step) {
+  auto* t = static_cast<IntoTarget*>(ctx);
+  t->rows = rows;
+  t->cols = cols;
+  if (rows != t->dst->rows || cols != t->dst->cols || cv_type != t->dst->type()) return nullptr;
+  *step = t->dst->step[0];
+  return t->dst->data;
+}
+
 // "no such file" / "permission denied" for a path the plugin could not read, else "".
 std::string WhyUnreadable(const std::string& path) {
   std::error_code ec;
@@ -135,6 +149,22 @@ Result<cv::Mat> ReadImage(const std::string& path, Pixel pixel) {
   auto p = DefaultImageIoPlugin();
   if (!p.ok()) return MakeError(path + ": " + p.error().message);
   return ReadImage(**p, path, pixel);
+}
+
+Status DecodeImageInto(const Plugin& plugin, const uint8_t* data, size_t size, Pixel pixel,
+                       cv::Mat* dst) {
+  if (plugin.table().table_size < sizeof(MctImageioPluginTable) ||
+      plugin.table().decode_image == nullptr)
+    return MakeError("image I/O plugin " + plugin.path() + ": cannot decode from memory");
+  IntoTarget target{dst};
+  char err[kErrSize] = "";
+  if (plugin.table().decode_image(data, size, ToAbi(pixel), AllocInto, &target, err, sizeof(err)) ==
+      MCT_IMAGEIO_OK)
+    return OkStatus();
+  if (target.rows > 0 && (target.rows != dst->rows || target.cols != dst->cols))
+    return MakeError("decoded " + std::to_string(target.cols) + "x" + std::to_string(target.rows) +
+                     ", expected " + std::to_string(dst->cols) + "x" + std::to_string(dst->rows));
+  return MakeError(err);
 }
 
 Status WriteImage(const Plugin& plugin, const std::string& path, const cv::Mat& image) {

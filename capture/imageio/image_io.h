@@ -53,6 +53,12 @@ Result<cv::Mat> ReadImage(const Plugin& plugin, const std::string& path, Pixel p
 inline Result<cv::Mat> ReadImageGray(const std::string& path) {
   return ReadImage(path, Pixel::kGray);
 }
+// Decodes an encoded image in memory (a JPEG, e.g. a V4L2 MJPEG frame) straight into *dst's
+// buffer, which must already have the decoded size and the type of `pixel` (8-bit grey or BGR):
+// no allocation by the host. An image of another size is an error ("decoded 320x240, expected
+// 640x480"), *dst untouched.
+Status DecodeImageInto(const Plugin& plugin, const uint8_t* data, size_t size, Pixel pixel,
+                       cv::Mat* dst);
 // Encodes image in the format of path's extension (.png, .jpg, ...).
 Status WriteImage(const std::string& path, const cv::Mat& image);
 Status WriteImage(const Plugin& plugin, const std::string& path, const cv::Mat& image);

@@ -13,7 +13,8 @@
 extern "C" {
 #endif
 
-#define MCT_IMAGEIO_ABI_VERSION 1u
+/* 2: decode_image (in-memory JPEG/PNG, e.g. a V4L2 MJPEG frame). */
+#define MCT_IMAGEIO_ABI_VERSION 2u
 #define MCT_IMAGEIO_ENTRY_POINT "mct_imageio_plugin"
 
 enum {
@@ -50,6 +51,9 @@ typedef struct MctImageioPluginTable {
   int (*video_read)(MctImageioVideo* video, int pixel, MctImageioAlloc alloc, void* ctx, char* err,
                     size_t err_size);
   void (*video_close)(MctImageioVideo* video);
+  /* Decodes an encoded image held in memory (JPEG, PNG, ...) into alloc's buffer. */
+  int (*decode_image)(const unsigned char* data, size_t size, int pixel, MctImageioAlloc alloc,
+                      void* ctx, char* err, size_t err_size);
 } MctImageioPluginTable;
 
 typedef const MctImageioPluginTable* (*MctImageioEntryPoint)(void);

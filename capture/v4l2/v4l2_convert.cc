@@ -3,8 +3,7 @@
 
 #include <cstring>
 
-#include <opencv2/imgcodecs.hpp>
-
+#include "capture/imageio/image_io.h"
 #include "capture/v4l2/v4l2_source.h"
 
 namespace mct::capture {
@@ -19,22 +18,16 @@ bool Fail(std::string* why, const std::string& m) {
   return false;
 }
 
-// Decoded into a fresh image, then copied: imdecode's in-place form (dst argument) leaves dst
-// untouched on some failures, which would pass the previous frame on as this one.
+// Through the image I/O plugin (capture/imageio): linking imgcodecs here would load GDAL and
+// its dependency tree (~40 MB RSS) into mctrackd. Decoded straight into the pool buffer; a frame
+// that does not decode, or decodes to another size, is an error (the buffer is not used).
 bool DecodeJpeg(const uint8_t* src, size_t bytesused, cv::Mat& dst, std::string* why) {
-  const cv::Mat in(1, static_cast<int>(bytesused), CV_8UC1, const_cast<uint8_t*>(src));
-  cv::Mat decoded;
-  try {
-    decoded = cv::imdecode(in, cv::IMREAD_GRAYSCALE);
-  } catch (const cv::Exception& e) {
-    return Fail(why, std::string("MJPEG frame does not decode: ") + e.what());
-  }
-  if (decoded.empty()) return Fail(why, "MJPEG frame does not decode");
-  if (decoded.size() != dst.size())
-    return Fail(why, "MJPEG frame is " + std::to_string(decoded.cols) + "x" +
-                         std::to_string(decoded.rows) + ", not " + std::to_string(dst.cols) + "x" +
-                         std::to_string(dst.rows));
-  decoded.copyTo(dst);  // same size and type: into the pool buffer, no reallocation
+  const auto plugin = imageio::DefaultImageIoPlugin();
+  if (!plugin.ok()) return Fail(why, "MJPEG needs the " + plugin.error().message);
+  cv::Mat into = dst;  // a header on the same buffer
+  if (auto st = imageio::DecodeImageInto(**plugin, src, bytesused, imageio::Pixel::kGray, &into);
+      !st.ok())
+    return Fail(why, "MJPEG frame does not decode: " + st.error().message);
   return true;
 }
 

@@ -6,7 +6,7 @@
 // and starts streaming; the source's thread polls, dequeues until EAGAIN, converts each frame
 // into a pool buffer and requeues the driver buffer at once (no driver buffer is held while the
 // consumer works). Pixel formats -> 8-bit grey: GREY as is; Y16 (16-bit little endian) keeps
-// its 8 most significant bits (v >> 8); YUYV keeps Y; MJPEG is decoded with OpenCV's imdecode
+// its 8 most significant bits (v >> 8); YUYV keeps Y; MJPEG is decoded by the image I/O plugin
 // (libjpeg allocates per frame) and copied into the pool buffer.
 //
 // Timestamps (FrameMetadata::trigger_ns): the driver's buffer timestamp when its clock is

@@ -54,6 +54,23 @@ int ReadImage(const char* path, int pixel, MctImageioAlloc alloc, void* ctx, cha
   }
 }
 
+int DecodeImage(const unsigned char* data, size_t size, int pixel, MctImageioAlloc alloc, void* ctx,
+                char* err, size_t err_size) {
+  try {
+    if (size == 0 || size > static_cast<size_t>(INT32_MAX))
+      return SetError(err, err_size, "not a decodable image (empty or over 2 GB)");
+    const cv::Mat in(1, static_cast<int>(size), CV_8UC1, const_cast<unsigned char*>(data));
+    const int flags = pixel == MCT_IMAGEIO_GRAY ? cv::IMREAD_GRAYSCALE : cv::IMREAD_COLOR;
+    const cv::Mat m = cv::imdecode(in, flags);
+    if (m.empty()) return SetError(err, err_size, "not a decodable image (OpenCV imgcodecs)");
+    return Deliver(m, pixel, alloc, ctx, err, err_size);
+  } catch (const cv::Exception& e) {
+    return SetError(err, err_size, e.err);
+  } catch (const std::exception& e) {
+    return SetError(err, err_size, e.what());
+  }
+}
+
 int WriteImage(const char* path, int rows, int cols, int cv_type, size_t step,
                const unsigned char* data, char* err, size_t err_size) {
   try {
@@ -118,6 +135,7 @@ const MctImageioPluginTable kTable = {
     VideoInfo,
     VideoRead,
     VideoClose,
+    DecodeImage,
 };
 
 }  // namespace
