@@ -110,3 +110,4 @@ pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes spdlog::spdlog PkgConfig::SYSTEMD
                       Threads::Threads)
 set_target_properties(test_daemon_alloc PROPERTIES ENABLE_EXPORTS ON)
+add_subdirectory(aravis)

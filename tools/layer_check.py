@@ -23,9 +23,10 @@ DEPS = {
     "capture/sim": ["core/markers", "binder"],
     "capture/imageio": ["core/geometry"],
     "capture/source": ["config", "capture/sim", "capture/imageio"],
+    "capture/aravis": ["capture/source"],
     "lcmtypes": [],
     "tools": ["capture/source", "lcmtypes"],
-    "daemon": ["capture/source", "lcmtypes"],
+    "daemon": ["capture/source", "capture/aravis", "lcmtypes"],
 }
 # Third-party include prefixes (first path component) each folder may use itself; a folder may
 # also use those of the folders below it (their headers expose them). C/C++/POSIX headers

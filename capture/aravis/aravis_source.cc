@@ -1,0 +1,270 @@
+// AravisSource: open and configure (aravis_camera.cc), stream into the frame pool, software
+// trigger thread, loss and clock bookkeeping (aravis_source.h).
+#include "capture/aravis/aravis_source.h"
+
+#include <arv.h>
+
+#include <thread>
+
+#include "capture/aravis/aravis_camera.h"
+
+namespace mct::capture {
+
+bool AravisOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  CameraPixels p;
+  if (device.empty() == serial.empty()) return fail("give exactly one of device, serial");
+  if (!CameraPixelsFromName(pixel_format, &p))
+    return fail("pixel_format: '" + pixel_format +
+                "' is not supported (Mono8, Mono10, Mono12, Mono16, BayerRG8, BayerGR8, "
+                "BayerGB8, BayerBG8, RGB8, BGR8)");
+  if (offset_x < 0 || offset_y < 0) return fail("offset_x, offset_y: must be >= 0");
+  if (binning < 1 || binning > 16) return fail("binning: must be in [1, 16]");
+  if (exposure_us && !(*exposure_us > 0)) return fail("exposure_us: must be > 0");
+  if (!(fps > 0 && fps <= 10000)) return fail("fps: must be in (0, 10000] Hz");
+  if (trigger_source.empty() || trigger_activation.empty())
+    return fail("trigger_source, trigger_activation: must not be empty");
+  if (packet_size != 0 && (packet_size < 576 || packet_size > 16384))
+    return fail("packet_size: 0 (negotiate) or in [576, 16384] bytes");
+  if (packet_delay_ns < 0) return fail("packet_delay_ns: must be >= 0");
+  if (stream_buffers < 0 || stream_buffers > 256) return fail("stream_buffers: in [0, 256]");
+  return true;
+}
+
+struct AravisSource::Impl {
+  explicit Impl(AravisSource* s) : self(s) {}
+  AravisSource* self;
+  AravisCamera cam;  // the open camera (features, stream, control-lost flag)
+  std::thread capture;
+  std::thread trigger;
+  std::atomic<bool> stop{false};
+  // Zero-copy ring: ArvBuffer i wraps pool buffer i (created at its first use, kept while the
+  // pool lives); held[i] is the lease of buffer i while Aravis fills it.
+  std::vector<ArvBuffer*> pool_bufs;
+  std::vector<FrameHandle> held;
+  std::vector<bool> in_stream;
+  int n_in_stream = 0;
+  FrameIdTracker ids;
+  ClockOffsetEstimator offset;
+  uint64_t sequence = 0;  // frames seen, lost ones included (gaps in meta.sequence = drops)
+  mutable std::mutex stats_mu;
+  AravisStats stats;  // under stats_mu
+
+  void Loop();
+  void TriggerLoop();
+  void TopUp();
+  void Handle(ArvBuffer* b, int64_t now);
+  void CountLost(uint64_t n, bool incomplete) {
+    std::lock_guard<std::mutex> lock(stats_mu);
+    stats.frames_lost += n;
+    (incomplete ? stats.incomplete : stats.id_gaps) += n;
+  }
+  void DropStream();
+};
+
+AravisSource::AravisSource(AravisOptions options)
+    : options_(std::move(options)), impl_(std::make_unique<Impl>(this)) {}
+
+AravisSource::~AravisSource() {
+  Shutdown();
+  impl_->DropStream();
+  for (ArvBuffer*& b : impl_->pool_bufs)
+    if (b) g_object_unref(b);
+  impl_->pool_bufs.clear();
+  impl_->held.clear();  // every lease back before the pool goes
+}
+
+AravisStats AravisSource::stats() const {
+  std::lock_guard<std::mutex> lock(impl_->stats_mu);
+  AravisStats s = impl_->stats;
+  s.frames_lost += impl_->cam.underruns();
+  return s;
+}
+
+std::string AravisSource::device_id() const { return impl_->cam.device_id(); }
+Result<std::string> AravisSource::ReadString(const std::string& f) {
+  return impl_->cam.ReadString(f);
+}
+Result<double> AravisSource::ReadNumber(const std::string& f) { return impl_->cam.ReadNumber(f); }
+
+Status AravisSource::FireSoftwareTrigger() {
+  Status st = impl_->cam.SoftwareTrigger();
+  std::lock_guard<std::mutex> lock(impl_->stats_mu);
+  (st.ok() ? impl_->stats.triggers : impl_->stats.trigger_errors)++;
+  return st;
+}
+
+Status AravisSource::OnConfigure(const SourceConfig& config) {
+  if (std::string why; !options_.Check(&why))
+    return MakeError("camera '" + config.camera_id + "': " + why);
+  impl_->DropStream();
+  for (ArvBuffer*& b : impl_->pool_bufs)
+    if (b) g_object_unref(b);  // the pool was re-allocated: new addresses
+  impl_->pool_bufs.assign(pool_.num_buffers(), nullptr);
+  impl_->held.clear();
+  impl_->held.resize(pool_.num_buffers());
+  impl_->in_stream.assign(pool_.num_buffers(), false);
+  impl_->cam.Close();
+  Status st = impl_->cam.Open(options_, config);
+  if (st.ok()) {
+    std::lock_guard<std::mutex> lock(impl_->stats_mu);
+    impl_->stats.reopens++;
+  }
+  return st;
+}
+
+Status AravisSource::OnStart() {
+  Impl& m = *impl_;
+  if (!m.cam.is_open() || m.cam.lost()) {  // lost mid-run: reopen and reapply every feature
+    m.cam.Close();
+    if (auto st = m.cam.Open(options_, config()); !st.ok()) return st;
+    std::lock_guard<std::mutex> lock(m.stats_mu);
+    m.stats.reopens++;
+  }
+  if (auto st = m.cam.CreateStream(options_, config(), pool_.num_buffers()); !st.ok()) return st;
+  m.ids.Reset();
+  m.offset.Reset();
+  m.stop = false;
+  if (m.cam.zero_copy()) m.TopUp();
+  if (auto st = m.cam.StartAcquisition(); !st.ok()) return st;
+  m.capture = std::thread([&m] { m.Loop(); });
+  if (options_.trigger == AravisTrigger::kSoftware)
+    m.trigger = std::thread([&m] { m.TriggerLoop(); });
+  return OkStatus();
+}
+
+void AravisSource::OnStop() {
+  Impl& m = *impl_;
+  m.stop = true;
+  if (m.trigger.joinable()) m.trigger.join();
+  if (m.capture.joinable()) m.capture.join();
+  // After an error (stall, lost control, failed trigger) the camera may be gone or a new
+  // instance may answer at its address: no AcquisitionStop (GVCP retries would block), and the
+  // next Start opens it afresh and reapplies every feature.
+  const bool failed = m.cam.lost() || !error_message().empty();
+  if (!failed) m.cam.StopAcquisition();
+  m.DropStream();
+  if (failed) m.cam.Close();
+}
+
+// The stream owns the buffers queued in it: destroying it frees those ArvBuffers (never the
+// pool memory they wrap) and their leases go back to the pool.
+void AravisSource::Impl::DropStream() {
+  cam.DestroyStream();
+  for (size_t i = 0; i < in_stream.size(); ++i) {
+    if (!in_stream[i]) continue;
+    in_stream[i] = false;
+    pool_bufs[i] = nullptr;
+    held[i].Reset();
+  }
+  n_in_stream = 0;
+}
+
+void AravisSource::Impl::TopUp() {
+  // Queue every free pool buffer; if Aravis holds none, take one back from the queue (the pool's
+  // drop-oldest policy) rather than let the camera's next frame find no buffer.
+  while (self->pool_.free_buffers() > 0 || n_in_stream == 0) {
+    FrameHandle h = self->pool_.Acquire();
+    if (!h) return;
+    const int i = h.buffer_index();
+    if (!pool_bufs[i])
+      pool_bufs[i] = arv_buffer_new_full(
+          h.size_bytes(), h.data(), reinterpret_cast<void*>(static_cast<intptr_t>(i)), nullptr);
+    held[i] = std::move(h);
+    in_stream[i] = true;
+    ++n_in_stream;
+    cam.Push(pool_bufs[i]);
+  }
+}
+
+void AravisSource::Impl::Loop() {
+  const std::string lost_why =
+      "Aravis device '" + cam.device_id() + "' lost (control-lost: no answer to GVCP heartbeats)";
+  for (uint64_t n = 0; !stop.load(std::memory_order_relaxed); ++n) {
+    ArvBuffer* b = cam.Pop(20'000);
+    if (n % 32 == 0) cam.PollUnderruns();
+    const int64_t now = MonotonicNowNs();
+    if (b) Handle(b, now);
+    if (cam.lost()) self->ReportError(lost_why);
+    self->CheckStall(now);
+    if (cam.zero_copy()) TopUp();
+  }
+}
+
+void AravisSource::Impl::Handle(ArvBuffer* b, int64_t now) {
+  const bool zero_copy = cam.zero_copy();
+  const int i = static_cast<int>(reinterpret_cast<intptr_t>(arv_buffer_get_user_data(b)));
+  if (zero_copy) {
+    in_stream[i] = false;
+    --n_in_stream;
+  }
+  const ArvBufferStatus status = arv_buffer_get_status(b);
+  if (status == ARV_BUFFER_STATUS_ABORTED) {  // flushed at stop: no frame, nothing lost
+    if (zero_copy) held[i].Reset();
+    return;
+  }
+  const uint64_t frame_id = arv_buffer_get_frame_id(b);
+  const uint64_t gap = ids.Next(frame_id);
+  sequence += gap;
+  if (gap) CountLost(gap, false);
+  const SourceConfig& config = self->config();
+  const bool ok = status == ARV_BUFFER_STATUS_SUCCESS &&
+                  arv_buffer_get_image_width(b) == config.width &&
+                  arv_buffer_get_image_height(b) == config.height;
+  const uint64_t seq = sequence++;
+  if (!ok) {  // missing packets, timeout, wrong size: a lost frame; the buffer goes back
+    CountLost(1, true);
+    if (zero_copy) {
+      in_stream[i] = true;
+      ++n_in_stream;
+    }
+    cam.Push(b);
+    return;
+  }
+  self->CountCaptured();
+  const int64_t camera_ns = static_cast<int64_t>(arv_buffer_get_timestamp(b));
+  const int64_t off = offset.Update(camera_ns, now);
+  FrameHandle h;
+  if (zero_copy) {
+    h = std::move(held[i]);  // the pixels are already in the pool buffer
+  } else {
+    h = self->pool_.Acquire();
+    if (h) {
+      size_t size = 0;
+      const auto* src = static_cast<const uint8_t*>(arv_buffer_get_image_data(b, &size));
+      ConvertToMono8(cam.pixels(), src, config.width, config.height, h.data(), h.meta().stride);
+      std::lock_guard<std::mutex> lock(stats_mu);
+      stats.frames_converted++;
+    }
+    cam.Push(b);
+  }
+  if (h) {
+    FrameMetadata& meta = h.meta();
+    meta.sequence = seq;
+    meta.source_frame = static_cast<int64_t>(frame_id);
+    meta.trigger_ns = camera_ns + off;  // the camera's exposure time on the host clock
+    self->Deliver(std::move(h));
+  }
+  std::lock_guard<std::mutex> lock(stats_mu);
+  stats.clock_offset_ns = off;
+  stats.last_frame_id = frame_id;
+  stats.last_camera_ns = camera_ns;
+}
+
+void AravisSource::Impl::TriggerLoop() {
+  const auto period = static_cast<int64_t>(1e9 / self->options_.fps);
+  int64_t next = (MonotonicNowNs() / period + 1) * period;  // the common grid k * period
+  while (!stop.load(std::memory_order_relaxed)) {
+    SleepUntilMonotonicNs(next);
+    if (stop.load(std::memory_order_relaxed)) break;
+    if (auto st = self->FireSoftwareTrigger(); !st.ok()) self->ReportError(st.error().message);
+    const int64_t now = MonotonicNowNs();
+    next += period;
+    if (next <= now) next = (now / period + 1) * period;  // late (slow GVCP): skip, stay on grid
+  }
+}
+
+}  // namespace mct::capture
