@@ -4,7 +4,7 @@
 add_library(mct_daemon_config daemon_config.cc)
 target_include_directories(mct_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(mct_daemon_config PUBLIC mct_config mct_binder mct_tracking mct_markers
-                      mct_geometry)
+                      mct_geometry mct_capture_aravis)
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
 list(REMOVE_ITEM SRC ${CMAKE_CURRENT_SOURCE_DIR}/daemon_config.cc)
 add_executable(mctrackd ${SRC})
@@ -12,6 +12,6 @@ target_include_directories(mctrackd PRIVATE ${PROJECT_SOURCE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 target_link_libraries(mctrackd PRIVATE mct_daemon_config mct_geometry mct_markers mct_tracking
-                      mct_capture mct_sim mct_config mct_lcmtypes CLI11::CLI11 spdlog::spdlog
+                      mct_capture mct_capture_aravis mct_sim mct_config mct_lcmtypes CLI11::CLI11 spdlog::spdlog
                       PkgConfig::SYSTEMD Threads::Threads)
 install(TARGETS mctrackd RUNTIME DESTINATION bin)

@@ -3,6 +3,7 @@
 #include <string>
 #include <utility>
 
+#include "capture/aravis/aravis_source.h"
 #include "capture/sim/scene.h"
 #include "capture/source/replay_source.h"
 #include "capture/source/sim_source.h"
@@ -123,6 +124,70 @@ Result<std::unique_ptr<CameraGroup>> MakeReplay(const DaemonOptions& o) {
       std::make_unique<ReplayGroup>(std::move(*session), std::move(positions), p.fps, p.realtime));
 }
 
+// Aravis cameras: independent sources (each with its own software-trigger thread on the common
+// CLOCK_MONOTONIC grid, see aravis_source.h); the group only starts and stops them together.
+class AravisGroup final : public CameraGroup {
+ public:
+  AravisGroup(std::vector<std::unique_ptr<capture::AravisSource>> cams,
+              std::vector<capture::SourceConfig> configs, double fps)
+      : cams_(std::move(cams)), configs_(std::move(configs)), fps_(fps) {}
+  int num_cameras() const override { return static_cast<int>(cams_.size()); }
+  capture::CameraSource& camera(int k) override { return *cams_[k]; }
+  Status Configure() override {
+    for (size_t k = 0; k < cams_.size(); ++k)
+      if (auto st = cams_[k]->Configure(configs_[k]); !st.ok()) return st;
+    return OkStatus();
+  }
+  Status Start() override {
+    for (auto& c : cams_)
+      if (auto st = c->Start(); !st.ok()) return st;
+    return OkStatus();
+  }
+  Status Stop() override {
+    for (auto& c : cams_)
+      if (c->state() == capture::SourceState::kStreaming ||
+          c->state() == capture::SourceState::kError)
+        (void)c->Stop();
+    return OkStatus();
+  }
+  double fps() const override { return fps_; }
+
+ private:
+  std::vector<std::unique_ptr<capture::AravisSource>> cams_;
+  std::vector<capture::SourceConfig> configs_;
+  double fps_;
+};
+
+Result<std::unique_ptr<CameraGroup>> MakeAravis(const DaemonOptions& o) {
+  const double fps = std::get<AravisBackendOptions>(o.cameras[0].backend).fps;
+  std::vector<std::unique_ptr<capture::AravisSource>> cams;
+  std::vector<capture::SourceConfig> configs;
+  for (size_t i = 0; i < o.cameras.size(); ++i) {
+    const auto& p = std::get<AravisBackendOptions>(o.cameras[i].backend);
+    const std::string key = "cameras[" + std::to_string(i) + "]";
+    if (p.fps != fps)
+      return MakeError(key +
+                       ".params.fps: Aravis cameras form one frame set per trigger; fps "
+                       "must equal cameras[0]'s");
+    const auto& cal = o.calibration.cameras;
+    auto it = std::find_if(cal.begin(), cal.end(), [&](const CalibratedCamera& c) {
+      return c.camera.id == o.cameras[i].id;
+    });
+    if (it == cal.end()) return MakeError(key + ".id: not in the calibration");
+    capture::SourceConfig c;
+    c.camera_id = o.cameras[i].id;
+    c.camera_index = static_cast<int>(i);
+    c.width = it->camera.width;  // the camera's ROI: the calibrated image size
+    c.height = it->camera.height;
+    c.pool = PoolFor(o.cameras[i]);
+    if (std::string why; !p.Check(&why)) return MakeError(key + ".params: " + why);
+    cams.push_back(std::make_unique<capture::AravisSource>(p));
+    configs.push_back(c);
+  }
+  return std::unique_ptr<CameraGroup>(
+      std::make_unique<AravisGroup>(std::move(cams), std::move(configs), fps));
+}
+
 }  // namespace
 
 Status CameraGroup::RestartCamera(int k) {
@@ -142,8 +207,10 @@ Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& o,
                        BackendName(o.cameras[0].backend) + "')");
   if (std::holds_alternative<SimBackendOptions>(o.cameras[0].backend)) return MakeSim(o, faults);
   if (std::holds_alternative<ReplayBackendOptions>(o.cameras[0].backend)) return MakeReplay(o);
-  return MakeError(std::string("cameras[0].backend: the '") + BackendName(o.cameras[0].backend) +
-                   "' backend is not built into this mctrackd yet (available: sim, replay)");
+  if (std::holds_alternative<AravisBackendOptions>(o.cameras[0].backend)) return MakeAravis(o);
+  return MakeError(
+      std::string("cameras[0].backend: the '") + BackendName(o.cameras[0].backend) +
+      "' backend is not built into this mctrackd yet (available: sim, replay, aravis)");
 }
 
 }  // namespace mct::daemon

@@ -27,6 +27,15 @@ using bind::Range;
 constexpr double kMaxFps = 10000.0;
 const char* const kBackends[] = {"sim", "replay", "aravis", "v4l2", "libcamera"};  // variant order
 
+// The Aravis backend's pixel formats (capture/aravis/aravis_frames.h converts each to grey).
+std::vector<std::pair<std::string, std::string>> PixelFormatNames() {
+  std::vector<std::pair<std::string, std::string>> v;
+  for (const char* n : {"Mono8", "Mono10", "Mono12", "Mono16", "BayerRG8", "BayerGR8", "BayerGB8",
+                        "BayerBG8", "RGB8", "BGR8"})
+    v.emplace_back(n, n);
+  return v;
+}
+
 bool Fail(std::string* why, const std::string& m) {
   if (why) *why = m;
   return false;
@@ -46,6 +55,7 @@ std::string CheckBackend(const BackendOptions& b) {
     if (r->path.empty()) return "params.path: missing";
   } else if (const auto* g = std::get_if<AravisBackendOptions>(&b)) {
     if (g->device.empty() == g->serial.empty()) return "params: give exactly one of device, serial";
+    if (std::string why; !g->Check(&why)) return "params." + why;  // "packet_size: ..."
   } else if (const auto* v = std::get_if<V4l2BackendOptions>(&b)) {
     const std::string& d = v->device;
     if (d.rfind("/dev/video", 0) != 0 || d.size() == 10 ||
@@ -174,10 +184,27 @@ Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int
         p, key,
         {b.String("device", &a.device), b.String("serial", &a.serial),
          b.Choice("trigger", &a.trigger,
-                  {{"software", TriggerMode::kSoftware}, {"hardware", TriggerMode::kHardware}},
+                  {{"software", TriggerMode::kSoftware},
+                   {"hardware", TriggerMode::kHardware},
+                   {"freerun", TriggerMode::kFreerun}},
                   "trigger mode"),
+         b.Number("fps", &a.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
+         b.String("trigger_source", &a.trigger_source),
+         b.Choice("trigger_activation", &a.trigger_activation,
+                  {{"RisingEdge", std::string("RisingEdge")},
+                   {"FallingEdge", std::string("FallingEdge")},
+                   {"AnyEdge", std::string("AnyEdge")},
+                   {"LevelHigh", std::string("LevelHigh")},
+                   {"LevelLow", std::string("LevelLow")}},
+                  "trigger activation"),
          b.Number("exposure_us", &a.exposure_us, Range::Above(0), "us"),
-         b.Number("gain", &a.gain_db, Range::AtLeast(0), "dB")},
+         b.Number("gain", &a.gain_db, Range::AtLeast(0), "dB"),
+         b.Choice("pixel_format", &a.pixel_format, PixelFormatNames(), "pixel format"),
+         b.Integer("offset_x", &a.offset_x, 0, 65535), b.Integer("offset_y", &a.offset_y, 0, 65535),
+         b.Integer("binning", &a.binning, 1, 16),
+         b.Integer("packet_size", &a.packet_size, 0, 16384, "bytes; 0 = negotiate"),
+         b.Integer("packet_delay_ns", &a.packet_delay_ns, 0, 1'000'000'000),
+         b.Boolean("packet_resend", &a.packet_resend)},
         context);
     *out = a;
   } else if (backend == 3) {

@@ -13,6 +13,7 @@
 #include <variant>
 #include <vector>
 
+#include "capture/aravis/aravis_source.h"
 #include "capture/source/frame_set_assembler.h"
 #include "config/lcm_config.h"
 #include "core/base/result.h"
@@ -38,14 +39,10 @@ struct ReplayBackendOptions {
   bool realtime = true;  // false: as fast as possible, never drops
   bool loop = false;
 };
-enum class TriggerMode { kSoftware, kHardware };
-struct AravisBackendOptions {
-  std::string device;  // Aravis device id ("Vendor-Serial") or ...
-  std::string serial;  // ... serial number (exactly one of the two)
-  TriggerMode trigger = TriggerMode::kSoftware;
-  std::optional<double> exposure_us;  // unset: keep the camera's setting
-  std::optional<double> gain_db;      // key `gain`
-};
+// The Aravis backend's keys are capture::AravisOptions' fields, one name each (docs/daemon.md);
+// its ROI size is the calibrated camera's.
+using TriggerMode = capture::AravisTrigger;
+using AravisBackendOptions = capture::AravisOptions;
 struct V4l2BackendOptions {
   std::string device;           // /dev/videoN
   std::string format = "GREY";  // GREY, YUYV or MJPG

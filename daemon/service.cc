@@ -382,17 +382,19 @@ int Service::Run(const ServiceRunOptions& run) {
       spdlog::warn("{}: {} recorded frames skipped (unusable images, named above)",
                    m.cameras->camera(k).config().camera_id, sc.frames_skipped);
     spdlog::info(
-        "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}), "
+        "{}: {} frames, {} dropped (queue full {}, no buffer {}, trigger overrun {}, lost by "
+        "the camera link {}), "
         "missing from {} sets; {} of {} detections searched the full frame; {} background "
         "full frames ({} skipped: previous one busy), {} markers found by them; {} frames "
         "searched with a late prediction; {} tracked markers refined in place, {} found in "
         "regions",
         m.cameras->camera(k).config().camera_id, sc.frames_captured,
-        sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns,
-        sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, c.missing[k].load(),
-        m.workers[k]->full_frames(), m.workers[k]->frames(), m.workers[k]->background_requests(),
-        m.discovery ? m.discovery->dropped(k) : 0, m.workers[k]->discovered(),
-        m.workers[k]->late_predictions(), m.workers[k]->refined(), m.workers[k]->region_found());
+        sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns + sc.frames_lost,
+        sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, sc.frames_lost,
+        c.missing[k].load(), m.workers[k]->full_frames(), m.workers[k]->frames(),
+        m.workers[k]->background_requests(), m.discovery ? m.discovery->dropped(k) : 0,
+        m.workers[k]->discovered(), m.workers[k]->late_predictions(), m.workers[k]->refined(),
+        m.workers[k]->region_found());
   }
   // Recycling (docs/daemon.md, "heap use per frame"): non-zero only under overload.
   const auto& spares = m.detections->spares();

@@ -53,8 +53,8 @@ std::string StatusReporter::Publish(int64_t period_ns) {
     last_frames_[k] = frames;
     const capture::SourceCounters sc = src.counters();
     c.frames = static_cast<int64_t>(sc.frames_captured);
-    c.drops =
-        static_cast<int64_t>(sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns);
+    c.drops = static_cast<int64_t>(sc.pool.dropped_oldest + sc.pool.no_free_buffer +
+                                   sc.trigger_overruns + sc.frames_lost);
     c.late_frames = static_cast<int64_t>(tc.missing[k].load());
     const auto det = w.detection_ms().TakeWindow();
     c.detection_ms_p50 = static_cast<float>(det.p50);

@@ -262,6 +262,8 @@ class FakeSource final : public CameraSource {
   ~FakeSource() override { Shutdown(); }
   void Fault(const std::string& why) { ReportError(why); }
   bool fail_start = false;
+  int start_ms = 0;     // OnStart takes this long (a camera being opened)
+  bool silent = false;  // the producer delivers nothing
   std::promise<void> stop_entered;
   std::shared_future<void> release_stop;
 
@@ -269,10 +271,11 @@ class FakeSource final : public CameraSource {
   Status OnConfigure(const SourceConfig&) override { return OkStatus(); }
   Status OnStart() override {
     if (fail_start) return MakeError("fake: device busy");
+    std::this_thread::sleep_for(std::chrono::milliseconds(start_ms));
     quit_ = false;
     thread_ = std::thread([this] {
       for (uint64_t seq = 0; !quit_; ++seq) {
-        if (FrameHandle f = pool_.Acquire()) {
+        if (FrameHandle f = silent ? FrameHandle() : pool_.Acquire()) {
           f.meta().sequence = seq;
           f.meta().trigger_ns = MonotonicNowNs();
           Deliver(std::move(f));
@@ -304,6 +307,19 @@ SourceConfig FakeConfig() {
   c.pool = PoolOptions(4, 2);
   c.stall_timeout_ns = 100'000'000;
   return c;
+}
+
+// The watchdog counts from the end of OnStart: a backend that took longer than the stall
+// timeout to open its camera is not in error before its first frame could come.
+TEST(CaptureSource, StallTimeoutCountsFromTheBackendsStart) {
+  FakeSource s;
+  s.start_ms = 200;  // stall timeout 100 ms
+  s.silent = true;
+  ASSERT_TRUE(s.Configure(FakeConfig()).ok());
+  ASSERT_TRUE(s.Start().ok());
+  EXPECT_FALSE(s.CheckStall(MonotonicNowNs()));
+  EXPECT_EQ(s.state(), SourceState::kStreaming);
+  EXPECT_TRUE(s.CheckStall(MonotonicNowNs() + 150'000'000));
 }
 
 TEST(CaptureSource, LegalTransitions) {

@@ -305,6 +305,37 @@ TEST_F(DaemonConfigTest, NonFiniteAndOverflowingNumbersAreRefused) {
   ExpectError(Append("frame_sets: {deadline_ms: 1e300}\n"), "frame_sets.deadline_ms", "must be in");
 }
 
+TEST_F(DaemonConfigTest, AravisKeys) {
+  const std::string v4l2 = "backend: v4l2\n    params: {device: /dev/video0}";
+  auto r = Read(Edit(v4l2,
+                     "backend: aravis\n    params: {device: 10.0.0.2, trigger: freerun, fps: 60, "
+                     "pixel_format: Mono12, offset_x: 8, binning: 2, packet_size: 8192, "
+                     "packet_delay_ns: 2000, packet_resend: false, trigger_source: Line1, "
+                     "trigger_activation: FallingEdge}"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& a = std::get<AravisBackendOptions>(r->cameras[0].backend);
+  EXPECT_EQ(a.trigger, TriggerMode::kFreerun);
+  EXPECT_EQ(a.fps, 60.0);
+  EXPECT_EQ(a.pixel_format, "Mono12");
+  EXPECT_EQ(a.offset_x, 8);
+  EXPECT_EQ(a.binning, 2);
+  EXPECT_EQ(a.packet_size, 8192);
+  EXPECT_EQ(a.packet_delay_ns, 2000);
+  EXPECT_FALSE(a.packet_resend);
+  EXPECT_EQ(a.trigger_source, "Line1");
+  EXPECT_EQ(a.trigger_activation, "FallingEdge");
+  ExpectError(Edit(v4l2, "backend: aravis\n    params: {serial: s, pixel_format: YUV422}"),
+              "cameras[0].params.pixel_format", "'YUV422'");
+  ExpectError(Edit(v4l2, "backend: aravis\n    params: {serial: s, trigger_activation: Up}"),
+              "cameras[0].params.trigger_activation", "'Up'");
+  ExpectError(Edit(v4l2, "backend: aravis\n    params: {serial: s, packet_size: 100}"),
+              "cameras[0].params.packet_size", "576");
+  ExpectError(Edit(v4l2, "backend: aravis\n    params: {serial: s, fps: 0}"),
+              "cameras[0].params.fps", "Hz");
+  ExpectError(Edit(v4l2, "backend: aravis\n    params: {serial: s, binning: 0}"),
+              "cameras[0].params.binning", "1");
+}
+
 TEST_F(DaemonConfigTest, OutOfRangeValuesAreRefused) {
   ExpectError(Append("frame_sets: {tolerance_fraction: 0.5}\n"), "frame_sets.tolerance_fraction",
               "in (0, 0.5)");

@@ -9,6 +9,9 @@
 #include "capture/aravis/aravis_camera.h"
 
 namespace mct::capture {
+namespace {
+int64_t PeriodNs(double fps) { return static_cast<int64_t>(1e9 / fps); }
+}  // namespace
 
 bool AravisOptions::Check(std::string* why) const {
   auto fail = [&](const std::string& m) {
@@ -58,11 +61,20 @@ struct AravisSource::Impl {
   void TopUp();
   void Handle(ArvBuffer* b, int64_t now);
   void CountLost(uint64_t n, bool incomplete) {
+    self->CountLost(n);
     std::lock_guard<std::mutex> lock(stats_mu);
     stats.frames_lost += n;
     (incomplete ? stats.incomplete : stats.id_gaps) += n;
   }
   void DropStream();
+  // The camera's time stamp on the host clock (>= the exposure, the offset being the smallest
+  // delay seen); under software trigger snapped down to the trigger grid k / fps, which every
+  // camera of the process shares, so that a set groups whatever each camera's trigger latency.
+  int64_t TriggerTime(int64_t host_ns) const {
+    if (self->options_.trigger != AravisTrigger::kSoftware) return host_ns;
+    const int64_t period = PeriodNs(self->options_.fps);
+    return host_ns / period * period;
+  }
 };
 
 AravisSource::AravisSource(AravisOptions options)
@@ -120,7 +132,11 @@ Status AravisSource::OnStart() {
   Impl& m = *impl_;
   if (!m.cam.is_open() || m.cam.lost()) {  // lost mid-run: reopen and reapply every feature
     m.cam.Close();
-    if (auto st = m.cam.Open(options_, config()); !st.ok()) return st;
+    if (auto st = m.cam.Open(options_, config()); !st.ok()) {
+      // Still gone: stay in `error` (not `configured`) so that the owner re-arms it again.
+      ReportError(st.error().message);
+      return OkStatus();
+    }
     std::lock_guard<std::mutex> lock(m.stats_mu);
     m.stats.reopens++;
   }
@@ -245,7 +261,7 @@ void AravisSource::Impl::Handle(ArvBuffer* b, int64_t now) {
     FrameMetadata& meta = h.meta();
     meta.sequence = seq;
     meta.source_frame = static_cast<int64_t>(frame_id);
-    meta.trigger_ns = camera_ns + off;  // the camera's exposure time on the host clock
+    meta.trigger_ns = TriggerTime(camera_ns + off);
     self->Deliver(std::move(h));
   }
   std::lock_guard<std::mutex> lock(stats_mu);
@@ -255,7 +271,7 @@ void AravisSource::Impl::Handle(ArvBuffer* b, int64_t now) {
 }
 
 void AravisSource::Impl::TriggerLoop() {
-  const auto period = static_cast<int64_t>(1e9 / self->options_.fps);
+  const int64_t period = PeriodNs(self->options_.fps);
   int64_t next = (MonotonicNowNs() / period + 1) * period;  // the common grid k * period
   while (!stop.load(std::memory_order_relaxed)) {
     SleepUntilMonotonicNs(next);

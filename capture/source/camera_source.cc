@@ -79,6 +79,8 @@ Status CameraSource::Start() {
     state_.store(SourceState::kConfigured, std::memory_order_release);
     return st;
   }
+  // The watchdog counts from the backend's start: opening a camera may take a while.
+  last_frame_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
   return OkStatus();
 }
 
@@ -123,6 +125,7 @@ SourceCounters CameraSource::counters() const {
   c.frames_captured = captured_.load(std::memory_order_relaxed);
   c.trigger_overruns = overruns_.load(std::memory_order_relaxed);
   c.frames_skipped = skipped_.load(std::memory_order_relaxed);
+  c.frames_lost = lost_.load(std::memory_order_relaxed);
   c.pool = pool_.counters();
   return c;
 }

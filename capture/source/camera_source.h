@@ -45,6 +45,7 @@ struct SourceCounters {
   uint64_t frames_captured = 0;   // frames the backend produced (before pool drops)
   uint64_t trigger_overruns = 0;  // triggers ignored because the camera was still busy
   uint64_t frames_skipped = 0;    // recorded frames that could not be used (replay: bad image)
+  uint64_t frames_lost = 0;  // frames a camera sent that never arrived whole (id gaps, packets)
   PoolCounters pool;
 };
 
@@ -92,6 +93,7 @@ class CameraSource {
   void Deliver(FrameHandle frame);
   void CountCaptured() { captured_.fetch_add(1, std::memory_order_relaxed); }
   void CountTriggerOverrun() { overruns_.fetch_add(1, std::memory_order_relaxed); }
+  void CountLost(uint64_t n) { lost_.fetch_add(n, std::memory_order_relaxed); }
   // Backend side, any thread: one frame could not be used and is skipped (counted); a non-empty
   // `notice` is queued for TakeNotices (name each bad file once, not on every loop).
   void ReportSkippedFrame(const std::string& notice);
@@ -113,6 +115,7 @@ class CameraSource {
   std::atomic<uint64_t> captured_{0};
   std::atomic<uint64_t> overruns_{0};
   std::atomic<uint64_t> skipped_{0};
+  std::atomic<uint64_t> lost_{0};
 };
 
 }  // namespace mct::capture

@@ -5,3 +5,16 @@ target_link_libraries(test_aravis PRIVATE mct_capture_aravis PkgConfig::ARAVIS G
 add_dependencies(mct_unit_tests test_aravis)
 add_test(NAME aravis.unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/in_netns.sh $<TARGET_FILE:test_aravis>)
 set_tests_properties(aravis.unit PROPERTIES TIMEOUT 120 LABELS unit)
+# Our fake GigE Vision camera (serves a simulated session's images), for the end-to-end tests.
+add_executable(mct_fake_gige mct_fake_gige.cc)
+target_link_libraries(mct_fake_gige PRIVATE PkgConfig::ARAVIS opencv_core opencv_imgcodecs)
+add_dependencies(mct_unit_tests mct_fake_gige)
+# End to end: fake cameras in their own namespaces -> mctrackd (aravis backend) -> LCM poses.
+set(mctrack_for_aravis $<TARGET_FILE:mctrack>)
+if(MCT_TEST_MCTRACK)
+  set(mctrack_for_aravis ${MCT_TEST_MCTRACK})
+endif()
+add_test(NAME aravis.e2e COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e.sh ${mctrack_for_aravis}
+         ${PROJECT_SOURCE_DIR})
+set_tests_properties(aravis.e2e PROPERTIES TIMEOUT 300 LABELS cli RUN_SERIAL TRUE
+                     ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")

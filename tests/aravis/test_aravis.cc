@@ -151,6 +151,7 @@ TEST_F(AravisFake, SoftwareTriggerStreamsIntoThePoolAcrossTheFrameIdWrap) {
     EXPECT_GT(m.arrival_ns, 0);
     EXPECT_LE(m.trigger_ns, m.arrival_ns);  // the camera's time on the host clock: before arrival
     delays.push_back(m.arrival_ns - m.trigger_ns);
+    EXPECT_EQ(m.trigger_ns % 5'000'000, 0) << "not on the 200 Hz trigger grid";
     prev_seq = m.sequence;
     prev_id = id;
   }
@@ -251,6 +252,12 @@ TEST_F(AravisFake, AVanishedCameraErrorsAndRejoinsAfterRestart) {
     (void)source_->frames().PopFor(50'000'000);
   ASSERT_EQ(source_->state(), SourceState::kError);
   EXPECT_NE(source_->error_message().find("camera 'cam0'"), std::string::npos);
+  // Re-armed while still gone: back in `error` (the owner retries), not stuck in `configured`.
+  ASSERT_OK(source_->Stop());
+  ASSERT_OK(source_->Start());
+  EXPECT_EQ(source_->state(), SourceState::kError);
+  EXPECT_NE(source_->error_message().find("cannot open Aravis device '127.0.0.1'"),
+            std::string::npos);
   StartFake();
   const int64_t t1 = MonotonicNowNs();
   ASSERT_TRUE(source_->Stop().ok());
@@ -259,6 +266,7 @@ TEST_F(AravisFake, AVanishedCameraErrorsAndRejoinsAfterRestart) {
   ASSERT_TRUE(f) << source_->error_message();
   EXPECT_LT(MonotonicNowNs() - t1, 2'000'000'000) << "rejoined too slowly";
   EXPECT_GE(source_->stats().reopens, 2u);
+  EXPECT_EQ(source_->counters().frames_lost, source_->stats().frames_lost);
 }
 
 }  // namespace

@@ -142,7 +142,7 @@ def dist_ms(values_ns):
 STOP_RE = re.compile(r"stopped after ([\d.]+) s: (\d+) frame sets \((\d+) incomplete, (\d+) late "
                      r"frames\), (\d+) pose messages not sent")
 CAM_RE = re.compile(r"(\S+): (\d+) frames, (\d+) dropped \(queue full (\d+), no buffer (\d+), "
-                    r"trigger overrun (\d+)\), missing from (\d+) sets")
+                    r"trigger overrun (\d+), lost by the camera link (\d+)\), missing from (\d+) sets")
 
 
 def parse_log(path):
@@ -156,7 +156,7 @@ def parse_log(path):
         r["cameras"].append({"id": c.group(1), "frames": int(c.group(2)),
                              "dropped": int(c.group(3)), "queue_full": int(c.group(4)),
                              "no_buffer": int(c.group(5)), "overrun": int(c.group(6)),
-                             "missing": int(c.group(7))})
+                             "lost": int(c.group(7)), "missing": int(c.group(8))})
     r["drops"] = sum(c["dropped"] for c in r["cameras"])
     r["missing"] = sum(c["missing"] for c in r["cameras"])
     return r

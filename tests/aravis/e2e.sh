@@ -1,0 +1,87 @@
+# End to end over GigE Vision, nothing leaves the machine: N of our fake cameras (mct_fake_gige,
+# libaravis's fake GVCP/GVSP stack serving the simulated rig's rendered images, one camera each),
+# each in its own network namespace joined to mctrackd's namespace by a veth pair (10.77.k.1 <->
+# 10.77.k.2); mctrackd with the aravis backend, software trigger at FPS Hz; a Python LCM
+# subscriber (PyPI lcm) records the poses, which must match the scene's ground truth (static
+# object: every pose is frame 0's). Then one fake is killed mid-run: the others keep the poses
+# coming, the lost camera is logged in error; it is restarted and must deliver frames again.
+# Usage (ctest aravis.e2e): e2e.sh MCTRACK SRC; env MCT_ARAVIS_CAMERAS (default 4), MCT_ARAVIS_FPS.
+source "$2/tests/cli/lib.bash"
+D=${MCT_BUILD_DIR:?}/daemon/mctrackd
+FAKE=$MCT_BUILD_DIR/tests/aravis/mct_fake_gige
+GEN=$MCT_BUILD_DIR/lcmtypes/python
+[ -x "$D" ] && [ -x "$FAKE" ] || fail "mctrackd or mct_fake_gige not built"
+lcm_venv
+N=${MCT_ARAVIS_CAMERAS:-4}
+FPS=${MCT_ARAVIS_FPS:-30}
+RUN_S=${MCT_ARAVIS_SECONDS:-14}
+KILL_AT=4      # s after start: camera 1's fake is killed ...
+RESTART_AT=8   # ... and started again
+"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --out "$WORK/s" >/dev/null
+{
+  echo "calibration: $WORK/s/gt/calibration.yaml"
+  echo "cameras:"
+  for k in $(seq 0 $((N - 1))); do
+    echo "  - {id: cam$k, backend: aravis, params: {device: 10.77.$((k + 1)).2, fps: $FPS}}"
+  done
+} > "$WORK/mctrackd.yaml"
+export PY D GEN WORK RUN_S SRC FAKE N KILL_AT RESTART_AT
+timeout 120 unshare -n bash -c '
+  set -euo pipefail
+  ip link set lo up multicast on
+  ip route add 224.0.0.0/4 dev lo
+  # start_fake K: camera K in a new namespace with a veth to this one; sets FAKE_PID[K].
+  declare -A FAKE_PID
+  start_fake() {
+    local k=$1 n=$(( $1 + 1 ))
+    rm -f "$WORK/go$k" "$WORK/ready$k"
+    unshare -n bash -c "ip link set lo up
+      while [ ! -f $WORK/go$k ]; do sleep 0.02; done
+      ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n up
+      exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k --ready $WORK/ready$k" \
+      2>>"$WORK/fake$k.log" &
+    local pid=$!
+    local me; me=$(readlink /proc/self/ns/net)
+    for _ in $(seq 100); do [ "$(readlink /proc/$pid/ns/net)" != "$me" ] && break; sleep 0.02; done
+    ip link add vh$n type veth peer name vf$n netns $pid
+    ip addr add 10.77.$n.1/24 dev vh$n
+    ip link set vh$n up
+    touch "$WORK/go$k"
+    for _ in $(seq 200); do [ -f "$WORK/ready$k" ] && break; sleep 0.02; done
+    [ -f "$WORK/ready$k" ] || { echo "FAIL: fake camera $k did not start" >&2; exit 1; }
+    FAKE_PID[$k]=$pid
+  }
+  for k in $(seq 0 $((N - 1))); do start_fake $k; done
+  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
+    --timeout $((RUN_S + 30)) --ready "$WORK/ready" &
+  rec=$!
+  for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
+  [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
+  "$D" --config "$WORK/mctrackd.yaml" --run-for "$RUN_S" 2>"$WORK/log" &
+  d=$!
+  sleep $KILL_AT
+  kill ${FAKE_PID[1]}; wait ${FAKE_PID[1]} || true
+  date +%s.%N > "$WORK/killed"
+  sleep $((RESTART_AT - KILL_AT))
+  start_fake 1
+  date +%s.%N > "$WORK/restarted"
+  rc=0; wait $d || rc=$?
+  sleep 0.5; kill -INT $rec; wait $rec || true
+  for k in $(seq 0 $((N - 1))); do kill ${FAKE_PID[$k]} 2>/dev/null || true; done
+  wait
+  exit $rc
+' || fail "mctrackd, a fake camera or the subscriber failed: $(tail -5 "$WORK/log" 2>/dev/null)"
+grep -E "stopped after|cam[0-9]:|re-arm" "$WORK/log" || true
+"$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
+  --period-frames 1 --max-median-mm 0.5 --max-median-deg 0.2 \
+  --min-poses $((RUN_S * FPS * 80 / 100)) --json "$WORK/cmp.json" ||
+  fail "tracked poses do not match the ground truth or came too slowly"
+# The killed camera: its source went to error (logged with the reason when re-armed) ...
+grep -q "cam1: camera 'cam1': .*re-arming" "$WORK/log" || fail "cam1's loss was not seen"
+# ... and it delivered again after the restart: its frame count exceeds what it had at the kill
+# (fps x KILL_AT) by most of the time after the restart (rejoin time measured in docs).
+frames1=$(sed -n "s/.*cam1: \([0-9]*\) frames,.*/\1/p" "$WORK/log")
+[ -n "$frames1" ] || fail "no stop summary for cam1"
+min1=$(( FPS * KILL_AT + FPS * (RUN_S - RESTART_AT - 3) * 80 / 100 ))
+[ "$frames1" -ge "$min1" ] || fail "cam1 did not rejoin: $frames1 frames < $min1"
+echo PASS
