@@ -18,3 +18,8 @@ add_test(NAME aravis.e2e COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/e2e.sh ${mctra
          ${PROJECT_SOURCE_DIR})
 set_tests_properties(aravis.e2e PROPERTIES TIMEOUT 300 LABELS cli RUN_SERIAL TRUE
                      ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
+# The aravis backend against Debian's arv-fake-gv-camera-0.8 (another fake than ours).
+add_test(NAME aravis.stock_fake COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/stock_fake.sh
+         ${mctrack_for_aravis} ${PROJECT_SOURCE_DIR})
+set_tests_properties(aravis.stock_fake PROPERTIES TIMEOUT 120 LABELS cli
+                     ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")

@@ -5,6 +5,7 @@
 # subscriber (PyPI lcm) records the poses, which must match the scene's ground truth (static
 # object: every pose is frame 0's). Then one fake is killed mid-run: the others keep the poses
 # coming, the lost camera is logged in error; it is restarted and must deliver frames again.
+# Camera 2 drops 0.05 % of its packets: its incomplete frames are counted, poses go on.
 # Usage (ctest aravis.e2e): e2e.sh MCTRACK SRC; env MCT_ARAVIS_CAMERAS (default 4), MCT_ARAVIS_FPS.
 source "$2/tests/cli/lib.bash"
 D=${MCT_BUILD_DIR:?}/daemon/mctrackd
@@ -32,13 +33,15 @@ timeout 120 unshare -n bash -c '
   ip route add 224.0.0.0/4 dev lo
   # start_fake K: camera K in a new namespace with a veth to this one; sets FAKE_PID[K].
   declare -A FAKE_PID
+  LOST=(0 0 0.0005)  # camera 2 loses 0.05 % of its packets (220 a frame: ~10 % of its frames)
   start_fake() {
     local k=$1 n=$(( $1 + 1 ))
     rm -f "$WORK/go$k" "$WORK/ready$k"
     unshare -n bash -c "ip link set lo up
       while [ ! -f $WORK/go$k ]; do sleep 0.02; done
       ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n up
-      exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k --ready $WORK/ready$k" \
+      exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k --ready $WORK/ready$k \
+        --lost-ratio ${LOST[$k]:-0}" \
       2>>"$WORK/fake$k.log" &
     local pid=$!
     local me; me=$(readlink /proc/self/ns/net)
@@ -84,4 +87,9 @@ frames1=$(sed -n "s/.*cam1: \([0-9]*\) frames,.*/\1/p" "$WORK/log")
 [ -n "$frames1" ] || fail "no stop summary for cam1"
 min1=$(( FPS * KILL_AT + FPS * (RUN_S - RESTART_AT - 3) * 80 / 100 ))
 [ "$frames1" -ge "$min1" ] || fail "cam1 did not rejoin: $frames1 frames < $min1"
+# Camera 2's lost packets: incomplete frames counted as lost (the fake cannot resend), no error.
+lost2=$(sed -n "s/.*cam2: .*lost by the camera link \([0-9]*\)).*/\1/p" "$WORK/log")
+[ "${lost2:-0}" -gt 0 ] || fail "cam2's lost packets were not counted as lost frames"
+grep -q "cam2: camera 'cam2'" "$WORK/log" && fail "cam2 went to error for lost packets"
+echo "ok: cam2 lost $lost2 frames to lost packets"
 echo PASS
