@@ -31,30 +31,9 @@ timeout 120 unshare -n bash -c '
   set -euo pipefail
   ip link set lo up multicast on
   ip route add 224.0.0.0/4 dev lo
-  # start_fake K: camera K in a new namespace with a veth to this one; sets FAKE_PID[K].
-  declare -A FAKE_PID
+  source "$SRC/tests/aravis/fakes.bash"
   LOST=(0 0 0.0005)  # camera 2 loses 0.05 % of its packets (220 a frame: ~10 % of its frames)
-  start_fake() {
-    local k=$1 n=$(( $1 + 1 ))
-    rm -f "$WORK/go$k" "$WORK/ready$k"
-    unshare -n bash -c "ip link set lo up
-      while [ ! -f $WORK/go$k ]; do sleep 0.02; done
-      ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n up
-      exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k --ready $WORK/ready$k \
-        --lost-ratio ${LOST[$k]:-0}" \
-      2>>"$WORK/fake$k.log" &
-    local pid=$!
-    local me; me=$(readlink /proc/self/ns/net)
-    for _ in $(seq 100); do [ "$(readlink /proc/$pid/ns/net)" != "$me" ] && break; sleep 0.02; done
-    ip link add vh$n type veth peer name vf$n netns $pid
-    ip addr add 10.77.$n.1/24 dev vh$n
-    ip link set vh$n up
-    touch "$WORK/go$k"
-    for _ in $(seq 200); do [ -f "$WORK/ready$k" ] && break; sleep 0.02; done
-    [ -f "$WORK/ready$k" ] || { echo "FAIL: fake camera $k did not start" >&2; exit 1; }
-    FAKE_PID[$k]=$pid
-  }
-  for k in $(seq 0 $((N - 1))); do start_fake $k; done
+  for k in $(seq 0 $((N - 1))); do start_fake $k "${LOST[$k]:-0}"; done
   "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
     --timeout $((RUN_S + 30)) --ready "$WORK/ready" &
   rec=$!

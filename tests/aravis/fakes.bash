@@ -1,0 +1,24 @@
+# start_fake K [LOST_RATIO]: our fake GigE camera K (mct_fake_gige serving $WORK/s/images/K) in a
+# new network namespace joined to the current one by a veth pair vhN (10.77.N.1, here) <-> vfN
+# (10.77.N.2, the fake's), N = K + 1; sets FAKE_PID[K] (kill it and the namespace and its veth
+# go). Needs FAKE (the binary) and WORK; run as root inside the test's own namespace.
+declare -A FAKE_PID
+start_fake() {
+  local k=$1 n=$(($1 + 1)) lost=${2:-0}
+  rm -f "$WORK/go$k" "$WORK/ready$k"
+  unshare -n bash -c "ip link set lo up
+    while [ ! -f $WORK/go$k ]; do sleep 0.02; done
+    ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n up
+    exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k \
+      --ready $WORK/ready$k --lost-ratio $lost" 2>>"$WORK/fake$k.log" &
+  local pid=$! me
+  me=$(readlink /proc/self/ns/net)
+  for _ in $(seq 100); do [ "$(readlink /proc/$pid/ns/net)" != "$me" ] && break; sleep 0.02; done
+  ip link add vh$n type veth peer name vf$n netns $pid
+  ip addr add 10.77.$n.1/24 dev vh$n
+  ip link set vh$n up
+  touch "$WORK/go$k"
+  for _ in $(seq 200); do [ -f "$WORK/ready$k" ] && break; sleep 0.02; done
+  [ -f "$WORK/ready$k" ] || { echo "FAIL: fake camera $k did not start" >&2; return 1; }
+  FAKE_PID[$k]=$pid
+}
