@@ -37,14 +37,8 @@ GEN=$BUILD/lcmtypes/python
 STATS=$SRC/tests/lcm/latency_stats.py
 [ -x "$D" ] && [ -x "$FAKE" ] && [ -x "$MCTRACK" ] || fail "mctrackd, mct_fake_gige or mctrack not built"
 lcm_venv
-"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --out "$WORK/s" >/dev/null
-{
-  echo "calibration: $WORK/s/gt/calibration.yaml"
-  echo "cameras:"
-  for k in $(seq 0 $((N - 1))); do
-    echo "  - {id: cam$k, backend: aravis, params: {device: 10.77.$((k + 1)).2, fps: $FPS}}"
-  done
-} > "$WORK/mctrackd.yaml"
+source "$SRC/tests/aravis/fakes.bash"
+aravis_rig "$N" "$FPS"
 dir=$WORK
 export PY D GEN WORK SRC FAKE N STATS dir SETTLE DURATION
 timeout $((SETTLE + DURATION + 120)) unshare -n bash -c '

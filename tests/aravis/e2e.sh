@@ -18,14 +18,8 @@ FPS=${MCT_ARAVIS_FPS:-30}
 RUN_S=${MCT_ARAVIS_SECONDS:-14}
 KILL_AT=4      # s after start: camera 1's fake is killed ...
 RESTART_AT=8   # ... and started again
-"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --out "$WORK/s" >/dev/null
-{
-  echo "calibration: $WORK/s/gt/calibration.yaml"
-  echo "cameras:"
-  for k in $(seq 0 $((N - 1))); do
-    echo "  - {id: cam$k, backend: aravis, params: {device: 10.77.$((k + 1)).2, fps: $FPS}}"
-  done
-} > "$WORK/mctrackd.yaml"
+source "$SRC/tests/aravis/fakes.bash"
+aravis_rig "$N" "$FPS"
 export PY D GEN WORK RUN_S SRC FAKE N KILL_AT RESTART_AT
 timeout 120 unshare -n bash -c '
   set -euo pipefail

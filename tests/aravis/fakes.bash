@@ -3,6 +3,18 @@
 # (10.77.N.2, the fake's), N = K + 1; sets FAKE_PID[K] (kill it and the namespace and its veth
 # go). Needs FAKE (the binary) and WORK; run as root inside the test's own namespace.
 declare -A FAKE_PID
+# aravis_rig N FPS: $WORK/s = one simulated frame of paper-r0.9 (rendered images, ground truth)
+# and $WORK/mctrackd.yaml = its cameras cam0..cam(N-1) on the fakes' addresses, software trigger.
+aravis_rig() {
+  "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --out "$WORK/s" >/dev/null
+  {
+    echo "calibration: $WORK/s/gt/calibration.yaml"
+    echo "cameras:"
+    for k in $(seq 0 $(($1 - 1))); do
+      echo "  - {id: cam$k, backend: aravis, params: {device: 10.77.$((k + 1)).2, fps: $2}}"
+    done
+  } > "$WORK/mctrackd.yaml"
+}
 start_fake() {
   local k=$1 n=$(($1 + 1)) lost=${2:-0}
   rm -f "$WORK/go$k" "$WORK/ready$k"
