@@ -23,3 +23,8 @@ add_test(NAME aravis.stock_fake COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/stock_f
          ${mctrack_for_aravis} ${PROJECT_SOURCE_DIR})
 set_tests_properties(aravis.stock_fake PROPERTIES TIMEOUT 120 LABELS cli
                      ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
+# Hardware-trigger mode: the trigger registers written, read back from our fake.
+add_test(NAME aravis.hardware_trigger COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/hardware_trigger.sh
+         ${mctrack_for_aravis} ${PROJECT_SOURCE_DIR})
+set_tests_properties(aravis.hardware_trigger PROPERTIES TIMEOUT 120 LABELS cli
+                     ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")

@@ -119,6 +119,20 @@ int main(int argc, char** argv) {
     if (FILE* f = std::fopen(ready.c_str(), "w")) std::fclose(f);
   int sig = 0;
   sigwait(&stop, &sig);
+  // The FrameStart trigger registers as the client left them (tests read them back: the fake
+  // never fires Line0, so a hardware-trigger setup shows only here).
+  guint32 mode = 0, source = 0, activation = 0;
+  arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_TRIGGER_MODE, &mode);
+  arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_TRIGGER_SOURCE, &source);
+  arv_fake_camera_read_register(fc, ARV_FAKE_CAMERA_REGISTER_TRIGGER_ACTIVATION, &activation);
+  std::fprintf(stderr,
+               "mct_fake_gige: FrameStart TriggerMode=%s TriggerSource=%s "
+               "TriggerActivation=%s\n",
+               mode == 1 ? "On" : "Off",
+               source == 0   ? "Line0"
+               : source == 1 ? "Software"
+                             : "?",
+               activation == 0 ? "RisingEdge" : "?");
   g_object_unref(gv);
   return 0;
 }
