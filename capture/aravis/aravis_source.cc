@@ -52,7 +52,8 @@ struct AravisSource::Impl {
   int n_in_stream = 0;
   FrameIdTracker ids;
   ClockOffsetEstimator offset;
-  uint64_t sequence = 0;  // frames seen, lost ones included (gaps in meta.sequence = drops)
+  uint64_t sequence = 0;      // frames seen, lost ones included (gaps in meta.sequence = drops)
+  bool started_once = false;  // a later Start is a re-arm
   mutable std::mutex stats_mu;
   AravisStats stats;  // under stats_mu
 
@@ -129,14 +130,23 @@ Status AravisSource::OnConfigure(const SourceConfig& config) {
 }
 
 Status AravisSource::OnStart() {
+  Status st = StartBackend();
+  if (st.ok()) {
+    impl_->started_once = true;
+  } else if (impl_->started_once) {
+    // A re-arm that failed (camera still gone, or not answering yet): stay in `error`, not
+    // `configured`, so that the owner re-arms it again. A first start fails for the caller.
+    ReportError(st.error().message);
+    return OkStatus();
+  }
+  return st;
+}
+
+Status AravisSource::StartBackend() {
   Impl& m = *impl_;
   if (!m.cam.is_open() || m.cam.lost()) {  // lost mid-run: reopen and reapply every feature
     m.cam.Close();
-    if (auto st = m.cam.Open(options_, config()); !st.ok()) {
-      // Still gone: stay in `error` (not `configured`) so that the owner re-arms it again.
-      ReportError(st.error().message);
-      return OkStatus();
-    }
+    if (auto st = m.cam.Open(options_, config()); !st.ok()) return st;
     std::lock_guard<std::mutex> lock(m.stats_mu);
     m.stats.reopens++;
   }

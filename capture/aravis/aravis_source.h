@@ -73,6 +73,7 @@ class AravisSource final : public CameraSource {
   void OnStop() override;
 
  private:
+  Status StartBackend();  // OnStart's work: (re)open, stream, acquisition, threads
   struct Impl;
   AravisOptions options_;
   std::unique_ptr<Impl> impl_;
