@@ -1,10 +1,12 @@
 # Aravis backend tests: libaravis's fake GigE Vision cameras, each in its own network namespace.
-# Label unit only: GLib's threads are not instrumented, so they stay out of the TSan stage.
+# Every aravis test is labelled cli: the sanitizer stages (tools/run-tests) select unit tests by
+# label and do not build these (GLib's threads and allocations are not instrumented); the main
+# stage runs them all.
 add_executable(test_aravis test_aravis.cc)
 target_link_libraries(test_aravis PRIVATE mct_capture_aravis PkgConfig::ARAVIS GTest::gtest_main)
 add_dependencies(mct_unit_tests test_aravis)
 add_test(NAME aravis.unit COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/in_netns.sh $<TARGET_FILE:test_aravis>)
-set_tests_properties(aravis.unit PROPERTIES TIMEOUT 120 LABELS unit)
+set_tests_properties(aravis.unit PROPERTIES TIMEOUT 120 LABELS cli)
 # Our fake GigE Vision camera (serves a simulated session's images), for the end-to-end tests.
 add_executable(mct_fake_gige mct_fake_gige.cc)
 target_link_libraries(mct_fake_gige PRIVATE PkgConfig::ARAVIS opencv_core opencv_imgcodecs)
