@@ -3,6 +3,7 @@
 #include <string>
 #include <utility>
 
+#include "capture/aravis/aravis_source.h"
 #include "capture/sim/scene.h"
 #include "capture/source/replay_source.h"
 #include "capture/source/sim_source.h"
@@ -220,6 +221,36 @@ Result<std::unique_ptr<CameraGroup>> MakeLibcamera(const DaemonOptions& o) {
 #endif
 }
 
+Result<std::unique_ptr<CameraGroup>> MakeAravis(const DaemonOptions& o) {
+  const double fps = std::get<AravisBackendOptions>(o.cameras[0].backend).fps;
+  std::vector<std::unique_ptr<capture::CameraSource>> cams;
+  std::vector<capture::SourceConfig> configs;
+  for (size_t i = 0; i < o.cameras.size(); ++i) {
+    const auto& p = std::get<AravisBackendOptions>(o.cameras[i].backend);
+    const std::string key = "cameras[" + std::to_string(i) + "]";
+    if (p.fps != fps)
+      return MakeError(key +
+                       ".params.fps: Aravis cameras form one frame set per trigger; fps "
+                       "must equal cameras[0]'s");
+    const auto& cal = o.calibration.cameras;
+    auto it = std::find_if(cal.begin(), cal.end(), [&](const CalibratedCamera& c) {
+      return c.camera.id == o.cameras[i].id;
+    });
+    if (it == cal.end()) return MakeError(key + ".id: not in the calibration");
+    capture::SourceConfig c;
+    c.camera_id = o.cameras[i].id;
+    c.camera_index = static_cast<int>(i);
+    c.width = it->camera.width;  // the camera's ROI: the calibrated image size
+    c.height = it->camera.height;
+    c.pool = PoolFor(o.cameras[i]);
+    if (std::string why; !p.Check(&why)) return MakeError(key + ".params: " + why);
+    cams.push_back(std::make_unique<capture::AravisSource>(p));
+    configs.push_back(c);
+  }
+  return std::unique_ptr<CameraGroup>(
+      std::make_unique<SourceListGroup>(std::move(cams), std::move(configs), fps));
+}
+
 }  // namespace
 
 Status CameraGroup::RestartCamera(int k) {
@@ -242,12 +273,13 @@ Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& o,
                        BackendName(o.cameras[0].backend) + "')");
   if (std::holds_alternative<SimBackendOptions>(o.cameras[0].backend)) return MakeSim(o, faults);
   if (std::holds_alternative<ReplayBackendOptions>(o.cameras[0].backend)) return MakeReplay(o);
+  if (std::holds_alternative<AravisBackendOptions>(o.cameras[0].backend)) return MakeAravis(o);
   if (std::holds_alternative<V4l2BackendOptions>(o.cameras[0].backend)) return MakeV4l2(o);
   if (std::holds_alternative<LibcameraBackendOptions>(o.cameras[0].backend))
     return MakeLibcamera(o);
   return MakeError(std::string("cameras[0].backend: the '") + BackendName(o.cameras[0].backend) +
-                   "' backend is not built into this mctrackd yet (available: sim, replay, v4l2, "
-                   "libcamera)");
+                   "' backend is not built into this mctrackd yet (available: sim, replay, aravis, "
+                   "v4l2, libcamera)");
 }
 
 }  // namespace mct::daemon

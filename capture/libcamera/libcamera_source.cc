@@ -289,6 +289,7 @@ void LibcameraSource::HandleRequest(lc::Request* r, FrameSequence* sequence) {
   CountCaptured();
   const FrameSequence::Step step = sequence->Next(md.sequence);
   lost_.fetch_add(step.lost, std::memory_order_relaxed);
+  CountLost(step.lost);  // SourceCounters::frames_lost (status, stop summary)
   if (md.status == lc::FrameMetadata::FrameError) {
     const bool first = error_frames_.fetch_add(1, std::memory_order_relaxed) == 0;
     ReportSkippedFrame(first ? "frames with FrameError are skipped" : std::string());

@@ -58,6 +58,7 @@ void V4l2Source::HandleFrame(const uint8_t* data, size_t bytesused, uint32_t seq
   if (step.lost > 0) {
     gaps_.fetch_add(1, std::memory_order_relaxed);
     const uint64_t total = lost_.fetch_add(step.lost, std::memory_order_relaxed) + step.lost;
+    CountLost(step.lost);  // into SourceCounters::frames_lost: status drops, stop summary
     // Named in the log at most once a second (the counters keep the exact figures).
     const int64_t now = MonotonicNowNs();
     if (last_lost_notice_ns_ == 0 || now - last_lost_notice_ns_ >= 1'000'000'000) {
