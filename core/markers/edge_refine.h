@@ -31,10 +31,10 @@ struct EdgeLineOptions {
   double min_contrast = 20.0;         // grey levels between dark and bright sides
   double outlier_sigmas = 3.0;        // rejection: |residual| > this * robust sigma
   double min_outlier_px = 0.15;       // ... but never tighter than this
-  // Re-sample along the refined sides. 3: with 2, a start 2 px off (a tracked prediction) left
-  // corners up to 0.08 px (gcc) and 0.22 px (clang draw order) from the full frame's on one
-  // marker of the paper rig (TrackingDetector.TrackedMarkersRefinedInPlaceMatchFullFrame).
-  int iterations = 3;
+  // Re-sample along the refined sides. Open (issue 9): with 2, corners refined from a start
+  // 2 px off (a tracked prediction) differ from the full frame's by up to 0.06-0.08 px on one
+  // paper-rig marker for some draws of the start (3 passes: < 0.05 px, but +50 % cost per marker).
+  int iterations = 2;
   bool use_marker_bits = true;  // prefer samples next to border-coloured modules
   // Half-level threshold from the profile's point symmetry at +-this distance from the edge
   // (clean samples); 0: the min / max levels of the profile halves (older, biased inwards).
