@@ -4,7 +4,9 @@ include(GoogleTest)
 # (mct_threaded_tests) and selects them by label: "unit-threaded" / "cli-threaded" (the other
 # tests: "unit" / "cli"). They need no mapping, evaluation or tracking helpers.
 set(MCT_THREADED_UNIT "^test_(capture_|daemon_|config_atomic$)")
-set(MCT_THREADED_CLI "^(daemon_signals|daemon_e2e)$")
+# daemon_e2e is not among them (CI budget, docs/ci.md): it drives the same threads as daemon_signals
+# (sim cameras, detection, tracker, publisher, reload) and runs under ASan+UBSan+LSan instead.
+set(MCT_THREADED_CLI "^daemon_signals$")
 # The CLI scripts' mctrack (they use it to simulate test data). The TSan stage points it at the
 # main build's so that it need not build the tools.
 set(MCT_TEST_MCTRACK "" CACHE FILEPATH "mctrack used by tests/cli (default: this build's)")

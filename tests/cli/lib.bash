@@ -2,7 +2,8 @@
 set -euo pipefail
 MCTRACK=$1
 SRC=$2
-WORK=$(mktemp -d /tmp/mctrack-cli.XXXXXX)
+# MCT_WORK_PARENT: where the work dir goes (default /tmp; long benchmarks keep theirs elsewhere).
+WORK=$(mktemp -d "${MCT_WORK_PARENT:-/tmp}/mctrack-cli.XXXXXX")
 trap '[ -n "${KEEP_WORK:-}" ] || rm -rf "$WORK"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
 # expect_fail "substring" cmd... : the command must exit non-zero with substring on stderr.
