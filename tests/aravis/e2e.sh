@@ -4,7 +4,8 @@
 # 10.77.k.2); mctrackd with the aravis backend, software trigger at FPS Hz; a Python LCM
 # subscriber (PyPI lcm) records the poses, which must match the scene's ground truth (static
 # object: every pose is frame 0's). Then one fake is killed mid-run: the others keep the poses
-# coming, the lost camera is logged in error; it is restarted and must deliver frames again.
+# coming at the full rate, the lost camera's LCM status goes to ERROR; it is restarted and must
+# be back in the fused poses within 2 s (check_kill.py, from what the subscriber received).
 # Camera 2 drops 0.05 % of its packets: its incomplete frames are counted, poses go on.
 # Usage (ctest aravis.e2e): e2e.sh MCTRACK SRC; env MCT_ARAVIS_CAMERAS (default 4), MCT_ARAVIS_FPS.
 source "$2/tests/cli/lib.bash"
@@ -29,7 +30,7 @@ timeout 120 unshare -n bash -c '
   LOST=(0 0 0.0005)  # camera 2 loses 0.05 % of its packets (220 a frame: ~10 % of its frames)
   for k in $(seq 0 $((N - 1))); do start_fake $k "${LOST[$k]:-0}"; done
   "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
-    --timeout $((RUN_S + 30)) --ready "$WORK/ready" &
+    --timeout $((RUN_S + 30)) --ready "$WORK/ready" --status-csv "$WORK/status.csv" &
   rec=$!
   for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
   [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
@@ -40,7 +41,7 @@ timeout 120 unshare -n bash -c '
   date +%s.%N > "$WORK/killed"
   sleep $((RESTART_AT - KILL_AT))
   start_fake 1
-  date +%s.%N > "$WORK/restarted"
+  date +%s.%N > "$WORK/restarted"  # the fake answers from here on (start_fake waited for it)
   rc=0; wait $d || rc=$?
   sleep 0.5; kill -INT $rec; wait $rec || true
   for k in $(seq 0 $((N - 1))); do kill ${FAKE_PID[$k]} 2>/dev/null || true; done
@@ -52,14 +53,11 @@ grep -E "stopped after|cam[0-9]:|re-arm" "$WORK/log" || true
   --period-frames 1 --max-median-mm 0.5 --max-median-deg 0.2 \
   --min-poses $((RUN_S * FPS * 80 / 100)) --json "$WORK/cmp.json" ||
   fail "tracked poses do not match the ground truth or came too slowly"
+"$PY" "$SRC/tests/aravis/check_kill.py" "$WORK/poses.csv" "$WORK/status.csv" --camera cam1 \
+  --cameras "$N" --fps "$FPS" --killed "$(cat "$WORK/killed")" \
+  --restarted "$(cat "$WORK/restarted")" || fail "camera kill / restart not handled (above)"
 # The killed camera: its source went to error (logged with the reason when re-armed) ...
 grep -q "cam1: camera 'cam1': .*re-arming" "$WORK/log" || fail "cam1's loss was not seen"
-# ... and it delivered again after the restart: its frame count exceeds what it had at the kill
-# (fps x KILL_AT) by most of the time after the restart (rejoin time measured in docs).
-frames1=$(sed -n "s/.*cam1: \([0-9]*\) frames,.*/\1/p" "$WORK/log")
-[ -n "$frames1" ] || fail "no stop summary for cam1"
-min1=$(( FPS * KILL_AT + FPS * (RUN_S - RESTART_AT - 3) * 80 / 100 ))
-[ "$frames1" -ge "$min1" ] || fail "cam1 did not rejoin: $frames1 frames < $min1"
 # Camera 2's lost packets: incomplete frames counted as lost (the fake cannot resend), no error.
 lost2=$(sed -n "s/.*cam2: .*lost by the camera link \([0-9]*\)).*/\1/p" "$WORK/log")
 [ "${lost2:-0}" -gt 0 ] || fail "cam2's lost packets were not counted as lost frames"

@@ -4,7 +4,10 @@ the same columns and number formatting as `mctrack listen --csv` (an independent
 PyPI lcm package + the lcm-gen generated Python types, no mctrack code).
 
 Usage: pose_recorder.py --types DIR --csv OUT.csv [--url URL] [--count N] [--timeout S]
-                        [--channel REGEX] [--ready FILE]
+                        [--channel REGEX] [--ready FILE] [--status-csv FILE]
+--status-csv also records each camera of every tracker_status_t (channel MCTRACK_STATUS, 1 Hz):
+one row per camera, with its receive time in seconds on CLOCK_REALTIME (comparable with the
+event times the tests take with `date +%s.%N`).
 Stops after --count poses (0 = no limit) or --timeout seconds, or on SIGINT/SIGTERM. The CSV is
 flushed after each row. Exit 0 when at least one pose was recorded, 1 when none was (or on a bad
 url), 2 on usage errors.
@@ -46,6 +49,7 @@ def parse_args():
     p.add_argument("--timeout", type=float, default=10.0, help="stop after S seconds")
     p.add_argument("--channel", default="MCTRACK_POSE_.*", help="channel regex")
     p.add_argument("--ready", help="write this file once subscribed")
+    p.add_argument("--status-csv", help="also record MCTRACK_STATUS, a row per camera")
     a = p.parse_args()
     if a.count < 0 or not a.timeout > 0:
         p.error("--count must be >= 0 and --timeout > 0")
@@ -82,6 +86,21 @@ def main():
         counts[m.object_id] = counts.get(m.object_id, 0) + 1
 
     lc.subscribe(a.channel, on_pose)
+    if a.status_csv:
+        from mctrack import tracker_status_t
+        status_out = open(a.status_csv, "w")
+        status_out.write("recv_realtime_s,calibration_id,camera_id,state,fps,frames,drops\n")
+        status_out.flush()
+
+        def on_status(channel, data):
+            m = tracker_status_t.decode(data)
+            now = time.time()
+            for c in m.cameras:
+                status_out.write("%.6f,%s,%s,%d,%.3f,%d,%d\n" % (
+                    now, m.calibration_id, c.camera_id, c.state, c.fps, c.frames, c.drops))
+            status_out.flush()
+
+        lc.subscribe("MCTRACK_STATUS", on_status)
     if a.ready:
         with open(a.ready, "w") as f:
             f.write("ready\n")
