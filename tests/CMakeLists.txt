@@ -68,6 +68,9 @@ foreach(t test_tools_listen)
   target_link_libraries(${t} PRIVATE mct_tools_io)
   target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR})
 endforeach()
+# `mctrack report --html`'s residuals, comparison and page (tools/report_*.h).
+target_link_libraries(test_tools_report PRIVATE mct_tools_report)
+target_include_directories(test_tools_report PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
@@ -149,3 +152,7 @@ if(TARGET mct_capture_libcamera)
   add_dependencies(mct_unit_tests test_capture_libcamera)
 endif()
 add_subdirectory(aravis)
+# The pixel check of the report page's screenshot (tests/cli/report_html.sh).
+add_executable(mct_png_regions report/png_regions.cc)
+target_link_libraries(mct_png_regions PRIVATE opencv_core opencv_imgcodecs
+                      nlohmann_json::nlohmann_json)

@@ -5,12 +5,38 @@ add_library(mct_tools_io STATIC ${IO_SRC})
 target_link_libraries(mct_tools_io PUBLIC mct_geometry mct_lcmtypes
                       PRIVATE mct_markers nlohmann_json::nlohmann_json opencv_core opencv_aruco)
 
+# mct_tools_report: `mctrack report --html` (residuals, comparison, the page), a library for its
+# unit test. The page's HTML, CSS and JS (tools/report/) are compiled in as raw strings.
+set(REPORT_ASSETS kReportPageHtml=page.html kReportPageCss=page.css kReportCoreJs=core.js
+    kReportView3dJs=view3d.js kReportPlotsJs=plots.js kReportTablesJs=tables.js)
+set(asset_inputs "")
+set(asset_files "")
+foreach(a ${REPORT_ASSETS})
+  string(REPLACE "=" ";" parts "${a}")
+  list(GET parts 0 name)
+  list(GET parts 1 f)
+  list(APPEND asset_inputs "${name}=${CMAKE_CURRENT_SOURCE_DIR}/report/${f}")
+  list(APPEND asset_files ${CMAKE_CURRENT_SOURCE_DIR}/report/${f})
+endforeach()
+set(ASSETS_CC ${CMAKE_CURRENT_BINARY_DIR}/report_assets.cc)
+add_custom_command(OUTPUT ${ASSETS_CC}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${ASSETS_CC} "-DINPUTS=${asset_inputs}"
+          -P ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${asset_files} ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake
+  COMMENT "Embedding the report page (tools/report/)" VERBATIM)
+set(REPORT_SRC ${CMAKE_CURRENT_SOURCE_DIR}/report_residuals.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/report_compare.cc ${CMAKE_CURRENT_SOURCE_DIR}/report_data.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/report_page.cc)
+add_library(mct_tools_report STATIC ${REPORT_SRC} ${ASSETS_CC})
+target_link_libraries(mct_tools_report PUBLIC mct_geometry mct_markers mct_evaluation
+                      nlohmann_json::nlohmann_json)
+
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
-list(REMOVE_ITEM SRC ${IO_SRC})
+list(REMOVE_ITEM SRC ${IO_SRC} ${REPORT_SRC})
 add_executable(mctrack ${SRC})
 # mct_lcmtypes: the generated <mctrack/*.hpp> and liblcm (mctrack listen); the lcm section of a
 # mctrackd config is read by mct_config (config/lcm_config.h).
-target_link_libraries(mctrack PRIVATE mct_tools_io mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
+target_link_libraries(mctrack PRIVATE mct_tools_io mct_tools_report mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
                       mct_imageio mct_lcmtypes yaml-cpp
                       CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
                       opencv_core opencv_imgproc)
