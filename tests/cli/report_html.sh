@@ -19,6 +19,15 @@ done
 "$MCTRACK" recalibrate "$WORK/s1/detections.jsonl" --out "$WORK/cal" >/dev/null 2>&1
 "$MCTRACK" recalibrate "$WORK/s2/detections.jsonl" --out "$WORK/cal" --overwrite >/dev/null 2>&1
 [ -f "$WORK/cal.prev/calibration.yaml" ] || fail "no cal.prev"
+# A certificate as the accuracy issue plans it (any fields: the page shows whatever it holds).
+python3 - "$WORK/cal/summary.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+j["certificate"] = {"verdict": "suspect", "reasons": ["cam2: held-out RMS 2.3x its fit RMS"],
+                    "noise_px": 0.21, "held_out": [{"camera": "cam0", "fit_rms_px": 0.2,
+                                                    "held_out_rms_px": 0.25}]}
+json.dump(j, open(sys.argv[1], "w"), indent=2)
+PY
 
 # Bad input: a clear one-line error, no page written.
 R="$MCTRACK report"
@@ -81,7 +90,8 @@ check_page() {
   python3 - "$st" <<'PY' || return 1
 import json, sys
 s = json.load(open(sys.argv[1]))
-want = {"view3d", "covisibility", "trajectory", "moved", "certificate"}
+want = {"view3d", "covisibility", "trajectory", "moved", "certificate", "verdict",
+        "certificate-object"}
 want |= {f"{k}:cam{i}" for k in ("histogram", "map") for i in range(3)}
 got = {p["name"] for p in s["panels"]}
 print(f"page status {s['state']}, {len(got)} plots, errors: {s['errors']}")

@@ -178,48 +178,57 @@ function drawCovisibility(d) {
   registerPanel('covisibility', canvas, [[colourOf(max), 20]]);
 }
 
-// Position of the chosen object's origin (x, y, z in the rig frame) and the per-frame
-// reprojection RMS over time.
-function plotTrajectory(canvas, id, o) {
-  const W = 1160, H = 400, L = 60, R = 20, T = 20, mid = 280, B = 30;
+// Position of the chosen object's origin (x, y, z in the rig frame, each on its own scale) and
+// the per-frame reprojection RMS over time, as four strips sharing the time axis.
+function plotTrajectory(canvas, o) {
+  const W = 1160, H = 400, L = 70, R = 20, T = 8, B = 26, gap = 6;
   const g = canvasContext(canvas, W, H);
   const t0 = o.t_ns.length ? o.t_ns[0] : 0;
   const ts = o.t_ns.map((t) => (t - t0) * 1e-9);
   const tmax = Math.max(1e-9, ts[ts.length - 1] || 0);
   const X = (t) => L + (W - L - R) * t / tmax;
-  let lo = Infinity, hi = -Infinity;
-  for (const p of o.pose) for (const v of p.t) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
-  if (!(hi > lo)) { lo -= 0.5; hi += 0.5; }
-  const Y = (v) => T + (mid - T - 10) * (hi - v) / (hi - lo);
-  g.strokeStyle = '#888888';
-  g.strokeRect(L - 0.5, T - 0.5, W - L - R + 1, mid - T - 10 + 1);
-  for (let k = 0; k < 3; ++k) {
-    g.strokeStyle = XYZ[k];
+  const sh = (H - T - B - 3 * gap) / 4;
+  const strip = (k, values, colour, unit, bars) => {
+    const top = T + k * (sh + gap);
+    const finite = values.filter(isNum);
+    let lo = Math.min(...finite), hi = Math.max(...finite);
+    if (bars) lo = 0;
+    if (!(hi > lo)) { lo -= 0.5e-3; hi += 0.5e-3; }
+    const Y = (v) => top + sh * (hi - v) / (hi - lo);
+    g.strokeStyle = '#888888';
+    g.lineWidth = 1;
+    g.strokeRect(L - 0.5, top - 0.5, W - L - R + 1, sh + 1);
+    g.fillStyle = colour;
+    g.strokeStyle = colour;
     g.lineWidth = 2.5;
     g.beginPath();
-    o.pose.forEach((p, i) => (i ? g.lineTo(X(ts[i]), Y(p.t[k])) : g.moveTo(X(ts[i]), Y(p.t[k]))));
-    g.stroke();
-    axisText(g, ['x', 'y', 'z'][k] + ' (m)', L + 10 + 60 * k, T + 14);
-  }
-  axisText(g, fmt(hi, 3), L - 4, T + 10, 'right');
-  axisText(g, fmt(lo, 3), L - 4, mid - 10, 'right');
-  // RMS strip.
-  const rms = o.rms_px.filter(isNum);
-  const rmax = Math.max(1e-6, ...rms);
-  const base = H - B, sh = base - mid - 4;
-  g.strokeStyle = '#888888';
-  g.lineWidth = 1;
-  g.strokeRect(L - 0.5, mid + 3.5, W - L - R + 1, sh + 1);
-  g.fillStyle = RMS_COLOUR;
-  o.rms_px.forEach((v, i) => {
-    if (!isNum(v)) return;
-    const h = Math.max(1, Math.round(sh * v / rmax));
-    g.fillRect(Math.round(X(ts[i])) - 1, base - h, 3, h);
-  });
-  axisText(g, 'rms ' + fmt(rmax, 2) + ' px', L - 4, mid + 14, 'right');
-  axisText(g, '0 s', L, H - 10, 'center');
-  axisText(g, fmt(tmax, 2) + ' s', W - R, H - 10, 'right');
-  return [[XYZ[0], 60], [XYZ[1], 60], [XYZ[2], 60]].concat(rms.length ? [[RMS_COLOUR, 20]] : []);
+    let open = false;
+    values.forEach((v, i) => {
+      if (!isNum(v)) { open = false; return; }
+      if (bars) {
+        const h = Math.max(1, Math.round(Y(lo) - Y(v)));
+        g.fillRect(Math.round(X(ts[i])) - 1, Math.round(Y(lo)) - h, 3, h);
+      } else if (open) {
+        g.lineTo(X(ts[i]), Y(v));
+      } else {
+        g.moveTo(X(ts[i]), Y(v));
+        open = true;
+      }
+    });
+    if (!bars) g.stroke();
+    axisText(g, unit, L - 6, top + sh / 2 + 4, 'right');
+    axisText(g, fmt(hi, 3), L - 6, top + 10, 'right');
+    axisText(g, fmt(lo, 3), L - 6, top + sh - 2, 'right');
+    return finite.length > 0;
+  };
+  const colours = [];
+  for (let k = 0; k < 3; ++k)
+    if (strip(k, o.pose.map((p) => p.t[k]), XYZ[k], ['x', 'y', 'z'][k] + ' (m)', false))
+      colours.push([XYZ[k], 60]);
+  if (strip(3, o.rms_px, RMS_COLOUR, 'rms (px)', true)) colours.push([RMS_COLOUR, 20]);
+  axisText(g, '0 s', L, H - 8, 'center');
+  axisText(g, fmt(tmax, 2) + ' s', W - R, H - 8, 'right');
+  return colours;
 }
 
 function drawTrajectory(d) {
@@ -239,7 +248,7 @@ function drawTrajectory(d) {
     about.textContent = o.rows + ' poses of ' + select.value +
       (o.stride > 1 ? ' (every ' + o.stride + 'th shown)' : '') +
       ': origin of the object frame in the rig frame, and the reprojection RMS of each pose.';
-    return plotTrajectory(canvas, select.value, o);
+    return plotTrajectory(canvas, o);
   };
   select.addEventListener('change', show);
   registerPanel('trajectory', canvas, show());

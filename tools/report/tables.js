@@ -21,9 +21,13 @@ function table(headers, rows, numeric) {
   return t;
 }
 
+// As in page.css.
+const VERDICT_COLOURS = { ok: '#2e7d32', suspect: '#c77700', failed: '#c62828', other: '#555555' };
 function verdictBadge(v) {
-  const known = ['ok', 'suspect', 'failed'];
-  return el('span', { class: 'badge ' + (known.includes(v) ? v : 'other') }, 'verdict: ' + v);
+  const kind = ['ok', 'suspect', 'failed'].includes(v) ? v : 'other';
+  const b = el('span', { class: 'badge ' + kind }, 'verdict: ' + v);
+  b.dataset.kind = kind;
+  return b;
 }
 
 function drawHeader(d) {
@@ -37,8 +41,11 @@ function drawHeader(d) {
   document.getElementById('subtitle').textContent = parts.join(' | ');
   document.title = 'mctrack report: ' + d.calibration_dir;
   const cert = s.certificate;
-  if (cert && typeof cert === 'object' && cert.verdict !== undefined)
-    document.getElementById('verdict').appendChild(verdictBadge(String(cert.verdict)));
+  if (cert && typeof cert === 'object' && cert.verdict !== undefined) {
+    const badge = verdictBadge(String(cert.verdict));
+    document.getElementById('verdict').appendChild(badge);
+    registerPanel('verdict', badge, [[VERDICT_COLOURS[badge.dataset.kind], 100]]);
+  }
   const notes = document.getElementById('notes');
   for (const n of d.notes || []) notes.appendChild(el('div', { class: 'note' }, n));
 }
@@ -165,7 +172,9 @@ function drawCertificate(d) {
   if (s.certificate !== undefined && s.certificate !== null) {
     const c = s.certificate;
     if (c && typeof c === 'object' && c.verdict !== undefined) box.appendChild(verdictBadge(String(c.verdict)));
-    box.appendChild(jsonNode(c, 0));
+    const node = jsonNode(c, 0);
+    box.appendChild(node);
+    if (node.tagName === 'TABLE') registerPanel('certificate-object', node, [['#dde3ee', 40]]);
   } else {
     box.appendChild(el('p', { class: 'empty' }, 'summary.json holds no certificate (this ' +
       'recalibration did not write one); the fit figures below are what it holds.'));

@@ -62,7 +62,26 @@ class View3d {
     this.frame = 0;
     this.reset();
   }
-  reset() { this.yaw = 0.35; this.pitch = 0.35; this.zoom = 1.0; }
+  reset() {
+    this.yaw = 0.35;
+    this.pitch = 0.35;
+    this.zoom = 1.0;
+    this.fit();
+  }
+  // Zoom (a screen scale) at which the cameras and paths fill ~85 % of the canvas.
+  fit() {
+    const cal = this.d.calibration, objs = this.d.trajectory.objects || {};
+    const pts = cal.cameras.map((c) => c.rig_from_camera.t);
+    for (const id of Object.keys(objs)) for (const p of objs[id].pose) pts.push(p.t);
+    let worst = 0;
+    for (const p of pts) {
+      const s = this.project(p);
+      if (!s) continue;
+      worst = Math.max(worst, Math.abs(s[0] - this.canvas.width / 2) / (this.canvas.width / 2),
+                       Math.abs(s[1] - this.canvas.height / 2) / (this.canvas.height / 2));
+    }
+    if (worst > 1e-6) this.zoom *= 0.85 / worst;
+  }
   // Rig point -> [screen x, screen y, depth] or null behind the viewer.
   project(p) {
     const c = this.scene.centre;
@@ -72,10 +91,10 @@ class View3d {
     [x, z] = [cy * x + sy * z, -sy * x + cy * z];
     const cp = Math.cos(this.pitch), sp = Math.sin(this.pitch);
     [y, z] = [cp * y - sp * z, sp * y + cp * z];
-    const dist = 1.25 * this.scene.size / this.zoom;
+    const dist = 1.25 * this.scene.size;
     const depth = dist - z;
     if (depth < 1e-3 * this.scene.size) return null;
-    const f = Math.min(this.canvas.width, this.canvas.height);
+    const f = this.zoom * Math.min(this.canvas.width, this.canvas.height);
     return [this.canvas.width / 2 + f * x / depth, this.canvas.height / 2 - f * y / depth, depth];
   }
   line(a, b, colour, width) {
@@ -204,7 +223,7 @@ class View3d {
     });
     c.addEventListener('wheel', (e) => {
       e.preventDefault();
-      this.zoom = Math.max(0.05, Math.min(50, this.zoom * Math.exp(-0.0015 * e.deltaY)));
+      this.zoom = Math.max(0.01, Math.min(100, this.zoom * Math.exp(-0.0015 * e.deltaY)));
       this.draw();
     }, { passive: false });
     c.addEventListener('dblclick', () => { this.reset(); this.draw(); });
