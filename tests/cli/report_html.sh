@@ -58,15 +58,15 @@ grep -q "compared with $WORK/cal.prev/calibration.yaml" "$WORK/err.txt" || fail 
 ! grep -qE 'https?://' "$WORK/r.html" || fail "the page refers to the network"
 cp "$WORK/r.html" "$ART/report.html"
 
-# load_page HTML NAME: headless chromium in a network namespace, its own profile; the screenshot,
-# its console log and the page's status go to $ART/NAME.png, $ART/NAME.chromium.log,
-# $WORK/NAME.status.json.
+# load_page HTML NAME [HEIGHT]: headless chromium in a network namespace, its own profile; the
+# screenshot (1280 x HEIGHT, default 4200: the whole page), its console log and the page's status
+# go to $ART/NAME.png, $ART/NAME.chromium.log, $WORK/NAME.status.json.
 load_page() {
   local png=$ART/$2.png log=$ART/$2.chromium.log
   rm -f "$png" "$WORK/$2.status.json"
   timeout 60 unshare -n chromium --headless --no-sandbox --disable-gpu --no-first-run \
     --user-data-dir="$WORK/profile-$2" --force-device-scale-factor=1 --hide-scrollbars \
-    --enable-logging=stderr --v=0 --window-size=1280,4200 --screenshot="$png" "file://$1" \
+    --enable-logging=stderr --v=0 --window-size=1280,${3:-4200} --screenshot="$png" "file://$1" \
     > /dev/null 2> "$log" || true
   python3 - "$log" "$WORK/$2.status.json" <<'PY'
 import sys
@@ -123,13 +123,16 @@ EOF
 grep -q planted "$WORK/broken.html" || fail "could not plant the error"
 t0=$(date +%s.%N)
 load_page "$WORK/r.html" report &
-load_page "$WORK/broken.html" broken &
+load_page "$WORK/broken.html" broken 1400 &  # only its top (3D view, histograms) is compared
 wait
 echo "two pages in the browser: $(python3 -c "import time; print(round(time.time() - $t0, 1))") s"
 check_page report || fail "the report page did not draw (artefacts in $ART)"
 if check_page broken; then fail "a broken page passed the check"; fi
 grep -q 'Uncaught ReferenceError: nosuchfunction' "$ART/broken.chromium.log" ||
   fail "the console log does not show the planted error"
+check_json "$WORK/broken.status.json" \
+  '(j["state"] == "error" and any("planted" in e for e in j["errors"]) and
+    "covisibility" not in [p["name"] for p in j["panels"]])' "the page reports the plot that threw"
 # view3d moved, histogram:cam0 did not (boxes from the first page's status).
 box() { python3 -c "import json,sys; p=[p for p in json.load(open(sys.argv[1]))['panels'] if p['name']==sys.argv[2]][0]; print(*(int(p[k]) for k in 'xywh'))" "$WORK/report.status.json" "$1"; }
 moved=$("$CHECK" --diff "$ART/report.png" "$ART/broken.png" $(box view3d))
