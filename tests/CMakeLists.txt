@@ -68,6 +68,9 @@ foreach(t test_tools_listen)
   target_link_libraries(${t} PRIVATE mct_tools_io)
   target_include_directories(${t} PRIVATE ${PROJECT_SOURCE_DIR})
 endforeach()
+# mctrack markers' layout and rendering (tools/marker_sheet.h).
+target_link_libraries(test_tools_sheet PRIVATE mct_tools_sheet)
+target_include_directories(test_tools_sheet PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)

@@ -1,5 +1,5 @@
 // mctrack: one binary, thin subcommands (simulate, detect, recalibrate, report, import,
-// transfer-error, listen).
+// transfer-error, listen, markers).
 #include <cstdio>
 
 #include "tools/common.h"
@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   mct::tools::RegisterReport(app, &exit_code);
   mct::tools::RegisterImport(app, &exit_code);
   mct::tools::RegisterListen(app, &exit_code);
+  mct::tools::RegisterMarkers(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
