@@ -3,13 +3,15 @@
 source "$(dirname "$0")/lib.bash"
 out=$("$MCTRACK" markers --dictionary DICT_4X4_50 --ids 0-11 --size 40mm --out "$WORK/sheet.pdf")
 echo "$out"
-printf '%s' "$out" | grep -qF '12 markers (DICT_4X4_50, black square 40 mm' || fail "summary: $out"
-printf '%s' "$out" | grep -qF '"marker_sizes": {"0": 0.04, "1": 0.04,' || fail "snippet: $out"
-printf '%s' "$out" | grep -qF -- '--dictionary DICT_4X4_50 --marker-size 0.04' || fail "flags: $out"
-[ "$(head -c 5 "$WORK/sheet.pdf")" = "%PDF-" ] || fail "sheet.pdf is not a PDF"
+grep -qF '12 markers (DICT_4X4_50, black square 40 mm' <<<"$out" || fail "summary: $out"
+grep -qF '"marker_sizes": {"0": 0.04, "1": 0.04,' <<<"$out" || fail "snippet: $out"
+grep -qF -- '--dictionary DICT_4X4_50 --marker-size 0.04' <<<"$out" || fail "flags: $out"
+grep -qE '^Page size: +595.276 x 841.89 pts \(A4\)' <<<"$(pdfinfo "$WORK/sheet.pdf")" ||
+  fail "sheet.pdf is not one A4 page: $(pdfinfo "$WORK/sheet.pdf")"
 # Many ids: several PDF pages (pdfinfo is poppler's, another reader than ours).
-"$MCTRACK" markers --dictionary APRILTAG_36h11 --ids 0-99 --size 3cm --paper letter \
-  --out "$WORK/many.pdf" | grep -qE 'on [2-9] pages' || fail "100 markers on one page?"
+many=$("$MCTRACK" markers --dictionary APRILTAG_36h11 --ids 0-99 --size 3cm --paper letter \
+  --out "$WORK/many.pdf")
+grep -qE 'on [2-9] pages' <<<"$many" || fail "100 markers on one page? $many"
 pages=$(pdfinfo "$WORK/many.pdf" | awk '/^Pages:/ {print $2}')
 size=$(pdfinfo "$WORK/many.pdf" | awk '/^Page size:/ {print $3 "x" $5}')
 [ "$pages" -ge 2 ] || fail "many.pdf has $pages pages"
@@ -41,7 +43,7 @@ cmp -s "$WORK/first.pdf" "$WORK/sheet.pdf.prev" || fail "sheet.pdf.prev is not t
 # --help explains the options; a missing one is a usage error (exit 2).
 help=$("$MCTRACK" markers --help)
 for w in --dictionary --ids --size --paper --out --quiet-zone "scale bar" "cut lines"; do
-  printf '%s' "$help" | grep -qF -- "$w" || fail "--help lacks '$w'"
+  grep -qF -- "$w" <<<"$help" || fail "--help lacks '$w'"
 done
 rc=0; "$MCTRACK" markers --ids 0 --size 4cm --out "$WORK/y.pdf" 2>/dev/null || rc=$?
 [ $rc -eq 2 ] || fail "missing --dictionary: exit $rc"
