@@ -8,6 +8,21 @@ grep -qF '"marker_sizes": {"0": 0.04, "1": 0.04,' <<<"$out" || fail "snippet: $o
 grep -qF -- '--dictionary DICT_4X4_50 --marker-size 0.04' <<<"$out" || fail "flags: $out"
 grep -qE '^Page size: +595.276 x 841.89 pts \(A4\)' <<<"$(pdfinfo "$WORK/sheet.pdf")" ||
   fail "sheet.pdf is not one A4 page: $(pdfinfo "$WORK/sheet.pdf")"
+# The snippet is what the tools take: its flags given to mctrack detect give a detections header
+# with the snippet's "dictionary" and "marker_sizes".
+"$MCTRACK" simulate --preset rig3 --frames 2 --out "$WORK/sim" >/dev/null
+flags=$(grep -E '^--dictionary ' <<<"$out")
+sizes=$(grep -E '^--marker-sizes ' <<<"$out")
+# shellcheck disable=SC2086 # the flags are words
+"$MCTRACK" detect "$WORK/sim/images" $flags $sizes --out "$WORK/det.jsonl" >/dev/null
+python3 - "$WORK/det.jsonl" "$(grep -E '^"dictionary"' <<<"$out")" <<'PY' || fail "snippet and header differ"
+import json, sys
+header = json.loads(open(sys.argv[1]).readline())
+snippet = json.loads("{" + sys.argv[2] + "}")
+got = {"dictionary": header["dictionary"], "marker_sizes": header["marker_sizes"]}
+print("header:", got)
+sys.exit(0 if got == snippet else 1)
+PY
 # Many ids: several PDF pages (pdfinfo is poppler's, another reader than ours).
 many=$("$MCTRACK" markers --dictionary APRILTAG_36h11 --ids 0-99 --size 3cm --paper letter \
   --out "$WORK/many.pdf")
