@@ -252,7 +252,10 @@ TEST(MarkerSheetRendered, PdfThroughPopplerMeasuresBack) {
                 "pdftoppm -r %3$.0f -gray -singlefile '%1$s' '%2$s'", "pgm", 0.1, 1);
 }
 
-// An AprilTag family through the other rasteriser, at 300 dpi (rsvg-convert writes PNG only).
+// An AprilTag family through the other rasteriser, at 300 dpi: rsvg-convert writes PNG only
+// (2 s of encoding at 600 dpi), and from ~400 dpi on (id 101 >= 472 px across) our detector
+// reports id 101 twice, on the square and on a candidate ~7 px inside it (OpenCV 4.6's adaptive
+// threshold; docs/benchmarks.md, "Marker sheets"), which this test would rightly fail.
 TEST(MarkerSheetRendered, SvgThroughLibrsvgMeasuresBack) {
   MarkerSheetOptions o = Sheet("100-111", 0.03);
   o.dictionary = "APRILTAG_36h11";
