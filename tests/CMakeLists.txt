@@ -73,6 +73,9 @@ endforeach()
 # `mctrack report --html`'s residuals, comparison and page (tools/report_*.h).
 target_link_libraries(test_tools_report PRIVATE mct_tools_report)
 target_include_directories(test_tools_report PRIVATE ${PROJECT_SOURCE_DIR})
+# mctrack markers' layout and rendering (tools/marker_sheet.h).
+target_link_libraries(test_tools_sheet PRIVATE mct_tools_sheet)
+target_include_directories(test_tools_sheet PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
