@@ -80,10 +80,11 @@ RayGrid MakeRayGrid(const Camera& cam) {
   return g;
 }
 
-std::vector<Candidate> ViewCandidates(const Scene& scene, int camera_index, int frame) {
+std::vector<Candidate> ViewCandidates(const Scene& scene, int camera_index, int frame,
+                                      int64_t time_offset_ns) {
   const CalibratedCamera& cc = scene.cameras[camera_index];
   const Rigid3d camera_from_rig = cc.rig_from_camera.Inverse();
-  const double t = scene.FrameTimeS(frame);
+  const double t = scene.FrameTimeS(frame) + time_offset_ns * 1e-9;
   std::vector<Candidate> out;
   for (size_t o = 0; o < scene.objects.size(); ++o) {
     const SimObject& so = scene.objects[o];

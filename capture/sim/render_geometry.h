@@ -39,7 +39,9 @@ struct Candidate {
   int x0 = 0, y0 = 0, x1 = -1, y1 = -1;  // inclusive pixel bounding box, clipped to the image
 };
 
-std::vector<Candidate> ViewCandidates(const Scene& scene, int camera_index, int frame);
+// The scene at FrameTimeS(frame) + time_offset_ns (a free-running camera off the frame grid).
+std::vector<Candidate> ViewCandidates(const Scene& scene, int camera_index, int frame,
+                                      int64_t time_offset_ns = 0);
 // Visible markers (corners inside the image by >= 2 px, not occluded at corners or centre by a
 // nearer candidate) with exact projected corners; view angles in degrees if requested.
 std::vector<MarkerObservation> SelectVisible(const Camera& cam, const std::vector<Candidate>& cands,

@@ -125,18 +125,19 @@ Renderer::Renderer(const Scene& scene) : impl_(std::make_unique<Impl>()) {
 Renderer::~Renderer() = default;
 
 std::vector<MarkerObservation> Renderer::VisibleCorners(int camera_index, int frame,
-                                                        std::vector<double>* view_angle_deg) const {
+                                                        std::vector<double>* view_angle_deg,
+                                                        int64_t time_offset_ns) const {
   assert(camera_index >= 0 && camera_index < static_cast<int>(impl_->scene.cameras.size()));
-  const auto cands = ViewCandidates(impl_->scene, camera_index, frame);
+  const auto cands = ViewCandidates(impl_->scene, camera_index, frame, time_offset_ns);
   return SelectVisible(impl_->scene.cameras[camera_index].camera, cands, view_angle_deg);
 }
 
-RenderedView Renderer::Render(int camera_index, int frame) const {
+RenderedView Renderer::Render(int camera_index, int frame, int64_t time_offset_ns) const {
   assert(camera_index >= 0 && camera_index < static_cast<int>(impl_->scene.cameras.size()));
   const Scene& scene = impl_->scene;
   const Camera& cam = scene.cameras[camera_index].camera;
   const RenderOptions& opt = scene.render;
-  const auto cands = ViewCandidates(scene, camera_index, frame);
+  const auto cands = ViewCandidates(scene, camera_index, frame, time_offset_ns);
 
   RenderedView view;
   view.visible = SelectVisible(cam, cands, &view.view_angle_deg);

@@ -4,6 +4,7 @@
 // exact projections of the marker corners.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -26,11 +27,14 @@ class Renderer {
  public:
   explicit Renderer(const Scene& scene);  // precomputes per-camera ray grids and marker bitmaps
   ~Renderer();
-  // Deterministic given (scene.seed, frame, camera).
-  RenderedView Render(int camera_index, int frame) const;
+  // Deterministic given (scene.seed, frame, camera). The scene is shown at FrameTimeS(frame) +
+  // time_offset_ns (a free-running camera whose exposures are off the frame grid); the noise
+  // pattern depends on the frame only.
+  RenderedView Render(int camera_index, int frame, int64_t time_offset_ns = 0) const;
   // Exact visible corners without rendering the image (fast; the same visibility rules).
-  std::vector<MarkerObservation> VisibleCorners(
-      int camera_index, int frame, std::vector<double>* view_angle_deg = nullptr) const;
+  std::vector<MarkerObservation> VisibleCorners(int camera_index, int frame,
+                                                std::vector<double>* view_angle_deg = nullptr,
+                                                int64_t time_offset_ns = 0) const;
 
  private:
   struct Impl;

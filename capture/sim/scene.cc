@@ -78,9 +78,13 @@ Calibration Scene::GroundTruthCalibration() const {
 }
 
 Rigid3d Scene::GroundTruthRigFromObject(int object_index, int frame) const {
+  return GroundTruthRigFromObjectAt(object_index, FrameTimeS(frame));
+}
+
+Rigid3d Scene::GroundTruthRigFromObjectAt(int object_index, double t_s) const {
   assert(object_index >= 0 && object_index < static_cast<int>(objects.size()));
   const SimObject& so = objects[object_index];
-  return cameras[0].rig_from_camera.Inverse() * so.trajectory.RigFromObject(FrameTimeS(frame)) *
+  return cameras[0].rig_from_camera.Inverse() * so.trajectory.RigFromObject(t_s) *
          ObjectFromReferenceMarker(so.object);
 }
 

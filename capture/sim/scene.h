@@ -61,6 +61,8 @@ struct Scene {
   // Ground-truth pose of objects[object_index] at `frame`, expressed in the frames of
   // GroundTruthCalibration() (camera-0 rig frame, reference-marker object frame).
   Rigid3d GroundTruthRigFromObject(int object_index, int frame) const;
+  // The same at any scene time (s from t = 0), e.g. a frame set's time between frames.
+  Rigid3d GroundTruthRigFromObjectAt(int object_index, double t_s) const;
   int64_t FrameTimeNs(int frame) const;  // frame / fps, from t = 0
   double FrameTimeS(int frame) const { return frame / fps; }
 };

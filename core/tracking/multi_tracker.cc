@@ -34,9 +34,16 @@ void MultiObjectTracker::Track(
     std::span<const std::vector<MarkerObservation>> per_camera,
     std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses, int64_t t_ns,
     std::vector<TrackSummary>* out) {
+  Track(per_camera, hypotheses, {}, t_ns, out);
+}
+
+void MultiObjectTracker::Track(
+    std::span<const std::vector<MarkerObservation>> per_camera,
+    std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+    std::span<const int64_t> camera_offset_ns, int64_t t_ns, std::vector<TrackSummary>* out) {
   out->resize(trackers_.size());
   for (size_t i = 0; i < trackers_.size(); ++i)
-    (*out)[i] = trackers_[i].Track(per_camera, hypotheses, t_ns);
+    (*out)[i] = trackers_[i].Track(per_camera, hypotheses, camera_offset_ns, t_ns);
 }
 
 void MultiObjectTracker::PredictMarkerCorners(int64_t t_ns, int camera_index,

@@ -22,6 +22,11 @@ class MultiObjectTracker {
   void Track(std::span<const std::vector<MarkerObservation>> per_camera,
              std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
              int64_t t_ns, std::vector<TrackSummary>* out);
+  // With each camera's exposure offset from t_ns (ObjectTracker::Track, skew compensation).
+  void Track(std::span<const std::vector<MarkerObservation>> per_camera,
+             std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+             std::span<const int64_t> camera_offset_ns, int64_t t_ns,
+             std::vector<TrackSummary>* out);
 
   // Markers of every object as camera `camera_index` should see them at t_ns (see
   // ObjectTracker::PredictMarkerCorners), objects in calibration order; *out is cleared first.

@@ -152,6 +152,13 @@ TrackSummary ObjectTracker::Track(std::span<const std::vector<MarkerObservation>
 TrackSummary ObjectTracker::Track(
     std::span<const std::vector<MarkerObservation>> per_camera,
     std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses, int64_t t_ns) {
+  return Track(per_camera, hypotheses, {}, t_ns);
+}
+
+TrackSummary ObjectTracker::Track(
+    std::span<const std::vector<MarkerObservation>> per_camera,
+    std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+    std::span<const int64_t> camera_offset_ns, int64_t t_ns) {
   TrackSummary summary;
   summary.t_ns = t_ns;
   Gather(per_camera, hypotheses, &summary);
@@ -159,6 +166,8 @@ TrackSummary ObjectTracker::Track(
     Miss(TrackFailure::kNoDetections, &summary);
     return summary;
   }
+  if (options_.skew_compensation && !camera_offset_ns.empty())
+    summary.skew_moved = CompensateSkew(camera_offset_ns, t_ns);
   const std::optional<Rigid3d> prediction =
       state_ == TrackState::kTracking ? Predict(t_ns) : std::nullopt;
   TrackFailure failure = TrackFailure::kNone;

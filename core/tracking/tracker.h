@@ -63,6 +63,7 @@ struct TrackSummary {
   int outliers_rejected = 0;   // detections dropped by the per-detection RMS test
   int invalid_detections = 0;  // detections of this object with a non-finite corner (ignored)
   int ippe_solved = 0;         // cold start: IPPE solves done here (not given by the caller)
+  int skew_moved = 0;          // detections moved to the set's time (skew_compensation)
   bool cold_start = false;     // the pose came from IPPE candidates, not from the prediction
   TrackState state = TrackState::kSearching;  // state after this call
   TrackFailure failure = TrackFailure::kNone;
@@ -95,6 +96,12 @@ class ObjectTracker {
   TrackSummary Track(std::span<const std::vector<MarkerObservation>> per_camera,
                      std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
                      int64_t t_ns);
+  // The same for cameras exposed off the set's time: camera_offset_ns[c] = camera c's exposure
+  // time minus t_ns (missing entries: 0). With options.skew_compensation each camera's corners
+  // are moved to t_ns by the constant-velocity model (TrackerOptions), then solved as above.
+  TrackSummary Track(std::span<const std::vector<MarkerObservation>> per_camera,
+                     std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
+                     std::span<const int64_t> camera_offset_ns, int64_t t_ns);
 
   // Warm-start pose for time t_ns from the motion model; nullopt before the first pose.
   std::optional<Rigid3d> Predict(int64_t t_ns) const;
@@ -157,6 +164,8 @@ class ObjectTracker {
                     int* ippe_solved);
   double ScoreAll(const Rigid3d& pose);
   void Accept(const Attempt& attempt, int64_t t_ns, TrackSummary* summary);
+  // skew.cc: moves corners_ of cameras with a non-zero offset to t_ns; returns detections moved.
+  int CompensateSkew(std::span<const int64_t> camera_offset_ns, int64_t t_ns);
   void Miss(TrackFailure failure, TrackSummary* summary);
 
   TrackerOptions options_;

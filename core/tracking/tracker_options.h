@@ -69,6 +69,13 @@ struct TrackerOptions {
   // the last pose is at most max_prediction_gap_ns; otherwise the last pose is used.
   MotionModel motion_model = MotionModel::kConstantVelocity;
   int64_t max_prediction_gap_ns = 200'000'000;
+  // Cameras not exposed at the frame set's time (free-running cameras, skews of milliseconds):
+  // when the caller gives each camera's offset from the set's time, each corner is moved by the
+  // image motion the constant-velocity model predicts over that offset (the set's time minus
+  // the camera's), so every camera's corners show the object at the set's time. Needs a
+  // velocity (two poses within max_prediction_gap_ns, tracking); otherwise corners stay as
+  // detected.
+  bool skew_compensation = true;
 
   // PredictMarkerCorners: a marker is predicted visible when the cosine between its face normal
   // and the direction to the camera exceeds prediction_min_facing_cos and all its corners are
