@@ -215,3 +215,61 @@ TEST(CaptureAssembler, DiscardedPayloadIsLeftWithTheCaller) {
 
 }  // namespace
 }  // namespace mct::capture
+
+namespace mct::capture {
+namespace {
+
+FrameSetAssemblerOptions NearestOptions(int cameras) {
+  FrameSetAssemblerOptions o = Options(cameras);
+  o.grouping = FrameSetGrouping::kNearest;
+  o.tolerance_fraction = 0.45;  // +-4.5 ms of a 10 ms period
+  return o;
+}
+
+// Free-running cameras: camera 1 runs 3 ms behind camera 0; each set pairs the nearest frames
+// and its mean time lies between them.
+TEST(CaptureAssemblerNearest, FreeRunningFramesPairByNearestTime) {
+  Assembler a(NearestOptions(2));
+  std::vector<Set> out;
+  for (int k = 0; k < 5; ++k) {
+    a.Add(Item(0, (100 + 10 * k) * kMs), (101 + 10 * k) * kMs, &out);
+    a.Add(Item(1, (103 + 10 * k) * kMs), (104 + 10 * k) * kMs, &out);
+  }
+  ASSERT_EQ(out.size(), 5u);
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_TRUE(out[k].complete());
+    EXPECT_EQ(out[k].camera_trigger_ns[0], (100 + 10 * k) * kMs);
+    EXPECT_EQ(out[k].camera_trigger_ns[1], (103 + 10 * k) * kMs);
+    EXPECT_EQ(out[k].MeanTimeNs(), (101 + 10 * k) * kMs + kMs / 2);
+  }
+  EXPECT_EQ(a.counters().replaced_items, 0u);
+}
+
+// A camera whose next frame is nearer to a pending set than its previous one replaces it (the
+// farther payload comes back to the caller); in trigger grouping the same item is a duplicate
+// or starts a set of its own.
+TEST(CaptureAssemblerNearest, NearerFrameOfACameraReplacesTheFartherOne) {
+  Assembler a(NearestOptions(3));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 100 * kMs, &out);  // the set at 100 ms
+  a.Add(Item(1, 96 * kMs), 100 * kMs, &out);   // 4 ms before: joins it
+  auto nearer = Item(1, 101 * kMs);            // 1 ms after: nearer, replaces the 96 ms frame
+  a.Add(std::move(nearer), 101 * kMs, &out);
+  EXPECT_EQ(nearer.payload, "c1@96");  // handed back for recycling
+  EXPECT_EQ(a.counters().replaced_items, 1u);
+  auto farther = Item(1, 104 * kMs);  // 4 ms after: farther than 101, starts a set of its own
+  a.Add(std::move(farther), 104 * kMs, &out);
+  EXPECT_EQ(a.pending(), 2);
+  a.Add(Item(2, 99 * kMs), 105 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].complete());
+  EXPECT_EQ(*out[0].items[1], "c1@101");
+  EXPECT_EQ(out[0].trigger_ns, 100 * kMs);
+  EXPECT_EQ(out[0].MeanTimeNs(), 100 * kMs);  // (100 + 101 + 99) / 3
+  // Sets stay in time order: the 104 ms set is still pending, nothing older than 100 ms.
+  a.Flush(&out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[1].trigger_ns, 104 * kMs);
+}
+}  // namespace
+}  // namespace mct::capture

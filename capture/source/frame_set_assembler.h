@@ -12,6 +12,11 @@
 // caller's vector (reserve max_pending_sets + 1 there and it never grows), and the caller hands
 // it back with Recycle() when done, so assembling allocates nothing per set. A discarded item's
 // payload is left in the caller's item (to recycle it); an accepted one is moved from.
+// Grouping: kTrigger (triggered cameras: an item joins the oldest pending set within the
+// tolerance; a second item of a camera for that set is a duplicate) or kNearest (free-running
+// cameras, unsynchronised: an item joins the pending set whose time is nearest to its own
+// within the tolerance; when its camera is already in that set and the new item is nearer, it
+// replaces the older item, whose payload is handed back in the caller's item and counted).
 // Not thread-safe: one assembler thread feeds it.
 #pragma once
 
@@ -28,8 +33,11 @@
 
 namespace mct::capture {
 
+enum class FrameSetGrouping { kTrigger, kNearest };
+
 struct FrameSetAssemblerOptions {
   int num_cameras = 0;
+  FrameSetGrouping grouping = FrameSetGrouping::kTrigger;  // set by the daemon from the cameras
   int64_t frame_period_ns = 33'333'333;
   double tolerance_fraction = 0.25;  // of the frame period; < 0.5 so that sets cannot overlap
   int64_t deadline_ns = 50'000'000;  // wait after a set's first item before emitting it
@@ -69,6 +77,18 @@ struct AssembledSet {
   std::vector<int> missing;                   // camera indices without an item, ascending
   EmitReason reason = EmitReason::kComplete;
   bool complete() const { return missing.empty(); }
+  // Mean time of the items present (the set's time for unsynchronised cameras: the smallest
+  // total offset to move them by); trigger_ns for an empty set.
+  int64_t MeanTimeNs() const {
+    int64_t sum = 0;  // offsets from trigger_ns: no overflow for any real skew
+    int n = 0;
+    for (size_t c = 0; c < items.size(); ++c)
+      if (items[c]) {
+        sum += camera_trigger_ns[c] - trigger_ns;
+        ++n;
+      }
+    return n > 0 ? trigger_ns + sum / n : trigger_ns;
+  }
 };
 
 struct AssemblerCounters {
@@ -77,6 +97,7 @@ struct AssemblerCounters {
   uint64_t evicted = 0;             // emitted early because max_pending_sets was reached
   uint64_t late_items = 0;          // discarded: older than an emitted set
   uint64_t duplicate_items = 0;     // discarded: camera already in the matching set
+  uint64_t replaced_items = 0;      // kNearest: an item replaced by its camera's nearer one
   uint64_t invalid_items = 0;       // discarded: camera index out of range
   uint64_t sets_allocated = 0;      // no spare set was left (sets not handed back)
 };
@@ -105,8 +126,12 @@ class FrameSetAssembler {
     const int64_t tol = options_.tolerance_ns();
     size_t pos = 0;  // first pending set not older than the item (beyond tolerance)
     while (pos < pending_.size() && pending_[pos].set.trigger_ns < item.trigger_ns - tol) ++pos;
-    if (pos < pending_.size() &&
-        std::llabs(pending_[pos].set.trigger_ns - item.trigger_ns) <= tol) {
+    if (options_.grouping == FrameSetGrouping::kNearest) {
+      if (AddNearest(pos, item, out)) return;
+      // Its own set, in time order (it may lie within the tolerance of a set of its camera).
+      while (pos < pending_.size() && pending_[pos].set.trigger_ns <= item.trigger_ns) ++pos;
+    } else if (pos < pending_.size() &&
+               std::llabs(pending_[pos].set.trigger_ns - item.trigger_ns) <= tol) {
       Pending& p = pending_[pos];
       auto& slot = p.set.items[item.camera_index];
       if (slot) {
@@ -187,6 +212,36 @@ class FrameSetAssembler {
     int count = 0;
     int64_t deadline_ns = 0;
   };
+
+  // kNearest: puts the item into the pending set nearest in time within the tolerance (from
+  // pending_[pos] on) whose slot is free or holds a farther item of the camera. False: no set
+  // takes it (a new set is started).
+  bool AddNearest(size_t pos, Item& item, std::vector<Set>* out) {
+    const int64_t tol = options_.tolerance_ns();
+    size_t best = pending_.size();
+    int64_t best_d = std::numeric_limits<int64_t>::max();
+    for (size_t i = pos; i < pending_.size(); ++i) {
+      const Set& s = pending_[i].set;
+      const int64_t d = std::llabs(s.trigger_ns - item.trigger_ns);
+      if (d > tol) break;  // ascending: the later ones are farther still
+      const bool taken = s.items[item.camera_index].has_value();
+      if (taken && std::llabs(s.camera_trigger_ns[item.camera_index] - s.trigger_ns) <= d)
+        continue;  // the camera's item there is at least as near
+      if (d < best_d) best = i, best_d = d;
+    }
+    if (best == pending_.size()) return false;
+    Pending& p = pending_[best];
+    auto& slot = p.set.items[item.camera_index];
+    p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
+    if (slot) {
+      ++counters_.replaced_items;
+      std::swap(*slot, item.payload);  // the farther item goes back to the caller
+      return true;
+    }
+    slot = std::move(item.payload);
+    if (++p.count == options_.num_cameras) EmitThrough(best, EmitReason::kComplete, out);
+    return true;
+  }
 
   Set MakeSet() const {
     Set s;
