@@ -49,17 +49,19 @@ bool LcmOptions::Check(std::string* why) const {
   if (detections_channel_prefix.empty()) return Fail(why, "detections_channel_prefix: empty");
   if (status_channel.empty() || status_channel.size() > kMaxLcmChannel)
     return Fail(why, "status_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
+  if (sync_channel.empty() || sync_channel.size() > kMaxLcmChannel)
+    return Fail(why, "sync_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
   return true;
 }
 
 Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::string& key,
                       LcmOptions* o) {
-  auto st =
-      b.Map(n, key,
-            {b.String("url", &o->url), b.String("pose_channel_prefix", &o->pose_channel_prefix),
-             b.String("detections_channel_prefix", &o->detections_channel_prefix),
-             b.String("status_channel", &o->status_channel),
-             b.Boolean("publish_detections", &o->publish_detections)});
+  auto st = b.Map(
+      n, key,
+      {b.String("url", &o->url), b.String("pose_channel_prefix", &o->pose_channel_prefix),
+       b.String("detections_channel_prefix", &o->detections_channel_prefix),
+       b.String("status_channel", &o->status_channel), b.String("sync_channel", &o->sync_channel),
+       b.Boolean("publish_detections", &o->publish_detections)});
   if (!st.ok()) return st;
   if (std::string why; !o->Check(&why)) {  // why = "field: what"
     const size_t colon = why.find(": ");

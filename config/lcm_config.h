@@ -22,6 +22,7 @@ struct LcmOptions {
   std::string pose_channel_prefix = "MCTRACK_POSE_";              // + object id
   std::string detections_channel_prefix = "MCTRACK_DETECTIONS_";  // + camera id
   std::string status_channel = "MCTRACK_STATUS";
+  std::string sync_channel = "MCTRACK_SYNC";  // camera_sync_t, 1 Hz with the status
   bool publish_detections = false;
   // "key: what" (url format, empty prefixes, channel length).
   bool Check(std::string* why = nullptr) const;

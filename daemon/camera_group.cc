@@ -33,6 +33,9 @@ class SimGroup final : public CameraGroup {
   Status Start() override { return rig_->Start(); }
   Status Stop() override { return rig_->Stop(); }
   double fps() const override { return rig_->fps(); }
+  bool free_running() const override {
+    return rig_->options().trigger == capture::SimTrigger::kFreerun;
+  }
 
  private:
   std::unique_ptr<capture::SimRig> rig_;
@@ -87,6 +90,13 @@ Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const Group
   ro.stop_camera = faults.stop_camera;
   ro.stop_after_frames = faults.stop_after_frames;
   ro.stop_every_frames = faults.stop_every_frames;
+  ro.trigger = p.trigger;
+  if (p.trigger == capture::SimTrigger::kFreerun)
+    for (const DaemonCameraOptions& cam : o.cameras) {
+      const auto& q = std::get<SimBackendOptions>(cam.backend);
+      ro.time_offset_ns.push_back(q.time_offset_ns);
+      ro.rate_ppm.push_back(q.rate_ppm);
+    }
   std::string why;
   if (!ro.Check(static_cast<int>(s.cameras.size()), &why)) return MakeError(why);
   return std::unique_ptr<CameraGroup>(
@@ -132,8 +142,11 @@ Result<std::unique_ptr<CameraGroup>> MakeReplay(const DaemonOptions& o) {
 class SourceListGroup final : public CameraGroup {
  public:
   SourceListGroup(std::vector<std::unique_ptr<capture::CameraSource>> sources,
-                  std::vector<capture::SourceConfig> configs, double fps)
-      : sources_(std::move(sources)), configs_(std::move(configs)), fps_(fps) {}
+                  std::vector<capture::SourceConfig> configs, double fps, bool free_running)
+      : sources_(std::move(sources)),
+        configs_(std::move(configs)),
+        fps_(fps),
+        free_running_(free_running) {}
   int num_cameras() const override { return static_cast<int>(sources_.size()); }
   capture::CameraSource& camera(int k) override { return *sources_[k]; }
   Status Configure() override {
@@ -157,11 +170,13 @@ class SourceListGroup final : public CameraGroup {
     return OkStatus();
   }
   double fps() const override { return fps_; }
+  bool free_running() const override { return free_running_; }
 
  private:
   std::vector<std::unique_ptr<capture::CameraSource>> sources_;
   std::vector<capture::SourceConfig> configs_;
   double fps_;
+  bool free_running_;
 };
 
 // One source per camera from its params (P: V4l2BackendOptions or LibcameraBackendOptions); the
@@ -183,7 +198,7 @@ Result<std::unique_ptr<CameraGroup>> MakeFreeRun(const DaemonOptions& o, MakeSou
   }
   const double fps = std::get<P>(o.cameras[0].backend).fps;
   return std::unique_ptr<CameraGroup>(
-      std::make_unique<SourceListGroup>(std::move(sources), std::move(configs), fps));
+      std::make_unique<SourceListGroup>(std::move(sources), std::move(configs), fps, true));
 }
 
 Result<std::unique_ptr<CameraGroup>> MakeV4l2(const DaemonOptions& o) {
@@ -247,8 +262,10 @@ Result<std::unique_ptr<CameraGroup>> MakeAravis(const DaemonOptions& o) {
     cams.push_back(std::make_unique<capture::AravisSource>(p));
     configs.push_back(c);
   }
-  return std::unique_ptr<CameraGroup>(
-      std::make_unique<SourceListGroup>(std::move(cams), std::move(configs), fps));
+  return std::unique_ptr<CameraGroup>(std::make_unique<SourceListGroup>(
+      std::move(cams), std::move(configs), fps,
+      std::get<AravisBackendOptions>(o.cameras[0].backend).trigger ==
+          capture::AravisTrigger::kFreerun));
 }
 
 }  // namespace

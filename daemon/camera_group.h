@@ -28,6 +28,9 @@ class CameraGroup {
   // False for a replay as fast as possible: cameras run unsynchronised and never drop, so frame
   // sets must wait for every camera however far another one ran ahead.
   virtual bool paced() const { return true; }
+  // True when the cameras are not triggered together (v4l2, libcamera, aravis `freerun`, sim
+  // `trigger: freerun`): frame sets group by nearest time stamps, not by trigger.
+  virtual bool free_running() const { return false; }
   // Re-arms one camera after an error (Stop + Start of that source; Start only when a previous
   // re-arm left it `configured`).
   virtual Status RestartCamera(int k);

@@ -3,7 +3,7 @@
 // file line), then the cross-checks against the calibration. Where a key is not the core field's
 // name the table row is the one place that maps it: frame_sets.deadline_ms -> deadline_ns (ms),
 // detector.full_frame_search -> background_full_frame, watchdog.stall_ms -> watchdog_stall_ms,
-// params.gain -> gain_db, params.scene -> scene_file.
+// params.gain -> gain_db, params.scene -> scene_file, params.time_offset_ms -> time_offset_ns.
 #include "daemon/daemon_config.h"
 
 #include <algorithm>
@@ -56,6 +56,10 @@ std::string CheckBackend(const BackendOptions& b) {
   if (const auto* s = std::get_if<SimBackendOptions>(&b)) {
     if (s->preset.empty() == s->scene_file.empty())
       return "params: give exactly one of preset, scene";
+    if (s->trigger != capture::SimTrigger::kFreerun && (s->time_offset_ns != 0 || s->rate_ppm != 0))
+      return "params.trigger: time_offset_ms and rate_ppm need trigger: freerun";
+    if (s->rate_ppm != 0 && s->preload_frames > 0)
+      return "params.rate_ppm: needs preload_frames: 0 (a drifting camera's frames all differ)";
   } else if (const auto* r = std::get_if<ReplayBackendOptions>(&b)) {
     if (r->path.empty()) return "params.path: missing";
   } else if (const auto* g = std::get_if<AravisBackendOptions>(&b)) {
@@ -86,7 +90,7 @@ std::optional<double> FreeRunFps(const BackendOptions& b) {
 // Sim cameras are driven by one SimRig (one scene, one trigger clock).
 bool SameSimRig(const SimBackendOptions& a, const SimBackendOptions& b) {
   return a.preset == b.preset && a.scene_file == b.scene_file && a.fps == b.fps &&
-         a.preload_frames == b.preload_frames && a.seed == b.seed;
+         a.preload_frames == b.preload_frames && a.seed == b.seed && a.trigger == b.trigger;
 }
 
 std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras) {
@@ -113,7 +117,7 @@ std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras) {
         if (!SameSimRig(*sim, *first))
           return key +
                  ".params: sim cameras share one scene and trigger; preset, scene, fps, "
-                 "preload_frames and seed must equal cameras[" +
+                 "preload_frames, seed and trigger must equal cameras[" +
                  std::to_string(k) + "]'s";
         break;
       }
@@ -187,11 +191,18 @@ Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int
   Status st = OkStatus();
   if (backend == 0) {
     SimBackendOptions s;
-    st = b.Map(p, key,
-               {b.String("preset", &s.preset), b.String("scene", &s.scene_file),
-                b.Number("fps", &s.fps, Range::Closed(0, kMaxFps), "Hz; 0 = the scene's rate"),
-                b.Integer("preload_frames", &s.preload_frames, 0), b.Integer("seed", &s.seed)},
-               context);
+    st =
+        b.Map(p, key,
+              {b.String("preset", &s.preset), b.String("scene", &s.scene_file),
+               b.Number("fps", &s.fps, Range::Closed(0, kMaxFps), "Hz; 0 = the scene's rate"),
+               b.Integer("preload_frames", &s.preload_frames, 0), b.Integer("seed", &s.seed),
+               b.Choice("trigger", &s.trigger,
+                        {{"software", capture::SimTrigger::kSoftware},
+                         {"freerun", capture::SimTrigger::kFreerun}},
+                        "sim trigger"),
+               b.Scaled("time_offset_ms", &s.time_offset_ns, 1e6, Range::Closed(-1000, 1000), "ms"),
+               b.Number("rate_ppm", &s.rate_ppm, Range::Open(-1e5, 1e5), "ppm")},
+              context);
     s.scene_file = Resolve(s.scene_file);
     *out = s;
   } else if (backend == 1) {
@@ -321,7 +332,8 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                                   "robust loss"),
                         b_.Number("loss_px", &t.loss_px, Range::Above(0), "px"),
                         b_.Number("outlier_px", &t.outlier_px, Range::Above(0), "px"),
-                        b_.Integer("lost_after_frames", &t.lost_after_frames, 1)};
+                        b_.Integer("lost_after_frames", &t.lost_after_frames, 1),
+                        b_.Boolean("skew_compensation", &t.skew_compensation)};
                   }),
           section("frame_sets",
                   [this, o] {

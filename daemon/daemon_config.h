@@ -15,6 +15,7 @@
 
 #include "capture/aravis/aravis_source.h"
 #include "capture/source/frame_set_assembler.h"
+#include "capture/source/sim_source.h"
 #include "config/lcm_config.h"
 #include "core/base/result.h"
 #include "core/geometry/calibration.h"
@@ -32,6 +33,12 @@ struct SimBackendOptions {
   double fps = 0.0;        // 0 = the scene's rate
   int preload_frames = 0;  // > 0: pre-render and cycle this many frames
   uint64_t seed = 1;       // preset randomness
+  // Shared by all sim cameras: software = one trigger clock for the rig (synchronised frame
+  // sets), freerun = each camera on its own clock (frame sets by nearest time stamps).
+  capture::SimTrigger trigger = capture::SimTrigger::kSoftware;
+  // Per camera, freerun only: exposure offset from the rig's frame grid, and rate deviation.
+  int64_t time_offset_ns = 0;  // key time_offset_ms
+  double rate_ppm = 0.0;
 };
 struct ReplayBackendOptions {
   std::string path;      // recorded session folder (layout A, config/image_folder.h)
@@ -103,7 +110,8 @@ struct DaemonOptions {
   std::vector<DaemonCameraOptions> cameras;  // non-empty, ids unique and in the calibration
   std::vector<std::string> objects;          // tracked objects; default: all of the calibration
   DaemonDetectorOptions detector;
-  TrackerOptions tracker;  // tracker.{loss, loss_px, outlier_px, lost_after_frames}
+  TrackerOptions
+      tracker;  // tracker.{loss, loss_px, outlier_px, lost_after_frames, skew_compensation}
   // frame_sets.{tolerance_fraction, deadline_ms}; the service sets num_cameras, frame_period_ns.
   capture::FrameSetAssemblerOptions frame_sets;
   int threads = 0;  // cameras detecting at once (DetectionGate); 0 = no cap

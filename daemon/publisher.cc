@@ -124,4 +124,9 @@ void Publisher::PublishStatus(const mctrack::tracker_status_t& status) {
   if (Send(options_.status_channel, std::string(), status) != 0) ++failures_;
 }
 
+void Publisher::PublishSync(const mctrack::camera_sync_t& sync) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (Send(options_.sync_channel, std::string(), sync) != 0) ++failures_;
+}
+
 }  // namespace mct::daemon

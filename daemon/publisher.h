@@ -19,6 +19,7 @@
 #include "core/base/result.h"
 #include "core/tracking/tracker.h"
 #include "daemon/pipeline_types.h"
+#include "mctrack/camera_sync_t.hpp"
 #include "mctrack/marker_detections_t.hpp"
 #include "mctrack/object_pose_t.hpp"
 #include "mctrack/tracker_status_t.hpp"
@@ -51,6 +52,7 @@ class Publisher {
   int64_t PublishPose(const PoseRecord& record);
   void PublishDetections(const std::string& camera_id, const CameraDetections& detections);
   void PublishStatus(const mctrack::tracker_status_t& status);
+  void PublishSync(const mctrack::camera_sync_t& sync);
   uint64_t failures() const;
 
  private:

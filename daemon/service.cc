@@ -172,6 +172,8 @@ Status Service::Impl::Build() {
   ts.assembler = o.frame_sets;
   ts.assembler.num_cameras = n;
   ts.assembler.frame_period_ns = static_cast<int64_t>(1e9 / cameras->fps());
+  ts.assembler.grouping = cameras->free_running() ? capture::FrameSetGrouping::kNearest
+                                                  : capture::FrameSetGrouping::kTrigger;
   if (!cameras->paced()) {  // offline replay: nothing is late, a set waits for every camera
     ts.assembler.deadline_ns = 10'000'000'000;
     ts.assembler.max_pending_sets = 256;

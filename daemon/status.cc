@@ -4,6 +4,7 @@
 
 #include "capture/source/camera_source.h"
 #include "mctrack/camera_status_t.hpp"
+#include "mctrack/camera_sync_t.hpp"
 #include "mctrack/tracker_status_t.hpp"
 
 namespace mct::daemon {
@@ -38,6 +39,11 @@ std::string StatusReporter::Publish(int64_t period_ns) {
   const auto& tc = tracking_->counters();
   int streaming = 0;
   int queued_frames = 0;
+  mctrack::camera_sync_t sync;
+  sync.grouping = tracking_->grouping() == capture::FrameSetGrouping::kNearest
+                      ? mctrack::camera_sync_t::NEAREST
+                      : mctrack::camera_sync_t::TRIGGER;
+  std::string skews;  // the status line's "cam0 +0.0 cam1 +5.1" (mean skew, ms)
   for (int k = 0; k < cameras_->num_cameras(); ++k) {
     capture::CameraSource& src = cameras_->camera(k);
     DetectionWorker& w = *(*workers_)[k];
@@ -61,6 +67,12 @@ std::string StatusReporter::Publish(int64_t period_ns) {
     c.detection_ms_p99 = static_cast<float>(det.p99);
     queued_frames += src.frames().queued();
     m.cameras.push_back(c);
+    const SkewStats sk = tracking_->TakeSkew(k);
+    sync.camera_ids.push_back(c.camera_id);
+    sync.sets.push_back(sk.sets);
+    sync.skew_ms_mean.push_back(static_cast<float>(sk.mean_ms));
+    sync.skew_ms_max_abs.push_back(static_cast<float>(sk.max_abs_ms));
+    skews += fmt::format("{}{} {:+.1f}", skews.empty() ? "" : " ", c.camera_id, sk.mean_ms);
   }
   m.num_cameras = static_cast<int16_t>(m.cameras.size());
   m.queue_names = {"frames", "detections"};
@@ -69,14 +81,19 @@ std::string StatusReporter::Publish(int64_t period_ns) {
   m.objects_configured = static_cast<int16_t>(options_->objects.size());
   m.objects_tracked = static_cast<int16_t>(tc.objects_tracking.load());
   publisher_->PublishStatus(m);
+  sync.utime = m.utime;
+  sync.num_cameras = m.num_cameras;
+  sync.frames_replaced = static_cast<int64_t>(tc.frames_replaced.load());
+  publisher_->PublishSync(sync);
   const uint64_t sets = tc.sets.load();
   const double rate = (sets - last_sets_) / period_s;
   last_sets_ = sets;
   return fmt::format(
       "tracking {}/{} objects; {}/{} cameras streaming; {:.1f} frame sets/s; "
-      "solve p50 {:.0f} us; calibration {}",
+      "solve p50 {:.0f} us; calibration {}; skew ms ({}) {}",
       m.objects_tracked, m.objects_configured, streaming, m.num_cameras, rate, solve.p50,
-      m.calibration_id.substr(0, 8));
+      m.calibration_id.substr(0, 8),
+      sync.grouping == mctrack::camera_sync_t::NEAREST ? "free-running" : "triggered", skews);
 }
 
 }  // namespace mct::daemon

@@ -36,6 +36,8 @@ Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStage
   for (auto& v : s->per_camera_) v.reserve(CameraDetections::kReservedMarkers);
   for (auto& v : s->per_camera_hypotheses_) v.reserve(CameraDetections::kReservedMarkers);
   s->last_pose_.resize(rig->calibration.objects.size());
+  s->camera_offset_ns_.assign(rig->calibration.cameras.size(), 0);
+  s->next_frame_ns_.assign(rig->calibration_index.size(), 0);
   s->sets_.reserve(options.assembler.max_pending_sets + 1);  // the most one Add emits
   return s;
 }
@@ -102,6 +104,7 @@ void TrackingStage::Run() {
         last_pose_.assign(active_rig_->calibration.objects.size(), Rigid3d());
         per_camera_.resize(active_rig_->calibration.cameras.size());
         per_camera_hypotheses_.resize(active_rig_->calibration.cameras.size());
+        camera_offset_ns_.assign(active_rig_->calibration.cameras.size(), 0);
       }
     }
     sets_.clear();
@@ -121,6 +124,8 @@ void TrackingStage::Run() {
     }
     late_items_.fetch_add(assembler_.counters().late_items - late_before,
                           std::memory_order_relaxed);
+    counters_.frames_replaced.store(assembler_.counters().replaced_items,
+                                    std::memory_order_relaxed);
     for (auto& set : sets_) {
       ProcessSet(set);
       // Storage back: each camera's detections to the detection threads, the set to the
@@ -139,12 +144,22 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   for (auto& v : per_camera_hypotheses_) v.clear();
   int64_t detection_done = 0, first_arrival = INT64_MAX;
   int64_t seq = -1;
+  // The set's time: the trigger's, or for free-running cameras the mean of their frame times.
+  const int64_t t_ns = options_.assembler.grouping == capture::FrameSetGrouping::kNearest
+                           ? set.MeanTimeNs()
+                           : set.trigger_ns;
+  std::fill(camera_offset_ns_.begin(), camera_offset_ns_.end(), 0);
   for (int k = 0; k < num_cams; ++k) {
     auto& slot = set.items[k];
     if (!slot) {
       counters_.missing[k].fetch_add(1, std::memory_order_relaxed);
+      next_frame_ns_[k] = 0;
       continue;
     }
+    const int64_t skew = set.camera_trigger_ns[k] - t_ns;
+    camera_offset_ns_[rig.calibration_index[k]] = skew;
+    next_frame_ns_[k] = set.camera_trigger_ns[k] + options_.assembler.frame_period_ns;
+    RecordSkew(&counters_.skew[k], skew);
     if (seq < 0) seq = static_cast<int64_t>(slot->sequence);
     detection_done = std::max(detection_done, slot->detect_done_ns);
     if (slot->arrival_ns > 0) first_arrival = std::min(first_arrival, slot->arrival_ns);
@@ -153,12 +168,11 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     // the previous calibration's camera: only cold-start candidates, refined with the new one.
     std::swap(per_camera_hypotheses_[rig.calibration_index[k]], slot->hypotheses);
   }
-  const int64_t t_ns = set.trigger_ns;  // sim / replay: instantaneous exposure
   // No frame with an arrival stamp: the message carries the exposure time instead (docs/lcm.md).
   const bool arrived = first_arrival != INT64_MAX;
   const int64_t arrival_ns = arrived ? first_arrival : t_ns;
   const int64_t t0 = MonotonicNowNs();
-  tracker_->Track(per_camera_, per_camera_hypotheses_, t_ns, &summaries_);
+  tracker_->Track(per_camera_, per_camera_hypotheses_, camera_offset_ns_, t_ns, &summaries_);
   const int64_t solved = MonotonicNowNs();
   solve_us_.Add((solved - t0) * 1e-3);
   int tracking = 0;
@@ -192,14 +206,37 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   counters_.sets.fetch_add(1, std::memory_order_relaxed);
   if (!set.complete()) counters_.sets_incomplete.fetch_add(1, std::memory_order_relaxed);
   counters_.last_set_ns.store(solved, std::memory_order_relaxed);
-  Predict(t_ns + options_.assembler.frame_period_ns);
+  for (auto& t : next_frame_ns_)
+    if (t == 0) t = t_ns + options_.assembler.frame_period_ns;  // camera missing from this set
+  Predict();
+}
+
+SkewStats TrackingStage::TakeSkew(int k) {
+  TrackingCounters::SkewWindow& w = counters_.skew[k];
+  SkewStats s;
+  s.sets = w.sets.exchange(0, std::memory_order_relaxed);
+  const int64_t sum = w.sum_ns.exchange(0, std::memory_order_relaxed);
+  s.max_abs_ms = w.max_abs_ns.exchange(0, std::memory_order_relaxed) * 1e-6;
+  s.mean_ms = s.sets > 0 ? sum * 1e-6 / s.sets : 0.0;
+  return s;
+}
+
+void TrackingStage::RecordSkew(TrackingCounters::SkewWindow* w, int64_t skew_ns) {
+  w->sum_ns.fetch_add(skew_ns, std::memory_order_relaxed);
+  w->sets.fetch_add(1, std::memory_order_relaxed);
+  const int64_t a = skew_ns < 0 ? -skew_ns : skew_ns;
+  int64_t m = w->max_abs_ns.load(std::memory_order_relaxed);
+  while (a > m && !w->max_abs_ns.compare_exchange_weak(m, a, std::memory_order_relaxed)) {
+  }
 }
 
 // Where every tracked object's markers should appear in each camera's next frame (markers
-// facing the camera, inside the image): the detection threads search there.
-void TrackingStage::Predict(int64_t next_t_ns) {
+// facing the camera, inside the image), at that camera's own next frame time (free-running
+// cameras are skewed): the detection threads search there.
+void TrackingStage::Predict() {
   const RigSnapshot& rig = *active_rig_;
   for (size_t k = 0; k < rig.calibration_index.size(); ++k) {
+    const int64_t next_t_ns = next_frame_ns_[k];
     tracker_->PredictMarkerCorners(next_t_ns, rig.calibration_index[k], &quads_);
     predictions_->Write(static_cast<int>(k), quads_, next_t_ns);
   }

@@ -44,7 +44,22 @@ struct TrackingCounters {
   std::atomic<int64_t> heartbeat_ns{0};        // last loop iteration
   std::atomic<int64_t> last_set_ns{0};         // last frame set solved
   std::vector<std::atomic<uint64_t>> missing;  // per camera: sets without its frame
-  explicit TrackingCounters(int cameras) : missing(cameras) {}
+  // Per camera, since the status last took them (TakeSkew): its frame time minus its set's.
+  struct SkewWindow {
+    std::atomic<int64_t> sum_ns{0};
+    std::atomic<int64_t> max_abs_ns{0};
+    std::atomic<int32_t> sets{0};
+  };
+  std::vector<SkewWindow> skew;
+  std::atomic<uint64_t> frames_replaced{0};  // nearest grouping: a camera's nearer frame won
+  explicit TrackingCounters(int cameras) : missing(cameras), skew(cameras) {}
+};
+
+// One camera's skew over a status period (TrackingStage::TakeSkew).
+struct SkewStats {
+  int32_t sets = 0;
+  double mean_ms = 0.0;
+  double max_abs_ms = 0.0;
 };
 
 class TrackingStage {
@@ -68,6 +83,9 @@ class TrackingStage {
   RollingStats& solve_us() { return solve_us_; }
   RollingStats& latency_ms() { return latency_ms_; }  // frame arrival -> publish
   uint64_t late_items() const { return late_items_.load(std::memory_order_relaxed); }
+  // Camera k's skew since the last call (supervisor thread; the window restarts).
+  SkewStats TakeSkew(int k);
+  capture::FrameSetGrouping grouping() const { return options_.assembler.grouping; }
   // Frame sets the assembler made because none was handed back in time; read after Stop().
   uint64_t sets_allocated() const { return assembler_.counters().sets_allocated; }
 
@@ -75,7 +93,8 @@ class TrackingStage {
   TrackingStage(const TrackingStageOptions& options, int num_cameras);
   void Run();
   void ProcessSet(capture::AssembledSet<CameraDetections>& set);
-  void Predict(int64_t next_t_ns);
+  void Predict();
+  static void RecordSkew(TrackingCounters::SkewWindow* w, int64_t skew_ns);
   void MaybeHang();
   bool stalled_ = false;  // the one test stall happened
 
@@ -102,6 +121,8 @@ class TrackingStage {
   std::vector<int> marker_ids_;
   std::vector<int> used_cameras_;  // calibration camera indices of the accepted solve
   std::vector<PredictedQuad> quads_;
+  std::vector<int64_t> camera_offset_ns_;  // calibration camera order: frame time - set time
+  std::vector<int64_t> next_frame_ns_;     // daemon camera order: expected next frame time
 
   TrackingCounters counters_;
   RollingStats solve_us_;

@@ -10,6 +10,7 @@ namespace mct::lcm_channels {
 // Multicast on the local host only (ttl=0): nothing leaves the machine unless configured.
 inline constexpr std::string_view kDefaultUrl = "udpm://239.255.76.67:7667?ttl=0";
 inline constexpr std::string_view kStatus = "MCTRACK_STATUS";
+inline constexpr std::string_view kSync = "MCTRACK_SYNC";  // mctrack.camera_sync_t, 1 Hz
 
 // mctrack.object_pose_t of one object, e.g. "MCTRACK_POSE_wand".
 inline std::string Pose(std::string_view object_id) {

@@ -215,6 +215,40 @@ TEST(CaptureSim, StalledConsumerLosesOldFramesNotTriggers) {
   EXPECT_EQ(c.pool.dropped_oldest, c.pool.pushed - 2);  // the queue kept the newest two
 }
 
+// Free-running: each camera on its own grid, camera 1 8 ms after camera 0, camera 2 at
+// +2000 ppm; each preloaded image shows the scene at its camera's own time.
+TEST(CaptureSim, FreeRunningCamerasKeepTheirOffsetAndRate) {
+  SimRigOptions o = Options(50.0, 0);
+  o.trigger = SimTrigger::kFreerun;
+  o.time_offset_ns = {0, 8'000'000, 0};
+  o.rate_ppm = {0, 0, 2000};
+  SimRig rig(testing::FastRig3Scene(), o);
+  ASSERT_TRUE(rig.Configure().ok());
+  const auto rec = Stream(&rig, 500);
+  const double period = 20'000'000.0;
+  for (int k = 0; k < 3; ++k) ASSERT_GE(rec[k].size(), MinFrames(10)) << "camera " << k;
+  // Stamp of camera k's frame n: t0 + offset_k + n * period_k (t0 from camera 0's frames).
+  const auto& f0 = rec[0].front().meta;
+  const double t0 = f0.trigger_ns - f0.sequence * period;
+  for (const auto& r : rec[1])
+    EXPECT_NEAR(r.meta.trigger_ns - (t0 + 8e6 + r.meta.sequence * period), 0.0, 2.0);
+  for (const auto& r : rec[2])
+    EXPECT_NEAR(r.meta.trigger_ns - (t0 + r.meta.sequence * period / 1.002), 0.0, 2.0);
+  // The image of camera 1 frame n is the scene 8 ms after grid time n.
+  const auto& r1 = rec[1].back();
+  const cv::Mat img =
+      rig.renderer().Render(1, static_cast<int>(r1.meta.source_frame), 8'000'000).image;
+  EXPECT_EQ(r1.image_hash, testing::HashPixels(img.data, img.cols, img.rows, img.step));
+  // Offsets need freerun; a drifting camera cannot cycle preloaded frames.
+  SimRigOptions bad = Options(50.0, 0);
+  bad.time_offset_ns = {0, 1, 2};
+  EXPECT_FALSE(SimRig(testing::FastRig3Scene(), bad).Configure().ok());
+  bad.trigger = SimTrigger::kFreerun;
+  bad.preload_frames = 2;
+  bad.rate_ppm = {0, 10, 0};
+  EXPECT_FALSE(SimRig(testing::FastRig3Scene(), bad).Configure().ok());
+}
+
 TEST(CaptureSim, RejectsBadOptions) {
   SimRigOptions o = Options(30.0, 1);
   o.camera_delay_ns = {1, 2};  // 3 cameras

@@ -209,22 +209,30 @@ std::string Describe(const Record& r, std::string* stack) {
   return stage.empty() ? "(no mct:: frame)" : stage;
 }
 
-std::string WriteConfig(const testing::ConfigTempDir& dir, int fps) {
+// freerun: the sim cameras free-run 2 ms apart (frame sets by nearest time stamps, skew
+// compensation in the tracker).
+std::string WriteConfig(const testing::ConfigTempDir& dir, int fps, bool freerun) {
   auto scene = sim::MakePreset("paper-r0.9", 1);
   EXPECT_TRUE(scene.ok());
   EXPECT_TRUE(WriteCalibration(dir.File("calibration.yaml"), scene->GroundTruthCalibration()).ok());
   std::string yaml = "calibration: calibration.yaml\nlcm: {url: \"memq://\"}\ncameras:\n";
+  int k = 0;
   for (const auto& c : scene->cameras)
     yaml += "  - {id: " + c.camera.id +
             ", backend: sim, params: {preset: paper-r0.9, fps: " + std::to_string(fps) +
-            ", preload_frames: 60, seed: 1}}\n";
+            ", preload_frames: 60, seed: 1" +
+            (freerun ? ", trigger: freerun, time_offset_ms: " + std::to_string(2 * k++) : "") +
+            "}}\n";
+  if (freerun) yaml += "frame_sets: {tolerance_fraction: 0.4}\n";
   return dir.Write("mctrackd.yaml", yaml);
 }
 
-TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
-#if !MCT_ALLOC_HOOKS
-  GTEST_SKIP() << "malloc hooks are off under a sanitizer";
-#endif
+// Runs mctrackd's service, counts allocations for count_s seconds of steady tracking.
+void CountSteadyTracking(bool freerun, int count_s) {
+  for (auto& kind : g_counts)  // a previous test's run in this process
+    for (auto& c : kind) c = 0;
+  g_num_records = 0;
+  g_num_ranges = 0;
   // Signals blocked before any thread exists, as mctrackd's main does; SIGTERM ends Run().
   sigset_t set;
   sigemptyset(&set);
@@ -235,7 +243,7 @@ TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
   spdlog::set_level(spdlog::level::debug);  // the 1 Hz "status:" lines
 
   testing::ConfigTempDir dir;
-  auto options = ReadDaemonConfig(WriteConfig(dir, 30));
+  auto options = ReadDaemonConfig(WriteConfig(dir, 30, freerun));
   ASSERT_TRUE(options.ok()) << options.error().message;
   auto service = daemon::Service::Create(*options);
   ASSERT_TRUE(service.ok()) << service.error().message;
@@ -254,7 +262,7 @@ TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
   if (ready) {
     std::this_thread::sleep_for(std::chrono::seconds(3));  // predictions settle
     g_counting = true;
-    std::this_thread::sleep_for(std::chrono::seconds(10));
+    std::this_thread::sleep_for(std::chrono::seconds(count_s));
     g_counting = false;
   }
   kill(getpid(), SIGTERM);
@@ -265,8 +273,8 @@ TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
   long ours = 0;
   for (int k = 0; k < kNumKinds; ++k)
     for (int s = 0; s < kNumStages; ++s) {
-      std::printf("allocations over 10 s: %-9s thread, %-12s %ld\n", kKindNames[k], kStageNames[s],
-                  g_counts[k][s].load());
+      std::printf("allocations over %d s: %-9s thread, %-12s %ld\n", count_s, kKindNames[k],
+                  kStageNames[s], g_counts[k][s].load());
       if (k != kOther && s == kOurs) ours += g_counts[k][s].load();
     }
   std::map<std::string, int> by_stage;
@@ -294,8 +302,24 @@ TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
     }
   for (const std::string& l : sink->lines)
     if (l.rfind("stopped after", 0) == 0) std::printf("%s\n", l.c_str());
-  EXPECT_GE(status, 12);
+  EXPECT_GE(status, count_s + 2);
   EXPECT_GE(tracked, status - 1);  // the first status may precede the first pose
+}
+
+TEST(DaemonAlloc, SteadyTrackingAllocatesOnlyInArucoAndLcm) {
+#if !MCT_ALLOC_HOOKS
+  GTEST_SKIP() << "malloc hooks are off under a sanitizer";
+#endif
+  CountSteadyTracking(false, 10);
+}
+
+// Free-running cameras: nearest-time assembly and skew compensation allocate nothing either
+// (a shorter window: the code above the assembler is the same).
+TEST(DaemonAlloc, FreeRunningTrackingAllocatesOnlyInArucoAndLcm) {
+#if !MCT_ALLOC_HOOKS
+  GTEST_SKIP() << "malloc hooks are off under a sanitizer";
+#endif
+  CountSteadyTracking(true, 4);
 }
 
 }  // namespace

@@ -407,8 +407,42 @@ TEST_F(DaemonConfigTest, V4l2AndLibcameraKeys) {
               "cameras[0].params.role", "unknown stream role 'still' (raw, viewfinder)");
 }
 
+// Free-running sim cameras (docs/cameras.md, "Synchronisation"): per-camera offset and rate,
+// only with trigger: freerun; the compensation switch and the sync channel.
+TEST_F(DaemonConfigTest, FreeRunningSimKeys) {
+  const std::string cams =
+      "calibration: calibration.yaml\n"
+      "tracker: {skew_compensation: false}\n"
+      "lcm: {sync_channel: SYNC}\n"
+      "cameras:\n"
+      "  - {id: cam0, backend: sim, params: {preset: rig3, trigger: freerun}}\n"
+      "  - {id: cam1, backend: sim, params: {preset: rig3, trigger: freerun, "
+      "time_offset_ms: 7.5, rate_ppm: -40}}\n";
+  auto r = Read(cams);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const auto& s1 = std::get<SimBackendOptions>(r->cameras[1].backend);
+  EXPECT_EQ(s1.trigger, capture::SimTrigger::kFreerun);
+  EXPECT_EQ(s1.time_offset_ns, 7'500'000);
+  EXPECT_EQ(s1.rate_ppm, -40.0);
+  EXPECT_FALSE(r->tracker.skew_compensation);
+  EXPECT_TRUE(DaemonOptions().tracker.skew_compensation);
+  EXPECT_EQ(r->lcm.sync_channel, "SYNC");
+  EXPECT_EQ(DaemonOptions().lcm.sync_channel, "MCTRACK_SYNC");
+  ExpectError(
+      "calibration: calibration.yaml\ncameras:\n"
+      "  - {id: cam0, backend: sim, params: {preset: rig3, time_offset_ms: 5}}\n",
+      "cameras[0].params.trigger", "time_offset_ms and rate_ppm need trigger: freerun");
+  ExpectError(
+      "calibration: calibration.yaml\ncameras:\n"
+      "  - {id: cam0, backend: sim, params: {preset: rig3, trigger: freerun}}\n"
+      "  - {id: cam1, backend: sim, params: {preset: rig3}}\n",
+      "cameras[1].params", "trigger must equal cameras[0]'s");
+}
+
 TEST_F(DaemonConfigTest, BackendExamplesParse) {
-  for (const char* name : {"v4l2", "libcamera"}) {
+  // aravis.yaml names four cameras: cli.daemon_cameras checks it against a 5-camera rig.
+  for (const char* name : {"sim", "replay", "v4l2", "libcamera"}) {
+    if (std::string(name) == "replay") dir_.Write("recording/README", "a session folder\n");
     auto r = Read(ReadText(kSource + "/config/examples/" + name + ".yaml"));
     ASSERT_TRUE(r.ok()) << name << ": " << r.error().message;
     EXPECT_EQ(std::string(BackendName(r->cameras[0].backend)), name);

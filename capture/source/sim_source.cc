@@ -2,6 +2,7 @@
 #include "capture/source/sim_source.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstring>
 
 namespace mct::capture {
@@ -62,7 +63,8 @@ Status SimSource::OnConfigure(const SourceConfig& config) {
   if (static_cast<int>(preloaded_.size()) != options_.preload_frames) {
     preloaded_.clear();
     for (int k = 0; k < options_.preload_frames; ++k) {
-      cv::Mat img = renderer_.Render(camera_index_, SceneFrameFor(k)).image;
+      cv::Mat img =
+          renderer_.Render(camera_index_, SceneFrameFor(k), options_.time_offset_ns).image;
       preloaded_.push_back(img.isContinuous() ? img : img.clone());
     }
   }
@@ -90,7 +92,7 @@ void SimSource::OnStop() {
   if (thread_.joinable()) thread_.join();
 }
 
-void SimSource::Trigger(uint64_t sequence, int64_t t_ns) {
+void SimSource::Trigger(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (pending_) {
@@ -100,6 +102,7 @@ void SimSource::Trigger(uint64_t sequence, int64_t t_ns) {
     pending_ = true;
     pending_sequence_ = sequence;
     pending_t_ns_ = t_ns;
+    pending_scene_offset_ns_ = scene_offset_ns;
   }
   cv_.notify_one();
 }
@@ -111,6 +114,7 @@ void SimSource::Run() {
     if (quit_) return;
     const uint64_t seq = pending_sequence_;
     const int64_t t_ns = pending_t_ns_;
+    const int64_t scene_offset_ns = pending_scene_offset_ns_;
     pending_ = false;
     if (options_.delay_ns > 0) {  // latency of exposure + transfer; interruptible by Stop
       cv_.wait_until(lock, SteadyFromNs(t_ns + options_.delay_ns), [&] { return quit_; });
@@ -119,7 +123,7 @@ void SimSource::Run() {
     if (Silent(seq)) continue;
     ++delivered_;
     lock.unlock();
-    Capture(seq, t_ns);
+    Capture(seq, t_ns, scene_offset_ns);
     lock.lock();
   }
 }
@@ -136,7 +140,7 @@ bool SimSource::Silent(uint64_t sequence) {
   return block > start_block_;
 }
 
-void SimSource::Capture(uint64_t sequence, int64_t t_ns) {
+void SimSource::Capture(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns) {
   CountCaptured();
   FrameHandle frame = pool_.Acquire();
   if (!frame) return;  // counted by the pool (no_free_buffer) or stopping
@@ -144,7 +148,7 @@ void SimSource::Capture(uint64_t sequence, int64_t t_ns) {
   if (!preloaded_.empty()) {
     CopyImage(preloaded_[sequence % preloaded_.size()], frame);
   } else {
-    CopyImage(renderer_.Render(camera_index_, scene_frame).image, frame);
+    CopyImage(renderer_.Render(camera_index_, scene_frame, scene_offset_ns).image, frame);
   }
   FrameMetadata& m = frame.meta();
   m.sequence = sequence;
@@ -164,6 +168,20 @@ bool SimRigOptions::Check(int num_cameras, std::string* why) const {
   if (!camera_delay_ns.empty() && static_cast<int>(camera_delay_ns.size()) != num_cameras)
     return fail("sim rig: camera_delay_ns needs one value per camera");
   if (stop_camera >= num_cameras) return fail("sim rig: stop_camera is not a camera of the scene");
+  if (trigger == SimTrigger::kSoftware && (!time_offset_ns.empty() || !rate_ppm.empty()))
+    return fail("sim rig: time_offset_ns and rate_ppm need trigger freerun");
+  if (!time_offset_ns.empty() && static_cast<int>(time_offset_ns.size()) != num_cameras)
+    return fail("sim rig: time_offset_ns needs one value per camera");
+  if (!rate_ppm.empty() && static_cast<int>(rate_ppm.size()) != num_cameras)
+    return fail("sim rig: rate_ppm needs one value per camera");
+  for (const int64_t o : time_offset_ns)
+    if (o < -1'000'000'000 || o > 1'000'000'000)
+      return fail("sim rig: time_offset_ns must be within +-1 s");
+  for (const double r : rate_ppm) {
+    if (!(r > -1e5 && r < 1e5)) return fail("sim rig: rate_ppm must be within +-1e5");
+    if (r != 0.0 && preload_frames > 0)
+      return fail("sim rig: rate_ppm needs preload_frames 0 (a drifting camera's frames differ)");
+  }
   return pool.Check(why);
 }
 
@@ -176,6 +194,8 @@ SimRig::SimRig(sim::Scene scene, SimRigOptions options)
     co.first_frame = options_.first_frame;
     if (!options_.camera_delay_ns.empty() && k < static_cast<int>(options_.camera_delay_ns.size()))
       co.delay_ns = options_.camera_delay_ns[k];
+    if (k < static_cast<int>(options_.time_offset_ns.size()))
+      co.time_offset_ns = options_.time_offset_ns[k];
     if (k == options_.stop_camera) {
       co.stop_after_frames = options_.stop_after_frames;
       co.stop_every_frames = options_.stop_every_frames;
@@ -219,7 +239,12 @@ Status SimRig::Start() {
   quit_ = false;
   sent_ = skipped_ = 0;
   running_ = true;
-  thread_ = std::thread([this] { RunTriggers(); });
+  thread_ = std::thread([this] {
+    if (options_.trigger == SimTrigger::kFreerun)
+      RunFreeRunning();
+    else
+      RunTriggers();
+  });
   return OkStatus();
 }
 
@@ -271,6 +296,53 @@ void SimRig::RunTriggers() {
     lock.unlock();
     for (auto& s : sources_) s->Trigger(sequence, trigger_ns);  // one common trigger stamp
     ++sequence;
+    for (auto& s : sources_) s->CheckStall(now);
+    lock.lock();
+  }
+}
+
+}  // namespace mct::capture
+
+namespace mct::capture {
+
+// Free-running: each camera on its own grid (sim_source.h); the thread serves the camera due
+// first. A camera whose tick the thread woke more than a period late for skips the missed ticks.
+void SimRig::RunFreeRunning() {
+  const int n = num_cameras();
+  const double period = 1e9 / fps();
+  const int64_t t0 = MonotonicNowNs() + static_cast<int64_t>(period);
+  std::vector<double> cam_period(n, period);
+  std::vector<int64_t> offset(n, 0);
+  std::vector<uint64_t> next(n, 0);  // next sequence per camera
+  for (int k = 0; k < n; ++k) {
+    if (k < static_cast<int>(options_.rate_ppm.size()))
+      cam_period[k] = period / (1.0 + options_.rate_ppm[k] * 1e-6);
+    if (k < static_cast<int>(options_.time_offset_ns.size()))
+      offset[k] = options_.time_offset_ns[k];
+  }
+  auto due = [&](int k) {
+    return t0 + offset[k] + static_cast<int64_t>(std::llround(next[k] * cam_period[k]));
+  };
+  std::unique_lock<std::mutex> lock(mu_);
+  while (options_.max_triggers < 0 || static_cast<int64_t>(sent_) < options_.max_triggers) {
+    int k = 0;
+    for (int j = 1; j < n; ++j)
+      if (due(j) < due(k)) k = j;
+    const int64_t t = due(k);
+    if (cv_.wait_until(lock, SteadyFromNs(t), [&] { return quit_; })) return;
+    const int64_t now = MonotonicNowNs();
+    const auto late = static_cast<uint64_t>((now - t) / cam_period[k]);
+    skipped_ += late;
+    next[k] += late;
+    const uint64_t seq = next[k];
+    const int64_t stamp = due(k);
+    ++next[k];
+    // The scene time shown minus the grid time seq / fps: the offset plus the rate's drift.
+    const int64_t scene_offset =
+        offset[k] + static_cast<int64_t>(std::llround(seq * (cam_period[k] - period)));
+    ++sent_;
+    lock.unlock();
+    sources_[k]->Trigger(seq, stamp, scene_offset);
     for (auto& s : sources_) s->CheckStall(now);
     lock.lock();
   }

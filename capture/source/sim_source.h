@@ -6,6 +6,10 @@
 // (pre-rendered, or rendered on the spot) into a pool buffer: no allocation per frame when
 // preloaded. Trigger n shows scene frame first_frame + n mod K (K = preload_frames, else
 // scene.num_frames); FrameMetadata::source_frame carries it for ground truth look-ups.
+// Free-running (SimTrigger::kFreerun): no common trigger; camera k exposes on its own grid
+// t0 + time_offset_ns[k] + n * period / (1 + rate_ppm[k] * 1e-6), stamped with that instant and
+// showing the scene at that time (t0 = scene time 0): unsynchronised cameras with a fixed offset
+// and/or a slightly different rate, as webcams are.
 #pragma once
 
 #include <condition_variable>
@@ -22,8 +26,11 @@
 
 namespace mct::capture {
 
+enum class SimTrigger { kSoftware, kFreerun };
+
 struct SimCameraOptions {
   int preload_frames = 0;          // K > 0: render K frames at Configure and cycle them
+  int64_t time_offset_ns = 0;      // the scene is shown this much later than the frame grid
   int first_frame = 0;             // first scene frame shown
   int64_t delay_ns = 0;            // fault injection: trigger -> delivery latency
   int64_t stop_after_frames = -1;  // fault injection: go silent after this many frames
@@ -44,7 +51,9 @@ class SimSource final : public CameraSource {
   // Trigger thread: O(1); queues trigger `sequence` stamped t_ns. A trigger arriving while the
   // previous one has not been picked up yet is ignored (counted as trigger_overruns), as a busy
   // camera would.
-  void Trigger(uint64_t sequence, int64_t t_ns);
+  // scene_offset_ns: the scene time shown minus the frame's grid time (free-running: the
+  // camera's offset and rate drift; a preloaded camera shows its time_offset_ns instead).
+  void Trigger(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns = 0);
   int camera_index() const { return camera_index_; }
   int num_preloaded() const { return static_cast<int>(preloaded_.size()); }
   int SceneFrameFor(uint64_t sequence) const;
@@ -56,7 +65,7 @@ class SimSource final : public CameraSource {
 
  private:
   void Run();
-  void Capture(uint64_t sequence, int64_t t_ns);
+  void Capture(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns);
 
   const sim::Scene& scene_;
   const sim::Renderer& renderer_;
@@ -69,6 +78,7 @@ class SimSource final : public CameraSource {
   bool pending_ = false;
   uint64_t pending_sequence_ = 0;
   int64_t pending_t_ns_ = 0;
+  int64_t pending_scene_offset_ns_ = 0;
   int64_t delivered_ = 0;           // frames produced since Start (for stop_after_frames)
   int64_t start_block_ = kNoBlock;  // stop_every_frames: the grid block of the first trigger
   static constexpr int64_t kNoBlock = INT64_MIN;
@@ -81,12 +91,15 @@ struct SimRigOptions {
   int preload_frames = 0;
   int first_frame = 0;
   FramePoolOptions pool;
-  int64_t stall_timeout_ns = 250'000'000;  // watchdog per camera (rig thread checks each tick)
-  std::vector<int64_t> camera_delay_ns;    // empty or one per camera
-  int stop_camera = -1;                    // fault injection: this camera goes silent ...
-  int64_t stop_after_frames = 0;           // ... after this many frames
-  int64_t stop_every_frames = 0;           // ... and again periodically (SimCameraOptions)
-  int64_t max_triggers = -1;               // stop triggering after this many (-1: unbounded)
+  int64_t stall_timeout_ns = 250'000'000;      // watchdog per camera (rig thread checks each tick)
+  std::vector<int64_t> camera_delay_ns;        // empty or one per camera
+  int stop_camera = -1;                        // fault injection: this camera goes silent ...
+  int64_t stop_after_frames = 0;               // ... after this many frames
+  int64_t stop_every_frames = 0;               // ... and again periodically (SimCameraOptions)
+  int64_t max_triggers = -1;                   // stop triggering after this many (-1: unbounded)
+  SimTrigger trigger = SimTrigger::kSoftware;  // kFreerun: each camera on its own clock
+  std::vector<int64_t> time_offset_ns;         // kFreerun: empty or one per camera, |offset| <= 1 s
+  std::vector<double> rate_ppm;  // kFreerun: empty or one per camera (needs no preload)
   bool Check(int num_cameras, std::string* why = nullptr) const;
 };
 
@@ -112,6 +125,7 @@ class SimRig {
 
  private:
   void RunTriggers();
+  void RunFreeRunning();
 
   sim::Scene scene_;
   SimRigOptions options_;

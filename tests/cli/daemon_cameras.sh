@@ -1,5 +1,6 @@
 # mctrackd with the v4l2 and libcamera backends on a machine without such cameras (memq:// LCM,
-# no packets): the example configs pass --check-config (which needs no device), and a start
+# no packets): every example config of config/examples passes --check-config (which needs no
+# device), a sim skew without `trigger: freerun` is refused, and a start
 # fails at once with one line naming the camera and the device (a missing node; an unknown
 # libcamera camera, listing the cameras present).
 source "$(dirname "$0")/lib.bash"
@@ -7,11 +8,26 @@ D=${MCT_BUILD_DIR:?}/daemon/mctrackd
 [ -x "$D" ] || fail "mctrackd not built: $D"
 SRC=$2
 cp "$SRC/tests/data/config/calibration_good.yaml" "$WORK/calibration.yaml"
-for b in v4l2 libcamera; do
-  cp "$SRC/config/examples/$b.yaml" "$WORK/$b.yaml"
-  out=$("$D" --check-config "$WORK/$b.yaml") || fail "--check-config $b: $out"
+# The examples against the simulated paper rig's calibration (cam0..cam4: aravis.yaml names
+# four cameras, sim.yaml the preset's cam0 and cam1).
+mkdir -p "$WORK/ex/recording"  # replay.yaml's session folder (--check-config: it must exist)
+"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 2 --no-images --out "$WORK/s" >/dev/null
+cp "$WORK/s/gt/calibration.yaml" "$WORK/ex/calibration.yaml"
+n=0
+for f in "$SRC"/config/examples/*.yaml; do  # one per backend: sim, replay, aravis, v4l2, libcamera
+  b=$(basename "$f" .yaml)
+  cp "$f" "$WORK/ex/$b.yaml"
+  out=$("$D" --check-config "$WORK/ex/$b.yaml") || fail "--check-config $b: $out"
   case "$out" in *": OK: "*) ;; *) fail "--check-config $b: $out" ;; esac
+  echo "$b: $out"
+  n=$((n + 1))
 done
+[ "$n" -ge 5 ] || fail "expected an example config per backend (5), found $n"
+# A skew without free-running sim cameras is refused, naming the key.
+sed 's/trigger: freerun, //' "$WORK/ex/sim.yaml" > "$WORK/ex/sim_bad.yaml"
+out=$("$D" --check-config "$WORK/ex/sim_bad.yaml" 2>&1) && fail "--check-config accepted sim_bad.yaml"
+case "$out" in *"params.trigger: time_offset_ms and rate_ppm need trigger: freerun"*) ;;
+  *) fail "--check-config sim_bad: $out" ;; esac
 # start_fails "last stderr line" CONFIG: mctrackd exits non-zero within 20 s with that line.
 start_fails() {
   local err rc=0
