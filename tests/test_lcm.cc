@@ -11,11 +11,13 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "lcmtypes/channels.h"
+#include "mctrack/camera_sync_t.hpp"
 #include "tests/lcm/sample_messages.h"
 
 namespace {
 
 using mctrack::camera_status_t;
+using mctrack::camera_sync_t;
 using mctrack::marker_detections_t;
 using mctrack::object_pose_t;
 using mctrack::tracker_status_t;
@@ -158,6 +160,30 @@ TEST(LcmTypes, StatusRoundTripIsBitExact) {
   ExpectSame(Decode<tracker_status_t>(Encode(in)), in);
 }
 
+// camera_sync_t (docs/lcm.md): a type of its own, so tracker_status_t kept its fingerprint.
+TEST(LcmTypes, SyncRoundTripIsBitExact) {
+  camera_sync_t in;
+  in.utime = 1'700'000'000'000'000;
+  in.grouping = camera_sync_t::NEAREST;
+  in.camera_ids = {"cam0", "cam1"};
+  in.num_cameras = 2;
+  in.sets = {30, 29};
+  in.skew_ms_mean = {-4.0f, 4.25f};
+  in.skew_ms_max_abs = {4.5f, 4.75f};
+  in.frames_replaced = 3;
+  const camera_sync_t out = Decode<camera_sync_t>(Encode(in));
+  EXPECT_EQ(out.utime, in.utime);
+  EXPECT_EQ(out.grouping, in.grouping);
+  EXPECT_EQ(out.camera_ids, in.camera_ids);
+  EXPECT_EQ(out.sets, in.sets);
+  EXPECT_EQ(out.skew_ms_mean, in.skew_ms_mean);
+  EXPECT_EQ(out.skew_ms_max_abs, in.skew_ms_max_abs);
+  EXPECT_EQ(out.frames_replaced, 3);
+  EXPECT_NE(camera_sync_t::getHash(), tracker_status_t::getHash());
+  EXPECT_EQ(camera_sync_t::TRIGGER, 0);
+  EXPECT_EQ(camera_sync_t::NEAREST, 1);
+}
+
 TEST(LcmTypes, StateConstantsAreTheDocumentedValues) {
   EXPECT_EQ(object_pose_t::SEARCHING, 0);
   EXPECT_EQ(object_pose_t::TRACKING, 1);
@@ -208,6 +234,7 @@ TEST(LcmChannels, DefaultNames) {
   EXPECT_EQ(mct::lcm_channels::Pose("wand"), "MCTRACK_POSE_wand");
   EXPECT_EQ(mct::lcm_channels::Detections("cam0"), "MCTRACK_DETECTIONS_cam0");
   EXPECT_EQ(mct::lcm_channels::kStatus, "MCTRACK_STATUS");
+  EXPECT_EQ(mct::lcm_channels::kSync, "MCTRACK_SYNC");
   EXPECT_EQ(mct::lcm_channels::kDefaultUrl, "udpm://239.255.76.67:7667?ttl=0");
 }
 

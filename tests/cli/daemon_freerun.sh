@@ -1,17 +1,21 @@
 # Free-running cameras in mctrackd (docs/cameras.md, "Synchronisation"): two sim cameras on
 # their own clocks, cam1 exposing 8 ms after cam0 (sim `trigger: freerun`, `time_offset_ms`).
 # Frame sets group by nearest time stamps, the set's time is the mean of its frames', so the
-# status line shows the per-camera skews -4.0 / +4.0 ms and frame sets keep the full rate.
-# memq:// LCM (no packets); ~4 s.
+# status line and the MCTRACK_SYNC messages (mctrack.camera_sync_t, decoded from an LCM log file
+# with the PyPI lcm package) show the per-camera skews -4.0 / +4.0 ms, and frame sets keep the
+# full rate. file:// LCM (no packets); ~5 s.
 source "$(dirname "$0")/lib.bash"
 D=${MCT_BUILD_DIR:?}/daemon/mctrackd
 [ -x "$D" ] || fail "mctrackd not built: $D"
+GEN=$MCT_BUILD_DIR/lcmtypes/python
+[ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
+lcm_venv
 K=10  # preloaded frames per camera (each at its own offset)
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
   --out "$WORK/s" >/dev/null
 {
   echo "calibration: $WORK/s/gt/calibration.yaml"
-  echo "lcm: {url: \"memq://\"}"
+  echo "lcm: {url: \"file://$WORK/out.lcm?mode=w\"}"
   echo "log_level: debug"
   echo "frame_sets: {tolerance_fraction: 0.4}"
   echo "cameras:"
@@ -30,4 +34,21 @@ printf '%s' "$line" | grep -qF "skew ms (free-running) cam0 -4.0 cam1 +4.0" ||
 rate=$(printf '%s' "$line" | sed -n 's/.* \([0-9.]*\) frame sets\/s.*/\1/p')
 python3 -c "import sys; r = float('$rate'); sys.exit(0 if 25 <= r <= 35 else 1)" ||
   fail "frame sets at $rate/s, expected ~30 (one per frame pair)"
+# The sync messages: nearest grouping, both cameras in ~30 sets/s, mean skews -4 / +4 ms.
+"$PY" - "$GEN" "$WORK/out.lcm" <<'PY' || fail "MCTRACK_SYNC messages wrong (above)"
+import sys
+sys.path.insert(0, sys.argv[1])
+import lcm
+from mctrack import camera_sync_t
+msgs = [camera_sync_t.decode(e.data) for e in lcm.EventLog(sys.argv[2], "r") if e.channel == "MCTRACK_SYNC"]
+assert len(msgs) >= 2, f"{len(msgs)} sync messages"
+m = msgs[-1]
+print("last MCTRACK_SYNC:", m.grouping, list(m.camera_ids), list(m.sets), list(m.skew_ms_mean),
+      list(m.skew_ms_max_abs), m.frames_replaced)
+assert m.grouping == camera_sync_t.NEAREST
+assert list(m.camera_ids) == ["cam0", "cam1"]
+assert all(25 <= s <= 35 for s in m.sets), m.sets
+assert abs(m.skew_ms_mean[0] + 4.0) < 0.01 and abs(m.skew_ms_mean[1] - 4.0) < 0.01, m.skew_ms_mean
+assert all(abs(a - 4.0) < 0.01 for a in m.skew_ms_max_abs), m.skew_ms_max_abs
+PY
 echo "daemon_freerun: OK (frame sets $rate/s)"
