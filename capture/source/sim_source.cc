@@ -1,6 +1,7 @@
 // Simulated cameras and their software trigger (see sim_source.h).
 #include "capture/source/sim_source.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -301,10 +302,6 @@ void SimRig::RunTriggers() {
   }
 }
 
-}  // namespace mct::capture
-
-namespace mct::capture {
-
 // Free-running: each camera on its own grid (sim_source.h); the thread serves the camera due
 // first. A camera whose tick the thread woke more than a period late for skips the missed ticks.
 void SimRig::RunFreeRunning() {
@@ -331,7 +328,7 @@ void SimRig::RunFreeRunning() {
     const int64_t t = due(k);
     if (cv_.wait_until(lock, SteadyFromNs(t), [&] { return quit_; })) return;
     const int64_t now = MonotonicNowNs();
-    const auto late = static_cast<uint64_t>((now - t) / cam_period[k]);
+    const auto late = static_cast<uint64_t>(std::max(0.0, (now - t) / cam_period[k]));
     skipped_ += late;
     next[k] += late;
     const uint64_t seq = next[k];
