@@ -32,10 +32,13 @@ line=$(grep -F "status: " "$WORK/log" | tail -n 1)
 printf '%s' "$line" | grep -qF "skew ms (free-running) cam0 -4.0 cam1 +4.0" ||
   fail "status line lacks the skews cam0 -4.0 cam1 +4.0: $line"
 rate=$(printf '%s' "$line" | sed -n 's/.* \([0-9.]*\) frame sets\/s.*/\1/p')
-python3 -c "import sys; r = float('$rate'); sys.exit(0 if 25 <= r <= 35 else 1)" ||
+# Under a sanitizer (MCT_SANITIZER, code several times slower) only the skews are asserted.
+MIN_RATE=25 MIN_SETS=25
+if [ -n "${MCT_SANITIZER:-}" ]; then MIN_RATE=1 MIN_SETS=1; fi
+python3 -c "import sys; r = float('$rate'); sys.exit(0 if $MIN_RATE <= r <= 35 else 1)" ||
   fail "frame sets at $rate/s, expected ~30 (one per frame pair)"
 # The sync messages: nearest grouping, both cameras in ~30 sets/s, mean skews -4 / +4 ms.
-"$PY" - "$GEN" "$WORK/out.lcm" <<'PY' || fail "MCTRACK_SYNC messages wrong (above)"
+"$PY" - "$GEN" "$WORK/out.lcm" "$MIN_SETS" <<'PY' || fail "MCTRACK_SYNC messages wrong (above)"
 import sys
 sys.path.insert(0, sys.argv[1])
 import lcm
@@ -47,7 +50,7 @@ print("last MCTRACK_SYNC:", m.grouping, list(m.camera_ids), list(m.sets), list(m
       list(m.skew_ms_max_abs), m.frames_replaced)
 assert m.grouping == camera_sync_t.NEAREST
 assert list(m.camera_ids) == ["cam0", "cam1"]
-assert all(25 <= s <= 35 for s in m.sets), m.sets
+assert all(int(sys.argv[3]) <= s <= 35 for s in m.sets), m.sets
 assert abs(m.skew_ms_mean[0] + 4.0) < 0.01 and abs(m.skew_ms_mean[1] - 4.0) < 0.01, m.skew_ms_mean
 assert all(abs(a - 4.0) < 0.01 for a in m.skew_ms_max_abs), m.skew_ms_max_abs
 PY
