@@ -116,7 +116,8 @@ class FrameSetAssembler {
   }
 
   // Adds an item that arrived at now_ns; appends the sets that became ready to *out. The item's
-  // payload is moved from if the item was taken into a set, left as it was if discarded.
+  // payload is moved from if the item was taken into a set, left as it was if discarded, and
+  // holds the replaced item's payload if it replaced one (kNearest): recycle it in every case.
   void Add(Item&& item, int64_t now_ns, std::vector<Set>* out) {
     Poll(now_ns, out);
     if (item.camera_index < 0 || item.camera_index >= options_.num_cameras) {
