@@ -91,12 +91,12 @@ struct SimRigOptions {
   int preload_frames = 0;
   int first_frame = 0;
   FramePoolOptions pool;
-  int64_t stall_timeout_ns = 250'000'000;      // watchdog per camera (rig thread checks each tick)
-  std::vector<int64_t> camera_delay_ns;        // empty or one per camera
-  int stop_camera = -1;                        // fault injection: this camera goes silent ...
-  int64_t stop_after_frames = 0;               // ... after this many frames
-  int64_t stop_every_frames = 0;               // ... and again periodically (SimCameraOptions)
-  int64_t max_triggers = -1;                   // stop triggering after this many (-1: unbounded)
+  int64_t stall_timeout_ns = 250'000'000;  // watchdog per camera (rig thread checks each tick)
+  std::vector<int64_t> camera_delay_ns;    // empty or one per camera
+  int stop_camera = -1;                    // fault injection: this camera goes silent ...
+  int64_t stop_after_frames = 0;           // ... after this many frames
+  int64_t stop_every_frames = 0;           // ... and again periodically (SimCameraOptions)
+  int64_t max_triggers = -1;               // stop after this many (-1: unbounded); freerun: frames
   SimTrigger trigger = SimTrigger::kSoftware;  // kFreerun: each camera on its own clock
   std::vector<int64_t> time_offset_ns;         // kFreerun: empty or one per camera, |offset| <= 1 s
   std::vector<double> rate_ppm;  // kFreerun: empty or one per camera (needs no preload)
