@@ -149,6 +149,8 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
                            ? set.MeanTimeNs()
                            : set.trigger_ns;
   std::fill(camera_offset_ns_.begin(), camera_offset_ns_.end(), 0);
+  // A camera alone in its set has skew 0 by definition: only sets of two or more are counted.
+  const bool count_skew = num_cams - static_cast<int>(set.missing.size()) >= 2;
   for (int k = 0; k < num_cams; ++k) {
     auto& slot = set.items[k];
     if (!slot) {
@@ -159,7 +161,7 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     const int64_t skew = set.camera_trigger_ns[k] - t_ns;
     camera_offset_ns_[rig.calibration_index[k]] = skew;
     next_frame_ns_[k] = set.camera_trigger_ns[k] + options_.assembler.frame_period_ns;
-    RecordSkew(&counters_.skew[k], skew);
+    if (count_skew) RecordSkew(&counters_.skew[k], skew);
     if (seq < 0) seq = static_cast<int64_t>(slot->sequence);
     detection_done = std::max(detection_done, slot->detect_done_ns);
     if (slot->arrival_ns > 0) first_arrival = std::min(first_arrival, slot->arrival_ns);

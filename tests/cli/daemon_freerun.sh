@@ -29,6 +29,7 @@ timeout 60 "$D" --config "$WORK/mctrackd.yaml" --run-for 3.5 2>"$WORK/log" ||
 grep -F "status: " "$WORK/log" | tail -n 2
 # The status line of a full second: both skews as set, sets at ~30/s (one per frame pair).
 line=$(grep -F "status: " "$WORK/log" | tail -n 1)
+# Mean skews: -4.0 / +4.0 (only sets with both cameras count: a camera alone has skew 0).
 printf '%s' "$line" | grep -qF "skew ms (free-running) cam0 -4.0 cam1 +4.0" ||
   fail "status line lacks the skews cam0 -4.0 cam1 +4.0: $line"
 rate=$(printf '%s' "$line" | sed -n 's/.* \([0-9.]*\) frame sets\/s.*/\1/p')
@@ -37,7 +38,8 @@ MIN_RATE=25 MIN_SETS=25
 if [ -n "${MCT_SANITIZER:-}" ]; then MIN_RATE=1 MIN_SETS=1; fi
 python3 -c "import sys; r = float('$rate'); sys.exit(0 if $MIN_RATE <= r <= 35 else 1)" ||
   fail "frame sets at $rate/s, expected ~30 (one per frame pair)"
-# The sync messages: nearest grouping, both cameras in ~30 sets/s, mean skews -4 / +4 ms.
+# The sync messages: nearest grouping, both cameras in ~30 sets/s, mean and largest skews
+# exactly -4 / +4 ms (the stamps are exact grid instants).
 "$PY" - "$GEN" "$WORK/out.lcm" "$MIN_SETS" <<'PY' || fail "MCTRACK_SYNC messages wrong (above)"
 import sys
 sys.path.insert(0, sys.argv[1])
