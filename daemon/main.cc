@@ -1,12 +1,8 @@
 // mctrackd: the live tracking service. Reads its YAML config (docs/daemon.md), streams the
 // cameras, tracks every configured object and publishes poses over LCM (docs/lcm.md).
 // Exit codes: 0 clean stop, 1 configuration / start-up error (one line on stderr), 2 usage.
-#include <malloc.h>
-
-#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
-#include <thread>
 #include <memory>
 #include <string>
 
@@ -21,17 +17,6 @@
 #include "daemon/signals.h"
 
 namespace {
-
-// glibc gives threads up to 8 malloc arenas per core, each keeping its own high-water mark; a
-// thread started later (a camera re-armed, a reload) could open a new one, and RSS then grew by
-// steps of ~0.2-0.6 MB until all existed (bench/soak.sh: +3 MB in the hour; docs/benchmarks.md).
-// Two per core are created in the first seconds and shared after that. MALLOC_ARENA_MAX or
-// GLIBC_TUNABLES in the environment still take precedence.
-void LimitMallocArenas() {
-  if (std::getenv("MALLOC_ARENA_MAX") || std::getenv("GLIBC_TUNABLES")) return;
-  const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
-  mallopt(M_ARENA_MAX, static_cast<int>(2 * cores));
-}
 
 // journald reads "<N>" syslog priority prefixes on stderr (SyslogLevelPrefix=yes, the default);
 // under systemd (JOURNAL_STREAM set) lines carry them and no time stamp of our own.
@@ -89,7 +74,6 @@ int Fail(const std::string& message) {
 int main(int argc, char** argv) {
   // SIGTERM/SIGINT/SIGHUP are blocked since before main (daemon/signals.h); from here on the
   // signal thread takes them: a stop during start-up exits 0 with a log line.
-  LimitMallocArenas();
   SetUpLogging();
   mct::daemon::Signals& signals = mct::daemon::Signals::Start();
   CLI::App app{
