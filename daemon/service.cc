@@ -1,5 +1,6 @@
 #include "daemon/service.h"
 
+#include <malloc.h>
 #include <signal.h>
 
 #include <algorithm>
@@ -138,12 +139,15 @@ struct Service::Impl {
   std::vector<int64_t> camera_retry_ns;
   std::shared_ptr<ReloadJob> reload;  // in flight, or null
   bool reload_again = false;          // a SIGHUP came while `reload` was reading
+  int64_t trim_at_ns = 0;             // ReturnFreedMemory due (0: none), see there
 
   Status Build();
   void Reload();
   void FinishReload();
   bool Healthy(int64_t now) const;
   void RearmCameras(int64_t now);
+  void ScheduleTrim(int64_t now);
+  void ReturnFreedMemory(int64_t now);
   void Shutdown();
 };
 
@@ -254,6 +258,7 @@ void Service::Impl::FinishReload() {
     spdlog::error("reload rejected, calibration {} keeps running: {}",
                   tracking->snapshot()->calibration_id, st.error().message);
   notifier.Ready();
+  ScheduleTrim(MonotonicNowNs());
   if (reload_again) {
     reload_again = false;
     Reload();
@@ -290,7 +295,24 @@ void Service::Impl::RearmCameras(int64_t now) {
     spdlog::warn("{}: {}; re-arming", s.config().camera_id, s.error_message());
     if (auto st = cameras->RestartCamera(k); !st.ok())
       spdlog::error("{}: re-arm failed: {}", s.config().camera_id, st.error().message);
+    ScheduleTrim(now);
   }
+}
+
+// A reload's thread and a re-armed camera's new threads get whichever glibc malloc arena is
+// free, and the threads they replace leave their freed memory in theirs: without this RSS grew
+// by steps of 0.2-0.6 MB at such events until every arena had held every working set
+// (bench/soak.sh: +3 MB in an hour, docs/benchmarks.md). malloc_trim returns the free pages of
+// every arena. Run 1 s after the event, once the old calibration snapshot and the stopped
+// threads' buffers are freed; never per frame. A cap on the number of arenas would also stop
+// the growth but made detection threads share arenas: p99 latency 52 ms instead of 3 ms in
+// bench/pipeline.sh.
+void Service::Impl::ScheduleTrim(int64_t now) { trim_at_ns = now + 1'000'000'000; }
+
+void Service::Impl::ReturnFreedMemory(int64_t now) {
+  if (trim_at_ns == 0 || now < trim_at_ns) return;
+  trim_at_ns = 0;
+  malloc_trim(0);
 }
 
 void Service::Impl::Shutdown() {
@@ -362,6 +384,7 @@ int Service::Run(const ServiceRunOptions& run) {
       last_watchdog = now;
     }
     m.RearmCameras(now);
+    m.ReturnFreedMemory(now);
     if (now - last_status >= 1'000'000'000) {
       const std::string text = m.status->Publish(now - last_status);
       m.notifier.Status(text);
