@@ -12,6 +12,8 @@
 #include "config/calibration_io.h"
 #include "config/detections_io.h"
 #include "config/output_set.h"
+#include "core/base/printable_text.h"
+#include "core/mapping/certificate.h"
 #include "core/mapping/mapper.h"
 #include "core/markers/dictionary.h"
 #include "tools/common.h"
@@ -31,6 +33,7 @@ struct RecalibrateArgs {
   std::string marker_sizes;
   bool inverted = false;
   MapperOptions mapper;
+  CertificateOptions certificate;
   bool overwrite = false;
 };
 
@@ -47,8 +50,49 @@ nlohmann::ordered_json ReadJson(const DetectionsReadSummary& r) {
           {"warnings", r.warnings}};
 }
 
+nlohmann::ordered_json EntriesJson(const std::vector<CertificateEntry>& entries) {
+  auto a = nlohmann::ordered_json::array();
+  for (const auto& e : entries)
+    a.push_back({{"id", e.id},
+                 {"fit_observations", e.fit_observations},
+                 {"fit_rms_px", e.fit_rms_px},
+                 {"noise_px", e.noise_px},
+                 {"held_out_observations", e.held_out_observations},
+                 {"held_out_fit_rms_px", e.held_out_fit_rms_px},
+                 {"held_out_rms_px", e.held_out_rms_px},
+                 {"held_out_ratio", e.held_out_ratio},
+                 {"co_visible_images", e.co_visible_images}});
+  return a;
+}
+
+nlohmann::ordered_json CertificateJson(const Certificate& c) {
+  nlohmann::ordered_json j;
+  j["verdict"] = VerdictName(c.verdict);
+  j["reasons"] = c.reasons;
+  j["record_next"] = c.record_next;
+  j["noise_px"] = c.noise_px;
+  j["noise_detections"] = c.noise_detections;
+  j["final_rms_px"] = c.final_rms_px;
+  j["rms_over_noise"] = c.rms_over_noise;
+  j["frames_total"] = c.frames_total;
+  j["frames_with_detections"] = c.frames_with_detections;
+  j["frames_posed"] = c.frames_posed;
+  j["posed_fraction"] = c.posed_fraction;
+  j["frames_dropped"] = c.frames_dropped;
+  j["frames_flipped"] = c.frames_flipped;
+  j["held_out"] = {{"done", c.held_out_done},
+                   {"note", c.held_out_note},
+                   {"blocks", c.held_out_blocks},
+                   {"frames", c.held_out_frames},
+                   {"frames_posed", c.held_out_frames_posed},
+                   {"rms_px", c.held_out_rms_px}};
+  j["cameras"] = EntriesJson(c.cameras);
+  j["markers"] = EntriesJson(c.markers);
+  return j;
+}
+
 std::string SummaryJson(const std::string& input, const DetectionsReadSummary* read,
-                        const MapperSummary& s) {
+                        const MapperSummary& s, const Certificate& cert) {
   nlohmann::ordered_json j;
   j["format"] = "mctrack-recalibration-summary";
   j["version"] = 1;
@@ -78,6 +122,7 @@ std::string SummaryJson(const std::string& input, const DetectionsReadSummary* r
   for (const auto& [reason, n] : s.skipped) j["skipped"][reason] = n;
   j["warnings"] = s.warnings;
   if (read) j["read"] = ReadJson(*read);
+  j["certificate"] = CertificateJson(cert);
   // Names (the input path) may be any bytes: invalid UTF-8 becomes U+FFFD instead of throwing.
   return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
@@ -97,6 +142,31 @@ void PrintSummary(const MapperSummary& s) {
                 m.mapped ? "" : ("NOT MAPPED: " + m.why_not).c_str());
   for (const auto& [reason, n] : s.skipped) std::printf("skipped %d: %s\n", n, reason.c_str());
   for (const auto& w : s.warnings) std::printf("warning: %s\n", w.c_str());
+}
+
+void PrintCertificate(const Certificate& c) {
+  std::printf("certificate: %s\n", VerdictName(c.verdict));
+  std::printf("  corner noise %.3f px (from %d detections' own fits), final RMS %.3f px = %.2fx\n",
+              c.noise_px, c.noise_detections, c.final_rms_px, c.rms_over_noise);
+  std::printf(
+      "  frame sets posed %d of %d with detections (%.1f %%), %d dropped, %d re-solved "
+      "(IPPE flip)\n",
+      c.frames_posed, c.frames_with_detections, 100.0 * c.posed_fraction, c.frames_dropped,
+      c.frames_flipped);
+  if (c.held_out_done) {
+    std::printf("  held out: %d blocks, %d frame sets (%d posed), RMS %.3f px\n", c.held_out_blocks,
+                c.held_out_frames, c.held_out_frames_posed, c.held_out_rms_px);
+  } else {
+    std::printf("  held out: not done (%s)\n", c.held_out_note.c_str());
+  }
+  std::printf("  %-12s %8s %8s %8s %8s %8s %8s\n", "camera", "noise", "fit_rms", "held_obs",
+              "ho_fit", "held_rms", "ratio");
+  for (const auto& e : c.cameras)
+    std::printf("  %-12s %8.3f %8.3f %8d %8.3f %8.3f %8.2f\n", e.id.c_str(), e.noise_px,
+                e.fit_rms_px, e.held_out_observations, e.held_out_fit_rms_px, e.held_out_rms_px,
+                e.held_out_ratio);
+  for (const auto& r : c.reasons) std::printf("  %s\n", r.c_str());
+  for (const auto& n : c.record_next) std::printf("  record next: %s\n", n.c_str());
 }
 
 // Image folder input: detect with --dictionary, --marker-size(s), --inverted.
@@ -170,19 +240,30 @@ int Recalibrate(const RecalibrateArgs& a) {
   if (*progress) (*progress)->Done();
   if (!result.ok()) return Fail(cmd, result.error().message);
 
+  // The certificate judges the result; it never changes it.
+  auto cert = ComputeCertificate(*session, *result, mo, a.certificate);
+  if (!cert.ok()) return Fail(cmd, cert.error().message);
+
   OutputSet& out = **set;
   if (auto s = WriteCalibration(out.File("calibration.yaml"), result->calibration); !s.ok())
     return Fail(cmd, out.Explain(s.error()));
   if (auto s = WriteTrajectory(out.File("trajectory.csv"), result->trajectory); !s.ok())
     return Fail(cmd, out.Explain(s.error()));
-  if (auto s =
-          WriteFileAtomic(out.File("summary.json"), SummaryJson(a.input, read, result->summary));
+  if (auto s = WriteFileAtomic(out.File("summary.json"),
+                               SummaryJson(a.input, read, result->summary, *cert));
       !s.ok())
     return Fail(cmd, out.Explain(s.error()));
   if (auto s = out.Commit(); !s.ok()) return Fail(cmd, out.Explain(s.error()));
   PrintSummary(result->summary);
   std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}%s\n", a.out.c_str(),
               out.backup().empty() ? "" : (" (previous set: " + out.backup() + ")").c_str());
+  PrintCertificate(*cert);
+  if (cert->verdict == Verdict::kFailed) {
+    // The outputs are written; the last stderr line says why they should not be trusted.
+    std::fprintf(stderr, "mctrack %s: certificate failed: %s\n", cmd.c_str(),
+                 cert->reasons.empty() ? "" : PrintableText(cert->reasons.front()).c_str());
+    return kExitCertificateFailed;
+  }
   return 0;
 }
 
@@ -197,7 +278,11 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
       "detections file (.jsonl) or a layout-A image folder (then --dictionary and --marker-size "
       "are required). Writes OUT/calibration.yaml, OUT/trajectory.csv, OUT/summary.json as one "
       "set: "
-      "OUT is replaced whole or not at all. An existing OUT is kept unless --overwrite.");
+      "OUT is replaced whole or not at all. An existing OUT is kept unless --overwrite. Every "
+      "run judges its result (summary.json 'certificate', printed): verdict ok, suspect or "
+      "failed, with reasons and what to record next. Exit codes: 0 written (ok or suspect), 3 "
+      "written but the certificate says failed, 1 nothing written (bad input or no solution), "
+      "2 bad command line.");
   sub->add_option("input", a->input, "Detections file or layout-A folder")->required();
   sub->add_option("--out", a->out, "Output directory")->required();
   sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
@@ -222,6 +307,8 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
   sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();
   sub->add_option("--object-id", m.object_id, "Id of the object in the output")
       ->capture_default_str();
+  sub->add_flag("!--no-held-out", a->certificate.held_out,
+                "Skip the certificate's held-out check (it re-fits the map and rig once)");
   sub->callback([a, exit_code] { *exit_code = Recalibrate(*a); });
 }
 

@@ -11,8 +11,10 @@
 
 namespace mct::tools {
 
-// Exit codes: 0 success, 1 bad input or failed job (one line on stderr), 2 usage error (CLI11).
+// Exit codes: 0 success, 1 bad input or failed job (one line on stderr), 2 usage error (CLI11),
+// 3 recalibration written but its certificate says failed (core/mapping/certificate.h).
 constexpr int kExitFailure = 1;
+constexpr int kExitCertificateFailed = 3;
 
 int Fail(const std::string& command, const std::string& message);
 

@@ -9,6 +9,7 @@
 #include <set>
 
 #include "core/mapping/bundle.h"
+#include "core/mapping/certificate_internal.h"
 #include "core/mapping/frame_check.h"
 #include "core/mapping/frame_poses.h"
 #include "core/mapping/hypotheses.h"
@@ -161,8 +162,7 @@ Attempt RunAttempt(const DetectionSession& session, const HypothesisSet& hyps,
       out.skipped["frame: pose ambiguous between IPPE solutions (no unambiguous neighbour)"] +=
           check.frames_unresolved;
     if (!check.frames_changed.empty()) {
-      out.skipped["frame: re-solved from another IPPE solution after the bundle adjustment"] +=
-          static_cast<int>(check.frames_changed.size());
+      out.skipped[certificate::kReSolvedReason] += static_cast<int>(check.frames_changed.size());
       const mapping::BundleSummary again =
           mapping::RunBundle(hyps, ref_cam, markers.reference_marker, options, &st);
       out.ba.iterations += again.iterations;

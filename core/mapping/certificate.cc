@@ -1,0 +1,334 @@
+// ComputeCertificate's measurements: the noise estimate and the held-out check (the verdict's
+// rules are in certificate_verdict.cc).
+#include "core/mapping/certificate.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "core/mapping/bundle.h"
+#include "core/mapping/certificate_internal.h"
+#include "core/mapping/frame_poses.h"
+#include "core/mapping/hypotheses.h"
+#include "core/mapping/state.h"
+
+namespace mct {
+namespace {
+
+using mapping::Detection;
+using mapping::HypothesisSet;
+using mapping::MapState;
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t h = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + h, v.end());
+  return v[h];
+}
+
+// The result as a MapState over the session's hypotheses (every detection active).
+bool StateFromResult(const DetectionSession& session, const MapperResult& result,
+                     const HypothesisSet& hyps, MapState* st, int* ref_cam, int* ref_marker,
+                     std::string* why) {
+  const Calibration& cal = result.calibration;
+  if (cal.objects.size() != 1) return (*why = "the result must hold one object"), false;
+  const size_t n = session.cameras.size();
+  st->cameras = session.cameras;
+  st->camera_mapped.assign(n, false);
+  st->camera_from_rig.assign(n, Rigid3d());
+  *ref_cam = -1;
+  for (size_t c = 0; c < n; ++c) {
+    const int k = cal.CameraIndex(session.cameras[c].id);
+    if (k < 0) continue;
+    st->cameras[c] = cal.cameras[k].camera;
+    st->camera_mapped[c] = true;
+    st->camera_from_rig[c] = cal.cameras[k].rig_from_camera.Inverse();
+    if (cal.cameras[k].camera.id == cal.reference_camera) *ref_cam = static_cast<int>(c);
+  }
+  if (*ref_cam < 0) return (*why = "the reference camera is not in the session"), false;
+  for (const MarkerPlacement& m : cal.objects[0].markers)
+    st->object_from_marker[m.id] = m.object_from_marker;
+  *ref_marker = cal.objects[0].reference_marker;
+  std::map<int64_t, const TrajectoryRow*> rows;
+  for (const TrajectoryRow& r : result.trajectory) rows[r.frame] = &r;
+  st->frame_posed.assign(session.frames.size(), false);
+  st->rig_from_object.assign(session.frames.size(), Rigid3d());
+  for (size_t f = 0; f < session.frames.size(); ++f) {
+    auto it = rows.find(session.frames[f].frame);
+    if (it == rows.end()) continue;
+    st->frame_posed[f] = true;
+    st->rig_from_object[f] = it->second->rig_from_object;
+  }
+  st->detection_active.assign(hyps.detections.size(), true);
+  return true;
+}
+
+// Each detection's own fit: its 4 corners against the best 6-dof marker pose (least squares).
+// For Gaussian corner noise of sigma per axis the squared residual is sigma^2 chi^2(2), whose
+// median is 2 ln 2 sigma^2; the 2-D RMS per corner is sqrt(2) sigma. The median ignores false
+// detections and blunders. The fit starts from the result's pose of the marker (the basin the
+// other cameras and markers chose), else IPPE's best solution: choosing, per detection, the
+// solution that fits it best would favour the noise draws that fit either (measured 8 % low on
+// the 5-camera synthetic rig; keeping only unambiguous detections, up to 8x low). The camera
+// model undistorts, so an intrinsics error leaks in a little, far less than into the BA.
+// Sum of squared corner residuals of a marker of side `side` at camera_from_marker; +inf if a
+// corner does not project.
+double MarkerSquaredError(const Camera& cam, const std::array<Eigen::Vector3d, 4>& corners,
+                          const std::array<Eigen::Vector2d, 4>& observed, const Rigid3d& pose,
+                          Eigen::Matrix<double, 8, 1>* r) {
+  for (int l = 0; l < 4; ++l) {
+    Eigen::Vector2d uv;
+    if (!Project(cam, pose * corners[l], &uv)) return std::numeric_limits<double>::infinity();
+    r->segment<2>(2 * l) = uv - observed[l];
+  }
+  return r->squaredNorm();
+}
+
+// Levenberg-Marquardt on one marker's pose (left perturbation, forward-difference Jacobian):
+// a single small marker's cost is far from quadratic along its mirror ambiguity, where plain
+// Gauss-Newton (RefinePose) overshoots and stops at its start.
+double FitMarkerAlone(const Camera& cam, const Detection& d, Rigid3d pose) {
+  const auto corners = MarkerCorners(d.side);
+  Eigen::Matrix<double, 8, 1> r, rn;
+  double cost = MarkerSquaredError(cam, corners, d.corners, pose, &r);
+  double lambda = 1e-3;
+  for (int it = 0; it < 50 && std::isfinite(cost); ++it) {
+    Eigen::Matrix<double, 8, 6> J;
+    const double h[2] = {1e-7, 1e-7 * std::max(1.0, pose.translation.norm())};
+    for (int k = 0; k < 6; ++k) {
+      Eigen::Matrix<double, 6, 1> e = Eigen::Matrix<double, 6, 1>::Zero();
+      e[k] = h[k / 3];
+      const Rigid3d dp = Rigid3d::FromAngleAxis(e.head<3>(), e.tail<3>());
+      MarkerSquaredError(cam, corners, d.corners, dp * pose, &rn);
+      J.col(k) = (rn - r) / h[k / 3];
+    }
+    const Eigen::Matrix<double, 6, 6> H = J.transpose() * J;
+    const Eigen::Matrix<double, 6, 1> g = J.transpose() * r;
+    bool improved = false;
+    for (int tries = 0; tries < 10 && !improved; ++tries) {
+      Eigen::Matrix<double, 6, 6> A = H;
+      A.diagonal() += lambda * (H.diagonal().array() + 1e-12).matrix();
+      const Eigen::Matrix<double, 6, 1> step = -A.ldlt().solve(g);
+      if (!step.allFinite()) return cost;
+      const Rigid3d next = Rigid3d::FromAngleAxis(step.head<3>(), step.tail<3>()) * pose;
+      const double c = MarkerSquaredError(cam, corners, d.corners, next, &rn);
+      if (c < cost) {
+        const bool converged = cost - c <= 1e-12 * (1.0 + cost);
+        pose = next, cost = c, r = rn, lambda = std::max(1e-9, lambda * 0.3), improved = true;
+        if (converged) return cost;
+      } else {
+        lambda *= 10.0;
+      }
+    }
+    if (!improved) break;
+  }
+  return cost;
+}
+
+double NoisePx(const std::vector<double>& ss) {
+  return std::sqrt(2.0 * Median(ss) / (2.0 * std::log(2.0)));
+}
+
+void EstimateNoise(const HypothesisSet& hyps, const MapState& st, Certificate* out) {
+  std::vector<double> ss;
+  std::vector<std::vector<double>> per_camera(st.cameras.size());
+  for (const Detection& d : hyps.detections) {
+    Rigid3d start = d.camera_from_marker[0];
+    if (st.frame_posed[d.frame] && mapping::DetectionMapped(st, d))
+      start = st.camera_from_rig[d.camera] * st.rig_from_object[d.frame] *
+              st.object_from_marker.at(d.marker);
+    const double e = FitMarkerAlone(st.cameras[d.camera], d, start);
+    if (!std::isfinite(e)) continue;
+    ss.push_back(e);
+    per_camera[d.camera].push_back(e);
+  }
+  out->noise_detections = static_cast<int>(ss.size());
+  out->noise_px = NoisePx(ss);
+  for (size_t c = 0; c < per_camera.size(); ++c) out->cameras[c].noise_px = NoisePx(per_camera[c]);
+}
+
+// Per mapped marker: the images (frame, camera) in which another mapped marker is seen too.
+void CountCoVisible(const HypothesisSet& hyps, const MapState& st, Certificate* out) {
+  std::map<int, int> count;
+  for (size_t f = 0; f + 1 < hyps.frame_begin.size(); ++f) {
+    // Detections are sorted by (frame, camera, marker): one image is one run of a camera.
+    for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1];) {
+      int end = k, mapped = 0;
+      while (end < hyps.frame_begin[f + 1] &&
+             hyps.detections[end].camera == hyps.detections[k].camera)
+        mapped += mapping::DetectionMapped(st, hyps.detections[end++]);
+      for (int i = k; i < end && mapped >= 2; ++i)
+        if (mapping::DetectionMapped(st, hyps.detections[i])) ++count[hyps.detections[i].marker];
+      k = end;
+    }
+  }
+  for (CertificateEntry& m : out->markers) m.co_visible_images = count[std::stoi(m.id)];
+}
+
+// Contiguous blocks of >= block_s, spread evenly over the recording: frames in them -> true.
+std::vector<bool> HeldOutFrames(const DetectionSession& s, const CertificateOptions& o,
+                                Certificate* out) {
+  std::vector<bool> held(s.frames.size(), false);
+  if (s.frames.size() < 2) {
+    out->held_out_note = "fewer than 2 frame sets";
+    return held;
+  }
+  const double t0 = s.frames.front().t_ns * 1e-9, t1 = s.frames.back().t_ns * 1e-9;
+  const double span = t1 - t0;
+  // At least one block, but the fit keeps >= 2/3 of the recording.
+  if (span < 3.0 * o.held_out_block_s) {
+    out->held_out_note = "the recording (" + std::to_string(span) +
+                         " s) is shorter than 3 held-out blocks of " +
+                         std::to_string(o.held_out_block_s) + " s";
+    return held;
+  }
+  const int blocks =
+      std::max(1, static_cast<int>(std::lround(o.held_out_fraction * span / o.held_out_block_s)));
+  for (int b = 0; b < blocks; ++b) {
+    const double mid = t0 + span * (b + 0.5) / blocks;
+    for (size_t f = 0; f < s.frames.size(); ++f) {
+      const double t = s.frames[f].t_ns * 1e-9;
+      if (std::abs(t - mid) <= 0.5 * o.held_out_block_s) held[f] = true;
+    }
+  }
+  out->held_out_blocks = blocks;
+  return held;
+}
+
+struct Accum {
+  double sq = 0.0;
+  int n = 0;
+  double Rms() const { return n > 0 ? std::sqrt(sq / (4.0 * n)) : 0.0; }
+};
+
+// The held-out check: a re-fit of map and rig without the held-out frames (BA from the result,
+// with its outlier pass), the held-out frames posed with it fixed. Detections above the re-fit's
+// outlier threshold are left out of the held-out RMS as the BA leaves them out of its own.
+void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, MapState st,
+                  int ref_cam, int ref_marker, const MapperOptions& mapper,
+                  const CertificateOptions& o, Certificate* out) {
+  const std::vector<bool> held = HeldOutFrames(session, o, out);
+  if (out->held_out_blocks == 0) return;
+  std::vector<bool> held_det(hyps.detections.size(), false);
+  for (size_t k = 0; k < hyps.detections.size(); ++k) held_det[k] = held[hyps.detections[k].frame];
+  for (size_t f = 0; f < held.size(); ++f) {
+    out->held_out_frames += held[f];
+    if (held[f]) st.frame_posed[f] = false;
+  }
+  MapperOptions mo = mapper;
+  mo.progress = nullptr;
+  mapping::RunBundle(hyps, ref_cam, ref_marker, mo, &st);
+
+  std::vector<Accum> cam_fit(session.cameras.size()), cam_ho(session.cameras.size());
+  std::map<int, Accum> mk_fit, mk_ho;
+  std::vector<double> fit_rms;
+  for (size_t k = 0; k < hyps.detections.size(); ++k) {
+    const Detection& d = hyps.detections[k];
+    if (held_det[k] || !st.detection_active[k] || !st.frame_posed[d.frame] ||
+        !mapping::DetectionMapped(st, d))
+      continue;
+    const double e = mapping::DetectionSquaredError(st, d);
+    if (e < 0) continue;
+    cam_fit[d.camera].sq += e, ++cam_fit[d.camera].n;
+    mk_fit[d.marker].sq += e, ++mk_fit[d.marker].n;
+    fit_rms.push_back(std::sqrt(e / 4.0));
+  }
+  // The held-out frames: every mapped detection active again, posed as InitFramePoses does.
+  MapState ho = st;
+  for (size_t k = 0; k < hyps.detections.size(); ++k)
+    if (held_det[k]) ho.detection_active[k] = true;
+  std::map<std::string, int> skipped;
+  mapping::InitFramePoses(hyps, mapper.huber_px, &ho, &skipped);
+  const double threshold = std::max(3.0 * mapper.huber_px, 5.0 * Median(fit_rms));
+  Accum all;
+  std::vector<bool> posed(held.size(), false);
+  for (size_t k = 0; k < hyps.detections.size(); ++k) {
+    const Detection& d = hyps.detections[k];
+    if (!held_det[k] || !ho.frame_posed[d.frame] || !mapping::DetectionMapped(ho, d)) continue;
+    const double e = mapping::DetectionSquaredError(ho, d);
+    if (e < 0 || std::sqrt(e / 4.0) > threshold) continue;
+    posed[d.frame] = true;
+    cam_ho[d.camera].sq += e, ++cam_ho[d.camera].n;
+    mk_ho[d.marker].sq += e, ++mk_ho[d.marker].n;
+    all.sq += e, ++all.n;
+  }
+  out->held_out_frames_posed = static_cast<int>(std::count(posed.begin(), posed.end(), true));
+  out->held_out_rms_px = all.Rms();
+  out->held_out_done = true;
+  const auto fill = [&o](const Accum& fit, const Accum& h, CertificateEntry* e) {
+    e->held_out_observations = h.n;
+    e->held_out_fit_rms_px = fit.Rms();
+    e->held_out_rms_px = h.Rms();
+    if (h.n >= o.min_held_out_observations && fit.n > 0 && fit.Rms() > 0)
+      e->held_out_ratio = h.Rms() / fit.Rms();
+  };
+  for (size_t c = 0; c < session.cameras.size(); ++c) fill(cam_fit[c], cam_ho[c], &out->cameras[c]);
+  for (CertificateEntry& m : out->markers) {
+    const int id = std::stoi(m.id);
+    fill(mk_fit[id], mk_ho[id], &m);
+  }
+}
+
+}  // namespace
+
+const char* VerdictName(Verdict v) {
+  switch (v) {
+    case Verdict::kOk:
+      return "ok";
+    case Verdict::kSuspect:
+      return "suspect";
+    case Verdict::kFailed:
+      return "failed";
+  }
+  return "?";
+}
+
+Result<Certificate> ComputeCertificate(const DetectionSession& session, const MapperResult& result,
+                                       const MapperOptions& mapper,
+                                       const CertificateOptions& options) {
+  std::string why;
+  if (!options.Check(&why)) return MakeError("certificate options: " + why);
+  if (!mapper.Check(&why)) return MakeError("mapper options: " + why);
+  std::map<std::string, int> skipped;
+  auto hyps_or = mapping::BuildHypotheses(session, mapper.tau_e, &skipped);
+  if (!hyps_or) return hyps_or.error();
+  HypothesisSet& hyps = *hyps_or;
+  mapping::DropRareMarkers(mapper.min_marker_observations, &hyps);
+
+  Certificate c;
+  const MapperSummary& s = result.summary;
+  if (s.cameras.size() != session.cameras.size())
+    return MakeError("the result's cameras are not the session's");
+  MapState st;
+  int ref_cam = -1, ref_marker = -1;
+  if (!StateFromResult(session, result, hyps, &st, &ref_cam, &ref_marker, &why))
+    return MakeError("the result is not of this session: " + why);
+  for (const CameraReport& r : s.cameras) c.cameras.push_back({r.id, r.observations, r.rms_px});
+  EstimateNoise(hyps, st, &c);
+  c.final_rms_px = s.final_rms_px;
+  c.rms_over_noise = c.noise_px > 0 ? s.final_rms_px / c.noise_px : 0.0;
+  c.frames_total = s.frames_total;
+  for (const FrameSet& fs : session.frames) {
+    bool any = false;
+    for (const auto& cam : fs.cameras) any |= !cam.empty();
+    c.frames_with_detections += any;
+  }
+  c.frames_posed = s.frames_posed;
+  c.posed_fraction =
+      c.frames_with_detections > 0 ? double(c.frames_posed) / c.frames_with_detections : 0.0;
+  c.frames_dropped = std::max(0, c.frames_with_detections - c.frames_posed);
+  const auto flips = s.skipped.find(certificate::kReSolvedReason);
+  c.frames_flipped = flips == s.skipped.end() ? 0 : flips->second;
+  for (const MarkerReport& r : s.markers)
+    if (r.mapped) c.markers.push_back({std::to_string(r.id), r.observations, r.rms_px});
+  CountCoVisible(hyps, st, &c);
+  if (options.held_out) {
+    HeldOutCheck(session, hyps, std::move(st), ref_cam, ref_marker, mapper, options, &c);
+  } else {
+    c.held_out_note = "not requested";
+  }
+  certificate::Judge(result, options, &c);
+  return c;
+}
+
+}  // namespace mct

@@ -1,0 +1,100 @@
+// The recalibration's certificate (issue 9 item 3): does the result deserve trust? Computed after
+// RunMapper from the session and its result, without changing that result:
+// - the corner noise of the data, estimated from each detection's own planar fit (its 8 corner
+//   coordinates against a 6-dof marker pose: 2 residual degrees of freedom per detection, robust
+//   median), independent of the bundle adjustment, of the other cameras and of the rig;
+// - the final RMS against that noise;
+// - a held-out check: contiguous blocks (>= 1 s) of frame sets are left out of a re-fit of the
+//   map and rig (a bundle adjustment of the other frames, started from the result), then posed
+//   with that map and rig fixed; their RMS per camera / marker is set beside the fit's;
+// - posed and dropped frame sets, IPPE re-solved frames;
+// and a verdict ok | suspect | failed with reasons in plain words and what to record next.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/base/result.h"
+#include "core/mapping/mapper.h"
+#include "core/markers/detection.h"
+
+namespace mct {
+
+enum class Verdict { kOk = 0, kSuspect = 1, kFailed = 2 };
+const char* VerdictName(Verdict v);  // "ok", "suspect", "failed"
+
+struct CertificateOptions {
+  bool held_out = true;             // false: skip the held-out check (its re-fit costs a BA)
+  double held_out_block_s = 1.0;    // each held-out block spans at least this much time
+  double held_out_fraction = 0.15;  // of the recording's duration, in all blocks
+  // Final RMS over the estimated noise (both 2-D corner RMS). With an exact model the fit can
+  // only be below the noise (it absorbs 6 dof per frame and the map / rig); above it is model
+  // error (lens, sync, a bent object) or a wrong optimum.
+  // Applied to the whole fit and to each camera's (fit RMS over that camera's own noise: one bad
+  // camera among five barely moves the total; measured 1.75x for a 3 % aspect error of fy).
+  double suspect_rms_over_noise = 1.5;
+  double failed_rms_over_noise = 3.0;
+  // Held-out over fit RMS per camera / marker. With an exact model both estimate the same noise
+  // (the ratio's sampling spread is a few % at the held-out counts here), so a ratio above 1 is
+  // the error of the map and rig where they were not fitted.
+  double suspect_held_out_ratio = 1.5;
+  double failed_held_out_ratio = 2.0;
+  // ... but a held-out excess sqrt(ho^2 - fit^2) below this multiple of the noise is no failure:
+  // a camera that fits 4x below the noise (few observations, many parameters) may double on
+  // held-out frames and still sit at the noise.
+  double failed_held_out_excess_over_noise = 1.5;
+  int min_held_out_observations = 20;  // per camera / marker, to judge its held-out ratio
+  // A marker seen together with another mapped marker in fewer images than this has its place on
+  // the object from few views (the paper's tau_n, eq. 16: the count below which a marker-pair
+  // link is penalised as unreliable).
+  int min_co_visible_images = 10;
+  // Frame sets with a detection: posed fraction below these.
+  double suspect_posed_fraction = 0.95;
+  double failed_posed_fraction = 0.8;
+  // Frame sets re-solved from another IPPE solution after the BA (flips), of those posed.
+  double suspect_flip_fraction = 0.05;
+  bool Check(std::string* why) const;
+};
+
+struct CertificateEntry {  // one camera or marker
+  std::string id;
+  int fit_observations = 0;  // detections
+  double fit_rms_px = 0.0;   // the result's (all frames)
+  double noise_px = 0.0;     // cameras: the noise estimate from this camera's detections
+  int held_out_observations = 0;
+  double held_out_fit_rms_px = 0.0;  // the held-out re-fit's, on the frames it was fitted to
+  double held_out_rms_px = 0.0;      // the held-out frames, posed with that map and rig fixed
+  double held_out_ratio = 0.0;       // held_out_rms_px / held_out_fit_rms_px (0: not judged)
+  int co_visible_images = 0;         // markers: images where it is seen with another mapped marker
+};
+
+struct Certificate {
+  Verdict verdict = Verdict::kOk;
+  std::vector<std::string> reasons;      // why not ok, plain words (empty when ok)
+  std::vector<std::string> record_next;  // what to record to do better
+  double noise_px = 0.0;                 // estimated corner noise, 2-D RMS per corner
+  int noise_detections = 0;              // detections it was estimated from
+  double final_rms_px = 0.0;
+  double rms_over_noise = 0.0;
+  int frames_total = 0;
+  int frames_with_detections = 0;
+  int frames_posed = 0;
+  double posed_fraction = 0.0;  // frames_posed / frames_with_detections
+  int frames_dropped = 0;       // frame sets with detections that were not posed
+  int frames_flipped = 0;       // re-solved from another IPPE solution after the BA
+  bool held_out_done = false;
+  std::string held_out_note;  // why it was not done, when !held_out_done
+  int held_out_blocks = 0;
+  int held_out_frames = 0;        // frame sets left out
+  int held_out_frames_posed = 0;  // ... that the fixed map and rig posed
+  double held_out_rms_px = 0.0;   // all held-out detections
+  std::vector<CertificateEntry> cameras;
+  std::vector<CertificateEntry> markers;
+};
+
+// Fails only on inconsistent input (a result that is not of this session, bad options).
+Result<Certificate> ComputeCertificate(const DetectionSession& session, const MapperResult& result,
+                                       const MapperOptions& mapper,
+                                       const CertificateOptions& options);
+
+}  // namespace mct

@@ -1,0 +1,26 @@
+# The recalibration certificate from the command line: a good simulated recording is ok (exit 0);
+# the same recording with one camera's focal length 4 % wrong in the detections header is
+# written but failed (exit 3, reason on the last stderr line, verdict in summary.json).
+source "$(dirname "$0")/lib.bash"
+"$MCTRACK" simulate --preset rig3 --frames 150 --seed 5 --corners exact --corner-noise 0.2 \
+  --no-images --out "$WORK/s" >/dev/null
+"$MCTRACK" recalibrate "$WORK/s/detections.jsonl" --out "$WORK/good" > "$WORK/good.txt"
+grep -q "^certificate: ok" "$WORK/good.txt" || fail "good recording not ok: $(cat "$WORK/good.txt")"
+check_json "$WORK/good/summary.json" 'j["certificate"]["verdict"] == "ok" and j["certificate"]["held_out"]["done"]' "good: ok"
+python3 - "$WORK/s/detections.jsonl" "$WORK/bad.jsonl" <<'PY'
+import json, sys
+lines = open(sys.argv[1]).read().split("\n")
+h = json.loads(lines[0])
+K = h["cameras"][1]["K"]
+K[0] *= 1.04; K[1] *= 1.04  # fx, fy of cam1
+lines[0] = json.dumps(h)
+open(sys.argv[2], "w").write("\n".join(lines))
+PY
+rc=0
+"$MCTRACK" recalibrate "$WORK/bad.jsonl" --out "$WORK/bad" > "$WORK/bad.txt" 2> "$WORK/bad.err" || rc=$?
+[ $rc -eq 3 ] || fail "bad intrinsics: exit $rc, want 3: $(cat "$WORK/bad.txt" "$WORK/bad.err")"
+tail -n 1 "$WORK/bad.err" | grep -q "^mctrack recalibrate: certificate failed: " || fail "stderr: $(cat "$WORK/bad.err")"
+[ -f "$WORK/bad/calibration.yaml" ] || fail "a failed certificate must still write the outputs"
+check_json "$WORK/bad/summary.json" 'j["certificate"]["verdict"] == "failed" and len(j["certificate"]["record_next"]) > 0' "bad intrinsics: failed"
+"$MCTRACK" recalibrate --help | grep -q "3 written but the certificate says failed" || fail "--help lacks the exit codes"
+echo PASS

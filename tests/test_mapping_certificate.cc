@@ -1,0 +1,151 @@
+// The recalibration certificate (core/mapping/certificate.h) on small synthetic rigs: a good
+// recording is ok; recordings made poor on purpose are suspect or failed for the right reason.
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "core/mapping/certificate.h"
+#include "core/mapping/mapper.h"
+#include "tests/support/mapping_synth.h"
+
+namespace mct {
+namespace {
+
+using synth::MakeMappingSynth;
+using synth::MappingSynthOptions;
+
+struct Certified {
+  MapperResult result;
+  Certificate cert;
+};
+
+Certified Certify(const DetectionSession& session, const MapperOptions& mo = {},
+                  const CertificateOptions& co = {}) {
+  Certified run;
+  auto r = RunMapper(session, mo);
+  EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().message);
+  if (!r.ok()) return run;
+  run.result = std::move(r).value();
+  auto c = ComputeCertificate(session, run.result, mo, co);
+  EXPECT_TRUE(c.ok()) << (c.ok() ? "" : c.error().message);
+  if (c.ok()) run.cert = std::move(c).value();
+  const Certificate& k = run.cert;
+  std::printf(
+      "verdict %s: noise %.3f px (%d), rms %.3f (%.2fx), posed %d/%d, flipped %d, held out "
+      "%d blocks %d frames rms %.3f\n",
+      VerdictName(k.verdict), k.noise_px, k.noise_detections, k.final_rms_px, k.rms_over_noise,
+      k.frames_posed, k.frames_with_detections, k.frames_flipped, k.held_out_blocks,
+      k.held_out_frames, k.held_out_rms_px);
+  for (const auto& e : k.cameras)
+    std::printf("  camera %s: noise %.3f fit %.3f held fit %.3f held %.3f (%d) ratio %.2f\n",
+                e.id.c_str(), e.noise_px, e.fit_rms_px, e.held_out_fit_rms_px, e.held_out_rms_px,
+                e.held_out_observations, e.held_out_ratio);
+  for (const auto& e : k.markers)
+    std::printf("  marker %s: fit %.3f held %.3f (%d) ratio %.2f co-visible %d\n", e.id.c_str(),
+                e.fit_rms_px, e.held_out_rms_px, e.held_out_observations, e.held_out_ratio,
+                e.co_visible_images);
+  for (const auto& why : k.reasons) std::printf("  %s\n", why.c_str());
+  return run;
+}
+
+bool HasReason(const Certificate& c, const std::string& words) {
+  for (const auto& r : c.reasons)
+    if (r.find(words) != std::string::npos) return true;
+  return false;
+}
+
+TEST(MappingCertificate, GoodRecordingIsOk) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  const auto s = MakeMappingSynth(o);
+  const Certified run = Certify(s.session);
+  const Certificate& c = run.cert;
+  EXPECT_EQ(c.verdict, Verdict::kOk);
+  EXPECT_TRUE(c.reasons.empty());
+  // 0.2 px per axis = 0.283 px 2-D RMS; the median estimate from ~2000 detections is within 10 %.
+  EXPECT_NEAR(c.noise_px, o.noise_px * std::sqrt(2.0), 0.1 * o.noise_px * std::sqrt(2.0));
+  EXPECT_TRUE(c.held_out_done) << c.held_out_note;
+  EXPECT_GE(c.held_out_frames, 30);  // >= 1 s at 30 frame sets per second
+  for (const auto& e : c.cameras) {
+    EXPECT_GT(e.held_out_ratio, 0.8) << e.id;
+    EXPECT_LT(e.held_out_ratio, 1.2) << e.id;
+  }
+}
+
+TEST(MappingCertificate, BadIntrinsicsFail) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  auto s = MakeMappingSynth(o);
+  // Camera 2's intrinsics wrong, as from a poor intrinsic calibration. A focal length error
+  // alone is absorbed by the camera's distance to the object (fx, fy 3 % off: 1.06x the noise),
+  // a radial distortion error by the object's small extent in the image (k1 + 1: 1.46x).
+  // fy 3 % off with fx right: an aspect error that no camera distance absorbs.
+  s.session.cameras[2].params[1] *= 1.03;
+  const Certificate c = Certify(s.session).cert;
+  EXPECT_EQ(c.verdict, Verdict::kSuspect);
+  EXPECT_TRUE(HasReason(c, "camera cam2 reprojects at")) << c.reasons.size();
+  EXPECT_EQ(c.reasons.size(), 1u);  // the other cameras are not blamed
+}
+
+// Each camera image keeps one marker, except in every 30th frame set: marker pairs are seen
+// together in a handful of images, as when the markers occlude each other or face away.
+TEST(MappingCertificate, FewCoVisibleMarkersAreSuspect) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  auto s = MakeMappingSynth(o);
+  for (size_t f = 0; f < s.session.frames.size(); ++f)
+    for (auto& image : s.session.frames[f].cameras)
+      if (f % 30 != 0 && image.size() > 1) image.resize(1);
+  const Certified run = Certify(s.session);
+  const Certificate& c = run.cert;
+  EXPECT_NE(c.verdict, Verdict::kOk);
+  EXPECT_TRUE(HasReason(c, "too few co-visible markers"));
+  const auto e = synth::CompareWithTruth(s, run.result);
+  std::printf("truth: cameras %.3f mm, markers %.3f mm, worst frame %.3f deg\n",
+              e.camera_max_m * 1e3, e.marker_max_m * 1e3, e.pose_max_deg);
+}
+
+// Small markers (2 cm at 0.9 m) seen by 3 cameras only when they face them (cos > 0.6): many
+// frame sets rest on one ambiguous marker and end on its mirrored pose until re-solved (17 of
+// 120; the result's worst frame is 1.1 deg off, above the 1 deg target).
+TEST(MappingCertificate, FlippedFramesAreSuspect) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  o.num_cameras = 3;
+  o.marker_size = 0.02;
+  o.min_facing_cos = 0.6;
+  const auto s = MakeMappingSynth(o);
+  const Certificate c = Certify(s.session).cert;
+  EXPECT_EQ(c.verdict, Verdict::kSuspect);
+  EXPECT_GT(c.frames_flipped, 6);  // > 5 % of 120
+  EXPECT_TRUE(HasReason(c, "re-solved from the other IPPE solution"));
+}
+
+// A camera whose intrinsics are grossly wrong (fy 20 % off) fails, and so does the whole fit.
+TEST(MappingCertificate, GrossIntrinsicsErrorFails) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  auto s = MakeMappingSynth(o);
+  s.session.cameras[2].params[1] *= 1.2;
+  const Certificate c = Certify(s.session).cert;
+  EXPECT_EQ(c.verdict, Verdict::kFailed);
+  EXPECT_TRUE(HasReason(c, "failed: camera cam2 reprojects at"));
+  EXPECT_FALSE(c.record_next.empty());
+}
+
+TEST(MappingCertificate, OptionsCheck) {
+  CertificateOptions o;
+  std::string why;
+  EXPECT_TRUE(o.Check(&why));
+  o.held_out_block_s = 0.5;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("held_out_block_s"), std::string::npos);
+  o = {};
+  o.failed_rms_over_noise = 1.2;  // below the suspect bound
+  EXPECT_FALSE(o.Check(&why));
+}
+
+}  // namespace
+}  // namespace mct
