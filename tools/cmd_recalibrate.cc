@@ -74,6 +74,7 @@ nlohmann::ordered_json CertificateJson(const Certificate& c) {
   j["noise_detections"] = c.noise_detections;
   j["final_rms_px"] = c.final_rms_px;
   j["rms_over_noise"] = c.rms_over_noise;
+  j["image_rms_px"] = c.image_rms_px;
   j["frames_total"] = c.frames_total;
   j["frames_with_detections"] = c.frames_with_detections;
   j["frames_posed"] = c.frames_posed;
@@ -148,6 +149,7 @@ void PrintCertificate(const Certificate& c) {
   std::printf("certificate: %s\n", VerdictName(c.verdict));
   std::printf("  corner noise %.3f px (from %d detections' own fits), final RMS %.3f px = %.2fx\n",
               c.noise_px, c.noise_detections, c.final_rms_px, c.rms_over_noise);
+  std::printf("  each camera image posed alone against the marker map: %.3f px\n", c.image_rms_px);
   std::printf(
       "  frame sets posed %d of %d with detections (%.1f %%), %d dropped, %d re-solved "
       "(IPPE flip)\n",

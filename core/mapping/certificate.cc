@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "core/mapping/bundle.h"
 #include "core/mapping/certificate_internal.h"
+#include "core/mapping/frame_check.h"
 #include "core/mapping/frame_poses.h"
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/state.h"
@@ -147,6 +149,52 @@ void EstimateNoise(const HypothesisSet& hyps, const MapState& st, Certificate* o
   for (size_t c = 0; c < per_camera.size(); ++c) out->cameras[c].noise_px = NoisePx(per_camera[c]);
 }
 
+// Each image (frame, camera) with a mapped marker, posed alone with the map fixed.
+void FitImagesAlone(const HypothesisSet& hyps, const MapState& st, double huber_px,
+                    Certificate* out) {
+  double sq = 0.0;
+  long n = 0;
+  for (size_t f = 0; f + 1 < hyps.frame_begin.size(); ++f) {
+    for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1];) {
+      const int cam = hyps.detections[k].camera;
+      std::vector<mapping::PoseObservation> obs;
+      Rigid3d start;
+      bool have_start = false;
+      for (; k < hyps.frame_begin[f + 1] && hyps.detections[k].camera == cam; ++k) {
+        const Detection& d = hyps.detections[k];
+        if (!mapping::DetectionMapped(st, d)) continue;
+        mapping::PoseObservation o;
+        o.camera = &st.cameras[cam];
+        o.R_ct = Eigen::Matrix3d::Identity();
+        const Rigid3d& object_from_marker = st.object_from_marker.at(d.marker);
+        const auto corners = MarkerCorners(d.side);
+        for (int l = 0; l < 4; ++l) o.points[l] = object_from_marker * corners[l];
+        o.observed = &d.corners;
+        obs.push_back(o);
+        if (!have_start && st.frame_posed[f]) {
+          start = st.camera_from_rig[cam] * st.rig_from_object[f];
+          have_start = true;
+        } else if (!have_start) {
+          start = d.camera_from_marker[0] * object_from_marker.Inverse();
+          have_start = true;
+        }
+      }
+      if (obs.empty()) continue;
+      const Rigid3d pose = mapping::RefinePose(obs, start, huber_px, 10);
+      for (const auto& o : obs)
+        for (int l = 0; l < 4; ++l) {
+          Eigen::Vector2d uv;
+          if (!Project(*o.camera, pose * o.points[l], &uv)) continue;
+          const double e2 = (uv - (*o.observed)[l]).squaredNorm();
+          // The BA's outlier rule in spirit: a corner 3 Huber scales off is not counted.
+          if (e2 > 9.0 * huber_px * huber_px) continue;
+          sq += e2, ++n;
+        }
+    }
+  }
+  out->image_rms_px = n > 0 ? std::sqrt(sq / n) : 0.0;
+}
+
 // Per mapped marker: the images (frame, camera) in which another mapped marker is seen too.
 void CountCoVisible(const HypothesisSet& hyps, const MapState& st, Certificate* out) {
   std::map<int, int> count;
@@ -177,9 +225,11 @@ std::vector<bool> HeldOutFrames(const DetectionSession& s, const CertificateOpti
   const double span = t1 - t0;
   // At least one block, but the fit keeps >= 2/3 of the recording.
   if (span < 3.0 * o.held_out_block_s) {
-    out->held_out_note = "the recording (" + std::to_string(span) +
-                         " s) is shorter than 3 held-out blocks of " +
-                         std::to_string(o.held_out_block_s) + " s";
+    char buf[160];
+    std::snprintf(buf, sizeof buf,
+                  "the recording (%.1f s) is shorter than 3 held-out blocks of %.1f s", span,
+                  o.held_out_block_s);
+    out->held_out_note = buf;
     return held;
   }
   const int blocks =
@@ -239,6 +289,15 @@ void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, Ma
     if (held_det[k]) ho.detection_active[k] = true;
   std::map<std::string, int> skipped;
   mapping::InitFramePoses(hyps, mapper.huber_px, &ho, &skipped);
+  // ... and re-scored against their IPPE alternatives as the solve does after its BA: without
+  // it one mirrored held-out frame of 60 raised two cameras' ratios to 1.45 (rig3, 2 s seed 5).
+  if (mapper.recheck_frames) {
+    mapping::FrameCheckOptions fo;
+    fo.huber_px = mapper.huber_px;
+    std::vector<int64_t> t_ns;
+    for (const FrameSet& fs : session.frames) t_ns.push_back(fs.t_ns);
+    mapping::RecheckFramePoses(hyps, fo, &t_ns, &ho);
+  }
   const double threshold = std::max(3.0 * mapper.huber_px, 5.0 * Median(fit_rms));
   Accum all;
   std::vector<bool> posed(held.size(), false);
@@ -322,6 +381,7 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   for (const MarkerReport& r : s.markers)
     if (r.mapped) c.markers.push_back({std::to_string(r.id), r.observations, r.rms_px});
   CountCoVisible(hyps, st, &c);
+  FitImagesAlone(hyps, st, mapper.huber_px, &c);
   if (options.held_out) {
     HeldOutCheck(session, hyps, std::move(st), ref_cam, ref_marker, mapper, options, &c);
   } else {

@@ -76,6 +76,10 @@ struct Certificate {
   int noise_detections = 0;              // detections it was estimated from
   double final_rms_px = 0.0;
   double rms_over_noise = 0.0;
+  // Each camera image posed alone against the result's marker map (6 dof per image, Huber as
+  // the BA): its RMS holds the map's and intrinsics' errors but not the rig's or the cameras'
+  // synchronisation. final >> image ~ noise: the cameras disagree (not synchronous, rig moved).
+  double image_rms_px = 0.0;
   int frames_total = 0;
   int frames_with_detections = 0;
   int frames_posed = 0;

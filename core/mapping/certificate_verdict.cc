@@ -33,14 +33,29 @@ void JudgeRms(const CertificateOptions& o, Judgement* j) {
   if (c.noise_px <= 0.0) return;
   const double r = c.rms_over_noise;
   if (r <= o.suspect_rms_over_noise) return;
-  j->Add(
-      r > o.failed_rms_over_noise ? Verdict::kFailed : Verdict::kSuspect,
-      Fmt("the final reprojection RMS %.3f px is %.1fx the corner noise %.3f px estimated from "
-          "the detections themselves: the solution does not explain the data (a wrong optimum "
-          "of ambiguous marker poses, wrong intrinsics, unsynchronised cameras or a bent object)",
-          c.final_rms_px, r, c.noise_px),
-      "record views where each camera sees several markers at once, larger in the image and "
-      "at an angle (not face-on); check the cameras' intrinsics and synchronisation");
+  // Where the excess comes from: each image posed alone against the map (the rig and the other
+  // cameras left out). When that holds less than half the final squared error, the cameras
+  // disagree with each other more than any one of them disagrees with the map.
+  const bool images_fit = c.image_rms_px * c.image_rms_px < 0.5 * c.final_rms_px * c.final_rms_px;
+  const std::string cause =
+      images_fit
+          ? Fmt("; each camera image alone fits the marker map at %.3f px, so most of it is the "
+                "cameras disagreeing with each other: they are probably not synchronous (a moving "
+                "object or "
+                "rig) or the rig moved during the recording",
+                c.image_rms_px)
+          : Fmt("; each camera image alone fits the marker map at %.3f px too: a wrong "
+                "optimum of ambiguous marker poses, wrong intrinsics or a bent object",
+                c.image_rms_px);
+  j->Add(r > o.failed_rms_over_noise ? Verdict::kFailed : Verdict::kSuspect,
+         Fmt("the final reprojection RMS %.3f px is %.1fx the corner noise %.3f px estimated from "
+             "the detections themselves: the solution does not explain the data",
+             c.final_rms_px, r, c.noise_px) +
+             cause,
+         images_fit ? "synchronise the cameras (hardware trigger) or move the object slowly; "
+                      "keep the cameras fixed during the recording"
+                    : "record views where each camera sees several markers at once, larger in "
+                      "the image and at an angle (not face-on); check the cameras' intrinsics");
 }
 
 // One camera's fit against its own noise: a camera whose intrinsics are wrong fits worse than

@@ -1,8 +1,9 @@
-# The recalibration certificate from the command line: a good simulated recording is ok (exit 0);
-# the same recording with one camera's focal length 4 % wrong in the detections header is
+# The recalibration certificate from the command line: a good simulated recording (4 s at 60 Hz,
+# long enough for held-out blocks of 1 s) is ok (exit 0);
+# the same recording with one camera's fy 20 % wrong in the detections header is
 # written but failed (exit 3, reason on the last stderr line, verdict in summary.json).
 source "$(dirname "$0")/lib.bash"
-"$MCTRACK" simulate --preset rig3 --frames 150 --seed 5 --corners exact --corner-noise 0.2 \
+"$MCTRACK" simulate --preset rig3 --frames 240 --seed 5 --corners exact --corner-noise 0.2 \
   --no-images --out "$WORK/s" >/dev/null
 "$MCTRACK" recalibrate "$WORK/s/detections.jsonl" --out "$WORK/good" > "$WORK/good.txt"
 grep -q "^certificate: ok" "$WORK/good.txt" || fail "good recording not ok: $(cat "$WORK/good.txt")"
@@ -12,7 +13,7 @@ import json, sys
 lines = open(sys.argv[1]).read().split("\n")
 h = json.loads(lines[0])
 K = h["cameras"][1]["K"]
-K[0] *= 1.04; K[1] *= 1.04  # fx, fy of cam1
+K[1] *= 1.2  # fy of cam1: an aspect error (fx, fy both off is absorbed by the distance)
 lines[0] = json.dumps(h)
 open(sys.argv[2], "w").write("\n".join(lines))
 PY
