@@ -154,6 +154,8 @@ void FitImagesAlone(const HypothesisSet& hyps, const MapState& st, double huber_
                     Certificate* out) {
   double sq = 0.0;
   long n = 0;
+  std::vector<double> cam_sq(st.cameras.size(), 0.0);
+  std::vector<long> cam_n(st.cameras.size(), 0);
   for (size_t f = 0; f + 1 < hyps.frame_begin.size(); ++f) {
     for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1];) {
       const int cam = hyps.detections[k].camera;
@@ -189,10 +191,13 @@ void FitImagesAlone(const HypothesisSet& hyps, const MapState& st, double huber_
           // The BA's outlier rule in spirit: a corner 3 Huber scales off is not counted.
           if (e2 > 9.0 * huber_px * huber_px) continue;
           sq += e2, ++n;
+          cam_sq[cam] += e2, ++cam_n[cam];
         }
     }
   }
   out->image_rms_px = n > 0 ? std::sqrt(sq / n) : 0.0;
+  for (size_t c = 0; c < st.cameras.size(); ++c)
+    out->cameras[c].image_rms_px = cam_n[c] > 0 ? std::sqrt(cam_sq[c] / cam_n[c]) : 0.0;
 }
 
 // Per mapped marker: the images (frame, camera) in which another mapped marker is seen too.

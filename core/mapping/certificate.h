@@ -58,9 +58,10 @@ struct CertificateOptions {
 
 struct CertificateEntry {  // one camera or marker
   std::string id;
-  int fit_observations = 0;  // detections
-  double fit_rms_px = 0.0;   // the result's (all frames)
-  double noise_px = 0.0;     // cameras: the noise estimate from this camera's detections
+  int fit_observations = 0;   // detections
+  double fit_rms_px = 0.0;    // the result's (all frames)
+  double noise_px = 0.0;      // cameras: the noise estimate from this camera's detections
+  double image_rms_px = 0.0;  // cameras: its images posed alone against the map (see below)
   int held_out_observations = 0;
   double held_out_fit_rms_px = 0.0;  // the held-out re-fit's, on the frames it was fitted to
   double held_out_rms_px = 0.0;      // the held-out frames, posed with that map and rig fixed

@@ -28,51 +28,101 @@ struct Judgement {
   }
 };
 
+// The images posed alone against the map (rig and other cameras left out) hold less than half
+// of the fit's squared error: the cameras disagree with each other more than any one of them
+// disagrees with the map (unsynchronised cameras on a moving object, or a camera that moved).
+bool CamerasDisagree(double image_rms_px, double fit_rms_px) {
+  return image_rms_px * image_rms_px < 0.5 * fit_rms_px * fit_rms_px;
+}
+
+// The held-out check passed for the camera (or every camera when id is empty): the result
+// predicts frame sets it was not fitted to as well as its own.
+bool HeldOutHolds(const Certificate& c, const CertificateOptions& o, const std::string& id) {
+  if (!c.held_out_done) return false;
+  bool any = false;
+  for (const CertificateEntry& e : c.cameras) {
+    if (!id.empty() && e.id != id) continue;
+    if (e.held_out_ratio <= 0.0) {
+      if (!id.empty()) return false;
+      continue;
+    }
+    any = true;
+    if (e.held_out_ratio > o.suspect_held_out_ratio) return false;
+  }
+  return any;
+}
+
+// A fit far above the noise fails, unless the excess is the cameras' disagreement and the
+// held-out frames show it to be stationary (the result predicts unseen frames as well as its
+// own): then the calibration is not shown wrong, only not certified at the noise level.
+// Measured on the real recordings: tagslam 13.6x with images alone at 0.34 px of 1.70 and
+// held-out ratios 0.78-1.30, caliscope 7.3x with images alone at 0.26 px of 1.33; both are
+// moving (rig / hand-held board) with cameras not exactly synchronous, and both results match
+// or beat their recordings' own calibrations (docs/realdata.md).
+Verdict RmsVerdict(double ratio, bool disagree, bool held_out_holds, const CertificateOptions& o) {
+  if (ratio <= o.suspect_rms_over_noise) return Verdict::kOk;
+  if (ratio <= o.failed_rms_over_noise || (disagree && held_out_holds)) return Verdict::kSuspect;
+  return Verdict::kFailed;
+}
+
+std::string DisagreeCause(bool disagree, bool held_out_holds, double image_rms_px,
+                          const std::string& who) {
+  if (!disagree)
+    return "; " + who +
+           Fmt(" images posed alone against the marker map fit at %.3f px too: a wrong optimum "
+               "of ambiguous marker poses, wrong intrinsics or a bent object",
+               image_rms_px);
+  std::string s = "; " + who +
+                  Fmt(" images posed alone against the marker map fit at %.3f px, so most of it "
+                      "is the cameras disagreeing with each other: probably not synchronous (a "
+                      "moving object or rig), or a camera moved",
+                      image_rms_px);
+  if (held_out_holds)
+    s += "; frame sets left out of the fit reproject as well as the fitted ones, so the "
+         "calibration is not shown wrong, but its accuracy is not certified at the noise level";
+  return s;
+}
+
 void JudgeRms(const CertificateOptions& o, Judgement* j) {
   const Certificate& c = *j->c;
   if (c.noise_px <= 0.0) return;
   const double r = c.rms_over_noise;
-  if (r <= o.suspect_rms_over_noise) return;
-  // Where the excess comes from: each image posed alone against the map (the rig and the other
-  // cameras left out). When that holds less than half the final squared error, the cameras
-  // disagree with each other more than any one of them disagrees with the map.
-  const bool images_fit = c.image_rms_px * c.image_rms_px < 0.5 * c.final_rms_px * c.final_rms_px;
-  const std::string cause =
-      images_fit
-          ? Fmt("; each camera image alone fits the marker map at %.3f px, so most of it is the "
-                "cameras disagreeing with each other: they are probably not synchronous (a moving "
-                "object or "
-                "rig) or the rig moved during the recording",
-                c.image_rms_px)
-          : Fmt("; each camera image alone fits the marker map at %.3f px too: a wrong "
-                "optimum of ambiguous marker poses, wrong intrinsics or a bent object",
-                c.image_rms_px);
-  j->Add(r > o.failed_rms_over_noise ? Verdict::kFailed : Verdict::kSuspect,
+  const bool disagree = CamerasDisagree(c.image_rms_px, c.final_rms_px);
+  const bool holds = HeldOutHolds(c, o, "");
+  const Verdict v = RmsVerdict(r, disagree, holds, o);
+  if (v == Verdict::kOk) return;
+  j->Add(v,
          Fmt("the final reprojection RMS %.3f px is %.1fx the corner noise %.3f px estimated from "
              "the detections themselves: the solution does not explain the data",
              c.final_rms_px, r, c.noise_px) +
-             cause,
-         images_fit ? "synchronise the cameras (hardware trigger) or move the object slowly; "
-                      "keep the cameras fixed during the recording"
-                    : "record views where each camera sees several markers at once, larger in "
-                      "the image and at an angle (not face-on); check the cameras' intrinsics");
+             DisagreeCause(disagree, holds, c.image_rms_px, "the cameras'"),
+         disagree ? "synchronise the cameras (hardware trigger) or move the object slowly; "
+                    "keep the cameras fixed during the recording"
+                  : "record views where each camera sees several markers at once, larger in "
+                    "the image and at an angle (not face-on); check the cameras' intrinsics");
 }
 
 // One camera's fit against its own noise: a camera whose intrinsics are wrong fits worse than
-// its corners' noise while the others do not.
+// its corners' noise while the others do not. Once the whole fit is judged, only a camera that
+// stands out (1.5x the whole fit's ratio) is named: the others share the whole fit's cause.
 void JudgeCameraRms(const CertificateOptions& o, const CertificateEntry& e, Judgement* j) {
   if (e.noise_px <= 0.0 || e.fit_observations == 0) return;
   const double r = e.fit_rms_px / e.noise_px;
-  if (r <= o.suspect_rms_over_noise) return;
-  j->Add(r > o.failed_rms_over_noise ? Verdict::kFailed : Verdict::kSuspect,
+  const double whole = j->c->rms_over_noise;
+  if (whole > o.suspect_rms_over_noise && r <= 1.5 * whole) return;
+  const bool disagree = CamerasDisagree(e.image_rms_px, e.fit_rms_px);
+  const bool holds = HeldOutHolds(*j->c, o, e.id);
+  const Verdict v = RmsVerdict(r, disagree, holds, o);
+  if (v == Verdict::kOk) return;
+  j->Add(v,
          "camera " + e.id +
-             Fmt(" reprojects at %.3f px, %.1fx the corner noise %.3f px of its own detections: "
-                 "its intrinsics (focal lengths, principal point, distortion) or its "
-                 "synchronisation are probably wrong",
-                 e.fit_rms_px, r, e.noise_px),
-         "check camera " + e.id +
-             "'s intrinsic calibration (or recalibrate with --refine-intrinsics) and its "
-             "synchronisation with the others");
+             Fmt(" reprojects at %.3f px, %.1fx the corner noise %.3f px of its own detections",
+                 e.fit_rms_px, r, e.noise_px) +
+             DisagreeCause(disagree, holds, e.image_rms_px, "its"),
+         disagree ? "check that camera " + e.id +
+                        " is synchronised with the others and did not move during the recording"
+                  : "check camera " + e.id +
+                        "'s intrinsic calibration (or recalibrate with --refine-intrinsics)");
 }
 
 void JudgeHeldOut(const CertificateOptions& o, bool is_camera, const CertificateEntry& e,
