@@ -8,6 +8,7 @@
 
 #include "core/mapping/certificate.h"
 #include "core/mapping/mapper.h"
+#include "core/mapping/measured_scale.h"
 #include "tests/support/mapping_synth.h"
 
 namespace mct {
@@ -133,6 +134,42 @@ TEST(MappingCertificate, GrossIntrinsicsErrorFails) {
   EXPECT_EQ(c.verdict, Verdict::kFailed);
   EXPECT_TRUE(HasReason(c, "failed: camera cam2 reprojects at"));
   EXPECT_FALSE(c.record_next.empty());
+}
+
+// A sheet printed 0.4 % large: the nominal side makes every length 0.4 % short; the measured
+// distance between two marker centres restores it (issue 9 item 5).
+TEST(MeasuredScale, MeasuredCentreDistanceFixesAPrinterScale) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  auto s = MakeMappingSynth(o);
+  s.session.marker_size /= 1.004;  // the truth is 1.004 x the nominal side
+  auto r = RunMapper(s.session, {});
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const double before = synth::CompareWithTruth(s, *r).camera_max_m;
+  const auto* t0 = s.truth.objects[0].Find(0);
+  const auto* t5 = s.truth.objects[0].Find(5);
+  ASSERT_TRUE(t0 && t5);
+  const double truth_m =
+      (t0->object_from_marker.translation - t5->object_from_marker.translation).norm();
+  auto m = ParseMeasuredLength("0-5:" + std::to_string(truth_m));
+  ASSERT_TRUE(m.ok()) << m.error().message;
+  auto sc = ApplyMeasuredScale(*m, &*r);
+  ASSERT_TRUE(sc.ok()) << sc.error().message;
+  const double after = synth::CompareWithTruth(s, *r).camera_max_m;
+  std::printf("scale x%.5f, cameras %.3f mm -> %.3f mm\n", sc->scale, before * 1e3, after * 1e3);
+  EXPECT_NEAR(sc->scale, 1.004, 0.0005);
+  EXPECT_GT(before, 2e-3);  // 0.4 % of ~0.9 m
+  EXPECT_LT(after, 1e-3);
+  EXPECT_NEAR(r->calibration.objects[0].Find(3)->size, o.marker_size, 0.0005 * o.marker_size);
+}
+
+TEST(MeasuredScale, ParseRefusesMalformed) {
+  EXPECT_TRUE(ParseMeasuredLength("3-7:0.1203").ok());
+  EXPECT_EQ(ParseMeasuredLength("7:0.04")->marker_b, -1);
+  for (const char* bad : {"3-7", "3-7:", "3-7:-1", "3-3:0.1", "a-7:0.1", "3-7:0.1x", ":0.1"})
+    EXPECT_FALSE(ParseMeasuredLength(bad).ok()) << bad;
+  MapperResult empty;
+  EXPECT_FALSE(ApplyMeasuredScale(*ParseMeasuredLength("3:0.1"), &empty).ok());
 }
 
 TEST(MappingCertificate, OptionsCheck) {

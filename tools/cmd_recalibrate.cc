@@ -15,6 +15,7 @@
 #include "core/base/printable_text.h"
 #include "core/mapping/certificate.h"
 #include "core/mapping/mapper.h"
+#include "core/mapping/measured_scale.h"
 #include "core/markers/dictionary.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
@@ -34,6 +35,7 @@ struct RecalibrateArgs {
   bool inverted = false;
   MapperOptions mapper;
   CertificateOptions certificate;
+  std::string measured;  // --measured A-B:metres or A:metres
   bool overwrite = false;
 };
 
@@ -94,7 +96,8 @@ nlohmann::ordered_json CertificateJson(const Certificate& c) {
 }
 
 std::string SummaryJson(const std::string& input, const DetectionsReadSummary* read,
-                        const MapperSummary& s, const Certificate& cert) {
+                        const MapperSummary& s, const Certificate& cert,
+                        const std::optional<MeasuredScaleSummary>& scale) {
   nlohmann::ordered_json j;
   j["format"] = "mctrack-recalibration-summary";
   j["version"] = 1;
@@ -125,6 +128,15 @@ std::string SummaryJson(const std::string& input, const DetectionsReadSummary* r
   j["warnings"] = s.warnings;
   if (read) j["read"] = ReadJson(*read);
   j["certificate"] = CertificateJson(cert);
+  // The scale: nominal marker sides, or fixed from a measured length (issue 9 item 5).
+  if (scale)
+    j["certificate"]["scale"] = {{"source", "measured"},
+                                 {"measured", scale->measured.text},
+                                 {"measured_m", scale->measured.metres},
+                                 {"estimated_m", scale->estimated_m},
+                                 {"factor", scale->scale}};
+  else
+    j["certificate"]["scale"] = {{"source", "nominal marker sizes"}, {"factor", 1.0}};
   // Names (the input path) may be any bytes: invalid UTF-8 becomes U+FFFD instead of throwing.
   return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
@@ -215,6 +227,12 @@ int Recalibrate(const RecalibrateArgs& a) {
   const std::string cmd = "recalibrate";
   auto set = OutputSet::Begin(a.out, a.overwrite);  // refused before the work, not after it
   if (!set.ok()) return Fail(cmd, set.error().message);
+  std::optional<MeasuredLength> measured;
+  if (!a.measured.empty()) {
+    auto m = ParseMeasuredLength(a.measured);
+    if (!m.ok()) return Fail(cmd, m.error().message);
+    measured = *m;
+  }
   Result<DetectionSession> session = MakeError("no input");
   DetectionsReadSummary rs;
   const DetectionsReadSummary* read = nullptr;
@@ -247,13 +265,22 @@ int Recalibrate(const RecalibrateArgs& a) {
   auto cert = ComputeCertificate(*session, *result, mo, a.certificate);
   if (!cert.ok()) return Fail(cmd, cert.error().message);
 
+  // After the certificate, which works on the session's nominal marker sizes (a common scale
+  // changes no residual).
+  std::optional<MeasuredScaleSummary> scale;
+  if (measured) {
+    auto sc = ApplyMeasuredScale(*measured, &*result);
+    if (!sc.ok()) return Fail(cmd, sc.error().message);
+    scale = *sc;
+  }
+
   OutputSet& out = **set;
   if (auto s = WriteCalibration(out.File("calibration.yaml"), result->calibration); !s.ok())
     return Fail(cmd, out.Explain(s.error()));
   if (auto s = WriteTrajectory(out.File("trajectory.csv"), result->trajectory); !s.ok())
     return Fail(cmd, out.Explain(s.error()));
   if (auto s = WriteFileAtomic(out.File("summary.json"),
-                               SummaryJson(a.input, read, result->summary, *cert));
+                               SummaryJson(a.input, read, result->summary, *cert, scale));
       !s.ok())
     return Fail(cmd, out.Explain(s.error()));
   if (auto s = out.Commit(); !s.ok()) return Fail(cmd, out.Explain(s.error()));
@@ -261,6 +288,10 @@ int Recalibrate(const RecalibrateArgs& a) {
   std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}%s\n", a.out.c_str(),
               out.backup().empty() ? "" : (" (previous set: " + out.backup() + ")").c_str());
   PrintCertificate(*cert);
+  if (scale)
+    std::printf("  scale from --measured %s: %.6f m estimated -> x%.6f (%+.3f %%)\n",
+                scale->measured.text.c_str(), scale->estimated_m, scale->scale,
+                100.0 * (scale->scale - 1.0));
   if (cert->verdict == Verdict::kFailed) {
     // The outputs are written; the last stderr line says why they should not be trusted.
     std::fprintf(stderr, "mctrack %s: certificate failed: %s\n", cmd.c_str(),
@@ -310,6 +341,10 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
   sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();
   sub->add_option("--object-id", m.object_id, "Id of the object in the output")
       ->capture_default_str();
+  sub->add_option("--measured", a->measured,
+                  "A length measured on the object, metres, that fixes the scale (printers scale "
+                  "sheets by 0.1-0.5 %): A-B:L between the centres of markers A and B, or A:L for "
+                  "marker A's printed side, e.g. 3-7:0.1203");
   sub->add_flag("!--no-held-out", a->certificate.held_out,
                 "Skip the certificate's held-out check (it re-fits the map and rig once)");
   sub->callback([a, exit_code] { *exit_code = Recalibrate(*a); });
