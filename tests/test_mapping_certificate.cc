@@ -75,7 +75,7 @@ TEST(MappingCertificate, GoodRecordingIsOk) {
   }
 }
 
-TEST(MappingCertificate, BadIntrinsicsFail) {
+TEST(MappingCertificate, BadIntrinsicsAreSuspect) {
   MappingSynthOptions o;
   o.num_frames = 120;
   auto s = MakeMappingSynth(o);

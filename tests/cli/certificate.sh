@@ -23,5 +23,13 @@ rc=0
 tail -n 1 "$WORK/bad.err" | grep -q "^mctrack recalibrate: certificate failed: " || fail "stderr: $(cat "$WORK/bad.err")"
 [ -f "$WORK/bad/calibration.yaml" ] || fail "a failed certificate must still write the outputs"
 check_json "$WORK/bad/summary.json" 'j["certificate"]["verdict"] == "failed" and len(j["certificate"]["record_next"]) > 0' "bad intrinsics: failed"
+# --measured: marker 0's side measured 1 % larger than the nominal one scales every length.
+SIDE=$(python3 -c 'import json,sys; print(json.loads(open(sys.argv[1]).readline())["marker_size"])' "$WORK/s/detections.jsonl")
+M=$(python3 -c "print($SIDE * 1.01)")
+expect_fail "--measured '0-0:0.1'" "$MCTRACK" recalibrate "$WORK/s/detections.jsonl" --out "$WORK/m" --measured 0-0:0.1
+[ ! -e "$WORK/m" ] || fail "a bad --measured must be refused before any output"
+"$MCTRACK" recalibrate "$WORK/s/detections.jsonl" --out "$WORK/m" --measured "0:$M" --no-held-out > "$WORK/m.txt"
+grep -q "scale from --measured 0:" "$WORK/m.txt" || fail "scale not printed"
+check_json "$WORK/m/summary.json" 'abs(j["certificate"]["scale"]["factor"] - 1.01) < 1e-9 and j["certificate"]["scale"]["source"] == "measured"' "--measured: x1.01"
 "$MCTRACK" recalibrate --help | grep -q "3 written but the certificate says failed" || fail "--help lacks the exit codes"
 echo PASS
