@@ -295,13 +295,26 @@ void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, Ma
   std::map<std::string, int> skipped;
   mapping::InitFramePoses(hyps, mapper.huber_px, &ho, &skipped);
   // ... and re-scored against their IPPE alternatives as the solve does after its BA: without
-  // it one mirrored held-out frame of 60 raised two cameras' ratios to 1.45 (rig3, 2 s seed 5).
+  // it one mirrored held-out frame of 60 raised two cameras' ratios to 1.45 (rig3, 4 s, seed 5).
   if (mapper.recheck_frames) {
     mapping::FrameCheckOptions fo;
     fo.huber_px = mapper.huber_px;
     std::vector<int64_t> t_ns;
     for (const FrameSet& fs : session.frames) t_ns.push_back(fs.t_ns);
     mapping::RecheckFramePoses(hyps, fo, &t_ns, &ho);
+  }
+  // Frames the solve would drop (rotation undetermined by their own corners) are not judged.
+  if (mapper.max_frame_rotation_std_deg > 0.0) {
+    Accum fit_all;
+    for (const Accum& a : cam_fit) fit_all.sq += a.sq, fit_all.n += a.n;
+    const double sigma = std::max(fit_all.Rms() / std::sqrt(2.0), 0.05);
+    for (size_t f = 0; f < held.size(); ++f) {
+      if (!held[f] || !ho.frame_posed[f]) continue;
+      const auto obs = mapping::FrameObservations(ho, hyps, static_cast<int>(f));
+      if (mapping::PoseRotationStdDeg(obs, ho.rig_from_object[f], sigma) >
+          mapper.max_frame_rotation_std_deg)
+        ho.frame_posed[f] = false;
+    }
   }
   const double threshold = std::max(3.0 * mapper.huber_px, 5.0 * Median(fit_rms));
   Accum all;

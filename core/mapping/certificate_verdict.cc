@@ -184,7 +184,8 @@ void Judge(const MapperResult& result, const CertificateOptions& o, Certificate*
     if (!r.mapped)
       j.Add(Verdict::kSuspect, "camera " + r.id + " is not calibrated: " + r.why_not, "");
   for (const MarkerReport& r : result.summary.markers)
-    if (!r.mapped && r.observations >= 0 && r.why_not.find("false detection") == std::string::npos)
+    // A marker seen too rarely to map is most likely a false detection (mapper.h), not a flaw.
+    if (!r.mapped && r.why_not.find("false detection") == std::string::npos)
       j.Add(Verdict::kSuspect, "marker " + std::to_string(r.id) + " is not mapped: " + r.why_not,
             "");
 }
