@@ -22,7 +22,11 @@ expect_fail "are of dictionary" "$MCTRACK" recalibrate "$DET" --dictionary NOPE 
 "$MCTRACK" recalibrate "$DET" --dictionary "$(python3 -c "import json;print(json.loads(open('$DET').readline())['dictionary'])")" \
   --out "$WORK/plain" >/dev/null
 ID=$(python3 -c "import yaml;c=yaml.safe_load(open('$WORK/plain/calibration.yaml'));print(c['objects'][0]['markers'][1]['id'])")
-"$MCTRACK" recalibrate "$DET" --marker-size 0.05 --marker-sizes "$ID:0.1" --out "$WORK/sized" >/dev/null
+# One marker declared 0.1 m while it is printed like the others cannot fit: the outputs are
+# written, and the certificate says failed (exit 3, docs/formats.md).
+rc=0
+"$MCTRACK" recalibrate "$DET" --marker-size 0.05 --marker-sizes "$ID:0.1" --out "$WORK/sized" >/dev/null 2>&1 || rc=$?
+[ $rc -eq 3 ] || fail "inconsistent marker sizes: exit $rc, want 3 (certificate failed)"
 python3 - "$WORK/plain/calibration.yaml" "$WORK/sized/calibration.yaml" "$ID" <<'PY'
 import sys, yaml
 plain, sized, mid = yaml.safe_load(open(sys.argv[1])), yaml.safe_load(open(sys.argv[2])), int(sys.argv[3])
