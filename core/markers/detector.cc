@@ -1,5 +1,7 @@
 // MarkerDetector: OpenCV 4.6 aruco candidates + decoding (the only file calling detectMarkers,
-// whose API changes in 4.7), then the chosen corner refinement. Corners c0..c3 in OpenCV order.
+// whose API changes in 4.7), one detection per place (ResolveOverlaps), then the chosen corner
+// refinement; a quad whose edges cannot be fitted is kept only if its modules verify. Corners
+// c0..c3 in OpenCV order.
 #include "core/markers/detector.h"
 
 #include <algorithm>
@@ -10,6 +12,7 @@
 #include "core/markers/dictionary.h"
 #include "core/markers/edge_refine.h"
 #include "core/markers/module_check.h"
+#include "core/markers/overlaps.h"
 
 namespace mct {
 
@@ -34,6 +37,15 @@ PerimeterLimitsPx FullFramePerimeterPx(const cv::aruco::DetectorParameters& p, c
           static_cast<unsigned>(p.maxMarkerPerimeterRate * side)};
 }
 
+// At most one of the (n+2)^2 modules of the quad disagrees with the bits (either polarity if
+// inverted prints are allowed): the tolerance of RefinePredicted's default.
+bool ModulesVerify(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                   const MarkerBits& bits, bool inverted) {
+  const ModuleCheckSummary m = CheckModules(gray, corners, bits);
+  if (!m.valid) return false;
+  return m.errors <= 1 || (inverted && m.Inverted().errors <= 1);
+}
+
 }  // namespace
 
 bool MarkerDetectorOptions::Check(std::string* why) const {
@@ -48,6 +60,14 @@ bool MarkerDetectorOptions::Check(std::string* why) const {
   if (threshold_window_min < 3 || threshold_window_max < threshold_window_min ||
       threshold_window_step < 1) {
     if (why) *why = "threshold windows: need 3 <= min <= max and step >= 1";
+    return false;
+  }
+  if (!(min_marker_distance_rate >= 0.0 && min_marker_distance_rate < 1.0)) {
+    if (why) *why = "min_marker_distance_rate must be in [0, 1)";
+    return false;
+  }
+  if (pixels_per_module < 1 || pixels_per_module > 32) {
+    if (why) *why = "pixels_per_module must be in [1, 32]";
     return false;
   }
   std::string edge_why;
@@ -70,6 +90,8 @@ struct MarkerDetector::Impl {
   mutable std::vector<int> order;
   mutable EdgeLineScratch scratch;
   mutable int edge_fallbacks = 0;
+  mutable int overlaps_merged = 0;
+  mutable int unverified = 0;
 };
 
 MarkerDetector::MarkerDetector() : impl_(std::make_unique<Impl>()) {}
@@ -90,6 +112,8 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
   im.params->adaptiveThreshWinSizeMin = options.threshold_window_min;
   im.params->adaptiveThreshWinSizeMax = options.threshold_window_max;
   im.params->adaptiveThreshWinSizeStep = options.threshold_window_step;
+  im.params->minMarkerDistanceRate = options.min_marker_distance_rate;
+  im.params->perspectiveRemovePixelPerCell = options.pixels_per_module;
   switch (options.refinement) {
     case CornerRefinement::kSubpix:
       im.params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
@@ -130,7 +154,8 @@ void MarkerDetector::Detect(const cv::Mat& gray, const Camera* camera,
     return pa.y != pb.y ? pa.y < pb.y : pa.x < pb.x;
   });
   out->clear();
-  for (const int j : im.order) AppendObservation(gray, camera, j, cv::Point(0, 0), out);
+  for (const int j : im.order) AppendObservation(j, cv::Point(0, 0), out);
+  FinishObservations(gray, camera, 0, out);
 }
 
 void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
@@ -158,24 +183,47 @@ void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
   im.cv_corners.clear();
   im.cv_ids.clear();
   cv::aruco::detectMarkers(gray(r), im.dictionary, im.cv_corners, im.cv_ids, im.params);
-  for (size_t j = 0; j < im.cv_ids.size(); ++j)
-    AppendObservation(gray, camera, static_cast<int>(j), r.tl(), out);
+  const size_t first = out->size();
+  for (size_t j = 0; j < im.cv_ids.size(); ++j) AppendObservation(static_cast<int>(j), r.tl(), out);
+  FinishObservations(gray, camera, first, out);
 }
 
-// Appends aruco result j shifted by `offset` (crop origin) and refined on the full image.
-void MarkerDetector::AppendObservation(const cv::Mat& gray, const Camera* camera, int j,
-                                       const cv::Point& offset,
+// Appends aruco result j shifted by `offset` (crop origin), OpenCV's unrefined corners.
+void MarkerDetector::AppendObservation(int j, const cv::Point& offset,
                                        std::vector<MarkerObservation>* out) const {
-  Impl& im = *impl_;
+  const Impl& im = *impl_;
   MarkerObservation& obs = out->emplace_back();
   obs.id = im.cv_ids[j];
   for (int i = 0; i < 4; ++i)  // in double: no float rounding of the offset
     obs.corners[i] = Eigen::Vector2d(im.cv_corners[j][i].x + static_cast<double>(offset.x),
                                      im.cv_corners[j][i].y + static_cast<double>(offset.y));
+}
+
+// (*out)[first..]: one detection per place (before refinement: a duplicate's edge-line fit would
+// be wasted), then the chosen refinement on the full image.
+void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camera, size_t first,
+                                        std::vector<MarkerObservation>* out) const {
+  Impl& im = *impl_;
+  im.overlaps_merged += ResolveOverlaps(gray, im.bits, im.options.inverted, first, out).merged;
   if (im.options.refinement != CornerRefinement::kEdgeLines) return;
-  const MarkerBits* bits = obs.id < static_cast<int>(im.bits.size()) ? &im.bits[obs.id] : nullptr;
-  if (!RefineCornersEdgeLines(gray, camera, bits, im.edge_options, &im.scratch, &obs.corners))
-    ++im.edge_fallbacks;  // keeps OpenCV's corners
+  size_t w = first;
+  for (size_t k = first; k < out->size(); ++k) {
+    MarkerObservation& obs = (*out)[k];
+    const MarkerBits* bits = obs.id < static_cast<int>(im.bits.size()) ? &im.bits[obs.id] : nullptr;
+    if (!RefineCornersEdgeLines(gray, camera, bits, im.edge_options, &im.scratch, &obs.corners)) {
+      // OpenCV's corners are kept only if its quad's modules verify: a decoded quad whose edges
+      // cannot be fitted and whose modules disagree is a misplaced quad (seen: a 15 px marker
+      // decoded from a contour 2.9 px off once the close-candidate filter was relaxed).
+      if (bits && !ModulesVerify(gray, obs.corners, *bits, im.options.inverted)) {
+        ++im.unverified;
+        continue;
+      }
+      ++im.edge_fallbacks;  // keeps OpenCV's corners
+    }
+    if (w != k) (*out)[w] = obs;
+    ++w;
+  }
+  out->resize(w);
 }
 
 bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, int id,
@@ -205,5 +253,7 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
 }
 
 int MarkerDetector::edge_line_fallbacks() const { return impl_->edge_fallbacks; }
+int MarkerDetector::overlaps_merged() const { return impl_->overlaps_merged; }
+int MarkerDetector::unverified_dropped() const { return impl_->unverified; }
 
 }  // namespace mct

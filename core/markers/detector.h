@@ -36,6 +36,18 @@ struct MarkerDetectorOptions {
   int threshold_window_min = 3;
   int threshold_window_max = 23;
   int threshold_window_step = 10;
+  // OpenCV minMarkerDistanceRate: candidates whose corners lie closer than this x the smaller
+  // perimeter (mean over corners) count as one, the smaller removed before decoding. 4.6's
+  // 0.05 also removed neighbouring small markers (a 12 px marker: 2.4 px); 0.01 keeps them, and
+  // the nested contours of one marker that it lets through are merged after decoding
+  // (ResolveOverlaps, as 4.7+ groups candidates).
+  double min_marker_distance_rate = 0.01;
+  // OpenCV perspectiveRemovePixelPerCell: samples per module side when the bits are read.
+  // 8 decodes more 8-15 px markers (close-packed 10-15 px grid: 119 vs 101 of 200; PyPI OpenCV
+  // 5.0 set up for small markers: <= 121), but on the sim rig the markers < 18 px it adds carry
+  // an outward size bias that lifts MarkerAccuracy.SmallMarkersAreNotShrunk's mean from +0.006 %
+  // to +0.03 % (limit 0.02 %): kept at OpenCV's 4 until the corner estimator handles them.
+  int pixels_per_module = 4;
   EdgeLineOptions edge_lines;  // used by kEdgeLines
   bool Check(std::string* why) const;
 };
@@ -68,11 +80,17 @@ class MarkerDetector {
                        std::vector<MarkerObservation>* out) const;
   // Markers (since Create) whose edge-line fit failed and that kept OpenCV's unrefined corners.
   int edge_line_fallbacks() const;
+  // Detections (since Create) removed because a better-fitting one overlapped them.
+  int overlaps_merged() const;
+  // Detections (since Create) dropped because their edge-line fit failed and OpenCV's quad did
+  // not verify either (more than 1 module disagreeing with the decoded id).
+  int unverified_dropped() const;
 
  private:
   MarkerDetector();
-  void AppendObservation(const cv::Mat& gray, const Camera* camera, int j, const cv::Point& offset,
-                         std::vector<MarkerObservation>* out) const;
+  void AppendObservation(int j, const cv::Point& offset, std::vector<MarkerObservation>* out) const;
+  void FinishObservations(const cv::Mat& gray, const Camera* camera, size_t first,
+                          std::vector<MarkerObservation>* out) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

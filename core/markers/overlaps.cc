@@ -1,0 +1,91 @@
+// ResolveOverlaps: score every detection by its module agreement, then keep detections best
+// first, skipping any that overlaps one already kept.
+#include "core/markers/overlaps.h"
+
+#include <algorithm>
+#include <numeric>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/markers/module_check.h"
+
+namespace mct {
+namespace {
+
+struct Scored {
+  cv::Rect2d box;
+  std::vector<cv::Point2f> quad;
+  double area = 0.0;
+  bool valid = false;
+  double error_rate = 1.0;  // module errors / modules
+  double contrast = 0.0;
+};
+
+Scored Score(const cv::Mat& gray, const std::vector<MarkerBits>& bits, bool inverted,
+             const MarkerObservation& o) {
+  Scored s;
+  for (const auto& c : o.corners)
+    s.quad.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
+  s.box = cv::boundingRect(s.quad);
+  s.area = std::abs(cv::contourArea(s.quad));
+  if (o.id < 0 || o.id >= static_cast<int>(bits.size())) return s;
+  const ModuleCheckSummary m = CheckModules(gray, o.corners, bits[o.id]);
+  if (!m.valid || m.modules == 0) return s;
+  const ModuleCheckSummary best = inverted && m.Inverted().errors < m.errors ? m.Inverted() : m;
+  s.valid = true;
+  s.error_rate = static_cast<double>(best.errors) / best.modules;
+  s.contrast = std::abs(best.contrast);
+  return s;
+}
+
+bool Better(const Scored& a, const Scored& b) {
+  if (a.valid != b.valid) return a.valid;
+  if (a.error_rate != b.error_rate) return a.error_rate < b.error_rate;
+  // Equal fit: the outer contour, as OpenCV 4.6's filter kept (the larger of two close
+  // candidates); the edge-line fit starts from it.
+  if (a.area != b.area) return a.area > b.area;
+  return a.contrast > b.contrast;
+}
+
+bool Overlap(const Scored& a, const Scored& b) {
+  if ((a.box & b.box).area() <= 0.0) return false;
+  std::vector<cv::Point2f> inter;
+  const float common = cv::intersectConvexConvex(a.quad, b.quad, inter, true);
+  return common >= 0.25 * std::min(a.area, b.area);
+}
+
+}  // namespace
+
+OverlapSummary ResolveOverlaps(const cv::Mat& gray, const std::vector<MarkerBits>& bits,
+                               bool inverted, size_t first, std::vector<MarkerObservation>* obs) {
+  OverlapSummary summary;
+  if (obs->size() <= first + 1) return summary;
+  const size_t n = obs->size() - first;
+  std::vector<Scored> s(n);
+  for (size_t i = 0; i < n; ++i) s[i] = Score(gray, bits, inverted, (*obs)[first + i]);
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return Better(s[a], s[b]); });
+  std::vector<char> keep(n, 0);
+  std::vector<size_t> kept;
+  for (const size_t i : order) {
+    bool free = true;
+    for (const size_t k : kept)
+      if (Overlap(s[i], s[k])) {
+        free = false;
+        break;
+      }
+    if (!free) continue;
+    keep[i] = 1;
+    kept.push_back(i);
+  }
+  size_t w = first;
+  for (size_t i = 0; i < n; ++i)
+    if (keep[i]) (*obs)[w++] = (*obs)[first + i];
+  summary.merged = static_cast<int>(obs->size() - w);
+  obs->resize(w);
+  return summary;
+}
+
+}  // namespace mct
