@@ -91,6 +91,7 @@ struct MarkerDetector::Impl {
   mutable EdgeLineScratch scratch;
   mutable int edge_fallbacks = 0;
   mutable int overlaps_merged = 0;
+  mutable OverlapScratch overlap_scratch;  // ResolveOverlaps' buffers, reused per call
   mutable int unverified = 0;
 };
 
@@ -204,7 +205,8 @@ void MarkerDetector::AppendObservation(int j, const cv::Point& offset,
 void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camera, size_t first,
                                         std::vector<MarkerObservation>* out) const {
   Impl& im = *impl_;
-  im.overlaps_merged += ResolveOverlaps(gray, im.bits, im.options.inverted, first, out).merged;
+  im.overlaps_merged +=
+      ResolveOverlaps(gray, im.bits, im.options.inverted, first, out, &im.overlap_scratch).merged;
   if (im.options.refinement != CornerRefinement::kEdgeLines) return;
   size_t w = first;
   for (size_t k = first; k < out->size(); ++k) {

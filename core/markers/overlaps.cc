@@ -12,22 +12,17 @@
 namespace mct {
 namespace {
 
-struct Scored {
-  cv::Rect2d box;
-  std::vector<cv::Point2f> quad;
-  double area = 0.0;
-  bool valid = false;
-  double error_rate = 1.0;  // module errors / modules
-  double contrast = 0.0;
-};
+using Scored = OverlapScratch::Scored;
 
 Scored Score(const cv::Mat& gray, const std::vector<MarkerBits>& bits, bool inverted,
              const MarkerObservation& o) {
   Scored s;
-  for (const auto& c : o.corners)
-    s.quad.emplace_back(static_cast<float>(c.x()), static_cast<float>(c.y()));
-  s.box = cv::boundingRect(s.quad);
-  s.area = std::abs(cv::contourArea(s.quad));
+  for (int k = 0; k < 4; ++k)
+    s.quad[k] =
+        cv::Point2f(static_cast<float>(o.corners[k].x()), static_cast<float>(o.corners[k].y()));
+  const cv::Mat quad(4, 1, CV_32FC2, s.quad.data());  // a header on the array: no allocation
+  s.box = cv::boundingRect(quad);
+  s.area = std::abs(cv::contourArea(quad));
   if (o.id < 0 || o.id >= static_cast<int>(bits.size())) return s;
   const ModuleCheckSummary m = CheckModules(gray, o.corners, bits[o.id]);
   if (!m.valid || m.modules == 0) return s;
@@ -47,32 +42,43 @@ bool Better(const Scored& a, const Scored& b) {
   return a.contrast > b.contrast;
 }
 
-bool Overlap(const Scored& a, const Scored& b) {
+bool Overlap(const Scored& a, const Scored& b, std::vector<cv::Point2f>* inter) {
   if ((a.box & b.box).area() <= 0.0) return false;
-  std::vector<cv::Point2f> inter;
-  const float common = cv::intersectConvexConvex(a.quad, b.quad, inter, true);
+  const cv::Mat qa(4, 1, CV_32FC2, const_cast<cv::Point2f*>(a.quad.data()));
+  const cv::Mat qb(4, 1, CV_32FC2, const_cast<cv::Point2f*>(b.quad.data()));
+  const float common = cv::intersectConvexConvex(qa, qb, *inter, true);
   return common >= 0.25 * std::min(a.area, b.area);
 }
 
 }  // namespace
 
 OverlapSummary ResolveOverlaps(const cv::Mat& gray, const std::vector<MarkerBits>& bits,
-                               bool inverted, size_t first, std::vector<MarkerObservation>* obs) {
+                               bool inverted, size_t first, std::vector<MarkerObservation>* obs,
+                               OverlapScratch* scratch) {
   OverlapSummary summary;
   if (obs->size() <= first + 1) return summary;
   const size_t n = obs->size() - first;
-  std::vector<Scored> s(n);
+  // Reused buffers (resize within their capacity after the first frames: no allocation).
+  std::vector<Scored>& s = scratch->scored;
+  s.resize(n);
   for (size_t i = 0; i < n; ++i) s[i] = Score(gray, bits, inverted, (*obs)[first + i]);
-  std::vector<size_t> order(n);
+  std::vector<size_t>& order = scratch->order;
+  order.resize(n);
   std::iota(order.begin(), order.end(), size_t{0});
-  std::stable_sort(order.begin(), order.end(),
-                   [&](size_t a, size_t b) { return Better(s[a], s[b]); });
-  std::vector<char> keep(n, 0);
-  std::vector<size_t> kept;
+  // std::sort with the index as the last key: stable_sort's order without its temporary buffer.
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    if (Better(s[a], s[b])) return true;
+    if (Better(s[b], s[a])) return false;
+    return a < b;
+  });
+  std::vector<char>& keep = scratch->keep;
+  keep.assign(n, 0);
+  std::vector<size_t>& kept = scratch->kept;
+  kept.clear();
   for (const size_t i : order) {
     bool free = true;
     for (const size_t k : kept)
-      if (Overlap(s[i], s[k])) {
+      if (Overlap(s[i], s[k], &scratch->intersection)) {
         free = false;
         break;
       }

@@ -7,6 +7,7 @@
 // whose (n+2)^2 modules agree best with its own id's bits (CheckModules) is kept.
 #pragma once
 
+#include <array>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -20,11 +21,29 @@ struct OverlapSummary {
   int merged = 0;  // detections removed because a better-fitting one overlaps them
 };
 
+// Per-detection working state of ResolveOverlaps; kept by the caller between calls so that the
+// detection threads' steady state allocates nothing (tests/test_daemon_alloc.cc).
+struct OverlapScratch {
+  struct Scored {
+    cv::Rect2d box;
+    std::array<cv::Point2f, 4> quad;
+    double area = 0.0;
+    bool valid = false;
+    double error_rate = 1.0;  // module errors / modules
+    double contrast = 0.0;
+  };
+  std::vector<Scored> scored;
+  std::vector<size_t> order, kept;
+  std::vector<char> keep;
+  std::vector<cv::Point2f> intersection;
+};
+
 // Resolves (*obs)[first..] in place (order kept). bits: per dictionary id (canonical
 // orientation). inverted: a marker may be printed white on black (either polarity is scored).
 // Two quads overlap when their intersection covers >= 25 % of the smaller one. O(k^2) in the k
 // detections, bounding boxes first; CheckModules samples 5 points per module of each candidate.
 OverlapSummary ResolveOverlaps(const cv::Mat& gray, const std::vector<MarkerBits>& bits,
-                               bool inverted, size_t first, std::vector<MarkerObservation>* obs);
+                               bool inverted, size_t first, std::vector<MarkerObservation>* obs,
+                               OverlapScratch* scratch);
 
 }  // namespace mct
