@@ -52,7 +52,7 @@ refused() {
   mkdir -p "$WORK/r$n" && cp "$cal" "$WORK/r$n/calibration.yaml" && cp "$WORK/s/gt/trajectory.csv" "$WORK/r$n/"
   expect_fail "$want" "$MCTRACK" report "$WORK/r$n" --truth "$WORK/s/gt"
 }
-"$D" --check-config "$(config_for "$GOOD")" | grep -q "OK: 3 cameras" || fail "good calibration refused"
+"$D" --check-config "$(config_for "$GOOD")" | grep "OK: 3 cameras" >/dev/null || fail "good calibration refused"
 "$MCTRACK" report "$WORK/s/gt" --truth "$WORK/s/gt" >/dev/null || fail "report refused the good calibration"
 # Cameras: distance, coincidence, orientation, intrinsics, distortion.
 refused "cameras[2] && cameras[2].rig_from_camera.t: 1e+308 m from the reference camera (limit 1000 m)" \
@@ -78,7 +78,7 @@ refused "objects[0].markers[1] && objects[0].markers[1].object_from_marker: mark
   object_from_marker "{q: [1.0, 0.0, 0.0, 0.0], t: [0.001, 0.0, 0.0]}" marker=1
 # Back to back on a 3 mm board (facing away from each other): a real two-sided target, accepted.
 mutate "$WORK/twosided.yaml" object_from_marker "{q: [0.0, 1.0, 0.0, 0.0], t: [0.0, 0.0, -0.003]}" marker=1
-"$D" --check-config "$(config_for "$WORK/twosided.yaml")" | grep -q "OK: 3 cameras" ||
+"$D" --check-config "$(config_for "$WORK/twosided.yaml")" | grep "OK: 3 cameras" >/dev/null ||
   fail "a marker back to back with the reference marker was refused"
 # Fisheye bounds are the fisheye model's.
 python3 - "$GOOD" "$WORK/fish.yaml" <<'PY'

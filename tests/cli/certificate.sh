@@ -31,5 +31,5 @@ expect_fail "--measured '0-0:0.1'" "$MCTRACK" recalibrate "$WORK/s/detections.js
 "$MCTRACK" recalibrate "$WORK/s/detections.jsonl" --out "$WORK/m" --measured "0:$M" --no-held-out > "$WORK/m.txt"
 grep -q "scale from --measured 0:" "$WORK/m.txt" || fail "scale not printed"
 check_json "$WORK/m/summary.json" 'abs(j["certificate"]["scale"]["factor"] - 1.01) < 1e-9 and j["certificate"]["scale"]["source"] == "measured"' "--measured: x1.01"
-"$MCTRACK" recalibrate --help | grep -q "3 written but the certificate says failed" || fail "--help lacks the exit codes"
+"$MCTRACK" recalibrate --help | grep "3 written but the certificate says failed" >/dev/null || fail "--help lacks the exit codes"
 echo PASS

@@ -44,7 +44,7 @@ start_fails "mctrackd: error: camera 'cam0': /dev/video97: cannot open: No such 
   "$WORK/missing.yaml"
 printf 'calibration: calibration.yaml\nlcm: {url: "memq://"}\ncameras:\n  - {id: cam0, backend: libcamera, params: {camera: nosuch}}\n' > "$WORK/lc.yaml"
 # An mctrackd built without libcamera-dev says so instead (capture/libcamera is optional).
-if "$D" --config "$WORK/lc.yaml" --run-for 1 2>&1 | grep -qF "built without libcamera"; then
+if "$D" --config "$WORK/lc.yaml" --run-for 1 2>&1 | grep -F "built without libcamera" >/dev/null; then
   echo "daemon_cameras: this mctrackd has no libcamera backend; its start error is checked"
 else
   start_fails "mctrackd: error: camera 'cam0': libcamera camera 'nosuch': not found (available cameras: " \

@@ -47,7 +47,7 @@ sed -i 's|memq://|udpm://999.1.1.1:7667|' "$WORK/badurl.yaml"
 daemon_fail "lcm.url" "$WORK/badurl.yaml"
 rc=0; "$D" --bogus 2>/dev/null || rc=$?; [ $rc -eq 2 ] || fail "usage error exit $rc"
 write_config "$WORK/good.yaml" ""
-"$D" --check-config "$WORK/good.yaml" | grep -q "OK: 3 cameras, 1 objects" || fail "--check-config"
+"$D" --check-config "$WORK/good.yaml" | grep "OK: 3 cameras, 1 objects" >/dev/null || fail "--check-config"
 
 # --- Run, wait for READY in the log.
 wait_log() {  # wait_log "pattern" seconds

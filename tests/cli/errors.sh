@@ -34,5 +34,5 @@ PY
 expect_fail "cam2" "$MCTRACK" recalibrate "$WORK/blind.jsonl" --out "$WORK/c"
 # Usage errors exit 2.
 rc=0; "$MCTRACK" recalibrate 2>/dev/null || rc=$?; [ $rc -eq 2 ] || fail "usage error exit $rc"
-"$MCTRACK" --help | grep -q recalibrate || fail "--help lists no subcommands"
+"$MCTRACK" --help | grep recalibrate >/dev/null || fail "--help lists no subcommands"
 echo PASS

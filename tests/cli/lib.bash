@@ -1,5 +1,8 @@
 # Shared helpers of the CLI end-to-end tests: $1 = mctrack binary, $2 = source dir.
 set -euo pipefail
+# With pipefail, `PROGRAM | grep -q X` fails at random when grep exits at the match and PROGRAM
+# writes again (SIGPIPE): after a program write `| grep X >/dev/null`; `printf ... | grep -q` is
+# safe (one write, already in the pipe).
 MCTRACK=$1
 SRC=$2
 # MCT_WORK_PARENT: where the work dir goes (default /tmp; long benchmarks keep theirs elsewhere).
