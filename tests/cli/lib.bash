@@ -1,7 +1,7 @@
 # Shared helpers of the CLI end-to-end tests: $1 = mctrack binary, $2 = source dir.
 set -euo pipefail
 # With pipefail, `PROGRAM | grep -q X` fails at random when grep exits at the match and PROGRAM
-# writes again (SIGPIPE): after a program write `| grep X >/dev/null`; `printf ... | grep -q` is
+# writes again (SIGPIPE): use `PROGRAM | grep X >/dev/null`; `printf ... | grep -q` is
 # safe (one write, already in the pipe).
 MCTRACK=$1
 SRC=$2
