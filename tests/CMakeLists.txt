@@ -13,7 +13,8 @@ set(MCT_TEST_MCTRACK "" CACHE FILEPATH "mctrack used by tests/cli (default: this
 
 # Shared test helpers (synthetic rigs, matchers) in tests/support/: the threaded tests' part
 # (capture, markers, sim) and the rest.
-set(SUPPORT_THREADED_SRC support/capture_util.cc support/markers_synth.cc support/sim_util.cc)
+set(SUPPORT_THREADED_SRC support/capture_util.cc support/markers_synth.cc support/sim_util.cc
+    support/charuco_synth.cc)
 add_library(mct_test_support_threaded STATIC ${SUPPORT_THREADED_SRC})
 target_link_libraries(mct_test_support_threaded PUBLIC mct_geometry mct_markers mct_capture mct_config
                       mct_sim GTest::gtest opencv_core opencv_imgproc opencv_imgcodecs opencv_aruco)
@@ -76,6 +77,13 @@ target_include_directories(test_tools_report PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrack markers' layout and rendering (tools/marker_sheet.h).
 target_link_libraries(test_tools_sheet PRIVATE mct_tools_sheet)
 target_include_directories(test_tools_sheet PRIVATE ${PROJECT_SOURCE_DIR})
+# mctrack intrinsics' ChArUco calibration (tools/intrinsics_calib.h), and the simulated session
+# that tests/cli/intrinsics.sh calibrates (written by mct_charuco_session).
+target_link_libraries(test_tools_intrinsics PRIVATE mct_tools_intrinsics)
+target_include_directories(test_tools_intrinsics PRIVATE ${PROJECT_SOURCE_DIR})
+add_executable(mct_charuco_session intrinsics/charuco_session.cc)
+target_link_libraries(mct_charuco_session PRIVATE mct_test_support_threaded)
+target_include_directories(mct_charuco_session PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)

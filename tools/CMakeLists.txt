@@ -39,12 +39,18 @@ pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo cairo-pdf cairo-svg)
 add_library(mct_tools_sheet STATIC ${SHEET_SRC})
 target_link_libraries(mct_tools_sheet PUBLIC mct_base PRIVATE mct_markers mct_config PkgConfig::CAIRO)
 
+# mct_tools_intrinsics: `mctrack intrinsics`' ChArUco calibration (tests/test_tools_intrinsics.cc).
+set(INTRINSICS_SRC ${CMAKE_CURRENT_SOURCE_DIR}/intrinsics_calib.cc)
+add_library(mct_tools_intrinsics STATIC ${INTRINSICS_SRC})
+target_link_libraries(mct_tools_intrinsics PUBLIC mct_geometry opencv_core
+                      PRIVATE mct_markers opencv_aruco opencv_calib3d)
+
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
-list(REMOVE_ITEM SRC ${IO_SRC} ${REPORT_SRC} ${SHEET_SRC})
+list(REMOVE_ITEM SRC ${IO_SRC} ${REPORT_SRC} ${SHEET_SRC} ${INTRINSICS_SRC})
 add_executable(mctrack ${SRC})
 # mct_lcmtypes: the generated <mctrack/*.hpp> and liblcm (mctrack listen); the lcm section of a
 # mctrackd config is read by mct_config (config/lcm_config.h).
-target_link_libraries(mctrack PRIVATE mct_tools_io mct_tools_report mct_tools_sheet mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
+target_link_libraries(mctrack PRIVATE mct_tools_io mct_tools_intrinsics mct_tools_report mct_tools_sheet mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
                       mct_imageio mct_lcmtypes yaml-cpp
                       CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
                       opencv_core opencv_imgproc)

@@ -42,8 +42,9 @@ void RegisterSimulate(CLI::App& app, int* exit_code);
 void RegisterDetect(CLI::App& app, int* exit_code);
 void RegisterRecalibrate(CLI::App& app, int* exit_code);
 void RegisterReport(CLI::App& app, int* exit_code);
-void RegisterImport(CLI::App& app, int* exit_code);   // import caliscope, transfer-error
-void RegisterListen(CLI::App& app, int* exit_code);   // live LCM poses of mctrackd
-void RegisterMarkers(CLI::App& app, int* exit_code);  // printable marker sheets
+void RegisterImport(CLI::App& app, int* exit_code);      // import caliscope, transfer-error
+void RegisterListen(CLI::App& app, int* exit_code);      // live LCM poses of mctrackd
+void RegisterMarkers(CLI::App& app, int* exit_code);     // printable marker sheets
+void RegisterIntrinsics(CLI::App& app, int* exit_code);  // ChArUco camera intrinsics
 
 }  // namespace mct::tools
