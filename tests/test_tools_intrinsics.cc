@@ -73,7 +73,8 @@ TEST(Intrinsics, FisheyeFromSimulatedViews) {
 TEST(Intrinsics, CentreOnlyViewsAskForTheCorners) {
   test::CharucoSynthOptions o;
   o.camera = test::CharucoTestCamera();
-  o.views = 45;  // every 9th view is the centre one (tests/support/charuco_synth.cc)
+  o.views = 45;       // every 9th view is the centre one (tests/support/charuco_synth.cc)
+  o.supersample = 1;  // speed; the verdict, not the accuracy, is tested
   std::vector<cv::Mat> all = test::RenderCharucoViews(o), centre;
   for (size_t i = 4; i < all.size(); i += 9) centre.push_back(all[i]);
   ASSERT_EQ(centre.size(), 5u);

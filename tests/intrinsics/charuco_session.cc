@@ -20,6 +20,10 @@ int main(int argc, char** argv) {
     o.camera =
         mct::test::CharucoTestCamera(model == "fisheye" ? mct::CameraModel::kFisheyeEquidistant
                                                         : mct::CameraModel::kPinholeRadTan);
+    if (model == "fisheye") {  // f 420 px: closer for the same board size in the image
+      o.min_distance = 0.22;
+      o.max_distance = 0.34;
+    }
     o.views = std::atoi(argv[3]);
     if (argc > 5) o.seed = static_cast<uint32_t>(std::atoi(argv[5]));
     mct::test::WriteCharucoSession(argv[1], std::atoi(argv[2]), mct::test::RenderCharucoViews(o));
