@@ -41,8 +41,10 @@ set(MCT_ASAN_UNIT
 # daemon_alloc skips itself under a sanitizer.
 # tracking_alloc and sim_render assert allocation counts and speed, which a sanitizer's allocator
 # and instrumentation change (TrackingAlloc.WarmTrackDoesNotAllocate, SimRender.Speed failed).
+# tools_intrinsics renders 2 x 20 supersampled ChArUco views (8 s uninstrumented) to test
+# OpenCV's calibration numerics, not input handling: kept out of the ASan budget.
 set(MCT_ASAN_SKIP
-    "^test_(markers_accuracy|daemon_alloc|tracking_alloc|sim_render)$")
+    "^test_(markers_accuracy|daemon_alloc|tracking_alloc|sim_render|tools_intrinsics)$")
 add_custom_target(mct_asan_tests)
 add_dependencies(mct_asan_tests mctrackd mct_lcmtypes_gen)
 
