@@ -15,7 +15,7 @@ GEN=$MCT_BUILD_DIR/lcmtypes/python
 [ -x "$D" ] && [ -x "$FAKE" ] || fail "mctrackd or mct_fake_gige not built"
 lcm_venv
 N=${MCT_ARAVIS_CAMERAS:-4}
-FPS=${MCT_ARAVIS_FPS:-30}
+FPS=${MCT_ARAVIS_FPS:-60}
 RUN_S=${MCT_ARAVIS_SECONDS:-14}
 KILL_AT=4      # s after start: camera 1's fake is killed ...
 RESTART_AT=8   # ... and started again
