@@ -3,7 +3,6 @@
 #include "core/markers/overlaps.h"
 
 #include <algorithm>
-#include <numeric>
 
 #include <opencv2/imgproc.hpp>
 
@@ -14,8 +13,8 @@ namespace {
 
 using Scored = OverlapScratch::Scored;
 
-Scored Score(const cv::Mat& gray, const std::vector<MarkerBits>& bits, bool inverted,
-             const MarkerObservation& o) {
+// The quad, its box and area: all that the overlap test needs.
+Scored Shape(const MarkerObservation& o) {
   Scored s;
   for (int k = 0; k < 4; ++k)
     s.quad[k] =
@@ -23,14 +22,19 @@ Scored Score(const cv::Mat& gray, const std::vector<MarkerBits>& bits, bool inve
   const cv::Mat quad(4, 1, CV_32FC2, s.quad.data());  // a header on the array: no allocation
   s.box = cv::boundingRect(quad);
   s.area = std::abs(cv::contourArea(quad));
-  if (o.id < 0 || o.id >= static_cast<int>(bits.size())) return s;
-  const ModuleCheckSummary m = CheckModules(gray, o.corners, bits[o.id]);
-  if (!m.valid || m.modules == 0) return s;
-  const ModuleCheckSummary best = inverted && m.Inverted().errors < m.errors ? m.Inverted() : m;
-  s.valid = true;
-  s.error_rate = static_cast<double>(best.errors) / best.modules;
-  s.contrast = std::abs(best.contrast);
   return s;
+}
+
+// Module agreement with its own id (the costly part: 5 samples per module).
+void Score(const cv::Mat& gray, const std::vector<MarkerBits>& bits, bool inverted,
+           const MarkerObservation& o, Scored* s) {
+  if (o.id < 0 || o.id >= static_cast<int>(bits.size())) return;
+  const ModuleCheckSummary m = CheckModules(gray, o.corners, bits[o.id]);
+  if (!m.valid || m.modules == 0) return;
+  const ModuleCheckSummary best = inverted && m.Inverted().errors < m.errors ? m.Inverted() : m;
+  s->valid = true;
+  s->error_rate = static_cast<double>(best.errors) / best.modules;
+  s->contrast = std::abs(best.contrast);
 }
 
 bool Better(const Scored& a, const Scored& b) {
@@ -61,18 +65,31 @@ OverlapSummary ResolveOverlaps(const cv::Mat& gray, const std::vector<MarkerBits
   // Reused buffers (resize within their capacity after the first frames: no allocation).
   std::vector<Scored>& s = scratch->scored;
   s.resize(n);
-  for (size_t i = 0; i < n; ++i) s[i] = Score(gray, bits, inverted, (*obs)[first + i]);
+  for (size_t i = 0; i < n; ++i) s[i] = Shape((*obs)[first + i]);
+  // Only detections whose box meets another's can lose (Overlap needs that first), so only
+  // those are scored; the usual tracking-region call has none and ends here.
+  std::vector<char>& keep = scratch->keep;
+  keep.assign(n, 1);  // 1: uncontested, kept; 0: contested, decided below
+  bool any = false;
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j)
+      if ((s[i].box & s[j].box).area() > 0.0) {
+        keep[i] = keep[j] = 0;
+        any = true;
+      }
+  if (!any) return summary;
+  for (size_t i = 0; i < n; ++i)
+    if (!keep[i]) Score(gray, bits, inverted, (*obs)[first + i], &s[i]);
   std::vector<size_t>& order = scratch->order;
-  order.resize(n);
-  std::iota(order.begin(), order.end(), size_t{0});
+  order.clear();
+  for (size_t i = 0; i < n; ++i)
+    if (!keep[i]) order.push_back(i);
   // std::sort with the index as the last key: stable_sort's order without its temporary buffer.
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
     if (Better(s[a], s[b])) return true;
     if (Better(s[b], s[a])) return false;
     return a < b;
   });
-  std::vector<char>& keep = scratch->keep;
-  keep.assign(n, 0);
   std::vector<size_t>& kept = scratch->kept;
   kept.clear();
   for (const size_t i : order) {

@@ -3,6 +3,7 @@
 // the constant-velocity model (the last two accepted poses). Only the difference of the two
 // predictions enters, so an error in the predicted pose itself cancels to first order; what
 // remains is the velocity's error times dt.
+#include <algorithm>
 #include <cmath>
 
 #include "core/tracking/tracker.h"
@@ -10,6 +11,10 @@
 namespace mct {
 
 int ObjectTracker::CompensateSkew(std::span<const int64_t> camera_offset_ns, int64_t t_ns) {
+  // Triggered cameras (every offset 0): nothing to move, no pose arithmetic per set.
+  if (std::all_of(camera_offset_ns.begin(), camera_offset_ns.end(),
+                  [](int64_t dt) { return dt == 0; }))
+    return 0;
   if (state_ != TrackState::kTracking || !has_prev_ ||
       options_.motion_model != MotionModel::kConstantVelocity)
     return 0;
