@@ -111,6 +111,13 @@ std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras) {
                ".params.fps: free-running cameras share one frame period; fps must equal "
                "cameras[0]'s";
     }
+    // One trigger clock per config: frame sets group either by trigger or by nearest stamps.
+    const auto* gv = std::get_if<AravisBackendOptions>(&cameras[i].backend);
+    const auto* gv0 = std::get_if<AravisBackendOptions>(&cameras[0].backend);
+    if (gv && gv0 && i > 0 && (gv->trigger != gv0->trigger || gv->fps != gv0->fps))
+      return key +
+             ".params: Aravis cameras run one trigger mode at one rate; trigger and fps must "
+             "equal cameras[0]'s";
     const auto* sim = std::get_if<SimBackendOptions>(&cameras[i].backend);
     for (size_t k = 0; sim && k < i; ++k)
       if (const auto* first = std::get_if<SimBackendOptions>(&cameras[k].backend)) {

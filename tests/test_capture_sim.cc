@@ -31,13 +31,24 @@ SimRigOptions Options(double fps, int preload) {
 // are real-time figures, so only enough frames for the content checks are required.
 size_t MinFrames(size_t n) { return mct::testing::UnderSanitizer() ? 2 : n; }
 
-// Streams for `ms` with one recording consumer per camera; returns their records.
-std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms) {
+// Streams for `ms` with one recording consumer per camera; returns their records. With
+// `min_frames`, streams on (up to 20 s) until every camera has delivered that many: a check of
+// content, not of rate, must not depend on how fast a loaded machine renders (ASan: ~10x slower).
+std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms,
+                                                           uint64_t min_frames = 0) {
   std::vector<std::unique_ptr<RecordingConsumer>> consumers;
   for (int k = 0; k < rig->num_cameras(); ++k)
     consumers.push_back(std::make_unique<RecordingConsumer>(&rig->camera(k)));
   EXPECT_TRUE(rig->Start().ok());
+  const auto t0 = std::chrono::steady_clock::now();
   std::this_thread::sleep_for(std::chrono::milliseconds(ms));
+  const auto short_of_frames = [&] {
+    for (int k = 0; k < rig->num_cameras(); ++k)
+      if (rig->camera(k).counters().pool.pushed < min_frames) return true;
+    return false;
+  };
+  while (short_of_frames() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20))
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   EXPECT_TRUE(rig->Stop().ok());
   std::vector<std::vector<RecordingConsumer::Record>> out;
   for (auto& c : consumers) {
@@ -224,7 +235,8 @@ TEST(CaptureSim, FreeRunningCamerasKeepTheirOffsetAndRate) {
   o.rate_ppm = {0, 0, 2000};
   SimRig rig(testing::FastRig3Scene(), o);
   ASSERT_TRUE(rig.Configure().ok());
-  const auto rec = Stream(&rig, 500);
+  // Stamps and content, not rate: enough frames however slowly this machine renders.
+  const auto rec = Stream(&rig, 500, MinFrames(10));
   const double period = 20'000'000.0;
   for (int k = 0; k < 3; ++k) ASSERT_GE(rec[k].size(), MinFrames(10)) << "camera " << k;
   // Stamp of camera k's frame n: t0 + offset_k + n * period_k (t0 from camera 0's frames).

@@ -334,6 +334,12 @@ TEST_F(DaemonConfigTest, AravisKeys) {
               "cameras[0].params.fps", "Hz");
   ExpectError(Edit(v4l2, "backend: aravis\n    params: {serial: s, binning: 0}"),
               "cameras[0].params.binning", "1");
+  // One trigger mode and one rate per config (frame sets group by trigger or by nearest stamps).
+  const std::string two = Edit(v4l2, "backend: aravis\n    params: {serial: s}");
+  ExpectError(two + "  - {id: cam1, backend: aravis, params: {serial: t, trigger: hardware}}\n",
+              "cameras[1].params", "one trigger mode at one rate");
+  ExpectError(two + "  - {id: cam1, backend: aravis, params: {serial: t, fps: 60}}\n",
+              "cameras[1].params", "trigger and fps must equal cameras[0]'s");
 }
 
 TEST_F(DaemonConfigTest, OutOfRangeValuesAreRefused) {

@@ -1,7 +1,9 @@
 # mctrackd with four GigE Vision cameras through Aravis (keys: docs/daemon.md, wiring and network
 # tuning: docs/cameras.md). Software trigger at 60 Hz: mctrackd fires TriggerSoftware on every
-# camera on the same CLOCK_MONOTONIC grid. For a trigger generator on Line0 of every camera use
-# `trigger: hardware` (and `fps:` the generator's rate).
+# camera on the same CLOCK_MONOTONIC grid. One trigger mode and one fps for every camera of a
+# config: for a trigger generator wired to every camera give each of them `trigger: hardware`,
+# `trigger_source: Line1` (its input line), `trigger_activation: FallingEdge` as wired, and
+# `fps:` the generator's rate.
 calibration: calibration.yaml
 cameras:
   - {id: cam0, backend: aravis, params: {serial: "22334455", fps: 60, exposure_us: 2000}}
@@ -20,7 +22,5 @@ cameras:
     backend: aravis
     params:
       serial: "22334458"
-      trigger: hardware
-      trigger_source: Line1
-      trigger_activation: FallingEdge
       fps: 60
+      exposure_us: 2000
