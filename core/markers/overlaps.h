@@ -32,6 +32,14 @@ struct OverlapScratch {
     double error_rate = 1.0;  // module errors / modules
     double contrast = 0.0;
   };
+  // Reserved up front: the first overlapping pair can come at any frame of a run, and a
+  // vector's first growth then would be an allocation in the steady state.
+  OverlapScratch() {
+    scored.reserve(kReserve), order.reserve(kReserve), kept.reserve(kReserve);
+    keep.reserve(kReserve);
+    intersection.reserve(16);  // two convex quads intersect in at most 8 vertices
+  }
+  static constexpr size_t kReserve = 64;  // detections per call before the first growth
   std::vector<Scored> scored;
   std::vector<size_t> order, kept;
   std::vector<char> keep;
