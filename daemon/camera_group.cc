@@ -1,5 +1,7 @@
 #include "daemon/camera_group.h"
 
+#include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <utility>
 
@@ -269,6 +271,20 @@ Result<std::unique_ptr<CameraGroup>> MakeAravis(const DaemonOptions& o) {
 }
 
 }  // namespace
+
+GroupFaults GroupFaultsFromEnv() {
+  GroupFaults f;
+  if (const char* v = std::getenv("MCTRACKD_TEST_SIM_STOP_CAMERA")) {
+    int k = -1;
+    long long n = 0, p = 0;
+    if (std::sscanf(v, "%d:%lld:%lld", &k, &n, &p) >= 2) {
+      f.stop_camera = k;
+      f.stop_after_frames = n;
+      f.stop_every_frames = p > 0 ? p : 0;
+    }
+  }
+  return f;
+}
 
 Status CameraGroup::RestartCamera(int k) {
   capture::CameraSource& s = camera(k);

@@ -45,6 +45,10 @@ struct GroupFaults {
   int64_t stop_every_frames = 0;
 };
 
+// The faults above from MCTRACKD_TEST_SIM_STOP_CAMERA (none when unset): mctrackd and
+// `mctrack record` read the same variable.
+GroupFaults GroupFaultsFromEnv();
+
 // Builds the group for options.cameras (all of one backend: sim, replay, v4l2 or libcamera).
 Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& options,
                                                      const GroupFaults& faults);

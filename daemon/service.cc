@@ -35,21 +35,6 @@ std::string FileHash(const std::string& bytes) {
   return buf;
 }
 
-// Fault injection for tests (docs/daemon.md); absent in normal operation.
-GroupFaults FaultsFromEnv() {
-  GroupFaults f;
-  if (const char* v = std::getenv("MCTRACKD_TEST_SIM_STOP_CAMERA")) {
-    int k = -1;
-    long long n = 0, p = 0;
-    if (std::sscanf(v, "%d:%lld:%lld", &k, &n, &p) >= 2) {
-      f.stop_camera = k;
-      f.stop_after_frames = n;
-      f.stop_every_frames = p > 0 ? p : 0;
-    }
-  }
-  return f;
-}
-
 // MCTRACKD_TEST_RELOAD_DELAY_S=S: a reload's file read takes S s more (a slow filesystem).
 void ReloadDelayFromEnv() {
   if (const char* v = std::getenv("MCTRACKD_TEST_RELOAD_DELAY_S"))
@@ -155,7 +140,7 @@ Status Service::Impl::Build() {
   const DaemonOptions& o = options;
   auto rig = MakeRigSnapshot(o, o.calibration, o.calibration_path);
   if (!rig.ok()) return rig.error();
-  auto group = MakeCameraGroup(o, FaultsFromEnv());
+  auto group = MakeCameraGroup(o, GroupFaultsFromEnv());
   if (!group.ok()) return group.error();
   cameras = std::move(*group);
   auto pub = Publisher::Create(o.lcm);

@@ -46,5 +46,6 @@ void RegisterImport(CLI::App& app, int* exit_code);      // import caliscope, tr
 void RegisterListen(CLI::App& app, int* exit_code);      // live LCM poses of mctrackd
 void RegisterMarkers(CLI::App& app, int* exit_code);     // printable marker sheets
 void RegisterIntrinsics(CLI::App& app, int* exit_code);  // ChArUco camera intrinsics
+void RegisterRecord(CLI::App& app, int* exit_code);      // record a session from the cameras
 
 }  // namespace mct::tools

@@ -46,6 +46,14 @@ EXTERNAL = {
     "tools": ["CLI", "spdlog", "fmt", "toml++", "yaml-cpp", "nlohmann"],
     "daemon": ["CLI", "spdlog", "fmt", "systemd", "yaml-cpp"],
 }
+# The one crossing between the two top folders: `mctrack record` opens the cameras the way
+# mctrackd does when no service runs, so tools may use the daemon's config reader and camera
+# group (these headers, these targets) and nothing else of daemon; those headers may include
+# only each other from daemon (checked), so the exception cannot pull in the service.
+TOOLS_MAY_USE = {
+    "headers": {"daemon/daemon_config.h", "daemon/camera_group.h"},
+    "targets": {"mct_daemon_config", "mct_daemon_cameras"},
+}
 # Top-level subdirectories of the build that sit above every layer and are not checked.
 UNCHECKED = {"tests", "bench"}
 SYSTEM_DIRS = {"sys", "linux", "arpa", "netinet", "net", "asm"}
@@ -91,7 +99,8 @@ def check_includes(src, rel, layer, allowed, errors, includes):
                     includes.append((rel, n, name, target))
                 if target is None:
                     errors.append(f"{rel}:{n}: includes \"{name}\", which is in no layer folder")
-                elif target not in allowed:
+                elif target not in allowed and not (
+                        layer == "tools" and name in TOOLS_MAY_USE["headers"]):
                     errors.append(f"{rel}:{n}: {layer} must not include \"{name}\" ({target} is "
                                   f"not below {layer} in the layer rule)")
             elif "/" in name:
@@ -156,6 +165,8 @@ def check_links(build, errors):
         user_layer = build.owner.get(user, folder_of(rel))
         ok = closure(DEPS, user_layer)
         for w in deps:
+            if user_layer == "tools" and w in TOOLS_MAY_USE["targets"]:
+                continue
             if build.owner[w] is not None and build.owner[w] not in ok:
                 errors.append(f"{rel}:{line}: {user} ({user_layer}) must not link {w} "
                               f"({build.owner[w]} is not below {user_layer} in the layer rule)")
@@ -174,6 +185,15 @@ def check_linked_includes(build, includes, errors):
         if providers and not visible.intersection(providers):
             errors.append(f"{rel}:{n}: includes \"{name}\" but {' / '.join(targets)} does not "
                           f"link {' / '.join(sorted(providers))} ({folder})")
+
+
+def check_shared(includes, errors):
+    """The daemon headers tools may use include no other daemon header."""
+    for rel, n, name, folder in includes:
+        if rel in TOOLS_MAY_USE["headers"] and folder == "daemon" and \
+                name not in TOOLS_MAY_USE["headers"]:
+            errors.append(f"{rel}:{n}: includes \"{name}\", but {rel} is shared with tools "
+                          f"(TOOLS_MAY_USE) and may include only the other shared daemon headers")
 
 
 def check_folders(src, errors):
@@ -214,6 +234,7 @@ def main():
     build = Build(cmake_files)
     check_links(build, errors)
     check_linked_includes(build, includes, errors)
+    check_shared(includes, errors)
     check_folders(src, errors)
     for e in errors:
         print(e)

@@ -36,6 +36,11 @@ plant capture/sim/scene.h '#include "config/calibration_io.h"' 'capture/sim must
 plant capture/imageio/image_io.h '#include "core/markers/detector.h"' 'capture/imageio must not'
 plant capture/source/replay_source.cc '#include "tools/common.h"' 'capture/source must not'
 plant tools/cmd_report.cc '#include "daemon/service.h"' 'tools must not include'
+# The narrow exception (TOOLS_MAY_USE): the camera group's header is shared with tools, so it may
+# not pull in the rest of the daemon; tools may link the camera group, not the service.
+plant daemon/camera_group.h '#include "daemon/service.h"' 'shared with tools'
+plant tools/CMakeLists.txt 'target_link_libraries(mctrack PRIVATE mct_daemon_cameras mctrackd)' \
+  'must not link mctrackd'
 # Sideways between core libraries that do not depend on each other.
 plant core/tracking/tracker.h '#include "core/mapping/mapper.h"' 'core/tracking must not include'
 # Third-party headers outside the layers that may use them (core: no LCM, YAML, JSON, systemd).
