@@ -99,8 +99,11 @@ CoverageSummary Coverage::Summarize() const {
   }
   s.camera_components = all.Count();
   s.strong_components = strong.Count();
-  std::vector<int> strong_of(n);
-  for (int k = 0; k < n; ++k) strong_of[k] = strong.Find(k);
+  std::vector<int> strong_of(n), group_of(n);
+  for (int k = 0; k < n; ++k) {
+    strong_of[k] = strong.Find(k);
+    group_of[k] = all.Find(k);
+  }
   s.markers = static_cast<int>(cameras_of_marker_.size());
   std::map<int, int> index;
   for (const auto& [id, cams] : cameras_of_marker_) {
@@ -113,12 +116,13 @@ CoverageSummary Coverage::Summarize() const {
   s.marker_components = markers.Count();
   s.covered =
       n > 0 && s.markers > 0 && s.strong_components == 1 && s.markers_multi_camera == s.markers;
-  s.missing = s.covered ? "" : Missing(s, strong_of);
+  s.missing = s.covered ? "" : Missing(s, strong_of, group_of);
   return s;
 }
 
 // The first thing a person should do next, in the order a recalibration needs them.
-std::string Coverage::Missing(const CoverageSummary& s, const std::vector<int>& strong_of) const {
+std::string Coverage::Missing(const CoverageSummary& s, const std::vector<int>& strong_of,
+                              const std::vector<int>& group_of) const {
   const int n = static_cast<int>(ids_.size());
   if (s.markers == 0) return "no marker seen yet: bring the markers into view of the cameras";
   std::vector<std::string> blind, alone;
@@ -141,11 +145,10 @@ std::string Coverage::Missing(const CoverageSummary& s, const std::vector<int>& 
     for (const CoveragePair& p : s.pairs)
       if (strong_of[p.a] != strong_of[p.b] && (!best || p.shared > best->shared)) best = &p;
     if (s.camera_components > 1 || best == nullptr) {
-      std::vector<std::string> others;
-      for (int k = 0; k < n; ++k)
-        if (strong_of[k] != strong_of[0]) others.push_back(ids_[k]);
-      return JoinNames(others) + " and " + ids_[0] +
-             " have no marker in common yet: show markers to both at once";
+      std::vector<std::string> mine, others;
+      for (int k = 0; k < n; ++k) (group_of[k] == group_of[0] ? mine : others).push_back(ids_[k]);
+      return JoinNames(others) + " share no marker with " + JoinNames(mine) +
+             " yet: show markers to both groups at once";
     }
     return ids_[best->a] + " and " + ids_[best->b] + " need more shared views (" +
            std::to_string(best->shared) + " of " + std::to_string(options_.min_pair_observations) +

@@ -64,7 +64,8 @@ class Coverage {
   CoverageSummary Summarize() const;
 
  private:
-  std::string Missing(const CoverageSummary& s, const std::vector<int>& strong_of) const;
+  std::string Missing(const CoverageSummary& s, const std::vector<int>& strong_of,
+                      const std::vector<int>& group_of) const;
   CoverageOptions options_;
   std::vector<std::string> ids_;
   std::vector<std::pair<int, int>> sizes_;  // width, height
