@@ -207,8 +207,8 @@ int Record(const RecordArgs& a) {
       markers.push_back(item->markers);
       rs.cameras.push_back(std::move(*item));
     }
-    coverage.Add(markers);
-    (*writer)->Push(std::move(rs));  // a full queue drops the set whole (counted)
+    // A full queue drops the set whole (counted); coverage counts only what the session holds.
+    if ((*writer)->Push(std::move(rs))) coverage.Add(markers);
   };
   while (run.stop_reason.empty()) {
     std::deque<capture::FrameSetItem<RecordedFrame>> items;
@@ -306,6 +306,10 @@ void RegisterRecord(CLI::App& app, int* exit_code) {
                   "common size)");
   sub->add_option("--queue-sets", a->writer.queue_sets,
                   "Frame sets waiting for the PNG writer before new sets are dropped whole")
+      ->capture_default_str();
+  sub->add_option("--free-space-margin", a->writer.free_space_margin,
+                  "Stop (disk full) before a frame set when less than this many times the last "
+                  "set's size is free; 0: write until a write fails")
       ->capture_default_str();
   sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
   sub->callback([a, exit_code] { *exit_code = Record(*a); });

@@ -6,6 +6,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 
@@ -198,11 +199,15 @@ Status SessionWriter::WriteSet(const RecordedSet& set) {
   struct statvfs vfs;
   if (last_set_bytes_ > 0 && ::statvfs(out_->staging().c_str(), &vfs) == 0) {
     const double free_bytes = static_cast<double>(vfs.f_bavail) * vfs.f_frsize;
-    if (free_bytes < options_.free_space_margin * last_set_bytes_)
-      return MakeError("disk full: " + std::to_string(static_cast<int64_t>(free_bytes)) +
-                       " bytes free on " + out_->dir() + "'s filesystem, less than " +
-                       std::to_string(options_.free_space_margin) + " x the last frame set (" +
-                       std::to_string(last_set_bytes_) + " bytes)");
+    if (free_bytes < options_.free_space_margin * last_set_bytes_) {
+      char why[256];
+      std::snprintf(why, sizeof(why),
+                    "disk full: %.0f bytes free on %s's filesystem, less than %.1f x the last "
+                    "frame set (%lld bytes)",
+                    free_bytes, out_->dir().c_str(), options_.free_space_margin,
+                    static_cast<long long>(last_set_bytes_));
+      return MakeError(why);
+    }
   }
   std::vector<std::string> written;
   auto undo = [&](const std::string& why) {
@@ -221,8 +226,10 @@ Status SessionWriter::WriteSet(const RecordedSet& set) {
       struct statvfs v;
       const bool full = ::statvfs(out_->staging().c_str(), &v) == 0 &&
                         static_cast<double>(v.f_bavail) * v.f_frsize < 2.0 * raw;
-      return undo((full ? "disk full: " : "cannot write ") + path +
-                  (st.ok() ? ": the PNG is incomplete" : ": " + st.error().message));
+      const std::string name = std::to_string(k) + "/" + std::to_string(set.frame) + ".png";
+      return undo(std::string(full ? "disk full" : "write failed") + " at frame set " +
+                  std::to_string(set.frame) + " (" + name + ": " +
+                  (st.ok() ? "the PNG is incomplete" : "cannot write the PNG") + ")");
     }
     bytes += size;
   }

@@ -1,0 +1,115 @@
+# mctrack record, standalone on the sim backend (low resolution, a few seconds each): a session
+# in layout A that `mctrack recalibrate` reads (folder and detections.jsonl), an existing session
+# refused, a lost camera and a full disk (a 2 MB tmpfs in a private mount namespace, root only)
+# stop cleanly with the reason and exit 1 leaving a session valid up to its last complete frame
+# set, and --until-covered stops by itself once the coverage is met.
+source "$(dirname "$0")/lib.bash"
+"$MCTRACK" simulate --preset rig3 --seed 1 --frames 5 --no-images --corners exact --out "$WORK/s" >/dev/null 2>&1
+"$MCTRACK" simulate --preset box --seed 1 --frames 5 --no-images --corners exact --out "$WORK/b" >/dev/null 2>&1
+config() {  # config PRESET SIMDIR FPS PRELOAD CAMERAS...
+  local preset=$1 dir=$2 fps=$3 preload=$4; shift 4
+  echo "calibration: $dir/gt/calibration.yaml"
+  echo "cameras:"
+  for c in "$@"; do
+    echo "  - {id: $c, backend: sim, params: {preset: $preset, fps: $fps, preload_frames: $preload, seed: 1}}"
+  done
+}
+config rig3 "$WORK/s" 10 16 cam0 cam1 cam2 > "$WORK/rig3.yaml"
+config box "$WORK/b" 5 40 cam0 cam1 cam2 cam3 cam4 > "$WORK/box.yaml"
+
+# check_session DIR CAMERAS MIN_SETS: every frame of timestamps.csv has a whole PNG (IEND) per
+# camera, a frames.csv row per camera and a detections line; nothing else; no staging left.
+check_session() {
+  python3 - "$1" "$2" "$3" <<'PY'
+import csv, json, os, sys
+d, ncam, min_sets = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+rows = list(csv.reader(open(os.path.join(d, "timestamps.csv"))))
+assert rows[0] == ["frame", "t_ns"], rows[0]
+frames = [int(r[0]) for r in rows[1:]]
+assert len(frames) >= min_sets, f"{len(frames)} frame sets < {min_sets}"
+for k in range(ncam):
+    pngs = sorted(int(f[:-4]) for f in os.listdir(os.path.join(d, str(k))) if f.endswith(".png"))
+    assert pngs == frames, f"camera folder {k}: {pngs} != timestamps {frames}"
+    assert os.path.isfile(os.path.join(d, str(k), "calib.xml"))
+    for n in frames:
+        with open(os.path.join(d, str(k), f"{n}.png"), "rb") as fh:
+            assert fh.read()[-8:-4] == b"IEND", f"{k}/{n}.png is not whole"
+fr = list(csv.DictReader(open(os.path.join(d, "frames.csv"))))
+assert len(fr) == ncam * len(frames), f"frames.csv: {len(fr)} rows for {len(frames)} sets"
+assert sorted({int(r["frame"]) for r in fr}) == frames
+det = open(os.path.join(d, "detections.jsonl")).read().splitlines()
+assert len(det) == 1 + len(frames), f"detections.jsonl: {len(det)} lines"
+assert [json.loads(l)["frame"] for l in det[1:]] == frames
+cams = open(os.path.join(d, "cameras.yaml")).read()
+assert all(f'{{folder: {k}, id: "cam{k}"}}' in cams for k in range(ncam)), cams
+for f in ("mctrackd.yaml", "calibration.yaml"):
+    assert os.path.isfile(os.path.join(d, f)), f
+left = [f for f in os.listdir(os.path.dirname(os.path.abspath(d))) if ".partial" in f]
+assert not left, f"staging left: {left}"
+print(f"ok: {d}: {len(frames)} whole frame sets x {ncam} cameras")
+PY
+}
+
+# --- A recording, recalibrated from its folder and from its detections.
+out=$("$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 3 2>"$WORK/err")
+echo "$out"
+printf '%s\n' "$out" | grep -q "^stopped: --duration reached" || fail "no clean stop: $out"
+grep -q "^record: .* sets | cam0 " "$WORK/err" || fail "no progress lines: $(cat "$WORK/err")"
+grep -q "missing: " "$WORK/err" || fail "no advice in the progress: $(cat "$WORK/err")"
+check_session "$WORK/sess" 3 10
+for input in "$WORK/sess" "$WORK/sess/detections.jsonl"; do
+  rc=0
+  "$MCTRACK" recalibrate "$input" --dictionary DICT_4X4_50 --marker-size 0.04 \
+    --out "$WORK/cal" --overwrite >"$WORK/recal" 2>&1 || rc=$?
+  [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate $input: exit $rc: $(tail -3 "$WORK/recal")"
+  [ -s "$WORK/cal/calibration.yaml" ] || fail "recalibrate $input wrote no calibration"
+  "$MCTRACK" report "$WORK/cal" --truth "$WORK/s/gt" | grep -i "camera" | head -3
+  echo "ok: recalibrate $input (exit $rc)"
+done
+
+# --- An existing session is refused before any camera opens.
+expect_fail "already exists" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 1
+check_session "$WORK/sess" 3 10
+
+# --- A camera lost: the reason, exit 1, the frame sets before it kept.
+rc=0
+MCTRACKD_TEST_SIM_STOP_CAMERA=1:15 "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/lost" \
+  --duration 30 >/dev/null 2>"$WORK/err" || rc=$?
+[ $rc -eq 1 ] || fail "camera lost: exit $rc"
+tail -n 1 "$WORK/err" | grep -E "^mctrack record: error: stopped: camera cam1 lost: .*holds the [0-9]+ complete" ||
+  fail "camera lost: $(tail -n 1 "$WORK/err")"
+check_session "$WORK/lost" 3 5
+
+# --- A full disk: with the free-space margin (stops before the set that would not fit) and
+# without it (a PNG write fails: that set is removed again).
+if [ "$(id -u)" = 0 ]; then
+  mkdir -p "$WORK/small"
+  export MCTRACK WORK
+  unshare -m bash -euo pipefail -c '
+    mount -t tmpfs -o size=2m tmpfs "$WORK/small"
+    for margin in 2 0; do
+      rc=0
+      "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/small/s$margin" --duration 30 \
+        --free-space-margin $margin >/dev/null 2>"$WORK/err$margin" || rc=$?
+      echo "margin $margin: exit $rc: $(tail -n 1 "$WORK/err$margin")"
+      [ $rc -eq 1 ] || exit 1
+      tail -n 1 "$WORK/err$margin" | grep -qE "^mctrack record: error: stopped: disk full" || exit 1
+      cp -r "$WORK/small/s$margin" "$WORK/full$margin"
+      rm -rf "$WORK/small/s$margin"
+    done
+  ' || fail "disk full: $(tail -n 1 "$WORK"/err* 2>/dev/null)"
+  check_session "$WORK/full2" 3 1
+  check_session "$WORK/full0" 3 1
+  "$MCTRACK" detect "$WORK/full0" --dictionary DICT_4X4_50 --marker-size 0.04 --out "$WORK/d.jsonl" 2>/dev/null
+else
+  echo "SKIP: disk full (needs root for unshare -m + mount)"
+fi
+
+# --- --until-covered: stops by itself (the box rig, 5 cameras, a low pair threshold).
+out=$("$MCTRACK" record --config "$WORK/box.yaml" --out "$WORK/cov" --duration 60 --until-covered \
+  --min-pair-observations 10 2>/dev/null)
+printf '%s\n' "$out" | tail -n 2
+printf '%s\n' "$out" | grep -q "^stopped: covered" || fail "--until-covered did not stop: $out"
+printf '%s\n' "$out" | head -n 1 | grep -q "| covered$" || fail "not covered: $out"
+check_session "$WORK/cov" 5 1
+echo PASS
