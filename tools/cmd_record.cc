@@ -56,9 +56,13 @@ struct Channel {
 
 void DetectLoop(capture::CameraSource& cam, const MarkerDetector& detector, const Camera& model,
                 Channel* ch, const std::atomic<bool>* stop) {
-  while (!stop->load()) {
+  for (;;) {
+    // After the stop the pool still hands out what it queued (Stop drains), then nothing.
     capture::FrameHandle f = cam.frames().PopFor(100'000'000);
-    if (!f) continue;
+    if (!f) {
+      if (stop->load()) return;
+      continue;
+    }
     capture::FrameSetItem<RecordedFrame> item;
     item.camera_index = f.meta().camera_index;
     item.trigger_ns = f.meta().trigger_ns;
@@ -172,8 +176,9 @@ int Record(const RecordArgs& a) {
       g.free_running() ? capture::FrameSetGrouping::kNearest : capture::FrameSetGrouping::kTrigger;
   // Nothing waits for a recorded set, so a set waits up to a second for a camera whose
   // detection ran late (the live deadline would split sets under load).
-  ao.deadline_ns = std::max<int64_t>(ao.deadline_ns, 1'000'000'000);
-  ao.max_pending_sets = std::max(ao.max_pending_sets, 16);
+  // An unpaced replay (as fast as possible) waits for every camera, as in mctrackd.
+  ao.deadline_ns = std::max<int64_t>(ao.deadline_ns, g.paced() ? 1'000'000'000 : 10'000'000'000);
+  ao.max_pending_sets = std::max(ao.max_pending_sets, g.paced() ? 16 : 256);
   capture::FrameSetAssembler<RecordedFrame> assembler(ao);
 
   struct sigaction sa {};
@@ -208,23 +213,29 @@ int Record(const RecordArgs& a) {
       rs.cameras.push_back(std::move(*item));
     }
     // A full queue drops the set whole (counted); coverage counts only what the session holds.
-    if ((*writer)->Push(std::move(rs))) coverage.Add(markers);
+    if ((*writer)->Push(std::move(rs), !g.paced())) coverage.Add(markers);
   };
-  while (run.stop_reason.empty()) {
+  // Items of the detection threads into the assembler, the sets it emits to the writer;
+  // flush: the last call, every pending set out.
+  auto pump = [&](int wait_ms, bool flush) {
     std::deque<capture::FrameSetItem<RecordedFrame>> items;
     {
       std::unique_lock<std::mutex> lock(ch.mu);
-      ch.cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return !ch.items.empty(); });
+      ch.cv.wait_for(lock, std::chrono::milliseconds(wait_ms), [&] { return !ch.items.empty(); });
       items.swap(ch.items);
     }
     const int64_t now = MonotonicNowNs();
     for (auto& item : items) assembler.Add(std::move(item), now, &ready);
-    assembler.Poll(now, &ready);
+    flush ? assembler.Flush(&ready) : assembler.Poll(now, &ready);
     for (auto& s : ready) {
       handle(s);
       assembler.Recycle(std::move(s));
     }
     ready.clear();
+    return now;
+  };
+  while (run.stop_reason.empty()) {
+    const int64_t now = pump(50, false);
     const CoverageSummary cs = coverage.Summarize();
     progress.Show(CoverageLine(cs), cs.missing, now);
     for (int k = 0; k < n && run.stop_reason.empty(); ++k)
@@ -250,6 +261,7 @@ int Record(const RecordArgs& a) {
   stop.store(true);
   (void)g.Stop();
   for (auto& t : threads) t.join();
+  pump(0, true);  // the frames in flight at the stop (a replay's last sets)
   const double seconds = (MonotonicNowNs() - t0) * 1e-9;
   uint64_t pool_dropped = 0;
   for (int k = 0; k < n; ++k) {

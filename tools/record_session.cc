@@ -139,13 +139,19 @@ SessionWriter::~SessionWriter() {
     queue_.clear();
   }
   cv_.notify_all();
+  room_.notify_all();
   if (thread_.joinable()) thread_.join();
   for (int fd : {fd_timestamps_, fd_frames_, fd_detections_})
     if (fd >= 0) ::close(fd);
 }
 
-bool SessionWriter::Push(RecordedSet&& set) {
-  std::lock_guard<std::mutex> lock(mu_);
+bool SessionWriter::Push(RecordedSet&& set, bool wait) {
+  std::unique_lock<std::mutex> lock(mu_);
+  if (wait)
+    room_.wait(lock, [&] {
+      return stopping_ || !failure_.empty() ||
+             static_cast<int>(queue_.size()) < options_.queue_sets;
+    });
   if (stopping_ || !failure_.empty()) return false;
   if (static_cast<int>(queue_.size()) >= options_.queue_sets) {
     ++counters_.sets_dropped;
@@ -178,6 +184,7 @@ void SessionWriter::Run() {
       set = std::move(queue_.front());
       queue_.pop_front();
     }
+    room_.notify_all();
     const auto t0 = std::chrono::steady_clock::now();
     Status st = WriteSet(set);
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -186,6 +193,7 @@ void SessionWriter::Run() {
     if (!st.ok()) {
       failure_ = st.error().message;
       queue_.clear();  // not written: the session ends at the last complete set
+      room_.notify_all();
       return;
     }
     ++counters_.sets_written;
@@ -275,6 +283,7 @@ Status SessionWriter::Finish() {
     stopping_ = true;
   }
   cv_.notify_all();
+  room_.notify_all();
   if (thread_.joinable()) thread_.join();
   for (int* fd : {&fd_timestamps_, &fd_frames_, &fd_detections_}) {
     if (*fd >= 0 && ::close(*fd) != 0) return MakeError(out_->dir() + ": " + std::strerror(errno));

@@ -71,7 +71,8 @@ class SessionWriter {
                                                       const SessionWriterOptions& options = {});
   ~SessionWriter();
   // Queues a set (moved from if accepted). False: dropped (queue full or the writer stopped).
-  bool Push(RecordedSet&& set);
+  // wait: on a full queue wait for room instead (a replay as fast as possible drops nothing).
+  bool Push(RecordedSet&& set, bool wait = false);
   // The writer stopped on an error (a full disk): the reason, else "".
   std::string failure() const;
   SessionWriterCounters counters() const;
@@ -93,6 +94,7 @@ class SessionWriter {
   int64_t last_set_bytes_ = 0;
   mutable std::mutex mu_;
   std::condition_variable cv_;
+  std::condition_variable room_;  // the writer took a set
   std::deque<RecordedSet> queue_;
   bool stopping_ = false;
   std::string failure_;

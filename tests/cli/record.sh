@@ -105,6 +105,31 @@ else
   echo "SKIP: disk full (needs root for unshare -m + mount)"
 fi
 
+# --- A replay as fast as possible drops nothing (the writer's queue waits instead): every
+# recorded frame set of the source comes out, with the same detections.
+"$MCTRACK" simulate --preset rig3 --seed 3 --frames 12 --out "$WORK/sim12" >/dev/null 2>&1
+{
+  echo "calibration: $WORK/sim12/gt/calibration.yaml"
+  echo "cameras:"
+  for c in cam0 cam1 cam2; do
+    echo "  - {id: $c, backend: replay, params: {path: $WORK/sim12/images, fps: 30, realtime: false}}"
+  done
+} > "$WORK/replay.yaml"
+out=$("$MCTRACK" record --config "$WORK/replay.yaml" --out "$WORK/rp" --queue-sets 1 2>/dev/null)
+printf '%s
+' "$out" | grep -q "^stopped: the replayed recording ended" || fail "replay: $out"
+check_session "$WORK/rp" 3 12
+[ "$(($(wc -l < "$WORK/rp/timestamps.csv") - 1))" -eq 12 ] || fail "replay: not 12 frame sets"
+"$MCTRACK" detect "$WORK/rp" --dictionary DICT_4X4_50 --marker-size 0.04 --out "$WORK/rp.jsonl" >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/sim12/images" --dictionary DICT_4X4_50 --marker-size 0.04 --out "$WORK/src.jsonl" >/dev/null 2>&1
+python3 - "$WORK/rp.jsonl" "$WORK/src.jsonl" <<'PY' || fail "replay: the recorded images differ from the source's"
+import json, sys
+a, b = ([json.loads(l) for l in open(f).read().splitlines()[1:]] for f in sys.argv[1:])
+strip = lambda fs: [f["cameras"] for f in fs]
+assert strip(a) == strip(b), "detections differ"
+print(f"ok: replay: {len(a)} frame sets, detections identical to the source's (lossless)")
+PY
+
 # --- --until-covered: stops by itself (the box rig, 5 cameras, a low pair threshold).
 out=$("$MCTRACK" record --config "$WORK/box.yaml" --out "$WORK/cov" --duration 60 --until-covered \
   --min-pair-observations 10 2>/dev/null)
