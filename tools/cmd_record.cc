@@ -279,6 +279,9 @@ int Record(const RecordArgs& a) {
       static_cast<long long>(fc.sets_written), seconds, fc.sets_written / seconds,
       fc.bytes_written / seconds / 1e6, a.out.c_str(), static_cast<long long>(fc.sets_dropped),
       static_cast<long long>(run.sets_incomplete), static_cast<unsigned long long>(pool_dropped));
+  // Where the time went: the writer's busy share (1.0 = PNG writing is the bottleneck).
+  std::printf("writer busy %.1f s of %.1f s (%.1f ms per frame set)\n", fc.write_seconds, seconds,
+              fc.sets_written > 0 ? 1e3 * fc.write_seconds / fc.sets_written : 0.0);
   std::printf("stopped: %s\n", run.stop_reason.c_str());
   if (run.fault)
     return Fail(cmd, "stopped: " + run.stop_reason + "; " + a.out + " holds the " +
