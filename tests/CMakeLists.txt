@@ -91,6 +91,8 @@ target_link_libraries(test_tools_record PRIVATE mct_tools_record)
 target_include_directories(test_tools_record PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrackd is an executable; its self-contained stages are compiled into their tests.
 target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
+target_sources(test_daemon_control_socket PRIVATE ${PROJECT_SOURCE_DIR}/daemon/control_socket.cc)
+target_include_directories(test_daemon_control_socket PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
 target_link_libraries(test_daemon_config PRIVATE mct_daemon_config)
 
