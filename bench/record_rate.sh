@@ -24,5 +24,5 @@ for run in "${RUNS[@]}"; do
   rm -rf "$WORK/out"
   load=$(cut -d' ' -f1 /proc/loadavg)
   out=$("$MCTRACK" record --config "$WORK/c.yaml" --out "$WORK/out" --duration "$SECONDS_EACH" 2>/dev/null)
-  echo "$preset ($(echo $cams | wc -w) cameras) at $fps Hz, load $load -> $(cut -d' ' -f1 /proc/loadavg): $(printf '%s\n' "$out" | grep -E '^(recorded|writer)' | tr '\n' ' ')"
+  echo "$preset ($(echo $cams | wc -w) cameras) at $fps Hz, load $load -> $(cut -d' ' -f1 /proc/loadavg): $(printf '%s\n' "$out" | grep -E '^(recorded|writer|[0-9]+ of the sets)' | tr '\n' ' ')"
 done

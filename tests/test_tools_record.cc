@@ -179,6 +179,28 @@ TEST_F(RecordSession, WritesLayoutAWithIndexesAndDetections) {
   EXPECT_TRUE(fs::exists(out + "/mctrackd.yaml"));
 }
 
+TEST_F(RecordSession, ASetWithASkippedDetectionHasImagesButNoDetectionsLine) {
+  const std::string out = (dir_ / "session").string();
+  auto w = SessionWriter::Begin(out, false, header_);
+  ASSERT_TRUE(w.ok()) << w.error().message;
+  for (int n = 0; n < 3; ++n) {
+    RecordedSet s = Set(n);
+    if (n == 1) s.cameras[1].detected = false;
+    ASSERT_TRUE((*w)->Push(std::move(s)));
+  }
+  ASSERT_TRUE((*w)->Finish().ok());
+  EXPECT_EQ((*w)->counters().sets_undetected, 1);
+  auto folder = ReadImageFolder(out);
+  ASSERT_TRUE(folder.ok()) << folder.error().message;
+  EXPECT_EQ(folder->frame_numbers.size(), 3u);
+  EXPECT_EQ(folder->cameras[1].frames.size(), 3u);
+  auto det = ReadDetections(out + "/detections.jsonl");
+  ASSERT_TRUE(det.ok()) << det.error().message;
+  ASSERT_EQ(det->frames.size(), 2u);
+  EXPECT_EQ(det->frames[0].frame, 0);
+  EXPECT_EQ(det->frames[1].frame, 2);
+}
+
 TEST_F(RecordSession, ExistingSessionRefusedAndAFullQueueDropsWholeSets) {
   const std::string out = (dir_ / "session").string();
   fs::create_directories(out + "/0");

@@ -54,8 +54,10 @@ struct Channel {
   std::deque<capture::FrameSetItem<RecordedFrame>> items;
 };
 
+// skip_when_behind (live cameras): a frame is not detected while newer ones wait in the pool,
+// so that a slow detection costs detections (the session's images stay whole), not frames.
 void DetectLoop(capture::CameraSource& cam, const MarkerDetector& detector, const Camera& model,
-                Channel* ch, const std::atomic<bool>* stop) {
+                bool skip_when_behind, Channel* ch, const std::atomic<bool>* stop) {
   for (;;) {
     // After the stop the pool still hands out what it queued (Stop drains), then nothing.
     capture::FrameHandle f = cam.frames().PopFor(100'000'000);
@@ -69,7 +71,8 @@ void DetectLoop(capture::CameraSource& cam, const MarkerDetector& detector, cons
     item.payload.meta = f.meta();
     item.payload.image = f.image().clone();
     f.Reset();  // the camera's buffer back at once: only the copy is detected and written
-    detector.Detect(item.payload.image, &model, &item.payload.markers);
+    item.payload.detected = !(skip_when_behind && cam.frames().queued() > 0);
+    if (item.payload.detected) detector.Detect(item.payload.image, &model, &item.payload.markers);
     std::lock_guard<std::mutex> lock(ch->mu);
     ch->items.push_back(std::move(item));
     ch->cv.notify_one();
@@ -192,7 +195,7 @@ int Record(const RecordArgs& a) {
   for (int k = 0; k < n; ++k) {
     const Camera& model = header->cameras[k];
     threads.emplace_back(DetectLoop, std::ref(g.camera(k)), std::cref(*detectors[k]),
-                         std::cref(model), &ch, &stop);
+                         std::cref(model), g.paced(), &ch, &stop);
   }
   const int64_t t0 = MonotonicNowNs();
   RunSummary run;
@@ -279,6 +282,11 @@ int Record(const RecordArgs& a) {
       static_cast<long long>(fc.sets_written), seconds, fc.sets_written / seconds,
       fc.bytes_written / seconds / 1e6, a.out.c_str(), static_cast<long long>(fc.sets_dropped),
       static_cast<long long>(run.sets_incomplete), static_cast<unsigned long long>(pool_dropped));
+  if (fc.sets_undetected > 0)
+    std::printf(
+        "%lld of the sets written have no line in detections.jsonl (a camera's live "
+        "detection was skipped while it was behind; recalibrate SESSION detects them)\n",
+        static_cast<long long>(fc.sets_undetected));
   // Where the time went: the writer's busy share (1.0 = PNG writing is the bottleneck).
   std::printf("writer busy %.1f s of %.1f s (%.1f ms per frame set)\n", fc.write_seconds, seconds,
               fc.sets_written > 0 ? 1e3 * fc.write_seconds / fc.sets_written : 0.0);

@@ -243,6 +243,12 @@ Status SessionWriter::WriteSet(const RecordedSet& set) {
   }
   if (auto st = AppendIndex(set); !st.ok()) return undo(st.error().message);
   last_set_bytes_ = bytes;
+  for (const RecordedFrame& f : set.cameras)
+    if (!f.detected) {
+      std::lock_guard<std::mutex> lock(mu_);
+      ++counters_.sets_undetected;
+      break;
+    }
   return OkStatus();
 }
 
@@ -253,6 +259,7 @@ Status SessionWriter::AppendIndex(const RecordedSet& set) {
   FrameSet det;
   det.frame = set.frame;
   det.t_ns = set.t_ns;
+  bool detected = true;
   for (size_t k = 0; k < set.cameras.size(); ++k) {
     const capture::FrameMetadata& m = set.cameras[k].meta;
     frames += std::to_string(set.frame) + "," + std::to_string(k) + "," +
@@ -260,8 +267,12 @@ Status SessionWriter::AppendIndex(const RecordedSet& set) {
               std::to_string(m.trigger_ns) + "," + std::to_string(m.arrival_ns) + "," +
               std::to_string(m.source_frame) + "\n";
     det.cameras.push_back(set.cameras[k].markers);
+    detected = detected && set.cameras[k].detected;
   }
-  const std::string lines[3] = {ts, frames, DetectionsFrameLine(detections_, det) + "\n"};
+  // A set with a camera left undetected has no detections line (an empty list would claim that
+  // camera saw no marker); `mctrack recalibrate SESSION` detects every image anyway.
+  const std::string lines[3] = {ts, frames,
+                                detected ? DetectionsFrameLine(detections_, det) + "\n" : ""};
   const int fds[3] = {fd_timestamps_, fd_frames_, fd_detections_};
   const char* names[3] = {"timestamps.csv", "frames.csv", "detections.jsonl"};
   off_t before[3];

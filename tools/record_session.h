@@ -1,7 +1,8 @@
 // The session `mctrack record` writes (docs/formats.md, "Recorded sessions"): layout A
 // (SESSION/<k>/calib.xml, SESSION/<k>/<n>.png, SESSION/timestamps.csv) plus cameras.yaml
 // (folder k -> camera id), frames.csv (per frame set and camera: sequence, trigger, arrival),
-// detections.jsonl (format B) and copies of the config and its calibration.
+// detections.jsonl (format B; only the sets every camera's detection ran on) and copies of the
+// config and its calibration.
 // Writing never stalls capture: Push() hands a whole frame set to a bounded queue read by one
 // writer thread; when the queue is full the NEW set is dropped whole (counted), so a frame set
 // is written whole or not at all. A set counts as written only once its PNGs are complete on
@@ -34,6 +35,7 @@ struct RecordedFrame {
   capture::FrameMetadata meta;
   cv::Mat image;  // owned copy (CV_8UC1)
   std::vector<MarkerObservation> markers;
+  bool detected = true;  // false: detection skipped (behind), `markers` is not "none seen"
 };
 
 struct RecordedSet {
@@ -58,8 +60,9 @@ struct SessionHeader {
 
 struct SessionWriterCounters {
   int64_t sets_written = 0;
-  int64_t sets_dropped = 0;   // queue full: the set was not written (whole)
-  int64_t bytes_written = 0;  // PNG bytes
+  int64_t sets_dropped = 0;     // queue full: the set was not written (whole)
+  int64_t bytes_written = 0;    // PNG bytes
+  int64_t sets_undetected = 0;  // written, but a camera's detection was skipped: no detections line
   int queued = 0;
   double write_seconds = 0.0;  // writer thread busy time
 };

@@ -37,9 +37,12 @@ for k in range(ncam):
 fr = list(csv.DictReader(open(os.path.join(d, "frames.csv"))))
 assert len(fr) == ncam * len(frames), f"frames.csv: {len(fr)} rows for {len(frames)} sets"
 assert sorted({int(r["frame"]) for r in fr}) == frames
+# Sets whose live detection was skipped (behind) have no detections line: a subset, in order.
 det = open(os.path.join(d, "detections.jsonl")).read().splitlines()
-assert len(det) == 1 + len(frames), f"detections.jsonl: {len(det)} lines"
-assert [json.loads(l)["frame"] for l in det[1:]] == frames
+det_frames = [json.loads(l)["frame"] for l in det[1:]]
+assert det_frames == [f for f in frames if f in set(det_frames)], "detections.jsonl: not in order"
+assert set(det_frames) <= set(frames), f"detections.jsonl: frames not recorded"
+assert len(det_frames) >= len(frames) // 2, f"detections.jsonl: {len(det_frames)} of {len(frames)}"
 cams = open(os.path.join(d, "cameras.yaml")).read()
 assert all(f'{{folder: {k}, id: "cam{k}"}}' in cams for k in range(ncam)), cams
 for f in ("mctrackd.yaml", "calibration.yaml"):
