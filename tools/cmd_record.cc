@@ -134,154 +134,185 @@ class ProgressLine {
   std::string advice_ = "-";
 };
 
-struct RunSummary {
-  int64_t sets_emitted = 0;
-  int64_t sets_incomplete = 0;  // a camera missing: not written
-  std::string stop_reason;
-  bool fault = false;  // stopped by a fault (disk full, camera lost): non-zero exit
+// One recording: opened (config, session, cameras), run until a stop condition, then stopped
+// and reported. The methods run on the calling thread; the detection threads feed `channel_`.
+class Recording {
+ public:
+  explicit Recording(const RecordArgs& a) : a_(a) {}
+  ~Recording() { StopCameras(); }
+  Status Open();
+  void Run();
+  int Finish();
+
+ private:
+  int64_t Pump(int wait_ms, bool flush);
+  void Handle(capture::AssembledSet<RecordedFrame>& set);
+  std::string StopReason(const CoverageSummary& cs, int64_t now);
+  void StopCameras();
+
+  const RecordArgs& a_;
+  DaemonOptions o_;
+  DetectionSession header_;
+  std::unique_ptr<SessionWriter> writer_;
+  std::unique_ptr<daemon::CameraGroup> group_;
+  std::vector<std::unique_ptr<MarkerDetector>> detectors_;
+  std::vector<std::string> ids_;
+  std::unique_ptr<Coverage> coverage_;
+  std::unique_ptr<capture::FrameSetAssembler<RecordedFrame>> assembler_;
+  std::vector<capture::AssembledSet<RecordedFrame>> ready_;
+  Channel channel_;
+  std::atomic<bool> stop_{false};
+  std::vector<std::thread> threads_;
+  int64_t t0_ = 0;
+  int64_t sets_emitted_ = 0;
+  int64_t sets_incomplete_ = 0;  // a camera missing: not written
+  std::string stop_reason_;
+  bool fault_ = false;  // stopped by a fault (disk full, camera lost): non-zero exit
 };
 
-int Record(const RecordArgs& a) {
-  const std::string cmd = "record";
-  if (std::string why; !a.coverage.Check(&why) || !a.writer.Check(&why)) return Fail(cmd, why);
-  if (!(a.duration_s >= 0.0)) return Fail(cmd, "--duration must be >= 0");
-  auto opts = ReadDaemonConfig(a.config);
-  if (!opts.ok()) return Fail(cmd, opts.error().message);
-  const DaemonOptions& o = *opts;
-  auto header = HeaderFor(o, a);
-  if (!header.ok()) return Fail(cmd, header.error().message);
+Status Recording::Open() {
+  auto opts = ReadDaemonConfig(a_.config);
+  if (!opts.ok()) return opts.error();
+  o_ = std::move(*opts);
+  auto header = HeaderFor(o_, a_);
+  if (!header.ok()) return header.error();
+  header_ = std::move(*header);
   // The output is checked (and staged) before any camera opens: an existing SESSION is refused.
-  SessionHeader sh{*header, o.config_path, o.calibration_path};
-  auto writer = SessionWriter::Begin(a.out, a.overwrite, sh, a.writer);
-  if (!writer.ok()) return Fail(cmd, writer.error().message);
-  auto group = daemon::MakeCameraGroup(o, daemon::GroupFaultsFromEnv());
-  if (!group.ok()) return Fail(cmd, group.error().message);
-  daemon::CameraGroup& g = **group;
-  const int n = g.num_cameras();
-  std::vector<std::unique_ptr<MarkerDetector>> detectors;
-  for (int k = 0; k < n; ++k) {
-    auto det = MarkerDetector::Create(o.detector.markers);
-    if (!det.ok()) return Fail(cmd, det.error().message);
-    detectors.push_back(std::move(*det));
-  }
-  if (auto st = g.Configure(); !st.ok()) return Fail(cmd, "cameras: " + st.error().message);
-  std::vector<std::string> ids;
+  auto writer = SessionWriter::Begin(a_.out, a_.overwrite,
+                                     {header_, o_.config_path, o_.calibration_path}, a_.writer);
+  if (!writer.ok()) return writer.error();
+  writer_ = std::move(*writer);
+  auto group = daemon::MakeCameraGroup(o_, daemon::GroupFaultsFromEnv());
+  if (!group.ok()) return group.error();
+  group_ = std::move(*group);
+  daemon::CameraGroup& g = *group_;
   std::vector<std::pair<int, int>> sizes;
-  for (int k = 0; k < n; ++k) {
-    ids.push_back(o.cameras[k].id);
+  for (int k = 0; k < g.num_cameras(); ++k) {
+    auto det = MarkerDetector::Create(o_.detector.markers);
+    if (!det.ok()) return det.error();
+    detectors_.push_back(std::move(*det));
+  }
+  if (auto st = g.Configure(); !st.ok()) return MakeError("cameras: " + st.error().message);
+  for (int k = 0; k < g.num_cameras(); ++k) {
+    ids_.push_back(o_.cameras[k].id);
     sizes.emplace_back(g.camera(k).config().width, g.camera(k).config().height);
   }
-  Coverage coverage(ids, sizes, a.coverage);
-  capture::FrameSetAssemblerOptions ao = o.frame_sets;
-  ao.num_cameras = n;
+  coverage_ = std::make_unique<Coverage>(ids_, sizes, a_.coverage);
+  capture::FrameSetAssemblerOptions ao = o_.frame_sets;
+  ao.num_cameras = g.num_cameras();
   ao.frame_period_ns = static_cast<int64_t>(1e9 / g.fps());
   ao.grouping =
       g.free_running() ? capture::FrameSetGrouping::kNearest : capture::FrameSetGrouping::kTrigger;
   // Nothing waits for a recorded set, so a set waits up to a second for a camera whose
-  // detection ran late (the live deadline would split sets under load).
-  // An unpaced replay (as fast as possible) waits for every camera, as in mctrackd.
+  // detection ran late (the live deadline would split sets under load); an unpaced replay (as
+  // fast as possible) waits for every camera, as in mctrackd.
   ao.deadline_ns = std::max<int64_t>(ao.deadline_ns, g.paced() ? 1'000'000'000 : 10'000'000'000);
   ao.max_pending_sets = std::max(ao.max_pending_sets, g.paced() ? 16 : 256);
-  capture::FrameSetAssembler<RecordedFrame> assembler(ao);
+  assembler_ = std::make_unique<capture::FrameSetAssembler<RecordedFrame>>(ao);
+  ready_.reserve(ao.max_pending_sets + 1);
+  if (auto st = g.Start(); !st.ok()) return MakeError("cameras: " + st.error().message);
+  for (int k = 0; k < g.num_cameras(); ++k)
+    threads_.emplace_back(DetectLoop, std::ref(g.camera(k)), std::cref(*detectors_[k]),
+                          std::cref(header_.cameras[k]), g.paced(), &channel_, &stop_);
+  t0_ = MonotonicNowNs();
+  return OkStatus();
+}
 
-  struct sigaction sa {};
-  sa.sa_handler = OnSignal;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-  if (auto st = g.Start(); !st.ok()) return Fail(cmd, "cameras: " + st.error().message);
-  Channel ch;
-  std::atomic<bool> stop{false};
-  std::vector<std::thread> threads;
-  for (int k = 0; k < n; ++k) {
-    const Camera& model = header->cameras[k];
-    threads.emplace_back(DetectLoop, std::ref(g.camera(k)), std::cref(*detectors[k]),
-                         std::cref(model), g.paced(), &ch, &stop);
+void Recording::Handle(capture::AssembledSet<RecordedFrame>& s) {
+  if (!s.complete()) {
+    ++sets_incomplete_;
+    return;
   }
-  const int64_t t0 = MonotonicNowNs();
-  RunSummary run;
+  RecordedSet rs;
+  rs.frame = sets_emitted_++;
+  rs.t_ns = s.trigger_ns;
+  std::vector<std::vector<MarkerObservation>> markers;
+  for (auto& item : s.items) {
+    markers.push_back(item->markers);
+    rs.cameras.push_back(std::move(*item));
+  }
+  // A full queue drops the set whole (counted); coverage counts only what the session holds.
+  if (writer_->Push(std::move(rs), !group_->paced())) coverage_->Add(markers);
+}
+
+// Items of the detection threads into the assembler, the sets it emits to the writer; flush:
+// the last call, every pending set out.
+int64_t Recording::Pump(int wait_ms, bool flush) {
+  std::deque<capture::FrameSetItem<RecordedFrame>> items;
+  {
+    std::unique_lock<std::mutex> lock(channel_.mu);
+    channel_.cv.wait_for(lock, std::chrono::milliseconds(wait_ms),
+                         [&] { return !channel_.items.empty(); });
+    items.swap(channel_.items);
+  }
+  const int64_t now = MonotonicNowNs();
+  for (auto& item : items) assembler_->Add(std::move(item), now, &ready_);
+  flush ? assembler_->Flush(&ready_) : assembler_->Poll(now, &ready_);
+  for (auto& s : ready_) {
+    Handle(s);
+    assembler_->Recycle(std::move(s));
+  }
+  ready_.clear();
+  return now;
+}
+
+// Faults first (they set fault_), then the normal ends; "" = go on.
+std::string Recording::StopReason(const CoverageSummary& cs, int64_t now) {
+  for (int k = 0; k < group_->num_cameras(); ++k)
+    if (group_->camera(k).state() == capture::SourceState::kError) {
+      fault_ = true;
+      return "camera " + ids_[k] + " lost: " + group_->camera(k).error_message();
+    }
+  if (std::string f = writer_->failure(); !f.empty()) {
+    fault_ = true;
+    return f;
+  }
+  if (const int sig = g_signal.load(); sig != 0)
+    return sig == SIGINT ? "interrupted (SIGINT)" : "stopped (SIGTERM)";
+  if (a_.duration_s > 0.0 && now - t0_ >= static_cast<int64_t>(a_.duration_s * 1e9))
+    return "--duration reached";
+  if (a_.until_covered && cs.covered) return "covered";
+  if (group_->finished()) return "the replayed recording ended";
+  return "";
+}
+
+void Recording::Run() {
   ProgressLine progress;
-  std::vector<capture::AssembledSet<RecordedFrame>> ready;
-  ready.reserve(ao.max_pending_sets + 1);
-  auto handle = [&](capture::AssembledSet<RecordedFrame>& s) {
-    if (!s.complete()) {
-      ++run.sets_incomplete;
-      return;
-    }
-    RecordedSet rs;
-    rs.frame = run.sets_emitted++;
-    rs.t_ns = s.trigger_ns;
-    std::vector<std::vector<MarkerObservation>> markers;
-    for (auto& item : s.items) {
-      markers.push_back(item->markers);
-      rs.cameras.push_back(std::move(*item));
-    }
-    // A full queue drops the set whole (counted); coverage counts only what the session holds.
-    if ((*writer)->Push(std::move(rs), !g.paced())) coverage.Add(markers);
-  };
-  // Items of the detection threads into the assembler, the sets it emits to the writer;
-  // flush: the last call, every pending set out.
-  auto pump = [&](int wait_ms, bool flush) {
-    std::deque<capture::FrameSetItem<RecordedFrame>> items;
-    {
-      std::unique_lock<std::mutex> lock(ch.mu);
-      ch.cv.wait_for(lock, std::chrono::milliseconds(wait_ms), [&] { return !ch.items.empty(); });
-      items.swap(ch.items);
-    }
-    const int64_t now = MonotonicNowNs();
-    for (auto& item : items) assembler.Add(std::move(item), now, &ready);
-    flush ? assembler.Flush(&ready) : assembler.Poll(now, &ready);
-    for (auto& s : ready) {
-      handle(s);
-      assembler.Recycle(std::move(s));
-    }
-    ready.clear();
-    return now;
-  };
-  while (run.stop_reason.empty()) {
-    const int64_t now = pump(50, false);
-    const CoverageSummary cs = coverage.Summarize();
+  while (stop_reason_.empty()) {
+    const int64_t now = Pump(50, false);
+    const CoverageSummary cs = coverage_->Summarize();
     progress.Show(CoverageLine(cs), cs.missing, now);
-    for (int k = 0; k < n && run.stop_reason.empty(); ++k)
-      if (g.camera(k).state() == capture::SourceState::kError) {
-        run.stop_reason = "camera " + ids[k] + " lost: " + g.camera(k).error_message();
-        run.fault = true;
-      }
-    if (!run.stop_reason.empty()) break;
-    if (std::string f = (*writer)->failure(); !f.empty()) {
-      run.stop_reason = f;
-      run.fault = true;
-    } else if (g_signal.load() != 0) {
-      run.stop_reason = g_signal.load() == SIGINT ? "interrupted (SIGINT)" : "stopped (SIGTERM)";
-    } else if (a.duration_s > 0.0 && now - t0 >= static_cast<int64_t>(a.duration_s * 1e9)) {
-      run.stop_reason = "--duration reached";
-    } else if (a.until_covered && cs.covered) {
-      run.stop_reason = "covered";
-    } else if (g.finished()) {
-      run.stop_reason = "the replayed recording ended";
-    }
+    stop_reason_ = StopReason(cs, now);
   }
   progress.End();
-  stop.store(true);
-  (void)g.Stop();
-  for (auto& t : threads) t.join();
-  pump(0, true);  // the frames in flight at the stop (a replay's last sets)
-  const double seconds = (MonotonicNowNs() - t0) * 1e-9;
+  StopCameras();
+  Pump(0, true);  // the frames in flight at the stop (a replay's last sets)
+}
+
+void Recording::StopCameras() {
+  stop_.store(true);
+  if (group_) (void)group_->Stop();
+  for (auto& t : threads_) t.join();
+  threads_.clear();
+}
+
+int Recording::Finish() {
+  const double seconds = (MonotonicNowNs() - t0_) * 1e-9;
   uint64_t pool_dropped = 0;
-  for (int k = 0; k < n; ++k) {
-    const auto c = g.camera(k).counters();
+  for (int k = 0; k < group_->num_cameras(); ++k) {
+    const auto c = group_->camera(k).counters();
     pool_dropped += c.pool.dropped_oldest + c.pool.no_free_buffer;
   }
-  if (auto st = (*writer)->Finish(); !st.ok()) return Fail(cmd, st.error().message);
-  const SessionWriterCounters fc = (*writer)->counters();
-  const CoverageSummary cs = coverage.Summarize();
-  std::printf("%s\n", CoverageLine(cs).c_str());
+  if (auto st = writer_->Finish(); !st.ok()) return Fail("record", st.error().message);
+  const SessionWriterCounters fc = writer_->counters();
+  std::printf("%s\n", CoverageLine(coverage_->Summarize()).c_str());
   std::printf(
       "recorded %lld frame sets in %.1f s (%.1f sets/s, %.2f MB/s of PNG) -> %s; not written: "
       "%lld dropped (writer queue full), %lld incomplete (a camera's frame missing); camera "
       "frames dropped before detection: %llu\n",
       static_cast<long long>(fc.sets_written), seconds, fc.sets_written / seconds,
-      fc.bytes_written / seconds / 1e6, a.out.c_str(), static_cast<long long>(fc.sets_dropped),
-      static_cast<long long>(run.sets_incomplete), static_cast<unsigned long long>(pool_dropped));
+      fc.bytes_written / seconds / 1e6, a_.out.c_str(), static_cast<long long>(fc.sets_dropped),
+      static_cast<long long>(sets_incomplete_), static_cast<unsigned long long>(pool_dropped));
   if (fc.sets_undetected > 0)
     std::printf(
         "%lld of the sets written have no line in detections.jsonl (a camera's live "
@@ -290,11 +321,25 @@ int Record(const RecordArgs& a) {
   // Where the time went: the writer's busy share (1.0 = PNG writing is the bottleneck).
   std::printf("writer busy %.1f s of %.1f s (%.1f ms per frame set)\n", fc.write_seconds, seconds,
               fc.sets_written > 0 ? 1e3 * fc.write_seconds / fc.sets_written : 0.0);
-  std::printf("stopped: %s\n", run.stop_reason.c_str());
-  if (run.fault)
-    return Fail(cmd, "stopped: " + run.stop_reason + "; " + a.out + " holds the " +
-                         std::to_string(fc.sets_written) + " complete frame sets recorded before");
+  std::printf("stopped: %s\n", stop_reason_.c_str());
+  if (fault_)
+    return Fail("record", "stopped: " + stop_reason_ + "; " + a_.out + " holds the " +
+                              std::to_string(fc.sets_written) +
+                              " complete frame sets recorded before");
   return 0;
+}
+
+int Record(const RecordArgs& a) {
+  if (std::string why; !a.coverage.Check(&why) || !a.writer.Check(&why)) return Fail("record", why);
+  if (!(a.duration_s >= 0.0)) return Fail("record", "--duration must be >= 0");
+  struct sigaction sa {};
+  sa.sa_handler = OnSignal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  Recording r(a);
+  if (auto st = r.Open(); !st.ok()) return Fail("record", st.error().message);
+  r.Run();
+  return r.Finish();
 }
 
 }  // namespace
