@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <condition_variable>
 #include <cstdio>
 #include <deque>
@@ -332,6 +333,8 @@ int Recording::Finish() {
 int Record(const RecordArgs& a) {
   if (std::string why; !a.coverage.Check(&why) || !a.writer.Check(&why)) return Fail("record", why);
   if (!(a.duration_s >= 0.0)) return Fail("record", "--duration must be >= 0");
+  if (a.marker_size && !(*a.marker_size > 0.0 && std::isfinite(*a.marker_size)))
+    return Fail("record", "--marker-size must be > 0 (metres)");
   struct sigaction sa {};
   sa.sa_handler = OnSignal;
   sigaction(SIGINT, &sa, nullptr);
@@ -359,7 +362,9 @@ void RegisterRecord(CLI::App& app, int* exit_code) {
       "Format: docs/formats.md, \"Recorded sessions\".");
   sub->add_option("--config", a->config, "mctrackd config (cameras, calibration, detector)")
       ->required();
-  sub->add_option("--out", a->out, "Session folder to create (refused if it exists)")->required();
+  sub->add_option("--out", a->out,
+                  "Session folder to create (an existing one is refused unless --overwrite)")
+      ->required();
   sub->add_option("--duration", a->duration_s, "Stop after S seconds (0: no limit)")
       ->capture_default_str();
   sub->add_flag("--until-covered", a->until_covered,

@@ -70,6 +70,16 @@ for input in "$WORK/sess" "$WORK/sess/detections.jsonl"; do
   echo "ok: recalibrate $input (exit $rc)"
 done
 
+# --- Bad input: one line, nothing created.
+expect_fail "--duration must be >= 0" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/x" --duration -1
+expect_fail "--marker-size must be > 0" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/x" --marker-size 0
+expect_fail "queue_sets must be >= 1" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/x" --queue-sets 0
+expect_fail "missing.yaml" "$MCTRACK" record --config "$WORK/missing.yaml" --out "$WORK/x"
+sed 's/id: cam2/id: cam7/' "$WORK/rig3.yaml" > "$WORK/bad.yaml"
+expect_fail "cam7" "$MCTRACK" record --config "$WORK/bad.yaml" --out "$WORK/x"
+[ ! -e "$WORK/x" ] || fail "a refused record created its output"
+[ -z "$(ls -A "$WORK" | grep partial || true)" ] || fail "a refused record left a staging folder"
+
 # --- An existing session is refused before any camera opens.
 expect_fail "already exists" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 1
 check_session "$WORK/sess" 3 10
