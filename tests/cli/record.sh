@@ -84,6 +84,17 @@ expect_fail "cam7" "$MCTRACK" record --config "$WORK/bad.yaml" --out "$WORK/x"
 expect_fail "already exists" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 1
 check_session "$WORK/sess" 3 10
 
+# --- Ctrl-C (SIGINT) ends a recording normally: exit 0, the session committed.
+"$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/int" --duration 60 >"$WORK/int.out" 2>/dev/null &
+pid=$!
+for _ in $(seq 1 100); do [ -n "$(ls "$WORK"/.int.partial-*/0/ 2>/dev/null | grep png)" ] && break; sleep 0.1; done
+sleep 0.5
+kill -INT $pid
+rc=0; wait $pid || rc=$?
+[ $rc -eq 0 ] || fail "SIGINT: exit $rc"
+grep -q "^stopped: interrupted (SIGINT)" "$WORK/int.out" || fail "SIGINT: $(cat "$WORK/int.out")"
+check_session "$WORK/int" 3 1
+
 # --- A camera lost: the reason, exit 1, the frame sets before it kept.
 rc=0
 MCTRACKD_TEST_SIM_STOP_CAMERA=1:15 "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/lost" \
