@@ -226,7 +226,7 @@ void Recording::Handle(capture::AssembledSet<RecordedFrame>& s) {
   }
   RecordedSet rs;
   rs.frame = sets_emitted_++;
-  rs.t_ns = s.trigger_ns;
+  rs.t_ns = s.MeanTimeNs();  // free-running cameras: the mean of their stamps
   std::vector<std::vector<MarkerObservation>> markers;
   for (auto& item : s.items) {
     markers.push_back(item->markers);
