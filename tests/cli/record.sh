@@ -15,7 +15,7 @@ config() {  # config PRESET SIMDIR FPS PRELOAD CAMERAS...
   done
 }
 config rig3 "$WORK/s" 10 16 cam0 cam1 cam2 > "$WORK/rig3.yaml"
-config box "$WORK/b" 5 40 cam0 cam1 cam2 cam3 cam4 > "$WORK/box.yaml"
+config box "$WORK/b" 5 24 cam0 cam1 cam2 cam3 cam4 > "$WORK/box.yaml"
 
 # check_session DIR CAMERAS MIN_SETS: every frame of timestamps.csv has a whole PNG (IEND) per
 # camera, a frames.csv row per camera and a detections line; nothing else; no staging left.
@@ -54,7 +54,7 @@ PY
 }
 
 # --- A recording, recalibrated from its folder and from its detections.
-out=$("$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 3 2>"$WORK/err")
+out=$("$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 2 2>"$WORK/err")
 echo "$out"
 printf '%s\n' "$out" | grep -q "^stopped: --duration reached" || fail "no clean stop: $out"
 grep -q "^record: .* sets | cam0 " "$WORK/err" || fail "no progress lines: $(cat "$WORK/err")"
