@@ -108,13 +108,18 @@ Result<DetectionSession> HeaderFor(const DaemonOptions& o, const RecordArgs& a) 
 class ProgressLine {
  public:
   ProgressLine() : tty_(isatty(STDERR_FILENO) != 0) {}
-  // ~2 Hz in place on a terminal; a plain line every 5 s (or when the advice changes) otherwise.
+  // ~2 Hz in place on a terminal, as two lines (the counts; what is missing) each cut to the
+  // terminal's width; a plain line every 5 s (or when the advice changes) otherwise.
   void Show(const std::string& line, const std::string& advice, int64_t now) {
     if (tty_) {
       if (now - last_ns_ < 500'000'000) return;
       winsize ws{};
-      size_t width = ioctl(STDERR_FILENO, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 0 ? ws.ws_col : 160;
-      std::fprintf(stderr, "\r\033[K%s", line.substr(0, width - 1).c_str());
+      const size_t width =
+          ioctl(STDERR_FILENO, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 1 ? ws.ws_col : 160;
+      const size_t cut = line.rfind(" | ");  // CoverageLine ends with "| missing: ..."
+      const std::string counts = line.substr(0, cut), what = line.substr(cut + 3);
+      std::fprintf(stderr, "%s\r\033[K%s\n\033[K%s", drawn_ ? "\033[1A" : "",
+                   counts.substr(0, width - 1).c_str(), what.substr(0, width - 1).c_str());
       drawn_ = true;
     } else {
       if (now - last_ns_ < 5'000'000'000 && advice == advice_) return;

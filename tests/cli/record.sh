@@ -70,6 +70,22 @@ for input in "$WORK/sess" "$WORK/sess/detections.jsonl"; do
   echo "ok: recalibrate $input (exit $rc)"
 done
 
+# --- On a terminal (script(1) gives it one, 80 columns): two lines redrawn in place, cut to the
+# width, the advice on its own line.
+if command -v script >/dev/null; then
+  MCT_CMD="stty cols 80; '$MCTRACK' record --config '$WORK/rig3.yaml' --out '$WORK/tty' --duration 1.5 >/dev/null"
+  script -qc "$MCT_CMD" /dev/null > "$WORK/tty.txt" 2>&1 || fail "record on a tty failed: $(cat -v "$WORK/tty.txt")"
+  python3 - "$WORK/tty.txt" <<'PY' || fail "tty progress: $(cat -v "$WORK/tty.txt" | head -c 600)"
+import sys
+t = open(sys.argv[1], "rb").read().decode()
+assert "\x1b[1A" in t, "not redrawn in place"
+lines = [l for l in t.replace("\x1b[1A", "\n").replace("\r", "\n").split("\n") if l.strip("\x1b[K ")]
+assert any(l.replace("\x1b[K", "").startswith("missing: ") for l in lines), "no advice line"
+assert max(len(l.replace("\x1b[K", "")) for l in lines) <= 79, "a line is wider than the terminal"
+print("ok: tty progress, two lines in place, <= 79 columns")
+PY
+fi
+
 # --- Bad input: one line, nothing created.
 expect_fail "--duration must be >= 0" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/x" --duration -1
 expect_fail "--marker-size must be > 0" "$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/x" --marker-size 0
