@@ -1,14 +1,6 @@
-// What moved between two calibrations of the same rig, for `mctrack report --html --previous`.
-//
-// Each calibration has its own frame (the rig frame is the reference camera's, the object frame
-// the reference marker's), so when the reference camera itself moved, everything seems to have
-// moved "as written". The frames are therefore also compared after aligning the previous one
-// onto the current one on the items that did not move, found without a threshold (least median):
-// each common item in turn is taken as the anchor (previous frame mapped so that it coincides),
-// the anchor whose alignment gives the smallest median change wins, and the alignment is then
-// refined (Horn) over the half of the items that changed least under it. The change of an item
-// is |dt| + L * angle, L = the RMS distance of the current items from their centroid (1 m if
-// they coincide), so a rotation counts like the displacement it causes across the rig.
+// What moved between two calibrations of the same rig, for `mctrack report --html --previous` and
+// `mctrack recalibrate --install`: the cameras and each object's markers aligned on the items
+// that did not move (core/geometry/frame_alignment.h, one implementation for both).
 #pragma once
 
 #include <string>
@@ -16,6 +8,7 @@
 #include <vector>
 
 #include "core/geometry/calibration.h"
+#include "core/geometry/frame_alignment.h"
 #include "core/geometry/rigid.h"
 
 namespace mct::tools {
@@ -28,16 +21,18 @@ struct FrameChange {
   double aligned_rotation_rad = 0.0;
   bool in_alignment = false;  // one of the items the alignment was fitted on
 };
+FrameChange ToFrameChange(const AlignedItem& a);
 
 struct FramesComparison {
   std::vector<FrameChange> items;  // ids in both, in the current order
   std::vector<std::string> only_previous, only_current;
   Rigid3d current_from_previous;  // the alignment
-  double lever_m = 1.0;           // L above
+  double lever_m = 1.0;
+  Consensus consensus = Consensus::kEmpty;
 };
 
-using NamedPoses = std::vector<std::pair<std::string, Rigid3d>>;
-FramesComparison CompareFrames(const NamedPoses& previous, const NamedPoses& current);
+FramesComparison CompareFrames(const NamedPoses& previous, const NamedPoses& current,
+                               const FrameAlignmentOptions& options = {});
 
 struct IntrinsicsChange {
   std::string id;
@@ -52,6 +47,9 @@ struct CalibrationComparison {
   std::vector<std::pair<std::string, FramesComparison>> objects;
 };
 
-CalibrationComparison CompareCalibrations(const Calibration& previous, const Calibration& current);
+// cameras: options for rig_from_camera; markers: for object_from_marker (by marker id as text).
+CalibrationComparison CompareCalibrations(const Calibration& previous, const Calibration& current,
+                                          const FrameAlignmentOptions& cameras = {},
+                                          const FrameAlignmentOptions& markers = {});
 
 }  // namespace mct::tools

@@ -106,7 +106,7 @@ function drawMoved(d) {
   const cams = c.cameras;
   box.appendChild(el('p', { class: 'hint' }, 'Previous: ' + d.previous + '. "As written": each ' +
     'file in its own rig frame (the reference camera). "Aligned": the previous rig frame mapped ' +
-    'onto this one on the cameras that changed least (least median, then a fit on the best half: ' +
+    'onto this one on the cameras that agree on one alignment within 1 mm and 0.1 deg (consensus: ' +
     (cams.items.filter((i) => i.in_alignment).map((i) => i.id).join(', ') || '-') + '). Moved: ' +
     'more than ' + fmt(lim.mm, 2) + ' mm or ' + fmt(lim.deg, 2) + ' deg after alignment.'));
   if (cams.items.length) {
