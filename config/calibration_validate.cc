@@ -137,9 +137,10 @@ std::string ValidateCameras(const Calibration& cal) {
   }
   const int ref = cal.CameraIndex(cal.reference_camera);
   if (ref < 0) return "reference_camera: '" + cal.reference_camera + "' is not in cameras";
-  if (!IsIdentity(cal.cameras[ref].rig_from_camera))
+  if (!cal.rig_frame_kept && !IsIdentity(cal.cameras[ref].rig_from_camera))
     return Index("cameras", ref) +
-           ".rig_from_camera: the reference camera must have the identity pose";
+           ".rig_from_camera: the reference camera must have the identity pose (unless "
+           "rig_frame: kept)";
   return CheckCameraPlacement(cal);
 }
 

@@ -99,13 +99,14 @@ Status YamlReader::Object(const YAML::Node& n, const std::string& key, RigidObje
 Status YamlReader::Top(Calibration* cal) const {
   const YAML::Node& root = b_.root();
   if (!root.IsMap()) return b_.Fail(root, "", "not a calibration file (expected a mapping)");
-  std::string format;
+  std::string format, rig_frame = "reference_camera";
   int64_t version = 0;
   auto st = b_.Map(
       root, "",
       {Binder::Required(b_.String("format", &format)),
        Binder::Required(b_.Integer("version", &version)),
        Binder::Required(b_.String("reference_camera", &cal->reference_camera)),
+       b_.String("rig_frame", &rig_frame),
        Binder::Required(b_.Custom("cameras",
                                   [&](const YAML::Node& n, const std::string& k) {
                                     return b_.List(
@@ -125,6 +126,9 @@ Status YamlReader::Top(Calibration* cal) const {
   if (!st.ok()) return st;
   if (format != "mctrack-calibration")
     return b_.Fail(root["format"], "format", "must be mctrack-calibration");
+  if (rig_frame != "reference_camera" && rig_frame != "kept")
+    return b_.Fail(root["rig_frame"], "rig_frame", "must be reference_camera or kept");
+  cal->rig_frame_kept = rig_frame == "kept";
   if (version != 1)
     return b_.Fail(
         root["version"], "version",
@@ -188,7 +192,9 @@ Result<Calibration> ReadCalibration(const std::string& path) {
 
 std::string CalibrationToYaml(const Calibration& cal) {
   std::string s = "format: mctrack-calibration\nversion: 1\n";
-  s += "reference_camera: " + YamlString(cal.reference_camera) + "\ncameras:\n";
+  s += "reference_camera: " + YamlString(cal.reference_camera) + "\n";
+  if (cal.rig_frame_kept) s += "rig_frame: kept\n";
+  s += "cameras:\n";
   for (const auto& c : cal.cameras) {
     s += "  - id: " + YamlString(c.camera.id) + "\n";
     s += "    width: " + std::to_string(c.camera.width) + "\n";

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <filesystem>
 
 #include "binder/binder.h"
 
@@ -93,6 +94,14 @@ Result<LcmListenConfig> ReadLcmSection(const std::string& path) {
     if (auto st = BindLcmOptions(*b, l, "lcm", &c.lcm); !st.ok()) return st.error();
   if (const YAML::Node ob = root["objects"])
     if (auto st = BindIdList(*b, ob, "objects", &c.objects); !st.ok()) return st.error();
+  if (const YAML::Node cal = root["calibration"]) {
+    if (auto st = b->GetString(cal, "calibration", &c.calibration_path); !st.ok())
+      return st.error();
+    namespace fs = std::filesystem;
+    if (!c.calibration_path.empty() && !fs::path(c.calibration_path).is_absolute())
+      c.calibration_path =
+          (fs::path(path).parent_path() / c.calibration_path).lexically_normal().string();
+  }
   return c;
 }
 

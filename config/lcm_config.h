@@ -40,9 +40,12 @@ Status BindIdList(const bind::Binder& b, const YAML::Node& n, const std::string&
 struct LcmListenConfig {
   LcmOptions lcm;
   std::vector<std::string> objects;  // empty when the file has no objects list
+  // The `calibration` key resolved as mctrackd resolves it (a relative path against the config's
+  // folder); empty when absent. Read here, not opened (`mctrack recalibrate --install`).
+  std::string calibration_path;
 };
-// The lcm section and objects list of a mctrackd config. The whole file must be valid YAML
-// without duplicate keys; keys other than lcm and objects are the daemon's and not read here.
+// The lcm section, objects list and calibration path of a mctrackd config. The whole file must be
+// valid YAML without duplicate keys; the other keys are the daemon's and not read here.
 Result<LcmListenConfig> ReadLcmSection(const std::string& path);
 
 }  // namespace mct

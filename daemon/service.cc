@@ -15,6 +15,7 @@
 #include <spdlog/spdlog.h>
 
 #include "config/calibration_io.h"
+#include "core/base/content_id.h"
 #include "core/base/input_file.h"
 #include "daemon/camera_group.h"
 #include "daemon/detection_worker.h"
@@ -26,14 +27,6 @@
 
 namespace mct::daemon {
 namespace {
-
-std::string FileHash(const std::string& bytes) {
-  uint64_t h = 1469598103934665603ULL;  // FNV-1a 64: an id, not a security measure
-  for (unsigned char c : bytes) h = (h ^ c) * 1099511628211ULL;
-  char buf[17];
-  std::snprintf(buf, sizeof(buf), "%016llx", static_cast<unsigned long long>(h));
-  return buf;
-}
 
 // Fault injection for tests (docs/daemon.md); absent in normal operation.
 GroupFaults FaultsFromEnv() {
@@ -93,7 +86,7 @@ Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& 
   }
   auto bytes = ReadInputFile(file, kMaxConfigFileBytes);
   if (!bytes.ok()) return bytes.error();
-  rig->calibration_id = FileHash(*bytes);
+  rig->calibration_id = ContentId(*bytes);
   return std::shared_ptr<const RigSnapshot>(std::move(rig));
 }
 

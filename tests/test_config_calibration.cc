@@ -180,6 +180,8 @@ TEST(ConfigCalibration, BadYamlNamesKey) {
       {"size_inf", edit("size: 0.04", "size: .inf"), "objects[0].markers[0].size: '.inf' is not a"},
       {"ref_line", edit("reference_camera: cam0", "reference_camera: cam9"),
        ":4: reference_camera: 'cam9' is not in cameras"},
+      {"rig_frame", edit("reference_camera: cam0\n", "reference_camera: cam0\nrig_frame: kep\n"),
+       ":5: rig_frame: must be reference_camera or kept"},
   };
   ConfigTempDir dir;
   for (const auto& c : cases) {
@@ -193,6 +195,21 @@ TEST(ConfigCalibration, BadYamlNamesKey) {
     EXPECT_EQ(msg.find('\n'), std::string::npos) << c.name;
   }
   EXPECT_FALSE(ReadCalibration(dir.File("absent.yaml")).ok());
+  // A kept rig frame (recalibrate --install) lets the reference camera off the identity, and
+  // round-trips; without it the file is written as before (no rig_frame key).
+  {
+    std::mt19937_64 rng(4);
+    Calibration k = RandomCalibration(3);
+    k.cameras[1].rig_from_camera = RandomPose(&rng);  // cam1 is the reference camera
+    EXPECT_FALSE(WriteCalibration(dir.File("k.yaml"), k).ok());
+    k.rig_frame_kept = true;
+    ASSERT_TRUE(WriteCalibration(dir.File("k.yaml"), k).ok());
+    auto back = ReadCalibration(dir.File("k.yaml"));
+    ASSERT_TRUE(back.ok()) << back.error().message;
+    EXPECT_TRUE(back->rig_frame_kept);
+    EXPECT_EQ(CalibrationToYaml(*back), CalibrationToYaml(k));
+    EXPECT_EQ(CalibrationToYaml(RandomCalibration(3)).find("rig_frame"), std::string::npos);
+  }
   // The writer refuses what the reader would refuse.
   Calibration bad = RandomCalibration(1);
   bad.reference_camera = "nope";

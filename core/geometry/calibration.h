@@ -1,6 +1,7 @@
 // The rig model shared by mapping, tracking and files: cameras with rig_from_camera (rig frame =
-// reference camera frame) and rigid objects with object_from_marker (object frame = reference
-// marker frame). Marker frame: centre, x right, y up, z out of the face.
+// reference camera frame, or one kept from an earlier calibration) and rigid objects with
+// object_from_marker (object frame = reference marker frame). Marker frame: centre, x right, y up,
+// z out of the face.
 #pragma once
 
 #include <array>
@@ -40,6 +41,11 @@ struct RigidObject {
 
 struct Calibration {
   std::string reference_camera;
+  // false: the rig frame is reference_camera's frame (its pose is the identity). true: the rig
+  // frame was kept from an earlier calibration of the same rig (`mctrack recalibrate --install`
+  // aligns a recalibration onto the installed one on the cameras that did not move), so no
+  // camera need have the identity pose; reference_camera names the camera whose frame it was.
+  bool rig_frame_kept = false;
   std::vector<CalibratedCamera> cameras;
   std::vector<RigidObject> objects;
   int CameraIndex(const std::string& id) const;  // -1 if absent
