@@ -124,6 +124,14 @@ Status Replace(const std::string& path, const std::string& content, mode_t mode,
 
 std::string PreviousPath(const std::string& path) { return path + ".prev"; }
 
+Result<bool> CheckInstallTarget(const std::string& path) {
+  bool exists = false, prev_exists = false;
+  mode_t mode = 0;
+  if (auto st = CheckTarget(path, &exists, &mode); !st.ok()) return st.error();
+  if (auto st = CheckTarget(PreviousPath(path), &prev_exists, &mode); !st.ok()) return st.error();
+  return exists;
+}
+
 Status InstallFile(const std::string& path, const std::string& content, const InstallFileOptions& o,
                    bool* had_previous) {
   bool exists = false, prev_exists = false;

@@ -27,6 +27,9 @@ struct InstallFileOptions {
 
 std::string PreviousPath(const std::string& path);  // NAME.prev
 
+// Step 1 alone, to refuse a link or a non-regular file before a long job; true if it exists.
+Result<bool> CheckInstallTarget(const std::string& path);
+
 // *had_previous: NAME existed (and is now NAME.prev).
 Status InstallFile(const std::string& path, const std::string& content,
                    const InstallFileOptions& options = {}, bool* had_previous = nullptr);

@@ -19,6 +19,7 @@
 #include "core/markers/dictionary.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
+#include "tools/install_command.h"
 
 namespace fs = std::filesystem;
 
@@ -37,6 +38,7 @@ struct RecalibrateArgs {
   CertificateOptions certificate;
   std::string measured;  // --measured A-B:metres or A:metres
   bool overwrite = false;
+  InstallArgs install;  // --install and its options (tools/install_command.h)
 };
 
 // What reading a detections file left out (also printed on stderr).
@@ -223,10 +225,26 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a, Detection
   return session;
 }
 
+int WriteOutputs(const RecalibrateArgs& a, const DetectionsReadSummary* read, OutputSet& out,
+                 const MapperResult& res, const Certificate& cert,
+                 const std::optional<MeasuredScaleSummary>& scale);
+
 int Recalibrate(const RecalibrateArgs& a) {
   const std::string cmd = "recalibrate";
-  auto set = OutputSet::Begin(a.out, a.overwrite);  // refused before the work, not after it
-  if (!set.ok()) return Fail(cmd, set.error().message);
+  if (a.out.empty() && !a.install.install)
+    return Fail(cmd, "give --out DIR (where to write the results) and/or --install");
+  // Refused before the work, not after it: an existing --out, a bad config or install target.
+  std::optional<Result<std::unique_ptr<OutputSet>>> set;
+  if (!a.out.empty()) {
+    set.emplace(OutputSet::Begin(a.out, a.overwrite));
+    if (!set->ok()) return Fail(cmd, set->error().message);
+  }
+  std::optional<InstallTarget> target;
+  if (a.install.install) {
+    auto t = PrepareInstall(a.install);
+    if (!t.ok()) return Fail(cmd, t.error().message);
+    target = std::move(*t);
+  }
   std::optional<MeasuredLength> measured;
   if (!a.measured.empty()) {
     auto m = ParseMeasuredLength(a.measured);
@@ -274,30 +292,54 @@ int Recalibrate(const RecalibrateArgs& a) {
     scale = *sc;
   }
 
-  OutputSet& out = **set;
-  if (auto s = WriteCalibration(out.File("calibration.yaml"), result->calibration); !s.ok())
-    return Fail(cmd, out.Explain(s.error()));
-  if (auto s = WriteTrajectory(out.File("trajectory.csv"), result->trajectory); !s.ok())
-    return Fail(cmd, out.Explain(s.error()));
-  if (auto s = WriteFileAtomic(out.File("summary.json"),
-                               SummaryJson(a.input, read, result->summary, *cert, scale));
-      !s.ok())
-    return Fail(cmd, out.Explain(s.error()));
-  if (auto s = out.Commit(); !s.ok()) return Fail(cmd, out.Explain(s.error()));
+  const bool refused = cert->verdict == Verdict::kFailed && !a.install.accept_failed;
+  std::optional<KeptFrame> kept;
+  std::string not_kept;  // why the installed frame cannot be kept (outputs written, no install)
+  if (target && !refused) {
+    auto k = KeepInstalledFrame(*target, *session, *cert, a.install, &*result);
+    if (k.ok())
+      kept = std::move(*k);
+    else
+      not_kept = k.error().message;
+  }
   PrintSummary(result->summary);
-  std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}%s\n", a.out.c_str(),
-              out.backup().empty() ? "" : (" (previous set: " + out.backup() + ")").c_str());
+  if (set) {
+    if (int rc = WriteOutputs(a, read, ***set, *result, *cert, scale); rc != 0) return rc;
+  }
   PrintCertificate(*cert);
   if (scale)
     std::printf("  scale from --measured %s: %.6f m estimated -> x%.6f (%+.3f %%)\n",
                 scale->measured.text.c_str(), scale->estimated_m, scale->scale,
                 100.0 * (scale->scale - 1.0));
-  if (cert->verdict == Verdict::kFailed) {
+  if (!not_kept.empty()) return Fail(cmd, not_kept + "; NOT installed");
+  if (kept) PrintComparison(*kept, target->tolerances);
+  if (cert->verdict == Verdict::kFailed && (!target || refused)) {
     // The outputs are written; the last stderr line says why they should not be trusted.
-    std::fprintf(stderr, "mctrack %s: certificate failed: %s\n", cmd.c_str(),
-                 cert->reasons.empty() ? "" : PrintableText(cert->reasons.front()).c_str());
+    const std::string reason = cert->reasons.empty() ? "" : PrintableText(cert->reasons.front());
+    std::fprintf(stderr, "mctrack %s: certificate failed: %s%s\n", cmd.c_str(), reason.c_str(),
+                 target ? "; NOT installed (--accept-failed installs it anyway)" : "");
     return kExitCertificateFailed;
   }
+  if (target) return InstallAndReload(*target, a.install, *result, kept ? &*kept : nullptr);
+  return 0;
+}
+
+int WriteOutputs(const RecalibrateArgs& a, const DetectionsReadSummary* read, OutputSet& out,
+                 const MapperResult& res, const Certificate& cert,
+                 const std::optional<MeasuredScaleSummary>& scale) {
+  const std::string cmd = "recalibrate";
+  const MapperResult* result = &res;
+  if (auto s = WriteCalibration(out.File("calibration.yaml"), result->calibration); !s.ok())
+    return Fail(cmd, out.Explain(s.error()));
+  if (auto s = WriteTrajectory(out.File("trajectory.csv"), result->trajectory); !s.ok())
+    return Fail(cmd, out.Explain(s.error()));
+  if (auto s = WriteFileAtomic(out.File("summary.json"),
+                               SummaryJson(a.input, read, result->summary, cert, scale));
+      !s.ok())
+    return Fail(cmd, out.Explain(s.error()));
+  if (auto s = out.Commit(); !s.ok()) return Fail(cmd, out.Explain(s.error()));
+  std::printf("wrote %s/{calibration.yaml,trajectory.csv,summary.json}%s\n", a.out.c_str(),
+              out.backup().empty() ? "" : (" (previous set: " + out.backup() + ")").c_str());
   return 0;
 }
 
@@ -314,11 +356,19 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
       "set: "
       "OUT is replaced whole or not at all. An existing OUT is kept unless --overwrite. Every "
       "run judges its result (summary.json 'certificate', printed): verdict ok, suspect or "
-      "failed, with reasons and what to record next. Exit codes: 0 written (ok or suspect), 3 "
-      "written but the certificate says failed, 1 nothing written (bad input or no solution), "
-      "2 bad command line.");
+      "failed, with reasons and what to record next. --install (with or without --out) puts the "
+      "result in place of the calibration that --config names: refused when the certificate "
+      "failed (unless --accept-failed); expressed in the installed calibration's rig frame, "
+      "aligned on the cameras that did not move (found by consensus within tolerances from the "
+      "certificate, printed per camera and marker with what moved); written atomically with "
+      "the previous one kept as NAME.prev (`mctrack rollback` restores it); then the running "
+      "mctrackd is sent SIGHUP and its status watched until it reports the new calibration id "
+      "(docs/maintenance.md). Exit codes: 0 written / installed (ok or suspect), 3 written but "
+      "the certificate says failed (and not installed), 4 installed but the service did not "
+      "confirm the new calibration, 1 nothing written or installed (bad input, no solution, "
+      "installed frame not kept), 2 bad command line.");
   sub->add_option("input", a->input, "Detections file or layout-A folder")->required();
-  sub->add_option("--out", a->out, "Output directory")->required();
+  sub->add_option("--out", a->out, "Output directory (optional with --install)");
   sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
   sub->add_option("--dictionary", a->dictionary,
                   "Dictionary (image folders; with a detections file it must be the file's)");
@@ -347,6 +397,7 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "marker A's printed side, e.g. 3-7:0.1203");
   sub->add_flag("!--no-held-out", a->certificate.held_out,
                 "Skip the certificate's held-out check (it re-fits the map and rig once)");
+  AddInstallFlags(sub, &a->install, true);
   sub->callback([a, exit_code] { *exit_code = Recalibrate(*a); });
 }
 

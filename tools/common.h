@@ -12,7 +12,8 @@
 namespace mct::tools {
 
 // Exit codes: 0 success, 1 bad input or failed job (one line on stderr), 2 usage error (CLI11),
-// 3 recalibration written but its certificate says failed (core/mapping/certificate.h).
+// 3 recalibration written but its certificate says failed (core/mapping/certificate.h); 4
+// installed but the service did not confirm it (tools/install_command.h).
 constexpr int kExitFailure = 1;
 constexpr int kExitCertificateFailed = 3;
 
@@ -46,5 +47,6 @@ void RegisterImport(CLI::App& app, int* exit_code);      // import caliscope, tr
 void RegisterListen(CLI::App& app, int* exit_code);      // live LCM poses of mctrackd
 void RegisterMarkers(CLI::App& app, int* exit_code);     // printable marker sheets
 void RegisterIntrinsics(CLI::App& app, int* exit_code);  // ChArUco camera intrinsics
+void RegisterRollback(CLI::App& app, int* exit_code);    // restore the installed calibration
 
 }  // namespace mct::tools

@@ -1,5 +1,5 @@
 // mctrack: one binary, thin subcommands (simulate, detect, recalibrate, report, import,
-// transfer-error, listen, markers, intrinsics).
+// transfer-error, listen, markers, intrinsics, rollback).
 #include <cstdio>
 
 #include "tools/common.h"
@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   mct::tools::RegisterListen(app, &exit_code);
   mct::tools::RegisterMarkers(app, &exit_code);
   mct::tools::RegisterIntrinsics(app, &exit_code);
+  mct::tools::RegisterRollback(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

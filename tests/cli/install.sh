@@ -1,0 +1,144 @@
+# mctrack recalibrate --install and mctrack rollback (docs/maintenance.md), without a service:
+# a first install takes the recalibration's own frame; after the reference camera (cam0) of the
+# simulated rig moved 10 mm / 1 deg, the next install finds it moved (the others kept), keeps
+# the installed rig frame, puts cam0 within 1 mm / 0.1 deg of its new true pose in the old frame
+# and keeps the previous file; rollback restores it byte for byte (twice: undone); a failed
+# certificate and a symlinked target are refused with the file untouched; kill -9 at each
+# install step and at random moments always leaves the old file or the new one, whole.
+# The running-service part (SIGHUP, calibration id): tests/cli/install_reload.sh.
+source "$(dirname "$0")/lib.bash"
+SIM=(--corners exact --corner-noise 0.2 --no-images --frames 240)
+REC=(--no-held-out --threads 1)  # 1 thread: bit-for-bit the same result on each run
+"$MCTRACK" simulate --preset rig3 --seed 5 "${SIM[@]}" --out "$WORK/a" >/dev/null
+python3 "$SRC/tests/cli/move_camera.py" "$WORK/a/scene.yaml" "$WORK/moved.yaml" 0 10 1
+"$MCTRACK" simulate --scene "$WORK/moved.yaml" --seed 6 "${SIM[@]}" --out "$WORK/b" >/dev/null
+ETC=$WORK/etc
+mkdir "$ETC"
+printf 'calibration: calibration.yaml\nlcm: {url: "memq://"}\ncameras:\n  - {id: cam0, backend: sim, params: {preset: rig3}}\n' >"$ETC/mctrackd.yaml"
+CAL=$ETC/calibration.yaml
+install() { "$MCTRACK" recalibrate "$1" --install --config "$ETC/mctrackd.yaml" "${REC[@]}" "${@:2}"; }
+# The same as a plain command, so that $! is mctrack itself (a killed function's subshell would
+# leave mctrack running).
+INSTALL_B=("$MCTRACK" recalibrate "$WORK/b/detections.jsonl" --install --config "$ETC/mctrackd.yaml" "${REC[@]}" --no-reload)
+
+# First install: no frame to keep; no service running: said, exit 0.
+install "$WORK/a/detections.jsonl" >"$WORK/first.txt" || fail "first install: $(cat "$WORK/first.txt")"
+grep -q "first install: its own rig frame" "$WORK/first.txt" || fail "first: $(tail -3 "$WORK/first.txt")"
+grep -q "no mctrackd is running with" "$WORK/first.txt" || fail "no-service line missing"
+[ ! -e "$CAL.prev" ] || fail "a first install has no previous"
+cp "$CAL" "$WORK/v1.yaml"
+
+# The reference camera moved: found, the frame kept.
+install "$WORK/b/detections.jsonl" >"$WORK/second.txt" || fail "second install: $(tail -5 "$WORK/second.txt")"
+sed -n '/^cameras against/,/^object/p' "$WORK/second.txt"
+grep -qE "^cam0 moved (9|10)\.[0-9] mm, (0\.9|1\.0)[0-9] deg$" "$WORK/second.txt" || fail "cam0 not reported moved"
+grep -qE "^  cam1 +kept " "$WORK/second.txt" && grep -qE "^  cam2 +kept " "$WORK/second.txt" || fail "cam1/cam2 not kept"
+grep -qE "^  marker 7 +kept " "$WORK/second.txt" || fail "no per-marker comparison"
+grep -q "in the installed rig frame); previous kept as $CAL.prev" "$WORK/second.txt" || fail "install line"
+cmp -s "$CAL.prev" "$WORK/v1.yaml" || fail "the previous calibration was not kept as it was"
+grep -q "^rig_frame: kept$" "$CAL" || fail "no rig_frame: kept"
+cp "$CAL" "$WORK/v2.yaml"
+# cam0 in the OLD world frame: its true pose there is gt_a(cam1) gt_b(cam1)^-1 gt_b(cam0) (cam1
+# did not move); cam1 and cam2 against gt_a. Both calibrations' errors count.
+python3 - "$WORK/a/gt/calibration.yaml" "$WORK/b/gt/calibration.yaml" "$CAL" "$WORK/v1.yaml" <<'PY'
+import math, sys, yaml
+def load(p):
+    return {c["id"]: (c["rig_from_camera"]["q"], c["rig_from_camera"]["t"]) for c in yaml.safe_load(open(p))["cameras"]}
+def qmul(a, b):
+    aw, ax, ay, az = a; bw, bx, by, bz = b
+    return [aw*bw-ax*bx-ay*by-az*bz, aw*bx+ax*bw+ay*bz-az*by, aw*by-ax*bz+ay*bw+az*bx, aw*bz+ax*by-ay*bx+az*bw]
+def rot(q, v): return qmul(qmul(q, [0.0] + list(v)), [q[0], -q[1], -q[2], -q[3]])[1:]
+def mul(a, b): return (qmul(a[0], b[0]), [x + y for x, y in zip(rot(a[0], b[1]), a[1])])
+def inv(a):
+    qi = [a[0][0], -a[0][1], -a[0][2], -a[0][3]]
+    return (qi, [-x for x in rot(qi, a[1])])
+def err(a, b):
+    d = mul(inv(a), b)
+    return math.dist(a[1], b[1]) * 1e3, 2 * math.degrees(math.acos(min(1.0, abs(d[0][0]))))
+ga, gb, new, old = (load(p) for p in sys.argv[1:])
+truth0 = mul(mul(ga["cam1"], inv(gb["cam1"])), gb["cam0"])
+bad = []
+for cam, truth in (("cam0", truth0), ("cam1", ga["cam1"]), ("cam2", ga["cam2"])):
+    mm, deg = err(new[cam], truth)
+    mm1, deg1 = err(old[cam], ga[cam])
+    print("%s: installed %.3f mm, %.4f deg from its true pose in the old frame (first install: %.3f mm, %.4f deg)" % (cam, mm, deg, mm1, deg1))
+    if mm > 1.0 or deg > 0.1: bad.append(cam)
+sys.exit("FAIL: beyond 1 mm / 0.1 deg: %s" % bad if bad else 0)
+PY
+
+# Rollback: byte for byte, and a second one undoes it.
+"$MCTRACK" rollback --config "$ETC/mctrackd.yaml" >"$WORK/rb.txt" || fail "rollback: $(cat "$WORK/rb.txt")"
+cmp -s "$CAL" "$WORK/v1.yaml" && cmp -s "$CAL.prev" "$WORK/v2.yaml" || fail "rollback did not restore v1"
+grep -q "rolled back $CAL to the previous calibration" "$WORK/rb.txt" || fail "rollback line"
+"$MCTRACK" rollback --config "$ETC/mctrackd.yaml" >/dev/null || fail "second rollback"
+cmp -s "$CAL" "$WORK/v2.yaml" && cmp -s "$CAL.prev" "$WORK/v1.yaml" || fail "second rollback did not undo"
+echo "ok: rollback restores byte for byte, twice undoes"
+
+# A failed certificate (cam1's fy 20 % wrong in the header) is refused: exit 3, nothing changed.
+python3 - "$WORK/b/detections.jsonl" "$WORK/bad.jsonl" <<'PY'
+import json, sys
+lines = open(sys.argv[1]).read().split("\n")
+h = json.loads(lines[0]); h["cameras"][1]["K"][1] *= 1.2; lines[0] = json.dumps(h)
+open(sys.argv[2], "w").write("\n".join(lines))
+PY
+rc=0
+"$MCTRACK" recalibrate "$WORK/bad.jsonl" --install --config "$ETC/mctrackd.yaml" --no-held-out \
+  >/dev/null 2>"$WORK/bad.err" || rc=$?
+[ $rc -eq 3 ] || fail "failed certificate: exit $rc, want 3: $(tail -2 "$WORK/bad.err")"
+tail -n 1 "$WORK/bad.err" | grep -q "certificate failed: .*; NOT installed (--accept-failed installs it anyway)" ||
+  fail "refusal message: $(tail -1 "$WORK/bad.err")"
+cmp -s "$CAL" "$WORK/v2.yaml" && cmp -s "$CAL.prev" "$WORK/v1.yaml" || fail "a refused install changed files"
+echo "ok: failed certificate refused: $(tail -n 1 "$WORK/bad.err")"
+# A symlinked target: refused before the work, neither the link nor its file touched.
+mkdir "$WORK/etc2" && cp "$WORK/v2.yaml" "$WORK/etc2/real.yaml"
+ln -s real.yaml "$WORK/etc2/calibration.yaml"
+cp "$ETC/mctrackd.yaml" "$WORK/etc2/mctrackd.yaml"
+expect_fail "is a symbolic link" "$MCTRACK" recalibrate "$WORK/b/detections.jsonl" --install \
+  --config "$WORK/etc2/mctrackd.yaml"
+[ -L "$WORK/etc2/calibration.yaml" ] && cmp -s "$WORK/etc2/real.yaml" "$WORK/v2.yaml" || fail "link touched"
+expect_fail "is a symbolic link" "$MCTRACK" rollback --config "$WORK/etc2/mctrackd.yaml" --no-reload
+rm "$WORK/etc2/calibration.yaml" && mv "$WORK/etc2/real.yaml" "$WORK/etc2/calibration.yaml"
+expect_fail "no previous version" "$MCTRACK" rollback --config "$WORK/etc2/mctrackd.yaml" --no-reload
+expect_fail "--out DIR" "$MCTRACK" recalibrate "$WORK/b/detections.jsonl"
+
+# kill -9 during --install: first after each step (the test hook pauses there), then at random
+# moments. Each run starts from v1 installed (no .prev) and would install v12 (b aligned on v1).
+reset() { cp "$WORK/v1.yaml" "$CAL"; rm -f "$CAL.prev"; }
+reset
+install "$WORK/b/detections.jsonl" --no-reload >/dev/null || fail "reference run"
+cp "$CAL" "$WORK/v12.yaml"
+check_state() {  # $1 = what was killed
+  if cmp -s "$CAL" "$WORK/v1.yaml"; then now=old; elif cmp -s "$CAL" "$WORK/v12.yaml"; then now=new
+  else fail "$1: $CAL is neither the old nor the new file"; fi
+  [ ! -e "$CAL.prev" ] || cmp -s "$CAL.prev" "$WORK/v1.yaml" || fail "$1: .prev is not the old file"
+  [ "$now" = old ] || [ -e "$CAL.prev" ] || fail "$1: new file installed without its .prev"
+  counts[$now]=$(( ${counts[$now]:-0} + 1 ))
+  temps=$(( temps + $(find "$ETC" -name '.calibration.yaml.install-*' | wc -l) ))
+}
+declare -A counts
+temps=0
+steps=("previous written" "previous kept" "new written" "new renamed" "directory synced")
+for step in "${steps[@]}"; do
+  reset
+  MCTRACK_TEST_INSTALL_PAUSE_S=0.3 "${INSTALL_B[@]}" >/dev/null 2>"$WORK/k.err" &
+  pid=$!
+  for ((i = 0; i < 300; i++)); do grep -q "install step: $step" "$WORK/k.err" && break; sleep 0.05; done
+  grep -q "install step: $step" "$WORK/k.err" || fail "never reached step '$step': $(tail -2 "$WORK/k.err")"
+  kill -9 $pid; wait $pid 2>/dev/null || true
+  check_state "kill after '$step'"
+  echo "kill after '$step': $now file ($(grep -c 'install step' "$WORK/k.err") steps logged)"
+done
+[ "${counts[old]}" -eq 3 ] && [ "${counts[new]}" -eq 2 ] || fail "step kills: old ${counts[old]}, new ${counts[new]}"
+# Random moments: the hook pauses 20 ms per step (the install takes ~0.1 s of a ~0.5 s run), the kill lands anywhere in 0.15..0.54 s.
+for ((r = 0; r < 10; r++)); do
+  reset
+  MCTRACK_TEST_INSTALL_PAUSE_S=0.02 "${INSTALL_B[@]}" >/dev/null 2>&1 &
+  pid=$!
+  sleep "0.$((RANDOM % 40 + 15))"
+  kill -9 $pid 2>/dev/null || true; wait $pid 2>/dev/null || true
+  check_state "random kill $r"
+done
+install "$WORK/b/detections.jsonl" --no-reload >/dev/null || fail "install after the kills"
+[ -z "$(find "$ETC" -name '.calibration.yaml.install-*')" ] || fail "temp files left after a clean install"
+echo "ok: 15 kills: old file ${counts[old]}, new file ${counts[new]} times, never anything else; $temps temp files seen after kills, removed by the next install"
+echo PASS

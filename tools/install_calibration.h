@@ -1,0 +1,53 @@
+// `mctrack recalibrate --install`: keep the installed calibration's world frame (the new rig
+// expressed in the installed one's rig frame, aligned on the cameras that did not move,
+// core/geometry/frame_alignment.h) and say what moved, per camera and per marker.
+//
+// What "did not move" means comes from the recalibration's certificate, not from a tuned
+// number: each calibration's camera orientation is taken as known to one corner's angular noise
+// sigma_c / f_c (sigma_c the camera's corner noise from the certificate, f_c its focal length in
+// px; measured on the rig3 simulation: 0.025 deg mean error for sigma / f = 0.031 deg), its
+// position to that angle times the camera's working distance Z_c (the median distance of the
+// markers it saw); two calibrations differ by sqrt(2) times that, and a camera agrees with the
+// alignment within 3 such sigmas: rotation 3 sqrt(2) sigma_c / f_c, translation that times Z_c.
+// A marker: position 3 sqrt(2) sigma Z_m / f (its median distance and focal length), rotation
+// the angle that moves its corners by that much (position / half its side).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/base/result.h"
+#include "core/geometry/frame_alignment.h"
+#include "core/mapping/certificate.h"
+#include "core/mapping/mapper.h"
+#include "tools/report_compare.h"
+
+namespace mct::tools {
+
+struct InstallTolerances {
+  FrameAlignmentOptions cameras, markers;
+};
+InstallTolerances TolerancesFromCertificate(const DetectionSession& session,
+                                            const MapperResult& result, const Certificate& cert);
+
+struct KeepFrameOptions {
+  std::vector<std::string> align_on;  // --align-on: the cameras the user says did not move
+  bool new_frame = false;             // --new-frame: install in the new calibration's own frame
+};
+
+struct KeptFrame {
+  FrameAlignment cameras;  // installed (previous) -> new (current)
+  CalibrationComparison comparison;
+  bool aligned = false;  // *result re-expressed in the installed rig frame
+};
+
+// Aligns *result (calibration and trajectory) onto `installed`. Refuses (error) when the cameras
+// give no unique consensus, unless options say which cameras to align on or to take the new
+// frame; the message says which and why.
+Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerances& tolerances,
+                            const KeepFrameOptions& options, MapperResult* result);
+
+// "cam2 moved 14.2 mm, 1.30 deg" per camera, then per marker of each object in both.
+void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances);
+
+}  // namespace mct::tools
