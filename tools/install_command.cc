@@ -60,7 +60,8 @@ int Reload(const std::string& cmd, const InstallArgs& a, const LcmListenConfig& 
     std::printf("%s\n", message.c_str());
     return 0;
   }
-  std::fprintf(stderr, "mctrack %s: error: installed, but %s\n", cmd.c_str(), message.c_str());
+  std::fprintf(stderr, "mctrack %s: error: %s, but %s\n", cmd.c_str(),
+               cmd == "rollback" ? "restored" : "installed", message.c_str());
   return r == ReloadOutcome::kFailed ? kExitFailure : kExitNotReloaded;
 }
 

@@ -138,8 +138,9 @@ ReloadOutcome ReloadAndWait(const ReloadOptions& o, const std::string& expected_
     const double t = std::chrono::duration<double>(Clock::now() - start).count();
     if (wait.latest_id == expected_id) {
       std::fprintf(stderr, "\n");
-      *message = "mctrackd reports calibration " + expected_id + " (after " +
-                 std::to_string(t).substr(0, 4) + " s)";
+      char secs[32];
+      std::snprintf(secs, sizeof secs, "%.2f", t);
+      *message = "mctrackd reports calibration " + expected_id + " (after " + secs + " s)";
       return ReloadOutcome::kReloaded;
     }
     if (t >= o.timeout_s) break;
@@ -153,12 +154,14 @@ ReloadOutcome ReloadAndWait(const ReloadOptions& o, const std::string& expected_
     lcm->handleTimeout(100);
   }
   std::fprintf(stderr, "\n");
-  *message = "mctrackd did not report calibration " + expected_id + " within " +
-             std::to_string(o.timeout_s).substr(0, 4) + " s (" +
-             (wait.messages == 0 ? "no status message on " + PrintableText(o.lcm.status_channel) +
-                                       " at " + PrintableText(o.lcm.url)
-                                 : "it still runs " + PrintableText(wait.latest_id) +
-                                       ": the reload was rejected? see its log") +
+  char secs[32];
+  std::snprintf(secs, sizeof secs, "%.1f", o.timeout_s);
+  *message = "mctrackd did not report calibration " + expected_id + " within " + secs + " s (" +
+             (wait.messages == 0
+                  ? "no status message on " + PrintableText(o.lcm.status_channel) + " at " +
+                        PrintableText(o.lcm.url)
+                  : "it still runs " + PrintableText(wait.latest_id) +
+                        ": the reload did not happen or was rejected, see the service's log") +
              ")";
   return ReloadOutcome::kNotSeen;
 }
