@@ -101,6 +101,22 @@ rm "$WORK/etc2/calibration.yaml" && mv "$WORK/etc2/real.yaml" "$WORK/etc2/calibr
 expect_fail "no previous version" "$MCTRACK" rollback --config "$WORK/etc2/mctrackd.yaml" --no-reload
 expect_fail "--out DIR" "$MCTRACK" recalibrate "$WORK/b/detections.jsonl"
 
+# No consensus: the installed cam1 and cam2 displaced differently (20 mm / 2 deg each, so that no
+# two cameras agree on an alignment): refused, nothing changed; --align-on cam0 then installs.
+python3 "$SRC/tests/cli/move_camera.py" "$WORK/v2.yaml" "$WORK/x.yaml" 1 20 2
+python3 "$SRC/tests/cli/move_camera.py" "$WORK/x.yaml" "$CAL" 2 -20 -2
+cp "$CAL" "$WORK/v3.yaml"
+expect_fail "no two cameras agree on where the installed rig frame is" install "$WORK/b/detections.jsonl"
+cmp -s "$CAL" "$WORK/v3.yaml" || fail "a refused install changed the file"
+install "$WORK/b/detections.jsonl" --align-on cam0 >"$WORK/align.txt" || fail "--align-on: $(tail -3 "$WORK/align.txt")"
+grep -qE "^cam1 moved (19|20)\.[0-9] mm" "$WORK/align.txt" && grep -qE "^cam2 moved (19|20)\.[0-9] mm" "$WORK/align.txt" ||
+  fail "--align-on cam0: $(sed -n '/^cameras against/,/^object/p' "$WORK/align.txt")"
+grep -q "aligned on 1 of 3: given" "$WORK/align.txt" || fail "--align-on not said"
+cmp -s "$CAL.prev" "$WORK/v3.yaml" || fail "--align-on: previous not kept"
+echo "ok: no consensus refused, --align-on cam0 installs: $(grep -E '^cam[12] moved' "$WORK/align.txt" | tr '\n' ' ')"
+"$MCTRACK" recalibrate --help | grep -- "--accept-failed" >/dev/null || fail "--help lacks --accept-failed"
+"$MCTRACK" rollback --help | grep "a second rollback undoes" >/dev/null || fail "rollback --help"
+
 # kill -9 during --install: first after each step (the test hook pauses there), then at random
 # moments. Each run starts from v1 installed (no .prev) and would install v12 (b aligned on v1).
 reset() { cp "$WORK/v1.yaml" "$CAL"; rm -f "$CAL.prev"; }
