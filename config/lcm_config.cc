@@ -94,6 +94,14 @@ Result<LcmListenConfig> ReadLcmSection(const std::string& path) {
     if (auto st = BindLcmOptions(*b, l, "lcm", &c.lcm); !st.ok()) return st.error();
   if (const YAML::Node ob = root["objects"])
     if (auto st = BindIdList(*b, ob, "objects", &c.objects); !st.ok()) return st.error();
+  if (const YAML::Node cams = root["cameras"]; cams && cams.IsSequence())
+    for (size_t i = 0; i < cams.size(); ++i)
+      if (cams[i].IsMap() && cams[i]["id"]) {
+        std::string id;
+        const std::string key = "cameras[" + std::to_string(i) + "].id";
+        if (auto st = b->GetString(cams[i]["id"], key, &id); !st.ok()) return st.error();
+        c.camera_ids.push_back(id);
+      }
   if (const YAML::Node cal = root["calibration"]) {
     if (auto st = b->GetString(cal, "calibration", &c.calibration_path); !st.ok())
       return st.error();

@@ -43,6 +43,7 @@ struct LcmListenConfig {
   // The `calibration` key resolved as mctrackd resolves it (a relative path against the config's
   // folder); empty when absent. Read here, not opened (`mctrack recalibrate --install`).
   std::string calibration_path;
+  std::vector<std::string> camera_ids;  // cameras[].id (the rest of each entry is not read)
 };
 // The lcm section, objects list and calibration path of a mctrackd config. The whole file must be
 // valid YAML without duplicate keys; the other keys are the daemon's and not read here.

@@ -312,7 +312,7 @@ int Recalibrate(const RecalibrateArgs& a) {
                 scale->measured.text.c_str(), scale->estimated_m, scale->scale,
                 100.0 * (scale->scale - 1.0));
   if (!not_kept.empty()) return Fail(cmd, not_kept + "; NOT installed");
-  if (kept) PrintComparison(*kept, target->tolerances);
+  if (kept && target->installed) PrintComparison(*kept, target->tolerances);
   if (cert->verdict == Verdict::kFailed && (!target || refused)) {
     // The outputs are written; the last stderr line says why they should not be trusted.
     const std::string reason = cert->reasons.empty() ? "" : PrintableText(cert->reasons.front());

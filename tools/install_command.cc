@@ -128,11 +128,37 @@ Result<KeptFrame> KeepInstalledFrame(InstallTarget& target, const DetectionSessi
   return KeepFrame(*target.installed, target.tolerances, o, result);
 }
 
+namespace {
+
+// mctrackd refuses a calibration without a camera or object its config names (and would not
+// start with it): said before anything is installed.
+std::string MissingForService(const LcmListenConfig& config, const Calibration& cal) {
+  for (const std::string& id : config.camera_ids)
+    if (cal.CameraIndex(id) < 0)
+      return "the config's camera '" + PrintableText(id) + "' is not in the new calibration";
+  for (const std::string& id : config.objects) {
+    bool found = false;
+    std::string names;
+    for (const RigidObject& o : cal.objects) {
+      found = found || o.id == id;
+      names += (names.empty() ? "'" : ", '") + PrintableText(o.id) + "'";
+    }
+    if (!found)
+      return "the config tracks object '" + PrintableText(id) + "', the new calibration maps " +
+             (names.empty() ? "none" : names) + " (--object-id names it)";
+  }
+  return "";
+}
+
+}  // namespace
+
 int InstallAndReload(const InstallTarget& target, const InstallArgs& a, const MapperResult& result,
                      const KeptFrame* kept) {
   const std::string cmd = "recalibrate";
   if (std::string why = config_internal::ValidateCalibration(result.calibration); !why.empty())
     return Fail(cmd, "not installed: the result is not a valid calibration: " + why);
+  if (std::string why = MissingForService(target.config, result.calibration); !why.empty())
+    return Fail(cmd, "not installed: " + why + "; mctrackd could not use it");
   const std::string content = CalibrationToYaml(result.calibration);
   bool had_previous = false;
   if (auto st = InstallFile(target.path, content, FileOptionsFromEnv(), &had_previous); !st.ok())

@@ -100,6 +100,16 @@ expect_fail "is a symbolic link" "$MCTRACK" rollback --config "$WORK/etc2/mctrac
 rm "$WORK/etc2/calibration.yaml" && mv "$WORK/etc2/real.yaml" "$WORK/etc2/calibration.yaml"
 expect_fail "no previous version" "$MCTRACK" rollback --config "$WORK/etc2/mctrackd.yaml" --no-reload
 expect_fail "--out DIR" "$MCTRACK" recalibrate "$WORK/b/detections.jsonl"
+# What mctrackd could not use is not installed: an object the config tracks, a camera it runs.
+echo "objects: [box]" >>"$WORK/etc2/mctrackd.yaml"
+cp "$WORK/etc2/calibration.yaml" "$WORK/etc2.yaml"
+expect_fail "the config tracks object 'box', the new calibration maps 'object' (--object-id names it)" \
+  "$MCTRACK" recalibrate "$WORK/b/detections.jsonl" --install --config "$WORK/etc2/mctrackd.yaml" "${REC[@]}"
+sed -i 's/^objects: \[box\]$/  - {id: cam7, backend: sim, params: {preset: rig3}}/' "$WORK/etc2/mctrackd.yaml"
+expect_fail "the config's camera 'cam7' is not in the new calibration" \
+  "$MCTRACK" recalibrate "$WORK/b/detections.jsonl" --install --config "$WORK/etc2/mctrackd.yaml" "${REC[@]}"
+cmp -s "$WORK/etc2/calibration.yaml" "$WORK/etc2.yaml" && [ ! -e "$WORK/etc2/calibration.yaml.prev" ] ||
+  fail "a refused install changed files"
 
 # No consensus: the installed cam1 and cam2 displaced differently (20 mm / 2 deg each, so that no
 # two cameras agree on an alignment): refused, nothing changed; --align-on cam0 then installs.
