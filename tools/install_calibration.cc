@@ -151,6 +151,10 @@ void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances) {
     std::printf("  %-10s new camera\n", PrintableText(id).c_str());
   for (const auto& id : a.only_previous)
     std::printf("  %-10s not in the new calibration (dropped)\n", PrintableText(id).c_str());
+  if (a.consensus == Consensus::kUnique && a.agreeing == 2)
+    std::printf(
+        "note: the frame rests on 2 cameras that agree; had one of them moved, nothing could "
+        "tell which (it would have been refused)\n");
   for (const AlignedItem& i : a.items)
     if (!i.agrees)
       std::printf("%s moved %.1f mm, %.2f deg\n", PrintableText(i.id).c_str(),
