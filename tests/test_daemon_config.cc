@@ -489,6 +489,16 @@ TEST_F(DaemonConfigTest, ListenReadsTheLcmSection) {
   EXPECT_EQ(r->lcm.url, "udpm://239.1.2.3:7000");
   EXPECT_EQ(r->lcm.status_channel, "S");
   EXPECT_EQ(r->objects, (std::vector<std::string>{"a", "b"}));
+  // The calibration as mctrackd resolves it (against the config's folder), and the camera ids
+  // (`mctrack recalibrate --install`).
+  EXPECT_EQ(r->calibration_path, dir_.path() + "/not/here.yaml");
+  EXPECT_TRUE(r->camera_ids.empty());
+  auto abs = ReadLcmSection(
+      dir_.Write("abs.yaml",
+                 "calibration: /etc/x.yaml\ncameras:\n  - {id: c1, backend: sim}\n  - {id: c2}\n"));
+  ASSERT_TRUE(abs.ok()) << abs.error().message;
+  EXPECT_EQ(abs->calibration_path, "/etc/x.yaml");
+  EXPECT_EQ(abs->camera_ids, (std::vector<std::string>{"c1", "c2"}));
   auto fails = [&](const std::string& text, const std::string& want) {
     auto e = ReadLcmSection(dir_.Write("listen.yaml", text));
     ASSERT_FALSE(e.ok()) << text;
