@@ -40,15 +40,6 @@ struct ListenArgs {
   bool json = false;
 };
 
-std::string RegexEscape(const std::string& s) {
-  std::string r;
-  for (char c : s) {
-    if (std::string_view(".^$|()[]{}*+?\\").find(c) != std::string_view::npos) r += '\\';
-    r += c;
-  }
-  return r;
-}
-
 // Raw subscriptions: the bytes go to Listener, which checks them before decoding (lcm-cpp's
 // typed handlers would run the generated decoder on them unchecked).
 struct RawHandlers {

@@ -20,6 +20,16 @@
 #include "core/base/printable_text.h"
 
 namespace mct::tools {
+
+std::string RegexEscape(const std::string& s) {
+  std::string r;
+  for (char c : s) {
+    if (std::string_view(".^$|()[]{}*+?\\").find(c) != std::string_view::npos) r += '\\';
+    r += c;
+  }
+  return r;
+}
+
 namespace {
 
 // A hostile sender could otherwise grow the per-object table without bound.

@@ -22,6 +22,9 @@ namespace mct::tools {
 bool DecodePose(const void* data, size_t size, mctrack::object_pose_t* out);
 bool DecodeStatus(const void* data, size_t size, mctrack::tracker_status_t* out);
 
+// A channel name as an LCM subscription regex that matches only itself.
+std::string RegexEscape(const std::string& s);
+
 extern const char* const kListenCsvHeader;
 std::string ListenCsvRow(const mctrack::object_pose_t& m);
 

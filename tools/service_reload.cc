@@ -58,15 +58,6 @@ struct StatusWait {
   }
 };
 
-std::string RegexEscape(const std::string& s) {
-  std::string r;
-  for (char c : s) {
-    if (std::string_view(".^$|()[]{}*+?\\").find(c) != std::string_view::npos) r += '\\';
-    r += c;
-  }
-  return r;
-}
-
 }  // namespace
 
 std::vector<int> FindServices(const std::string& config) {
