@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
+#include <string_view>
 #include <vector>
 
 #include <Eigen/Geometry>
