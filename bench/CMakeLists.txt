@@ -6,3 +6,9 @@ foreach(src ${BENCH_SRC})
   target_link_libraries(${name} PRIVATE mct_geometry mct_markers mct_mapping mct_evaluation mct_tracking mct_capture mct_config mct_sim
                         benchmark::benchmark opencv_core opencv_imgproc)
 endforeach()
+# The imaging sweep measures corners with the tests' matchers (tests/support).
+if(TARGET bench_imaging AND TARGET mct_test_support_threaded)
+  target_link_libraries(bench_imaging PRIVATE mct_test_support_threaded)
+elseif(TARGET bench_imaging)
+  set_target_properties(bench_imaging PROPERTIES EXCLUDE_FROM_ALL ON)  # MCT_BUILD_TESTS=OFF
+endif()

@@ -47,18 +47,6 @@ DetectionSession RenderAndDetect(const sim::Scene& scene) {
   return s;
 }
 
-std::vector<TrajectoryRow> Truth(const sim::Scene& scene) {
-  std::vector<TrajectoryRow> rows;
-  for (int f = 0; f < scene.num_frames; ++f) {
-    TrajectoryRow r;
-    r.frame = f;
-    r.object = scene.objects[0].object.id;
-    r.rig_from_object = scene.GroundTruthRigFromObject(0, f);
-    rows.push_back(r);
-  }
-  return rows;
-}
-
 // Keeps the cameras in `keep` (the first of them becomes the reference camera).
 DetectionSession Subset(const DetectionSession& s, const std::vector<int>& keep) {
   DetectionSession out = s;
@@ -112,7 +100,7 @@ int main(int argc, char** argv) {
       scene->num_frames = frames;
       const DetectionSession session = RenderAndDetect(*scene);
       const Calibration truth = scene->GroundTruthCalibration();
-      const auto truth_rows = Truth(*scene);
+      const auto truth_rows = scene->GroundTruthTrajectory();
       MapperOptions mo;
       mo.seed = seed;
       auto res = RunMapper(session, mo);

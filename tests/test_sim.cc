@@ -248,12 +248,20 @@ TEST_F(SimSceneFile, RoundTripEveryPreset) {
     SCOPED_TRACE(name);
     Scene s = Preset(name, 11);
     s.render.noise_sigma = 1.25;
+    s.render.gamma = 2.2;
+    s.render.bayer = true;
+    s.render.jpeg_quality = 80;
+    s.render.motion_blur_deg = -30;
     const std::string p = Path(name + ".yaml");
     ASSERT_TRUE(WriteScene(p, s).ok());
     const auto back = ReadScene(p);
     ASSERT_TRUE(back.ok()) << back.error().message;
     ExpectSameScene(s, *back);
     EXPECT_EQ(back->render.noise_sigma, 1.25);
+    EXPECT_EQ(back->render.gamma, 2.2);
+    EXPECT_TRUE(back->render.bayer);
+    EXPECT_EQ(back->render.jpeg_quality, 80);
+    EXPECT_EQ(back->render.motion_blur_deg, -30);
   }
   // No temp files left behind.
   for (const auto& e : std::filesystem::directory_iterator(dir_))

@@ -14,6 +14,7 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "capture/sim/imaging.h"
 #include "capture/sim/render_geometry.h"
 #include "core/markers/dictionary.h"
 
@@ -144,15 +145,18 @@ RenderedView Renderer::Render(int camera_index, int frame, int64_t time_offset_n
   cv::Mat img = impl_->background[camera_index].clone();
   DrawMarkers(impl_->rays[camera_index], cands, impl_->bits, opt, &img);
 
+  const uint64_t noise_seed = MixSeed(scene.seed, static_cast<uint64_t>(frame), camera_index);
+  if (!DefaultImagingChain(opt)) {  // other PSFs, tone curves, CFA, JPEG: the float chain
+    view.image = ApplyImagingChain(img, opt, noise_seed);
+    return view;
+  }
   // Blur and noise in 8 bits: the extra rounding (< 0.5 grey) is far below the sensor noise,
   // and 8-bit blur is several times faster than float.
   img.convertTo(view.image, CV_8U);  // rounds and saturates
   if (opt.blur_sigma_px > 0.0)
     cv::GaussianBlur(view.image, view.image, cv::Size(0, 0), opt.blur_sigma_px, opt.blur_sigma_px,
                      cv::BORDER_REFLECT);
-  if (opt.noise_sigma > 0.0)
-    AddNoise(&view.image, impl_->noise,
-             MixSeed(scene.seed, static_cast<uint64_t>(frame), camera_index));
+  if (opt.noise_sigma > 0.0) AddNoise(&view.image, impl_->noise, noise_seed);
   return view;
 }
 

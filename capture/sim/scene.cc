@@ -50,6 +50,15 @@ bool RenderOptions::Check(std::string* why) const {
   if (!(margin >= 0.0 && margin <= 2.0)) return fail("margin must be in [0, 2]");
   if (background_texture != 0 && background_texture != 1)
     return fail("background_texture must be 0 or 1");
+  if (!(defocus_radius_px >= 0.0 && defocus_radius_px <= 10.0))
+    return fail("defocus_radius_px must be in [0, 10]");
+  if (!(motion_blur_px >= 0.0 && motion_blur_px <= 20.0))
+    return fail("motion_blur_px must be in [0, 20]");
+  if (!(std::abs(motion_blur_deg) <= 360.0)) return fail("motion_blur_deg must be in [-360, 360]");
+  if (!(gamma >= 0.2 && gamma <= 5.0)) return fail("gamma must be in [0.2, 5]");
+  if (!(shoulder >= 0.0 && shoulder <= 0.5)) return fail("shoulder must be in [0, 0.5]");
+  if (!(vignetting >= 0.0 && vignetting <= 0.8)) return fail("vignetting must be in [0, 0.8]");
+  if (jpeg_quality < 0 || jpeg_quality > 100) return fail("jpeg_quality must be in 0..100");
   return true;
 }
 
@@ -79,6 +88,17 @@ Calibration Scene::GroundTruthCalibration() const {
 
 Rigid3d Scene::GroundTruthRigFromObject(int object_index, int frame) const {
   return GroundTruthRigFromObjectAt(object_index, FrameTimeS(frame));
+}
+
+std::vector<TrajectoryRow> Scene::GroundTruthTrajectory(int object_index) const {
+  std::vector<TrajectoryRow> rows(num_frames);
+  for (int f = 0; f < num_frames; ++f) {
+    rows[f].frame = f;
+    rows[f].t_ns = FrameTimeNs(f);
+    rows[f].object = objects[object_index].object.id;
+    rows[f].rig_from_object = GroundTruthRigFromObject(object_index, f);
+  }
+  return rows;
 }
 
 Rigid3d Scene::GroundTruthRigFromObjectAt(int object_index, double t_s) const {

@@ -42,6 +42,15 @@ struct RenderOptions {
   int white = 225;             // printed white / marker margin
   double margin = 0.25;        // white quiet zone around each marker, fraction of its side
   int background_texture = 1;  // 0 flat grey, 1 smooth random texture
+  // The rest of the imaging chain (capture/sim/imaging.h); the defaults leave each step out.
+  double defocus_radius_px = 0.0;  // defocus disc (pillbox) PSF radius, after the Gaussian
+  double motion_blur_px = 0.0;     // linear motion blur length (uniform exposure along it)
+  double motion_blur_deg = 0.0;    // its direction, from the image x axis
+  double gamma = 1.0;              // tone curve y = (x / 255)^(1 / gamma): 2.2 is sRGB-like
+  double shoulder = 0.0;           // soft saturation of the top fraction of the range (0..0.5)
+  double vignetting = 0.0;         // relative illumination lost at the image corners (0..0.8)
+  bool bayer = false;              // RGGB colour sensor: mosaic, bilinear demosaic, luma
+  int jpeg_quality = 0;            // 0: lossless; 1..100: JPEG round trip at this quality
   bool Check(std::string* why = nullptr) const;
 };
 
@@ -63,6 +72,8 @@ struct Scene {
   Rigid3d GroundTruthRigFromObject(int object_index, int frame) const;
   // The same at any scene time (s from t = 0), e.g. a frame set's time between frames.
   Rigid3d GroundTruthRigFromObjectAt(int object_index, double t_s) const;
+  // One row per frame 0..num_frames-1 (frame, t_ns, object id, pose) of objects[object_index].
+  std::vector<TrajectoryRow> GroundTruthTrajectory(int object_index = 0) const;
   int64_t FrameTimeNs(int frame) const;  // frame / fps, from t = 0
   double FrameTimeS(int frame) const { return frame / fps; }
 };

@@ -1,0 +1,173 @@
+// Imaging-chain sweep (issue 9 item 2): the same paper-replica scene rendered through different
+// optics / sensor / ISP chains (capture/sim/imaging.h), detected with the default detector, then
+// recalibrated. Per variant: corner inward bias (docs/corner-accuracy.md) overall and by marker
+// size, RMS, the scale error it implies (2 b / side), and the recalibration's scale and rigid
+// camera errors against the truth. Usage: bench_imaging [preset=paper-r1.3] [frames=120] [seed=1]
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "capture/sim/renderer.h"
+#include "capture/sim/scene.h"
+#include "core/evaluation/evaluation.h"
+#include "core/mapping/mapper.h"
+#include "core/markers/detector.h"
+#include "tests/support/markers_synth.h"
+#include "tests/support/sim_util.h"
+
+namespace {
+
+using namespace mct;
+
+struct Variant {
+  const char* name;
+  std::function<void(sim::RenderOptions*)> apply;
+};
+
+// The issue's sweep, one step at a time from the preset's chain (4x supersampling, Gaussian
+// sigma 0.8 px, noise 2 grey levels), plus two combined "consumer camera" chains.
+std::vector<Variant> Variants() {
+  using R = sim::RenderOptions;
+  return {
+      {"preset (sigma 0.8, ss 4, noise 2)", [](R*) {}},
+      {"blur sigma 0.3", [](R* r) { r->blur_sigma_px = 0.3; }},
+      {"blur sigma 1.5", [](R* r) { r->blur_sigma_px = 1.5; }},
+      {"defocus disc r 1.5 (sigma 0.3)",
+       [](R* r) { r->blur_sigma_px = 0.3, r->defocus_radius_px = 1.5; }},
+      {"motion 3 px at 30 deg", [](R* r) { r->motion_blur_px = 3.0, r->motion_blur_deg = 30; }},
+      {"supersample 1", [](R* r) { r->supersample = 1; }},
+      {"supersample 8", [](R* r) { r->supersample = 8; }},
+      {"gamma 2.2", [](R* r) { r->gamma = 2.2; }},
+      {"gamma 2.2 + shoulder 0.3", [](R* r) { r->gamma = 2.2, r->shoulder = 0.3; }},
+      {"vignetting 0.5", [](R* r) { r->vignetting = 0.5; }},
+      {"noise 0", [](R* r) { r->noise_sigma = 0.0; }},
+      {"noise 6", [](R* r) { r->noise_sigma = 6.0; }},
+      {"JPEG 80", [](R* r) { r->jpeg_quality = 80; }},
+      {"Bayer demosaic", [](R* r) { r->bayer = true; }},
+      {"webcam: Bayer, gamma 2.2, JPEG 80, sigma 1.2",
+       [](R* r) { r->bayer = true, r->gamma = 2.2, r->jpeg_quality = 80, r->blur_sigma_px = 1.2; }},
+      {"defocus r 2 + motion 2 px + gamma 1.8",
+       [](R* r) {
+         r->blur_sigma_px = 0.3, r->defocus_radius_px = 2.0, r->motion_blur_px = 2.0,
+         r->gamma = 1.8;
+       }},
+  };
+}
+
+constexpr std::array<double, 5> kSizeBins = {0, 15, 20, 30, 1e9};  // mean side px
+
+struct CornerStats {
+  std::vector<double> inward, errors;
+  std::array<std::vector<double>, 4> inward_by_size;
+  double sum_scale = 0.0;  // sum over markers of 2 b / side
+  int markers = 0, missed = 0;
+};
+
+double Mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? NAN : s / v.size();
+}
+
+// Renders and detects every frame (2 threads); fills the session and the corner statistics.
+DetectionSession RenderAndMeasure(const sim::Scene& scene, CornerStats* stats) {
+  const sim::Renderer renderer(scene);
+  DetectionSession s;
+  s.dictionary = scene.dictionary;
+  s.marker_size = scene.objects[0].object.markers[0].size;
+  for (const auto& c : scene.cameras) s.cameras.push_back(c.camera);
+  s.frames.resize(scene.num_frames);
+  std::mutex mu;
+  auto work = [&](int first) {
+    MarkerDetectorOptions o;
+    o.dictionary = scene.dictionary;
+    auto det = MarkerDetector::Create(o);
+    for (int f = first; f < scene.num_frames; f += 2) {
+      s.frames[f].frame = f;
+      s.frames[f].t_ns = scene.FrameTimeNs(f);
+      for (size_t c = 0; c < scene.cameras.size(); ++c) {
+        const auto view = renderer.Render(static_cast<int>(c), f);
+        auto obs = (*det)->Detect(view.image, &scene.cameras[c].camera);
+        std::lock_guard<std::mutex> lock(mu);
+        for (size_t v = 0; v < view.visible.size(); ++v) {
+          if (view.view_angle_deg[v] > 70.0) continue;
+          const MarkerObservation* hit = nullptr;
+          for (const auto& ob : obs)
+            if (ob.id == view.visible[v].id) hit = &ob;
+          if (!hit) {
+            ++stats->missed;
+            continue;
+          }
+          const size_t before = stats->inward.size();
+          test::AccumulateCornerErrors(view.visible[v].corners, hit->corners, &stats->inward,
+                                       &stats->errors);
+          const double side = sim::testing::MeanSidePx(view.visible[v]);
+          const std::vector<double> mine(stats->inward.begin() + before, stats->inward.end());
+          int bin = 0;
+          while (side >= kSizeBins[bin + 1]) ++bin;
+          for (double b : mine) stats->inward_by_size[bin].push_back(b);
+          stats->sum_scale += 2.0 * Mean(mine) / side;
+          ++stats->markers;
+        }
+        s.frames[f].cameras.push_back(std::move(obs));
+      }
+    }
+  };
+  std::thread t0(work, 0), t1(work, 1);
+  t0.join();
+  t1.join();
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const std::string preset = argc > 1 ? argv[1] : "paper-r1.3";
+  const int frames = argc > 2 ? std::atoi(argv[2]) : 120;
+  const int seed = argc > 3 ? std::atoi(argv[3]) : 1;
+  std::printf("%s, %d frames, seed %d; corners of views <= 70 deg; bias + = inward\n\n",
+              preset.c_str(), frames, seed);
+  std::printf(
+      "| variant | markers | missed | bias px | <15 px | 15-20 | 20-30 | >=30 | RMS px | "
+      "2b/s %% | recal scale %% | camera mm | posed |\n|---|---|---|---|---|---|---|---|---|---|"
+      "---|---|---|\n");
+  for (const Variant& v : Variants()) {
+    auto scene = sim::MakePreset(preset, seed);
+    if (!scene.ok()) {
+      std::fprintf(stderr, "%s\n", scene.error().message.c_str());
+      return 1;
+    }
+    scene->num_frames = frames;
+    v.apply(&scene->render);
+    if (std::string why; !scene->render.Check(&why)) {
+      std::fprintf(stderr, "%s: %s\n", v.name, why.c_str());
+      return 1;
+    }
+    CornerStats st;
+    const DetectionSession session = RenderAndMeasure(*scene, &st);
+    const auto cs = test::SummariseCornerErrors(st.inward, st.errors);
+    MapperOptions mo;
+    mo.seed = seed;
+    auto res = RunMapper(session, mo);
+    auto acc =
+        res.ok() ? EvaluateAccuracy(res->calibration, res->trajectory,
+                                    scene->GroundTruthCalibration(), scene->GroundTruthTrajectory())
+                 : Result<AccuracySummary>(res.error());
+    std::printf("| %s | %d | %d | %+.4f |", v.name, st.markers, st.missed, cs.mean_inward_px);
+    for (const auto& b : st.inward_by_size) std::printf(" %+.3f |", Mean(b));
+    std::printf(" %.3f | %+.3f |", cs.rms_px, 100.0 * st.sum_scale / std::max(1, st.markers));
+    if (acc.ok())
+      std::printf(" %.3f | %.2f | %d/%d |\n", 100.0 * acc->scale_error, acc->camera_translation_mm,
+                  res->summary.frames_posed, frames);
+    else
+      std::printf(" failed: %s | | |\n", acc.error().message.c_str());
+    std::fflush(stdout);
+  }
+  return 0;
+}

@@ -1,0 +1,149 @@
+// Imaging chain of the simulator (see imaging.h). Everything before the tone curve is linear in
+// irradiance, as in a camera: blur and vignetting act on light, the CFA and noise on the sensor.
+#include "capture/sim/imaging.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace mct::sim {
+namespace {
+
+// Raw RGGB channel responses to a neutral grey (a daylight white balance undoes them): unequal
+// gains make the demosaic's interpolation visible at every edge, as on a colour sensor.
+constexpr double kGainR = 0.55, kGainG = 1.0, kGainB = 0.7;
+constexpr double kRawScale = 64.0;  // float grey -> 16-bit raw for OpenCV's demosaic
+
+double SiteGain(int row, int col) {
+  if ((row & 1) == 0) return (col & 1) == 0 ? kGainR : kGainG;
+  return (col & 1) == 0 ? kGainG : kGainB;
+}
+
+void Vignette(double strength, cv::Mat* img) {
+  const double cx = 0.5 * (img->cols - 1), cy = 0.5 * (img->rows - 1);
+  const double r2_corner = cx * cx + cy * cy;
+  for (int r = 0; r < img->rows; ++r) {
+    float* row = img->ptr<float>(r);
+    for (int c = 0; c < img->cols; ++c) {
+      const double r2 = (c - cx) * (c - cx) + (r - cy) * (r - cy);
+      row[c] = static_cast<float>(row[c] * (1.0 - strength * r2 / r2_corner));
+    }
+  }
+}
+
+// Mosaic, sensor noise on the raw sites, bilinear demosaic, white balance, luma.
+cv::Mat BayerRoundTrip(const cv::Mat& radiance, double noise_sigma, cv::RNG* rng) {
+  cv::Mat raw(radiance.size(), CV_32F);
+  for (int r = 0; r < raw.rows; ++r)
+    for (int c = 0; c < raw.cols; ++c)
+      raw.at<float>(r, c) = static_cast<float>(radiance.at<float>(r, c) * SiteGain(r, c));
+  if (noise_sigma > 0.0) {
+    cv::Mat n(raw.size(), CV_32F);
+    rng->fill(n, cv::RNG::NORMAL, 0.0, noise_sigma);
+    raw += n;
+  }
+  cv::Mat raw16, bgr16;
+  raw.convertTo(raw16, CV_16U, kRawScale);  // saturates at 0 and 65535
+  // OpenCV names Bayer patterns by the second row's first two sites: RGGB is "BG".
+  cv::cvtColor(raw16, bgr16, cv::COLOR_BayerBG2BGR);
+  cv::Mat bgr;
+  bgr16.convertTo(bgr, CV_32FC3, 1.0 / kRawScale);
+  std::vector<cv::Mat> ch;
+  cv::split(bgr, ch);
+  return (0.114 / kGainB) * ch[0] + (0.587 / kGainG) * ch[1] + (0.299 / kGainR) * ch[2];
+}
+
+}  // namespace
+
+bool DefaultImagingChain(const RenderOptions& o) {
+  return o.defocus_radius_px == 0.0 && o.motion_blur_px == 0.0 && o.gamma == 1.0 &&
+         o.shoulder == 0.0 && o.vignetting == 0.0 && !o.bayer && o.jpeg_quality == 0;
+}
+
+cv::Mat DiscKernel(double radius_px) {
+  if (!(radius_px > 0.0)) return cv::Mat::ones(1, 1, CV_32F);
+  const int h = static_cast<int>(std::ceil(radius_px));
+  cv::Mat k(2 * h + 1, 2 * h + 1, CV_32F);
+  constexpr int kSub = 8;  // sub-samples per pixel per axis: the disc's edge area-sampled
+  for (int y = -h; y <= h; ++y)
+    for (int x = -h; x <= h; ++x) {
+      int in = 0;
+      for (int sy = 0; sy < kSub; ++sy)
+        for (int sx = 0; sx < kSub; ++sx) {
+          const double px = x - 0.5 + (sx + 0.5) / kSub, py = y - 0.5 + (sy + 0.5) / kSub;
+          in += px * px + py * py <= radius_px * radius_px;
+        }
+      k.at<float>(y + h, x + h) = static_cast<float>(in);
+    }
+  return k / cv::sum(k)[0];
+}
+
+cv::Mat MotionKernel(double length_px, double angle_deg) {
+  if (!(length_px > 0.0)) return cv::Mat::ones(1, 1, CV_32F);
+  const int h = static_cast<int>(std::ceil(0.5 * length_px)) + 1;
+  cv::Mat k = cv::Mat::zeros(2 * h + 1, 2 * h + 1, CV_32F);
+  const double a = angle_deg * M_PI / 180.0, dx = std::cos(a), dy = std::sin(a);
+  const int n = std::max(2, static_cast<int>(64 * length_px));
+  for (int i = 0; i < n; ++i) {  // uniform exposure along the path, splatted bilinearly
+    const double s = length_px * ((i + 0.5) / n - 0.5);
+    const double x = h + s * dx, y = h + s * dy;
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    const double fx = x - x0, fy = y - y0;
+    k.at<float>(y0, x0) += static_cast<float>((1 - fx) * (1 - fy));
+    k.at<float>(y0, x0 + 1) += static_cast<float>(fx * (1 - fy));
+    k.at<float>(y0 + 1, x0) += static_cast<float>((1 - fx) * fy);
+    k.at<float>(y0 + 1, x0 + 1) += static_cast<float>(fx * fy);
+  }
+  return k / cv::sum(k)[0];
+}
+
+double ToneCurve(double x, double gamma, double shoulder) {
+  const double t = std::clamp(x / 255.0, 0.0, 1.0);
+  double y = std::pow(t, 1.0 / gamma);
+  const double knee = 1.0 - shoulder;
+  // Slope 1 at the knee (continuous derivative), saturating towards 1 above it.
+  if (shoulder > 0.0 && y > knee) y = knee + shoulder * std::tanh((y - knee) / shoulder);
+  return 255.0 * y;
+}
+
+cv::Mat ApplyImagingChain(const cv::Mat& radiance, const RenderOptions& opt, uint64_t seed) {
+  CV_Assert(radiance.type() == CV_32F);
+  cv::Mat img = radiance.clone();
+  if (opt.vignetting > 0.0) Vignette(opt.vignetting, &img);
+  if (opt.blur_sigma_px > 0.0)
+    cv::GaussianBlur(img, img, cv::Size(0, 0), opt.blur_sigma_px, opt.blur_sigma_px,
+                     cv::BORDER_REFLECT);
+  if (opt.defocus_radius_px > 0.0)
+    cv::filter2D(img, img, -1, DiscKernel(opt.defocus_radius_px), cv::Point(-1, -1), 0.0,
+                 cv::BORDER_REFLECT);
+  if (opt.motion_blur_px > 0.0)
+    cv::filter2D(img, img, -1, MotionKernel(opt.motion_blur_px, opt.motion_blur_deg),
+                 cv::Point(-1, -1), 0.0, cv::BORDER_REFLECT);
+  cv::RNG rng(seed);
+  if (opt.bayer) {
+    img = BayerRoundTrip(img, opt.noise_sigma, &rng);
+  } else if (opt.noise_sigma > 0.0) {
+    cv::Mat n(img.size(), CV_32F);
+    rng.fill(n, cv::RNG::NORMAL, 0.0, opt.noise_sigma);
+    img += n;
+  }
+  if (opt.gamma != 1.0 || opt.shoulder > 0.0) {
+    for (int r = 0; r < img.rows; ++r) {
+      float* row = img.ptr<float>(r);
+      for (int c = 0; c < img.cols; ++c)
+        row[c] = static_cast<float>(ToneCurve(row[c], opt.gamma, opt.shoulder));
+    }
+  }
+  cv::Mat out;
+  img.convertTo(out, CV_8U);  // rounds and saturates
+  if (opt.jpeg_quality > 0) {
+    std::vector<uint8_t> buf;
+    cv::imencode(".jpg", out, buf, {cv::IMWRITE_JPEG_QUALITY, opt.jpeg_quality});
+    out = cv::imdecode(buf, cv::IMREAD_GRAYSCALE);
+  }
+  return out;
+}
+
+}  // namespace mct::sim
