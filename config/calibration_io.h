@@ -10,6 +10,9 @@
 namespace mct {
 
 Result<Calibration> ReadCalibration(const std::string& path);
+// The same from the file's bytes already read (`path` names it in messages): a reader that
+// must know exactly which content it parsed (mctrackd's calibration id) reads once.
+Result<Calibration> ParseCalibration(const std::string& path, const std::string& text);
 Status WriteCalibration(const std::string& path, const Calibration& calibration);
 std::string CalibrationToYaml(const Calibration& calibration);
 

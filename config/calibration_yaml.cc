@@ -176,10 +176,7 @@ std::string Pose(const Rigid3d& p) {
          ", t: " + List({p.translation.x(), p.translation.y(), p.translation.z()}) + "}";
 }
 
-}  // namespace
-
-Result<Calibration> ReadCalibration(const std::string& path) {
-  auto b = Binder::Load(path);
+Result<Calibration> FromBinder(const std::string& path, const Result<Binder>& b) {
   if (!b.ok()) return b.error();
   Calibration cal;
   try {
@@ -188,6 +185,16 @@ Result<Calibration> ReadCalibration(const std::string& path) {
     return MakeError(path + ":" + std::to_string(e.mark.line + 1) + ": " + e.msg);
   }
   return cal;
+}
+
+}  // namespace
+
+Result<Calibration> ReadCalibration(const std::string& path) {
+  return FromBinder(path, Binder::Load(path));
+}
+
+Result<Calibration> ParseCalibration(const std::string& path, const std::string& text) {
+  return FromBinder(path, Binder::Parse(path, text));
 }
 
 std::string CalibrationToYaml(const Calibration& cal) {

@@ -52,8 +52,12 @@ void StallFromEnv(TrackingStageOptions* ts) {
 }  // namespace
 
 Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& o,
-                                                           const Calibration& calibration,
                                                            const std::string& file) {
+  auto bytes = ReadInputFile(file, kMaxConfigFileBytes);
+  if (!bytes.ok()) return bytes.error();
+  auto parsed = ParseCalibration(file, *bytes);
+  if (!parsed.ok()) return parsed.error();
+  const Calibration& calibration = *parsed;
   auto rig = std::make_shared<RigSnapshot>();
   rig->calibration.reference_camera = calibration.reference_camera;
   rig->calibration.cameras = calibration.cameras;
@@ -69,8 +73,6 @@ Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& 
       return MakeError(file + ": object '" + id + "' is not in the calibration");
     rig->calibration.objects.push_back(*it);
   }
-  auto bytes = ReadInputFile(file, kMaxConfigFileBytes);
-  if (!bytes.ok()) return bytes.error();
   rig->calibration_id = ContentId(*bytes);
   return std::shared_ptr<const RigSnapshot>(std::move(rig));
 }
@@ -91,10 +93,7 @@ std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options) {
   job->options = options;
   std::thread([job] {
     ReloadDelayFromEnv();
-    const std::string& path = job->options.calibration_path;
-    auto cal = ReadCalibration(path);
-    job->result = cal.ok() ? MakeRigSnapshot(job->options, *cal, path)
-                           : Result<std::shared_ptr<const RigSnapshot>>(cal.error());
+    job->result = MakeRigSnapshot(job->options, job->options.calibration_path);
     job->done.store(true, std::memory_order_release);
   }).detach();
   return job;
@@ -131,7 +130,7 @@ struct Service::Impl {
 
 Status Service::Impl::Build() {
   const DaemonOptions& o = options;
-  auto rig = MakeRigSnapshot(o, o.calibration, o.calibration_path);
+  auto rig = MakeRigSnapshot(o, o.calibration_path);
   if (!rig.ok()) return rig.error();
   auto group = MakeCameraGroup(o, GroupFaultsFromEnv());
   if (!group.ok()) return group.error();

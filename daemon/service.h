@@ -24,10 +24,10 @@ struct ServiceRunOptions {
   Signals* signals = nullptr;  // required: SIGTERM, SIGINT, SIGHUP (daemon/signals.h)
 };
 
-// Builds the snapshot of a calibration for the configured cameras and objects; error naming
-// what does not match (used at start and on reload).
+// Reads and parses the calibration file once and builds its snapshot for the configured cameras
+// and objects, the id from the very bytes parsed (an install renaming a new file in between must
+// not give the old calibration the new id); error naming what does not match (start, reload).
 Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& options,
-                                                           const Calibration& calibration,
                                                            const std::string& calibration_file);
 
 class Service {
