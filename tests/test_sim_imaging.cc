@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "capture/sim/imaging.h"
@@ -125,6 +126,54 @@ TEST(SimImaging, SymmetricStepsStayPutAndGammaMovesTheCrossingIntoTheDark) {
   o.blur_sigma_px = 1.0;
   o.gamma = 2.2;
   EXPECT_LT(Crossing(ApplyImagingChain(step, o, 1), 32), edge - 0.2);
+}
+
+// The JPEG step quantises 8x8 DCT blocks: quality 100 is nearly lossless, 80 rings at a step but
+// keeps a block's mean (its DC is quantised to at most 8 / 8 grey levels at q 80), 20 is coarse.
+TEST(SimImaging, JpegQuantisesBlocksLikeBaselineJpeg) {
+  cv::Mat step = Flat(225);
+  step(cv::Rect(0, 0, 45, 64)).setTo(25);
+  cv::Mat img8;
+  step.convertTo(img8, CV_8U);
+  RenderOptions o;
+  o.noise_sigma = 0.0;
+  o.blur_sigma_px = 0.0;
+  double err[3];
+  int k = 0;
+  for (int q : {100, 80, 20}) {
+    o.jpeg_quality = q;
+    const cv::Mat out = ApplyImagingChain(step, o, 1);
+    ASSERT_EQ(out.size(), img8.size());
+    err[k++] = cv::norm(out, img8, cv::NORM_INF);
+    EXPECT_NEAR(cv::mean(out)[0], cv::mean(img8)[0], 2.0) << q;
+  }
+  EXPECT_LE(err[0], 2.0);
+  EXPECT_GE(err[1], 2.0);  // ringing next to the step
+  EXPECT_GT(err[2], err[1]);
+}
+
+// Against libjpeg itself (through OpenCV's imgcodecs, which the tests may link): a textured,
+// blurred image round-tripped at quality 80 differs from libjpeg's by well under a grey level
+// on average (the codecs' integer DCT rounds differently; the quantisation is the same).
+TEST(SimImaging, JpegStepMatchesLibjpeg) {
+  cv::Mat radiance(96, 128, CV_32F);
+  cv::RNG rng(3);
+  rng.fill(radiance, cv::RNG::UNIFORM, 25.0, 225.0);
+  cv::GaussianBlur(radiance, radiance, cv::Size(0, 0), 1.5);
+  radiance(cv::Rect(30, 20, 50, 40)).setTo(25);  // a marker-like dark square
+  RenderOptions o;
+  o.noise_sigma = 0.0;
+  o.blur_sigma_px = 0.8;
+  const cv::Mat plain = ApplyImagingChain(radiance, o, 1);
+  o.jpeg_quality = 80;
+  const cv::Mat ours = ApplyImagingChain(radiance, o, 1);
+  std::vector<uint8_t> buf;
+  ASSERT_TRUE(cv::imencode(".jpg", plain, buf, {cv::IMWRITE_JPEG_QUALITY, 80}));
+  const cv::Mat theirs = cv::imdecode(buf, cv::IMREAD_GRAYSCALE);
+  const double loss = cv::norm(plain, theirs, cv::NORM_L1) / plain.total();
+  const double diff = cv::norm(ours, theirs, cv::NORM_L1) / plain.total();
+  EXPECT_GT(loss, 0.5);          // JPEG 80 does lose something here
+  EXPECT_LT(diff, 0.25 * loss);  // and ours loses the same
 }
 
 // The default options keep the renderer's original 8-bit path (every earlier image unchanged);

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace mct::sim {
@@ -53,6 +52,41 @@ cv::Mat BayerRoundTrip(const cv::Mat& radiance, double noise_sigma, cv::RNG* rng
   std::vector<cv::Mat> ch;
   cv::split(bgr, ch);
   return (0.114 / kGainB) * ch[0] + (0.587 / kGainG) * ch[1] + (0.299 / kGainR) * ch[2];
+}
+
+// Baseline JPEG's loss on a grey image without a codec library (the packaged mctrack links none,
+// docs/formats.md): level shift, 8x8 DCT, quantisation with the standard luminance table scaled
+// by quality as libjpeg does, dequantisation, inverse DCT, rounding. Entropy coding is lossless,
+// so this is the image a decoder returns, up to the codecs' integer-DCT rounding.
+void JpegRoundTrip(int quality, cv::Mat* img) {
+  static constexpr int kLuma[64] = {16,  11,  10,  16,  24, 40, 51,  61,  12,  12,  14,  19,  26,
+                                    58,  60,  55,  14,  13, 16, 24,  40,  57,  69,  56,  14,  17,
+                                    22,  29,  51,  87,  80, 62, 18,  22,  37,  56,  68,  109, 103,
+                                    77,  24,  35,  55,  64, 81, 104, 113, 92,  49,  64,  78,  87,
+                                    103, 121, 120, 101, 72, 92, 95,  98,  112, 100, 103, 99};
+  const int scale = quality < 50 ? 5000 / quality : 200 - 2 * quality;
+  float q[64];
+  for (int i = 0; i < 64; ++i)
+    q[i] = static_cast<float>(std::clamp((kLuma[i] * scale + 50) / 100, 1, 255));
+  // Edge blocks are padded by replication, as encoders do.
+  const int w = (img->cols + 7) / 8 * 8, h = (img->rows + 7) / 8 * 8;
+  cv::Mat padded;
+  cv::copyMakeBorder(*img, padded, 0, h - img->rows, 0, w - img->cols, cv::BORDER_REPLICATE);
+  cv::Mat f;
+  padded.convertTo(f, CV_32F, 1.0, -128.0);
+  cv::Mat block(8, 8, CV_32F), coeff(8, 8, CV_32F);
+  for (int by = 0; by < h; by += 8)
+    for (int bx = 0; bx < w; bx += 8) {
+      cv::Mat roi = f(cv::Rect(bx, by, 8, 8));
+      cv::dct(roi, coeff);
+      for (int i = 0; i < 64; ++i) {
+        float& c = coeff.at<float>(i / 8, i % 8);
+        c = std::round(c / q[i]) * q[i];
+      }
+      cv::idct(coeff, block);
+      block.copyTo(roi);
+    }
+  f(cv::Rect(0, 0, img->cols, img->rows)).convertTo(*img, CV_8U, 1.0, 128.0);
 }
 
 }  // namespace
@@ -138,11 +172,7 @@ cv::Mat ApplyImagingChain(const cv::Mat& radiance, const RenderOptions& opt, uin
   }
   cv::Mat out;
   img.convertTo(out, CV_8U);  // rounds and saturates
-  if (opt.jpeg_quality > 0) {
-    std::vector<uint8_t> buf;
-    cv::imencode(".jpg", out, buf, {cv::IMWRITE_JPEG_QUALITY, opt.jpeg_quality});
-    out = cv::imdecode(buf, cv::IMREAD_GRAYSCALE);
-  }
+  if (opt.jpeg_quality > 0) JpegRoundTrip(opt.jpeg_quality, &out);
   return out;
 }
 

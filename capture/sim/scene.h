@@ -50,7 +50,7 @@ struct RenderOptions {
   double shoulder = 0.0;           // soft saturation of the top fraction of the range (0..0.5)
   double vignetting = 0.0;         // relative illumination lost at the image corners (0..0.8)
   bool bayer = false;              // RGGB colour sensor: mosaic, bilinear demosaic, luma
-  int jpeg_quality = 0;            // 0: lossless; 1..100: JPEG round trip at this quality
+  int jpeg_quality = 0;            // 0: lossless; 1..100: baseline JPEG's DCT quantisation
   bool Check(std::string* why = nullptr) const;
 };
 
