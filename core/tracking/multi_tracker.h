@@ -1,5 +1,9 @@
 // Several rigid objects of one Calibration, one ObjectTracker each. Objects have disjoint marker
 // id sets, so each detection belongs to at most one object; objects are solved independently.
+// With options.bump_detector.enabled, one BumpDetector over the rig's cameras: after every set,
+// each camera's leave-one-out residuals of all objects (ObjectTracker::AppendLeaveOneOut) give
+// one sample (the lower median of its detections' RMS), and a suspect camera is excluded from
+// every object's solve from the next set on (bump_detector.h states the policy).
 #pragma once
 
 #include <span>
@@ -36,9 +40,16 @@ class MultiObjectTracker {
   ObjectTracker& object(int i) { return trackers_[i]; }
   const ObjectTracker& object(int i) const { return trackers_[i]; }
   void Reset();
+  // Empty (num_cameras() 0) when the detector is disabled.
+  const BumpDetector& bump_detector() const { return bump_; }
 
  private:
+  void UpdateBumpDetector(int64_t t_ns);
+
   std::vector<ObjectTracker> trackers_;
+  BumpDetector bump_;
+  std::vector<std::vector<double>> loo_rms_;  // per camera, capacity: every marker of every object
+  std::vector<char> excluded_;                // per camera
 };
 
 }  // namespace mct

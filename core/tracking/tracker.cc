@@ -101,6 +101,21 @@ ObjectTracker::ObjectTracker(const Calibration& calibration, int object_index,
   workspace_.Resize(4 * max_detections, max_detections);
   marker_used_.assign(markers_.size(), 0);
   camera_used_.assign(cameras_.size(), 0);
+  excluded_.assign(cameras_.size(), 0);
+  excluded_corners_.reserve(4 * max_detections);
+  excluded_cameras_.reserve(max_detections);
+  loo_r_.resize(4 * max_detections);
+  loo_J_.resize(4 * max_detections);
+  loo_front_.resize(4 * max_detections);
+  loo_H_.resize(cameras_.size());
+  loo_g_.resize(cameras_.size());
+  loo_dx_.resize(cameras_.size());
+  loo_Hinv_.resize(cameras_.size());
+  loo_camera_.resize(cameras_.size());
+}
+
+void ObjectTracker::SetExcludedCameras(std::span<const char> excluded) {
+  for (size_t c = 0; c < excluded_.size(); ++c) excluded_[c] = c < excluded.size() && excluded[c];
 }
 
 int ObjectTracker::MarkerSlot(int marker_id) const {
@@ -116,6 +131,8 @@ void ObjectTracker::Gather(
     TrackSummary* summary) {
   detections_.clear();
   corners_.clear();
+  excluded_corners_.clear();
+  excluded_cameras_.clear();
   const size_t num_cameras = std::min(per_camera.size(), cameras_.size());
   for (size_t c = 0; c < num_cameras; ++c)
     for (size_t j = 0; j < per_camera[c].size(); ++j) {
@@ -126,6 +143,15 @@ void ObjectTracker::Gather(
       for (const Eigen::Vector2d& uv : obs.corners) finite = finite && uv.allFinite();
       if (!finite) {
         ++summary->invalid_detections;
+        continue;
+      }
+      if (excluded_[c]) {
+        const int e = static_cast<int>(excluded_cameras_.size());
+        excluded_cameras_.push_back(static_cast<int>(c));
+        for (int l = 0; l < 4; ++l)
+          excluded_corners_.push_back(
+              {markers_[slot].corners_object[l], obs.corners[l], static_cast<int>(c), e});
+        ++summary->excluded_detections;
         continue;
       }
       const int d = static_cast<int>(detections_.size());

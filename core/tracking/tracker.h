@@ -51,20 +51,21 @@ struct TrackSummary {
   // 6x6 covariance, order [w (rad), v (m)] as in pose_problem.h: rotation about the object
   // origin in rig axes, then the object origin's position in the rig frame. Zero without pose.
   Matrix6d covariance = Matrix6d::Zero();
-  double rms_px = 0.0;         // corner distance RMS over the used corners
-  double cost = 0.0;           // robust cost sum rho(|r|^2), px^2
-  int cameras = 0;             // cameras with at least one used detection
-  int markers = 0;             // distinct markers used
-  int detections = 0;          // (camera, marker) observations used
-  int corners = 0;             // = 4 x detections
-  int iterations = 0;          // LM steps over all solves of this call
-  int jacobian_passes = 0;     // full residual + Jacobian evaluations of the accepted solve
-  int chord_passes = 0;        // residual + chord-gradient evaluations of the accepted solve
-  int outliers_rejected = 0;   // detections dropped by the per-detection RMS test
-  int invalid_detections = 0;  // detections of this object with a non-finite corner (ignored)
-  int ippe_solved = 0;         // cold start: IPPE solves done here (not given by the caller)
-  int skew_moved = 0;          // detections moved to the set's time (skew_compensation)
-  bool cold_start = false;     // the pose came from IPPE candidates, not from the prediction
+  double rms_px = 0.0;          // corner distance RMS over the used corners
+  double cost = 0.0;            // robust cost sum rho(|r|^2), px^2
+  int cameras = 0;              // cameras with at least one used detection
+  int markers = 0;              // distinct markers used
+  int detections = 0;           // (camera, marker) observations used
+  int corners = 0;              // = 4 x detections
+  int iterations = 0;           // LM steps over all solves of this call
+  int jacobian_passes = 0;      // full residual + Jacobian evaluations of the accepted solve
+  int chord_passes = 0;         // residual + chord-gradient evaluations of the accepted solve
+  int outliers_rejected = 0;    // detections dropped by the per-detection RMS test
+  int invalid_detections = 0;   // detections of this object with a non-finite corner (ignored)
+  int ippe_solved = 0;          // cold start: IPPE solves done here (not given by the caller)
+  int skew_moved = 0;           // detections moved to the set's time (skew_compensation)
+  int excluded_detections = 0;  // detections of cameras excluded (SetExcludedCameras), unused
+  bool cold_start = false;      // the pose came from IPPE candidates, not from the prediction
   TrackState state = TrackState::kSearching;  // state after this call
   TrackFailure failure = TrackFailure::kNone;
 };
@@ -122,6 +123,22 @@ class ObjectTracker {
   // Empty after a Track() without pose. No heap allocation once the vectors have capacity.
   void UsedObservations(std::vector<int>* camera_indices, std::vector<int>* marker_ids) const;
   void Reset();
+
+  // Cameras whose detections the following Track() calls leave out of the solve (a camera
+  // suspected to have moved, bump_detector.h); excluded[c] != 0 excludes camera c, missing
+  // entries are not excluded. Their detections are still kept for AppendLeaveOneOut.
+  void SetExcludedCameras(std::span<const char> excluded);
+  // After a Track() that returned a pose (else nothing): for every camera c with detections in
+  // that set and >= 2 OTHER cameras used by the pose, appends to (*per_camera_rms)[c] the corner
+  // RMS (px) of each of c's detections (outliers and excluded ones included) under the pose
+  // solved without camera c, deflated by the spread the others' pose uncertainty adds
+  // (sqrt(2 sum |r|^2 / sum (2 + tr J (H - H_c)^-1 J^T)): the corner noise, whatever the
+  // geometry, when c did not move). Linearised leave-one-out: from the accepted pose x, with camera
+  // c's part H_c, g_c of the IRLS normal equations, dx = -(H - H_c)^-1 (g - g_c) and each
+  // residual r + J dx (exact to second order in dx, which is ~ the bump's share of the fused
+  // pose: well below the noise). One Jacobian pass over the set's corners plus a 6x6 solve per
+  // camera; no heap allocation once each vector has capacity for every marker.
+  void AppendLeaveOneOut(std::vector<std::vector<double>>* per_camera_rms);
 
   TrackState state() const { return state_; }
   const std::string& object_id() const { return object_id_; }
@@ -186,6 +203,20 @@ class ObjectTracker {
   std::vector<char> marker_used_;
   std::vector<char> camera_used_;
   PoseWorkspace workspace_;
+
+  // Excluded cameras (SetExcludedCameras) and their detections of the current set, and the
+  // leave-one-out buffers (leave_one_out.cc), all sized for every marker in every camera.
+  std::vector<char> excluded_;
+  std::vector<PoseCorner> excluded_corners_;  // detection = index into excluded_cameras_
+  std::vector<int> excluded_cameras_;         // per excluded detection: its camera
+  std::vector<Eigen::Vector2d> loo_r_;
+  std::vector<Eigen::Matrix<double, 2, 6>> loo_J_;
+  std::vector<char> loo_front_;  // per corner: in front of its camera
+  std::vector<Matrix6d> loo_H_;  // per camera
+  std::vector<Vector6d> loo_g_;
+  std::vector<Vector6d> loo_dx_;
+  std::vector<Matrix6d> loo_Hinv_;
+  std::vector<char> loo_camera_;  // per camera: 1 used by the pose, 2 leave-one-out solved
 
   TrackState state_ = TrackState::kSearching;
   int misses_ = 0;

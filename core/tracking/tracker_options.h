@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <string>
 
+#include "core/tracking/bump_detector.h"
+
 namespace mct {
 
 // Robust loss applied to the squared corner distance s = |r|^2 (one 2D residual per corner):
@@ -82,6 +84,9 @@ struct TrackerOptions {
   // at least prediction_margin_px inside the image (negative: allowed that far outside).
   double prediction_min_facing_cos = 0.0;
   double prediction_margin_px = 3.0;
+
+  // Bumped-camera detection and exclusion (MultiObjectTracker; bump_detector.h).
+  BumpDetectorOptions bump_detector;
 
   bool Check(std::string* why = nullptr) const;
 };
