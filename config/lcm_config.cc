@@ -51,6 +51,9 @@ bool LcmOptions::Check(std::string* why) const {
     return Fail(why, "status_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
   if (sync_channel.empty() || sync_channel.size() > kMaxLcmChannel)
     return Fail(why, "sync_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
+  if (camera_health_channel.empty() || camera_health_channel.size() > kMaxLcmChannel)
+    return Fail(why,
+                "camera_health_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
   return true;
 }
 
@@ -61,6 +64,7 @@ Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::str
       {b.String("url", &o->url), b.String("pose_channel_prefix", &o->pose_channel_prefix),
        b.String("detections_channel_prefix", &o->detections_channel_prefix),
        b.String("status_channel", &o->status_channel), b.String("sync_channel", &o->sync_channel),
+       b.String("camera_health_channel", &o->camera_health_channel),
        b.Boolean("publish_detections", &o->publish_detections)});
   if (!st.ok()) return st;
   if (std::string why; !o->Check(&why)) {  // why = "field: what"

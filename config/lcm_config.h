@@ -23,6 +23,7 @@ struct LcmOptions {
   std::string detections_channel_prefix = "MCTRACK_DETECTIONS_";  // + camera id
   std::string status_channel = "MCTRACK_STATUS";
   std::string sync_channel = "MCTRACK_SYNC";  // camera_sync_t, 1 Hz with the status
+  std::string camera_health_channel = "MCTRACK_CAMERA_HEALTH";  // camera_health_t
   bool publish_detections = false;
   // "key: what" (url format, empty prefixes, channel length).
   bool Check(std::string* why = nullptr) const;

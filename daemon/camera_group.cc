@@ -90,6 +90,10 @@ Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const Group
   ro.stop_camera = faults.stop_camera;
   ro.stop_after_frames = faults.stop_after_frames;
   ro.stop_every_frames = faults.stop_every_frames;
+  ro.move_camera = faults.move_camera;
+  ro.move_from_trigger = faults.move_from_trigger;
+  ro.move_mm = faults.move_mm;
+  ro.move_deg = faults.move_deg;
   ro.trigger = p.trigger;
   if (p.trigger == capture::SimTrigger::kFreerun)
     for (const DaemonCameraOptions& cam : o.cameras) {

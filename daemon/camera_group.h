@@ -39,10 +39,17 @@ class CameraGroup {
 // Test-only fault injection, from the environment (documented in docs/daemon.md):
 // MCTRACKD_TEST_SIM_STOP_CAMERA="k:n": sim camera k goes silent after n frames;
 // "k:n:p": silent from trigger n + j * p on, until re-armed (periodic stop and restart).
+// MCTRACKD_TEST_SIM_MOVE_CAMERA="k:n:dx_mm:drot_deg": from trigger n on, sim camera k is
+// rendered from a pose moved by dx_mm and turned by drot_deg (capture/source/sim_source.h,
+// SimRigOptions::move_camera) while the calibration keeps the old one: a bumped camera.
 struct GroupFaults {
   int stop_camera = -1;
   int64_t stop_after_frames = 0;
   int64_t stop_every_frames = 0;
+  int move_camera = -1;
+  int64_t move_from_trigger = 0;
+  double move_mm = 0.0;
+  double move_deg = 0.0;
 };
 
 // Builds the group for options.cameras (all of one backend: sim, replay, v4l2 or libcamera).

@@ -292,6 +292,23 @@ Status DaemonYamlReader::Camera(const YAML::Node& n, const std::string& key,
   return Params(n["params"], key + ".params", backend, &c->backend);
 }
 
+// tracker.bump_detector: the keys are BumpDetectorOptions' fields (core/tracking/bump_detector.h).
+Field BumpDetectorField(const Binder& b, BumpDetectorOptions* d) {
+  return b.Custom("bump_detector", [&b, d](const YAML::Node& n, const std::string& k) {
+    return b.Map(
+        n, k,
+        {b.Boolean("enabled", &d->enabled), b.Integer("warmup_samples", &d->warmup_samples, 1),
+         b.Number("drift", &d->drift, Range::AtLeast(0), "baselines"),
+         b.Number("threshold", &d->threshold, Range::Above(0), "baselines"),
+         b.Number("max_increment", &d->max_increment, Range::Above(0), "baselines"),
+         b.Number("clear_after_s", &d->clear_after_s, Range::AtLeast(0), "s"),
+         b.Number("min_baseline_px", &d->min_baseline_px, Range::Above(0), "px"),
+         b.Number("max_baseline_px", &d->max_baseline_px, Range::Above(0), "px"),
+         b.Number("baseline_time_s", &d->baseline_time_s, Range::Above(0), "s"),
+         b.Number("current_time_s", &d->current_time_s, Range::Above(0), "s")});
+  });
+}
+
 std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
   const Binder& b = b_;
   auto section = [this](const char* key, std::function<std::vector<Field>()> fields) {
@@ -333,7 +350,8 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                         b_.Number("loss_px", &t.loss_px, Range::Above(0), "px"),
                         b_.Number("outlier_px", &t.outlier_px, Range::Above(0), "px"),
                         b_.Integer("lost_after_frames", &t.lost_after_frames, 1),
-                        b_.Boolean("skew_compensation", &t.skew_compensation)};
+                        b_.Boolean("skew_compensation", &t.skew_compensation),
+                        BumpDetectorField(b_, &t.bump_detector)};
                   }),
           section("frame_sets",
                   [this, o] {

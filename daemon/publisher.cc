@@ -129,4 +129,9 @@ void Publisher::PublishSync(const mctrack::camera_sync_t& sync) {
   if (Send(options_.sync_channel, std::string(), sync) != 0) ++failures_;
 }
 
+void Publisher::PublishCameraHealth(const mctrack::camera_health_t& health) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (Send(options_.camera_health_channel, std::string(), health) != 0) ++failures_;
+}
+
 }  // namespace mct::daemon

@@ -19,6 +19,7 @@
 #include "core/base/result.h"
 #include "core/tracking/tracker.h"
 #include "daemon/pipeline_types.h"
+#include "mctrack/camera_health_t.hpp"
 #include "mctrack/camera_sync_t.hpp"
 #include "mctrack/marker_detections_t.hpp"
 #include "mctrack/object_pose_t.hpp"
@@ -53,6 +54,7 @@ class Publisher {
   void PublishDetections(const std::string& camera_id, const CameraDetections& detections);
   void PublishStatus(const mctrack::tracker_status_t& status);
   void PublishSync(const mctrack::camera_sync_t& sync);
+  void PublishCameraHealth(const mctrack::camera_health_t& health);
   uint64_t failures() const;
 
  private:

@@ -47,6 +47,17 @@ GroupFaults FaultsFromEnv() {
       f.stop_every_frames = p > 0 ? p : 0;
     }
   }
+  if (const char* v = std::getenv("MCTRACKD_TEST_SIM_MOVE_CAMERA")) {
+    int k = -1;
+    long long n = 0;
+    double mm = 0.0, deg = 0.0;
+    if (std::sscanf(v, "%d:%lld:%lf:%lf", &k, &n, &mm, &deg) == 4) {
+      f.move_camera = k;
+      f.move_from_trigger = n;
+      f.move_mm = mm;
+      f.move_deg = deg;
+    }
+  }
   return f;
 }
 

@@ -88,12 +88,14 @@ std::string StatusReporter::Publish(int64_t period_ns) {
   const uint64_t sets = tc.sets.load();
   const double rate = (sets - last_sets_) / period_s;
   last_sets_ = sets;
+  const std::string health = tracking_->CameraHealthText();  // bumped cameras, if any
   return fmt::format(
       "tracking {}/{} objects; {}/{} cameras streaming; {:.1f} frame sets/s; "
-      "solve p50 {:.0f} us; calibration {}; skew ms ({}) {}",
+      "solve p50 {:.0f} us; calibration {}; skew ms ({}) {}{}{}",
       m.objects_tracked, m.objects_configured, streaming, m.num_cameras, rate, solve.p50,
       m.calibration_id.substr(0, 8),
-      sync.grouping == mctrack::camera_sync_t::NEAREST ? "free-running" : "triggered", skews);
+      sync.grouping == mctrack::camera_sync_t::NEAREST ? "free-running" : "triggered", skews,
+      health.empty() ? "" : "; ", health);
 }
 
 }  // namespace mct::daemon

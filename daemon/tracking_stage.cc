@@ -28,6 +28,8 @@ Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStage
   s->publisher_ = publisher;
   s->predictions_ = predictions;
   s->tracker_ = std::make_unique<MultiObjectTracker>(std::move(*tracker));
+  s->health_ = std::make_unique<CameraHealthReporter>(publisher);
+  s->health_->Reset(*rig);
   s->rig_ = rig;
   s->active_rig_ = rig;
   s->per_camera_.resize(rig->calibration.cameras.size());
@@ -105,6 +107,7 @@ void TrackingStage::Run() {
         per_camera_.resize(active_rig_->calibration.cameras.size());
         per_camera_hypotheses_.resize(active_rig_->calibration.cameras.size());
         camera_offset_ns_.assign(active_rig_->calibration.cameras.size(), 0);
+        health_->Reset(*active_rig_);  // the new tracker's detector learns anew
       }
     }
     sets_.clear();
@@ -177,6 +180,7 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   tracker_->Track(per_camera_, per_camera_hypotheses_, camera_offset_ns_, t_ns, &summaries_);
   const int64_t solved = MonotonicNowNs();
   solve_us_.Add((solved - t0) * 1e-3);
+  health_->Observe(tracker_->bump_detector(), t_ns);
   int tracking = 0;
   for (int i = 0; i < tracker_->size(); ++i) {
     const TrackSummary& s = summaries_[i];

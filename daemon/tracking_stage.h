@@ -20,6 +20,7 @@
 #include "capture/source/frame_set_assembler.h"
 #include "core/tracking/multi_tracker.h"
 #include "daemon/bounded_queue.h"
+#include "daemon/camera_health.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/publisher.h"
 #include "daemon/stats.h"
@@ -86,6 +87,8 @@ class TrackingStage {
   // Camera k's skew since the last call (supervisor thread; the window restarts).
   SkewStats TakeSkew(int k);
   capture::FrameSetGrouping grouping() const { return options_.assembler.grouping; }
+  // Bumped-camera detection for the status line ("" when no camera is suspect); any thread.
+  std::string CameraHealthText() const { return health_->StatusText(); }
   // Frame sets the assembler made because none was handed back in time; read after Stop().
   uint64_t sets_allocated() const { return assembler_.counters().sets_allocated; }
 
@@ -109,6 +112,7 @@ class TrackingStage {
   std::unique_ptr<MultiObjectTracker> pending_tracker_;
   std::shared_ptr<const RigSnapshot> pending_rig_;
   std::unique_ptr<MultiObjectTracker> tracker_;  // tracker thread only
+  std::unique_ptr<CameraHealthReporter> health_;
   std::shared_ptr<const RigSnapshot> active_rig_;
 
   // Per-set buffers, sized once.

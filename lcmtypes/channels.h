@@ -11,6 +11,8 @@ namespace mct::lcm_channels {
 inline constexpr std::string_view kDefaultUrl = "udpm://239.255.76.67:7667?ttl=0";
 inline constexpr std::string_view kStatus = "MCTRACK_STATUS";
 inline constexpr std::string_view kSync = "MCTRACK_SYNC";  // mctrack.camera_sync_t, 1 Hz
+// mctrack.camera_health_t: bumped-camera detection, 1 Hz and on every change.
+inline constexpr std::string_view kCameraHealth = "MCTRACK_CAMERA_HEALTH";
 
 // mctrack.object_pose_t of one object, e.g. "MCTRACK_POSE_wand".
 inline std::string Pose(std::string_view object_id) {

@@ -109,6 +109,53 @@ TEST(CaptureSim, PreloadedFramesCycleWithExactContent) {
   }
 }
 
+// The bumped-camera hook (MCTRACKD_TEST_SIM_MOVE_CAMERA): from trigger n on camera 1 shows the
+// scene from the moved pose, preloaded or rendered per frame; before it, and the other cameras
+// always, the scene pose.
+TEST(CaptureSim, MovedCameraShowsTheMovedPoseFromItsTrigger) {
+  for (const int K : {3, 0}) {
+    SimRigOptions o = Options(100.0, K);
+    o.move_camera = 1;
+    o.move_from_trigger = 5;
+    o.move_mm = 10.0;
+    o.move_deg = 1.0;
+    SimRig rig(testing::FastRig3Scene(), o);
+    ASSERT_TRUE(rig.Configure().ok());
+    sim::Scene moved = rig.scene();
+    moved.cameras[1].rig_from_camera =
+        moved.cameras[1].rig_from_camera *
+        Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d::UnitX())),
+                Eigen::Vector3d(0.01, 0.0, 0.0));
+    const sim::Renderer moved_renderer(moved);
+    const auto rec = Stream(&rig, 300);
+    ASSERT_GE(rec[1].size(), MinFrames(8));
+    int before = 0, after = 0;
+    for (int k : {0, 1}) {
+      for (const auto& r : rec[k]) {
+        const int frame = static_cast<int>(r.meta.source_frame);
+        const cv::Mat old_img = rig.renderer().Render(k, frame).image;
+        const cv::Mat new_img = moved_renderer.Render(k, frame).image;
+        const uint64_t old_hash =
+            testing::HashPixels(old_img.data, old_img.cols, old_img.rows, old_img.step);
+        const uint64_t new_hash =
+            testing::HashPixels(new_img.data, new_img.cols, new_img.rows, new_img.step);
+        const bool is_moved = k == 1 && r.meta.sequence >= 5;
+        if (k == 1) {
+          ASSERT_NE(old_hash, new_hash);  // the move shows in the image
+        }
+        EXPECT_EQ(r.image_hash, is_moved ? new_hash : old_hash)
+            << "K " << K << " camera " << k << " sequence " << r.meta.sequence;
+        if (k == 1) (is_moved ? after : before)++;
+      }
+    }
+    EXPECT_GT(before, 0);
+    EXPECT_GT(after, 0);
+  }
+  SimRigOptions bad = Options(100.0, 0);
+  bad.move_camera = 7;
+  EXPECT_FALSE(bad.Check(3));
+}
+
 TEST(CaptureSim, PerCameraDelayShowsInArrivalTimes) {
   SimRigOptions o = Options(40.0, 1);
   o.camera_delay_ns = {0, 15'000'000, 0};

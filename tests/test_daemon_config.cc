@@ -477,6 +477,40 @@ TEST_F(DaemonConfigTest, SectionsAreTheCoreOptions) {
   EXPECT_EQ(d->detector.tracking.refine_tracked, td.refine_tracked);
 }
 
+// tracker.bump_detector (docs/daemon.md, "Bumped cameras"): the keys are BumpDetectorOptions'
+// fields, defaults from the core struct, Check()'s errors at the key.
+TEST_F(DaemonConfigTest, BumpDetectorKeys) {
+  auto r = Read(Append(
+      "tracker: {bump_detector: {enabled: false, warmup_samples: 60, drift: 1.5, threshold: 30, "
+      "max_increment: 3, clear_after_s: 5, min_baseline_px: 0.2, max_baseline_px: 2, "
+      "baseline_time_s: 120, current_time_s: 0.5}}\n"
+      "lcm: {camera_health_channel: HEALTH}\n"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  const BumpDetectorOptions& b = r->tracker.bump_detector;
+  EXPECT_FALSE(b.enabled);
+  EXPECT_EQ(b.warmup_samples, 60);
+  EXPECT_EQ(b.drift, 1.5);
+  EXPECT_EQ(b.threshold, 30.0);
+  EXPECT_EQ(b.max_increment, 3.0);
+  EXPECT_EQ(b.clear_after_s, 5.0);
+  EXPECT_EQ(b.min_baseline_px, 0.2);
+  EXPECT_EQ(b.max_baseline_px, 2.0);
+  EXPECT_EQ(b.baseline_time_s, 120.0);
+  EXPECT_EQ(b.current_time_s, 0.5);
+  EXPECT_EQ(r->lcm.camera_health_channel, "HEALTH");
+  auto d = Read(kMinimal);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_TRUE(d->tracker.bump_detector.enabled);
+  EXPECT_EQ(d->tracker.bump_detector.threshold, BumpDetectorOptions().threshold);
+  EXPECT_EQ(d->lcm.camera_health_channel, "MCTRACK_CAMERA_HEALTH");
+  ExpectError(Append("tracker: {bump_detector: {threshold: 0}}\n"),
+              "tracker.bump_detector.threshold", "> 0");
+  ExpectError(Append("tracker: {bump_detector: {min_baseline_px: 1, max_baseline_px: 0.5}}\n"),
+              "tracker", "bump_detector.max_baseline_px must be >= min_baseline_px");
+  ExpectError(Append("tracker: {bump_detector: {window: 3}}\n"), "tracker.bump_detector.window",
+              "unknown key");
+}
+
 // `mctrack listen --config`: the same lcm table; the rest of the file is not read, but it must
 // be YAML without duplicate keys.
 TEST_F(DaemonConfigTest, ListenReadsTheLcmSection) {

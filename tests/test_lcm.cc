@@ -11,6 +11,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "lcmtypes/channels.h"
+#include "mctrack/camera_health_t.hpp"
 #include "mctrack/camera_sync_t.hpp"
 #include "tests/lcm/sample_messages.h"
 
@@ -184,6 +185,39 @@ TEST(LcmTypes, SyncRoundTripIsBitExact) {
   EXPECT_EQ(camera_sync_t::NEAREST, 1);
 }
 
+// camera_health_t (docs/lcm.md, bumped cameras): a type of its own on its own channel, so no
+// existing type changed its fingerprint.
+TEST(LcmTypes, CameraHealthRoundTrip) {
+  using mctrack::camera_health_t;
+  camera_health_t in;
+  in.utime = 1'700'000'000'000'000;
+  in.calibration_id = "571b06c7";
+  in.num_cameras = 2;
+  in.camera_ids = {"cam0", "cam1"};
+  in.state = {camera_health_t::SUSPECT, camera_health_t::OK};
+  in.baseline_px = {0.25f, 0.5f};
+  in.current_px = {2.5f, 0.5f};
+  in.cusum = {25.0f, 0.0f};
+  in.suspect_since_utime = {1'699'999'999'000'000, 0};
+  in.alarms = {1, 0};
+  in.message = "cam0 appears to have moved: 2.3 px above its baseline for 1.0 s";
+  const camera_health_t out = Decode<camera_health_t>(Encode(in));
+  EXPECT_EQ(out.utime, in.utime);
+  EXPECT_EQ(out.calibration_id, in.calibration_id);
+  EXPECT_EQ(out.camera_ids, in.camera_ids);
+  EXPECT_EQ(out.state, in.state);
+  EXPECT_EQ(out.baseline_px, in.baseline_px);
+  EXPECT_EQ(out.current_px, in.current_px);
+  EXPECT_EQ(out.cusum, in.cusum);
+  EXPECT_EQ(out.suspect_since_utime, in.suspect_since_utime);
+  EXPECT_EQ(out.alarms, in.alarms);
+  EXPECT_EQ(out.message, in.message);
+  EXPECT_EQ(camera_health_t::WARMING_UP, 0);
+  EXPECT_EQ(camera_health_t::OK, 1);
+  EXPECT_EQ(camera_health_t::SUSPECT, 2);
+  EXPECT_NE(camera_health_t::getHash(), tracker_status_t::getHash());
+}
+
 TEST(LcmTypes, StateConstantsAreTheDocumentedValues) {
   EXPECT_EQ(object_pose_t::SEARCHING, 0);
   EXPECT_EQ(object_pose_t::TRACKING, 1);
@@ -235,6 +269,7 @@ TEST(LcmChannels, DefaultNames) {
   EXPECT_EQ(mct::lcm_channels::Detections("cam0"), "MCTRACK_DETECTIONS_cam0");
   EXPECT_EQ(mct::lcm_channels::kStatus, "MCTRACK_STATUS");
   EXPECT_EQ(mct::lcm_channels::kSync, "MCTRACK_SYNC");
+  EXPECT_EQ(mct::lcm_channels::kCameraHealth, "MCTRACK_CAMERA_HEALTH");
   EXPECT_EQ(mct::lcm_channels::kDefaultUrl, "udpm://239.255.76.67:7667?ttl=0");
 }
 

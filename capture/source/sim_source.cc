@@ -38,8 +38,12 @@ bool SimCameraOptions::Check(std::string* why) const {
 }
 
 SimSource::SimSource(const sim::Scene& scene, const sim::Renderer& renderer, int camera_index,
-                     SimCameraOptions options)
-    : scene_(scene), renderer_(renderer), camera_index_(camera_index), options_(options) {}
+                     SimCameraOptions options, const sim::Renderer* moved)
+    : scene_(scene),
+      renderer_(renderer),
+      camera_index_(camera_index),
+      options_(options),
+      moved_(moved) {}
 
 SimSource::~SimSource() { Shutdown(); }
 
@@ -67,6 +71,13 @@ Status SimSource::OnConfigure(const SourceConfig& config) {
       cv::Mat img =
           renderer_.Render(camera_index_, SceneFrameFor(k), options_.time_offset_ns).image;
       preloaded_.push_back(img.isContinuous() ? img : img.clone());
+    }
+    // Both poses are rendered ahead: the preloaded cycle must not show the old pose after the
+    // move (nor the new one before).
+    moved_preloaded_.clear();
+    for (int k = 0; moved_ && k < options_.preload_frames; ++k) {
+      cv::Mat img = moved_->Render(camera_index_, SceneFrameFor(k), options_.time_offset_ns).image;
+      moved_preloaded_.push_back(img.isContinuous() ? img : img.clone());
     }
   }
   return OkStatus();
@@ -146,10 +157,13 @@ void SimSource::Capture(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns
   FrameHandle frame = pool_.Acquire();
   if (!frame) return;  // counted by the pool (no_free_buffer) or stopping
   const int scene_frame = SceneFrameFor(sequence);
+  const bool moved = Moved(sequence);
   if (!preloaded_.empty()) {
-    CopyImage(preloaded_[sequence % preloaded_.size()], frame);
+    const std::vector<cv::Mat>& images = moved ? moved_preloaded_ : preloaded_;
+    CopyImage(images[sequence % images.size()], frame);
   } else {
-    CopyImage(renderer_.Render(camera_index_, scene_frame, scene_offset_ns).image, frame);
+    const sim::Renderer& r = moved ? *moved_ : renderer_;
+    CopyImage(r.Render(camera_index_, scene_frame, scene_offset_ns).image, frame);
   }
   FrameMetadata& m = frame.meta();
   m.sequence = sequence;
@@ -169,6 +183,10 @@ bool SimRigOptions::Check(int num_cameras, std::string* why) const {
   if (!camera_delay_ns.empty() && static_cast<int>(camera_delay_ns.size()) != num_cameras)
     return fail("sim rig: camera_delay_ns needs one value per camera");
   if (stop_camera >= num_cameras) return fail("sim rig: stop_camera is not a camera of the scene");
+  if (move_camera >= num_cameras) return fail("sim rig: move_camera is not a camera of the scene");
+  if (move_camera >= 0 &&
+      (move_from_trigger < 0 || !std::isfinite(move_mm) || !std::isfinite(move_deg)))
+    return fail("sim rig: move_camera needs move_from_trigger >= 0 and a finite move");
   if (trigger == SimTrigger::kSoftware && (!time_offset_ns.empty() || !rate_ppm.empty()))
     return fail("sim rig: time_offset_ns and rate_ppm need trigger freerun");
   if (!time_offset_ns.empty() && static_cast<int>(time_offset_ns.size()) != num_cameras)
@@ -189,6 +207,14 @@ bool SimRigOptions::Check(int num_cameras, std::string* why) const {
 SimRig::SimRig(sim::Scene scene, SimRigOptions options)
     : scene_(std::move(scene)), options_(std::move(options)) {
   renderer_ = std::make_unique<sim::Renderer>(scene_);
+  if (options_.move_camera >= 0 && options_.move_camera < static_cast<int>(scene_.cameras.size())) {
+    sim::Scene moved = scene_;
+    Rigid3d& p = moved.cameras[options_.move_camera].rig_from_camera;
+    const Eigen::Quaterniond turn(
+        Eigen::AngleAxisd(options_.move_deg * M_PI / 180.0, Eigen::Vector3d::UnitX()));
+    p = p * Rigid3d(turn, Eigen::Vector3d(1e-3 * options_.move_mm, 0.0, 0.0));
+    moved_renderer_ = std::make_unique<sim::Renderer>(moved);  // copies the scene
+  }
   for (int k = 0; k < static_cast<int>(scene_.cameras.size()); ++k) {
     SimCameraOptions co;
     co.preload_frames = options_.preload_frames;
@@ -201,7 +227,12 @@ SimRig::SimRig(sim::Scene scene, SimRigOptions options)
       co.stop_after_frames = options_.stop_after_frames;
       co.stop_every_frames = options_.stop_every_frames;
     }
-    sources_.push_back(std::make_unique<SimSource>(scene_, *renderer_, k, co));
+    const sim::Renderer* moved = nullptr;
+    if (k == options_.move_camera) {
+      co.move_from_trigger = options_.move_from_trigger;
+      moved = moved_renderer_.get();
+    }
+    sources_.push_back(std::make_unique<SimSource>(scene_, *renderer_, k, co, moved));
   }
 }
 

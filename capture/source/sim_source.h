@@ -38,14 +38,18 @@ struct SimCameraOptions {
   // (n = stop_after_frames, j = 0, 1, ...) and lasts until the next Start (a re-arm), so a
   // camera is stopped and restarted periodically on a grid that restarts do not shift.
   int64_t stop_every_frames = 0;
+  // Fault injection: from trigger sequence move_from_trigger on (>= 0), the frames are rendered
+  // by the moved renderer (SimSource's `moved`: the camera at another pose, a bumped camera).
+  int64_t move_from_trigger = -1;
   bool Check(std::string* why = nullptr) const;
 };
 
 class SimSource final : public CameraSource {
  public:
-  // Borrows scene and renderer (owned by the SimRig, which outlives its sources).
+  // Borrows scene and renderers (owned by the SimRig, which outlives its sources); `moved`
+  // (may be null) renders the frames from options.move_from_trigger on.
   SimSource(const sim::Scene& scene, const sim::Renderer& renderer, int camera_index,
-            SimCameraOptions options);
+            SimCameraOptions options, const sim::Renderer* moved = nullptr);
   ~SimSource() override;
 
   // Trigger thread: O(1); queues trigger `sequence` stamped t_ns. A trigger arriving while the
@@ -71,7 +75,13 @@ class SimSource final : public CameraSource {
   const sim::Renderer& renderer_;
   const int camera_index_;
   SimCameraOptions options_;
-  std::vector<cv::Mat> preloaded_;  // CV_8UC1, contiguous
+  const sim::Renderer* moved_ = nullptr;
+  std::vector<cv::Mat> preloaded_;        // CV_8UC1, contiguous
+  std::vector<cv::Mat> moved_preloaded_;  // the same frames from the moved pose
+  bool Moved(uint64_t sequence) const {
+    return moved_ && options_.move_from_trigger >= 0 &&
+           static_cast<int64_t>(sequence) >= options_.move_from_trigger;
+  }
   std::mutex mu_;
   std::condition_variable cv_;
   bool quit_ = false;
@@ -96,7 +106,15 @@ struct SimRigOptions {
   int stop_camera = -1;                    // fault injection: this camera goes silent ...
   int64_t stop_after_frames = 0;           // ... after this many frames
   int64_t stop_every_frames = 0;           // ... and again periodically (SimCameraOptions)
-  int64_t max_triggers = -1;               // stop after this many (-1: unbounded); freerun: frames
+  // Fault injection, a bumped camera: from trigger move_from_trigger on, camera move_camera is
+  // rendered from its scene pose moved by move_mm along its own x axis and turned by move_deg
+  // about its own x axis (the image shifts sideways and vertically: the two never cancel);
+  // whoever calibrated the rig still has the old pose.
+  int move_camera = -1;
+  int64_t move_from_trigger = 0;
+  double move_mm = 0.0;
+  double move_deg = 0.0;
+  int64_t max_triggers = -1;  // stop after this many (-1: unbounded); freerun: frames
   SimTrigger trigger = SimTrigger::kSoftware;  // kFreerun: each camera on its own clock
   std::vector<int64_t> time_offset_ns;         // kFreerun: empty or one per camera, |offset| <= 1 s
   std::vector<double> rate_ppm;  // kFreerun: empty or one per camera (needs no preload)
@@ -130,6 +148,7 @@ class SimRig {
   sim::Scene scene_;
   SimRigOptions options_;
   std::unique_ptr<sim::Renderer> renderer_;
+  std::unique_ptr<sim::Renderer> moved_renderer_;  // move_camera >= 0: the scene with it moved
   std::vector<std::unique_ptr<SimSource>> sources_;
   mutable std::mutex mu_;
   std::condition_variable cv_;

@@ -8,6 +8,8 @@ Usage: pose_recorder.py --types DIR --csv OUT.csv [--url URL] [--count N] [--tim
 --status-csv also records each camera of every tracker_status_t (channel MCTRACK_STATUS, 1 Hz):
 one row per camera, with its receive time in seconds on CLOCK_REALTIME (comparable with the
 event times the tests take with `date +%s.%N`).
+--health-csv also records each camera of every camera_health_t (channel MCTRACK_CAMERA_HEALTH,
+bumped-camera detection): one row per camera with the receive time as above and the message.
 Stops after --count poses (0 = no limit) or --timeout seconds, or on SIGINT/SIGTERM. The CSV is
 flushed after each row. Exit 0 when at least one pose was recorded, 1 when none was (or on a bad
 url), 2 on usage errors.
@@ -50,6 +52,7 @@ def parse_args():
     p.add_argument("--channel", default="MCTRACK_POSE_.*", help="channel regex")
     p.add_argument("--ready", help="write this file once subscribed")
     p.add_argument("--status-csv", help="also record MCTRACK_STATUS, a row per camera")
+    p.add_argument("--health-csv", help="also record MCTRACK_CAMERA_HEALTH, a row per camera")
     a = p.parse_args()
     if a.count < 0 or not a.timeout > 0:
         p.error("--count must be >= 0 and --timeout > 0")
@@ -101,6 +104,24 @@ def main():
             status_out.flush()
 
         lc.subscribe("MCTRACK_STATUS", on_status)
+    if a.health_csv:
+        from mctrack import camera_health_t
+        health_out = open(a.health_csv, "w")
+        health_out.write("recv_realtime_s,utime,camera_id,state,baseline_px,current_px,cusum,"
+                         "suspect_since_utime,alarms,message\n")
+        health_out.flush()
+
+        def on_health(channel, data):
+            m = camera_health_t.decode(data)
+            now = time.time()
+            for c in range(m.num_cameras):
+                health_out.write("%.6f,%d,%s,%d,%.4f,%.4f,%.3f,%d,%d,\"%s\"\n" % (
+                    now, m.utime, m.camera_ids[c], m.state[c], m.baseline_px[c],
+                    m.current_px[c], m.cusum[c], m.suspect_since_utime[c], m.alarms[c],
+                    m.message.replace('"', "'")))
+            health_out.flush()
+
+        lc.subscribe("MCTRACK_CAMERA_HEALTH", on_health)
     if a.ready:
         with open(a.ready, "w") as f:
             f.write("ready\n")

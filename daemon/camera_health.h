@@ -1,0 +1,44 @@
+// Reporting of the tracker's bumped-camera detection (core/tracking/bump_detector.h): the
+// camera_health_t LCM message (1 Hz, and at once on a change), one journal sentence when a camera
+// becomes suspect or clears, and the text the 1 Hz status line appends.
+// Threads: Reset() and Observe() on the tracker thread; StatusText() from the supervisor.
+// No heap allocation in Observe() while no camera is suspect (the message's vectors and
+// strings are sized in Reset() and keep their capacity).
+#pragma once
+
+#include <cstdint>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "core/tracking/bump_detector.h"
+#include "daemon/pipeline_types.h"
+#include "daemon/publisher.h"
+
+namespace mct::daemon {
+
+class CameraHealthReporter {
+ public:
+  explicit CameraHealthReporter(Publisher* publisher) : publisher_(publisher) {}
+  // A new calibration (start, reload): the detector starts over, so does the report.
+  void Reset(const RigSnapshot& rig);
+  // After every frame set with the tracker's detector (empty when disabled: nothing reported).
+  void Observe(const BumpDetector& detector, int64_t t_ns);
+  // "cam2 appears to have moved: 2.3 px above its baseline for 4 s" for every suspect camera,
+  // "; "-separated; empty when none is.
+  std::string StatusText() const;
+
+ private:
+  // The sentence for a suspect camera c at t_ns (appended to *out).
+  void AppendSentence(const BumpDetector& detector, int c, int64_t t_ns, std::string* out) const;
+  void Publish(const BumpDetector& detector, int64_t t_ns);
+
+  Publisher* publisher_;
+  std::vector<CameraHealthState> last_state_;
+  int64_t last_publish_ns_ = 0;
+  mctrack::camera_health_t message_;
+  mutable std::mutex mu_;  // guards status_text_
+  std::string status_text_;
+};
+
+}  // namespace mct::daemon

@@ -1,0 +1,91 @@
+# Bumped-camera detection end to end: mctrackd on the simulated paper-replica rig (5 cameras at
+# 0.9 m, 30 Hz, its ground-truth calibration) with the REFERENCE camera cam0 rendered 10 mm and
+# 1 deg off its calibrated pose from trigger 120 on (MCTRACKD_TEST_SIM_MOVE_CAMERA). A second LCM
+# implementation (PyPI lcm) records the poses and camera_health_t: cam0 must be reported SUSPECT
+# on MCTRACK_CAMERA_HEALTH within 2 s of the move, no other camera ever, every pose after that
+# without cam0, and the poses before and after the move must match the ground truth in the
+# original world frame (the calibration's rig frame, cam0's old pose) within the bounds of
+# daemon_e2e (median <= 0.5 mm, <= 0.2 deg). The journal and the status line say it in words.
+source "$(dirname "$0")/lib.bash"
+D=${MCT_BUILD_DIR:?}/daemon/mctrackd
+GEN=$MCT_BUILD_DIR/lcmtypes/python
+[ -x "$D" ] || fail "mctrackd not built: $D"
+[ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
+lcm_venv
+FPS=30
+MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
+RUN_S=9
+K=30
+SLOW=1
+[ -n "${MCT_SANITIZER:-}" ] && SLOW=5
+"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
+  --out "$WORK/s" >/dev/null
+{
+  echo "calibration: $WORK/s/gt/calibration.yaml"
+  echo "log_level: debug"
+  # A 2 s warm-up (60 sets at 30 Hz) instead of the default 300 sets: a test of seconds.
+  echo "tracker: {bump_detector: {warmup_samples: 60}}"
+  echo "cameras:"
+  for c in cam0 cam1 cam2 cam3 cam4; do
+    echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $FPS, preload_frames: $K, seed: 1}}"
+  done
+} > "$WORK/mctrackd.yaml"
+"$D" --check-config "$WORK/mctrackd.yaml" >/dev/null || fail "config refused"
+export PY D GEN WORK RUN_S SRC SLOW MOVE
+timeout $((120 * SLOW)) unshare -n bash -c '
+  set -euo pipefail
+  ip link set lo up multicast on
+  ip route add 224.0.0.0/4 dev lo
+  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
+    --health-csv "$WORK/health.csv" --timeout $((RUN_S + 60 * SLOW)) --ready "$WORK/ready" &
+  rec=$!
+  for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
+  [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
+  rc=0
+  MCTRACKD_TEST_SIM_MOVE_CAMERA=0:$MOVE:10:1 "$D" --config "$WORK/mctrackd.yaml" \
+    --run-for "$RUN_S" 2>"$WORK/log" || rc=$?
+  sleep 0.5; kill -INT $rec; wait $rec || true
+  exit $rc
+' || fail "mctrackd or the subscriber failed: $(tail -5 "$WORK/log" 2>/dev/null)"
+grep -E "appears to have moved|no longer appears" "$WORK/log" || fail "the journal does not say cam0 moved"
+grep -E "status: .*cam0 appears to have moved: [0-9.]+ px above its baseline for [0-9.]+ s" \
+  "$WORK/log" >/dev/null || fail "the status line does not say cam0 moved"
+# Latency, false alarms, exclusion, accuracy before / after (the first pose of a set >= MOVE
+# gives the move's time on the same clock as the health messages' utime).
+"$PY" - "$WORK" "$MOVE" "$K" <<'PY' || fail "bumped-camera detection (see above)"
+import csv, sys
+work, move, k = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+poses = list(csv.DictReader(open(work + "/poses.csv")))
+health = list(csv.DictReader(open(work + "/health.csv")))
+move_us = min(int(p["utime"]) for p in poses if int(p["frame_set_seq"]) >= move)
+suspect = [h for h in health if h["camera_id"] == "cam0" and h["state"] == "2"]
+if not suspect:
+    sys.exit("FAIL: cam0 never reported SUSPECT on MCTRACK_CAMERA_HEALTH")
+first = min(suspect, key=lambda h: int(h["utime"]))
+latency_s = (int(first["utime"]) - move_us) * 1e-6
+since_s = (int(first["suspect_since_utime"]) - move_us) * 1e-6
+others = max(int(h["alarms"]) for h in health if h["camera_id"] != "cam0")
+early = [h for h in health if h["camera_id"] == "cam0" and h["state"] == "2" and int(h["utime"]) < move_us]
+print("cam0 reported SUSPECT %.3f s after the move (change point %+.3f s); other cameras' alarms %d;"
+      " message: %s" % (latency_s, since_s, others, first["message"]))
+ok = 0 <= latency_s <= 2.0 and others == 0 and not early
+# After the report every pose is solved without cam0: at most 4 of the 5 cameras.
+after = [p for p in poses if int(p["utime"]) > int(first["utime"]) + 100000]
+with_cam0 = [p for p in after if p["state"] == "TRACKING" and int(p["num_cameras"]) > 4]
+print("%d poses after the report, %d with 5 cameras" % (len(after), len(with_cam0)))
+ok = ok and len(after) >= 60 and not with_cam0
+def write(rows, name):  # for compare_trajectory.py below
+    with open("%s/%s.csv" % (work, name), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(poses[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+write([p for p in poses if int(p["frame_set_seq"]) < move], "before")
+write(after, "after")
+sys.exit(0 if ok else 1)
+PY
+for part in before after; do
+  "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/$part.csv" "$WORK/s/gt/trajectory.csv" \
+    --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses 60 \
+    --json "$WORK/cmp_$part.json" || fail "poses $part the move do not match the ground truth"
+done
+echo PASS
