@@ -71,9 +71,6 @@ void CameraHealthReporter::Observe(const BumpDetector& d, int64_t t_ns) {
           "{} no longer appears moved: back within its baseline of {:.2f} px for {:.0f} s; "
           "it is used in the poses again",
           id, h.baseline_px, d.options().clear_after_s);
-    } else if (h.state == CameraHealthState::kOk) {
-      spdlog::debug("{}: residual baseline {:.2f} px learnt (bumped-camera detection)", id,
-                    h.baseline_px);
     }
     last_state_[c] = h.state;
   }
