@@ -7,6 +7,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "core/tracking/multi_tracker.h"
 #include "core/tracking/pose_solver.h"
 #include "core/tracking/tracker.h"
 // The synthetic generator shared with tests/test_tracking*.cc (no gtest dependency); included
@@ -69,6 +70,33 @@ void Run(benchmark::State& state, bool top_grid, bool cold) {
   state.counters["jac_passes"] = jacobian_passes / n;
   state.counters["chord_passes"] = chord_passes / n;
 }
+
+// The daemon's tracker (MultiObjectTracker, one object) with the bumped-camera detector on
+// (state.range(1) = 1) or off: its cost per frame set (leave-one-out residuals, CUSUM).
+void BM_MultiWarm(benchmark::State& state) {
+  const Sequence seq = MakeSequence(state.range(0) != 0);
+  mct::TrackerOptions options;
+  options.bump_detector.enabled = state.range(1) != 0;
+  auto tracker = mct::MultiObjectTracker::Create(seq.rig.calibration, options);
+  std::vector<mct::TrackSummary> out;
+  int64_t t = 0;
+  size_t i = 0;
+  tracker->Track(seq.frames[0], t, &out);
+  for (auto _ : state) {
+    t += kFrameNs;
+    i = (i + 1) % seq.frames.size();
+    tracker->Track(seq.frames[i], t, &out);
+    benchmark::DoNotOptimize(out);
+  }
+  state.counters["detections"] = seq.detections;
+}
+BENCHMARK(BM_MultiWarm)
+    ->ArgNames({"top_grid", "bump"})
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Args({0, 0})
+    ->Args({0, 1})
+    ->Unit(benchmark::kMicrosecond);
 
 void BM_TrackWarm_5cams_8markers(benchmark::State& state) { Run(state, true, false); }
 void BM_TrackCold_5cams_8markers(benchmark::State& state) { Run(state, true, true); }

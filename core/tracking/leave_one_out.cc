@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 
 #include "core/tracking/tracker.h"
 
@@ -29,8 +30,10 @@ void ObjectTracker::AppendLeaveOneOut(std::vector<std::vector<double>>* per_came
     loo_front_[i] = CornerResidual(cameras_[k.camera], R, t, k, &loo_r_[i], &loo_J_[i]);
     if (!loo_front_[i] || !active_[k.detection]) continue;
     const double w = EvaluateLoss(options_.loss, options_.loss_px, loo_r_[i].squaredNorm()).weight;
-    loo_H_[k.camera].noalias() += w * loo_J_[i].transpose() * loo_J_[i];
-    loo_g_[k.camera].noalias() += w * loo_J_[i].transpose() * loo_r_[i];
+    // lazyProduct: coefficient-wise fixed-size code (Eigen's default would take its GEMM path).
+    const Eigen::Matrix<double, 6, 2> wJt = w * loo_J_[i].transpose();
+    loo_H_[k.camera] += wJt.lazyProduct(loo_J_[i]);
+    loo_g_[k.camera] += wJt.lazyProduct(loo_r_[i]);
     loo_camera_[k.camera] = 1;
   }
   int used = 0;
@@ -48,7 +51,7 @@ void ObjectTracker::AppendLeaveOneOut(std::vector<std::vector<double>>* per_came
     if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) continue;
     loo_dx_[c].setZero();
     if (loo_camera_[c]) loo_dx_[c] = -ldlt.solve(g - loo_g_[c]);
-    loo_Hinv_[c] = ldlt.solve(Matrix6d::Identity());
+    loo_Hinv_[c] = loo_camera_[c] ? Matrix6d(H - loo_H_[c]).inverse() : H.inverse();
     if (!loo_dx_[c].allFinite() || !loo_Hinv_[c].allFinite()) continue;
     loo_camera_[c] = 2;
   }
@@ -59,13 +62,17 @@ void ObjectTracker::AppendLeaveOneOut(std::vector<std::vector<double>>* per_came
   for (size_t i = 0; i + 3 < corners_.size(); i += 4) {
     const int c = corners_[i].camera;
     if (loo_camera_[c] != 2) continue;
-    double sq = 0.0, expected = 0.0;
+    double sq = 0.0;
     bool front = true;
+    Eigen::Matrix<double, 2, 6> J_mean = Eigen::Matrix<double, 2, 6>::Zero();
     for (size_t l = i; l < i + 4; ++l) {
       front = front && loo_front_[l];
-      sq += (loo_r_[l] + loo_J_[l] * loo_dx_[c]).squaredNorm();
-      expected += 2.0 + (loo_J_[l] * loo_Hinv_[c] * loo_J_[l].transpose()).trace();
+      sq += (loo_r_[l] + loo_J_[l].lazyProduct(loo_dx_[c])).squaredNorm();
+      J_mean += 0.25 * loo_J_[l];
     }
+    // The 4 corners are a marker apart (centimetres at a metre): one leverage for all four.
+    const Eigen::Matrix<double, 2, 6> JH = J_mean.lazyProduct(loo_Hinv_[c]);
+    const double expected = 4.0 * (2.0 + JH.cwiseProduct(J_mean).sum());
     if (front) (*per_camera_rms)[c].push_back(std::sqrt(2.0 * sq / expected));
   }
   // Excluded cameras: not in the pose, so their residuals at the pose itself (dx = 0).
@@ -74,13 +81,13 @@ void ObjectTracker::AppendLeaveOneOut(std::vector<std::vector<double>>* per_came
   for (size_t i = 0; i + 3 < excluded_corners_.size(); i += 4) {
     const int c = excluded_corners_[i].camera;
     if (loo_camera_[c] != 2) continue;
-    double sq = 0.0, expected = 0.0;
+    double sq = 0.0;
     bool front = true;
     for (size_t l = i; l < i + 4 && front; ++l) {
-      front = CornerResidual(cameras_[c], R, t, excluded_corners_[l], &r, &J);
+      front = CornerResidual(cameras_[c], R, t, excluded_corners_[l], &r, l == i ? &J : nullptr);
       sq += r.squaredNorm();
-      expected += 2.0 + (J * loo_Hinv_[c] * J.transpose()).trace();
     }
+    const double expected = 4.0 * (2.0 + (J * loo_Hinv_[c] * J.transpose()).trace());
     if (front) (*per_camera_rms)[c].push_back(std::sqrt(2.0 * sq / expected));
   }
 }
