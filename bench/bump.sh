@@ -5,14 +5,19 @@
 # PyPI lcm) recording poses and camera_health_t. Without --move: counts the alarms of an unmoved
 # rig (target 0). With --move k:n:mm:deg (MCTRACKD_TEST_SIM_MOVE_CAMERA): the latency from
 # trigger n to camera k's first SUSPECT report on MCTRACK_CAMERA_HEALTH, and the alarms of the
-# other cameras. Prints one JSON line (also to --json); exit 1 when a target is missed.
-# Usage: bump.sh [--build DIR] [--duration S] [--fps N] [--move k:n:mm:deg] [--json FILE] [--keep]
+# other cameras. Also: the largest CUSUM an unmoved camera reached (the margin to the threshold,
+# 20), the baselines, and the median of the status line's solve p50 (--no-detector: with
+# tracker.bump_detector.enabled false, for the cost). Prints one JSON line (also to --json);
+# exit 1 when a target is missed.
+# Usage: bump.sh [--build DIR] [--duration S] [--fps N] [--move k:n:mm:deg] [--no-detector]
+#                [--json FILE] [--keep]
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
 DURATION=600
 FPS=60
 MOVE=
+ENABLED=true
 JSON=
 KEEP=
 while [ $# -gt 0 ]; do
@@ -21,9 +26,10 @@ while [ $# -gt 0 ]; do
     --duration) DURATION=${2:?}; shift 2 ;;
     --fps) FPS=${2:?}; shift 2 ;;
     --move) MOVE=${2:?}; shift 2 ;;
+    --no-detector) ENABLED=false; shift ;;
     --json) JSON=${2:?}; shift 2 ;;
     --keep) KEEP=1; shift ;;
-    *) sed -n '2,9p' "$0" >&2; exit 2 ;;
+    *) sed -n '2,13p' "$0" >&2; exit 2 ;;
   esac
 done
 D=$BUILD/daemon/mctrackd
@@ -38,6 +44,8 @@ K=60
   --out "$WORK/s" >/dev/null
 {
   echo "calibration: $WORK/s/gt/calibration.yaml"
+  echo "log_level: debug"  # the 1 Hz status line (solve p50)
+  echo "tracker: {bump_detector: {enabled: $ENABLED}}"
   echo "cameras:"
   for c in cam0 cam1 cam2 cam3 cam4; do
     echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $FPS, preload_frames: $K, seed: 1}}"
@@ -62,12 +70,19 @@ timeout $((DURATION + 300)) unshare -n bash -c '
 import csv, json, sys
 work, move, out = sys.argv[1], sys.argv[2], sys.argv[3]
 poses = list(csv.DictReader(open(work + "/poses.csv")))
-health = list(csv.DictReader(open(work + "/health.csv")))
+try:
+    health = list(csv.DictReader(open(work + "/health.csv")))
+except FileNotFoundError:
+    health = []
 r = {"sets": len(poses), "tracking": sum(p["state"] == "TRACKING" for p in poses), "move": move}
 moved = int(move.split(":")[0]) if move else -1
 ids = sorted({h["camera_id"] for h in health})
 r["alarms_unmoved"] = sum(max([int(h["alarms"]) for h in health if h["camera_id"] == c] + [0])
                           for c in ids if c != "cam%d" % moved)
+r["max_cusum_unmoved"] = max([float(h["cusum"]) for h in health if h["camera_id"] != "cam%d" % moved] + [0])
+r["baselines_px"] = {c: max([float(h["baseline_px"]) for h in health if h["camera_id"] == c] + [0]) for c in ids}
+p50 = sorted(float(l.split("solve p50 ")[1].split()[0]) for l in open(work + "/log") if "solve p50 " in l)
+r["solve_p50_us_median"] = p50[len(p50) // 2] if p50 else None
 ok = r["alarms_unmoved"] == 0
 if move:
     n = int(move.split(":")[1])
@@ -81,5 +96,5 @@ if out:
     open(out, "w").write(json.dumps(r) + "\n")
 sys.exit(0 if ok else 1)
 PY
-grep -E "appears to have moved|no longer appears" "$WORK/log" | head -5 || true
+grep -E "appears to have moved|no longer appears" "$WORK/log" | grep -v "status:" | head -5 || true
 tail -3 "$WORK/log"
