@@ -124,8 +124,9 @@ TEST(CaptureSim, MovedCameraShowsTheMovedPoseFromItsTrigger) {
     sim::Scene moved = rig.scene();
     moved.cameras[1].rig_from_camera =
         moved.cameras[1].rig_from_camera *
-        Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d::UnitX())),
-                Eigen::Vector3d(0.01, 0.0, 0.0));
+        Rigid3d(Eigen::Quaterniond(
+                    Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized())),
+                0.01 * Eigen::Vector3d(1, -1, 1).normalized());
     const sim::Renderer moved_renderer(moved);
     const auto rec = Stream(&rig, 300);
     ASSERT_GE(rec[1].size(), MinFrames(8));

@@ -210,9 +210,10 @@ SimRig::SimRig(sim::Scene scene, SimRigOptions options)
   if (options_.move_camera >= 0 && options_.move_camera < static_cast<int>(scene_.cameras.size())) {
     sim::Scene moved = scene_;
     Rigid3d& p = moved.cameras[options_.move_camera].rig_from_camera;
+    // The bump of tests/cli/move_camera.py (the offline scene edit), so both move a camera alike.
     const Eigen::Quaterniond turn(
-        Eigen::AngleAxisd(options_.move_deg * M_PI / 180.0, Eigen::Vector3d::UnitX()));
-    p = p * Rigid3d(turn, Eigen::Vector3d(1e-3 * options_.move_mm, 0.0, 0.0));
+        Eigen::AngleAxisd(options_.move_deg * M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized()));
+    p = p * Rigid3d(turn, 1e-3 * options_.move_mm * Eigen::Vector3d(1, -1, 1).normalized());
     moved_renderer_ = std::make_unique<sim::Renderer>(moved);  // copies the scene
   }
   for (int k = 0; k < static_cast<int>(scene_.cameras.size()); ++k) {

@@ -107,9 +107,9 @@ struct SimRigOptions {
   int64_t stop_after_frames = 0;           // ... after this many frames
   int64_t stop_every_frames = 0;           // ... and again periodically (SimCameraOptions)
   // Fault injection, a bumped camera: from trigger move_from_trigger on, camera move_camera is
-  // rendered from its scene pose moved by move_mm along its own x axis and turned by move_deg
-  // about its own x axis (the image shifts sideways and vertically: the two never cancel);
-  // whoever calibrated the rig still has the old pose.
+  // rendered from its scene pose rig_from_camera * bump, the bump a turn of move_deg about the
+  // camera's own (1, 1, 0)/sqrt(2) axis and a shift of move_mm along its (1, -1, 1)/sqrt(3) (the
+  // convention of tests/cli/move_camera.py); whoever calibrated the rig still has the old pose.
   int move_camera = -1;
   int64_t move_from_trigger = 0;
   double move_mm = 0.0;
