@@ -38,13 +38,16 @@ namespace mct {
 
 struct BumpDetectorOptions {
   bool enabled = true;
-  int warmup_samples = 300;       // 5 s at 60 Hz of sets in which the camera got a verdict
-  double drift = 1.0;             // CUSUM allowance, in baselines above the baseline
-  double threshold = 20.0;        // CUSUM alarm level (in baselines)
-  double max_increment = 5.0;     // at most this per sample: >= threshold / max_increment samples
-  double clear_after_s = 3.0;     // a suspect camera clears after this long within the allowance
-  double min_baseline_px = 0.1;   // floor of the normalising scale (sub-0.1 px: model errors rule)
-  double max_baseline_px = 1.5;   // a warm-up median above this is already a moved camera
+  int warmup_samples = 300;      // 5 s at 60 Hz of sets in which the camera got a verdict
+  double drift = 1.0;            // CUSUM allowance, in baselines above the baseline
+  double threshold = 20.0;       // CUSUM alarm level (in baselines)
+  double max_increment = 5.0;    // at most this per sample: >= threshold / max_increment samples
+  double clear_after_s = 3.0;    // a suspect camera clears after this long within the allowance
+  double min_baseline_px = 0.1;  // floor of the normalising scale (sub-0.1 px: model errors rule)
+  // A warm-up median above this is taken for a camera moved before the warm-up: the tracker's
+  // own max_rms_px (a pose worse than that is not reported). 1.5 px raised a false alarm on the
+  // real webcam recording caliscope-4cam, whose baselines are 0.9-2.9 px (docs/benchmarks.md).
+  double max_baseline_px = 3.0;
   double baseline_time_s = 60.0;  // time constant of the baseline's slow tracking
   double current_time_s = 0.25;   // time constant of the reported current residual
   bool Check(std::string* why = nullptr) const;
