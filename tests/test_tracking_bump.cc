@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 
 #include "core/tracking/multi_tracker.h"
+#include "tests/support/sanitizer.h"
 #include "tests/support/tracking_synth.h"
 
 namespace mct {
@@ -261,11 +262,12 @@ TEST(TrackingBump, NoFalseAlarmOverTenMinutes) {
   im.noise_px = 0.15;
   im.varying = true;
   im.gross_rate = 0.002;
-  constexpr int kFrames = 36'000;
+  // The CI's ASan stage (code ~10x slower, docs/ci.md budget) runs the first 100 s only.
+  const int kFrames = testing::UnderSanitizer() ? 6'000 : 36'000;
   const RunResult with = Simulate(rig, rig, 0, -1, kFrames, im, true, 42, 0);
   const RunResult without = Simulate(rig, rig, 0, -1, 6'000, im, false, 42, 0);
-  std::printf("36000 sets: %d alarms; solve p50/p99 %.1f/%.1f us with, %.1f/%.1f us without\n",
-              with.alarms, with.solve_us_p50, with.solve_us_p99, without.solve_us_p50,
+  std::printf("%d sets: %d alarms; solve p50/p99 %.1f/%.1f us with, %.1f/%.1f us without\n",
+              kFrames, with.alarms, with.solve_us_p50, with.solve_us_p99, without.solve_us_p50,
               without.solve_us_p99);
   EXPECT_EQ(with.alarms, 0);
   EXPECT_LT(with.latency_s, 0.0);
