@@ -92,6 +92,10 @@ Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const Group
   ro.stop_camera = faults.stop_camera;
   ro.stop_after_frames = faults.stop_after_frames;
   ro.stop_every_frames = faults.stop_every_frames;
+  ro.move_camera = faults.move_camera;
+  ro.move_from_trigger = faults.move_from_trigger;
+  ro.move_mm = faults.move_mm;
+  ro.move_deg = faults.move_deg;
   ro.trigger = p.trigger;
   if (p.trigger == capture::SimTrigger::kFreerun)
     for (const DaemonCameraOptions& cam : o.cameras) {
@@ -281,6 +285,17 @@ GroupFaults GroupFaultsFromEnv() {
       f.stop_camera = k;
       f.stop_after_frames = n;
       f.stop_every_frames = p > 0 ? p : 0;
+    }
+  }
+  if (const char* v = std::getenv("MCTRACKD_TEST_SIM_MOVE_CAMERA")) {
+    int k = -1;
+    long long n = 0;
+    double mm = 0.0, deg = 0.0;
+    if (std::sscanf(v, "%d:%lld:%lf:%lf", &k, &n, &mm, &deg) == 4) {
+      f.move_camera = k;
+      f.move_from_trigger = n;
+      f.move_mm = mm;
+      f.move_deg = deg;
     }
   }
   return f;
