@@ -139,7 +139,9 @@ TEST(CaptureSim, MovedCameraShowsTheMovedPoseFromItsTrigger) {
                     Eigen::AngleAxisd(M_PI / 180.0, Eigen::Vector3d(1, 1, 0).normalized())),
                 0.01 * Eigen::Vector3d(1, -1, 1).normalized());
     const sim::Renderer moved_renderer(moved);
-    const auto rec = Stream(&rig, 300);
+    // 8 frames of camera 1 whatever the render speed (ASan: ~10x slower), so some come from
+    // trigger 5 on: the test checks content, not rate.
+    const auto rec = Stream(&rig, 300, 8);
     ASSERT_GE(rec[1].size(), MinFrames(8));
     int before = 0, after = 0;
     for (int k : {0, 1}) {
