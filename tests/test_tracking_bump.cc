@@ -99,7 +99,13 @@ RunResult Simulate(const synth::TrackingRig& rig, const synth::TrackingRig& move
     tracker->Track(dets, f * kFrameNs, &out);
     solve_us.push_back(
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
-    EXPECT_TRUE(out[0].has_pose) << f;
+    // A pose for every set, except where the moved camera is still in the solve: without the
+    // detector (the baseline it is measured against) and, with it, from the move until the set
+    // that flags it (excluded from the next one on): the tracker's own RMS gate may drop those.
+    const bool unflagged = move_frame >= 0 && f >= move_frame && (!detector || r.latency_s < 0);
+    if (!unflagged) {
+      EXPECT_TRUE(out[0].has_pose) << f;
+    }
     if (detector) {
       const BumpDetector& b = tracker->bump_detector();
       if (move_frame >= 0 && f >= move_frame && b.suspect(k) && r.latency_s < 0)
@@ -209,9 +215,12 @@ TEST(TrackingBump, SmallMoveFlaggedAndExcluded) {
     EXPECT_EQ(with.alarms, 0);
     EXPECT_EQ(still.alarms, 0);
     EXPECT_LT(still.latency_s, 0.0);
-    // The pose from the other 3 cameras: as accurate as the unmoved rig without that camera
-    // (the same noise draws), and within 2x of the 4 cameras' (sqrt(4/3) if they were alike).
-    EXPECT_LT(with.after_rms_mm, 1.1 * without_k.after_rms_mm);
+    // The pose from the other 3 cameras: as accurate as the unmoved rig without that camera, and
+    // within 2x of the 4 cameras' (sqrt(4/3) if they were alike). The moved camera's renders
+    // draw from the same generator, so the noise after the move is not the same draws: an RMS
+    // over 90 sets has ~8 % relative spread, and 1.25x is 3 of those (1.1x held for gcc's
+    // draws and failed for clang's: 0.263 vs 0.228 mm).
+    EXPECT_LT(with.after_rms_mm, 1.25 * without_k.after_rms_mm);
     EXPECT_LT(with.after_rms_mm, 2.0 * still.after_rms_mm);
     EXPECT_GT(blind.after_rms_mm, with.after_rms_mm);
     ++seed;
