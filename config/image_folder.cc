@@ -13,6 +13,7 @@
 
 #include "config/atomic_file.h"
 #include "config/format_util.h"
+#include "config/isolated.h"
 #include "core/base/input_file.h"
 
 namespace mct {
@@ -163,6 +164,50 @@ Result<Camera> ParseCalibXml(const std::string& path, const cv::FileStorage& fsx
   return cam;
 }
 
+Result<Camera> ParseInProcess(const std::string& path, const std::string& text,
+                              const std::string& camera_id) {
+  try {
+    cv::FileStorage fsx(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+    if (!fsx.isOpened()) return MakeError(path + ": cannot open as OpenCV FileStorage");
+    return ParseCalibXml(path, fsx, camera_id);
+  } catch (const cv::Exception& e) {
+    return MakeError(DescribeCvError(path, e));
+  } catch (const std::exception&) {  // OpenCV's parsers also throw std::length_error etc.
+    return MakeError(path + ": malformed calib.xml (OpenCV FileStorage cannot parse it)");
+  }
+}
+
+constexpr int kParseTimeoutMs = 5000;  // a calib.xml parses in well under 10 ms
+
+// The child's answer: "E <message>" or "C width height model p0 .. p8" (%.17g: exact doubles).
+std::string EncodeParse(const Result<Camera>& r) {
+  if (!r.ok()) return "E " + r.error().message;
+  std::string s = "C " + std::to_string(r->width) + " " + std::to_string(r->height) + " " +
+                  std::to_string(static_cast<int>(r->model));
+  char buf[40];
+  for (double p : r->params) {
+    std::snprintf(buf, sizeof buf, " %.17g", p);
+    s += buf;
+  }
+  return s;
+}
+
+Result<Camera> DecodeParse(const std::string& path, const std::string& camera_id,
+                           const std::string& reply) {
+  if (reply.rfind("E ", 0) == 0) return MakeError(reply.substr(2));
+  std::istringstream in(reply);
+  std::string tag;
+  int model = 0;
+  Camera cam;
+  cam.id = camera_id;
+  in >> tag >> cam.width >> cam.height >> model;
+  for (double& p : cam.params) in >> p;
+  if (tag != "C" || in.fail())
+    return MakeError(path + ": malformed calib.xml (no answer from the parser)");
+  cam.model = static_cast<CameraModel>(model);
+  return cam;
+}
+
 }  // namespace
 
 Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_id) {
@@ -172,15 +217,21 @@ Result<Camera> ReadCalibXml(const std::string& path, const std::string& camera_i
   if (config_internal::Trim(*text).empty()) return MakeError(path + ": empty file");
   if (const std::string bad = FindControlByte(*text); !bad.empty())
     return MakeError(path + ":" + bad);
-  try {
-    cv::FileStorage fsx(*text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
-    if (!fsx.isOpened()) return MakeError(path + ": cannot open as OpenCV FileStorage");
-    return ParseCalibXml(path, fsx, camera_id);
-  } catch (const cv::Exception& e) {
-    return MakeError(DescribeCvError(path, e));
-  } catch (const std::exception&) {  // OpenCV's parsers also throw std::length_error etc.
-    return MakeError(path + ": malformed calib.xml (OpenCV FileStorage cannot parse it)");
-  }
+  // XML only: OpenCV 4.6's YAML FileStorage parser hangs on some malformed input (found by
+  // fuzz_calib_xml: a document marker glued to a key, then a key with no value) and threw
+  // std::length_error on other input, and JSON is parsed by the same family of code; a calib.xml
+  // from OpenCV's writers, ours and the paper's is XML.
+  if (const size_t first = text->find_first_not_of(" \t\r\n");
+      first == std::string::npos || (*text)[first] != '<')
+    return MakeError(path +
+                     ": malformed calib.xml: not an XML FileStorage (it must start with "
+                     "'<?xml' or '<opencv_storage>'; YAML and JSON FileStorage are not read)");
+  // OpenCV's XML parser also crashes on some input (SEGV on a bare "<?xml version="): it runs in
+  // a child process, so a hostile file costs an error message, never the tool or a hang.
+  auto reply = RunIsolated([&] { return EncodeParse(ParseInProcess(path, *text, camera_id)); },
+                           kParseTimeoutMs, path + ": malformed calib.xml");
+  if (!reply.ok()) return reply.error();
+  return DecodeParse(path, camera_id, *reply);
 }
 
 Status WriteCalibXml(const std::string& path, const Camera& camera) {

@@ -189,6 +189,17 @@ TEST(ConfigImageFolder, CalibXmlHostileInputsGiveOneLineErrors) {
       {"binary.xml", std::string("\x89PNG\r\n\x1a\n\0\0\0\rIHDR", 16)},
       {"truncated.xml", CalibXml(d5).substr(0, 200)},
       {"yaml_garbage.xml", "%YAML:1.0\ncamera_matrix: [1, 2\n"},
+      // Found by fuzz_calib_xml: OpenCV 4.6's YAML parser never returned on this (a fuzzer
+      // timeout); YAML is refused before OpenCV sees it.
+      {"yaml_hang.xml", std::string("%YAML:1.0\n---e_height: 480\ncam-ra_matrix: !!opencv-matrix\n"
+                                    "   rows: 3\n\n   d") +
+                            std::string(22, '\x85') + "0"},
+      // Found by fuzz_calib_xml: OpenCV 4.6's XML parser dereferences null on this (SEGV); the
+      // parse runs in a child process, so this test process lives to check the message.
+      {"xml_segv.xml", "<?xml version="},
+      {"yaml_valid.xml",
+       "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n"
+       "   rows: 3\n   cols: 3\n   dt: d\n   data: [600., 0., 320., 0., 600., 240., 0., 0., 1.]\n"},
       {"json_garbage.xml", "{\"image_width\": 640, \"camera_matrix\": {\"rows\": 3"},
       {"k_scalar.xml", matrix("camera_matrix", "5")},
       {"k_string.xml", matrix("camera_matrix", "\"hello\"")},
@@ -244,6 +255,9 @@ TEST(ConfigImageFolder, CalibXmlHostileInputsGiveOneLineErrors) {
     EXPECT_EQ(msg.find('\n'), std::string::npos) << name << ": " << msg;
     for (const char* opencv : {"OpenCV(", "in function", "error: (", ".cpp", "Assertion"})
       EXPECT_EQ(msg.find(opencv), std::string::npos) << name << ": " << msg;
+    if (name.rfind("yaml_", 0) == 0) {
+      EXPECT_NE(msg.find("not an XML FileStorage"), std::string::npos) << name << ": " << msg;
+    }
   }
 }
 
