@@ -7,11 +7,7 @@
 # original world frame (the calibration's rig frame, cam0's old pose) within the bounds of
 # daemon_e2e (median <= 0.5 mm, <= 0.2 deg). The journal and the status line say it in words.
 source "$(dirname "$0")/lib.bash"
-D=${MCT_BUILD_DIR:?}/daemon/mctrackd
-GEN=$MCT_BUILD_DIR/lcmtypes/python
-[ -x "$D" ] || fail "mctrackd not built: $D"
-[ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
-lcm_venv
+daemon_lcm_python
 FPS=30
 MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
 RUN_S=9

@@ -7,11 +7,7 @@
 # depend on keeping up is asserted: the poses' accuracy, a quarter of the frame sets tracked,
 # nothing crashed.
 source "$(dirname "$0")/lib.bash"
-D=${MCT_BUILD_DIR:?}/daemon/mctrackd
-GEN=$MCT_BUILD_DIR/lcmtypes/python
-[ -x "$D" ] || fail "mctrackd not built: $D"
-[ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
-lcm_venv
+daemon_lcm_python
 RUN_S=${MCT_E2E_SECONDS:-8}
 FPS=30
 SLOW=1  # time limits' factor: under a sanitizer start-up alone (the sim's preload) takes a minute

@@ -5,11 +5,7 @@
 # with the PyPI lcm package) show the per-camera skews -4.0 / +4.0 ms, and frame sets keep the
 # full rate. file:// LCM (no packets); ~5 s.
 source "$(dirname "$0")/lib.bash"
-D=${MCT_BUILD_DIR:?}/daemon/mctrackd
-[ -x "$D" ] || fail "mctrackd not built: $D"
-GEN=$MCT_BUILD_DIR/lcmtypes/python
-[ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
-lcm_venv
+daemon_lcm_python
 K=10  # preloaded frames per camera (each at its own offset)
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
   --out "$WORK/s" >/dev/null

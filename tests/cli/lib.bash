@@ -51,6 +51,15 @@ lcm_venv() {
     || fail "venv $venv does not hold lcm 1.5.3"
   PY=$venv/bin/python
 }
+# daemon_lcm_python: D = the built mctrackd, GEN = its generated Python LCM types, PY = the venv's
+# python with PyPI lcm (a second LCM implementation to subscribe with).
+daemon_lcm_python() {
+  D=${MCT_BUILD_DIR:?}/daemon/mctrackd
+  GEN=$MCT_BUILD_DIR/lcmtypes/python
+  [ -x "$D" ] || fail "mctrackd not built: $D"
+  [ -f "$GEN/mctrack/__init__.py" ] || fail "generated python types missing: $GEN"
+  lcm_venv
+}
 # daemon_rig3: D = the built mctrackd, $WORK/s = a simulated rig3 recording (no images), CAL = a
 # copy of its ground-truth calibration for the daemon to use.
 daemon_rig3() {
