@@ -85,6 +85,9 @@ RunResult Simulate(const synth::TrackingRig& rig, const synth::TrackingRig& move
   auto tracker = MultiObjectTracker::Create(rig.calibration, options);
   EXPECT_TRUE(tracker.ok());
   std::mt19937_64 rng(seed);
+  // The moved camera's renders draw from their own generator: every other camera gets the same
+  // noise draws in every run of a case, so the runs compare poses, not noise samples.
+  std::mt19937_64 moved_rng(seed + 1'000'003);
   std::vector<TrackSummary> out;
   std::vector<double> solve_us;
   RunResult r;
@@ -93,7 +96,8 @@ RunResult Simulate(const synth::TrackingRig& rig, const synth::TrackingRig& move
     const double t_s = f * kFrameNs * 1e-9;
     const Rigid3d truth = synth::TruthPose(rig, 0, t_s);
     synth::PerCamera dets = RenderAt(rig, truth, t_s, im, &rng);
-    if (move_frame >= 0 && f >= move_frame) dets[k] = RenderAt(moved, truth, t_s, im, &rng)[k];
+    if (move_frame >= 0 && f >= move_frame)
+      dets[k] = RenderAt(moved, truth, t_s, im, &moved_rng)[k];
     if (drop_k && f >= error_from_frame) dets[k].clear();
     const auto t0 = std::chrono::steady_clock::now();
     tracker->Track(dets, f * kFrameNs, &out);
@@ -215,12 +219,9 @@ TEST(TrackingBump, SmallMoveFlaggedAndExcluded) {
     EXPECT_EQ(with.alarms, 0);
     EXPECT_EQ(still.alarms, 0);
     EXPECT_LT(still.latency_s, 0.0);
-    // The pose from the other 3 cameras: as accurate as the unmoved rig without that camera, and
-    // within 2x of the 4 cameras' (sqrt(4/3) if they were alike). The moved camera's renders
-    // draw from the same generator, so the noise after the move is not the same draws: an RMS
-    // over 90 sets has ~8 % relative spread, and 1.25x is 3 of those (1.1x held for gcc's
-    // draws and failed for clang's: 0.263 vs 0.228 mm).
-    EXPECT_LT(with.after_rms_mm, 1.25 * without_k.after_rms_mm);
+    // The pose from the other 3 cameras: as accurate as the unmoved rig without that camera
+    // (the same noise draws), and within 2x of the 4 cameras' (sqrt(4/3) if they were alike).
+    EXPECT_LT(with.after_rms_mm, 1.1 * without_k.after_rms_mm);
     EXPECT_LT(with.after_rms_mm, 2.0 * still.after_rms_mm);
     EXPECT_GT(blind.after_rms_mm, with.after_rms_mm);
     ++seed;
