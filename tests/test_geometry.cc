@@ -188,6 +188,19 @@ TEST(Horn, RecoversKnownTransformAndRejectsDegenerate) {
   // Collinear points are rejected.
   std::vector<Eigen::Vector3d> line = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {3, 0, 0}};
   EXPECT_FALSE(AlignPoints(line, line).has_value());
+  // Also on a line in no axis direction, away from the origin, and when all points coincide.
+  std::vector<Eigen::Vector3d> skew, same(4, Eigen::Vector3d(0.5, -2.0, 7.0));
+  for (int i = 0; i < 5; ++i)
+    skew.push_back(Eigen::Vector3d(1, 2, 3) + 0.7 * i * Eigen::Vector3d(0.3, -0.2, 0.9));
+  EXPECT_FALSE(AlignPoints(skew, skew).has_value());
+  EXPECT_FALSE(AlignPoints(same, same).has_value());
+  // A thin triangle (1 mm off a 2 m line) still fixes the rotation.
+  std::vector<Eigen::Vector3d> thin = {{0, 0, 0}, {1, 0.001, 0}, {2, 0, 0}};
+  std::vector<Eigen::Vector3d> thin_b;
+  for (const auto& p : thin) thin_b.push_back(b_from_a * p);
+  auto t = AlignPoints(thin, thin_b);
+  ASSERT_TRUE(t.has_value());
+  EXPECT_NEAR(RotationAngleBetween(t->b_from_a, b_from_a), 0.0, 1e-6);
 }
 
 }  // namespace

@@ -16,10 +16,18 @@ std::optional<AlignmentSummary> AlignPoints(const std::vector<Eigen::Vector3d>& 
     A.col(i) = a[i];
     B.col(i) = b[i];
   }
-  // Collinear or coincident points leave the rotation undetermined.
+  // Collinear or coincident points leave the rotation undetermined: every point within 1e-9
+  // (relative) of the line through the centroid and the farthest point. Tested directly rather
+  // than by an SVD of the 3 x n matrix, whose instantiation alone took 24 s of compile time.
   const Eigen::Matrix3Xd centred = A.colwise() - A.rowwise().mean();
-  Eigen::JacobiSVD<Eigen::Matrix3Xd> svd(centred);
-  if (svd.singularValues()(1) < 1e-9 * std::max(1.0, svd.singularValues()(0))) return std::nullopt;
+  Eigen::Index far = 0;
+  const double reach = centred.colwise().norm().maxCoeff(&far);
+  const double tolerance = 1e-9 * std::max(1.0, reach);
+  if (reach < tolerance) return std::nullopt;
+  const Eigen::Vector3d axis = centred.col(far) / reach;
+  double off_axis = 0.0;
+  for (int i = 0; i < n; ++i) off_axis = std::max(off_axis, axis.cross(centred.col(i)).norm());
+  if (off_axis < tolerance) return std::nullopt;
   const Eigen::Matrix4d T = Eigen::umeyama(A, B, with_scale);
   AlignmentSummary s;
   const Eigen::Matrix3d sR = T.topLeftCorner<3, 3>();

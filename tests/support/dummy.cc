@@ -1,1 +1,0 @@
-// Keeps mct_test_support non-empty before other helpers exist.
