@@ -16,7 +16,7 @@ namespace mct {
 namespace {
 
 CharucoBoardSpec DefaultBoard() {
-  auto b = ParseCharucoBoard("charuco:5x7:0.04:0.03:DICT_4X4_50");
+  auto b = ParseCharucoBoardSpec("charuco:5x7:0.04:0.03:DICT_4X4_50");
   EXPECT_TRUE(b.ok());
   return *b;
 }
@@ -111,14 +111,14 @@ TEST(Intrinsics, BoardSyntax) {
   EXPECT_DOUBLE_EQ(b.square, 0.04);
   EXPECT_DOUBLE_EQ(b.marker, 0.03);
   EXPECT_EQ(b.ToString(), "charuco:5x7:0.04:0.03:DICT_4X4_50");
-  EXPECT_TRUE(ParseCharucoBoard("charuco:11x8:0.015:0.011:APRILTAG_36h11").ok());
+  EXPECT_TRUE(ParseCharucoBoardSpec("charuco:11x8:0.015:0.011:APRILTAG_36h11").ok());
   for (const char* bad :
        {"", "charuco", "aruco:5x7:0.04:0.03:DICT_4X4_50", "charuco:5x7:0.04:0.03",
         "charuco:5*7:0.04:0.03:DICT_4X4_50", "charuco:1x7:0.04:0.03:DICT_4X4_50",
         "charuco:5x7:0.03:0.04:DICT_4X4_50", "charuco:5x7:-1:0.03:DICT_4X4_50",
         "charuco:5x7:0.04:nan:DICT_4X4_50", "charuco:5x7:0.04:0.03:DICT_9X9_50",
         "charuco:20x20:0.04:0.03:DICT_4X4_50", "charuco:5x7:0.04:0.03:DICT_4X4_50:"}) {
-    auto r = ParseCharucoBoard(bad);
+    auto r = ParseCharucoBoardSpec(bad);
     EXPECT_FALSE(r.ok()) << bad;
     if (!r.ok()) {
       EXPECT_NE(r.error().message.find("expected charuco:COLSxROWS"), std::string::npos);

@@ -26,6 +26,7 @@
 #include "core/markers/dictionary.h"
 #include "tools/caliscope_io.h"
 #include "tools/common.h"
+#include "tools/marker_sheet.h"
 
 namespace fs = std::filesystem;
 
@@ -147,25 +148,6 @@ struct TransferArgs {
   bool json = false;
 };
 
-// "0-9,12" -> {0..9, 12}
-Result<std::set<int>> ParseIdList(const std::string& text) {
-  std::set<int> ids;
-  std::stringstream ss(text);
-  for (std::string item; std::getline(ss, item, ',');) {
-    int lo = 0, hi = 0;
-    char dash = 0;
-    std::istringstream is(item);
-    std::string rest;
-    if (!(is >> lo)) return MakeError("--markers: bad item '" + item + "'");
-    hi = lo;
-    if (is >> dash && (dash != '-' || !(is >> hi)))
-      return MakeError("--markers: bad item '" + item + "'");
-    if ((is >> rest) || hi < lo || lo < 0) return MakeError("--markers: bad item '" + item + "'");
-    for (int i = lo; i <= hi; ++i) ids.insert(i);
-  }
-  return ids;
-}
-
 nlohmann::ordered_json StatsJson(const PixelErrorStats& s) {
   return {{"count", s.count},
           {"median_px", s.median_px},
@@ -184,9 +166,11 @@ int TransferError(const TransferArgs& a) {
   o.object_id = a.object;
   o.min_source_markers = a.min_source_markers;
   o.max_source_rms_px = a.max_source_rms_px;
-  auto ids = ParseIdList(a.markers);
-  if (!ids.ok()) return Fail(cmd, ids.error().message);
-  o.marker_ids = *ids;
+  if (!a.markers.empty()) {             // empty: every marker
+    auto ids = ParseIdList(a.markers);  // the one id-list syntax (marker_sheet.h)
+    if (!ids.ok()) return Fail(cmd, "--markers: " + ids.error().message);
+    o.marker_ids = std::set<int>(ids->begin(), ids->end());
+  }
   auto s = CrossCameraTransferError(*cal, *session, o);
   if (!s.ok()) return Fail(cmd, s.error().message);
   if (a.json) {

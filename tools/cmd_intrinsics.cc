@@ -64,7 +64,7 @@ Result<std::map<long, std::string>> ListFrames(const fs::path& dir) {
 
 int Intrinsics(const IntrinsicsArgs& a) {
   const std::string cmd = "intrinsics";
-  auto board = ParseCharucoBoard(a.board);
+  auto board = ParseCharucoBoardSpec(a.board);
   if (!board.ok()) return Fail(cmd, board.error().message);
   IntrinsicsOptions o;
   if (a.model == "fisheye" || a.model == "fisheye-equidistant")

@@ -98,7 +98,7 @@ std::string CharucoBoardSpec::ToString() const {
   return buf;
 }
 
-Result<CharucoBoardSpec> ParseCharucoBoard(const std::string& spec) {
+Result<CharucoBoardSpec> ParseCharucoBoardSpec(const std::string& spec) {
   const std::string form =
       "expected charuco:COLSxROWS:SQUARE:MARKER:DICT, e.g. charuco:5x7:0.04:0.03:DICT_4X4_50 "
       "(squares, lengths in m)";

@@ -25,7 +25,7 @@ struct CharucoBoardSpec {
   std::string dictionary;  // canonical name, e.g. "4X4_50"
   std::string ToString() const;
 };
-Result<CharucoBoardSpec> ParseCharucoBoard(const std::string& spec);
+Result<CharucoBoardSpec> ParseCharucoBoardSpec(const std::string& spec);
 
 struct IntrinsicsOptions {
   CameraModel model = CameraModel::kPinholeRadTan;

@@ -25,6 +25,12 @@ cmp "$WORK/plain/calibration.yaml" "$WORK/plain2/calibration.yaml" || fail "fold
 "$MCTRACK" recalibrate "$WORK/det.jsonl" --refine-intrinsics --huber 1 --out "$WORK/refined" > /dev/null
 
 T=(--markers 0-9 --json)
+# --markers takes the id-list syntax of `mctrack markers`: a huge range or a repeated id is
+# refused at once (a range was once expanded id by id, however long).
+for bad in 0-2000000000 0-9,5 9-0 x; do
+  expect_fail "--markers: ids '$bad'" timeout 20 "$MCTRACK" transfer-error \
+    "$WORK/cs/caliscope_calibration.yaml" "$WORK/det.jsonl" --markers "$bad"
+done
 "$MCTRACK" transfer-error "$WORK/cs/caliscope_calibration.yaml" "$WORK/det.jsonl" "${T[@]}" > "$WORK/t_ref.json"
 "$MCTRACK" transfer-error "$WORK/plain/calibration.yaml" "$WORK/det.jsonl" "${T[@]}" > "$WORK/t_plain.json"
 "$MCTRACK" transfer-error "$WORK/refined/calibration.yaml" "$WORK/det.jsonl" "${T[@]}" > "$WORK/t_refined.json"
