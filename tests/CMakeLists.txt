@@ -22,11 +22,12 @@ target_compile_definitions(mct_test_support_threaded PUBLIC
   MCT_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
   MCT_BINARY_DIR="${PROJECT_BINARY_DIR}"
   MCT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-file(GLOB SUPPORT_SRC CONFIGURE_DEPENDS support/*.cc)
-list(REMOVE_ITEM SUPPORT_SRC ${SUPPORT_THREADED_SRC})
-add_library(mct_test_support STATIC ${SUPPORT_SRC})
-target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_mapping mct_evaluation
-                      mct_tracking)
+add_library(mct_test_support STATIC support/tracking_synth.cc)
+target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_tracking)
+# The mapping helpers, for the tests outside the ASan set: that stage then builds no mapping or
+# evaluation code at all (CI budget, docs/ci.md).
+add_library(mct_test_support_mapping STATIC support/mapping_synth.cc)
+target_link_libraries(mct_test_support_mapping PUBLIC mct_test_support mct_mapping mct_evaluation)
 add_custom_target(mct_threaded_tests)
 add_dependencies(mct_threaded_tests mctrackd mct_lcmtypes_gen)
 # Every unit test and what cli.daemon_e2e runs: what the ASan stage builds (not the tools).
@@ -36,8 +37,9 @@ add_dependencies(mct_unit_tests mctrackd mct_lcmtypes_gen)
 # handles outside input, memory and threads (base, binder, config, capture, daemon, tools'
 # parsers, markers, tracking, sim, LCM) and mctrackd; not the mapping / evaluation / real-data
 # accuracy sweeps, which exercise Ceres and OpenCV numerics (uninstrumented) for minutes.
+# Their tests link no mapping helpers (mct_test_support); tools_report, which does, is not in it.
 set(MCT_ASAN_UNIT
-    "^test_(base|binder|config_.*|capture_.*|daemon_.*|tools_.*|lcm|sim|sim_render|markers_.*|tracking.*)$")
+    "^test_(base|binder|config_.*|capture_.*|daemon_.*|tools_(listen|record|sheet|intrinsics)|lcm|sim|sim_render|markers_.*|tracking.*)$")
 # daemon_alloc skips itself under a sanitizer.
 # tracking_alloc and sim_render assert allocation counts and speed, which a sanitizer's allocator
 # and instrumentation change (TrackingAlloc.WarmTrackDoesNotAllocate, SimRender.Speed failed).
@@ -54,7 +56,10 @@ file(GLOB TEST_SRC CONFIGURE_DEPENDS test_*.cc)
 foreach(src ${TEST_SRC})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
-  set(support mct_test_support)
+  set(support mct_test_support_mapping)
+  if(name MATCHES "${MCT_ASAN_UNIT}")
+    set(support mct_test_support)
+  endif()
   set(label unit)
   if(name MATCHES "${MCT_THREADED_UNIT}")
     set(support mct_test_support_threaded)
@@ -90,17 +95,11 @@ target_include_directories(mct_charuco_session PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrack record's coverage guidance and session writer (capture/record/).
 target_link_libraries(test_tools_record PRIVATE mct_capture_record)
 target_include_directories(test_tools_record PRIVATE ${PROJECT_SOURCE_DIR})
-# mctrackd is an executable; its self-contained stages are compiled into their tests.
-target_sources(test_daemon_discovery PRIVATE ${PROJECT_SOURCE_DIR}/daemon/discovery.cc)
-target_sources(test_daemon_control_socket PRIVATE ${PROJECT_SOURCE_DIR}/daemon/control_socket.cc)
-target_include_directories(test_daemon_control_socket PRIVATE ${PROJECT_SOURCE_DIR})
-target_include_directories(test_daemon_stats PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(test_daemon_discovery PRIVATE spdlog::spdlog)
-# The service's record / snapshot requests behind a real control socket (daemon/recorder.h).
-target_sources(test_daemon_recorder PRIVATE ${PROJECT_SOURCE_DIR}/daemon/recorder.cc
-               ${PROJECT_SOURCE_DIR}/daemon/snapshot.cc ${PROJECT_SOURCE_DIR}/daemon/control_socket.cc)
-target_include_directories(test_daemon_recorder PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(test_daemon_recorder PRIVATE mct_capture_record mct_imageio spdlog::spdlog)
+# The service's stages (daemon/CMakeLists.txt: mct_daemon, the objects mctrackd links).
+foreach(t test_daemon_discovery test_daemon_control_socket test_daemon_stats test_daemon_recorder
+          test_daemon_alloc test_tracking_fuse)
+  target_link_libraries(${t} PRIVATE mct_daemon)
+endforeach()
 target_link_libraries(test_daemon_config PRIVATE mct_daemon_config)
 target_link_libraries(test_daemon_config_backends PRIVATE mct_daemon_config)
 
@@ -138,34 +137,18 @@ function(mct_v4l2_vivid_test)
   endif()
 endfunction()
 cmake_language(DEFER CALL mct_v4l2_vivid_test)
-# The allocation test runs the whole service in-process: every daemon source but main.cc, and its
-# symbols exported so that the test can name the function an allocation came from.
-file(GLOB DAEMON_SRC CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/daemon/*.cc)
-list(FILTER DAEMON_SRC EXCLUDE REGEX "/(main|daemon_config)\\.cc$")
-target_sources(test_daemon_alloc PRIVATE ${DAEMON_SRC})
-target_link_libraries(test_daemon_alloc PRIVATE mct_daemon_config)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
-target_link_libraries(test_daemon_alloc PRIVATE mct_lcmtypes mct_capture_v4l2 mct_capture_record mct_imageio spdlog::spdlog
-                      PkgConfig::SYSTEMD Threads::Threads)
-if(TARGET mct_capture_libcamera)
-  target_link_libraries(test_daemon_alloc PRIVATE mct_capture_libcamera)
-endif()
+# The allocation test runs the whole service in-process (mct_daemon, linked above), its symbols
+# exported so that the test can name the function an allocation came from.
 set_target_properties(test_daemon_alloc PROPERTIES ENABLE_EXPORTS ON)
 # The V4L2 backend's tests run it on an in-process fake node (tests/v4l2/fake_v4l2_device.cc);
 # mct_v4l2_check runs it on a real /dev/videoN (the qemu + vivid test boots a kernel for it).
 target_sources(test_capture_v4l2 PRIVATE v4l2/fake_v4l2_device.cc)
 target_include_directories(test_capture_v4l2 PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(test_capture_v4l2 PRIVATE mct_capture_v4l2 opencv_imgcodecs)
-# The daemon's re-arm of a V4L2 camera (daemon/camera_group.cc compiled in) on the fake node.
-target_sources(test_daemon_camera_group PRIVATE v4l2/fake_v4l2_device.cc
-               ${PROJECT_SOURCE_DIR}/daemon/camera_group.cc)
-target_include_directories(test_daemon_camera_group PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(test_daemon_camera_group PRIVATE mct_capture_v4l2 mct_daemon_config
+# The daemon's re-arm of a V4L2 camera (daemon/camera_group.h) on the fake node.
+target_sources(test_daemon_camera_group PRIVATE v4l2/fake_v4l2_device.cc)
+target_link_libraries(test_daemon_camera_group PRIVATE mct_daemon_cameras mct_capture_v4l2
                       opencv_imgcodecs)
-if(TARGET mct_capture_libcamera)
-  target_link_libraries(test_daemon_camera_group PRIVATE mct_capture_libcamera)
-endif()
 add_executable(mct_v4l2_check v4l2/mct_v4l2_check.cc)
 target_include_directories(mct_v4l2_check PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(mct_v4l2_check PRIVATE mct_capture_v4l2)
@@ -184,7 +167,5 @@ add_subdirectory(aravis)
 add_executable(mct_png_regions report/png_regions.cc)
 target_link_libraries(mct_png_regions PRIVATE opencv_core opencv_imgcodecs
                       nlohmann_json::nlohmann_json)
-# The fusion node's view of a detection node's detections (daemon/node_messages.cc compiled in).
-target_sources(test_tracking_fuse PRIVATE ${PROJECT_SOURCE_DIR}/daemon/node_messages.cc)
-target_include_directories(test_tracking_fuse PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(test_tracking_fuse PRIVATE mct_lcmtypes)
+# test_tracking_fuse: the fusion node's view of a detection node's detections
+# (daemon/node_messages.h), linked with the service's stages above.
