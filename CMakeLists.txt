@@ -48,6 +48,13 @@ find_package(Threads REQUIRED)
 # Layer rule (see README): geometry <- markers <- mapping; config and capture/sim use core;
 # tools and daemon use everything; nothing uses them. core/ never links capture, config-file libraries, LCM or systemd.
 # Checked by tools/layer_check.py (ctest cli.layer_check).
+# The libraries and programs compile as unity builds (batches of 8 sources): Eigen, Ceres, OpenCV
+# and the other headers are parsed and their templates instantiated once per batch instead of
+# once per file (docs/ci.md: the CI budget). Tests (one file each), fuzzers and benches do not.
+# Names in the anonymous namespaces of one library's files must therefore differ.
+option(MCT_UNITY_BUILD "Compile libraries and programs in batches (unity build)" ON)
+set(CMAKE_UNITY_BUILD ${MCT_UNITY_BUILD})
+set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
 add_subdirectory(core/base)
 add_subdirectory(binder)
 add_subdirectory(core/geometry)
@@ -67,6 +74,7 @@ add_subdirectory(lcmtypes)
 add_subdirectory(tools)
 add_subdirectory(daemon)
 
+set(CMAKE_UNITY_BUILD OFF)
 if(MCT_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)

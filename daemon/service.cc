@@ -31,16 +31,18 @@
 #include "daemon/tracking_stage.h"
 
 namespace mct::daemon {
-namespace {
 
 // One SIGHUP reload, read and checked on its own thread: a read that blocks (a FIFO, a hung
 // network filesystem) must not keep SIGTERM from stopping the service. The job owns all it
-// touches, so a job still blocked at stop can be abandoned.
+// touches, so a job still blocked at stop can be abandoned. Not in the anonymous namespace:
+// Service::Impl holds one (gcc's -Wsubobject-linkage once the file is compiled in a batch).
 struct ReloadJob {
   DaemonOptions options;  // a copy: the cameras and objects the snapshot must match
   std::atomic<bool> done{false};
   std::optional<Result<std::shared_ptr<const RigSnapshot>>> result;  // set before `done`
 };
+
+namespace {
 
 std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options) {
   auto job = std::make_shared<ReloadJob>();

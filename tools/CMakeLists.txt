@@ -51,7 +51,7 @@ add_executable(mctrack ${SRC})
 # The subcommands compile in batches of 7 (unity build): each cmd_*.cc includes CLI11, whose
 # header-only implementation cost ~10 s of compile per file; 253 s for the 18 files alone,
 # 80 s batched (docs/ci.md). Names in their anonymous namespaces must therefore differ.
-set_target_properties(mctrack PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 7)
+set_target_properties(mctrack PROPERTIES UNITY_BUILD_BATCH_SIZE 7)
 # mct_lcmtypes: the generated <mctrack/*.hpp> and liblcm (mctrack listen); the lcm section of a
 # mctrackd config is read by mct_config (config/lcm_config.h).
 target_link_libraries(mctrack PRIVATE mct_capture_record mct_daemon_cameras mct_daemon_config

@@ -14,7 +14,6 @@
 namespace mct::tools {
 namespace {
 
-constexpr double kMm = 0.001;
 // Clearance between the quiet zone and the cut line, so that cutting on the line (or its width)
 // never eats into the quiet zone.
 constexpr double kCutClearance = 1.0 * kMm;
@@ -23,12 +22,6 @@ constexpr double kFooterText = 3.5 * kMm;
 constexpr double kBarHeight = 1.5 * kMm;
 constexpr double kTickHeight = 1.5 * kMm;
 constexpr double kFooterGap = 2.0 * kMm;
-
-std::string Mm(double m) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.4g mm", m / kMm);
-  return buf;
-}
 
 std::string Lower(std::string s) {
   std::transform(s.begin(), s.end(), s.begin(),
@@ -108,8 +101,8 @@ Result<MarkerSheetLayout> LayoutMarkerSheet(const MarkerSheetOptions& o) {
   const double avail_w = l.page_width - 2 * o.margin;
   const double avail_h = grid_bottom - o.margin;
   if (l.bar_length > avail_w)
-    return MakeError("a " + Mm(l.bar_length) + " scale bar does not fit in the page's " +
-                     Mm(avail_w) + " printable width");
+    return MakeError("a " + FormatMm(l.bar_length) + " scale bar does not fit in the page's " +
+                     FormatMm(avail_w) + " printable width");
   const double eps = 1e-9;  // an exact fit is a fit
   l.columns = static_cast<int>(std::floor((avail_w + eps) / l.cell_width));
   l.rows = static_cast<int>(std::floor((avail_h + eps) / l.cell_height));
@@ -117,11 +110,12 @@ Result<MarkerSheetLayout> LayoutMarkerSheet(const MarkerSheetOptions& o) {
     // cell = s * (1 + 2 q / (bits + 2)) + 2 clearance (+ label): the largest s that fits.
     const double k = 1.0 + 2.0 * o.quiet_zone_modules / (l.bits + 2);
     const double s_max = (std::min(avail_w, avail_h - o.label_height) - 2 * kCutClearance) / k;
-    return MakeError("a " + Mm(o.marker_size) + " marker does not fit on one " +
-                     (a4 ? "A4" : "Letter") + " page: 0 fit (its cut-out is " + Mm(l.cell_width) +
-                     " x " + Mm(l.cell_height) + ", the printable area " + Mm(avail_w) + " x " +
-                     Mm(avail_h) + " with " + Mm(o.margin) +
-                     " margins); the largest that fits is " + Mm(std::floor(s_max / kMm) * kMm));
+    return MakeError("a " + FormatMm(o.marker_size) + " marker does not fit on one " +
+                     (a4 ? "A4" : "Letter") + " page: 0 fit (its cut-out is " +
+                     FormatMm(l.cell_width) + " x " + FormatMm(l.cell_height) +
+                     ", the printable area " + FormatMm(avail_w) + " x " + FormatMm(avail_h) +
+                     " with " + FormatMm(o.margin) + " margins); the largest that fits is " +
+                     FormatMm(std::floor(s_max / kMm) * kMm));
   }
   const int per_page = l.PerPage();
   l.pages = (static_cast<int>(o.ids.size()) + per_page - 1) / per_page;
@@ -140,6 +134,12 @@ Result<MarkerSheetLayout> LayoutMarkerSheet(const MarkerSheetOptions& o) {
     l.markers.push_back(m);
   }
   return l;
+}
+
+std::string FormatMm(double metres) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g mm", metres / kMm);
+  return buf;
 }
 
 Result<double> ParseLength(const std::string& text) {

@@ -72,6 +72,9 @@ Result<MarkerSheetSummary> WriteMarkerSheet(const MarkerSheetOptions& options,
 
 // "40mm", "4 cm", "0.04m" -> metres; a bare number or another unit is an error.
 Result<double> ParseLength(const std::string& text);
+inline constexpr double kMm = 0.001;  // metres
+// 0.0405 -> "40.5 mm" (4 significant digits): lengths in messages and on the sheet.
+std::string FormatMm(double metres);
 // "0-11", "0,3,5-7" -> ids in that order; empty, reversed ranges, negatives, duplicates refused.
 Result<std::vector<int>> ParseIdList(const std::string& text);
 // What the detections file and `mctrack detect|recalibrate` take for these markers

@@ -18,17 +18,10 @@ namespace mct::tools {
 namespace {
 
 constexpr double kPointsPerMetre = 72.0 / 0.0254;
-constexpr double kMm = 0.001;
 
 cairo_status_t AppendToString(void* closure, const unsigned char* data, unsigned int length) {
   static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
   return CAIRO_STATUS_SUCCESS;
-}
-
-std::string Mm(double m) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.4g mm", m / kMm);
-  return buf;
 }
 
 // All black modules of one marker as ONE filled path: adjacent modules share edges, and a
@@ -97,10 +90,10 @@ void DrawFooter(cairo_t* cr, const MarkerSheetLayout& l, int page) {
   }
   cairo_fill(cr);
   cairo_set_font_size(cr, 2.4 * kMm);
-  const std::string text = "Scale bar " + Mm(l.bar_length) +
+  const std::string text = "Scale bar " + FormatMm(l.bar_length) +
                            ": print at 100 % (no fit to page) and check it with a "
                            "ruler.   " +
-                           l.dictionary + ", black square " + Mm(l.markers.front().size) +
+                           l.dictionary + ", black square " + FormatMm(l.markers.front().size) +
                            ".   Page " + std::to_string(page + 1) + " of " +
                            std::to_string(l.pages) + ".   mctrack markers";
   cairo_move_to(cr, l.bar_x, l.footer_y);
@@ -170,7 +163,7 @@ Result<MarkerSheetSummary> WriteMarkerSheet(const MarkerSheetOptions& options,
         cairo_set_source_rgb(c, 0, 0, 0);
         // The dictionary and size too: a cut-out marker keeps what it is.
         const std::string label = "id " + std::to_string(m.id) + "   (" + l.dictionary.substr(5) +
-                                  ", " + Mm(m.size) + ")";
+                                  ", " + FormatMm(m.size) + ")";
         CentredText(c, label, m.x + 0.5 * m.size, baseline, font, m.size + 2 * quiet);
       }
     }
