@@ -149,6 +149,57 @@ TEST(CaptureAssembler, PendingSetsAreBoundedAndEmittedInOrder) {
   EXPECT_EQ(a.pending(), 0);
 }
 
+// A camera known gone (a detection node not heard) must not make every set wait for the
+// deadline: unexpected, the sets complete without it (listed missing); a pending set waiting
+// only for it goes out at once; expected again, the sets wait for it again.
+TEST(CaptureAssembler, UnexpectedCameraIsNotWaitedFor) {
+  Assembler a(Options(3));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 101 * kMs, &out);
+  a.Add(Item(1, 100 * kMs), 102 * kMs, &out);
+  EXPECT_TRUE(out.empty());  // waits for camera 2
+  a.SetExpected(2, false, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].reason, EmitReason::kComplete);
+  EXPECT_EQ(out[0].missing, std::vector<int>{2});
+  EXPECT_FALSE(a.expected(2));
+  out.clear();
+  a.Add(Item(1, 110 * kMs), 111 * kMs, &out);
+  EXPECT_TRUE(out.empty());
+  a.Add(Item(0, 110 * kMs), 112 * kMs, &out);  // long before the deadline (141 ms)
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].trigger_ns, 110 * kMs);
+  EXPECT_EQ(out[0].reason, EmitReason::kComplete);
+  out.clear();
+  // An item of the unexpected camera is still taken (not required, not discarded).
+  a.Add(Item(2, 120 * kMs), 121 * kMs, &out);
+  a.Add(Item(0, 120 * kMs), 122 * kMs, &out);
+  EXPECT_TRUE(out.empty());
+  a.Add(Item(1, 120 * kMs), 123 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].complete());
+  out.clear();
+  a.SetExpected(2, true, &out);  // back: sets wait for it again
+  EXPECT_TRUE(out.empty());
+  a.Add(Item(0, 130 * kMs), 131 * kMs, &out);
+  a.Add(Item(1, 130 * kMs), 132 * kMs, &out);
+  EXPECT_TRUE(out.empty());
+  a.Poll(131 * kMs + 30 * kMs, &out);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].reason, EmitReason::kDeadline);
+  EXPECT_EQ(a.counters().emitted_complete, 1u);
+  EXPECT_EQ(a.counters().emitted_incomplete, 3u);
+  // With no camera expected a set waits for its deadline (nothing to complete it).
+  Assembler b(Options(2));
+  out.clear();
+  b.SetExpected(0, false, &out);
+  b.SetExpected(1, false, &out);
+  b.Add(Item(0, 100 * kMs), 101 * kMs, &out);
+  EXPECT_TRUE(out.empty());
+  b.Poll(131 * kMs, &out);
+  EXPECT_EQ(out.size(), 1u);
+}
+
 TEST(CaptureAssembler, DuplicatesAndInvalidCamerasAreCounted) {
   Assembler a(Options(2));
   std::vector<Set> out;

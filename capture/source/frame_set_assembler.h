@@ -17,6 +17,10 @@
 // cameras, unsynchronised: an item joins the pending set whose time is nearest to its own
 // within the tolerance; when its camera is already in that set and the new item is nearer, it
 // replaces the older item, whose payload is handed back in the caller's item and counted).
+// Expected cameras: a set is complete when every *expected* camera reported (at first: all).
+// SetExpected(c, false) for a camera known gone (a detection node not heard, docs/scale-out.md)
+// keeps the sets from waiting deadline_ns for it; its items are still taken when they come, and
+// it is listed in `missing` when absent. SetExpected(c, true) when it is back.
 // Not thread-safe: one assembler thread feeds it.
 #pragma once
 
@@ -113,7 +117,26 @@ class FrameSetAssembler {
     pending_.reserve(options_.max_pending_sets + 1);
     spares_.reserve(options_.max_pending_sets + 2);
     for (int i = 0; i < options_.max_pending_sets + 2; ++i) spares_.push_back(MakeSet());
+    expected_.assign(options_.num_cameras, true);
+    num_expected_ = options_.num_cameras;
   }
+
+  // Whether sets wait for `camera` (see above). Making it unexpected emits the pending sets that
+  // are complete without it (in trigger order) into *out. With no camera expected a set waits for
+  // its deadline.
+  void SetExpected(int camera, bool expected, std::vector<Set>* out) {
+    if (camera < 0 || camera >= options_.num_cameras || expected_[camera] == expected) return;
+    expected_[camera] = expected;
+    num_expected_ += expected ? 1 : -1;
+    for (Pending& p : pending_)
+      if (p.set.items[camera]) p.count_expected += expected ? 1 : -1;
+    for (size_t i = pending_.size(); i-- > 0;)
+      if (Complete(pending_[i])) {
+        EmitThrough(i, EmitReason::kComplete, out);
+        return;
+      }
+  }
+  bool expected(int camera) const { return expected_[camera]; }
 
   // Adds an item that arrived at now_ns; appends the sets that became ready to *out. The item's
   // payload is moved from if the item was taken into a set, left as it was if discarded, and
@@ -141,7 +164,8 @@ class FrameSetAssembler {
       }
       p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
       slot = std::move(item.payload);
-      if (++p.count == options_.num_cameras) EmitThrough(pos, EmitReason::kComplete, out);
+      Count(p, item.camera_index);
+      if (Complete(p)) EmitThrough(pos, EmitReason::kComplete, out);
       return;
     }
     if (have_emitted_ && item.trigger_ns <= last_emitted_ns_ + tol) {
@@ -161,10 +185,11 @@ class FrameSetAssembler {
     p.deadline_ns = now_ns + options_.deadline_ns;
     p.set.trigger_ns = item.trigger_ns;
     p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
-    p.set.items[item.camera_index] = std::move(item.payload);
-    p.count = 1;
+    const int camera = item.camera_index;
+    p.set.items[camera] = std::move(item.payload);
+    Count(p, camera);
     pending_.insert(pending_.begin() + static_cast<std::ptrdiff_t>(pos), std::move(p));
-    if (options_.num_cameras == 1) {
+    if (Complete(pending_[pos])) {
       EmitThrough(pos, EmitReason::kComplete, out);
     } else if (evict && pos == 0) {
       ++counters_.evicted;
@@ -210,9 +235,15 @@ class FrameSetAssembler {
  private:
   struct Pending {
     Set set;
-    int count = 0;
+    int count_expected = 0;  // items of expected cameras
     int64_t deadline_ns = 0;
   };
+  void Count(Pending& p, int camera) const {
+    if (expected_[camera]) ++p.count_expected;
+  }
+  bool Complete(const Pending& p) const {
+    return num_expected_ > 0 && p.count_expected == num_expected_;
+  }
 
   // kNearest: puts the item into the pending set nearest in time within the tolerance (from
   // pending_[pos] on) whose slot is free or holds a farther item of the camera. False: no set
@@ -240,7 +271,8 @@ class FrameSetAssembler {
       return true;
     }
     slot = std::move(item.payload);
-    if (++p.count == options_.num_cameras) EmitThrough(best, EmitReason::kComplete, out);
+    Count(p, item.camera_index);
+    if (Complete(p)) EmitThrough(best, EmitReason::kComplete, out);
     return true;
   }
 
@@ -285,6 +317,8 @@ class FrameSetAssembler {
   FrameSetAssemblerOptions options_;
   std::vector<Pending> pending_;  // ascending trigger time, at most max_pending_sets (+1 briefly)
   std::vector<Set> spares_;       // recycled sets, at most max_pending_sets + 2
+  std::vector<bool> expected_;    // per camera: sets wait for it
+  int num_expected_ = 0;
   int64_t last_emitted_ns_ = 0;
   bool have_emitted_ = false;
   AssemblerCounters counters_;
