@@ -1,6 +1,7 @@
 #include "daemon/node_receiver.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -47,6 +48,24 @@ void NodeReceiver::Run() {
   }
 }
 
+void NodeReceiver::Node::CheckClock(int64_t delay_ns, int64_t now_ns,
+                                    const NodeReceiverOptions& o) {
+  if (now_ns - window_start_ns >= o.clock_window_ns) {
+    window_min_ns[1] = window_min_ns[0];
+    window_min_ns[0] = INT64_MAX;
+    window_start_ns = now_ns;
+  }
+  window_min_ns[0] = std::min(window_min_ns[0], delay_ns);
+  // The smallest delay seen lately: one message that came fast proves the clock is not behind
+  // (a slow one is only a slow one); one that "came before it was sent" proves it is ahead.
+  const int64_t est = std::min(window_min_ns[0], window_min_ns[1]);
+  clock = o.clock_limit_ns <= 0     ? Clock::kOk
+          : est < -o.clock_limit_ns ? Clock::kAhead
+          : est > o.clock_limit_ns  ? Clock::kBehind
+                                    : Clock::kOk;
+  clock_off_ms = std::abs(static_cast<double>(est)) * 1e-6;
+}
+
 NodeReceiver::Node& NodeReceiver::FindNode(const std::string& id) {
   for (Node& n : nodes_)
     if (n.id == id) return n;
@@ -79,21 +98,21 @@ void NodeReceiver::Handle(const lcm::ReceiveBuffer* rbuf, const std::string& /*c
   node.last_ns = now;
   ++node.received;
   node.calibration_id = message_.calibration_id;
-  const double delay_ms = (now + rt_minus_mono - message_.detect_done_realtime_ns) * 1e-6;
-  node.delay_min_ms = std::min(node.delay_min_ms, delay_ms);
-  // Another calibration's corners would be solved with the wrong camera poses; a clock far
-  // ahead would put them into another trigger's set: both refused.
-  node.clock_ahead = options_.clock_ahead_limit_ns > 0 &&
-                     delay_ms * 1e6 < -static_cast<double>(options_.clock_ahead_limit_ns);
-  if (node.clock_ahead) node.clock_ahead_ms = -delay_ms;
-  node.refused_now = message_.calibration_id != rig->calibration_id || node.clock_ahead;
+  const int64_t delay_ns = now + rt_minus_mono - message_.detect_done_realtime_ns;
+  node.delay_min_ms = std::min(node.delay_min_ms, delay_ns * 1e-6);
+  node.CheckClock(delay_ns, now, options_);
+  // Another calibration's corners would be solved with the wrong camera poses; a clock off by
+  // more than the tolerance would put them into another trigger's set: both refused.
+  node.refused_now =
+      message_.calibration_id != rig->calibration_id || node.clock != Node::Clock::kOk;
+  // Its cameras are listed even while refused (the journal says which ones are not used).
+  if (r >= 0 && std::find(node.cameras.begin(), node.cameras.end(), r) == node.cameras.end())
+    node.cameras.push_back(r);
   if (r < 0 || node.refused_now) {
     ++node.refused;
     return;
   }
   const int node_index = static_cast<int>(&node - nodes_.data());
-  if (std::find(node.cameras.begin(), node.cameras.end(), r) == node.cameras.end())
-    node.cameras.push_back(r);
   Camera& cam = cameras_[r];
   if (cam.node != node_index) cam.last_seq = -1;  // moved to another node: a new sequence
   cam.node = node_index;
@@ -144,6 +163,30 @@ std::string CameraList(const std::vector<std::string>& ids, const std::vector<in
 
 }  // namespace
 
+void NodeReceiver::ReportClock(Node& n) const {
+  const double tol_ms = options_.clock_limit_ns * 1e-6;
+  if (n.clock != Node::Clock::kOk && !n.reported_clock) {
+    n.reported_clock = true;
+    if (n.clock == Node::Clock::kAhead)
+      spdlog::error(
+          "node {}: its clock is at least {:.1f} ms ahead of this node's (its detections finish "
+          "after they arrive here; tolerance {:.1f} ms): they cannot be placed in frame sets and "
+          "are refused (check PTP on both hosts, docs/scale-out.md)",
+          n.id, n.clock_off_ms, tol_ms);
+    else
+      spdlog::error(
+          "node {}: its clock is about {:.1f} ms behind this node's, or none of its messages "
+          "arrives faster (the smallest delay over the last {:.0f}-{:.0f} s; tolerance {:.1f} "
+          "ms): its trigger times cannot be placed in frame sets and its detections are "
+          "refused (check PTP on both hosts, docs/scale-out.md)",
+          n.id, n.clock_off_ms, options_.clock_window_ns * 1e-9,
+          2 * options_.clock_window_ns * 1e-9, tol_ms);
+  } else if (n.clock == Node::Clock::kOk && n.reported_clock) {
+    n.reported_clock = false;
+    spdlog::info("node {}: its clock agrees again (within {:.1f} ms)", n.id, tol_ms);
+  }
+}
+
 std::string NodeReceiver::Supervise(int64_t now_ns, const std::vector<uint64_t>& late) {
   const std::string own = snapshot_()->calibration_id;
   std::lock_guard<std::mutex> lock(mu_);
@@ -163,18 +206,8 @@ std::string NodeReceiver::Supervise(int64_t now_ns, const std::vector<uint64_t>&
       n.reported_gone = false;
       spdlog::info("node {}: back, cameras {}", n.id, cams);
     }
-    if (n.clock_ahead && !n.reported_clock) {
-      n.reported_clock = true;
-      spdlog::error(
-          "node {}: its clock is at least {:.1f} ms ahead of this node's (its detections finish "
-          "after they arrive here): they cannot be placed in frame sets and are refused (check "
-          "PTP on both hosts, docs/scale-out.md)",
-          n.id, n.clock_ahead_ms);
-    } else if (!n.clock_ahead && n.reported_clock) {
-      n.reported_clock = false;
-      spdlog::info("node {}: its clock agrees again", n.id);
-    }
-    const bool calibration_refused = n.refused_now && !n.clock_ahead;
+    ReportClock(n);
+    const bool calibration_refused = n.refused_now && n.clock == Node::Clock::kOk;
     if (calibration_refused && !n.reported_refused) {
       n.reported_refused = true;
       spdlog::error(
@@ -188,8 +221,9 @@ std::string NodeReceiver::Supervise(int64_t now_ns, const std::vector<uint64_t>&
     if (silent || n.refused_now || n.lost > 0 || NodeLate(n, late) > 0)
       text += fmt::format(
           "{}node {} {}: {} received, {} late, {} refused, {} lost", text.empty() ? "" : "; ", n.id,
-          silent          ? "GONE"
-          : n.clock_ahead ? std::string("REFUSED (clock ahead)")
+          silent                            ? "GONE"
+          : n.clock == Node::Clock::kAhead  ? std::string("REFUSED (clock ahead)")
+          : n.clock == Node::Clock::kBehind ? std::string("REFUSED (clock behind)")
           : n.refused_now ? "REFUSED (calibration " + n.calibration_id.substr(0, 8) + ")"
                           : "ok",
           n.received, NodeLate(n, late), n.refused, n.lost);

@@ -37,11 +37,17 @@ struct NodeReceiverOptions {
   std::vector<std::string> cameras;  // fuse.cameras
   int first_camera = 0;              // daemon camera index of cameras[0]
   int64_t node_timeout_ns = 500'000'000;
-  // A message whose detection finished more than this after it arrived here (both on
-  // CLOCK_REALTIME) comes from a node whose clock is ahead by more than the frame-set tolerance:
-  // its trigger times would put its frames into other triggers' sets, so it is refused. (A
-  // clock behind shows only as delay: not caught, docs/scale-out.md.) 0: no check.
-  int64_t clock_ahead_limit_ns = 0;
+  // Clock check (docs/scale-out.md, "Clocks"): the node's clock offset from this one is
+  // estimated from what arrives, as NTP's one-way filter does: the smallest (arrival here -
+  // detect_done_realtime_ns) over the last one to two clock windows is the network's smallest
+  // delay minus the offset. Below -clock_limit_ns the node's clock is ahead by more than that
+  // (its detections finish after they arrive); above +clock_limit_ns it is behind by about that
+  // much (or its messages never arrive faster: indistinguishable one-way). Either way its
+  // trigger times cannot be placed in frame sets (the frame-set tolerance; a whole period behind
+  // would put every frame into the previous trigger's set): its detections are refused. 0: no
+  // check.
+  int64_t clock_limit_ns = 0;
+  int64_t clock_window_ns = 1'000'000'000;
   // Test hook (MCTRACKD_TEST_RECEIVE_LOSS_PCT): this percentage of the messages is discarded
   // on arrival, before anything is counted, as multicast loss would (seeded: reproducible).
   double test_loss_pct = 0.0;
@@ -58,6 +64,7 @@ class NodeReceiver {
   void Stop();  // joins
 
   int num_cameras() const { return static_cast<int>(options_.cameras.size()); }
+  int first_camera() const { return options_.first_camera; }  // daemon index of cameras[0]
   // Supervisor: remote camera r (fuse.cameras[r]) now.
   struct CameraView {
     bool alive = false;  // heard within the node timeout, calibration matching
@@ -81,14 +88,17 @@ class NodeReceiver {
     std::vector<int> cameras;  // remote camera indices heard from this node
     int64_t last_ns = 0;       // monotonic, last message
     uint64_t received = 0, refused = 0, lost = 0;
-    bool refused_now = false;     // its last message was refused (calibration or clock)
-    bool clock_ahead = false;     // ... because its clock is ahead (else: calibration)
-    double clock_ahead_ms = 0.0;  // by at least this much
-    bool reported_gone = false;   // Supervise() said it went silent
+    bool refused_now = false;  // its last message was refused (calibration or clock)
+    enum class Clock { kOk, kAhead, kBehind } clock = Clock::kOk;  // the last message's check
+    double clock_off_ms = 0.0;    // kAhead: by at least this much; kBehind: by about this much
+    int64_t window_start_ns = 0;  // monotonic, the current clock window's start
+    int64_t window_min_ns[2] = {INT64_MAX, INT64_MAX};  // the current and the previous window
+    bool reported_gone = false;                         // Supervise() said it went silent
     bool reported_refused = false;
     bool reported_clock = false;
     bool reported_joined = false;
     double delay_min_ms = 1e300;  // this period
+    void CheckClock(int64_t delay_ns, int64_t now_ns, const NodeReceiverOptions& o);
   };
   struct Camera {
     int64_t last_ns = 0;
@@ -101,6 +111,7 @@ class NodeReceiver {
   void Handle(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   Node& FindNode(const std::string& id);  // under mu_
   uint64_t NodeLate(const Node& n, const std::vector<uint64_t>& late) const;
+  void ReportClock(Node& n) const;  // under mu_, Supervise()
 
   NodeReceiverOptions options_;
   BoundedQueue<CameraDetections>* out_ = nullptr;

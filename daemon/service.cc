@@ -287,7 +287,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   ro.cameras = o.fuse.cameras;
   ro.first_camera = n - static_cast<int>(o.fuse.cameras.size());
   ro.node_timeout_ns = static_cast<int64_t>(o.fuse.node_timeout_ms * 1e6);
-  ro.clock_ahead_limit_ns = ts.assembler.tolerance_ns();
+  ro.clock_limit_ns = ts.assembler.tolerance_ns();
   ro.test_loss_pct = ReceiveLossPctFromEnv();
   if (ro.test_loss_pct > 0.0)
     spdlog::warn("MCTRACKD_TEST_RECEIVE_LOSS_PCT: {} % of the node messages dropped (test hook)",

@@ -42,7 +42,14 @@ std::vector<uint64_t> StatusReporter::LateFrames() const {
 }
 
 void StatusReporter::Supervise(int64_t now_ns) {
-  if (receiver_) nodes_text_ = receiver_->Supervise(now_ns, LateFrames());
+  if (!receiver_) return;
+  nodes_text_ = receiver_->Supervise(now_ns, LateFrames());
+  // A camera whose node is gone or refused: the sets stop waiting for it (and wait again when
+  // it is back).
+  if (tracking_)
+    for (int r = 0; r < receiver_->num_cameras(); ++r)
+      tracking_->SetCameraExpected(receiver_->first_camera() + r,
+                                   receiver_->camera(r, now_ns).alive);
 }
 
 mctrack::camera_status_t StatusReporter::LocalCamera(int k, double period_s, int* queued_frames) {

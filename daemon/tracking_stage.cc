@@ -13,7 +13,19 @@
 namespace mct::daemon {
 
 TrackingStage::TrackingStage(const TrackingStageOptions& options, int num_cameras)
-    : options_(options), assembler_(options.assembler), counters_(num_cameras) {}
+    : options_(options),
+      assembler_(options.assembler),
+      expected_(options.assembler.num_cameras),
+      counters_(num_cameras) {
+  for (auto& e : expected_) e.store(true, std::memory_order_relaxed);
+}
+
+void TrackingStage::SetCameraExpected(int k, bool expected) {
+  if (k < 0 || k >= static_cast<int>(expected_.size()) ||
+      expected_[k].exchange(expected, std::memory_order_relaxed) == expected)
+    return;
+  expected_changed_.store(true, std::memory_order_release);
+}
 
 Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStageOptions& options,
                                                              std::shared_ptr<const RigSnapshot> rig,
@@ -113,6 +125,11 @@ void TrackingStage::Run() {
       }
     }
     sets_.clear();
+    // Sets waiting only for a camera now known gone go out at once (at most the pending ones:
+    // with Add's below no more than sets_'s reserve).
+    if (expected_changed_.exchange(false, std::memory_order_acquire))
+      for (int k = 0; k < static_cast<int>(expected_.size()); ++k)
+        assembler_.SetExpected(k, expected_[k].load(std::memory_order_relaxed), &sets_);
     const uint64_t late_before = assembler_.counters().late_items;
     if (got) {
       if (options_.publish_detections)
@@ -220,8 +237,9 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     const int64_t published = publisher_->PublishPose(r);
     if (published > 0 && arrived) {
       latency_.from_first_arrival.Add(published - first_arrival);
-      // An incomplete set waited for the assembler's deadline, not for its last frame.
-      if (set.complete()) {
+      // A set emitted at its deadline (or pushed out) waited for that, not for its last frame;
+      // one complete but for cameras known gone did not wait.
+      if (set.reason == capture::EmitReason::kComplete) {
         latency_.from_last_arrival.Add(published - last_arrival);
         latency_.arrival_spread.Add(last_arrival - first_arrival);
       }

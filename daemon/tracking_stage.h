@@ -107,6 +107,10 @@ class TrackingStage {
   capture::FrameSetGrouping grouping() const { return options_.assembler.grouping; }
   // Bumped-camera detection for the status line ("" when no camera is suspect); any thread.
   std::string CameraHealthText() const { return health_->StatusText(); }
+  // Whether frame sets wait for daemon camera k (any thread; the tracker thread applies it before
+  // its next item): false for a received camera whose node is gone or refused, so that every set
+  // does not wait frame_sets.deadline_ms for it (docs/scale-out.md); true again when it is back.
+  void SetCameraExpected(int k, bool expected);
   // Frame sets the assembler made because none was handed back in time; read after Stop().
   uint64_t sets_allocated() const { return assembler_.counters().sets_allocated; }
 
@@ -125,6 +129,8 @@ class TrackingStage {
   PredictionBoard* predictions_ = nullptr;
   Recorder* recorder_ = nullptr;
   capture::FrameSetAssembler<CameraDetections> assembler_;
+  std::vector<std::atomic<bool>> expected_;  // per camera, SetCameraExpected()
+  std::atomic<bool> expected_changed_{false};
 
   mutable std::mutex rig_mu_;  // guards rig_ / pending_
   std::shared_ptr<const RigSnapshot> rig_;

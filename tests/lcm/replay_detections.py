@@ -69,16 +69,17 @@ def main():
             dets = frame["cameras"].get(c, [])
             m = node_detections_t()
             jit = int(rng.uniform(-a.jitter_ms, a.jitter_ms) * 1e6) if a.jitter_ms > 0 else 0
-            stamp = t + off + jit
+            err = off + jit  # this message's clock error, on every realtime stamp
+            stamp = t + err
             m.node_id, m.calibration_id, m.camera_id = a.node_id, a.calibration_id, c
             m.frame_seq, m.source_frame = tick, tick % len(frames)
             m.trigger_realtime_ns = m.exposure_realtime_ns = stamp
             m.utime = stamp // 1000
             m.arrival_realtime_ns = stamp + 1000000
-            m.detect_done_realtime_ns = time.clock_gettime_ns(time.CLOCK_REALTIME) + off
+            m.detect_done_realtime_ns = time.clock_gettime_ns(time.CLOCK_REALTIME) + err
             m.exposure_mono_ns = t + mono_minus_rt
             m.arrival_mono_ns = m.exposure_mono_ns + 1000000
-            m.detect_done_mono_ns = m.detect_done_realtime_ns - off + mono_minus_rt
+            m.detect_done_mono_ns = m.detect_done_realtime_ns - err + mono_minus_rt
             m.full_frame = False
             m.num_markers = len(dets)
             m.marker_ids = [d["id"] for d in dets]
