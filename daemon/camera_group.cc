@@ -97,6 +97,7 @@ Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const Group
   ro.move_mm = faults.move_mm;
   ro.move_deg = faults.move_deg;
   ro.trigger = p.trigger;
+  ro.realtime_grid = p.realtime_grid;
   if (p.trigger == capture::SimTrigger::kFreerun)
     for (const DaemonCameraOptions& cam : o.cameras) {
       const auto& q = std::get<SimBackendOptions>(cam.backend);

@@ -93,7 +93,8 @@ std::optional<double> FreeRunFps(const BackendOptions& b) {
 // Sim cameras are driven by one SimRig (one scene, one trigger clock).
 bool SameSimRig(const SimBackendOptions& a, const SimBackendOptions& b) {
   return a.preset == b.preset && a.scene_file == b.scene_file && a.fps == b.fps &&
-         a.preload_frames == b.preload_frames && a.seed == b.seed && a.trigger == b.trigger;
+         a.preload_frames == b.preload_frames && a.seed == b.seed && a.trigger == b.trigger &&
+         a.realtime_grid == b.realtime_grid;
 }
 
 std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras, bool may_be_empty) {
@@ -128,7 +129,7 @@ std::string CheckCameras(const std::vector<DaemonCameraOptions>& cameras, bool m
         if (!SameSimRig(*sim, *first))
           return key +
                  ".params: sim cameras share one scene and trigger; preset, scene, fps, "
-                 "preload_frames, seed and trigger must equal cameras[" +
+                 "preload_frames, seed, trigger and realtime_grid must equal cameras[" +
                  std::to_string(k) + "]'s";
         break;
       }
@@ -235,6 +236,7 @@ Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int
                         {{"software", capture::SimTrigger::kSoftware},
                          {"freerun", capture::SimTrigger::kFreerun}},
                         "sim trigger"),
+               b.Boolean("realtime_grid", &s.realtime_grid),
                b.Scaled("time_offset_ms", &s.time_offset_ns, 1e6, Range::Closed(-1000, 1000), "ms"),
                b.Number("rate_ppm", &s.rate_ppm, Range::Open(-1e5, 1e5), "ppm")},
               context);

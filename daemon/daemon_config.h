@@ -36,6 +36,7 @@ struct SimBackendOptions {
   // Shared by all sim cameras: software = one trigger clock for the rig (synchronised frame
   // sets), freerun = each camera on its own clock (frame sets by nearest time stamps).
   capture::SimTrigger trigger = capture::SimTrigger::kSoftware;
+  bool realtime_grid = false;  // software: triggers on a CLOCK_REALTIME grid (sim_source.h)
   // Per camera, freerun only: exposure offset from the rig's frame grid, and rate deviation.
   int64_t time_offset_ns = 0;  // key time_offset_ms
   double rate_ppm = 0.0;

@@ -51,14 +51,14 @@ void NodeReceiver::Run() {
 void NodeReceiver::Node::CheckClock(int64_t delay_ns, int64_t now_ns,
                                     const NodeReceiverOptions& o) {
   if (now_ns - window_start_ns >= o.clock_window_ns) {
-    window_min_ns[1] = window_min_ns[0];
-    window_min_ns[0] = INT64_MAX;
+    window = (window + 1) % kClockWindows;
+    window_min_ns[window] = INT64_MAX;
     window_start_ns = now_ns;
   }
-  window_min_ns[0] = std::min(window_min_ns[0], delay_ns);
+  window_min_ns[window] = std::min(window_min_ns[window], delay_ns);
   // The smallest delay seen lately: one message that came fast proves the clock is not behind
   // (a slow one is only a slow one); one that "came before it was sent" proves it is ahead.
-  const int64_t est = std::min(window_min_ns[0], window_min_ns[1]);
+  const int64_t est = *std::min_element(window_min_ns.begin(), window_min_ns.end());
   clock = o.clock_limit_ns <= 0     ? Clock::kOk
           : est < -o.clock_limit_ns ? Clock::kAhead
           : est > o.clock_limit_ns  ? Clock::kBehind
@@ -176,11 +176,10 @@ void NodeReceiver::ReportClock(Node& n) const {
     else
       spdlog::error(
           "node {}: its clock is about {:.1f} ms behind this node's, or none of its messages "
-          "arrives faster (the smallest delay over the last {:.0f}-{:.0f} s; tolerance {:.1f} "
-          "ms): its trigger times cannot be placed in frame sets and its detections are "
-          "refused (check PTP on both hosts, docs/scale-out.md)",
-          n.id, n.clock_off_ms, options_.clock_window_ns * 1e-9,
-          2 * options_.clock_window_ns * 1e-9, tol_ms);
+          "arrives faster (the smallest delay over the last {:.0f} s; tolerance {:.1f} ms): "
+          "its trigger times cannot be placed in frame sets and its detections are refused "
+          "(check PTP on both hosts, docs/scale-out.md)",
+          n.id, n.clock_off_ms, kClockWindows * options_.clock_window_ns * 1e-9, tol_ms);
   } else if (n.clock == Node::Clock::kOk && n.reported_clock) {
     n.reported_clock = false;
     spdlog::info("node {}: its clock agrees again (within {:.1f} ms)", n.id, tol_ms);

@@ -12,6 +12,7 @@
 // Ownership: borrows the queue; the snapshot function reads the tracker's calibration.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -31,6 +32,8 @@
 
 namespace mct::daemon {
 
+inline constexpr int kClockWindows = 10;  // NodeReceiverOptions::clock_window_ns each
+
 struct NodeReceiverOptions {
   std::string url;
   std::string channel_prefix;        // lcm.node_detections_channel_prefix
@@ -39,7 +42,8 @@ struct NodeReceiverOptions {
   int64_t node_timeout_ns = 500'000'000;
   // Clock check (docs/scale-out.md, "Clocks"): the node's clock offset from this one is
   // estimated from what arrives, as NTP's one-way filter does: the smallest (arrival here -
-  // detect_done_realtime_ns) over the last one to two clock windows is the network's smallest
+  // detect_done_realtime_ns) over the last kClockWindows clock windows (a few slow seconds of
+  // an overloaded node or receiver do not make a clock "behind") is the network's smallest
   // delay minus the offset. Below -clock_limit_ns the node's clock is ahead by more than that
   // (its detections finish after they arrive); above +clock_limit_ns it is behind by about that
   // much (or its messages never arrive faster: indistinguishable one-way). Either way its
@@ -92,8 +96,10 @@ class NodeReceiver {
     enum class Clock { kOk, kAhead, kBehind } clock = Clock::kOk;  // the last message's check
     double clock_off_ms = 0.0;    // kAhead: by at least this much; kBehind: by about this much
     int64_t window_start_ns = 0;  // monotonic, the current clock window's start
-    int64_t window_min_ns[2] = {INT64_MAX, INT64_MAX};  // the current and the previous window
-    bool reported_gone = false;                         // Supervise() said it went silent
+    std::array<int64_t, kClockWindows> window_min_ns;  // ring: the last windows' smallest delay
+    int window = 0;                                    // the current one
+    Node() { window_min_ns.fill(INT64_MAX); }
+    bool reported_gone = false;  // Supervise() said it went silent
     bool reported_refused = false;
     bool reported_clock = false;
     bool reported_joined = false;

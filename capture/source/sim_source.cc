@@ -1,6 +1,8 @@
 // Simulated cameras and their software trigger (see sim_source.h).
 #include "capture/source/sim_source.h"
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -310,8 +312,17 @@ uint64_t SimRig::triggers_skipped() const {
 
 void SimRig::RunTriggers() {
   const int64_t period = static_cast<int64_t>(1e9 / fps() + 0.5);
-  const int64_t t0 = MonotonicNowNs() + period;
-  uint64_t tick = 0, sequence = 0;
+  int64_t t0 = MonotonicNowNs() + period;
+  uint64_t tick = 0, sequence = 0, tick0 = 0;
+  if (options_.realtime_grid) {  // t0 = the next multiple of the period on CLOCK_REALTIME
+    timespec rt{}, mt{};
+    clock_gettime(CLOCK_REALTIME, &rt);
+    clock_gettime(CLOCK_MONOTONIC, &mt);
+    const int64_t rt_minus_mono =
+        (rt.tv_sec - mt.tv_sec) * 1'000'000'000LL + (rt.tv_nsec - mt.tv_nsec);
+    tick0 = static_cast<uint64_t>((MonotonicNowNs() + rt_minus_mono) / period + 1);
+    t0 = static_cast<int64_t>(tick0) * period - rt_minus_mono;
+  }
   std::unique_lock<std::mutex> lock(mu_);
   while (options_.max_triggers < 0 || static_cast<int64_t>(sent_) < options_.max_triggers) {
     const int64_t due = t0 + static_cast<int64_t>(tick) * period;
@@ -324,6 +335,7 @@ void SimRig::RunTriggers() {
     // The stamp is the grid instant, as a hardware trigger timer would fire it; host wake-up
     // latency shows in arrival_ns instead.
     const int64_t trigger_ns = t0 + static_cast<int64_t>(tick) * period;
+    if (options_.realtime_grid) sequence = tick0 + tick;  // the grid's tick, skips included
     ++tick;
     ++sent_;
     lock.unlock();

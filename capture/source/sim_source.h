@@ -116,8 +116,12 @@ struct SimRigOptions {
   double move_deg = 0.0;
   int64_t max_triggers = -1;  // stop after this many (-1: unbounded); freerun: frames
   SimTrigger trigger = SimTrigger::kSoftware;  // kFreerun: each camera on its own clock
-  std::vector<int64_t> time_offset_ns;         // kFreerun: empty or one per camera, |offset| <= 1 s
-  std::vector<double> rate_ppm;  // kFreerun: empty or one per camera (needs no preload)
+  // kSoftware: triggers on the multiples of the period on CLOCK_REALTIME, sequence = realtime /
+  // period (so scene frame = that mod K): separate processes (detection nodes on PTP-synchronised
+  // hosts, tests/lcm/replay_detections.py) agree on trigger times and scene frames.
+  bool realtime_grid = false;
+  std::vector<int64_t> time_offset_ns;  // kFreerun: empty or one per camera, |offset| <= 1 s
+  std::vector<double> rate_ppm;         // kFreerun: empty or one per camera (needs no preload)
   bool Check(int num_cameras, std::string* why = nullptr) const;
 };
 

@@ -1,0 +1,163 @@
+#!/usr/bin/env bash
+# Scale-out figures for 8, 16, 32 and 64 cameras at 60 Hz (issue 13, docs/benchmarks.md) over a
+# virtual network: one fusion namespace and 4 detection namespaces on veth pairs to one bridge
+# (10.77.0.0/24, multicast ttl=1, no routing: nothing leaves the machine). The scene: N cameras
+# on rings around the paper-r0.9 object (bench/ring_scene.py). Namespace 1 runs real detection
+# (mctrackd role detect, sim cameras cam0-cam7 rendering the scene, triggers on the realtime grid
+# `realtime_grid`, ROI tracking from the fusion node's predictions); namespaces 2-4 replay the
+# recorded detections of the other cameras of the same scene on the same grid
+# (tests/lcm/replay_detections.py), split evenly. Per N: fusion node CPU, last detection arrival
+# -> publish and exposure -> publish p50/p99 (independent subscriber; all namespaces share one
+# clock), frame sets incomplete, bytes per camera on the wire (the bridge ports' rx counters:
+# Ethernet + IP + UDP + LCM), the per-node counts.
+# Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
+set -euo pipefail
+SRC=$(cd "$(dirname "$0")/.." && pwd)
+BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
+COUNTS="8 16 32 64"
+DURATION=10
+FPS=60
+while [ $# -gt 0 ]; do
+  case $1 in
+    --build) BUILD=$2; shift 2 ;;
+    --cameras) COUNTS=$2; shift 2 ;;
+    --duration) DURATION=$2; shift 2 ;;
+    --fps) FPS=$2; shift 2 ;;
+    *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
+  esac
+done
+D=$BUILD/daemon/mctrackd
+GEN=$BUILD/lcmtypes/python
+PY=$BUILD/lcmtypes/pyvenv/bin/python
+MCTRACK=$BUILD/tools/mctrack
+[ -x "$PY" ] || { echo "no PyPI lcm venv at $PY: run tests/cli/lcm_python.sh once" >&2; exit 2; }
+WORK=$(mktemp -d /tmp/mct-scaleout-cameras.XXXXXX)
+K=30  # scene frames cycled (the sim's preload and the replayed file)
+"$MCTRACK" simulate --preset paper-r0.9 --frames 2 --no-images --corners exact --out "$WORK/p" \
+  >/dev/null 2>&1
+URL="udpm://239.255.76.67:7667?ttl=1"
+export D GEN PY WORK SRC DURATION FPS URL K
+for N in $COUNTS; do
+  R=$WORK/n$N
+  mkdir -p "$R"
+  python3 "$SRC/bench/ring_scene.py" --base "$WORK/p/scene.yaml" --cameras "$N" --out "$R/scene.yaml"
+  "$MCTRACK" simulate --scene "$R/scene.yaml" --seed 1 --frames $K --no-images --corners exact \
+    --out "$R/s" >/dev/null 2>&1
+  all=$(seq -s, 0 $((N - 1)) | sed 's/\([0-9]*\)/cam\1/g')
+  {
+    echo "calibration: $R/s/gt/calibration.yaml"
+    echo "role: detect"
+    echo "node: {id: det-real}"
+    echo "lcm: {url: \"$URL\"}"
+    echo "cameras:"
+    for c in $(seq 0 7); do
+      echo "  - {id: cam$c, backend: sim, params: {scene: $R/scene.yaml, fps: $FPS, preload_frames: $K, seed: 1, realtime_grid: true}}"
+    done
+  } > "$R/detect.yaml"
+  cat > "$R/fuse.yaml" <<EOF2
+calibration: $R/s/gt/calibration.yaml
+role: fuse
+node: {id: fusion}
+cameras: []
+fuse: {cameras: [$all], fps: $FPS, node_timeout_ms: 300}
+lcm: {url: "$URL"}
+EOF2
+  # The replayed cameras cam8.. split over namespaces 2-4.
+  rest=$((N - 8))
+  groups=("" "" "")
+  for ((c = 8; c < N; c++)); do
+    g=$(( (c - 8) * 3 / (rest > 0 ? rest : 1) ))
+    groups[$g]="${groups[$g]:+${groups[$g]},}cam$c"
+  done
+  N=$N R=$R G1=${groups[0]} G2=${groups[1]} G3=${groups[2]} \
+    timeout $((DURATION + 180)) unshare -n bash -c '
+    set -euo pipefail
+    trap "kill \$(jobs -p) 2>/dev/null || true" EXIT  # nothing of this run outlives it
+    ip link set lo up
+    ip link add br0 type bridge mcast_snooping 0
+    ip addr add 10.77.0.1/24 dev br0
+    ip link set br0 up
+    ip route add 224.0.0.0/4 dev br0
+    kids=()
+    for i in 1 2 3 4; do  # a detection namespace: a sleeping process holds it
+      unshare -n sleep $((DURATION + 170)) &
+      kid=$!; kids+=($kid); sleep 0.1
+      ip link add vf$i type veth peer name vc$i
+      ip link set vc$i netns $kid
+      ip link set vf$i master br0 up
+      nsenter -t $kid -n sh -c "ip link set lo up; ip link set vc$i up; \
+        ip addr add 10.77.0.$((i + 1))/24 dev vc$i; ip route add 224.0.0.0/4 dev vc$i"
+    done
+    "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --url "$URL" --csv "$R/poses.csv" \
+      --timeout $((DURATION + 150)) --ready "$R/ready" &
+    rec=$!
+    for _ in $(seq 100); do [ -f "$R/ready" ] && break; sleep 0.1; done
+    "$D" --config "$R/fuse.yaml" 2>"$R/log" &
+    fuse=$!
+    for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$R/log" && break; sleep 0.1; done
+    cal=$(grep -o "calibration [0-9a-f]*$" "$R/log" | head -1 | cut -d" " -f2)
+    nsenter -t ${kids[0]} -n "$D" --config "$R/detect.yaml" 2>"$R/detect.log" &
+    det=$!
+    # The real node pre-renders its frames first: the replays start once it sends.
+    for _ in $(seq 1200); do grep -q "ready:" "$R/detect.log" && break; sleep 0.1; done
+    i=1
+    pids=()
+    for g in "$G1" "$G2" "$G3"; do
+      i=$((i + 1))
+      [ -n "$g" ] || continue
+      nsenter -t ${kids[$((i - 1))]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
+        --url "$URL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
+        --node-id replay-$i --cameras "$g" --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
+      pids+=($!)
+    done
+    sleep 2
+    rxb() { awk -F"[: ]+" "/ vf[1-4]:/ {s += \$3} END {print s}" /proc/net/dev; }  # this netns
+    rx0=$(rxb)
+    python3 "$SRC/tests/lcm/latency_stats.py" cpu --pid $fuse --log "$R/log" --json "$R/cpu.json" \
+      --pattern "calibration" --settle 0 --window $DURATION >/dev/null 2>&1 || true
+    rx1=$(rxb)
+    echo "$rx0 $rx1" > "$R/rx_bytes"
+    [ ${#pids[@]} -eq 0 ] || wait "${pids[@]}" || true
+    [ ${#pids[@]} -gt 0 ] || sleep 2
+    kill -TERM $det; wait $det || true
+    kill -TERM $fuse; wait $fuse || true
+    sleep 0.3; kill -INT $rec; wait $rec || true
+    kill "${kids[@]}" 2>/dev/null || true
+  ' >"$R/out" 2>&1 || echo "(the namespace script failed for $N cameras: $R/out)"
+  echo "== $N cameras at $FPS Hz (load $(cut -d' ' -f1 /proc/loadavg))"
+  grep -hE "node [a-z0-9-]+: [0-9]+ detections|stopped after|latency over" "$R/log" |
+    sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  /' | cut -c1-200
+  grep -hE " cam[0-7]: .* frames|detections searched|stopped after" "$R/detect.log" |
+    sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  real node: /' | cut -c1-160 | head -4
+  "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$R/poses.csv" "$R/s/gt/trajectory.csv" \
+    --period-frames $K 2>&1 | sed 's/^/  /' || true
+  python3 - "$R" "$N" "$DURATION" <<'PY'
+import csv, json, math, os, sys
+r, n, dur = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+def pct(v, q):
+    v = sorted(v)
+    return v[max(0, math.ceil(q * len(v)) - 1)] if v else float("nan")
+try:
+    cpu = json.load(open(os.path.join(r, "cpu.json")))
+except OSError:
+    cpu = None
+rows = list(csv.DictReader(open(os.path.join(r, "poses.csv"))))
+if cpu:
+    rows = [x for x in rows if cpu["t0_ns"] <= int(x["publish_mono_ns"]) <= cpu["t1_ns"]]
+    print("  fusion node CPU %.2f %% of 2 cores over %.1f s (load at start %s)" % (
+        cpu["cpu_pct_of_2_cores"], cpu["window_s"], cpu["loadavg_start"][0]))
+dd = [(int(x["publish_mono_ns"]) - int(x["detection_done_mono_ns"])) * 1e-6 for x in rows]
+ex = [(int(x["publish_mono_ns"]) - int(x["exposure_mono_ns"])) * 1e-6 for x in rows]
+print("  last detection arrival -> publish p50 %.2f p99 %.2f ms; exposure -> publish p50 %.2f "
+      "p99 %.2f ms (%d poses in the window)" % (pct(dd, .5), pct(dd, .99), pct(ex, .5),
+                                                pct(ex, .99), len(rows)))
+try:
+    rx0, rx1 = map(int, open(os.path.join(r, "rx_bytes")).read().split())
+    w = cpu["window_s"] if cpu else dur
+    print("  wire: %.1f kB/s per camera (all nodes' bytes into the bridge / %d cameras)" % (
+        (rx1 - rx0) / w / n / 1e3, n))
+except (OSError, ValueError):
+    pass
+PY
+done
+echo "work dir: $WORK"
