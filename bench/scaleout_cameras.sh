@@ -10,19 +10,24 @@
 # -> publish and exposure -> publish p50/p99 (independent subscriber; all namespaces share one
 # clock), frame sets incomplete, bytes per camera on the wire (the bridge ports' rx counters:
 # Ethernet + IP + UDP + LCM), the per-node counts.
+# --replay-only: namespace 1 replays cam0-cam7 too (the fusion side and the network alone, without
+# real detection's CPU on the shared cores).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
+#        [--replay-only]
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
 COUNTS="8 16 32 64"
 DURATION=10
 FPS=60
+REAL=1
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=$2; shift 2 ;;
     --cameras) COUNTS=$2; shift 2 ;;
     --duration) DURATION=$2; shift 2 ;;
     --fps) FPS=$2; shift 2 ;;
+    --replay-only) REAL=0; shift ;;
     *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
   esac
 done
@@ -36,7 +41,7 @@ K=30  # scene frames cycled (the sim's preload and the replayed file)
 "$MCTRACK" simulate --preset paper-r0.9 --frames 2 --no-images --corners exact --out "$WORK/p" \
   >/dev/null 2>&1
 URL="udpm://239.255.76.67:7667?ttl=1"
-export D GEN PY WORK SRC DURATION FPS URL K
+export D GEN PY WORK SRC DURATION FPS URL K REAL
 for N in $COUNTS; do
   R=$WORK/n$N
   mkdir -p "$R"
@@ -96,12 +101,22 @@ EOF2
     fuse=$!
     for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$R/log" && break; sleep 0.1; done
     cal=$(grep -o "calibration [0-9a-f]*$" "$R/log" | head -1 | cut -d" " -f2)
-    nsenter -t ${kids[0]} -n "$D" --config "$R/detect.yaml" 2>"$R/detect.log" &
-    det=$!
-    # The real node pre-renders its frames first: the replays start once it sends.
-    for _ in $(seq 1200); do grep -q "ready:" "$R/detect.log" && break; sleep 0.1; done
-    i=1
     pids=()
+    if [ "$REAL" = 1 ]; then
+      nsenter -t ${kids[0]} -n "$D" --config "$R/detect.yaml" 2>"$R/detect.log" &
+      det=$!
+      # The real node pre-renders its frames first: the replays start once it sends.
+      for _ in $(seq 1200); do grep -q "ready:" "$R/detect.log" && break; sleep 0.1; done
+    else
+      nsenter -t ${kids[0]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
+        --url "$URL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
+        --node-id replay-1 --cameras cam0,cam1,cam2,cam3,cam4,cam5,cam6,cam7 \
+        --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
+      pids+=($!)
+      det=
+      : > "$R/detect.log"
+    fi
+    i=1
     for g in "$G1" "$G2" "$G3"; do
       i=$((i + 1))
       [ -n "$g" ] || continue
@@ -119,7 +134,7 @@ EOF2
     echo "$rx0 $rx1" > "$R/rx_bytes"
     [ ${#pids[@]} -eq 0 ] || wait "${pids[@]}" || true
     [ ${#pids[@]} -gt 0 ] || sleep 2
-    kill -TERM $det; wait $det || true
+    [ -z "$det" ] || { kill -TERM $det; wait $det || true; }
     kill -TERM $fuse; wait $fuse || true
     sleep 0.3; kill -INT $rec; wait $rec || true
     kill "${kids[@]}" 2>/dev/null || true

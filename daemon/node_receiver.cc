@@ -59,11 +59,13 @@ void NodeReceiver::Node::CheckClock(int64_t delay_ns, int64_t now_ns,
   // The smallest delay seen lately: one message that came fast proves the clock is not behind
   // (a slow one is only a slow one); one that "came before it was sent" proves it is ahead.
   const int64_t est = *std::min_element(window_min_ns.begin(), window_min_ns.end());
+  const Clock before = clock;
   clock = o.clock_limit_ns <= 0     ? Clock::kOk
           : est < -o.clock_limit_ns ? Clock::kAhead
           : est > o.clock_limit_ns  ? Clock::kBehind
                                     : Clock::kOk;
   clock_off_ms = std::abs(static_cast<double>(est)) * 1e-6;
+  if (clock == Clock::kBehind && before != Clock::kBehind) behind_since_ns = now_ns;
 }
 
 NodeReceiver::Node& NodeReceiver::FindNode(const std::string& id) {
@@ -163,9 +165,14 @@ std::string CameraList(const std::vector<std::string>& ids, const std::vector<in
 
 }  // namespace
 
-void NodeReceiver::ReportClock(Node& n) const {
+void NodeReceiver::ReportClock(Node& n, int64_t now_ns) const {
   const double tol_ms = options_.clock_limit_ns * 1e-6;
-  if (n.clock != Node::Clock::kOk && !n.reported_clock) {
+  // A clock ahead is proven by one message; "behind" is journaled once it lasted a window (a
+  // node's first detections after its start are often slow: refused, counted, not reported).
+  const bool report =
+      n.clock == Node::Clock::kAhead ||
+      (n.clock == Node::Clock::kBehind && now_ns - n.behind_since_ns >= options_.clock_window_ns);
+  if (report && !n.reported_clock) {
     n.reported_clock = true;
     if (n.clock == Node::Clock::kAhead)
       spdlog::error(
@@ -205,7 +212,7 @@ std::string NodeReceiver::Supervise(int64_t now_ns, const std::vector<uint64_t>&
       n.reported_gone = false;
       spdlog::info("node {}: back, cameras {}", n.id, cams);
     }
-    ReportClock(n);
+    ReportClock(n, now_ns);
     const bool calibration_refused = n.refused_now && n.clock == Node::Clock::kOk;
     if (calibration_refused && !n.reported_refused) {
       n.reported_refused = true;

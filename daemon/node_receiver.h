@@ -98,6 +98,7 @@ class NodeReceiver {
     int64_t window_start_ns = 0;  // monotonic, the current clock window's start
     std::array<int64_t, kClockWindows> window_min_ns;  // ring: the last windows' smallest delay
     int window = 0;                                    // the current one
+    int64_t behind_since_ns = 0;  // monotonic: first message of the current kBehind stretch
     Node() { window_min_ns.fill(INT64_MAX); }
     bool reported_gone = false;  // Supervise() said it went silent
     bool reported_refused = false;
@@ -117,7 +118,7 @@ class NodeReceiver {
   void Handle(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   Node& FindNode(const std::string& id);  // under mu_
   uint64_t NodeLate(const Node& n, const std::vector<uint64_t>& late) const;
-  void ReportClock(Node& n) const;  // under mu_, Supervise()
+  void ReportClock(Node& n, int64_t now_ns) const;  // under mu_, Supervise()
 
   NodeReceiverOptions options_;
   BoundedQueue<CameraDetections>* out_ = nullptr;
