@@ -13,7 +13,7 @@
 # --replay-only: namespace 1 replays cam0-cam7 too (the fusion side and the network alone, without
 # real detection's CPU on the shared cores).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
-#        [--replay-only]
+#        [--replay-only] [--deadline-ms MS]   (frame_sets.deadline_ms of the fusion node, default 50)
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
@@ -21,6 +21,7 @@ COUNTS="8 16 32 64"
 DURATION=10
 FPS=60
 REAL=1
+DEADLINE=50
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=$2; shift 2 ;;
@@ -28,6 +29,7 @@ while [ $# -gt 0 ]; do
     --duration) DURATION=$2; shift 2 ;;
     --fps) FPS=$2; shift 2 ;;
     --replay-only) REAL=0; shift ;;
+    --deadline-ms) DEADLINE=$2; shift 2 ;;
     *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
   esac
 done
@@ -65,6 +67,7 @@ role: fuse
 node: {id: fusion}
 cameras: []
 fuse: {cameras: [$all], fps: $FPS, node_timeout_ms: 300}
+frame_sets: {deadline_ms: $DEADLINE}
 lcm: {url: "$URL"}
 EOF2
   # The replayed cameras cam8.. split over namespaces 2-4.
@@ -126,7 +129,9 @@ EOF2
       pids+=($!)
     done
     sleep 2
-    rxb() { awk -F"[: ]+" "/ vf[1-4]:/ {s += \$3} END {print s}" /proc/net/dev; }  # this netns
+    # /proc/net/dev of this netns: bytes the nodes sent into the bridge (rx of its ports), and
+    # what the bridge sent to each node (tx, per port: the multicast is flooded to every port).
+    rxb() { awk -F"[: ]+" "/ vf[1-4]:/ {s += \$3; t += \$11} END {print s, t / 4}" /proc/net/dev; }
     rx0=$(rxb)
     python3 "$SRC/tests/lcm/latency_stats.py" cpu --pid $fuse --log "$R/log" --json "$R/cpu.json" \
       --pattern "calibration" --settle 0 --window $DURATION >/dev/null 2>&1 || true
@@ -139,11 +144,11 @@ EOF2
     sleep 0.3; kill -INT $rec; wait $rec || true
     kill "${kids[@]}" 2>/dev/null || true
   ' >"$R/out" 2>&1 || echo "(the namespace script failed for $N cameras: $R/out)"
-  echo "== $N cameras at $FPS Hz (load $(cut -d' ' -f1 /proc/loadavg))"
+  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms (load $(cut -d' ' -f1 /proc/loadavg))"
   grep -hE "node [a-z0-9-]+: [0-9]+ detections|stopped after|latency over" "$R/log" |
     sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  /' | cut -c1-200
   grep -hE " cam[0-7]: .* frames|detections searched|stopped after" "$R/detect.log" |
-    sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  real node: /' | cut -c1-160 | head -4
+    sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  real node: /' | cut -c1-160 | head -4 || true
   "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$R/poses.csv" "$R/s/gt/trajectory.csv" \
     --period-frames $K 2>&1 | sed 's/^/  /' || true
   python3 - "$R" "$N" "$DURATION" <<'PY'
@@ -167,10 +172,11 @@ print("  last detection arrival -> publish p50 %.2f p99 %.2f ms; exposure -> pub
       "p99 %.2f ms (%d poses in the window)" % (pct(dd, .5), pct(dd, .99), pct(ex, .5),
                                                 pct(ex, .99), len(rows)))
 try:
-    rx0, rx1 = map(int, open(os.path.join(r, "rx_bytes")).read().split())
+    rx0, tx0, rx1, tx1 = map(float, open(os.path.join(r, "rx_bytes")).read().split())
     w = cpu["window_s"] if cpu else dur
-    print("  wire: %.1f kB/s per camera (all nodes' bytes into the bridge / %d cameras)" % (
-        (rx1 - rx0) / w / n / 1e3, n))
+    print("  wire: %.1f kB/s per camera from the nodes (all nodes' bytes into the bridge / %d "
+          "cameras); %.1f kB/s per camera to each node (bridge port tx / %d)" % (
+              (rx1 - rx0) / w / n / 1e3, n, (tx1 - tx0) / w / n / 1e3, n))
 except (OSError, ValueError):
     pass
 PY

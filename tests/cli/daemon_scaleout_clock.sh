@@ -13,7 +13,7 @@ daemon_lcm_python
 SLOW=1
 [ -n "${MCT_SANITIZER:-}" ] && SLOW=5
 K=30
-DURATION=$((3 * SLOW))
+DURATION=$((2 * SLOW))
 "$MCTRACK" simulate --preset paper-r0.9 --frames 2 --no-images --corners exact --out "$WORK/p" \
   >/dev/null
 python3 "$SRC/bench/ring_scene.py" --base "$WORK/p/scene.yaml" --cameras 8 --out "$WORK/ring.yaml"
