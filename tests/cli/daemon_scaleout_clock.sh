@@ -7,13 +7,13 @@
 # (cam7). Expected: A and B assemble (nothing refused), every detection of C-F is refused and
 # the journal says whose clock is ahead or behind (before: C's frames joined the previous
 # trigger's sets, silently); the sets do not wait frame_sets.deadline_ms for the refused nodes'
-# cameras (complete once A's and B's came); the poses match the ground truth. ~5 s.
+# cameras (complete once A's and B's came); the poses match the ground truth. ~8 s.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 SLOW=1
 [ -n "${MCT_SANITIZER:-}" ] && SLOW=5
 K=30
-DURATION=$((2 * SLOW))
+DURATION=$((3 * SLOW))
 "$MCTRACK" simulate --preset paper-r0.9 --frames 2 --no-images --corners exact --out "$WORK/p" \
   >/dev/null
 python3 "$SRC/bench/ring_scene.py" --base "$WORK/p/scene.yaml" --cameras 8 --out "$WORK/ring.yaml"
@@ -40,8 +40,9 @@ timeout $((60 * SLOW)) unshare -n bash -c '
   fuse=$!
   for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$WORK/fuse.log" && break; sleep 0.1; done
   cal=$(grep -o "calibration [0-9a-f]*$" "$WORK/fuse.log" | head -1 | cut -d" " -f2)
+  # The nodes outlive the fusion node: no set at the end waits for a node that just stopped.
   common=(--types "$GEN" --detections "$WORK/s/detections.jsonl" --calibration-id "$cal"
-          --duration "$DURATION" --fps 30)
+          --duration $((DURATION + 2)) --fps 30)
   r="$SRC/tests/lcm/replay_detections.py"
   pids=()
   "$PY" "$r" "${common[@]}" --node-id A --cameras cam0,cam3,cam5 >"$WORK/A.out" &
@@ -56,9 +57,9 @@ timeout $((60 * SLOW)) unshare -n bash -c '
   pids+=($!)
   "$PY" "$r" "${common[@]}" --node-id F --cameras cam7 --clock-offset-ms 20 >"$WORK/F.out" &
   pids+=($!)
-  wait "${pids[@]}"
-  sleep 0.5
+  sleep $((DURATION + 1))
   kill -TERM $fuse; wait $fuse || true
+  wait "${pids[@]}"
   sleep 0.3; kill -INT $rec; wait $rec || true
 ' || fail "a node or the subscriber failed: $(tail -3 "$WORK/fuse.log" 2>/dev/null)"
 grep -E "node [A-F]|stopped after|latency over" "$WORK/fuse.log" | sed 's/.*\] //' | cut -c1-220
@@ -82,8 +83,8 @@ for n in D F; do
     fail "node $n's clock ahead not reported"
 done
 # The refused cameras are not waited for: (nearly) every set complete once A's and B's frames
-# came (kComplete), none held for the 50 ms deadline but at the start (before the first
-# supervisor pass) and the end.
+# came (kComplete), none held for the 50 ms deadline but at the start (nodes starting one after
+# the other).
 read -r poses complete p99 < <(sed -n 's/.*latency over \([0-9]*\) poses.*in the \([0-9]*\) complete sets, last frame arrival -> publish p50 [0-9.]* \/ p99 \([0-9.]*\).*/\1 \2 \3/p' "$WORK/fuse.log")
 echo "poses $poses, not held for the deadline $complete, their last arrival -> publish p99 $p99 ms"
 [ "$poses" -gt $((40 / SLOW)) ] && [ $((complete * 10)) -ge $((poses * 9)) ] ||
