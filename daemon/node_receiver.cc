@@ -148,7 +148,10 @@ NodeReceiver::CameraView NodeReceiver::camera(int r, int64_t now_ns) const {
 
 uint64_t NodeReceiver::NodeLate(const Node& n, const std::vector<uint64_t>& late) const {
   uint64_t sum = 0;
+  const int index = static_cast<int>(&n - nodes_.data());
   for (int r : n.cameras) {
+    // A camera it sends but is refused for (another node's, in use) is not its late.
+    if (cameras_[r].node != index) continue;
     const size_t k = static_cast<size_t>(options_.first_camera + r);
     if (k < late.size()) sum += late[k];
   }

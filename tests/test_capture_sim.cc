@@ -1,5 +1,7 @@
 // Simulated rig backend: trigger rate, common trigger stamps, preloaded cycling with exact
 // image content, per-camera delay, and "camera stops delivering -> error state".
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <map>
@@ -118,6 +120,34 @@ TEST(CaptureSim, PreloadedFramesCycleWithExactContent) {
     EXPECT_EQ(r.meta.source_frame, 10 + static_cast<int64_t>(r.meta.sequence % K));
     EXPECT_EQ(r.image_hash, expected[r.meta.sequence % K]) << "sequence " << r.meta.sequence;
   }
+}
+
+// realtime_grid: triggers on the multiples of the period on CLOCK_REALTIME, sequence = that
+// multiple, so processes that never talk (detection nodes, tests/lcm/replay_detections.py)
+// agree on trigger times and scene frames.
+TEST(CaptureSim, RealtimeGridTriggersOnTheRealtimeMultiplesOfThePeriod) {
+  const int K = 3;
+  SimRigOptions o = Options(100.0, K);
+  o.realtime_grid = true;
+  SimRig rig(testing::FastRig3Scene(), o);
+  ASSERT_TRUE(rig.Configure().ok());
+  const auto rec = Stream(&rig, 200);
+  ASSERT_GE(rec[0].size(), MinFrames(5));
+  timespec rt{}, mt{};
+  clock_gettime(CLOCK_REALTIME, &rt);
+  clock_gettime(CLOCK_MONOTONIC, &mt);
+  const int64_t rt_minus_mono =
+      (rt.tv_sec - mt.tv_sec) * 1'000'000'000LL + (rt.tv_nsec - mt.tv_nsec);
+  const int64_t period = 10'000'000;
+  for (const auto& r : rec[0]) {
+    const int64_t t_rt = r.meta.trigger_ns + rt_minus_mono;
+    // The same instant on both clocks, up to the offset's reading (and an NTP slew meanwhile).
+    EXPECT_NEAR(static_cast<double>(t_rt - static_cast<int64_t>(r.meta.sequence) * period), 0.0,
+                1e6)
+        << r.meta.sequence;
+    EXPECT_EQ(r.meta.source_frame, 10 + static_cast<int64_t>(r.meta.sequence % K));
+  }
+  EXPECT_GT(rec[0].front().meta.sequence, 1'000'000'000u);  // realtime / 10 ms, not from 0
 }
 
 // The bumped-camera hook (MCTRACKD_TEST_SIM_MOVE_CAMERA): from trigger n on camera 1 shows the
