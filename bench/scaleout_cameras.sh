@@ -81,21 +81,8 @@ EOF2
     timeout $((DURATION + 180)) unshare -n bash -c '
     set -euo pipefail
     trap "kill \$(jobs -p) 2>/dev/null || true" EXIT  # nothing of this run outlives it
-    ip link set lo up
-    ip link add br0 type bridge mcast_snooping 0
-    ip addr add 10.77.0.1/24 dev br0
-    ip link set br0 up
-    ip route add 224.0.0.0/4 dev br0
-    kids=()
-    for i in 1 2 3 4; do  # a detection namespace: a sleeping process holds it
-      unshare -n sleep $((DURATION + 170)) &
-      kid=$!; kids+=($kid); sleep 0.1
-      ip link add vf$i type veth peer name vc$i
-      ip link set vc$i netns $kid
-      ip link set vf$i master br0 up
-      nsenter -t $kid -n sh -c "ip link set lo up; ip link set vc$i up; \
-        ip addr add 10.77.0.$((i + 1))/24 dev vc$i; ip route add 224.0.0.0/4 dev vc$i"
-    done
+    source "$SRC/bench/netns_bridge.bash"
+    netns_bridge 4 $((DURATION + 170))
     "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --url "$URL" --csv "$R/poses.csv" \
       --timeout $((DURATION + 150)) --ready "$R/ready" &
     rec=$!

@@ -46,21 +46,8 @@ EOF2
 export D GEN PY WORK SRC DURATION OFFSET LOSS FPS URL
 timeout $((DURATION + 120)) unshare -n bash -c '
   set -euo pipefail
-  ip link set lo up
-  ip link add br0 type bridge mcast_snooping 0
-  ip addr add 10.77.0.1/24 dev br0
-  ip link set br0 up
-  ip route add 224.0.0.0/4 dev br0
-  kids=()
-  for i in 1 2 3 4; do  # a detection namespace: a sleeping process holds it
-    unshare -n sleep $((DURATION + 100)) &
-    kid=$!; kids+=($kid); sleep 0.1
-    ip link add vf$i type veth peer name vc$i
-    ip link set vc$i netns $kid
-    ip link set vf$i master br0 up
-    nsenter -t $kid -n sh -c "ip link set lo up; ip link set vc$i up; \
-      ip addr add 10.77.0.$((i + 1))/24 dev vc$i; ip route add 224.0.0.0/4 dev vc$i"
-  done
+  source "$SRC/bench/netns_bridge.bash"
+  netns_bridge 4 $((DURATION + 100))
   "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --url "$URL" --csv "$WORK/poses.csv" \
     --timeout $((DURATION + 30)) --ready "$WORK/ready" &
   rec=$!
