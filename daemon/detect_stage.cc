@@ -103,7 +103,8 @@ void DetectStage::Run() {
     else
       failures_.fetch_add(1, std::memory_order_relaxed);
     last_sent_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
-    in_->GiveBack(&item);  // storage back to the detection threads
+    if (recorder_) recorder_->OnFrame(item);  // one atomic load unless a snapshot waits
+    in_->GiveBack(&item);                     // storage back to the detection threads
   }
 }
 

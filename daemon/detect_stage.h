@@ -18,6 +18,7 @@
 #include "daemon/bounded_queue.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/publisher.h"
+#include "daemon/recorder.h"
 
 #include "core/base/result.h"
 #include "mctrack/marker_predictions_t.hpp"
@@ -51,6 +52,8 @@ class DetectStage {
   void Start();
   void Stop();  // joins
   void Replace(std::shared_ptr<const RigSnapshot> rig);
+  // `mctrack snapshot` on this node: every frame is offered to it (set before Start).
+  void SetRecorder(Recorder* recorder) { recorder_ = recorder; }
   std::shared_ptr<const RigSnapshot> snapshot() const;
   int64_t heartbeat_ns() const { return heartbeat_ns_.load(std::memory_order_relaxed); }
   uint64_t sent() const { return sent_.load(std::memory_order_relaxed); }
@@ -73,6 +76,7 @@ class DetectStage {
   DetectStageOptions options_;
   BoundedQueue<CameraDetections>* in_;
   Publisher* publisher_;
+  Recorder* recorder_ = nullptr;
   mutable std::mutex rig_mu_;
   std::shared_ptr<const RigSnapshot> rig_;
   mctrack::node_detections_t message_;  // reused: its vectors keep their capacity

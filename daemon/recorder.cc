@@ -3,6 +3,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -78,20 +79,17 @@ Recorder::~Recorder() = default;
 
 void Recorder::OnSet(capture::AssembledSet<CameraDetections>& set) {
   const int n = static_cast<int>(set.items.size());
+  // A fusion node's sets also hold received cameras (after its own): no pictures of those.
+  const int n_own = std::min(n, static_cast<int>(options_.camera_ids.size()));
   bool any_snapshot = false;
-  for (int k = 0; k < n; ++k) any_snapshot |= snapshot_wanted_[k].load(std::memory_order_relaxed);
+  for (int k = 0; k < n_own; ++k)
+    any_snapshot |= snapshot_wanted_[k].load(std::memory_order_relaxed);
   const bool recording = recording_.load(std::memory_order_relaxed);
   if (!any_snapshot && !recording) return;
   std::lock_guard<std::mutex> lock(mu_);
   if (any_snapshot)
-    for (int k = 0; k < n; ++k)
-      if (snapshot_wanted_[k].load() && set.items[k] && !set.items[k]->image.empty()) {
-        snapshot_image_ = recording ? set.items[k]->image.clone() : std::move(set.items[k]->image);
-        snapshot_markers_ = set.items[k]->markers;
-        snapshot_camera_ = k;
-        snapshot_wanted_[k] = false;
-        snapshot_cv_.notify_all();
-      }
+    for (int k = 0; k < n_own; ++k)
+      if (set.items[k]) TakeSnapshot(k, *set.items[k], recording);
   if (!recording || !writer_) return;
   bool whole = set.complete();
   for (int k = 0; whole && k < n; ++k) whole = !set.items[k]->image.empty();
@@ -122,6 +120,24 @@ void Recorder::OnSet(capture::AssembledSet<CameraDetections>& set) {
   }
   // Never waits: a full writer queue drops this set whole (the writer counts it).
   if (writer_->Push(std::move(rs), false)) pending_.push_back(std::move(markers));
+}
+
+void Recorder::OnFrame(CameraDetections& d) {
+  const int k = d.camera;
+  if (k < 0 || k >= static_cast<int>(options_.camera_ids.size()) ||
+      !snapshot_wanted_[k].load(std::memory_order_relaxed))
+    return;
+  std::lock_guard<std::mutex> lock(mu_);
+  TakeSnapshot(k, d, false);
+}
+
+void Recorder::TakeSnapshot(int k, CameraDetections& d, bool copy) {
+  if (!snapshot_wanted_[k].load() || d.image.empty()) return;
+  snapshot_image_ = copy ? d.image.clone() : std::move(d.image);
+  snapshot_markers_ = d.markers;
+  snapshot_camera_ = k;
+  snapshot_wanted_[k] = false;
+  snapshot_cv_.notify_all();
 }
 
 void Recorder::Handle(const std::string& request, const PeerCredentials& peer,
@@ -305,6 +321,10 @@ void Recorder::Snapshot(const std::string& camera, ControlConnection& c) {
     c.Send("error: snapshot: no camera '" + camera.substr(0, 64) + "' (" + ids + ")\n");
     return;
   }
+  if (options_.sessions_dir.empty()) {  // before waiting for a frame: nowhere to write it
+    c.Send("error: snapshot: mctrackd has no state directory ($STATE_DIRECTORY) to write in\n");
+    return;
+  }
   std::lock_guard<std::mutex> one(snapshot_mu_);
   cv::Mat image;
   std::vector<MarkerObservation> markers;
@@ -325,10 +345,6 @@ void Recorder::Snapshot(const std::string& camera, ControlConnection& c) {
     markers = std::move(snapshot_markers_);
   }
   const SnapshotPicture pic = RenderSnapshot(camera, image, markers);
-  if (options_.sessions_dir.empty()) {
-    c.Send("error: snapshot: mctrackd has no state directory ($STATE_DIRECTORY) to write in\n");
-    return;
-  }
   // The PNG codec writes files (capture/imageio): a folder of one file, sent like a session.
   const std::string dir = options_.sessions_dir + "/snapshot-" + std::to_string(::getpid()) + "-" +
                           std::to_string(MonotonicNowNs());

@@ -71,6 +71,9 @@ class Recorder {
   }
   // Tracker thread, every assembled set (before its detections go back to the pool).
   void OnSet(capture::AssembledSet<CameraDetections>& set);
+  // A detection node's sender thread (role detect: frames leave one by one, no sets), every
+  // frame before it goes back to the pool: serves snapshots only (recording needs sets).
+  void OnFrame(CameraDetections& d);
   // A control connection's request (its thread). `record ...` or `snapshot ...`.
   void Handle(const std::string& request, const PeerCredentials& peer, ControlConnection& c);
 
@@ -78,6 +81,8 @@ class Recorder {
 
  private:
   void Record(const RecordRequest& r, const PeerCredentials& peer, ControlConnection& c);
+  // Under mu_: camera k's picture for a waiting snapshot, if one is wanted and d has an image.
+  void TakeSnapshot(int k, CameraDetections& d, bool copy);
   void Snapshot(const std::string& camera, ControlConnection& c);
   std::string StopReason(const RecordRequest& r, const capture::CoverageSummary& cs,
                          int64_t start_ns, ControlConnection& c, std::string* said_buf, bool* fault,

@@ -133,7 +133,9 @@ Status Service::Impl::Build() {
   if (auto st = BuildRoles(*rig, n); !st.ok()) return st;
 
   if (auto st = BuildRecorder(); !st.ok()) return st;
-  if (tracking && options.role == Role::kAll) tracking->SetRecorder(recorder.get());
+  // Snapshots on every role with cameras (recording only on role all: BuildRecorder).
+  if (tracking) tracking->SetRecorder(recorder.get());
+  if (detect) detect->SetRecorder(recorder.get());
 
   // `threads` caps how many cameras detect at once (each keeps its thread); >= cameras: no cap.
   gate = std::make_unique<DetectionGate>(o.threads > 0 && o.threads < n_local ? o.threads : 0);

@@ -121,7 +121,11 @@ class RecorderTest : public ::testing::Test {
         set.camera_trigger_ns.push_back(set.trigger_ns);
       }
       ++seq;
-      recorder_->OnSet(set);
+      if (per_frame_) {  // a detection node: frames one by one, no sets
+        for (auto& d : set.items) recorder_->OnFrame(*d);
+      } else {
+        recorder_->OnSet(set);
+      }
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
   }
@@ -136,7 +140,7 @@ class RecorderTest : public ::testing::Test {
   std::unique_ptr<Recorder> recorder_;
   std::unique_ptr<ControlSocket> socket_;
   std::thread feeder_;
-  std::atomic<bool> quit_{false}, camera1_lost_{false};
+  std::atomic<bool> quit_{false}, camera1_lost_{false}, per_frame_{false};
   std::atomic<int> images_copied_{0};
 };
 
@@ -306,6 +310,17 @@ TEST_F(RecorderTest, SnapshotHasTheFocusFigureAndThePicture) {
   EXPECT_GT(fs::file_size(dir_ / "snap/snapshot.png"), 1000u);
   EXPECT_TRUE(SessionsEmpty());
   EXPECT_FALSE(recorder_->WantImage(1));
+}
+
+// role detect: the sender thread offers each frame (no frame sets); the picture is the same.
+TEST_F(RecorderTest, SnapshotOnADetectionNodeFromSingleFrames) {
+  per_frame_ = true;
+  const Reply r = Ask(path(), "snapshot camera=cam0", dir_ / "snap");
+  ASSERT_TRUE(r.error.empty()) << r.error;
+  ASSERT_FALSE(r.lines.empty());
+  EXPECT_EQ(r.lines[0].rfind("focus: cam0: 1 markers, edge width ", 0), 0u) << r.lines[0];
+  EXPECT_EQ(r.files, 1);
+  EXPECT_FALSE(recorder_->WantImage(0));
 }
 
 // The service stopping (SIGTERM closes the control socket first) ends a recording as a fault
