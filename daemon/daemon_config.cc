@@ -521,7 +521,10 @@ Status DaemonYamlReader::CrossCheck(DaemonOptions* o) const {
     if (std::find(obj_ids.begin(), obj_ids.end(), o->objects[i]) == obj_ids.end())
       return FailCheck("objects[" + std::to_string(i) + "]: object '" + o->objects[i] +
                        "' is not in the calibration (" + JoinNames(obj_ids) + ")");
-  if (o->objects.empty()) o->objects = obj_ids;
+  if (o->objects.empty()) {
+    o->objects = obj_ids;
+    o->objects_from_calibration = true;
+  }
   // A marker id on two objects would make every detection of it ambiguous.
   const int dict_size =
       GetDictionary(*DictionaryIdFromName(o->detector.markers.dictionary))->bytesList.rows;

@@ -145,6 +145,9 @@ struct DaemonOptions {
   // Ids unique and in the calibration; non-empty unless role is fuse (local cameras optional).
   std::vector<DaemonCameraOptions> cameras;
   std::vector<std::string> objects;  // tracked objects; default: all of the calibration
+  // No objects list in the config: every object of the calibration, also of each reloaded one
+  // (an object added by `mctrack add-object --install` is tracked after the reload).
+  bool objects_from_calibration = false;
   DaemonDetectorOptions detector;
   TrackerOptions
       tracker;  // tracker.{loss, loss_px, outlier_px, lost_after_frames, skew_compensation}

@@ -1,8 +1,10 @@
 #include "daemon/service_parts.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <string>
 #include <thread>
 
@@ -10,6 +12,7 @@
 
 #include "capture/source/camera_source.h"
 #include "config/calibration_io.h"
+#include "config/lcm_config.h"
 #include "core/base/content_id.h"
 #include "core/base/input_file.h"
 #include "daemon/service.h"
@@ -85,11 +88,25 @@ Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& 
     if (idx < 0) return MakeError(file + ": camera '" + id + "' is not in the calibration");
     rig->calibration_index.push_back(idx);
   }
-  for (const std::string& id : o.objects) {
+  std::vector<std::string> objects = o.objects;
+  if (o.objects_from_calibration) {  // every object of this file, not only the first file's
+    objects.clear();
+    for (const RigidObject& ob : calibration.objects) objects.push_back(ob.id);
+    if (objects.empty()) return MakeError(file + ": no objects to track");
+  }
+  std::map<int, std::string> owner;  // as the config check at start: each marker on one object
+  for (const std::string& id : objects) {
     auto it = std::find_if(calibration.objects.begin(), calibration.objects.end(),
                            [&](const RigidObject& ob) { return ob.id == id; });
     if (it == calibration.objects.end())
       return MakeError(file + ": object '" + id + "' is not in the calibration");
+    if (o.lcm.pose_channel_prefix.size() + id.size() > kMaxLcmChannel)
+      return MakeError(file + ": the pose channel of object '" + id + "' would be longer than " +
+                       std::to_string(kMaxLcmChannel) + " chars");
+    for (const MarkerPlacement& m : it->markers)
+      if (auto [other, fresh] = owner.emplace(m.id, id); !fresh)
+        return MakeError(file + ": marker " + std::to_string(m.id) + " is on both objects '" +
+                         other->second + "' and '" + id + "'");
     rig->calibration.objects.push_back(*it);
   }
   rig->calibration_id = ContentId(*bytes);

@@ -143,7 +143,10 @@ std::string StatusReporter::Publish(int64_t period_ns) {
   m.queue_names = {"frames", "detections"};
   m.queue_depths = {queued_frames, detections_->size()};
   m.num_queues = 2;
-  m.objects_configured = static_cast<int16_t>(options_->objects.size());
+  // The running calibration's (a reload may add objects when the config lists none).
+  const auto rig = tracking_->snapshot();
+  m.objects_configured =
+      static_cast<int16_t>(rig ? rig->calibration.objects.size() : options_->objects.size());
   m.objects_tracked = static_cast<int16_t>(tc.objects_tracking.load());
   publisher_->PublishStatus(m);
   sync.utime = m.utime;

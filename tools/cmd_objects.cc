@@ -5,6 +5,8 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <memory>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
@@ -81,12 +83,11 @@ int WriteSet(const std::string& cmd, const std::string& input, const std::string
   return 0;
 }
 
-// The certificate of object k: its own detections under the joint solution, its held-out re-fit
-// from the reference camera (noted, not failed, when that camera does not see it).
-Result<Certificate> JudgeObject(const DetectionSession& session, const MultiObjectResult& r,
-                                size_t k, const MapperOptions& mapper,
+// The certificate of one object: its own detections under the joint solution (its view), its
+// held-out re-fit from the reference camera (noted, not failed, when that camera does not see
+// it).
+Result<Certificate> JudgeObject(const ObjectView& view, const MapperOptions& mapper,
                                 const CertificateOptions& options) {
-  const ObjectView view = ViewOfObject(session, r, k);
   MapperOptions mo = mapper;
   mo.object_id = view.result.calibration.objects[0].id;
   mo.reference_marker = view.result.calibration.objects[0].reference_marker;
@@ -96,18 +97,58 @@ Result<Certificate> JudgeObject(const DetectionSession& session, const MultiObje
   return ComputeCertificate(view.session, view.result, mo, options);
 }
 
+// The stderr line of a failed certificate (the outputs are written); exit 3.
+int CertificateFailed(const std::string& cmd, const std::string& object, const Certificate& c,
+                      bool install) {
+  const std::string reason = c.reasons.empty() ? "" : PrintableText(c.reasons.front());
+  std::fprintf(stderr, "mctrack %s: certificate failed for object %s: %s%s\n", cmd.c_str(),
+               PrintableText(object).c_str(), reason.c_str(),
+               install ? "; NOT installed (--accept-failed installs it anyway)" : "");
+  return kExitCertificateFailed;
+}
+
 struct AddObjectArgs {
   std::string input, calibration, out, dictionary, markers;
   double marker_size = 0.0;
   bool overwrite = false;
   AddObjectOptions options;
+  InstallArgs install;
 };
+
+// The calibration the object is added to: --calibration, or with --install the one installed
+// (then --calibration, if given, must be that file: the result replaces it).
+Result<Calibration> BaseCalibration(const AddObjectArgs& a, const InstallTarget* target) {
+  if (!target) {
+    if (a.calibration.empty()) return MakeError("give --calibration INSTALLED or --install");
+    return ReadCalibration(a.calibration);
+  }
+  if (!target->installed)
+    return MakeError("--install: nothing is installed at " + target->path +
+                     " (add-object adds to an installed calibration)");
+  std::error_code ec;
+  if (!a.calibration.empty() && !fs::equivalent(a.calibration, target->path, ec))
+    return MakeError("--calibration " + a.calibration + " is not the installed " + target->path +
+                     " that --install replaces (leave --calibration out)");
+  return *target->installed;
+}
 
 int AddObject(const AddObjectArgs& a) {
   const std::string cmd = "add-object";
-  auto set = OutputSet::Begin(a.out, a.overwrite);
-  if (!set.ok()) return Fail(cmd, set.error().message);
-  auto installed = ReadCalibration(a.calibration);
+  if (a.out.empty() && !a.install.install)
+    return Fail(cmd, "give --out DIR (where to write the results) and/or --install");
+  std::unique_ptr<OutputSet> set;
+  if (!a.out.empty()) {
+    auto s = OutputSet::Begin(a.out, a.overwrite);
+    if (!s.ok()) return Fail(cmd, s.error().message);
+    set = std::move(*s);
+  }
+  std::optional<InstallTarget> target;
+  if (a.install.install) {
+    auto t = PrepareInstall(a.install);
+    if (!t.ok()) return Fail(cmd, t.error().message);
+    target = std::move(*t);
+  }
+  auto installed = BaseCalibration(a, target ? &*target : nullptr);
   if (!installed.ok()) return Fail(cmd, installed.error().message);
   AddObjectOptions o = a.options;
   if (!a.markers.empty()) {
@@ -133,14 +174,19 @@ int AddObject(const AddObjectArgs& a) {
   PrintObjects(*r);
   // Only the new object (the last of the merged calibration; r->groups holds it alone) is
   // judged: the installed ones were judged when they were made.
-  std::vector<Certificate> certs;
-  auto c = JudgeObject(*session, *r, r->result.calibration.objects.size() - 1, o.mapper,
-                       CertificateOptions{});
+  const ObjectView view = ViewOfObject(*session, *r, r->result.calibration.objects.size() - 1);
+  auto c = JudgeObject(view, o.mapper, CertificateOptions{});
   if (!c.ok()) return Fail(cmd, c.error().message);
   std::printf("object %s ", o.id.c_str());
   PrintCertificateOf(*c);
-  certs.push_back(*c);
-  return WriteSet(cmd, a.input, a.out, **set, *r, certs);
+  if (set)
+    if (int rc = WriteSet(cmd, a.input, a.out, *set, *r, {*c}); rc != 0) return rc;
+  if (!target) return 0;
+  if (c->verdict == Verdict::kFailed && !a.install.accept_failed)
+    return CertificateFailed(cmd, o.id, *c, true);
+  KeptFrame kept;  // the rig was held fixed: the installed frame, nothing moved
+  kept.aligned = true;
+  return InstallAndReload(*target, a.install, r->result, &kept, cmd);
 }
 
 }  // namespace
@@ -165,29 +211,75 @@ bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptio
 
 int RecalibrateObjects(const std::string& input, const std::string& out_dir, OutputSet* out,
                        const DetectionSession& session, const MultiObjectOptions& options,
-                       const CertificateOptions& certificate) {
+                       const CertificateOptions& certificate, InstallTarget* target,
+                       const InstallArgs& install) {
   const std::string cmd = "recalibrate";
+  if (target && target->installed && !options.objects.empty()) {
+    // A listed marker on an installed object that is not listed: refused before the work.
+    Calibration listed;
+    for (const ObjectMarkers& o : options.objects) {
+      listed.objects.push_back({o.id, -1, {}});
+      for (int id : o.markers) listed.objects.back().markers.push_back({id, 0.0, {}});
+    }
+    if (auto st = KeepInstalledObjects(*target->installed, &listed); !st.ok())
+      return Fail(cmd, st.error().message + "; nothing done");
+  }
   auto r = RunMultiObjectMapper(session, options);
   if (!r.ok()) return Fail(cmd, r.error().message);
+  std::vector<std::string> names;
+  if (target && target->installed && options.objects.empty())
+    names = NameAfterInstalled(*target->installed, &*r);
   PrintObjects(*r);
+  for (const auto& n : names) std::printf("%s\n", n.c_str());
+  std::vector<ObjectView> views;
   std::vector<Certificate> certs;
+  int failed = -1;  // the first object whose certificate failed
   for (size_t k = 0; k < r->groups.size(); ++k) {
-    auto c = JudgeObject(session, *r, k, options.mapper, certificate);
+    views.push_back(ViewOfObject(session, *r, k));
+    auto c = JudgeObject(views.back(), options.mapper, certificate);
     if (!c.ok()) return Fail(cmd, "object " + r->groups[k].id + ": " + c.error().message);
     std::printf("object %s ", r->groups[k].id.c_str());
     PrintCertificateOf(*c);
     certs.push_back(*c);
+    if (failed < 0 && c->verdict == Verdict::kFailed) failed = static_cast<int>(k);
+  }
+  // --install: the installed rig frame kept (aligned on the cameras that did not move, with
+  // tolerances from every object's certificate), then the installed objects this session did
+  // not map kept as they are.
+  const bool refused = failed >= 0 && !install.accept_failed;
+  std::optional<KeptFrame> kept;
+  std::string not_installed;
+  std::vector<std::string> kept_objects;
+  if (target && !refused) {
+    std::vector<JudgedObject> judged;
+    for (size_t k = 0; k < views.size(); ++k)
+      judged.push_back({&views[k].session, &views[k].result, &certs[k]});
+    target->tolerances = TolerancesFromCertificates(judged);
+    if (target->installed) {
+      KeepFrameOptions ko;
+      ko.align_on = install.align_on;
+      ko.new_frame = install.new_frame;
+      auto k = KeepFrame(*target->installed, target->tolerances, ko, &r->result);
+      if (k.ok()) {
+        kept = std::move(*k);
+        auto objs = KeepInstalledObjects(*target->installed, &r->result.calibration);
+        if (objs.ok())
+          kept_objects = *objs;
+        else
+          not_installed = objs.error().message;
+      } else {
+        not_installed = k.error().message;
+      }
+    }
   }
   if (out)
     if (int rc = WriteSet(cmd, input, out_dir, *out, *r, certs); rc != 0) return rc;
-  for (size_t k = 0; k < certs.size(); ++k)
-    if (certs[k].verdict == Verdict::kFailed) {
-      const std::string reason =
-          certs[k].reasons.empty() ? "" : PrintableText(certs[k].reasons.front());
-      std::fprintf(stderr, "mctrack %s: certificate failed for object %s: %s\n", cmd.c_str(),
-                   r->groups[k].id.c_str(), reason.c_str());
-      return kExitCertificateFailed;
-    }
+  if (!not_installed.empty()) return Fail(cmd, not_installed + "; NOT installed");
+  if (kept && target->installed) PrintComparison(*kept, target->tolerances);
+  for (const auto& line : kept_objects) std::printf("%s\n", line.c_str());
+  if (failed >= 0 && (!target || refused))
+    return CertificateFailed(cmd, r->groups[failed].id, certs[failed], target != nullptr);
+  if (target) return InstallAndReload(*target, install, r->result, kept ? &*kept : nullptr);
   return 0;
 }
 
@@ -202,15 +294,23 @@ void RegisterAddObject(CLI::App& app, int* exit_code) {
       "installed object is refused. Install the result with the usual steps (docs/"
       "maintenance.md).");
   sub->add_option("input", a->input, "Detections file or layout-A folder")->required();
-  sub->add_option("--calibration", a->calibration, "The installed calibration.yaml")->required();
+  sub->add_option("--calibration", a->calibration,
+                  "The installed calibration.yaml (with --install: the one --config names)");
   sub->add_option("--id", a->options.id, "Id of the new object")->required();
   sub->add_option("--markers", a->markers,
                   "Its marker ids, e.g. 20-27 (default: every marker seen that is on no "
                   "installed object)");
-  sub->add_option("--out", a->out, "Output directory")->required();
+  sub->add_option("--out", a->out, "Output directory (optional with --install)");
   sub->add_flag(kOverwriteFlag, a->overwrite, kOverwriteHelp);
   sub->add_option("--dictionary", a->dictionary, "Dictionary (image folders)");
   sub->add_option("--marker-size", a->marker_size, "Marker side, metres (image folders)");
+  sub->add_flag("--install", a->install.install,
+                "Install the result in place of the calibration that --config names (the rig "
+                "is unchanged; the previous one kept as NAME.prev, `mctrack rollback` restores "
+                "it), then ask the running mctrackd to reload and wait for the new calibration id");
+  sub->add_flag("--accept-failed", a->install.accept_failed,
+                "--install even when the new object's certificate says failed");
+  AddInstallFlags(sub, &a->install, false);
   sub->callback([a, exit_code] { *exit_code = AddObject(*a); });
 }
 

@@ -11,6 +11,7 @@
 #include "core/mapping/certificate.h"
 #include "core/mapping/multi_object.h"
 #include "tools/common.h"
+#include "tools/install_command.h"
 
 namespace mct::tools {
 
@@ -20,11 +21,14 @@ bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptio
                          std::string* note);
 
 // Maps the objects, judges each with the certificate (on its own detections under the joint
-// solution) and writes the set into *out (when given); returns the exit code (3: a certificate
-// failed, as recalibrate).
+// solution) and writes the set into *out (when given); with a target (--install) installs it as
+// recalibrate's one object (tools/install_command.h): the installed rig frame kept, compared per
+// camera and per object and marker, installed objects the session did not map kept. Returns the
+// exit code (3: a certificate failed, as recalibrate).
 int RecalibrateObjects(const std::string& input, const std::string& out_dir, OutputSet* out,
                        const DetectionSession& session, const MultiObjectOptions& options,
-                       const CertificateOptions& certificate);
+                       const CertificateOptions& certificate, InstallTarget* target,
+                       const InstallArgs& install);
 
 void RegisterAddObject(CLI::App& app, int* exit_code);
 

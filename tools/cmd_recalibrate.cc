@@ -249,13 +249,9 @@ int Recalibrate(const RecalibrateArgs& a) {
   std::string note;
   if (!a.objects.empty() || (a.group_objects && WantsSeveralObjects(*session, objects, &note))) {
     if (!note.empty()) std::printf("%s\n", note.c_str());
-    if (a.install.install)
-      return Fail(cmd,
-                  "--install takes one object's recalibration; with several objects write "
-                  "--out and install its calibration.yaml (docs/maintenance.md)");
     if (!a.measured.empty()) return Fail(cmd, "--measured applies to one object");
     return RecalibrateObjects(a.input, a.out, set ? set->value().get() : nullptr, *session, objects,
-                              a.certificate);
+                              a.certificate, target ? &*target : nullptr, a.install);
   }
 
   MapperOptions mo = a.mapper;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <set>
 
 #include "core/base/printable_text.h"
 
@@ -27,49 +28,74 @@ const char* Word(bool agrees) { return agrees ? "kept " : "moved"; }
 
 InstallTolerances TolerancesFromCertificate(const DetectionSession& session,
                                             const MapperResult& result, const Certificate& cert) {
-  const Calibration& cal = result.calibration;
-  std::map<int64_t, Rigid3d> rig_from_object;
-  for (const TrajectoryRow& r : result.trajectory) rig_from_object[r.frame] = r.rig_from_object;
-  std::map<std::string, double> noise;
-  for (const CertificateEntry& e : cert.cameras) noise[e.id] = e.noise_px;
-  // Distances camera -> marker centre over every detection of a posed frame.
+  return TolerancesFromCertificates({{&session, &result, &cert}});
+}
+
+InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& objects) {
+  // Per camera: its distances to the marker centres over every object's detections of posed
+  // frames, and its corner noise from the certificate of the object it saw most (the noise is
+  // the camera's, each object's certificate estimates it from that object's detections).
   std::map<std::string, std::vector<double>> cam_depth;
-  std::map<int, std::vector<double>> marker_depth, marker_focal;
-  const RigidObject* object = cal.objects.empty() ? nullptr : &cal.objects.front();
-  for (const FrameSet& f : session.frames) {
-    auto pose = rig_from_object.find(f.frame);
-    if (pose == rig_from_object.end() || !object) continue;
-    for (size_t c = 0; c < f.cameras.size() && c < session.cameras.size(); ++c) {
-      const int k = cal.CameraIndex(session.cameras[c].id);
-      if (k < 0) continue;
-      const Rigid3d camera_from_object = cal.cameras[k].rig_from_camera.Inverse() * pose->second;
-      for (const MarkerObservation& m : f.cameras[c]) {
-        const MarkerPlacement* p = object->Find(m.id);
-        if (!p) continue;
-        const double z = (camera_from_object * p->object_from_marker.translation).norm();
-        cam_depth[session.cameras[c].id].push_back(z);
-        marker_depth[m.id].push_back(z);
-        marker_focal[m.id].push_back(Focal(cal.cameras[k].camera));
-      }
-    }
-  }
+  std::map<std::string, std::pair<int, double>> noise;  // camera -> (observations, noise)
   InstallTolerances t;
   const double spread = kSigmas * std::sqrt(2.0);
-  for (const CalibratedCamera& c : cal.cameras) {
-    const double sigma =
-        noise.count(c.camera.id) && noise[c.camera.id] > 0.0 ? noise[c.camera.id] : cert.noise_px;
-    const double depth = Median(cam_depth[c.camera.id]);
-    if (!(sigma > 0.0) || !(depth > 0.0)) continue;  // the options' defaults
-    const double rot = spread * sigma / Focal(c.camera);
-    t.cameras.per_item[c.camera.id] = {rot * depth, rot};
-  }
-  if (object)
+  double fallback_noise = 0.0;
+  int fallback_obs = -1;
+  for (const JudgedObject& j : objects) {
+    const Calibration& cal = j.result->calibration;
+    const Certificate& cert = *j.cert;
+    std::map<int64_t, Rigid3d> rig_from_object;
+    for (const TrajectoryRow& r : j.result->trajectory)
+      rig_from_object[r.frame] = r.rig_from_object;
+    int obs = 0;
+    for (const CertificateEntry& e : cert.cameras) {
+      obs += e.fit_observations;
+      auto& n = noise[e.id];
+      if (e.noise_px > 0.0 && e.fit_observations > n.first) n = {e.fit_observations, e.noise_px};
+    }
+    if (cert.noise_px > 0.0 && obs > fallback_obs) {
+      fallback_obs = obs;
+      fallback_noise = cert.noise_px;
+    }
+    std::map<int, std::vector<double>> marker_depth, marker_focal;
+    const RigidObject* object = cal.objects.empty() ? nullptr : &cal.objects.front();
+    if (!object) continue;
+    const DetectionSession& session = *j.session;
+    for (const FrameSet& f : session.frames) {
+      auto pose = rig_from_object.find(f.frame);
+      if (pose == rig_from_object.end()) continue;
+      for (size_t c = 0; c < f.cameras.size() && c < session.cameras.size(); ++c) {
+        const int k = cal.CameraIndex(session.cameras[c].id);
+        if (k < 0) continue;
+        const Rigid3d camera_from_object = cal.cameras[k].rig_from_camera.Inverse() * pose->second;
+        for (const MarkerObservation& m : f.cameras[c]) {
+          const MarkerPlacement* p = object->Find(m.id);
+          if (!p) continue;
+          const double z = (camera_from_object * p->object_from_marker.translation).norm();
+          cam_depth[session.cameras[c].id].push_back(z);
+          marker_depth[m.id].push_back(z);
+          marker_focal[m.id].push_back(Focal(cal.cameras[k].camera));
+        }
+      }
+    }
+    // Marker ids are unique across the objects of a calibration: one map holds them all.
     for (const MarkerPlacement& m : object->markers) {
       const double depth = Median(marker_depth[m.id]), f = Median(marker_focal[m.id]);
       if (!(cert.noise_px > 0.0) || !(depth > 0.0) || !(f > 0.0)) continue;
       const double pos = spread * cert.noise_px * depth / f;
       t.markers.per_item[std::to_string(m.id)] = {pos, pos / (0.5 * m.size)};
     }
+  }
+  if (objects.empty()) return t;
+  for (const CalibratedCamera& c : objects.front().result->calibration.cameras) {
+    const auto n = noise.find(c.camera.id);
+    const double sigma =
+        n != noise.end() && n->second.second > 0.0 ? n->second.second : fallback_noise;
+    const double depth = Median(cam_depth[c.camera.id]);
+    if (!(sigma > 0.0) || !(depth > 0.0)) continue;  // the options' defaults
+    const double rot = spread * sigma / Focal(c.camera);
+    t.cameras.per_item[c.camera.id] = {rot * depth, rot};
+  }
   return t;
 }
 
@@ -136,6 +162,69 @@ Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerance
   }
   cmp = CompareCalibrations(installed, cal, o, tolerances.markers);
   return k;
+}
+
+std::vector<std::string> NameAfterInstalled(const Calibration& installed, MultiObjectResult* r) {
+  std::vector<std::string> lines;
+  std::set<std::string> taken;
+  for (const RigidObject& o : r->result.calibration.objects) taken.insert(o.id);
+  for (size_t k = 0; k < r->result.calibration.objects.size(); ++k) {
+    RigidObject& o = r->result.calibration.objects[k];
+    const RigidObject* best = nullptr;
+    size_t best_shared = 0;
+    for (const RigidObject& p : installed.objects) {
+      size_t shared = 0;
+      for (const MarkerPlacement& m : o.markers) shared += p.Find(m.id) ? 1 : 0;
+      if (shared > best_shared) best = &p, best_shared = shared;
+    }
+    if (!best || best->id == o.id || taken.count(best->id)) continue;
+    const std::string old = o.id;
+    lines.push_back("object " + PrintableText(old) + " is the installed " +
+                    PrintableText(best->id) + " (" + std::to_string(best_shared) + " of its " +
+                    std::to_string(best->markers.size()) + " markers): named " +
+                    PrintableText(best->id));
+    taken.erase(old);
+    taken.insert(best->id);
+    o.id = best->id;
+    if (k < r->groups.size()) r->groups[k].id = best->id;
+    for (TrajectoryRow& row : r->result.trajectory)
+      if (row.object == old) row.object = best->id;
+    // The mapper's per-object skip reasons are keyed "object ID: ..." (ViewOfObject reads them).
+    std::map<std::string, int> skipped;
+    const std::string prefix = "object " + old + ": ";
+    for (const auto& [reason, n] : r->result.summary.skipped)
+      skipped[reason.rfind(prefix, 0) == 0
+                  ? "object " + best->id + ": " + reason.substr(prefix.size())
+                  : reason] += n;
+    r->result.summary.skipped = skipped;
+  }
+  return lines;
+}
+
+Result<std::vector<std::string>> KeepInstalledObjects(const Calibration& installed,
+                                                      Calibration* cal) {
+  std::map<int, std::string> owner;  // marker id -> recalibrated object
+  for (const RigidObject& o : cal->objects)
+    for (const MarkerPlacement& m : o.markers) owner.emplace(m.id, o.id);
+  std::vector<RigidObject> kept;
+  std::vector<std::string> lines;
+  for (const RigidObject& p : installed.objects) {
+    const bool recalibrated = std::any_of(cal->objects.begin(), cal->objects.end(),
+                                          [&](const RigidObject& o) { return o.id == p.id; });
+    if (recalibrated) continue;
+    for (const MarkerPlacement& m : p.markers)
+      if (auto it = owner.find(m.id); it != owner.end())
+        return MakeError("marker " + std::to_string(m.id) + " is on both " +
+                         PrintableText(it->second) + " (recalibrated) and " + PrintableText(p.id) +
+                         " (installed, not in this recalibration): a marker on two objects makes "
+                         "every detection of it ambiguous; name the object " +
+                         PrintableText(p.id) + " in --objects if it is the same tool");
+    kept.push_back(p);
+    lines.push_back("object " + PrintableText(p.id) + " (" + std::to_string(p.markers.size()) +
+                    " markers) is not in this recalibration: kept as installed");
+  }
+  for (RigidObject& o : kept) cal->objects.push_back(std::move(o));
+  return lines;
 }
 
 void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances) {

@@ -20,6 +20,7 @@
 #include "core/geometry/frame_alignment.h"
 #include "core/mapping/certificate.h"
 #include "core/mapping/mapper.h"
+#include "core/mapping/multi_object.h"
 #include "tools/report_compare.h"
 
 namespace mct::tools {
@@ -29,6 +30,15 @@ struct InstallTolerances {
 };
 InstallTolerances TolerancesFromCertificate(const DetectionSession& session,
                                             const MapperResult& result, const Certificate& cert);
+// Several objects: each judged on its own (its detections, its one-object view of the joint
+// result, multi_object.h ViewOfObject, and its certificate). A camera's depth is over every
+// object's detections, its noise the certificate's of the object it saw most.
+struct JudgedObject {
+  const DetectionSession* session = nullptr;
+  const MapperResult* result = nullptr;
+  const Certificate* cert = nullptr;
+};
+InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& objects);
 
 struct KeepFrameOptions {
   std::vector<std::string> align_on;  // --align-on: the cameras the user says did not move
@@ -46,6 +56,18 @@ struct KeptFrame {
 // frame; the message says which and why.
 Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerances& tolerances,
                             const KeepFrameOptions& options, MapperResult* result);
+
+// Several objects. Objects grouped automatically (named object1, object2, ...) take the id of the
+// installed object they share the most markers with, so that mctrackd's config still names
+// them; returns a line per renamed object.
+std::vector<std::string> NameAfterInstalled(const Calibration& installed, MultiObjectResult* r);
+
+// Installed objects that *cal does not hold (by id) are appended unchanged: an object's map does
+// not depend on the cameras, and a recalibration from a session that did not see a tool must not
+// drop it. Refused when one of their markers is on a recalibrated object (a marker id on two
+// objects: every detection of it ambiguous), naming both. Returns a line per kept object.
+Result<std::vector<std::string>> KeepInstalledObjects(const Calibration& installed,
+                                                      Calibration* cal);
 
 // "cam2 moved 14.2 mm, 1.30 deg" per camera, then per marker of each object in both.
 void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances);

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <thread>
 
 #include "config/atomic_file.h"
@@ -147,14 +148,20 @@ std::string MissingForService(const LcmListenConfig& config, const Calibration& 
       return "the config tracks object '" + PrintableText(id) + "', the new calibration maps " +
              (names.empty() ? "none" : names) + " (--object-id names it)";
   }
+  // mctrackd refuses a marker id on two objects (each detection of it would be ambiguous).
+  std::map<int, std::string> owner;
+  for (const RigidObject& o : cal.objects)
+    for (const MarkerPlacement& m : o.markers)
+      if (auto [it, fresh] = owner.emplace(m.id, o.id); !fresh)
+        return "marker " + std::to_string(m.id) + " is on both objects '" +
+               PrintableText(it->second) + "' and '" + PrintableText(o.id) + "'";
   return "";
 }
 
 }  // namespace
 
 int InstallAndReload(const InstallTarget& target, const InstallArgs& a, const MapperResult& result,
-                     const KeptFrame* kept) {
-  const std::string cmd = "recalibrate";
+                     const KeptFrame* kept, const std::string& cmd) {
   if (std::string why = config_internal::ValidateCalibration(result.calibration); !why.empty())
     return Fail(cmd, "not installed: the result is not a valid calibration: " + why);
   if (std::string why = MissingForService(target.config, result.calibration); !why.empty())

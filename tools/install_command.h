@@ -48,7 +48,8 @@ Result<KeptFrame> KeepInstalledFrame(InstallTarget& target, const DetectionSessi
                                      MapperResult* result);
 
 // Installs result's calibration, then reload + wait unless --no-reload. The exit code.
+// cmd: the subcommand named in messages.
 int InstallAndReload(const InstallTarget& target, const InstallArgs& a, const MapperResult& result,
-                     const KeptFrame* kept);
+                     const KeptFrame* kept, const std::string& cmd = "recalibrate");
 
 }  // namespace mct::tools
