@@ -176,6 +176,7 @@ int Report(const ReportArgs& a) {
       if (!s.ok())
         return Fail(cmd, "object " + in.calibration.objects[k].id + ": " + s.error().message);
       if (!in.accuracy) in.accuracy = *s;
+      in.object_accuracy.emplace_back(in.calibration.objects[k].id, *s);
       if (a.json) {
         all.push_back({{"object", in.calibration.objects[k].id}, {"accuracy", AccuracyJson(*s)}});
         continue;

@@ -190,6 +190,9 @@ Json ReportData(const HtmlReportInputs& in, const HtmlReportOptions& o) {
   j["comparison"] = in.comparison ? ComparisonJson(*in.comparison) : Json(nullptr);
   j["moved_limits"] = {{"mm", o.moved_translation_m * 1e3}, {"deg", o.moved_rotation_deg}};
   j["accuracy"] = in.accuracy ? AccuracyJson(*in.accuracy) : Json(nullptr);
+  j["object_accuracy"] = Json::array();
+  for (const auto& [id, a] : in.object_accuracy)
+    j["object_accuracy"].push_back({{"object", id}, {"accuracy", AccuracyJson(a)}});
   j["notes"] = in.notes;
   return j;
 }

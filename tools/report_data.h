@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -33,8 +34,10 @@ struct HtmlReportInputs {
   std::optional<ResidualReport> residuals;
   std::string previous_path;  // empty: no previous calibration
   std::optional<CalibrationComparison> comparison;
-  std::optional<AccuracySummary> accuracy;  // --truth
-  std::vector<std::string> notes;           // said on the page (and by the command on stderr)
+  std::optional<AccuracySummary> accuracy;  // --truth (several objects: the first compared)
+  // --truth with several objects: each object compared (id, its figures).
+  std::vector<std::pair<std::string, AccuracySummary>> object_accuracy;
+  std::vector<std::string> notes;  // said on the page (and by the command on stderr)
 };
 
 nlohmann::ordered_json ReportData(const HtmlReportInputs& in, const HtmlReportOptions& options);

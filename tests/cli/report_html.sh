@@ -58,6 +58,17 @@ grep -q "compared with $WORK/cal.prev/calibration.yaml" "$WORK/err.txt" || fail 
 ! grep -qE 'https?://' "$WORK/r.html" || fail "the page refers to the network"
 cp "$WORK/r.html" "$ART/report.html"
 
+# Several objects (tools3: three tools, listed, each certified): the page must show
+# every one, not the first: each object's markers in the 3D view (its colour in the pixels), its
+# certificate's verdict, its accuracy against the truth.
+"$MCTRACK" simulate --preset tools3 --seed 5 --frames 240 --corners exact --corner-noise 0.2 \
+  --no-images --out "$WORK/t3" >/dev/null 2>&1
+"$MCTRACK" recalibrate "$WORK/t3/detections.jsonl" --no-held-out --out "$WORK/multi" \
+  --objects "tool1:0-7,tool2:10-17,tool3:20-27" >/dev/null 2>&1 ||
+  fail "tools3 recalibration"
+$R "$WORK/multi" --session "$WORK/t3" --truth "$WORK/t3/gt" --html "$WORK/multi.html" >/dev/null 2>&1 ||
+  fail "report --html with several objects"
+
 # load_page HTML NAME [HEIGHT]: headless chromium in a network namespace, its own profile; the
 # screenshot (1280 x HEIGHT, default 4200: the whole page), its console log and the page's status
 # go to $ART/NAME.png, $ART/NAME.chromium.log, $WORK/NAME.status.json.
@@ -124,10 +135,21 @@ grep -q planted "$WORK/broken.html" || fail "could not plant the error"
 t0=$(date +%s.%N)
 load_page "$WORK/r.html" report &
 load_page "$WORK/broken.html" broken 1400 &  # only its top (3D view, histograms) is compared
+load_page "$WORK/multi.html" multi 6800 &
 wait
 echo "two pages in the browser: $(python3 -c "import time; print(round(time.time() - $t0, 1))") s"
 check_page report || fail "the report page did not draw (artefacts in $ART)"
 if check_page broken; then fail "a broken page passed the check"; fi
+[ -s "$WORK/multi.status.json" ] || fail "the several-object page logged no status"
+check_json "$WORK/multi.status.json" '(j["state"] == "ok" and not j["errors"] and
+  {"object:tool1", "object:tool2", "object:tool3", "view3d", "trajectory"} <= {p["name"] for p in j["panels"]}
+  and len([p for p in j["panels"] if p["name"] == "view3d"][0]["colours"]) == 5 + 3)' \
+  "several objects: every object drawn (5 camera + 3 object colours in the 3D view)"
+[ "$(grep -o '{"object":"tool[123]","accuracy":{"cameras":5,' "$WORK/multi.html" | sort -u | wc -l)" = 3 ] ||
+  fail "the page lacks an object's accuracy against the truth"
+"$CHECK" "$ART/multi.png" "$WORK/multi.status.json" | grep -E "view3d|object:|FAIL" ||
+  fail "the several-object page did not draw (artefacts in $ART)"
+"$CHECK" "$ART/multi.png" "$WORK/multi.status.json" > /dev/null || fail "several objects: pixel check"
 grep -q 'Uncaught ReferenceError: nosuchfunction' "$ART/broken.chromium.log" ||
   fail "the console log does not show the planted error"
 check_json "$WORK/broken.status.json" \

@@ -78,6 +78,9 @@ function ramp(t) {
 const PALETTE = ['#1f77b4', '#ff7f0e', '#2ca02c', '#d62728', '#9467bd', '#8c564b', '#e377c2',
                  '#7f7f7f', '#bcbd22', '#17becf'];
 function paletteColour(i) { return PALETTE[i % PALETTE.length]; }
+// The objects' markers: the light tones of Tableau 20, none of them a camera's or a path's.
+const OBJECT_PALETTE = ['#ff9896', '#c5b0d5', '#9edae5', '#dbdb8d', '#f7b6d2', '#c49c94'];
+function objectColour(i) { return OBJECT_PALETTE[i % OBJECT_PALETTE.length]; }
 
 // Quaternion [w, x, y, z] rotation of v, and pose {q, t} application / composition.
 function qrot(q, v) {

@@ -172,13 +172,17 @@ function drawCertificate(d) {
   if (s.certificate !== undefined && s.certificate !== null) {
     const c = s.certificate;
     if (c && typeof c === 'object' && c.verdict !== undefined) box.appendChild(verdictBadge(String(c.verdict)));
+    // A real certificate's camera and marker tables are wider than the page: they scroll.
     const node = jsonNode(c, 0);
-    box.appendChild(node);
-    if (node.tagName === 'TABLE') registerPanel('certificate-object', node, [['#dde3ee', 40]]);
+    const wide = el('div', { class: 'wide' });
+    wide.appendChild(node);
+    box.appendChild(wide);
+    if (node.tagName === 'TABLE') registerPanel('certificate-object', wide, [['#dde3ee', 40]]);
   } else {
     box.appendChild(el('p', { class: 'empty' }, 'summary.json holds no certificate (this ' +
       'recalibration did not write one); the fit figures below are what it holds.'));
   }
+  drawObjects(d, box);
   box.appendChild(el('h3', null, 'Fit (summary.json)'));
   const keys = ['input', 'frames_total', 'frames_posed', 'initial_rms_px', 'final_rms_px',
                 'iterations', 'init_seconds', 'solve_seconds'];
@@ -195,8 +199,46 @@ function drawCertificate(d) {
     box.appendChild(el('h3', null, part));
     box.appendChild(jsonNode(s[part], 0));
   }
-  if (d.accuracy) {
+  if (Array.isArray(d.object_accuracy) && d.object_accuracy.length) {
+    box.appendChild(el('h3', null, 'Against the ground truth (--truth), per object'));
+    box.appendChild(table(['object', 'markers', 'configuration (mm)', 'frames',
+                           'translation median (mm)', 'rotation median (deg)'],
+      d.object_accuracy.map((o) => [o.object, o.accuracy.markers, o.accuracy.configuration_mm,
+                                    o.accuracy.frames, o.accuracy.object_translation_median_mm,
+                                    o.accuracy.object_rotation_median_deg]),
+      [0, 1, 1, 1, 1, 1]));
+    for (const o of d.object_accuracy) {
+      box.appendChild(el('h3', null, 'Against the ground truth: ' + o.object));
+      box.appendChild(jsonNode(o.accuracy, 0));
+    }
+  } else if (d.accuracy) {
     box.appendChild(el('h3', null, 'Against the ground truth (--truth)'));
     box.appendChild(jsonNode(d.accuracy, 0));
+  }
+}
+
+// Several objects (summary.json `objects`): each object's markers, poses and its own certificate
+// (the one above is the worst object's), a verdict badge per object.
+function drawObjects(d, box) {
+  const objs = (d.summary || {}).objects;
+  if (!Array.isArray(objs) || !objs.length) return;
+  box.appendChild(el('h3', null, 'Objects (' + objs.length + ')'));
+  const verdictOf = (o) => (o.certificate && o.certificate.verdict !== undefined
+    ? String(o.certificate.verdict) : 'not computed');
+  box.appendChild(table(['object', 'markers', 'frames posed', 'RMS alone (px)', 'verdict'],
+    objs.map((o) => [o.id, (o.markers || []).join(','), o.frames_posed, o.final_rms_px,
+                     { text: verdictOf(o), cls: 'verdict-' + verdictOf(o) }]), [0, 0, 1, 1, 0]));
+  // Each object's certificate folded under its verdict (open one to read it).
+  for (const o of objs) {
+    const details = el('details');
+    const summary = el('summary', null, 'certificate of ' + o.id + ' ');
+    const badge = verdictBadge(verdictOf(o));
+    summary.appendChild(badge);
+    details.appendChild(summary);
+    const wide = el('div', { class: 'wide' });
+    if (o.certificate) wide.appendChild(jsonNode(o.certificate, 0));
+    details.appendChild(wide);
+    box.appendChild(details);
+    registerPanel('object:' + o.id, badge, [[VERDICT_COLOURS[badge.dataset.kind], 100]]);
   }
 }

@@ -60,6 +60,7 @@ class View3d {
     this.d = d;
     this.scene = sceneOf(d);
     this.frame = 0;
+    this.objectsDrawn = [];  // indices of the objects whose markers the last draw showed
     this.reset();
   }
   reset() {
@@ -157,9 +158,10 @@ class View3d {
       }
     });
     quads.sort((a, b) => b.depth - a.depth);
+    this.objectsDrawn = [...new Set(quads.map((q) => q.object))].sort((a, b) => a - b);
     const g = this.g;
     for (const q of quads) {
-      g.fillStyle = paletteColour(q.object + 6);
+      g.fillStyle = objectColour(q.object);
       g.strokeStyle = '#222222';
       g.lineWidth = 1;
       g.beginPath();
@@ -248,8 +250,9 @@ function drawView3d(d) {
   };
   slider.addEventListener('input', update);
   view.attach();
-  const markers = update();
+  update();
   const colours = d.calibration.cameras.map((c, i) => [paletteColour(i), 30]);
-  if (markers > 0) colours.push([paletteColour(6), 30]);
+  // Each object whose markers are drawn: its colour (every object is shown, not the first only).
+  for (const i of view.objectsDrawn) colours.push([objectColour(i), 30]);
   registerPanel('view3d', canvas, colours);
 }
