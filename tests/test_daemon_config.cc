@@ -50,6 +50,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_EQ(r->cameras[0].pool_frames, 8);
   EXPECT_EQ(std::get<V4l2BackendOptions>(r->cameras[0].backend).format, "GREY");
   EXPECT_EQ(r->objects, std::vector<std::string>{"box"});  // default: all calibrated objects
+  EXPECT_TRUE(r->objects_from_calibration);                // ... also of a reloaded calibration
   EXPECT_EQ(r->frame_sets.tolerance_fraction, 0.25);
   EXPECT_EQ(r->tracker.lost_after_frames, 5);
   EXPECT_EQ(r->watchdog_stall_ms, 250.0);
@@ -267,6 +268,11 @@ TEST_F(DaemonConfigTest, MarkerIdsAcrossObjects) {
   auto r = Read(Append("detector: {dictionary: DICT_4X4_100}\n"));
   ASSERT_TRUE(r.ok()) << r.error().message;
   EXPECT_EQ(r->objects, (std::vector<std::string>{"box", "lid"}));
+  // A listed object: those only, also after a reload.
+  r = Read(Append("detector: {dictionary: DICT_4X4_100}\nobjects: [lid]\n"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->objects, (std::vector<std::string>{"lid"}));
+  EXPECT_FALSE(r->objects_from_calibration);
 }
 
 TEST_F(DaemonConfigTest, SyntaxErrorAndMissingFile) {
