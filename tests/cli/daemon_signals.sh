@@ -78,6 +78,18 @@ echo "cameras: [oops" > "$CAL"
 kill -HUP $PID
 wait_log "reload rejected, calibration $first_id keeps running" 5
 n=$(sets_now); sleep 1.5; [ "$(sets_now)" -gt "$n" ] || fail "tracking stopped after a bad reload"
+# A second object re-using the first one's markers (no objects list: a reload tracks every
+# object of the file): rejected, a marker on two objects would make its detections ambiguous.
+python3 - "$WORK/cal.good" "$CAL" <<'PY'
+import copy, sys, yaml
+c = yaml.safe_load(open(sys.argv[1]))
+twin = copy.deepcopy(c["objects"][0])
+twin["id"] = "twin"
+c["objects"].append(twin)
+yaml.safe_dump(c, open(sys.argv[2], "w"))
+PY
+kill -HUP $PID
+wait_log "reload rejected, calibration $first_id keeps running: .*is on both objects" 5
 # SIGHUP with a good (changed) calibration: taken from the next frame set on.
 cat "$WORK/cal.good" > "$CAL"; echo "# edited" >> "$CAL"
 kill -HUP $PID
