@@ -287,12 +287,28 @@ int Recalibrate(const RecalibrateArgs& a) {
   const bool refused = cert->verdict == Verdict::kFailed && !a.install.accept_failed;
   std::optional<KeptFrame> kept;
   std::string not_kept;  // why the installed frame cannot be kept (outputs written, no install)
+  std::vector<std::string> object_lines;
   if (target && !refused) {
+    // An installed calibration of several objects (tools/install_calibration.h): the object,
+    // unless --object-id names it, takes the id of the installed one it shares markers with,
+    // and the installed objects this session did not map are kept.
+    MultiObjectResult as_objects;
+    as_objects.result = std::move(*result);
+    if (target->installed && a.mapper.object_id == MapperOptions{}.object_id)
+      object_lines = NameAfterInstalled(*target->installed, &as_objects);
+    *result = std::move(as_objects.result);
     auto k = KeepInstalledFrame(*target, *session, *cert, a.install, &*result);
     if (k.ok())
       kept = std::move(*k);
     else
       not_kept = k.error().message;
+    if (kept && target->installed) {
+      auto objs = KeepInstalledObjects(*target->installed, &result->calibration);
+      if (objs.ok())
+        object_lines.insert(object_lines.end(), objs->begin(), objs->end());
+      else
+        not_kept = objs.error().message;
+    }
   }
   PrintSummary(result->summary);
   if (set) {
@@ -305,6 +321,7 @@ int Recalibrate(const RecalibrateArgs& a) {
                 100.0 * (scale->scale - 1.0));
   if (!not_kept.empty()) return Fail(cmd, not_kept + "; NOT installed");
   if (kept && target->installed) PrintComparison(*kept, target->tolerances);
+  for (const auto& line : object_lines) std::printf("%s\n", line.c_str());
   if (cert->verdict == Verdict::kFailed && (!target || refused)) {
     // The outputs are written; the last stderr line says why they should not be trusted.
     const std::string reason = cert->reasons.empty() ? "" : PrintableText(cert->reasons.front());

@@ -10,7 +10,8 @@ source "$(dirname "$0")/lib.bash"
   --no-images --out "$WORK/s" >/dev/null 2>&1
 D="$WORK/s/detections.jsonl"
 # The service's config: the calibration it tracks from, installed into by --install; the sim
-# backend of the same preset and seed (30 preloaded frame sets cycled at 30 Hz).
+# backend of the same preset and seed (15 preloaded frame sets cycled at 15 Hz: the
+# service shares the 2 cores with the mapping that add-object and recalibrate do while it runs).
 ETC=$WORK/etc
 CAL=$ETC/calibration.yaml
 mkdir "$ETC"
@@ -19,7 +20,7 @@ mkdir "$ETC"
   echo "lcm: {url: \"udpm://239.255.76.67:7667?ttl=0\"}"
   echo "cameras:"
   for c in cam0 cam1 cam2 cam3 cam4; do
-    echo "  - {id: $c, backend: sim, params: {preset: tools3, fps: 30, preload_frames: 30, seed: 5}}"
+    echo "  - {id: $c, backend: sim, params: {preset: tools3, fps: 15, preload_frames: 15, seed: 5}}"
   done
 } > "$ETC/mctrackd.yaml"
 INST=(--install --config "$ETC/mctrackd.yaml")
@@ -165,9 +166,31 @@ print("tool3", a[2]["accuracy"])
 PY
 for o in tool1 tool2 tool3; do
   python3 "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
-    --period-frames 30 --objects $o --max-median-mm 0.5 --max-median-deg 0.2 --min-poses 30 \
+    --period-frames 15 --objects $o --max-median-mm 0.5 --max-median-deg 0.2 --min-poses 20 \
     || fail "mctrackd: $o not tracked at the truth"
 done
+# A session of tool1 alone (c's detections of markers 0-7: the single-object path) installed onto
+# the three objects: named tool1 after the installed one, tool2 and tool3 kept.
+python3 - "$WORK/c/detections.jsonl" "$WORK/tool1.jsonl" <<'PY'
+import json, sys
+lines = open(sys.argv[1]).read().splitlines()
+out = [lines[0]]
+for line in lines[1:]:
+    f = json.loads(line)
+    f["cameras"] = {c: [d for d in ds if d["id"] < 8] for c, ds in f["cameras"].items()}
+    out.append(json.dumps(f))
+open(sys.argv[2], "w").write("\n".join(out) + "\n")
+PY
+"$MCTRACK" recalibrate "$WORK/tool1.jsonl" "${INST[@]}" --no-reload --no-held-out > "$WORK/one1.txt" 2>&1 ||
+  fail "tool1 alone: $(tail -5 "$WORK/one1.txt")"
+grep -q "^certificate: " "$WORK/one1.txt" && grep -q "^object object is the installed tool1 (8 of its 8 markers): named tool1$" "$WORK/one1.txt" \
+  && grep -q "^object tool1: 8 markers in both, 0 moved" "$WORK/one1.txt" || fail "tool1 alone: $(cat "$WORK/one1.txt")"
+for o in tool2 tool3; do  # (the grouping of c may have left a marker of tool2 out, see below)
+  grep -qE "^object $o \([78] markers\) is not in this recalibration: kept as installed$" "$WORK/one1.txt" || fail "$o not kept"
+done
+python3 -c 'import sys, yaml; sys.exit([o["id"] for o in yaml.safe_load(open(sys.argv[1]))["objects"]] != ["tool1", "tool2", "tool3"])' "$CAL" ||
+  fail "installed objects: $(grep -- "- id:" "$CAL")"
+
 # One object: the single-object path (certificate), no grouping.
 "$MCTRACK" simulate --preset rig3 --frames 120 --seed 5 --corners exact --corner-noise 0.2 \
   --no-images --out "$WORK/one" >/dev/null 2>&1
