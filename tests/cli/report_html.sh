@@ -137,7 +137,7 @@ load_page "$WORK/r.html" report &
 load_page "$WORK/broken.html" broken 1400 &  # only its top (3D view, histograms) is compared
 load_page "$WORK/multi.html" multi 6800 &
 wait
-echo "two pages in the browser: $(python3 -c "import time; print(round(time.time() - $t0, 1))") s"
+echo "three pages in the browser at once: $(python3 -c "import time; print(round(time.time() - $t0, 1))") s"
 check_page report || fail "the report page did not draw (artefacts in $ART)"
 if check_page broken; then fail "a broken page passed the check"; fi
 [ -s "$WORK/multi.status.json" ] || fail "the several-object page logged no status"
