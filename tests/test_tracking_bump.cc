@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/tracking/camera_heal.h"
 #include "core/tracking/multi_tracker.h"
 #include "tests/support/sanitizer.h"
 #include "tests/support/tracking_synth.h"
@@ -281,6 +282,103 @@ TEST(TrackingBump, NoFalseAlarmOverTenMinutes) {
               without.solve_us_p99);
   EXPECT_EQ(with.alarms, 0);
   EXPECT_LT(with.latency_s, 0.0);
+}
+
+// --- Auto-heal (core/tracking/camera_heal.h): camera k moved 10 mm / 1 deg; the object tracked
+// with k excluded (as the bump detector leaves it out); k's detections with those poses are the
+// heal's input, fit on the first sets and validated on later ones.
+struct HealData {
+  std::vector<HealDetection> fit, validation;
+};
+
+HealData CollectHeal(const synth::TrackingRig& rig, const synth::TrackingRig& moved, int k,
+                     int sets, int validation_sets, uint64_t seed,
+                     const synth::TrackingRig* validation_rig = nullptr) {
+  TrackerOptions options;
+  options.bump_detector.enabled = false;
+  auto tracker = MultiObjectTracker::Create(rig.calibration, options);
+  EXPECT_TRUE(tracker.ok());
+  std::vector<char> excluded(rig.calibration.cameras.size(), 0);
+  excluded[k] = 1;
+  tracker->object(0).SetExcludedCameras(excluded);
+  std::mt19937_64 rng(seed);
+  std::vector<TrackSummary> out;
+  HealData data;
+  const Imaging im;  // 0.15 px
+  for (int f = 0; f < sets + validation_sets; ++f) {
+    const double t_s = f * kFrameNs * 1e-9;
+    const Rigid3d truth = synth::TruthPose(rig, 0, t_s);
+    synth::PerCamera dets = RenderAt(rig, truth, t_s, im, &rng);
+    const synth::TrackingRig& now = f >= sets && validation_rig ? *validation_rig : moved;
+    dets[k] = RenderAt(now, truth, t_s, im, &rng)[k];
+    tracker->Track(dets, f * kFrameNs, &out);
+    if (!out[0].has_pose) continue;
+    for (const MarkerObservation& obs : dets[k])
+      (f < sets ? data.fit : data.validation)
+          .push_back({0, obs.id, out[0].rig_from_object, obs.corners});
+  }
+  return data;
+}
+
+TEST(TrackingBump, HealRecoversMovedCameraAlsoTheReference) {
+  const synth::TrackingRig rig = synth::MakeTrackingRig(Rig4(0.04));
+  const CameraHealOptions o;
+  for (const int k : {0, 1, 2, 3}) {
+    std::mt19937_64 rng(40 + k);
+    const synth::TrackingRig moved = Moved(rig, k, 10.0, 1.0, &rng);
+    const HealData d = CollectHeal(rig, moved, k, o.fit_sets, o.validation_sets, 7 + k);
+    const CameraHealSummary s =
+        HealCamera(rig.calibration, k, d.fit, o.fit_sets, d.validation, o.validation_sets, 0.15, o);
+    ASSERT_TRUE(s.ok) << "camera " << k << ": " << s.why;
+    const Rigid3d& truth = moved.calibration.cameras[k].rig_from_camera;
+    const double mm = 1e3 * (s.rig_from_camera.translation - truth.translation).norm();
+    const double deg = RotationAngleBetween(s.rig_from_camera, truth) / kDeg;
+    std::printf(
+        "camera %d healed: moved %.2f mm, %.3f deg; %.4f mm, %.5f deg from its new true "
+        "pose; residual %.2f -> %.3f px (fit %.3f px, %d detections, %d rejected)\n",
+        k, s.moved_m * 1e3, s.turned_deg, mm, deg, s.before_px, s.after_px, s.fit_rms_px,
+        s.fit_detections, s.rejected);
+    EXPECT_LT(mm, 1.0) << k;
+    EXPECT_LT(deg, 0.1) << k;
+    EXPECT_NEAR(s.moved_m * 1e3, 10.0, 1.0) << k;
+    EXPECT_NEAR(s.turned_deg, 1.0, 0.1) << k;
+    EXPECT_GT(s.before_px, 5.0 * s.after_px) << k;
+  }
+}
+
+TEST(TrackingBump, HealRefusesTooFewSetsAndBadFits) {
+  const synth::TrackingRig rig = synth::MakeTrackingRig(Rig4(0.04));
+  const CameraHealOptions o;
+  std::mt19937_64 rng(3);
+  const int k = 1;
+  const synth::TrackingRig moved = Moved(rig, k, 10.0, 1.0, &rng);
+  HealData d = CollectHeal(rig, moved, k, o.fit_sets, o.validation_sets, 11);
+  // Too few frame sets behind the lists.
+  CameraHealSummary s = HealCamera(rig.calibration, k, d.fit, o.fit_sets / 2, d.validation,
+                                   o.validation_sets, 0.15, o);
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.why.find("too few frame sets"), std::string::npos) << s.why;
+  // A bad fit: the object poses it is given are off by a few mm and tenths of a degree, set by
+  // set (as if the others had not agreed), so no one camera pose explains them.
+  HealData bad = d;
+  std::normal_distribution<double> n(0.0, 1.0);
+  for (HealDetection& h : bad.fit)
+    h.rig_from_object =
+        h.rig_from_object * Rigid3d::FromAngleAxis(0.005 * Eigen::Vector3d(n(rng), n(rng), n(rng)),
+                                                   0.004 * Eigen::Vector3d(n(rng), n(rng), n(rng)));
+  s = HealCamera(rig.calibration, k, bad.fit, o.fit_sets, bad.validation, o.validation_sets, 0.15,
+                 o);
+  EXPECT_FALSE(s.ok);
+  EXPECT_TRUE(s.why.find("bad fit") != std::string::npos ||
+              s.why.find("outliers") != std::string::npos)
+      << s.why;
+  // Not confirmed: the camera moved again between the fitted and the later sets.
+  std::mt19937_64 rng2(5);
+  const synth::TrackingRig again = Moved(moved, k, 5.0, 0.5, &rng2);
+  d = CollectHeal(rig, moved, k, o.fit_sets, o.validation_sets, 13, &again);
+  s = HealCamera(rig.calibration, k, d.fit, o.fit_sets, d.validation, o.validation_sets, 0.15, o);
+  EXPECT_FALSE(s.ok);
+  EXPECT_NE(s.why.find("not confirmed"), std::string::npos) << s.why;
 }
 
 }  // namespace

@@ -82,6 +82,15 @@ void BumpDetector::EndSet() {
   }
 }
 
+void BumpDetector::Readmit(int c) {
+  CameraHealth& h = cameras_[c];
+  if (h.state != CameraHealthState::kSuspect) return;
+  h.state = CameraHealthState::kOk;
+  h.cusum = 0.0;
+  h.suspect_since_ns = 0;
+  good_since_ns_[c] = kNoTime;
+}
+
 void BumpDetector::Update(int c, double e, int64_t t_ns) {
   if (!std::isfinite(e)) return;
   CameraHealth& h = cameras_[c];

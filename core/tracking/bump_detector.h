@@ -81,6 +81,9 @@ class BumpDetector {
   // After the set's Update() calls: raises at most one alarm (see Attribution above).
   void EndSet();
   bool suspect(int camera) const { return cameras_[camera].state == CameraHealthState::kSuspect; }
+  // A suspect camera healed (its pose re-solved, camera_heal.h): ok again at once, CUSUM 0, the
+  // baseline kept, so that a heal that did not hold raises a new alarm.
+  void Readmit(int camera);
   const CameraHealth& health(int camera) const { return cameras_[camera]; }
   int num_cameras() const { return static_cast<int>(cameras_.size()); }
   const BumpDetectorOptions& options() const { return options_; }

@@ -73,6 +73,11 @@ void MultiObjectTracker::UpdateBumpDetector(int64_t t_ns) {
   bump_.EndSet();
 }
 
+void MultiObjectTracker::Heal(int c, const Rigid3d& rig_from_camera) {
+  for (ObjectTracker& t : trackers_) t.SetRigFromCamera(c, rig_from_camera);
+  if (bump_.num_cameras() > c) bump_.Readmit(c);
+}
+
 void MultiObjectTracker::PredictMarkerCorners(int64_t t_ns, int camera_index,
                                               std::vector<MarkerPrediction>* out) const {
   out->clear();

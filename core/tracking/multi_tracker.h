@@ -42,6 +42,11 @@ class MultiObjectTracker {
   void Reset();
   // Empty (num_cameras() 0) when the detector is disabled.
   const BumpDetector& bump_detector() const { return bump_; }
+  // Whether camera c was left out of the last Track() (suspect before it).
+  bool excluded(int c) const { return !excluded_.empty() && excluded_[c] != 0; }
+  // Camera c's healed rig_from_camera (camera_heal.h) in every object's tracker, and c
+  // re-admitted to the solves (BumpDetector::Readmit). No allocation.
+  void Heal(int c, const Rigid3d& rig_from_camera);
 
  private:
   void UpdateBumpDetector(int64_t t_ns);

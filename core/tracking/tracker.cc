@@ -121,6 +121,14 @@ void ObjectTracker::SetExcludedCameras(std::span<const char> excluded) {
   for (size_t c = 0; c < excluded_.size(); ++c) excluded_[c] = c < excluded.size() && excluded[c];
 }
 
+void ObjectTracker::SetRigFromCamera(int c, const Rigid3d& rig_from_camera) {
+  if (c < 0 || c >= static_cast<int>(cameras_.size())) return;
+  const Rigid3d camera_from_rig = rig_from_camera.Inverse();
+  cameras_[c].camera_from_rig_R = camera_from_rig.rotation.toRotationMatrix();
+  cameras_[c].camera_from_rig_t = camera_from_rig.translation;
+  rig_from_camera_[c] = rig_from_camera;
+}
+
 int ObjectTracker::MarkerSlot(int marker_id) const {
   auto it = std::lower_bound(markers_.begin(), markers_.end(), marker_id,
                              [](const MarkerModel& m, int id) { return m.id < id; });

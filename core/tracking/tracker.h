@@ -128,6 +128,8 @@ class ObjectTracker {
   // suspected to have moved, bump_detector.h); excluded[c] != 0 excludes camera c, missing
   // entries are not excluded. Their detections are still kept for AppendLeaveOneOut.
   void SetExcludedCameras(std::span<const char> excluded);
+  // A healed camera (camera_heal.h): its rig_from_camera from the next Track() on. No allocation.
+  void SetRigFromCamera(int camera, const Rigid3d& rig_from_camera);
   // After a Track() that returned a pose (else nothing): for every camera c with detections in
   // that set and >= 2 OTHER cameras used by the pose, appends to (*per_camera_rms)[c] the corner
   // RMS (px) of each of c's detections (outliers and excluded ones included) under the pose

@@ -36,6 +36,7 @@ bool TrackerOptions::Check(std::string* why) const {
   if (!std::isfinite(prediction_margin_px)) return fail("prediction_margin_px must be finite");
   if (!(prediction_min_facing_cos >= -1.0 && prediction_min_facing_cos <= 1.0))
     return fail("prediction_min_facing_cos must be in [-1, 1]");
+  if (!heal.Check(why)) return false;
   return bump_detector.Check(why);
 }
 

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/tracking/bump_detector.h"
+#include "core/tracking/camera_heal.h"
 
 namespace mct {
 
@@ -87,6 +88,12 @@ struct TrackerOptions {
 
   // Bumped-camera detection and exclusion (MultiObjectTracker; bump_detector.h).
   BumpDetectorOptions bump_detector;
+  // Re-solve a suspect camera's rig_from_camera from recent frame sets and use it again once
+  // confirmed (camera_heal.h). Off: a suspect camera stays excluded until it clears by itself.
+  // The tracker only collects the evidence; the caller runs the re-solve (the daemon off its
+  // tracking thread, daemon/camera_healer.h) and applies it (MultiObjectTracker::Heal).
+  bool auto_heal = false;
+  CameraHealOptions heal;
 
   bool Check(std::string* why = nullptr) const;
 };
