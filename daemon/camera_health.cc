@@ -74,7 +74,14 @@ void CameraHealthReporter::Observe(const BumpDetector& d, int64_t t_ns) {
     }
     last_state_[c] = h.state;
   }
-  if (changed || t_ns - last_publish_ns_ >= 1'000'000'000) Publish(d, t_ns);
+  if (changed || publish_now_ || t_ns - last_publish_ns_ >= 1'000'000'000) Publish(d, t_ns);
+  publish_now_ = false;
+}
+
+void CameraHealthReporter::Healed(int c) {
+  if (c < 0 || c >= static_cast<int>(last_state_.size())) return;
+  last_state_[c] = CameraHealthState::kOk;
+  publish_now_ = true;
 }
 
 void CameraHealthReporter::Publish(const BumpDetector& d, int64_t t_ns) {

@@ -24,6 +24,9 @@ class CameraHealthReporter {
   void Reset(const RigSnapshot& rig);
   // After every frame set with the tracker's detector (empty when disabled: nothing reported).
   void Observe(const BumpDetector& detector, int64_t t_ns);
+  // Camera c was healed (daemon/camera_healer.h, whose journal line says so): no "no longer
+  // appears moved" sentence for it, the message published at once.
+  void Healed(int c);
   // "cam2 appears to have moved: 2.3 px above its baseline for 4 s" for every suspect camera,
   // "; "-separated; empty when none is.
   std::string StatusText() const;
@@ -36,6 +39,7 @@ class CameraHealthReporter {
   Publisher* publisher_;
   std::vector<CameraHealthState> last_state_;
   int64_t last_publish_ns_ = 0;
+  bool publish_now_ = false;
   mctrack::camera_health_t message_;
   mutable std::mutex mu_;  // guards status_text_
   std::string status_text_;

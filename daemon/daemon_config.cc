@@ -183,6 +183,10 @@ bool DaemonOptions::Check(std::string* why) const {
   if (!detector.markers.Check(&w)) return Fail(why, "detector: " + w);
   if (!detector.tracking.Check(&w)) return Fail(why, "detector: " + w);
   if (!tracker.Check(&w)) return Fail(why, "tracker: " + w);
+  if (tracker.auto_heal && !tracker.bump_detector.enabled)
+    return Fail(why,
+                "tracker.auto_heal: needs tracker.bump_detector.enabled (it heals the "
+                "cameras the detector finds moved)");
   capture::FrameSetAssemblerOptions sets = frame_sets;
   sets.num_cameras = std::max<int>(1, static_cast<int>(cameras.size() + fuse.cameras.size()));
   if (!sets.Check(&w)) return Fail(why, "frame_sets: " + w);
@@ -386,7 +390,8 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                         b_.Number("outlier_px", &t.outlier_px, Range::Above(0), "px"),
                         b_.Integer("lost_after_frames", &t.lost_after_frames, 1),
                         b_.Boolean("skew_compensation", &t.skew_compensation),
-                        BumpDetectorField(b_, &t.bump_detector)};
+                        BumpDetectorField(b_, &t.bump_detector),
+                        b_.Boolean("auto_heal", &t.auto_heal)};
                   }),
           section("frame_sets",
                   [this, o] {

@@ -270,6 +270,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     ts.assembler.max_pending_sets = 256;
   }
   ts.tracker = o.tracker;
+  ts.calibration_path = o.calibration_path;
   ts.publish_detections = o.lcm.publish_detections;
   if (o.role == Role::kFuse) {
     ts.first_remote_camera = n - static_cast<int>(o.fuse.cameras.size());

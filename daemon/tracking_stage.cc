@@ -32,6 +32,9 @@ Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStage
   s->tracker_ = std::make_unique<MultiObjectTracker>(std::move(*tracker));
   s->health_ = std::make_unique<CameraHealthReporter>(publisher);
   s->health_->Reset(*rig);
+  if (options.tracker.auto_heal && options.tracker.bump_detector.enabled)
+    s->healer_ =
+        std::make_unique<CameraHealer>(options.tracker.heal, options.calibration_path, rig);
   s->rig_ = rig;
   s->active_rig_ = rig;
   s->per_camera_.resize(rig->calibration.cameras.size());
@@ -52,12 +55,14 @@ void TrackingStage::Start() {
   quit_ = false;
   start_ns_ = MonotonicNowNs();
   counters_.heartbeat_ns = start_ns_;
+  if (healer_) healer_->Start();
   thread_ = std::thread([this] { Run(); });
 }
 
 void TrackingStage::Stop() {
   quit_ = true;
   if (thread_.joinable()) thread_.join();
+  if (healer_) healer_->Stop();
 }
 
 Status TrackingStage::Replace(std::shared_ptr<const RigSnapshot> rig) {
@@ -110,6 +115,7 @@ void TrackingStage::Run() {
         per_camera_hypotheses_.resize(active_rig_->calibration.cameras.size());
         camera_offset_ns_.assign(active_rig_->calibration.cameras.size(), 0);
         health_->Reset(*active_rig_);  // the new tracker's detector learns anew
+        if (healer_) healer_->Reset(active_rig_);
       }
     }
     sets_.clear();
@@ -192,6 +198,15 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   tracker_->Track(per_camera_, per_camera_hypotheses_, camera_offset_ns_, t_ns, &summaries_);
   const int64_t solved = MonotonicNowNs();
   solve_us_.Add((solved - t0) * 1e-3);
+  if (healer_) {  // O(1) unless a camera is suspect: then its detections are copied
+    healer_->Observe(*tracker_, per_camera_, summaries_);
+    int camera = -1;
+    Rigid3d healed;
+    if (healer_->TakeHealed(&camera, &healed)) {
+      tracker_->Heal(camera, healed);  // from the next set on, the camera in the solves again
+      health_->Healed(camera);
+    }
+  }
   health_->Observe(tracker_->bump_detector(), t_ns);
   int tracking = 0;
   for (int i = 0; i < tracker_->size(); ++i) {

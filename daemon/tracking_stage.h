@@ -20,6 +20,7 @@
 #include "capture/source/frame_set_assembler.h"
 #include "core/tracking/multi_tracker.h"
 #include "daemon/bounded_queue.h"
+#include "daemon/camera_healer.h"
 #include "daemon/camera_health.h"
 #include "daemon/latency_histogram.h"
 #include "daemon/pipeline_types.h"
@@ -39,6 +40,8 @@ struct TrackingStageOptions {
   // predictions are published for them (marker_predictions_t, with this node id). -1: none.
   int first_remote_camera = -1;
   std::string node_id;
+  // The installed calibration's path: tracker.auto_heal writes the healed one next to it.
+  std::string calibration_path;
   int64_t test_hang_after_ns = 0;  // > 0: fault injection, the thread hangs after this long
   // > 0: fault injection, the thread stalls once for test_stall_ns after test_stall_after_ns.
   int64_t test_stall_after_ns = 0;
@@ -132,6 +135,7 @@ class TrackingStage {
   std::shared_ptr<const RigSnapshot> pending_rig_;
   std::unique_ptr<MultiObjectTracker> tracker_;  // tracker thread only
   std::unique_ptr<CameraHealthReporter> health_;
+  std::unique_ptr<CameraHealer> healer_;  // tracker.auto_heal, else null
   std::shared_ptr<const RigSnapshot> active_rig_;
 
   // Per-set buffers, sized once.

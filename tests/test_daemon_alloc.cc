@@ -224,6 +224,9 @@ std::string WriteConfig(const testing::ConfigTempDir& dir, int fps, bool freerun
             (freerun ? ", trigger: freerun, time_offset_ms: " + std::to_string(2 * k++) : "") +
             "}}\n";
   if (freerun) yaml += "frame_sets: {tolerance_fraction: 0.4}\n";
+  // Triggered: with the auto-heal on, which adds nothing to the tracker thread while no camera
+  // is suspect (daemon/camera_healer.h).
+  if (!freerun) yaml += "tracker: {auto_heal: true}\n";
   return dir.Write("mctrackd.yaml", yaml);
 }
 

@@ -399,6 +399,20 @@ TEST_F(DaemonConfigTest, BumpDetectorKeys) {
               "unknown key");
 }
 
+// tracker.auto_heal (docs/daemon.md, "Bumped cameras"): TrackerOptions::auto_heal, off by
+// default; it heals what the detector finds, so not without it.
+TEST_F(DaemonConfigTest, AutoHealKey) {
+  auto d = Read(kMinimal);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_FALSE(d->tracker.auto_heal);
+  auto r = Read(Append("tracker: {auto_heal: true}\n"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_TRUE(r->tracker.auto_heal);
+  ExpectError(Append("tracker: {auto_heal: true, bump_detector: {enabled: false}}\n"),
+              "tracker.auto_heal", "needs tracker.bump_detector.enabled");
+  ExpectError(Append("tracker: {auto_heal: 2}\n"), "tracker.auto_heal", "");
+}
+
 // `mctrack listen --config`: the same lcm table; the rest of the file is not read, but it must
 // be YAML without duplicate keys.
 TEST_F(DaemonConfigTest, ListenReadsTheLcmSection) {

@@ -10,11 +10,19 @@
 # through the running service (no second opening of the cameras), the session handed over is
 # layout A that `mctrack recalibrate` reads, the service's copy is deleted, `mctrack snapshot`
 # gets a picture and a focus figure, and a uid outside the group is refused.
+# With tracker.auto_heal on (this run, not the MCT_BUMP_E2E one below, which heals by recording
+# and recalibrating instead): cam0 is re-solved from the frame sets it was left out of, then
+# used again without a restart: the journal says so, the healed calibration is written next to
+# the installed one (which is unchanged) with cam0 within 1 mm / 0.1 deg of its new true pose,
+# and the poses after the heal, again from all 5 cameras, match the ground truth in the original
+# world frame within the same bounds.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 FPS=30
 MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
-RUN_S=11  # 9 s of tracking checks + the recording's hand-over
+# 14 s: the move at 4 s, reported by ~4.5 s, healed at ~9.5 s (120 + 30 frame sets at 30 Hz,
+# CameraHealOptions), then >= 2 s of healed poses; the recording's hand-over runs meanwhile.
+RUN_S=14
 # MCT_BUMP_E2E=1 (not in CI: ~6-10 s more, docs/benchmarks.md): the issue's whole chain, a
 # 3.5 s recording of 90 distinct scene frames (30 give a recalibration ~1 mm off) installed
 # with `recalibrate --install` (aligned on the four cameras that did not move), the service
@@ -22,6 +30,8 @@ RUN_S=11  # 9 s of tracking checks + the recording's hand-over
 # calibration against the ground truth in the original world frame (0.5 mm / 0.2 deg).
 E2E=${MCT_BUMP_E2E:-0}
 [ "$E2E" = 1 ] && RUN_S=17
+HEAL=true
+[ "$E2E" = 1 ] && HEAL=false
 K=30  # distinct scene frames (preloaded, cycled)
 [ "$E2E" = 1 ] && K=90
 SLOW=1
@@ -34,7 +44,7 @@ cp "$WORK/s/gt/calibration.yaml" "$WORK/calibration.yaml"  # the installed one, 
   echo "log_level: debug"
   echo "control: {socket: $WORK/run/control.sock, group: root}"
   # A 2 s warm-up (60 sets at 30 Hz) instead of the default 300 sets: a test of seconds.
-  echo "tracker: {bump_detector: {warmup_samples: 60}}"
+  echo "tracker: {auto_heal: $HEAL, bump_detector: {warmup_samples: 60}}"
   echo "cameras:"
   for c in cam0 cam1 cam2 cam3 cam4; do
     echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $FPS, preload_frames: $K, seed: 1}}"
@@ -110,12 +120,29 @@ python3 -c "import sys; d=open(sys.argv[1],'rb').read(8); sys.exit(d != b'\x89PN
 [ ! -f "$WORK/nobody.err.bad" ] || fail "uid nobody was served: $(cat "$WORK/nobody.out")"
 grep -q "control.sock: Permission denied" "$WORK/nobody.err" || fail "nobody: $(cat "$WORK/nobody.err")"
 echo "ok: uid 65534 refused: $(head -c 120 "$WORK/nobody.err")"
+# check_cam0 CALIBRATION WHAT: its cam0 within 1 mm / 0.1 deg of cam0's new true pose.
+check_cam0() {
+python3 - "$1" "$WORK/moved_truth.yaml" "$2" <<'PY'
+import math, re, sys
+def cam0(path):
+    for line in open(path):
+        m = re.match(r"^\s*rig_from_camera: \{q: \[([^\]]*)\], t: \[([^\]]*)\]\}", line)
+        if m:
+            return [float(v) for v in m.group(1).split(",")], [float(v) for v in m.group(2).split(",")]
+(qa, ta), (qb, tb) = cam0(sys.argv[1]), cam0(sys.argv[2])
+mm = 1e3 * math.dist(ta, tb)
+dot = abs(sum(a * b for a, b in zip(qa, qb)))
+deg = math.degrees(2 * math.acos(min(1.0, dot)))
+print("%s cam0 vs its new true pose: %.3f mm, %.4f deg (bounds 1 mm, 0.1 deg)" % (sys.argv[3], mm, deg))
+sys.exit(0 if mm <= 1.0 and deg <= 0.1 else 1)
+PY
+}
 grep -E "appears to have moved|no longer appears" "$WORK/log" || fail "the journal does not say cam0 moved"
 grep -E "status: .*cam0 appears to have moved: [0-9.]+ px above its baseline for [0-9.]+ s" \
   "$WORK/log" >/dev/null || fail "the status line does not say cam0 moved"
 # Latency, false alarms, exclusion, accuracy before / after (the first pose of a set >= MOVE
 # gives the move's time on the same clock as the health messages' utime).
-"$PY" - "$WORK" "$MOVE" "$K" "$E2E" <<'PY' || fail "bumped-camera detection (see above)"
+"$PY" - "$WORK" "$MOVE" "$K" "$E2E" "$HEAL" <<'PY' || fail "bumped-camera detection (see above)"
 import csv, sys
 work, move, k = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 poses = list(csv.DictReader(open(work + "/poses.csv")))
@@ -132,9 +159,22 @@ early = [h for h in health if h["camera_id"] == "cam0" and h["state"] == "2" and
 print("cam0 reported SUSPECT %.3f s after the move (change point %+.3f s); other cameras' alarms %d;"
       " message: %s" % (latency_s, since_s, others, first["message"]))
 ok = 0 <= latency_s <= 2.0 and others == 0 and not early
-# After the report every pose is solved without cam0: at most 4 of the 5 cameras.
+# After the report every pose is solved without cam0 (at most 4 of the 5 cameras) until the
+# recording is installed (E2E) or the heal (cam0 reported OK again, at once) re-admits it.
 install_us = int(open(work + "/install_us").read())
 reloaded_us = int(open(work + "/reloaded_us").read())
+heal = sys.argv[5] == "true"
+ok_again = [int(h["utime"]) for h in health if h["camera_id"] == "cam0" and h["state"] == "1"
+            and int(h["utime"]) > int(first["utime"])]
+healed_us = min(ok_again) if ok_again else None
+if heal:
+    if healed_us is None:
+        sys.exit("FAIL: cam0 was not healed (never OK again after SUSPECT)")
+    alarms0 = max(int(h["alarms"]) for h in health if h["camera_id"] == "cam0")
+    print("cam0 healed %.2f s after the move (%.2f s after the report); its alarms %d"
+          % ((healed_us - move_us) * 1e-6, (healed_us - int(first["utime"])) * 1e-6, alarms0))
+    ok = ok and alarms0 == 1
+    install_us = min(install_us, healed_us)
 after = [p for p in poses if int(first["utime"]) + 100000 < int(p["utime"]) < install_us]
 with_cam0 = [p for p in after if p["state"] == "TRACKING" and int(p["num_cameras"]) > 4]
 print("%d poses after the report, %d with 5 cameras" % (len(after), len(with_cam0)))
@@ -146,6 +186,12 @@ def write(rows, name):  # for compare_trajectory.py below
         w.writerows(rows)
 write([p for p in poses if int(p["frame_set_seq"]) < move], "before")
 write(after, "after")
+if heal:  # back on all 5 cameras, every pose
+    healed = [p for p in poses if int(p["utime"]) > healed_us + 500000]
+    write(healed, "healed")
+    five = [p for p in healed if p["state"] == "TRACKING" and int(p["num_cameras"]) == 5]
+    print("%d poses after the heal, %d with 5 cameras" % (len(healed), len(five)))
+    ok = ok and len(healed) >= 60 and len(five) == len(healed)
 if sys.argv[4] == "1":  # on the recalibration installed in the old world frame
     reloaded = [p for p in poses if int(p["utime"]) > reloaded_us + 500000]
     write(reloaded, "reloaded")
@@ -162,26 +208,25 @@ grep -E "^cam0 moved|reports calibration" "$WORK/install.txt" || true
 grep -q "installed $WORK/calibration.yaml (calibration [0-9a-f]*, in the installed rig frame)" \
   "$WORK/install.txt" || fail "not installed in the installed frame: $(grep -i install "$WORK/install.txt")"
 grep -q "reports calibration" "$WORK/install.txt" || fail "the reload was not confirmed: $(tail -3 "$WORK/install.txt")"
-python3 - "$WORK/calibration.yaml" "$WORK/moved_truth.yaml" <<'PY' || fail "cam0 is not at its new true pose"
-import math, re, sys
-def cam0(path):
-    for line in open(path):
-        m = re.match(r"^\s*rig_from_camera: \{q: \[([^\]]*)\], t: \[([^\]]*)\]\}", line)
-        if m:
-            return [float(v) for v in m.group(1).split(",")], [float(v) for v in m.group(2).split(",")]
-(qa, ta), (qb, tb) = cam0(sys.argv[1]), cam0(sys.argv[2])
-mm = 1e3 * math.dist(ta, tb)
-dot = abs(sum(a * b for a, b in zip(qa, qb)))
-deg = math.degrees(2 * math.acos(min(1.0, dot)))
-print("recalibrated cam0 vs its new true pose: %.3f mm, %.4f deg (bounds 1 mm, 0.1 deg)" % (mm, deg))
-sys.exit(0 if mm <= 1.0 and deg <= 0.1 else 1)
-PY
+check_cam0 "$WORK/calibration.yaml" recalibrated || fail "cam0 is not at its new true pose"
 # The world frame after the reload: the bounds of before / after (daemon_e2e's).
 "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/reloaded.csv" "$WORK/s/gt/trajectory.csv" \
   --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses 60 \
   --json "$WORK/cmp_reloaded.json" || fail "poses on the installed recalibration are not in the world frame"
 fi
-for part in before after; do
+parts="before after"
+if [ "$HEAL" = true ]; then
+  parts="before after healed"
+  grep -E "auto-heal: cam0 healed: moved [0-9.]+ mm, [0-9.]+ deg; .* written to $WORK/calibration.healed.yaml \(the installed $WORK/calibration.yaml unchanged\)" \
+    "$WORK/log" || fail "the journal does not say cam0 was healed: $(grep auto-heal "$WORK/log")"
+  cmp -s "$WORK/calibration.yaml" "$WORK/s/gt/calibration.yaml" || fail "the installed calibration was written"
+  grep -q "^# Healed by mctrackd" "$WORK/calibration.healed.yaml" || fail "the healed file has no record"
+  grep -q "^#   .* cam0 moved [0-9.]* mm" "$WORK/calibration.healed.yaml" || fail "no record of cam0's heal"
+  check_cam0 "$WORK/calibration.healed.yaml" healed || fail "the healed cam0 is not at its new true pose"
+  sed "s|^calibration: .*|calibration: $WORK/calibration.healed.yaml|" "$WORK/mctrackd.yaml" >"$WORK/healed.yaml"
+  "$D" --check-config "$WORK/healed.yaml" >/dev/null || fail "mctrackd refuses the healed calibration"
+fi
+for part in $parts; do
   "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/$part.csv" "$WORK/s/gt/trajectory.csv" \
     --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses 60 \
     --json "$WORK/cmp_$part.json" || fail "poses $part the move do not match the ground truth"
