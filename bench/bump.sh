@@ -8,9 +8,12 @@
 # other cameras. Also: the largest CUSUM an unmoved camera reached (the margin to the threshold,
 # 20), the baselines, and the median of the status line's solve p50 (--no-detector: with
 # tracker.bump_detector.enabled false, for the cost). Prints one JSON line (also to --json);
-# exit 1 when a target is missed.
+# exit 1 when a target is missed. --heal (with --move): tracker.auto_heal on; also the time from
+# the move to the camera's heal (reported OK again), the healed pose vs its new true pose, and
+# the poses from 0.5 s after the heal vs the ground truth (tests/lcm/compare_trajectory.py).
 # Usage: bump.sh [--build DIR] [--duration S] [--fps N] [--move k:n:mm:deg] [--no-detector]
-#                [--json FILE] [--keep]
+#                [--heal] [--frames K] [--json FILE] [--keep]
+# --frames: distinct scene frames the sim preloads and cycles (default 60: 1 s of motion at 60 Hz).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
@@ -18,8 +21,10 @@ DURATION=600
 FPS=60
 MOVE=
 ENABLED=true
+HEAL=false
 JSON=
 KEEP=
+K=60
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=${2:?}; shift 2 ;;
@@ -27,9 +32,11 @@ while [ $# -gt 0 ]; do
     --fps) FPS=${2:?}; shift 2 ;;
     --move) MOVE=${2:?}; shift 2 ;;
     --no-detector) ENABLED=false; shift ;;
+    --heal) HEAL=true; shift ;;
     --json) JSON=${2:?}; shift 2 ;;
     --keep) KEEP=1; shift ;;
-    *) sed -n '2,13p' "$0" >&2; exit 2 ;;
+    --frames) K=${2:?}; shift 2 ;;
+    *) sed -n '2,17p' "$0" >&2; exit 2 ;;
   esac
 done
 D=$BUILD/daemon/mctrackd
@@ -39,13 +46,13 @@ PY=$BUILD/lcmtypes/pyvenv/bin/python
   { echo "bump.sh: needs mctrackd, mctrack and the lcm venv in $BUILD (run cli.daemon_bump once)" >&2; exit 2; }
 WORK=$(mktemp -d /tmp/mctrack-bump.XXXXXX)
 [ -n "$KEEP" ] || trap 'rm -rf "$WORK"' EXIT
-K=60
 "$BUILD/tools/mctrack" simulate --preset paper-r0.9 --seed 1 --frames $K --no-images --corners exact \
   --out "$WORK/s" >/dev/null
 {
-  echo "calibration: $WORK/s/gt/calibration.yaml"
+  cp "$WORK/s/gt/calibration.yaml" "$WORK/calibration.yaml"
+  echo "calibration: $WORK/calibration.yaml"
   echo "log_level: debug"  # the 1 Hz status line (solve p50)
-  echo "tracker: {bump_detector: {enabled: $ENABLED}}"
+  echo "tracker: {auto_heal: $HEAL, bump_detector: {enabled: $ENABLED}}"
   echo "cameras:"
   for c in cam0 cam1 cam2 cam3 cam4; do
     echo "  - {id: $c, backend: sim, params: {preset: paper-r0.9, fps: $FPS, preload_frames: $K, seed: 1}}"
@@ -66,9 +73,13 @@ timeout $((DURATION + 300)) unshare -n bash -c '
   sleep 0.5; kill -INT $rec; wait $rec || true
   exit $rc
 '
-"$PY" - "$WORK" "$MOVE" "$JSON" <<'PY'
-import csv, json, sys
-work, move, out = sys.argv[1], sys.argv[2], sys.argv[3]
+if [ "$HEAL" = true ]; then
+  IFS=: read -r k _ mm deg <<<"$MOVE"
+  python3 "$SRC/tests/cli/move_camera.py" "$WORK/s/gt/calibration.yaml" "$WORK/moved_truth.yaml" "$k" "$mm" "$deg"
+fi
+"$PY" - "$WORK" "$MOVE" "$JSON" "$HEAL" "$K" "$SRC" <<'PY'
+import csv, json, math, re, subprocess, sys
+work, move, out, heal = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4] == "true"
 poses = list(csv.DictReader(open(work + "/poses.csv")))
 try:
     health = list(csv.DictReader(open(work + "/health.csv")))
@@ -90,6 +101,45 @@ if move:
     sus = [int(h["utime"]) for h in health if h["camera_id"] == "cam%d" % moved and h["state"] == "2"]
     r["latency_s"] = (min(sus) - t_move) * 1e-6 if sus else None
     ok = ok and sus and r["latency_s"] <= 2.0
+if move and heal:
+    cam = "cam%d" % moved
+    back = [int(h["utime"]) for h in health if h["camera_id"] == cam and h["state"] == "1"
+            and sus and int(h["utime"]) > min(sus)]
+    r["heal_s"] = (min(back) - t_move) * 1e-6 if back else None
+    line = [l for l in open(work + "/log") if "auto-heal: " in l]
+    r["heal_log"] = line[-1].split("auto-heal: ")[1].strip()[:200] if line else None
+    def pose(path):
+        cams = open(path).read().split("- id: ")
+        for c in cams:
+            if c.startswith(cam + "\n") or c.startswith(cam + " "):
+                m = re.search(r"rig_from_camera: \{q: \[([^\]]*)\], t: \[([^\]]*)\]\}", c)
+                return [float(v) for v in m.group(1).split(",")], [float(v) for v in m.group(2).split(",")]
+    try:
+        (qa, ta), (qb, tb) = pose(work + "/calibration.healed.yaml"), pose(work + "/moved_truth.yaml")
+        r["healed_vs_truth_mm"] = round(1e3 * math.dist(ta, tb), 4)
+        dot = abs(sum(a * b for a, b in zip(qa, qb)))
+        r["healed_vs_truth_deg"] = round(math.degrees(2 * math.acos(min(1.0, dot))), 5)
+    except (OSError, TypeError, AttributeError):
+        r["healed_vs_truth_mm"] = None
+    def accuracy(rows, name):  # median / p95 position (mm) and rotation (deg) error
+        with open("%s/%s.csv" % (work, name), "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(poses[0].keys()))
+            w.writeheader()
+            w.writerows(rows)
+        subprocess.run([sys.executable, sys.argv[6] + "/tests/lcm/compare_trajectory.py",
+                        "%s/%s.csv" % (work, name), work + "/s/gt/trajectory.csv",
+                        "--period-frames", sys.argv[5], "--json", "%s/cmp_%s.json" % (work, name)],
+                       check=False, stdout=subprocess.DEVNULL)
+        try:
+            j = json.load(open("%s/cmp_%s.json" % (work, name)))
+        except (OSError, ValueError):
+            return None
+        return {"poses": j["compared"], "mm": [round(j["position_mm"][q], 4) for q in ("median", "p95")],
+                "deg": [round(j["rotation_deg"][q], 4) for q in ("median", "p95")]}
+    r["before_move"] = accuracy([p for p in poses if int(p["frame_set_seq"]) < n], "before")
+    if back:
+        r["after_heal"] = accuracy([p for p in poses if int(p["utime"]) > min(back) + 500000], "healed")
+    ok = ok and r["heal_s"] is not None
 r["ok"] = bool(ok)
 print(json.dumps(r))
 if out:

@@ -156,26 +156,25 @@ void CameraHealer::Run() {
     job_ready_ = false;
     lock.unlock();
     // The job's buffers are the worker's until the next hand-off, which waits for this result.
+    // Nothing crosses the thread: an exception is a refusal (the camera stays out).
+    const char* failed = nullptr;
+    std::string what;
     try {
       Solve(&job_);
     } catch (const std::exception& e) {
-      spdlog::error("auto-heal: internal error, nothing applied: {}", e.what());
-      lock.lock();
-      result_ok_ = false;
-      result_camera_ = job_.camera;
-      result_ready_ = job_.generation == generation_;
-      result_flag_ = true;
-      continue;
+      failed = "";
+      what = e.what();
     } catch (...) {
-      spdlog::error("auto-heal: internal error, nothing applied");
-      lock.lock();
+      failed = "unknown exception";
+    }
+    if (failed) spdlog::error("auto-heal: internal error, nothing applied: {}{}", failed, what);
+    lock.lock();
+    if (failed) {
       result_ok_ = false;
       result_camera_ = job_.camera;
       result_ready_ = job_.generation == generation_;
       result_flag_ = true;
-      continue;
     }
-    lock.lock();
   }
 }
 

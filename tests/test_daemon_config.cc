@@ -399,7 +399,7 @@ TEST_F(DaemonConfigTest, BumpDetectorKeys) {
               "unknown key");
 }
 
-// tracker.auto_heal (docs/daemon.md, "Bumped cameras"): TrackerOptions::auto_heal, off by
+// tracker.auto_heal (docs/daemon.md, "Auto-heal"): TrackerOptions::auto_heal, off by
 // default; it heals what the detector finds, so not without it.
 TEST_F(DaemonConfigTest, AutoHealKey) {
   auto d = Read(kMinimal);

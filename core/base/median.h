@@ -14,4 +14,13 @@ inline double Median(std::vector<double> v) {
   return v[h];
 }
 
+// Lower median (index (n - 1) / 2 once sorted; 0 for an empty sample): of an even sample the
+// smaller middle value, so that one bad value of two does not move it (the tracker's residuals).
+inline double LowerMedian(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t h = (v.size() - 1) / 2;
+  std::nth_element(v.begin(), v.begin() + h, v.end());
+  return v[h];
+}
+
 }  // namespace mct

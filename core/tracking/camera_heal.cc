@@ -3,10 +3,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <numbers>
 #include <vector>
 
+#include "core/base/median.h"
 #include "core/tracking/pose_solver.h"
 
 namespace mct {
@@ -35,13 +35,6 @@ RigCorners ToRigCorners(const Calibration& cal, int camera, std::span<const Heal
     ++rc.detections;
   }
   return rc;
-}
-
-double LowerMedian(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::infinity();
-  const auto mid = v.begin() + (v.size() - 1) / 2;
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
 }
 
 // Per-detection corner RMS at camera_from_rig; only the active ones when active is not empty.
