@@ -2,7 +2,8 @@ include(GoogleTest)
 # The daemon's threaded tests (capture pools, sources, assembler, daemon stages, atomic files and
 # the CLI daemon scripts) run again in the CI's TSan stage, which builds only them
 # (mct_threaded_tests) and selects them by label: "unit-threaded" / "cli-threaded" (the other
-# tests: "unit" / "cli"). They need no mapping, evaluation or tracking helpers.
+# tests: "unit" / "cli"). They need no mapping or evaluation helpers (test_daemon_stats: the
+# synthetic tracking rig, for the auto-heal worker).
 set(MCT_THREADED_UNIT "^test_(capture_|daemon_|config_atomic$)")
 # daemon_e2e is not among them (CI budget, docs/ci.md): it drives the same threads as daemon_signals
 # (sim cameras, detection, tracker, publisher, reload) and runs under ASan+UBSan+LSan instead.
@@ -100,6 +101,8 @@ foreach(t test_daemon_discovery test_daemon_control_socket test_daemon_stats tes
           test_daemon_alloc test_tracking_fuse)
   target_link_libraries(${t} PRIVATE mct_daemon)
 endforeach()
+# The auto-heal worker's test feeds it a synthetic rig (tests/support/tracking_synth.h).
+target_link_libraries(test_daemon_stats PRIVATE mct_test_support)
 target_link_libraries(test_daemon_config PRIVATE mct_daemon_config)
 target_link_libraries(test_daemon_config_backends PRIVATE mct_daemon_config)
 
