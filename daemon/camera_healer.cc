@@ -105,9 +105,12 @@ void CameraHealer::Observe(const MultiObjectTracker& tracker,
   collect_.baseline_px = tracker.bump_detector().health(camera_).baseline_px;
   {
     std::lock_guard<std::mutex> lock(mu_);
+    // The worker may still be on a job a reload dropped (Reset): hand off at a later set.
+    if (busy_) return;
     collect_.generation = generation_;
     std::swap(collect_, job_);  // vectors swap their storage: no copy, no allocation
     job_ready_ = true;
+    busy_ = true;
   }
   cv_.notify_one();
   solving_ = true;
@@ -175,6 +178,7 @@ void CameraHealer::Run() {
       result_ready_ = job_.generation == generation_;
       result_flag_ = true;
     }
+    busy_ = false;  // job_ is free for the next hand-off
   }
 }
 
@@ -219,7 +223,7 @@ void CameraHealer::Solve(Job* job) {
           rig->calibration.cameras[c].rig_from_camera.translation.y(),
           rig->calibration.cameras[c].rig_from_camera.translation.z()));
     }
-    written = WriteHealed(running, rig->calibration_id);
+    written = WriteHealed(running, rig->calibration_id, job->generation);
     spdlog::warn(
         "auto-heal: {} healed: moved {:.1f} mm, {:.2f} deg; corner residual {:.2f} -> {:.2f} px "
         "(baseline {:.2f} px) on {} later frame sets, re-solved from {} ({} detections, {:.0f} "
@@ -236,7 +240,8 @@ void CameraHealer::Solve(Job* job) {
   result_flag_.store(true, std::memory_order_release);
 }
 
-std::string CameraHealer::WriteHealed(const Calibration& running, const std::string& running_id) {
+std::string CameraHealer::WriteHealed(const Calibration& running, const std::string& running_id,
+                                      uint64_t generation) {
   const std::string out = HealedCalibrationPath(installed_path_);
   // The installed file as it is now, all its objects (the running one holds the tracked ones).
   auto bytes = ReadInputFile(installed_path_, kMaxConfigFileBytes);
@@ -252,6 +257,7 @@ std::string CameraHealer::WriteHealed(const Calibration& running, const std::str
       "# other cameras fixed, so the rig frame is the installed one (rig_frame: kept). Heals:\n";
   {
     std::lock_guard<std::mutex> lock(mu_);
+    if (generation != generation_) return "not written: the calibration was reloaded meanwhile";
     for (size_t c = 0; c < healed_.size(); ++c) {
       if (!healed_[c]) continue;
       const int k = cal->CameraIndex(running.cameras[c].camera.id);

@@ -67,7 +67,8 @@ class CameraHealer {
   void Solve(Job* job);
   // Writes the installed calibration with every healed camera's pose (the running ones) and the
   // records as a comment header; returns the journal's clause (where, or why not).
-  std::string WriteHealed(const Calibration& running, const std::string& running_id);
+  std::string WriteHealed(const Calibration& running, const std::string& running_id,
+                          uint64_t generation);
   void Collect(const MultiObjectTracker& tracker, std::span<const std::vector<MarkerObservation>>,
                std::span<const TrackSummary> summaries);
 
@@ -84,6 +85,7 @@ class CameraHealer {
   std::condition_variable cv_;
   bool quit_ = false;
   bool job_ready_ = false;
+  bool busy_ = false;  // the worker owns job_ (from the hand-off to the end of its solve)
   Job job_;
   std::shared_ptr<const RigSnapshot> rig_;
   std::vector<std::optional<Rigid3d>> healed_;  // per camera: its pose since a heal
