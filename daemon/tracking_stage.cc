@@ -202,9 +202,18 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     healer_->Observe(*tracker_, per_camera_, summaries_);
     int camera = -1;
     Rigid3d healed;
+    // Only while the camera is still suspect: one that came back by itself (cleared while the
+    // worker solved) keeps its calibrated pose.
     if (healer_->TakeHealed(&camera, &healed)) {
-      tracker_->Heal(camera, healed);  // from the next set on, the camera in the solves again
-      health_->Healed(camera);
+      if (tracker_->bump_detector().suspect(camera)) {
+        tracker_->Heal(camera, healed);  // from the next set on, the camera in the solves again
+        health_->Healed(camera);
+      } else {
+        spdlog::warn(
+            "auto-heal: {} cleared by itself before its heal was applied: not applied "
+            "(the healed file has it)",
+            rig.calibration.cameras[camera].camera.id);
+      }
     }
   }
   health_->Observe(tracker_->bump_detector(), t_ns);
