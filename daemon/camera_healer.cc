@@ -250,11 +250,11 @@ std::string CameraHealer::WriteHealed(const Calibration& running, const std::str
     return "not written: " + installed_path_ + " changed since it was loaded (reload it first)";
   auto cal = ParseCalibration(installed_path_, *bytes);
   if (!cal.ok()) return "not written: " + cal.error().message;
-  std::string header =
-      "# Healed by mctrackd (tracker.auto_heal) from " + installed_path_ + " (calibration " +
-      running_id +
-      "), which is unchanged. Each camera re-solved with the object map and the\n"
-      "# other cameras fixed, so the rig frame is the installed one (rig_frame: kept). Heals:\n";
+  std::string header = "# Healed by mctrackd (tracker.auto_heal) from " + installed_path_ +
+                       "\n# (calibration " + running_id +
+                       ", unchanged): each camera re-solved with the object map and the other\n"
+                       "# cameras fixed, so the rig frame is the installed one (rig_frame: kept). "
+                       "Heals:\n";
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (generation != generation_) return "not written: the calibration was reloaded meanwhile";
