@@ -3,6 +3,7 @@
 // client that speaks the protocol (capture/record/session_transfer.h). Without the recorder
 // nothing would answer, write or hand over a session.
 #include "daemon/recorder.h"
+#include "tests/support/sanitizer.h"
 
 #include <sys/socket.h>
 #include <sys/un.h>
@@ -204,7 +205,9 @@ TEST_F(RecorderTest, RecordsHandsOverAndDeletesItsCopy) {
     EXPECT_TRUE(fs::exists(dir_ / "out" / f)) << f;
   int pngs = 0;
   for (auto& e : fs::directory_iterator(dir_ / "out/0")) pngs += e.path().extension() == ".png";
-  EXPECT_GE(pngs, 10);  // ~50 sets at 100 Hz; the writer queue may drop some
+  // ~50 sets at 100 Hz; the writer queue may drop some. Under TSan the feeder itself runs at
+  // a fraction of its rate (6 sets in 0.5 s at load 6): several sets, not one, are the point.
+  EXPECT_GE(pngs, UnderSanitizer() ? 3 : 10);
   EXPECT_GT(r.files, 2 * pngs);
   EXPECT_TRUE(SessionsEmpty());
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
