@@ -1,7 +1,7 @@
 # mctrackd: the live tracking service. Uses core, capture, config, lcmtypes; nothing depends on
 # it. Its configuration reader is a library of its own (mct_daemon_config) for the tests: it
 # embeds capture's FrameSetAssemblerOptions, so it sits above config and capture.
-add_library(mct_daemon_config daemon_config.cc)
+add_library(mct_daemon_config daemon_config.cc daemon_config_backends.cc)
 target_include_directories(mct_daemon_config PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(mct_daemon_config PUBLIC mct_config mct_binder mct_tracking mct_markers
                       mct_geometry mct_capture_aravis)
@@ -20,7 +20,8 @@ endif()
 # them again (each was compiled up to three times per CI tree: docs/ci.md).
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
 list(REMOVE_ITEM SRC ${CMAKE_CURRENT_SOURCE_DIR}/daemon_config.cc
-     ${CMAKE_CURRENT_SOURCE_DIR}/camera_group.cc ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
+     ${CMAKE_CURRENT_SOURCE_DIR}/daemon_config_backends.cc ${CMAKE_CURRENT_SOURCE_DIR}/camera_group.cc
+     ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 add_library(mct_daemon STATIC ${SRC})

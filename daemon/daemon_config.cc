@@ -2,8 +2,8 @@
 // cross-field checks in DaemonOptions::Check() (messages "key.path: what", mapped back to the
 // file line), then the cross-checks against the calibration. Where a key is not the core field's
 // name the table row is the one place that maps it: frame_sets.deadline_ms -> deadline_ns (ms),
-// detector.full_frame_search -> background_full_frame, watchdog.stall_ms -> watchdog_stall_ms,
-// params.gain -> gain_db, params.scene -> scene_file, params.time_offset_ms -> time_offset_ns.
+// detector.full_frame_search -> background_full_frame, watchdog.stall_ms -> watchdog_stall_ms;
+// the cameras' params: tables are in daemon_config_backends.cc.
 #include "daemon/daemon_config.h"
 
 #include <algorithm>
@@ -18,6 +18,7 @@
 #include "binder/binder.h"
 #include "config/calibration_io.h"
 #include "core/markers/dictionary.h"
+#include "daemon/daemon_config_backends.h"
 
 namespace mct {
 namespace {
@@ -26,24 +27,6 @@ namespace fs = std::filesystem;
 using bind::Binder;
 using bind::Field;
 using bind::Range;
-// A frame period below 100 us is no camera; 1e308 Hz made a 0 ns period (the assembler's options
-// are invalid then).
-constexpr double kMaxFps = 10000.0;
-const char* const kBackends[] = {"sim", "replay", "aravis", "v4l2", "libcamera"};  // variant order
-
-// Choice table for string-valued enums (the name is the value).
-std::vector<std::pair<std::string, std::string>> Names(std::initializer_list<const char*> names) {
-  std::vector<std::pair<std::string, std::string>> v;
-  for (const char* n : names) v.emplace_back(n, n);
-  return v;
-}
-
-// The Aravis backend's pixel formats (capture/aravis/aravis_frames.h converts each to grey).
-std::vector<std::pair<std::string, std::string>> PixelFormatNames() {
-  return Names({"Mono8", "Mono10", "Mono12", "Mono16", "BayerRG8", "BayerGR8", "BayerGB8",
-                "BayerBG8", "RGB8", "BGR8"});
-}
-
 bool Fail(std::string* why, const std::string& m) {
   if (why) *why = m;
   return false;
@@ -211,7 +194,6 @@ class DaemonYamlReader {
 
   Status Top(DaemonOptions* o) const;
   Status Camera(const YAML::Node& n, const std::string& key, DaemonCameraOptions* c) const;
-  Status Params(const YAML::Node& n, const std::string& key, int backend, BackendOptions* b) const;
   std::vector<Field> Sections(DaemonOptions* o) const;
   Status CrossCheck(DaemonOptions* o) const;
   Status CheckFreeRunSize(const std::string& key, const mct::Camera& calibrated,
@@ -221,100 +203,6 @@ class DaemonYamlReader {
   const Binder& b_;
   YAML::Node root_;
 };
-
-Status DaemonYamlReader::Params(const YAML::Node& n, const std::string& key, int backend,
-                                BackendOptions* out) const {
-  const Binder& b = b_;
-  const YAML::Node empty(YAML::NodeType::Map);
-  const YAML::Node& p = n ? n : empty;
-  const std::string context = std::string(" for backend '") + kBackends[backend] + "'";
-  Status st = OkStatus();
-  if (backend == 0) {
-    SimBackendOptions s;
-    st =
-        b.Map(p, key,
-              {b.String("preset", &s.preset), b.String("scene", &s.scene_file),
-               b.Number("fps", &s.fps, Range::Closed(0, kMaxFps), "Hz; 0 = the scene's rate"),
-               b.Integer("preload_frames", &s.preload_frames, 0), b.Integer("seed", &s.seed),
-               b.Choice("trigger", &s.trigger,
-                        {{"software", capture::SimTrigger::kSoftware},
-                         {"freerun", capture::SimTrigger::kFreerun}},
-                        "sim trigger"),
-               b.Boolean("realtime_grid", &s.realtime_grid),
-               b.Scaled("time_offset_ms", &s.time_offset_ns, 1e6, Range::Closed(-1000, 1000), "ms"),
-               b.Number("rate_ppm", &s.rate_ppm, Range::Open(-1e5, 1e5), "ppm")},
-              context);
-    s.scene_file = Resolve(s.scene_file);
-    *out = s;
-  } else if (backend == 1) {
-    ReplayBackendOptions r;
-    st = b.Map(
-        p, key,
-        {b.String("path", &r.path), b.Number("fps", &r.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
-         b.Boolean("realtime", &r.realtime), b.Boolean("loop", &r.loop)},
-        context);
-    r.path = Resolve(r.path);
-    *out = r;
-  } else if (backend == 2) {
-    AravisBackendOptions a;
-    st = b.Map(
-        p, key,
-        {b.String("device", &a.device), b.String("serial", &a.serial),
-         b.Choice("trigger", &a.trigger,
-                  {{"software", TriggerMode::kSoftware},
-                   {"hardware", TriggerMode::kHardware},
-                   {"freerun", TriggerMode::kFreerun}},
-                  "trigger mode"),
-         b.Number("fps", &a.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
-         b.String("trigger_source", &a.trigger_source),
-         b.Choice("trigger_activation", &a.trigger_activation,
-                  {{"RisingEdge", std::string("RisingEdge")},
-                   {"FallingEdge", std::string("FallingEdge")},
-                   {"AnyEdge", std::string("AnyEdge")},
-                   {"LevelHigh", std::string("LevelHigh")},
-                   {"LevelLow", std::string("LevelLow")}},
-                  "trigger activation"),
-         b.Number("exposure_us", &a.exposure_us, Range::Above(0), "us"),
-         b.Number("gain", &a.gain_db, Range::AtLeast(0), "dB"),
-         b.Choice("pixel_format", &a.pixel_format, PixelFormatNames(), "pixel format"),
-         b.Integer("offset_x", &a.offset_x, 0, 65535), b.Integer("offset_y", &a.offset_y, 0, 65535),
-         b.Integer("binning", &a.binning, 1, 16),
-         b.Integer("packet_size", &a.packet_size, 0, 16384, "bytes; 0 = negotiate"),
-         b.Integer("packet_delay_ns", &a.packet_delay_ns, 0, 1'000'000'000),
-         b.Boolean("packet_resend", &a.packet_resend)},
-        context);
-    *out = a;
-  } else if (backend == 3) {
-    V4l2BackendOptions v;
-    st = b.Map(p, key,
-               {b.String("device", &v.device),
-                b.Choice("format", &v.format, Names({"GREY", "Y16", "YUYV", "MJPEG"}),
-                         "V4L2 pixel format"),
-                b.Integer("width", &v.width, 1, 65535), b.Integer("height", &v.height, 1, 65535),
-                b.Number("fps", &v.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
-                b.Integer("buffers", &v.buffers, 4, 32),
-                b.Number("exposure_us", &v.exposure_us, Range::Above(0), "us"),
-                b.Integer("gain", &v.gain, std::numeric_limits<int32_t>::min(),
-                          std::numeric_limits<int32_t>::max(), "a V4L2 control value")},
-               context);
-    *out = v;
-  } else {
-    LibcameraBackendOptions l;
-    st = b.Map(
-        p, key,
-        {b.String("camera", &l.camera),
-         b.Choice("role", &l.role, Names({"raw", "viewfinder"}), "stream role"),
-         b.Choice("format", &l.format, Names({"R8", "YUYV", "MJPEG"}), "libcamera pixel format"),
-         b.Integer("width", &l.width, 1, 65535), b.Integer("height", &l.height, 1, 65535),
-         b.Number("fps", &l.fps, Range::AboveUpTo(0, kMaxFps), "Hz"),
-         b.Integer("buffers", &l.buffers, 2, 32),
-         b.Number("exposure_us", &l.exposure_us, Range::Above(0), "us"),
-         b.Number("gain", &l.gain, Range::AtLeast(1), "analogue gain factor")},
-        context);
-    *out = l;
-  }
-  return st;
-}
 
 Status DaemonYamlReader::Camera(const YAML::Node& n, const std::string& key,
                                 DaemonCameraOptions* c) const {
@@ -330,7 +218,9 @@ Status DaemonYamlReader::Camera(const YAML::Node& n, const std::string& key,
              b.Integer("pool_frames", &c->pool_frames, 2, 1024),
              b.Integer("cpu", &c->cpu, 0, 4095, "a CPU number"),
              b.Integer("rt_priority", &c->rt_priority, 1, 99, "a SCHED_FIFO priority")}));
-  return Params(n["params"], key + ".params", backend, &c->backend);
+  return BindBackendParams(
+      b, n["params"], key + ".params", backend, [this](const std::string& p) { return Resolve(p); },
+      &c->backend);
 }
 
 // tracker.bump_detector: the keys are BumpDetectorOptions' fields (core/tracking/bump_detector.h).

@@ -121,7 +121,7 @@ TEST_F(DaemonConfigTest, FreeRunningSimKeys) {
       "calibration: calibration.yaml\ncameras:\n"
       "  - {id: cam0, backend: sim, params: {preset: rig3, trigger: freerun}}\n"
       "  - {id: cam1, backend: sim, params: {preset: rig3}}\n",
-      "cameras[1].params", "trigger must equal cameras[0]'s");
+      "cameras[1].params", "trigger and realtime_grid must equal cameras[0]'s");
 }
 
 TEST_F(DaemonConfigTest, BackendExamplesParse) {

@@ -207,7 +207,7 @@ TEST_F(RecorderTest, RecordsHandsOverAndDeletesItsCopy) {
   for (auto& e : fs::directory_iterator(dir_ / "out/0")) pngs += e.path().extension() == ".png";
   // ~50 sets at 100 Hz; the writer queue may drop some. Under TSan the feeder itself runs at
   // a fraction of its rate (6 sets in 0.5 s at load 6): several sets, not one, are the point.
-  EXPECT_GE(pngs, UnderSanitizer() ? 3 : 10);
+  EXPECT_GE(pngs, mct::testing::UnderSanitizer() ? 3 : 10);
   EXPECT_GT(r.files, 2 * pngs);
   EXPECT_TRUE(SessionsEmpty());
   std::this_thread::sleep_for(std::chrono::milliseconds(50));
