@@ -70,16 +70,7 @@ ObjectTracker::Attempt ObjectTracker::SolveWithRejection(const Rigid3d& start) {
     a.jacobian_passes += s.jacobian_passes;
     a.chord_passes += s.chord_passes;
   }
-  Finish(s, &a);
-  return a;
-}
-
-void ObjectTracker::Finish(const PoseSolveSummary& s, Attempt* out) {
-  Attempt& a = *out;
-  a.valid = false;
-  a.failure = TrackFailure::kNotConverged;
-  a.detections = a.markers = a.cameras = 0;
-  if (!s.converged || !PoseIsFinite(a.pose)) return;
+  if (!s.converged || !PoseIsFinite(a.pose)) return a;
 
   std::fill(marker_used_.begin(), marker_used_.end(), 0);
   std::fill(camera_used_.begin(), camera_used_.end(), 0);
@@ -94,16 +85,17 @@ void ObjectTracker::Finish(const PoseSolveSummary& s, Attempt* out) {
   a.cost = s.cost;
   a.squared_error = s.squared_error;
   a.failure = TrackFailure::kDegenerate;
-  if (s.behind > 0 || a.markers < options_.min_markers) return;
+  if (s.behind > 0 || a.markers < options_.min_markers) return a;
   const std::optional<Matrix6d> cov = PoseCovariance(s.H, s.cost, a.corners);
-  if (!cov) return;
+  if (!cov) return a;
   a.covariance = *cov;
   if (!(std::sqrt(s.squared_error / a.corners) <= options_.max_rms_px)) {
     a.failure = TrackFailure::kHighResidual;
-    return;
+    return a;
   }
   a.failure = TrackFailure::kNone;
   a.valid = true;
+  return a;
 }
 
 double ObjectTracker::ScoreAll(const Rigid3d& pose) {
