@@ -26,6 +26,10 @@ SimRigOptions Options(double fps, int preload) {
   o.first_frame = 10;
   o.pool.num_buffers = 6;
   o.pool.queue_capacity = 4;
+  // No watchdog unless a test is about it (those set their own): a live render under a
+  // sanitizer on a loaded host took over the 250 ms default, and the camera's first frame then
+  // put it in the error state for good (0 frames from it in 20 s).
+  o.stall_timeout_ns = 0;
   return o;
 }
 
@@ -51,6 +55,8 @@ std::vector<std::vector<RecordingConsumer::Record>> Stream(SimRig* rig, int ms,
   };
   while (short_of_frames() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(20))
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  for (int k = 0; k < rig->num_cameras(); ++k)
+    EXPECT_NE(rig->camera(k).state(), SourceState::kError) << rig->camera(k).error_message();
   EXPECT_TRUE(rig->Stop().ok());
   std::vector<std::vector<RecordingConsumer::Record>> out;
   for (auto& c : consumers) {
