@@ -7,8 +7,11 @@
 # /proc after 'ready:') and arrival -> publish latency percentiles (tests/lcm/latency_stats.py).
 # The fakes run on the same machine and take CPU of their own (not counted in the daemon's).
 # A benchmark: exits non-zero only on setup errors.
+# --mtu M: both ends of each veth at MTU M and the cameras' packet_size M (GVSP packets of M
+# bytes with their IP and UDP headers; 9000 = jumbo frames, docs/cameras.md). --rt P: the
+# detection threads at SCHED_FIFO priority P (cameras[].rt_priority).
 # Usage: aravis.sh --build DIR [--cameras N] [--fps F] [--size WxH] [--duration S] [--settle S]
-#        [--keep]
+#        [--mtu M] [--rt P] [--keep]
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-}
@@ -25,8 +28,10 @@ while [ $# -gt 0 ]; do
     --duration) DURATION=${2:?}; shift 2 ;;
     --settle) SETTLE=${2:?}; shift 2 ;;
     --size) SIZE=${2:?}; shift 2 ;;
+    --mtu) export FAKE_MTU=${2:?} ARAVIS_PARAMS="packet_size: ${2:?}"; shift 2 ;;
+    --rt) export CAMERA_KEYS="rt_priority: ${2:?}"; shift 2 ;;
     --keep) export KEEP_WORK=1; shift ;;
-    *) sed -n "2,12p" "$0" >&2; exit 2 ;;
+    *) sed -n "2,15p" "$0" >&2; exit 2 ;;
   esac
 done
 [ -n "$BUILD" ] || { echo "aravis.sh: give --build DIR" >&2; exit 2; }
@@ -65,7 +70,7 @@ timeout $((SETTLE + DURATION + 120)) unshare -n bash -c '
 ' || fail "run failed: $(tail -3 "$WORK/log" 2>/dev/null)"
 python3 "$STATS" stats --csv "$WORK/poses.csv" --fps "$FPS" --cpu "$WORK/cpu.json" \
   --log "$WORK/log" --json "$WORK/stats.json" || fail "no usable poses"
-echo "# aravis benchmark $(date -u +%FT%TZ): $N fake GigE cameras $SIZE at $FPS Hz, software trigger"
+echo "# aravis benchmark $(date -u +%FT%TZ): $N fake GigE cameras $SIZE at $FPS Hz, software trigger, MTU ${FAKE_MTU:-1500}${CAMERA_KEYS:+, $CAMERA_KEYS}"
 echo "machine: $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) CPUs; load: $(uptime | sed 's/.*load/load/')"
 grep -E "stopped after|cam[0-9]+: [0-9]+ frames" "$WORK/log" | sed 's/; [0-9]* of [0-9]* detections.*//' | cut -c25-
 python3 - "$WORK/stats.json" <<'PY'

@@ -1,13 +1,16 @@
 # start_fake K [LOST_RATIO]: our fake GigE camera K (mct_fake_gige serving $WORK/s/images/K) in a
 # new network namespace joined to the current one by a veth pair vhN (10.77.N.1, here) <-> vfN
 # (10.77.N.2, the fake's), N = K + 1; sets FAKE_PID[K] (kill it and the namespace and its veth
-# go). Needs FAKE (the binary) and WORK; run as root inside the test's own namespace.
+# go). Needs FAKE (the binary) and WORK; run as root inside the test's own namespace. FAKE_MTU
+# (default: the kernel's 1500) sets both ends' MTU, e.g. 9000 for jumbo frames.
 declare -A FAKE_PID
 # aravis_rig N FPS [WxH]: $WORK/s = one simulated frame of paper-r0.9 (rendered images, ground
 # truth) and $WORK/mctrackd.yaml = its cameras cam0..cam(N-1) on the fakes' addresses, software
 # trigger. WxH (default 640x480) other than the preset's: the same rig and scene with each
 # camera's image and focal length scaled by W/640 and the principal point moved to the new
-# centre (e.g. 1280x1024: twice the pixels per marker, a taller field of view).
+# centre (e.g. 1280x1024: twice the pixels per marker, a taller field of view). ARAVIS_PARAMS
+# (e.g. "packet_size: 8192") and CAMERA_KEYS (e.g. "rt_priority: 10") are appended to each
+# camera's params: and camera entry.
 aravis_rig() {
   "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --out "$WORK/s" >/dev/null
   if [ -n "${3:-}" ] && [ "$3" != 640x480 ]; then
@@ -32,7 +35,7 @@ PY
     echo "calibration: $WORK/s/gt/calibration.yaml"
     echo "cameras:"
     for k in $(seq 0 $(($1 - 1))); do
-      echo "  - {id: cam$k, backend: aravis, params: {device: 10.77.$((k + 1)).2, fps: $2}}"
+      echo "  - {id: cam$k, backend: aravis, params: {device: 10.77.$((k + 1)).2, fps: $2${ARAVIS_PARAMS:+, $ARAVIS_PARAMS}}${CAMERA_KEYS:+, $CAMERA_KEYS}}"
     done
   } > "$WORK/mctrackd.yaml"
 }
@@ -41,7 +44,7 @@ start_fake() {
   rm -f "$WORK/go$k" "$WORK/ready$k"
   unshare -n bash -c "ip link set lo up
     while [ ! -f $WORK/go$k ]; do sleep 0.02; done
-    ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n up
+    ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n ${FAKE_MTU:+mtu $FAKE_MTU} up
     exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k \
       --ready $WORK/ready$k --lost-ratio $lost" 2>>"$WORK/fake$k.log" &
   local pid=$! me
@@ -49,7 +52,7 @@ start_fake() {
   for _ in $(seq 100); do [ "$(readlink /proc/$pid/ns/net)" != "$me" ] && break; sleep 0.02; done
   ip link add vh$n type veth peer name vf$n netns $pid
   ip addr add 10.77.$n.1/24 dev vh$n
-  ip link set vh$n up
+  ip link set vh$n ${FAKE_MTU:+mtu $FAKE_MTU} up
   touch "$WORK/go$k"
   for _ in $(seq 200); do [ -f "$WORK/ready$k" ] && break; sleep 0.02; done
   [ -f "$WORK/ready$k" ] || { echo "FAIL: fake camera $k did not start" >&2; return 1; }
