@@ -212,12 +212,19 @@ TEST(Tracking, SingleMarkerInSingleCameraGivesPose) {
     EXPECT_EQ(s.corners, 4);
     EXPECT_LT(RotErrDeg(s.rig_from_object, truth), 3.0) << i;
     EXPECT_LT(TransErrMm(s.rig_from_object, truth), 15.0) << i;
-    // Cold: a fresh tracker still returns a pose that reprojects the four corners.
+    // Cold: a fresh tracker returns a pose that reprojects the four corners, unless the
+    // marker's flipped pose explains them about as well (nothing to choose by: no pose).
     ObjectTracker fresh(rig.calibration, 0, {});
     const TrackSummary c = fresh.Track(one, 0);
-    ASSERT_TRUE(c.has_pose);
-    EXPECT_TRUE(c.cold_start);
-    EXPECT_LT(c.rms_px, 0.5);
+    if (c.has_pose) {
+      EXPECT_TRUE(c.cold_start);
+      EXPECT_LT(c.rms_px, 0.5);
+      EXPECT_GE(c.ambiguity_ratio, TrackerOptions{}.min_ambiguity_ratio);
+    } else {
+      EXPECT_EQ(c.failure, TrackFailure::kAmbiguous) << TrackFailureName(c.failure);
+      EXPECT_LT(c.ambiguity_ratio, TrackerOptions{}.min_ambiguity_ratio);
+      EXPECT_EQ(c.state, TrackState::kSearching);
+    }
     ++tested;
   }
   EXPECT_EQ(tested, 10);

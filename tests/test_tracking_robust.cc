@@ -272,5 +272,73 @@ TEST(TrackingRobust, DeterministicAcrossRuns) {
   }
 }
 
+// One camera sees two coplanar markers (the others stopped): the flipped pose projects almost
+// the same, and a warm start followed the wrong branch (45-52 deg, 43-50 mm off, published
+// with a 3-5 deg sigma). The scene loops every 60 frames like bench/scaleout_netns.sh's replay.
+struct SingleCameraRun {
+  int sets = 0, poses = 0, ambiguous = 0, wrong = 0, dishonest = 0;
+  double worst_deg = 0.0;
+};
+
+SingleCameraRun TrackOneCamera(const synth::TrackingRig& rig, int cam,
+                               const TrackerOptions& options) {
+  std::mt19937_64 rng(91 + cam);
+  ObjectTracker tracker(rig.calibration, 0, options);
+  SingleCameraRun run;
+  for (int f = 0; f < 300; ++f) {
+    const Rigid3d truth = synth::TruthPose(rig, 0, (f % 60) / 30.0);
+    PerCamera dets = synth::Render(rig, {truth}, 0.3, &rng);
+    if (f >= 10) dets = synth::Keep(dets, cam);  // all cameras first: a good prediction
+    const TrackSummary s = tracker.Track(dets, f * kFrameNs);
+    if (f < 10) continue;
+    ++run.sets;
+    run.ambiguous += s.failure == TrackFailure::kAmbiguous;
+    if (!s.has_pose) continue;
+    ++run.poses;
+    const double deg = RotErrDeg(s.rig_from_object, truth);
+    run.worst_deg = std::max(run.worst_deg, deg);
+    run.wrong += deg > 10.0;
+    // Error against the published covariance: chi2(6) exceeds 100 with p ~ 1e-19.
+    const Vector6d e = PerturbationBetween(s.rig_from_object, truth);
+    run.dishonest += e.dot(s.covariance.ldlt().solve(e)) > 100.0;
+  }
+  return run;
+}
+
+TEST(TrackingRobust, AmbiguousSingleCameraPoseIsNotPublished) {
+  const synth::TrackingRig rig = synth::MakeTrackingRig({});
+  TrackerOptions off;
+  off.min_ambiguity_ratio = 1.0;  // the gate off: today's code before the gate
+  const SingleCameraRun before = TrackOneCamera(rig, 1, off);
+  const SingleCameraRun after = TrackOneCamera(rig, 1, {});
+  // Guard: without the gate this scene publishes wrong poses as good ones.
+  EXPECT_GE(before.wrong, 8);
+  EXPECT_GT(before.worst_deg, 40.0);
+  EXPECT_GE(before.dishonest, 8);
+  EXPECT_EQ(before.ambiguous, 0);
+  EXPECT_EQ(after.wrong, 0) << after.worst_deg;
+  EXPECT_EQ(after.dishonest, 0);
+  // Here the flipped minimum explains the corners better (ratio >= 2): it is reported instead.
+  // Unambiguous single views are still tracked.
+  EXPECT_GE(after.poses, 0.7 * after.sets);
+  EXPECT_EQ(after.poses + after.ambiguous, after.sets);
+  // Every camera: far fewer poses off their covariance (a few remain: a single minimum pulled
+  // off by the noise, not a flip; docs/benchmarks.md).
+  int dishonest_before = 0, dishonest_after = 0, poses_after = 0, ambiguous = 0;
+  for (int cam = 0; cam < 5; ++cam) {
+    const SingleCameraRun b = TrackOneCamera(rig, cam, off), r = TrackOneCamera(rig, cam, {});
+    dishonest_before += b.dishonest;
+    dishonest_after += r.dishonest;
+    poses_after += r.poses;
+    ambiguous += r.ambiguous;
+  }
+  EXPECT_GT(ambiguous, 0);
+  EXPECT_LT(4 * dishonest_after, dishonest_before);
+  EXPECT_LT(dishonest_after, 0.01 * poses_after);
+  TrackerOptions below_one;
+  below_one.min_ambiguity_ratio = 0.5;
+  EXPECT_FALSE(below_one.Check());
+}
+
 }  // namespace
 }  // namespace mct

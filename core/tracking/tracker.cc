@@ -34,6 +34,8 @@ const char* TrackFailureName(TrackFailure failure) {
       return "degenerate";
     case TrackFailure::kHighResidual:
       return "high-residual";
+    case TrackFailure::kAmbiguous:
+      return "ambiguous";
   }
   return "?";
 }
@@ -212,6 +214,14 @@ TrackSummary ObjectTracker::Track(
     Attempt warm = SolveWithRejection(*prediction);
     // Losing more than half of the detections suggests a wrong minimum: try a cold start too.
     if (warm.valid && 2 * warm.rejected <= static_cast<int>(detections_.size())) {
+      // An ambiguous single view is not re-solved from IPPE: its candidates have the same flip.
+      CheckAmbiguity(prediction, t_ns, &warm);
+      summary.ambiguity_ratio = warm.ambiguity_ratio;
+      if (!warm.valid) {
+        summary.iterations += warm.iterations;
+        Miss(warm.failure, &summary);
+        return summary;
+      }
       Accept(warm, t_ns, &summary);
       return summary;
     }
@@ -220,6 +230,11 @@ TrackSummary ObjectTracker::Track(
   }
   const int warm_iterations = summary.iterations;
   Attempt cold = ColdStart(prediction, &failure, &summary.ippe_solved);
+  if (cold.valid) {
+    CheckAmbiguity(prediction, t_ns, &cold);
+    summary.ambiguity_ratio = cold.ambiguity_ratio;
+    if (!cold.valid) failure = cold.failure;
+  }
   if (!cold.valid) {
     summary.iterations += cold.iterations;
     Miss(failure, &summary);
@@ -263,6 +278,7 @@ void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary
   summary->jacobian_passes = a.jacobian_passes;
   summary->chord_passes = a.chord_passes;
   summary->outliers_rejected = a.rejected;
+  summary->ambiguity_ratio = a.ambiguity_ratio;
   summary->failure = TrackFailure::kNone;
   if (has_last_) {
     prev_pose_ = last_pose_;
@@ -271,6 +287,10 @@ void ObjectTracker::Accept(const Attempt& a, int64_t t_ns, TrackSummary* summary
   }
   last_pose_ = a.pose;
   last_t_ns_ = t_ns;
+  if (!a.by_prediction) {
+    has_anchor_ = true;
+    anchor_t_ns_ = t_ns;
+  }
   has_last_ = true;
   misses_ = 0;
   state_ = TrackState::kTracking;
@@ -304,6 +324,7 @@ void ObjectTracker::Reset() {
   state_ = TrackState::kSearching;
   misses_ = 0;
   has_last_ = has_prev_ = false;
+  has_anchor_ = false;
 }
 
 }  // namespace mct

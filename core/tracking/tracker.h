@@ -14,6 +14,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -41,6 +42,8 @@ enum class TrackFailure {
   kNotConverged,  // LM did not converge / pose not finite
   kDegenerate,    // too few markers, corner behind a camera, or J^T W J rank deficient
   kHighResidual,  // RMS above max_rms_px after outlier rejection
+  kAmbiguous,     // one camera: a second, flipped minimum explains the corners about as well
+                  // (cost ratio below min_ambiguity_ratio), so neither pose can be trusted
 };
 const char* TrackFailureName(TrackFailure failure);
 
@@ -66,6 +69,11 @@ struct TrackSummary {
   int skew_moved = 0;           // detections moved to the set's time (skew_compensation)
   int excluded_detections = 0;  // detections of cameras excluded (SetExcludedCameras), unused
   bool cold_start = false;      // the pose came from IPPE candidates, not from the prediction
+  // Single-camera solves (the others have no planar flip): robust cost of the other, flipped
+  // local minimum over the reported one's; +inf when the flip converged back to the same
+  // minimum or was not tested (2+ cameras). Below min_ambiguity_ratio: no pose (kAmbiguous),
+  // unless a recent unambiguous pose's prediction chose one (then possibly below 1).
+  double ambiguity_ratio = std::numeric_limits<double>::infinity();
   TrackState state = TrackState::kSearching;  // state after this call
   TrackFailure failure = TrackFailure::kNone;
 };
@@ -171,6 +179,8 @@ class ObjectTracker {
     int rejected = 0;
     int cameras = 0, markers = 0, detections = 0, corners = 0;
     Matrix6d covariance = Matrix6d::Zero();
+    double ambiguity_ratio = std::numeric_limits<double>::infinity();
+    bool by_prediction = false;  // an ambiguous minimum chosen by the prediction (no anchor)
   };
 
   int MarkerSlot(int marker_id) const;
@@ -178,6 +188,16 @@ class ObjectTracker {
               std::span<const std::vector<std::optional<MarkerPoseHypotheses>>> hypotheses,
               TrackSummary* summary);
   Attempt SolveWithRejection(const Rigid3d& start);
+  // The checks after the last solve of an attempt (active_ = its detections): counts, validity,
+  // covariance.
+  void Finish(const PoseSolveSummary& s, Attempt* a);
+  // ambiguity.cc: for a valid single-camera attempt, solves from the pose flipped about the
+  // camera's line of sight (the two-fold ambiguity of a planar target) on the same detections;
+  // keeps the lower minimum, sets ambiguity_ratio, and invalidates the attempt (kAmbiguous)
+  // when the ratio is below options_.min_ambiguity_ratio, unless the last pose was unambiguous,
+  // at most max_prediction_gap_ns old, and its prediction is much nearer to one of the two
+  // minima (that one is kept; by_prediction set).
+  void CheckAmbiguity(const std::optional<Rigid3d>& prediction, int64_t t_ns, Attempt* a);
   bool RejectOutliers(int* rejected);
   Attempt ColdStart(const std::optional<Rigid3d>& prediction, TrackFailure* failure,
                     int* ippe_solved);
@@ -239,6 +259,10 @@ class ObjectTracker {
   bool has_last_ = false, has_prev_ = false;
   Rigid3d last_pose_, prev_pose_;
   int64_t last_t_ns_ = 0, prev_t_ns_ = 0;
+  // Time of the last pose that was not ambiguous (CheckAmbiguity): only a prediction this recent
+  // may choose between two minima, so a branch is never followed on predictions alone.
+  bool has_anchor_ = false;
+  int64_t anchor_t_ns_ = 0;
 };
 
 }  // namespace mct

@@ -30,6 +30,8 @@ bool TrackerOptions::Check(std::string* why) const {
   if (min_markers < 1) return fail("min_markers must be >= 1");
   if (cold_start_detections < 1) return fail("cold_start_detections must be >= 1");
   if (!(tau_e >= 1.0) || !std::isfinite(tau_e)) return fail("tau_e must be >= 1");
+  if (!(min_ambiguity_ratio >= 1.0) || !std::isfinite(min_ambiguity_ratio))
+    return fail("min_ambiguity_ratio must be >= 1");
   if (max_refined_candidates < 1) return fail("max_refined_candidates must be >= 1");
   if (lost_after_frames < 1) return fail("lost_after_frames must be >= 1");
   if (max_prediction_gap_ns < 0) return fail("max_prediction_gap_ns must be >= 0");

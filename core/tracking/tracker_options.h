@@ -64,6 +64,17 @@ struct TrackerOptions {
   double tau_e = 2.0;
   int max_refined_candidates = 2;
 
+  // A pose from one camera (every used detection in it) has the two-fold ambiguity of a planar
+  // target seen at a distance (paper Sect. III-A): the pose flipped about the line of sight
+  // projects almost the same. It is solved too; unless the other minimum's cost is at least
+  // this many times the reported one's (paper eq. 9, tau = 2), the set gives no pose
+  // (kAmbiguous): neither minimum can be told from the other, and a warm start follows
+  // whichever it was in (measured: 48 deg, 55 mm errors published with a 4 deg sigma). A
+  // prediction settles it only when extrapolated from an unambiguous pose (2+ cameras, or a
+  // ratio above this) at most max_prediction_gap_ns old and much nearer to one minimum: a
+  // prediction from ambiguous poses is the wrong branch's own past. 1 = off.
+  double min_ambiguity_ratio = 2.0;
+
   // State machine: after lost_after_frames consecutive frame sets without a pose, the object is
   // lost (the next pose comes from a cold start).
   int lost_after_frames = 5;

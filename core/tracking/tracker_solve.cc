@@ -70,7 +70,16 @@ ObjectTracker::Attempt ObjectTracker::SolveWithRejection(const Rigid3d& start) {
     a.jacobian_passes += s.jacobian_passes;
     a.chord_passes += s.chord_passes;
   }
-  if (!s.converged || !PoseIsFinite(a.pose)) return a;
+  Finish(s, &a);
+  return a;
+}
+
+void ObjectTracker::Finish(const PoseSolveSummary& s, Attempt* out) {
+  Attempt& a = *out;
+  a.valid = false;
+  a.failure = TrackFailure::kNotConverged;
+  a.detections = a.markers = a.cameras = 0;
+  if (!s.converged || !PoseIsFinite(a.pose)) return;
 
   std::fill(marker_used_.begin(), marker_used_.end(), 0);
   std::fill(camera_used_.begin(), camera_used_.end(), 0);
@@ -85,17 +94,16 @@ ObjectTracker::Attempt ObjectTracker::SolveWithRejection(const Rigid3d& start) {
   a.cost = s.cost;
   a.squared_error = s.squared_error;
   a.failure = TrackFailure::kDegenerate;
-  if (s.behind > 0 || a.markers < options_.min_markers) return a;
+  if (s.behind > 0 || a.markers < options_.min_markers) return;
   const std::optional<Matrix6d> cov = PoseCovariance(s.H, s.cost, a.corners);
-  if (!cov) return a;
+  if (!cov) return;
   a.covariance = *cov;
   if (!(std::sqrt(s.squared_error / a.corners) <= options_.max_rms_px)) {
     a.failure = TrackFailure::kHighResidual;
-    return a;
+    return;
   }
   a.failure = TrackFailure::kNone;
   a.valid = true;
-  return a;
 }
 
 double ObjectTracker::ScoreAll(const Rigid3d& pose) {
