@@ -277,6 +277,9 @@ TEST(TrackingRobust, DeterministicAcrossRuns) {
 // with a 3-5 deg sigma). The scene loops every 60 frames like bench/scaleout_netns.sh's replay.
 struct SingleCameraRun {
   int sets = 0, poses = 0, ambiguous = 0, wrong = 0, dishonest = 0;
+  // Ambiguous sets posed on the prediction, the longest run of them, and wrong poses (> 10 deg)
+  // from the second set of a run on (extrapolated from bridged poses, not from the anchor).
+  int bridged = 0, longest_bridge = 0, wrong_in_run = 0;
   double worst_deg = 0.0;
 };
 
@@ -285,6 +288,7 @@ SingleCameraRun TrackOneCamera(const synth::TrackingRig& rig, int cam,
   std::mt19937_64 rng(91 + cam);
   ObjectTracker tracker(rig.calibration, 0, options);
   SingleCameraRun run;
+  int bridge = 0;
   for (int f = 0; f < 300; ++f) {
     const Rigid3d truth = synth::TruthPose(rig, 0, (f % 60) / 30.0);
     PerCamera dets = synth::Render(rig, {truth}, 0.3, &rng);
@@ -293,11 +297,16 @@ SingleCameraRun TrackOneCamera(const synth::TrackingRig& rig, int cam,
     if (f < 10) continue;
     ++run.sets;
     run.ambiguous += s.failure == TrackFailure::kAmbiguous;
+    const bool bridged = s.has_pose && s.ambiguity_ratio < options.min_ambiguity_ratio;
+    bridge = bridged ? bridge + 1 : 0;
+    run.bridged += bridged;
+    run.longest_bridge = std::max(run.longest_bridge, bridge);
     if (!s.has_pose) continue;
     ++run.poses;
     const double deg = RotErrDeg(s.rig_from_object, truth);
     run.worst_deg = std::max(run.worst_deg, deg);
     run.wrong += deg > 10.0;
+    run.wrong_in_run += bridge >= 2 && deg > 10.0;
     // Error against the published covariance: chi2(6) exceeds 100 with p ~ 1e-19.
     const Vector6d e = PerturbationBetween(s.rig_from_object, truth);
     run.dishonest += e.dot(s.covariance.ldlt().solve(e)) > 100.0;
@@ -325,16 +334,33 @@ TEST(TrackingRobust, AmbiguousSingleCameraPoseIsNotPublished) {
   // Every camera: far fewer poses off their covariance (a few remain: a single minimum pulled
   // off by the noise, not a flip; docs/benchmarks.md).
   int dishonest_before = 0, dishonest_after = 0, poses_after = 0, ambiguous = 0;
+  int bridged = 0, longest_bridge = 0, wrong_in_run = 0;
   for (int cam = 0; cam < 5; ++cam) {
     const SingleCameraRun b = TrackOneCamera(rig, cam, off), r = TrackOneCamera(rig, cam, {});
     dishonest_before += b.dishonest;
     dishonest_after += r.dishonest;
     poses_after += r.poses;
     ambiguous += r.ambiguous;
+    bridged += r.bridged;
+    longest_bridge = std::max(longest_bridge, r.longest_bridge);
+    wrong_in_run += r.wrong_in_run;
   }
   EXPECT_GT(ambiguous, 0);
   EXPECT_LT(4 * dishonest_after, dishonest_before);
   EXPECT_LT(dishonest_after, 0.01 * poses_after);
+  EXPECT_GT(bridged, 0);
+  EXPECT_GE(longest_bridge, 3);  // runs of ambiguous sets are bridged, not only single sets
+  EXPECT_EQ(wrong_in_run, 0);    // and a run does not drift onto the other branch
+  // Bridging off: the runs' sets are refused instead.
+  TrackerOptions no_bridge;
+  no_bridge.max_ambiguous_bridge_ns = 0;
+  int ambiguous_no_bridge = 0;
+  for (int cam = 0; cam < 5; ++cam) {
+    const SingleCameraRun r = TrackOneCamera(rig, cam, no_bridge);
+    EXPECT_EQ(r.bridged, 0);
+    ambiguous_no_bridge += r.ambiguous;
+  }
+  EXPECT_GT(ambiguous_no_bridge, ambiguous);
   TrackerOptions below_one;
   below_one.min_ambiguity_ratio = 0.5;
   EXPECT_FALSE(below_one.Check());

@@ -69,10 +69,12 @@ void ObjectTracker::CheckAmbiguity(const std::optional<Rigid3d>& prediction, int
   if (b.cost < a->cost) std::swap(*a, b);  // the flip explains the corners better: report it
   a->ambiguity_ratio = a->cost > 0.0 ? b.cost / a->cost : std::numeric_limits<double>::infinity();
   if (a->ambiguity_ratio >= options_.min_ambiguity_ratio) return;
-  // Only the last pose's own prediction, and only if that pose was unambiguous: one set resolved
-  // by the motion model, never a chain of them.
-  const bool anchored = prediction && has_anchor_ && anchor_t_ns_ == last_t_ns_ &&
-                        t_ns - anchor_t_ns_ <= options_.max_prediction_gap_ns;
+  // A prediction extrapolated from an unambiguous pose at most max_ambiguous_bridge_ns ago, with
+  // every set since then posed (each ambiguous one chosen this way): a bounded run of ambiguous
+  // sets is bridged on the motion model, whose error over the run stays far below the flip.
+  const bool anchored = prediction && has_anchor_ && misses_ == 0 &&
+                        t_ns - last_t_ns_ <= options_.max_prediction_gap_ns &&
+                        t_ns - anchor_t_ns_ <= options_.max_ambiguous_bridge_ns;
   if (anchored) {
     const double da = RotationAngleBetween(a->pose, *prediction);
     const double db = RotationAngleBetween(b.pose, *prediction);

@@ -194,9 +194,9 @@ class ObjectTracker {
   // ambiguity.cc: for a valid single-camera attempt, solves from the pose flipped about the
   // camera's line of sight (the two-fold ambiguity of a planar target) on the same detections;
   // keeps the lower minimum, sets ambiguity_ratio, and invalidates the attempt (kAmbiguous)
-  // when the ratio is below options_.min_ambiguity_ratio, unless the last pose was unambiguous,
-  // at most max_prediction_gap_ns old, and its prediction is much nearer to one of the two
-  // minima (that one is kept; by_prediction set).
+  // when the ratio is below options_.min_ambiguity_ratio, unless an unambiguous pose at most
+  // max_ambiguous_bridge_ns old started an unbroken run of poses and the prediction is much
+  // nearer to one of the two minima (that one is kept; by_prediction set).
   void CheckAmbiguity(const std::optional<Rigid3d>& prediction, int64_t t_ns, Attempt* a);
   bool RejectOutliers(int* rejected);
   Attempt ColdStart(const std::optional<Rigid3d>& prediction, TrackFailure* failure,

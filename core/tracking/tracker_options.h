@@ -71,9 +71,12 @@ struct TrackerOptions {
   // (kAmbiguous): neither minimum can be told from the other, and a warm start follows
   // whichever it was in (measured: 48 deg, 55 mm errors published with a 4 deg sigma). A
   // prediction settles it only when extrapolated from an unambiguous pose (2+ cameras, or a
-  // ratio above this) at most max_prediction_gap_ns old and much nearer to one minimum: a
-  // prediction from ambiguous poses is the wrong branch's own past. 1 = off.
+  // ratio above this) and much nearer to one minimum: a
+  // prediction from ambiguous poses alone is the wrong branch's own past. 1 = off.
   double min_ambiguity_ratio = 2.0;
+  // A run of ambiguous sets is bridged on the prediction (each chosen as above) for at most this
+  // long after the last unambiguous pose, and only while every set since it was posed.
+  int64_t max_ambiguous_bridge_ns = 500'000'000;
 
   // State machine: after lost_after_frames consecutive frame sets without a pose, the object is
   // lost (the next pose comes from a cold start).
