@@ -67,6 +67,9 @@ bool LcmOptions::Check(std::string* why) const {
   if (node_status_channel.empty() || node_status_channel.size() > kMaxLcmChannel)
     return Fail(why,
                 "node_status_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
+  if (node_clock_channel.empty() || node_clock_channel.size() > kMaxLcmChannel)
+    return Fail(why,
+                "node_clock_channel: must have 1.." + std::to_string(kMaxLcmChannel) + " chars");
   return true;
 }
 
@@ -81,6 +84,7 @@ Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::str
        b.Boolean("publish_detections", &o->publish_detections),
        b.String("node_detections_channel_prefix", &o->node_detections_channel_prefix),
        b.String("node_status_channel", &o->node_status_channel),
+       b.String("node_clock_channel", &o->node_clock_channel),
        b.String("predictions_channel_prefix", &o->predictions_channel_prefix)});
   if (!st.ok()) return st;
   if (std::string why; !o->Check(&why)) {  // why = "field: what"

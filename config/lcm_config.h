@@ -32,6 +32,8 @@ struct LcmOptions {
   // role fuse publishes marker_predictions_t for each received camera on prefix + camera id;
   // role detect subscribes for its own cameras.
   std::string predictions_channel_prefix = "MCTRACK_PREDICTIONS_";
+  // node_clock_t (each node's PTP offset, 1 Hz) of roles detect and fuse; role fuse subscribes.
+  std::string node_clock_channel = "MCTRACK_NODE_CLOCK";
   // "key: what" (url format, empty prefixes, channel length).
   bool Check(std::string* why = nullptr) const;
 };

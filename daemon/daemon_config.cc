@@ -305,7 +305,13 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                   }),
           b.Choice("role", &o->role,
                    {{"all", Role::kAll}, {"detect", Role::kDetect}, {"fuse", Role::kFuse}}, "role"),
-          section("node", [this, o] { return std::vector<Field>{b_.String("id", &o->node_id)}; }),
+          section("node",
+                  [this, o] {
+                    return std::vector<Field>{
+                        b_.String("id", &o->node_id), b_.String("ptp_socket", &o->ptp_socket),
+                        b_.Number("follow_calibration_s", &o->follow_calibration_s,
+                                  Range::AtLeast(0), "s")};
+                  }),
           section("fuse",
                   [this, o] {
                     FuseOptions& f = o->fuse;

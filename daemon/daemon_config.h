@@ -141,7 +141,14 @@ struct DaemonOptions {
   Calibration calibration;       // loaded and cross-checked
   Role role = Role::kAll;
   std::string node_id;  // node.id: names this service in node messages; default the host name
-  FuseOptions fuse;     // role fuse only
+  // node.ptp_socket: this host's ptp4l management socket (its uds_address), read at 1 Hz and
+  // published in node_clock_t (docs/scale-out.md "Clocks"); "": no PTP figure (source none).
+  std::string ptp_socket;
+  // node.follow_calibration_s (role detect): the fusion node's calibration id (its
+  // node_status_t) differing from this node's for this long reloads the calibration file, as
+  // SIGHUP does; retried every 10 such periods while they differ. 0: never.
+  double follow_calibration_s = 3.0;
+  FuseOptions fuse;  // role fuse only
   LcmOptions lcm;
   // Ids unique and in the calibration; non-empty unless role is fuse (local cameras optional).
   std::vector<DaemonCameraOptions> cameras;

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
 
@@ -28,6 +31,8 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
     if (!d->lcm_->good())
       return MakeError("lcm.url: cannot open LCM at '" + options.url + "' for predictions");
     d->lcm_->subscribe(options.predictions_prefix + ".*", &DetectStage::OnPredictions, d.get());
+    if (!options.node_status_channel.empty())
+      d->lcm_->subscribe(options.node_status_channel, &DetectStage::OnNodeStatus, d.get());
   }
   return d;
 }
@@ -72,6 +77,50 @@ void DetectStage::OnPredictions(const lcm::ReceiveBuffer* rbuf, const std::strin
   }
   predictions_->Write(static_cast<int>(it - options_.camera_ids.begin()), quads_, for_t);
   predictions_used_.fetch_add(1, std::memory_order_relaxed);
+}
+
+// Listener thread: the fusion node's calibration id (the other detection nodes' are not ours
+// to follow).
+void DetectStage::OnNodeStatus(const lcm::ReceiveBuffer* rbuf, const std::string& /*channel*/) {
+  if (status_message_.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) !=
+          static_cast<int>(rbuf->data_size) ||
+      status_message_.role != mctrack::node_status_t::FUSE)
+    return;
+  std::lock_guard<std::mutex> lock(fusion_mu_);
+  fusion_id_ = status_message_.node_id;
+  fusion_calibration_id_ = status_message_.calibration_id;
+  fusion_heard_ns_ = MonotonicNowNs();
+}
+
+bool DetectStage::FollowCalibration(int64_t now_ns, int64_t follow_ns, std::string* why) {
+  std::string fusion_id, fusion_cal;
+  {
+    std::lock_guard<std::mutex> lock(fusion_mu_);
+    if (follow_ns <= 0 || fusion_heard_ns_ == 0 || now_ns - fusion_heard_ns_ > 3'000'000'000) {
+      differ_since_ns_ = 0;  // no fusion node heard lately: nothing to follow
+      return false;
+    }
+    fusion_id = fusion_id_;
+    fusion_cal = fusion_calibration_id_;
+  }
+  const std::string own = snapshot()->calibration_id;
+  if (fusion_cal == own) {
+    if (followed_)
+      spdlog::info("calibration {}: the fusion node {}'s again", own.substr(0, 8), fusion_id);
+    followed_ = false;
+    differ_since_ns_ = 0;
+    return false;
+  }
+  if (differ_since_ns_ == 0) differ_since_ns_ = now_ns;
+  if (now_ns - differ_since_ns_ < follow_ns) return false;
+  if (follow_reload_ns_ != 0 && now_ns - follow_reload_ns_ < 10 * follow_ns) return false;
+  follow_reload_ns_ = now_ns;
+  followed_ = true;
+  *why = fmt::format(
+      "the fusion node {} uses calibration {}, this node {} for {:.1f} s "
+      "(node.follow_calibration_s)",
+      fusion_id, fusion_cal.substr(0, 8), own.substr(0, 8), (now_ns - differ_since_ns_) * 1e-9);
+  return true;
 }
 
 void DetectStage::Replace(std::shared_ptr<const RigSnapshot> rig) {

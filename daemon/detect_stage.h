@@ -23,6 +23,7 @@
 #include "core/base/result.h"
 #include "mctrack/marker_predictions_t.hpp"
 #include "mctrack/node_detections_t.hpp"
+#include "mctrack/node_status_t.hpp"
 
 namespace mct::daemon {
 
@@ -35,6 +36,9 @@ struct DetectStageOptions {
   std::string url;
   std::string predictions_prefix;
   std::vector<std::string> camera_ids;  // daemon camera order
+  // The fusion node's node_status_t (its calibration id, for FollowCalibration); "": not
+  // subscribed.
+  std::string node_status_channel;
   // Test hook (MCTRACKD_TEST_CLOCK_OFFSET_MS): added to every CLOCK_REALTIME stamp sent, as if
   // this host's clock were off by that much; 0 in production.
   int64_t test_clock_offset_ns = 0;
@@ -64,6 +68,11 @@ class DetectStage {
   uint64_t predictions_refused() const {
     return predictions_refused_.load(std::memory_order_relaxed);
   }
+  // Supervisor (node.follow_calibration_s, docs/scale-out.md "Installing a new calibration"):
+  // true when the fusion node's calibration id (heard within 3 s) has differed from this
+  // node's for follow_ns, and no such reload was asked for in the last 10 * follow_ns; *why
+  // says so for the journal. The caller reloads the calibration file.
+  bool FollowCalibration(int64_t now_ns, int64_t follow_ns, std::string* why);
 
  private:
   DetectStage(const DetectStageOptions& options, std::shared_ptr<const RigSnapshot> rig,
@@ -72,6 +81,7 @@ class DetectStage {
   void Run();
   void Listen();
   void OnPredictions(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void OnNodeStatus(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
 
   DetectStageOptions options_;
   BoundedQueue<CameraDetections>* in_;
@@ -84,6 +94,12 @@ class DetectStage {
   std::unique_ptr<lcm::LCM> lcm_;  // predictions in (the listener thread), or null
   mctrack::marker_predictions_t prediction_message_;
   std::vector<PredictedQuad> quads_;
+  mctrack::node_status_t status_message_;  // decoded into (listener thread)
+  mutable std::mutex fusion_mu_;           // the three below
+  std::string fusion_id_, fusion_calibration_id_;
+  int64_t fusion_heard_ns_ = 0;
+  int64_t differ_since_ns_ = 0, follow_reload_ns_ = 0;  // supervisor only
+  bool followed_ = false;
   std::atomic<uint64_t> predictions_used_{0};
   std::atomic<uint64_t> predictions_refused_{0};
   std::thread listener_;

@@ -25,6 +25,13 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);
   // the handler takes the camera from the message.
   r->lcm_->subscribe(options.channel_prefix + ".*", &NodeReceiver::Handle, r.get());
+  if (!options.clock_channel.empty()) {
+    NodeReceiver* self = r.get();
+    r->clocks_ = std::make_unique<PeerClocks>(
+        options.node_id, options.clock_limit_ns,
+        [self](const std::string& id) { return self->OneWayOffsetMs(id); });
+    r->lcm_->subscribe(options.clock_channel, &PeerClocks::Handle, r->clocks_.get());
+  }
   return r;
 }
 
@@ -110,11 +117,13 @@ void NodeReceiver::Handle(const lcm::ReceiveBuffer* rbuf, const std::string& /*c
   // Its cameras are listed even while refused (the journal says which ones are not used).
   if (r >= 0 && std::find(node.cameras.begin(), node.cameras.end(), r) == node.cameras.end())
     node.cameras.push_back(r);
+  const int node_index = static_cast<int>(&node - nodes_.data());
   if (r < 0 || node.refused_now) {
     ++node.refused;
+    // Its sequence is followed while refused: refused frames are not counted lost later.
+    if (r >= 0 && cameras_[r].node == node_index) cameras_[r].last_seq = message_.frame_seq;
     return;
   }
-  const int node_index = static_cast<int>(&node - nodes_.data());
   Camera& cam = cameras_[r];
   if (cam.node != node_index) cam.last_seq = -1;  // moved to another node: a new sequence
   cam.node = node_index;
@@ -196,7 +205,24 @@ void NodeReceiver::ReportClock(Node& n, int64_t now_ns) const {
   }
 }
 
+double NodeReceiver::OneWayOffsetMs(const std::string& id) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const Node& n : nodes_) {
+    if (n.id != id) continue;
+    const int64_t est = *std::min_element(n.window_min_ns.begin(), n.window_min_ns.end());
+    return est == INT64_MAX ? NAN : -est * 1e-6;
+  }
+  return NAN;
+}
+
 std::string NodeReceiver::Supervise(int64_t now_ns, const std::vector<uint64_t>& late) {
+  std::string text = SuperviseNodes(now_ns, late);
+  // The clock reports after the nodes' lock is released (the estimate takes it again).
+  const std::string clocks = clocks_ ? clocks_->Supervise(now_ns) : std::string();
+  return text.empty() || clocks.empty() ? text + clocks : text + "; " + clocks;
+}
+
+std::string NodeReceiver::SuperviseNodes(int64_t now_ns, const std::vector<uint64_t>& late) {
   const std::string own = snapshot_()->calibration_id;
   std::lock_guard<std::mutex> lock(mu_);
   std::string text;

@@ -26,6 +26,7 @@
 
 #include "core/base/result.h"
 #include "daemon/bounded_queue.h"
+#include "daemon/node_clock.h"
 #include "daemon/pipeline_types.h"
 #include "mctrack/node_detections_t.hpp"
 #include "mctrack/node_status_t.hpp"
@@ -55,6 +56,10 @@ struct NodeReceiverOptions {
   // Test hook (MCTRACKD_TEST_RECEIVE_LOSS_PCT): this percentage of the messages is discarded
   // on arrival, before anything is counted, as multicast loss would (seeded: reproducible).
   double test_loss_pct = 0.0;
+  // The detection nodes' node_clock_t (lcm.node_clock_channel; "": not subscribed) and this
+  // node's id (its own reports are skipped): shown in the status line (daemon/node_clock.h).
+  std::string clock_channel;
+  std::string node_id;
 };
 
 class NodeReceiver {
@@ -84,6 +89,10 @@ class NodeReceiver {
   void FillPeers(int64_t now_ns, const std::vector<uint64_t>& late, mctrack::node_status_t* m);
   std::vector<std::string> StopSummary(const std::vector<uint64_t>& late) const;
   int64_t heartbeat_ns() const { return heartbeat_ns_.load(std::memory_order_relaxed); }
+  // The one-way estimate of node `id`'s clock offset from this node's over the last clock
+  // windows: -(smallest delay), ms (the offset minus the smallest network delay); NaN: unknown.
+  double OneWayOffsetMs(const std::string& id) const;
+  const PeerClocks* clocks() const { return clocks_.get(); }  // null without clock_channel
 
  private:
   struct Node {
@@ -116,6 +125,7 @@ class NodeReceiver {
   NodeReceiver() = default;
   void Run();
   void Handle(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  std::string SuperviseNodes(int64_t now_ns, const std::vector<uint64_t>& late);
   Node& FindNode(const std::string& id);  // under mu_
   uint64_t NodeLate(const Node& n, const std::vector<uint64_t>& late) const;
   void ReportClock(Node& n, int64_t now_ns) const;  // under mu_, Supervise()
@@ -133,6 +143,7 @@ class NodeReceiver {
   uint64_t loss_state_ = 0x9e3779b97f4a7c15ULL;  // test_loss_pct's generator (receiver thread)
   std::atomic<bool> quit_{false};
   std::atomic<int64_t> heartbeat_ns_{0};
+  std::unique_ptr<PeerClocks> clocks_;  // called on this thread, locks its own mutex
   std::thread thread_;
 };
 

@@ -21,6 +21,7 @@
 #include "daemon/control_socket.h"
 #include "daemon/detect_stage.h"
 #include "daemon/detection_worker.h"
+#include "daemon/node_clock.h"
 #include "daemon/node_receiver.h"
 #include "daemon/notify.h"
 #include "daemon/publisher.h"
@@ -64,11 +65,13 @@ struct Service::Impl {
   std::unique_ptr<Publisher> publisher;
   std::unique_ptr<BoundedQueue<CameraDetections>> detections;
   std::unique_ptr<PredictionBoard> predictions;
-  std::unique_ptr<TrackingStage> tracking;  // role all / fuse
-  std::unique_ptr<DetectStage> detect;      // role detect
-  std::unique_ptr<NodeReceiver> receiver;   // role fuse
-  std::unique_ptr<Discovery> discovery;     // background full frames (tracking mode), or null
-  std::unique_ptr<DetectionGate> gate;      // config `threads`: detections running at once
+  std::unique_ptr<TrackingStage> tracking;   // role all / fuse
+  std::unique_ptr<DetectStage> detect;       // role detect
+  std::unique_ptr<NodeReceiver> receiver;    // role fuse
+  std::unique_ptr<NodeClockReporter> clock;  // node_clock_t (roles detect, fuse), or null
+  int64_t follow_ns = 0;                     // node.follow_calibration_s (role detect)
+  std::unique_ptr<Discovery> discovery;      // background full frames (tracking mode), or null
+  std::unique_ptr<DetectionGate> gate;       // config `threads`: detections running at once
   std::vector<std::unique_ptr<DetectionWorker>> workers;
   std::unique_ptr<StatusReporter> status;
   std::unique_ptr<Recorder> recorder;      // serves `record` / `snapshot`
@@ -88,7 +91,7 @@ struct Service::Impl {
   }
   Status BuildRecorder();
   Status OpenControl();
-  void Reload();
+  void Reload(const std::string& why = "SIGHUP");
   void FinishReload();
   bool Healthy(int64_t now) const;
   void RearmCameras(int64_t now);
@@ -174,6 +177,10 @@ Status Service::Impl::Build() {
     workers.push_back(std::move(*w));
   }
   camera_retry_ns.assign(n_local, 0);
+  auto clk = NodeClockReporter::Create(o);
+  if (!clk.ok()) return clk.error();
+  clock = std::move(*clk);
+  follow_ns = static_cast<int64_t>(o.follow_calibration_s * 1e9);
   status = std::make_unique<StatusReporter>(&o, cameras.get(), tracking.get(), &workers,
                                             detections.get(), publisher.get(), detect.get(),
                                             receiver.get());
@@ -257,6 +264,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
                    ds.test_clock_offset_ns * 1e-6);
     ds.url = o.lcm.url;
     ds.predictions_prefix = o.lcm.predictions_channel_prefix;
+    ds.node_status_channel = o.lcm.node_status_channel;
     for (const DaemonCameraOptions& c : o.cameras) ds.camera_ids.push_back(c.id);
     auto d = DetectStage::Create(ds, rig, detections.get(), publisher.get(), predictions.get());
     if (!d.ok()) return d.error();
@@ -294,6 +302,8 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   ro.node_timeout_ns = static_cast<int64_t>(o.fuse.node_timeout_ms * 1e6);
   ro.clock_limit_ns = ts.assembler.tolerance_ns();
   ro.test_loss_pct = ReceiveLossPctFromEnv();
+  ro.clock_channel = o.lcm.node_clock_channel;
+  ro.node_id = o.node_id;
   if (ro.test_loss_pct > 0.0)
     spdlog::warn("MCTRACKD_TEST_RECEIVE_LOSS_PCT: {} % of the node messages dropped (test hook)",
                  ro.test_loss_pct);
@@ -304,15 +314,15 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   return OkStatus();
 }
 
-void Service::Impl::Reload() {
+void Service::Impl::Reload(const std::string& why) {
   if (reload) {  // the file is re-read once the running read ends: it may have changed since
-    spdlog::info("SIGHUP: the previous reload is still reading {}; another follows it",
+    spdlog::info("{}: the previous reload is still reading {}; another follows it", why,
                  options.calibration_path);
     reload_again = true;
     return;
   }
   notifier.Reloading();
-  spdlog::info("SIGHUP: reloading the calibration {}", options.calibration_path);
+  spdlog::info("{}: reloading the calibration {}", why, options.calibration_path);
   reload = StartReload(options);
 }
 
@@ -404,6 +414,7 @@ void Service::Impl::Shutdown() {
   for (auto& w : workers) w->Stop();
   if (discovery) discovery->Stop();
   if (receiver) receiver->Stop();
+  if (clock) clock->Stop();
   detections->Stop();
   if (tracking) tracking->Stop();
   if (detect) detect->Stop();
@@ -427,6 +438,7 @@ int Service::Run(const ServiceRunOptions& run) {
   if (m.tracking) m.tracking->Start();
   if (m.detect) m.detect->Start();
   if (m.receiver) m.receiver->Start();
+  if (m.clock) m.clock->Start();
   if (m.discovery) m.discovery->Start();
   for (auto& w : m.workers) w->Start();
   if (auto st = m.cameras->Start(); !st.ok()) {
@@ -456,6 +468,9 @@ int Service::Run(const ServiceRunOptions& run) {
     if (sig == SIGHUP) m.Reload();
     if (m.reload && m.reload->done.load(std::memory_order_acquire)) m.FinishReload();
     const int64_t now = MonotonicNowNs();
+    if (std::string why;
+        m.detect && !m.reload && m.detect->FollowCalibration(now, m.follow_ns, &why))
+      m.Reload(why);  // the fusion node has another calibration: this node's file may be newer
     if (run.run_for_s > 0 && now - start >= static_cast<int64_t>(run.run_for_s * 1e9)) {
       spdlog::info("run time of {} s elapsed: stopping", run.run_for_s);
       break;
@@ -482,6 +497,7 @@ int Service::Run(const ServiceRunOptions& run) {
       const std::string text = m.status->Publish(now - last_status);
       m.notifier.Status(text);
       spdlog::debug("status: {}", text);
+      if (m.clock) m.clock->Publish(now, m.receiver ? m.receiver->clocks() : nullptr);
       last_status = now;
     }
   }

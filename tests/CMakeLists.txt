@@ -122,6 +122,10 @@ foreach(script ${CLI_TESTS})
   # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
   set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS ${label}
                        ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
+  # cli.daemon_scaleout_ptp needs linuxptp (tools/setup): exit 77 = skipped without it.
+  if(name STREQUAL "daemon_scaleout_ptp")
+    set_tests_properties(cli.${name} PROPERTIES SKIP_RETURN_CODE 77)
+  endif()
   # Real-time pipeline checks (full frame rate) must not share the 2 CI cores with other tests.
   if(name MATCHES "^daemon_e2e")
     set_tests_properties(cli.${name} PROPERTIES RUN_SERIAL TRUE)

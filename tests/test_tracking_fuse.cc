@@ -4,14 +4,22 @@
 // unchanged: the fused tracker gives bit for bit the poses the single-host tracker (role all)
 // gives on the same synthetic rig, and malformed messages are refused. The predictions sent back
 // (marker_predictions_t) keep their values too.
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <random>
+#include <thread>
 
 #include <gtest/gtest.h>
 
 #include "core/tracking/multi_tracker.h"
 #include "daemon/node_messages.h"
+#include "daemon/ptp_client.h"
 #include "tests/support/tracking_synth.h"
 
 namespace mct::daemon {
@@ -198,3 +206,115 @@ TEST(NodeDetections, FusedPosesEqualSingleHostPoses) {
 
 }  // namespace
 }  // namespace mct::daemon
+
+// ptp4l's management protocol (daemon/ptp_client.h) against a fake management socket: a thread
+// answers each GET as ptp4l does (the request's header back with action RESPONSE, the data
+// field of the asked id), built here byte by byte from IEEE 1588's layout.
+namespace {
+
+void Put(std::vector<uint8_t>* b, size_t at, uint64_t v, int bytes) {
+  for (int i = 0; i < bytes; ++i) (*b)[at + i] = static_cast<uint8_t>(v >> (8 * (bytes - 1 - i)));
+}
+
+struct FakePtp4l {
+  std::string path;
+  int fd = -1;
+  std::thread thread;
+  bool error_status = false;  // answer MANAGEMENT_ERROR_STATUS NOT_SUPPORTED instead
+  explicit FakePtp4l(bool error) : error_status(error) {
+    path = ::testing::TempDir() + "/fake_ptp4l." + std::to_string(getpid());
+    unlink(path.c_str());
+    fd = socket(AF_UNIX, SOCK_DGRAM, 0);
+    sockaddr_un a{};
+    a.sun_family = AF_UNIX;
+    std::snprintf(a.sun_path, sizeof(a.sun_path), "%s", path.c_str());
+    EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)), 0);
+    thread = std::thread([this] { Serve(error_status ? 1 : 3); });  // one error ends a Read
+  }
+  ~FakePtp4l() {
+    thread.join();
+    close(fd);
+    unlink(path.c_str());
+  }
+  void Serve(int n) {
+    for (int k = 0; k < n; ++k) {
+      uint8_t req[1500];
+      sockaddr_un from{};
+      socklen_t len = sizeof(from);
+      pollfd p{fd, POLLIN, 0};
+      if (poll(&p, 1, 2000) <= 0) return;
+      const ssize_t got =
+          recvfrom(fd, req, sizeof(req), 0, reinterpret_cast<sockaddr*>(&from), &len);
+      if (got < 54 || (req[0] & 0x0f) != 0x0d || req[46] != 0) return;  // a GET management
+      const uint16_t id = static_cast<uint16_t>(req[52] << 8 | req[53]);
+      std::vector<uint8_t> data;
+      if (id == mct::daemon::kPtpTimeStatusNp) {
+        data.assign(50, 0);
+        Put(&data, 0, static_cast<uint64_t>(int64_t{-1234}), 8);  // master_offset
+        Put(&data, 8, 5'000'000'000'000'000'000ULL, 8);           // ingress_time
+        Put(&data, 38, 1, 4);                                     // gmPresent
+        for (int i = 0; i < 8; ++i) data[42 + i] = static_cast<uint8_t>(0xa0 + i);
+      } else if (id == mct::daemon::kPtpPortDataSet) {
+        data.assign(26, 0);
+        data[10] = 9;  // SLAVE
+      } else {
+        data.assign(18, 0);
+        Put(&data, 10, uint64_t{2169} << 16, 8);  // meanPathDelay, ns * 2^16
+      }
+      std::vector<uint8_t> resp(req, req + 48);
+      resp[46] = 2;  // RESPONSE
+      if (error_status) {
+        resp.resize(48 + 12, 0);
+        Put(&resp, 48, 0x0002, 2);  // MANAGEMENT_ERROR_STATUS
+        Put(&resp, 50, 8, 2);
+        Put(&resp, 52, 0x0006, 2);  // NOT_SUPPORTED
+        Put(&resp, 54, id, 2);
+      } else {
+        resp.resize(48 + 6 + data.size(), 0);
+        Put(&resp, 48, 0x0001, 2);
+        Put(&resp, 50, 2 + data.size(), 2);
+        Put(&resp, 52, id, 2);
+        std::copy(data.begin(), data.end(), resp.begin() + 54);
+      }
+      Put(&resp, 2, resp.size(), 2);
+      sendto(fd, resp.data(), resp.size(), 0, reinterpret_cast<sockaddr*>(&from), len);
+    }
+  }
+};
+
+}  // namespace
+
+TEST(PtpClient, ReadsPtp4lsFiguresFromItsManagementSocket) {
+  FakePtp4l fake(false);
+  auto client = mct::daemon::PtpClient::Open(fake.path);
+  ASSERT_TRUE(client.ok()) << client.error().message;
+  auto r = (*client)->Read(1000);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->master_offset_ns, -1234);
+  EXPECT_EQ(r->ingress_time_ns, 5'000'000'000'000'000'000LL);
+  EXPECT_TRUE(r->gm_present);
+  EXPECT_EQ(r->gm_identity, "a0a1a2.a3a4.a5a6a7");
+  EXPECT_EQ(r->port_state, 9);
+  EXPECT_EQ(r->mean_path_delay_ns, 2169);
+}
+
+TEST(PtpClient, ErrorStatusAndMissingServerAreErrors) {
+  {
+    FakePtp4l fake(true);
+    auto client = mct::daemon::PtpClient::Open(fake.path);
+    ASSERT_TRUE(client.ok());
+    auto r = (*client)->Read(1000);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("NOT_SUPPORTED"), std::string::npos) << r.error().message;
+  }
+  auto client = mct::daemon::PtpClient::Open(::testing::TempDir() + "/no_ptp4l_here");
+  ASSERT_TRUE(client.ok());
+  auto r = (*client)->Read(100);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("is ptp4l running"), std::string::npos) << r.error().message;
+  // A response to another request (wrong sequence) or a short message is refused.
+  const std::vector<uint8_t> get = mct::daemon::PtpManagementGet(0xC000, 7, 0);
+  EXPECT_FALSE(mct::daemon::PtpManagementData(get.data(), 20, 0xC000, 7).ok());
+  EXPECT_FALSE(mct::daemon::PtpManagementData(get.data(), get.size(), 0xC000, 8).ok());
+  EXPECT_FALSE(mct::daemon::PtpManagementData(get.data(), get.size(), 0xC000, 7).ok());  // a GET
+}
