@@ -1,4 +1,5 @@
 # Scale-out clocks and calibration installs (docs/scale-out.md), in network namespaces:
+# (Sim cameras on the realtime grid: the two nodes share trigger times and scene frames.)
 # 1. Each node reports its PTP offset. A ptp4l grandmaster in its own network namespace and a
 #    ptp4l slave in this one, joined by a veth pair (layer 2, software time stamps; both share
 #    the machine's one system clock, so the slave runs `free_running 1` and never adjusts it).
@@ -28,7 +29,7 @@ node_config() {  # id ptp_socket cameras...
   echo "node: {id: $id, follow_calibration_s: 1${sock:+, ptp_socket: $sock}}"
   echo "cameras:"
   for c in "$@"; do
-    echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: $FPS, preload_frames: $K, seed: 1}}"
+    echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: $FPS, preload_frames: $K, seed: 1, realtime_grid: true}}"
   done
 }
 node_config det-a "$WORK/ptp4l.sock" cam0 cam1 > "$WORK/det_a.yaml"
