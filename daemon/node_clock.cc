@@ -115,6 +115,13 @@ void ClockMonitor::Fill(int64_t now_ns, mctrack::node_clock_t* m) const {
   m->sync_age_ms = static_cast<float>((now_ns - ingress_changed_ns_) * 1e-6);
 }
 
+std::optional<int64_t> ClockMonitor::ValidOffsetNs(int64_t now_ns) const {
+  if (options_.test_offset_ns) return options_.test_offset_ns;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!last_ || now_ns - last_ok_ns_ > kValidFor) return std::nullopt;
+  return last_->master_offset_ns;
+}
+
 PeerClocks::PeerClocks(std::string own_id, int64_t tolerance_ns,
                        std::function<double(const std::string&)> estimate_ms)
     : own_id_(std::move(own_id)),
@@ -136,6 +143,15 @@ bool PeerClocks::Beyond(const Peer& p) const {
   return p.last.valid && std::abs(p.last.offset_from_master_ns) > tolerance_ns_;
 }
 
+bool PeerClocks::Disagree(const Peer& p, double estimate_ms, double* expected_ms) const {
+  const std::optional<int64_t> own = own_offset_ ? own_offset_() : std::nullopt;
+  if (!own || !p.last.valid || std::isnan(estimate_ms)) return false;
+  // Both offsets are from the same master when both hosts follow one grandmaster: the node's
+  // clock minus this one's is their difference; the estimate is that minus the network delay.
+  *expected_ms = (p.last.offset_from_master_ns - *own) * 1e-6;
+  return std::abs(estimate_ms - *expected_ms) > tolerance_ns_ * 1e-6;
+}
+
 std::string PeerClocks::Supervise(int64_t now_ns) {
   std::lock_guard<std::mutex> lock(mu_);
   std::string text;
@@ -155,6 +171,18 @@ std::string PeerClocks::Supervise(int64_t now_ns) {
                    FormatOffset(c.offset_from_master_ns));
     p.reported_beyond = beyond;
     const double est = estimate_ms_(c.node_id);
+    double expected_ms = 0.0;
+    const bool disagree = Disagree(p, est, &expected_ms);
+    if (disagree && !p.reported_disagree)
+      spdlog::warn(
+          "node {}: PTP puts its clock {:+.2f} ms from this node's, this node measures {:+.2f} ms "
+          "(one-way, minus the network delay): off by more than the tolerance of {:.1f} ms, so "
+          "a system clock does not follow its PTP clock (phc2sys) on one of the hosts, or the "
+          "path is that slow (docs/scale-out.md)",
+          c.node_id, expected_ms, est, tolerance_ns_ * 1e-6);
+    else if (!disagree && p.reported_disagree)
+      spdlog::info("node {}: its PTP report and this node's measurement agree again", c.node_id);
+    p.reported_disagree = disagree;
     const std::string one_way = std::isnan(est) ? "" : fmt::format(", one-way {:+.2f} ms", est);
     std::string state;
     if (now_ns - p.received_ns > kValidFor)
@@ -166,8 +194,8 @@ std::string PeerClocks::Supervise(int64_t now_ns) {
           fmt::format("{} {}{}{}", c.source == mctrack::node_clock_t::SOURCE_PTP4L ? "ptp" : "test",
                       FormatOffset(c.offset_from_master_ns), c.port_state == 9 ? "" : " ",
                       c.port_state == 9 ? "" : PortStateName(c.port_state));
-    text += fmt::format("{}clock {}: {}{}{}", text.empty() ? "" : "; ", c.node_id, state,
-                        beyond ? " BEYOND TOLERANCE" : "", one_way);
+    text += fmt::format("{}clock {}: {}{}{}{}", text.empty() ? "" : "; ", c.node_id, state,
+                        beyond ? " BEYOND TOLERANCE" : "", one_way, disagree ? " DISAGREE" : "");
   }
   return text;
 }

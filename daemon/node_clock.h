@@ -42,6 +42,8 @@ class ClockMonitor {
   void Stop();  // joins
   // This node's part of m (source .. sync_age_ms) at monotonic now_ns.
   void Fill(int64_t now_ns, mctrack::node_clock_t* m) const;
+  // The offset from master of a valid reading (or the test hook's); none without one.
+  std::optional<int64_t> ValidOffsetNs(int64_t now_ns) const;
 
  private:
   void Run();
@@ -64,6 +66,10 @@ class PeerClocks {
   PeerClocks(std::string own_id, int64_t tolerance_ns,
              std::function<double(const std::string&)> estimate_ms);
   void Handle(const lcm::ReceiveBuffer* rbuf, const std::string& channel);  // LCM thread
+  // This node's own PTP offset (a valid reading, or none); set before the LCM thread runs.
+  // With it, a peer whose report (peer - own offset) and the one-way estimate disagree by more
+  // than the tolerance is journaled: one host's system clock does not follow its PTP clock.
+  void SetOwnOffset(std::function<std::optional<int64_t>()> own) { own_offset_ = std::move(own); }
   // Journals offsets crossing the tolerance; returns the status line's part ("" without reports).
   std::string Supervise(int64_t now_ns);
   void FillPeers(int64_t now_ns, mctrack::node_clock_t* m) const;
@@ -73,11 +79,15 @@ class PeerClocks {
     mctrack::node_clock_t last;
     int64_t received_ns = 0;  // monotonic
     bool reported_beyond = false;
+    bool reported_disagree = false;
   };
+  // Report and one-way estimate disagree by more than the tolerance (false if either is missing).
+  bool Disagree(const Peer& p, double estimate_ms, double* expected_ms) const;
   bool Beyond(const Peer& p) const;
   std::string own_id_;
   int64_t tolerance_ns_;
   std::function<double(const std::string&)> estimate_ms_;
+  std::function<std::optional<int64_t>()> own_offset_;
   mutable std::mutex mu_;
   std::vector<Peer> peers_;
   mctrack::node_clock_t message_;  // decoded into (LCM thread)
@@ -93,6 +103,9 @@ class NodeClockReporter {
   void Stop() { monitor_->Stop(); }
   // Supervisor: publishes this node's reading and, on the fusion node, its peers'.
   void Publish(int64_t now_ns, const PeerClocks* peers);
+  std::optional<int64_t> OwnOffsetNs(int64_t now_ns) const {
+    return monitor_->ValidOffsetNs(now_ns);
+  }
 
  private:
   NodeClockReporter() = default;

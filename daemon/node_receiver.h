@@ -18,6 +18,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -93,6 +94,10 @@ class NodeReceiver {
   // windows: -(smallest delay), ms (the offset minus the smallest network delay); NaN: unknown.
   double OneWayOffsetMs(const std::string& id) const;
   const PeerClocks* clocks() const { return clocks_.get(); }  // null without clock_channel
+  // This node's own PTP offset for the peers' comparison (PeerClocks::SetOwnOffset); before Start.
+  void SetOwnClockOffset(std::function<std::optional<int64_t>()> own) {
+    if (clocks_) clocks_->SetOwnOffset(std::move(own));
+  }
 
  private:
   struct Node {

@@ -180,6 +180,8 @@ Status Service::Impl::Build() {
   auto clk = NodeClockReporter::Create(o);
   if (!clk.ok()) return clk.error();
   clock = std::move(*clk);
+  if (receiver && clock)  // the peers' PTP reports are compared with this host's own
+    receiver->SetOwnClockOffset([c = clock.get()] { return c->OwnOffsetNs(MonotonicNowNs()); });
   follow_ns = static_cast<int64_t>(o.follow_calibration_s * 1e9);
   status = std::make_unique<StatusReporter>(&o, cameras.get(), tracking.get(), &workers,
                                             detections.get(), publisher.get(), detect.get(),

@@ -7,6 +7,8 @@
 #    node_clock_t; det-b reports 25 ms through the test hook. The fusion node must show both in
 #    its status line and node_clock_t, flag det-b (beyond the 16.7 ms frame-set tolerance at
 #    15 Hz), and det-a's figures must be ptp4l's (gmIdentity as pmc reads it, offset near 0).
+#    The fusion node reads the same ptp4l (one machine): det-b's report disagrees with the
+#    fusion node's one-way measurement, det-a's agrees.
 # 2. A new calibration installed on the fusion node (file replaced, SIGHUP): the detection nodes
 #    see its id differ, reload the same file (node.follow_calibration_s: 1), are accepted again,
 #    and poses continue, matching the ground truth. ~12 s.
@@ -37,7 +39,7 @@ node_config det-b "" cam2 > "$WORK/det_b.yaml"
 cat > "$WORK/fuse.yaml" <<EOF2
 calibration: $CAL
 role: fuse
-node: {id: fusion}
+node: {id: fusion, ptp_socket: $WORK/ptp4l.sock}
 cameras: []
 fuse: {cameras: [cam0, cam1, cam2], fps: $FPS, node_timeout_ms: 300}
 log_level: debug
@@ -110,6 +112,11 @@ grep -q "status: .*clock det-b: test +25.00 ms BEYOND TOLERANCE" "$WORK/fuse.log
 grep -q "node det-b: reports a PTP offset of +25.00 ms .* beyond the frame-set tolerance of 16.7 ms" \
   "$WORK/fuse.log" || fail "det-b's offset beyond the tolerance not journaled"
 ! grep -q "node det-a: reports a PTP offset" "$WORK/fuse.log" || fail "det-a flagged"
+# The fusion node reads the same ptp4l (one machine): det-b's +25 ms report disagrees with what
+# it measures (~0), det-a's agrees.
+grep -q "node det-b: PTP puts its clock +25.00 ms from this node's, this node measures" \
+  "$WORK/fuse.log" || fail "det-b's report not compared with the one-way measurement"
+! grep -q "node det-a: PTP puts its clock" "$WORK/fuse.log" || fail "det-a's report disagrees"
 "$PY" - "$WORK/clock.jsonl" "$WORK/pmc.txt" <<'PY' || fail "node_clock_t does not carry ptp4l's figures"
 import json, re, sys
 msgs = [json.loads(l) for l in open(sys.argv[1])]
@@ -125,7 +132,7 @@ assert last["port_state"] in (8, 9), last  # UNCALIBRATED (free_running) or SLAV
 assert max(abs(m["offset_ns"]) for m in a) < 1_000_000, "one system clock, yet >= 1 ms off"
 assert last["path_delay_ns"] > 0 and last["sync_age_ms"] < 1500, last
 f = [m for m in msgs if m["node"] == "fusion" and m["role"] == 2]
-assert f and f[-1]["source"] == 0, "the fusion node reports no clock or a source"
+assert f and f[-1]["source"] == 1 and f[-1]["valid"], "the fusion node's own reading: %s" % f[-1:]
 peers = {p["id"]: p for p in f[-1]["peers"]}
 pa, pb = peers["det-a"], peers["det-b"]
 assert pa["valid"] and not pa["beyond"] and abs(pa["offset_ns"]) < 1_000_000, pa
