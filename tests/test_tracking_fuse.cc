@@ -9,15 +9,19 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <random>
 #include <thread>
 
 #include <gtest/gtest.h>
 
+#include "core/base/clock.h"
 #include "core/tracking/multi_tracker.h"
+#include "daemon/node_clock.h"
 #include "daemon/node_messages.h"
 #include "daemon/ptp_client.h"
 #include "tests/support/tracking_synth.h"
@@ -317,4 +321,78 @@ TEST(PtpClient, ErrorStatusAndMissingServerAreErrors) {
   EXPECT_FALSE(mct::daemon::PtpManagementData(get.data(), 20, 0xC000, 7).ok());
   EXPECT_FALSE(mct::daemon::PtpManagementData(get.data(), get.size(), 0xC000, 8).ok());
   EXPECT_FALSE(mct::daemon::PtpManagementData(get.data(), get.size(), 0xC000, 7).ok());  // a GET
+}
+
+// The node's reading (ClockMonitor, its worker thread) and the fusion node's view of the peers'
+// reports (PeerClocks): what node_clock_t and the status line carry.
+TEST(NodeClock, MonitorReportsPtp4lsReadingOrWhyNot) {
+  using mct::daemon::ClockMonitor;
+  FakePtp4l fake(false);
+  mct::daemon::ClockMonitorOptions o;
+  o.ptp_socket = fake.path;
+  ClockMonitor monitor(o);
+  monitor.Start();  // the first reading at once
+  mctrack::node_clock_t m{};
+  for (int i = 0; i < 200 && !m.valid; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    m = mctrack::node_clock_t{};
+    monitor.Fill(mct::MonotonicNowNs(), &m);
+  }
+  monitor.Stop();
+  EXPECT_TRUE(m.valid) << m.error;
+  EXPECT_EQ(m.source, mctrack::node_clock_t::SOURCE_PTP4L);
+  EXPECT_EQ(m.offset_from_master_ns, -1234);
+  EXPECT_EQ(m.mean_path_delay_ns, 2169);
+  EXPECT_EQ(m.port_state, 9);
+  EXPECT_EQ(m.gm_identity, "a0a1a2.a3a4.a5a6a7");
+  EXPECT_EQ(monitor.ValidOffsetNs(mct::MonotonicNowNs()), -1234);
+
+  o.ptp_socket = ::testing::TempDir() + "/no_ptp4l_here";
+  ClockMonitor missing(o);
+  missing.Start();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  missing.Stop();
+  mctrack::node_clock_t n{};
+  missing.Fill(mct::MonotonicNowNs(), &n);
+  EXPECT_FALSE(n.valid);
+  EXPECT_NE(n.error.find("is ptp4l running"), std::string::npos) << n.error;
+  EXPECT_FALSE(missing.ValidOffsetNs(mct::MonotonicNowNs()).has_value());
+}
+
+TEST(NodeClock, PeerReportsAreShownFlaggedAndComparedWithTheEstimate) {
+  const int64_t tolerance = 8'000'000;
+  mct::daemon::PeerClocks peers("fusion", tolerance, [](const std::string& id) {
+    return id == "a" ? -0.1 : id == "b" ? 0.05 : NAN;  // one-way estimates, ms
+  });
+  peers.SetOwnOffset([] { return std::optional<int64_t>(200); });
+  auto deliver = [&peers](const std::string& id, int64_t offset_ns, int8_t port_state) {
+    mctrack::node_clock_t m{};
+    m.node_id = id;
+    m.source = mctrack::node_clock_t::SOURCE_PTP4L;
+    m.valid = true;
+    m.offset_from_master_ns = offset_ns;
+    m.port_state = port_state;
+    std::vector<uint8_t> buf(m.getEncodedSize());
+    m.encode(buf.data(), 0, static_cast<int>(buf.size()));
+    lcm::ReceiveBuffer rb{buf.data(), static_cast<uint32_t>(buf.size()), 0};
+    peers.Handle(&rb, "MCTRACK_NODE_CLOCK");
+  };
+  deliver("a", -350, 9);        // locked, agrees with its estimate
+  deliver("b", 12'000'000, 8);  // 12 ms: beyond the 8 ms tolerance, and not what is measured
+  deliver("fusion", 999, 9);    // this node's own message, looped back: not a peer
+  const std::string text = peers.Supervise(mct::MonotonicNowNs());
+  EXPECT_NE(text.find("clock a: ptp -350 ns, one-way -0.10 ms"), std::string::npos) << text;
+  EXPECT_NE(text.find("clock b: ptp +12.00 ms UNCALIBRATED BEYOND TOLERANCE, one-way +0.05 ms "
+                      "DISAGREE"),
+            std::string::npos)
+      << text;
+  EXPECT_EQ(text.find("fusion"), std::string::npos) << text;
+  mctrack::node_clock_t out{};
+  peers.FillPeers(mct::MonotonicNowNs(), &out);
+  ASSERT_EQ(out.num_peers, 2);
+  EXPECT_EQ(out.peer_ids[1], "b");
+  EXPECT_FALSE(out.peer_beyond_tolerance[0]);
+  EXPECT_TRUE(out.peer_beyond_tolerance[1]);
+  EXPECT_EQ(out.peer_offset_from_master_ns[1], 12'000'000);
+  EXPECT_FLOAT_EQ(out.peer_estimate_ms[0], -0.1f);
 }
