@@ -14,8 +14,12 @@
 #    and poses continue, matching the ground truth. ~12 s.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
-command -v ptp4l >/dev/null && command -v pmc >/dev/null ||
-  { echo "SKIP: linuxptp (ptp4l, pmc) not installed (tools/setup installs it)"; exit 77; }
+# Without linuxptp: skipped, but a failure when CI is set (tools/setup installs it there).
+if ! command -v ptp4l >/dev/null || ! command -v pmc >/dev/null; then
+  [ -n "${CI:-}" ] && fail "CI=$CI but linuxptp (ptp4l, pmc) is not installed (tools/setup installs it)"
+  echo "SKIP: linuxptp (ptp4l, pmc) not installed (tools/setup installs it)"
+  exit 77
+fi
 SLOW=1
 [ -n "${MCT_SANITIZER:-}" ] && SLOW=5
 FPS=15
