@@ -122,6 +122,14 @@ Status Replace(const std::string& path, const std::string& content, mode_t mode,
 
 }  // namespace
 
+std::string HealedCalibrationPath(const std::string& installed) {
+  const std::string ext = ".yaml";
+  if (installed.size() > ext.size() &&
+      installed.compare(installed.size() - ext.size(), ext.size(), ext) == 0)
+    return installed.substr(0, installed.size() - ext.size()) + ".healed.yaml";
+  return installed + ".healed.yaml";
+}
+
 std::string PreviousPath(const std::string& path) { return path + ".prev"; }
 
 Result<bool> CheckInstallTarget(const std::string& path) {

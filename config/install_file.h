@@ -27,6 +27,15 @@ struct InstallFileOptions {
 
 std::string PreviousPath(const std::string& path);  // NAME.prev
 
+// tracker.auto_heal's file next to the installed calibration (daemon/camera_healer.h, installed
+// by `mctrack install-healed`): calibration.yaml -> calibration.healed.yaml, any other name
+// NAME.healed.yaml.
+std::string HealedCalibrationPath(const std::string& installed);
+// Its header's line naming the calibration id it was healed from (the installed one then):
+// "# healed_from_calibration: ID". The heal records follow as lines "#   ...".
+inline constexpr char kHealedFromLine[] = "# healed_from_calibration: ";
+inline constexpr char kHealRecordLine[] = "#   ";
+
 // Step 1 alone, to refuse a link or a non-regular file before a long job; true if it exists.
 Result<bool> CheckInstallTarget(const std::string& path);
 

@@ -8,6 +8,7 @@
 
 #include "config/atomic_file.h"
 #include "config/calibration_io.h"
+#include "config/install_file.h"
 #include "core/base/content_id.h"
 #include "core/base/input_file.h"
 
@@ -24,14 +25,6 @@ std::string UtcNow() {
 }
 
 }  // namespace
-
-std::string HealedCalibrationPath(const std::string& installed) {
-  const std::string ext = ".yaml";
-  if (installed.size() > ext.size() &&
-      installed.compare(installed.size() - ext.size(), ext.size(), ext) == 0)
-    return installed.substr(0, installed.size() - ext.size()) + ".healed.yaml";
-  return installed + ".healed.yaml";
-}
 
 CameraHealer::CameraHealer(const CameraHealOptions& options, std::string installed_path,
                            std::shared_ptr<const RigSnapshot> rig)
@@ -90,6 +83,11 @@ void CameraHealer::Observe(const MultiObjectTracker& tracker,
       if (camera_ < 0 && attempts_[c] < kMaxAttempts) camera_ = c;
     }
     if (camera_ < 0) return;
+    spdlog::info(
+        "auto-heal: {} healing: collecting {} frame sets with the other cameras' poses ({} to "
+        "re-solve it, {} later ones to confirm)",
+        CameraId(camera_), options_.fit_sets + options_.validation_sets, options_.fit_sets,
+        options_.validation_sets);
     collect_.camera = camera_;
     collect_.fit.clear();
     collect_.validation.clear();
@@ -114,6 +112,19 @@ void CameraHealer::Observe(const MultiObjectTracker& tracker,
   }
   cv_.notify_one();
   solving_ = true;
+  const int sets = options_.fit_sets + options_.validation_sets;
+  spdlog::info("auto-heal: {} healing: {} of {} frame sets, re-solving", CameraId(camera_), sets,
+               sets);
+}
+
+HealProgress CameraHealer::progress() const {
+  HealProgress p;
+  if (camera_ < 0) return p;
+  p.camera = camera_;
+  p.of = options_.fit_sets + options_.validation_sets;
+  p.sets = solving_ ? p.of : collect_.fit_sets + collect_.validation_sets;
+  p.solving = solving_;
+  return p;
 }
 
 void CameraHealer::Collect(const MultiObjectTracker& tracker,
@@ -254,7 +265,9 @@ std::string CameraHealer::WriteHealed(const Calibration& running, const std::str
                        "\n# (calibration " + running_id +
                        ", unchanged): each camera re-solved with the object map and the other\n"
                        "# cameras fixed, so the rig frame is the installed one (rig_frame: kept). "
-                       "Heals:\n";
+                       "`mctrack install-healed`\n# installs it (refused once " +
+                       installed_path_ + " is no longer that calibration).\n" + kHealedFromLine +
+                       running_id + "\n# Heals:\n";
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (generation != generation_) return "not written: the calibration was reloaded meanwhile";
@@ -264,7 +277,7 @@ std::string CameraHealer::WriteHealed(const Calibration& running, const std::str
       if (k < 0) return "not written: camera " + running.cameras[c].camera.id + " not in the file";
       cal->cameras[k].rig_from_camera = *healed_[c];
     }
-    for (const std::string& r : records_) header += "#   " + r + "\n";
+    for (const std::string& r : records_) header += kHealRecordLine + r + "\n";
   }
   cal->rig_frame_kept = true;
   if (Status st = WriteFileAtomic(out, header + CalibrationToYaml(*cal)); !st.ok())

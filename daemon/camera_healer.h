@@ -27,13 +27,12 @@
 #include <thread>
 #include <vector>
 
+#include "config/install_file.h"  // HealedCalibrationPath
 #include "core/tracking/multi_tracker.h"
+#include "daemon/camera_health.h"  // HealProgress
 #include "daemon/pipeline_types.h"
 
 namespace mct::daemon {
-
-// calibration.yaml -> calibration.healed.yaml (any other name: NAME.healed.yaml).
-std::string HealedCalibrationPath(const std::string& installed);
 
 class CameraHealer {
  public:
@@ -52,6 +51,8 @@ class CameraHealer {
                std::span<const TrackSummary> summaries);
   // A confirmed heal not yet applied: true once, with the camera and its new pose.
   bool TakeHealed(int* camera, Rigid3d* rig_from_camera);
+  // The heal under way (tracker thread): frame sets collected of fit + validation, or solving.
+  HealProgress progress() const;
   // A new calibration (reload): whatever is under way is dropped, earlier heals forgotten.
   void Reset(std::shared_ptr<const RigSnapshot> rig);
 
@@ -65,6 +66,8 @@ class CameraHealer {
   };
   void Run();
   void Solve(Job* job);
+  // Tracker thread (which alone replaces rig_).
+  const std::string& CameraId(int c) const { return rig_->calibration.cameras[c].camera.id; }
   // Writes the installed calibration with every healed camera's pose (the running ones) and the
   // records as a comment header; returns the journal's clause (where, or why not).
   std::string WriteHealed(const Calibration& running, const std::string& running_id,

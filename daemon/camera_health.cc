@@ -51,7 +51,8 @@ void CameraHealthReporter::AppendSentence(const BumpDetector& d, int c, int64_t 
                  message_.camera_ids[c], h.current_px - h.baseline_px, for_s, for_s < 10 ? 1 : 0);
 }
 
-void CameraHealthReporter::Observe(const BumpDetector& d, int64_t t_ns) {
+void CameraHealthReporter::Observe(const BumpDetector& d, int64_t t_ns, const HealProgress& heal) {
+  heal_ = heal;
   const int n = std::min<int>(d.num_cameras(), static_cast<int>(last_state_.size()));
   if (n == 0) return;
   bool changed = false;
@@ -100,6 +101,15 @@ void CameraHealthReporter::Publish(const BumpDetector& d, int64_t t_ns) {
         h.state == CameraHealthState::kSuspect ? MonotonicToUnixUs(h.suspect_since_ns) : 0;
     m.alarms[c] = static_cast<int32_t>(h.alarms);
     if (h.state == CameraHealthState::kSuspect) AppendSentence(d, c, t_ns, &m.message);
+  }
+  if (heal_.camera >= 0 && heal_.camera < n && !m.message.empty()) {
+    const std::string& id = m.camera_ids[heal_.camera];
+    if (heal_.solving)
+      fmt::format_to(std::back_inserter(m.message), "; {} healing: re-solving from {} frame sets",
+                     id, heal_.of);
+    else
+      fmt::format_to(std::back_inserter(m.message), "; {} healing: {} of {} frame sets", id,
+                     heal_.sets, heal_.of);
   }
   publisher_->PublishCameraHealth(m);
   std::lock_guard<std::mutex> lock(mu_);

@@ -17,18 +17,29 @@
 
 namespace mct::daemon {
 
+// tracker.auto_heal's progress on a suspect camera (daemon/camera_healer.h): frame sets collected
+// of those it needs, then the solve. camera -1: no heal under way.
+struct HealProgress {
+  int camera = -1;
+  int sets = 0, of = 0;
+  bool solving = false;
+};
+
 class CameraHealthReporter {
  public:
   explicit CameraHealthReporter(Publisher* publisher) : publisher_(publisher) {}
   // A new calibration (start, reload): the detector starts over, so does the report.
   void Reset(const RigSnapshot& rig);
-  // After every frame set with the tracker's detector (empty when disabled: nothing reported).
-  void Observe(const BumpDetector& detector, int64_t t_ns);
+  // After every frame set with the tracker's detector (empty when disabled: nothing reported)
+  // and the heal's progress, said after the suspect camera's sentence ("cam0 healing: 45 of 150
+  // frame sets").
+  void Observe(const BumpDetector& detector, int64_t t_ns, const HealProgress& heal = {});
   // Camera c was healed (daemon/camera_healer.h, whose journal line says so): no "no longer
   // appears moved" sentence for it, the message published at once.
   void Healed(int c);
   // "cam2 appears to have moved: 2.3 px above its baseline for 4 s" for every suspect camera,
-  // "; "-separated; empty when none is.
+  // "; "-separated, then the heal's progress; empty when no camera is suspect. The same text is
+  // camera_health_t's message (docs/lcm.md).
   std::string StatusText() const;
 
  private:
@@ -39,6 +50,7 @@ class CameraHealthReporter {
   Publisher* publisher_;
   std::vector<CameraHealthState> last_state_;
   int64_t last_publish_ns_ = 0;
+  HealProgress heal_;
   bool publish_now_ = false;
   mctrack::camera_health_t message_;
   mutable std::mutex mu_;  // guards status_text_

@@ -233,7 +233,7 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
       }
     }
   }
-  health_->Observe(tracker_->bump_detector(), t_ns);
+  health_->Observe(tracker_->bump_detector(), t_ns, healer_ ? healer_->progress() : HealProgress{});
   int tracking = 0;
   for (int i = 0; i < tracker_->size(); ++i) {
     const TrackSummary& s = summaries_[i];

@@ -43,13 +43,14 @@ void RegisterSimulate(CLI::App& app, int* exit_code);
 void RegisterDetect(CLI::App& app, int* exit_code);
 void RegisterRecalibrate(CLI::App& app, int* exit_code);
 void RegisterReport(CLI::App& app, int* exit_code);
-void RegisterImport(CLI::App& app, int* exit_code);      // import caliscope, transfer-error
-void RegisterListen(CLI::App& app, int* exit_code);      // live LCM poses of mctrackd
-void RegisterMarkers(CLI::App& app, int* exit_code);     // printable marker sheets
-void RegisterIntrinsics(CLI::App& app, int* exit_code);  // ChArUco camera intrinsics
-void RegisterRecord(CLI::App& app, int* exit_code);      // record a session from the cameras
-void RegisterSnapshot(CLI::App& app, int* exit_code);    // a camera image from mctrackd
-void RegisterRollback(CLI::App& app, int* exit_code);    // restore the installed calibration
+void RegisterImport(CLI::App& app, int* exit_code);         // import caliscope, transfer-error
+void RegisterListen(CLI::App& app, int* exit_code);         // live LCM poses of mctrackd
+void RegisterMarkers(CLI::App& app, int* exit_code);        // printable marker sheets
+void RegisterIntrinsics(CLI::App& app, int* exit_code);     // ChArUco camera intrinsics
+void RegisterRecord(CLI::App& app, int* exit_code);         // record a session from the cameras
+void RegisterSnapshot(CLI::App& app, int* exit_code);       // a camera image from mctrackd
+void RegisterRollback(CLI::App& app, int* exit_code);       // restore the installed calibration
+void RegisterInstallHealed(CLI::App& app, int* exit_code);  // install auto-heal's calibration
 // RegisterAddObject: tools/cmd_objects.h (a new object, the installed rig fixed).
 
 }  // namespace mct::tools

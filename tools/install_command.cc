@@ -162,19 +162,25 @@ std::string MissingForService(const LcmListenConfig& config, const Calibration& 
 
 int InstallAndReload(const InstallTarget& target, const InstallArgs& a, const MapperResult& result,
                      const KeptFrame* kept, const std::string& cmd) {
-  if (std::string why = config_internal::ValidateCalibration(result.calibration); !why.empty())
+  const char* frame = !target.installed       ? "first install: its own rig frame"
+                      : kept && kept->aligned ? "in the installed rig frame"
+                                              : "in its own rig frame (--new-frame)";
+  return InstallContentAndReload(target, a, result.calibration,
+                                 CalibrationToYaml(result.calibration), frame, cmd);
+}
+
+int InstallContentAndReload(const InstallTarget& target, const InstallArgs& a,
+                            const Calibration& cal, const std::string& content,
+                            const std::string& how, const std::string& cmd) {
+  if (std::string why = config_internal::ValidateCalibration(cal); !why.empty())
     return Fail(cmd, "not installed: the result is not a valid calibration: " + why);
-  if (std::string why = MissingForService(target.config, result.calibration); !why.empty())
+  if (std::string why = MissingForService(target.config, cal); !why.empty())
     return Fail(cmd, "not installed: " + why + "; mctrackd could not use it");
-  const std::string content = CalibrationToYaml(result.calibration);
   bool had_previous = false;
   if (auto st = InstallFile(target.path, content, FileOptionsFromEnv(), &had_previous); !st.ok())
     return Fail(cmd, "not installed: " + st.error().message);
   const std::string id = ContentId(content);
-  std::printf("installed %s (calibration %s, %s)%s\n", target.path.c_str(), id.c_str(),
-              !target.installed       ? "first install: its own rig frame"
-              : kept && kept->aligned ? "in the installed rig frame"
-                                      : "in its own rig frame (--new-frame)",
+  std::printf("installed %s (calibration %s, %s)%s\n", target.path.c_str(), id.c_str(), how.c_str(),
               had_previous ? ("; previous kept as " + PreviousPath(target.path)).c_str() : "");
   std::fflush(stdout);
   return Reload(cmd, a, target.config, id);

@@ -51,5 +51,11 @@ Result<KeptFrame> KeepInstalledFrame(InstallTarget& target, const DetectionSessi
 // cmd: the subcommand named in messages.
 int InstallAndReload(const InstallTarget& target, const InstallArgs& a, const MapperResult& result,
                      const KeptFrame* kept, const std::string& cmd = "recalibrate");
+// The one install path (also `install-healed`'s): cal checked (valid, what the config names),
+// content (cal's file, as installed) installed atomically with the previous kept, then reload +
+// wait. how: the rig frame clause of the "installed" line.
+int InstallContentAndReload(const InstallTarget& target, const InstallArgs& a,
+                            const Calibration& cal, const std::string& content,
+                            const std::string& how, const std::string& cmd);
 
 }  // namespace mct::tools

@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   mct::tools::RegisterRecord(app, &exit_code);
   mct::tools::RegisterSnapshot(app, &exit_code);
   mct::tools::RegisterRollback(app, &exit_code);
+  mct::tools::RegisterInstallHealed(app, &exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

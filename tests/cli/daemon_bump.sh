@@ -15,14 +15,20 @@
 # used again without a restart: the journal says so, the healed calibration is written next to
 # the installed one (which is unchanged) with cam0 within 1 mm / 0.1 deg of its new true pose,
 # and the poses after the heal, again from all 5 cameras, match the ground truth in the original
-# world frame within the same bounds.
+# world frame within the same bounds. Then `mctrack install-healed` installs the healed file
+# into the running service (the heal's change said per camera, the previous kept, the reload
+# confirmed on the new calibration id; the poses after it still at the truth, from 5 cameras),
+# refuses it a second time as stale once `mctrack rollback` put back the pre-heal calibration,
+# byte for byte.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 FPS=30
 MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
-# 14 s: the move at 4 s, reported by ~4.5 s, healed at ~9.5 s (120 + 30 frame sets at 30 Hz,
-# CameraHealOptions), then >= 2 s of healed poses; the recording's hand-over runs meanwhile.
-RUN_S=14
+# The move at 4 s, reported by ~4.5 s, healed at ~9.5 s (120 + 30 frame sets at 30 Hz,
+# CameraHealOptions), >= 2 s of live healed poses, then the healed file installed (the reload
+# confirmed within 0.02-3 s, load 8-17) and 2.5 s of poses on it, then SIGTERM (~15 s); the
+# recording's hand-over runs meanwhile. RUN_S bounds it.
+RUN_S=20
 # MCT_BUMP_E2E=1 (not in CI: ~6-10 s more, docs/benchmarks.md): the issue's whole chain, a
 # 3.5 s recording of 90 distinct scene frames (30 give a recalibration ~1 mm off) installed
 # with `recalibrate --install` (aligned on the four cameras that did not move), the service
@@ -84,6 +90,17 @@ timeout $((120 * SLOW)) unshare -n bash -c '
   "$MCTRACK" snapshot --config "$WORK/mctrackd.yaml" --camera cam2 --out "$WORK/cam2.png" \
     >"$WORK/snapshot.out" 2>&1 || echo "exit $?" >"$WORK/snapshot.failed"
   date +%s%6N >"$WORK/install_us"
+  if [ "$E2E" != 1 ]; then
+    # The heal, then its file installed into the running service (reloaded, new id confirmed).
+    for _ in $(seq $((200 * SLOW))); do grep -q "auto-heal: cam0 healed" "$WORK/log" && break; sleep 0.05; done
+    sleep 2.8  # >= 60 poses (2 s at 30 Hz) of the live heal first
+    date +%s%6N >"$WORK/install_us"
+    "$MCTRACK" install-healed --config "$WORK/mctrackd.yaml" --reload-timeout $((5 * SLOW)) \
+      >"$WORK/install_healed.txt" 2>&1 || echo "exit $?" >"$WORK/install.failed"
+    date +%s%6N >"$WORK/reloaded_us"
+    sleep 2.5  # >= 60 poses on the installed file
+    kill -TERM $daemon
+  fi
   if [ "$E2E" = 1 ]; then
     # Installed in the installed rig frame (aligned on the cameras that did not move; without
     # --align-on no two cameras agree within the tolerances of the certificate from so short a
@@ -91,8 +108,8 @@ timeout $((120 * SLOW)) unshare -n bash -c '
     "$MCTRACK" recalibrate "$WORK/session/detections.jsonl" --install --config "$WORK/mctrackd.yaml" \
       --align-on cam1,cam2,cam3,cam4 --no-held-out --reload-timeout $((5 * SLOW)) \
       >"$WORK/install.txt" 2>&1 || echo "exit $?" >"$WORK/install.failed"
+    date +%s%6N >"$WORK/reloaded_us"
   fi
-  date +%s%6N >"$WORK/reloaded_us"
   rc=0
   wait $daemon || rc=$?
   sleep 0.5; kill -INT $rec; wait $rec || true
@@ -186,12 +203,18 @@ def write(rows, name):  # for compare_trajectory.py below
         w.writerows(rows)
 write([p for p in poses if int(p["frame_set_seq"]) < move], "before")
 write(after, "after")
-if heal:  # back on all 5 cameras, every pose
-    healed = [p for p in poses if int(p["utime"]) > healed_us + 500000]
+if heal:  # back on all 5 cameras, every pose: live, then on the installed healed file
+    installed_us = int(open(work + "/install_us").read())
+    healed = [p for p in poses if healed_us + 500000 < int(p["utime"]) < installed_us]
     write(healed, "healed")
     five = [p for p in healed if p["state"] == "TRACKING" and int(p["num_cameras"]) == 5]
     print("%d poses after the heal, %d with 5 cameras" % (len(healed), len(five)))
-    ok = ok and len(healed) >= 60 and len(five) == len(healed)
+    ok = ok and len(healed) >= 15 and len(five) == len(healed)
+    reloaded = [p for p in poses if int(p["utime"]) > reloaded_us]
+    write(reloaded, "installed")
+    five = [p for p in reloaded if p["state"] == "TRACKING" and int(p["num_cameras"]) == 5]
+    print("%d poses on the installed healed file, %d with 5 cameras" % (len(reloaded), len(five)))
+    ok = ok and len(reloaded) >= 60 and len(five) == len(reloaded)
 if sys.argv[4] == "1":  # on the recalibration installed in the old world frame
     reloaded = [p for p in poses if int(p["utime"]) > reloaded_us + 500000]
     write(reloaded, "reloaded")
@@ -219,12 +242,36 @@ if [ "$HEAL" = true ]; then
   parts="before after healed"
   grep -E "auto-heal: cam0 healed: moved [0-9.]+ mm, [0-9.]+ deg; .* written to $WORK/calibration.healed.yaml \(the installed $WORK/calibration.yaml unchanged\)" \
     "$WORK/log" || fail "the journal does not say cam0 was healed: $(grep auto-heal "$WORK/log")"
-  cmp -s "$WORK/calibration.yaml" "$WORK/s/gt/calibration.yaml" || fail "the installed calibration was written"
+  # Until install-healed (below) the installed file was as copied: it is what that kept.
+  cmp -s "$WORK/calibration.yaml.prev" "$WORK/s/gt/calibration.yaml" || fail "the installed calibration was written"
   grep -q "^# Healed by mctrackd" "$WORK/calibration.healed.yaml" || fail "the healed file has no record"
   grep -q "^#   .* cam0 moved [0-9.]* mm" "$WORK/calibration.healed.yaml" || fail "no record of cam0's heal"
   check_cam0 "$WORK/calibration.healed.yaml" healed || fail "the healed cam0 is not at its new true pose"
-  sed "s|^calibration: .*|calibration: $WORK/calibration.healed.yaml|" "$WORK/mctrackd.yaml" >"$WORK/healed.yaml"
-  "$D" --check-config "$WORK/healed.yaml" >/dev/null || fail "mctrackd refuses the healed calibration"
+  # Installed into the running service: what changed, the reload on the healed file's id.
+  [ ! -f "$WORK/install.failed" ] || fail "install-healed: $(cat "$WORK/install.failed"): $(tail -5 "$WORK/install_healed.txt")"
+  cat "$WORK/install_healed.txt"
+  grep -q "^heal: .* cam0 moved [0-9.]* mm" "$WORK/install_healed.txt" || fail "install-healed: no heal record"
+  grep -Eq "^cam0 moved (9\.[5-9]|10\.[0-4]) mm, (0\.9[5-9]|1\.0[0-5]) deg \(healed\)$" "$WORK/install_healed.txt" ||
+    fail "install-healed: cam0's change not said: $(cat "$WORK/install_healed.txt")"
+  [ "$(grep -c " moved " "$WORK/install_healed.txt")" = 2 ] || fail "install-healed: another camera moved"
+  id=$(sed -n "s|^installed $WORK/calibration.yaml (calibration \([0-9a-f]*\), healed from .*; previous kept as $WORK/calibration.yaml.prev$|\1|p" "$WORK/install_healed.txt")
+  [ -n "$id" ] || fail "install-healed: no install line"
+  cmp -s "$WORK/calibration.yaml" "$WORK/calibration.healed.yaml" || fail "the healed file was not installed"
+  grep -q "mctrackd reports calibration $id" "$WORK/install_healed.txt" || fail "install-healed: no reload on $id"
+  parts="$parts installed"
+  # Rolled back: the pre-heal calibration again, byte for byte (the heal's base: installable
+  # again); once another calibration is installed the healed file is stale.
+  "$MCTRACK" rollback --config "$WORK/mctrackd.yaml" --no-reload >/dev/null || fail "rollback"
+  cmp -s "$WORK/calibration.yaml" "$WORK/s/gt/calibration.yaml" || fail "rollback did not restore the pre-heal file"
+  cp "$WORK/recal/calibration.yaml" "$WORK/calibration.yaml"
+  expect_fail "now (installed or rolled back since the heal): stale" \
+    "$MCTRACK" install-healed --config "$WORK/mctrackd.yaml" --no-reload
+  cmp -s "$WORK/calibration.yaml" "$WORK/recal/calibration.yaml" || fail "a stale heal was installed"
+  # The heal's progress in the status line and the journal.
+  grep -Eq "status: .*cam0 appears to have moved: .*; cam0 healing: [0-9]+ of 150 frame sets" "$WORK/log" ||
+    fail "no heal progress in the status line"
+  grep -q "auto-heal: cam0 healing: collecting 150 frame sets" "$WORK/log" || fail "no heal start in the journal"
+  echo "ok: installed the healed file into the running service, rolled back, stale refused"
 fi
 for part in $parts; do
   "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/$part.csv" "$WORK/s/gt/trajectory.csv" \

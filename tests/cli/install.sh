@@ -5,7 +5,12 @@
 # and keeps the previous file; rollback restores it byte for byte (twice: undone); a failed
 # certificate and a symlinked target are refused with the file untouched; kill -9 at each
 # install step and at random moments always leaves the old file or the new one, whole.
-# The running-service part (SIGHUP, calibration id): tests/cli/install_reload.sh.
+# `mctrack install-healed` (auto-heal's STEM.healed.yaml, written here as mctrackd writes it:
+# the installed file with cam1 shifted, its header naming the installed id): the change said,
+# installed with the previous kept, rollback restores it; without the header line, from another
+# calibration (stale) or with a camera missing: refused, the installed file untouched.
+# The running-service part (SIGHUP, calibration id): tests/cli/install_reload.sh and, for
+# install-healed, tests/cli/daemon_bump.sh.
 source "$(dirname "$0")/lib.bash"
 SIM=(--corners exact --corner-noise 0.2 --no-images --frames 240)
 REC=(--no-held-out --threads 1)  # 1 thread: bit-for-bit the same result on each run
@@ -169,5 +174,65 @@ for ((r = 0; r < 10; r++)); do
 done
 install "$WORK/b/detections.jsonl" --no-reload >/dev/null || fail "install after the kills"
 [ -z "$(find "$ETC" -name '.calibration.yaml.install-*')" ] || fail "temp files left after a clean install"
+# install-healed: a heal of cam1 (5 mm along x, 0.5 deg about z) on the installed calibration.
+cp "$CAL" "$WORK/pre_heal.yaml"
+heal() {  # heal OUT FROM_ID [drop]: the installed file with cam1 healed and FROM_ID's header
+  python3 - "$CAL" "$1" "$2" "${3:-}" <<'PY'
+import math, re, sys
+src, out, from_id, drop = sys.argv[1:]
+text, cam, lines = open(src).read(), None, []
+for line in text.splitlines():
+    m = re.match(r"^(\s*)- id: (\S+)", line)
+    if m:
+        cam = m.group(2)
+    if drop and cam == drop and not line.startswith("objects"):
+        continue
+    if cam == "cam1" and "rig_from_camera:" in line:
+        q = [float(v) for v in re.search(r"q: \[([^\]]*)\]", line).group(1).split(",")]
+        t = [float(v) for v in re.search(r"t: \[([^\]]*)\]", line).group(1).split(",")]
+        h = math.radians(0.5) / 2  # q * (cos h, 0, 0, sin h)
+        w, x, y, z = q
+        q = [w * math.cos(h) - z * math.sin(h), x * math.cos(h) + y * math.sin(h),
+             y * math.cos(h) - x * math.sin(h), z * math.cos(h) + w * math.sin(h)]
+        t[0] += 0.005
+        line = re.sub(r"q: \[[^\]]*\]", "q: [%s]" % ", ".join("%.12f" % v for v in q), line)
+        line = re.sub(r"t: \[[^\]]*\]", "t: [%s]" % ", ".join("%.9f" % v for v in t), line)
+    if cam and drop and line.startswith("objects"):
+        cam = None
+    lines.append(line)
+head = "# Healed by mctrackd (tracker.auto_heal) from %s\n" % src
+if from_id:
+    head += "# healed_from_calibration: %s\n" % from_id
+head += "# Heals:\n#   2026-12-24T00:00:00Z cam1 moved 5.00 mm, 0.500 deg; (test)\n"
+open(out, "w").write(head + "\n".join(lines) + "\n")
+PY
+}
+installed_id=$("$MCTRACK" install-healed --config "$ETC/mctrackd.yaml" --healed "$WORK/pre_heal.yaml" --no-reload |
+  sed -n 's/.* is already installed (calibration \([0-9a-f]*\)).*/\1/p')
+[ -n "$installed_id" ] || fail "install-healed of the installed file itself: not 'already installed'"
+HEALED=$ETC/calibration.healed.yaml
+heal "$HEALED" ""
+expect_fail "no '# healed_from_calibration: ' line" "$MCTRACK" install-healed --config "$ETC/mctrackd.yaml" --no-reload
+heal "$HEALED" 0123456789abcdef
+expect_fail "was healed from calibration 0123456789abcdef, but $CAL is calibration $installed_id now" \
+  "$MCTRACK" install-healed --config "$ETC/mctrackd.yaml" --no-reload
+heal "$HEALED" "$installed_id" cam2
+expect_fail "not installed: $HEALED: it has 2 cameras, the installed one 3" \
+  "$MCTRACK" install-healed --config "$ETC/mctrackd.yaml" --no-reload
+cmp -s "$CAL" "$WORK/pre_heal.yaml" || fail "a refused install-healed changed the installed file"
+heal "$HEALED" "$installed_id"
+"$MCTRACK" install-healed --config "$ETC/mctrackd.yaml" --no-reload >"$WORK/healed.txt" 2>&1 ||
+  fail "install-healed: $(cat "$WORK/healed.txt")"
+cat "$WORK/healed.txt"
+grep -q "^heal: 2026-12-24T00:00:00Z cam1 moved 5.00 mm" "$WORK/healed.txt" || fail "install-healed: the record"
+grep -qx "cam1 moved 5.0 mm, 0.50 deg (healed)" "$WORK/healed.txt" || fail "install-healed: cam1's change"
+[ "$(grep -c "(healed)$" "$WORK/healed.txt")" = 1 ] || fail "install-healed: another camera changed"
+grep -q "^installed $CAL (calibration [0-9a-f]*, healed from $installed_id, the installed rig frame); previous kept as $CAL.prev$" \
+  "$WORK/healed.txt" || fail "install-healed: the install line"
+cmp -s "$CAL" "$HEALED" && cmp -s "$CAL.prev" "$WORK/pre_heal.yaml" || fail "install-healed: files"
+"$MCTRACK" rollback --config "$ETC/mctrackd.yaml" --no-reload >/dev/null || fail "rollback after install-healed"
+cmp -s "$CAL" "$WORK/pre_heal.yaml" || fail "rollback did not restore the pre-heal calibration"
+echo "ok: install-healed: the change said, installed, rolled back; no header, stale, a camera missing refused"
+
 echo "ok: 15 kills: old file ${counts[old]}, new file ${counts[new]} times, never anything else; $temps temp files seen after kills, removed by the next install"
 echo PASS
