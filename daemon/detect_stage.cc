@@ -66,11 +66,13 @@ void DetectStage::OnPredictions(const lcm::ReceiveBuffer* rbuf, const std::strin
   const auto it = std::find(options_.camera_ids.begin(), options_.camera_ids.end(),
                             prediction_message_.camera_id);
   if (it == options_.camera_ids.end()) return;  // another node's camera: not ours to use
-  if (prediction_message_.calibration_id != snapshot()->calibration_id) {
+  const std::shared_ptr<const RigSnapshot> rig = snapshot();
+  if (prediction_message_.calibration_id != rig->calibration_id) {
     predictions_refused_.fetch_add(1, std::memory_order_relaxed);
     return;
   }
-  predictions_->Write(static_cast<int>(it - options_.camera_ids.begin()), quads_, for_t);
+  predictions_->Write(static_cast<int>(it - options_.camera_ids.begin()), quads_, for_t,
+                      rig->generation);
   predictions_used_.fetch_add(1, std::memory_order_relaxed);
 }
 

@@ -98,7 +98,8 @@ void DetectionWorker::Run() {
     item.trigger_ns = meta.trigger_ns;
     item.arrival_ns = meta.arrival_ns;
     // Read after the slot wait, so that a capped camera gets the newest prediction.
-    ReadPredictions(meta.trigger_ns);
+    ReadPredictions(meta.trigger_ns, rig->generation);
+    item.rig_generation = rig->generation;
     const size_t predicted = quads_.size();  // from the tracker (the rest: discovered)
     if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
@@ -159,9 +160,8 @@ bool Predicted(const std::vector<PredictedQuad>& quads, size_t n, int id) {
 // then (5-10x a region search) would put it further behind, until every camera searches full
 // frames at a fraction of the rate; so a late prediction is still used, its quads grown about
 // their centres by half a quad per period of lateness, and only a very old one is dropped.
-void DetectionWorker::ReadPredictions(int64_t trigger_ns) {
-  quads_.clear();
-  const int64_t for_t = predictions_->Read(options_.camera, &quads_);
+void DetectionWorker::ReadPredictions(int64_t trigger_ns, uint64_t generation) {
+  const int64_t for_t = predictions_->Read(options_.camera, generation, &quads_);
   if (quads_.empty()) return;
   const double late =
       std::llabs(for_t - trigger_ns) / static_cast<double>(options_.frame_period_ns);

@@ -78,7 +78,8 @@ class DetectionWorker {
   void Run();
   void ApplyThreadSettings();
   void AddDiscovered(int64_t trigger_ns);
-  void ReadPredictions(int64_t trigger_ns);
+  // The board's prediction for this camera if made with calibration `generation`.
+  void ReadPredictions(int64_t trigger_ns, uint64_t generation);
   void SolveUnpredicted(const RigSnapshot& rig, const Camera& camera, size_t predicted,
                         CameraDetections* item) const;
 

@@ -132,6 +132,8 @@ void NodeReceiver::Handle(const lcm::ReceiveBuffer* rbuf, const std::string& /*c
     ++malformed_;
     return;
   }
+  // The node's calibration is this one (the id checked above): its frame set may switch.
+  item_.rig_generation = rig->generation;
   out_->Push(std::move(item_));  // a swap; item_ holds an empty shell or the dropped oldest
 }
 

@@ -29,6 +29,10 @@ struct CameraDetections {
   int64_t arrival_ns = 0;
   int64_t detect_done_ns = 0;
   bool full_frame = true;
+  // RigSnapshot::generation of the calibration the markers were searched (predictions) and
+  // their hypotheses solved with: after a reload the tracker thread keeps such a frame set on
+  // the tracker of that calibration (daemon/tracking_stage.h, "Reload").
+  uint64_t rig_generation = 0;
   std::vector<MarkerObservation> markers;
   // hypotheses[j]: IPPE solutions of markers[j], solved on the detection thread for markers no
   // prediction covered (the tracker will need them for a cold start); nullopt otherwise, and
@@ -54,6 +58,9 @@ struct RigSnapshot {
   Calibration calibration;             // only the configured objects
   std::vector<int> calibration_index;  // daemon camera k -> calibration.cameras index
   std::string calibration_id;          // content hash of the calibration file
+  // Which load of a calibration this is (MakeRigSnapshot counts them, from 1): unlike the id it
+  // also tells a reload of the same file apart. Tags detections and predictions.
+  uint64_t generation = 0;
   const Camera& camera(int k) const { return calibration.cameras[calibration_index[k]].camera; }
   // Side length of a tracked object's marker; 0 if no configured object has it.
   double MarkerSize(int marker_id) const {
@@ -65,20 +72,27 @@ struct RigSnapshot {
 
 // Where the tracked objects' markers are expected in the next frame of each camera (tracker ->
 // detection threads). One slot per camera; the writer replaces, readers copy, under a mutex.
+// Each prediction carries the generation of the calibration it was made with: a reader on
+// another one gets none (it searches the full frame, as at start: the tracker of the previous
+// calibration does not predict the markers of an object the new one adds).
 using PredictedQuad = PredictedMarker;  // core/markers/roi_detector.h
 
 class PredictionBoard {
  public:
   explicit PredictionBoard(int num_cameras) : slots_(num_cameras) {}
-  void Write(int camera, const std::vector<PredictedQuad>& quads, int64_t for_t_ns) {
+  void Write(int camera, const std::vector<PredictedQuad>& quads, int64_t for_t_ns,
+             uint64_t generation) {
     std::lock_guard<std::mutex> lock(slots_[camera].mu);
     slots_[camera].quads.assign(quads.begin(), quads.end());
     slots_[camera].t_ns = for_t_ns;
+    slots_[camera].generation = generation;
   }
-  void Clear(int camera) { Write(camera, {}, 0); }
-  // Copies the camera's prediction into *out (capacity reused); returns its time.
-  int64_t Read(int camera, std::vector<PredictedQuad>* out) const {
+  // Copies the camera's prediction into *out (capacity reused) if it was made with calibration
+  // `generation` (else *out empty); returns its time (0: none).
+  int64_t Read(int camera, uint64_t generation, std::vector<PredictedQuad>* out) const {
     std::lock_guard<std::mutex> lock(slots_[camera].mu);
+    out->clear();
+    if (slots_[camera].generation != generation) return 0;
     out->assign(slots_[camera].quads.begin(), slots_[camera].quads.end());
     return slots_[camera].t_ns;
   }
@@ -88,6 +102,7 @@ class PredictionBoard {
     mutable std::mutex mu;
     std::vector<PredictedQuad> quads;
     int64_t t_ns = 0;
+    uint64_t generation = 0;
   };
   std::vector<Slot> slots_;
 };

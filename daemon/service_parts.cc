@@ -1,6 +1,7 @@
 #include "daemon/service_parts.h"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -110,6 +111,8 @@ Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& 
     rig->calibration.objects.push_back(*it);
   }
   rig->calibration_id = ContentId(*bytes);
+  static std::atomic<uint64_t> generations{0};
+  rig->generation = ++generations;
   return std::shared_ptr<const RigSnapshot>(std::move(rig));
 }
 

@@ -87,6 +87,37 @@ Status TrackingStage::Replace(std::shared_ptr<const RigSnapshot> rig) {
   return OkStatus();
 }
 
+bool TrackingStage::DetectedUnderPending(const capture::AssembledSet<CameraDetections>& set) const {
+  uint64_t generation = 0;
+  {
+    std::lock_guard<std::mutex> lock(rig_mu_);
+    if (!pending_rig_) return false;
+    generation = pending_rig_->generation;
+  }
+  bool any = false;
+  for (const auto& slot : set.items) {
+    if (!slot) continue;
+    if (slot->rig_generation != generation) return false;
+    any = true;
+  }
+  return any;
+}
+
+// The new tracker (cold: every object starts as at start) from this set on.
+void TrackingStage::SwitchRig() {
+  switch_pending_ = false;
+  std::lock_guard<std::mutex> lock(rig_mu_);
+  if (!pending_tracker_) return;
+  tracker_ = std::move(pending_tracker_);
+  active_rig_ = std::move(pending_rig_);
+  last_pose_.assign(active_rig_->calibration.objects.size(), Rigid3d());
+  per_camera_.resize(active_rig_->calibration.cameras.size());
+  per_camera_hypotheses_.resize(active_rig_->calibration.cameras.size());
+  camera_offset_ns_.assign(active_rig_->calibration.cameras.size(), 0);
+  health_->Reset(*active_rig_);  // the new tracker's detector learns anew
+  if (healer_) healer_->Reset(active_rig_);
+}
+
 std::shared_ptr<const RigSnapshot> TrackingStage::snapshot() const {
   std::lock_guard<std::mutex> lock(rig_mu_);
   return rig_;
@@ -117,19 +148,16 @@ void TrackingStage::Run() {
     const bool got = in_->PopFor(&item, 5'000'000);
     const int64_t now = MonotonicNowNs();
     counters_.heartbeat_ns.store(now, std::memory_order_relaxed);
-    {
+    if (!switch_pending_) {
       std::lock_guard<std::mutex> lock(rig_mu_);
-      if (pending_tracker_) {  // a reload: new calibration from this set on
-        tracker_ = std::move(pending_tracker_);
-        active_rig_ = std::move(pending_rig_);
-        last_pose_.assign(active_rig_->calibration.objects.size(), Rigid3d());
-        per_camera_.resize(active_rig_->calibration.cameras.size());
-        per_camera_hypotheses_.resize(active_rig_->calibration.cameras.size());
-        camera_offset_ns_.assign(active_rig_->calibration.cameras.size(), 0);
-        health_->Reset(*active_rig_);  // the new tracker's detector learns anew
-        if (healer_) healer_->Reset(active_rig_);
+      if (pending_tracker_) {  // a reload: switch at the first set detected under it
+        switch_pending_ = true;
+        switch_since_ns_ = now;
       }
     }
+    // No set made under the new calibration within kMaxSwitchWaitNs (no frames, a camera whose
+    // detection thread is stuck): switched anyway, as before generations existed.
+    if (switch_pending_ && now - switch_since_ns_ > kMaxSwitchWaitNs) SwitchRig();
     sets_.clear();
     // Sets waiting only for a camera now known gone go out at once (at most the pending ones:
     // with Add's below no more than sets_'s reserve).
@@ -162,6 +190,7 @@ void TrackingStage::Run() {
       // A recording / snapshot takes the set's images and copies its markers (recorder.h)
       // before ProcessSet trades the markers' storage away: moves and copies only, no waiting.
       if (recorder_) recorder_->OnSet(set);
+      if (switch_pending_ && DetectedUnderPending(set)) SwitchRig();
       ProcessSet(set);
       // Storage back: each camera's detections to the detection threads, the set to the
       // assembler (docs/daemon.md, "heap use per frame").
@@ -204,8 +233,9 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
       last_arrival = std::max(last_arrival, slot->arrival_ns);
     }
     std::swap(per_camera_[rig.calibration_index[k]], slot->markers);
-    // Solved against the snapshot the detection thread had; right after a reload that may be
-    // the previous calibration's camera: only cold-start candidates, refined with the new one.
+    // IPPE hypotheses are of the calibration the detection thread had (its camera, its marker
+    // sizes): from another one (a set of both, around a reload) the tracker solves its own.
+    if (slot->rig_generation != rig.generation) slot->hypotheses.clear();
     std::swap(per_camera_hypotheses_[rig.calibration_index[k]], slot->hypotheses);
   }
   // No frame with an arrival stamp: the message carries the exposure time instead (docs/lcm.md).
@@ -259,6 +289,7 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     r.marker_ids = &marker_ids_;
     r.last_pose = &last_pose_[i];
     const int64_t published = publisher_->PublishPose(r);
+    if (options_.test_on_pose) options_.test_on_pose(r);
     if (published > 0 && arrived) {
       latency_.from_first_arrival.Add(published - first_arrival);
       // A set emitted at its deadline (or pushed out) waited for that, not for its last frame;
@@ -305,7 +336,7 @@ void TrackingStage::Predict() {
   for (size_t k = 0; k < rig.calibration_index.size(); ++k) {
     const int64_t next_t_ns = next_frame_ns_[k];
     tracker_->PredictMarkerCorners(next_t_ns, rig.calibration_index[k], &quads_);
-    predictions_->Write(static_cast<int>(k), quads_, next_t_ns);
+    predictions_->Write(static_cast<int>(k), quads_, next_t_ns, rig.generation);
     // A received camera's detection node searches there too (also an empty list: full frame).
     if (options_.first_remote_camera >= 0 && static_cast<int>(k) >= options_.first_remote_camera) {
       NodeStamp stamp;

@@ -11,6 +11,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -46,6 +47,8 @@ struct TrackingStageOptions {
   // > 0: fault injection, the thread stalls once for test_stall_ns after test_stall_after_ns.
   int64_t test_stall_after_ns = 0;
   int64_t test_stall_ns = 0;
+  // Tests: every pose record after it is published (tracker thread).
+  std::function<void(const PoseRecord&)> test_on_pose;
 };
 
 // Counters the supervisor reads (status message, STATUS=, watchdog).
@@ -122,6 +125,17 @@ class TrackingStage {
   void Run();
   void ProcessSet(capture::AssembledSet<CameraDetections>& set);
   void Predict();
+  // Reload (Replace): the sets in flight were detected with the previous calibration's
+  // predictions and hypotheses (an object the new one adds was not searched for, only found
+  // where a background search put a region): they stay on the previous tracker, whose poses
+  // they are. The new tracker starts, cold as at start, on the first set all of whose frames
+  // were detected under the new calibration (CameraDetections::rig_generation), which the
+  // detection threads search in full (PredictionBoard: no prediction of another calibration).
+  bool DetectedUnderPending(const capture::AssembledSet<CameraDetections>& set) const;
+  void SwitchRig();
+  static constexpr int64_t kMaxSwitchWaitNs = 1'000'000'000;
+  bool switch_pending_ = false;  // tracker thread
+  int64_t switch_since_ns_ = 0;
   static void RecordSkew(TrackingCounters::SkewWindow* w, int64_t skew_ns);
   void MaybeHang();
   bool stalled_ = false;  // the one test stall happened

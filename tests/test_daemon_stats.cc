@@ -3,17 +3,22 @@
 // that the CI's TSan stage runs its hand-off between two threads).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
+#include <map>
+#include <mutex>
 #include <random>
 #include <thread>
 #include <vector>
 
 #include "config/calibration_io.h"
+#include "core/base/clock.h"
 #include "core/base/content_id.h"
 #include "core/base/input_file.h"
 #include "daemon/camera_healer.h"
 #include "daemon/latency_histogram.h"
 #include "daemon/stats.h"
+#include "daemon/tracking_stage.h"
 #include "tests/support/config_temp_dir.h"
 #include "tests/support/tracking_synth.h"
 
@@ -158,7 +163,127 @@ TEST(CameraHealer, HealsTheMovedReferenceCameraAndWritesTheHealedFile) {
   const auto text = ReadInputFile(healed_path, kMaxConfigFileBytes);
   ASSERT_TRUE(text.ok());
   EXPECT_EQ(text->rfind("# Healed by mctrackd", 0), 0u);
+  // What `mctrack install-healed` checks against the installed calibration.
+  EXPECT_NE(text->find(std::string(kHealedFromLine) + snap->calibration_id + "\n"),
+            std::string::npos);
   EXPECT_NE(text->find(rig.calibration.cameras[k].camera.id + " moved "), std::string::npos);
+}
+
+// A reload that adds an object: the frame sets in flight were detected under the previous
+// calibration (its predictions: the new object's markers not searched for, here one marker in
+// one camera, as a background search's region finds it) and must not give the new object its
+// first pose (one 4 cm marker seen by one camera: millimetres off in depth; cli.objects saw a
+// 4.9 mm pose so). They stay on the previous tracker; the new one starts on the first set
+// detected under the new calibration, with every marker, at the accuracy of a start.
+TEST(TrackingStage, SetsDetectedBeforeAReloadStayOnThePreviousCalibration) {
+  synth::TrackingSynthOptions so;
+  so.num_objects = 2;
+  const synth::TrackingRig rig = synth::MakeTrackingRig(so);
+  const int n = static_cast<int>(rig.calibration.cameras.size());
+  auto snapshot = [&](int objects, const char* id, uint64_t generation) {
+    auto s = std::make_shared<RigSnapshot>();
+    s->calibration = rig.calibration;
+    s->calibration.objects.resize(objects);
+    for (int c = 0; c < n; ++c) s->calibration_index.push_back(c);
+    s->calibration_id = id;
+    s->generation = generation;
+    return std::shared_ptr<const RigSnapshot>(std::move(s));
+  };
+  const auto before = snapshot(1, "before", 1), after = snapshot(2, "after", 2);
+  LcmOptions lcm;
+  lcm.url = "memq://";
+  auto publisher = Publisher::Create(lcm);
+  ASSERT_TRUE(publisher.ok()) << publisher.error().message;
+  BoundedQueue<CameraDetections> queue(64);
+  PredictionBoard board(n);
+  TrackingStageOptions ts;
+  ts.assembler.num_cameras = n;
+  const int64_t period_ns = 10'000'000;
+  ts.assembler.frame_period_ns = period_ns;
+  std::mutex mu;
+  std::map<int64_t, Rigid3d> object1;  // frame set -> pose of the added object
+  ts.test_on_pose = [&](const PoseRecord& r) {
+    std::lock_guard<std::mutex> lock(mu);
+    if (*r.object_id == "object1" && r.summary->has_pose)
+      object1[r.frame_set_seq] = r.summary->rig_from_object;
+  };
+  auto stage = TrackingStage::Create(ts, before, &queue, publisher->get(), &board);
+  ASSERT_TRUE(stage.ok()) << stage.error().message;
+  (*stage)->Start();
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.15);
+  const int64_t start = MonotonicNowNs();
+  constexpr int kReload = 20, kInFlight = 2, kSets = 40;
+  auto truth = [&](int object, int f) { return synth::TruthPose(rig, object, f * 1e-2); };
+  for (int f = 0; f < kSets; ++f) {
+    if (f == kReload) {
+      ASSERT_TRUE((*stage)->Replace(after).ok());
+    }
+    const bool old = f < kReload + kInFlight;
+    synth::PerCamera dets = synth::Render(rig, {truth(0, f), truth(1, f)}, 0.0, &rng);
+    if (f >= kReload && old) {  // object1 (ids 10-17) only where a region found it
+      int cam = 0, id = -1;     // the first camera seeing object1, its first marker
+      for (int c = 0; c < n && id < 0; ++c) {
+        for (const MarkerObservation& o : dets[c]) {
+          if (o.id >= 10 && id < 0) {
+            cam = c;
+            id = o.id;
+          }
+        }
+      }
+      ASSERT_GE(id, 10);
+      const synth::PerCamera found = synth::Keep(dets, cam, id);
+      for (int c = 0; c < n; ++c) {
+        auto& v = dets[c];
+        v.erase(std::remove_if(v.begin(), v.end(), [](const auto& o) { return o.id >= 10; }),
+                v.end());
+        v.insert(v.end(), found[c].begin(), found[c].end());
+      }
+    }
+    const int64_t trigger = start + f * period_ns;
+    for (int c = 0; c < n; ++c) {
+      CameraDetections item;
+      item.camera = c;
+      item.sequence = f;
+      item.trigger_ns = trigger;
+      item.rig_generation = old ? before->generation : after->generation;
+      item.markers = dets[c];
+      for (MarkerObservation& o : item.markers)
+        for (auto& uv : o.corners) uv += Eigen::Vector2d(noise(rng), noise(rng));
+      queue.Push(std::move(item));
+    }
+    std::this_thread::sleep_until(
+        std::chrono::steady_clock::time_point(std::chrono::nanoseconds(trigger + period_ns)));
+  }
+  for (int i = 0; i < 200 && (*stage)->counters().sets.load() < kSets; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  (*stage)->Stop();
+  std::lock_guard<std::mutex> lock(mu);
+  ASSERT_FALSE(object1.empty()) << "the added object was never tracked";
+  const int64_t first = object1.begin()->first;
+  const double first_mm =
+      1e3 * (object1.begin()->second.translation - truth(1, first).translation).norm();
+  double max_mm = 0.0;
+  for (const auto& [f, pose] : object1)
+    max_mm = std::max(max_mm, 1e3 * (pose.translation - truth(1, f).translation).norm());
+  std::printf("object1: first pose at set %lld (reload at %d), %.3f mm; max %.3f mm over %zu\n",
+              static_cast<long long>(first), kReload, first_mm, max_mm, object1.size());
+  EXPECT_EQ(first, kReload + kInFlight) << "a set detected before the reload gave its pose";
+  EXPECT_LT(max_mm, 0.5);
+  EXPECT_EQ(object1.size(), static_cast<size_t>(kSets - kReload - kInFlight));
+}
+
+TEST(PredictionBoard, APredictionOfAnotherCalibrationIsNotRead) {
+  PredictionBoard board(1);
+  PredictedQuad q{};
+  q.id = 3;
+  for (auto& c : q.corners) c = Eigen::Vector2d::Zero();
+  board.Write(0, {q}, 42, 1);
+  std::vector<PredictedQuad> out;
+  EXPECT_EQ(board.Read(0, 1, &out), 42);
+  EXPECT_EQ(out.size(), 1u);
+  EXPECT_EQ(board.Read(0, 2, &out), 0);
+  EXPECT_TRUE(out.empty());
 }
 
 }  // namespace
