@@ -192,7 +192,13 @@ if heal:
           % ((healed_us - move_us) * 1e-6, (healed_us - int(first["utime"])) * 1e-6, alarms0))
     ok = ok and alarms0 == 1
     install_us = min(install_us, healed_us)
-after = [p for p in poses if int(first["utime"]) + 100000 < int(p["utime"]) < install_us]
+def published_us(p):  # a pose's utime is its exposure; the health message's, its publication
+    return int(p["utime"]) + (int(p["publish_mono_ns"]) - int(p["exposure_mono_ns"])) // 1000
+# Up to the heal by publication: the set whose solve applied the heal is published after the OK
+# health message and without cam0, the next one with it; by exposure a set exposed before the
+# OK message but solved after the heal (the pipeline a frame behind, under load) would count.
+after = [p for p in poses
+         if int(first["utime"]) + 100000 < int(p["utime"]) and published_us(p) < install_us]
 with_cam0 = [p for p in after if p["state"] == "TRACKING" and int(p["num_cameras"]) > 4]
 print("%d poses after the report, %d with 5 cameras" % (len(after), len(with_cam0)))
 ok = ok and len(after) >= 60 and not with_cam0
