@@ -308,7 +308,36 @@ Status CameraGroup::RestartCamera(int k) {
   // still unplugged): only Start it again.
   if (s.state() != capture::SourceState::kConfigured)
     if (auto st = s.Stop(); !st.ok()) return st;
+  if (no_restart_.load()) return OkStatus();  // shutting down (JoinRestarts)
   return s.Start();
+}
+
+bool CameraGroup::RestartCameraInBackground(int k, std::function<void(const Status&)> done) {
+  std::lock_guard<std::mutex> lock(rearm_mu_);
+  if (rearms_.size() <= static_cast<size_t>(k)) rearms_.resize(k + 1);
+  if (!rearms_[k]) rearms_[k] = std::make_unique<Rearm>();
+  Rearm& r = *rearms_[k];
+  if (r.running.load()) return false;
+  if (r.thread.joinable()) r.thread.join();  // the previous one has finished
+  r.running = true;
+  r.thread = std::thread([this, k, &r, done = std::move(done)] {
+    const Status st = RestartCamera(k);
+    if (done) done(st);
+    r.running = false;
+  });
+  return true;
+}
+
+bool CameraGroup::restarting(int k) const {
+  std::lock_guard<std::mutex> lock(rearm_mu_);
+  return static_cast<size_t>(k) < rearms_.size() && rearms_[k] && rearms_[k]->running.load();
+}
+
+void CameraGroup::JoinRestarts() {
+  no_restart_ = true;
+  std::lock_guard<std::mutex> lock(rearm_mu_);
+  for (auto& r : rearms_)
+    if (r && r->thread.joinable()) r->thread.join();
 }
 
 Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& o,

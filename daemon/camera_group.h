@@ -4,7 +4,11 @@
 // Ownership: the group owns its sources; camera(k) borrows for the group's lifetime.
 #pragma once
 
+#include <atomic>
+#include <functional>
 #include <memory>
+#include <mutex>
+#include <thread>
 #include <vector>
 
 #include "capture/source/camera_source.h"
@@ -15,7 +19,8 @@ namespace mct::daemon {
 
 class CameraGroup {
  public:
-  virtual ~CameraGroup() = default;
+  // The owner calls JoinRestarts() first (a re-arm thread uses the derived group's sources).
+  virtual ~CameraGroup() { JoinRestarts(); }
   virtual int num_cameras() const = 0;
   virtual capture::CameraSource& camera(int k) = 0;
   virtual Status Configure() = 0;
@@ -34,6 +39,26 @@ class CameraGroup {
   // Re-arms one camera after an error (Stop + Start of that source; Start only when a previous
   // re-arm left it `configured`).
   virtual Status RestartCamera(int k);
+  // RestartCamera(k) on a thread of its own, returning at once: a gone camera's driver calls
+  // block for seconds (Aravis: 5 x 500 ms per GVCP request, opening it ~1 s more), and the
+  // supervisor loop (status, the systemd watchdog, signals) and the other cameras' re-arms
+  // must not wait for it. False, nothing started, while camera k's previous re-arm runs.
+  // `done` gets the result, on that thread.
+  bool RestartCameraInBackground(int k, std::function<void(const Status&)> done);
+  // Camera k's background re-arm is running (its state is then the re-arm's, not news).
+  bool restarting(int k) const;
+  // Waits for the re-arms still running; before Stop() at shutdown. A re-arm not past its Stop
+  // yet does not Start the camera again (a gone camera's open would cost seconds more).
+  void JoinRestarts();
+
+ private:
+  struct Rearm {
+    std::thread thread;
+    std::atomic<bool> running{false};
+  };
+  std::atomic<bool> no_restart_{false};  // set by JoinRestarts
+  mutable std::mutex rearm_mu_;
+  std::vector<std::unique_ptr<Rearm>> rearms_;  // by camera, made at the first re-arm
 };
 
 // Test-only fault injection, from the environment (documented in docs/daemon.md):

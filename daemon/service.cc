@@ -74,6 +74,7 @@ struct Service::Impl {
   std::unique_ptr<Recorder> recorder;      // serves `record` / `snapshot`
   std::unique_ptr<ControlSocket> control;  // or null: no socket (docs/daemon.md)
   std::vector<int64_t> camera_retry_ns;
+  std::vector<char> camera_rearming;  // a background re-arm was running at the last look
   std::shared_ptr<ReloadJob> reload;  // in flight, or null
   bool reload_again = false;          // a SIGHUP came while `reload` was reading
   int64_t trim_at_ns = 0;             // ReturnFreedMemory due (0: none), see there
@@ -174,6 +175,7 @@ Status Service::Impl::Build() {
     workers.push_back(std::move(*w));
   }
   camera_retry_ns.assign(n_local, 0);
+  camera_rearming.assign(n_local, 0);
   status = std::make_unique<StatusReporter>(&o, cameras.get(), tracking.get(), &workers,
                                             detections.get(), publisher.get(), detect.get(),
                                             receiver.get());
@@ -351,6 +353,9 @@ bool Service::Impl::Healthy(int64_t now) const {
     for (int r = 0; r < receiver->num_cameras() && !any; ++r) any = receiver->camera(r, now).alive;
     if (!any) return true;
   }
+  // Hardware-triggered cameras waiting for a trigger that answer on their control channel: no
+  // trigger, no frame set, and a restart would not help (the status says they wait).
+  if (status->AllWaiting(now)) return true;
   // Frame sets (detections sent) must flow; the first gets a grace period.
   const int64_t last = LastOutputNs();
   return last == 0 ? true : now - last <= std::max<int64_t>(stall, 4e9 / cameras->fps());
@@ -360,6 +365,12 @@ void Service::Impl::RearmCameras(int64_t now) {
   for (int k = 0; k < cameras->num_cameras(); ++k) {
     capture::CameraSource& s = cameras->camera(k);
     for (const std::string& notice : s.TakeNotices()) spdlog::warn("{}", notice);  // e.g. skipped
+    if (cameras->restarting(k)) {  // its re-arm runs (the status shows it in error)
+      camera_rearming[k] = 1;
+      continue;
+    }
+    if (camera_rearming[k]) ScheduleTrim(now);  // a re-arm ended: its old threads are gone
+    camera_rearming[k] = 0;
     // `configured` here is a camera whose last re-arm failed (e.g. a V4L2 node still unplugged):
     // it is retried like one in error.
     if (s.state() != capture::SourceState::kError &&
@@ -373,9 +384,10 @@ void Service::Impl::RearmCameras(int64_t now) {
     if (now - camera_retry_ns[k] < 2'000'000'000) continue;
     camera_retry_ns[k] = now;
     spdlog::warn("{}: {}; re-arming", s.config().camera_id, s.error_message());
-    if (auto st = cameras->RestartCamera(k); !st.ok())
-      spdlog::error("{}: re-arm failed: {}", s.config().camera_id, st.error().message);
-    ScheduleTrim(now);
+    // In the background: a gone camera's calls block for seconds (docs/cameras.md).
+    cameras->RestartCameraInBackground(k, [id = s.config().camera_id](const Status& st) {
+      if (!st.ok()) spdlog::error("{}: re-arm failed: {}", id, st.error().message);
+    });
   }
 }
 
@@ -399,7 +411,9 @@ void Service::Impl::Shutdown() {
   // The control socket first: a running recording stops ("mctrackd is stopping") and hands
   // over what it has while the pipeline still runs.
   control.reset();
-  // Cameras first (their pools stop, detection threads drain), then detection, then tracker.
+  // Cameras first (their pools stop, detection threads drain), then detection, then tracker;
+  // a camera re-arm still running finishes first (it would start the camera again).
+  cameras->JoinRestarts();
   (void)cameras->Stop();
   for (auto& w : workers) w->Stop();
   if (discovery) discovery->Stop();
@@ -470,6 +484,10 @@ int Service::Run(const ServiceRunOptions& run) {
       m.notifier.Ready();
       spdlog::info(m.tracking ? "ready: every camera streams and frame sets are tracked"
                               : "ready: every camera streams and detections are sent");
+    } else if (!ready && m.status->AllStreaming() && m.status->AllWaiting(now)) {
+      ready = true;  // an idle cell at start-up: the service is up, the first pulse starts it
+      m.notifier.Ready();
+      spdlog::info("ready: every camera streams and waits for its hardware trigger");
     }
     if (wd_period > 0 && now - last_watchdog >= wd_period && m.Healthy(now)) {
       m.notifier.Watchdog();

@@ -27,11 +27,30 @@ StatusReporter::StatusReporter(const DaemonOptions* options, CameraGroup* camera
 
 bool StatusReporter::AllStreaming() const {
   for (int k = 0; k < cameras_->num_cameras(); ++k)
-    if (cameras_->camera(k).state() != capture::SourceState::kStreaming) return false;
+    if (cameras_->camera(k).state() != capture::SourceState::kStreaming || cameras_->restarting(k))
+      return false;
   const int64_t now = MonotonicNowNs();
   for (int r = 0; receiver_ && r < receiver_->num_cameras(); ++r)
     if (!receiver_->camera(r, now).alive) return false;
   return true;
+}
+
+bool StatusReporter::AllWaiting(int64_t now_ns) const {
+  const int n = cameras_->num_cameras();
+  for (int k = 0; k < n; ++k) {
+    const int64_t confirmed = cameras_->camera(k).waiting_confirmed_ns();
+    if (confirmed == 0 || now_ns - confirmed > 3'000'000'000) return false;
+  }
+  return n > 0;
+}
+
+// The status line's "; cam0 waiting for trigger on Line0: no frame for 12.0 s" (empty if none).
+static std::string WaitingText(CameraGroup* cameras) {
+  std::string s;
+  for (int k = 0; k < cameras->num_cameras(); ++k)
+    if (std::string w = cameras->camera(k).waiting(); !w.empty())
+      s += "; " + cameras->camera(k).config().camera_id + " " + w;
+  return s;
 }
 
 std::vector<uint64_t> StatusReporter::LateFrames() const {
@@ -58,9 +77,11 @@ mctrack::camera_status_t StatusReporter::LocalCamera(int k, double period_s, int
   mctrack::camera_status_t c;
   c.camera_id = src.config().camera_id;
   const capture::SourceState st = src.state();
-  c.state = st == capture::SourceState::kStreaming ? mctrack::camera_status_t::OK
-            : st == capture::SourceState::kError   ? mctrack::camera_status_t::ERROR
-                                                   : mctrack::camera_status_t::STOPPED;
+  // A background re-arm follows an error, and its camera is `streaming` while it reopens: ERROR.
+  c.state = st == capture::SourceState::kError || cameras_->restarting(k)
+                ? mctrack::camera_status_t::ERROR
+            : st == capture::SourceState::kStreaming ? mctrack::camera_status_t::OK
+                                                     : mctrack::camera_status_t::STOPPED;
   const uint64_t frames = w.frames();
   c.fps = static_cast<float>((frames - last_frames_[k]) / period_s);
   last_frames_[k] = frames;
@@ -95,9 +116,9 @@ std::string StatusReporter::PublishDetectNode(double period_s) {
   publisher_->PublishNodeStatus(m);
   return fmt::format(
       "detection node {}: {}/{} cameras streaming; {} detection messages sent ({} refused by "
-      "LCM); calibration {}",
+      "LCM); calibration {}{}",
       m.node_id, streaming, m.num_cameras, m.messages_sent, m.send_failures,
-      m.calibration_id.substr(0, 8));
+      m.calibration_id.substr(0, 8), WaitingText(cameras_));
 }
 
 std::string StatusReporter::Publish(int64_t period_ns) {
@@ -177,11 +198,12 @@ std::string StatusReporter::Publish(int64_t period_ns) {
   const std::string health = tracking_->CameraHealthText();  // bumped cameras, if any
   return fmt::format(
       "tracking {}/{} objects; {}/{} cameras streaming; {:.1f} frame sets/s; "
-      "solve p50 {:.0f} us; calibration {}; skew ms ({}) {}{}{}{}{}",
+      "solve p50 {:.0f} us; calibration {}; skew ms ({}) {}{}{}{}{}{}",
       m.objects_tracked, m.objects_configured, streaming, m.num_cameras, rate, solve.p50,
       m.calibration_id.substr(0, 8),
       sync.grouping == mctrack::camera_sync_t::NEAREST ? "free-running" : "triggered", skews,
-      health.empty() ? "" : "; ", health, nodes_text_.empty() ? "" : "; ", nodes_text_);
+      health.empty() ? "" : "; ", health, nodes_text_.empty() ? "" : "; ", nodes_text_,
+      WaitingText(cameras_));
 }
 
 }  // namespace mct::daemon

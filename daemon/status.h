@@ -32,6 +32,10 @@ class StatusReporter {
                  const DetectStage* detect = nullptr, NodeReceiver* receiver = nullptr);
   // Every camera streams: the local ones, and each received one heard within the timeout.
   bool AllStreaming() const;
+  // Every local camera streams but waits for a hardware trigger, confirmed by its backend
+  // within the last 3 s (capture::CameraSource::waiting): no frame set is expected. False
+  // without local cameras.
+  bool AllWaiting(int64_t now_ns) const;
   // Each supervisor loop: the detection nodes' changes go to the journal at once.
   void Supervise(int64_t now_ns);
   // Per daemon camera: frames no frame set could take (0 without a tracker).

@@ -287,6 +287,16 @@ Status AravisCamera::SoftwareTrigger() {
   return Check("TriggerSoftware", err);
 }
 
+bool AravisCamera::Probe() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!camera_) return false;
+  GError* err = nullptr;
+  guint32 v = 0;
+  const bool ok = arv_device_read_register(arv_camera_get_device(camera_), 0, &v, &err);
+  g_clear_error(&err);
+  return ok;
+}
+
 Result<std::string> AravisCamera::ReadString(const std::string& feature) {
   std::lock_guard<std::mutex> lock(mu_);
   if (!camera_) return MakeError("camera '" + camera_id_ + "': not open");

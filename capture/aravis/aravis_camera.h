@@ -46,6 +46,10 @@ class AravisCamera {
   void PollUnderruns();
 
   Status SoftwareTrigger();
+  // One register read over the control channel (GVCP READREG of the bootstrap Version
+  // register, address 0): true when the camera answered. To a gone camera this blocks for
+  // Aravis's GVCP timeout x retries (5 x 500 ms in Debian's 0.8.26, not settable) and fails.
+  bool Probe();
   Result<std::string> ReadString(const std::string& feature);
   Result<double> ReadNumber(const std::string& feature);
 

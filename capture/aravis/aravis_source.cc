@@ -4,6 +4,7 @@
 
 #include <arv.h>
 
+#include <cstdio>
 #include <thread>
 
 #include "capture/aravis/aravis_camera.h"
@@ -52,12 +53,19 @@ struct AravisSource::Impl {
   int n_in_stream = 0;
   FrameIdTracker ids;
   ClockOffsetEstimator offset;
-  uint64_t sequence = 0;      // frames seen, lost ones included (gaps in meta.sequence = drops)
+  uint64_t sequence = 0;  // frames seen, lost ones included (gaps in meta.sequence = drops)
+  // Hardware trigger (capture thread): the last buffer's arrival, the next control-channel
+  // probe while no buffer comes, the next "waiting for trigger" notice, and whether waiting.
+  int64_t last_buffer_ns = 0;
+  int64_t next_probe_ns = 0;
+  int64_t next_notice_ns = 0;
+  bool waiting = false;
   bool started_once = false;  // a later Start is a re-arm
   mutable std::mutex stats_mu;
   AravisStats stats;  // under stats_mu
 
   void Loop();
+  void WatchTrigger(int64_t now);
   void TriggerLoop();
   void TopUp();
   void Handle(ArvBuffer* b, int64_t now);
@@ -153,6 +161,8 @@ Status AravisSource::StartBackend() {
   if (auto st = m.cam.CreateStream(options_, config(), pool_.num_buffers()); !st.ok()) return st;
   m.ids.Reset();
   m.offset.Reset();
+  m.last_buffer_ns = m.next_probe_ns = m.next_notice_ns = 0;
+  m.waiting = false;
   m.stop = false;
   if (m.cam.zero_copy()) m.TopUp();
   if (auto st = m.cam.StartAcquisition(); !st.ok()) return st;
@@ -213,11 +223,57 @@ void AravisSource::Impl::Loop() {
     ArvBuffer* b = cam.Pop(20'000);
     if (n % 32 == 0) cam.PollUnderruns();
     const int64_t now = MonotonicNowNs();
-    if (b) Handle(b, now);
+    if (b) {
+      last_buffer_ns = now;
+      Handle(b, now);
+    }
     if (cam.lost()) self->ReportError(lost_why);
-    self->CheckStall(now);
+    if (self->options_.trigger == AravisTrigger::kHardware)
+      WatchTrigger(now);
+    else
+      self->CheckStall(now);  // triggered by us or free-running: a silent camera is a fault
     if (cam.zero_copy()) TopUp();
   }
+}
+
+// Hardware trigger: no frame is legitimate (the trigger generator is off, the cell idle), so
+// frame silence is not a fault. Once per stall period without a buffer the control channel is
+// probed: an answer means "waiting for trigger" (status and a notice every 10 s), no answer
+// means the camera is gone (error: the owner re-opens it with back-off).
+void AravisSource::Impl::WatchTrigger(int64_t now) {
+  const int64_t period = self->config().stall_timeout_ns;
+  if (period <= 0) return;
+  if (last_buffer_ns == 0) last_buffer_ns = now;  // counts from the capture thread's start
+  const int64_t silent = now - last_buffer_ns;
+  const std::string& line = self->options_.trigger_source;
+  auto seconds = [](int64_t ns) {
+    char s[32];
+    std::snprintf(s, sizeof s, "%.1f s", ns * 1e-9);
+    return std::string(s);
+  };
+  if (silent <= period) {
+    if (waiting) {
+      waiting = false;
+      next_probe_ns = 0;
+      self->SetWaiting("", 0);
+      self->ReportNotice("trigger on " + line + " back (frames again)");
+    }
+    return;
+  }
+  if (now < next_probe_ns) return;
+  next_probe_ns = now + period;
+  if (!cam.Probe()) {
+    self->ReportError("Aravis device '" + cam.device_id() + "' gone: no frame for " +
+                      seconds(silent) + " and no answer on its control channel (register read)");
+    return;
+  }
+  const std::string why = "waiting for trigger on " + line + ": no frame for " + seconds(silent);
+  self->SetWaiting(why, MonotonicNowNs());
+  if (!waiting || now >= next_notice_ns) {
+    self->ReportNotice(why + " (the camera answers on its control channel)");
+    next_notice_ns = now + 10'000'000'000;
+  }
+  waiting = true;
 }
 
 void AravisSource::Impl::Handle(ArvBuffer* b, int64_t now) {

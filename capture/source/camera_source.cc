@@ -70,6 +70,7 @@ Status CameraSource::Start() {
     std::lock_guard<std::mutex> elock(error_mu_);
     error_message_.clear();
   }
+  SetWaiting("", 0);
   last_frame_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
   // Streaming before OnStart so that the backend's first frames are accepted.
   state_.store(SourceState::kStreaming, std::memory_order_release);
@@ -86,6 +87,7 @@ Status CameraSource::Start() {
 
 void CameraSource::StopLocked(SourceState final_state) {
   state_.store(SourceState::kStopping, std::memory_order_release);
+  SetWaiting("", 0);
   pool_.Stop();  // wakes the consumer and a producer blocked on the pool
   OnStop();
   state_.store(final_state, std::memory_order_release);
@@ -136,6 +138,8 @@ void CameraSource::ReportError(const std::string& why) {
     std::lock_guard<std::mutex> lock(error_mu_);
     if (!state_.compare_exchange_strong(expected, SourceState::kError)) return;
     error_message_ = "camera '" + config_.camera_id + "': " + why;
+    waiting_.clear();
+    waiting_ns_.store(0, std::memory_order_relaxed);
   }
   pool_.Stop();  // a consumer blocked in Pop() wakes up and sees state() == error
 }
@@ -149,6 +153,18 @@ void CameraSource::ReportNotice(const std::string& notice) {
   std::lock_guard<std::mutex> lock(error_mu_);
   if (notices_.size() < kMaxNotices)
     notices_.push_back("camera '" + config_.camera_id + "': " + notice);
+}
+
+void CameraSource::SetWaiting(const std::string& why, int64_t now_ns) {
+  std::lock_guard<std::mutex> lock(error_mu_);  // ReportError's state change holds it too
+  if (!why.empty() && state() != SourceState::kStreaming) return;
+  waiting_ = why;
+  waiting_ns_.store(why.empty() ? 0 : now_ns, std::memory_order_relaxed);
+}
+
+std::string CameraSource::waiting() const {
+  std::lock_guard<std::mutex> lock(error_mu_);
+  return waiting_;
 }
 
 std::vector<std::string> CameraSource::TakeNotices() {

@@ -70,6 +70,12 @@ class CameraSource {
   // for the owner's log; at most kMaxNotices are kept between calls.
   std::vector<std::string> TakeNotices();
   static constexpr size_t kMaxNotices = 64;
+  // Streaming with no frame expected now (a hardware trigger that does not fire while the
+  // camera answers on its control channel): why, for the status line; empty otherwise.
+  std::string waiting() const;
+  // When the backend last confirmed that wait (CLOCK_MONOTONIC ns); 0 when not waiting. The
+  // service excuses missing frame sets only while this stays recent (a hung backend does not).
+  int64_t waiting_confirmed_ns() const { return waiting_ns_.load(std::memory_order_relaxed); }
   const SourceConfig& config() const { return config_; }
   // Consumer side: Pop() frames from here. Borrowed; valid while the source lives.
   FramePool& frames() { return pool_; }
@@ -99,6 +105,9 @@ class CameraSource {
   void ReportSkippedFrame(const std::string& notice);
   // Backend side, any thread: a warning for TakeNotices, nothing counted.
   void ReportNotice(const std::string& notice);
+  // Backend side, any thread: streaming but no frame expected (`why`, confirmed at now_ns), or
+  // frames expected again (empty `why`). Cleared by Start, Stop and entering `error`.
+  void SetWaiting(const std::string& why, int64_t now_ns);
   // Stop (if streaming or in error) then Close; for derived destructors.
   void Shutdown();
 
@@ -113,6 +122,8 @@ class CameraSource {
   SourceConfig config_;
   std::string error_message_;
   std::vector<std::string> notices_;  // under error_mu_
+  std::string waiting_;               // under error_mu_
+  std::atomic<int64_t> waiting_ns_{0};
   std::atomic<int64_t> last_frame_ns_{0};
   std::atomic<uint64_t> captured_{0};
   std::atomic<uint64_t> overruns_{0};

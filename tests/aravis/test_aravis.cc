@@ -193,6 +193,31 @@ TEST_F(AravisFake, HardwareTriggerFeaturesAreWritten) {
   EXPECT_FALSE(source_->frames().PopFor(200'000'000));
 }
 
+// No trigger pulse is legitimate (the generator is off): several stall periods (400 ms here)
+// pass without the camera entering `error` (it used to flap error -> re-arm -> error); it
+// reports that it waits, confirmed by its control channel.
+TEST_F(AravisFake, HardwareTriggerWithoutPulsesWaits) {
+  AravisOptions o = Options();
+  o.trigger = AravisTrigger::kHardware;
+  ASSERT_OK(Open(o, Config()));
+  ASSERT_OK(source_->Start());
+  const int64_t t0 = MonotonicNowNs();
+  while (MonotonicNowNs() - t0 < 1'600'000'000) {  // 4 stall periods
+    EXPECT_FALSE(source_->frames().PopFor(100'000'000));
+    ASSERT_EQ(source_->state(), SourceState::kStreaming) << source_->error_message();
+  }
+  EXPECT_NE(source_->waiting().find("waiting for trigger on Line0: no frame for"),
+            std::string::npos)
+      << source_->waiting();
+  EXPECT_GT(source_->waiting_confirmed_ns(), t0);
+  const std::vector<std::string> notices = source_->TakeNotices();
+  ASSERT_FALSE(notices.empty());
+  EXPECT_NE(notices[0].find("camera 'cam0': waiting for trigger on Line0"), std::string::npos);
+  EXPECT_EQ(notices.size(), 1u) << "one notice per 10 s, not one per probe";
+  // A gone camera (no answer on the control channel) is aravis.hardware_trigger's: each GVCP
+  // request to it blocks 2.5-7 s here, too long for this executable.
+}
+
 TEST_F(AravisFake, BadSettingsNameTheCameraAndTheFeature) {
   auto error = [&](const AravisOptions& o, SourceConfig c) {
     Status st = Open(o, c);
