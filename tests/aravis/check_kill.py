@@ -4,6 +4,8 @@ poses (pose_recorder.py CSV: utime = exposure time, Unix us) and status (its --s
 
 - while the camera is gone (from KILLED + 1 s to RESTARTED), poses keep coming at >= --min-rate of
   the configured rate, from the other cameras;
+- from the kill on, no gap between consecutive frame sets' poses exceeds --max-gap-s: nothing
+  waits for the gone camera's calls (each blocks up to 2.5 s in Aravis);
 - the lost camera's status reaches ERROR (state 1) before it is restarted;
 - it rejoins: the first pose fused from all cameras again comes <= --max-rejoin-s after RESTARTED.
 Usage: check_kill.py POSES STATUS --camera cam1 --cameras N --fps F --killed T --restarted T
@@ -25,6 +27,7 @@ def main():
     p.add_argument("--restarted", type=float, required=True, help="restart time, Unix s")
     p.add_argument("--min-rate", type=float, default=0.9)
     p.add_argument("--max-rejoin-s", type=float, default=2.0)
+    p.add_argument("--max-gap-s", type=float, default=0.5)
     a = p.parse_args()
     with open(a.poses, newline="") as f:
         poses = [(int(r["utime"]) * 1e-6, int(r["num_cameras"])) for r in csv.DictReader(f)]
@@ -41,6 +44,17 @@ def main():
                    (100 * rate, a.camera, 100 * a.min_rate))
     if any(n >= a.cameras for n in during):
         bad.append("a pose fused %d cameras while %s was gone" % (a.cameras, a.camera))
+    times = sorted(set(t for t, _ in poses if t >= a.killed))
+    gaps = [(b - a_, a_) for a_, b in zip(times, times[1:])]
+    if gaps:
+        gap, at = max(gaps)
+        print("largest gap between poses from the kill on: %.0f ms (%.2f s after the kill)" % (
+            1e3 * gap, at - a.killed))
+        if gap > a.max_gap_s:
+            bad.append("poses stopped for %.2f s (%.2f s after the kill; limit %.2f s)" % (
+                gap, at - a.killed, a.max_gap_s))
+    else:
+        bad.append("no pose after the kill")
     errors = [float(r["recv_realtime_s"]) for r in status
               if r["state"] == "1" and a.killed <= float(r["recv_realtime_s"]) <= a.restarted + 1]
     if errors:

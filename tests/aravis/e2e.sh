@@ -2,10 +2,13 @@
 # libaravis's fake GVCP/GVSP stack serving the simulated rig's rendered images, one camera each),
 # each in its own network namespace joined to mctrackd's namespace by a veth pair (10.77.k.1 <->
 # 10.77.k.2); mctrackd with the aravis backend, software trigger at FPS Hz; a Python LCM
-# subscriber (PyPI lcm) records the poses, which must match the scene's ground truth (static
-# object: every pose is frame 0's). Then one fake is killed mid-run: the others keep the poses
-# coming at the full rate, the lost camera's LCM status goes to ERROR; it is restarted and must
-# be back in the fused poses within 2 s (check_kill.py, from what the subscriber received).
+# subscriber (PyPI lcm) records the poses, which must match the scene's ground truth. The scene
+# moves: the fakes cycle MCT_ARAVIS_SCENE_FRAMES (30) rendered frames on the trigger grid
+# (mct_fake_gige --scene-fps), so the pose stamped k / FPS must be frame k mod 30's, which a
+# camera grouped into the wrong set would spoil. Then one fake is killed mid-run: the others keep
+# the poses coming at the full rate without a gap > 0.5 s, the lost camera's LCM status goes to
+# ERROR; it is restarted and must be back in the fused poses within 2 s (check_kill.py, from what
+# the subscriber received).
 # Camera 2 drops 0.05 % of its packets: its incomplete frames are counted, poses go on.
 # Usage (ctest aravis.e2e): e2e.sh MCTRACK SRC; env MCT_ARAVIS_CAMERAS (default 4), MCT_ARAVIS_FPS.
 source "$2/tests/cli/lib.bash"
@@ -19,9 +22,11 @@ FPS=${MCT_ARAVIS_FPS:-60}
 RUN_S=${MCT_ARAVIS_SECONDS:-14}
 KILL_AT=4      # s after start: camera 1's fake is killed ...
 RESTART_AT=8   # ... and started again
+RIG_FRAMES=${MCT_ARAVIS_SCENE_FRAMES:-30}
+SCENE_FPS=$FPS
 source "$SRC/tests/aravis/fakes.bash"
 aravis_rig "$N" "$FPS"
-export PY D GEN WORK RUN_S SRC FAKE N KILL_AT RESTART_AT
+export PY D GEN WORK RUN_S SRC FAKE N KILL_AT RESTART_AT SCENE_FPS
 timeout 120 unshare -n bash -c '
   set -euo pipefail
   ip link set lo up multicast on
@@ -50,7 +55,7 @@ timeout 120 unshare -n bash -c '
 ' || fail "mctrackd, a fake camera or the subscriber failed: $(tail -5 "$WORK/log" 2>/dev/null)"
 grep -E "stopped after|cam[0-9]:|re-arm" "$WORK/log" || true
 "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
-  --period-frames 1 --max-median-mm 0.5 --max-median-deg 0.2 \
+  --period-frames "$RIG_FRAMES" --scene-period-ns $((1000000000 / FPS)) --max-median-mm 0.5 --max-median-deg 0.2 \
   --min-poses $((RUN_S * FPS * 80 / 100)) --json "$WORK/cmp.json" ||
   fail "tracked poses do not match the ground truth or came too slowly"
 "$PY" "$SRC/tests/aravis/check_kill.py" "$WORK/poses.csv" "$WORK/status.csv" --camera cam1 \

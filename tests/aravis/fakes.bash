@@ -10,9 +10,11 @@ declare -A FAKE_PID
 # camera's image and focal length scaled by W/640 and the principal point moved to the new
 # centre (e.g. 1280x1024: twice the pixels per marker, a taller field of view). ARAVIS_PARAMS
 # (e.g. "packet_size: 8192") and CAMERA_KEYS (e.g. "rt_priority: 10") are appended to each
-# camera's params: and camera entry.
+# camera's params: and camera entry. RIG_FRAMES (default 1: a static scene) frames are rendered;
+# with SCENE_FPS set, start_fake's cameras show them as a moving scene on the trigger grid
+# (mct_fake_gige --scene-fps): a pose stamped k / SCENE_FPS shows frame k mod RIG_FRAMES.
 aravis_rig() {
-  "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --out "$WORK/s" >/dev/null
+  "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames "${RIG_FRAMES:-1}" --out "$WORK/s" >/dev/null
   if [ -n "${3:-}" ] && [ "$3" != 640x480 ]; then
     python3 - "$WORK/s/scene.yaml" "$3" <<'PY'
 import re, sys
@@ -29,7 +31,7 @@ open(path, "w").write(t)
 PY
     mv "$WORK/s/scene.yaml" "$WORK/scene.yaml"
     rm -rf "$WORK/s"
-    "$MCTRACK" simulate --scene "$WORK/scene.yaml" --seed 1 --frames 1 --out "$WORK/s" >/dev/null
+    "$MCTRACK" simulate --scene "$WORK/scene.yaml" --seed 1 --frames "${RIG_FRAMES:-1}" --out "$WORK/s" >/dev/null
   fi
   {
     echo "calibration: $WORK/s/gt/calibration.yaml"
@@ -46,7 +48,8 @@ start_fake() {
     while [ ! -f $WORK/go$k ]; do sleep 0.02; done
     ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n ${FAKE_MTU:+mtu $FAKE_MTU} up
     exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k \
-      --ready $WORK/ready$k --lost-ratio $lost" 2>>"$WORK/fake$k.log" &
+      --ready $WORK/ready$k --lost-ratio $lost ${SCENE_FPS:+--scene-fps $SCENE_FPS}" \
+    2>>"$WORK/fake$k.log" &
   local pid=$! me
   me=$(readlink /proc/self/ns/net)
   for _ in $(seq 100); do [ "$(readlink /proc/$pid/ns/net)" != "$me" ] && break; sleep 0.02; done

@@ -2,8 +2,12 @@
 // libaravis's in-process fake (GVCP on IFACE:3956 and the broadcast address, so one per network
 // namespace) and serves one camera's images of a simulated session (`mctrack simulate`'s
 // OUT/images/<camera index>/<n>.png, cycled frame by frame), honours software triggers within 1 ms
-// (trigger tick 1 kHz instead of the fake's 25 Hz) and can drop a ratio of its GVSP packets. Usage:
-// mct_fake_gige --iface ADDR [--serial S] [--images DIR] [--lost-ratio R]
+// (trigger tick 1 kHz instead of the fake's 25 Hz) and can drop a ratio of its GVSP packets.
+// --scene-fps F: the images are a moving scene on a clock instead, image n mod N at the
+// CLOCK_MONOTONIC instants [n P, (n + 1) P), P = 1e9 / F ns (integer, as mctrackd's software
+// trigger grid): every camera shows the same scene instant for one trigger, whichever frames
+// were lost or when the fake was (re)started, and a pose stamped k P shows image k mod N. Usage:
+// mct_fake_gige --iface ADDR [--serial S] [--images DIR] [--lost-ratio R] [--scene-fps F]
 //                      [--trigger-hz F] [--ready FILE]; runs until SIGINT / SIGTERM.
 #include <arv.h>
 
@@ -11,6 +15,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <mutex>
 #include <string>
@@ -23,7 +28,16 @@ namespace {
 struct Images {
   std::vector<cv::Mat> frames;  // CV_8UC1
   size_t next = 0;              // the fake's thread only (its fill callback)
+  int64_t scene_period_ns = 0;  // > 0: image by the clock (--scene-fps), not by the count
 };
+
+size_t NextImage(Images* images) {
+  if (images->scene_period_ns <= 0) return images->next++ % images->frames.size();
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  const int64_t now = static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+  return static_cast<size_t>(now / images->scene_period_ns) % images->frames.size();
+}
 
 // Copies the next image into the buffer (clipped / zero-padded to the camera's ROI).
 void Fill(ArvBuffer* buffer, void* data, guint32, guint32, ArvPixelFormat format) {
@@ -34,7 +48,7 @@ void Fill(ArvBuffer* buffer, void* data, guint32, guint32, ArvPixelFormat format
   const int bpp = format == ARV_PIXEL_FORMAT_MONO_16 ? 2 : 1;
   std::memset(out, 0, static_cast<size_t>(w) * h * bpp);
   if (images->frames.empty()) return;
-  const cv::Mat& img = images->frames[images->next++ % images->frames.size()];
+  const cv::Mat& img = images->frames[NextImage(images)];
   const int cw = std::min(w, img.cols), ch = std::min(h, img.rows);
   for (int y = 0; y < ch; ++y)
     for (int x = 0; x < cw; ++x)
@@ -68,7 +82,7 @@ bool LoadImages(const std::string& dir, Images* images) {
 int Usage() {
   std::fprintf(stderr,
                "usage: mct_fake_gige --iface ADDR [--serial S] [--images DIR] [--lost-ratio R] "
-               "[--trigger-hz F] [--ready FILE]\n");
+               "[--scene-fps F] [--trigger-hz F] [--ready FILE]\n");
   return 2;
 }
 
@@ -76,7 +90,7 @@ int Usage() {
 
 int main(int argc, char** argv) {
   std::string iface, serial = "GV01", dir, ready;
-  double lost = 0.0, trigger_hz = 1000.0;
+  double lost = 0.0, trigger_hz = 1000.0, scene_fps = 0.0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
     if (k == "--iface")
@@ -87,6 +101,8 @@ int main(int argc, char** argv) {
       dir = v;
     else if (k == "--lost-ratio")
       lost = std::stod(v);
+    else if (k == "--scene-fps")
+      scene_fps = std::stod(v);
     else if (k == "--trigger-hz")
       trigger_hz = std::stod(v);
     else if (k == "--ready")
@@ -97,6 +113,7 @@ int main(int argc, char** argv) {
   if (iface.empty() || argc % 2 == 0) return Usage();
   Images images;
   if (!dir.empty() && !LoadImages(dir, &images)) return 1;
+  if (scene_fps > 0) images.scene_period_ns = static_cast<int64_t>(1e9 / scene_fps);
   // Block the stop signals before the fake's threads start, then wait for one here.
   sigset_t stop;
   sigemptyset(&stop);

@@ -3,12 +3,13 @@
 trajectory.csv (docs/formats.md, e.g. OUT/gt/trajectory.csv of `mctrack simulate`).
 
 A pose with frame_set_seq n shows scene frame (first_frame + n) mod K (the sim backend cycles K =
-preload_frames frames). Only TRACKING poses are compared, each with the ground-truth row of its
+preload_frames frames); with --scene-period-ns P it shows frame (exposure_mono_ns // P) mod K
+instead (a scene on a clock: tests/aravis/mct_fake_gige --scene-fps). Only TRACKING poses are compared, each with the ground-truth row of its
 frame and object. Position error = |p - p_gt| in mm; rotation error = angle of
 q_gt^-1 * q in deg (both rig_from_object). p95 interpolates linearly between order statistics.
 
 Usage: compare_trajectory.py POSES.csv TRAJECTORY.csv [--first-frame F] [--period-frames K]
-       [--objects a,b] [--max-median-mm X] [--max-median-deg X] [--min-poses N] [--json OUT]
+       [--scene-period-ns P] [--objects a,b] [--max-median-mm X] [--max-median-deg X] [--min-poses N] [--json OUT]
 Exit 0 when every given threshold holds, 1 when one is violated, 2 on unreadable input.
 """
 import argparse
@@ -53,6 +54,7 @@ def read_poses(path):
             die("%s: missing columns %s" % (path, ",".join(missing)))
         try:
             return [dict(seq=int(r["frame_set_seq"]), object=r["object"], state=r["state"],
+                         exposure_ns=int(r.get("exposure_mono_ns") or 0),
                          p=[float(r[c]) for c in ("x_m", "y_m", "z_m")],
                          q=[float(r[c]) for c in ("qw", "qx", "qy", "qz")]) for r in rows]
         except (ValueError, TypeError):
@@ -93,13 +95,14 @@ def seq_gaps(poses):
     return gaps
 
 
-def compare(poses, truth, first, period):
+def compare(poses, truth, first, period, scene_period_ns=0):
     pos, rot, states, no_truth = [], [], {}, 0
     for p in poses:
         states[p["state"]] = states.get(p["state"], 0) + 1
         if p["state"] != "TRACKING":
             continue
-        g = truth.get(((first + p["seq"]) % period, p["object"]))
+        n = p["exposure_ns"] // scene_period_ns if scene_period_ns > 0 else p["seq"]
+        g = truth.get(((first + n) % period, p["object"]))
         if g is None:
             no_truth += 1
             continue
@@ -115,6 +118,8 @@ def main():
     ap.add_argument("--first-frame", type=int, default=0)
     ap.add_argument("--period-frames", type=int, default=0,
                     help="K; default: the largest ground-truth frame + 1")
+    ap.add_argument("--scene-period-ns", type=int, default=0,
+                    help="P: a pose shows frame exposure_mono_ns // P (mod K), not its seq")
     ap.add_argument("--objects", help="comma-separated object ids (default: all)")
     ap.add_argument("--max-median-mm", type=float)
     ap.add_argument("--max-median-deg", type=float)
@@ -129,7 +134,7 @@ def main():
     if a.objects:
         keep = set(a.objects.split(","))
         poses = [p for p in poses if p["object"] in keep]
-    pos, rot, states, no_truth = compare(poses, truth, a.first_frame, period)
+    pos, rot, states, no_truth = compare(poses, truth, a.first_frame, period, a.scene_period_ns)
     gaps = seq_gaps(poses)
     s = {"poses": len(poses), "states": states, "tracking": states.get("TRACKING", 0),
          "compared": len(pos), "no_truth": no_truth, "seq_gaps": sum(gaps.values()),
