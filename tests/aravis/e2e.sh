@@ -3,9 +3,9 @@
 # each in its own network namespace joined to mctrackd's namespace by a veth pair (10.77.k.1 <->
 # 10.77.k.2); mctrackd with the aravis backend, software trigger at FPS Hz; a Python LCM
 # subscriber (PyPI lcm) records the poses, which must match the scene's ground truth. The scene
-# moves: the fakes cycle MCT_ARAVIS_SCENE_FRAMES (30) rendered frames on the trigger grid
-# (mct_fake_gige --scene-fps), so the pose stamped k / FPS must be frame k mod 30's, which a
-# camera grouped into the wrong set would spoil. Then one fake is killed mid-run: the others keep
+# moves: the fakes play MCT_ARAVIS_SCENE_FRAMES (30) rendered frames back and forth on the
+# trigger grid (mct_fake_gige --scene-fps), so the pose stamped k / FPS must be the frame of
+# instant k, which a camera grouped into the wrong set would spoil. Then one fake is killed mid-run: the others keep
 # the poses coming at the full rate without a gap > 0.5 s, the lost camera's LCM status goes to
 # ERROR; it is restarted and must be back in the fused poses within 2 s (check_kill.py, from what
 # the subscriber received).
@@ -55,7 +55,8 @@ timeout 120 unshare -n bash -c '
 ' || fail "mctrackd, a fake camera or the subscriber failed: $(tail -5 "$WORK/log" 2>/dev/null)"
 grep -E "stopped after|cam[0-9]:|re-arm" "$WORK/log" || true
 "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
-  --period-frames "$RIG_FRAMES" --scene-period-ns $((1000000000 / FPS)) --max-median-mm 0.5 --max-median-deg 0.2 \
+  --period-frames "$RIG_FRAMES" --scene-period-ns $((1000000000 / FPS)) \
+  --max-median-mm 0.5 --max-median-deg 0.2 \
   --min-poses $((RUN_S * FPS * 80 / 100)) --json "$WORK/cmp.json" ||
   fail "tracked poses do not match the ground truth or came too slowly"
 "$PY" "$SRC/tests/aravis/check_kill.py" "$WORK/poses.csv" "$WORK/status.csv" --camera cam1 \

@@ -12,9 +12,10 @@ declare -A FAKE_PID
 # (e.g. "packet_size: 8192") and CAMERA_KEYS (e.g. "rt_priority: 10") are appended to each
 # camera's params: and camera entry. RIG_FRAMES (default 1: a static scene) frames are rendered;
 # with SCENE_FPS set, start_fake's cameras show them as a moving scene on the trigger grid
-# (mct_fake_gige --scene-fps): a pose stamped k / SCENE_FPS shows frame k mod RIG_FRAMES.
+# (mct_fake_gige --scene-fps: back and forth, 0 .. RIG_FRAMES-1 .. 0, one frame per trigger).
 aravis_rig() {
-  "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames "${RIG_FRAMES:-1}" --out "$WORK/s" >/dev/null
+  "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames "${RIG_FRAMES:-1}" --out "$WORK/s" \
+    >/dev/null
   if [ -n "${3:-}" ] && [ "$3" != 640x480 ]; then
     python3 - "$WORK/s/scene.yaml" "$3" <<'PY'
 import re, sys
@@ -31,7 +32,8 @@ open(path, "w").write(t)
 PY
     mv "$WORK/s/scene.yaml" "$WORK/scene.yaml"
     rm -rf "$WORK/s"
-    "$MCTRACK" simulate --scene "$WORK/scene.yaml" --seed 1 --frames "${RIG_FRAMES:-1}" --out "$WORK/s" >/dev/null
+    "$MCTRACK" simulate --scene "$WORK/scene.yaml" --seed 1 --frames "${RIG_FRAMES:-1}" \
+      --out "$WORK/s" >/dev/null
   fi
   {
     echo "calibration: $WORK/s/gt/calibration.yaml"

@@ -59,8 +59,9 @@ grep -q "ready: every camera streams and waits for its hardware trigger" "$WORK/
   fail "no READY for a camera waiting for its trigger"
 grep -q "camera 'cam0': waiting for trigger on Line0: no frame for" "$WORK/log" ||
   fail "no 'waiting for trigger' notice"
-grep -q "cam0: camera 'cam0': Aravis device '127.0.0.1' gone: .*no answer on its control channel.*re-arming" \
-  "$WORK/log" || fail "the killed camera was not seen gone: $(grep cam0 "$WORK/log" | tail -3)"
+gone="cam0: camera 'cam0': Aravis device '127.0.0.1' gone: .*no answer on its control channel"
+grep -q "$gone.*re-arming" "$WORK/log" ||
+  fail "the killed camera was not seen gone: $(grep cam0 "$WORK/log" | tail -3)"
 grep -q "cam0: 0 frames," "$WORK/log" || fail "frames arrived without a trigger: $(grep cam0: "$WORK/log")"
 # From the STATUS= texts: waiting (streaming) until the kill, never an error before it, and the
 # error within 8 s of it (the kill is IDLE_S + 0.2 s after READY=1).

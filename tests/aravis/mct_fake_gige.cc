@@ -3,10 +3,11 @@
 // namespace) and serves one camera's images of a simulated session (`mctrack simulate`'s
 // OUT/images/<camera index>/<n>.png, cycled frame by frame), honours software triggers within 1 ms
 // (trigger tick 1 kHz instead of the fake's 25 Hz) and can drop a ratio of its GVSP packets.
-// --scene-fps F: the images are a moving scene on a clock instead, image n mod N at the
-// CLOCK_MONOTONIC instants [n P, (n + 1) P), P = 1e9 / F ns (integer, as mctrackd's software
-// trigger grid): every camera shows the same scene instant for one trigger, whichever frames
-// were lost or when the fake was (re)started, and a pose stamped k P shows image k mod N. Usage:
+// --scene-fps F: the images are a moving scene on a clock instead: during the CLOCK_MONOTONIC
+// interval [k P, (k + 1) P), P = 1e9 / F ns (integer, as mctrackd's software trigger grid), it
+// shows image SceneFrame(k, N): 0, 1, .., N-1, N-2, .., 1, 0, 1, .. (back and forth, so the
+// object never jumps). Every camera shows the same scene instant for one trigger, whichever
+// frames were lost or when the fake was (re)started. Usage:
 // mct_fake_gige --iface ADDR [--serial S] [--images DIR] [--lost-ratio R] [--scene-fps F]
 //                      [--trigger-hz F] [--ready FILE]; runs until SIGINT / SIGTERM.
 #include <arv.h>
@@ -31,12 +32,20 @@ struct Images {
   int64_t scene_period_ns = 0;  // > 0: image by the clock (--scene-fps), not by the count
 };
 
+// Grid instant k of a back-and-forth cycle over n frames (tests/lcm/compare_trajectory.py
+// --scene-period-ns maps a pose's time the same way).
+size_t SceneFrame(int64_t k, size_t n) {
+  if (n < 2) return 0;
+  const size_t i = static_cast<size_t>(k) % (2 * n - 2);
+  return i < n ? i : 2 * n - 2 - i;
+}
+
 size_t NextImage(Images* images) {
   if (images->scene_period_ns <= 0) return images->next++ % images->frames.size();
   timespec ts{};
   clock_gettime(CLOCK_MONOTONIC, &ts);
   const int64_t now = static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-  return static_cast<size_t>(now / images->scene_period_ns) % images->frames.size();
+  return SceneFrame(now / images->scene_period_ns, images->frames.size());
 }
 
 // Copies the next image into the buffer (clipped / zero-padded to the camera's ROI).

@@ -3,13 +3,16 @@
 trajectory.csv (docs/formats.md, e.g. OUT/gt/trajectory.csv of `mctrack simulate`).
 
 A pose with frame_set_seq n shows scene frame (first_frame + n) mod K (the sim backend cycles K =
-preload_frames frames); with --scene-period-ns P it shows frame (exposure_mono_ns // P) mod K
-instead (a scene on a clock: tests/aravis/mct_fake_gige --scene-fps). Only TRACKING poses are compared, each with the ground-truth row of its
-frame and object. Position error = |p - p_gt| in mm; rotation error = angle of
-q_gt^-1 * q in deg (both rig_from_object). p95 interpolates linearly between order statistics.
+preload_frames frames); with --scene-period-ns P it shows the frame of grid instant
+k = exposure_mono_ns // P on a back-and-forth cycle instead, 0, 1, .., K-1, K-2, .., 1, 0, ..
+(a scene on a clock: tests/aravis/mct_fake_gige --scene-fps). Only TRACKING poses are
+compared, each with the ground-truth row of its frame and object. Position error = |p - p_gt| in
+mm; rotation error = angle of q_gt^-1 * q in deg (both rig_from_object). p95 interpolates
+linearly between order statistics.
 
 Usage: compare_trajectory.py POSES.csv TRAJECTORY.csv [--first-frame F] [--period-frames K]
-       [--scene-period-ns P] [--objects a,b] [--max-median-mm X] [--max-median-deg X] [--min-poses N] [--json OUT]
+       [--scene-period-ns P] [--objects a,b] [--max-median-mm X] [--max-median-deg X]
+       [--min-poses N] [--json OUT]
 Exit 0 when every given threshold holds, 1 when one is violated, 2 on unreadable input.
 """
 import argparse
@@ -95,14 +98,25 @@ def seq_gaps(poses):
     return gaps
 
 
+def scene_frame(k, n):
+    """Grid instant k of a back-and-forth cycle over n frames (as mct_fake_gige's SceneFrame)."""
+    if n < 2:
+        return 0
+    i = k % (2 * n - 2)
+    return i if i < n else 2 * n - 2 - i
+
+
 def compare(poses, truth, first, period, scene_period_ns=0):
     pos, rot, states, no_truth = [], [], {}, 0
     for p in poses:
         states[p["state"]] = states.get(p["state"], 0) + 1
         if p["state"] != "TRACKING":
             continue
-        n = p["exposure_ns"] // scene_period_ns if scene_period_ns > 0 else p["seq"]
-        g = truth.get(((first + n) % period, p["object"]))
+        if scene_period_ns > 0:
+            frame = scene_frame(first + p["exposure_ns"] // scene_period_ns, period)
+        else:
+            frame = (first + p["seq"]) % period
+        g = truth.get((frame, p["object"]))
         if g is None:
             no_truth += 1
             continue
@@ -119,7 +133,7 @@ def main():
     ap.add_argument("--period-frames", type=int, default=0,
                     help="K; default: the largest ground-truth frame + 1")
     ap.add_argument("--scene-period-ns", type=int, default=0,
-                    help="P: a pose shows frame exposure_mono_ns // P (mod K), not its seq")
+                    help="P: a pose shows the back-and-forth frame of exposure_mono_ns // P")
     ap.add_argument("--objects", help="comma-separated object ids (default: all)")
     ap.add_argument("--max-median-mm", type=float)
     ap.add_argument("--max-median-deg", type=float)
