@@ -10,9 +10,10 @@ declare -A FAKE_PID
 # camera's image and focal length scaled by W/640 and the principal point moved to the new
 # centre (e.g. 1280x1024: twice the pixels per marker, a taller field of view). ARAVIS_PARAMS
 # (e.g. "packet_size: 8192") and CAMERA_KEYS (e.g. "rt_priority: 10") are appended to each
-# camera's params: and camera entry. RIG_FRAMES (default 1: a static scene) frames are rendered;
-# with SCENE_FPS set, start_fake's cameras show them as a moving scene on the trigger grid
-# (mct_fake_gige --scene-fps: back and forth, 0 .. RIG_FRAMES-1 .. 0, one frame per trigger).
+# camera's params: and camera entry.
+# RIG_FRAMES (default 1: a static scene) frames are rendered; with SCENE_FPS set, start_fake's
+# cameras show them as a moving scene on the trigger grid (mct_fake_gige --scene-fps: back and
+# forth, 0 .. RIG_FRAMES-1 .. 0, one frame per trigger).
 aravis_rig() {
   "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames "${RIG_FRAMES:-1}" --out "$WORK/s" \
     >/dev/null
