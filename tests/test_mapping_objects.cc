@@ -151,14 +151,18 @@ TEST(MappingObjects, SingleObjectSessionsHaveOnlyRigidPairs) {
     auto pairs = MeasurePairRigidity(MakeMappingSynth(cases[i]).session, {}, 2.0);
     ASSERT_TRUE(pairs.ok());
     EXPECT_GT(pairs->size(), 8u);
-    double worst = 0.0;
+    double worst = 0.0, worst_rotation = 0.0;
     for (const auto& p : *pairs) {
+      worst_rotation = std::max(worst_rotation, p.rotation_noise_ratio);
       EXPECT_TRUE(p.rigid) << p.a << "-" << p.b << ": " << 1e3 * p.distance_mad_m << " mm of "
-                           << 1e3 * p.tolerance_m << ", " << p.rotation_mad_deg << " deg";
+                           << 1e3 * p.tolerance_m << ", " << p.rotation_mad_deg << " deg, "
+                           << p.rotation_noise_ratio << " of the noise";
       worst = std::max(worst, p.distance_mad_m / p.tolerance_m);
     }
-    std::printf("case %zu: %zu pairs, worst distance MAD %.2f of the tolerance\n", i, pairs->size(),
-                worst);
+    std::printf(
+        "case %zu: %zu pairs, worst distance MAD %.2f of the tolerance, worst relative rotation "
+        "%.2f of its noise\n",
+        i, pairs->size(), worst, worst_rotation);
   }
 }
 

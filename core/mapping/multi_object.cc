@@ -45,10 +45,13 @@ Status CheckObjectsRigid(const DetectionSession& session, const std::vector<Obje
   for (const auto& p : *pairs) {
     if (p.rigid || !owner.count(p.a) || !owner.count(p.b) || owner[p.a] != owner[p.b]) continue;
     char buf[256];
-    std::snprintf(buf, sizeof buf,
-                  "their distance varies by %.1f mm (median absolute deviation over %d images, "
-                  "tolerance %.1f mm), their relative rotation by %.1f deg",
-                  1e3 * p.distance_mad_m, p.images, 1e3 * p.tolerance_m, p.rotation_mad_deg);
+    std::snprintf(
+        buf, sizeof buf,
+        "their distance varies by %.1f mm (median absolute deviation over %d images, "
+        "tolerance %.1f mm), their relative rotation by %.1f deg (%.1f times its expected "
+        "noise)",
+        1e3 * p.distance_mad_m, p.images, 1e3 * p.tolerance_m, p.rotation_mad_deg,
+        p.rotation_noise_ratio);
     return MakeError("markers " + std::to_string(p.a) + " and " + std::to_string(p.b) +
                      " of object " + owner[p.a] + " do not move rigidly together (" + buf +
                      "): they are on different objects, or one is loose");

@@ -29,15 +29,22 @@ Result<std::vector<ObjectMarkers>> ParseObjectMarkers(const std::string& text);
 
 struct RigidityOptions {
   // A marker pair is judged from the images that see both (at least min_pair_images of them):
-  // per image, the distance between the two markers' IPPE centres and their relative rotation
-  // angle. Rigid: the median absolute deviation of the distance stays within distance_mad_m +
+  // per image, the distance between the two markers' IPPE centres and their relative rotation.
+  // Rigid: the median absolute deviation of the distance stays within distance_mad_m +
   // depth_fraction * (their mean depth) (IPPE's depth error grows with depth: 1-2 % of it for
-  // 4 cm markers at 1 m) and that of the angle (unambiguous detections only) within
-  // rotation_mad_deg.
+  // 4 cm markers at 1 m), and the relative rotation is constant within its measurement noise:
+  // each image's relative rotation is compared with the pair's mean in the metric of its
+  // expected covariance (both markers' IPPE rotation covariances from their corner geometry and
+  // the session's corner noise, estimated from the IPPE residuals), and the median squared
+  // Mahalanobis distance (chi-square, 3 dof, median 2.366 for a rigid pair) must stay within
+  // rotation_noise_factor times that median. A fixed angle limit would be too tight for small
+  // markers far away (IPPE's tilt noise grows with depth^2 / side^2: tens of degrees) and too
+  // loose for big near ones.
   int min_pair_images = 5;
   double distance_mad_m = 0.01;
   double depth_fraction = 0.02;
-  double rotation_mad_deg = 8.0;
+  double rotation_noise_factor = 3.0;
+  double min_corner_noise_px = 0.05;  // floor of the estimated corner noise (exact corners)
   bool Check(std::string* why) const;
 };
 
@@ -45,7 +52,10 @@ struct PairRigidity {
   int a = -1, b = -1;
   int images = 0;
   double distance_mad_m = 0.0, tolerance_m = 0.0;
-  double rotation_mad_deg = -1.0;  // -1: too few unambiguous images
+  double rotation_mad_deg = -1.0;  // -1: too few unambiguous images (shown, not judged)
+  // Median squared Mahalanobis distance of the relative rotation from its mean over the
+  // chi-square(3) median: ~1 for a rigid pair; -1: too few unambiguous images.
+  double rotation_noise_ratio = -1.0;
   bool rigid = false;
 };
 

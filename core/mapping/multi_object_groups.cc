@@ -1,12 +1,18 @@
 // Which markers belong to which object: the --objects list and, without it, groups of markers
 // that move rigidly together (multi_object.h).
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 #include <numeric>
 #include <set>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+
 #include "core/base/median.h"
+#include "core/geometry/calibration.h"
+#include "core/geometry/camera.h"
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/multi_object.h"
 
@@ -31,6 +37,128 @@ int Find(std::vector<int>& parent, int i) {
   return i;
 }
 
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+Eigen::Vector3d Log(const Eigen::Matrix3d& r) {
+  const Eigen::AngleAxisd aa(r);
+  return aa.angle() * aa.axis();
+}
+
+Eigen::Matrix3d Exp(const Eigen::Vector3d& w) {
+  const double a = w.norm();
+  if (a < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, w / a).toRotationMatrix();
+}
+
+// A detection's IPPE pose linearised at its corners: the 8x6 Jacobian of the projected corners
+// w.r.t. (rotation on the right, in the marker frame; translation in the camera frame), and the
+// squared residual of the corners under the pose.
+struct Linearised {
+  Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();  // J^T J
+  double rss_px2 = 0.0;
+  bool ok = false;
+};
+
+Linearised Linearise(const Camera& camera, const mapping::Detection& d, int k) {
+  Linearised out;
+  const Rigid3d& t = d.camera_from_marker[k];
+  const Eigen::Matrix3d r = t.rotation.toRotationMatrix();
+  const auto corners = MarkerCorners(d.side);
+  Eigen::Matrix<double, 8, 6> j;
+  for (int i = 0; i < 4; ++i) {
+    Eigen::Vector2d uv;
+    Eigen::Matrix<double, 2, 3> d_uv;
+    if (!ProjectWithJacobian(camera, t * corners[i], &uv, &d_uv)) return out;
+    Eigen::Matrix<double, 3, 6> d_p;
+    d_p.leftCols<3>() = -r * Skew(corners[i]);
+    d_p.rightCols<3>().setIdentity();
+    j.block<2, 6>(2 * i, 0) = d_uv * d_p;
+    out.rss_px2 += (uv - d.corners[i]).squaredNorm();
+  }
+  out.normal = j.transpose() * j;
+  out.ok = out.normal.allFinite();
+  return out;
+}
+
+// Rotation covariance (3x3, marker frame) of a pose with normal matrix `normal` and corner noise
+// sigma_px; false when the corners do not fix the pose.
+bool RotationCovariance(const Eigen::Matrix<double, 6, 6>& normal, double sigma_px,
+                        Eigen::Matrix3d* cov) {
+  Eigen::LDLT<Eigen::Matrix<double, 6, 6>> ldlt(normal);
+  if (ldlt.info() != Eigen::Success || !ldlt.isPositive() ||
+      ldlt.vectorD().minCoeff() <= 1e-12 * ldlt.vectorD().maxCoeff())
+    return false;
+  const Eigen::Matrix<double, 6, 6> c =
+      sigma_px * sigma_px * ldlt.solve(Eigen::Matrix<double, 6, 6>::Identity());
+  *cov = c.topLeftCorner<3, 3>();
+  return cov->allFinite();
+}
+
+// One image's relative rotation of a pair (b in a's frame) and its information (inverse
+// covariance, b's frame); one candidate per combination of the two markers' IPPE solutions.
+struct RelativeRotation {
+  Eigen::Matrix3d r;
+  Eigen::Matrix3d information;
+};
+using RotationSample = std::vector<RelativeRotation>;
+
+constexpr double kChi2Median3 = 2.3660;  // median of the chi-square distribution, 3 dof
+
+// The squared Mahalanobis distance of the sample's closest candidate from `mean` (its delta).
+double Closest(const RotationSample& s, const Eigen::Matrix3d& mean, const RelativeRotation** c,
+               Eigen::Vector3d* delta) {
+  double best = INFINITY;
+  for (const RelativeRotation& r : s) {
+    const Eigen::Vector3d d = Log(mean.transpose() * r.r);
+    const double d2 = d.dot(r.information * d);
+    if (d2 < best) best = d2, *c = &r, *delta = d;
+  }
+  return best;
+}
+
+// Median squared Mahalanobis distance of the samples from their (information-weighted, robust)
+// mean over the chi-square(3) median: ~1 when the relative rotation is constant within noise.
+// Each image counts with the IPPE solutions closest to the mean: a near-frontal marker's
+// mirrored solution can fit its corners better than the true one (hypotheses.h), and a rigid
+// pair must not look loose for it.
+double RotationNoiseRatio(const std::vector<RotationSample>& s) {
+  // Start at the medoid of (at most 40 of) the samples' first candidates by angle, then a few
+  // weighted means on the samples within 4 sigma (a wrong solution must not drag the mean).
+  const size_t step = std::max<size_t>(1, s.size() / 40);
+  double best = INFINITY;
+  Eigen::Matrix3d mean = s.front().front().r;
+  for (size_t i = 0; i < s.size(); i += step) {
+    std::vector<double> angles;
+    for (size_t k = 0; k < s.size(); k += step) {
+      double a = INFINITY;
+      for (const RelativeRotation& r : s[k])
+        a = std::min(a, Log(s[i].front().r.transpose() * r.r).norm());
+      angles.push_back(a);
+    }
+    const double m = Median(angles);
+    if (m < best) best = m, mean = s[i].front().r;
+  }
+  std::vector<double> d2(s.size());
+  for (int iter = 0; iter < 5; ++iter) {
+    Eigen::Matrix3d w = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d wd = Eigen::Vector3d::Zero();
+    for (size_t k = 0; k < s.size(); ++k) {
+      const RelativeRotation* c = nullptr;
+      Eigen::Vector3d delta;
+      d2[k] = Closest(s[k], mean, &c, &delta);
+      if (d2[k] > 16.0) continue;
+      w += c->information;
+      wd += c->information * delta;
+    }
+    if (iter == 4 || w.determinant() <= 0.0) break;
+    mean = mean * Exp(w.ldlt().solve(wd));
+  }
+  return Median(d2) / kChi2Median3;
+}
 }  // namespace
 
 bool RigidityOptions::Check(std::string* why) const {
@@ -41,7 +169,8 @@ bool RigidityOptions::Check(std::string* why) const {
   if (min_pair_images < 2) return fail("min_pair_images must be >= 2");
   if (!(distance_mad_m > 0.0)) return fail("distance_mad_m must be > 0");
   if (!(depth_fraction >= 0.0)) return fail("depth_fraction must be >= 0");
-  if (!(rotation_mad_deg > 0.0)) return fail("rotation_mad_deg must be > 0");
+  if (!(rotation_noise_factor >= 1.0)) return fail("rotation_noise_factor must be >= 1");
+  if (!(min_corner_noise_px > 0.0)) return fail("min_corner_noise_px must be > 0");
   return true;
 }
 
@@ -99,9 +228,27 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
   if (!hyps.ok()) return hyps.error();
   struct Samples {
     std::vector<double> distance, depth, angle;
+    std::vector<RotationSample> rotation;
   };
   std::map<std::pair<int, int>, Samples> pairs;
   const auto& dets = hyps->detections;
+  // The corner noise from the IPPE residuals: 8 coordinates, 6 pose parameters, so the squared
+  // residual over sigma^2 is chi-square with 2 dof (median 2 ln 2).
+  std::vector<std::array<Linearised, 2>> lin(dets.size());
+  std::vector<double> rss;
+  for (size_t i = 0; i < dets.size(); ++i)
+    for (int k = 0; k < dets[i].num_solutions && k < 2; ++k) {
+      lin[i][k] = Linearise(session.cameras[dets[i].camera], dets[i], k);
+      if (k == 0 && lin[i][k].ok) rss.push_back(lin[i][k].rss_px2);
+    }
+  const double sigma_px =
+      std::max(options.min_corner_noise_px, rss.empty() ? 0.0 : std::sqrt(Median(rss) / M_LN2 / 2));
+  // Each detection's rotation covariance per IPPE solution (!ok: the corners do not fix it).
+  std::vector<std::array<Eigen::Matrix3d, 2>> cov(dets.size());
+  for (size_t i = 0; i < dets.size(); ++i)
+    for (int k = 0; k < 2; ++k)
+      if (lin[i][k].ok && !RotationCovariance(lin[i][k].normal, sigma_px, &cov[i][k]))
+        lin[i][k].ok = false;
   // Detections are sorted by (frame, camera, marker): an image is a run of equal (frame, camera).
   for (size_t i = 0; i < dets.size(); ++i)
     for (size_t j = i + 1;
@@ -114,6 +261,18 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
       s.depth.push_back(0.5 * (a.translation.z() + b.translation.z()));
       if (dets[i].num_hypotheses == 1 && dets[j].num_hypotheses == 1)
         s.angle.push_back(RotationAngleBetween(a, b) * 180.0 / M_PI);
+      RotationSample sample;
+      for (int ka = 0; ka < 2; ++ka)
+        for (int kb = 0; kb < 2; ++kb) {
+          if (!lin[i][ka].ok || !lin[j][kb].ok) continue;
+          // R_ab = R_a^T R_b; a's error exp(e_a) on the right of R_a enters as -R_ab^T e_a.
+          RelativeRotation r;
+          r.r = dets[i].camera_from_marker[ka].rotation.toRotationMatrix().transpose() *
+                dets[j].camera_from_marker[kb].rotation.toRotationMatrix();
+          r.information = (cov[j][kb] + r.r.transpose() * cov[i][ka] * r.r).inverse();
+          if (r.information.allFinite()) sample.push_back(r);
+        }
+      if (!sample.empty()) s.rotation.push_back(std::move(sample));
     }
   std::vector<PairRigidity> out;
   for (const auto& [ab, s] : pairs) {
@@ -125,8 +284,11 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
     p.tolerance_m = options.distance_mad_m + options.depth_fraction * Median(s.depth);
     if (static_cast<int>(s.angle.size()) >= options.min_pair_images)
       p.rotation_mad_deg = Mad(s.angle);
-    p.rigid = p.distance_mad_m <= p.tolerance_m &&
-              (p.rotation_mad_deg < 0 || p.rotation_mad_deg <= options.rotation_mad_deg);
+    if (static_cast<int>(s.rotation.size()) >= options.min_pair_images)
+      p.rotation_noise_ratio = RotationNoiseRatio(s.rotation);
+    p.rigid =
+        p.distance_mad_m <= p.tolerance_m &&
+        (p.rotation_noise_ratio < 0 || p.rotation_noise_ratio <= options.rotation_noise_factor);
     out.push_back(p);
   }
   return out;

@@ -60,6 +60,14 @@ PY
 "$MCTRACK" recalibrate "$D" --out "$WORK/auto" > "$WORK/auto.txt" 2>&1 || fail "auto: $(cat "$WORK/auto.txt")"
 grep -q "do not move rigidly together" "$WORK/auto.txt" || fail "auto: no grouping note"
 check_json "$WORK/auto/summary.json" '[o["markers"] for o in j["objects"]] == [list(range(0, 8)), list(range(10, 18)), list(range(20, 28))]' "auto: three groups"
+# The same at 120 frame sets (the session's first half): the relative rotation of two markers on
+# different faces of a small tool is judged against its own measurement noise, so no marker of
+# a tool is split off or left out (a fixed 8 deg limit split tool1 into {0,1,3,5,6,7} + {2,4}).
+head -n 121 "$D" > "$WORK/half.jsonl"
+"$MCTRACK" recalibrate "$WORK/half.jsonl" --out "$WORK/half" --no-held-out > "$WORK/half.txt" 2>&1 ||
+  fail "auto, 120 sets: $(tail -3 "$WORK/half.txt")"
+! grep -q "left out" "$WORK/half.txt" || fail "auto, 120 sets: $(grep "left out" "$WORK/half.txt")"
+check_json "$WORK/half/summary.json" '[o["markers"] for o in j["objects"]] == [list(range(0, 8)), list(range(10, 18)), list(range(20, 28))]' "auto, 120 sets: three groups"
 # A listed object whose markers do not move together.
 expect_fail "of object tool1 do not move rigidly together" "$MCTRACK" recalibrate "$D" --objects "tool1:0-7,10-17" --out "$WORK/bad"
 expect_fail "marker 7 is listed on both tool1 and tool2" "$MCTRACK" recalibrate "$D" --objects "tool1:0-7,tool2:7-17" --out "$WORK/bad"
@@ -86,7 +94,8 @@ python3 "$SRC/tests/cli/move_camera.py" "$WORK/two.yaml" "$WORK/moved.yaml" 0 10
   --out "$WORK/bcal" > "$WORK/b.txt" 2>&1 || fail "moved install: $(tail -5 "$WORK/b.txt")"
 sed -n '/^cameras against/,/^installed/p' "$WORK/b.txt" | grep -v "^  marker"
 grep -q "^object object1 is the installed tool1 (8 of its 8 markers): named tool1$" "$WORK/b.txt" \
-  && grep -q "^object object2 is the installed tool2 " "$WORK/b.txt" || fail "not named after the installed"
+  && grep -q "^object object2 is the installed tool2 (8 of its 8 markers): named tool2$" "$WORK/b.txt" ||
+  fail "not named after the installed"
 grep -qE "^cam0 moved (9|10)\.[0-9] mm, (0\.9|1\.0)[0-9] deg$" "$WORK/b.txt" || fail "cam0 not reported moved"
 [ "$(grep -cE "^  cam[1-4] +kept " "$WORK/b.txt")" = 4 ] || fail "cam1-4 not kept"
 grep -qE "^object tool1: 8 markers in both, 0 moved" "$WORK/b.txt" && grep -qE "^  marker 17 +kept " "$WORK/b.txt" \
@@ -147,6 +156,8 @@ for f in three c; do
 done
 grep -q "in the installed rig frame); previous kept" "$WORK/three.txt" || fail "add-object install line"
 grep -q "^object tool3 (8 markers) is not in this recalibration: kept as installed$" "$WORK/c.txt" || fail "tool3 not kept: $(cat "$WORK/c.txt")"
+grep -q "^object object2 is the installed tool2 (8 of its 8 markers): named tool2$" "$WORK/c.txt" ||
+  fail "c (120 sets): tool2 not whole: $(grep -E "installed tool2|left out" "$WORK/c.txt")"
 grep -q "tracking 2 objects" "$WORK/daemon.log" && [ "$(grep -c "in use from the next frame set" "$WORK/daemon.log")" = 2 ] \
   || fail "mctrackd: $(cat "$WORK/daemon.log")"
 "$MCTRACK" report "$WORK/three" --truth "$WORK/s/gt" --json > "$WORK/three.json"
@@ -185,8 +196,8 @@ PY
   fail "tool1 alone: $(tail -5 "$WORK/one1.txt")"
 grep -q "^certificate: " "$WORK/one1.txt" && grep -q "^object object is the installed tool1 (8 of its 8 markers): named tool1$" "$WORK/one1.txt" \
   && grep -q "^object tool1: 8 markers in both, 0 moved" "$WORK/one1.txt" || fail "tool1 alone: $(cat "$WORK/one1.txt")"
-for o in tool2 tool3; do  # (the grouping of c may have left a marker of tool2 out, see below)
-  grep -qE "^object $o \([78] markers\) is not in this recalibration: kept as installed$" "$WORK/one1.txt" || fail "$o not kept"
+for o in tool2 tool3; do  # c's grouping (120 sets) keeps all 8 markers of tool2
+  grep -qE "^object $o \(8 markers\) is not in this recalibration: kept as installed$" "$WORK/one1.txt" || fail "$o not kept"
 done
 python3 -c 'import sys, yaml; sys.exit([o["id"] for o in yaml.safe_load(open(sys.argv[1]))["objects"]] != ["tool1", "tool2", "tool3"])' "$CAL" ||
   fail "installed objects: $(grep -- "- id:" "$CAL")"
