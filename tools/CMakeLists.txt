@@ -55,7 +55,7 @@ set_target_properties(mctrack PROPERTIES UNITY_BUILD_BATCH_SIZE 7)
 # mct_lcmtypes: the generated <mctrack/*.hpp> and liblcm (mctrack listen); the lcm section of a
 # mctrackd config is read by mct_config (config/lcm_config.h).
 target_link_libraries(mctrack PRIVATE mct_capture_record mct_daemon_cameras mct_daemon_config
-                      mct_capture mct_tools_io mct_tools_intrinsics mct_tools_report mct_tools_sheet mct_geometry mct_markers mct_mapping mct_evaluation mct_config mct_sim
+                      mct_capture mct_tools_io mct_tools_intrinsics mct_tools_report mct_tools_sheet mct_geometry mct_markers mct_mapping mct_tracking mct_evaluation mct_config mct_sim
                       mct_imageio mct_lcmtypes yaml-cpp
                       CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
                       opencv_core opencv_imgproc)

@@ -143,6 +143,17 @@ Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerance
                      "; --align-on CAM,CAM names the cameras that did not move, --new-frame "
                      "installs in the new calibration's own frame (poses will not be comparable)");
   }
+  if (!options.new_frame && options.session) {
+    std::vector<std::string> unmoved;
+    for (const AlignedItem& i : k.cameras.items)
+      if (i.agrees) unmoved.push_back(i.id);
+    auto t = AlignOnTrajectory(installed, *options.session, *result, unmoved,
+                               k.cameras.current_from_previous, &k.trajectory_note);
+    if (t) {
+      k.cameras.current_from_previous = t->current_from_previous;
+      k.trajectory = *t;
+    }
+  }
   CalibrationComparison& cmp = k.comparison;
   if (!options.new_frame) {
     const Rigid3d previous_from_current = k.cameras.current_from_previous.Inverse();
@@ -236,6 +247,16 @@ void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances) {
                 PrintableText(i.id).c_str(), Word(i.agrees), i.aligned_translation_m * 1e3,
                 i.aligned_rotation_rad * kDeg, i.tolerance.translation_m * 1e3,
                 i.tolerance.rotation_rad * kDeg);
+  if (k.trajectory)
+    std::printf(
+        "world frame kept on the object's poses: %d frame sets posed by the unmoved installed "
+        "cameras, %d marker corners, RMS %.3f mm; %.3f mm, %.4f deg from the cameras' alignment "
+        "in the tracking volume\n",
+        k.trajectory->frame_sets, k.trajectory->points, k.trajectory->rms_m * 1e3,
+        k.trajectory->shift_m * 1e3, k.trajectory->shift_rad * kDeg);
+  else if (k.aligned && !k.trajectory_note.empty())
+    std::printf("world frame kept on the cameras' alignment (not on the object's poses: %s)\n",
+                k.trajectory_note.c_str());
   for (const auto& id : a.only_current)
     std::printf("  %-10s new camera\n", PrintableText(id).c_str());
   for (const auto& id : a.only_previous)

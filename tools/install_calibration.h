@@ -13,6 +13,7 @@
 // the angle that moves its corners by that much (position / half its side).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,7 @@
 #include "core/mapping/certificate.h"
 #include "core/mapping/mapper.h"
 #include "core/mapping/multi_object.h"
+#include "tools/install_trajectory.h"
 #include "tools/report_compare.h"
 
 namespace mct::tools {
@@ -43,12 +45,17 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
 struct KeepFrameOptions {
   std::vector<std::string> align_on;  // --align-on: the cameras the user says did not move
   bool new_frame = false;             // --new-frame: install in the new calibration's own frame
+  // The session mapped: the world frame is then kept on the object's poses
+  // (install_trajectory.h), the cameras' alignment only choosing the unmoved cameras.
+  const DetectionSession* session = nullptr;
 };
 
 struct KeptFrame {
   FrameAlignment cameras;  // installed (previous) -> new (current)
   CalibrationComparison comparison;
-  bool aligned = false;  // *result re-expressed in the installed rig frame
+  bool aligned = false;                           // *result re-expressed in the installed rig frame
+  std::optional<TrajectoryAlignment> trajectory;  // the frame kept on the object's poses
+  std::string trajectory_note;                    // else why not
 };
 
 // Aligns *result (calibration and trajectory) onto `installed`. Refuses (error) when the cameras

@@ -80,6 +80,11 @@ void AddInstallFlags(CLI::App* sub, InstallArgs* a, bool recalibrate) {
                     "--install: keep the installed rig frame by aligning on these cameras "
                     "(comma separated), the ones you know did not move, instead of finding them")
         ->delimiter(',');
+    sub->add_flag("--frame-on-poses", a->frame_on_poses,
+                  "--install: keep the installed world frame where the object's poses are "
+                  "(the session's frame sets posed with the installed calibration from the "
+                  "unmoved cameras) instead of on the unmoved cameras' own poses, whose "
+                  "distance along their axes a corner bias shifts");
     sub->add_flag("--new-frame", a->new_frame,
                   "--install in the new calibration's own frame (its reference camera's) even "
                   "when the installed frame cannot be kept: poses will not be comparable");
@@ -101,6 +106,8 @@ Result<InstallTarget> PrepareInstall(const InstallArgs& a) {
   if (!(a.reload_timeout_s > 0.0)) return MakeError("--reload-timeout must be > 0");
   if (a.new_frame && !a.align_on.empty())
     return MakeError("--new-frame and --align-on exclude each other");
+  if (a.new_frame && a.frame_on_poses)
+    return MakeError("--new-frame and --frame-on-poses exclude each other");
   auto c = ReadConfig(a.config);
   if (!c.ok()) return c.error();
   InstallTarget t;
@@ -126,6 +133,7 @@ Result<KeptFrame> KeepInstalledFrame(InstallTarget& target, const DetectionSessi
   KeepFrameOptions o;
   o.align_on = a.align_on;
   o.new_frame = a.new_frame;
+  if (a.frame_on_poses) o.session = &session;
   return KeepFrame(*target.installed, target.tolerances, o, result);
 }
 

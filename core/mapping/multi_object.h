@@ -33,7 +33,8 @@ struct RigidityOptions {
   // Rigid: the median absolute deviation of the distance stays within distance_mad_m +
   // depth_fraction * (their mean depth) (IPPE's depth error grows with depth: 1-2 % of it for
   // 4 cm markers at 1 m), and the relative rotation is constant within its measurement noise:
-  // each image's relative rotation is compared with the pair's mean in the metric of its
+  // each image's relative rotation is compared with the pair's mean in that camera (a camera's
+  // systematic error is constant, not a motion) in the metric of its
   // expected covariance (both markers' IPPE rotation covariances from their corner geometry and
   // the session's corner noise, estimated from the IPPE residuals), and the median squared
   // Mahalanobis distance (chi-square, 3 dof, median 2.366 for a rigid pair) must stay within
@@ -54,7 +55,8 @@ struct PairRigidity {
   double distance_mad_m = 0.0, tolerance_m = 0.0;
   double rotation_mad_deg = -1.0;  // -1: too few unambiguous images (shown, not judged)
   // Median squared Mahalanobis distance of the relative rotation from its mean over the
-  // chi-square(3) median: ~1 for a rigid pair; -1: too few unambiguous images.
+  // chi-square(3) median: ~1 for a rigid pair; -1: no camera saw the pair in min_pair_images
+  // images with usable rotations.
   double rotation_noise_ratio = -1.0;
   bool rigid = false;
 };

@@ -120,12 +120,11 @@ double Closest(const RotationSample& s, const Eigen::Matrix3d& mean, const Relat
   return best;
 }
 
-// Median squared Mahalanobis distance of the samples from their (information-weighted, robust)
-// mean over the chi-square(3) median: ~1 when the relative rotation is constant within noise.
+// Squared Mahalanobis distances of the samples from their (information-weighted, robust) mean.
 // Each image counts with the IPPE solutions closest to the mean: a near-frontal marker's
 // mirrored solution can fit its corners better than the true one (hypotheses.h), and a rigid
 // pair must not look loose for it.
-double RotationNoiseRatio(const std::vector<RotationSample>& s) {
+std::vector<double> SquaredDistances(const std::vector<RotationSample>& s) {
   // Start at the medoid of (at most 40 of) the samples' first candidates by angle, then a few
   // weighted means on the samples within 4 sigma (a wrong solution must not drag the mean).
   const size_t step = std::max<size_t>(1, s.size() / 40);
@@ -157,7 +156,23 @@ double RotationNoiseRatio(const std::vector<RotationSample>& s) {
     if (iter == 4 || w.determinant() <= 0.0) break;
     mean = mean * Exp(w.ldlt().solve(wd));
   }
-  return Median(d2) / kChi2Median3;
+  return d2;
+}
+
+// The median squared distance over the chi-square(3) median: ~1 when the relative rotation is
+// constant within noise; -1 when no camera has min_images samples. Each camera's samples are
+// compared with that camera's own mean: a camera's systematic error (wrong intrinsics, a corner
+// bias) shifts the relative rotation it sees by a constant, which is not a motion (one camera's
+// fy 20 % off made every pair of a rigid object look loose against the others' mean).
+double RotationNoiseRatio(const std::map<int, std::vector<RotationSample>>& by_camera,
+                          int min_images) {
+  std::vector<double> d2;
+  for (const auto& [camera, samples] : by_camera) {
+    if (static_cast<int>(samples.size()) < min_images) continue;
+    const std::vector<double> d = SquaredDistances(samples);
+    d2.insert(d2.end(), d.begin(), d.end());
+  }
+  return d2.empty() ? -1.0 : Median(d2) / kChi2Median3;
 }
 }  // namespace
 
@@ -228,7 +243,7 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
   if (!hyps.ok()) return hyps.error();
   struct Samples {
     std::vector<double> distance, depth, angle;
-    std::vector<RotationSample> rotation;
+    std::map<int, std::vector<RotationSample>> rotation;  // by camera
   };
   std::map<std::pair<int, int>, Samples> pairs;
   const auto& dets = hyps->detections;
@@ -272,7 +287,7 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
           r.information = (cov[j][kb] + r.r.transpose() * cov[i][ka] * r.r).inverse();
           if (r.information.allFinite()) sample.push_back(r);
         }
-      if (!sample.empty()) s.rotation.push_back(std::move(sample));
+      if (!sample.empty()) s.rotation[dets[i].camera].push_back(std::move(sample));
     }
   std::vector<PairRigidity> out;
   for (const auto& [ab, s] : pairs) {
@@ -284,8 +299,7 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
     p.tolerance_m = options.distance_mad_m + options.depth_fraction * Median(s.depth);
     if (static_cast<int>(s.angle.size()) >= options.min_pair_images)
       p.rotation_mad_deg = Mad(s.angle);
-    if (static_cast<int>(s.rotation.size()) >= options.min_pair_images)
-      p.rotation_noise_ratio = RotationNoiseRatio(s.rotation);
+    p.rotation_noise_ratio = RotationNoiseRatio(s.rotation, options.min_pair_images);
     p.rigid =
         p.distance_mad_m <= p.tolerance_m &&
         (p.rotation_noise_ratio < 0 || p.rotation_noise_ratio <= options.rotation_noise_factor);

@@ -25,7 +25,9 @@ MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
 RUN_S=14
 # MCT_BUMP_E2E=1 (not in CI: ~6-10 s more, docs/benchmarks.md): the issue's whole chain, a
 # 3.5 s recording of 90 distinct scene frames (30 give a recalibration ~1 mm off) installed
-# with `recalibrate --install` (aligned on the four cameras that did not move), the service
+# with `recalibrate --install` (the unmoved cameras given, the frame kept on the object's poses:
+# --frame-on-poses, docs/benchmarks.md: 0.035 mm median after the reload, 0.4-0.5 mm on the
+# cameras' poses, whose depth the detector's corner bias shifts by up to 2 mm), the service
 # reloaded, cam0 checked against its new true pose (1 mm / 0.1 deg) and the poses on the new
 # calibration against the ground truth in the original world frame (0.5 mm / 0.2 deg).
 E2E=${MCT_BUMP_E2E:-0}
@@ -85,11 +87,12 @@ timeout $((120 * SLOW)) unshare -n bash -c '
     >"$WORK/snapshot.out" 2>&1 || echo "exit $?" >"$WORK/snapshot.failed"
   date +%s%6N >"$WORK/install_us"
   if [ "$E2E" = 1 ]; then
-    # Installed in the installed rig frame (aligned on the cameras that did not move; without
-    # --align-on no two cameras agree within the tolerances of the certificate from so short a
-    # session, docs/benchmarks.md), reloaded.
+    # Installed in the installed rig frame (the cameras that did not move given: without
+    # --align-on no two cameras agree within the tolerances of the certificate, which the
+    # detector's corner bias on the rendered images exceeds, docs/benchmarks.md; the frame kept
+    # on the object's poses), reloaded.
     "$MCTRACK" recalibrate "$WORK/session/detections.jsonl" --install --config "$WORK/mctrackd.yaml" \
-      --align-on cam1,cam2,cam3,cam4 --no-held-out --reload-timeout $((5 * SLOW)) \
+      --align-on cam1,cam2,cam3,cam4 --frame-on-poses --no-held-out --reload-timeout $((5 * SLOW)) \
       >"$WORK/install.txt" 2>&1 || echo "exit $?" >"$WORK/install.failed"
   fi
   date +%s%6N >"$WORK/reloaded_us"

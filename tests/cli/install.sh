@@ -169,5 +169,14 @@ for ((r = 0; r < 10; r++)); do
 done
 install "$WORK/b/detections.jsonl" --no-reload >/dev/null || fail "install after the kills"
 [ -z "$(find "$ETC" -name '.calibration.yaml.install-*')" ] || fail "temp files left after a clean install"
+# --frame-on-poses: the frame kept on the object's poses (240 frame sets posed by the unmoved
+# installed cam1 and cam2); how far that is from the cameras' alignment is printed. Its accuracy
+# is daemon_bump's (MCT_BUMP_E2E=1): the old frame's truth through cam1 above is the cameras'.
+cp "$WORK/v1.yaml" "$CAL"
+install "$WORK/b/detections.jsonl" --no-reload --frame-on-poses >"$WORK/poses.txt" || fail "--frame-on-poses: $(tail -3 "$WORK/poses.txt")"
+grep -E "^world frame kept on the object's poses: 240 frame sets posed by the unmoved installed cameras" "$WORK/poses.txt" ||
+  fail "--frame-on-poses: $(grep -i "world frame" "$WORK/poses.txt")"
+grep -qE "^cam0 moved (9|10)\.[0-9] mm, (0\.9|1\.0)[0-9] deg$" "$WORK/poses.txt" || fail "--frame-on-poses: cam0 not reported moved"
+expect_fail "--new-frame and --frame-on-poses exclude each other" install "$WORK/b/detections.jsonl" --no-reload --frame-on-poses --new-frame
 echo "ok: 15 kills: old file ${counts[old]}, new file ${counts[new]} times, never anything else; $temps temp files seen after kills, removed by the next install"
 echo PASS
