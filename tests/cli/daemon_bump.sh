@@ -88,9 +88,9 @@ timeout $((120 * SLOW)) unshare -n bash -c '
   date +%s%6N >"$WORK/install_us"
   if [ "$E2E" = 1 ]; then
     # Installed in the installed rig frame (the cameras that did not move given: without
-    # --align-on no two cameras agree within the tolerances of the certificate, which the
-    # detector's corner bias on the rendered images exceeds, docs/benchmarks.md; the frame kept
-    # on the object's poses), reloaded.
+    # --align-on no two cameras agree within the tolerances of the certificate, which the corner
+    # bias of the detector on the rendered images exceeds, docs/benchmarks.md; the frame kept on
+    # the poses of the object), reloaded.
     "$MCTRACK" recalibrate "$WORK/session/detections.jsonl" --install --config "$WORK/mctrackd.yaml" \
       --align-on cam1,cam2,cam3,cam4 --frame-on-poses --no-held-out --reload-timeout $((5 * SLOW)) \
       >"$WORK/install.txt" 2>&1 || echo "exit $?" >"$WORK/install.failed"
