@@ -31,7 +31,7 @@ RUN_S=14
 # reloaded, cam0 checked against its new true pose (1 mm / 0.1 deg) and the poses on the new
 # calibration against the ground truth in the original world frame (0.5 mm / 0.2 deg).
 E2E=${MCT_BUMP_E2E:-0}
-[ "$E2E" = 1 ] && RUN_S=17
+[ "$E2E" = 1 ] && RUN_S=19  # >= 2 s of poses after the reload also at load 12 (39 poses in 17 s once)
 HEAL=true
 [ "$E2E" = 1 ] && HEAL=false
 K=30  # distinct scene frames (preloaded, cycled)
