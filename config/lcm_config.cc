@@ -46,6 +46,10 @@ bool CheckLcmUrl(const std::string& url, std::string* why) {
 
 bool LcmOptions::Check(std::string* why) const {
   if (std::string w; !CheckLcmUrl(url, &w)) return Fail(why, "url: " + w);
+  if (std::string w; !node_detections_url.empty() && !CheckLcmUrl(node_detections_url, &w))
+    return Fail(why, "node_detections_url: " + w);
+  if (std::string w; !predictions_url.empty() && !CheckLcmUrl(predictions_url, &w))
+    return Fail(why, "predictions_url: " + w);
   if (pose_channel_prefix.empty()) return Fail(why, "pose_channel_prefix: empty");
   if (detections_channel_prefix.empty()) return Fail(why, "detections_channel_prefix: empty");
   if (status_channel.empty() || status_channel.size() > kMaxLcmChannel)
@@ -81,7 +85,9 @@ Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::str
        b.Boolean("publish_detections", &o->publish_detections),
        b.String("node_detections_channel_prefix", &o->node_detections_channel_prefix),
        b.String("node_status_channel", &o->node_status_channel),
-       b.String("predictions_channel_prefix", &o->predictions_channel_prefix)});
+       b.String("predictions_channel_prefix", &o->predictions_channel_prefix),
+       b.String("node_detections_url", &o->node_detections_url),
+       b.String("predictions_url", &o->predictions_url)});
   if (!st.ok()) return st;
   if (std::string why; !o->Check(&why)) {  // why = "field: what"
     const size_t colon = why.find(": ");

@@ -32,6 +32,19 @@ struct LcmOptions {
   // role fuse publishes marker_predictions_t for each received camera on prefix + camera id;
   // role detect subscribes for its own cameras.
   std::string predictions_channel_prefix = "MCTRACK_PREDICTIONS_";
+  // Separate LCM URLs (another port, docs/scale-out.md "Channels and URLs") for the detection
+  // nodes' node_detections_t and for the fusion node's predictions; empty: `url`. LCM's udpm
+  // receiver takes every datagram of its group and port into the process and drops the
+  // channels nobody subscribed to only there: on one URL every node and every pose subscriber
+  // receives every camera's detections and predictions (~7 700 datagrams/s at 64 cameras).
+  std::string node_detections_url;
+  std::string predictions_url;
+  const std::string& NodeDetectionsUrl() const {
+    return node_detections_url.empty() ? url : node_detections_url;
+  }
+  const std::string& PredictionsUrl() const {
+    return predictions_url.empty() ? url : predictions_url;
+  }
   // "key: what" (url format, empty prefixes, channel length).
   bool Check(std::string* why = nullptr) const;
 };

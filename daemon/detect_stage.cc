@@ -1,11 +1,30 @@
 #include "daemon/detect_stage.h"
 
 #include <algorithm>
+#include <cctype>
+#include <string>
 
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
 
 namespace mct::daemon {
+namespace {
+
+constexpr int kPredictionQueue = 64;
+
+// An LCM channel name (a regular expression to LCM) matching exactly s: ASCII punctuation
+// escaped (LCM anchors the expression itself).
+std::string RegexLiteral(const std::string& s) {
+  std::string r;
+  for (const char ch : s) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (u < 0x80 && !std::isalnum(u) && ch != '_') r += '\\';
+    r += ch;
+  }
+  return r;
+}
+
+}  // namespace
 
 DetectStage::DetectStage(const DetectStageOptions& options, std::shared_ptr<const RigSnapshot> rig,
                          BoundedQueue<CameraDetections>* in, Publisher* publisher,
@@ -27,7 +46,14 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
     d->lcm_ = std::make_unique<lcm::LCM>(options.url);
     if (!d->lcm_->good())
       return MakeError("lcm.url: cannot open LCM at '" + options.url + "' for predictions");
-    d->lcm_->subscribe(options.predictions_prefix + ".*", &DetectStage::OnPredictions, d.get());
+    // One subscription per own camera (exact channel names): LCM's receive thread drops the
+    // other nodes' cameras' predictions before they are queued or decoded. Each with room for
+    // a few periods' messages (LCM's default of 30 per subscription drops the newest).
+    for (const std::string& id : options.camera_ids)
+      d->lcm_
+          ->subscribe(options.predictions_prefix + RegexLiteral(id), &DetectStage::OnPredictions,
+                      d.get())
+          ->setQueueCapacity(kPredictionQueue);
   }
   return d;
 }

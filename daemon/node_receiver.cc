@@ -24,7 +24,15 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
     return MakeError("lcm.url: cannot open LCM at '" + options.url + "' to receive detections");
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);
   // the handler takes the camera from the message.
-  r->lcm_->subscribe(options.channel_prefix + ".*", &NodeReceiver::Handle, r.get());
+  lcm::Subscription* sub =
+      r->lcm_->subscribe(options.channel_prefix + ".*", &NodeReceiver::Handle, r.get());
+  // LCM keeps at most 30 received messages per subscription waiting for handle() and drops
+  // the NEWEST beyond that (lcm_try_enqueue_message): all cameras' detections of one trigger
+  // arrive within a millisecond, so at 32+ cameras one late wake-up of this thread lost
+  // datagrams before anything saw them (docs/benchmarks.md). Room for kLcmQueuePerCamera
+  // frames of every camera; the detection queue behind it drops the oldest.
+  sub->setQueueCapacity(
+      std::max(kLcmQueueMin, kLcmQueuePerCamera * static_cast<int>(options.cameras.size())));
   return r;
 }
 

@@ -33,6 +33,10 @@
 namespace mct::daemon {
 
 inline constexpr int kClockWindows = 10;  // NodeReceiverOptions::clock_window_ns each
+// LCM's queue of received messages waiting for the receiver thread: this many per camera of
+// fuse.cameras, at least kLcmQueueMin (LCM's default is 30 for all of them).
+inline constexpr int kLcmQueuePerCamera = 16;
+inline constexpr int kLcmQueueMin = 64;
 
 struct NodeReceiverOptions {
   std::string url;

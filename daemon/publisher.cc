@@ -20,10 +20,30 @@ int64_t MonotonicToUnixUs(int64_t mono_ns) {
 Result<std::unique_ptr<Publisher>> Publisher::Create(const LcmOptions& options) {
   std::unique_ptr<Publisher> p(new Publisher());
   p->options_ = options;
-  p->lcm_ = std::make_unique<lcm::LCM>(options.url);
-  if (!p->lcm_->good())
-    return MakeError("lcm.url: cannot open LCM at '" + options.url +
-                     "' (bad URL, or no multicast route: see docs/lcm.md)");
+  auto open = [](const std::string& key, const std::string& url,
+                 std::unique_ptr<lcm::LCM>* out) -> Status {
+    *out = std::make_unique<lcm::LCM>(url);
+    if (!(*out)->good())
+      return MakeError(key + ": cannot open LCM at '" + url +
+                       "' (bad URL, or no multicast route: see docs/lcm.md)");
+    return OkStatus();
+  };
+  if (auto st = open("lcm.url", options.url, &p->lcm_); !st.ok()) return st.error();
+  p->nodes_to_ = p->predictions_to_ = p->lcm_.get();
+  if (options.NodeDetectionsUrl() != options.url) {
+    if (auto st = open("lcm.node_detections_url", options.node_detections_url, &p->nodes_lcm_);
+        !st.ok())
+      return st.error();
+    p->nodes_to_ = p->nodes_lcm_.get();
+  }
+  if (options.PredictionsUrl() == options.NodeDetectionsUrl()) {
+    p->predictions_to_ = p->nodes_to_;
+  } else if (options.PredictionsUrl() != options.url) {
+    if (auto st = open("lcm.predictions_url", options.predictions_url, &p->predictions_lcm_);
+        !st.ok())
+      return st.error();
+    p->predictions_to_ = p->predictions_lcm_.get();
+  }
   return p;
 }
 
@@ -33,13 +53,14 @@ uint64_t Publisher::failures() const {
 }
 
 template <typename Message>
-int Publisher::Send(const std::string& prefix, const std::string& name, const Message& m) {
+int Publisher::Send(const std::string& prefix, const std::string& name, const Message& m,
+                    lcm::LCM* to) {
   channel_.assign(prefix);
   channel_ += name;
   const int size = m.getEncodedSize();
   if (buffer_.size() < static_cast<size_t>(size)) buffer_.resize(size);  // the largest so far
   if (m.encode(buffer_.data(), 0, size) != size) return -1;
-  return lcm_->publish(channel_, buffer_.data(), static_cast<unsigned>(size));
+  return (to ? to : lcm_.get())->publish(channel_, buffer_.data(), static_cast<unsigned>(size));
 }
 
 namespace {
@@ -136,7 +157,8 @@ void Publisher::PublishCameraHealth(const mctrack::camera_health_t& health) {
 
 bool Publisher::PublishNodeDetections(const mctrack::node_detections_t& detections) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (Send(options_.node_detections_channel_prefix, detections.camera_id, detections) == 0)
+  if (Send(options_.node_detections_channel_prefix, detections.camera_id, detections, nodes_to_) ==
+      0)
     return true;
   ++failures_;
   return false;
@@ -149,7 +171,8 @@ void Publisher::PublishNodeStatus(const mctrack::node_status_t& status) {
 
 void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predictions) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (Send(options_.predictions_channel_prefix, predictions.camera_id, predictions) != 0)
+  if (Send(options_.predictions_channel_prefix, predictions.camera_id, predictions,
+           predictions_to_) != 0)
     ++failures_;
 }
 

@@ -68,12 +68,19 @@ class Publisher {
 
  private:
   Publisher() = default;
-  // Encodes m into buffer_ and publishes it on prefix + name; under mu_. 0 or LCM's error.
+  // Encodes m into buffer_ and publishes it on prefix + name over `to` (default: lcm.url);
+  // under mu_. 0 or LCM's error.
   template <typename Message>
-  int Send(const std::string& prefix, const std::string& name, const Message& m);
+  int Send(const std::string& prefix, const std::string& name, const Message& m,
+           lcm::LCM* to = nullptr);
 
   LcmOptions options_;
-  std::unique_ptr<lcm::LCM> lcm_;
+  std::unique_ptr<lcm::LCM> lcm_;  // lcm.url
+  // lcm.node_detections_url and lcm.predictions_url when they differ from url (else null:
+  // lcm_); nodes_lcm_ may serve both.
+  std::unique_ptr<lcm::LCM> nodes_lcm_, predictions_lcm_;
+  lcm::LCM* nodes_to_ = nullptr;
+  lcm::LCM* predictions_to_ = nullptr;
   mutable std::mutex mu_;
   uint64_t failures_ = 0;
   mctrack::object_pose_t pose_;  // the reused messages, channel name and buffer (under mu_)

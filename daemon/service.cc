@@ -255,7 +255,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     if (ds.test_clock_offset_ns != 0)
       spdlog::warn("MCTRACKD_TEST_CLOCK_OFFSET_MS: realtime stamps sent {} ms off (test hook)",
                    ds.test_clock_offset_ns * 1e-6);
-    ds.url = o.lcm.url;
+    ds.url = o.lcm.PredictionsUrl();
     ds.predictions_prefix = o.lcm.predictions_channel_prefix;
     for (const DaemonCameraOptions& c : o.cameras) ds.camera_ids.push_back(c.id);
     auto d = DetectStage::Create(ds, rig, detections.get(), publisher.get(), predictions.get());
@@ -287,7 +287,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   tracking = std::move(*stage);
   if (o.role != Role::kFuse) return OkStatus();
   NodeReceiverOptions ro;
-  ro.url = o.lcm.url;
+  ro.url = o.lcm.NodeDetectionsUrl();
   ro.channel_prefix = o.lcm.node_detections_channel_prefix;
   ro.cameras = o.fuse.cameras;
   ro.first_camera = n - static_cast<int>(o.fuse.cameras.size());

@@ -205,6 +205,22 @@ TEST_F(DaemonConfigTest, LcmUrl) {
     auto r = Read(Append(std::string("lcm: {url: '") + ok + "'}\n"));
     EXPECT_TRUE(r.ok()) << ok << ": " << r.error().message;
   }
+  // The scale-out URLs: checked as lcm.url, empty = lcm.url.
+  ExpectError(Append("lcm: {node_detections_url: 'udpm://10.1.1.1:7668'}\n"),
+              "lcm.node_detections_url", "multicast");
+  ExpectError(Append("lcm: {predictions_url: 'udpm://239.1.1.1:0'}\n"), "lcm.predictions_url",
+              "port");
+  auto d = Read(kMinimal);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_EQ(d->lcm.NodeDetectionsUrl(), d->lcm.url);
+  EXPECT_EQ(d->lcm.PredictionsUrl(), d->lcm.url);
+  auto s =
+      Read(Append("lcm: {url: 'udpm://239.1.1.1:7667?ttl=1', node_detections_url: "
+                  "'udpm://239.1.1.1:7668?ttl=1&recv_buf_size=8388608', predictions_url: "
+                  "'udpm://239.1.1.1:7669?ttl=1'}\n"));
+  ASSERT_TRUE(s.ok()) << s.error().message;
+  EXPECT_EQ(s->lcm.NodeDetectionsUrl(), "udpm://239.1.1.1:7668?ttl=1&recv_buf_size=8388608");
+  EXPECT_EQ(s->lcm.PredictionsUrl(), "udpm://239.1.1.1:7669?ttl=1");
 }
 
 // control.*: the socket of `mctrack record` through the service (daemon/control_socket.h).
