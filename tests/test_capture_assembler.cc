@@ -91,7 +91,8 @@ TEST(CaptureAssembler, CompletingANewerSetEmitsOlderIncompleteSetsFirst) {
   a.Add(Item(1, 110 * kMs), 111 * kMs, &out);
   ASSERT_EQ(out.size(), 2u);
   EXPECT_EQ(out[0].trigger_ns, 100 * kMs);
-  EXPECT_EQ(out[0].reason, EmitReason::kSuperseded);
+  // Camera 1's newer frame proves its 100 ms frame lost: out before the newer set (in order).
+  EXPECT_EQ(out[0].reason, EmitReason::kPassed);
   EXPECT_EQ(out[0].missing, std::vector<int>{1});
   EXPECT_EQ(out[1].trigger_ns, 110 * kMs);
   EXPECT_TRUE(out[1].complete());
@@ -147,6 +148,73 @@ TEST(CaptureAssembler, PendingSetsAreBoundedAndEmittedInOrder) {
   EXPECT_EQ(out[6].trigger_ns, 150 * kMs);
   EXPECT_EQ(out[6].reason, EmitReason::kFlushed);
   EXPECT_EQ(a.pending(), 0);
+}
+
+// A lost frame (or datagram) of a live camera: its next frame proves the old one will not
+// come, so the set missing only it goes out then, not at the deadline; a set that still waits
+// for a camera which has not moved on keeps waiting.
+TEST(CaptureAssembler, SetMissingOnlyPassedCamerasGoesOutBeforeTheDeadline) {
+  Assembler a(Options(3));
+  std::vector<Set> out;
+  a.Add(Item(0, 100 * kMs), 101 * kMs, &out);
+  a.Add(Item(1, 100 * kMs), 101 * kMs, &out);  // camera 2's 100 ms frame is lost
+  a.Add(Item(0, 110 * kMs), 111 * kMs, &out);
+  a.Add(Item(1, 110 * kMs), 111 * kMs, &out);
+  EXPECT_TRUE(out.empty());                          // camera 2 has not moved on yet
+  a.Add(Item(2, 110 * kMs + kMs), 112 * kMs, &out);  // its next frame: 100 passed, 110 complete
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].trigger_ns, 100 * kMs);
+  EXPECT_EQ(out[0].reason, EmitReason::kPassed);
+  EXPECT_EQ(out[0].missing, std::vector<int>{2});
+  EXPECT_EQ(out[1].trigger_ns, 110 * kMs);
+  EXPECT_TRUE(out[1].complete());
+  EXPECT_EQ(a.counters().emitted_passed, 1u);
+  out.clear();
+  // Two cameras missing from the 120 ms set: one moving on is not enough.
+  a.Add(Item(0, 120 * kMs), 121 * kMs, &out);
+  a.Add(Item(1, 130 * kMs), 131 * kMs, &out);  // camera 1 passed 120
+  EXPECT_TRUE(out.empty());                    // camera 2 may still deliver 120
+  a.Add(Item(2, 120 * kMs), 132 * kMs, &out);  // it does: 120 complete but for passed camera 1
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].trigger_ns, 120 * kMs);
+  EXPECT_EQ(out[0].missing, std::vector<int>{1});
+  out.clear();
+  // A frame within the tolerance (2.5 ms) joins its trigger's set: 130 passed by all three
+  // cameras, 140 complete.
+  a.Add(Item(0, 140 * kMs), 141 * kMs, &out);
+  a.Add(Item(1, 140 * kMs), 141 * kMs, &out);
+  EXPECT_TRUE(out.empty());  // 130 still waits for camera 2 (its newest frame is 120)
+  a.Add(Item(2, 140 * kMs + 2 * kMs), 142 * kMs, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].trigger_ns, 130 * kMs);
+  EXPECT_EQ(out[0].reason, EmitReason::kPassed);
+  EXPECT_EQ(out[0].missing, (std::vector<int>{0, 2}));
+  EXPECT_EQ(out[1].trigger_ns, 140 * kMs);
+  EXPECT_EQ(out[1].reason, EmitReason::kComplete);
+  EXPECT_EQ(a.counters().emitted_passed, 3u);
+  // An unexpected (gone) camera is not waited for, passed or not.
+  out.clear();
+  a.SetExpected(2, false, &out);
+  a.Add(Item(0, 150 * kMs), 151 * kMs, &out);
+  a.Add(Item(0, 160 * kMs), 161 * kMs, &out);  // camera 1 silent: 150 waits
+  EXPECT_TRUE(out.empty());
+  a.Add(Item(1, 160 * kMs), 162 * kMs, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].reason, EmitReason::kPassed);
+  EXPECT_EQ(out[0].missing, (std::vector<int>{1, 2}));
+  EXPECT_EQ(out[1].missing, std::vector<int>{2});
+  // A set started by a slow camera after the others moved on goes out at once.
+  Assembler b(Options(2));
+  out.clear();
+  b.Add(Item(0, 110 * kMs), 111 * kMs, &out);
+  b.Add(Item(1, 100 * kMs), 112 * kMs, &out);  // camera 0's 100 ms frame was lost
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].trigger_ns, 100 * kMs);
+  EXPECT_EQ(out[0].reason, EmitReason::kPassed);
+  EXPECT_EQ(out[0].missing, std::vector<int>{0});
+  b.Add(Item(1, 110 * kMs), 113 * kMs, &out);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_TRUE(out[1].complete());
 }
 
 // A camera known gone (a detection node not heard) must not make every set wait for the

@@ -21,6 +21,12 @@
 // SetExpected(c, false) for a camera known gone (a detection node not heard, docs/scale-out.md)
 // keeps the sets from waiting deadline_ns for it; its items are still taken when they come, and
 // it is listed in `missing` when absent. SetExpected(c, true) when it is back.
+// Passed cameras (kTrigger): an item of camera c of a later trigger (at least one period minus
+// the tolerance after a set's) proves that c's item for that older pending set will never come
+// (each camera's items arrive in order: one detection thread per camera, one sender per remote
+// camera); an older set whose every expected camera reported or passed it goes out at once
+// (kPassed, listed missing) instead of at its deadline: a lost frame or datagram costs the set
+// one period, not deadline_ns.
 // Not thread-safe: one assembler thread feeds it.
 #pragma once
 
@@ -71,7 +77,8 @@ struct FrameSetItem {
   Payload payload{};
 };
 
-enum class EmitReason { kComplete, kDeadline, kEvicted, kSuperseded, kFlushed };
+// kPassed: every camera missing from it delivered a newer frame (its frame was lost).
+enum class EmitReason { kComplete, kDeadline, kEvicted, kSuperseded, kFlushed, kPassed };
 
 template <typename Payload>
 struct AssembledSet {
@@ -103,6 +110,7 @@ struct AssemblerCounters {
   uint64_t duplicate_items = 0;     // discarded: camera already in the matching set
   uint64_t replaced_items = 0;      // kNearest: an item replaced by its camera's nearer one
   uint64_t invalid_items = 0;       // discarded: camera index out of range
+  uint64_t emitted_passed = 0;      // kPassed: emitted before the deadline (missing ones passed)
   uint64_t sets_allocated = 0;      // no spare set was left (sets not handed back)
 };
 
@@ -119,6 +127,7 @@ class FrameSetAssembler {
     for (int i = 0; i < options_.max_pending_sets + 2; ++i) spares_.push_back(MakeSet());
     expected_.assign(options_.num_cameras, true);
     num_expected_ = options_.num_cameras;
+    newest_ns_.assign(options_.num_cameras, std::numeric_limits<int64_t>::min());
   }
 
   // Whether sets wait for `camera` (see above). Making it unexpected emits the pending sets that
@@ -131,10 +140,7 @@ class FrameSetAssembler {
     for (Pending& p : pending_)
       if (p.set.items[camera]) p.count_expected += expected ? 1 : -1;
     for (size_t i = pending_.size(); i-- > 0;)
-      if (Complete(pending_[i])) {
-        EmitThrough(i, EmitReason::kComplete, out);
-        return;
-      }
+      if (EmitIfReady(i, out)) return;
   }
   bool expected(int camera) const { return expected_[camera]; }
 
@@ -150,6 +156,10 @@ class FrameSetAssembler {
     const int64_t tol = options_.tolerance_ns();
     size_t pos = 0;  // first pending set not older than the item (beyond tolerance)
     while (pos < pending_.size() && pending_[pos].set.trigger_ns < item.trigger_ns - tol) ++pos;
+    if (options_.grouping == FrameSetGrouping::kTrigger) {
+      newest_ns_[item.camera_index] = std::max(newest_ns_[item.camera_index], item.trigger_ns);
+      if (pos > 0) pos = EmitPassed(pos, item.camera_index, out);
+    }
     if (options_.grouping == FrameSetGrouping::kNearest) {
       if (AddNearest(pos, item, out)) return;
       // Its own set, in time order (it may lie within the tolerance of a set of its camera).
@@ -165,7 +175,7 @@ class FrameSetAssembler {
       p.set.camera_trigger_ns[item.camera_index] = item.trigger_ns;
       slot = std::move(item.payload);
       Count(p, item.camera_index);
-      if (Complete(p)) EmitThrough(pos, EmitReason::kComplete, out);
+      EmitIfReady(pos, out);
       return;
     }
     if (have_emitted_ && item.trigger_ns <= last_emitted_ns_ + tol) {
@@ -189,8 +199,7 @@ class FrameSetAssembler {
     p.set.items[camera] = std::move(item.payload);
     Count(p, camera);
     pending_.insert(pending_.begin() + static_cast<std::ptrdiff_t>(pos), std::move(p));
-    if (Complete(pending_[pos])) {
-      EmitThrough(pos, EmitReason::kComplete, out);
+    if (EmitIfReady(pos, out)) {
     } else if (evict && pos == 0) {
       ++counters_.evicted;
       EmitThrough(0, EmitReason::kEvicted, out);
@@ -243,6 +252,37 @@ class FrameSetAssembler {
   }
   bool Complete(const Pending& p) const {
     return num_expected_ > 0 && p.count_expected == num_expected_;
+  }
+  // Every expected camera is in p or delivered a frame of a later trigger (within the
+  // tolerance of p's next trigger or after it): nothing more can come for p.
+  bool Passed(const Pending& p) const {
+    if (num_expected_ == 0) return false;
+    const int64_t next = p.set.trigger_ns + options_.frame_period_ns - options_.tolerance_ns();
+    for (int c = 0; c < options_.num_cameras; ++c)
+      if (expected_[c] && !p.set.items[c] && newest_ns_[c] < next) return false;
+    return true;
+  }
+  // Emits pending_[i] (and the older ones) if complete, or (kTrigger) passed. True if it did.
+  bool EmitIfReady(size_t i, std::vector<Set>* out) {
+    if (Complete(pending_[i])) {
+      EmitThrough(i, EmitReason::kComplete, out);
+      return true;
+    }
+    if (options_.grouping != FrameSetGrouping::kTrigger || !Passed(pending_[i])) return false;
+    ++counters_.emitted_passed;
+    EmitThrough(i, EmitReason::kPassed, out);
+    return true;
+  }
+  // kTrigger: camera's newest item is newer than pending_[0..pos-1]. Emits the newest of
+  // those that it leaves passed (and the older ones); returns pos shifted by what went out.
+  size_t EmitPassed(size_t pos, int camera, std::vector<Set>* out) {
+    for (size_t i = pos; i-- > 0;) {
+      if (pending_[i].set.items[camera] || !Passed(pending_[i])) continue;
+      ++counters_.emitted_passed;
+      EmitThrough(i, EmitReason::kPassed, out);
+      return pos - (i + 1);
+    }
+    return pos;
   }
 
   // kNearest: puts the item into the pending set nearest in time within the tolerance (from
@@ -315,9 +355,10 @@ class FrameSetAssembler {
   }
 
   FrameSetAssemblerOptions options_;
-  std::vector<Pending> pending_;  // ascending trigger time, at most max_pending_sets (+1 briefly)
-  std::vector<Set> spares_;       // recycled sets, at most max_pending_sets + 2
-  std::vector<bool> expected_;    // per camera: sets wait for it
+  std::vector<Pending> pending_;    // ascending trigger time, at most max_pending_sets (+1 briefly)
+  std::vector<Set> spares_;         // recycled sets, at most max_pending_sets + 2
+  std::vector<bool> expected_;      // per camera: sets wait for it
+  std::vector<int64_t> newest_ns_;  // per camera: the newest trigger of its items (kTrigger)
   int num_expected_ = 0;
   int64_t last_emitted_ns_ = 0;
   bool have_emitted_ = false;
