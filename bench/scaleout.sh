@@ -57,11 +57,9 @@ run() {  # run MODE: all | split
   mkdir -p "$dir"
   MODE=$mode DIR=$dir unshare -n bash -c '
     set -euo pipefail
-    ip link set lo up multicast on
-    ip route add 224.0.0.0/4 dev lo
-    "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$DIR/poses.csv" \
-      --timeout $((DURATION + 60)) --ready "$DIR/ready" &
-    rec=$!
+    source "$SRC/tests/cli/scaleout.bash"
+    netns_lo
+    start_pose_recorder "$DIR/poses.csv" "$DIR/ready" $((DURATION + 60))
     if [ "$MODE" = split ]; then
       "$PY" - "$GEN" "$DIR/wire.json" $((DURATION + 4)) <<PY &
 import json, sys, time
@@ -81,7 +79,6 @@ json.dump({"seconds": dt, "messages": n, "bytes": b, "bytes_per_s_per_camera":
 PY
       wire=$!
     fi
-    for _ in $(seq 100); do [ -f "$DIR/ready" ] && break; sleep 0.1; done
     if [ "$MODE" = all ]; then
       "$D" --config "$WORK/all.yaml" --run-for $((DURATION + 6)) 2>"$DIR/log" &
       pid=$!

@@ -12,8 +12,15 @@
 # Ethernet + IP + UDP + LCM), the per-node counts.
 # --replay-only: namespace 1 replays cam0-cam7 too (the fusion side and the network alone, without
 # real detection's CPU on the shared cores).
+# URLs: the detections on lcm.node_detections_url (port 7668), the predictions on
+# lcm.predictions_url (port 7669), poses and status on lcm.url (7667), so no process receives
+# datagrams it does not use; --one-url puts everything on lcm.url (as before). --recv-buf BYTES
+# adds recv_buf_size=BYTES to the receiving URLs (default: LCM's own 2 MB request).
+# At the end: every UDP socket's kernel drops per namespace (/proc/net/udp), the interfaces'
+# dropped counters and the softnet backlog drops (where a datagram can be lost on the way).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
 #        [--replay-only] [--deadline-ms MS]   (frame_sets.deadline_ms of the fusion node, default 50)
+#        [--one-url] [--recv-buf BYTES]
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
@@ -22,6 +29,8 @@ DURATION=10
 FPS=60
 REAL=1
 DEADLINE=50
+SPLIT=1
+RECV_BUF=
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=$2; shift 2 ;;
@@ -30,10 +39,12 @@ while [ $# -gt 0 ]; do
     --fps) FPS=$2; shift 2 ;;
     --replay-only) REAL=0; shift ;;
     --deadline-ms) DEADLINE=$2; shift 2 ;;
+    --one-url) SPLIT=0; shift ;;
+    --recv-buf) RECV_BUF=$2; shift 2 ;;
     *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
   esac
 done
-D=$BUILD/daemon/mctrackd
+D=${MCTRACKD:-$BUILD/daemon/mctrackd}  # MCTRACKD: another build of it (A/B runs)
 GEN=$BUILD/lcmtypes/python
 PY=$BUILD/lcmtypes/pyvenv/bin/python
 MCTRACK=$BUILD/tools/mctrack
@@ -43,7 +54,18 @@ K=30  # scene frames cycled (the sim's preload and the replayed file)
 "$MCTRACK" simulate --preset paper-r0.9 --frames 2 --no-images --corners exact --out "$WORK/p" \
   >/dev/null 2>&1
 URL="udpm://239.255.76.67:7667?ttl=1"
-export D GEN PY WORK SRC DURATION FPS URL K REAL
+NURL=$URL PURL=$URL
+[ "$SPLIT" = 0 ] || { NURL="udpm://239.255.76.67:7668?ttl=1"; PURL="udpm://239.255.76.67:7669?ttl=1"; }
+# Who receives on which URL: the fusion node on NURL, the detection node on PURL.
+RNURL=$NURL RPURL=$PURL
+[ -z "$RECV_BUF" ] || { RNURL="$NURL&recv_buf_size=$RECV_BUF"; RPURL="$PURL&recv_buf_size=$RECV_BUF"; }
+LCM_FUSE="{url: \"$URL\", node_detections_url: \"$RNURL\", predictions_url: \"$PURL\"}"
+LCM_DETECT="{url: \"$URL\", node_detections_url: \"$NURL\", predictions_url: \"$RPURL\"}"
+if [ "$SPLIT" = 0 ]; then  # the keys a build without them does not know (MCTRACKD=...)
+  LCM_FUSE="{url: \"$RNURL\"}"
+  LCM_DETECT="{url: \"$RPURL\"}"
+fi
+export D GEN PY WORK SRC DURATION FPS URL NURL K REAL
 for N in $COUNTS; do
   R=$WORK/n$N
   mkdir -p "$R"
@@ -55,7 +77,7 @@ for N in $COUNTS; do
     echo "calibration: $R/s/gt/calibration.yaml"
     echo "role: detect"
     echo "node: {id: det-real}"
-    echo "lcm: {url: \"$URL\"}"
+    echo "lcm: $LCM_DETECT"
     echo "cameras:"
     for c in $(seq 0 7); do
       echo "  - {id: cam$c, backend: sim, params: {scene: $R/scene.yaml, fps: $FPS, preload_frames: $K, seed: 1, realtime_grid: true}}"
@@ -68,7 +90,7 @@ node: {id: fusion}
 cameras: []
 fuse: {cameras: [$all], fps: $FPS, node_timeout_ms: 300}
 frame_sets: {deadline_ms: $DEADLINE}
-lcm: {url: "$URL"}
+lcm: $LCM_FUSE
 EOF2
   # The replayed cameras cam8.. split over namespaces 2-4.
   rest=$((N - 8))
@@ -81,16 +103,10 @@ EOF2
     timeout $((DURATION + 180)) unshare -n bash -c '
     set -euo pipefail
     trap "kill \$(jobs -p) 2>/dev/null || true" EXIT  # nothing of this run outlives it
-    source "$SRC/bench/netns_bridge.bash"
+    source "$SRC/tests/cli/scaleout.bash"
     netns_bridge 4 $((DURATION + 170))
-    "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --url "$URL" --csv "$R/poses.csv" \
-      --timeout $((DURATION + 150)) --ready "$R/ready" &
-    rec=$!
-    for _ in $(seq 100); do [ -f "$R/ready" ] && break; sleep 0.1; done
-    "$D" --config "$R/fuse.yaml" 2>"$R/log" &
-    fuse=$!
-    for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$R/log" && break; sleep 0.1; done
-    cal=$(grep -o "calibration [0-9a-f]*$" "$R/log" | head -1 | cut -d" " -f2)
+    start_pose_recorder "$R/poses.csv" "$R/ready" $((DURATION + 150)) --url "$URL"
+    start_fusion "$R/fuse.yaml" "$R/log"
     pids=()
     if [ "$REAL" = 1 ]; then
       nsenter -t ${kids[0]} -n "$D" --config "$R/detect.yaml" 2>"$R/detect.log" &
@@ -99,7 +115,7 @@ EOF2
       for _ in $(seq 1200); do grep -q "ready:" "$R/detect.log" && break; sleep 0.1; done
     else
       nsenter -t ${kids[0]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
-        --url "$URL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
+        --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
         --node-id replay-1 --cameras cam0,cam1,cam2,cam3,cam4,cam5,cam6,cam7 \
         --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
@@ -111,11 +127,12 @@ EOF2
       i=$((i + 1))
       [ -n "$g" ] || continue
       nsenter -t ${kids[$((i - 1))]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
-        --url "$URL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
+        --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
         --node-id replay-$i --cameras "$g" --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
     done
     sleep 2
+    sd0=$(python3 -c "print(sum(int(l.split()[1], 16) for l in open(\"/proc/net/softnet_stat\")))")
     # /proc/net/dev of this netns: bytes the nodes sent into the bridge (rx of its ports), and
     # what the bridge sent to each node (tx, per port: the multicast is flooded to every port).
     rxb() { awk -F"[: ]+" "/ vf[1-4]:/ {s += \$3; t += \$11} END {print s, t / 4}" /proc/net/dev; }
@@ -126,12 +143,26 @@ EOF2
     echo "$rx0 $rx1" > "$R/rx_bytes"
     [ ${#pids[@]} -eq 0 ] || wait "${pids[@]}" || true
     [ ${#pids[@]} -gt 0 ] || sleep 2
+    {
+      echo "softnet backlog drops (all CPUs, the whole machine) during the run: $(($(python3 -c \
+        "print(sum(int(l.split()[1], 16) for l in open(\"/proc/net/softnet_stat\")))") - sd0))"
+      echo "fusion namespace: UDP sockets"; udp_drops | sed "s/^/  /"
+      for k in "${kids[@]}"; do
+        echo "node namespace $k: UDP sockets"; nsenter -t $k -n bash -c "source $SRC/tests/cli/scaleout.bash; udp_drops" | sed "s/^/  /"
+      done
+      echo "interfaces with drops (rx/tx dropped):"
+      awk -F"[: ]+" "NR > 2 && (\$6 + \$14 > 0) {print \"  \" \$2, \$6, \$14}" /proc/net/dev
+      for k in "${kids[@]}"; do
+        nsenter -t $k -n awk -F"[: ]+" "NR > 2 && (\$6 + \$14 > 0) {print \"  \" \$2, \$6, \$14}" /proc/net/dev
+      done
+    } > "$R/drops"
     [ -z "$det" ] || { kill -TERM $det; wait $det || true; }
     kill -TERM $fuse; wait $fuse || true
     sleep 0.3; kill -INT $rec; wait $rec || true
     kill "${kids[@]}" 2>/dev/null || true
   ' >"$R/out" 2>&1 || echo "(the namespace script failed for $N cameras: $R/out)"
-  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms (load $(cut -d' ' -f1 /proc/loadavg))"
+  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, recv_buf ${RECV_BUF:-default} (load $(cut -d' ' -f1 /proc/loadavg))"
+  sed 's/^/  /' "$R/drops" 2>/dev/null || true
   grep -hE "node [a-z0-9-]+: [0-9]+ detections|stopped after|latency over" "$R/log" |
     sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  /' | cut -c1-200
   grep -hE " cam[0-7]: .* frames|detections searched|stopped after" "$R/detect.log" |
@@ -155,9 +186,14 @@ if cpu:
         cpu["cpu_pct_of_2_cores"], cpu["window_s"], cpu["loadavg_start"][0]))
 dd = [(int(x["publish_mono_ns"]) - int(x["detection_done_mono_ns"])) * 1e-6 for x in rows]
 ex = [(int(x["publish_mono_ns"]) - int(x["exposure_mono_ns"])) * 1e-6 for x in rows]
+# The nodes' and the network's part: exposure -> the set's last detection received (its
+# detection_done stamp is the fusion node's reception).
+ea = [(int(x["detection_done_mono_ns"]) - int(x["exposure_mono_ns"])) * 1e-6 for x in rows]
 print("  last detection arrival -> publish p50 %.2f p99 %.2f ms; exposure -> publish p50 %.2f "
       "p99 %.2f ms (%d poses in the window)" % (pct(dd, .5), pct(dd, .99), pct(ex, .5),
                                                 pct(ex, .99), len(rows)))
+print("  exposure -> last detection arrival (nodes + network) p50 %.2f p99 %.2f ms" % (
+    pct(ea, .5), pct(ea, .99)))
 try:
     rx0, tx0, rx1, tx1 = map(float, open(os.path.join(r, "rx_bytes")).read().split())
     w = cpu["window_s"] if cpu else dur

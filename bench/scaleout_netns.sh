@@ -46,17 +46,11 @@ EOF2
 export D GEN PY WORK SRC DURATION OFFSET LOSS FPS URL
 timeout $((DURATION + 120)) unshare -n bash -c '
   set -euo pipefail
-  source "$SRC/bench/netns_bridge.bash"
+  source "$SRC/tests/cli/scaleout.bash"
   netns_bridge 4 $((DURATION + 100))
-  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --url "$URL" --csv "$WORK/poses.csv" \
-    --timeout $((DURATION + 30)) --ready "$WORK/ready" &
-  rec=$!
-  for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
-  MCTRACKD_TEST_RECEIVE_LOSS_PCT=$LOSS "$D" --config "$WORK/fuse.yaml" --run-for $((DURATION + 3)) \
-    2>"$WORK/log" &
-  fuse=$!
-  for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$WORK/log" && break; sleep 0.1; done
-  cal=$(grep -o "calibration [0-9a-f]*$" "$WORK/log" | head -1 | cut -d" " -f2)
+  start_pose_recorder "$WORK/poses.csv" "$WORK/ready" $((DURATION + 30)) --url "$URL"
+  MCTRACKD_TEST_RECEIVE_LOSS_PCT=$LOSS start_fusion "$WORK/fuse.yaml" "$WORK/log" \
+    --run-for $((DURATION + 3))
   node() {  # node NS_INDEX ID CAMERAS DURATION [extra args]
     local k=${kids[$(($1 - 1))]} id=$2 cams=$3 dur=$4; shift 4
     nsenter -t $k -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" --url "$URL" \

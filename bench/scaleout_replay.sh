@@ -45,16 +45,10 @@ for off in $OFFSETS; do
   mkdir -p "$dir"
   OFF=$off DIR=$dir unshare -n bash -c '
     set -euo pipefail
-    ip link set lo up multicast on
-    ip route add 224.0.0.0/4 dev lo
-    "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$DIR/poses.csv" \
-      --timeout $((DURATION + 20)) --ready "$DIR/ready" &
-    rec=$!
-    for _ in $(seq 100); do [ -f "$DIR/ready" ] && break; sleep 0.1; done
-    "$D" --config "$WORK/fuse.yaml" --run-for $((DURATION + 3)) 2>"$DIR/log" &
-    fuse=$!
-    for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$DIR/log" && break; sleep 0.1; done
-    cal=$(grep -o "calibration [0-9a-f]*$" "$DIR/log" | head -1 | cut -d" " -f2)
+    source "$SRC/tests/cli/scaleout.bash"
+    netns_lo
+    start_pose_recorder "$DIR/poses.csv" "$DIR/ready" $((DURATION + 20))
+    start_fusion "$WORK/fuse.yaml" "$DIR/log" --run-for $((DURATION + 3))
     common=(--types "$GEN" --detections "$WORK/s/detections.jsonl" --calibration-id "$cal" \
             --duration "$DURATION")
     "$PY" "$SRC/tests/lcm/replay_detections.py" "${common[@]}" --cameras cam0,cam1 --node-id A &

@@ -45,15 +45,10 @@ EOF2
 export PY D GEN WORK SRC SLOW
 timeout $((90 * SLOW)) unshare -n bash -c '
   set -euo pipefail
-  ip link set lo up multicast on
-  ip route add 224.0.0.0/4 dev lo
-  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
-    --timeout $((40 * SLOW)) --ready "$WORK/ready" &
-  rec=$!
-  for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
-  [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
-  "$D" --config "$WORK/fuse.yaml" 2>"$WORK/fuse.log" &
-  fuse=$!
+  source "$SRC/tests/cli/scaleout.bash"
+  netns_lo
+  start_pose_recorder "$WORK/poses.csv" "$WORK/ready" $((40 * SLOW))
+  start_fusion "$WORK/fuse.yaml" "$WORK/fuse.log"
   "$D" --config "$WORK/detect.yaml" 2>"$WORK/detect1.log" &
   det=$!
   for _ in $(seq $((100 * SLOW))); do grep -q "node det-a: joined" "$WORK/fuse.log" && break; sleep 0.1; done

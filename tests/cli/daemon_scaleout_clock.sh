@@ -29,17 +29,10 @@ EOF2
 export PY D GEN WORK SRC DURATION
 timeout $((60 * SLOW)) unshare -n bash -c '
   set -euo pipefail
-  ip link set lo up multicast on
-  ip route add 224.0.0.0/4 dev lo
-  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$WORK/poses.csv" \
-    --timeout $((DURATION + 30)) --ready "$WORK/ready" &
-  rec=$!
-  for _ in $(seq 100); do [ -f "$WORK/ready" ] && break; sleep 0.1; done
-  [ -f "$WORK/ready" ] || { echo "FAIL: python subscriber did not start" >&2; exit 1; }
-  "$D" --config "$WORK/fuse.yaml" 2>"$WORK/fuse.log" &
-  fuse=$!
-  for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$WORK/fuse.log" && break; sleep 0.1; done
-  cal=$(grep -o "calibration [0-9a-f]*$" "$WORK/fuse.log" | head -1 | cut -d" " -f2)
+  source "$SRC/tests/cli/scaleout.bash"
+  netns_lo
+  start_pose_recorder "$WORK/poses.csv" "$WORK/ready" $((DURATION + 30))
+  start_fusion "$WORK/fuse.yaml" "$WORK/fuse.log"
   # The nodes outlive the fusion node: no set at the end waits for a node that just stopped.
   common=(--types "$GEN" --detections "$WORK/s/detections.jsonl" --calibration-id "$cal"
           --duration $((DURATION + 2)) --fps 30)

@@ -88,7 +88,9 @@ def main():
         out.flush()
         counts[m.object_id] = counts.get(m.object_id, 0) + 1
 
-    lc.subscribe(a.channel, on_pose)
+    # LCM queues at most 30 messages per subscription for handle() and drops the newest beyond:
+    # a Python subscriber at nice 19 on a loaded machine falls that far behind (seq gaps).
+    lc.subscribe(a.channel, on_pose).set_queue_capacity(1000)
     if a.status_csv:
         from mctrack import tracker_status_t
         status_out = open(a.status_csv, "w")

@@ -1,0 +1,80 @@
+# Shared start-up of the scale-out tests (tests/cli/daemon_scaleout*.sh) and benchmarks
+# (bench/scaleout*.sh), sourced inside a fresh network namespace (unshare -n). Expects PY (a
+# python with PyPI lcm), GEN (the generated Python types), SRC (the source tree) and, for
+# start_fusion, D (mctrackd).
+
+# netns_lo: multicast on loopback only (the tests: ttl=0, one namespace).
+netns_lo() {
+  ip link set lo up multicast on
+  ip route add 224.0.0.0/4 dev lo
+}
+
+# netns_bridge N HOLD_S: one bridge br0 (10.77.0.1/24, multicast snooping off, the multicast
+# route on it) and N detection namespaces, each held by a sleeping process and joined to the
+# bridge by a veth pair (vf<i> on the bridge, vc<i> = 10.77.0.<i+1> inside, its multicast route
+# on vc<i>). Nothing is routed anywhere else: with LCM's ttl=1 no packet leaves the machine.
+# Sets the array `kids` (the holders' pids: nsenter -t PID -n ...).
+netns_bridge() {
+  local n=$1 hold=$2 i kid
+  ip link set lo up
+  ip link add br0 type bridge mcast_snooping 0
+  ip addr add 10.77.0.1/24 dev br0
+  ip link set br0 up
+  ip route add 224.0.0.0/4 dev br0
+  kids=()
+  for ((i = 1; i <= n; i++)); do
+    unshare -n sleep "$hold" &
+    kid=$!
+    kids+=("$kid")
+    sleep 0.1
+    ip link add vf$i type veth peer name vc$i
+    ip link set vc$i netns "$kid"
+    ip link set vf$i master br0 up
+    nsenter -t "$kid" -n sh -c "ip link set lo up; ip link set vc$i up; \
+      ip addr add 10.77.0.$((i + 1))/24 dev vc$i; ip route add 224.0.0.0/4 dev vc$i"
+  done
+}
+
+# start_pose_recorder CSV READY_FILE TIMEOUT_S [pose_recorder.py args...]: the independent
+# subscriber (tests/lcm/pose_recorder.py) in the background, `rec` = its pid; returns once it
+# subscribed (fails after 10 s).
+start_pose_recorder() {
+  local csv=$1 ready=$2 timeout=$3
+  shift 3
+  "$PY" "$SRC/tests/lcm/pose_recorder.py" --types "$GEN" --csv "$csv" --timeout "$timeout" \
+    --ready "$ready" "$@" &
+  rec=$!
+  for _ in $(seq 100); do [ -f "$ready" ] && break; sleep 0.1; done
+  [ -f "$ready" ] || { echo "FAIL: python subscriber did not start" >&2; return 1; }
+}
+
+# start_fusion CONFIG LOG [mctrackd args...]: the fusion node in the background, `fuse` = its
+# pid, `cal` = the calibration id it logs at start (the replaying nodes send it); fails if it
+# does not log one within 10 s.
+start_fusion() {
+  local config=$1 log=$2
+  shift 2
+  "$D" --config "$config" "$@" 2>"$log" &
+  fuse=$!
+  for _ in $(seq 100); do grep -q "calibration [0-9a-f]*$" "$log" && break; sleep 0.1; done
+  cal=$(grep -o "calibration [0-9a-f]*$" "$log" | head -1 | cut -d" " -f2)
+  [ -n "$cal" ] || { echo "FAIL: the fusion node did not start: $(tail -3 "$log")" >&2; return 1; }
+}
+
+# udp_drops: "port P rx_queue BYTES drops N PROCESS" of every UDP socket of this namespace
+# (/proc/net/udp; drops = datagrams the kernel dropped: the socket's receive buffer was full;
+# PROCESS = the command owning the socket, when visible).
+udp_drops() {
+  local f port owner fd
+  while read -r -a f; do
+    [ "${f[0]}" != sl ] || continue
+    port=$((16#${f[1]#*:}))
+    owner=
+    for fd in /proc/[0-9]*/fd/*; do
+      [ "$(readlink "$fd" 2>/dev/null)" = "socket:[${f[9]}]" ] || continue
+      owner=$(tr '\0\n' '  ' < "${fd%/fd/*}/cmdline" | cut -c1-60)
+      break
+    done
+    echo "port $port rx_queue $((16#${f[4]#*:})) drops ${f[12]} $owner"
+  done < /proc/net/udp
+}
