@@ -15,8 +15,8 @@
 # URLs: the detections on lcm.node_detections_url (port 7668), the predictions on
 # lcm.predictions_url (port 7669), poses and status on lcm.url (7667), so no process receives
 # datagrams it does not use; --one-url puts everything on lcm.url (as before). --recv-buf BYTES
-# adds recv_buf_size=BYTES to the receiving URLs (default: LCM's own 2 MB request).
-# At the end: every UDP socket's kernel drops per namespace (/proc/net/udp), the interfaces'
+# adds recv_buf_size=BYTES to the receiving URLs (default: mctrackd adds 2 MB, docs/scale-out.md).
+# At the end: every LCM socket's buffer and kernel drops per namespace (ss -uanpm), the interfaces'
 # dropped counters and the softnet backlog drops (where a datagram can be lost on the way).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
 #        [--replay-only] [--deadline-ms MS]   (frame_sets.deadline_ms of the fusion node, default 50)

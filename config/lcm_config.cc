@@ -98,6 +98,12 @@ Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::str
   return OkStatus();
 }
 
+std::string UdpmWithRecvBuf(const std::string& url, int bytes) {
+  if (url.rfind("udpm://", 0) != 0 || url.find("recv_buf_size=") != std::string::npos) return url;
+  return url + (url.find('?') == std::string::npos ? "?" : "&") +
+         "recv_buf_size=" + std::to_string(bytes);
+}
+
 Status BindIdList(const bind::Binder& b, const YAML::Node& n, const std::string& key,
                   std::vector<std::string>* ids) {
   ids->clear();

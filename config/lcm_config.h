@@ -49,6 +49,12 @@ struct LcmOptions {
   bool Check(std::string* why = nullptr) const;
 };
 inline constexpr size_t kMaxLcmChannel = 63;  // LCM_MAX_CHANNEL_NAME_LENGTH
+// A udpm:// URL with recv_buf_size=bytes added unless it names one (other schemes unchanged).
+// On Linux LCM leaves the receive socket at net.core.rmem_default (208 kB on Debian: ~170
+// small datagrams); the kernel caps the request at net.core.rmem_max (doubled) and LCM warns
+// when it got less than asked (docs/scale-out.md, "URLs").
+std::string UdpmWithRecvBuf(const std::string& url, int bytes);
+inline constexpr int kNodeRecvBufBytes = 2 * 1024 * 1024;  // the scale-out receivers' default
 
 // Binds the mapping n (at key path `key`, e.g. "lcm") into *o, with the value checks of Check()
 // reported at the offending key's line.

@@ -43,7 +43,9 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
   std::unique_ptr<DetectStage> d(
       new DetectStage(options, std::move(rig), in, publisher, predictions));
   if (!options.url.empty()) {
-    d->lcm_ = std::make_unique<lcm::LCM>(options.url);
+    // Every camera's predictions reach this socket (one URL for all nodes): a larger buffer
+    // than the kernel's default, unless the URL sets one.
+    d->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
     if (!d->lcm_->good())
       return MakeError("lcm.url: cannot open LCM at '" + options.url + "' for predictions");
     // One subscription per own camera (exact channel names): LCM's receive thread drops the

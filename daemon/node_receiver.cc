@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "config/lcm_config.h"
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
 
@@ -19,7 +20,9 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   r->out_ = out;
   r->snapshot_ = std::move(snapshot);
   r->cameras_.resize(options.cameras.size());
-  r->lcm_ = std::make_unique<lcm::LCM>(options.url);
+  // A receive buffer for bursts of every camera's detections of a trigger (unless the URL sets
+  // one): the kernel's default drops them while this thread waits for a core.
+  r->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
   if (!r->lcm_->good())
     return MakeError("lcm.url: cannot open LCM at '" + options.url + "' to receive detections");
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);

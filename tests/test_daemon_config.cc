@@ -221,6 +221,14 @@ TEST_F(DaemonConfigTest, LcmUrl) {
   ASSERT_TRUE(s.ok()) << s.error().message;
   EXPECT_EQ(s->lcm.NodeDetectionsUrl(), "udpm://239.1.1.1:7668?ttl=1&recv_buf_size=8388608");
   EXPECT_EQ(s->lcm.PredictionsUrl(), "udpm://239.1.1.1:7669?ttl=1");
+  // The scale-out receivers' socket buffer: added to udpm URLs that do not set one.
+  EXPECT_EQ(UdpmWithRecvBuf("udpm://239.1.1.1:7668?ttl=1", 4096),
+            "udpm://239.1.1.1:7668?ttl=1&recv_buf_size=4096");
+  EXPECT_EQ(UdpmWithRecvBuf("udpm://239.1.1.1:7668", 4096),
+            "udpm://239.1.1.1:7668?recv_buf_size=4096");
+  EXPECT_EQ(UdpmWithRecvBuf("udpm://239.1.1.1:7668?recv_buf_size=9", 4096),
+            "udpm://239.1.1.1:7668?recv_buf_size=9");
+  EXPECT_EQ(UdpmWithRecvBuf("memq://", 4096), "memq://");
 }
 
 // control.*: the socket of `mctrack record` through the service (daemon/control_socket.h).

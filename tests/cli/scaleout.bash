@@ -61,20 +61,9 @@ start_fusion() {
   [ -n "$cal" ] || { echo "FAIL: the fusion node did not start: $(tail -3 "$log")" >&2; return 1; }
 }
 
-# udp_drops: "port P rx_queue BYTES drops N PROCESS" of every UDP socket of this namespace
-# (/proc/net/udp; drops = datagrams the kernel dropped: the socket's receive buffer was full;
-# PROCESS = the command owning the socket, when visible).
+# udp_drops: every UDP socket of this namespace bound to a port below 10000 (LCM's): "port P
+# recv_q BYTES rcvbuf BYTES drops N PROCESS" (ss -m: drops = datagrams the kernel dropped
+# because the socket's receive buffer was full).
 udp_drops() {
-  local f port owner fd
-  while read -r -a f; do
-    [ "${f[0]}" != sl ] || continue
-    port=$((16#${f[1]#*:}))
-    owner=
-    for fd in /proc/[0-9]*/fd/*; do
-      [ "$(readlink "$fd" 2>/dev/null)" = "socket:[${f[9]}]" ] || continue
-      owner=$(tr '\0\n' '  ' < "${fd%/fd/*}/cmdline" | cut -c1-60)
-      break
-    done
-    echo "port $port rx_queue $((16#${f[4]#*:})) drops ${f[12]} $owner"
-  done < /proc/net/udp
+  ss -uanpmO | sed -nE 's/.*:([0-9]{1,4}) +[^ ]+ +users:\(\("([^"]+)".*skmem:\(r([0-9]+),rb([0-9]+),.*,d([0-9]+)\).*/port \1 recv_q \3 rcvbuf \4 drops \5 \2/p'
 }
