@@ -32,12 +32,32 @@ struct LcmOptions {
   // role fuse publishes marker_predictions_t for each received camera on prefix + camera id;
   // role detect subscribes for its own cameras.
   std::string predictions_channel_prefix = "MCTRACK_PREDICTIONS_";
-  // node_clock_t (each node's PTP offset, 1 Hz) of roles detect and fuse; role fuse subscribes.
+  // node_clock_t (each node's PTP offset, 1 Hz) of roles detect and fuse, on the node
+  // detections' URL (NodeDetectionsUrl); role fuse subscribes.
   std::string node_clock_channel = "MCTRACK_NODE_CLOCK";
+  // Separate LCM URLs (another port, docs/scale-out.md "Channels and URLs") for the detection
+  // nodes' node_detections_t and for the fusion node's predictions; empty: `url`. LCM's udpm
+  // receiver takes every datagram of its group and port into the process and drops the
+  // channels nobody subscribed to only there: on one URL every node and every pose subscriber
+  // receives every camera's detections and predictions (~7 700 datagrams/s at 64 cameras).
+  std::string node_detections_url;
+  std::string predictions_url;
+  const std::string& NodeDetectionsUrl() const {
+    return node_detections_url.empty() ? url : node_detections_url;
+  }
+  const std::string& PredictionsUrl() const {
+    return predictions_url.empty() ? url : predictions_url;
+  }
   // "key: what" (url format, empty prefixes, channel length).
   bool Check(std::string* why = nullptr) const;
 };
 inline constexpr size_t kMaxLcmChannel = 63;  // LCM_MAX_CHANNEL_NAME_LENGTH
+// A udpm:// URL with recv_buf_size=bytes added unless it names one (other schemes unchanged).
+// On Linux LCM leaves the receive socket at net.core.rmem_default (208 kB on Debian: ~170
+// small datagrams); the kernel caps the request at net.core.rmem_max (doubled) and LCM warns
+// when it got less than asked (docs/scale-out.md, "URLs").
+std::string UdpmWithRecvBuf(const std::string& url, int bytes);
+inline constexpr int kNodeRecvBufBytes = 2 * 1024 * 1024;  // the scale-out receivers' default
 
 // Binds the mapping n (at key path `key`, e.g. "lcm") into *o, with the value checks of Check()
 // reported at the offending key's line.

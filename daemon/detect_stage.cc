@@ -1,6 +1,10 @@
 #include "daemon/detect_stage.h"
 
+#include <poll.h>
+
 #include <algorithm>
+#include <cctype>
+#include <string>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -9,6 +13,23 @@
 #include "daemon/node_messages.h"
 
 namespace mct::daemon {
+namespace {
+
+constexpr int kPredictionQueue = 64;
+
+// An LCM channel name (a regular expression to LCM) matching exactly s: ASCII punctuation
+// escaped (LCM anchors the expression itself).
+std::string RegexLiteral(const std::string& s) {
+  std::string r;
+  for (const char ch : s) {
+    const auto u = static_cast<unsigned char>(ch);
+    if (u < 0x80 && !std::isalnum(u) && ch != '_') r += '\\';
+    r += ch;
+  }
+  return r;
+}
+
+}  // namespace
 
 DetectStage::DetectStage(const DetectStageOptions& options, std::shared_ptr<const RigSnapshot> rig,
                          BoundedQueue<CameraDetections>* in, Publisher* publisher,
@@ -27,12 +48,32 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
   std::unique_ptr<DetectStage> d(
       new DetectStage(options, std::move(rig), in, publisher, predictions));
   if (!options.url.empty()) {
-    d->lcm_ = std::make_unique<lcm::LCM>(options.url);
+    // Every camera's predictions reach this socket (one URL for all nodes): a larger buffer
+    // than the kernel's default, unless the URL sets one.
+    d->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
     if (!d->lcm_->good())
       return MakeError("lcm.url: cannot open LCM at '" + options.url + "' for predictions");
-    d->lcm_->subscribe(options.predictions_prefix + ".*", &DetectStage::OnPredictions, d.get());
-    if (!options.node_status_channel.empty())
-      d->lcm_->subscribe(options.node_status_channel, &DetectStage::OnNodeStatus, d.get());
+    // One subscription per own camera (exact channel names): LCM's receive thread drops the
+    // other nodes' cameras' predictions before they are queued or decoded. Each with room for
+    // a few periods' messages (LCM's default of 30 per subscription drops the newest).
+    for (const std::string& id : options.camera_ids)
+      d->lcm_
+          ->subscribe(options.predictions_prefix + RegexLiteral(id), &DetectStage::OnPredictions,
+                      d.get())
+          ->setQueueCapacity(kPredictionQueue);
+    if (!options.node_status_channel.empty()) {
+      // node_status_t comes on the fusion node's main URL: the same socket unless predictions
+      // have a URL of their own.
+      lcm::LCM* status = d->lcm_.get();
+      if (options.status_url != options.url) {
+        d->status_lcm_ = std::make_unique<lcm::LCM>(options.status_url);
+        if (!d->status_lcm_->good())
+          return MakeError("lcm.url: cannot open LCM at '" + options.status_url +
+                           "' for node_status_t");
+        status = d->status_lcm_.get();
+      }
+      status->subscribe(options.node_status_channel, &DetectStage::OnNodeStatus, d.get());
+    }
   }
   return d;
 }
@@ -53,7 +94,16 @@ void DetectStage::Stop() {
 }
 
 void DetectStage::Listen() {
-  while (!quit_.load(std::memory_order_relaxed)) lcm_->handleTimeout(20);
+  if (!status_lcm_) {
+    while (!quit_.load(std::memory_order_relaxed)) lcm_->handleTimeout(20);
+    return;
+  }
+  pollfd fds[2] = {{lcm_->getFileno(), POLLIN, 0}, {status_lcm_->getFileno(), POLLIN, 0}};
+  while (!quit_.load(std::memory_order_relaxed)) {
+    if (::poll(fds, 2, 20) <= 0) continue;
+    if (fds[0].revents & POLLIN) lcm_->handle();
+    if (fds[1].revents & POLLIN) status_lcm_->handle();
+  }
 }
 
 // Listener thread: a prediction for one of this node's cameras, made with this node's

@@ -36,9 +36,10 @@ struct DetectStageOptions {
   std::string url;
   std::string predictions_prefix;
   std::vector<std::string> camera_ids;  // daemon camera order
-  // The fusion node's node_status_t (its calibration id, for FollowCalibration); "": not
-  // subscribed.
+  // The fusion node's node_status_t (its calibration id, for FollowCalibration) on status_url
+  // (lcm.url); "": not subscribed.
   std::string node_status_channel;
+  std::string status_url;
   // Test hook (MCTRACKD_TEST_CLOCK_OFFSET_MS): added to every CLOCK_REALTIME stamp sent, as if
   // this host's clock were off by that much; 0 in production.
   int64_t test_clock_offset_ns = 0;
@@ -91,7 +92,8 @@ class DetectStage {
   std::shared_ptr<const RigSnapshot> rig_;
   mctrack::node_detections_t message_;  // reused: its vectors keep their capacity
   PredictionBoard* predictions_;
-  std::unique_ptr<lcm::LCM> lcm_;  // predictions in (the listener thread), or null
+  std::unique_ptr<lcm::LCM> lcm_;         // predictions in (the listener thread), or null
+  std::unique_ptr<lcm::LCM> status_lcm_;  // node_status_t in, when not on lcm_'s URL
   mctrack::marker_predictions_t prediction_message_;
   std::vector<PredictedQuad> quads_;
   mctrack::node_status_t status_message_;  // decoded into (listener thread)

@@ -228,9 +228,10 @@ Result<std::unique_ptr<NodeClockReporter>> NodeClockReporter::Create(const Daemo
     spdlog::info("node.ptp_socket {}: this node's PTP offset is read at 1 Hz", o.ptp_socket);
   }
   r->monitor_ = std::make_unique<ClockMonitor>(mo);
-  r->lcm_ = std::make_unique<lcm::LCM>(o.lcm.url);
+  r->lcm_ = std::make_unique<lcm::LCM>(o.lcm.NodeDetectionsUrl());  // node -> fusion traffic
   if (!r->lcm_->good())
-    return MakeError("lcm.url: cannot open LCM at '" + o.lcm.url + "' for node_clock_t");
+    return MakeError("lcm.node_detections_url: cannot open LCM at '" + o.lcm.NodeDetectionsUrl() +
+                     "' for node_clock_t");
   r->channel_ = o.lcm.node_clock_channel;
   r->node_id_ = o.node_id;
   r->role_ = o.role == Role::kDetect ? mctrack::node_status_t::DETECT

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "config/lcm_config.h"
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
 
@@ -19,12 +20,22 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   r->out_ = out;
   r->snapshot_ = std::move(snapshot);
   r->cameras_.resize(options.cameras.size());
-  r->lcm_ = std::make_unique<lcm::LCM>(options.url);
+  // A receive buffer for bursts of every camera's detections of a trigger (unless the URL sets
+  // one): the kernel's default drops them while this thread waits for a core.
+  r->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
   if (!r->lcm_->good())
     return MakeError("lcm.url: cannot open LCM at '" + options.url + "' to receive detections");
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);
   // the handler takes the camera from the message.
-  r->lcm_->subscribe(options.channel_prefix + ".*", &NodeReceiver::Handle, r.get());
+  lcm::Subscription* sub =
+      r->lcm_->subscribe(options.channel_prefix + ".*", &NodeReceiver::Handle, r.get());
+  // LCM keeps at most 30 received messages per subscription waiting for handle() and drops
+  // the NEWEST beyond that (lcm_try_enqueue_message): all cameras' detections of one trigger
+  // arrive within a millisecond, so at 32+ cameras one late wake-up of this thread lost
+  // datagrams before anything saw them (docs/benchmarks.md). Room for kLcmQueuePerCamera
+  // frames of every camera; the detection queue behind it drops the oldest.
+  sub->setQueueCapacity(
+      std::max(kLcmQueueMin, kLcmQueuePerCamera * static_cast<int>(options.cameras.size())));
   if (!options.clock_channel.empty()) {
     NodeReceiver* self = r.get();
     r->clocks_ = std::make_unique<PeerClocks>(
