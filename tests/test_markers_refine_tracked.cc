@@ -5,10 +5,12 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include "capture/sim/renderer.h"
 #include "capture/sim/scene.h"
 #include "core/markers/dictionary.h"
+#include "core/markers/edge_model.h"
 #include "core/markers/module_check.h"
 #include "core/markers/roi_detector.h"
 #include "tests/support/markers_synth.h"
@@ -74,6 +76,39 @@ TEST(CheckModules, AcceptsTheTrueQuadOnly) {
   // An inverted print passes with the inverted pattern.
   const TwoMarkers inv = MakeTwo(true);
   EXPECT_EQ(CheckModules(inv.image, inv.m3, bits[3]).Inverted().errors, 0);
+}
+
+// Module (row, col) of the 6 x 6 grid (border included) of quad q painted the other colour.
+void FlipModule(cv::Mat* image, const Quad& q, int row, int col) {
+  const Eigen::Matrix3d h = edge_internal::SquareToQuad(q);
+  std::vector<cv::Point> cell;
+  for (const auto& [u, v] : {std::pair{0, 0}, {1, 0}, {1, 1}, {0, 1}}) {
+    const Eigen::Vector3d p = h * Eigen::Vector3d((col + u) / 6.0, (row + v) / 6.0, 1.0);
+    cell.emplace_back(cvRound(p.x() / p.z()), cvRound(p.y() / p.z()));
+  }
+  const Eigen::Vector3d c = h * Eigen::Vector3d((col + 0.5) / 6.0, (row + 0.5) / 6.0, 1.0);
+  const int centre = image->at<uchar>(cvRound(c.y() / c.z()), cvRound(c.x() / c.z()));
+  cv::fillConvexPoly(*image, cell, cv::Scalar(centre > 128 ? 0 : 255));
+}
+
+TEST(CheckModules, IdentityHoldsForTheDecodedIdOnly) {
+  TwoMarkers t = MakeTwo();
+  const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("4X4_50"));
+  EXPECT_TRUE(IdentityHolds(t.image, t.m3, bits, 3, false));
+  EXPECT_TRUE(IdentityHolds(t.image, t.m7, bits, 7, false));
+  // Another id, or the right one a quarter turn off: id 3 as printed fits better.
+  EXPECT_FALSE(IdentityHolds(t.image, t.m3, bits, 7, false));
+  const Quad turned = {t.m3[1], t.m3[2], t.m3[3], t.m3[0]};
+  EXPECT_FALSE(IdentityHolds(t.image, turned, bits, 3, false));
+  EXPECT_FALSE(IdentityHolds(t.image, Shifted(t.m3, {-70, 0}), bits, 3, false));  // outside
+  // One module off (a blurred or soiled module): still its own id, 4X4_50's ids differ in >= 3.
+  FlipModule(&t.image, t.m3, 2, 3);
+  ASSERT_EQ(CheckModules(t.image, t.m3, bits[3]).errors, 1);
+  EXPECT_TRUE(IdentityHolds(t.image, t.m3, bits, 3, false));
+  // Inverted prints: either polarity counts, the id still has to be the best fit.
+  const TwoMarkers inv = MakeTwo(true);
+  EXPECT_TRUE(IdentityHolds(inv.image, inv.m3, bits, 3, true));
+  EXPECT_FALSE(IdentityHolds(inv.image, inv.m3, bits, 7, true));
 }
 
 std::unique_ptr<TrackingDetector> Make(bool refine, bool inverted = false) {

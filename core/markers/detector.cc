@@ -93,6 +93,7 @@ struct MarkerDetector::Impl {
   mutable int overlaps_merged = 0;
   mutable OverlapScratch overlap_scratch;  // ResolveOverlaps' buffers, reused per call
   mutable int unverified = 0;
+  mutable int wrong_ids = 0;
 };
 
 MarkerDetector::MarkerDetector() : impl_(std::make_unique<Impl>()) {}
@@ -222,6 +223,13 @@ void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camer
         continue;
       }
       ++im.edge_fallbacks;  // keeps OpenCV's corners
+    } else if (bits && !IdentityHolds(gray, obs.corners, im.bits, obs.id, im.options.inverted)) {
+      // A wrong id decoded from a blurred small quad (4 samples per module): at the fitted
+      // corners another marker of the dictionary fits the modules better. Only at fitted corners:
+      // at OpenCV's rough ones a true marker can fail it (paper-r0.9: 1 of 267 unrefined, 6 of
+      // 267 with SUBPIX), so the other refinements keep OpenCV's verdict.
+      ++im.wrong_ids;
+      continue;
     }
     if (w != k) (*out)[w] = obs;
     ++w;
@@ -258,5 +266,6 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
 int MarkerDetector::edge_line_fallbacks() const { return impl_->edge_fallbacks; }
 int MarkerDetector::overlaps_merged() const { return impl_->overlaps_merged; }
 int MarkerDetector::unverified_dropped() const { return impl_->unverified; }
+int MarkerDetector::wrong_ids_dropped() const { return impl_->wrong_ids; }
 
 }  // namespace mct

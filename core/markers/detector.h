@@ -32,7 +32,11 @@ struct MarkerDetectorOptions {
   bool inverted = false;             // white-on-black prints (OpenCV detectInvertedMarker)
   double min_perimeter_rate = 0.03;  // OpenCV minMarkerPerimeterRate
   // Adaptive-threshold windows (px) OpenCV tries, min, min + step, ... <= max (its defaults);
-  // each costs one thresholding + contour pass over the searched pixels.
+  // each costs one thresholding + contour pass over the searched pixels. Step 4 (3, 7, .., 23, as
+  // PyPI OpenCV 5.0 set up for small markers) finds +1 % / +19 % / +6 % markers on the recall
+  // bench's 4 cm 0.9 m / 2 cm / 1.3 m sets, but costs ~2x the full frame and 1.4x the region
+  // search, and on bench_detection's set finds 1 % fewer with corner RMS 0.072 -> 0.076 px
+  // (docs/benchmarks.md): not the default.
   int threshold_window_min = 3;
   int threshold_window_max = 23;
   int threshold_window_step = 10;
@@ -85,6 +89,9 @@ class MarkerDetector {
   // Detections (since Create) dropped because their edge-line fit failed and OpenCV's quad did
   // not verify either (more than 1 module disagreeing with the decoded id).
   int unverified_dropped() const;
+  // Detections (since Create) dropped because at their final corners another id or rotation of
+  // the dictionary fits their modules better than the decoded one (IdentityHolds).
+  int wrong_ids_dropped() const;
 
  private:
   MarkerDetector();

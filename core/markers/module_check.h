@@ -28,4 +28,13 @@ struct ModuleCheckSummary {
 ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
                                 const MarkerBits& bits);
 
+// The decoded identity holds at these corners: no other marker of the dictionary (any id, any of
+// the 4 rotations, either polarity if inverted prints are allowed; also `id` itself rotated)
+// matches the quad's modules with strictly fewer disagreeing modules than `id` as decoded. A
+// wrong id decoded from a blurred 2-module quad fails this (seen: 9 of 36 modules off, another id
+// 5); a true marker with a few blurred modules still fits its own bits best. False also when the
+// modules cannot be sampled. No allocation; checks only the others when `id` has errors.
+bool IdentityHolds(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                   const std::vector<MarkerBits>& dictionary, int id, bool inverted);
+
 }  // namespace mct
