@@ -98,6 +98,7 @@ def main():
     ap.add_argument("--inverted", action="store_true")
     ap.add_argument("--every", type=int, default=1, help="use every n-th frame")
     ap.add_argument("--name", default="")
+    ap.add_argument("--no-opencv", action="store_true", help="score ours only (quick re-runs)")
     a = ap.parse_args()
     cv2.setNumThreads(1)
     ours, cams = read_jsonl(a.ours)
@@ -109,7 +110,8 @@ def main():
     setups = opencv_setups(a.dictionary)
     for _, p in setups.values():
         p.detectInvertedMarker = a.inverted
-    detectors = {n: cv2.aruco.ArucoDetector(d, p) for n, (d, p) in setups.items()}
+    detectors = {} if a.no_opencv else {
+        n: cv2.aruco.ArucoDetector(d, p) for n, (d, p) in setups.items()}
     zero = lambda: [0] * len(BINS)
     stats = {n: {"tp": zero(), "fp": zero(), "visible": zero(), "seconds": 0.0}
              for n in ["ours"] + list(detectors)}
