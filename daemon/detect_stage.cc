@@ -52,7 +52,8 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
     // than the kernel's default, unless the URL sets one.
     d->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
     if (!d->lcm_->good())
-      return MakeError("lcm.url: cannot open LCM at '" + options.url + "' for predictions");
+      return MakeError("lcm.predictions_url (default lcm.url): cannot open LCM at '" + options.url +
+                       "' for predictions");
     // One subscription per own camera (exact channel names): LCM's receive thread drops the
     // other nodes' cameras' predictions before they are queued or decoded. Each with room for
     // a few periods' messages (LCM's default of 30 per subscription drops the newest).

@@ -60,7 +60,15 @@ void ClockMonitor::Run() {
     lock.unlock();
     if (!client) {  // opened (again) here: a failed open is reported like a failed reading
       auto c = PtpClient::Open(options_.ptp_socket);
-      if (c.ok()) client = std::move(*c);
+      if (c.ok()) {
+        client = std::move(*c);
+      } else {
+        std::lock_guard<std::mutex> guard(mu_);
+        error_ = c.error().message;
+        if (!reported_error_)
+          spdlog::warn("node.ptp_socket: {}: this node's PTP offset is not reported", error_);
+        reported_error_ = true;
+      }
     }
     if (client) Poll(client.get());
     lock.lock();

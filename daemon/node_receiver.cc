@@ -24,7 +24,8 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   // one): the kernel's default drops them while this thread waits for a core.
   r->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
   if (!r->lcm_->good())
-    return MakeError("lcm.url: cannot open LCM at '" + options.url + "' to receive detections");
+    return MakeError("lcm.node_detections_url (default lcm.url): cannot open LCM at '" +
+                     options.url + "' to receive detections");
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);
   // the handler takes the camera from the message.
   lcm::Subscription* sub =

@@ -86,7 +86,7 @@ Result<std::vector<uint8_t>> PtpManagementData(const uint8_t* msg, size_t size, 
   if ((msg[46] & 0x0f) != kActionResponse) return MakeError("not a RESPONSE");
   const size_t length = Get16(msg + 2);
   const uint16_t type = Get16(msg + kTlv), tlv_len = Get16(msg + kTlv + 2);
-  if (length > size || kTlv + 4 + tlv_len > size || tlv_len < 2)
+  if (length > size || kTlv + 4 + tlv_len > length || tlv_len < 2)
     return MakeError("a TLV longer than the message");
   if (type == kTlvManagementErrorStatus)
     return MakeError(

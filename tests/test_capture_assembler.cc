@@ -215,6 +215,19 @@ TEST(CaptureAssembler, SetMissingOnlyPassedCamerasGoesOutBeforeTheDeadline) {
   b.Add(Item(1, 110 * kMs), 113 * kMs, &out);
   ASSERT_EQ(out.size(), 2u);
   EXPECT_TRUE(out[1].complete());
+  // Camera 1's stamps were 1 s ahead and step back (its node's clock stepped): its newest
+  // before the step must not pass the sets it now misses; they wait for it as for any camera.
+  Assembler c(Options(2, 8));
+  out.clear();
+  c.Add(Item(1, 2120 * kMs), 1121 * kMs, &out);  // ahead: a set of its own
+  c.Add(Item(0, 1120 * kMs), 1121 * kMs, &out);
+  c.Add(Item(1, 1130 * kMs), 1131 * kMs, &out);  // stepped back
+  c.Add(Item(0, 1140 * kMs), 1141 * kMs, &out);
+  for (const Set& s : out) EXPECT_NE(s.trigger_ns, 1140 * kMs) << "1140 passed camera 1";
+  c.Add(Item(1, 1140 * kMs), 1142 * kMs, &out);
+  ASSERT_FALSE(out.empty());
+  EXPECT_EQ(out.back().trigger_ns, 1140 * kMs);
+  EXPECT_TRUE(out.back().complete());
 }
 
 // A camera known gone (a detection node not heard) must not make every set wait for the

@@ -68,10 +68,11 @@ std::optional<TrajectoryAlignment> AlignOnTrajectory(const Calibration& installe
     for (const MarkerPlacement& m : fresh.markers) {
       const MarkerPlacement* p = old.Find(m.id);
       if (!p) continue;
-      const auto corners = MarkerCorners(m.size);
-      for (const Eigen::Vector3d& x : corners) {
-        a.push_back(s.rig_from_object * (p->object_from_marker * x));
-        b.push_back(pose->second * (m.object_from_marker * x));
+      // Each calibration's own marker size: a re-measured side (--measured) changes it.
+      const auto old_corners = MarkerCorners(p->size), new_corners = MarkerCorners(m.size);
+      for (size_t j = 0; j < new_corners.size(); ++j) {
+        a.push_back(s.rig_from_object * (p->object_from_marker * old_corners[j]));
+        b.push_back(pose->second * (m.object_from_marker * new_corners[j]));
       }
     }
   }

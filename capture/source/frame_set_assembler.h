@@ -137,6 +137,8 @@ class FrameSetAssembler {
     if (camera < 0 || camera >= options_.num_cameras || expected_[camera] == expected) return;
     expected_[camera] = expected;
     num_expected_ += expected ? 1 : -1;
+    // Back after a gap: what it delivered before says nothing about the sets to come.
+    if (expected) newest_ns_[camera] = std::numeric_limits<int64_t>::min();
     for (Pending& p : pending_)
       if (p.set.items[camera]) p.count_expected += expected ? 1 : -1;
     for (size_t i = pending_.size(); i-- > 0;)
@@ -157,7 +159,12 @@ class FrameSetAssembler {
     size_t pos = 0;  // first pending set not older than the item (beyond tolerance)
     while (pos < pending_.size() && pending_[pos].set.trigger_ns < item.trigger_ns - tol) ++pos;
     if (options_.grouping == FrameSetGrouping::kTrigger) {
-      newest_ns_[item.camera_index] = std::max(newest_ns_[item.camera_index], item.trigger_ns);
+      // A camera whose stamps stepped back (its node's clock stepped, a restart) has moved on
+      // only as far as its new stamps: the old newest would pass every set it misses.
+      int64_t& newest = newest_ns_[item.camera_index];
+      newest = item.trigger_ns < newest - 2 * options_.frame_period_ns
+                   ? item.trigger_ns
+                   : std::max(newest, item.trigger_ns);
       if (pos > 0) pos = EmitPassed(pos, item.camera_index, out);
     }
     if (options_.grouping == FrameSetGrouping::kNearest) {
