@@ -161,8 +161,9 @@ class FrameSetAssembler {
     if (options_.grouping == FrameSetGrouping::kTrigger) {
       // A camera whose stamps stepped back (its node's clock stepped, a restart) has moved on
       // only as far as its new stamps: the old newest would pass every set it misses.
+      // (The comparison is written so that the initial INT64_MIN cannot overflow.)
       int64_t& newest = newest_ns_[item.camera_index];
-      newest = item.trigger_ns < newest - 2 * options_.frame_period_ns
+      newest = item.trigger_ns + 2 * options_.frame_period_ns < newest
                    ? item.trigger_ns
                    : std::max(newest, item.trigger_ns);
       if (pos > 0) pos = EmitPassed(pos, item.camera_index, out);
