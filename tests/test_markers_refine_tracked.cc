@@ -3,6 +3,7 @@
 // and the fallback to the region search when a prediction is wrong.
 #include <cstdint>
 #include <random>
+#include <tuple>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
@@ -93,7 +94,8 @@ void FlipModule(cv::Mat* image, const Quad& q, int row, int col) {
 
 TEST(CheckModules, IdentityHoldsForTheDecodedIdOnly) {
   TwoMarkers t = MakeTwo();
-  const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("4X4_50"));
+  const std::vector<MarkerBits> dict = DictionaryBits(*DictionaryIdFromName("4X4_50"));
+  const DictionaryModules bits = DictionaryModules::FromBits(dict);
   EXPECT_TRUE(IdentityHolds(t.image, t.m3, bits, 3, false));
   EXPECT_TRUE(IdentityHolds(t.image, t.m7, bits, 7, false));
   // Another id, or the right one a quarter turn off: id 3 as printed fits better.
@@ -103,12 +105,93 @@ TEST(CheckModules, IdentityHoldsForTheDecodedIdOnly) {
   EXPECT_FALSE(IdentityHolds(t.image, Shifted(t.m3, {-70, 0}), bits, 3, false));  // outside
   // One module off (a blurred or soiled module): still its own id, 4X4_50's ids differ in >= 3.
   FlipModule(&t.image, t.m3, 2, 3);
-  ASSERT_EQ(CheckModules(t.image, t.m3, bits[3]).errors, 1);
+  ASSERT_EQ(CheckModules(t.image, t.m3, dict[3]).errors, 1);
   EXPECT_TRUE(IdentityHolds(t.image, t.m3, bits, 3, false));
   // Inverted prints: either polarity counts, the id still has to be the best fit.
   const TwoMarkers inv = MakeTwo(true);
   EXPECT_TRUE(IdentityHolds(inv.image, inv.m3, bits, 3, true));
   EXPECT_FALSE(IdentityHolds(inv.image, inv.m3, bits, 7, true));
+}
+
+// The decision as first written (each id and rotation compared module by module, its own
+// threshold the midpoint of its two classes): the reference for the masks' version.
+bool IdentityHoldsReference(const std::vector<double>& means, const std::vector<MarkerBits>& dict,
+                            int id, bool inverted) {
+  const int total = dict[id].n + 2, modules = total * total;
+  const auto bright = [&](const MarkerBits& b, int rot, int r, int c) {
+    if (r == 0 || c == 0 || r == total - 1 || c == total - 1) return false;
+    int i = r - 1, j = c - 1;
+    for (int k = 0; k < rot; ++k) std::tie(i, j) = std::pair{j, b.n - 1 - i};
+    return !b.BorderColoured(i, j);
+  };
+  const auto errors = [&](const MarkerBits& b, int rot) {
+    double sum[2] = {0, 0};
+    int count[2] = {0, 0};
+    for (int r = 0; r < total; ++r)
+      for (int c = 0; c < total; ++c) {
+        const int k = bright(b, rot, r, c) ? 1 : 0;
+        sum[k] += means[r * total + c];
+        ++count[k];
+      }
+    if (count[0] == 0 || count[1] == 0) return -1;
+    const double thr = 0.5 * (sum[0] / count[0] + sum[1] / count[1]);
+    int e = 0;
+    for (int r = 0; r < total; ++r)
+      for (int c = 0; c < total; ++c) e += (means[r * total + c] > thr) != bright(b, rot, r, c);
+    return inverted ? std::min(e, modules - e) : e;
+  };
+  const int own = errors(dict[id], 0);
+  if (own < 0) return false;
+  for (int other = 0; other < static_cast<int>(dict.size()); ++other)
+    for (int rot = 0; rot < 4; ++rot) {
+      if (other == id && rot == 0) continue;
+      const int e = errors(dict[other], rot);
+      if (e >= 0 && e < own) return false;
+    }
+  return true;
+}
+
+// Quads of uniform modules (8 px each, axis-aligned: the 5 samples of a module read its grey
+// exactly) painted from an id with modules flipped and grey noise, so that many cases sit near a
+// decision: the masks' IdentityHolds decides as the reference on every one.
+TEST(CheckModules, IdentityHoldsMatchesTheModuleByModuleReference) {
+  std::mt19937_64 rng(11);
+  int held = 0, refused = 0;
+  for (const char* name : {"4X4_50", "6X6_250", "APRILTAG_16h5"}) {
+    const std::vector<MarkerBits> dict = DictionaryBits(*DictionaryIdFromName(name));
+    const DictionaryModules masks = DictionaryModules::FromBits(dict);
+    const int total = dict[0].n + 2, px = 8, margin = 8;
+    ASSERT_EQ(masks.total, total);
+    ASSERT_EQ(masks.size(), static_cast<int>(dict.size()));
+    const Quad quad = {Eigen::Vector2d(margin, margin),
+                       Eigen::Vector2d(margin + total * px, margin),
+                       Eigen::Vector2d(margin + total * px, margin + total * px),
+                       Eigen::Vector2d(margin, margin + total * px)};
+    for (int trial = 0; trial < 150; ++trial) {
+      const int id = std::uniform_int_distribution<int>(0, dict.size() - 1)(rng);
+      const bool inverted = trial % 3 == 0;
+      const int flips = std::uniform_int_distribution<int>(0, total + 2)(rng);
+      std::vector<double> means(total * total);
+      cv::Mat image(2 * margin + total * px, 2 * margin + total * px, CV_8UC1, cv::Scalar(255));
+      for (int r = 0; r < total; ++r)
+        for (int c = 0; c < total; ++c) {
+          const bool inside = r > 0 && c > 0 && r < total - 1 && c < total - 1;
+          bool white = inside && !dict[id].BorderColoured(r - 1, c - 1);
+          if (std::uniform_int_distribution<int>(0, total * total - 1)(rng) < flips) white = !white;
+          const int grey = std::clamp(
+              (white ? 200 : 50) + std::uniform_int_distribution<int>(-70, 70)(rng), 0, 255);
+          means[r * total + c] = grey;
+          image(cv::Rect(margin + c * px, margin + r * px, px, px)).setTo(cv::Scalar(grey));
+        }
+      const bool expected = IdentityHoldsReference(means, dict, id, inverted);
+      ASSERT_EQ(IdentityHolds(image, quad, masks, id, inverted), expected)
+          << name << " trial " << trial << " id " << id << " flips " << flips;
+      ++(expected ? held : refused);
+    }
+  }
+  // Both verdicts occur often enough for the comparison to mean something.
+  EXPECT_GT(held, 60);
+  EXPECT_GT(refused, 60);
 }
 
 std::unique_ptr<TrackingDetector> Make(bool refine, bool inverted = false) {

@@ -84,6 +84,7 @@ struct MarkerDetector::Impl {
   cv::Ptr<cv::aruco::DetectorParameters> params;
   EdgeLineOptions edge_options;
   std::vector<MarkerBits> bits;  // per dictionary id, canonical orientation
+  DictionaryModules modules;     // the same as masks, for IdentityHolds
   // Per-call buffers, kept to avoid reallocating (Detect is thread-compatible, not thread-safe).
   mutable std::vector<std::vector<cv::Point2f>> cv_corners;
   mutable std::vector<int> cv_ids;
@@ -130,6 +131,7 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
       break;
   }
   im.bits = DictionaryBits(*DictionaryIdFromName(options.dictionary));
+  im.modules = DictionaryModules::FromBits(im.bits);
   return det;
 }
 
@@ -223,7 +225,7 @@ void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camer
         continue;
       }
       ++im.edge_fallbacks;  // keeps OpenCV's corners
-    } else if (bits && !IdentityHolds(gray, obs.corners, im.bits, obs.id, im.options.inverted)) {
+    } else if (bits && !IdentityHolds(gray, obs.corners, im.modules, obs.id, im.options.inverted)) {
       // A wrong id decoded from a blurred small quad (4 samples per module): at the fitted
       // corners another marker of the dictionary fits the modules better. Only at fitted corners:
       // at OpenCV's rough ones a true marker can fail it (paper-r0.9: 1 of 267 unrefined, 6 of

@@ -3,7 +3,9 @@
 #include "core/markers/module_check.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <numeric>
 
 #include "core/markers/edge_model.h"
 
@@ -53,9 +55,8 @@ bool Bright(const MarkerBits& bits, int rotation, int r, int c) {
   return !bits.BorderColoured(i, j);
 }
 
-// CheckModules on sampled means, for the bits read in `rotation`; counting stops once `stop`
-// errors are reached (the caller only needs to know it is not fewer).
-ModuleCheckSummary Compare(const double* means, const MarkerBits& bits, int rotation, int stop) {
+// CheckModules on sampled means, for the bits read in `rotation`.
+ModuleCheckSummary Compare(const double* means, const MarkerBits& bits, int rotation) {
   ModuleCheckSummary s;
   const int total = bits.n + 2;
   double sum[2] = {0.0, 0.0};
@@ -72,15 +73,68 @@ ModuleCheckSummary Compare(const double* means, const MarkerBits& bits, int rota
   s.modules = total * total;
   s.contrast = light - dark;
   const double thr = 0.5 * (dark + light);
-  for (int r = 0; r < total && s.errors < stop; ++r)
+  for (int r = 0; r < total; ++r)
     for (int c = 0; c < total; ++c)
       if ((means[r * total + c] > thr) != Bright(bits, rotation, r, c)) ++s.errors;
   return s;
 }
 
-// The largest dictionary, 7x7 + border, is 9 x 9; the means stay on the stack.
-constexpr int kMaxTotal = 12;
+// The means stay on the stack.
+constexpr int kMaxTotal = DictionaryModules::kMaxTotal;
+using Mask = DictionaryModules::Mask;
 
+void SetBit(Mask* m, int i) { (*m)[i / 64] |= std::uint64_t{1} << (i % 64); }
+
+// The quad's sampled modules, prepared for comparing with thousands of masks:
+// - ranked: above[k] = the k brightest, so the modules brighter than a threshold t are
+//   above[number of means > t] whatever the candidate that chose t;
+// - summed by byte: partial[g][b] = the sum of the means of the modules of byte g of a mask
+//   whose bits are b, so a mask's class sums are one lookup per byte (11 for 9 x 9 modules).
+struct PreparedModules {
+  static constexpr int kBytes = (kMaxTotal * kMaxTotal + 7) / 8;
+  int modules = 0;
+  double all = 0.0;  // sum of every mean
+  double descending[kMaxTotal * kMaxTotal];
+  Mask above[kMaxTotal * kMaxTotal + 1];
+  double partial[kBytes][256];
+
+  PreparedModules(const double* means, int n) : modules(n) {
+    int order[kMaxTotal * kMaxTotal];
+    std::iota(order, order + n, 0);
+    std::sort(order, order + n, [means](int a, int b) { return means[a] > means[b]; });
+    above[0] = Mask{};
+    for (int k = 0; k < n; ++k) {
+      descending[k] = means[order[k]];
+      above[k + 1] = above[k];
+      SetBit(&above[k + 1], order[k]);
+    }
+    for (int g = 0; g * 8 < n; ++g) {
+      partial[g][0] = 0.0;
+      for (int b = 1; b < 256; ++b) {  // b's lowest bit added to b without it
+        const int bit = std::countr_zero(static_cast<unsigned>(b)), i = 8 * g + bit;
+        partial[g][b] = partial[g][b & (b - 1)] + (i < n ? means[i] : 0.0);
+      }
+      all += partial[g][255];
+    }
+  }
+  // Modules disagreeing with `bright` (n_bright bits set) under the midpoint of its two classes'
+  // means (as CheckModules classifies); -1 when one class is empty.
+  int Errors(const Mask& bright, int n_bright) const {
+    double sum_bright = 0.0;
+    for (int g = 0; g * 8 < modules; ++g)
+      sum_bright += partial[g][(bright[g / 8] >> (8 * (g % 8))) & 0xFFu];
+    const int n_dark = modules - n_bright;
+    if (n_bright == 0 || n_dark == 0) return -1;
+    const double thr = 0.5 * ((all - sum_bright) / n_dark + sum_bright / n_bright);
+    const int k = static_cast<int>(std::partition_point(descending, descending + modules,
+                                                        [thr](double v) { return v > thr; }) -
+                                   descending);
+    int errors = 0;
+    for (std::size_t w = 0; w < bright.size(); ++w)
+      errors += std::popcount(above[k][w] ^ bright[w]);
+    return errors;
+  }
+};
 }  // namespace
 
 ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
@@ -90,31 +144,53 @@ ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vec
   if (bits.n <= 0 || total > kMaxTotal) return {};
   double means[kMaxTotal * kMaxTotal];
   if (!SampleModules(gray, corners, total, means)) return {};
-  return Compare(means, bits, 0, total * total);
+  return Compare(means, bits, 0);
+}
+
+DictionaryModules DictionaryModules::FromBits(const std::vector<MarkerBits>& dictionary) {
+  DictionaryModules d;
+  if (dictionary.empty()) return d;
+  const int total = dictionary.front().n + 2;
+  if (dictionary.front().n <= 0 || total > kMaxTotal) return d;
+  d.total = total;
+  d.bits = dictionary;
+  d.bright.assign(dictionary.size() * 4, Mask{});
+  d.bright_count.assign(dictionary.size() * 4, 0);
+  for (std::size_t id = 0; id < dictionary.size(); ++id) {
+    CV_Assert(dictionary[id].n + 2 == total);
+    for (int rot = 0; rot < 4; ++rot)
+      for (int r = 0; r < total; ++r)
+        for (int c = 0; c < total; ++c)
+          if (Bright(dictionary[id], rot, r, c)) {
+            SetBit(&d.bright[id * 4 + rot], r * total + c);
+            ++d.bright_count[id * 4 + rot];
+          }
+  }
+  return d;
 }
 
 bool IdentityHolds(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
-                   const std::vector<MarkerBits>& dictionary, int id, bool inverted) {
+                   const DictionaryModules& dictionary, int id, bool inverted) {
   CV_Assert(gray.type() == CV_8UC1);
-  if (id < 0 || id >= static_cast<int>(dictionary.size())) return false;
-  const MarkerBits& own = dictionary[id];
-  const int total = own.n + 2, modules = total * total;
-  if (own.n <= 0 || total > kMaxTotal) return false;
+  if (id < 0 || id >= dictionary.size() || dictionary.total == 0) return false;
+  const MarkerBits& own = dictionary.bits[id];
+  const int total = dictionary.total, modules = total * total;
   double means[kMaxTotal * kMaxTotal];
   if (!SampleModules(gray, corners, total, means)) return false;
-  const ModuleCheckSummary m = Compare(means, own, 0, modules);
+  // Polarity flipped, a count of e becomes modules - e.
+  const auto fit = [&](int e) { return inverted ? std::min(e, modules - e) : e; };
+  const ModuleCheckSummary m = Compare(means, own, 0);
   if (!m.valid) return false;
-  const int errors = inverted ? std::min(m.errors, modules - m.errors) : m.errors;
+  const int errors = fit(m.errors);
   if (errors == 0) return true;  // nothing fits better
-  for (int other = 0; other < static_cast<int>(dictionary.size()); ++other)
+  // ~25 kB on the stack, built once: each candidate then costs a few lookups.
+  const PreparedModules prepared(means, modules);
+  for (int other = 0; other < dictionary.size(); ++other)
     for (int rot = 0; rot < 4; ++rot) {
       if (other == id && rot == 0) continue;
-      // Polarity flipped, a count of e becomes modules - e: count fully only then.
-      const ModuleCheckSummary o =
-          Compare(means, dictionary[other], rot, inverted ? modules : errors);
-      if (!o.valid) continue;
-      const int e = inverted ? std::min(o.errors, modules - o.errors) : o.errors;
-      if (e < errors) return false;
+      const int e = prepared.Errors(dictionary.bright[other * 4 + rot],
+                                    dictionary.bright_count[other * 4 + rot]);
+      if (e >= 0 && fit(e) < errors) return false;
     }
   return true;
 }

@@ -4,6 +4,8 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
+#include <vector>
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -28,13 +30,28 @@ struct ModuleCheckSummary {
 ModuleCheckSummary CheckModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
                                 const MarkerBits& bits);
 
+// Every id's expected bright modules in each of its 4 readings (quarter turns), as bit masks over
+// the (n+2) x (n+2) grid, row-major. Built once per dictionary: IdentityHolds compares a quad with
+// every id and rotation, which is then a few popcounts instead of a pass over the bits each.
+struct DictionaryModules {
+  static constexpr int kMaxTotal = 12;  // the largest dictionary, 7x7 + border, is 9 x 9
+  using Mask = std::array<std::uint64_t, (kMaxTotal * kMaxTotal + 63) / 64>;
+  int total = 0;                  // n + 2; 0 when the dictionary is empty or too large
+  std::vector<MarkerBits> bits;   // per id, as given
+  std::vector<Mask> bright;       // [id * 4 + rotation]
+  std::vector<int> bright_count;  // bits set in each mask
+  static DictionaryModules FromBits(const std::vector<MarkerBits>& dictionary);
+  int size() const { return static_cast<int>(bright.size() / 4); }
+};
+
 // The decoded identity holds at these corners: no other marker of the dictionary (any id, any of
 // the 4 rotations, either polarity if inverted prints are allowed; also `id` itself rotated)
 // matches the quad's modules with strictly fewer disagreeing modules than `id` as decoded. A
 // wrong id decoded from a blurred 2-module quad fails this (seen: 9 of 36 modules off, another id
-// 5); a true marker with a few blurred modules still fits its own bits best. False also when the
-// modules cannot be sampled. No allocation; checks only the others when `id` has errors.
+// 5); a true marker with a few blurred modules still fits its own bits best. Each candidate is
+// classified against the midpoint of its own two classes' means, as CheckModules does. False also
+// when the modules cannot be sampled. No allocation.
 bool IdentityHolds(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
-                   const std::vector<MarkerBits>& dictionary, int id, bool inverted);
+                   const DictionaryModules& dictionary, int id, bool inverted);
 
 }  // namespace mct
