@@ -1,6 +1,7 @@
 // ObjectTracker on synthetic 5-camera data: warm and cold starts, single camera / marker, analytic
 // Jacobian vs central differences, covariance vs the spread of repeated noisy solves.
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -194,7 +195,7 @@ TEST(Tracking, SingleCameraKeepsTracking) {
 TEST(Tracking, SingleMarkerInSingleCameraGivesPose) {
   const synth::TrackingRig rig = synth::MakeTrackingRig({});
   std::mt19937_64 rng(23);
-  int tested = 0;
+  int tested = 0, cold_posed = 0;
   for (int i = 0; i < 10; ++i) {
     const Rigid3d truth = synth::TruthPose(rig, 0, 0.5 * i);
     const PerCamera all = synth::Render(rig, {truth}, 0.1, &rng);
@@ -213,13 +214,17 @@ TEST(Tracking, SingleMarkerInSingleCameraGivesPose) {
     EXPECT_LT(RotErrDeg(s.rig_from_object, truth), 3.0) << i;
     EXPECT_LT(TransErrMm(s.rig_from_object, truth), 15.0) << i;
     // Cold: a fresh tracker returns a pose that reprojects the four corners, unless the
-    // marker's flipped pose explains them about as well (nothing to choose by: no pose).
+    // marker's flipped pose explains them about as well (nothing to choose by: no pose). A pose
+    // it does return must be the true minimum, not the flip (the flip is tens of degrees off).
     ObjectTracker fresh(rig.calibration, 0, {});
     const TrackSummary c = fresh.Track(one, 0);
     if (c.has_pose) {
+      ++cold_posed;
       EXPECT_TRUE(c.cold_start);
       EXPECT_LT(c.rms_px, 0.5);
       EXPECT_GE(c.ambiguity_ratio, TrackerOptions{}.min_ambiguity_ratio);
+      EXPECT_LT(RotErrDeg(c.rig_from_object, truth), 3.0) << i;
+      EXPECT_LT(TransErrMm(c.rig_from_object, truth), 15.0) << i;
     } else {
       EXPECT_EQ(c.failure, TrackFailure::kAmbiguous) << TrackFailureName(c.failure);
       EXPECT_LT(c.ambiguity_ratio, TrackerOptions{}.min_ambiguity_ratio);
@@ -228,6 +233,8 @@ TEST(Tracking, SingleMarkerInSingleCameraGivesPose) {
     ++tested;
   }
   EXPECT_EQ(tested, 10);
+  std::printf("cold single-marker poses: %d of %d (the rest refused as ambiguous)\n", cold_posed,
+              tested);
 }
 
 TEST(Tracking, AnalyticJacobianMatchesCentralDifferences) {
