@@ -166,6 +166,41 @@ TEST(MappingObjects, SingleObjectSessionsHaveOnlyRigidPairs) {
   }
 }
 
+// A marker whose centre stays rigid with the object but which turns about its own normal (a
+// knob): the distances of its pairs hold, their relative rotations do not. Its pairs must be
+// judged loose by the rotation test alone, and the grouping must leave it out of the object.
+TEST(MappingObjects, AMarkerTurningInPlaceIsNotRigid) {
+  MappingSynthOptions o;
+  o.spinning_marker = 3;
+  o.spin_deg = 20.0;
+  auto pairs = MeasurePairRigidity(MakeMappingSynth(o).session, {}, 2.0);
+  ASSERT_TRUE(pairs.ok());
+  int spinning = 0, others = 0;
+  double lowest = 1e9;
+  for (const auto& p : *pairs) {
+    SCOPED_TRACE(std::to_string(p.a) + "-" + std::to_string(p.b));
+    EXPECT_LT(p.distance_mad_m, p.tolerance_m);  // the centre does not move
+    if (p.a == 3 || p.b == 3) {
+      ++spinning;
+      EXPECT_FALSE(p.rigid) << p.rotation_noise_ratio << " of the noise";
+      EXPECT_GT(p.rotation_noise_ratio, 3.0);
+      lowest = std::min(lowest, p.rotation_noise_ratio);
+    } else {
+      ++others;
+      EXPECT_TRUE(p.rigid) << p.rotation_noise_ratio << " of the noise";
+    }
+  }
+  EXPECT_GE(spinning, 2);
+  EXPECT_GE(others, 8);
+  std::printf("marker 3 turning +-20 deg: %d pairs, the lowest at %.1f times the noise\n", spinning,
+              lowest);
+  std::vector<std::string> warnings;
+  auto groups = GroupRigidMarkers(MakeMappingSynth(o).session, {}, 2.0, &warnings);
+  ASSERT_TRUE(groups.ok()) << groups.error().message;
+  ASSERT_EQ(groups->size(), 1u);
+  EXPECT_EQ((*groups)[0].markers, (std::vector<int>{0, 1, 2, 4, 5, 6, 7}));
+}
+
 TEST(MappingObjects, ListedMarkersThatDoNotMoveTogetherAreRefused) {
   const MappingSynth s = Session(2);
   MultiObjectOptions o;

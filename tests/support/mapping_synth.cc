@@ -112,8 +112,14 @@ MappingSynth MakeMappingSynth(const MappingSynthOptions& o) {
       for (size_t k = 0; k < s.truth.objects.size(); ++k)
         for (const auto& m : s.truth.objects[k].markers) {
           const Rigid3d& world_from_object = world_from_objects[k];
+          Rigid3d object_from_marker = m.object_from_marker;
+          if (m.id == o.spinning_marker) {
+            const double a = o.spin_deg * M_PI / 180.0 * std::sin(f / 7.0);
+            object_from_marker.rotation =
+                object_from_marker.rotation * Eigen::AngleAxisd(a, Eigen::Vector3d::UnitZ());
+          }
           const Rigid3d cfm =
-              world_from_camera[c].Inverse() * world_from_object * m.object_from_marker;
+              world_from_camera[c].Inverse() * world_from_object * object_from_marker;
           const Eigen::Vector3d normal = cfm.rotation * Eigen::Vector3d::UnitZ();
           if (-normal.dot(cfm.translation.normalized()) < o.min_facing_cos) continue;
           MarkerObservation obs;

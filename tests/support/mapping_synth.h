@@ -27,6 +27,11 @@ struct MappingSynthOptions {
   // Objects moving independently; object k > 0 has marker ids 10 k .. 10 k + 7, is named
   // "tool<k>" and moves on its own path beside object 0 (1: the single-object data as before).
   int num_objects = 1;
+  // A marker turning about its own centre and normal (a knob on the object): marker id
+  // `spinning_marker` is rotated by spin_deg * sin(frame / 7) in frame `frame`; its centre stays
+  // rigid with the object, so only the relative rotation of its pairs shows it. -1: none.
+  int spinning_marker = -1;
+  double spin_deg = 0.0;
 };
 
 struct MappingSynth {
