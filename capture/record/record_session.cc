@@ -236,9 +236,11 @@ Status SessionWriter::WriteSet(const RecordedSet& set) {
       const bool full = ::statvfs(out_->staging().c_str(), &v) == 0 &&
                         static_cast<double>(v.f_bavail) * v.f_frsize < 2.0 * raw;
       const std::string name = std::to_string(k) + "/" + std::to_string(set.frame) + ".png";
+      // The writer's own reason (a missing image I/O plugin, EACCES, ...) is what the operator
+      // needs; "cannot write" alone hid a plugin that was not installed.
       return undo(std::string(full ? "disk full" : "write failed") + " at frame set " +
                   std::to_string(set.frame) + " (" + name + ": " +
-                  (st.ok() ? "the PNG is incomplete" : "cannot write the PNG") + ")");
+                  (st.ok() ? "the PNG is incomplete" : st.error().message) + ")");
     }
     bytes += size;
   }

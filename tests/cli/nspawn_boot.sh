@@ -4,7 +4,9 @@
 # is-active = active, StatusText non-empty, runs as a dynamic user, no restart while healthy
 # (WATCHDOG=1 accepted for > 2 WatchdogSec), then after the hang the journal shows the
 # watchdog timeout about WatchdogSec after the hang, NRestarts >= 1, active again; power off.
-# Needs root, systemd-nspawn (systemd-container), overlayfs. ~25 s.
+# mctrack record through the running service as an operator (group mctrack: the session handed
+# over, the operator's own files, no copy left in the StateDirectory) and as a user outside the
+# group (refused). Needs root, systemd-nspawn (systemd-container), overlayfs. ~25 s.
 #
 # The container: a temp root with a minimal /etc (os-release, passwd, group, machine-id: no
 # first-boot presets, nothing enabled but the test driver), /usr = overlay of the host's /usr
@@ -14,7 +16,7 @@ source "$(dirname "$0")/lib.bash"
 B=${MCT_BUILD_DIR:?MCT_BUILD_DIR unset}
 D="$B/daemon/mctrackd"
 UNIT="$SRC/daemon/systemd/mctrackd.service"
-HANG=10  # s after start; the unit's WatchdogSec=2, so ~4 healthy watchdog periods at least
+HANG=12  # s after start: the recordings (~3-5 s) and ~3 healthy WatchdogSec=2 periods at least
 [ "$(id -u)" -eq 0 ] || fail "needs root (systemd-nspawn)"
 command -v systemd-nspawn >/dev/null || fail "systemd-nspawn not installed (systemd-container)"
 [ -x "$D" ] || fail "no mctrackd at $D"
@@ -26,6 +28,10 @@ S="$WORK/stage"
 install -D -m 0755 "$D" "$S/usr/bin/mctrackd"
 install -D -m 0644 "$UNIT" "$S/usr/lib/systemd/system/mctrackd.service"
 install -D -m 0755 "$SRC/tests/systemd/nspawn_inner.sh" "$S/usr/libexec/mctrack-test/inner.sh"
+install -D -m 0755 "$MCTRACK" "$S/usr/bin/mctrack"
+# The image I/O plugin, where the package puts it (<bin>/../lib/mctrack): the recording's PNGs.
+install -D -m 0644 "$B/lib/mctrack/libmct_imageio_opencv.so" \
+  "$S/usr/lib/mctrack/libmct_imageio_opencv.so"
 
 # Root: /usr is the overlay mount point; bin, lib, ... are the merged-/usr symlinks.
 R="$WORK/root"
@@ -34,10 +40,15 @@ mkdir -p "$R"/{usr,etc,var,tmp,root,run,dev,proc,sys,results}
 for l in bin lib lib64 sbin; do [ -L "/$l" ] && ln -s "usr/$l" "$R/$l"; done
 cp /usr/lib/os-release "$R/etc/os-release"  # nspawn looks for it before mounting /usr
 cp -a /etc/alternatives "$R/etc/"  # /usr/bin/awk and friends point through it
-printf 'root:x:0:0:root:/root:/bin/bash\nmessagebus:x:100:101::/nonexistent:/usr/sbin/nologin\n' >"$R/etc/passwd"
+# op: an operator (group mctrack); outsider: a user who is not. Each has a home to record into.
+printf '%s\n' 'root:x:0:0:root:/root:/bin/bash' 'messagebus:x:100:101::/nonexistent:/usr/sbin/nologin' \
+  'op:x:1001:1001::/home/op:/bin/bash' 'outsider:x:1002:1002::/home/outsider:/bin/bash' >"$R/etc/passwd"
+for u in op:1001 outsider:1002; do
+  install -d -m 0755 -o "${u#*:}" -g "${u#*:}" "$R/home/${u%%:*}"
+done
 # mctrack: the operators' group, as the package's sysusers.d/mctrack.conf creates it (the unit's
 # SupplementaryGroups= needs it; the control socket is given to it).
-printf 'root:x:0:\nvideo:x:44:\nmessagebus:x:101:\nsystemd-journal:x:999:\nmctrack:x:998:\n' >"$R/etc/group"
+printf 'root:x:0:\nvideo:x:44:\nmessagebus:x:101:\nsystemd-journal:x:999:\nmctrack:x:998:op\nop:x:1001:\noutsider:x:1002:\n' >"$R/etc/group"
 printf 'root:*::0:99999:7:::\n' >"$R/etc/shadow"
 printf 'passwd: files systemd\ngroup: files systemd\nshadow: files\n' >"$R/etc/nsswitch.conf"
 od -An -N16 -tx1 /dev/urandom | tr -d ' \n' >"$R/etc/machine-id"
@@ -107,6 +118,19 @@ context() {
 # RuntimeDirectory=mctrack: the control socket of `mctrack record`, 0660 and group mctrack.
 [ "$(get control_socket)" = "660 mctrack" ] ||
   fail "/run/mctrack/control.sock: '$(get control_socket)', want '660 mctrack': $(context)"
+# mctrack record through the DynamicUser service: the operator gets the session as their own
+# files, the service keeps no copy; the outsider is refused and gets nothing.
+[ "$(get record_op_rc)" = 0 ] || fail "mctrack record as operator: exit $(get record_op_rc): $(tail -n 5 "$WORK/results/record_op.log")"
+grep -q 'through the running mctrackd' "$WORK/results/record_op.log" ||
+  fail "mctrack record did not go through the service: $(tail -n 5 "$WORK/results/record_op.log")"
+[ "$(get record_op_pngs)" -ge 5 ] || fail "operator's session has $(get record_op_pngs) images"
+[ "$(get record_op_owner)" = op ] || fail "operator's session owned by '$(get record_op_owner)', want op"
+[ "$(get state_sessions)" = 0 ] || fail "$(get state_sessions) session(s) left in the service's StateDirectory"
+[ "$(get record_outsider_rc)" != 0 ] || fail "mctrack record as a user outside group mctrack succeeded"
+[ "$(get record_outsider_owner)" = none ] || fail "the outsider got a session"
+grep -qi 'permission denied\|refused' "$WORK/results/record_outsider.log" ||
+  fail "outsider's refusal does not say why: $(cat "$WORK/results/record_outsider.log")"
+echo "ok: record through the service as operator ($(get record_op_pngs) images in $(get record_op_s) s, owned by op); outsider refused: $(head -c 200 "$WORK/results/record_outsider.log")"
 [ "$(get watchdog_usec)" = "${WD}s" ] || fail "WatchdogUSec $(get watchdog_usec), want ${WD}s"
 user=$(get user)
 [ -n "$user" ] && [ "$user" != root ] || fail "mctrackd runs as '$user', want a dynamic user"

@@ -35,6 +35,23 @@ for _ in $(seq 30); do [ -n "$(prop StatusText)" ] && break; sleep 0.1; done
 put status_text "$(prop StatusText)"
 put watchdog_usec "$(prop WatchdogUSec)"
 put control_socket "$(stat -c '%a %G' /run/mctrack/control.sock 2>&1)"
+# mctrack record through the service (DynamicUser: the session written under its
+# StateDirectory and handed over on the socket), as an operator in group mctrack and as a user
+# outside it, whom the socket's mode must keep out.
+asuser() { local u=$1; shift; setpriv --reuid="$u" --regid="$u" --init-groups -- "$@"; }
+rec() {  # rec USER: one 0.5 s recording into /home/USER/sess; key=value results prefixed USER
+  local u=$1 t rc=0
+  t=$(ms)
+  asuser "$u" mctrack record --config /etc/mctrack/mctrackd.yaml --out "/home/$u/sess" \
+    --duration 0.5 >"$R/record_$u.log" 2>&1 || rc=$?
+  put "record_${u}_rc" "$rc"
+  put "record_${u}_s" "$(sec $(($(ms) - t)))"
+  put "record_${u}_pngs" "$(find "/home/$u/sess" -name '*.png' 2>/dev/null | wc -l)"
+  put "record_${u}_owner" "$(stat -c %U "/home/$u/sess/timestamps.csv" 2>/dev/null || echo none)"
+}
+rec op
+rec outsider
+put state_sessions "$(find /var/lib/private/mctrackd/sessions -mindepth 1 -maxdepth 1 2>/dev/null | wc -l)"
 # DevicePolicy=closed + DeviceAllow= as enforced (cgroup v1 devices controller, if present).
 # NoNewPrivileges, SystemCallFilter (seccomp mode 2), empty CapabilityBoundingSet.
 for k in NoNewPrivs Seccomp CapEff CapBnd; do
