@@ -17,6 +17,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include "capture/imageio/image_io.h"
 #include "daemon/camera_group.h"
 #include "daemon/control_socket.h"
 #include "daemon/detect_stage.h"
@@ -252,6 +253,9 @@ Status Service::Impl::OpenControl() {
   }
   control = std::move(*s);
   spdlog::info("control socket {} (group {})", co.path, co.group);
+  // Recordings and snapshots write PNGs through the plugin, loaded only when one is asked for.
+  if (auto p = imageio::ImageIoPluginPresent(); !p.ok())
+    spdlog::warn("mctrack record and snapshot will fail: {}", p.error().message);
   return OkStatus();
 }
 

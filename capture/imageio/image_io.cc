@@ -109,6 +109,18 @@ std::vector<std::string> ImageIoPluginCandidates() {
               .string()};
 }
 
+Status ImageIoPluginPresent() {
+  std::string looked;
+  for (const std::string& c : ImageIoPluginCandidates()) {
+    std::error_code ec;
+    if (fs::exists(c, ec)) return OkStatus();
+    looked += (looked.empty() ? "" : ", ") + c;
+  }
+  if (looked.empty()) looked = "(nowhere: /proc/self/exe unreadable)";
+  return MakeError("image I/O plugin not found: looked in " + looked +
+                   "; set MCT_IMAGEIO_PLUGIN=/path/to/" MCT_IMAGEIO_PLUGIN_FILE);
+}
+
 Result<const Plugin*> FindImageIoPlugin() {
   // A set MCT_IMAGEIO_PLUGIN is used as is: its failure (missing, wrong ABI) is the error.
   if (const char* env = std::getenv("MCT_IMAGEIO_PLUGIN"); env != nullptr && *env != '\0') {
@@ -116,15 +128,11 @@ Result<const Plugin*> FindImageIoPlugin() {
     if (!p.ok()) return MakeError(p.error().message + " (from MCT_IMAGEIO_PLUGIN)");
     return p;
   }
-  std::string looked;
   for (const std::string& c : ImageIoPluginCandidates()) {
     std::error_code ec;
     if (fs::exists(c, ec)) return LoadImageIoPlugin(c);
-    looked += (looked.empty() ? "" : ", ") + c;
   }
-  if (looked.empty()) looked = "(nowhere: /proc/self/exe unreadable)";
-  return MakeError("image I/O plugin not found: looked in " + looked +
-                   "; set MCT_IMAGEIO_PLUGIN=/path/to/" MCT_IMAGEIO_PLUGIN_FILE);
+  return ImageIoPluginPresent().error();
 }
 
 Result<const Plugin*> DefaultImageIoPlugin() {

@@ -41,6 +41,9 @@ Result<const Plugin*> LoadImageIoPlugin(const std::string& path);
 
 // Where the plugin is looked for now (reads $MCT_IMAGEIO_PLUGIN on each call).
 std::vector<std::string> ImageIoPluginCandidates();
+// Whether a candidate exists, without loading it (a service that only writes images on request
+// checks this at start instead of mapping the codecs); the "not found" error otherwise.
+Status ImageIoPluginPresent();
 // Loads the first candidate that exists; "image I/O plugin not found: looked in ..." otherwise.
 // Uncached (for tests); DefaultImageIoPlugin() is its cached result.
 Result<const Plugin*> FindImageIoPlugin();

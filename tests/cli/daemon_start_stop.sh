@@ -79,6 +79,16 @@ done
 start MCTRACKD_TEST_START_PAUSE="service:30" -- --config "$WORK/good.yaml"
 wait_log "start-up paused at service" 20
 stop INT "stopping: SIGINT $STARTUP"
+# A control socket without the image I/O plugin installed: said at start (a recording or a
+# snapshot would fail at its first image), not loaded (the codecs stay out of mctrackd).
+mkdir -p "$WORK/run"
+{ cat "$WORK/good.yaml"; echo "control: {socket: $WORK/run/control.sock, group: root}"; } >"$WORK/ctl.yaml"
+start MCT_IMAGEIO_PLUGIN="$WORK/no-plugin.so" MCTRACKD_TEST_START_PAUSE="streaming:30" -- \
+  --config "$WORK/ctl.yaml"
+wait_log "start-up paused at streaming" 20
+grep -q "mctrack record and snapshot will fail: image I/O plugin not found: looked in $WORK/no-plugin.so" "$LOG" ||
+  fail "no warning of the missing image I/O plugin: $(grep -i 'control\|plugin' "$LOG")"
+stop TERM "stopping: SIGTERM $STARTUP"
 # --check-config is start-up too.
 start MCTRACKD_TEST_START_PAUSE="config:30" -- --check-config "$WORK/good.yaml"
 wait_log "start-up paused at config" 20
