@@ -29,6 +29,7 @@ capture::FramePoolOptions PoolFor(const DaemonCameraOptions& cam) {
 class SimGroup final : public CameraGroup {
  public:
   explicit SimGroup(std::unique_ptr<capture::SimRig> rig) : rig_(std::move(rig)) {}
+  ~SimGroup() override { JoinRestarts(); }  // before rig_ goes (camera_group.h)
   int num_cameras() const override { return rig_->num_cameras(); }
   capture::CameraSource& camera(int k) override { return rig_->camera(k); }
   Status Configure() override { return rig_->Configure(); }
@@ -51,6 +52,7 @@ class ReplayGroup final : public CameraGroup {
         positions_(std::move(positions)),
         fps_(fps),
         realtime_(realtime) {}
+  ~ReplayGroup() override { JoinRestarts(); }  // before session_ goes (camera_group.h)
   int num_cameras() const override { return static_cast<int>(positions_.size()); }
   capture::CameraSource& camera(int k) override { return session_->camera(positions_[k]); }
   Status Configure() override { return session_->Configure(); }
@@ -154,6 +156,7 @@ class SourceListGroup final : public CameraGroup {
         configs_(std::move(configs)),
         fps_(fps),
         free_running_(free_running) {}
+  ~SourceListGroup() override { JoinRestarts(); }  // before sources_ go (camera_group.h)
   int num_cameras() const override { return static_cast<int>(sources_.size()); }
   capture::CameraSource& camera(int k) override { return *sources_[k]; }
   Status Configure() override {
@@ -333,11 +336,25 @@ bool CameraGroup::restarting(int k) const {
   return static_cast<size_t>(k) < rearms_.size() && rearms_[k] && rearms_[k]->running.load();
 }
 
+CameraGroup::~CameraGroup() {
+  for (auto& r : rearms_)
+    if (r && r->thread.joinable()) {
+      std::fprintf(stderr,
+                   "CameraGroup: a re-arm thread outlives its derived group (the derived "
+                   "destructor must call JoinRestarts(), camera_group.h)\n");
+      std::abort();
+    }
+}
+
 void CameraGroup::JoinRestarts() {
   no_restart_ = true;
-  std::lock_guard<std::mutex> lock(rearm_mu_);
-  for (auto& r : rearms_)
-    if (r && r->thread.joinable()) r->thread.join();
+  std::vector<std::thread> threads;
+  {
+    std::lock_guard<std::mutex> lock(rearm_mu_);
+    for (auto& r : rearms_)
+      if (r && r->thread.joinable()) threads.push_back(std::move(r->thread));
+  }
+  for (std::thread& t : threads) t.join();
 }
 
 Result<std::unique_ptr<CameraGroup>> MakeCameraGroup(const DaemonOptions& o,

@@ -17,10 +17,14 @@
 
 namespace mct::daemon {
 
+// The rule for a derived group: its destructor calls JoinRestarts() first. A re-arm thread calls
+// the derived class's camera(k) and uses its sources; the base destructor runs after the derived
+// part (vtable, sources) is gone, so joining there would let a re-arm still running call a pure
+// virtual function or a destroyed source. A group whose re-arm is abandoned (Service: a stop that
+// does not end in time) is never destroyed: the process ends with std::_Exit.
 class CameraGroup {
  public:
-  // The owner calls JoinRestarts() first (a re-arm thread uses the derived group's sources).
-  virtual ~CameraGroup() { JoinRestarts(); }
+  virtual ~CameraGroup();  // checks the rule above (aborts, naming it, if a re-arm was left)
   virtual int num_cameras() const = 0;
   virtual capture::CameraSource& camera(int k) = 0;
   virtual Status Configure() = 0;
@@ -47,8 +51,10 @@ class CameraGroup {
   bool RestartCameraInBackground(int k, std::function<void(const Status&)> done);
   // Camera k's background re-arm is running (its state is then the re-arm's, not news).
   bool restarting(int k) const;
-  // Waits for the re-arms still running; before Stop() at shutdown. A re-arm not past its Stop
-  // yet does not Start the camera again (a gone camera's open would cost seconds more).
+  // Waits for the re-arms still running; before Stop() at shutdown and in every derived
+  // destructor. A re-arm not past its Stop yet does not Start the camera again (a gone camera's
+  // open would cost seconds more). rearm_mu_ is not held while joining, so restarting() answers
+  // while a re-arm blocks inside a driver.
   void JoinRestarts();
 
  private:

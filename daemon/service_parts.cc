@@ -55,6 +55,7 @@ namespace {
 class NoCameras : public CameraGroup {
  public:
   explicit NoCameras(double fps) : fps_(fps) {}
+  ~NoCameras() override { JoinRestarts(); }  // the rule of camera_group.h (never re-armed)
   int num_cameras() const override { return 0; }
   capture::CameraSource& camera(int) override { std::abort(); }  // there is none to ask for
   Status Configure() override { return OkStatus(); }
