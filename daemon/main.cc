@@ -138,7 +138,10 @@ int main(int argc, char** argv) {
   run.run_for_s = run_for;
   run.signals = &signals;
   const int code = (*service)->Run(run);
-  if ((*service)->reload_abandoned()) {  // its thread may wake under the static destructors
+  // An abandoned thread (a reload's read, a camera call blocked in its driver) may wake under
+  // the static destructors: end without them.
+  if ((*service)->reload_abandoned() || (*service)->cameras_abandoned()) {
+    spdlog::default_logger()->flush();
     std::fflush(nullptr);
     std::_Exit(code);
   }

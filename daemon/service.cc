@@ -43,6 +43,12 @@ struct ReloadJob {
   std::optional<Result<std::shared_ptr<const RigSnapshot>>> result;  // set before `done`
 };
 
+// The cameras' stop at shutdown (Service::Impl::StopCameras), on a thread that may be abandoned:
+// it shares only this flag (and the camera group, which is then never destroyed).
+struct CameraStopJob {
+  std::atomic<bool> done{false};
+};
+
 namespace {
 
 std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options) {
@@ -79,6 +85,7 @@ struct Service::Impl {
   std::vector<int64_t> camera_retry_ns;
   std::vector<char> camera_rearming;  // a background re-arm was running at the last look
   std::shared_ptr<ReloadJob> reload;  // in flight, or null
+  bool cameras_abandoned = false;     // Shutdown: the cameras' stop did not end in time
   bool reload_again = false;          // a SIGHUP came while `reload` was reading
   int64_t trim_at_ns = 0;             // ReturnFreedMemory due (0: none), see there
 
@@ -98,7 +105,11 @@ struct Service::Impl {
   void RearmCameras(int64_t now);
   void ScheduleTrim(int64_t now);
   void ReturnFreedMemory(int64_t now);
+  void StopCameras();
   void Shutdown();
+  ~Impl() {
+    if (cameras_abandoned) (void)cameras.release();  // its stop thread may still use it
+  }
 };
 
 Status Service::Impl::Build() {
@@ -420,14 +431,46 @@ void Service::Impl::ReturnFreedMemory(int64_t now) {
   malloc_trim(0);
 }
 
+// The re-arms' join and the cameras' Stop, bounded: a gone camera's driver calls block for
+// seconds (Aravis: 2.5 s per unanswered GVCP request; a re-arm's close and open took 3-7 s after
+// SIGTERM), and systemd kills the service after TimeoutStopSec=5. They run on a thread of their
+// own; if it has not ended after kCameraStopNs it is abandoned with the camera group: the group
+// is never destroyed (~Impl), and main ends the process with std::_Exit, so no static
+// destructor runs under the blocked call and no thread returns into freed memory.
+void Service::Impl::StopCameras() {
+  constexpr int64_t kCameraStopNs = 1'000'000'000;
+  auto job = std::make_shared<CameraStopJob>();
+  CameraGroup* group = cameras.get();
+  std::thread([job, group] {
+    group->JoinRestarts();
+    (void)group->Stop();
+    job->done.store(true, std::memory_order_release);
+  }).detach();
+  const int64_t until = MonotonicNowNs() + kCameraStopNs;
+  while (!job->done.load(std::memory_order_acquire) && MonotonicNowNs() < until)
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  if (job->done.load(std::memory_order_acquire)) return;
+  cameras_abandoned = true;
+  std::string which;
+  for (int k = 0; k < cameras->num_cameras(); ++k)
+    if (cameras->restarting(k))
+      which += (which.empty() ? "" : ", ") + cameras->camera(k).config().camera_id;
+  const std::string text = fmt::format(
+      "stopping: the cameras' stop ({}) still blocks in the camera driver after {:.1f} s; "
+      "abandoned, the process ends without it",
+      which.empty() ? "Stop" : "re-arm of " + which, kCameraStopNs * 1e-9);
+  spdlog::warn("{}", text);
+  notifier.Status(text);
+}
+
 void Service::Impl::Shutdown() {
   // The control socket first: a running recording stops ("mctrackd is stopping") and hands
   // over what it has while the pipeline still runs.
   control.reset();
   // Cameras first (their pools stop, detection threads drain), then detection, then tracker;
-  // a camera re-arm still running finishes first (it would start the camera again).
-  cameras->JoinRestarts();
-  (void)cameras->Stop();
+  // a camera re-arm still running finishes first (it would start the camera again), within a
+  // bound (StopCameras).
+  StopCameras();
   for (auto& w : workers) w->Stop();
   if (discovery) discovery->Stop();
   if (receiver) receiver->Stop();
@@ -448,6 +491,7 @@ Result<std::unique_ptr<Service>> Service::Create(const DaemonOptions& options) {
 }
 
 bool Service::reload_abandoned() const { return impl_->reload != nullptr; }
+bool Service::cameras_abandoned() const { return impl_->cameras_abandoned; }
 
 int Service::Run(const ServiceRunOptions& run) {
   Impl& m = *impl_;

@@ -42,6 +42,10 @@ class Service {
   // A SIGHUP reload was still reading its file when Run returned: its thread is abandoned, so
   // the process must end without running static destructors (std::_Exit).
   bool reload_abandoned() const;
+  // The cameras' stop (a re-arm or a Stop blocked in the camera driver) did not end within its
+  // bound at shutdown: abandoned with the camera group, so the process must end with std::_Exit
+  // too (Service::Impl::StopCameras).
+  bool cameras_abandoned() const;
 
  private:
   struct Impl;

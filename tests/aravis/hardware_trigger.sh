@@ -8,6 +8,8 @@
 #  - then the fake is killed: the control channel no longer answers, the camera goes to error
 #    ("gone ... no answer on its control channel") within a few s and is re-armed in the
 #    background, while the status (STATUS= about 1/s) and the watchdog go on;
+#  - SIGTERM at the end, while the gone camera's re-arm blocks inside Aravis: STOPPING=1 and
+#    exit 0 within 2 s (the stop abandons the re-arm; it took 3-7 s, over TimeoutStopSec=5);
 #  - the FrameStart trigger registers written are read back from the fake at its exit
 #    (TriggerMode=On, TriggerSource=Line0, TriggerActivation=RisingEdge).
 # Usage (ctest aravis.hardware_trigger): hardware_trigger.sh MCTRACK SRC.
@@ -45,7 +47,7 @@ timeout 90 unshare -n bash -c '
   rc=0
   python3 "$SRC/tests/systemd/notify_harness.py" --watchdog-sec 2 --main-pid-only \
     --log "$WORK/log" --record "$WORK/notify.jsonl" \
-    --plan ready:30 healthy:$IDLE_S healthy:$GONE_S term:12 -- "$D" --config "$WORK/mctrackd.yaml" \
+    --plan ready:30 healthy:$IDLE_S healthy:$GONE_S term:2 -- "$D" --config "$WORK/mctrackd.yaml" \
     >"$WORK/harness.out" 2>&1 || rc=$?
   wait $killer || true
   kill $cam 2>/dev/null || true
@@ -53,6 +55,9 @@ timeout 90 unshare -n bash -c '
   exit $rc
 ' || fail "hardware-trigger run: $(grep FAIL "$WORK/harness.out"; tail -5 "$WORK/log")"
 cat "$WORK/harness.out"
+# Shown, not required: whether the SIGTERM found the re-arm inside Aravis (it nearly always does:
+# a gone camera's re-arm takes 5-9 s and the next starts 2 s after the last began).
+grep -o "the cameras' stop .* abandoned" "$WORK/log" || echo "(no camera call was abandoned)"
 grep -q "FrameStart TriggerMode=On TriggerSource=Line0 TriggerActivation=RisingEdge" \
   "$WORK/fake.log" || fail "trigger registers not as written: $(tail -1 "$WORK/fake.log")"
 grep -q "ready: every camera streams and waits for its hardware trigger" "$WORK/log" ||
