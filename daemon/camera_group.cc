@@ -268,6 +268,7 @@ Result<std::unique_ptr<CameraGroup>> MakeAravis(const DaemonOptions& o) {
     c.width = it->camera.width;  // the camera's ROI: the calibrated image size
     c.height = it->camera.height;
     c.pool = PoolFor(o.cameras[i]);
+    c.rt_priority = o.cameras[i].rt_priority;  // its capture, trigger and stream threads too
     if (std::string why; !p.Check(&why)) return MakeError(key + ".params: " + why);
     cams.push_back(std::make_unique<capture::AravisSource>(p));
     configs.push_back(c);

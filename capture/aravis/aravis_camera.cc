@@ -1,6 +1,9 @@
 // Opening, configuring and streaming one Aravis camera (aravis_camera.h).
 #include "capture/aravis/aravis_camera.h"
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -230,6 +233,17 @@ Status AravisCamera::SetGigE(const AravisOptions& o) {
   return OkStatus();
 }
 
+// Aravis's GVSP receive thread (packet reassembly into our buffers) calls this once at its start
+// (ARV_STREAM_CALLBACK_TYPE_INIT): it is on every frame's path, so it takes the camera's
+// SCHED_FIFO priority too (docs/cameras.md, "Real-time threads"); every other call is a no-op.
+void AravisCamera::OnStreamThread(void* self, ArvStreamCallbackType type, ArvBuffer*) {
+  auto* me = static_cast<AravisCamera*>(self);
+  if (type != ARV_STREAM_CALLBACK_TYPE_INIT || me->stream_rt_priority_ <= 0) return;
+  sched_param sp{};
+  sp.sched_priority = me->stream_rt_priority_;
+  me->stream_rt_error_ = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+}
+
 Status AravisCamera::CreateStream(const AravisOptions& o, const SourceConfig& config, int staging) {
   DestroyStream();
   std::lock_guard<std::mutex> lock(mu_);
@@ -237,7 +251,8 @@ Status AravisCamera::CreateStream(const AravisOptions& o, const SourceConfig& co
   GError* err = nullptr;
   const unsigned payload = arv_camera_get_payload(camera_, &err);
   if (auto st = Check("PayloadSize", err); !st.ok()) return st;
-  stream_ = arv_camera_create_stream(camera_, nullptr, nullptr, &err);
+  stream_rt_priority_ = config.rt_priority.value_or(0);
+  stream_ = arv_camera_create_stream(camera_, &AravisCamera::OnStreamThread, this, &err);
   if (!stream_) return Fail("stream", Take(err));
   if (ARV_IS_GV_STREAM(stream_))
     g_object_set(
@@ -287,14 +302,19 @@ Status AravisCamera::SoftwareTrigger() {
   return Check("TriggerSoftware", err);
 }
 
-bool AravisCamera::Probe() {
+AravisCamera::ProbeResult AravisCamera::Probe() {
+  constexpr guint64 kCcpRegister = 0x0A00;  // GigE Vision bootstrap: Control Channel Privilege
+  constexpr guint32 kCcpAccess = 0x3;       // exclusive (bit 0) or control (bit 1) access
   std::lock_guard<std::mutex> lock(mu_);
-  if (!camera_) return false;
+  if (!camera_) return ProbeResult::kNoAnswer;
   GError* err = nullptr;
   guint32 v = 0;
-  const bool ok = arv_device_read_register(arv_camera_get_device(camera_), 0, &v, &err);
+  const bool ok = arv_device_read_register(arv_camera_get_device(camera_), kCcpRegister, &v, &err);
   g_clear_error(&err);
-  return ok;
+  if (!ok) return ProbeResult::kNoAnswer;
+  // USB3 Vision has no CCP: the read answers (its own register map) and is not judged.
+  if (!arv_camera_is_gv_device(camera_)) return ProbeResult::kControl;
+  return (v & kCcpAccess) ? ProbeResult::kControl : ProbeResult::kNoPrivilege;
 }
 
 Result<std::string> AravisCamera::ReadString(const std::string& feature) {

@@ -46,10 +46,16 @@ class AravisCamera {
   void PollUnderruns();
 
   Status SoftwareTrigger();
-  // One register read over the control channel (GVCP READREG of the bootstrap Version
-  // register, address 0): true when the camera answered. To a gone camera this blocks for
+  // One register read over the control channel: GVCP READREG of the bootstrap Control Channel
+  // Privilege register (CCP, 0x0A00; GigE Vision 2.0 section 28: bit 0 exclusive, bit 1 control
+  // access, 0 = no application holds the device). It tells "still our camera" apart from a
+  // camera that answers but lost our control session (rebooted, or our heartbeat expired
+  // there), which the Version register (0x0000) did not. To a gone camera this blocks for
   // Aravis's GVCP timeout x retries (5 x 500 ms in Debian's 0.8.26, not settable) and fails.
-  bool Probe();
+  enum class ProbeResult { kControl, kNoAnswer, kNoPrivilege };
+  // errno of the stream thread's refused SCHED_FIFO (SourceConfig::rt_priority), 0 if none.
+  int stream_rt_error() const { return stream_rt_error_.load(); }
+  ProbeResult Probe();
   Result<std::string> ReadString(const std::string& feature);
   Result<double> ReadNumber(const std::string& feature);
 
@@ -60,12 +66,15 @@ class AravisCamera {
   Error Fail(const std::string& feature, const std::string& what) const;
   Status Check(const std::string& feature, GError* err) const;
   static void OnControlLost(void* device, void* self);
+  static void OnStreamThread(void* self, ArvStreamCallbackType type, ArvBuffer* buffer);
 
   std::mutex mu_;  // feature access
   ArvCamera* camera_ = nullptr;
   ArvStream* stream_ = nullptr;
   unsigned long lost_handler_ = 0;
   std::atomic<bool> lost_{false};
+  int stream_rt_priority_ = 0;  // SourceConfig::rt_priority for Aravis's stream thread; 0: none
+  std::atomic<int> stream_rt_error_{0};  // errno of a refused SCHED_FIFO (stream thread)
   std::atomic<uint64_t> underruns_{0};
   std::atomic<uint64_t> live_underruns_{0};
   std::string camera_id_;  // the rig's name ("cam0")

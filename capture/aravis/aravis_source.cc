@@ -4,7 +4,11 @@
 
 #include <arv.h>
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <cstdio>
+#include <cstring>
 #include <thread>
 
 #include "capture/aravis/aravis_camera.h"
@@ -76,6 +80,18 @@ struct AravisSource::Impl {
     (incomplete ? stats.incomplete : stats.id_gaps) += n;
   }
   void DropStream();
+  // The calling thread at SCHED_FIFO SourceConfig::rt_priority: under software trigger the
+  // trigger threads' wake-up sets when each camera exposes, and the capture thread's when a
+  // frame reaches detection; at SCHED_OTHER both wait behind whatever else runs on the cores.
+  void MakeRealtime(const char* what) {
+    const std::optional<int>& priority = self->config().rt_priority;
+    if (!priority) return;
+    sched_param sp{};
+    sp.sched_priority = *priority;
+    if (int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); e != 0)
+      self->ReportNotice(std::string("cannot make the ") + what + " thread SCHED_FIFO " +
+                         std::to_string(*priority) + ": " + std::strerror(e));
+  }
   // The camera's time stamp on the host clock (>= the exposure, the offset being the smallest
   // delay seen); under software trigger snapped down to the trigger grid k / fps, which every
   // camera of the process shares, so that a set groups whatever each camera's trigger latency.
@@ -217,11 +233,16 @@ void AravisSource::Impl::TopUp() {
 }
 
 void AravisSource::Impl::Loop() {
+  MakeRealtime("capture");
   const std::string lost_why =
       "Aravis device '" + cam.device_id() + "' lost (control-lost: no answer to GVCP heartbeats)";
   for (uint64_t n = 0; !stop.load(std::memory_order_relaxed); ++n) {
     ArvBuffer* b = cam.Pop(20'000);
     if (n % 32 == 0) cam.PollUnderruns();
+    if (n == 50)  // the stream thread started long since (its INIT callback: aravis_camera.cc)
+      if (int e = cam.stream_rt_error())
+        self->ReportNotice("cannot make Aravis's stream thread SCHED_FIFO: " +
+                           std::string(std::strerror(e)));
     const int64_t now = MonotonicNowNs();
     if (b) {
       last_buffer_ns = now;
@@ -262,9 +283,16 @@ void AravisSource::Impl::WatchTrigger(int64_t now) {
   }
   if (now < next_probe_ns) return;
   next_probe_ns = now + period;
-  if (!cam.Probe()) {
+  const AravisCamera::ProbeResult probe = cam.Probe();
+  if (probe == AravisCamera::ProbeResult::kNoAnswer) {
     self->ReportError("Aravis device '" + cam.device_id() + "' gone: no frame for " +
-                      seconds(silent) + " and no answer on its control channel (register read)");
+                      seconds(silent) + " and no answer on its control channel (CCP read)");
+    return;
+  }
+  if (probe == AravisCamera::ProbeResult::kNoPrivilege) {  // rebooted, or our session expired
+    self->ReportError("Aravis device '" + cam.device_id() + "': no frame for " + seconds(silent) +
+                      " and this host no longer holds its control channel (CCP register 0): "
+                      "re-opening it");
     return;
   }
   const std::string why = "waiting for trigger on " + line + ": no frame for " + seconds(silent);
@@ -337,6 +365,7 @@ void AravisSource::Impl::Handle(ArvBuffer* b, int64_t now) {
 }
 
 void AravisSource::Impl::TriggerLoop() {
+  MakeRealtime("trigger");
   const int64_t period = PeriodNs(self->options_.fps);
   int64_t next = (MonotonicNowNs() / period + 1) * period;  // the common grid k * period
   while (!stop.load(std::memory_order_relaxed)) {

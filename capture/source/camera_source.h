@@ -17,6 +17,7 @@
 #include <atomic>
 #include <cstdint>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -38,6 +39,9 @@ struct SourceConfig {
   PixelFormat format = PixelFormat::kMono8;
   FramePoolOptions pool;                     // buffers allocated once, at Configure
   int64_t stall_timeout_ns = 1'000'000'000;  // watchdog; <= 0 disables it
+  // SCHED_FIFO priority of the backend's own threads on the frame's path (Aravis: capture and
+  // software trigger; cameras[i].rt_priority); unset: SCHED_OTHER. A refusal is a notice.
+  std::optional<int> rt_priority;
   bool Check(std::string* why = nullptr) const;
 };
 
