@@ -283,7 +283,9 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                         b_.Integer("lost_after_frames", &t.lost_after_frames, 1),
                         b_.Boolean("skew_compensation", &t.skew_compensation),
                         BumpDetectorField(b_, &t.bump_detector),
-                        b_.Boolean("auto_heal", &t.auto_heal)};
+                        b_.Boolean("auto_heal", &t.auto_heal),
+                        b_.Integer("rt_priority", &o->tracker_rt_priority, 1, 99,
+                                   "a SCHED_FIFO priority")};
                   }),
           section("frame_sets",
                   [this, o] {

@@ -163,6 +163,10 @@ struct DaemonOptions {
   capture::FrameSetAssemblerOptions frame_sets;
   DaemonControlOptions control;
   int threads = 0;  // cameras detecting at once (DetectionGate); 0 = no cap
+  // tracker.rt_priority: the tracker thread (frame sets, solve, publish) at SCHED_FIFO 1..99;
+  // unset: SCHED_OTHER. With the detection threads real-time and the tracker not, a set's
+  // detections wait for whatever else runs on the cores (docs/cameras.md, "Real-time").
+  std::optional<int> tracker_rt_priority;
   LogLevel log_level = LogLevel::kInfo;
   double watchdog_stall_ms = 250.0;  // a stage without progress this long stops WATCHDOG=1
   // Cross-field checks and the core structs' Check()s ("key.path: what"); value ranges are in

@@ -1,8 +1,5 @@
 #include "daemon/detection_worker.h"
 
-#include <pthread.h>
-#include <sched.h>
-
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
@@ -12,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "daemon/recorder.h"
+#include "daemon/thread_settings.h"
 
 namespace mct::daemon {
 
@@ -53,27 +51,9 @@ void DetectionWorker::Stop() {
   if (thread_.joinable()) thread_.join();
 }
 
-void DetectionWorker::ApplyThreadSettings() {
-  const std::string& id = source_->config().camera_id;
-  if (options_.cpu) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(*options_.cpu, &set);
-    if (int e = pthread_setaffinity_np(pthread_self(), sizeof(set), &set); e != 0)
-      spdlog::warn("{}: cannot pin the detection thread to cpu {}: {}", id, *options_.cpu,
-                   std::strerror(e));
-  }
-  if (options_.rt_priority) {
-    sched_param sp{};
-    sp.sched_priority = *options_.rt_priority;
-    if (int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); e != 0)
-      spdlog::warn("{}: cannot set SCHED_FIFO priority {}: {} (LimitRTPRIO / CAP_SYS_NICE)", id,
-                   *options_.rt_priority, std::strerror(e));
-  }
-}
-
 void DetectionWorker::Run() {
-  ApplyThreadSettings();
+  ApplyThreadSettings(source_->config().camera_id + " detection thread",
+                      "mct-det-" + source_->config().camera_id, options_.cpu, options_.rt_priority);
   capture::FramePool& pool = source_->frames();
   CameraDetections item;
   while (!quit_.load(std::memory_order_relaxed)) {

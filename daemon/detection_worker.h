@@ -76,7 +76,6 @@ class DetectionWorker {
  private:
   DetectionWorker() = default;
   void Run();
-  void ApplyThreadSettings();
   void AddDiscovered(int64_t trigger_ns);
   // The board's prediction for this camera if made with calibration `generation`.
   void ReadPredictions(int64_t trigger_ns, uint64_t generation);

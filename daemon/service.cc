@@ -298,6 +298,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     ts.assembler.max_pending_sets = 256;
   }
   ts.tracker = o.tracker;
+  ts.rt_priority = o.tracker_rt_priority;
   ts.calibration_path = o.calibration_path;
   ts.publish_detections = o.lcm.publish_detections;
   if (o.role == Role::kFuse) {

@@ -9,6 +9,7 @@
 #include "capture/source/camera_source.h"
 #include "daemon/node_messages.h"
 #include "daemon/recorder.h"
+#include "daemon/thread_settings.h"
 
 namespace mct::daemon {
 
@@ -142,6 +143,7 @@ void TrackingStage::MaybeHang() {
 }
 
 void TrackingStage::Run() {
+  ApplyThreadSettings("tracker thread", "mct-tracker", std::nullopt, options_.rt_priority);
   CameraDetections item;
   while (!quit_.load(std::memory_order_relaxed)) {
     MaybeHang();

@@ -43,6 +43,7 @@ struct TrackingStageOptions {
   std::string node_id;
   // The installed calibration's path: tracker.auto_heal writes the healed one next to it.
   std::string calibration_path;
+  std::optional<int> rt_priority;  // SCHED_FIFO priority of the thread (tracker.rt_priority)
   int64_t test_hang_after_ns = 0;  // > 0: fault injection, the thread hangs after this long
   // > 0: fault injection, the thread stalls once for test_stall_ns after test_stall_after_ns.
   int64_t test_stall_after_ns = 0;

@@ -53,6 +53,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_TRUE(r->objects_from_calibration);                // ... also of a reloaded calibration
   EXPECT_EQ(r->frame_sets.tolerance_fraction, 0.25);
   EXPECT_EQ(r->tracker.lost_after_frames, 5);
+  EXPECT_FALSE(r->tracker_rt_priority.has_value());  // SCHED_OTHER unless given
   EXPECT_EQ(r->watchdog_stall_ms, 250.0);
 
   const std::string scene = dir_.Write("sub/scene.yaml", "x: 1\n");
@@ -65,7 +66,8 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
       "  - {id: cam0, backend: sim, params: {scene: sub/../sub/scene.yaml, fps: 60}}\n"
       "detector: {dictionary: 4X4_100, refinement: contour, inverted: true, roi_search: off,\n"
       "           full_frame_every_n: 1, full_frame_search: inline, refine_tracked: no}\n"
-      "tracker: {loss: cauchy, loss_px: 1.5, outlier_px: 4, lost_after_frames: 2}\n"
+      "tracker: {loss: cauchy, loss_px: 1.5, outlier_px: 4, lost_after_frames: 2,\n"
+      "          rt_priority: 12}\n"
       "frame_sets: {tolerance_fraction: 0.1, deadline_ms: 20}\n"
       "threads: 3\nlog_level: debug\nwatchdog: {stall_ms: 500}\n"));
   ASSERT_TRUE(e.ok()) << e.error().message;
@@ -84,6 +86,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_EQ(e->tracker.loss, RobustLoss::kCauchy);
   EXPECT_EQ(e->tracker.loss_px, 1.5);
   EXPECT_EQ(e->tracker.outlier_px, 4.0);
+  EXPECT_EQ(e->tracker_rt_priority, std::optional<int>(12));
   EXPECT_EQ(e->frame_sets.deadline_ns, 20000000);
   EXPECT_EQ(e->threads, 3);
   EXPECT_EQ(e->log_level, LogLevel::kDebug);
@@ -178,6 +181,7 @@ TEST_F(DaemonConfigTest, ValueErrorsNameTheKeyAndLine) {
               "cameras[0].params.camera", "missing");
   ExpectError(Append("tracker: {loss_px: 0}\n"), "tracker.loss_px", "> 0");
   ExpectError(Append("tracker: {lost_after_frames: 0}\n"), "tracker.lost_after_frames", ">= 1");
+  ExpectError(Append("tracker: {rt_priority: 100}\n"), "tracker.rt_priority", "1..99");
   ExpectError(Append("detector: {dictionary: DICT_9X9_1}\n"), "detector.dictionary",
               "unknown marker dictionary");
   ExpectError(Append("detector: {full_frame_every_n: 0}\n"), "detector.full_frame_every_n", ">= 1");
