@@ -5,13 +5,17 @@
 # mctrackd with the aravis backend, software trigger at FPS -> LCM poses (tests/lcm/pose_recorder.py). Reports per run: poses per second, frames delivered
 # and lost per camera (stop summary), the daemon's CPU over a steady window (utime+stime from
 # /proc after 'ready:') and arrival -> publish latency percentiles (tests/lcm/latency_stats.py).
-# The fakes run on the same machine and take CPU of their own (not counted in the daemon's).
+# The fakes run on the same machine and take CPU of their own (not counted in the daemon's);
+# bench/aravis_phases.py then splits the window's frame sets: the fakes' own trigger -> fill
+# times and their spread across the fakes (mct_fake_gige --fill-log), and mctrackd's phases.
 # A benchmark: exits non-zero only on setup errors.
 # --mtu M: both ends of each veth at MTU M and the cameras' packet_size M (GVSP packets of M
 # bytes with their IP and UDP headers; 9000 = jumbo frames, docs/cameras.md). --rt P: the
-# detection threads at SCHED_FIFO priority P (cameras[].rt_priority).
+# detection threads at SCHED_FIFO priority P (cameras[].rt_priority); --tracker-rt P: the tracker
+# thread too (tracker.rt_priority). --fake-rt P: the fake cameras at SCHED_FIFO P (a test of
+# where the arrival spread comes from, not a deployment setting).
 # Usage: aravis.sh --build DIR [--cameras N] [--fps F] [--size WxH] [--duration S] [--settle S]
-#        [--mtu M] [--rt P] [--keep]
+#        [--mtu M] [--rt P] [--tracker-rt P] [--fake-rt P] [--keep]
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-}
@@ -30,12 +34,14 @@ while [ $# -gt 0 ]; do
     --size) SIZE=${2:?}; shift 2 ;;
     --mtu) export FAKE_MTU=${2:?} ARAVIS_PARAMS="packet_size: ${2:?}"; shift 2 ;;
     --rt) export CAMERA_KEYS="rt_priority: ${2:?}"; shift 2 ;;
+    --tracker-rt) TRACKER_RT=${2:?}; shift 2 ;;
+    --fake-rt) export FAKE_RT=${2:?}; shift 2 ;;
     --keep) export KEEP_WORK=1; shift ;;
-    *) sed -n "2,15p" "$0" >&2; exit 2 ;;
+    *) sed -n "2,18p" "$0" >&2; exit 2 ;;
   esac
 done
 [ -n "$BUILD" ] || { echo "aravis.sh: give --build DIR" >&2; exit 2; }
-export MCT_BUILD_DIR=$BUILD
+export MCT_BUILD_DIR=$BUILD FILL_LOG=1
 MCTRACK=${MCTRACK:-$BUILD/tools/mctrack}
 set -- "$MCTRACK" "$SRC"
 source "$SRC/tests/cli/lib.bash"
@@ -47,6 +53,7 @@ STATS=$SRC/tests/lcm/latency_stats.py
 lcm_venv
 source "$SRC/tests/aravis/fakes.bash"
 aravis_rig "$N" "$FPS" "$SIZE"
+[ -z "${TRACKER_RT:-}" ] || echo "tracker: {rt_priority: $TRACKER_RT}" >>"$WORK/mctrackd.yaml"
 dir=$WORK
 export PY D GEN WORK SRC FAKE N STATS dir SETTLE DURATION
 timeout $((SETTLE + DURATION + 120)) unshare -n bash -c '
@@ -70,9 +77,9 @@ timeout $((SETTLE + DURATION + 120)) unshare -n bash -c '
 ' || fail "run failed: $(tail -3 "$WORK/log" 2>/dev/null)"
 python3 "$STATS" stats --csv "$WORK/poses.csv" --fps "$FPS" --cpu "$WORK/cpu.json" \
   --log "$WORK/log" --json "$WORK/stats.json" || fail "no usable poses"
-echo "# aravis benchmark $(date -u +%FT%TZ): $N fake GigE cameras $SIZE at $FPS Hz, software trigger, MTU ${FAKE_MTU:-1500}${CAMERA_KEYS:+, $CAMERA_KEYS}"
+echo "# aravis benchmark $(date -u +%FT%TZ): $N fake GigE cameras $SIZE at $FPS Hz, software trigger, MTU ${FAKE_MTU:-1500}${CAMERA_KEYS:+, $CAMERA_KEYS}${TRACKER_RT:+, tracker.rt_priority: $TRACKER_RT}${FAKE_RT:+, fakes SCHED_FIFO $FAKE_RT}"
 echo "machine: $(lscpu | sed -n 's/^Model name: *//p'), $(nproc) CPUs; load: $(uptime | sed 's/.*load/load/')"
-grep -E "stopped after|cam[0-9]+: [0-9]+ frames" "$WORK/log" | sed 's/; [0-9]* of [0-9]* detections.*//' | cut -c25-
+grep -E "stopped after|cam[0-9]+: [0-9]+ frames|latency over" "$WORK/log" | sed 's/; [0-9]* of [0-9]* detections.*//' | cut -c25-
 python3 - "$WORK/stats.json" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))
@@ -81,3 +88,7 @@ for k, v in j.items():
     if isinstance(v, dict) and k != "stop":
         print(k, json.dumps(v))
 PY
+fills=()
+for k in $(seq 0 $((N - 1))); do [ -s "$WORK/fill$k.txt" ] && fills+=("$WORK/fill$k.txt"); done
+python3 "$SRC/bench/aravis_phases.py" --fps "$FPS" --cameras "$N" --poses "$WORK/poses.csv" --cpu "$WORK/cpu.json" \
+  "${fills[@]}" || true

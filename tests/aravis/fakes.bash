@@ -2,7 +2,9 @@
 # new network namespace joined to the current one by a veth pair vhN (10.77.N.1, here) <-> vfN
 # (10.77.N.2, the fake's), N = K + 1; sets FAKE_PID[K] (kill it and the namespace and its veth
 # go). Needs FAKE (the binary) and WORK; run as root inside the test's own namespace. FAKE_MTU
-# (default: the kernel's 1500) sets both ends' MTU, e.g. 9000 for jumbo frames.
+# (default: the kernel's 1500) sets both ends' MTU, e.g. 9000 for jumbo frames. FILL_LOG set: the
+# fake writes $WORK/fillK.txt at its exit (mct_fake_gige --fill-log). FAKE_RT=P: the fakes run
+# SCHED_FIFO P (chrt; all their threads), as a camera's own hardware would not wait for the host.
 declare -A FAKE_PID
 # aravis_rig N FPS [WxH]: $WORK/s = one simulated frame of paper-r0.9 (rendered images, ground
 # truth) and $WORK/mctrackd.yaml = its cameras cam0..cam(N-1) on the fakes' addresses, software
@@ -50,8 +52,9 @@ start_fake() {
   unshare -n bash -c "ip link set lo up
     while [ ! -f $WORK/go$k ]; do sleep 0.02; done
     ip addr add 10.77.$n.2/24 dev vf$n && ip link set vf$n ${FAKE_MTU:+mtu $FAKE_MTU} up
-    exec $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k \
-      --ready $WORK/ready$k --lost-ratio $lost ${SCENE_FPS:+--scene-fps $SCENE_FPS}" \
+    exec ${FAKE_RT:+chrt -f $FAKE_RT} $FAKE --iface 10.77.$n.2 --serial GV0$n --images $WORK/s/images/$k \
+      --ready $WORK/ready$k --lost-ratio $lost ${SCENE_FPS:+--scene-fps $SCENE_FPS} \
+      ${FILL_LOG:+--fill-log $WORK/fill$k.txt}" \
     2>>"$WORK/fake$k.log" &
   local pid=$! me
   me=$(readlink /proc/self/ns/net)

@@ -8,8 +8,12 @@
 // shows image SceneFrame(k, N): 0, 1, .., N-1, N-2, .., 1, 0, 1, .. (back and forth, so the
 // object never jumps). Every camera shows the same scene instant for one trigger, whichever
 // frames were lost or when the fake was (re)started. Usage:
+// --fill-log FILE: at exit, the CLOCK_MONOTONIC ns at which each frame's fill began (the fake's
+// thread took the trigger) and ended (its packets are sent next), one "begin end" line per frame
+// (bench/aravis.sh: how far apart the fakes start one trigger's frames). Usage:
 // mct_fake_gige --iface ADDR [--serial S] [--images DIR] [--lost-ratio R] [--scene-fps F]
-//                      [--trigger-hz F] [--ready FILE]; runs until SIGINT / SIGTERM.
+//                      [--trigger-hz F] [--ready FILE] [--fill-log FILE]; runs until SIGINT /
+//                      SIGTERM.
 #include <arv.h>
 
 #include <algorithm>
@@ -30,7 +34,15 @@ struct Images {
   std::vector<cv::Mat> frames;  // CV_8UC1
   size_t next = 0;              // the fake's thread only (its fill callback)
   int64_t scene_period_ns = 0;  // > 0: image by the clock (--scene-fps), not by the count
+  bool log_fills = false;       // --fill-log: keep each fill's begin and end
+  std::vector<std::pair<int64_t, int64_t>> fills;
 };
+
+int64_t NowNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
 
 // Grid instant k of a back-and-forth cycle over n frames (tests/lcm/compare_trajectory.py
 // --scene-period-ns maps a pose's time the same way).
@@ -42,26 +54,31 @@ size_t SceneFrame(int64_t k, size_t n) {
 
 size_t NextImage(Images* images) {
   if (images->scene_period_ns <= 0) return images->next++ % images->frames.size();
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  const int64_t now = static_cast<int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-  return SceneFrame(now / images->scene_period_ns, images->frames.size());
+  return SceneFrame(NowNs() / images->scene_period_ns, images->frames.size());
 }
 
 // Copies the next image into the buffer (clipped / zero-padded to the camera's ROI).
 void Fill(ArvBuffer* buffer, void* data, guint32, guint32, ArvPixelFormat format) {
   auto* images = static_cast<Images*>(data);
+  const int64_t begin = images->log_fills ? NowNs() : 0;
   // The fake checked the buffer holds its payload; arv_buffer_get_data's size is not set yet.
   auto* out = static_cast<uint8_t*>(const_cast<void*>(arv_buffer_get_data(buffer, nullptr)));
   const int w = arv_buffer_get_image_width(buffer), h = arv_buffer_get_image_height(buffer);
   const int bpp = format == ARV_PIXEL_FORMAT_MONO_16 ? 2 : 1;
   std::memset(out, 0, static_cast<size_t>(w) * h * bpp);
-  if (images->frames.empty()) return;
-  const cv::Mat& img = images->frames[NextImage(images)];
-  const int cw = std::min(w, img.cols), ch = std::min(h, img.rows);
-  for (int y = 0; y < ch; ++y)
-    for (int x = 0; x < cw; ++x)
-      out[(static_cast<size_t>(y) * w + x) * bpp + bpp - 1] = img.at<uint8_t>(y, x);
+  if (!images->frames.empty()) {
+    const cv::Mat& img = images->frames[NextImage(images)];
+    const int cw = std::min(w, img.cols), ch = std::min(h, img.rows);
+    for (int y = 0; y < ch; ++y) {
+      uint8_t* row = out + static_cast<size_t>(y) * w * bpp;
+      if (bpp == 1) {
+        std::memcpy(row, img.ptr<uint8_t>(y), cw);
+        continue;
+      }
+      for (int x = 0; x < cw; ++x) row[x * bpp + bpp - 1] = img.at<uint8_t>(y, x);
+    }
+  }
+  if (images->log_fills) images->fills.emplace_back(begin, NowNs());
 }
 
 bool LoadImages(const std::string& dir, Images* images) {
@@ -91,14 +108,14 @@ bool LoadImages(const std::string& dir, Images* images) {
 int Usage() {
   std::fprintf(stderr,
                "usage: mct_fake_gige --iface ADDR [--serial S] [--images DIR] [--lost-ratio R] "
-               "[--scene-fps F] [--trigger-hz F] [--ready FILE]\n");
+               "[--scene-fps F] [--trigger-hz F] [--ready FILE] [--fill-log FILE]\n");
   return 2;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string iface, serial = "GV01", dir, ready;
+  std::string iface, serial = "GV01", dir, ready, fill_log;
   double lost = 0.0, trigger_hz = 1000.0, scene_fps = 0.0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i], v = argv[i + 1];
@@ -116,6 +133,8 @@ int main(int argc, char** argv) {
       trigger_hz = std::stod(v);
     else if (k == "--ready")
       ready = v;
+    else if (k == "--fill-log")
+      fill_log = v;
     else
       return Usage();
   }
@@ -123,6 +142,8 @@ int main(int argc, char** argv) {
   Images images;
   if (!dir.empty() && !LoadImages(dir, &images)) return 1;
   if (scene_fps > 0) images.scene_period_ns = static_cast<int64_t>(1e9 / scene_fps);
+  images.log_fills = !fill_log.empty();
+  if (images.log_fills) images.fills.reserve(1 << 20);  // ~4.8 h at 60 Hz: never reallocated
   // Block the stop signals before the fake's threads start, then wait for one here.
   sigset_t stop;
   sigemptyset(&stop);
@@ -159,6 +180,11 @@ int main(int argc, char** argv) {
                : source == 1 ? "Software"
                              : "?",
                activation == 0 ? "RisingEdge" : "?");
-  g_object_unref(gv);
+  g_object_unref(gv);  // its thread is joined: `fills` is ours now
+  if (FILE* f = images.log_fills ? std::fopen(fill_log.c_str(), "w") : nullptr) {
+    for (const auto& [b, e] : images.fills)
+      std::fprintf(f, "%lld %lld\n", static_cast<long long>(b), static_cast<long long>(e));
+    std::fclose(f);
+  }
   return 0;
 }
