@@ -132,17 +132,74 @@ void DetectStage::OnPredictions(const lcm::ReceiveBuffer* rbuf, const std::strin
   predictions_used_.fetch_add(1, std::memory_order_relaxed);
 }
 
+namespace {
+
+// Why a fusion node refuses this node, as far as its node_status_t tells.
+std::string RefusedWhy(const std::string& own, const std::string& fusion) {
+  if (own != fusion)
+    return fmt::format("calibration {} is not its {}", own.substr(0, 8), fusion.substr(0, 8));
+  return "clock ahead or behind, or a camera not in its fuse.cameras: see its journal";
+}
+
+}  // namespace
+
 // Listener thread: the fusion node's calibration id (the other detection nodes' are not ours
-// to follow).
+// to follow) and its verdict on this node (journaled when it changes: a refused node's own
+// journal and status say so, not only the fusion node's).
 void DetectStage::OnNodeStatus(const lcm::ReceiveBuffer* rbuf, const std::string& /*channel*/) {
   if (status_message_.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) !=
           static_cast<int>(rbuf->data_size) ||
       status_message_.role != mctrack::node_status_t::FUSE)
     return;
+  const mctrack::node_status_t& m = status_message_;
+  FusionView v;
+  v.fusion_id = m.node_id;
+  v.fusion_calibration_id = m.calibration_id;
+  for (int i = 0; i < m.num_peers; ++i) {
+    if (m.peer_ids[i] != options_.node_id) continue;
+    v.heard = true;
+    v.state = m.peer_state[i];
+    v.received = m.peer_received[i];
+    v.late = m.peer_late[i];
+    v.refused = m.peer_refused[i];
+    v.lost = m.peer_lost[i];
+  }
+  const std::string own = snapshot()->calibration_id;
   std::lock_guard<std::mutex> lock(fusion_mu_);
-  fusion_id_ = status_message_.node_id;
-  fusion_calibration_id_ = status_message_.calibration_id;
+  const bool was_refused =
+      fusion_view_.heard && fusion_view_.state == mctrack::node_status_t::PEER_REFUSED;
+  const bool refused = v.heard && v.state == mctrack::node_status_t::PEER_REFUSED;
+  if (refused && !was_refused)
+    spdlog::error("the fusion node {} refuses this node's detections ({}; docs/scale-out.md)",
+                  v.fusion_id, RefusedWhy(own, v.fusion_calibration_id));
+  else if (was_refused && v.heard && !refused)
+    spdlog::info("the fusion node {} accepts this node's detections again", v.fusion_id);
+  fusion_id_ = m.node_id;
+  fusion_calibration_id_ = m.calibration_id;
   fusion_heard_ns_ = MonotonicNowNs();
+  v.heard_ns = fusion_heard_ns_;
+  fusion_view_ = std::move(v);
+}
+
+DetectStage::FusionView DetectStage::fusion_view(int64_t now_ns) const {
+  std::lock_guard<std::mutex> lock(fusion_mu_);
+  if (fusion_heard_ns_ == 0 || now_ns - fusion_heard_ns_ > 3'000'000'000) return FusionView();
+  return fusion_view_;
+}
+
+std::string DetectStage::FusionText(int64_t now_ns) const {
+  if (!lcm_) return "";  // not listening to a fusion node (no predictions URL)
+  const FusionView v = fusion_view(now_ns);
+  if (v.fusion_id.empty()) return "; no fusion node heard";
+  if (!v.heard) return fmt::format("; fusion node {}: has not heard this node", v.fusion_id);
+  const std::string own = snapshot()->calibration_id;
+  return fmt::format("; fusion node {}: {} ({} received, {} late, {} refused, {} lost)",
+                     v.fusion_id,
+                     v.state == mctrack::node_status_t::PEER_REFUSED
+                         ? "REFUSED (" + RefusedWhy(own, v.fusion_calibration_id) + ")"
+                     : v.state == mctrack::node_status_t::PEER_GONE ? std::string("says GONE")
+                                                                    : std::string("accepted"),
+                     v.received, v.late, v.refused, v.lost);
 }
 
 bool DetectStage::FollowCalibration(int64_t now_ns, int64_t follow_ns, std::string* why) {

@@ -74,6 +74,20 @@ class DetectStage {
   // node's for follow_ns, and no such reload was asked for in the last 10 * follow_ns; *why
   // says so for the journal. The caller reloads the calibration file.
   bool FollowCalibration(int64_t now_ns, int64_t follow_ns, std::string* why);
+  // The fusion node's view of this node, from its node_status_t (the entry of this node_id in
+  // its peers), for this node's own status: `heard` false when no fusion node was heard in the
+  // last 3 s or it does not list this node yet.
+  struct FusionView {
+    bool heard = false;
+    std::string fusion_id, fusion_calibration_id;
+    int8_t state = mctrack::node_status_t::PEER_OK;  // PEER_* as the fusion node sees this node
+    int64_t received = 0, late = 0, refused = 0, lost = 0;
+    int64_t heard_ns = 0;  // its node_status_t's arrival, monotonic
+  };
+  FusionView fusion_view(int64_t now_ns) const;
+  // "fusion node F: REFUSED (calibration X is not its Y)", "... accepted", "no fusion node
+  // heard": the status line's part about the fusion node.
+  std::string FusionText(int64_t now_ns) const;
 
  private:
   DetectStage(const DetectStageOptions& options, std::shared_ptr<const RigSnapshot> rig,
@@ -100,6 +114,7 @@ class DetectStage {
   mutable std::mutex fusion_mu_;           // the three below
   std::string fusion_id_, fusion_calibration_id_;
   int64_t fusion_heard_ns_ = 0;
+  FusionView fusion_view_;  // heard = listed in the last node_status_t heard
   int64_t differ_since_ns_ = 0, follow_reload_ns_ = 0;  // supervisor only
   bool followed_ = false;
   std::atomic<uint64_t> predictions_used_{0};

@@ -112,13 +112,29 @@ std::string StatusReporter::PublishDetectNode(double period_s) {
   m.num_cameras = static_cast<int16_t>(m.cameras.size());
   m.messages_sent = static_cast<int64_t>(detect_->sent());
   m.send_failures = static_cast<int64_t>(detect_->send_failures());
-  m.num_peers = 0;
+  // Its one peer: the fusion node, with the fusion node's verdict on this node (PEER_REFUSED:
+  // its cameras stream, but their detections are not used; docs/lcm.md).
+  const int64_t now = MonotonicNowNs();
+  const DetectStage::FusionView f = detect_->fusion_view(now);
+  m.num_peers = f.heard ? 1 : 0;
+  if (f.heard) {
+    m.peer_ids = {f.fusion_id};
+    m.peer_state = {f.state};
+    m.peer_calibration_ids = {f.fusion_calibration_id};
+    m.peer_cameras = {""};
+    m.peer_received = {f.received};
+    m.peer_late = {f.late};
+    m.peer_refused = {f.refused};
+    m.peer_lost = {f.lost};
+    m.peer_silent_ms = {static_cast<float>((now - f.heard_ns) * 1e-6)};
+    m.peer_delay_ms_min = {0.0f};
+  }
   publisher_->PublishNodeStatus(m);
   return fmt::format(
       "detection node {}: {}/{} cameras streaming; {} detection messages sent ({} refused by "
-      "LCM); calibration {}{}",
+      "LCM); calibration {}{}{}",
       m.node_id, streaming, m.num_cameras, m.messages_sent, m.send_failures,
-      m.calibration_id.substr(0, 8), WaitingText(cameras_));
+      m.calibration_id.substr(0, 8), detect_->FusionText(now), WaitingText(cameras_));
 }
 
 std::string StatusReporter::Publish(int64_t period_ns) {

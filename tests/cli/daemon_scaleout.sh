@@ -6,7 +6,7 @@
 # stopped and started again: the fusion node must report its cameras gone (journal), and back
 # within 2 s of the restart; its sequence restart is not counted as loss. The fusion node's
 # predictions keep the detection node in ROI tracking mode. A node detecting with
-# another calibration file is refused and reported. ~8 s.
+# another calibration file is refused and reported, by the fusion node and in its own journal. ~9 s.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 SLOW=1
@@ -60,7 +60,8 @@ timeout $((90 * SLOW)) unshare -n bash -c '
   "$D" --config "$WORK/detect.yaml" 2>"$WORK/detect2.log" &
   det=$!
   for _ in $(seq $((50 * SLOW))); do grep -q "node det-a: back" "$WORK/fuse.log" && break; sleep 0.1; done
-  "$D" --config "$WORK/detect_other.yaml" --run-for $SLOW 2>"$WORK/detect_other.log"
+  # 2 s: at least one of the fusion node'"'"'s 1 Hz node_status_t after its first refused message.
+  "$D" --config "$WORK/detect_other.yaml" --run-for $((2 * SLOW)) 2>"$WORK/detect_other.log"
   kill -TERM $det; wait $det || true
   kill -TERM $fuse; wait $fuse || true
   sleep 0.3; kill -INT $rec; wait $rec || true
@@ -72,6 +73,9 @@ grep -q "node det-a: not heard for .* cameras .*cam0.* gone" "$WORK/fuse.log" ||
 grep -q "node det-a: back" "$WORK/fuse.log" || fail "the restarted detection node was not reported back"
 grep -q "node det-b: calibration [0-9a-f]* is not this node's [0-9a-f]*: its detections are refused" \
   "$WORK/fuse.log" || fail "the other calibration's detections were not reported refused"
+# ... and det-b's own journal says so, with the reason (it said nothing before).
+grep -q "the fusion node fusion refuses this node's detections (calibration [0-9a-f]* is not its [0-9a-f]*" \
+  "$WORK/detect_other.log" || fail "det-b's journal does not say it is refused: $(tail -3 "$WORK/detect_other.log")"
 grep -q "node det-b: 0 detections received\|node det-b: [0-9]* detections received, 0 late, [1-9][0-9]* refused" \
   "$WORK/fuse.log" || fail "det-b's detections not counted refused: $(grep 'node det-b' "$WORK/fuse.log")"
 # Rejoin time: from starting the second detection process to the fusion node's "back" line.
