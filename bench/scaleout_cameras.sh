@@ -20,7 +20,10 @@
 # dropped counters and the softnet backlog drops (where a datagram can be lost on the way).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
 #        [--replay-only] [--deadline-ms MS]   (frame_sets.deadline_ms of the fusion node, default 50)
-#        [--one-url] [--recv-buf BYTES]
+#        [--one-url] [--recv-buf BYTES] [--per-node]
+# --per-node: lcm.predictions_per_node (each detection node's predictions on a port of its own).
+# With real detection: the real node's phases from its node_detections_t stamps
+# (bench/node_phases.py) and the UDP datagrams delivered in its namespace (/proc/net/snmp).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=${MCT_BUILD_DIR:-$SRC/build/ci}
@@ -31,6 +34,7 @@ REAL=1
 DEADLINE=50
 SPLIT=1
 RECV_BUF=
+PER_NODE=false
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=$2; shift 2 ;;
@@ -41,6 +45,7 @@ while [ $# -gt 0 ]; do
     --deadline-ms) DEADLINE=$2; shift 2 ;;
     --one-url) SPLIT=0; shift ;;
     --recv-buf) RECV_BUF=$2; shift 2 ;;
+    --per-node) PER_NODE=true; shift ;;
     *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
   esac
 done
@@ -59,13 +64,15 @@ NURL=$URL PURL=$URL
 # Who receives on which URL: the fusion node on NURL, the detection node on PURL.
 RNURL=$NURL RPURL=$PURL
 [ -z "$RECV_BUF" ] || { RNURL="$NURL&recv_buf_size=$RECV_BUF"; RPURL="$PURL&recv_buf_size=$RECV_BUF"; }
-LCM_FUSE="{url: \"$URL\", node_detections_url: \"$RNURL\", predictions_url: \"$PURL\"}"
-LCM_DETECT="{url: \"$URL\", node_detections_url: \"$NURL\", predictions_url: \"$RPURL\"}"
+PN=""
+[ "$PER_NODE" = false ] || PN=", predictions_per_node: true"
+LCM_FUSE="{url: \"$URL\", node_detections_url: \"$RNURL\", predictions_url: \"$PURL\"$PN}"
+LCM_DETECT="{url: \"$URL\", node_detections_url: \"$NURL\", predictions_url: \"$RPURL\"$PN}"
 if [ "$SPLIT" = 0 ]; then  # the keys a build without them does not know (MCTRACKD=...)
   LCM_FUSE="{url: \"$RNURL\"}"
   LCM_DETECT="{url: \"$RPURL\"}"
 fi
-export D GEN PY WORK SRC DURATION FPS URL NURL K REAL
+export D GEN PY WORK SRC DURATION FPS URL NURL PURL K REAL
 for N in $COUNTS; do
   R=$WORK/n$N
   mkdir -p "$R"
@@ -113,6 +120,9 @@ EOF2
       det=$!
       # The real node pre-renders its frames first: the replays start once it sends.
       for _ in $(seq 1200); do grep -q "ready:" "$R/detect.log" && break; sleep 0.1; done
+      # Its predictions URL (its own with lcm.predictions_per_node): the phases listen there.
+      u=$(sed -n "s/.*predictions for this node on \([^ ]*\) .*/\1/p" "$R/detect.log" | head -1)
+      echo "${u:-$PURL}" > "$R/purl"
     else
       nsenter -t ${kids[0]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
         --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
@@ -131,7 +141,23 @@ EOF2
         --node-id replay-$i --cameras "$g" --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
     done
+    phases=
+    udp_in() { nsenter -t ${kids[0]} -n awk "/^Udp: [0-9]/ {print \$2, \$3}" /proc/net/snmp; }
+    if [ "$REAL" = 1 ]; then
+      "$PY" "$SRC/bench/node_phases.py" --types "$GEN" --url "$NURL" --after 2 \
+        --predictions-url "$(cat "$R/purl")" \
+        --seconds $DURATION --cameras cam0,cam1,cam2,cam3,cam4,cam5,cam6,cam7 > "$R/phases" 2>&1 &
+      phases=$!
+    fi
     sleep 2
+    # CPU accounting per process over the window (utime + stime ticks, /proc/PID/stat).
+    cpu_of() { for p in "$@"; do awk "{printf \"%s \", \$14 + \$15}" /proc/$p/stat 2>/dev/null || printf "0 "; done; echo; }
+    procs="$fuse $rec ${det:-} ${pids[*]} ${phases:-}"
+    # Over DURATION - 1 s from here (the Python processes end soon after the window).
+    cpu_window=$((DURATION - 1))
+    ( c0=$(cpu_of $procs); sleep $cpu_window; c1=$(cpu_of $procs); echo "$c0" > "$R/c0"; echo "$c1" > "$R/c1" ) &
+    cpusampler=$!
+    u0=$(udp_in)
     sd0=$(python3 -c "print(sum(int(l.split()[1], 16) for l in open(\"/proc/net/softnet_stat\")))")
     # /proc/net/dev of this netns: bytes the nodes sent into the bridge (rx of its ports), and
     # what the bridge sent to each node (tx, per port: the multicast is flooded to every port).
@@ -140,6 +166,23 @@ EOF2
     python3 "$SRC/tests/lcm/latency_stats.py" cpu --pid $fuse --log "$R/log" --json "$R/cpu.json" \
       --pattern "calibration" --settle 0 --window $DURATION >/dev/null 2>&1 || true
     rx1=$(rxb)
+    u1=$(udp_in)
+    wait $cpusampler || true
+    python3 - "$procs" "$(cat "$R/c0")" "$(cat "$R/c1")" $cpu_window $(getconf CLK_TCK) "${det:-}" "${phases:-}" > "$R/cpu_procs" <<"PYC" || true
+import sys
+procs, c0, c1 = sys.argv[1].split(), sys.argv[2].split(), sys.argv[3].split()
+dur, hz, det, ph = float(sys.argv[4]), float(sys.argv[5]), sys.argv[6], sys.argv[7]
+names = {procs[0]: "fusion node", procs[1]: "pose recorder (python)", det: "real detection node",
+         ph: "node_phases.py (the benchmark probe)"}
+total = 0.0
+parts = []
+for p, a, b in zip(procs, c0, c1):
+    pct = (float(b) - float(a)) / hz / dur * 100.0 / 2.0
+    total += pct
+    parts.append("%s %.1f" % (names.get(p, "replayer (python) " + p), pct))
+print("  CPU %% of 2 cores over the window: %s; sum %.1f %%" % ("; ".join(parts), total))
+PYC
+    echo "$u0 $u1" | awk -v d=$DURATION "{printf \"  namespace 1 (the real node): %.0f UDP datagrams/s delivered to its sockets, %.0f/s to no socket\\n\", (\$3 - \$1) / d, (\$4 - \$2) / d}" > "$R/udp_in"
     echo "$rx0 $rx1" > "$R/rx_bytes"
     [ ${#pids[@]} -eq 0 ] || wait "${pids[@]}" || true
     [ ${#pids[@]} -gt 0 ] || sleep 2
@@ -161,8 +204,9 @@ EOF2
     sleep 0.3; kill -INT $rec; wait $rec || true
     kill "${kids[@]}" 2>/dev/null || true
   ' >"$R/out" 2>&1 || echo "(the namespace script failed for $N cameras: $R/out)"
-  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, recv_buf ${RECV_BUF:-default} (load $(cut -d' ' -f1 /proc/loadavg))"
+  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, per-node predictions $PER_NODE, recv_buf ${RECV_BUF:-default} (load $(cut -d' ' -f1 /proc/loadavg))"
   sed 's/^/  /' "$R/drops" 2>/dev/null || true
+  cat "$R/cpu_procs" "$R/udp_in" "$R/phases" 2>/dev/null || true
   grep -hE "node [a-z0-9-]+: [0-9]+ detections|stopped after|latency over" "$R/log" |
     sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  /' | cut -c1-200
   grep -hE " cam[0-7]: .* frames|detections searched|stopped after" "$R/detect.log" |

@@ -3,7 +3,9 @@
 #include "config/lcm_config.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 
 #include "binder/binder.h"
@@ -42,6 +44,14 @@ bool CheckLcmUrl(const std::string& url, std::string* why) {
   return true;
 }
 
+// The port of a udpm:// URL (LCM's 7667 when it names none); -1 for other schemes.
+int UdpmPort(const std::string& url) {
+  if (url.rfind("udpm://", 0) != 0) return -1;
+  const std::string hostport = url.substr(7, url.find('?') - 7);
+  const size_t colon = hostport.find(':');
+  return colon == std::string::npos ? 7667 : std::atoi(hostport.c_str() + colon + 1);
+}
+
 }  // namespace
 
 bool LcmOptions::Check(std::string* why) const {
@@ -50,6 +60,22 @@ bool LcmOptions::Check(std::string* why) const {
     return Fail(why, "node_detections_url: " + w);
   if (std::string w; !predictions_url.empty() && !CheckLcmUrl(predictions_url, &w))
     return Fail(why, "predictions_url: " + w);
+  if (predictions_per_node && PredictionsUrl().rfind("udpm://", 0) != 0)
+    return Fail(why, "predictions_per_node: needs a udpm:// predictions_url (or url)");
+  if (predictions_per_node) {  // the nodes' ports: base + 1 .. base + kPredictionPorts
+    const int base = UdpmPort(PredictionsUrl());
+    if (base + kPredictionPorts > 65535)
+      return Fail(why, "predictions_per_node: the predictions port + " +
+                           std::to_string(kPredictionPorts) + " must be <= 65535");
+    // LCM binds INADDR_ANY:port: a node's port equal to another URL's would take its traffic.
+    for (const std::string* other : {&url, &NodeDetectionsUrl()})
+      if (const int p = UdpmPort(*other); p > base && p <= base + kPredictionPorts)
+        return Fail(why, "predictions_per_node: the detection nodes' predictions use ports " +
+                             std::to_string(base + 1) + ".." +
+                             std::to_string(base + kPredictionPorts) + ", which include " +
+                             std::to_string(p) + " of '" + *other +
+                             "': give predictions_url a port outside them");
+  }
   if (pose_channel_prefix.empty()) return Fail(why, "pose_channel_prefix: empty");
   if (detections_channel_prefix.empty()) return Fail(why, "detections_channel_prefix: empty");
   if (status_channel.empty() || status_channel.size() > kMaxLcmChannel)
@@ -91,7 +117,8 @@ Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::str
        b.String("node_clock_channel", &o->node_clock_channel),
        b.String("predictions_channel_prefix", &o->predictions_channel_prefix),
        b.String("node_detections_url", &o->node_detections_url),
-       b.String("predictions_url", &o->predictions_url)});
+       b.String("predictions_url", &o->predictions_url),
+       b.Boolean("predictions_per_node", &o->predictions_per_node)});
   if (!st.ok()) return st;
   if (std::string why; !o->Check(&why)) {  // why = "field: what"
     const size_t colon = why.find(": ");
@@ -100,6 +127,22 @@ Status BindLcmOptions(const bind::Binder& b, const YAML::Node& n, const std::str
     return b.Fail(at ? at : n, bind::Binder::Join(key, field), why.substr(colon + 2));
   }
   return OkStatus();
+}
+
+std::string LcmOptions::NodePredictionsUrl(const std::string& node_id) const {
+  const std::string& base = PredictionsUrl();
+  if (!predictions_per_node) return base;
+  // udpm://GROUP[:PORT][?opts] (checked by Check): the port replaced, the rest kept.
+  const size_t q = std::min(base.find('?'), base.size());
+  const std::string hostport = base.substr(7, q - 7);
+  const size_t colon = hostport.find(':');
+  const int port = UdpmPort(base);
+  // FNV-1a: stable across hosts, builds and versions (std::hash is not).
+  uint32_t h = 2166136261u;
+  for (const char c : node_id) h = (h ^ static_cast<unsigned char>(c)) * 16777619u;
+  const std::string group =
+      hostport.empty() ? "239.255.76.67" : hostport.substr(0, std::min(colon, hostport.size()));
+  return "udpm://" + group + ":" + std::to_string(port + 1 + h % kPredictionPorts) + base.substr(q);
 }
 
 std::string UdpmWithRecvBuf(const std::string& url, int bytes) {

@@ -48,10 +48,20 @@ struct LcmOptions {
   const std::string& PredictionsUrl() const {
     return predictions_url.empty() ? url : predictions_url;
   }
+  // predictions_per_node: each detection node's predictions on a port of its own, derived from
+  // its node id (NodePredictionsUrl): a node's socket then receives only its own cameras'
+  // predictions instead of every camera's (docs/scale-out.md "URLs"). The same value on every
+  // node; the fusion node sends each camera's predictions to the node it last heard it from.
+  bool predictions_per_node = false;
+  // The URL node `node_id` receives its predictions on: PredictionsUrl() itself, or with
+  // predictions_per_node its port + 1 + (FNV-1a 32 of node_id) % kPredictionPorts.
+  std::string NodePredictionsUrl(const std::string& node_id) const;
   // "key: what" (url format, empty prefixes, channel length).
   bool Check(std::string* why = nullptr) const;
 };
-inline constexpr size_t kMaxLcmChannel = 63;  // LCM_MAX_CHANNEL_NAME_LENGTH
+inline constexpr size_t kMaxLcmChannel = 63;
+inline constexpr int kPredictionPorts =
+    64;  // predictions_per_node: ports base+1 .. base+64  // LCM_MAX_CHANNEL_NAME_LENGTH
 // A udpm:// URL with recv_buf_size=bytes added unless it names one (other schemes unchanged).
 // On Linux LCM leaves the receive socket at net.core.rmem_default (208 kB on Debian: ~170
 // small datagrams); the kernel caps the request at net.core.rmem_max (doubled) and LCM warns

@@ -86,6 +86,13 @@ void DetectionWorker::Run() {
     }
     // Stopping while waiting for a slot (`threads`): the frame is dropped with the thread.
     if (!gate_->Enter(quit_, &heartbeat_ns_, MonotonicNowNs)) break;
+    if (options_.max_frame_age_ns > 0 &&
+        MonotonicNowNs() - frame.meta().trigger_ns > options_.max_frame_age_ns) {
+      const DetectionGate::Held held{gate_};
+      stale_.fetch_add(1, std::memory_order_relaxed);
+      frame.Reset();  // the buffer is free for the camera again; the next frame is newer
+      continue;
+    }
     const std::shared_ptr<const RigSnapshot> rig = snapshot_();
     // What Push swapped back is an empty shell, unless it was a dropped item: refill the shell
     // with recycled storage (bounded_queue.h).
@@ -168,6 +175,7 @@ void DetectionWorker::ReadPredictions(int64_t trigger_ns, uint64_t generation) {
   if (late <= 1.5) return;
   if (late > options_.max_late_periods) {
     quads_.clear();
+    old_predictions_.fetch_add(1, std::memory_order_relaxed);
     return;
   }
   const double grow = 1.0 + 0.5 * (late - 1.0);

@@ -39,6 +39,13 @@ struct DetectionWorkerOptions {
   // its regions are grown with the gap; beyond max_late_periods it is not used (full frame).
   int64_t frame_period_ns = 33'333'333;
   double max_late_periods = 6.0;
+  // > 0 (role detect: frame_sets.deadline_ms): a frame older than this when its detection
+  // would start is dropped, not detected. Its detections would reach the fusion node after
+  // its frame set went out (counted late there, never used), and detecting it keeps this
+  // node behind the fusion node's predictions, which are then too old to use, so it searches
+  // full frames and falls further behind (docs/benchmarks.md, "Where the detection node's
+  // time goes").
+  int64_t max_frame_age_ns = 0;
   std::optional<int> cpu;
   std::optional<int> rt_priority;
 };
@@ -67,6 +74,10 @@ class DetectionWorker {
   uint64_t discovered() const { return discovered_.load(std::memory_order_relaxed); }
   // Frames searched with a late prediction's grown regions (see max_late_periods).
   uint64_t late_predictions() const { return late_predictions_.load(std::memory_order_relaxed); }
+  // Frames searched in full because the prediction was more than max_late_periods away.
+  uint64_t old_predictions() const { return old_predictions_.load(std::memory_order_relaxed); }
+  // Frames dropped as older than max_frame_age_ns.
+  uint64_t stale_frames() const { return stale_.load(std::memory_order_relaxed); }
   // Predicted markers refined in place (refine_tracked) / found by a region search (the latter
   // includes the background finds searched as extra regions, also counted by discovered()).
   uint64_t refined() const { return refined_.load(std::memory_order_relaxed); }
@@ -100,6 +111,8 @@ class DetectionWorker {
   std::atomic<uint64_t> background_{0};
   std::atomic<uint64_t> discovered_{0};
   std::atomic<uint64_t> late_predictions_{0};
+  std::atomic<uint64_t> stale_{0};
+  std::atomic<uint64_t> old_predictions_{0};
   DetectionGate* gate_ = nullptr;       // borrowed: caps concurrent detections
   const Recorder* recorder_ = nullptr;  // borrowed, may be null: wants image copies
   std::atomic<uint64_t> refined_{0};

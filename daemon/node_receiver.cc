@@ -169,6 +169,12 @@ NodeReceiver::CameraView NodeReceiver::camera(int r, int64_t now_ns) const {
   return v;
 }
 
+std::string NodeReceiver::CameraNode(int r) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  const int node = cameras_[r].node;
+  return node >= 0 ? nodes_[node].id : std::string();
+}
+
 uint64_t NodeReceiver::NodeLate(const Node& n, const std::vector<uint64_t>& late) const {
   uint64_t sum = 0;
   const int index = static_cast<int>(&n - nodes_.data());

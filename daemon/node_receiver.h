@@ -86,6 +86,8 @@ class NodeReceiver {
     uint64_t lost = 0;
   };
   CameraView camera(int r, int64_t now_ns) const;
+  // The id of the node whose detections of camera r were last used; "" when none yet.
+  std::string CameraNode(int r) const;
   // Supervisor: logs what changed since the last call (joined, gone, back, calibration refused
   // or matching again); `late` = per daemon camera, frames the assembler could not place.
   // Returns the status line's part ("" when every node is fine).

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <spdlog/spdlog.h>
+
 #include "capture/source/camera_source.h"
 
 namespace mct::daemon {
@@ -169,10 +171,32 @@ void Publisher::PublishNodeStatus(const mctrack::node_status_t& status) {
   if (Send(options_.node_status_channel, std::string(), status) != 0) ++failures_;
 }
 
-void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predictions) {
+void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predictions,
+                                   const std::string& to_node) {
   std::lock_guard<std::mutex> lock(mu_);
-  if (Send(options_.predictions_channel_prefix, predictions.camera_id, predictions,
-           predictions_to_) != 0)
+  lcm::LCM* to = predictions_to_;
+  if (options_.predictions_per_node) {
+    if (to_node.empty()) return;  // no node sends this camera (yet): nobody to tell
+    auto it = node_predictions_.find(to_node);
+    if (it == node_predictions_.end()) {  // once per node: a send socket, no receive thread
+      const std::string url = options_.NodePredictionsUrl(to_node);
+      auto l = std::make_unique<lcm::LCM>(url);
+      if (l->good()) {
+        spdlog::info("predictions for node {} on {} (lcm.predictions_per_node)", to_node, url);
+      } else {
+        spdlog::error("lcm.predictions_per_node: cannot open LCM at '{}' for node {}", url,
+                      to_node);
+        l.reset();
+      }
+      it = node_predictions_.emplace(to_node, std::move(l)).first;
+    }
+    if (!it->second) {
+      ++failures_;
+      return;
+    }
+    to = it->second.get();
+  }
+  if (Send(options_.predictions_channel_prefix, predictions.camera_id, predictions, to) != 0)
     ++failures_;
 }
 

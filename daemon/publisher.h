@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -62,8 +63,11 @@ class Publisher {
   // node_status_channel. True if LCM took the message.
   bool PublishNodeDetections(const mctrack::node_detections_t& detections);
   void PublishNodeStatus(const mctrack::node_status_t& status);
-  // On predictions_channel_prefix + camera id (role fuse, for each received camera).
-  void PublishPredictions(const mctrack::marker_predictions_t& predictions);
+  // On predictions_channel_prefix + camera id (role fuse, for each received camera). With
+  // lcm.predictions_per_node to node `to_node`'s own URL (opened at its first use; "" = the
+  // camera's node not heard yet: nothing sent), else on lcm.predictions_url.
+  void PublishPredictions(const mctrack::marker_predictions_t& predictions,
+                          const std::string& to_node = std::string());
   uint64_t failures() const;
 
  private:
@@ -81,6 +85,8 @@ class Publisher {
   std::unique_ptr<lcm::LCM> nodes_lcm_, predictions_lcm_;
   lcm::LCM* nodes_to_ = nullptr;
   lcm::LCM* predictions_to_ = nullptr;
+  // predictions_per_node: node id -> LCM on its NodePredictionsUrl (null: did not open).
+  std::map<std::string, std::unique_ptr<lcm::LCM>> node_predictions_;
   mutable std::mutex mu_;
   uint64_t failures_ = 0;
   mctrack::object_pose_t pose_;  // the reused messages, channel name and buffer (under mu_)

@@ -171,6 +171,8 @@ Status Service::Impl::Build() {
     wo.tracking.full_frame_phase = o.detector.tracking.full_frame_every_n * k / n_local;
     wo.cpu = o.cameras[k].cpu;
     wo.rt_priority = o.cameras[k].rt_priority;
+    // role detect: a frame the fusion node's sets will have given up on is not detected.
+    if (o.role == Role::kDetect && cameras->paced()) wo.max_frame_age_ns = o.frame_sets.deadline_ns;
     auto w = DetectionWorker::Create(
         wo, &cameras->camera(k), detections.get(), predictions.get(), discovery.get(),
         [this] { return Snapshot(); }, gate.get(), recorder.get());
@@ -266,7 +268,9 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     if (ds.test_clock_offset_ns != 0)
       spdlog::warn("MCTRACKD_TEST_CLOCK_OFFSET_MS: realtime stamps sent {} ms off (test hook)",
                    ds.test_clock_offset_ns * 1e-6);
-    ds.url = o.lcm.PredictionsUrl();
+    ds.url = o.lcm.NodePredictionsUrl(o.node_id);  // one of its own with predictions_per_node
+    if (o.lcm.predictions_per_node)
+      spdlog::info("predictions for this node on {} (lcm.predictions_per_node)", ds.url);
     ds.predictions_prefix = o.lcm.predictions_channel_prefix;
     ds.node_status_channel = o.lcm.node_status_channel;
     ds.status_url = o.lcm.url;
@@ -292,6 +296,9 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   if (o.role == Role::kFuse) {
     ts.first_remote_camera = n - static_cast<int>(o.fuse.cameras.size());
     ts.node_id = o.node_id;
+    // The receiver (made below, before any frame set) knows which node sends which camera.
+    if (o.lcm.predictions_per_node)
+      ts.camera_node = [this](int r) { return receiver ? receiver->CameraNode(r) : std::string(); };
   }
   ts.test_hang_after_ns = HangAfterNsFromEnv();
   StallFromEnv(&ts);

@@ -166,15 +166,20 @@ void LogStopSummary(const StopSummaryParts& p) {
         "the camera link {}), "
         "missing from {} sets; {} of {} detections searched the full frame; {} background "
         "full frames ({} skipped: previous one busy), {} markers found by them; {} frames "
-        "searched with a late prediction; {} tracked markers refined in place, {} found in "
-        "regions",
+        "searched with a late prediction, {} in full (the prediction more than 6 periods away); "
+        "{} tracked markers refined in place, {} found in regions{}",
         p.cameras->camera(k).config().camera_id, sc.frames_captured,
         sc.pool.dropped_oldest + sc.pool.no_free_buffer + sc.trigger_overruns + sc.frames_lost,
         sc.pool.dropped_oldest, sc.pool.no_free_buffer, sc.trigger_overruns, sc.frames_lost,
         p.tracking ? p.tracking->counters().missing[k].load() : 0, workers[k]->full_frames(),
         workers[k]->frames(), workers[k]->background_requests(),
         p.discovery ? p.discovery->dropped(k) : 0, workers[k]->discovered(),
-        workers[k]->late_predictions(), workers[k]->refined(), workers[k]->region_found());
+        workers[k]->late_predictions(), workers[k]->old_predictions(), workers[k]->refined(),
+        workers[k]->region_found(),
+        workers[k]->stale_frames() == 0
+            ? std::string()
+            : fmt::format("; {} frames dropped as older than frame_sets.deadline_ms",
+                          workers[k]->stale_frames()));
   }
   // Recycling (docs/daemon.md, "heap use per frame"): non-zero only under overload.
   const auto& spares = p.detections->spares();

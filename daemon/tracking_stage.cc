@@ -328,24 +328,44 @@ void TrackingStage::RecordSkew(TrackingCounters::SkewWindow* w, int64_t skew_ns)
   }
 }
 
+// The first frame time on t_ns's grid (frame period) that is not before now_ns.
+int64_t TrackingStage::NextFrameAfter(int64_t t_ns, int64_t now_ns) const {
+  const int64_t p = options_.assembler.frame_period_ns;
+  if (t_ns >= now_ns || p <= 0) return t_ns;
+  return t_ns + p * ((now_ns - t_ns + p - 1) / p);
+}
+
 // Where every tracked object's markers should appear in each camera's next frame (markers
 // facing the camera, inside the image), at that camera's own next frame time (free-running
 // cameras are skewed): the detection threads search there.
 void TrackingStage::Predict() {
   const RigSnapshot& rig = *active_rig_;
+  const int64_t now = MonotonicNowNs();
   for (size_t k = 0; k < rig.calibration_index.size(); ++k) {
-    const int64_t next_t_ns = next_frame_ns_[k];
+    const bool remote =
+        options_.first_remote_camera >= 0 && static_cast<int>(k) >= options_.first_remote_camera;
+    // A detection node takes its next frame after now, not the frame after this set: when the
+    // sets come late (a set waited for a slow node's cameras, this thread waited for a core),
+    // a prediction for set + 1 period is for a frame the node detected long ago, more than its
+    // max_late_periods away from every frame it still has, so it searched full frames (99 % at
+    // load 16, docs/benchmarks.md). Local cameras' frames wait for their set: set + 1 period.
+    const int64_t next_t_ns = remote ? NextFrameAfter(next_frame_ns_[k], now) : next_frame_ns_[k];
     tracker_->PredictMarkerCorners(next_t_ns, rig.calibration_index[k], &quads_);
     predictions_->Write(static_cast<int>(k), quads_, next_t_ns, rig.generation);
     // A received camera's detection node searches there too (also an empty list: full frame).
-    if (options_.first_remote_camera >= 0 && static_cast<int>(k) >= options_.first_remote_camera) {
+    if (remote) {
       NodeStamp stamp;
       stamp.node_id = &options_.node_id;
       stamp.calibration_id = &rig.calibration_id;
       stamp.camera_id = &rig.camera(static_cast<int>(k)).id;
       stamp.realtime_minus_mono_ns = RealtimeMinusMonotonicNs();
       ToMarkerPredictions(quads_, next_t_ns, stamp, &prediction_message_);
-      publisher_->PublishPredictions(prediction_message_);
+      if (options_.camera_node)
+        publisher_->PublishPredictions(
+            prediction_message_,
+            options_.camera_node(static_cast<int>(k) - options_.first_remote_camera));
+      else
+        publisher_->PublishPredictions(prediction_message_);
     }
   }
 }

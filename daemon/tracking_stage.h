@@ -41,6 +41,9 @@ struct TrackingStageOptions {
   // predictions are published for them (marker_predictions_t, with this node id). -1: none.
   int first_remote_camera = -1;
   std::string node_id;
+  // lcm.predictions_per_node: the node sending received camera r (0 = first_remote_camera),
+  // "" when none yet; its predictions go to that node's URL. Empty function: one URL for all.
+  std::function<std::string(int)> camera_node;
   // The installed calibration's path: tracker.auto_heal writes the healed one next to it.
   std::string calibration_path;
   int64_t test_hang_after_ns = 0;  // > 0: fault injection, the thread hangs after this long
@@ -125,6 +128,7 @@ class TrackingStage {
   void Run();
   void ProcessSet(capture::AssembledSet<CameraDetections>& set);
   void Predict();
+  int64_t NextFrameAfter(int64_t t_ns, int64_t now_ns) const;
   // Reload (Replace): the sets in flight were detected with the previous calibration's
   // predictions and hypotheses (an object the new one adds was not searched for, only found
   // where a background search put a region): they stay on the previous tracker, whose poses

@@ -3,6 +3,9 @@
 // The camera backends' keys: test_daemon_config_backends.cc.
 #include <gtest/gtest.h>
 
+#include <set>
+#include <string>
+
 #include "tests/support/daemon_config_fixture.h"
 
 namespace mct {
@@ -229,6 +232,39 @@ TEST_F(DaemonConfigTest, LcmUrl) {
   EXPECT_EQ(UdpmWithRecvBuf("udpm://239.1.1.1:7668?recv_buf_size=9", 4096),
             "udpm://239.1.1.1:7668?recv_buf_size=9");
   EXPECT_EQ(UdpmWithRecvBuf("memq://", 4096), "memq://");
+}
+
+// lcm.predictions_per_node: each node's port derived from its id (stable: FNV-1a), the group and
+// options kept; ports that would take another URL's traffic refused.
+TEST_F(DaemonConfigTest, PredictionsPerNode) {
+  LcmOptions o;
+  o.predictions_url = "udpm://239.1.1.1:7669?ttl=1";
+  EXPECT_EQ(o.NodePredictionsUrl("det-a"), o.predictions_url);  // off: the one URL
+  o.predictions_per_node = true;
+  ASSERT_TRUE(o.Check());
+  const std::string a = o.NodePredictionsUrl("det-a");
+  EXPECT_EQ(a, o.NodePredictionsUrl("det-a"));
+  EXPECT_NE(a, o.NodePredictionsUrl("det-b"));
+  // FNV-1a 32 of "det-a" = 0xd624f0f4 -> % 64 = 52: port 7669 + 1 + 52 (the same on every host).
+  EXPECT_EQ(a, "udpm://239.1.1.1:7722?ttl=1");
+  std::set<std::string> urls;
+  for (int i = 0; i < 16; ++i) {
+    const std::string u = o.NodePredictionsUrl("node" + std::to_string(i));
+    const int port = std::stoi(u.substr(u.rfind(':') + 1));
+    EXPECT_GT(port, 7669);
+    EXPECT_LE(port, 7669 + kPredictionPorts);
+    EXPECT_EQ(u.substr(0, 17), "udpm://239.1.1.1:");
+    urls.insert(u);
+  }
+  EXPECT_GE(urls.size(), 12u);  // spread (a few collisions share a port: correct, less saving)
+  o.node_detections_url = "udpm://239.1.1.1:7700?ttl=1";  // inside 7670..7733
+  std::string why;
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("predictions_per_node"), std::string::npos) << why;
+  o.node_detections_url = "udpm://239.1.1.1:7668?ttl=1";
+  EXPECT_TRUE(o.Check());
+  o.predictions_url = "memq://";
+  EXPECT_FALSE(o.Check());
 }
 
 // control.*: the socket of `mctrack record` through the service (daemon/control_socket.h).

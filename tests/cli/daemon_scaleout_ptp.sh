@@ -11,7 +11,10 @@
 #    fusion node's one-way measurement, det-a's agrees.
 # 2. A new calibration installed on the fusion node (file replaced, SIGHUP): the detection nodes
 #    see its id differ, reload the same file (node.follow_calibration_s: 1), are accepted again,
-#    and poses continue, matching the ground truth. ~12 s.
+#    and poses continue, matching the ground truth; each detection node's own journal and status
+#    line say it is refused (with the reason) and then accepted.
+# 3. lcm.predictions_per_node: det-a and det-b receive their predictions on ports of their own;
+#    det-b's port carries its camera's predictions only. ~12 s.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 # Without linuxptp: skipped, but a failure when CI is set (tools/setup installs it there).
@@ -33,6 +36,8 @@ node_config() {  # id ptp_socket cameras...
   echo "calibration: $CAL"
   echo "role: detect"
   echo "node: {id: $id, follow_calibration_s: 1${sock:+, ptp_socket: $sock}}"
+  echo "lcm: {predictions_per_node: true}"  # each node's predictions on a port of its own
+  echo "log_level: debug"  # its status line: what the fusion node says of it
   echo "cameras:"
   for c in "$@"; do
     echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: $FPS, preload_frames: $K, seed: 1, realtime_grid: true}}"
@@ -46,6 +51,7 @@ role: fuse
 node: {id: fusion, ptp_socket: $WORK/ptp4l.sock}
 cameras: []
 fuse: {cameras: [cam0, cam1, cam2], fps: $FPS, node_timeout_ms: 300}
+lcm: {predictions_per_node: true}
 log_level: debug
 EOF2
 # Fast PTP intervals (the defaults take ~8 s to select a master): announce 4/s, sync 8/s.
@@ -90,7 +96,20 @@ timeout $((90 * SLOW)) unshare -n bash -c '
   for _ in $(seq $((100 * SLOW))); do
     grep -q "status: .*clock det-a: ptp [-+]" "$WORK/fuse.log" && break; sleep 0.1; done
   pmc -u -b 0 -s "$WORK/ptp4l.sock" -i "$WORK/pmc.sock" "GET TIME_STATUS_NP" > "$WORK/pmc.txt"
-  sleep 1
+  # For 1 s, what reaches det-b'"'"'s predictions port: the channels and their counts.
+  burl=$(sed -n "s/.*predictions for this node on \([^ ]*\) .*/\1/p" "$WORK/det_b.log" | head -1)
+  "$PY" - "$GEN" "$burl" > "$WORK/det_b_port.txt" <<"PY"
+import collections, select, sys, time
+sys.path.insert(0, sys.argv[1])
+import lcm
+lc, seen = lcm.LCM(sys.argv[2]), collections.Counter()
+lc.subscribe(".*", lambda ch, data: seen.update([ch]))
+end = time.time() + 1.0
+while time.time() < end:
+    if select.select([lc.fileno()], [], [], 0.05)[0]:
+        lc.handle()
+print(sys.argv[2], dict(seen))
+PY
   # Install a new calibration on the fusion node: the same rig, another file content (id).
   cp "$CAL" "$WORK/new.yaml"; echo "# recalibrated" >> "$WORK/new.yaml"
   mv "$WORK/new.yaml" "$CAL"
@@ -145,8 +164,17 @@ assert pb["valid"] and pb["beyond"] and pb["offset_ns"] == 25_000_000, pb
 print("fusion: det-a %+d ns reported, one-way estimate %+.3f ms; det-b %+d ns flagged" %
       (pa["offset_ns"], pa["estimate_ms"], pb["offset_ns"]))
 PY
-# 2. The install: refused while the ids differ, each node reloads and is accepted again.
+# 2. The install: refused while the ids differ, each node reloads and is accepted again; the
+# nodes' own journal and status line say so too (they showed only "cameras streaming" before).
 for n in det-a det-b; do
+  grep -q "the fusion node fusion refuses this node's detections (calibration [0-9a-f]* is not its [0-9a-f]*" \
+    "$WORK/${n/-/_}.log" || fail "$n: its own journal does not say that it is refused"
+  grep -q "status: detection node $n: .*; fusion node fusion: REFUSED (calibration [0-9a-f]* is not its" \
+    "$WORK/${n/-/_}.log" || fail "$n: its status line never said REFUSED"
+  grep -q "the fusion node fusion accepts this node's detections again" "$WORK/${n/-/_}.log" ||
+    fail "$n: its journal does not say it is accepted again"
+  grep -q "status: detection node $n: .*; fusion node fusion: accepted" "$WORK/${n/-/_}.log" ||
+    fail "$n: its status line never said accepted"
   grep -q "node $n: calibration [0-9a-f]* is not this node's" "$WORK/fuse.log" ||
     fail "$n not refused after the install (was the new calibration loaded?)"
   grep -q "node $n: calibration [0-9a-f]* matches again" "$WORK/fuse.log" ||
@@ -166,6 +194,17 @@ print("every node accepted again %.2f s after the install (limit %.0f s); %d pos
       (t - t0, limit, len(after)))
 sys.exit(0 if t - t0 <= limit and len(after) >= 10 else 1)
 PY
+# 3. lcm.predictions_per_node: each node on a port of its own, and det-b's port carries det-b's
+# camera's predictions only (one URL for all: cam0 and cam1 too).
+cat "$WORK/det_b_port.txt"
+pa=$(sed -n "s/.*predictions for this node on udpm:[^:]*:\([0-9]*\).*/\1/p" "$WORK/det_a.log" | head -1)
+pb=$(sed -n "s/.*predictions for this node on udpm:[^:]*:\([0-9]*\).*/\1/p" "$WORK/det_b.log" | head -1)
+[ -n "$pa" ] && [ -n "$pb" ] && [ "$pa" != "$pb" ] || fail "det-a and det-b not on ports of their own: $pa $pb"
+grep -q "'MCTRACK_PREDICTIONS_cam2': [1-9]" "$WORK/det_b_port.txt" || fail "no cam2 predictions on det-b's port"
+! grep -q "MCTRACK_PREDICTIONS_cam[01]" "$WORK/det_b_port.txt" || fail "det-a's predictions reach det-b's port"
+for n in det_a det_b; do
+  grep -q "[1-9][0-9]* prediction messages used" "$WORK/$n.log" || fail "$n used no predictions"
+done
 "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$WORK/poses.csv" "$WORK/s/gt/trajectory.csv" \
   --period-frames $K --max-median-mm 0.5 --max-median-deg 0.2 --min-poses $((25 / SLOW)) \
   --json "$WORK/cmp.json" || fail "fused trajectory does not match the ground truth"

@@ -4,7 +4,7 @@
 usage: stop_summary.py LOG CAMERAS EXPR
 Per camera line: frames, inline (detections that searched the full frame), background (full
 frames run in the background), skipped (background requests skipped while busy), late (frames
-searched with a late prediction), refined (predicted markers refined in place), regions
+searched with a late prediction), old (searched in full: the prediction too far from the frame), refined (predicted markers refined in place), regions
 (predicted markers found by a region search). EXPR is evaluated per camera with those names; exit 1 with the
 camera's figures if it is false for one, or if the log has not CAMERAS summary lines.
 """
@@ -14,7 +14,8 @@ import sys
 PATTERN = re.compile(
     r"(cam\w*): (?P<frames>\d+) frames,.*; (?P<inline>\d+) of \d+ detections searched the full "
     r"frame; (?P<background>\d+) background full frames \((?P<skipped>\d+) skipped.*; "
-    r"(?P<late>\d+) frames searched with a late prediction; (?P<refined>\d+) tracked markers "
+    r"(?P<late>\d+) frames searched with a late prediction, (?P<old>\d+) in full \(the "
+    r"prediction more than 6 periods away\); (?P<refined>\d+) tracked markers "
     r"refined in place, (?P<regions>\d+) found in regions")
 
 
