@@ -98,9 +98,14 @@ line=$(grep "node det-a: [0-9]* detections received" "$WORK/fuse.log")
 received=$(printf '%s' "$line" | sed 's/.*: \([0-9]*\) detections received.*/\1/')
 printf '%s' "$line" | grep -q ", 0 refused, " || fail "detections refused: $line"
 [ "$received" = "$sent" ] || fail "$sent detection messages sent, $received received: $line"
-# The gaps are the node's own drops (under load): never more than its cameras dropped.
-dropped=$(cat "$WORK/detect1.log" "$WORK/detect2.log" |
-  sed -n 's/.* cam[0-9]: [0-9]* frames, \([0-9]*\) dropped .*/\1/p' | awk "{s += \$1} END {print s + 0}")
+# The gaps are the node's own drops (under load): never more than its cameras dropped (its
+# pools, and the frames older than frame_sets.deadline_ms it did not detect).
+dropped=$({
+  grep -ho " cam[0-9]: [0-9]* frames, [0-9]* dropped " "$WORK/detect1.log" "$WORK/detect2.log" |
+    awk "{print \$4}" || true
+  grep -ho "[0-9]* frames dropped as older than" "$WORK/detect1.log" "$WORK/detect2.log" |
+    awk "{print \$1}" || true  # none: no such line
+} | awk "{s += \$1} END {print s + 0}")
 lost=$(printf '%s' "$line" | sed 's/.*, \([0-9]*\) lost;.*/\1/')
 [ "$lost" -le "$dropped" ] || fail "$lost frames counted lost, the detection node dropped $dropped"
 echo "ok: $sent sent, all received; $lost lost (the node dropped $dropped)"
