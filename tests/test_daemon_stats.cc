@@ -273,6 +273,67 @@ TEST(TrackingStage, SetsDetectedBeforeAReloadStayOnThePreviousCalibration) {
   EXPECT_EQ(object1.size(), static_cast<size_t>(kSets - kReload - kInFlight));
 }
 
+// role fuse: a received camera's prediction is for its detection node's next frame after now,
+// on the set's trigger grid, also when the set comes late (it waited for a slow node, the
+// tracker thread for a core). Before, it was for set + 1 period: a frame the node had detected
+// long ago, beyond its max_late_periods, so its detection threads searched full frames. Local
+// cameras' frames wait for their set: set + 1 period.
+TEST(TrackingStage, ReceivedCamerasArePredictedForTheirNextFrameAfterNow) {
+  const synth::TrackingRig rig = synth::MakeTrackingRig(synth::TrackingSynthOptions{});
+  const int n = static_cast<int>(rig.calibration.cameras.size());
+  auto s = std::make_shared<RigSnapshot>();
+  s->calibration = rig.calibration;
+  for (int c = 0; c < n; ++c) s->calibration_index.push_back(c);
+  s->calibration_id = "cal";
+  s->generation = 1;
+  const std::shared_ptr<const RigSnapshot> snap = std::move(s);
+  LcmOptions lcm;
+  lcm.url = "memq://";
+  auto publisher = Publisher::Create(lcm);
+  ASSERT_TRUE(publisher.ok()) << publisher.error().message;
+  const int64_t period_ns = 10'000'000;
+  std::mt19937_64 rng(5);
+  const synth::PerCamera dets = synth::Render(rig, {synth::TruthPose(rig, 0, 0.0)}, 0.0, &rng);
+  for (const bool remote : {true, false}) {
+    BoundedQueue<CameraDetections> queue(64);
+    PredictionBoard board(n);
+    TrackingStageOptions ts;
+    ts.assembler.num_cameras = n;
+    ts.assembler.frame_period_ns = period_ns;
+    ts.first_remote_camera = remote ? 0 : -1;
+    ts.node_id = "fusion";
+    auto stage = TrackingStage::Create(ts, snap, &queue, publisher->get(), &board);
+    ASSERT_TRUE(stage.ok()) << stage.error().message;
+    (*stage)->Start();
+    const int64_t pushed = MonotonicNowNs();
+    const int64_t trigger = pushed - 30 * period_ns;  // the set comes 300 ms late
+    for (int c = 0; c < n; ++c) {
+      CameraDetections item;
+      item.camera = c;
+      item.sequence = 0;
+      item.trigger_ns = trigger;
+      item.rig_generation = snap->generation;
+      item.markers = dets[c];
+      queue.Push(std::move(item));
+    }
+    for (int i = 0; i < 200 && (*stage)->counters().sets.load() < 1; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    (*stage)->Stop();
+    ASSERT_EQ((*stage)->counters().sets.load(), 1u);
+    std::vector<PredictedQuad> quads;
+    for (int c = 0; c < n; ++c) {
+      const int64_t t = board.Read(c, snap->generation, &quads);
+      if (remote) {
+        EXPECT_GE(t, pushed) << "camera " << c << ": predicted for a frame already past";
+        EXPECT_LT(t, MonotonicNowNs() + period_ns) << "camera " << c;
+        EXPECT_EQ((t - trigger) % period_ns, 0) << "camera " << c << ": off the trigger grid";
+      } else {
+        EXPECT_EQ(t, trigger + period_ns) << "camera " << c;
+      }
+    }
+  }
+}
+
 TEST(PredictionBoard, APredictionOfAnotherCalibrationIsNotRead) {
   PredictionBoard board(1);
   PredictedQuad q{};
