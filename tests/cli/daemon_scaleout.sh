@@ -6,7 +6,7 @@
 # stopped and started again: the fusion node must report its cameras gone (journal), and back
 # within 2 s of the restart; its sequence restart is not counted as loss. The fusion node's
 # predictions keep the detection node in ROI tracking mode. A node detecting with
-# another calibration file is refused and reported. ~8 s.
+# another calibration file is refused and reported, by the fusion node and in its own journal. ~9 s.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 SLOW=1
@@ -60,7 +60,8 @@ timeout $((90 * SLOW)) unshare -n bash -c '
   "$D" --config "$WORK/detect.yaml" 2>"$WORK/detect2.log" &
   det=$!
   for _ in $(seq $((50 * SLOW))); do grep -q "node det-a: back" "$WORK/fuse.log" && break; sleep 0.1; done
-  "$D" --config "$WORK/detect_other.yaml" --run-for $SLOW 2>"$WORK/detect_other.log"
+  # 2 s: at least one of the fusion node'"'"'s 1 Hz node_status_t after its first refused message.
+  "$D" --config "$WORK/detect_other.yaml" --run-for $((2 * SLOW)) 2>"$WORK/detect_other.log"
   kill -TERM $det; wait $det || true
   kill -TERM $fuse; wait $fuse || true
   sleep 0.3; kill -INT $rec; wait $rec || true
@@ -72,6 +73,9 @@ grep -q "node det-a: not heard for .* cameras .*cam0.* gone" "$WORK/fuse.log" ||
 grep -q "node det-a: back" "$WORK/fuse.log" || fail "the restarted detection node was not reported back"
 grep -q "node det-b: calibration [0-9a-f]* is not this node's [0-9a-f]*: its detections are refused" \
   "$WORK/fuse.log" || fail "the other calibration's detections were not reported refused"
+# ... and det-b's own journal says so, with the reason (it said nothing before).
+grep -q "the fusion node fusion refuses this node's detections (calibration [0-9a-f]* is not its [0-9a-f]*" \
+  "$WORK/detect_other.log" || fail "det-b's journal does not say it is refused: $(tail -3 "$WORK/detect_other.log")"
 grep -q "node det-b: 0 detections received\|node det-b: [0-9]* detections received, 0 late, [1-9][0-9]* refused" \
   "$WORK/fuse.log" || fail "det-b's detections not counted refused: $(grep 'node det-b' "$WORK/fuse.log")"
 # Rejoin time: from starting the second detection process to the fusion node's "back" line.
@@ -94,9 +98,14 @@ line=$(grep "node det-a: [0-9]* detections received" "$WORK/fuse.log")
 received=$(printf '%s' "$line" | sed 's/.*: \([0-9]*\) detections received.*/\1/')
 printf '%s' "$line" | grep -q ", 0 refused, " || fail "detections refused: $line"
 [ "$received" = "$sent" ] || fail "$sent detection messages sent, $received received: $line"
-# The gaps are the node's own drops (under load): never more than its cameras dropped.
-dropped=$(cat "$WORK/detect1.log" "$WORK/detect2.log" |
-  sed -n 's/.* cam[0-9]: [0-9]* frames, \([0-9]*\) dropped .*/\1/p' | awk "{s += \$1} END {print s + 0}")
+# The gaps are the node's own drops (under load): never more than its cameras dropped (its
+# pools, and the frames older than frame_sets.deadline_ms it did not detect).
+dropped=$({
+  grep -ho " cam[0-9]: [0-9]* frames, [0-9]* dropped " "$WORK/detect1.log" "$WORK/detect2.log" |
+    awk "{print \$4}" || true
+  grep -ho "[0-9]* frames dropped as older than" "$WORK/detect1.log" "$WORK/detect2.log" |
+    awk "{print \$1}" || true  # none: no such line
+} | awk "{s += \$1} END {print s + 0}")
 lost=$(printf '%s' "$line" | sed 's/.*, \([0-9]*\) lost;.*/\1/')
 [ "$lost" -le "$dropped" ] || fail "$lost frames counted lost, the detection node dropped $dropped"
 echo "ok: $sent sent, all received; $lost lost (the node dropped $dropped)"
