@@ -254,7 +254,7 @@ int RecalibrateObjects(const std::string& input, const std::string& out_dir, Out
     std::vector<JudgedObject> judged;
     for (size_t k = 0; k < views.size(); ++k)
       judged.push_back({&views[k].session, &views[k].result, &certs[k]});
-    target->tolerances = TolerancesFromCertificates(judged);
+    target->tolerances = TolerancesFromCertificates(judged, install.tolerance);
     if (target->installed) {
       KeepFrameOptions ko;
       ko.align_on = install.align_on;

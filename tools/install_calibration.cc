@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "core/base/printable_text.h"
@@ -11,7 +12,6 @@
 namespace mct::tools {
 namespace {
 
-constexpr double kSigmas = 3.0;  // "within 3 sigma" of the difference of two calibrations
 constexpr double kDeg = 180.0 / M_PI;
 
 double Median(std::vector<double> v) {
@@ -24,21 +24,88 @@ double Focal(const Camera& c) { return 0.5 * (c.fx() + c.fy()); }
 
 const char* Word(bool agrees) { return agrees ? "kept " : "moved"; }
 
-}  // namespace
-
-InstallTolerances TolerancesFromCertificate(const DetectionSession& session,
-                                            const MapperResult& result, const Certificate& cert) {
-  return TolerancesFromCertificates({{&session, &result, &cert}});
+// A camera's tolerances from the marker centres it saw (in its frame) and the angle `angle` its
+// pose is known to (3 sqrt(2) sigma / f). The point it looks at: Z (the median distance) along its
+// line of sight (the mean direction of what it saw). That point's position in its frame: laterally
+// Z angle; in depth b Z more (the size bias). Its turns show through the spread of what it saw:
+// about its line of sight through their lateral spread w (angle Z / w), across it (a turn about the
+// point it looks at, with the lateral shift that keeps that point in place) only through their
+// spread in depth dz (angle Z / dz); never less than angle.
+std::optional<FrameTolerance> CameraTolerance(const std::vector<Eigen::Vector3d>& seen,
+                                              double angle, const ToleranceOptions& options) {
+  if (seen.empty() || !(angle > 0.0)) return std::nullopt;
+  std::vector<double> distance;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& v : seen) {
+    distance.push_back(v.norm());
+    sum += v.normalized();
+  }
+  const double z = Median(distance);
+  if (!(z > 0.0) || !(sum.norm() > 1e-9)) return std::nullopt;
+  const Eigen::Vector3d axis = sum.normalized();
+  double mean = 0.0, mean2 = 0.0, lateral2 = 0.0;
+  for (const Eigen::Vector3d& v : seen) {
+    const double d = v.dot(axis);
+    mean += d;
+    mean2 += d * d;
+    lateral2 += (v - d * axis).squaredNorm();
+  }
+  const double n = static_cast<double>(seen.size());
+  mean /= n;
+  const double dz = std::sqrt(std::max(0.0, mean2 / n - mean * mean));
+  const double w = std::sqrt(lateral2 / n);
+  auto lever = [&](double spread) { return spread > z ? 1.0 : spread > 0.0 ? z / spread : 1.0; };
+  FrameTolerance t;
+  t.translation_m = angle * z;
+  t.along_axis_m = angle * z + options.size_bias * z;
+  t.rotation_rad = angle * lever(w);
+  t.tilt_rad = angle * lever(dz);
+  t.axis = axis;
+  t.sight_m = z;
+  return t;
 }
 
-InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& objects) {
+void PrintCameras(const FrameAlignment& a, const char* frame) {
+  std::printf("cameras against the installed calibration (%s, aligned on %d of %zu: %s):\n", frame,
+              a.agreeing, a.items.size(), ConsensusName(a.consensus));
+  for (const AlignedItem& i : a.items)
+    std::printf(
+        "  %-10s %s %.2f mm, %.3f deg; what it looks at %.2f mm aside, %+.2f mm nearer, turned "
+        "%.3f deg about its line of sight, %.3f across%s  (tolerance %.2f mm aside, %.2f mm "
+        "nearer, %.3f deg about, %.3f across)\n",
+        PrintableText(i.id).c_str(), Word(i.within), i.aligned_translation_m * 1e3,
+        i.aligned_rotation_rad * kDeg, i.aligned_lateral_m * 1e3, i.aligned_along_axis_m * 1e3,
+        i.aligned_roll_rad * kDeg, i.aligned_tilt_rad * kDeg,
+        a.consensus == Consensus::kGiven && i.agrees ? " (given)" : "",
+        i.tolerance.translation_m * 1e3, i.tolerance.AlongAxis() * 1e3,
+        i.tolerance.rotation_rad * kDeg, i.tolerance.Tilt() * kDeg);
+}
+
+}  // namespace
+
+bool ToleranceOptions::Check(std::string* why) const {
+  const bool ok = std::isfinite(sigmas) && sigmas > 0.0 && std::isfinite(size_bias) &&
+                  size_bias >= 0.0 && size_bias < 0.1;
+  if (!ok && why) *why = "--size-bias-bound must be in [0, 0.1) (a fraction: 0.004 is 0.4 %)";
+  return ok;
+}
+
+InstallTolerances TolerancesFromCertificate(const DetectionSession& session,
+                                            const MapperResult& result, const Certificate& cert,
+                                            const ToleranceOptions& options) {
+  return TolerancesFromCertificates({{&session, &result, &cert}}, options);
+}
+
+InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& objects,
+                                             const ToleranceOptions& options) {
   // Per camera: its distances to the marker centres over every object's detections of posed
-  // frames, and its corner noise from the certificate of the object it saw most (the noise is
-  // the camera's, each object's certificate estimates it from that object's detections).
-  std::map<std::string, std::vector<double>> cam_depth;
-  std::map<std::string, std::pair<int, double>> noise;  // camera -> (observations, noise)
+  // frames (and their sum in its frame: its line of sight), and its corner noise from the
+  // certificate of the object it saw most (the noise is the camera's, each object's
+  // certificate estimates it from that object's detections).
+  std::map<std::string, std::vector<Eigen::Vector3d>> cam_seen;  // marker centres, camera frame
+  std::map<std::string, std::pair<int, double>> noise;           // camera -> (observations, noise)
   InstallTolerances t;
-  const double spread = kSigmas * std::sqrt(2.0);
+  const double spread = options.sigmas * std::sqrt(2.0);
   double fallback_noise = 0.0;
   int fallback_obs = -1;
   for (const JudgedObject& j : objects) {
@@ -71,8 +138,9 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
         for (const MarkerObservation& m : f.cameras[c]) {
           const MarkerPlacement* p = object->Find(m.id);
           if (!p) continue;
-          const double z = (camera_from_object * p->object_from_marker.translation).norm();
-          cam_depth[session.cameras[c].id].push_back(z);
+          const Eigen::Vector3d in_camera = camera_from_object * p->object_from_marker.translation;
+          const double z = in_camera.norm();
+          cam_seen[session.cameras[c].id].push_back(in_camera);
           marker_depth[m.id].push_back(z);
           marker_focal[m.id].push_back(Focal(cal.cameras[k].camera));
         }
@@ -91,10 +159,8 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
     const auto n = noise.find(c.camera.id);
     const double sigma =
         n != noise.end() && n->second.second > 0.0 ? n->second.second : fallback_noise;
-    const double depth = Median(cam_depth[c.camera.id]);
-    if (!(sigma > 0.0) || !(depth > 0.0)) continue;  // the options' defaults
-    const double rot = spread * sigma / Focal(c.camera);
-    t.cameras.per_item[c.camera.id] = {rot * depth, rot};
+    auto tol = CameraTolerance(cam_seen[c.camera.id], spread * sigma / Focal(c.camera), options);
+    if (tol) t.cameras.per_item[c.camera.id] = *tol;  // else the options' defaults
   }
   return t;
 }
@@ -139,6 +205,8 @@ Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerance
       default:
         break;
     }
+    PrintCameras(k.cameras, "NOT aligned, the best alignment found");
+    std::fflush(stdout);
     return MakeError("cannot keep the installed rig frame: " + why +
                      "; --align-on CAM,CAM names the cameras that did not move, --new-frame "
                      "installs in the new calibration's own frame (poses will not be comparable)");
@@ -240,13 +308,7 @@ Result<std::vector<std::string>> KeepInstalledObjects(const Calibration& install
 
 void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances) {
   const FrameAlignment& a = k.cameras;
-  std::printf("cameras against the installed calibration (%s frame, aligned on %d of %zu: %s):\n",
-              k.aligned ? "its" : "NEW", a.agreeing, a.items.size(), ConsensusName(a.consensus));
-  for (const AlignedItem& i : a.items)
-    std::printf("  %-10s %s %.2f mm, %.3f deg  (tolerance %.2f mm, %.3f deg)\n",
-                PrintableText(i.id).c_str(), Word(i.agrees), i.aligned_translation_m * 1e3,
-                i.aligned_rotation_rad * kDeg, i.tolerance.translation_m * 1e3,
-                i.tolerance.rotation_rad * kDeg);
+  PrintCameras(a, k.aligned ? "its frame" : "NEW frame");
   if (k.trajectory)
     std::printf(
         "world frame kept on the object's poses: %d frame sets posed by the unmoved installed "
@@ -265,10 +327,18 @@ void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances) {
     std::printf(
         "note: the frame rests on 2 cameras that agree; had one of them moved, nothing could "
         "tell which (it would have been refused)\n");
-  for (const AlignedItem& i : a.items)
-    if (!i.agrees)
+  for (const AlignedItem& i : a.items) {
+    if (!i.within) {
       std::printf("%s moved %.1f mm, %.2f deg\n", PrintableText(i.id).c_str(),
                   i.aligned_translation_m * 1e3, i.aligned_rotation_rad * kDeg);
+      continue;
+    }
+    std::printf(
+        "%s unchanged: %.2f mm, %.3f deg (what it looks at %.2f mm aside, %+.2f mm nearer): "
+        "within its tolerance\n",
+        PrintableText(i.id).c_str(), i.aligned_translation_m * 1e3, i.aligned_rotation_rad * kDeg,
+        i.aligned_lateral_m * 1e3, i.aligned_along_axis_m * 1e3);
+  }
   for (const auto& [object, f] : k.comparison.objects) {
     int moved = 0;
     for (const FrameChange& c : f.items) moved += c.in_alignment ? 0 : 1;

@@ -2,13 +2,18 @@
 // expressed in the installed one's rig frame, aligned on the cameras that did not move,
 // core/geometry/frame_alignment.h) and say what moved, per camera and per marker.
 //
-// What "did not move" means comes from the recalibration's certificate, not from a tuned
-// number: each calibration's camera orientation is taken as known to one corner's angular noise
-// sigma_c / f_c (sigma_c the camera's corner noise from the certificate, f_c its focal length in
-// px; measured on the rig3 simulation: 0.025 deg mean error for sigma / f = 0.031 deg), its
-// position to that angle times the camera's working distance Z_c (the median distance of the
+// What "did not move" means comes from the recalibration's certificate and one stated bound,
+// not from a tuned number. Each calibration's camera orientation is taken as known to one
+// corner's angular noise sigma_c / f_c (sigma_c the camera's corner noise from the certificate,
+// f_c its focal length in px; measured on the rig3 simulation: 0.025 deg mean error for
+// sigma / f = 0.031 deg), its position lateral to its line of sight (the mean direction of the
+// markers it saw) to that angle times its working distance Z_c (the median distance of the
 // markers it saw); two calibrations differ by sqrt(2) times that, and a camera agrees with the
-// alignment within 3 such sigmas: rotation 3 sqrt(2) sigma_c / f_c, translation that times Z_c.
+// alignment within 3 such sigmas: rotation 3 sqrt(2) sigma_c / f_c, lateral position that times
+// Z_c. Its distance along its line of sight also takes a corner size bias of the detector: a
+// marker that looks a fraction b larger puts the camera b Z_c nearer, no residual shows it
+// (docs/benchmarks.md: up to 0.21 % per camera on the simulated service), so that component
+// gets b Z_c more, b = ToleranceOptions::size_bias.
 // A marker: position 3 sqrt(2) sigma Z_m / f (its median distance and focal length), rotation
 // the angle that moves its corners by that much (position / half its side).
 #pragma once
@@ -30,8 +35,18 @@ namespace mct::tools {
 struct InstallTolerances {
   FrameAlignmentOptions cameras, markers;
 };
+struct ToleranceOptions {
+  double sigmas = 3.0;  // "within 3 sigma" of the difference of two calibrations
+  // Bound on the relative marker size bias of the detector between two calibrations of a
+  // camera (--size-bias-bound): its distance along its line of sight is judged to this fraction
+  // of its working distance more. 0.4 %: twice the largest measured (0.21 %), and a 15 mm move
+  // at 1 m still shows.
+  double size_bias = 0.004;
+  bool Check(std::string* why) const;
+};
 InstallTolerances TolerancesFromCertificate(const DetectionSession& session,
-                                            const MapperResult& result, const Certificate& cert);
+                                            const MapperResult& result, const Certificate& cert,
+                                            const ToleranceOptions& options = {});
 // Several objects: each judged on its own (its detections, its one-object view of the joint
 // result, multi_object.h ViewOfObject, and its certificate). A camera's depth is over every
 // object's detections, its noise the certificate's of the object it saw most.
@@ -40,7 +55,8 @@ struct JudgedObject {
   const MapperResult* result = nullptr;
   const Certificate* cert = nullptr;
 };
-InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& objects);
+InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& objects,
+                                             const ToleranceOptions& options = {});
 
 struct KeepFrameOptions {
   std::vector<std::string> align_on;  // --align-on: the cameras the user says did not move
@@ -60,7 +76,8 @@ struct KeptFrame {
 
 // Aligns *result (calibration and trajectory) onto `installed`. Refuses (error) when the cameras
 // give no unique consensus, unless options say which cameras to align on or to take the new
-// frame; the message says which and why.
+// frame; the message says which and why, and each camera's change under the best alignment
+// found is printed first.
 Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerances& tolerances,
                             const KeepFrameOptions& options, MapperResult* result);
 
@@ -76,7 +93,8 @@ std::vector<std::string> NameAfterInstalled(const Calibration& installed, MultiO
 Result<std::vector<std::string>> KeepInstalledObjects(const Calibration& installed,
                                                       Calibration* cal);
 
-// "cam2 moved 14.2 mm, 1.30 deg" per camera, then per marker of each object in both.
+// "cam2 moved 14.2 mm, 1.30 deg" / "cam3 unchanged: ..." per camera, then per marker of each
+// object in both.
 void PrintComparison(const KeptFrame& k, const InstallTolerances& tolerances);
 
 }  // namespace mct::tools

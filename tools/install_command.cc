@@ -85,6 +85,13 @@ void AddInstallFlags(CLI::App* sub, InstallArgs* a, bool recalibrate) {
                   "(the session's frame sets posed with the installed calibration from the "
                   "unmoved cameras) instead of on the unmoved cameras' own poses, whose "
                   "distance along their axes a corner bias shifts");
+    sub->add_option("--size-bias-bound", a->tolerance.size_bias,
+                    "--install: how much larger or smaller (a fraction) the detector may see a "
+                    "camera's markers in this recalibration than in the installed one (a corner "
+                    "bias no residual shows); a camera's distance along its line of sight is "
+                    "judged to that fraction of its working distance more than its other "
+                    "components when the cameras that did not move are found")
+        ->capture_default_str();
     sub->add_flag("--new-frame", a->new_frame,
                   "--install in the new calibration's own frame (its reference camera's) even "
                   "when the installed frame cannot be kept: poses will not be comparable");
@@ -108,6 +115,7 @@ Result<InstallTarget> PrepareInstall(const InstallArgs& a) {
     return MakeError("--new-frame and --align-on exclude each other");
   if (a.new_frame && a.frame_on_poses)
     return MakeError("--new-frame and --frame-on-poses exclude each other");
+  if (std::string why; !a.tolerance.Check(&why)) return MakeError(why);
   auto c = ReadConfig(a.config);
   if (!c.ok()) return c.error();
   InstallTarget t;
@@ -128,7 +136,7 @@ Result<InstallTarget> PrepareInstall(const InstallArgs& a) {
 Result<KeptFrame> KeepInstalledFrame(InstallTarget& target, const DetectionSession& session,
                                      const Certificate& cert, const InstallArgs& a,
                                      MapperResult* result) {
-  target.tolerances = TolerancesFromCertificate(session, *result, cert);
+  target.tolerances = TolerancesFromCertificate(session, *result, cert, a.tolerance);
   if (!target.installed) return KeptFrame{};  // first install: this calibration's frame
   KeepFrameOptions o;
   o.align_on = a.align_on;

@@ -28,6 +28,7 @@ struct InstallArgs {
   std::vector<std::string> align_on;
   bool new_frame = false;
   bool frame_on_poses = false;  // --frame-on-poses (install_trajectory.h)
+  ToleranceOptions tolerance;   // --size-bias-bound
   int pid = 0;
   double reload_timeout_s = 15.0;
   bool no_reload = false;
