@@ -31,7 +31,8 @@ MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
 RUN_S=20
 # MCT_BUMP_E2E=1 (not in CI: ~6-10 s more, docs/benchmarks.md): the issue's whole chain, a
 # 3.5 s recording of 90 distinct scene frames (30 give a recalibration ~1 mm off) installed
-# with `recalibrate --install` (the unmoved cameras given, the frame kept on the object's poses:
+# with `recalibrate --install` (the unmoved cameras found: cam0 moved, cam1-cam4 unchanged;
+# the frame kept on the object's poses:
 # --frame-on-poses, docs/benchmarks.md: 0.035 mm median after the reload, 0.4-0.5 mm on the
 # cameras' poses, whose depth the detector's corner bias shifts by up to 2 mm), the service
 # reloaded, cam0 checked against its new true pose (1 mm / 0.1 deg) and the poses on the new
@@ -104,12 +105,13 @@ timeout $((120 * SLOW)) unshare -n bash -c '
     kill -TERM $daemon
   fi
   if [ "$E2E" = 1 ]; then
-    # Installed in the installed rig frame (the cameras that did not move given: without
-    # --align-on no two cameras agree within the tolerances of the certificate, which the corner
-    # bias of the detector on the rendered images exceeds, docs/benchmarks.md; the frame kept on
-    # the poses of the object), reloaded.
+    # Installed in the installed rig frame (the cameras that did not move found, not given:
+    # each judged on its rotation and lateral position, its distance along its line of sight,
+    # which the corner bias of the detector on the rendered images shifts by up to 0.2 %, to
+    # 0.4 % of its working distance, docs/benchmarks.md; the frame kept on the poses of the object),
+    # reloaded.
     "$MCTRACK" recalibrate "$WORK/session/detections.jsonl" --install --config "$WORK/mctrackd.yaml" \
-      --align-on cam1,cam2,cam3,cam4 --frame-on-poses --no-held-out --reload-timeout $((5 * SLOW)) \
+      --frame-on-poses --no-held-out --reload-timeout $((5 * SLOW)) \
       >"$WORK/install.txt" 2>&1 || echo "exit $?" >"$WORK/install.failed"
     date +%s%6N >"$WORK/reloaded_us"
   fi
@@ -236,7 +238,12 @@ if [ "$E2E" = 1 ]; then
 # --- The recalibration installed in the old world frame: cam0 within 1 mm / 0.1 deg of its
 # new true pose, and the service tracking on it in the same world frame (below: "reloaded").
 [ ! -f "$WORK/install.failed" ] || fail "recalibrate --install: $(cat "$WORK/install.failed"): $(tail -5 "$WORK/install.txt")"
-grep -E "^cam0 moved|reports calibration" "$WORK/install.txt" || true
+sed -n '/^cameras against/,/^world frame/p' "$WORK/install.txt"
+grep -E "^cam[0-4] (moved|unchanged)|reports calibration" "$WORK/install.txt" || true
+grep -q "^cameras against the installed calibration (its frame, aligned on 4 of 5: unique):" \
+  "$WORK/install.txt" || fail "the four unmoved cameras were not found: $(grep -A6 "^cameras against" "$WORK/install.txt")"
+grep -qE "^cam0 moved (9|10)\.[0-9] mm, (0\.9|1\.0)[0-9] deg$" "$WORK/install.txt" || fail "cam0 not found moved"
+[ "$(grep -cE "^cam[1-4] unchanged: " "$WORK/install.txt")" = 4 ] || fail "cam1-cam4 not all unchanged"
 grep -q "installed $WORK/calibration.yaml (calibration [0-9a-f]*, in the installed rig frame)" \
   "$WORK/install.txt" || fail "not installed in the installed frame: $(grep -i install "$WORK/install.txt")"
 grep -q "reports calibration" "$WORK/install.txt" || fail "the reload was not confirmed: $(tail -3 "$WORK/install.txt")"
