@@ -132,6 +132,27 @@ grep -qE "^cam1 moved (19|20)\.[0-9] mm" "$WORK/align.txt" && grep -qE "^cam2 mo
 grep -q "aligned on 1 of 3: given" "$WORK/align.txt" || fail "--align-on not said"
 cmp -s "$CAL.prev" "$WORK/v3.yaml" || fail "--align-on: previous not kept"
 echo "ok: no consensus refused, --align-on cam0 installs: $(grep -E '^cam[12] moved' "$WORK/align.txt" | tr '\n' ' ')"
+# The unmoved cameras found on the detector's own corners: a session recorded through mctrackd
+# on the sim backend's rendered images (paper-r0.9 seed 1, 24 frame sets, cam0 moved 10 mm /
+# 1 deg: tests/cli/daemon_bump.sh with MCT_BUMP_E2E=1), installed over the ground truth. The
+# corner bias puts the unmoved cameras 0.2-2.0 mm nearer along their line of sight: found
+# without --align-on (cam0 moved, cam1-cam4 unchanged); with no size bias allowed
+# (--size-bias-bound 0) cam3 and cam4 were called moved.
+"$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --no-images --corners exact --out "$WORK/p" >/dev/null
+mkdir "$WORK/etc3" && cp "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml"
+cp "$ETC/mctrackd.yaml" "$WORK/etc3/mctrackd.yaml"
+SERVICE=$SRC/tests/data/install/service_session_cam0_moved.jsonl
+"$MCTRACK" recalibrate "$SERVICE" --install --config "$WORK/etc3/mctrackd.yaml" "${REC[@]}" --no-reload \
+  >"$WORK/service.txt" 2>&1 || fail "service session: $(tail -3 "$WORK/service.txt")"
+grep -E "^cam[0-4] (moved|unchanged)" "$WORK/service.txt"
+grep -q "aligned on 4 of 5: unique" "$WORK/service.txt" && grep -qE "^cam0 moved (9|10)\.[0-9] mm, (0\.9|1\.0)[0-9] deg$" "$WORK/service.txt" &&
+  [ "$(grep -cE "^cam[1-4] unchanged: " "$WORK/service.txt")" = 4 ] || fail "service session: $(grep -A6 "^cameras against" "$WORK/service.txt")"
+cp "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml"
+"$MCTRACK" recalibrate "$SERVICE" --install --config "$WORK/etc3/mctrackd.yaml" "${REC[@]}" --no-reload \
+  --size-bias-bound 0 >"$WORK/service0.txt" 2>&1 || true
+! grep -q "aligned on 4 of 5" "$WORK/service0.txt" || fail "--size-bias-bound 0 found the same: the session has no bias to allow for"
+expect_fail "--size-bias-bound must be in [0, 0.1)" install "$SERVICE" --size-bias-bound -1
+echo "ok: the service's session: cam0 found moved, cam1-cam4 unchanged (with --size-bias-bound 0: $(grep -cE "^cam[0-4] moved" "$WORK/service0.txt") moved)"
 "$MCTRACK" recalibrate --help | grep -- "--accept-failed" >/dev/null || fail "--help lacks --accept-failed"
 "$MCTRACK" rollback --help | grep "a second rollback undoes" >/dev/null || fail "rollback --help"
 
