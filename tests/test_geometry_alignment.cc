@@ -162,10 +162,11 @@ TEST(FrameAlignment, PerItemToleranceDecides) {
 // service: +0.005, +0.069, +0.155, +0.211 %. The alignment judges that component against its
 // own tolerance, the rotation and the lateral position stay tight.
 
-// Tolerances as `recalibrate --install` derives them (tools/install_calibration.h) for the
-// paper-r0.9 rig's cameras (f = 520 px, corner noise 0.055 px): rotation 3 sqrt(2) sigma / f,
-// lateral that times Z, along the line of sight (the optical axis here: the cameras look at the
-// centre) 0.4 % of Z more; along_axis false: isotropic, as before.
+// Tolerances of the paper-r0.9 rig's cameras (f = 520 px, corner noise 0.055 px) on each
+// camera's own position: rotation 3 sqrt(2) sigma / f, lateral that times Z, along the line of
+// sight (the optical axis here: the cameras look at the centre) 0.4 % of Z more; along_axis
+// false: isotropic, as before. (`recalibrate --install` judges the point each camera looks at
+// instead, with looser turns: EachCameraJudgedOnThePointItLooksAt below.)
 constexpr double kNoisePx = 0.055, kFocalPx = 520.0, kSizeBias = 0.004;
 
 FrameAlignmentOptions InstallLike(const NamedPoses& world, bool along_axis = true) {
