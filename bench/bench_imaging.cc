@@ -3,16 +3,21 @@
 // recalibrated. Per variant: corner inward bias (docs/corner-accuracy.md) overall and by marker
 // size, RMS, the scale error it implies (2 b / side), and the recalibration's scale and rigid
 // camera errors against the truth. Usage:
-//   bench_imaging [preset=paper-r1.3] [frames=120] [seed=1] [sweep=chains|tone] [tone-fix=0|1]
+//   bench_imaging [preset=paper-r1.3] [frames=120] [seed=1] [sweep=chains|tone|markers|synth]
+//                 [tone-fix=0|1] [sigma] [margin] [background]
 // tone-fix 1: EdgeLineOptions::correct_tone_bias (the border-width correction, off by default).
-// "tone": every blur width 0.5-2 px under every tone curve (gamma 1.0 / 1.8 / 2.2 / 2.6, the
-// inverse 0.45, gamma 2.2 with a shoulder), and gamma 2.2 at two view-angle limits.
+// "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
+// "synth": single synthetic markers by tilt and size (see there). "tone": every blur width 0.5-2 px
+// under every tone curve (gamma 1.0 / 1.8 / 2.2 / 2.6, the inverse 0.45, gamma 2.2 with a
+// shoulder), and gamma 2.2 at two view-angle limits.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <mutex>
+#include <random>
 #include <string>
 #include <thread>
 #include <vector>
@@ -22,6 +27,8 @@
 #include "core/evaluation/evaluation.h"
 #include "core/mapping/mapper.h"
 #include "core/markers/detector.h"
+#include "core/markers/dictionary.h"
+#include "core/markers/edge_model.h"
 #include "tests/support/markers_synth.h"
 #include "tests/support/sim_util.h"
 
@@ -156,6 +163,125 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, bool tone_fix, Corner
   return s;
 }
 
+// Stages of the edge-line estimator switched off for a diagnosis (sweeps markers and synth):
+// MCT_DIAG_SYM_PX (EdgeLineOptions::symmetric_level_px, 0 = per-side min/max levels),
+// MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path).
+void DiagnosticOptions(EdgeLineOptions* e) {
+  if (const char* v = std::getenv("MCT_DIAG_SYM_PX")) e->symmetric_level_px = std::atof(v);
+  if (const char* v = std::getenv("MCT_DIAG_BIT_LIFT")) e->correct_bit_lift = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_SMALL_MODULE_PX")) e->small_module_px = std::atof(v);
+}
+
+// sweep "markers": one CSV line per detected marker (views <= 70 deg) and side, to find what
+// carries the size bias: camera, frame, id, mean side px, view angle, size error (detected mean
+// side / true - 1), side index, that side's inward offset px (mean signed distance of its two
+// detected corners from the true side line, + = inwards), the quiet zone's width across that
+// side px (the scene's margin through the true quad's homography) and the module px across it.
+void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
+  const sim::Renderer renderer(scene);
+  MarkerDetectorOptions o;
+  o.dictionary = scene.dictionary;
+  o.edge_lines.correct_tone_bias = tone_fix;
+  DiagnosticOptions(&o.edge_lines);
+  auto det = MarkerDetector::Create(o);
+  const double margin = scene.render.margin;
+  std::printf("cam,frame,id,side_px,angle,size_err,side,offset,quiet_px,module_px\n");
+  for (int f = 0; f < scene.num_frames; ++f)
+    for (size_t c = 0; c < scene.cameras.size(); ++c) {
+      const auto view = renderer.Render(static_cast<int>(c), f);
+      auto obs = (*det)->Detect(view.image, &scene.cameras[c].camera);
+      for (size_t v = 0; v < view.visible.size(); ++v) {
+        if (view.view_angle_deg[v] > 70.0) continue;
+        const MarkerObservation* hit = nullptr;
+        for (const auto& ob : obs)
+          if (ob.id == view.visible[v].id) hit = &ob;
+        if (!hit) continue;
+        const auto& t = view.visible[v].corners;
+        const auto& d = hit->corners;
+        double st = 0, sd = 0;
+        for (int i = 0; i < 4; ++i)
+          st += (t[(i + 1) % 4] - t[i]).norm(), sd += (d[(i + 1) % 4] - d[i]).norm();
+        const Eigen::Matrix3d H = edge_internal::SquareToQuad(t);
+        const Eigen::Vector2d centre = 0.25 * (t[0] + t[1] + t[2] + t[3]);
+        for (int i = 0; i < 4; ++i) {
+          const Eigen::Vector2d a = t[i], b = t[(i + 1) % 4];
+          Eigen::Vector2d n((b - a).y(), -(b - a).x());
+          n.normalize();
+          if (n.dot(centre - a) < 0) n = -n;  // inward
+          const double off = 0.5 * (n.dot(d[i] - a) + n.dot(d[(i + 1) % 4] - a));
+          const Eigen::Vector2d mid = 0.5 * (a + b);
+          const double quiet = -n.dot(edge_internal::SidePoint(H, i, 0.5, -margin) - mid);
+          const double module = n.dot(edge_internal::SidePoint(H, i, 0.5, 1.0 / 6.0) - mid);
+          std::printf("%zu,%d,%d,%.3f,%.1f,%.6f,%d,%.4f,%.3f,%.3f\n", c, f, hit->id, st / 4,
+                      view.view_angle_deg[v], sd / st - 1.0, i, off, quiet, module);
+        }
+      }
+    }
+}
+
+// sweep "synth": one tilted marker per 72x72 image (tests/support/markers_synth.h, 8x
+// supersampling, noise 2), 40 seeded views per cell; mean relative side-length error and the
+// mean inward offset of the sides that are wide across (>= 0.85 of the widest: the short sides
+// of a foreshortened marker) and of the narrow ones. argv: sigma, margin, background grey.
+void SynthSweep(double sigma, double margin, int background) {
+  MarkerDetectorOptions o;
+  o.dictionary = "4X4_50";
+  DiagnosticOptions(&o.edge_lines);
+  auto det = MarkerDetector::Create(o);
+  if (!det.ok()) return;
+  const int dict_id = *DictionaryIdFromName("4X4_50");
+  std::printf(
+      "sigma %.2f, margin %.2f, background %d\n\n| tilt deg | side px | found | size %% "
+      "| wide sides px | narrow sides px |\n|---|---|---|---|---|---|\n",
+      sigma, margin, background);
+  test::SynthOptions so;
+  so.width = so.height = 72;
+  so.blur_sigma_px = sigma;
+  so.margin = margin;
+  so.background = background;
+  for (double tilt : {0.0, 30.0, 45.0, 55.0, 60.0, 65.0})
+    for (double side_px : {16.0, 20.0, 26.0}) {
+      std::mt19937_64 rng(static_cast<uint64_t>(100 * sigma + side_px + tilt * 1000));
+      std::uniform_real_distribution<double> u(0.0, 1.0);
+      double size = 0.0;
+      std::vector<double> wide, narrow;
+      int found = 0;
+      const int views = 40;
+      for (int v = 0; v < views; ++v) {
+        test::SynthMarker m;
+        m.id = static_cast<int>(u(rng) * 50);
+        std::mt19937_64 quad_rng(rng());
+        double t = 0.0;
+        do {
+          m.corners = test::RandomMarkerQuad(
+              quad_rng, Eigen::Vector2d(35.5 + u(rng), 35.5 + u(rng)), side_px, tilt + 1.0, &t);
+        } while (std::abs(t - tilt) > 3.0 && tilt > 0.0);
+        const cv::Mat img = test::RenderSynthMarkers(dict_id, {m}, so, 9000 + v);
+        const auto obs = (*det)->Detect(img);
+        if (obs.size() != 1 || obs[0].id != m.id) continue;
+        ++found;
+        const auto& c = m.corners;
+        const Eigen::Vector2d centre = 0.25 * (c[0] + c[1] + c[2] + c[3]);
+        double st = 0.0, sd = 0.0, across[4], off[4];
+        for (int i = 0; i < 4; ++i) {
+          const Eigen::Vector2d a = c[i], b = c[(i + 1) % 4];
+          st += (b - a).norm();
+          sd += (obs[0].corners[(i + 1) % 4] - obs[0].corners[i]).norm();
+          Eigen::Vector2d n((b - a).y(), -(b - a).x());
+          n.normalize();
+          if (n.dot(centre - a) < 0) n = -n;
+          off[i] = 0.5 * (n.dot(obs[0].corners[i] - a) + n.dot(obs[0].corners[(i + 1) % 4] - a));
+          across[i] = n.dot(0.5 * (c[(i + 2) % 4] + c[(i + 3) % 4]) - a);
+        }
+        size += sd / st - 1.0;
+        const double widest = *std::max_element(across, across + 4);
+        for (int i = 0; i < 4; ++i) (across[i] >= 0.85 * widest ? wide : narrow).push_back(off[i]);
+      }
+      std::printf("| %.0f | %.0f | %d/%d | %+.3f | %+.4f | %+.4f |\n", tilt, side_px, found, views,
+                  found ? 100.0 * size / found : NAN, Mean(wide), Mean(narrow));
+    }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -164,6 +290,21 @@ int main(int argc, char** argv) {
   const int seed = argc > 3 ? std::atoi(argv[3]) : 1;
   const std::string sweep = argc > 4 ? argv[4] : "chains";
   const bool tone_fix = argc > 5 && std::atoi(argv[5]) != 0;
+  if (sweep == "markers") {  // argv[6]: blur sigma px (default: the preset's)
+    auto scene = sim::MakePreset(preset, seed);
+    if (!scene.ok()) return 1;
+    scene->num_frames = frames;
+    if (argc > 6) scene->render.blur_sigma_px = std::atof(argv[6]);
+    if (argc > 7) scene->render.margin = std::atof(argv[7]);
+    if (argc > 8) scene->render.background_texture = std::atoi(argv[8]);
+    DumpMarkers(*scene, tone_fix);
+    return 0;
+  }
+  if (sweep == "synth") {  // argv[2..3] unused; argv[6..8]: sigma, margin, background
+    SynthSweep(argc > 6 ? std::atof(argv[6]) : 0.8, argc > 7 ? std::atof(argv[7]) : 0.25,
+               argc > 8 ? std::atoi(argv[8]) : 120);
+    return 0;
+  }
   if (sweep != "chains" && sweep != "tone") {
     std::fprintf(stderr, "sweep must be chains or tone\n");
     return 2;
