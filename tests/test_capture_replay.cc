@@ -129,10 +129,16 @@ TEST(CaptureReplay, AsFastAsPossibleNeverDropsAndLoops) {
   for (int cam = 0; cam < 2; ++cam) {
     const std::vector<int> frames =
         cam == 0 ? std::vector<int>{0, 1, 2, 3, 4} : std::vector<int>{0, 1, 3, 4};
-    const auto t_start = std::chrono::steady_clock::now();
+    // How far the source got ahead of the recording's own clock: a paced replay never delivers
+    // a frame before its time (0); this one must, by more than a period. (Judged on the frames'
+    // stamps rather than on wall time, which a loaded host stretches for both.)
+    int64_t first_trigger = 0, first_arrival = 0, ahead_ns = 0;
     for (int i = 0; i < 3 * static_cast<int>(frames.size()); ++i) {  // three loops
       FrameHandle f = s->camera(cam).frames().PopFor(2'000'000'000);
       ASSERT_TRUE(f) << "camera " << cam << " item " << i;
+      if (i == 0) first_trigger = f.meta().trigger_ns, first_arrival = f.meta().arrival_ns;
+      ahead_ns = std::max(
+          ahead_ns, (f.meta().trigger_ns - first_trigger) - (f.meta().arrival_ns - first_arrival));
       const int loop = i / static_cast<int>(frames.size());
       const int frame = frames[i % frames.size()];
       EXPECT_EQ(f.meta().sequence, static_cast<uint64_t>(i));
@@ -141,8 +147,8 @@ TEST(CaptureReplay, AsFastAsPossibleNeverDropsAndLoops) {
       EXPECT_EQ(f.data()[0], Pixel(cam, frame));
       std::this_thread::sleep_for(std::chrono::milliseconds(1));  // slower than the source
     }
-    // Far faster than the 3 x 112 ms of real time (this consumer sleeps 1 ms a frame).
-    EXPECT_LT(std::chrono::steady_clock::now() - t_start, std::chrono::milliseconds(300));
+    // Faster than the 3 x 112 ms of real time (this consumer sleeps 1 ms a frame).
+    EXPECT_GT(ahead_ns, period) << "camera " << cam;
   }
   ASSERT_TRUE(s->Stop().ok());
   for (int cam = 0; cam < 2; ++cam) {

@@ -144,6 +144,25 @@ TEST(FrameAlignment, TwoAgainstTwoIsAmbiguous) {
   EXPECT_EQ(a.rival, 2);
 }
 
+// Two of five agree and the other three each moved their own way: more likely the tolerances
+// are too tight for the recalibration than that most of the rig was bumped, so nothing is
+// chosen; three of five is a majority and is kept.
+TEST(FrameAlignment, AMinorityIsNotAConsensus) {
+  const NamedPoses before = Ring(5);
+  NamedPoses after = before;
+  after[2].second = after[2].second * Rotation(1.5, {0, 1, 0}, {0.01, 0, 0});
+  after[3].second = after[3].second * Rotation(2.0, {1, 0, 0}, {0, 0.015, 0});
+  after[4].second = after[4].second * Rotation(1.0, {0, 0, 1}, {0, 0, -0.02});
+  const FrameAlignment a = AlignFrames(before, after);
+  EXPECT_EQ(a.consensus, Consensus::kMinority) << ConsensusName(a.consensus);
+  EXPECT_EQ(a.agreeing, 2);
+  EXPECT_FALSE(a.Usable());
+  after[4] = before[4];  // now cam0, cam1 and cam4 agree: 3 of 5
+  const FrameAlignment b = AlignFrames(before, after);
+  EXPECT_EQ(b.consensus, Consensus::kUnique) << ConsensusName(b.consensus);
+  EXPECT_EQ(b.agreeing, 3);
+}
+
 TEST(FrameAlignment, PerItemToleranceDecides) {
   const NamedPoses before = Ring(4);
   NamedPoses after = before;
@@ -408,18 +427,24 @@ TEST(FrameAlignment, EachCameraJudgedOnThePointItLooksAt) {
     ASSERT_EQ(kept.consensus, Consensus::kUnique) << "trial " << trial;
     EXPECT_EQ(kept.agreeing, 5) << "trial " << trial;
     // Knocked about its mount by 1 deg (the point it looks at 16 mm aside), turned 2 deg about
-    // its line of sight (the point in place), pushed 5 mm sideways: each found.
+    // its line of sight (the point in place), pushed 5 mm sideways: each found. At most two at
+    // once: with three of five moved the two left would be a minority (refused).
     NamedPoses knocked = cur_world;
     knocked[0].second =
         knocked[0].second * Rigid3d::FromAngleAxis({0.0, 1.0 * kDeg, 0.0}, Eigen::Vector3d::Zero());
     knocked[2].second =
         knocked[2].second * Rigid3d::FromAngleAxis({0.0, 0.0, 2.0 * kDeg}, Eigen::Vector3d::Zero());
-    knocked[3].second = knocked[3].second * Rigid3d(Eigen::Quaterniond::Identity(), {0.005, 0, 0});
     const FrameAlignment found = AlignFrames(prev, InFrameOf(knocked, 1), o);
     ASSERT_EQ(found.consensus, Consensus::kUnique) << "trial " << trial;
     for (int i = 0; i < 5; ++i)
-      EXPECT_EQ(found.items[i].agrees, i == 1 || i == 4) << "camera " << i << " trial " << trial;
+      EXPECT_EQ(found.items[i].agrees, i != 0 && i != 2) << "camera " << i << " trial " << trial;
     EXPECT_NEAR(found.items[0].aligned_lateral_m, 0.9 * std::sqrt(1.09) * 1.0 * kDeg, 0.002);
+    NamedPoses pushed = cur_world;
+    pushed[3].second = pushed[3].second * Rigid3d(Eigen::Quaterniond::Identity(), {0.005, 0, 0});
+    const FrameAlignment side = AlignFrames(prev, InFrameOf(pushed, 1), o);
+    ASSERT_EQ(side.consensus, Consensus::kUnique) << "trial " << trial;
+    for (int i = 0; i < 5; ++i)
+      EXPECT_EQ(side.items[i].agrees, i != 3) << "camera " << i << " trial " << trial;
     EXPECT_NEAR(found.items[2].aligned_roll_rad, 2.0 * kDeg, 0.05 * kDeg);
   }
 }

@@ -202,6 +202,12 @@ Result<KeptFrame> KeepFrame(const Calibration& installed, const InstallTolerance
               ids(k.cameras, true) + " vs " + ids(k.cameras, false) +
               "): nothing tells which set moved";
         break;
+      case Consensus::kMinority:
+        why = "only " + std::to_string(k.cameras.agreeing) + " of " +
+              std::to_string(k.cameras.items.size()) + " cameras agree (" + ids(k.cameras, true) +
+              "); the others would each have moved their own way, which is less likely than "
+              "tolerances too tight for this recalibration (try a larger --size-bias-bound)";
+        break;
       default:
         break;
     }

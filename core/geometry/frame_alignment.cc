@@ -193,6 +193,8 @@ const char* ConsensusName(Consensus c) {
       return "single";
     case Consensus::kAmbiguous:
       return "ambiguous";
+    case Consensus::kMinority:
+      return "minority";
     case Consensus::kNone:
       return "none";
     case Consensus::kGiven:
@@ -252,6 +254,8 @@ FrameAlignment AlignFrames(const NamedPoses& previous, const NamedPoses& current
       out.consensus = Consensus::kNone;
     else if (out.rival >= static_cast<int>(chosen.size()))
       out.consensus = Consensus::kAmbiguous;
+    else if (2 * chosen.size() < pairs.size())
+      out.consensus = Consensus::kMinority;
     else
       out.consensus = Consensus::kUnique;
   }

@@ -14,9 +14,9 @@
 // lateral positions fix the translation that one item's biased depth would not); the proposal
 // the most items agree with wins (ties: the smaller sum of normalised changes) and is refitted
 // on its agreeing items (weighted least squares of the same normalised changes) until the set is
-// stable. The consensus is unique when it holds >= 2 items and no set of as many items outside
-// it agrees on another alignment; with one common item, or two that disagree, nothing tells
-// which one moved.
+// stable. The consensus is unique when it holds >= 2 items, at least half of those in common,
+// and no set of as many items outside it agrees on another alignment; with one common item, or
+// two that disagree, nothing tells which one moved.
 #pragma once
 
 #include <map>
@@ -61,9 +61,13 @@ enum class Consensus {
   kUnique,     // >= 2 items agree and no other set of as many does
   kSingle,     // only one item in common: aligned on it, nothing checked
   kAmbiguous,  // another, disjoint set of as many items agrees on another alignment
-  kNone,       // no two items agree on any alignment
-  kGiven,      // options.align_on
-  kEmpty,      // no item in common
+  // The largest agreeing set holds fewer than half of the items in common (say 2 of 5): that
+  // most of a rig moved, each its own way, is less likely than tolerances too tight for this
+  // recalibration (a corner size bias above the bound), so nothing is chosen.
+  kMinority,
+  kNone,   // no two items agree on any alignment
+  kGiven,  // options.align_on
+  kEmpty,  // no item in common
 };
 const char* ConsensusName(Consensus c);
 

@@ -82,7 +82,9 @@ timeout $((120 * SLOW)) unshare -n bash -c '
   MCTRACKD_TEST_SIM_MOVE_CAMERA=0:$MOVE:10:1 STATE_DIRECTORY="$WORK/state" "$D" \
     --config "$WORK/mctrackd.yaml" --run-for "$RUN_S" 2>"$WORK/log" &
   daemon=$!
-  for _ in $(seq 100); do [ -S "$WORK/run/control.sock" ] && break; sleep 0.05; done
+  # The socket opens once the service is built (preloaded frames first: > 5 s at load ~19).
+  for _ in $(seq $((600 * SLOW))); do [ -S "$WORK/run/control.sock" ] && break; sleep 0.05; done
+  [ -S "$WORK/run/control.sock" ] || { echo "FAIL: no control socket after $((30 * SLOW)) s" >&2; exit 1; }
   setpriv --reuid=65534 --regid=65534 --clear-groups "$MCTRACK" snapshot \
     --socket "$WORK/run/control.sock" --camera cam0 --out /tmp/never.png \
     >"$WORK/nobody.out" 2>"$WORK/nobody.err" && echo "nobody was served" >"$WORK/nobody.err.bad"
