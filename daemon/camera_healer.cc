@@ -44,18 +44,10 @@ CameraHealer::CameraHealer(const CameraHealOptions& options, std::string install
 CameraHealer::~CameraHealer() { Stop(); }
 
 void CameraHealer::Start() {
-  quit_ = false;
-  thread_ = std::thread([this] { Run(); });
+  worker_.Start("mct-heal", 0, [this] { Run(); });
 }
 
-void CameraHealer::Stop() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    quit_ = true;
-  }
-  cv_.notify_all();
-  if (thread_.joinable()) thread_.join();
-}
+void CameraHealer::Stop() { worker_.Stop(); }
 
 void CameraHealer::Reset(std::shared_ptr<const RigSnapshot> rig) {
   camera_ = -1;
@@ -107,10 +99,9 @@ void CameraHealer::Observe(const MultiObjectTracker& tracker,
     if (busy_) return;
     collect_.generation = generation_;
     std::swap(collect_, job_);  // vectors swap their storage: no copy, no allocation
-    job_ready_ = true;
     busy_ = true;
   }
-  cv_.notify_one();
+  worker_.Wake();
   solving_ = true;
   const int sets = options_.fit_sets + options_.validation_sets;
   spdlog::info("auto-heal: {} healing: {} of {} frame sets, re-solving", CameraId(camera_), sets,
@@ -163,34 +154,27 @@ bool CameraHealer::TakeHealed(int* camera, Rigid3d* rig_from_camera) {
 }
 
 void CameraHealer::Run() {
-  std::unique_lock<std::mutex> lock(mu_);
-  while (true) {
-    cv_.wait(lock, [this] { return quit_ || job_ready_; });
-    if (quit_) return;
-    job_ready_ = false;
-    lock.unlock();
-    // The job's buffers are the worker's until the next hand-off, which waits for this result.
-    // Nothing crosses the thread: an exception is a refusal (the camera stays out).
-    const char* failed = nullptr;
-    std::string what;
-    try {
-      Solve(&job_);
-    } catch (const std::exception& e) {
-      failed = "";
-      what = e.what();
-    } catch (...) {
-      failed = "unknown exception";
-    }
-    if (failed) spdlog::error("auto-heal: internal error, nothing applied: {}{}", failed, what);
-    lock.lock();
-    if (failed) {
-      result_ok_ = false;
-      result_camera_ = job_.camera;
-      result_ready_ = job_.generation == generation_;
-      result_flag_ = true;
-    }
-    busy_ = false;  // job_ is free for the next hand-off
+  // The job's buffers are the worker's until the next hand-off, which waits for this result.
+  // Nothing crosses the thread: an exception is a refusal (the camera stays out).
+  const char* failed = nullptr;
+  std::string what;
+  try {
+    Solve(&job_);
+  } catch (const std::exception& e) {
+    failed = "";
+    what = e.what();
+  } catch (...) {
+    failed = "unknown exception";
   }
+  if (failed) spdlog::error("auto-heal: internal error, nothing applied: {}{}", failed, what);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (failed) {
+    result_ok_ = false;
+    result_camera_ = job_.camera;
+    result_ready_ = job_.generation == generation_;
+    result_flag_ = true;
+  }
+  busy_ = false;  // job_ is free for the next hand-off
 }
 
 void CameraHealer::Solve(Job* job) {

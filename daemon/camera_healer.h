@@ -17,19 +17,18 @@
 #pragma once
 
 #include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <span>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "config/install_file.h"  // HealedCalibrationPath
 #include "core/tracking/multi_tracker.h"
 #include "daemon/camera_health.h"  // HealProgress
+#include "daemon/periodic_worker.h"
 #include "daemon/pipeline_types.h"
 
 namespace mct::daemon {
@@ -64,7 +63,7 @@ class CameraHealer {
     int fit_sets = 0, validation_sets = 0;
     std::vector<HealDetection> fit, validation;
   };
-  void Run();
+  void Run();  // the worker thread's, once per job handed off
   void Solve(Job* job);
   // Tracker thread (which alone replaces rig_).
   const std::string& CameraId(int c) const { return rig_->calibration.cameras[c].camera.id; }
@@ -85,10 +84,7 @@ class CameraHealer {
   std::vector<int> attempts_;  // per camera, this suspect episode
 
   mutable std::mutex mu_;  // guards everything below
-  std::condition_variable cv_;
-  bool quit_ = false;
-  bool job_ready_ = false;
-  bool busy_ = false;  // the worker owns job_ (from the hand-off to the end of its solve)
+  bool busy_ = false;      // the worker owns job_ (from the hand-off to the end of its solve)
   Job job_;
   std::shared_ptr<const RigSnapshot> rig_;
   std::vector<std::optional<Rigid3d>> healed_;  // per camera: its pose since a heal
@@ -99,7 +95,7 @@ class CameraHealer {
   int result_camera_ = -1;
   Rigid3d result_pose_;
   std::atomic<bool> result_flag_{false};
-  std::thread thread_;
+  PeriodicWorker worker_;  // woken per job; last: stopped before the members it uses go
 };
 
 }  // namespace mct::daemon

@@ -32,21 +32,17 @@ Result<std::unique_ptr<Discovery>> Discovery::Create(const MarkerDetectorOptions
 Discovery::~Discovery() { Stop(); }
 
 void Discovery::Start() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    quit_ = false;
-  }
-  thread_ = std::thread([this] { Run(); });
+  worker_.Start(
+      "mct-discovery", 0, [this] { Run(); },
+      [] {
+        // Only idle CPU time: the region searches and the tracker preempt it at once.
+        sched_param sp{};
+        if (int e = pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp); e != 0)
+          spdlog::warn("discovery: cannot set SCHED_IDLE: {}", std::strerror(e));
+      });
 }
 
-void Discovery::Stop() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    quit_ = true;
-  }
-  cv_.notify_all();
-  if (thread_.joinable()) thread_.join();
-}
+void Discovery::Stop() { worker_.Stop(); }
 
 bool Discovery::Submit(int camera, const cv::Mat& gray, std::shared_ptr<const RigSnapshot> rig,
                        int64_t trigger_ns) {
@@ -58,12 +54,8 @@ bool Discovery::Submit(int camera, const cv::Mat& gray, std::shared_ptr<const Ri
   gray.copyTo(s.image);  // same size as at Create: no allocation
   s.rig = std::move(rig);
   s.trigger_ns = trigger_ns;
-  {
-    // Under the mutex so that the discovery thread cannot miss the wake-up.
-    std::lock_guard<std::mutex> lock(mu_);
-    s.state.store(kPending, std::memory_order_release);
-  }
-  cv_.notify_one();
+  s.state.store(kPending, std::memory_order_release);
+  worker_.Wake();  // after the store: the wake-up's run sees the slot pending
   return true;
 }
 
@@ -91,18 +83,8 @@ int Discovery::NextPending() {
 }
 
 void Discovery::Run() {
-  // Only idle CPU time: the region searches and the tracker preempt it at once.
-  sched_param sp{};
-  if (int e = pthread_setschedparam(pthread_self(), SCHED_IDLE, &sp); e != 0)
-    spdlog::warn("discovery: cannot set SCHED_IDLE: {}", std::strerror(e));
-  for (;;) {
-    int k;
-    {
-      std::unique_lock<std::mutex> lock(mu_);
-      cv_.wait(lock, [&] { return quit_ || NextPending() >= 0; });
-      if (quit_) return;
-      k = NextPending();
-    }
+  // Every pending slot, one search at a time, until none is left or Stop.
+  for (int k; !worker_.stopping() && (k = NextPending()) >= 0;) {
     Slot& s = *slots_[k];
     s.state.store(kRunning, std::memory_order_relaxed);
     const int64_t t0 = MonotonicNowNs();

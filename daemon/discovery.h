@@ -11,17 +11,15 @@
 #pragma once
 
 #include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <memory>
-#include <mutex>
-#include <thread>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 #include "core/base/result.h"
 #include "core/markers/detector.h"
+#include "daemon/periodic_worker.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/stats.h"
 
@@ -58,18 +56,15 @@ class Discovery {
     std::atomic<uint64_t> dropped{0};
   };
   Discovery() = default;
-  void Run();
+  void Run();         // the discovery thread's, per wake-up: searches the pending slots
   int NextPending();  // a pending slot, round-robin after the last one served; -1: none
 
   std::unique_ptr<MarkerDetector> detector_;  // used by the discovery thread only
   std::vector<std::unique_ptr<Slot>> slots_;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool quit_ = false;  // under mu_
   int last_served_ = -1;
   std::atomic<uint64_t> searches_{0};
   RollingStats search_ms_;
-  std::thread thread_;
+  PeriodicWorker worker_;  // woken per submitted frame; last: stopped before the slots go
 };
 
 }  // namespace mct::daemon

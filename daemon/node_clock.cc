@@ -40,40 +40,28 @@ ClockMonitor::~ClockMonitor() { Stop(); }
 
 void ClockMonitor::Start() {
   if (options_.ptp_socket.empty() || options_.test_offset_ns) return;  // nothing to read
-  quit_ = false;
-  thread_ = std::thread([this] { Run(); });
+  worker_.Start("mct-ptp", options_.period_ns, [this] { Run(); });
 }
 
 void ClockMonitor::Stop() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    quit_ = true;
-  }
-  wake_.notify_all();
-  if (thread_.joinable()) thread_.join();
+  worker_.Stop();
+  client_.reset();  // a new Start opens the socket again
 }
 
 void ClockMonitor::Run() {
-  std::unique_ptr<PtpClient> client;
-  std::unique_lock<std::mutex> lock(mu_);
-  while (!quit_) {
-    lock.unlock();
-    if (!client) {  // opened (again) here: a failed open is reported like a failed reading
-      auto c = PtpClient::Open(options_.ptp_socket);
-      if (c.ok()) {
-        client = std::move(*c);
-      } else {
-        std::lock_guard<std::mutex> guard(mu_);
-        error_ = c.error().message;
-        if (!reported_error_)
-          spdlog::warn("node.ptp_socket: {}: this node's PTP offset is not reported", error_);
-        reported_error_ = true;
-      }
+  if (!client_) {  // opened (again) here: a failed open is reported like a failed reading
+    auto c = PtpClient::Open(options_.ptp_socket);
+    if (c.ok()) {
+      client_ = std::move(*c);
+    } else {
+      std::lock_guard<std::mutex> guard(mu_);
+      error_ = c.error().message;
+      if (!reported_error_)
+        spdlog::warn("node.ptp_socket: {}: this node's PTP offset is not reported", error_);
+      reported_error_ = true;
     }
-    if (client) Poll(client.get());
-    lock.lock();
-    wake_.wait_for(lock, std::chrono::nanoseconds(options_.period_ns), [this] { return quit_; });
   }
+  if (client_) Poll(client_.get());
 }
 
 void ClockMonitor::Poll(PtpClient* client) {

@@ -7,20 +7,19 @@
 // tolerance.
 #pragma once
 
-#include <condition_variable>
 #include <cstdint>
 #include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <lcm/lcm-cpp.hpp>
 
 #include "core/base/result.h"
 #include "daemon/daemon_config.h"
+#include "daemon/periodic_worker.h"
 #include "daemon/ptp_client.h"
 #include "mctrack/node_clock_t.hpp"
 
@@ -46,17 +45,16 @@ class ClockMonitor {
   std::optional<int64_t> ValidOffsetNs(int64_t now_ns) const;
 
  private:
-  void Run();
+  void Run();                    // the worker thread's reading, once per period
   void Poll(PtpClient* client);  // one reading, under nothing (takes mu_ to store)
   ClockMonitorOptions options_;
+  std::unique_ptr<PtpClient> client_;  // the worker thread's (opened again after a failure)
   mutable std::mutex mu_;
-  std::condition_variable wake_;
-  bool quit_ = false;
   std::optional<PtpReading> last_;
   int64_t last_ok_ns_ = 0, ingress_changed_ns_ = 0;
   std::string error_;
   bool reported_error_ = false;
-  std::thread thread_;
+  PeriodicWorker worker_;  // last: stopped before the members it uses go
 };
 
 // Fusion node: the detection nodes' node_clock_t.

@@ -1,7 +1,10 @@
 // mctrackd's background full-frame search (daemon/discovery.h): a submitted image's markers
 // come back to the submitting camera only, a second request while one is outstanding is
 // dropped and counted, the slot is free again once the result is taken, Stop() returns with a
-// request pending.
+// request pending. The service's worker thread under it (daemon/periodic_worker.h): runs when
+// woken, at its start and every period when it has one, and Stop finishes a run under way, then
+// drops a pending wake-up.
+#include <atomic>
 #include <chrono>
 #include <thread>
 
@@ -9,6 +12,7 @@
 
 #include "core/markers/dictionary.h"
 #include "daemon/discovery.h"
+#include "daemon/periodic_worker.h"
 #include "tests/support/markers_synth.h"
 
 namespace mct::daemon {
@@ -92,6 +96,78 @@ TEST(Discovery, StopsWithARequestPending) {
   (*d)->Start();
   (*d)->Stop();  // started: either searched it or quit first; must return promptly
   EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+}
+
+// Polls `done` for up to 5 s (a loaded CI host): false if it never became true.
+template <typename F>
+bool WaitFor(F done) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > end) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return true;
+}
+
+TEST(PeriodicWorker, RunsOnlyWhenWokenWithoutAPeriod) {
+  PeriodicWorker w;
+  w.Stop();  // never started: nothing
+  std::atomic<int> runs{0};
+  w.Start("test-worker", 0, [&] { ++runs; });
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  EXPECT_EQ(runs.load(), 0);  // no period: not at the start
+  w.Wake();
+  ASSERT_TRUE(WaitFor([&] { return runs.load() == 1; }));
+  w.Wake();
+  ASSERT_TRUE(WaitFor([&] { return runs.load() == 2; }));
+  w.Stop();
+  w.Stop();
+  w.Wake();  // after Stop: no thread runs it
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_EQ(runs.load(), 2);
+}
+
+TEST(PeriodicWorker, RunsAtStartEveryPeriodAndWhenWoken) {
+  std::atomic<int> runs{0}, at_start{0};
+  {
+    PeriodicWorker w;
+    w.Start(
+        "test-worker", 20'000'000, [&] { ++runs; }, [&] { at_start += runs.load() + 1; });
+    ASSERT_TRUE(WaitFor([&] { return runs.load() >= 4; }));  // at the start, then every 20 ms
+  }                                                          // the destructor stops it
+  EXPECT_EQ(at_start.load(), 1);                             // once, before the first run
+  const int stopped = runs.load();
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  EXPECT_EQ(runs.load(), stopped);
+
+  runs = 0;
+  PeriodicWorker w;
+  w.Start("test-worker", 600'000'000'000, [&] { ++runs; });  // 10 min: no second periodic run
+  ASSERT_TRUE(WaitFor([&] { return runs.load() == 1; }));
+  w.Wake();
+  ASSERT_TRUE(WaitFor([&] { return runs.load() == 2; }));
+  const auto t0 = std::chrono::steady_clock::now();
+  w.Stop();  // waits for no period
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
+  EXPECT_EQ(runs.load(), 2);
+}
+
+TEST(PeriodicWorker, StopFinishesTheRunUnderWayAndDropsAPendingWake) {
+  PeriodicWorker w;
+  std::atomic<int> runs{0};
+  std::atomic<bool> inside{false}, saw_stop{false};
+  w.Start("test-worker", 0, [&] {
+    ++runs;
+    inside = true;
+    while (!w.stopping()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    saw_stop = true;  // the run ends on its own after Stop, which waited for it
+  });
+  w.Wake();
+  ASSERT_TRUE(WaitFor([&] { return inside.load(); }));
+  w.Wake();  // pending while the run is under way: dropped by Stop
+  w.Stop();
+  EXPECT_TRUE(saw_stop.load());
+  EXPECT_EQ(runs.load(), 1);
 }
 
 }  // namespace
