@@ -50,10 +50,10 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
   if (!options.url.empty()) {
     // Every camera's predictions reach this socket (one URL for all nodes): a larger buffer
     // than the kernel's default, unless the URL sets one.
-    d->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
-    if (!d->lcm_->good())
-      return MakeError("lcm.predictions_url (default lcm.url): cannot open LCM at '" + options.url +
-                       "' for predictions");
+    auto l = OpenLcm("lcm.predictions_url (default lcm.url)", options.url, "for predictions",
+                     kNodeRecvBufBytes);
+    if (!l.ok()) return l.error();
+    d->lcm_ = std::move(*l);
     // One subscription per own camera (exact channel names): LCM's receive thread drops the
     // other nodes' cameras' predictions before they are queued or decoded. Each with room for
     // a few periods' messages (LCM's default of 30 per subscription drops the newest).
@@ -67,10 +67,9 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
       // have a URL of their own.
       lcm::LCM* status = d->lcm_.get();
       if (options.status_url != options.url) {
-        d->status_lcm_ = std::make_unique<lcm::LCM>(options.status_url);
-        if (!d->status_lcm_->good())
-          return MakeError("lcm.url: cannot open LCM at '" + options.status_url +
-                           "' for node_status_t");
+        auto sl = OpenLcm("lcm.url", options.status_url, "for node_status_t");
+        if (!sl.ok()) return sl.error();
+        d->status_lcm_ = std::move(*sl);
         status = d->status_lcm_.get();
       }
       status->subscribe(options.node_status_channel, &DetectStage::OnNodeStatus, d.get());

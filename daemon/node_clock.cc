@@ -224,10 +224,10 @@ Result<std::unique_ptr<NodeClockReporter>> NodeClockReporter::Create(const Daemo
     spdlog::info("node.ptp_socket {}: this node's PTP offset is read at 1 Hz", o.ptp_socket);
   }
   r->monitor_ = std::make_unique<ClockMonitor>(mo);
-  r->lcm_ = std::make_unique<lcm::LCM>(o.lcm.NodeDetectionsUrl());  // node -> fusion traffic
-  if (!r->lcm_->good())
-    return MakeError("lcm.node_detections_url: cannot open LCM at '" + o.lcm.NodeDetectionsUrl() +
-                     "' for node_clock_t");
+  auto l = OpenLcm("lcm.node_detections_url", o.lcm.NodeDetectionsUrl(),  // node -> fusion
+                   "for node_clock_t");
+  if (!l.ok()) return l.error();
+  r->lcm_ = std::move(*l);
   r->channel_ = o.lcm.node_clock_channel;
   r->node_id_ = o.node_id;
   r->role_ = o.role == Role::kDetect ? mctrack::node_status_t::DETECT

@@ -9,6 +9,7 @@
 #include "config/lcm_config.h"
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
+#include "daemon/publisher.h"  // OpenLcm
 
 namespace mct::daemon {
 
@@ -22,10 +23,10 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   r->cameras_.resize(options.cameras.size());
   // A receive buffer for bursts of every camera's detections of a trigger (unless the URL sets
   // one): the kernel's default drops them while this thread waits for a core.
-  r->lcm_ = std::make_unique<lcm::LCM>(UdpmWithRecvBuf(options.url, kNodeRecvBufBytes));
-  if (!r->lcm_->good())
-    return MakeError("lcm.node_detections_url (default lcm.url): cannot open LCM at '" +
-                     options.url + "' to receive detections");
+  auto l = OpenLcm("lcm.node_detections_url (default lcm.url)", options.url,
+                   "to receive detections", kNodeRecvBufBytes);
+  if (!l.ok()) return l.error();
+  r->lcm_ = std::move(*l);
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);
   // the handler takes the camera from the message.
   lcm::Subscription* sub =

@@ -19,15 +19,22 @@ int64_t MonotonicToUnixUs(int64_t mono_ns) {
   return (mono_ns + offset) / 1000;
 }
 
+Result<std::unique_ptr<lcm::LCM>> OpenLcm(const std::string& key, const std::string& url,
+                                          const std::string& what, int recv_buf_bytes) {
+  auto l =
+      std::make_unique<lcm::LCM>(recv_buf_bytes > 0 ? UdpmWithRecvBuf(url, recv_buf_bytes) : url);
+  if (!l->good()) return MakeError(key + ": cannot open LCM at '" + url + "' " + what);
+  return l;
+}
+
 Result<std::unique_ptr<Publisher>> Publisher::Create(const LcmOptions& options) {
   std::unique_ptr<Publisher> p(new Publisher());
   p->options_ = options;
   auto open = [](const std::string& key, const std::string& url,
                  std::unique_ptr<lcm::LCM>* out) -> Status {
-    *out = std::make_unique<lcm::LCM>(url);
-    if (!(*out)->good())
-      return MakeError(key + ": cannot open LCM at '" + url +
-                       "' (bad URL, or no multicast route: see docs/lcm.md)");
+    auto l = OpenLcm(key, url, "(bad URL, or no multicast route: see docs/lcm.md)");
+    if (!l.ok()) return l.error();
+    *out = std::move(*l);
     return OkStatus();
   };
   if (auto st = open("lcm.url", options.url, &p->lcm_); !st.ok()) return st.error();
@@ -180,15 +187,12 @@ void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predicti
     auto it = node_predictions_.find(to_node);
     if (it == node_predictions_.end()) {  // once per node: a send socket, no receive thread
       const std::string url = options_.NodePredictionsUrl(to_node);
-      auto l = std::make_unique<lcm::LCM>(url);
-      if (l->good()) {
+      auto l = OpenLcm("lcm.predictions_per_node", url, "for node " + to_node);
+      if (l.ok())
         spdlog::info("predictions for node {} on {} (lcm.predictions_per_node)", to_node, url);
-      } else {
-        spdlog::error("lcm.predictions_per_node: cannot open LCM at '{}' for node {}", url,
-                      to_node);
-        l.reset();
-      }
-      it = node_predictions_.emplace(to_node, std::move(l)).first;
+      else
+        spdlog::error("{}", l.error().message);
+      it = node_predictions_.emplace(to_node, l.ok() ? std::move(*l) : nullptr).first;
     }
     if (!it->second) {
       ++failures_;

@@ -50,6 +50,12 @@ struct PoseRecord {
 
 int64_t MonotonicToUnixUs(int64_t mono_ns);
 
+// Every LCM instance of the service is opened here: at `url`, with a receive buffer of
+// recv_buf_bytes when > 0 and the URL sets none (UdpmWithRecvBuf). The error names the setting
+// and the URL as given: "KEY: cannot open LCM at 'URL' WHAT".
+Result<std::unique_ptr<lcm::LCM>> OpenLcm(const std::string& key, const std::string& url,
+                                          const std::string& what, int recv_buf_bytes = 0);
+
 class Publisher {
  public:
   static Result<std::unique_ptr<Publisher>> Create(const LcmOptions& options);

@@ -17,6 +17,7 @@
 #include "core/base/input_file.h"
 #include "daemon/camera_healer.h"
 #include "daemon/latency_histogram.h"
+#include "daemon/publisher.h"
 #include "daemon/stats.h"
 #include "daemon/tracking_stage.h"
 #include "tests/support/config_temp_dir.h"
@@ -77,6 +78,18 @@ TEST(RollingStats, WindowHoldsTheLatestValues) {
 // corner noise): found, left out, re-solved on the worker, applied in place (the camera back in
 // the poses, no new alarm), within 1 mm / 0.1 deg of its new pose; the healed file written next
 // to the installed one (which is unchanged) and readable as a calibration.
+// Every LCM instance of the service is opened by OpenLcm: its error names the setting and the
+// URL as configured (docs/lcm.md), what the journal shows for a bad lcm.* URL.
+TEST(OpenLcm, OpensOrNamesTheSettingAndTheUrl) {
+  auto ok = OpenLcm("lcm.url", "memq://", "for the test");
+  ASSERT_TRUE(ok.ok()) << ok.error().message;
+  EXPECT_TRUE((*ok)->good());
+  auto bad = OpenLcm("lcm.node_detections_url", "nosuch://x", "for node_clock_t");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().message,
+            "lcm.node_detections_url: cannot open LCM at 'nosuch://x' for node_clock_t");
+}
+
 TEST(CameraHealer, HealsTheMovedReferenceCameraAndWritesTheHealedFile) {
   synth::TrackingSynthOptions so;
   so.num_cameras = 4;
