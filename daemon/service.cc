@@ -1,6 +1,5 @@
 #include "daemon/service.h"
 
-#include <malloc.h>
 #include <signal.h>
 
 #include <algorithm>
@@ -27,91 +26,13 @@
 #include "daemon/notify.h"
 #include "daemon/publisher.h"
 #include "daemon/recorder.h"
+#include "daemon/service_impl.h"
 #include "daemon/service_parts.h"
 #include "daemon/signals.h"
 #include "daemon/status.h"
 #include "daemon/tracking_stage.h"
 
 namespace mct::daemon {
-
-// One SIGHUP reload, read and checked on its own thread: a read that blocks (a FIFO, a hung
-// network filesystem) must not keep SIGTERM from stopping the service. The job owns all it
-// touches, so a job still blocked at stop can be abandoned. Not in the anonymous namespace:
-// Service::Impl holds one (gcc's -Wsubobject-linkage once the file is compiled in a batch).
-struct ReloadJob {
-  DaemonOptions options;  // a copy: the cameras and objects the snapshot must match
-  std::atomic<bool> done{false};
-  std::optional<Result<std::shared_ptr<const RigSnapshot>>> result;  // set before `done`
-};
-
-// The cameras' stop at shutdown (Service::Impl::StopCameras), on a thread that may be abandoned:
-// it shares only this flag (and the camera group, which is then never destroyed).
-struct CameraStopJob {
-  std::atomic<bool> done{false};
-};
-
-namespace {
-
-std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options) {
-  auto job = std::make_shared<ReloadJob>();
-  job->options = options;
-  std::thread([job] {
-    ReloadDelayFromEnv();
-    job->result = MakeRigSnapshot(job->options, job->options.calibration_path);
-    job->done.store(true, std::memory_order_release);
-  }).detach();
-  return job;
-}
-
-}  // namespace
-
-struct Service::Impl {
-  DaemonOptions options;
-  Notifier notifier;
-  std::unique_ptr<CameraGroup> cameras;
-  std::unique_ptr<Publisher> publisher;
-  std::unique_ptr<BoundedQueue<CameraDetections>> detections;
-  std::unique_ptr<PredictionBoard> predictions;
-  std::unique_ptr<TrackingStage> tracking;   // role all / fuse
-  std::unique_ptr<DetectStage> detect;       // role detect
-  std::unique_ptr<NodeReceiver> receiver;    // role fuse
-  std::unique_ptr<NodeClockReporter> clock;  // node_clock_t (roles detect, fuse), or null
-  int64_t follow_ns = 0;                     // node.follow_calibration_s (role detect)
-  std::unique_ptr<Discovery> discovery;      // background full frames (tracking mode), or null
-  std::unique_ptr<DetectionGate> gate;       // config `threads`: detections running at once
-  std::vector<std::unique_ptr<DetectionWorker>> workers;
-  std::unique_ptr<StatusReporter> status;
-  std::unique_ptr<Recorder> recorder;      // serves `record` / `snapshot`
-  std::unique_ptr<ControlSocket> control;  // or null: no socket (docs/daemon.md)
-  std::vector<int64_t> camera_retry_ns;
-  std::vector<char> camera_rearming;  // a background re-arm was running at the last look
-  std::shared_ptr<ReloadJob> reload;  // in flight, or null
-  bool cameras_abandoned = false;     // Shutdown: the cameras' stop did not end in time
-  bool reload_again = false;          // a SIGHUP came while `reload` was reading
-  int64_t trim_at_ns = 0;             // ReturnFreedMemory due (0: none), see there
-
-  Status Build();
-  Status BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, int n);
-  std::shared_ptr<const RigSnapshot> Snapshot() const {
-    return tracking ? tracking->snapshot() : detect->snapshot();
-  }
-  int64_t LastOutputNs() const {
-    return tracking ? tracking->counters().last_set_ns.load() : detect->last_sent_ns();
-  }
-  Status BuildRecorder();
-  Status OpenControl();
-  void Reload(const std::string& why = "SIGHUP");
-  void FinishReload();
-  bool Healthy(int64_t now) const;
-  void RearmCameras(int64_t now);
-  void ScheduleTrim(int64_t now);
-  void ReturnFreedMemory(int64_t now);
-  void StopCameras();
-  void Shutdown();
-  ~Impl() {
-    if (cameras_abandoned) (void)cameras.release();  // its stop thread may still use it
-  }
-};
 
 Status Service::Impl::Build() {
   const DaemonOptions& o = options;
@@ -340,156 +261,6 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   if (!r.ok()) return r.error();
   receiver = std::move(*r);
   return OkStatus();
-}
-
-void Service::Impl::Reload(const std::string& why) {
-  if (reload) {  // the file is re-read once the running read ends: it may have changed since
-    spdlog::info("{}: the previous reload is still reading {}; another follows it", why,
-                 options.calibration_path);
-    reload_again = true;
-    return;
-  }
-  notifier.Reloading();
-  spdlog::info("{}: reloading the calibration {}", why, options.calibration_path);
-  reload = StartReload(options);
-}
-
-// The supervisor's half of a reload, once its thread is done: swap the tracker's calibration.
-void Service::Impl::FinishReload() {
-  const std::shared_ptr<ReloadJob> job = std::move(reload);
-  const auto& snap = *job->result;
-  Status st = snap.ok() ? OkStatus() : Status(snap.error());
-  std::shared_ptr<const RigSnapshot> rig = snap.ok() ? *snap : nullptr;
-  if (st.ok() && tracking) st = tracking->Replace(rig);
-  if (st.ok() && detect) detect->Replace(rig);
-  if (st.ok())
-    spdlog::info("calibration {} in use from the next frame set", rig->calibration_id);
-  else
-    spdlog::error("reload rejected, calibration {} keeps running: {}", Snapshot()->calibration_id,
-                  st.error().message);
-  notifier.Ready();
-  ScheduleTrim(MonotonicNowNs());
-  if (reload_again) {
-    reload_again = false;
-    Reload();
-  }
-}
-
-bool Service::Impl::Healthy(int64_t now) const {
-  const int64_t stall = static_cast<int64_t>(options.watchdog_stall_ms * 1e6);
-  const int64_t beat = tracking ? tracking->counters().heartbeat_ns.load() : detect->heartbeat_ns();
-  if (now - beat > stall) return false;  // tracker (sender) thread stuck
-  if (receiver && now - receiver->heartbeat_ns() > stall) return false;  // receiver stuck
-  for (const auto& w : workers)
-    if (now - w->heartbeat_ns() > stall) return false;  // a detection thread stuck
-  // A fusion node with no camera of its own waits for its detection nodes: while none is heard
-  // no set can be made, and a restart would not help (the status says which are gone).
-  if (receiver && cameras->num_cameras() == 0) {
-    bool any = false;
-    for (int r = 0; r < receiver->num_cameras() && !any; ++r) any = receiver->camera(r, now).alive;
-    if (!any) return true;
-  }
-  // Hardware-triggered cameras waiting for a trigger that answer on their control channel: no
-  // trigger, no frame set, and a restart would not help (the status says they wait).
-  if (status->AllWaiting(now)) return true;
-  // Frame sets (detections sent) must flow; the first gets a grace period.
-  const int64_t last = LastOutputNs();
-  return last == 0 ? true : now - last <= std::max<int64_t>(stall, 4e9 / cameras->fps());
-}
-
-void Service::Impl::RearmCameras(int64_t now) {
-  for (int k = 0; k < cameras->num_cameras(); ++k) {
-    capture::CameraSource& s = cameras->camera(k);
-    for (const std::string& notice : s.TakeNotices()) spdlog::warn("{}", notice);  // e.g. skipped
-    if (cameras->restarting(k)) {  // its re-arm runs (the status shows it in error)
-      camera_rearming[k] = 1;
-      continue;
-    }
-    if (camera_rearming[k]) ScheduleTrim(now);  // a re-arm ended: its old threads are gone
-    camera_rearming[k] = 0;
-    // `configured` here is a camera whose last re-arm failed (e.g. a V4L2 node still unplugged):
-    // it is retried like one in error.
-    if (s.state() != capture::SourceState::kError &&
-        s.state() != capture::SourceState::kConfigured) {
-      camera_retry_ns[k] = 0;
-      continue;
-    }
-    // Re-arm 2 s after the error was seen, then every 2 s: a flapping camera does not spin,
-    // and the status shows the error for a while.
-    if (camera_retry_ns[k] == 0) camera_retry_ns[k] = now;
-    if (now - camera_retry_ns[k] < 2'000'000'000) continue;
-    camera_retry_ns[k] = now;
-    spdlog::warn("{}: {}; re-arming", s.config().camera_id, s.error_message());
-    // In the background: a gone camera's calls block for seconds (docs/cameras.md).
-    cameras->RestartCameraInBackground(k, [id = s.config().camera_id](const Status& st) {
-      if (!st.ok()) spdlog::error("{}: re-arm failed: {}", id, st.error().message);
-    });
-  }
-}
-
-// A reload's thread and a re-armed camera's new threads get whichever glibc malloc arena is
-// free, and the threads they replace leave their freed memory in theirs: without this RSS grew
-// by steps of 0.2-0.6 MB at such events until every arena had held every working set
-// (bench/soak.sh: +3 MB in an hour, docs/benchmarks.md). malloc_trim returns the free pages of
-// every arena. Run 1 s after the event, once the old calibration snapshot and the stopped
-// threads' buffers are freed; never per frame. A cap on the number of arenas would also stop
-// the growth but made detection threads share arenas: p99 latency 52 ms instead of 3 ms in
-// bench/pipeline.sh.
-void Service::Impl::ScheduleTrim(int64_t now) { trim_at_ns = now + 1'000'000'000; }
-
-void Service::Impl::ReturnFreedMemory(int64_t now) {
-  if (trim_at_ns == 0 || now < trim_at_ns) return;
-  trim_at_ns = 0;
-  malloc_trim(0);
-}
-
-// The re-arms' join and the cameras' Stop, bounded: a gone camera's driver calls block for
-// seconds (Aravis: 2.5 s per unanswered GVCP request; a re-arm's close and open took 3-7 s after
-// SIGTERM), and systemd kills the service after TimeoutStopSec=5. They run on a thread of their
-// own; if it has not ended after kCameraStopNs it is abandoned with the camera group: the group
-// is never destroyed (~Impl), and main ends the process with std::_Exit, so no static
-// destructor runs under the blocked call and no thread returns into freed memory.
-void Service::Impl::StopCameras() {
-  constexpr int64_t kCameraStopNs = 1'000'000'000;
-  auto job = std::make_shared<CameraStopJob>();
-  CameraGroup* group = cameras.get();
-  std::thread([job, group] {
-    group->JoinRestarts();
-    (void)group->Stop();
-    job->done.store(true, std::memory_order_release);
-  }).detach();
-  const int64_t until = MonotonicNowNs() + kCameraStopNs;
-  while (!job->done.load(std::memory_order_acquire) && MonotonicNowNs() < until)
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  if (job->done.load(std::memory_order_acquire)) return;
-  cameras_abandoned = true;
-  std::string which;
-  for (int k = 0; k < cameras->num_cameras(); ++k)
-    if (cameras->restarting(k))
-      which += (which.empty() ? "" : ", ") + cameras->camera(k).config().camera_id;
-  const std::string text = fmt::format(
-      "stopping: the cameras' stop ({}) still blocks in the camera driver after {:.1f} s; "
-      "abandoned, the process ends without it",
-      which.empty() ? "Stop" : "re-arm of " + which, kCameraStopNs * 1e-9);
-  spdlog::warn("{}", text);
-  notifier.Status(text);
-}
-
-void Service::Impl::Shutdown() {
-  // The control socket first: a running recording stops ("mctrackd is stopping") and hands
-  // over what it has while the pipeline still runs.
-  control.reset();
-  // Cameras first (their pools stop, detection threads drain), then detection, then tracker;
-  // a camera re-arm still running finishes first (it would start the camera again), within a
-  // bound (StopCameras).
-  StopCameras();
-  for (auto& w : workers) w->Stop();
-  if (discovery) discovery->Stop();
-  if (receiver) receiver->Stop();
-  if (clock) clock->Stop();
-  detections->Stop();
-  if (tracking) tracking->Stop();
-  if (detect) detect->Stop();
 }
 
 Service::Service(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
