@@ -40,40 +40,28 @@ ClockMonitor::~ClockMonitor() { Stop(); }
 
 void ClockMonitor::Start() {
   if (options_.ptp_socket.empty() || options_.test_offset_ns) return;  // nothing to read
-  quit_ = false;
-  thread_ = std::thread([this] { Run(); });
+  worker_.Start("mct-ptp", options_.period_ns, [this] { Run(); });
 }
 
 void ClockMonitor::Stop() {
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    quit_ = true;
-  }
-  wake_.notify_all();
-  if (thread_.joinable()) thread_.join();
+  worker_.Stop();
+  client_.reset();  // a new Start opens the socket again
 }
 
 void ClockMonitor::Run() {
-  std::unique_ptr<PtpClient> client;
-  std::unique_lock<std::mutex> lock(mu_);
-  while (!quit_) {
-    lock.unlock();
-    if (!client) {  // opened (again) here: a failed open is reported like a failed reading
-      auto c = PtpClient::Open(options_.ptp_socket);
-      if (c.ok()) {
-        client = std::move(*c);
-      } else {
-        std::lock_guard<std::mutex> guard(mu_);
-        error_ = c.error().message;
-        if (!reported_error_)
-          spdlog::warn("node.ptp_socket: {}: this node's PTP offset is not reported", error_);
-        reported_error_ = true;
-      }
+  if (!client_) {  // opened (again) here: a failed open is reported like a failed reading
+    auto c = PtpClient::Open(options_.ptp_socket);
+    if (c.ok()) {
+      client_ = std::move(*c);
+    } else {
+      std::lock_guard<std::mutex> guard(mu_);
+      error_ = c.error().message;
+      if (!reported_error_)
+        spdlog::warn("node.ptp_socket: {}: this node's PTP offset is not reported", error_);
+      reported_error_ = true;
     }
-    if (client) Poll(client.get());
-    lock.lock();
-    wake_.wait_for(lock, std::chrono::nanoseconds(options_.period_ns), [this] { return quit_; });
   }
+  if (client_) Poll(client_.get());
 }
 
 void ClockMonitor::Poll(PtpClient* client) {
@@ -236,10 +224,10 @@ Result<std::unique_ptr<NodeClockReporter>> NodeClockReporter::Create(const Daemo
     spdlog::info("node.ptp_socket {}: this node's PTP offset is read at 1 Hz", o.ptp_socket);
   }
   r->monitor_ = std::make_unique<ClockMonitor>(mo);
-  r->lcm_ = std::make_unique<lcm::LCM>(o.lcm.NodeDetectionsUrl());  // node -> fusion traffic
-  if (!r->lcm_->good())
-    return MakeError("lcm.node_detections_url: cannot open LCM at '" + o.lcm.NodeDetectionsUrl() +
-                     "' for node_clock_t");
+  auto l = OpenLcm("lcm.node_detections_url", o.lcm.NodeDetectionsUrl(),  // node -> fusion
+                   "for node_clock_t");
+  if (!l.ok()) return l.error();
+  r->lcm_ = std::move(*l);
   r->channel_ = o.lcm.node_clock_channel;
   r->node_id_ = o.node_id;
   r->role_ = o.role == Role::kDetect ? mctrack::node_status_t::DETECT
