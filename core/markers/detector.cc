@@ -132,6 +132,10 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
   }
   im.bits = DictionaryBits(*DictionaryIdFromName(options.dictionary));
   im.modules = DictionaryModules::FromBits(im.bits);
+  // Detect's per-call index: grown only by a frame with more decoded candidates than any before,
+  // which under load happened after the warm-up (4 allocations on a detection thread in
+  // DaemonAlloc); 1024 candidates (4 kB) is more than any image here decodes.
+  im.order.reserve(1024);
   return det;
 }
 
