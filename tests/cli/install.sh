@@ -137,7 +137,7 @@ echo "ok: no consensus refused, --align-on cam0 installs: $(grep -E '^cam[12] mo
 # 1 deg: tests/cli/daemon_bump.sh with MCT_BUMP_E2E=1), installed over the ground truth. The
 # corner bias puts the unmoved cameras 0.2-2.0 mm nearer along their line of sight: found
 # without --align-on (cam0 moved, cam1-cam4 unchanged); with no size bias allowed
-# (--size-bias-bound 0) cam3 and cam4 were called moved.
+# (--size-bias-bound 0) only cam1 and cam2 agree, a minority of the five: refused.
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --no-images --corners exact --out "$WORK/p" >/dev/null
 mkdir "$WORK/etc3" && cp "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml"
 cp "$ETC/mctrackd.yaml" "$WORK/etc3/mctrackd.yaml"
@@ -151,6 +151,9 @@ cp "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml"
 "$MCTRACK" recalibrate "$SERVICE" --install --config "$WORK/etc3/mctrackd.yaml" "${REC[@]}" --no-reload \
   --size-bias-bound 0 >"$WORK/service0.txt" 2>&1 || true
 ! grep -q "aligned on 4 of 5" "$WORK/service0.txt" || fail "--size-bias-bound 0 found the same: the session has no bias to allow for"
+# Then only cam1 and cam2 agree: a minority of the five, refused rather than installed.
+grep -q "cannot keep the installed rig frame: only 2 of 5 cameras agree" "$WORK/service0.txt" ||
+  fail "--size-bias-bound 0: not refused as a minority: $(tail -3 "$WORK/service0.txt")"
 expect_fail "--size-bias-bound must be in [0, 0.1)" install "$SERVICE" --size-bias-bound -1
 echo "ok: the service's session: cam0 found moved, cam1-cam4 unchanged (with --size-bias-bound 0: $(grep -cE "^cam[0-4] moved" "$WORK/service0.txt") moved)"
 "$MCTRACK" recalibrate --help | grep -- "--accept-failed" >/dev/null || fail "--help lacks --accept-failed"
