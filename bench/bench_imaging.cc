@@ -165,11 +165,16 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, bool tone_fix, Corner
 
 // Stages of the edge-line estimator switched off for a diagnosis (sweeps markers and synth):
 // MCT_DIAG_SYM_PX (EdgeLineOptions::symmetric_level_px, 0 = per-side min/max levels),
-// MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path).
+// MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path),
+// MCT_DIAG_MODEL_LEVELS (model_levels 0/1).
 void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_SYM_PX")) e->symmetric_level_px = std::atof(v);
   if (const char* v = std::getenv("MCT_DIAG_BIT_LIFT")) e->correct_bit_lift = std::atoi(v) != 0;
   if (const char* v = std::getenv("MCT_DIAG_SMALL_MODULE_PX")) e->small_module_px = std::atof(v);
+  if (const char* v = std::getenv("MCT_DIAG_MODEL_LEVELS")) e->model_levels = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_MODEL_MIN")) e->model_levels_min_samples = std::atoi(v);
+  if (const char* v = std::getenv("MCT_DIAG_MODEL_ADJ"))
+    e->model_adjacent_margins = std::atoi(v) != 0;
 }
 
 // sweep "markers": one CSV line per detected marker (views <= 70 deg) and side, to find what

@@ -23,17 +23,43 @@ using Cell = EdgeModelCell;
 
 double Phi(double x) { return 0.5 * std::erfc(-x * M_SQRT1_2); }
 
-// Normalised model profile (0 = border, 1 = white) and its derivative at s.
-double ModelProfile(const Cell* cells, int n, double sigma, double s, double* slope) {
+// Normalised model profile (0 = border, 1 = white) and its derivative at s. adj (optional):
+// the quiet zones beyond the two adjacent sides, {d0, k} each with the signed distance d0 + k s
+// (px, > 0 outside) of the profile point from that side's line. The white outside a corner is the
+// union of the half-planes: 1 - prod (1 - Phi(d_i / sigma)) (exact for a right-angled corner).
+double ModelProfile(const Cell* cells, int n, double sigma, double s, double* slope,
+                    const double* adj) {
   const double k = 1.0 / (sigma * std::sqrt(2.0 * M_PI));
   auto pdf = [&](double x) { return k * std::exp(-0.5 * x * x / (sigma * sigma)); };
   double f = Phi(s / sigma);
   *slope = pdf(s);
+  if (adj && (adj[0] > kNoAdjacent || adj[2] > kNoAdjacent)) {
+    const double g0 = 1.0 - f, dg0 = -*slope;
+    const double d1 = adj[0] + adj[1] * s, d2 = adj[2] + adj[3] * s;
+    const double g1 = 1.0 - Phi(d1 / sigma), dg1 = -pdf(d1) * adj[1];
+    const double g2 = 1.0 - Phi(d2 / sigma), dg2 = -pdf(d2) * adj[3];
+    f = 1.0 - g0 * g1 * g2;
+    *slope = -(dg0 * g1 * g2 + g0 * dg1 * g2 + g0 * g1 * dg2);
+  }
   for (int i = 0; i < n; ++i) {
     f += cells[i].along * (Phi((s - cells[i].a) / sigma) - Phi((s - cells[i].b) / sigma));
     *slope += cells[i].along * (pdf(s - cells[i].a) - pdf(s - cells[i].b));
   }
   return f;
+}
+
+// The adjacent sides' terms of ModelProfile for sample e of the quad (zero slopes: none).
+void AdjacentMargins(const std::array<Eigen::Vector2d, 4>& quad, const EdgeSample& e, double* adj) {
+  const Eigen::Vector2d centre = 0.25 * (quad[0] + quad[1] + quad[2] + quad[3]);
+  int slot = 0;
+  for (int a : {(e.side + 3) % 4, (e.side + 1) % 4}) {
+    const Eigen::Vector2d q0 = quad[a], d = (quad[(a + 1) % 4] - q0).normalized();
+    Eigen::Vector2d na(d.y(), -d.x());
+    if (na.dot(centre - q0) > 0.0) na = -na;  // outward
+    adj[2 * slot] = na.dot(e.base - q0);
+    adj[2 * slot + 1] = na.dot(e.normal);
+    ++slot;
+  }
 }
 
 // Homography of the unit square (x right, y down; (0,0) = corner 0) onto the quad, pixels.
@@ -117,7 +143,8 @@ int NearbyWhiteCells(const MarkerBits& bits, const Eigen::Matrix3d& H, const Edg
 }
 
 // Blur width of the marker from its clean profiles: 25 %-75 % rise = 1.349 sigma for a Gaussian.
-double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step) {
+double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step,
+                     size_t min_samples) {
   sc.levels.clear();
   for (size_t k = 0; k < sc.samples.size(); ++k) {
     const EdgeSample& e = sc.samples[k];
@@ -130,15 +157,15 @@ double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step
       continue;
     sc.levels.push_back(static_cast<float>((p75 - p25) * step / 1.349));
   }
-  if (sc.levels.size() < 8) return 0.0;
+  if (sc.levels.size() < min_samples) return 0.0;
   return Median(sc.levels);
 }
 
 // Predicted crossing (along the normal, px) of level tau for a sample with these white cells.
-double ModelCrossing(const Cell* cells, int n, double sigma, double tau) {
+double ModelCrossing(const Cell* cells, int n, double sigma, double tau, const double* adj) {
   double s = 0.0, slope = 0.0;
   for (int it = 0; it < 3; ++it) {
-    const double f = ModelProfile(cells, n, sigma, s, &slope);
+    const double f = ModelProfile(cells, n, sigma, s, &slope, adj);
     if (!(slope > 1e-6)) break;
     const double next = std::clamp(s - (f - tau) / slope, -2.0 * sigma, 2.0 * sigma);
     const bool converged = std::abs(next - s) < 1e-4;  // px; Newton: the next step is ~1e-8
@@ -162,12 +189,18 @@ bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& 
   const size_t ns = sc->samples.size();
   sc->model_cells.resize(ns * kMaxEdgeModelCells);
   sc->model_cell_counts.resize(ns);
+  sc->model_adjacent.resize(4 * ns);
   for (size_t k = 0; k < ns; ++k) {
     const EdgeSample& e = sc->samples[k];
     const Eigen::Vector2d& a = quad[e.side];
     const double u = (e.base - a).dot(quad[(e.side + 1) % 4] - a) / (len[e.side] * len[e.side]);
     sc->model_cell_counts[k] =
         NearbyWhiteCells(bits, H, e, u, sigma, &sc->model_cells[k * kMaxEdgeModelCells]);
+    double* adj = &sc->model_adjacent[4 * k];
+    AdjacentMargins(quad, e, adj);
+    for (int i = 0; i < 2; ++i)  // beyond 5 sigma: no term (and the plain crossing below)
+      if (!o.model_adjacent_margins || adj[2 * i] + 2.5 * std::abs(adj[2 * i + 1]) < -5.0 * sigma)
+        adj[2 * i] = 2.0 * kNoAdjacent, adj[2 * i + 1] = 0.0;
   }
   const auto cells = [&](size_t k) { return &sc->model_cells[k * kMaxEdgeModelCells]; };
   // Model value of the symmetric threshold per clean sample of side_mask, then their median.
@@ -180,20 +213,68 @@ bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& 
     if (!e.clean || !(side_mask >> e.side & 1u)) continue;
     const int n = sc->model_cell_counts[k];
     double d;
-    sc->levels.push_back(static_cast<float>(0.5 * (ModelProfile(cells(k), n, sigma, -W, &d) +
-                                                   ModelProfile(cells(k), n, sigma, W, &d))));
+    const double* adj = &sc->model_adjacent[4 * k];
+    sc->levels.push_back(static_cast<float>(0.5 * (ModelProfile(cells(k), n, sigma, -W, &d, adj) +
+                                                   ModelProfile(cells(k), n, sigma, W, &d, adj))));
   }
+  ModelOffsetsAt(sc->levels.size() >= 3 ? Median(sc->levels) : 0.5, o, sigma, sc);
+  return true;
+}
+
+double ModelSymmetricLevel(unsigned side_mask, const std::vector<double>* use, double W,
+                           double sigma, EdgeLineScratch* sc) {
+  sc->levels.clear();
+  double d;
+  for (size_t k = 0; k < sc->samples.size(); ++k) {
+    const EdgeSample& e = sc->samples[k];
+    if (!e.clean || !(side_mask >> e.side & 1u) || (use && !((*use)[k] > 0.0))) continue;
+    const Cell* cells = &sc->model_cells[k * kMaxEdgeModelCells];
+    const int n = sc->model_cell_counts[k];
+    const double* adj = &sc->model_adjacent[4 * k];
+    sc->levels.push_back(static_cast<float>(0.5 * (ModelProfile(cells, n, sigma, -W, &d, adj) +
+                                                   ModelProfile(cells, n, sigma, W, &d, adj))));
+  }
+  return sc->levels.size() >= 3 ? Median(sc->levels) : 0.5;
+}
+
+void ModelOffsetsAt(double tau, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc) {
+  const size_t ns = sc->samples.size();
   sc->offsets.resize(ns);
-  const double tau = sc->levels.size() >= 3 ? Median(sc->levels) : 0.5;
   sc->model_tau = tau;
   // Samples next to no white module all have the plain blurred step's crossing: solved once.
   const double plain = ModelCrossing(nullptr, 0, sigma, tau);
   for (size_t k = 0; k < ns; ++k) {
     const int n = sc->model_cell_counts[k];
-    const double off = n == 0 ? plain : ModelCrossing(cells(k), n, sigma, tau);
+    const double* adj = &sc->model_adjacent[4 * k];
+    const bool bare = n == 0 && adj[0] <= kNoAdjacent && adj[2] <= kNoAdjacent;
+    const double off =
+        bare ? plain : ModelCrossing(&sc->model_cells[k * kMaxEdgeModelCells], n, sigma, tau, adj);
     sc->offsets[k] = std::clamp(off, -o.max_bit_lift_px, o.max_bit_lift_px);
   }
-  return true;
+}
+
+// What ProfileLevels reads from each sample's model profile (normalised: 0 = the printed border,
+// 1 = the printed white): the minimum over the inner half [s0, 0] and the maximum over the outer
+// half. On 2.5-3.5 px modules under 0.8 px blur a border between the white margin and white bits
+// never reaches the print's black (measured minima 45-56 grey where the black is 25), so the
+// measured minimum is not the dark level; the model says how far above it that minimum sits.
+void ModelProfileLevels(double sigma, int m, double s0, double step, EdgeLineScratch* sc) {
+  const size_t ns = sc->samples.size();
+  sc->model_dark.resize(ns);
+  sc->model_bright.resize(ns);
+  const int mid = m / 2;
+  for (size_t k = 0; k < ns; ++k) {
+    const int n = sc->model_cell_counts[k];
+    const Cell* cells = &sc->model_cells[k * kMaxEdgeModelCells];
+    double lo = 1.0, hi = 0.0, d;
+    for (int j = 0; j < m; ++j) {
+      const double f = ModelProfile(cells, n, sigma, s0 + j * step, &d, &sc->model_adjacent[4 * k]);
+      if (j <= mid) lo = std::min(lo, f);
+      if (j >= mid) hi = std::max(hi, f);
+    }
+    sc->model_dark[k] = static_cast<float>(lo);
+    sc->model_bright[k] = static_cast<float>(hi);
+  }
 }
 
 // Clean samples whose dark reference point (W inside the edge) is at least kClearSigmas blur

@@ -41,10 +41,20 @@ bool CleanSample(const MarkerBits& bits, int side, double u, double guard);
 float Median(std::vector<float>& v);  // reorders v
 
 // edge_model.cc: the blur model (see there).
-double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step);
+// 0 if fewer than min_samples clean samples of side_mask give a rise.
+double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step,
+                     size_t min_samples = 8);
 // sigma: EstimateSigma of the same samples and side_mask (false unless in (0.2, 3) px).
 bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                   unsigned side_mask, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc);
+// The model's symmetric level over the clean samples of side_mask (and use[k] > 0 if given).
+double ModelSymmetricLevel(unsigned side_mask, const std::vector<double>* use, double W,
+                           double sigma, EdgeLineScratch* sc);
+// Offsets (as ModelOffsets, whose cells it reuses) for the normalised threshold tau.
+void ModelOffsetsAt(double tau, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc);
+// Per sample (after ModelOffsets): the model profile's inner minimum and outer maximum,
+// normalised (sc->model_dark / model_bright), as ProfileLevels reads the measured profile.
+void ModelProfileLevels(double sigma, int m, double s0, double step, EdgeLineScratch* sc);
 int MarkClearSamples(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                      unsigned side_mask, double sigma, double W, EdgeLineScratch* sc);
 int WidestSide(const std::array<Eigen::Vector2d, 4>& c);
@@ -57,8 +67,14 @@ Eigen::Vector2d SidePoint(const Eigen::Matrix3d& H, int side, double u, double d
 bool WhiteModule(const MarkerBits& bits, int side, int r, int j);
 int NearbyWhiteCells(const MarkerBits& bits, const Eigen::Matrix3d& H, const EdgeSample& e,
                      double u, double sigma, EdgeModelCell* cells);
-double ModelProfile(const EdgeModelCell* cells, int n, double sigma, double s, double* slope);
-double ModelCrossing(const EdgeModelCell* cells, int n, double sigma, double tau);
+// adj: {d0, k} of the two adjacent sides (signed distance d0 + k s, px, > 0 outside that side),
+// d0 <= kNoAdjacent: that side's quiet zone is out of reach.
+constexpr double kNoAdjacent = -1e8;
+void AdjacentMargins(const std::array<Eigen::Vector2d, 4>& quad, const EdgeSample& e, double* adj);
+double ModelProfile(const EdgeModelCell* cells, int n, double sigma, double s, double* slope,
+                    const double* adj = nullptr);
+double ModelCrossing(const EdgeModelCell* cells, int n, double sigma, double tau,
+                     const double* adj = nullptr);
 
 // edge_width.cc: the tone-curve bias from the black border's width (see there).
 // Profiles across the border at the white bits of the first row (sc->width_*), with the blur

@@ -197,6 +197,7 @@ bool EdgeLineOptions::Check(std::string* why) const {
     return fail("symmetric_level_px must be in [0, search_half_width_px)");
   if (!(max_bit_lift_px > 0.0)) return fail("max_bit_lift_px must be > 0");
   if (!(small_module_px >= 0.0)) return fail("small_module_px must be >= 0");
+  if (model_levels_min_samples < 1) return fail("model_levels_min_samples must be >= 1");
   return true;
 }
 
@@ -260,22 +261,31 @@ bool SampleSide(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c, in
 // from samples whose inner neighbour is border-coloured (elsewhere a white bit within the blur
 // radius lifts the profile minimum, and a too-bright dark level moves the crossing outward),
 // falling back to the marker's clean samples, then to all samples of the side.
-void SideLevels(const EdgeLineScratch& sc, int side, std::vector<float>& tmp, float* dark,
-                float* bright) {
+template <class Dark, class Bright>
+void SideLevelsOf(const EdgeLineScratch& sc, int side, std::vector<float>& tmp, Dark dark_of,
+                  Bright bright_of, float* dark, float* bright) {
   tmp.clear();
-  for (const EdgeSample& e : sc.samples)
-    if (e.side == side) tmp.push_back(e.bright);
+  for (size_t k = 0; k < sc.samples.size(); ++k)
+    if (sc.samples[k].side == side) tmp.push_back(bright_of(k));
   *bright = tmp.empty() ? 255.0f : Median(tmp);
   for (int pass = 0; pass < 3; ++pass) {
     tmp.clear();
-    for (const EdgeSample& e : sc.samples)
-      if ((pass == 2 || e.clean) && (pass == 1 || e.side == side)) tmp.push_back(e.dark);
+    for (size_t k = 0; k < sc.samples.size(); ++k) {
+      const EdgeSample& e = sc.samples[k];
+      if ((pass == 2 || e.clean) && (pass == 1 || e.side == side)) tmp.push_back(dark_of(k));
+    }
     if (tmp.size() >= 3 || (pass == 2 && !tmp.empty())) {
       *dark = Median(tmp);
       return;
     }
   }
   *dark = 0.0f;
+}
+void SideLevels(const EdgeLineScratch& sc, int side, std::vector<float>& tmp, float* dark,
+                float* bright) {
+  SideLevelsOf(
+      sc, side, tmp, [&](size_t k) { return sc.samples[k].dark; },
+      [&](size_t k) { return sc.samples[k].bright; }, dark, bright);
 }
 
 bool IntersectLines(const std::array<Line, 4>& lines, const Camera* camera,
@@ -309,7 +319,9 @@ inline double ProfileAt(const float* v, double x) {
 // inner half) at their crossing of the first threshold; the median over the samples of the sides in
 // side_mask.
 float SymmetricThreshold(EdgeLineScratch& sc, unsigned side_mask, const std::vector<double>* use,
-                         int m, int half, int window, const EdgeLineOptions& o, float thr) {
+                         int m, int half, int window, const EdgeLineOptions& o, float thr,
+                         bool* measured) {
+  *measured = false;
   const double w = o.symmetric_level_px / o.profile_step_px;  // in profile steps
   sc.levels.clear();
   for (size_t k = 0; k < sc.samples.size(); ++k) {
@@ -322,6 +334,7 @@ float SymmetricThreshold(EdgeLineScratch& sc, unsigned side_mask, const std::vec
     sc.levels.push_back(static_cast<float>(0.5 * (ProfileAt(v, pos - w) + ProfileAt(v, pos + w))));
   }
   if (sc.levels.size() < 3) return thr;
+  *measured = true;
   return Median(sc.levels);
 }
 
@@ -360,6 +373,9 @@ void EdgeLineScratch::Reserve(const EdgeLineOptions& o) {
   point_side.reserve(n);
   model_cells.reserve(n * kMaxEdgeModelCells);
   model_cell_counts.reserve(n);
+  model_dark.reserve(n);
+  model_adjacent.reserve(4 * n);
+  model_bright.reserve(n);
 }
 
 bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const MarkerBits* bits,
@@ -395,8 +411,12 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     // Blur-model offsets of every sample (last pass only: earlier passes only place profiles).
     const unsigned wide = small_modules ? WideSides(c) : 0xFu;
     const bool half_level = o.locator == EdgeLocator::kHalfLevel;
-    const double sigma =
+    double sigma =
         small_modules && half_level ? EstimateSigma(*sc, wide, m, o.profile_step_px) : 0.0;
+    // Steep views of 15-19 px markers have < 8 clean samples on the wide sides: the blur from
+    // all four sides' clean samples then, so that the model below still applies.
+    if (small_modules && half_level && sigma == 0.0 && o.model_levels)
+      sigma = EstimateSigma(*sc, 0xFu, m, o.profile_step_px, o.model_levels_min_samples);
     const bool model = small_modules && o.correct_bit_lift && iter + 1 == o.iterations &&
                        half_level && ModelOffsets(*bits, c, wide, o, sigma, sc);
     // Small modules: one threshold per marker, from the sides whose quiet zone and border are
@@ -408,8 +428,26 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       SideLevels(*sc, WidestSide(c), sc->levels, &dark, &bright);
       const bool clear = sigma > 0.2 && sigma < 3.0 &&
                          MarkClearSamples(*bits, c, wide, sigma, o.symmetric_level_px, sc) >= 3;
+      bool measured = false;
       marker_thr = SymmetricThreshold(*sc, wide, clear ? &sc->threshold_use : nullptr, m, half,
-                                      window, o, 0.5f * (dark + bright));
+                                      window, o, 0.5f * (dark + bright), &measured);
+      // Experimental (off by default, see EdgeLineOptions). The model's level over the samples
+      // the measured one used: with the adjacent quiet zones modelled, clean samples near a
+      // corner are lifted in the model too, and the clear ones (MarkClearSamples) are not.
+      if (model && measured && clear && o.model_adjacent_margins)
+        ModelOffsetsAt(
+            ModelSymmetricLevel(wide, &sc->threshold_use, o.symmetric_level_px, sigma, sc), o,
+            sigma, sc);
+      // Without a symmetric threshold it is the plain mid level of the measured minima and
+      // maxima, which the model predicts per sample: the offsets of that level's model value.
+      if (model && !measured && o.model_levels) {
+        ModelProfileLevels(sigma, m, s0, o.profile_step_px, sc);
+        float mdark = 0.0f, mbright = 1.0f;
+        SideLevelsOf(
+            *sc, WidestSide(c), sc->levels, [&](size_t k) { return sc->model_dark[k]; },
+            [&](size_t k) { return sc->model_bright[k]; }, &mdark, &mbright);
+        ModelOffsetsAt(0.5 * (mdark + mbright), o, sigma, sc);
+      }
     }
     // The tone curve's bias from the border's width (last pass: earlier ones place profiles).
     const bool tone =

@@ -49,6 +49,18 @@ struct EdgeLineOptions {
   // corrections still remove a 0.1-0.15 px outward bias (sim paper rig, corners started from the
   // true quad), so the limit is 4 px.
   double small_module_px = 4.0;
+  // Experimental, off (issue 9 item 2, docs/benchmarks.md "What carries the per-camera size
+  // bias"): where the wide sides give no blur estimate, the blur from all sides' clean samples,
+  // and without a symmetric threshold the crossing offsets of the plain mid level's model value
+  // (the model's minima and maxima); measured: paper-r0.9 cam3 / cam4 +0.153 / +0.146 % ->
+  // +0.139 / +0.134 %, paper-r1.3 cam3 -0.034 -> -0.063 %.
+  bool model_levels = false;
+  int model_levels_min_samples = 3;  // clean samples (all sides) for that blur estimate
+  // Experimental, off: the blur model also includes the quiet zones beyond the two adjacent
+  // sides (near the corners of a steep view's short sides), its symmetric level over the samples
+  // the measured one used. With model_levels: paper-r0.9 cam4 +0.146 -> +0.106 %, but paper-r1.3
+  // cam1 +0.065 -> +0.082 %.
+  bool model_adjacent_margins = false;
   // Remove the tone curve's bias (issue 9: gamma 2.2 put the corners 0.3-0.5 px inside): the
   // black border measured between the white margin and the white bits behind it is 2 b narrower
   // than the quad's module for a crossing b inside the edge, whatever the curve
@@ -98,11 +110,13 @@ struct EdgeLineScratch {
   std::vector<Eigen::Vector2d> points;  // edge points of all sides (pixels or normalised)
   std::vector<double> weights;
   std::vector<double> residuals;
-  std::vector<double> offsets;             // per sample: blur-model crossing offset, px
-  std::vector<double> threshold_use;       // per sample: 1 if a reference of the threshold
-  std::vector<int> point_side;             // side of points[k] (all four sides)
-  std::vector<EdgeModelCell> model_cells;  // per sample: kMaxEdgeModelCells slots
-  std::vector<int> model_cell_counts;      // per sample: slots used
+  std::vector<double> offsets;                  // per sample: blur-model crossing offset, px
+  std::vector<double> threshold_use;            // per sample: 1 if a reference of the threshold
+  std::vector<int> point_side;                  // side of points[k] (all four sides)
+  std::vector<EdgeModelCell> model_cells;       // per sample: kMaxEdgeModelCells slots
+  std::vector<int> model_cell_counts;           // per sample: slots used
+  std::vector<double> model_adjacent;           // per sample: 4 (ModelProfile's adj)
+  std::vector<float> model_dark, model_bright;  // per sample: model profile's levels (0..1)
   std::vector<Eigen::Vector2d> side_points;
   std::vector<double> side_weights;
   std::vector<float> width_profiles;  // profiles across the border at white bits
