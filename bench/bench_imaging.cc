@@ -175,6 +175,7 @@ void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_MODEL_MIN")) e->model_levels_min_samples = std::atoi(v);
   if (const char* v = std::getenv("MCT_DIAG_MODEL_ADJ"))
     e->model_adjacent_margins = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_MODEL_SAMPLING")) e->model_sampling = std::atoi(v) != 0;
 }
 
 // sweep "markers": one CSV line per detected marker (views <= 70 deg) and side, to find what

@@ -48,6 +48,26 @@ double ModelProfile(const Cell* cells, int n, double sigma, double s, double* sl
   return f;
 }
 
+// The model profile as the estimator samples it (sampled): bilinear between the four pixel
+// centres around the profile point, each at its own depth along e's normal (the along-side
+// variation of the model is ignored). A thin border's valley is lifted by the interpolation
+// (f'' / 8 at most: ~10 grey at 3 px modules under 0.85 px blur), a plain step's +-W are not.
+double SampledModel(const EdgeSample& e, const Cell* cells, int n, double sigma, double s,
+                    const double* adj, bool sampled) {
+  double d;
+  if (!sampled) return ModelProfile(cells, n, sigma, s, &d, adj);
+  const Eigen::Vector2d q = e.base + s * e.normal;
+  const double x0 = std::floor(q.x()), y0 = std::floor(q.y());
+  const double fx = q.x() - x0, fy = q.y() - y0;
+  double v = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    const double dx = (i & 1) - fx, dy = (i >> 1) - fy;
+    const double w = ((i & 1) ? fx : 1.0 - fx) * ((i >> 1) ? fy : 1.0 - fy);
+    v += w * ModelProfile(cells, n, sigma, s + dx * e.normal.x() + dy * e.normal.y(), &d, adj);
+  }
+  return v;
+}
+
 // The adjacent sides' terms of ModelProfile for sample e of the quad (zero slopes: none).
 void AdjacentMargins(const std::array<Eigen::Vector2d, 4>& quad, const EdgeSample& e, double* adj) {
   const Eigen::Vector2d centre = 0.25 * (quad[0] + quad[1] + quad[2] + quad[3]);
@@ -212,27 +232,28 @@ bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& 
     const EdgeSample& e = sc->samples[k];
     if (!e.clean || !(side_mask >> e.side & 1u)) continue;
     const int n = sc->model_cell_counts[k];
-    double d;
     const double* adj = &sc->model_adjacent[4 * k];
-    sc->levels.push_back(static_cast<float>(0.5 * (ModelProfile(cells(k), n, sigma, -W, &d, adj) +
-                                                   ModelProfile(cells(k), n, sigma, W, &d, adj))));
+    const bool smp = o.model_sampling;
+    sc->levels.push_back(
+        static_cast<float>(0.5 * (SampledModel(e, cells(k), n, sigma, -W, adj, smp) +
+                                  SampledModel(e, cells(k), n, sigma, W, adj, smp))));
   }
   ModelOffsetsAt(sc->levels.size() >= 3 ? Median(sc->levels) : 0.5, o, sigma, sc);
   return true;
 }
 
 double ModelSymmetricLevel(unsigned side_mask, const std::vector<double>* use, double W,
-                           double sigma, EdgeLineScratch* sc) {
+                           double sigma, bool sampled, EdgeLineScratch* sc) {
   sc->levels.clear();
-  double d;
   for (size_t k = 0; k < sc->samples.size(); ++k) {
     const EdgeSample& e = sc->samples[k];
     if (!e.clean || !(side_mask >> e.side & 1u) || (use && !((*use)[k] > 0.0))) continue;
     const Cell* cells = &sc->model_cells[k * kMaxEdgeModelCells];
     const int n = sc->model_cell_counts[k];
     const double* adj = &sc->model_adjacent[4 * k];
-    sc->levels.push_back(static_cast<float>(0.5 * (ModelProfile(cells, n, sigma, -W, &d, adj) +
-                                                   ModelProfile(cells, n, sigma, W, &d, adj))));
+    sc->levels.push_back(
+        static_cast<float>(0.5 * (SampledModel(e, cells, n, sigma, -W, adj, sampled) +
+                                  SampledModel(e, cells, n, sigma, W, adj, sampled))));
   }
   return sc->levels.size() >= 3 ? Median(sc->levels) : 0.5;
 }

@@ -48,8 +48,9 @@ double EstimateSigma(EdgeLineScratch& sc, unsigned side_mask, int m, double step
 bool ModelOffsets(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                   unsigned side_mask, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc);
 // The model's symmetric level over the clean samples of side_mask (and use[k] > 0 if given).
+// sampled: the model as the bilinear sampler sees it (EdgeLineOptions::model_sampling).
 double ModelSymmetricLevel(unsigned side_mask, const std::vector<double>* use, double W,
-                           double sigma, EdgeLineScratch* sc);
+                           double sigma, bool sampled, EdgeLineScratch* sc);
 // Offsets (as ModelOffsets, whose cells it reuses) for the normalised threshold tau.
 void ModelOffsetsAt(double tau, const EdgeLineOptions& o, double sigma, EdgeLineScratch* sc);
 // Per sample (after ModelOffsets): the model profile's inner minimum and outer maximum,

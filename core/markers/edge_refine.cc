@@ -435,9 +435,9 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       // the measured one used: with the adjacent quiet zones modelled, clean samples near a
       // corner are lifted in the model too, and the clear ones (MarkClearSamples) are not.
       if (model && measured && clear && o.model_adjacent_margins)
-        ModelOffsetsAt(
-            ModelSymmetricLevel(wide, &sc->threshold_use, o.symmetric_level_px, sigma, sc), o,
-            sigma, sc);
+        ModelOffsetsAt(ModelSymmetricLevel(wide, &sc->threshold_use, o.symmetric_level_px, sigma,
+                                           o.model_sampling, sc),
+                       o, sigma, sc);
       // Without a symmetric threshold it is the plain mid level of the measured minima and
       // maxima, which the model predicts per sample: the offsets of that level's model value.
       if (model && !measured && o.model_levels) {

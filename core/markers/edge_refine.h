@@ -61,6 +61,8 @@ struct EdgeLineOptions {
   // the measured one used. With model_levels: paper-r0.9 cam4 +0.146 -> +0.106 %, but paper-r1.3
   // cam1 +0.065 -> +0.082 %.
   bool model_adjacent_margins = false;
+  // Experimental, off: the model's symmetric levels as the bilinear profile sampler sees them.
+  bool model_sampling = false;
   // Remove the tone curve's bias (issue 9: gamma 2.2 put the corners 0.3-0.5 px inside): the
   // black border measured between the white margin and the white bits behind it is 2 b narrower
   // than the quad's module for a crossing b inside the edge, whatever the curve
