@@ -1,7 +1,10 @@
-# The 3-camera rig and the fisheye rig, end to end from rendered images.
+# The 3-camera rig, the fisheye rig and the box, end to end from rendered images: simulate renders
+# each frame and detects on it (the same corners `mctrack detect` finds on the written PNGs, which
+# are lossless); --no-images only skips writing the PNGs, which nothing here reads (a third of
+# simulate's time). cli.e2e_paper covers detect on written images.
 source "$(dirname "$0")/lib.bash"
 for preset in rig3 fisheye box; do
-  "$MCTRACK" simulate --preset $preset --frames 150 --seed 5 --out "$WORK/$preset" >/dev/null
+  "$MCTRACK" simulate --preset $preset --frames 150 --seed 5 --no-images --out "$WORK/$preset" >/dev/null
   "$MCTRACK" recalibrate "$WORK/$preset/detections.jsonl" --out "$WORK/$preset/cal" >/dev/null
   "$MCTRACK" report "$WORK/$preset/cal" --truth "$WORK/$preset/gt" --json > "$WORK/$preset/acc.json"
   check_json "$WORK/$preset/acc.json" 'j["camera_translation_mm"] < 2.0 and j["configuration_mm"] < 0.4' "$preset rig"
