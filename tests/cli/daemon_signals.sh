@@ -60,6 +60,16 @@ wait_log() {  # wait_log "pattern" seconds
   fail "no '$1' in the log after $2 s: $(tail -5 "$WORK/log")"
 }
 sets_now() { grep -c "status: tracking 1/1 objects" "$WORK/log" || true; }
+# tracks_on N TENTHS: a tracking status line beyond the N counted comes within TENTHS / 10 s
+# (polled: what a fixed sleep of that long checked, without waiting out the rest).
+tracks_on() {
+  local i
+  for ((i = 0; i < $2; i++)); do
+    [ "$(sets_now)" -gt "$1" ] && return 0
+    sleep 0.1
+  done
+  [ "$(sets_now)" -gt "$1" ]
+}
 MCTRACKD_TEST_SIM_STOP_CAMERA=2:40 "$D" --config "$WORK/good.yaml" --log-level debug 2>"$WORK/log" &
 PID=$!
 trap 'kill -9 $PID 2>/dev/null || true; [ -n "${KEEP_WORK:-}" ] || rm -rf "$WORK"' EXIT
@@ -70,14 +80,14 @@ first_id=$(grep -o "calibration [0-9a-f]\{16\}" "$WORK/log" | head -1 | cut -d' 
 # object keeps being tracked by the other two meanwhile.
 wait_log "cam2: .*no frame" 15
 wait_log "cam2: .*re-arming" 5
-n=$(sets_now); sleep 2; [ "$(sets_now)" -gt "$n" ] || fail "tracking stopped with cam2 down"
+tracks_on "$(sets_now)" 20 || fail "tracking stopped with cam2 down"
 grep -q "status: tracking 1/1 objects; 2/3 cameras" "$WORK/log" || fail "status never showed 2/3 cameras"
 # SIGHUP with a broken calibration: rejected, the old calibration keeps running.
 cp "$CAL" "$WORK/cal.good"
 echo "cameras: [oops" > "$CAL"
 kill -HUP $PID
 wait_log "reload rejected, calibration $first_id keeps running" 5
-n=$(sets_now); sleep 1.5; [ "$(sets_now)" -gt "$n" ] || fail "tracking stopped after a bad reload"
+tracks_on "$(sets_now)" 15 || fail "tracking stopped after a bad reload"
 # A second object re-using the first one's markers (no objects list: a reload tracks every
 # object of the file): rejected, a marker on two objects would make its detections ambiguous.
 python3 - "$WORK/cal.good" "$CAL" <<'PY'
@@ -96,7 +106,11 @@ kill -HUP $PID
 wait_log "in use from the next frame set" 5
 new_id=$(grep -o "calibration [0-9a-f]\{16\} in use" "$WORK/log" | tail -1 | cut -d' ' -f2)
 [ "$new_id" != "$first_id" ] || fail "calibration id did not change"
-sleep 1.5
+# Tracking on it within 1.5 s (polled).
+for ((i = 0; i < 15; i++)); do
+  grep -q "status: tracking 1/1 objects.*calibration ${new_id:0:8}" "$WORK/log" && break
+  sleep 0.1
+done
 tail -3 "$WORK/log" | grep -q "tracking 1/1 objects.*calibration ${new_id:0:8}" ||
   grep -q "status: tracking 1/1 objects.*calibration ${new_id:0:8}" "$WORK/log" || fail "new calibration not tracking"
 # SIGTERM: clean exit 0 within 1 s.
