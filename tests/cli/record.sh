@@ -160,15 +160,15 @@ printf '%s
 ' "$out" | grep -q "^stopped: the replayed recording ended" || fail "replay: $out"
 check_session "$WORK/rp" 3 12
 [ "$(($(wc -l < "$WORK/rp/timestamps.csv") - 1))" -eq 12 ] || fail "replay: not 12 frame sets"
-"$MCTRACK" detect "$WORK/rp" --dictionary DICT_4X4_50 --marker-size 0.04 --out "$WORK/rp.jsonl" >/dev/null 2>&1
-"$MCTRACK" detect "$WORK/sim12/images" --dictionary DICT_4X4_50 --marker-size 0.04 --out "$WORK/src.jsonl" >/dev/null 2>&1
-python3 - "$WORK/rp.jsonl" "$WORK/src.jsonl" <<'PY' || fail "replay: the recorded images differ from the source's"
-import json, sys
-a, b = ([json.loads(l) for l in open(f).read().splitlines()[1:]] for f in sys.argv[1:])
-strip = lambda fs: [f["cameras"] for f in fs]
-assert strip(a) == strip(b), "detections differ"
-print(f"ok: replay: {len(a)} frame sets, detections identical to the source's (lossless)")
-PY
+# Lossless: every recorded PNG is the source's, byte for byte (which implies what detecting both
+# once checked, identical detections, at none of its cost).
+for k in 0 1 2; do
+  for n in $(seq 0 11); do
+    cmp -s "$WORK/sim12/images/$k/$n.png" "$WORK/rp/$k/$n.png" ||
+      fail "replay: the recorded image $k/$n.png differs from the source's"
+  done
+done
+echo "ok: replay: 12 frame sets, every image identical to the source's (lossless)"
 
 # --- --until-covered: stops by itself (the box rig, 5 cameras, a low pair threshold).
 out=$("$MCTRACK" record --config "$WORK/box.yaml" --out "$WORK/cov" --duration 60 --until-covered \
