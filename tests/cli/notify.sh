@@ -1,7 +1,8 @@
 # mctrackd's sd_notify protocol, checked without systemd by tests/systemd/notify_harness.py
 # (which plays the manager: NOTIFY_SOCKET, WATCHDOG_USEC/WATCHDOG_PID, sender-pid check as
-# NotifyAccess=main). The harness first proves itself against systemd-notify and misbehaving
-# fakes (tests/systemd/harness_selftest.sh, ~20 s). Then mctrackd runs 5 sim cameras (the
+# NotifyAccess=main). The harness proves itself against systemd-notify and misbehaving fakes
+# (tests/systemd/harness_selftest.sh, 9-12 s of mostly waiting: run beside the mctrackd runs, and
+# the test passes only if it passed too). mctrackd runs 5 sim cameras (the
 # paper-r0.9 rig) with memq:// LCM, WatchdogSec=2 as in the unit:
 #   run 1: READY=1, healthy (WATCHDOG=1 every ~1 s, STATUS= ~1/s), SIGHUP -> RELOADING=1 then
 #          READY=1, healthy again, SIGTERM -> STOPPING=1 and exit 0 within 1 s;
@@ -13,7 +14,9 @@ D="$B/daemon/mctrackd"
 H="python3 $SRC/tests/systemd/notify_harness.py"
 [ -x "$D" ] || fail "no mctrackd at $D (build target mctrackd)"
 
-bash "$SRC/tests/systemd/harness_selftest.sh" || fail "notify harness self-test"
+bash "$SRC/tests/systemd/harness_selftest.sh" >"$WORK/selftest.log" 2>&1 &
+SELFTEST=$!
+trap 'kill $SELFTEST 2>/dev/null || true; [ -n "${KEEP_WORK:-}" ] || rm -rf "$WORK"' EXIT
 
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --out "$WORK/sim" --no-images --corners exact \
   >"$WORK/simulate.log" 2>&1 || fail "mctrack simulate: $(tail -n 3 "$WORK/simulate.log")"
@@ -49,4 +52,8 @@ hang=$(awk -v r="$ready" 'BEGIN { printf "%d", 1.5 * r + 5.99 }')
 watch=$(awk -v r="$ready" 'BEGIN { printf "%.1f", 4 + 1.5 * r + 1 }')
 echo "READY=1 after $ready s; hang fault at $hang s, watched for $watch s"
 run hang --hang-after "$hang" --plan ready:30 healthy:2.5 "hang:$watch" kill
+rc=0
+wait $SELFTEST || rc=$?
+sed 's/^/self-test: /' "$WORK/selftest.log"
+[ $rc -eq 0 ] || fail "notify harness self-test (exit $rc, above)"
 echo PASS
