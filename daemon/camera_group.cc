@@ -100,6 +100,7 @@ Result<std::unique_ptr<CameraGroup>> MakeSim(const DaemonOptions& o, const Group
   ro.move_deg = faults.move_deg;
   ro.trigger = p.trigger;
   ro.realtime_grid = p.realtime_grid;
+  for (const DaemonCameraOptions& cam : o.cameras) ro.rt_priority.push_back(cam.rt_priority);
   if (p.trigger == capture::SimTrigger::kFreerun)
     for (const DaemonCameraOptions& cam : o.cameras) {
       const auto& q = std::get<SimBackendOptions>(cam.backend);

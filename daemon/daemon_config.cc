@@ -142,6 +142,10 @@ bool DaemonOptions::Check(std::string* why) const {
     return Fail(why, "control.socket: longer than a unix socket path may be (107 bytes)");
   if (w = CheckCameras(cameras, role == Role::kFuse); !w.empty()) return Fail(why, w);
   if (node_id.empty() || node_id.size() > 64) return Fail(why, "node.id: must have 1..64 chars");
+  if (role == Role::kAll && node_rt_priority)
+    return Fail(why,
+                "node.rt_priority: role all has no node threads (tracker.rt_priority and "
+                "cameras[i].rt_priority are its real-time threads)");
   if (role == Role::kFuse) {
     if (fuse.cameras.empty()) return Fail(why, "fuse.cameras: role fuse needs cameras to receive");
     if (!(fuse.fps > 0.0)) return Fail(why, "fuse.fps: role fuse needs the cameras' frame rate");
@@ -312,7 +316,8 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                     return std::vector<Field>{
                         b_.String("id", &o->node_id), b_.String("ptp_socket", &o->ptp_socket),
                         b_.Number("follow_calibration_s", &o->follow_calibration_s,
-                                  Range::AtLeast(0), "s")};
+                                  Range::AtLeast(0), "s"),
+                        b_.Integer("rt_priority", &o->node_rt_priority, 1, 99, "SCHED_FIFO")};
                   }),
           section("fuse",
                   [this, o] {

@@ -148,6 +148,12 @@ struct DaemonOptions {
   // node_status_t) differing from this node's for this long reloads the calibration file, as
   // SIGHUP does; retried every 10 such periods while they differ. 0: never.
   double follow_calibration_s = 3.0;
+  // node.rt_priority (roles detect and fuse): the scale-out threads on a frame's path at
+  // SCHED_FIFO 1..99; unset: SCHED_OTHER. Role detect: the thread sending node_detections_t
+  // and the predictions' receive threads (ours and LCM's); role fuse: the receive threads of
+  // the detection nodes' detections (ours and LCM's). The tracker thread (frame sets, fusion,
+  // predictions sent) is tracker.rt_priority's, the cameras' threads cameras[i].rt_priority's.
+  std::optional<int> node_rt_priority;
   FuseOptions fuse;  // role fuse only
   LcmOptions lcm;
   // Ids unique and in the calibration; non-empty unless role is fuse (local cameras optional).

@@ -11,6 +11,7 @@
 
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
+#include "daemon/thread_settings.h"
 
 namespace mct::daemon {
 namespace {
@@ -56,12 +57,16 @@ Result<std::unique_ptr<DetectStage>> DetectStage::Create(const DetectStageOption
     d->lcm_ = std::move(*l);
     // One subscription per own camera (exact channel names): LCM's receive thread drops the
     // other nodes' cameras' predictions before they are queued or decoded. Each with room for
-    // a few periods' messages (LCM's default of 30 per subscription drops the newest).
+    // a few periods' messages (LCM's default of 30 per subscription drops the newest). The
+    // first one starts that thread (node_receiver.cc): named, and real-time with the others.
+    const ThreadsStartedHere lcm_thread;
     for (const std::string& id : options.camera_ids)
       d->lcm_
           ->subscribe(options.predictions_prefix + RegexLiteral(id), &DetectStage::OnPredictions,
                       d.get())
           ->setQueueCapacity(kPredictionQueue);
+    lcm_thread.Apply("LCM receive thread (lcm.predictions_url)", "mct-pred-lcm",
+                     options.rt_priority);
     if (!options.node_status_channel.empty()) {
       // node_status_t comes on the fusion node's main URL: the same socket unless predictions
       // have a URL of their own.
@@ -94,6 +99,8 @@ void DetectStage::Stop() {
 }
 
 void DetectStage::Listen() {
+  ApplyThreadSettings("predictions listener thread", "mct-pred-rx", std::nullopt,
+                      options_.rt_priority);
   if (!status_lcm_) {
     while (!quit_.load(std::memory_order_relaxed)) lcm_->handleTimeout(20);
     return;
@@ -243,6 +250,7 @@ std::shared_ptr<const RigSnapshot> DetectStage::snapshot() const {
 }
 
 void DetectStage::Run() {
+  ApplyThreadSettings("node sender thread", "mct-node-tx", std::nullopt, options_.rt_priority);
   CameraDetections item;
   while (!quit_.load(std::memory_order_relaxed)) {
     const bool got = in_->PopFor(&item, 5'000'000);

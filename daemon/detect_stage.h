@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -43,6 +44,9 @@ struct DetectStageOptions {
   // Test hook (MCTRACKD_TEST_CLOCK_OFFSET_MS): added to every CLOCK_REALTIME stamp sent, as if
   // this host's clock were off by that much; 0 in production.
   int64_t test_clock_offset_ns = 0;
+  // node.rt_priority: SCHED_FIFO priority of the sending thread, the predictions' listener
+  // thread and LCM's receive thread under it (daemon/thread_settings.h); unset: SCHED_OTHER.
+  std::optional<int> rt_priority;
 };
 
 class DetectStage {

@@ -10,6 +10,7 @@
 #include "core/base/clock.h"
 #include "daemon/node_messages.h"
 #include "daemon/publisher.h"  // OpenLcm
+#include "daemon/thread_settings.h"
 
 namespace mct::daemon {
 
@@ -28,9 +29,15 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   if (!l.ok()) return l.error();
   r->lcm_ = std::move(*l);
   // Channel names are regular expressions to LCM (the prefix's characters are checked there);
-  // the handler takes the camera from the message.
+  // the handler takes the camera from the message. The first subscribe starts LCM's receive
+  // thread (LCM 1.3-1.5), which reads every datagram before this one's handle() does: the same
+  // name scheme and priority. (An LCM starting it in handle() instead would start it from the
+  // receiver thread, whose priority it then inherits.)
+  const ThreadsStartedHere lcm_thread;
   lcm::Subscription* sub =
       r->lcm_->subscribe(options.channel_prefix + ".*", &NodeReceiver::Handle, r.get());
+  lcm_thread.Apply("LCM receive thread (lcm.node_detections_url)", "mct-node-lcm",
+                   options.rt_priority);
   // LCM keeps at most 30 received messages per subscription waiting for handle() and drops
   // the NEWEST beyond that (lcm_try_enqueue_message): all cameras' detections of one trigger
   // arrive within a millisecond, so at 32+ cameras one late wake-up of this thread lost
@@ -62,6 +69,7 @@ void NodeReceiver::Stop() {
 }
 
 void NodeReceiver::Run() {
+  ApplyThreadSettings("node receiver thread", "mct-node-rx", std::nullopt, options_.rt_priority);
   while (!quit_.load(std::memory_order_relaxed)) {
     lcm_->handleTimeout(20);  // the callback runs here, on this thread
     heartbeat_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);

@@ -65,6 +65,9 @@ struct NodeReceiverOptions {
   // node's id (its own reports are skipped): shown in the status line (daemon/node_clock.h).
   std::string clock_channel;
   std::string node_id;
+  // node.rt_priority: SCHED_FIFO priority of the receiver thread and of LCM's receive thread
+  // under it (daemon/thread_settings.h); unset: SCHED_OTHER.
+  std::optional<int> rt_priority;
 };
 
 class NodeReceiver {

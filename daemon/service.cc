@@ -210,6 +210,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     ds.predictions_prefix = o.lcm.predictions_channel_prefix;
     ds.node_status_channel = o.lcm.node_status_channel;
     ds.status_url = o.lcm.url;
+    ds.rt_priority = o.node_rt_priority;
     for (const DaemonCameraOptions& c : o.cameras) ds.camera_ids.push_back(c.id);
     auto d = DetectStage::Create(ds, rig, detections.get(), publisher.get(), predictions.get());
     if (!d.ok()) return d.error();
@@ -253,6 +254,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   ro.test_loss_pct = ReceiveLossPctFromEnv();
   ro.clock_channel = o.lcm.node_clock_channel;
   ro.node_id = o.node_id;
+  ro.rt_priority = o.node_rt_priority;
   if (ro.test_loss_pct > 0.0)
     spdlog::warn("MCTRACKD_TEST_RECEIVE_LOSS_PCT: {} % of the node messages dropped (test hook)",
                  ro.test_loss_pct);

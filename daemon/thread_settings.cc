@@ -3,7 +3,12 @@
 #include <pthread.h>
 #include <sched.h>
 
+#include <algorithm>
+#include <cerrno>
+#include <cstdlib>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 
 #include <spdlog/spdlog.h>
 
@@ -26,6 +31,41 @@ void ApplyThreadSettings(const std::string& who, const std::string& name, std::o
       spdlog::warn("{}: cannot set SCHED_FIFO priority {}: {} (LimitRTPRIO / CAP_SYS_NICE)", who,
                    *rt_priority, std::strerror(e));
   }
+}
+
+namespace {
+
+// This process's thread ids (/proc/self/task), sorted.
+std::vector<pid_t> ThreadIds() {
+  std::vector<pid_t> ids;
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator("/proc/self/task", ec))
+    ids.push_back(static_cast<pid_t>(std::atoi(e.path().filename().c_str())));
+  std::sort(ids.begin(), ids.end());
+  return ids;
+}
+
+}  // namespace
+
+ThreadsStartedHere::ThreadsStartedHere() : before_(ThreadIds()) {}
+
+int ThreadsStartedHere::Apply(const std::string& who, const std::string& name,
+                              std::optional<int> rt_priority) const {
+  std::vector<pid_t> started;
+  const std::vector<pid_t> now = ThreadIds();
+  std::set_difference(now.begin(), now.end(), before_.begin(), before_.end(),
+                      std::back_inserter(started));
+  for (const pid_t tid : started) {
+    // What pthread_setname_np does for another thread of the process.
+    std::ofstream("/proc/self/task/" + std::to_string(tid) + "/comm") << name.substr(0, 15);
+    if (!rt_priority) continue;
+    sched_param sp{};
+    sp.sched_priority = *rt_priority;
+    if (sched_setscheduler(tid, SCHED_FIFO, &sp) != 0)  // a thread id: that thread only
+      spdlog::warn("{}: cannot set SCHED_FIFO priority {}: {} (LimitRTPRIO / CAP_SYS_NICE)", who,
+                   *rt_priority, std::strerror(errno));
+  }
+  return static_cast<int>(started.size());
 }
 
 }  // namespace mct::daemon

@@ -126,10 +126,12 @@ TEST_F(DaemonConfigTest, RolesAndFuseKeys) {
   EXPECT_FALSE(all->node_id.empty());  // the host name
   EXPECT_TRUE(all->fuse.cameras.empty());
   EXPECT_EQ(all->lcm.node_detections_channel_prefix, "MCTRACK_NODE_DETECTIONS_");
-  auto det = Read(Append("role: detect\nnode: {id: hall-a}\n"));
+  EXPECT_FALSE(all->node_rt_priority.has_value());  // SCHED_OTHER unless given
+  auto det = Read(Append("role: detect\nnode: {id: hall-a, rt_priority: 11}\n"));
   ASSERT_TRUE(det.ok()) << det.error().message;
   EXPECT_EQ(det->role, Role::kDetect);
   EXPECT_EQ(det->node_id, "hall-a");
+  EXPECT_EQ(det->node_rt_priority, std::optional<int>(11));
   // A fusion node without local cameras, receiving both of the calibration's.
   auto fuse = Read(
       "calibration: calibration.yaml\ncameras: []\nrole: fuse\n"
@@ -142,6 +144,9 @@ TEST_F(DaemonConfigTest, RolesAndFuseKeys) {
   EXPECT_EQ(fuse->fuse.queue_items, 64);
   ExpectError(Append("role: relay\n"), "role", "'relay'");
   ExpectError(Append("node: {id: ''}\n"), "node.id", "1..64 chars");
+  ExpectError(Append("role: detect\nnode: {rt_priority: 0}\n"), "node.rt_priority", "1..99");
+  // Role all sends and receives no node messages: the key would do nothing there.
+  ExpectError(Append("node: {rt_priority: 10}\n"), "node.rt_priority", "role all has no node");
   ExpectError(Append("fuse: {cameras: [cam1], fps: 30}\n"), "fuse.cameras", "only for role fuse");
   ExpectError(Append("role: fuse\nfuse: {cameras: [cam0], fps: 30}\n"), "fuse.cameras[0]",
               "is a local camera");

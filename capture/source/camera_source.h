@@ -40,7 +40,8 @@ struct SourceConfig {
   FramePoolOptions pool;                     // buffers allocated once, at Configure
   int64_t stall_timeout_ns = 1'000'000'000;  // watchdog; <= 0 disables it
   // SCHED_FIFO priority of the backend's own threads on the frame's path (Aravis: capture and
-  // software trigger; cameras[i].rt_priority); unset: SCHED_OTHER. A refusal is a notice.
+  // software trigger; sim: capture and the rig's trigger thread, at the highest of its cameras';
+  // cameras[i].rt_priority); unset: SCHED_OTHER. A refusal is a notice.
   std::optional<int> rt_priority;
   bool Check(std::string* why = nullptr) const;
 };

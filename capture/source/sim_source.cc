@@ -1,6 +1,8 @@
 // Simulated cameras and their software trigger (see sim_source.h).
 #include "capture/source/sim_source.h"
 
+#include <pthread.h>
+#include <sched.h>
 #include <time.h>
 
 #include <algorithm>
@@ -24,6 +26,16 @@ void CopyImage(const cv::Mat& src, const FrameHandle& dst) {
     return;
   }
   for (int y = 0; y < m.height; ++y) std::memcpy(dst.data() + y * m.stride, src.ptr(y), row);
+}
+
+// The calling thread at SCHED_FIFO `priority` (SourceConfig::rt_priority); unset: unchanged.
+// "" or why it was refused.
+std::string MakeRealtime(const std::optional<int>& priority) {
+  if (!priority) return "";
+  sched_param sp{};
+  sp.sched_priority = *priority;
+  const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+  return e == 0 ? "" : std::strerror(e);
 }
 
 }  // namespace
@@ -122,6 +134,12 @@ void SimSource::Trigger(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns
 }
 
 void SimSource::Run() {
+  (void)pthread_setname_np(pthread_self(), ("mct-sim-" + config().camera_id).substr(0, 15).c_str());
+  // A camera exposes and sends on its own hardware: at rt_priority its thread stands for that
+  // without waiting behind the host's other work (docs/cameras.md, "Real-time threads").
+  if (const std::string e = MakeRealtime(config().rt_priority); !e.empty())
+    ReportNotice("cannot make the capture thread SCHED_FIFO " +
+                 std::to_string(*config().rt_priority) + ": " + e);
   std::unique_lock<std::mutex> lock(mu_);
   while (true) {
     cv_.wait(lock, [&] { return quit_ || pending_; });
@@ -195,6 +213,8 @@ bool SimRigOptions::Check(int num_cameras, std::string* why) const {
     return fail("sim rig: time_offset_ns needs one value per camera");
   if (!rate_ppm.empty() && static_cast<int>(rate_ppm.size()) != num_cameras)
     return fail("sim rig: rate_ppm needs one value per camera");
+  if (!rt_priority.empty() && static_cast<int>(rt_priority.size()) != num_cameras)
+    return fail("sim rig: rt_priority needs one value per camera");
   for (const int64_t o : time_offset_ns)
     if (o < -1'000'000'000 || o > 1'000'000'000)
       return fail("sim rig: time_offset_ns must be within +-1 s");
@@ -257,6 +277,8 @@ Status SimRig::Configure() {
     c.height = cam.height;
     c.pool = options_.pool;
     c.stall_timeout_ns = options_.stall_timeout_ns;
+    const size_t k = static_cast<size_t>(&s - sources_.data());
+    if (k < options_.rt_priority.size()) c.rt_priority = options_.rt_priority[k];
     if (auto st = s->Configure(c); !st.ok()) return st;
   }
   return OkStatus();
@@ -274,7 +296,16 @@ Status SimRig::Start() {
   quit_ = false;
   sent_ = skipped_ = 0;
   running_ = true;
-  thread_ = std::thread([this] {
+  // The trigger thread stands for the trigger hardware: the highest of the cameras' priorities.
+  std::optional<int> priority;
+  for (auto& s : sources_)
+    if (s->config().rt_priority && (!priority || *s->config().rt_priority > *priority))
+      priority = s->config().rt_priority;
+  thread_ = std::thread([this, priority] {
+    (void)pthread_setname_np(pthread_self(), "mct-sim-trigger");
+    if (const std::string e = MakeRealtime(priority); !e.empty() && !sources_.empty())
+      sources_[0]->RigNotice("cannot make the sim trigger thread SCHED_FIFO " +
+                             std::to_string(*priority) + ": " + e);
     if (options_.trigger == SimTrigger::kFreerun)
       RunFreeRunning();
     else

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -58,6 +59,8 @@ class SimSource final : public CameraSource {
   // scene_offset_ns: the scene time shown minus the frame's grid time (free-running: the
   // camera's offset and rate drift; a preloaded camera shows its time_offset_ns instead).
   void Trigger(uint64_t sequence, int64_t t_ns, int64_t scene_offset_ns = 0);
+  // Trigger thread: a notice about the rig's trigger thread, shown with this camera's.
+  void RigNotice(const std::string& notice) { ReportNotice(notice); }
   int camera_index() const { return camera_index_; }
   int num_preloaded() const { return static_cast<int>(preloaded_.size()); }
   int SceneFrameFor(uint64_t sequence) const;
@@ -122,6 +125,9 @@ struct SimRigOptions {
   bool realtime_grid = false;
   std::vector<int64_t> time_offset_ns;  // kFreerun: empty or one per camera, |offset| <= 1 s
   std::vector<double> rate_ppm;         // kFreerun: empty or one per camera (needs no preload)
+  // Empty or one per camera: SourceConfig::rt_priority of its capture thread; the trigger
+  // thread takes the highest given (cameras[i].rt_priority).
+  std::vector<std::optional<int>> rt_priority;
   bool Check(int num_cameras, std::string* why = nullptr) const;
 };
 

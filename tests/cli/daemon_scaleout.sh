@@ -6,22 +6,30 @@
 # stopped and started again: the fusion node must report its cameras gone (journal), and back
 # within 2 s of the restart; its sequence restart is not counted as loss. The fusion node's
 # predictions keep the detection node in ROI tracking mode. A node detecting with
-# another calibration file is refused and reported, by the fusion node and in its own journal. ~9 s.
+# another calibration file is refused and reported, by the fusion node and in its own journal.
+# Where SCHED_FIFO may be set (root, CAP_SYS_NICE): both nodes run their threads on a frame's
+# path real-time (node.rt_priority, tracker.rt_priority, cameras[i].rt_priority; docs/cameras.md
+# "Real-time threads"), and each such thread, LCM's receive threads included, must be SCHED_FIFO
+# at that priority (/proc/PID/task/*/stat). ~9 s.
 source "$(dirname "$0")/lib.bash"
 daemon_lcm_python
 SLOW=1
 [ -n "${MCT_SANITIZER:-}" ] && SLOW=5
 FPS=15  # CI budget: 3 cameras detected and 3 tracked on 2 shared cores
 K=30  # preloaded frames the sim cycles: scene frame = seq mod K
+RT=0
+chrt -f 1 true 2>/dev/null && RT=1
+NODE_RT="" CAM_RT=""
+[ "$RT" = 0 ] || { NODE_RT=", rt_priority: 7"; CAM_RT=", rt_priority: 6"; }
 "$MCTRACK" simulate --preset rig3 --seed 1 --frames $K --no-images --corners exact \
   --out "$WORK/s" >/dev/null
 {
   echo "calibration: $WORK/s/gt/calibration.yaml"
   echo "role: detect"
-  echo "node: {id: det-a}"
+  echo "node: {id: det-a$NODE_RT}"
   echo "cameras:"
   for c in cam0 cam1 cam2; do
-    echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: $FPS, preload_frames: $K, seed: 1}}"
+    echo "  - {id: $c, backend: sim, params: {preset: rig3, fps: $FPS, preload_frames: $K, seed: 1}$CAM_RT}"
   done
 } > "$WORK/detect.yaml"
 # A second detection node with another calibration: the same file plus a comment, so another
@@ -38,11 +46,12 @@ echo "# an older copy" >> "$WORK/other_calibration.yaml"
 cat > "$WORK/fuse.yaml" <<EOF2
 calibration: $WORK/s/gt/calibration.yaml
 role: fuse
-node: {id: fusion}
+node: {id: fusion$NODE_RT}
 cameras: []
 fuse: {cameras: [cam0, cam1, cam2], fps: $FPS, node_timeout_ms: 300}
 EOF2
-export PY D GEN WORK SRC SLOW
+[ "$RT" = 0 ] || echo "tracker: {rt_priority: 8}" >> "$WORK/fuse.yaml"
+export PY D GEN WORK SRC SLOW RT
 timeout $((90 * SLOW)) unshare -n bash -c '
   set -euo pipefail
   source "$SRC/tests/cli/scaleout.bash"
@@ -53,6 +62,10 @@ timeout $((90 * SLOW)) unshare -n bash -c '
   det=$!
   for _ in $(seq $((100 * SLOW))); do grep -q "node det-a: joined" "$WORK/fuse.log" && break; sleep 0.1; done
   sleep $SLOW
+  if [ "$RT" = 1 ]; then
+    thread_policies $fuse > "$WORK/fuse.threads"
+    thread_policies $det > "$WORK/detect.threads"
+  fi
   kill -TERM $det; wait $det
   for _ in $(seq $((50 * SLOW))); do grep -q "node det-a: not heard" "$WORK/fuse.log" && break; sleep 0.1; done
   sleep 0.2
@@ -67,6 +80,26 @@ timeout $((90 * SLOW)) unshare -n bash -c '
   sleep 0.3; kill -INT $rec; wait $rec || true
 ' || fail "a node or the subscriber failed: $(tail -3 "$WORK/fuse.log" 2>/dev/null)"
 grep -E "node det-|stopped after" "$WORK/fuse.log" || true
+if [ "$RT" = 1 ]; then
+  source "$SRC/tests/cli/scaleout.bash"
+  ! grep -i "cannot set SCHED_FIFO\|cannot make" "$WORK/fuse.log" "$WORK/detect1.log" ||
+    fail "a real-time setting was refused"
+  # The fusion node: the receiver thread and LCM's under it (node.rt_priority), the tracker
+  # thread (frame sets, solve, poses and predictions sent: tracker.rt_priority).
+  expect_fifo "$WORK/fuse.threads" 7 mct-node-rx mct-node-lcm ||
+    fail "fusion node: $(cat "$WORK/fuse.threads" | tr '\n' ';')"
+  expect_fifo "$WORK/fuse.threads" 8 mct-tracker || fail "fusion node's tracker thread"
+  # The detection node: the sender and the predictions' receive threads (node.rt_priority);
+  # each camera's detection and sim capture threads and the sim trigger thread (rt_priority).
+  expect_fifo "$WORK/detect.threads" 7 mct-node-tx mct-pred-rx mct-pred-lcm ||
+    fail "detection node: $(cat "$WORK/detect.threads" | tr '\n' ';')"
+  expect_fifo "$WORK/detect.threads" 6 mct-det-cam0 mct-det-cam1 mct-det-cam2 mct-sim-cam0 \
+    mct-sim-cam1 mct-sim-cam2 mct-sim-trigger ||
+    fail "detection node's camera threads: $(cat "$WORK/detect.threads" | tr '\n' ';')"
+  echo "ok: real-time threads $(awk '$2 == 1 {printf "%s ", $1}' "$WORK/fuse.threads" "$WORK/detect.threads")"
+else
+  echo "note: SCHED_FIFO not permitted here: the real-time threads were not checked"
+fi
 grep -q "node det-a: joined" "$WORK/fuse.log" || fail "the fusion node never heard the detection node"
 grep -q "node det-a: not heard for .* cameras .*cam0.* gone" "$WORK/fuse.log" ||
   fail "the stopped detection node's cameras were not reported gone"

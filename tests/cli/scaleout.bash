@@ -67,3 +67,32 @@ start_fusion() {
 udp_drops() {
   ss -uanpmO | sed -nE 's/.*:([0-9]{1,4}) +[^ ]+ +users:\(\("([^"]+)".*skmem:\(r([0-9]+),rb([0-9]+),.*,d([0-9]+)\).*/port \1 recv_q \3 rcvbuf \4 drops \5 \2/p'
 }
+
+# thread_policies PID: one line per thread of process PID, "NAME POLICY PRIORITY" (from
+# /proc/PID/task/TID/stat: policy 0 = SCHED_OTHER, 1 = SCHED_FIFO; the real-time priority).
+thread_policies() {
+  python3 - "$1" <<'PY'
+import os, sys
+pid = sys.argv[1]
+for tid in sorted(os.listdir("/proc/%s/task" % pid), key=int):
+    try:
+        stat = open("/proc/%s/task/%s/stat" % (pid, tid)).read()
+    except OSError:
+        continue  # ended meanwhile
+    name = stat[stat.index("(") + 1:stat.rindex(")")]
+    f = stat[stat.rindex(")") + 2:].split()  # f[0] is field 3 (state)
+    print(name.replace(" ", "_"), f[38], f[37])  # fields 41 (policy) and 40 (rt_priority)
+PY
+}
+
+# expect_fifo FILE PRIORITY NAME...: every thread NAME (a regular expression matching the
+# whole name) listed in FILE (thread_policies) is SCHED_FIFO at PRIORITY, and there is one.
+expect_fifo() {
+  local file=$1 prio=$2 name
+  shift 2
+  for name in "$@"; do
+    awk -v n="^$name\$" -v p="$prio" '$1 ~ n {seen = 1; if ($2 != 1 || $3 != p) bad = bad " " $0}
+      END {if (!seen) {print "no thread " n; exit 1} if (bad) {print "not SCHED_FIFO " p ":" bad; exit 1}}' \
+      "$file" || return 1
+  done
+}
