@@ -20,8 +20,13 @@
 # dropped counters and the softnet backlog drops (where a datagram can be lost on the way).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
 #        [--replay-only] [--deadline-ms MS]   (frame_sets.deadline_ms of the fusion node, default 50)
-#        [--one-url] [--recv-buf BYTES] [--per-node]
+#        [--one-url] [--recv-buf BYTES] [--per-node] [--rt P]
 # --per-node: lcm.predictions_per_node (each detection node's predictions on a port of its own).
+# --rt P: the nodes' threads on a frame's path at SCHED_FIFO P (docs/scale-out.md "Real-time
+# threads": node.rt_priority and cameras[i].rt_priority on the real node, node.rt_priority and
+# tracker.rt_priority on the fusion node) and the replayers (which stand for other hosts' nodes)
+# under chrt -f P; the probes (pose recorder, node_phases.py) stay SCHED_OTHER. Each node's
+# SCHED_FIFO threads are printed.
 # With real detection: the real node's phases from its node_detections_t stamps
 # (bench/node_phases.py) and the UDP datagrams delivered in its namespace (/proc/net/snmp).
 set -euo pipefail
@@ -35,6 +40,7 @@ DEADLINE=50
 SPLIT=1
 RECV_BUF=
 PER_NODE=false
+RT=
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=$2; shift 2 ;;
@@ -46,6 +52,7 @@ while [ $# -gt 0 ]; do
     --one-url) SPLIT=0; shift ;;
     --recv-buf) RECV_BUF=$2; shift 2 ;;
     --per-node) PER_NODE=true; shift ;;
+    --rt) RT=$2; shift 2 ;;
     *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
   esac
 done
@@ -72,7 +79,9 @@ if [ "$SPLIT" = 0 ]; then  # the keys a build without them does not know (MCTRAC
   LCM_FUSE="{url: \"$RNURL\"}"
   LCM_DETECT="{url: \"$RPURL\"}"
 fi
-export D GEN PY WORK SRC DURATION FPS URL NURL PURL K REAL
+NODE_RT="" CAM_RT="" CHRT=""
+[ -z "$RT" ] || { NODE_RT=", rt_priority: $RT"; CAM_RT=", rt_priority: $RT"; CHRT="chrt -f $RT"; }
+export D GEN PY WORK SRC DURATION FPS URL NURL PURL K REAL CHRT
 for N in $COUNTS; do
   R=$WORK/n$N
   mkdir -p "$R"
@@ -83,22 +92,23 @@ for N in $COUNTS; do
   {
     echo "calibration: $R/s/gt/calibration.yaml"
     echo "role: detect"
-    echo "node: {id: det-real}"
+    echo "node: {id: det-real$NODE_RT}"
     echo "lcm: $LCM_DETECT"
     echo "cameras:"
     for c in $(seq 0 7); do
-      echo "  - {id: cam$c, backend: sim, params: {scene: $R/scene.yaml, fps: $FPS, preload_frames: $K, seed: 1, realtime_grid: true}}"
+      echo "  - {id: cam$c, backend: sim, params: {scene: $R/scene.yaml, fps: $FPS, preload_frames: $K, seed: 1, realtime_grid: true}$CAM_RT}"
     done
   } > "$R/detect.yaml"
   cat > "$R/fuse.yaml" <<EOF2
 calibration: $R/s/gt/calibration.yaml
 role: fuse
-node: {id: fusion}
+node: {id: fusion$NODE_RT}
 cameras: []
 fuse: {cameras: [$all], fps: $FPS, node_timeout_ms: 300}
 frame_sets: {deadline_ms: $DEADLINE}
 lcm: $LCM_FUSE
 EOF2
+  [ -z "$RT" ] || echo "tracker: {rt_priority: $RT}" >> "$R/fuse.yaml"
   # The replayed cameras cam8.. split over namespaces 2-4.
   rest=$((N - 8))
   groups=("" "" "")
@@ -124,10 +134,10 @@ EOF2
       u=$(sed -n "s/.*predictions for this node on \([^ ]*\) .*/\1/p" "$R/detect.log" | head -1)
       echo "${u:-$PURL}" > "$R/purl"
     else
-      nsenter -t ${kids[0]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
+      nsenter -t ${kids[0]} -n $CHRT "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
         --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
         --node-id replay-1 --cameras cam0,cam1,cam2,cam3,cam4,cam5,cam6,cam7 \
-        --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
+        --duration $((DURATION + 6)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
       det=
       : > "$R/detect.log"
@@ -136,9 +146,9 @@ EOF2
     for g in "$G1" "$G2" "$G3"; do
       i=$((i + 1))
       [ -n "$g" ] || continue
-      nsenter -t ${kids[$((i - 1))]} -n "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
+      nsenter -t ${kids[$((i - 1))]} -n $CHRT "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
         --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
-        --node-id replay-$i --cameras "$g" --duration $((DURATION + 4)) >>"$R/nodes.log" 2>&1 &
+        --node-id replay-$i --cameras "$g" --duration $((DURATION + 6)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
     done
     phases=
@@ -168,6 +178,11 @@ EOF2
     rx1=$(rxb)
     u1=$(udp_in)
     wait $cpusampler || true
+    {  # after the window: which threads ran SCHED_FIFO (thread_policies: name, policy 1 = FIFO, priority)
+      echo "  SCHED_FIFO threads: fusion node: $(thread_policies $fuse | awk "\$2 == 1 {printf \"%s \", \$1}")"
+      [ -z "$det" ] || echo "  real node: $(thread_policies $det | awk "\$2 == 1 {printf \"%s \", \$1}")"
+      [ ${#pids[@]} -eq 0 ] || echo "  replayers: $(for p in "${pids[@]}"; do chrt -p $p | sed -n "s/.*policy: //p" | head -1; done | sort | uniq -c | tr "\n" " ")"
+    } > "$R/threads" 2>&1 || true
     python3 - "$procs" "$(cat "$R/c0")" "$(cat "$R/c1")" $cpu_window $(getconf CLK_TCK) "${det:-}" "${phases:-}" > "$R/cpu_procs" <<"PYC" || true
 import sys
 procs, c0, c1 = sys.argv[1].split(), sys.argv[2].split(), sys.argv[3].split()
@@ -204,7 +219,8 @@ PYC
     sleep 0.3; kill -INT $rec; wait $rec || true
     kill "${kids[@]}" 2>/dev/null || true
   ' >"$R/out" 2>&1 || echo "(the namespace script failed for $N cameras: $R/out)"
-  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, per-node predictions $PER_NODE, recv_buf ${RECV_BUF:-default} (load $(cut -d' ' -f1 /proc/loadavg))"
+  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, per-node predictions $PER_NODE, recv_buf ${RECV_BUF:-default}, SCHED_FIFO ${RT:-off} (load $(cut -d' ' -f1 /proc/loadavg))"
+  cat "$R/threads" 2>/dev/null || true
   sed 's/^/  /' "$R/drops" 2>/dev/null || true
   cat "$R/cpu_procs" "$R/udp_in" "$R/phases" 2>/dev/null || true
   grep -hE "node [a-z0-9-]+: [0-9]+ detections|stopped after|latency over" "$R/log" |
