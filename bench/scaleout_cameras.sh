@@ -137,7 +137,7 @@ EOF2
       nsenter -t ${kids[0]} -n $CHRT "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
         --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
         --node-id replay-1 --cameras cam0,cam1,cam2,cam3,cam4,cam5,cam6,cam7 \
-        --duration $((DURATION + 6)) >>"$R/nodes.log" 2>&1 &
+        --duration $((DURATION + 60)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
       det=
       : > "$R/detect.log"
@@ -148,7 +148,7 @@ EOF2
       [ -n "$g" ] || continue
       nsenter -t ${kids[$((i - 1))]} -n $CHRT "$PY" "$SRC/tests/lcm/replay_detections.py" --types "$GEN" \
         --url "$NURL" --detections "$R/s/detections.jsonl" --calibration-id "$cal" --fps "$FPS" \
-        --node-id replay-$i --cameras "$g" --duration $((DURATION + 6)) >>"$R/nodes.log" 2>&1 &
+        --node-id replay-$i --cameras "$g" --duration $((DURATION + 60)) >>"$R/nodes.log" 2>&1 &
       pids+=($!)
     done
     phases=
@@ -199,8 +199,11 @@ print("  CPU %% of 2 cores over the window: %s; sum %.1f %%" % ("; ".join(parts)
 PYC
     echo "$u0 $u1" | awk -v d=$DURATION "{printf \"  namespace 1 (the real node): %.0f UDP datagrams/s delivered to its sockets, %.0f/s to no socket\\n\", (\$3 - \$1) / d, (\$4 - \$2) / d}" > "$R/udp_in"
     echo "$rx0 $rx1" > "$R/rx_bytes"
-    [ ${#pids[@]} -eq 0 ] || wait "${pids[@]}" || true
-    [ ${#pids[@]} -gt 0 ] || sleep 2
+    # The replayers send until here (their --duration is far beyond the window: under load the
+    # window starts seconds after them, and a window reaching past their end measured sets
+    # waiting for the deadline for cameras no longer sent).
+    [ ${#pids[@]} -eq 0 ] || { kill -TERM "${pids[@]}" 2>/dev/null; wait "${pids[@]}" || true; }
+    sleep 2
     {
       echo "softnet backlog drops (all CPUs, the whole machine) during the run: $(($(python3 -c \
         "print(sum(int(l.split()[1], 16) for l in open(\"/proc/net/softnet_stat\")))") - sd0))"
