@@ -22,6 +22,8 @@ Result<std::unique_ptr<NodeReceiver>> NodeReceiver::Create(const NodeReceiverOpt
   r->out_ = out;
   r->snapshot_ = std::move(snapshot);
   r->cameras_.resize(options.cameras.size());
+  r->camera_node_ = std::make_unique<std::atomic<int>[]>(options.cameras.size());
+  for (size_t k = 0; k < options.cameras.size(); ++k) r->camera_node_[k].store(-1);
   // A receive buffer for bursts of every camera's detections of a trigger (unless the URL sets
   // one): the kernel's default drops them while this thread waits for a core.
   auto l = OpenLcm("lcm.node_detections_url (default lcm.url)", options.url,
@@ -148,6 +150,7 @@ void NodeReceiver::Handle(const lcm::ReceiveBuffer* rbuf, const std::string& /*c
   Camera& cam = cameras_[r];
   if (cam.node != node_index) cam.last_seq = -1;  // moved to another node: a new sequence
   cam.node = node_index;
+  camera_node_[r].store(node_index, std::memory_order_relaxed);
   // A restarted node counts from 0 again: a smaller sequence starts over, no loss counted.
   if (cam.last_seq >= 0 && message_.frame_seq > cam.last_seq + 1) {
     const uint64_t gap = static_cast<uint64_t>(message_.frame_seq - cam.last_seq - 1);
@@ -178,10 +181,9 @@ NodeReceiver::CameraView NodeReceiver::camera(int r, int64_t now_ns) const {
   return v;
 }
 
-std::string NodeReceiver::CameraNode(int r) const {
+std::string NodeReceiver::NodeId(int node) const {
   std::lock_guard<std::mutex> lock(mu_);
-  const int node = cameras_[r].node;
-  return node >= 0 ? nodes_[node].id : std::string();
+  return node >= 0 && node < static_cast<int>(nodes_.size()) ? nodes_[node].id : std::string();
 }
 
 uint64_t NodeReceiver::NodeLate(const Node& n, const std::vector<uint64_t>& late) const {

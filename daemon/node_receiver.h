@@ -29,6 +29,7 @@
 #include "daemon/bounded_queue.h"
 #include "daemon/node_clock.h"
 #include "daemon/pipeline_types.h"
+#include "daemon/prediction_routes.h"
 #include "mctrack/node_detections_t.hpp"
 #include "mctrack/node_status_t.hpp"
 
@@ -70,13 +71,13 @@ struct NodeReceiverOptions {
   std::optional<int> rt_priority;
 };
 
-class NodeReceiver {
+class NodeReceiver final : public CameraNodes {
  public:
   using SnapshotFn = std::function<std::shared_ptr<const RigSnapshot>()>;
   static Result<std::unique_ptr<NodeReceiver>> Create(const NodeReceiverOptions& options,
                                                       BoundedQueue<CameraDetections>* out,
                                                       SnapshotFn snapshot);
-  ~NodeReceiver();
+  ~NodeReceiver() override;
   void Start();
   void Stop();  // joins
 
@@ -89,8 +90,12 @@ class NodeReceiver {
     uint64_t lost = 0;
   };
   CameraView camera(int r, int64_t now_ns) const;
-  // The id of the node whose detections of camera r were last used; "" when none yet.
-  std::string CameraNode(int r) const;
+  // CameraNodes (lcm.predictions_per_node): the node whose detections of camera r were last
+  // used (its index into the nodes, stable; -1: none yet), without a lock; and its id.
+  int CameraNodeIndex(int r) const override {
+    return camera_node_[r].load(std::memory_order_relaxed);
+  }
+  std::string NodeId(int node) const override;
   // Supervisor: logs what changed since the last call (joined, gone, back, calibration refused
   // or matching again); `late` = per daemon camera, frames the assembler could not place.
   // Returns the status line's part ("" when every node is fine).
@@ -153,6 +158,8 @@ class NodeReceiver {
   mutable std::mutex mu_;  // nodes_, cameras_
   std::vector<Node> nodes_;
   std::vector<Camera> cameras_;
+  // cameras_[r].node, for CameraNodeIndex (written with it under mu_, read without).
+  std::unique_ptr<std::atomic<int>[]> camera_node_;
   uint64_t malformed_ = 0;
   uint64_t loss_state_ = 0x9e3779b97f4a7c15ULL;  // test_loss_pct's generator (receiver thread)
   std::atomic<bool> quit_{false};

@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include "capture/source/camera_source.h"
+#include "daemon/prediction_routes.h"
 
 namespace mct::daemon {
 
@@ -178,29 +179,35 @@ void Publisher::PublishNodeStatus(const mctrack::node_status_t& status) {
   if (Send(options_.node_status_channel, std::string(), status) != 0) ++failures_;
 }
 
-void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predictions,
-                                   const std::string& to_node) {
+void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predictions) {
   std::lock_guard<std::mutex> lock(mu_);
-  lcm::LCM* to = predictions_to_;
-  if (options_.predictions_per_node) {
-    if (to_node.empty()) return;  // no node sends this camera (yet): nobody to tell
-    auto it = node_predictions_.find(to_node);
-    if (it == node_predictions_.end()) {  // once per node: a send socket, no receive thread
-      const std::string url = options_.NodePredictionsUrl(to_node);
-      auto l = OpenLcm("lcm.predictions_per_node", url, "for node " + to_node);
-      if (l.ok())
-        spdlog::info("predictions for node {} on {} (lcm.predictions_per_node)", to_node, url);
-      else
-        spdlog::error("{}", l.error().message);
-      it = node_predictions_.emplace(to_node, l.ok() ? std::move(*l) : nullptr).first;
-    }
-    if (!it->second) {
-      ++failures_;
-      return;
-    }
-    to = it->second.get();
-  }
-  if (Send(options_.predictions_channel_prefix, predictions.camera_id, predictions, to) != 0)
+  if (Send(options_.predictions_channel_prefix, predictions.camera_id, predictions,
+           predictions_to_) != 0)
+    ++failures_;
+}
+
+int Publisher::PredictionsRoute(const std::string& node_id) {
+  if (node_id.empty()) return PredictionRoutes::kNoRoute;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (auto it = node_routes_.find(node_id); it != node_routes_.end()) return it->second;
+  // Once per node: a send socket, no receive thread.
+  const std::string url = options_.NodePredictionsUrl(node_id);
+  auto l = OpenLcm("lcm.predictions_per_node", url, "for node " + node_id);
+  if (l.ok())
+    spdlog::info("predictions for node {} on {} (lcm.predictions_per_node)", node_id, url);
+  else
+    spdlog::error("{}", l.error().message);
+  node_lcm_.push_back(l.ok() ? std::move(*l) : nullptr);
+  const int route = static_cast<int>(node_lcm_.size()) - 1;
+  node_routes_.emplace(node_id, route);
+  return route;
+}
+
+void Publisher::PublishPredictions(const mctrack::marker_predictions_t& predictions, int route) {
+  if (route < 0) return;  // no node sends this camera (yet): nobody to tell
+  std::lock_guard<std::mutex> lock(mu_);
+  lcm::LCM* to = route < static_cast<int>(node_lcm_.size()) ? node_lcm_[route].get() : nullptr;
+  if (!to || Send(options_.predictions_channel_prefix, predictions.camera_id, predictions, to) != 0)
     ++failures_;
 }
 

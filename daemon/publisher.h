@@ -69,11 +69,16 @@ class Publisher {
   // node_status_channel. True if LCM took the message.
   bool PublishNodeDetections(const mctrack::node_detections_t& detections);
   void PublishNodeStatus(const mctrack::node_status_t& status);
-  // On predictions_channel_prefix + camera id (role fuse, for each received camera). With
-  // lcm.predictions_per_node to node `to_node`'s own URL (opened at its first use; "" = the
-  // camera's node not heard yet: nothing sent), else on lcm.predictions_url.
-  void PublishPredictions(const mctrack::marker_predictions_t& predictions,
-                          const std::string& to_node = std::string());
+  // On predictions_channel_prefix + camera id (role fuse, for each received camera), on
+  // lcm.predictions_url.
+  void PublishPredictions(const mctrack::marker_predictions_t& predictions);
+  // lcm.predictions_per_node: the route to node `node_id`'s own URL, opened at the first call
+  // for that node (its id -> a route, once per node; a URL that cannot be opened is journaled
+  // once and each message to it counted failed); "": kNoRoute. The same route for the same id.
+  int PredictionsRoute(const std::string& node_id);
+  // ... and to that route (PredictionRoutes::kNoRoute: the camera's node is not heard yet,
+  // nothing sent).
+  void PublishPredictions(const mctrack::marker_predictions_t& predictions, int route);
   uint64_t failures() const;
 
  private:
@@ -91,8 +96,10 @@ class Publisher {
   std::unique_ptr<lcm::LCM> nodes_lcm_, predictions_lcm_;
   lcm::LCM* nodes_to_ = nullptr;
   lcm::LCM* predictions_to_ = nullptr;
-  // predictions_per_node: node id -> LCM on its NodePredictionsUrl (null: did not open).
-  std::map<std::string, std::unique_ptr<lcm::LCM>> node_predictions_;
+  // predictions_per_node: node id -> route (an index into node_lcm_); each route's LCM on its
+  // node's NodePredictionsUrl (null: did not open).
+  std::map<std::string, int> node_routes_;
+  std::vector<std::unique_ptr<lcm::LCM>> node_lcm_;
   mutable std::mutex mu_;
   uint64_t failures_ = 0;
   mctrack::object_pose_t pose_;  // the reused messages, channel name and buffer (under mu_)

@@ -234,9 +234,6 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   if (o.role == Role::kFuse) {
     ts.first_remote_camera = n - static_cast<int>(o.fuse.cameras.size());
     ts.node_id = o.node_id;
-    // The receiver (made below, before any frame set) knows which node sends which camera.
-    if (o.lcm.predictions_per_node)
-      ts.camera_node = [this](int r) { return receiver ? receiver->CameraNode(r) : std::string(); };
   }
   ts.test_hang_after_ns = HangAfterNsFromEnv();
   StallFromEnv(&ts);
@@ -262,6 +259,8 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   auto r = NodeReceiver::Create(ro, detections.get(), [st] { return st->snapshot(); });
   if (!r.ok()) return r.error();
   receiver = std::move(*r);
+  // The receiver knows which node sends which camera: their predictions go to its URL.
+  if (o.lcm.predictions_per_node) tracking->SetCameraNodes(receiver.get());
   return OkStatus();
 }
 

@@ -64,6 +64,15 @@ Result<std::unique_ptr<TrackingStage>> TrackingStage::Create(const TrackingStage
 
 TrackingStage::~TrackingStage() { Stop(); }
 
+void TrackingStage::SetCameraNodes(const CameraNodes* nodes) {
+  const int remote = options_.first_remote_camera < 0
+                         ? 0
+                         : options_.assembler.num_cameras - options_.first_remote_camera;
+  Publisher* p = publisher_;
+  routes_ = std::make_unique<PredictionRoutes>(
+      remote, nodes, [p](const std::string& id) { return p->PredictionsRoute(id); });
+}
+
 void TrackingStage::Start() {
   quit_ = false;
   start_ns_ = MonotonicNowNs();
@@ -362,10 +371,10 @@ void TrackingStage::Predict() {
       stamp.camera_id = &rig.camera(static_cast<int>(k)).id;
       stamp.realtime_minus_mono_ns = RealtimeMinusMonotonicNs();
       ToMarkerPredictions(quads_, next_t_ns, stamp, &prediction_message_);
-      if (options_.camera_node)
+      if (routes_)
         publisher_->PublishPredictions(
             prediction_message_,
-            options_.camera_node(static_cast<int>(k) - options_.first_remote_camera));
+            routes_->Route(static_cast<int>(k) - options_.first_remote_camera));
       else
         publisher_->PublishPredictions(prediction_message_);
     }

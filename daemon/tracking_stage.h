@@ -25,6 +25,7 @@
 #include "daemon/camera_health.h"
 #include "daemon/latency_histogram.h"
 #include "daemon/pipeline_types.h"
+#include "daemon/prediction_routes.h"
 #include "daemon/publisher.h"
 #include "daemon/stats.h"
 #include "mctrack/marker_predictions_t.hpp"
@@ -41,9 +42,6 @@ struct TrackingStageOptions {
   // predictions are published for them (marker_predictions_t, with this node id). -1: none.
   int first_remote_camera = -1;
   std::string node_id;
-  // lcm.predictions_per_node: the node sending received camera r (0 = first_remote_camera),
-  // "" when none yet; its predictions go to that node's URL. Empty function: one URL for all.
-  std::function<std::string(int)> camera_node;
   // The installed calibration's path: tracker.auto_heal writes the healed one next to it.
   std::string calibration_path;
   std::optional<int> rt_priority;  // SCHED_FIFO priority of the thread (tracker.rt_priority)
@@ -97,6 +95,9 @@ class TrackingStage {
   ~TrackingStage();
   // Before Start(): every assembled set is also offered to the recorder (borrowed, may be null).
   void SetRecorder(Recorder* recorder) { recorder_ = recorder; }
+  // Before Start(), lcm.predictions_per_node: who sends each received camera (r = 0 is
+  // first_remote_camera; borrowed); its predictions go to that node's URL. None: one URL.
+  void SetCameraNodes(const CameraNodes* nodes);
   void Start();
   void Stop();  // joins
 
@@ -174,6 +175,7 @@ class TrackingStage {
   std::vector<int> used_cameras_;  // calibration camera indices of the accepted solve
   std::vector<PredictedQuad> quads_;
   mctrack::marker_predictions_t prediction_message_;  // reused (remote cameras)
+  std::unique_ptr<PredictionRoutes> routes_;          // SetCameraNodes, else null
   std::vector<int64_t> camera_offset_ns_;  // calibration camera order: frame time - set time
   std::vector<int64_t> next_frame_ns_;     // daemon camera order: expected next frame time
 

@@ -17,6 +17,7 @@
 #include "core/base/input_file.h"
 #include "daemon/camera_healer.h"
 #include "daemon/latency_histogram.h"
+#include "daemon/prediction_routes.h"
 #include "daemon/publisher.h"
 #include "daemon/stats.h"
 #include "daemon/tracking_stage.h"
@@ -345,6 +346,45 @@ TEST(TrackingStage, ReceivedCamerasArePredictedForTheirNextFrameAfterNow) {
       }
     }
   }
+}
+
+// lcm.predictions_per_node: a received camera's route is resolved when its node changes (a
+// node heard after the start, a camera moved to another node) and not per frame set: no
+// look-up of the node's id there (it locks the receiver and copies a string).
+TEST(PredictionRoutes, ResolvedOnlyWhenACamerasNodeChanges) {
+  struct Nodes : CameraNodes {
+    std::vector<int> index{-1, -1};
+    std::vector<std::string> ids{"det-a", "det-b"};
+    mutable int id_calls = 0;
+    int CameraNodeIndex(int r) const override { return index[r]; }
+    std::string NodeId(int node) const override {
+      ++id_calls;
+      return ids[node];
+    }
+  } nodes;
+  std::vector<std::string> resolved;
+  PredictionRoutes routes(2, &nodes, [&](const std::string& id) {
+    resolved.push_back(id);
+    return id == "det-a" ? 7 : 9;
+  });
+  // No node heard yet: nobody to tell, nothing resolved.
+  EXPECT_EQ(routes.Route(0), PredictionRoutes::kNoRoute);
+  EXPECT_EQ(routes.Route(1), PredictionRoutes::kNoRoute);
+  EXPECT_TRUE(resolved.empty());
+  // det-a is heard for both cameras after the start: each resolved once, then cached.
+  nodes.index = {0, 0};
+  for (int set = 0; set < 100; ++set) {
+    EXPECT_EQ(routes.Route(0), 7);
+    EXPECT_EQ(routes.Route(1), 7);
+  }
+  EXPECT_EQ(resolved, (std::vector<std::string>{"det-a", "det-a"}));
+  EXPECT_EQ(nodes.id_calls, 2);
+  // Camera 1 moves to det-b (det-a restarted without it): resolved again, camera 0 untouched.
+  nodes.index[1] = 1;
+  EXPECT_EQ(routes.Route(1), 9);
+  EXPECT_EQ(routes.Route(0), 7);
+  EXPECT_EQ(resolved, (std::vector<std::string>{"det-a", "det-a", "det-b"}));
+  EXPECT_EQ(nodes.id_calls, 3);
 }
 
 TEST(PredictionBoard, APredictionOfAnotherCalibrationIsNotRead) {
