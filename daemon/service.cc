@@ -210,6 +210,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     ds.predictions_prefix = o.lcm.predictions_channel_prefix;
     ds.node_status_channel = o.lcm.node_status_channel;
     ds.status_url = o.lcm.url;
+    ds.rt_priority = o.node_rt_priority;
     for (const DaemonCameraOptions& c : o.cameras) ds.camera_ids.push_back(c.id);
     auto d = DetectStage::Create(ds, rig, detections.get(), publisher.get(), predictions.get());
     if (!d.ok()) return d.error();
@@ -233,9 +234,6 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   if (o.role == Role::kFuse) {
     ts.first_remote_camera = n - static_cast<int>(o.fuse.cameras.size());
     ts.node_id = o.node_id;
-    // The receiver (made below, before any frame set) knows which node sends which camera.
-    if (o.lcm.predictions_per_node)
-      ts.camera_node = [this](int r) { return receiver ? receiver->CameraNode(r) : std::string(); };
   }
   ts.test_hang_after_ns = HangAfterNsFromEnv();
   StallFromEnv(&ts);
@@ -253,6 +251,7 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   ro.test_loss_pct = ReceiveLossPctFromEnv();
   ro.clock_channel = o.lcm.node_clock_channel;
   ro.node_id = o.node_id;
+  ro.rt_priority = o.node_rt_priority;
   if (ro.test_loss_pct > 0.0)
     spdlog::warn("MCTRACKD_TEST_RECEIVE_LOSS_PCT: {} % of the node messages dropped (test hook)",
                  ro.test_loss_pct);
@@ -260,6 +259,8 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   auto r = NodeReceiver::Create(ro, detections.get(), [st] { return st->snapshot(); });
   if (!r.ok()) return r.error();
   receiver = std::move(*r);
+  // The receiver knows which node sends which camera: their predictions go to its URL.
+  if (o.lcm.predictions_per_node) tracking->SetCameraNodes(receiver.get());
   return OkStatus();
 }
 
