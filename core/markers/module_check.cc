@@ -195,4 +195,46 @@ bool IdentityHolds(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& co
   return true;
 }
 
+ModuleDecode DecodeModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                           const DictionaryModules& dictionary, bool inverted) {
+  CV_Assert(gray.type() == CV_8UC1);
+  ModuleDecode out;
+  if (dictionary.total == 0) return out;
+  const int total = dictionary.total, modules = total * total;
+  double means[kMaxTotal * kMaxTotal];
+  if (!SampleModules(gray, corners, total, means)) return out;
+  const auto fit = [&](int e) { return inverted ? std::min(e, modules - e) : e; };
+  const PreparedModules prepared(means, modules);
+  int best = modules + 1, second = modules + 1, best_mask = -1;
+  for (int m = 0; m < dictionary.size() * 4; ++m) {
+    const int raw = prepared.Errors(dictionary.bright[m], dictionary.bright_count[m]);
+    if (raw < 0) continue;
+    const int e = fit(raw);
+    if (e < best) {
+      second = best;
+      best = e;
+      best_mask = m;
+    } else if (e < second) {
+      second = e;
+    }
+  }
+  if (best_mask < 0 || second <= best) return out;  // none, or a tie: no identity
+  // Reading `r` of the mask grid is the quad's corners turned by one of 4 steps; the samples are
+  // symmetric about each module's centre, so the turned quad's reading 0 has the same errors.
+  const int id = best_mask / 4;
+  for (int k = 0; k < 4; ++k) {
+    std::array<Eigen::Vector2d, 4> turned;
+    for (int i = 0; i < 4; ++i) turned[i] = corners[(i + k) % 4];
+    const ModuleCheckSummary s = CheckModules(gray, turned, dictionary.bits[id]);
+    if (s.valid && fit(s.errors) == best) {
+      out.valid = true;
+      out.id = id;
+      out.rotation = k;
+      out.errors = best;
+      return out;
+    }
+  }
+  return out;
+}
+
 }  // namespace mct

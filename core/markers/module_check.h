@@ -54,4 +54,18 @@ struct DictionaryModules {
 bool IdentityHolds(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
                    const DictionaryModules& dictionary, int id, bool inverted);
 
+// The dictionary marker that fits a quad's modules best (any id, any quarter turn, either
+// polarity if inverted prints are allowed), each candidate classified as IdentityHolds does.
+// OpenCV 4.6 reads a candidate's bits from a nearest-neighbour warp at 4 px per module with no
+// cell margin, so on a 10-15 px marker each cell's count mixes its neighbours' blur and a true
+// marker fails to decode; the mean of 5 bilinear samples at the module centres reads it.
+struct ModuleDecode {
+  bool valid = false;  // sampled, and one reading fits strictly better than any other
+  int id = -1;
+  int rotation = 0;  // the quad's corners c[(i + rotation) % 4] are the marker's c0..c3
+  int errors = 0;    // disagreeing modules of that reading (in its polarity)
+};
+ModuleDecode DecodeModules(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                           const DictionaryModules& dictionary, bool inverted);
+
 }  // namespace mct
