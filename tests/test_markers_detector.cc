@@ -355,6 +355,26 @@ TEST(MarkerDetector, FindsClosePackedSmallMarkers) {
   EXPECT_LE(r.wrong, r.opencv_wrong);  // duplicates, wrong ids and misplaced quads
 }
 
+// The candidates OpenCV 4.6 fails to decode on the same grids (4 px per module, nearest
+// neighbour, no cell margin), read again from their module centres (rescue_rejected): measured
+// (2026-12-24) 169 of 200 with no wrong detection, against 101 without. Corners within 1.5 px
+// (CountMatches); the edge-line fit and the tracked-marker verification run on every one.
+TEST(MarkerDetector, RescuedCandidatesFindMoreClosePackedSmallMarkers) {
+  MarkerDetectorOptions o = Options(CornerRefinement::kEdgeLines);
+  o.rescue_rejected = true;
+  auto rescue = MarkerDetector::Create(o);
+  ASSERT_TRUE(rescue.ok());
+  const auto plain = MakeDetector("4X4_50", CornerRefinement::kEdgeLines);
+  const GridRecall on = MeasureGrid(**rescue, 4);
+  const GridRecall off = MeasureGrid(*plain, 4);
+  std::printf("close-packed 10-15 px: rescue on %d (wrong %d, rescued %d), off %d (wrong %d)\n",
+              on.found, on.wrong, (*rescue)->rejected_rescued(), off.found, off.wrong);
+  EXPECT_EQ(plain->rejected_rescued(), 0);
+  EXPECT_GE(on.found, off.found + on.placed / 5);
+  EXPECT_GE((*rescue)->rejected_rescued(), on.found - off.found);
+  EXPECT_LE(on.wrong, off.wrong);
+}
+
 double ThreadCpuSeconds() {
   timespec ts;
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);

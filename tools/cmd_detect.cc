@@ -70,6 +70,9 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
   sub->add_option("--refinement", a->refinement,
                   "Corner estimator: edge-lines (unbiased, default), subpix, contour, none");
   sub->add_flag("--inverted", o.detector.inverted, "Also detect inverted (white-on-black) markers");
+  sub->add_flag("--rescue-rejected", o.detector.rescue_rejected,
+                "Read the candidates OpenCV fails to decode again from their module centres "
+                "(more small markers; their corners can be biased, docs/benchmarks.md)");
   sub->add_option("--threads", o.threads, "Worker threads (default: all cores)");
   sub->callback([a, exit_code] { *exit_code = Detect(*a); });
 }

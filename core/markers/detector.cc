@@ -46,6 +46,53 @@ bool ModulesVerify(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& co
   return m.errors <= 1 || (inverted && m.Inverted().errors <= 1);
 }
 
+double QuadArea(const std::array<Eigen::Vector2d, 4>& q) {
+  double a = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector2d& p = q[i];
+    const Eigen::Vector2d& r = q[(i + 1) % 4];
+    a += p.x() * r.y() - r.x() * p.y();
+  }
+  return 0.5 * std::abs(a);
+}
+
+Eigen::Vector2d Centre(const std::array<Eigen::Vector2d, 4>& q) {
+  return 0.25 * (q[0] + q[1] + q[2] + q[3]);
+}
+
+// p inside the convex quad q (either winding).
+bool Inside(const std::array<Eigen::Vector2d, 4>& q, const Eigen::Vector2d& p) {
+  int sign = 0;
+  for (int i = 0; i < 4; ++i) {
+    const Eigen::Vector2d e = q[(i + 1) % 4] - q[i], d = p - q[i];
+    const double cross = e.x() * d.y() - e.y() * d.x();
+    const int s = cross > 0.0 ? 1 : (cross < 0.0 ? -1 : 0);
+    if (s == 0) continue;
+    if (sign == 0) sign = s;
+    if (s != sign) return false;
+  }
+  return true;
+}
+
+// Two quads cover the same place: either's centre lies inside the other.
+bool SamePlace(const std::array<Eigen::Vector2d, 4>& a, const std::array<Eigen::Vector2d, 4>& b) {
+  return Inside(a, Centre(b)) || Inside(b, Centre(a));
+}
+
+// A tracked marker's verification: at most max_errors of the modules disagree with the bits, in
+// a polarity whose bright modules are at least min_contrast above its dark ones (a low-contrast
+// patch fits any bits under the midpoint of its two classes).
+bool ModulesVerifyWithContrast(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                               const MarkerBits& bits, bool inverted, int max_errors,
+                               double min_contrast) {
+  const ModuleCheckSummary check = CheckModules(gray, corners, bits);
+  const ModuleCheckSummary inv = inverted ? check.Inverted() : ModuleCheckSummary{};
+  const auto accept = [&](const ModuleCheckSummary& m) {
+    return m.valid && m.errors <= max_errors && m.contrast >= min_contrast;
+  };
+  return accept(check) || accept(inv);
+}
+
 }  // namespace
 
 bool MarkerDetectorOptions::Check(std::string* why) const {
@@ -88,6 +135,9 @@ struct MarkerDetector::Impl {
   // Per-call buffers, kept to avoid reallocating (Detect is thread-compatible, not thread-safe).
   mutable std::vector<std::vector<cv::Point2f>> cv_corners;
   mutable std::vector<int> cv_ids;
+  mutable std::vector<std::vector<cv::Point2f>> cv_rejected;     // candidates 4.6 did not decode
+  mutable std::vector<std::array<Eigen::Vector2d, 4>> rejected;  // the same in full-image px
+  int rescue_max_errors = 0;  // OpenCV's own allowance: border + correctable inner bits
   mutable std::vector<int> order;
   mutable EdgeLineScratch scratch;
   mutable int edge_fallbacks = 0;
@@ -95,6 +145,8 @@ struct MarkerDetector::Impl {
   mutable OverlapScratch overlap_scratch;  // ResolveOverlaps' buffers, reused per call
   mutable int unverified = 0;
   mutable int wrong_ids = 0;
+  mutable int rescued = 0;
+  mutable int rescued_last = 0;  // by the last FinishObservations
 };
 
 MarkerDetector::MarkerDetector() : impl_(std::make_unique<Impl>()) {}
@@ -132,6 +184,13 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
   }
   im.bits = DictionaryBits(*DictionaryIdFromName(options.dictionary));
   im.modules = DictionaryModules::FromBits(im.bits);
+  // What 4.6 tolerates when it decodes a candidate, as a count of the (n+2)^2 modules: border
+  // errors up to maxErroneousBitsInBorderRate x n^2, inner ones up to maxCorrectionBits x
+  // errorCorrectionRate (4X4_50: 5 + 0).
+  const int n = im.dictionary->markerSize;
+  im.rescue_max_errors =
+      static_cast<int>(n * n * im.params->maxErroneousBitsInBorderRate) +
+      static_cast<int>(im.dictionary->maxCorrectionBits * im.params->errorCorrectionRate);
   // Detect's per-call index: grown only by a frame with more decoded candidates than any before,
   // which under load happened after the warm-up (4 allocations on a detection thread in
   // DaemonAlloc); 1024 candidates (4 kB) is more than any image here decodes.
@@ -152,7 +211,13 @@ void MarkerDetector::Detect(const cv::Mat& gray, const Camera* camera,
   Impl& im = *impl_;
   im.cv_corners.clear();
   im.cv_ids.clear();
-  cv::aruco::detectMarkers(gray, im.dictionary, im.cv_corners, im.cv_ids, im.params);
+  im.cv_rejected.clear();
+  if (im.options.rescue_rejected)
+    cv::aruco::detectMarkers(gray, im.dictionary, im.cv_corners, im.cv_ids, im.params,
+                             im.cv_rejected);
+  else
+    cv::aruco::detectMarkers(gray, im.dictionary, im.cv_corners, im.cv_ids, im.params);
+  KeepRejected(cv::Point(0, 0));
   im.order.resize(im.cv_ids.size());
   std::iota(im.order.begin(), im.order.end(), 0);
   // Stable by id, then by first corner so duplicates of an id come out deterministically.
@@ -165,6 +230,14 @@ void MarkerDetector::Detect(const cv::Mat& gray, const Camera* camera,
   out->clear();
   for (const int j : im.order) AppendObservation(j, cv::Point(0, 0), out);
   FinishObservations(gray, camera, 0, out);
+  // Rescued detections come last: each moves to the end of its id's run (ids stay sorted).
+  const size_t kept = out->size() - std::min(out->size(), static_cast<size_t>(im.rescued_last));
+  for (size_t k = kept; k < out->size(); ++k) {
+    const auto at =
+        std::upper_bound(out->begin(), out->begin() + static_cast<long>(k), (*out)[k].id,
+                         [](int id, const MarkerObservation& o) { return id < o.id; });
+    std::rotate(at, out->begin() + static_cast<long>(k), out->begin() + static_cast<long>(k) + 1);
+  }
 }
 
 void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
@@ -191,7 +264,13 @@ void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
   im.params->maxMarkerPerimeterRate = (max_px + 0.5) / roi_side;
   im.cv_corners.clear();
   im.cv_ids.clear();
-  cv::aruco::detectMarkers(gray(r), im.dictionary, im.cv_corners, im.cv_ids, im.params);
+  im.cv_rejected.clear();
+  if (im.options.rescue_rejected)
+    cv::aruco::detectMarkers(gray(r), im.dictionary, im.cv_corners, im.cv_ids, im.params,
+                             im.cv_rejected);
+  else
+    cv::aruco::detectMarkers(gray(r), im.dictionary, im.cv_corners, im.cv_ids, im.params);
+  KeepRejected(r.tl());
   const size_t first = out->size();
   for (size_t j = 0; j < im.cv_ids.size(); ++j) AppendObservation(static_cast<int>(j), r.tl(), out);
   FinishObservations(gray, camera, first, out);
@@ -208,6 +287,22 @@ void MarkerDetector::AppendObservation(int j, const cv::Point& offset,
                                      im.cv_corners[j][i].y + static_cast<double>(offset.y));
 }
 
+// OpenCV's undecoded candidates shifted by `offset`, largest first (an outer contour before the
+// nested ones of the same quad).
+void MarkerDetector::KeepRejected(const cv::Point& offset) const {
+  Impl& im = *impl_;
+  im.rejected.clear();
+  for (const auto& c : im.cv_rejected) {
+    if (c.size() != 4) continue;
+    auto& q = im.rejected.emplace_back();
+    for (int i = 0; i < 4; ++i)
+      q[i] = Eigen::Vector2d(c[i].x + static_cast<double>(offset.x),
+                             c[i].y + static_cast<double>(offset.y));
+  }
+  std::sort(im.rejected.begin(), im.rejected.end(),
+            [](const auto& a, const auto& b) { return QuadArea(a) > QuadArea(b); });
+}
+
 // (*out)[first..]: one detection per place (before refinement: a duplicate's edge-line fit would
 // be wasted), then the chosen refinement on the full image.
 void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camera, size_t first,
@@ -215,6 +310,7 @@ void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camer
   Impl& im = *impl_;
   im.overlaps_merged +=
       ResolveOverlaps(gray, im.bits, im.options.inverted, first, out, &im.overlap_scratch).merged;
+  im.rescued_last = 0;
   if (im.options.refinement != CornerRefinement::kEdgeLines) return;
   size_t w = first;
   for (size_t k = first; k < out->size(); ++k) {
@@ -241,6 +337,42 @@ void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camer
     ++w;
   }
   out->resize(w);
+  RescueRejected(gray, camera, first, out);
+}
+
+// OpenCV 4.6 reads a candidate's bits at 4 px per module from a nearest-neighbour warp with no
+// cell margin (int(0.13 x 4) = 0 px), so on 10-15 px markers it rejects true ones whose module
+// centres read cleanly (paper-r1.3: 45 of the 47 markers OpenCV 5.0's small set-up finds and
+// we did not were such rejected candidates, 31 of them with 0 modules off at 5 bilinear samples
+// per module). Each rejected quad at a place no detection holds is read again from its module
+// centres (DecodeModules) within OpenCV's own error allowance, then edge-line fitted and kept
+// only if it verifies as a tracked marker does (RefinePredicted's default: at most 1 module
+// disagrees, at the edge-line contrast) and no other reading fits better (IdentityHolds).
+void MarkerDetector::RescueRejected(const cv::Mat& gray, const Camera* camera, size_t first,
+                                    std::vector<MarkerObservation>* out) const {
+  Impl& im = *impl_;
+  const size_t decoded = out->size();
+  if (!im.options.rescue_rejected) return;
+  for (const auto& q : im.rejected) {
+    bool taken = false;
+    for (size_t k = first; k < out->size() && !taken; ++k) taken = SamePlace((*out)[k].corners, q);
+    if (taken) continue;
+    const ModuleDecode d = DecodeModules(gray, q, im.modules, im.options.inverted);
+    if (!d.valid || d.errors > im.rescue_max_errors) continue;
+    MarkerObservation obs;
+    obs.id = d.id;
+    for (int i = 0; i < 4; ++i) obs.corners[i] = q[(i + d.rotation) % 4];
+    const MarkerBits& bits = im.bits[d.id];
+    if (!RefineCornersEdgeLines(gray, camera, &bits, im.edge_options, &im.scratch, &obs.corners))
+      continue;
+    if (!ModulesVerifyWithContrast(gray, obs.corners, bits, im.options.inverted, 1,
+                                   im.edge_options.min_contrast) ||
+        !IdentityHolds(gray, obs.corners, im.modules, d.id, im.options.inverted))
+      continue;
+    out->push_back(obs);
+  }
+  im.rescued_last = static_cast<int>(out->size() - decoded);
+  im.rescued += im.rescued_last;
 }
 
 bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, int id,
@@ -259,12 +391,9 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
   for (int i = 0; i < 4; ++i) perimeter += (c[(i + 1) % 4] - c[i]).norm();
   const auto [min_px, max_px] = FullFramePerimeterPx(*im.params, gray);
   if (perimeter < min_px || perimeter > max_px) return false;
-  const ModuleCheckSummary check = CheckModules(gray, c, im.bits[id]);
-  const ModuleCheckSummary inv = im.options.inverted ? check.Inverted() : ModuleCheckSummary{};
-  const auto accept = [&](const ModuleCheckSummary& m) {
-    return m.valid && m.errors <= max_module_errors && m.contrast >= im.edge_options.min_contrast;
-  };
-  if (!accept(check) && !accept(inv)) return false;
+  if (!ModulesVerifyWithContrast(gray, c, im.bits[id], im.options.inverted, max_module_errors,
+                                 im.edge_options.min_contrast))
+    return false;
   out->push_back({id, c});
   return true;
 }
@@ -273,5 +402,6 @@ int MarkerDetector::edge_line_fallbacks() const { return impl_->edge_fallbacks; 
 int MarkerDetector::overlaps_merged() const { return impl_->overlaps_merged; }
 int MarkerDetector::unverified_dropped() const { return impl_->unverified; }
 int MarkerDetector::wrong_ids_dropped() const { return impl_->wrong_ids; }
+int MarkerDetector::rejected_rescued() const { return impl_->rescued; }
 
 }  // namespace mct
