@@ -134,12 +134,19 @@ void BM_ArucoDefault(benchmark::State& state) {
 
 void SetWindows(int which, MarkerDetectorOptions* o);
 
+void FullFrame(benchmark::State& state, bool rescue_rejected);
+
 // range(0): CornerRefinement; range(1): threshold windows (SetWindows).
-void BM_FullFrame(benchmark::State& state) {
+void BM_FullFrame(benchmark::State& state) { FullFrame(state, false); }
+// The same with MarkerDetectorOptions::rescue_rejected (OpenCV's undecoded candidates read again).
+void BM_FullFrameRescue(benchmark::State& state) { FullFrame(state, true); }
+
+void FullFrame(benchmark::State& state, bool rescue_rejected) {
   const Data& d = GetData();
   MarkerDetectorOptions o;
   o.dictionary = d.scene.dictionary;
   o.refinement = static_cast<CornerRefinement>(state.range(0));
+  o.rescue_rejected = rescue_rejected;
   SetWindows(static_cast<int>(state.range(1)), &o);
   auto det = MarkerDetector::Create(o);
   std::vector<MarkerObservation> out;
@@ -291,6 +298,7 @@ BENCHMARK(BM_FullFrame)
     ->Args({kEdge, 2})
     ->Args({kEdge, 3})
     ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_FullFrameRescue)->Args({kEdge, 0})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Tracking)
     ->Args({0, kEdge, 0, 1})
     ->Args({0, kEdge, 0, 0})
