@@ -17,10 +17,12 @@ namespace {
 
 std::unique_ptr<TrackingDetector> MakeTracking(const TrackingDetectorOptions& t,
                                                const std::string& dict = "DICT_4X4_50",
-                                               double min_perimeter_rate = 0.03) {
+                                               double min_perimeter_rate = 0.03,
+                                               bool rescue_rejected = false) {
   MarkerDetectorOptions o;
   o.dictionary = dict;
   o.min_perimeter_rate = min_perimeter_rate;
+  o.rescue_rejected = rescue_rejected;
   auto det = TrackingDetector::Create(o, t);
   EXPECT_TRUE(det.ok()) << (det.ok() ? "" : det.error().message);
   return det.ok() ? std::move(det.value()) : nullptr;
@@ -53,17 +55,19 @@ const MarkerObservation* FindId(const std::vector<MarkerObservation>& v, int id)
 
 // Every region detection is a full-frame detection with the same corners, and every full-frame
 // detection of a predicted id is found in the regions. Returns the number compared.
-int ExpectRegionsEqualFull(const sim::Scene& scene, int frames, uint64_t seed) {
+int ExpectRegionsEqualFull(const sim::Scene& scene, int frames, uint64_t seed,
+                           bool rescue_rejected = false) {
   const sim::Renderer renderer(scene);
   MarkerDetectorOptions mo;
   mo.dictionary = scene.dictionary;
+  mo.rescue_rejected = rescue_rejected;
   auto full = MarkerDetector::Create(mo);
   TrackingDetectorOptions to;
   to.full_frame_every_n = 0;      // never periodic and, with the next line, every call with
   to.full_frame_on_loss = false;  // predictions searches regions (GT lists undetectable ones)
   to.refine_tracked = false;      // every prediction searched (TrackedMarkersRefinedInPlace...)
   to.missed_search_every_n = 1;   // ... on every call
-  auto track = MakeTracking(to, scene.dictionary);
+  auto track = MakeTracking(to, scene.dictionary, 0.03, rescue_rejected);
   std::mt19937_64 rng(seed);
   int compared = 0;
   std::vector<MarkerObservation> roi_out;
@@ -110,6 +114,14 @@ TEST(TrackingDetector, RegionsEqualFullFramePaperRig) {
   auto scene = sim::MakePreset("paper-r0.9", 3);
   ASSERT_TRUE(scene.ok());
   EXPECT_GT(ExpectRegionsEqualFull(*scene, 4, 11), 20);
+}
+
+// With OpenCV's undecoded candidates read again (MarkerDetectorOptions::rescue_rejected), on
+// the 1.3 m rig where that adds the most markers (10-15 px).
+TEST(TrackingDetector, RegionsEqualFullFrameRescued) {
+  auto scene = sim::MakePreset("paper-r1.3", 3);
+  ASSERT_TRUE(scene.ok());
+  EXPECT_GT(ExpectRegionsEqualFull(*scene, 4, 11, true), 20);
 }
 
 TEST(TrackingDetector, RegionsEqualFullFrameBox) {
