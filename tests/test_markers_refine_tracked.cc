@@ -113,6 +113,29 @@ TEST(CheckModules, IdentityHoldsForTheDecodedIdOnly) {
   EXPECT_FALSE(IdentityHolds(inv.image, inv.m3, bits, 7, true));
 }
 
+// DecodeModules reads a quad whatever corner comes first: the rejected candidates it is given
+// (MarkerDetectorOptions::rescue_rejected) start at any corner of the contour.
+TEST(CheckModules, DecodeModulesFindsTheIdAndItsQuarterTurn) {
+  const TwoMarkers t = MakeTwo();
+  const DictionaryModules bits =
+      DictionaryModules::FromBits(DictionaryBits(*DictionaryIdFromName("4X4_50")));
+  for (int k = 0; k < 4; ++k) {
+    Quad start;
+    for (int i = 0; i < 4; ++i) start[i] = t.m3[(i + 4 - k) % 4];  // m3 turned by k corners
+    const ModuleDecode d = DecodeModules(t.image, start, bits, false);
+    ASSERT_TRUE(d.valid) << k;
+    EXPECT_EQ(d.id, 3);
+    EXPECT_EQ(d.errors, 0);
+    for (int i = 0; i < 4; ++i) EXPECT_EQ(start[(i + d.rotation) % 4], t.m3[i]) << k;
+  }
+  EXPECT_EQ(DecodeModules(t.image, t.m7, bits, false).id, 7);
+  EXPECT_FALSE(DecodeModules(t.image, Shifted(t.m3, {-70, 0}), bits, false).valid);  // outside
+  const TwoMarkers inv = MakeTwo(true);  // white on black: only with inverted prints allowed
+  EXPECT_EQ(DecodeModules(inv.image, inv.m3, bits, true).id, 3);
+  const ModuleDecode plain = DecodeModules(inv.image, inv.m3, bits, false);
+  EXPECT_TRUE(!plain.valid || plain.errors > 5);
+}
+
 // The decision as first written (each id and rotation compared module by module, its own
 // threshold the midpoint of its two classes): the reference for the masks' version.
 bool IdentityHoldsReference(const std::vector<double>& means, const std::vector<MarkerBits>& dict,
