@@ -15,6 +15,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <functional>
 #include <mutex>
 #include <random>
@@ -322,7 +323,9 @@ int main(int argc, char** argv) {
       "| variant | markers | missed | bias px | <15 px | 15-20 | 20-30 | >=30 | RMS px | "
       "2b/s %% | recal scale %% | camera mm | posed |\n|---|---|---|---|---|---|---|---|---|---|"
       "---|---|---|\n");
+  const char* only = std::getenv("MCT_VARIANTS");  // substring filter of the variant names
   for (const Variant& v : sweep == "tone" ? ToneVariants() : Variants()) {
+    if (only && !std::strstr(v.name, only)) continue;
     auto scene = sim::MakePreset(preset, seed);
     if (!scene.ok()) {
       std::fprintf(stderr, "%s\n", scene.error().message.c_str());
@@ -339,6 +342,7 @@ int main(int argc, char** argv) {
     const auto cs = test::SummariseCornerErrors(st.inward, st.errors);
     MapperOptions mo;
     mo.seed = seed;
+    if (const char* e = std::getenv("MCT_MAX_VIEW_DEG")) mo.max_view_angle_deg = std::atof(e);
     auto res = RunMapper(session, mo);
     auto acc =
         res.ok() ? EvaluateAccuracy(res->calibration, res->trajectory,

@@ -1,5 +1,6 @@
 // RunMapper end to end on synthetic rigs (tests/support/mapping_synth.h).
 #include <algorithm>
+#include <cmath>
 
 #include <gtest/gtest.h>
 
@@ -283,6 +284,60 @@ TEST(Mapping, ReportsAndTrajectoryRows) {
     EXPECT_GE(row.markers, 1);
     EXPECT_LT(row.rms_px, 1.0);
   }
+}
+
+// The detector's corners make a marker seen steeply (>= 50 deg) too large, by up to a few tenths
+// of a percent (docs/benchmarks.md, "What carries the per-camera size bias"): a size error the
+// residuals cannot show, which moves each camera along its line of sight by the share of steep
+// views it had. Emulated here on exact synthetic corners: +0.6 % x (angle - 50) / 20 deg, 0 below
+// 50 deg. max_view_angle_deg (default 50) frees those views' size in the final solve.
+TEST(Mapping, SteepViewsSizeLeftFree) {
+  MappingSynthOptions so;
+  so.noise_px = 0.05;
+  so.min_facing_cos = std::cos(72.0 * M_PI / 180.0);
+  MappingSynth s = MakeMappingSynth(so);
+  const RigidObject& object = s.truth.objects.at(0);
+  int steep = 0;
+  for (size_t f = 0; f < s.session.frames.size(); ++f)
+    for (size_t c = 0; c < s.session.cameras.size(); ++c)
+      for (MarkerObservation& o : s.session.frames[f].cameras[c]) {
+        const Rigid3d camera_from_marker = s.truth.cameras[c].rig_from_camera.Inverse() *
+                                           s.rig_from_object[f] *
+                                           object.Find(o.id)->object_from_marker;
+        const Eigen::Vector3d n = camera_from_marker.rotation * Eigen::Vector3d::UnitZ();
+        const double angle =
+            std::acos(std::abs(n.dot(camera_from_marker.translation.normalized()))) * 180 / M_PI;
+        const double grow = 0.006 * std::clamp((angle - 50.0) / 20.0, 0.0, 1.0);
+        steep += angle > 50.0;
+        Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+        for (const auto& p : o.corners) centre += 0.25 * p;
+        for (auto& p : o.corners) p = centre + (1.0 + grow) * (p - centre);
+      }
+  ASSERT_GT(steep, 300);
+  MapperOptions all;
+  all.max_view_angle_deg = 0.0;
+  const MapperResult a = RunOk(s.session, all);
+  MapperOptions cut;
+  cut.max_view_angle_deg = 50.0;
+  const MapperResult b = RunOk(s.session, cut);
+  const auto ea = CompareWithTruth(s, a), eb = CompareWithTruth(s, b);
+  printf("all views: cams %.3f mm, markers %.3f mm; <= 50 deg: cams %.3f mm, markers %.3f mm\n",
+         ea.camera_max_m * 1e3, ea.marker_max_m * 1e3, eb.camera_max_m * 1e3,
+         eb.marker_max_m * 1e3);
+  EXPECT_GT(ea.camera_max_m, 0.6e-3);  // the emulated bias matters (0.78 mm measured)
+  EXPECT_LT(eb.camera_max_m, 0.4 * ea.camera_max_m);
+  EXPECT_LT(eb.camera_max_m, 0.5e-3);
+  EXPECT_LT(eb.marker_max_m, 0.2e-3);
+  const int left_out = b.summary.size_free_detections;
+  EXPECT_GT(left_out, steep / 2);
+  EXPECT_LE(left_out, steep + steep / 20);  // angles from the solution, not the truth
+  EXPECT_EQ(a.summary.size_free_detections, 0);
+  EXPECT_EQ(b.summary.frames_posed, a.summary.frames_posed);
+  // The RMS still judges them (at their true size).
+  EXPECT_GT(b.summary.final_rms_px, 0.0);
+  MapperOptions bad;
+  bad.max_view_angle_deg = 90.0;
+  EXPECT_FALSE(bad.Check(nullptr));
 }
 
 }  // namespace

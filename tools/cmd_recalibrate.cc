@@ -133,6 +133,11 @@ void PrintSummary(const MapperSummary& s) {
     std::printf("%-12d %8d %10.3f  %s\n", m.id, m.observations, m.rms_px,
                 m.mapped ? "" : ("NOT MAPPED: " + m.why_not).c_str());
   for (const auto& [reason, n] : s.skipped) std::printf("skipped %d: %s\n", n, reason.c_str());
+  if (s.size_free_detections > 0)
+    std::printf(
+        "steep views: %d detections seen more steeply than --max-view-angle, their size "
+        "left free (direction and shape used)\n",
+        s.size_free_detections);
   for (const auto& w : s.warnings) std::printf("warning: %s\n", w.c_str());
 }
 
@@ -385,6 +390,7 @@ nlohmann::ordered_json FitJson(const std::string& input, const MapperSummary& s)
                             {"why_not", m.why_not}});
   j["skipped"] = nlohmann::ordered_json::object();
   for (const auto& [reason, n] : s.skipped) j["skipped"][reason] = n;
+  j["size_free_detections"] = s.size_free_detections;
   j["warnings"] = s.warnings;
   return j;
 }
@@ -430,6 +436,12 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
   sub->add_flag("--refine-intrinsics", m.refine_intrinsics,
                 "Refine focal lengths, principal points and distortion too");
   sub->add_option("--huber", m.huber_px, "Robust loss scale, px")->capture_default_str();
+  sub->add_option("--max-view-angle", m.max_view_angle_deg,
+                  "Markers seen more steeply than this (deg from face-on) are left out of the "
+                  "final solve where enough other views remain: the detector's corners make "
+                  "steep views slightly too large, which moves cameras along their line of "
+                  "sight (0: use every view)")
+      ->capture_default_str();
   sub->add_option("--threads", m.num_threads, "Solver threads (1 = bit-for-bit reproducible)")
       ->capture_default_str();
   sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();

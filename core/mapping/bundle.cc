@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 
 #include <ceres/ceres.h>
@@ -27,9 +28,10 @@ constexpr ceres::LinearSolverType kLinearSolver = ceres::SPARSE_SCHUR;
 // Eigen-ordered (x, y, z, w) as EigenQuaternionManifold expects.
 // Each pose block is 7 doubles: quaternion x, y, z, w then translation (one block per pose so
 // that the frames form an independent set for the Schur elimination).
+// size: the marker's side as a multiple of `side` (1 but for FreeSizeCost).
 template <typename T>
 bool Residuals(CameraModel model, double side, const double* obs, const T* intr, const T* cam,
-               const T* frame, const T* marker, T* res) {
+               const T* frame, const T* marker, T* res, const T& size = T(1.0)) {
   using Q = Eigen::Quaternion<T>;
   using V = Eigen::Matrix<T, 3, 1>;
   const Eigen::Map<const Q> Qc(cam), Qf(frame), Qm(marker);
@@ -40,7 +42,7 @@ bool Residuals(CameraModel model, double side, const double* obs, const T* intr,
   const double h = side / 2.0;
   const double cx[4] = {-h, h, h, -h}, cy[4] = {h, h, -h, -h};  // MarkerCorners order
   for (int l = 0; l < 4; ++l) {
-    const V p = R.col(0) * T(cx[l]) + R.col(1) * T(cy[l]) + t;
+    const V p = (R.col(0) * T(cx[l]) + R.col(1) * T(cy[l])) * size + t;
     T uv[2];
     if (!ProjectPoint(model, intr, p.data(), uv)) return false;
     res[2 * l] = uv[0] - T(obs[2 * l]);
@@ -59,6 +61,22 @@ struct FixedIntrinsicsCost {
     T k[kNumIntrinsics];
     for (int i = 0; i < kNumIntrinsics; ++i) k[i] = T(intr[i]);
     return Residuals(model, side, obs, k, cam, frame, marker, res);
+  }
+};
+
+// A detection whose apparent size is not trusted (a steep view, MapperOptions::
+// max_view_angle_deg): its own size factor is free, so it constrains the frame's rotation and
+// the marker's position across the line of sight but not the distance along it.
+struct FreeSizeCost {
+  CameraModel model;
+  double side;
+  double obs[8];
+  Intrinsics intr;
+  template <typename T>
+  bool operator()(const T* cam, const T* frame, const T* marker, const T* size, T* res) const {
+    T k[kNumIntrinsics];
+    for (int i = 0; i < kNumIntrinsics; ++i) k[i] = T(intr[i]);
+    return Residuals(model, side, obs, k, cam, frame, marker, res, size[0]);
   }
 };
 
@@ -175,16 +193,20 @@ struct Parameters {
 };
 
 // One Ceres solve over the active detections; returns iterations used.
+// free_size: detections (by index; empty: none) fitted with a free size factor (FreeSizeCost).
 int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptions& options,
-          MapState* state, std::string* report) {
+          const std::vector<bool>& free_size, MapState* state, std::string* report) {
   Parameters par;
   par.num_cameras = static_cast<int>(state->cameras.size());
   for (const auto& [id, pose] : state->object_from_marker)
     par.marker_index[id] = static_cast<int>(par.marker_index.size());
   const int num_frames = static_cast<int>(state->rig_from_object.size());
-  par.buffer.assign(kNumIntrinsics * par.num_cameras +
-                        7 * (par.num_cameras + par.marker_index.size() + num_frames),
-                    0.0);
+  const size_t poses_end = kNumIntrinsics * par.num_cameras +
+                           7 * (par.num_cameras + par.marker_index.size() + num_frames);
+  // The size factors after the poses, in the same buffer (the block order must not depend on
+  // allocation addresses: see Parameters).
+  par.buffer.assign(poses_end + std::count(free_size.begin(), free_size.end(), true), 0.0);
+  double* next_size = par.buffer.data() + poses_end;
   for (int c = 0; c < par.num_cameras; ++c) {
     SetPose(state->camera_from_rig[c], par.camera(c));
     std::copy(state->cameras[c].params.begin(), state->cameras[c].params.end(), par.intrinsics(c));
@@ -216,7 +238,16 @@ int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptio
     double* m = par.marker(d.marker);
     double* intr = par.intrinsics(d.camera);
     const CameraModel model = state->cameras[d.camera].model;
-    if (options.refine_intrinsics) {
+    if (!free_size.empty() && free_size[k]) {
+      auto* cost = new FreeSizeCost{model, d.side, {}, state->cameras[d.camera].params};
+      for (int l = 0; l < 4; ++l)
+        cost->obs[2 * l] = d.corners[l].x(), cost->obs[2 * l + 1] = d.corners[l].y();
+      double* size = next_size++;
+      *size = 1.0;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FreeSizeCost, 8, 7, 7, 7, 1>(cost),
+                               &huber, c, f, m, size);
+      ordering->AddElementToGroup(size, 1);
+    } else if (options.refine_intrinsics) {
       auto* cost = new FreeIntrinsicsCost{model, d.side, {}};
       for (int l = 0; l < 4; ++l)
         cost->obs[2 * l] = d.corners[l].x(), cost->obs[2 * l + 1] = d.corners[l].y();
@@ -323,11 +354,58 @@ BundleSummary RunBundle(const HypothesisSet& hyps, int reference_camera, int ref
   return RunBundle(hyps, gauge, options, state);
 }
 
+namespace {
+
+// Angle between a detection's marker normal and its line of sight under the current state.
+double ViewAngleDeg(const MapState& s, const Detection& d) {
+  const Rigid3d camera_from_marker =
+      s.camera_from_rig[d.camera] * s.rig_from_object[d.frame] * s.object_from_marker.at(d.marker);
+  const Eigen::Vector3d n = camera_from_marker.rotation * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d p = camera_from_marker.translation.normalized();
+  return std::acos(std::min(1.0, std::abs(n.dot(p)))) * 180.0 / M_PI;
+}
+
+// The steep detections (options.max_view_angle_deg) to fit with a free size where enough others
+// keep theirs: in their frame >= 2 (one small marker alone may not fix the frame's rotation), in
+// their camera kMinCameraKept and for their marker min_marker_observations; otherwise that frame's,
+// camera's or marker's steep detections all stay. Empty when the option is off.
+std::vector<bool> SteepViews(const HypothesisSet& hyps, const MapperOptions& options,
+                             const MapState& state, int* count) {
+  *count = 0;
+  if (!(options.max_view_angle_deg > 0.0) || options.refine_intrinsics) return {};
+  constexpr int kMinCameraKept = 30;  // 120 corners: a camera pose from tens of markers
+  std::map<int, int> frame_keep, camera_keep, marker_keep;
+  std::vector<size_t> steep;
+  for (size_t k = 0; k < hyps.detections.size(); ++k) {
+    const Detection& d = hyps.detections[k];
+    if (!state.detection_active[k] || !state.frame_posed[d.frame] || !DetectionMapped(state, d))
+      continue;
+    if (ViewAngleDeg(state, d) > options.max_view_angle_deg) {
+      steep.push_back(k);
+    } else {
+      ++frame_keep[d.frame], ++camera_keep[d.camera], ++marker_keep[d.marker];
+    }
+  }
+  std::vector<bool> out(hyps.detections.size(), false);
+  for (size_t k : steep) {
+    const Detection& d = hyps.detections[k];
+    if (frame_keep[d.frame] < 2 || camera_keep[d.camera] < kMinCameraKept ||
+        marker_keep[d.marker] < options.min_marker_observations)
+      continue;
+    out[k] = true;
+    ++*count;
+  }
+  return out;
+}
+
+}  // namespace
+
 BundleSummary RunBundle(const HypothesisSet& hyps, const BundleGauge& gauge,
                         const MapperOptions& options, MapState* state) {
   BundleSummary out;
   out.initial_rms_px = StateRmsPx(*state, hyps);
-  out.iterations = Solve(hyps, gauge, options, state, &out.report);
+  out.iterations = Solve(hyps, gauge, options, {}, state, &out.report);
+  const std::vector<bool> steep = SteepViews(hyps, options, *state, &out.steep);
 
   // Outlier pass: drop detections far above both the loss scale and the typical residual.
   std::vector<std::pair<size_t, double>> rms;
@@ -349,7 +427,8 @@ BundleSummary RunBundle(const HypothesisSet& hyps, const BundleGauge& gauge,
         ++out.outliers;
       }
   }
-  if (out.outliers > 0) out.iterations += Solve(hyps, gauge, options, state, &out.report);
+  if (out.outliers > 0 || out.steep > 0)
+    out.iterations += Solve(hyps, gauge, options, steep, state, &out.report);
   out.final_rms_px = StateRmsPx(*state, hyps);
   out.converged = out.report.find("CONVERGENCE") != std::string::npos;
   return out;

@@ -24,6 +24,9 @@ ceres::CostFunction* MakeDetectionCost(const Detection& d, const Camera& camera,
 struct BundleSummary {
   int iterations = 0;
   int outliers = 0;  // detections dropped by the outlier pass
+  // Detections seen too steeply (max_view_angle_deg) fitted in the final solve with a free size
+  // factor; the RMS and the reports judge them at their true size.
+  int steep = 0;
   double initial_rms_px = 0.0;
   double final_rms_px = 0.0;
   bool converged = false;

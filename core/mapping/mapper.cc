@@ -168,6 +168,7 @@ Attempt RunAttempt(const DetectionSession& session, const HypothesisSet& hyps,
       out.ba.iterations += again.iterations;
       // Re-activated detections are no longer counted; the second pass counts its own.
       out.ba.outliers += again.outliers - static_cast<int>(inactive_before - inactive());
+      out.ba.steep = again.steep;
       out.ba.final_rms_px = again.final_rms_px;
       out.ba.converged = again.converged;
       out.ba.report = again.report;
@@ -202,6 +203,8 @@ bool MapperOptions::Check(std::string* why) const {
   if (!(tau_n > 0.0)) return fail("tau_n must be > 0");
   if (min_marker_observations < 1) return fail("min_marker_observations must be >= 1");
   if (!(huber_px > 0.0)) return fail("huber_px must be > 0");
+  if (!(max_view_angle_deg >= 0.0 && max_view_angle_deg < 90.0))
+    return fail("max_view_angle_deg must be in [0, 90) (0: off)");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (!(function_tolerance > 0.0)) return fail("function_tolerance must be > 0");
   if (!(retry_above_rms_px > 0.0)) return fail("retry_above_rms_px must be > 0");
@@ -337,6 +340,7 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   summary.final_rms_px = ba.final_rms_px;
   summary.iterations = ba.iterations;
   if (ba.outliers > 0) summary.skipped["detection: outlier after bundle adjustment"] = ba.outliers;
+  summary.size_free_detections = ba.steep;
   if (!ba.converged) summary.warnings.push_back("bundle adjustment: " + ba.report);
 
   // Frames whose every detection was rejected lose their pose.

@@ -34,6 +34,13 @@ struct MapperOptions {
   double retry_above_rms_px = 2.5;
   int max_attempts = 6;
   double huber_px = 2.0;  // robust loss scale on a detection's corner RMS, px
+  // > 0: after the first bundle adjustment, a detection seen more steeply than this (deg between
+  // the marker's normal and the line of sight) gets a free size factor in the final solve (its
+  // frame, camera and marker keeping enough others): the detector's corners make steep views
+  // slightly too large, a size error that no residual shows and that moves each camera along its
+  // line of sight by its share of steep views (docs/benchmarks.md). Their direction and shape
+  // still count. Not with refine_intrinsics.
+  double max_view_angle_deg = 50.0;
   // After the bundle adjustment, re-score every frame against its IPPE alternatives on all
   // corners of all cameras (frame_check.h); re-solve the frames that improve, then re-run the
   // BA. Catches single flipped frames that leave the overall RMS low (no retry fires).
@@ -77,6 +84,8 @@ struct MapperSummary {
   int frames_total = 0;
   int frames_posed = 0;
   std::map<std::string, int> skipped;  // reason -> count (frames or detections)
+  // Detections seen more steeply than max_view_angle_deg, fitted with their size free.
+  int size_free_detections = 0;
   std::vector<std::string> warnings;
   double initial_rms_px = 0.0;
   double final_rms_px = 0.0;

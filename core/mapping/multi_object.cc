@@ -158,6 +158,7 @@ Result<MultiObjectResult> JointAdjust(const DetectionSession& session,
   sum.iterations = ba.iterations;
   sum.solve_seconds = seconds;
   if (ba.outliers > 0) sum.skipped["detection: outlier after the joint adjustment"] = ba.outliers;
+  sum.size_free_detections = ba.steep;
   if (!ba.converged) sum.warnings.push_back("joint bundle adjustment: " + ba.report);
   for (size_t c = 0; c < st.cameras.size(); ++c) {
     CameraReport r;
