@@ -437,10 +437,11 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                 "Refine focal lengths, principal points and distortion too");
   sub->add_option("--huber", m.huber_px, "Robust loss scale, px")->capture_default_str();
   sub->add_option("--max-view-angle", m.max_view_angle_deg,
-                  "Markers seen more steeply than this (deg from face-on) are left out of the "
-                  "final solve where enough other views remain: the detector's corners make "
-                  "steep views slightly too large, which moves cameras along their line of "
-                  "sight (0: use every view)")
+                  "Markers seen more steeply than this (deg from face-on) keep their direction "
+                  "and shape in the final solve but not their apparent size (left free), where "
+                  "enough other views remain: the detector's corners make steep views slightly "
+                  "too large, which would move cameras along their line of sight (0: every "
+                  "view's size counts; not with --refine-intrinsics)")
       ->capture_default_str();
   sub->add_option("--threads", m.num_threads, "Solver threads (1 = bit-for-bit reproducible)")
       ->capture_default_str();
