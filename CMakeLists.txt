@@ -18,6 +18,9 @@ option(MCT_BUILD_BENCH "Build benchmarks" ON)
 option(MCT_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang)" OFF)
 
 add_compile_options(-Wall -Wextra -Wshadow)
+# -pthread everywhere, not only in the targets that link Threads::Threads: a precompiled header
+# (cmake/pch.cmake) is valid only in targets compiled with the same thread flag.
+add_compile_options(-pthread)
 if(MCT_WERROR)
   add_compile_options(-Werror)
 endif()
@@ -44,6 +47,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
+include(cmake/pch.cmake)
 
 # Layer rule (see README): geometry <- markers <- mapping; config and capture/sim use core;
 # tools and daemon use everything; nothing uses them. core/ never links capture, config-file libraries, LCM or systemd.
@@ -73,6 +77,9 @@ add_subdirectory(capture/libcamera)
 add_subdirectory(lcmtypes)
 add_subdirectory(tools)
 add_subdirectory(daemon)
+mct_pch_targets_below(${PROJECT_SOURCE_DIR} MCT_LIBRARY_TARGETS)
+list(REMOVE_ITEM MCT_LIBRARY_TARGETS mct_pch_lib)
+mct_use_pch(lib ${MCT_LIBRARY_TARGETS})
 
 set(CMAKE_UNITY_BUILD OFF)
 if(MCT_BUILD_TESTS)
@@ -85,5 +92,7 @@ if(MCT_FUZZ)
 endif()
 if(MCT_BUILD_BENCH)
   add_subdirectory(bench)
+  mct_pch_targets_below(${PROJECT_SOURCE_DIR}/bench MCT_BENCH_TARGETS)
+  mct_use_pch(lib ${MCT_BENCH_TARGETS})
 endif()
 include(cmake/packaging.cmake)

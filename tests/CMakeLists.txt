@@ -29,6 +29,9 @@ target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_trac
 # evaluation code at all (CI budget, docs/ci.md).
 add_library(mct_test_support_mapping STATIC support/mapping_synth.cc)
 target_link_libraries(mct_test_support_mapping PUBLIC mct_test_support mct_mapping mct_evaluation)
+# The tests' precompiled headers (GoogleTest and the libraries' ones, cmake/pch.cmake).
+mct_pch_test_target()
+mct_use_pch(test mct_test_support_threaded mct_test_support mct_test_support_mapping)
 add_custom_target(mct_threaded_tests)
 add_dependencies(mct_threaded_tests mctrackd mct_lcmtypes_gen)
 # Every unit test and what cli.daemon_e2e runs: what the ASan stage builds (not the tools).
@@ -73,6 +76,7 @@ foreach(src ${TEST_SRC})
   endif()
   target_link_libraries(${name} PRIVATE ${support} GTest::gtest_main Ceres::ceres
                         opencv_calib3d opencv_videoio)
+  mct_use_pch(test ${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
 endforeach()
 # Tests of mctrack's parsers of outside data (tools/caliscope_io.h, tools/listen_print.h).
