@@ -112,6 +112,11 @@ target_link_libraries(test_daemon_config_backends PRIVATE mct_daemon_config)
 
 # Command-line end-to-end tests (shell scripts run against the built mctrack).
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)
+# ctest starts the tests in descending COST (a clean clone has no CTestCostData.txt): the scripts
+# (11 s on average, the unit test cases well under 1 s) first, the longest of them (25-40 s in
+# session 12's CI run) before the rest, so that no long one starts last and runs alone.
+set(MCT_LONG_CLI_TESTS e2e_rigs daemon_signals realdata_caliscope e2e_paper notify objects record
+    daemon_bump)
 set(mctrack $<TARGET_FILE:mctrack>)
 if(MCT_TEST_MCTRACK)
   set(mctrack ${MCT_TEST_MCTRACK})
@@ -124,7 +129,11 @@ foreach(script ${CLI_TESTS})
     set(label cli-threaded)
   endif()
   # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
-  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS ${label}
+  set(cost 10)
+  if(name IN_LIST MCT_LONG_CLI_TESTS)
+    set(cost 30)
+  endif()
+  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS ${label} COST ${cost}
                        ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
   # cli.daemon_scaleout_ptp needs linuxptp (tools/setup): exit 77 = skipped without it.
   if(name STREQUAL "daemon_scaleout_ptp")
