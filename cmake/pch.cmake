@@ -11,9 +11,27 @@
 # code (the imageio plugin) reuses them. Compile definitions may differ: the extra ones of a target
 # (MCT_*, spdlog's, Ceres's glog ones) are not used by the precompiled headers.
 #
-# ccache caches objects built with a precompiled header only with
-# CCACHE_SLOPPINESS=pch_defines,time_macros (tools/run-tests sets it; docs/ci.md).
+# ccache caches objects built with a precompiled header only with its sloppiness
+# pch_defines,time_macros ("could not use precompiled header" in `ccache -s` otherwise, and every
+# object, library or test, is compiled again): a ccache launcher (-DCMAKE_CXX_COMPILER_LAUNCHER=
+# ccache) is run as `env CCACHE_SLOPPINESS=<configured>,pch_defines,time_macros ccache`, the
+# configured sloppiness read at configure time (docs/ci.md).
 option(MCT_PCH "Precompile the common system headers (cmake/pch.cmake)" ON)
+
+if(MCT_PCH)
+  foreach(lang CXX C)
+    set(launcher "${CMAKE_${lang}_COMPILER_LAUNCHER}")
+    if(launcher MATCHES "(^|/)ccache$")
+      execute_process(COMMAND ${launcher} --get-config sloppiness OUTPUT_VARIABLE sloppiness
+                      OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+      if(sloppiness)
+        string(APPEND sloppiness ",")
+      endif()
+      set(CMAKE_${lang}_COMPILER_LAUNCHER env
+          "CCACHE_SLOPPINESS=${sloppiness}pch_defines,time_macros" ${launcher})
+    endif()
+  endforeach()
+endif()
 
 set(MCT_PCH_LIB_HEADERS
     <algorithm> <array> <atomic> <chrono> <cmath> <cstdint> <cstdio> <cstring> <filesystem>
