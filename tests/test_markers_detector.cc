@@ -124,9 +124,10 @@ TEST(MarkerDetector, InvertedMarkersNeedTheOption) {
 }
 
 TEST(MarkerDetector, RealPhotoMatchesOpenCvTutorial) {
-  const cv::Mat img =
-      cv::imread(std::string(MCT_SHARED_DATA) + "/opencv-aruco-photos/singlemarkersoriginal.jpg",
-                 cv::IMREAD_GRAYSCALE);
+  // One literal, not std::string + "...": gcc 12 at -O2 reports a false -Warray-bounds in the
+  // inlined operator+ here when the standard headers come from the precompiled header.
+  const cv::Mat img = cv::imread(MCT_SHARED_DATA "/opencv-aruco-photos/singlemarkersoriginal.jpg",
+                                 cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(img.empty());
   struct Expected {
     int id;
