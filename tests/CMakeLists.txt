@@ -29,6 +29,9 @@ target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_trac
 # evaluation code at all (CI budget, docs/ci.md).
 add_library(mct_test_support_mapping STATIC support/mapping_synth.cc)
 target_link_libraries(mct_test_support_mapping PUBLIC mct_test_support mct_mapping mct_evaluation)
+# The tests' precompiled headers (GoogleTest and the libraries' ones, cmake/pch.cmake).
+mct_pch_test_target()
+mct_use_pch(test mct_test_support_threaded mct_test_support mct_test_support_mapping)
 add_custom_target(mct_threaded_tests)
 add_dependencies(mct_threaded_tests mctrackd mct_lcmtypes_gen)
 # Every unit test and what cli.daemon_e2e runs: what the ASan stage builds (not the tools).
@@ -73,6 +76,7 @@ foreach(src ${TEST_SRC})
   endif()
   target_link_libraries(${name} PRIVATE ${support} GTest::gtest_main Ceres::ceres
                         opencv_calib3d opencv_videoio)
+  mct_use_pch(test ${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 LABELS ${label})
 endforeach()
 # Tests of mctrack's parsers of outside data (tools/caliscope_io.h, tools/listen_print.h).
@@ -108,6 +112,11 @@ target_link_libraries(test_daemon_config_backends PRIVATE mct_daemon_config)
 
 # Command-line end-to-end tests (shell scripts run against the built mctrack).
 file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)
+# ctest starts the tests in descending COST (a clean clone has no CTestCostData.txt): the scripts
+# (11 s on average, the unit test cases well under 1 s) first, the longest of them (25-40 s in
+# session 12's CI run) before the rest, so that no long one starts last and runs alone.
+set(MCT_LONG_CLI_TESTS e2e_rigs daemon_signals realdata_caliscope e2e_paper notify objects record
+    daemon_bump)
 set(mctrack $<TARGET_FILE:mctrack>)
 if(MCT_TEST_MCTRACK)
   set(mctrack ${MCT_TEST_MCTRACK})
@@ -120,7 +129,11 @@ foreach(script ${CLI_TESTS})
     set(label cli-threaded)
   endif()
   # Scripts find the other built programs (mctrackd, lcm_publish_sample) under MCT_BUILD_DIR.
-  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS ${label}
+  set(cost 10)
+  if(name IN_LIST MCT_LONG_CLI_TESTS)
+    set(cost 30)
+  endif()
+  set_tests_properties(cli.${name} PROPERTIES TIMEOUT 600 LABELS ${label} COST ${cost}
                        ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR}")
   # cli.daemon_scaleout_ptp needs linuxptp (tools/setup): exit 77 = skipped without it.
   if(name STREQUAL "daemon_scaleout_ptp")
