@@ -137,7 +137,10 @@ echo "ok: no consensus refused, --align-on cam0 installs: $(grep -E '^cam[12] mo
 # 1 deg: tests/cli/daemon_bump.sh with MCT_BUMP_E2E=1), installed over the ground truth. The
 # corner bias puts the unmoved cameras 0.2-2.0 mm nearer along their line of sight: found
 # without --align-on (cam0 moved, cam1-cam4 unchanged); with no size bias allowed
-# (--size-bias-bound 0) only cam1 and cam2 agree, a minority of the five: refused.
+# (--size-bias-bound 0) and every view's size fitted (--max-view-angle 0, the mapper before the
+# steep views' size was left free: its depths carry the whole bias) only cam1 and cam2 agree, a
+# minority of the five: refused. (With the default mapper and bound 0, 3 of 5 agree and cam3 is
+# called moved by 2.8 mm: the bias left is smaller, not gone.)
 "$MCTRACK" simulate --preset paper-r0.9 --seed 1 --frames 1 --no-images --corners exact --out "$WORK/p" >/dev/null
 mkdir "$WORK/etc3" && cp "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml"
 cp "$ETC/mctrackd.yaml" "$WORK/etc3/mctrackd.yaml"
@@ -149,7 +152,7 @@ grep -q "aligned on 4 of 5: unique" "$WORK/service.txt" && grep -qE "^cam0 moved
   [ "$(grep -cE "^cam[1-4] unchanged: " "$WORK/service.txt")" = 4 ] || fail "service session: $(grep -A6 "^cameras against" "$WORK/service.txt")"
 cp "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml"
 "$MCTRACK" recalibrate "$SERVICE" --install --config "$WORK/etc3/mctrackd.yaml" "${REC[@]}" --no-reload \
-  --size-bias-bound 0 >"$WORK/service0.txt" 2>&1 || true
+  --size-bias-bound 0 --max-view-angle 0 >"$WORK/service0.txt" 2>&1 || true
 ! grep -q "aligned on 4 of 5" "$WORK/service0.txt" || fail "--size-bias-bound 0 found the same: the session has no bias to allow for"
 # Then only cam1 and cam2 agree: a minority of the five, refused rather than installed.
 grep -q "cannot keep the installed rig frame: only 2 of 5 cameras agree" "$WORK/service0.txt" ||
