@@ -1,6 +1,8 @@
 // Lifecycle state machine shared by every camera backend (see camera_source.h).
 #include "capture/source/camera_source.h"
 
+#include <algorithm>
+
 namespace mct::capture {
 
 std::string_view SourceStateName(SourceState state) {
@@ -183,10 +185,15 @@ void CameraSource::Deliver(FrameHandle frame) {
 }
 
 bool CameraSource::CheckStall(int64_t now_ns) {
+  return CheckStall(now_ns, last_frame_ns_.load(std::memory_order_relaxed));
+}
+
+bool CameraSource::CheckStall(int64_t now_ns, int64_t owed_since_ns) {
   const SourceState s = state();
   if (s == SourceState::kError) return true;
   if (s != SourceState::kStreaming || config_.stall_timeout_ns <= 0) return false;
-  const int64_t silent = now_ns - last_frame_ns_.load(std::memory_order_relaxed);
+  const int64_t silent =
+      now_ns - std::max(owed_since_ns, last_frame_ns_.load(std::memory_order_relaxed));
   if (silent <= config_.stall_timeout_ns) return false;
   ReportError("no frame for " + std::to_string(silent / 1'000'000) + " ms (stall timeout " +
               std::to_string(config_.stall_timeout_ns / 1'000'000) + " ms)");

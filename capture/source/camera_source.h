@@ -89,6 +89,11 @@ class CameraSource {
   // (since Start or the last frame). Called periodically by whoever drives the source (the sim
   // rig's trigger thread; a real backend's own loop). Returns true if the source is in error.
   bool CheckStall(int64_t now_ns);
+  // A triggering driver's watchdog (the sim rig): the silence counts from owed_since_ns, when
+  // the oldest trigger not yet answered by a frame was sent, so that the host waking the trigger
+  // thread late (an overloaded machine sends no trigger meanwhile) is not blamed on the camera.
+  bool CheckStall(int64_t now_ns, int64_t owed_since_ns);
+  int64_t last_frame_ns() const { return last_frame_ns_.load(std::memory_order_relaxed); }
 
  protected:
   // Hooks run under the control lock. OnConfigure: after the pool is allocated (preload etc.).

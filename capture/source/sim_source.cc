@@ -341,6 +341,18 @@ uint64_t SimRig::triggers_skipped() const {
   return skipped_;
 }
 
+void SimRig::CheckStalls(int64_t now, int to) {
+  sent_ns_.resize(sources_.size());
+  for (size_t k = 0; k < sources_.size(); ++k) {
+    std::deque<int64_t>& sent = sent_ns_[k];
+    const int64_t last = sources_[k]->last_frame_ns();
+    while (!sent.empty() && sent.front() <= last) sent.pop_front();  // answered
+    // Owed since the oldest unanswered trigger; none owed: silent no longer than since now.
+    sources_[k]->CheckStall(now, sent.empty() ? now : sent.front());
+    if ((to < 0 || to == static_cast<int>(k)) && sent.size() < 4096) sent.push_back(now);
+  }
+}
+
 void SimRig::RunTriggers() {
   const int64_t period = static_cast<int64_t>(1e9 / fps() + 0.5);
   int64_t t0 = MonotonicNowNs() + period;
@@ -372,7 +384,7 @@ void SimRig::RunTriggers() {
     lock.unlock();
     for (auto& s : sources_) s->Trigger(sequence, trigger_ns);  // one common trigger stamp
     ++sequence;
-    for (auto& s : sources_) s->CheckStall(now);
+    CheckStalls(now, -1);
     lock.lock();
   }
 }
@@ -415,7 +427,7 @@ void SimRig::RunFreeRunning() {
     ++sent_;
     lock.unlock();
     sources_[k]->Trigger(seq, stamp, scene_offset);
-    for (auto& s : sources_) s->CheckStall(now);
+    CheckStalls(now, k);
     lock.lock();
   }
 }

@@ -14,6 +14,7 @@
 
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -154,6 +155,9 @@ class SimRig {
  private:
   void RunTriggers();
   void RunFreeRunning();
+  // The watchdog after a trigger sent at now to camera `to` (-1: all): each camera's silence
+  // counts from its oldest trigger not yet answered (sent_ns_), not from its last frame.
+  void CheckStalls(int64_t now, int to);
 
   sim::Scene scene_;
   SimRigOptions options_;
@@ -166,6 +170,7 @@ class SimRig {
   bool running_ = false;
   uint64_t sent_ = 0;
   uint64_t skipped_ = 0;
+  std::vector<std::deque<int64_t>> sent_ns_;  // per camera, trigger thread only
   std::thread thread_;
 };
 
