@@ -305,7 +305,9 @@ int Recording::Finish() {
     const auto c = group_->camera(k).counters();
     pool_dropped += c.pool.dropped_oldest + c.pool.no_free_buffer;
   }
-  if (auto st = writer_->Finish(); !st.ok()) return Fail("record", st.error().message);
+  // The sets whose live detection was skipped are detected now, from their PNGs (said below).
+  if (auto st = writer_->Finish(detectors_.front().get()); !st.ok())
+    return Fail("record", st.error().message);
   const SessionWriterCounters fc = writer_->counters();
   std::printf("%s\n", CoverageLine(coverage_->Summarize()).c_str());
   std::printf(
@@ -317,9 +319,11 @@ int Recording::Finish() {
       static_cast<long long>(sets_incomplete_), static_cast<unsigned long long>(pool_dropped));
   if (fc.sets_undetected > 0)
     std::printf(
-        "%lld of the sets written have no line in detections.jsonl (a camera's live "
-        "detection was skipped while it was behind; recalibrate SESSION detects them)\n",
-        static_cast<long long>(fc.sets_undetected));
+        "%lld of the sets written were not detected live (a camera's detection was behind); "
+        "%lld of them detected after the stop from their PNGs, detections.jsonl holds %lld "
+        "sets\n",
+        static_cast<long long>(fc.sets_undetected), static_cast<long long>(fc.sets_detected_after),
+        static_cast<long long>(fc.sets_written - fc.sets_undetected + fc.sets_detected_after));
   // Where the time went: the writer's busy share (1.0 = PNG writing is the bottleneck).
   std::printf("writer busy %.1f s of %.1f s (%.1f ms per frame set)\n", fc.write_seconds, seconds,
               fc.sets_written > 0 ? 1e3 * fc.write_seconds / fc.sets_written : 0.0);

@@ -4,6 +4,7 @@
 #include <sys/statvfs.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstdio>
@@ -248,6 +249,7 @@ Status SessionWriter::WriteSet(const RecordedSet& set) {
   last_set_bytes_ = bytes;
   for (const RecordedFrame& f : set.cameras)
     if (!f.detected) {
+      undetected_.push_back({set.frame, set.t_ns, {}});
       std::lock_guard<std::mutex> lock(mu_);
       ++counters_.sets_undetected;
       break;
@@ -291,7 +293,33 @@ Status SessionWriter::AppendIndex(const RecordedSet& set) {
   return OkStatus();
 }
 
-Status SessionWriter::Finish() {
+// Every camera of the skipped sets is detected again from its PNG (the image written is the one
+// a live detection would have seen); the file is replaced whole, through a temporary file.
+Status SessionWriter::DetectSkipped(const MarkerDetector& detector) {
+  const std::string path = out_->File("detections.jsonl");
+  auto session = ReadDetections(path);
+  if (!session.ok()) return session.error();
+  for (FrameSet& f : undetected_) {
+    for (size_t k = 0; k < detections_.cameras.size(); ++k) {
+      auto image = imageio::ReadImageGray(
+          out_->File(std::to_string(k) + "/" + std::to_string(f.frame) + ".png"));
+      if (!image.ok()) return image.error();
+      f.cameras.push_back(detector.Detect(*image, &detections_.cameras[k]));
+    }
+    session->frames.push_back(std::move(f));
+  }
+  std::sort(session->frames.begin(), session->frames.end(),
+            [](const FrameSet& a, const FrameSet& b) { return a.frame < b.frame; });
+  if (auto st = WriteDetections(path + ".tmp", *session); !st.ok()) return st;
+  if (::rename((path + ".tmp").c_str(), path.c_str()) != 0)
+    return MakeError(path + ": " + std::strerror(errno));
+  std::lock_guard<std::mutex> lock(mu_);
+  counters_.sets_detected_after = static_cast<int64_t>(undetected_.size());
+  undetected_.clear();
+  return OkStatus();
+}
+
+Status SessionWriter::Finish(const MarkerDetector* detector) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     stopping_ = true;
@@ -303,6 +331,10 @@ Status SessionWriter::Finish() {
     if (*fd >= 0 && ::close(*fd) != 0) return MakeError(out_->dir() + ": " + std::strerror(errno));
     *fd = -1;
   }
+  // Not after a fault (a full disk has no room for the rewrite): the lines there stay valid.
+  if (detector != nullptr && !undetected_.empty() && failure().empty())
+    if (auto st = DetectSkipped(*detector); !st.ok())
+      return MakeError("detecting the skipped frame sets: " + st.error().message);
   return out_->Commit();
 }
 

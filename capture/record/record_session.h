@@ -29,6 +29,7 @@
 #include "core/base/result.h"
 #include "core/geometry/calibration.h"
 #include "core/markers/detection.h"
+#include "core/markers/detector.h"
 
 namespace mct::capture {
 
@@ -71,6 +72,7 @@ struct SessionWriterCounters {
   int64_t sets_dropped = 0;     // queue full: the set was not written (whole)
   int64_t bytes_written = 0;    // PNG bytes
   int64_t sets_undetected = 0;  // written, but a camera's detection was skipped: no detections line
+  int64_t sets_detected_after = 0;  // of those, detected from their PNGs by Finish(detector)
   int queued = 0;
   double write_seconds = 0.0;  // writer thread busy time
 };
@@ -88,8 +90,10 @@ class SessionWriter {
   std::string failure() const;
   SessionWriterCounters counters() const;
   // Writes what is queued (unless the writer failed), stops the thread and commits the session
-  // (rename into place). Error when nothing could be committed.
-  Status Finish();
+  // (rename into place). Error when nothing could be committed. detector: first the sets whose
+  // live detection was skipped (behind) are detected from their PNGs and detections.jsonl is
+  // rewritten with every set, in order (a loaded host costs time at the end, not detections).
+  Status Finish(const MarkerDetector* detector = nullptr);
   const std::string& staging() const { return out_->staging(); }
 
  private:
@@ -97,12 +101,14 @@ class SessionWriter {
   void Run();
   Status WriteSet(const RecordedSet& set);
   Status AppendIndex(const RecordedSet& set);
+  Status DetectSkipped(const MarkerDetector& detector);
 
   std::unique_ptr<OutputSet> out_;
   SessionWriterOptions options_;
   DetectionSession detections_;
   int fd_timestamps_ = -1, fd_frames_ = -1, fd_detections_ = -1;
   int64_t last_set_bytes_ = 0;
+  std::vector<FrameSet> undetected_;  // written sets whose live detection was skipped
   mutable std::mutex mu_;
   std::condition_variable cv_;
   std::condition_variable room_;  // the writer took a set

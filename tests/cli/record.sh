@@ -17,12 +17,14 @@ config() {  # config PRESET SIMDIR FPS PRELOAD CAMERAS...
 config rig3 "$WORK/s" 10 16 cam0 cam1 cam2 > "$WORK/rig3.yaml"
 config box "$WORK/b" 5 24 cam0 cam1 cam2 cam3 cam4 > "$WORK/box.yaml"
 
-# check_session DIR CAMERAS MIN_SETS: every frame of timestamps.csv has a whole PNG (IEND) per
-# camera, a frames.csv row per camera and a detections line; nothing else; no staging left.
+# check_session DIR CAMERAS MIN_SETS [partial]: every frame of timestamps.csv has a whole PNG
+# (IEND) per camera, a frames.csv row per camera and a detections line (the sets whose live
+# detection fell behind are detected after the stop; `partial`, a session ended by a full disk:
+# at least half); nothing else; no staging left.
 check_session() {
-  python3 - "$1" "$2" "$3" <<'PY'
+  python3 - "$1" "$2" "$3" "${4:-all}" <<'PY'
 import csv, json, os, sys
-d, ncam, min_sets = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+d, ncam, min_sets, mode = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
 rows = list(csv.reader(open(os.path.join(d, "timestamps.csv"))))
 assert rows[0] == ["frame", "t_ns"], rows[0]
 frames = [int(r[0]) for r in rows[1:]]
@@ -42,7 +44,8 @@ det = open(os.path.join(d, "detections.jsonl")).read().splitlines()
 det_frames = [json.loads(l)["frame"] for l in det[1:]]
 assert det_frames == [f for f in frames if f in set(det_frames)], "detections.jsonl: not in order"
 assert set(det_frames) <= set(frames), f"detections.jsonl: frames not recorded"
-assert len(det_frames) >= len(frames) // 2, f"detections.jsonl: {len(det_frames)} of {len(frames)}"
+need = len(frames) if mode == "all" else len(frames) // 2
+assert len(det_frames) >= need, f"detections.jsonl: {len(det_frames)} of {len(frames)}"
 cams = open(os.path.join(d, "cameras.yaml")).read()
 assert all(f'{{folder: {k}, id: "cam{k}"}}' in cams for k in range(ncam)), cams
 for f in ("mctrackd.yaml", "calibration.yaml"):
@@ -138,8 +141,8 @@ if [ "$(id -u)" = 0 ]; then
       rm -rf "$WORK/small/s$margin"
     done
   ' || fail "disk full: $(tail -n 1 "$WORK"/err* 2>/dev/null)"
-  check_session "$WORK/full2" 3 1
-  check_session "$WORK/full0" 3 1
+  check_session "$WORK/full2" 3 1 partial
+  check_session "$WORK/full0" 3 1 partial
   "$MCTRACK" detect "$WORK/full0" --dictionary DICT_4X4_50 --marker-size 0.04 --out "$WORK/d.jsonl" 2>/dev/null
 else
   echo "SKIP: disk full (needs root for unshare -m + mount)"
