@@ -145,5 +145,85 @@ TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
   }
 }
 
+// A steep view's size eliminated (variable projection): corners of a marker 2 % larger than its
+// nominal side fit with zero residual, the residual never exceeds the fixed-size one, and the
+// Jacobian is the derivative of that residual (Kaufman's form is exact at a zero residual).
+TEST(MappingBundle, FreeSizeCostEliminatesTheSize) {
+  Camera cam;
+  cam.id = "c";
+  cam.width = 640;
+  cam.height = 480;
+  cam.params = {520, 522, 318, 242, -0.12, 0.03, 0.001, -0.0008, 0.002};
+  std::mt19937_64 rng(11);
+  Rigid3d poses[3] = {RandomPose(rng, 0.3, 0.05), RandomPose(rng, 0.9, 0.02),
+                      RandomPose(rng, 0.5, 0.03)};
+  poses[1].translation += Eigen::Vector3d(0, 0, 0.8);
+  Detection d;
+  d.side = 0.04;
+  const auto corners = MarkerCorners(1.02 * d.side);
+  for (int l = 0; l < 4; ++l)
+    ASSERT_TRUE(Project(cam, poses[0] * poses[1] * poses[2] * corners[l], &d.corners[l]));
+  double blocks[3][7];
+  for (int b = 0; b < 3; ++b) {
+    const Eigen::Quaterniond q = poses[b].rotation;
+    const double v[7] = {q.x(),
+                         q.y(),
+                         q.z(),
+                         q.w(),
+                         poses[b].translation.x(),
+                         poses[b].translation.y(),
+                         poses[b].translation.z()};
+    std::copy(v, v + 7, blocks[b]);
+  }
+  const double* params[3] = {blocks[0], blocks[1], blocks[2]};
+  std::unique_ptr<ceres::CostFunction> fixed(MakeDetectionCost(d, cam, true));
+  std::unique_ptr<ceres::CostFunction> free(MakeDetectionCost(d, cam, true, true));
+  double rf[8], rs[8], js[3][56];
+  double* jps[3] = {js[0], js[1], js[2]};
+  ASSERT_TRUE(fixed->Evaluate(params, rf, nullptr));
+  ASSERT_TRUE(free->Evaluate(params, rs, jps));
+  const Eigen::Map<const Eigen::Matrix<double, 8, 1>> res_fixed(rf), res_free(rs);
+  EXPECT_GT(res_fixed.norm(), 0.1);
+  EXPECT_LT(res_free.norm(), 1e-6);
+  // Central differences of the eliminated residual along each tangent direction.
+  ceres::ProductManifold<ceres::EigenQuaternionManifold, ceres::EuclideanManifold<3>> manifold;
+  for (int b = 0; b < 3; ++b) {
+    Eigen::Matrix<double, 7, 6, Eigen::RowMajor> P;
+    manifold.PlusJacobian(blocks[b], P.data());
+    const Eigen::Map<Eigen::Matrix<double, 8, 7, Eigen::RowMajor>> A(js[b]);
+    const Eigen::Matrix<double, 8, 6> analytic = A * P;
+    Eigen::Matrix<double, 8, 6> numeric;
+    for (int i = 0; i < 6; ++i) {
+      double delta[6] = {0, 0, 0, 0, 0, 0}, plus[7], minus[7], rp[8], rm[8];
+      const double eps = 1e-6;
+      delta[i] = eps;
+      manifold.Plus(blocks[b], delta, plus);
+      delta[i] = -eps;
+      manifold.Plus(blocks[b], delta, minus);
+      const double* pp[3] = {params[0], params[1], params[2]};
+      pp[b] = plus;
+      ASSERT_TRUE(free->Evaluate(pp, rp, nullptr));
+      pp[b] = minus;
+      ASSERT_TRUE(free->Evaluate(pp, rm, nullptr));
+      for (int r = 0; r < 8; ++r) numeric(r, i) = (rp[r] - rm[r]) / (2 * eps);
+    }
+    EXPECT_LT((analytic - numeric).norm(), 1e-4 * numeric.norm()) << "block " << b << "\n"
+                                                                  << analytic << "\n\n"
+                                                                  << numeric;
+  }
+  // With noise the eliminated residual is the best over sizes: no scanned size does better.
+  for (int l = 0; l < 4; ++l) d.corners[l] += Eigen::Vector2d(0.3 * l, -0.2 * (l % 2));
+  std::unique_ptr<ceres::CostFunction> noisy(MakeDetectionCost(d, cam, true, true));
+  ASSERT_TRUE(noisy->Evaluate(params, rs, nullptr));
+  const double best = res_free.squaredNorm();
+  for (double s = 0.95; s <= 1.05; s += 0.001) {
+    Detection scaled = d;
+    scaled.side = s * d.side;
+    std::unique_ptr<ceres::CostFunction> at(MakeDetectionCost(scaled, cam, true));
+    ASSERT_TRUE(at->Evaluate(params, rf, nullptr));
+    EXPECT_GE(res_fixed.squaredNorm(), best - 1e-9) << "size " << s;
+  }
+}
+
 }  // namespace
 }  // namespace mct::mapping

@@ -6,6 +6,7 @@
 #include "core/mapping/bundle.h"
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -28,10 +29,9 @@ constexpr ceres::LinearSolverType kLinearSolver = ceres::SPARSE_SCHUR;
 // Eigen-ordered (x, y, z, w) as EigenQuaternionManifold expects.
 // Each pose block is 7 doubles: quaternion x, y, z, w then translation (one block per pose so
 // that the frames form an independent set for the Schur elimination).
-// size: the marker's side as a multiple of `side` (1 but for FreeSizeCost).
 template <typename T>
 bool Residuals(CameraModel model, double side, const double* obs, const T* intr, const T* cam,
-               const T* frame, const T* marker, T* res, const T& size = T(1.0)) {
+               const T* frame, const T* marker, T* res) {
   using Q = Eigen::Quaternion<T>;
   using V = Eigen::Matrix<T, 3, 1>;
   const Eigen::Map<const Q> Qc(cam), Qf(frame), Qm(marker);
@@ -42,7 +42,7 @@ bool Residuals(CameraModel model, double side, const double* obs, const T* intr,
   const double h = side / 2.0;
   const double cx[4] = {-h, h, h, -h}, cy[4] = {h, h, -h, -h};  // MarkerCorners order
   for (int l = 0; l < 4; ++l) {
-    const V p = (R.col(0) * T(cx[l]) + R.col(1) * T(cy[l])) * size + t;
+    const V p = R.col(0) * T(cx[l]) + R.col(1) * T(cy[l]) + t;
     T uv[2];
     if (!ProjectPoint(model, intr, p.data(), uv)) return false;
     res[2 * l] = uv[0] - T(obs[2 * l]);
@@ -64,22 +64,6 @@ struct FixedIntrinsicsCost {
   }
 };
 
-// A detection whose apparent size is not trusted (a steep view, MapperOptions::
-// max_view_angle_deg): its own size factor is free, so it constrains the frame's rotation and
-// the marker's position across the line of sight but not the distance along it.
-struct FreeSizeCost {
-  CameraModel model;
-  double side;
-  double obs[8];
-  Intrinsics intr;
-  template <typename T>
-  bool operator()(const T* cam, const T* frame, const T* marker, const T* size, T* res) const {
-    T k[kNumIntrinsics];
-    for (int i = 0; i < kNumIntrinsics; ++i) k[i] = T(intr[i]);
-    return Residuals(model, side, obs, k, cam, frame, marker, res, size[0]);
-  }
-};
-
 struct FreeIntrinsicsCost {
   CameraModel model;
   double side;
@@ -96,15 +80,53 @@ struct FreeIntrinsicsCost {
 // local Jacobian is 2 * dp/domega and the ambient one is local * PlusJacobian(q)^T (the columns
 // of PlusJacobian are orthonormal and orthogonal to q). The pixel Jacobian comes from
 // ProjectPoint<Jet<double, 3>>: autodiff through the same projection, distortion included.
+//
+// free_size (a steep view, MapperOptions::max_view_angle_deg): the marker's apparent size s is
+// not trusted, so it is eliminated in closed form (variable projection): the residual is
+// r(s*) with s* = argmin_s |r(s)|^2 (Gauss-Newton in s, 2 steps from 1: r is nearly linear in s),
+// and the Jacobian is Kaufman's (I - u u^T) J with u = dr/ds / |dr/ds|. It constrains the frame's
+// rotation and the marker's position across the line of sight but not the distance along it, with
+// no parameter block of its own (a free size block in the reduced camera system cost 3x the solve
+// time).
 class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
  public:
-  AnalyticDetectionCost(CameraModel model, double side, const double* obs, const Intrinsics& intr)
-      : model_(model), side_(side), intr_(intr) {
+  AnalyticDetectionCost(CameraModel model, double side, const double* obs, const Intrinsics& intr,
+                        bool free_size = false)
+      : model_(model), side_(side), intr_(intr), free_size_(free_size) {
     std::copy(obs, obs + 8, obs_);
   }
 
   bool Evaluate(double const* const* parameters, double* residuals,
                 double** jacobians) const override {
+    if (!free_size_) return EvaluateScaled(1.0, parameters, residuals, jacobians, nullptr);
+    double s = 1.0, dr_ds[8];
+    for (int step = 0; step < 2; ++step) {
+      if (!EvaluateScaled(s, parameters, residuals, nullptr, dr_ds)) return false;
+      double num = 0.0, den = 0.0;
+      for (int i = 0; i < 8; ++i) num += dr_ds[i] * residuals[i], den += dr_ds[i] * dr_ds[i];
+      // den is 0 only for a degenerate (edge-on) marker; keep the size then. The clamp keeps a
+      // wild step (a corner near the image plane) from folding the marker.
+      if (!(den > 0.0)) break;
+      s = std::clamp(s - num / den, 0.5, 2.0);
+    }
+    if (!EvaluateScaled(s, parameters, residuals, jacobians, dr_ds)) return false;
+    if (!jacobians) return true;
+    const Eigen::Map<const Eigen::Matrix<double, 8, 1>> g(dr_ds);
+    const double g2 = g.squaredNorm();
+    if (!(g2 > 0.0)) return true;
+    for (int b = 0; b < 3; ++b) {
+      if (!jacobians[b]) continue;
+      Eigen::Map<Eigen::Matrix<double, 8, 7, Eigen::RowMajor>> J(jacobians[b]);
+      J -= g * ((g.transpose() * J) / g2);
+    }
+    return true;
+  }
+
+ private:
+  // The residuals (and Jacobians) with the marker's side scaled by `scale`; dr_ds (8, may be
+  // null): d residual / d scale.
+  bool EvaluateScaled(double scale, double const* const* parameters, double* residuals,
+                      double** jacobians, double* dr_ds) const {
     using Mat3 = Eigen::Matrix3d;
     using Vec3 = Eigen::Vector3d;
     const double* pose[3] = {parameters[0], parameters[1], parameters[2]};  // C, F, M
@@ -119,7 +141,7 @@ class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
     const ceres::EigenQuaternionManifold quaternion;
     for (int b = 0; b < 3; ++b)
       if (jacobians && jacobians[b]) quaternion.PlusJacobian(pose[b], plus[b].data());
-    const double h = side_ / 2.0;
+    const double h = scale * side_ / 2.0;
     const double cx[4] = {-h, h, h, -h}, cy[4] = {h, h, -h, -h};
     using Jet3 = ceres::Jet<double, 3>;
     Jet3 intr[kNumIntrinsics];
@@ -136,10 +158,15 @@ class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
       if (!ProjectPoint(model_, intr, p_c, uv)) return false;
       residuals[2 * l] = uv[0].a - obs_[2 * l];
       residuals[2 * l + 1] = uv[1].a - obs_[2 * l + 1];
-      if (!jacobians) continue;
+      if (!jacobians && !dr_ds) continue;
       Eigen::Matrix<double, 2, 3> J_p;
       J_p.row(0) = uv[0].v.transpose();
       J_p.row(1) = uv[1].v.transpose();
+      if (dr_ds) {  // p_c = s R_cf (R_M X) + const
+        const Eigen::Vector2d d = J_p * (R_cf * x_m) / scale;
+        dr_ds[2 * l] = d.x(), dr_ds[2 * l + 1] = d.y();
+      }
+      if (!jacobians) continue;
       // dp_c / d(omega, t) of C, F, M.
       const Mat3 d_rot[3] = {-Skew(c_r), -R[0] * Skew(f_o), -R_cf * Skew(x_m)};
       const Mat3 d_tr[3] = {Mat3::Identity(), R[0], R_cf};
@@ -154,7 +181,6 @@ class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
     return true;
   }
 
- private:
   static Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
     Eigen::Matrix3d m;
     m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
@@ -164,6 +190,7 @@ class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
   double side_;
   double obs_[8];
   Intrinsics intr_;
+  bool free_size_;
 };
 
 // Pose block layout: qx, qy, qz, qw, tx, ty, tz.
@@ -193,7 +220,8 @@ struct Parameters {
 };
 
 // One Ceres solve over the active detections; returns iterations used.
-// free_size: detections (by index; empty: none) fitted with a free size factor (FreeSizeCost).
+// free_size: detections (by index; empty: none) fitted with their size eliminated
+// (AnalyticDetectionCost's free_size; never with refine_intrinsics, see SteepViews).
 int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptions& options,
           const std::vector<bool>& free_size, MapState* state, std::string* report) {
   Parameters par;
@@ -203,10 +231,7 @@ int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptio
   const int num_frames = static_cast<int>(state->rig_from_object.size());
   const size_t poses_end = kNumIntrinsics * par.num_cameras +
                            7 * (par.num_cameras + par.marker_index.size() + num_frames);
-  // The size factors after the poses, in the same buffer (the block order must not depend on
-  // allocation addresses: see Parameters).
-  par.buffer.assign(poses_end + std::count(free_size.begin(), free_size.end(), true), 0.0);
-  double* next_size = par.buffer.data() + poses_end;
+  par.buffer.assign(poses_end, 0.0);
   for (int c = 0; c < par.num_cameras; ++c) {
     SetPose(state->camera_from_rig[c], par.camera(c));
     std::copy(state->cameras[c].params.begin(), state->cameras[c].params.end(), par.intrinsics(c));
@@ -238,16 +263,7 @@ int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptio
     double* m = par.marker(d.marker);
     double* intr = par.intrinsics(d.camera);
     const CameraModel model = state->cameras[d.camera].model;
-    if (!free_size.empty() && free_size[k]) {
-      auto* cost = new FreeSizeCost{model, d.side, {}, state->cameras[d.camera].params};
-      for (int l = 0; l < 4; ++l)
-        cost->obs[2 * l] = d.corners[l].x(), cost->obs[2 * l + 1] = d.corners[l].y();
-      double* size = next_size++;
-      *size = 1.0;
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FreeSizeCost, 8, 7, 7, 7, 1>(cost),
-                               &huber, c, f, m, size);
-      ordering->AddElementToGroup(size, 1);
-    } else if (options.refine_intrinsics) {
+    if (options.refine_intrinsics) {
       auto* cost = new FreeIntrinsicsCost{model, d.side, {}};
       for (int l = 0; l < 4; ++l)
         cost->obs[2 * l] = d.corners[l].x(), cost->obs[2 * l + 1] = d.corners[l].y();
@@ -258,8 +274,9 @@ int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptio
       double obs[8];
       for (int l = 0; l < 4; ++l) obs[2 * l] = d.corners[l].x(), obs[2 * l + 1] = d.corners[l].y();
       problem.AddResidualBlock(
-          new AnalyticDetectionCost(model, d.side, obs, state->cameras[d.camera].params), &huber, c,
-          f, m);
+          new AnalyticDetectionCost(model, d.side, obs, state->cameras[d.camera].params,
+                                    !free_size.empty() && free_size[k]),
+          &huber, c, f, m);
     }
     if (!frame_used[d.frame]) {
       frame_used[d.frame] = true;
@@ -322,10 +339,13 @@ int Solve(const HypothesisSet& hyps, const BundleGauge& gauge, const MapperOptio
 
 }  // namespace
 
-ceres::CostFunction* MakeDetectionCost(const Detection& d, const Camera& camera, bool analytic) {
+ceres::CostFunction* MakeDetectionCost(const Detection& d, const Camera& camera, bool analytic,
+                                       bool free_size) {
   double obs[8];
   for (int l = 0; l < 4; ++l) obs[2 * l] = d.corners[l].x(), obs[2 * l + 1] = d.corners[l].y();
-  if (analytic) return new AnalyticDetectionCost(camera.model, d.side, obs, camera.params);
+  assert(analytic || !free_size);
+  if (analytic)
+    return new AnalyticDetectionCost(camera.model, d.side, obs, camera.params, free_size);
   auto* cost = new FixedIntrinsicsCost{camera.model, d.side, {}, camera.params};
   std::copy(obs, obs + 8, cost->obs);
   return new ceres::AutoDiffCostFunction<FixedIntrinsicsCost, 8, 7, 7, 7>(cost);
@@ -404,8 +424,10 @@ BundleSummary RunBundle(const HypothesisSet& hyps, const BundleGauge& gauge,
                         const MapperOptions& options, MapState* state) {
   BundleSummary out;
   out.initial_rms_px = StateRmsPx(*state, hyps);
-  out.iterations = Solve(hyps, gauge, options, {}, state, &out.report);
+  // The steep views are judged on the initial poses (a view angle is robust to their errors) so
+  // that they are fitted size-free from the first solve: a second solve only for outliers.
   const std::vector<bool> steep = SteepViews(hyps, options, *state, &out.steep);
+  out.iterations = Solve(hyps, gauge, options, steep, state, &out.report);
 
   // Outlier pass: drop detections far above both the loss scale and the typical residual.
   std::vector<std::pair<size_t, double>> rms;
@@ -427,8 +449,7 @@ BundleSummary RunBundle(const HypothesisSet& hyps, const BundleGauge& gauge,
         ++out.outliers;
       }
   }
-  if (out.outliers > 0 || out.steep > 0)
-    out.iterations += Solve(hyps, gauge, options, steep, state, &out.report);
+  if (out.outliers > 0) out.iterations += Solve(hyps, gauge, options, steep, state, &out.report);
   out.final_rms_px = StateRmsPx(*state, hyps);
   out.converged = out.report.find("CONVERGENCE") != std::string::npos;
   return out;

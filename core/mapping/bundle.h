@@ -18,14 +18,16 @@ namespace mct::mapping {
 
 // The residual of one detection, parameter blocks (camera_from_rig, rig_from_object,
 // object_from_marker), each 7 doubles [qx qy qz qw tx ty tz]; analytic or autodiff Jacobians
-// (the bundle uses the analytic one unless intrinsics are refined). Exposed for tests.
-ceres::CostFunction* MakeDetectionCost(const Detection& d, const Camera& camera, bool analytic);
+// (the bundle uses the analytic one unless intrinsics are refined). free_size (analytic only):
+// the marker's apparent size eliminated, as for a steep view. Exposed for tests.
+ceres::CostFunction* MakeDetectionCost(const Detection& d, const Camera& camera, bool analytic,
+                                       bool free_size = false);
 
 struct BundleSummary {
   int iterations = 0;
   int outliers = 0;  // detections dropped by the outlier pass
-  // Detections seen too steeply (max_view_angle_deg) fitted in the final solve with a free size
-  // factor; the RMS and the reports judge them at their true size.
+  // Detections seen too steeply (max_view_angle_deg) fitted in the final solve with their size
+  // eliminated; the RMS and the reports judge them at their true size.
   int steep = 0;
   double initial_rms_px = 0.0;
   double final_rms_px = 0.0;
