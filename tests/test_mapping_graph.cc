@@ -95,18 +95,40 @@ TEST(MappingGraph, SpanningTreeOnHandMadeGraph) {
   EXPECT_LT((from3.root_from_node[1].translation - expect.translation).norm(), 1e-12);
 }
 
-// The analytic detection cost must match the autodiff one on the manifold tangent space (the
-// ambient quaternion columns may differ along q, which the manifold never moves along).
-TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
+// A 640x480 camera with radial-tangential distortion, for the cost function tests.
+Camera DistortedCamera() {
   Camera cam;
   cam.id = "c";
   cam.width = 640;
   cam.height = 480;
   cam.params = {520, 522, 318, 242, -0.12, 0.03, 0.001, -0.0008, 0.002};
-  std::mt19937_64 rng(9);
-  Rigid3d poses[3] = {RandomPose(rng, 0.3, 0.05), RandomPose(rng, 0.4, 0.02),
-                      RandomPose(rng, 0.5, 0.03)};
+  return cam;
+}
+
+// A pose as the bundle's 7-double block [qx qy qz qw tx ty tz].
+void ToBlock(const Rigid3d& pose, double* block) {
+  const Eigen::Quaterniond q = pose.rotation;
+  const double v[7] = {
+      q.x(), q.y(), q.z(), q.w(), pose.translation.x(), pose.translation.y(), pose.translation.z()};
+  std::copy(v, v + 7, block);
+}
+
+// camera_from_rig, rig_from_object, object_from_marker: a marker ~0.8 m in front of the camera,
+// the object turned by up to frame_angle rad.
+void RandomChain(int seed, double frame_angle, Rigid3d poses[3]) {
+  std::mt19937_64 rng(seed);
+  poses[0] = RandomPose(rng, 0.3, 0.05);
+  poses[1] = RandomPose(rng, frame_angle, 0.02);
+  poses[2] = RandomPose(rng, 0.5, 0.03);
   poses[1].translation += Eigen::Vector3d(0, 0, 0.8);
+}
+
+// The analytic detection cost must match the autodiff one on the manifold tangent space (the
+// ambient quaternion columns may differ along q, which the manifold never moves along).
+TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
+  const Camera cam = DistortedCamera();
+  Rigid3d poses[3];
+  RandomChain(9, 0.4, poses);
   Detection d;
   d.side = 0.04;
   const auto corners = MarkerCorners(d.side);
@@ -115,17 +137,7 @@ TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
     d.corners[l] += Eigen::Vector2d(0.3 * l, -0.2 * l);
   }
   double blocks[3][7];
-  for (int b = 0; b < 3; ++b) {
-    const Eigen::Quaterniond q = poses[b].rotation;
-    const double v[7] = {q.x(),
-                         q.y(),
-                         q.z(),
-                         q.w(),
-                         poses[b].translation.x(),
-                         poses[b].translation.y(),
-                         poses[b].translation.z()};
-    std::copy(v, v + 7, blocks[b]);
-  }
+  for (int b = 0; b < 3; ++b) ToBlock(poses[b], blocks[b]);
   const double* params[3] = {blocks[0], blocks[1], blocks[2]};
   std::unique_ptr<ceres::CostFunction> analytic(MakeDetectionCost(d, cam, true));
   std::unique_ptr<ceres::CostFunction> autodiff(MakeDetectionCost(d, cam, false));
@@ -149,32 +161,16 @@ TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
 // nominal side fit with zero residual, the residual never exceeds the fixed-size one, and the
 // Jacobian is the derivative of that residual (Kaufman's form is exact at a zero residual).
 TEST(MappingBundle, FreeSizeCostEliminatesTheSize) {
-  Camera cam;
-  cam.id = "c";
-  cam.width = 640;
-  cam.height = 480;
-  cam.params = {520, 522, 318, 242, -0.12, 0.03, 0.001, -0.0008, 0.002};
-  std::mt19937_64 rng(11);
-  Rigid3d poses[3] = {RandomPose(rng, 0.3, 0.05), RandomPose(rng, 0.9, 0.02),
-                      RandomPose(rng, 0.5, 0.03)};
-  poses[1].translation += Eigen::Vector3d(0, 0, 0.8);
+  const Camera cam = DistortedCamera();
+  Rigid3d poses[3];
+  RandomChain(11, 0.9, poses);
   Detection d;
   d.side = 0.04;
   const auto corners = MarkerCorners(1.02 * d.side);
   for (int l = 0; l < 4; ++l)
     ASSERT_TRUE(Project(cam, poses[0] * poses[1] * poses[2] * corners[l], &d.corners[l]));
   double blocks[3][7];
-  for (int b = 0; b < 3; ++b) {
-    const Eigen::Quaterniond q = poses[b].rotation;
-    const double v[7] = {q.x(),
-                         q.y(),
-                         q.z(),
-                         q.w(),
-                         poses[b].translation.x(),
-                         poses[b].translation.y(),
-                         poses[b].translation.z()};
-    std::copy(v, v + 7, blocks[b]);
-  }
+  for (int b = 0; b < 3; ++b) ToBlock(poses[b], blocks[b]);
   const double* params[3] = {blocks[0], blocks[1], blocks[2]};
   std::unique_ptr<ceres::CostFunction> fixed(MakeDetectionCost(d, cam, true));
   std::unique_ptr<ceres::CostFunction> free(MakeDetectionCost(d, cam, true, true));
