@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "core/mapping/certificate.h"
+#include "core/mapping/hypotheses.h"
 #include "core/mapping/mapper.h"
 #include "core/mapping/measured_scale.h"
 #include "tests/support/mapping_synth.h"
@@ -25,11 +26,12 @@ struct Certified {
 Certified Certify(const DetectionSession& session, const MapperOptions& mo = {},
                   const CertificateOptions& co = {}) {
   Certified run;
-  auto r = RunMapper(session, mo);
+  mapping::HypothesisSet hypotheses;  // as mctrack recalibrate does
+  auto r = RunMapper(session, mo, &hypotheses);
   EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().message);
   if (!r.ok()) return run;
   run.result = std::move(r).value();
-  auto c = ComputeCertificate(session, run.result, mo, co);
+  auto c = ComputeCertificate(session, run.result, mo, co, &hypotheses);
   EXPECT_TRUE(c.ok()) << (c.ok() ? "" : c.error().message);
   if (c.ok()) run.cert = std::move(c).value();
   const Certificate& k = run.cert;
@@ -73,6 +75,16 @@ TEST(MappingCertificate, GoodRecordingIsOk) {
     EXPECT_GT(e.held_out_ratio, 0.8) << e.id;
     EXPECT_LT(e.held_out_ratio, 1.2) << e.id;
   }
+  // The mapper's hypotheses handed over give the certificate built from the session alone.
+  auto alone = ComputeCertificate(s.session, run.result, {}, {});
+  ASSERT_TRUE(alone.ok());
+  EXPECT_EQ(alone->noise_px, c.noise_px);
+  EXPECT_EQ(alone->noise_detections, c.noise_detections);
+  EXPECT_EQ(alone->held_out_rms_px, c.held_out_rms_px);
+  EXPECT_EQ(alone->verdict, c.verdict);
+  ASSERT_EQ(alone->cameras.size(), c.cameras.size());
+  for (size_t k = 0; k < c.cameras.size(); ++k)
+    EXPECT_EQ(alone->cameras[k].fit_rms_px, c.cameras[k].fit_rms_px);
 }
 
 TEST(MappingCertificate, BadIntrinsicsAreSuspect) {

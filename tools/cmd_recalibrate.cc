@@ -14,6 +14,7 @@
 #include "config/output_set.h"
 #include "core/base/printable_text.h"
 #include "core/mapping/certificate.h"
+#include "core/mapping/hypotheses.h"
 #include "core/mapping/mapper.h"
 #include "core/mapping/measured_scale.h"
 #include "core/markers/dictionary.h"
@@ -272,12 +273,13 @@ int Recalibrate(const RecalibrateArgs& a) {
   };
   std::string why;
   if (!mo.Check(&why)) return Fail(cmd, why);
-  auto result = RunMapper(*session, mo);
+  mapping::HypothesisSet hypotheses;
+  auto result = RunMapper(*session, mo, &hypotheses);
   if (*progress) (*progress)->Done();
   if (!result.ok()) return Fail(cmd, result.error().message);
 
   // The certificate judges the result; it never changes it.
-  auto cert = ComputeCertificate(*session, *result, mo, a.certificate);
+  auto cert = ComputeCertificate(*session, *result, mo, a.certificate, &hypotheses);
   if (!cert.ok()) return Fail(cmd, cert.error().message);
 
   // After the certificate, which works on the session's nominal marker sizes (a common scale

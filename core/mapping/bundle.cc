@@ -424,10 +424,11 @@ BundleSummary RunBundle(const HypothesisSet& hyps, const BundleGauge& gauge,
                         const MapperOptions& options, MapState* state) {
   BundleSummary out;
   out.initial_rms_px = StateRmsPx(*state, hyps);
-  // The steep views are judged on the initial poses (a view angle is robust to their errors) so
-  // that they are fitted size-free from the first solve: a second solve only for outliers.
+  out.iterations = Solve(hyps, gauge, options, {}, state, &out.report);
+  // The steep views are judged on the solved poses, not the initial ones: judged on the initial
+  // poses and fitted size-free from the first solve, Bayer-demosaiced renders at 1.3 m ended 27 mm
+  // off instead of 3.5 (bench_imaging): a wrong initial pose frees the wrong detections.
   const std::vector<bool> steep = SteepViews(hyps, options, *state, &out.steep);
-  out.iterations = Solve(hyps, gauge, options, steep, state, &out.report);
 
   // Outlier pass: drop detections far above both the loss scale and the typical residual.
   std::vector<std::pair<size_t, double>> rms;
@@ -449,7 +450,8 @@ BundleSummary RunBundle(const HypothesisSet& hyps, const BundleGauge& gauge,
         ++out.outliers;
       }
   }
-  if (out.outliers > 0) out.iterations += Solve(hyps, gauge, options, steep, state, &out.report);
+  if (out.outliers > 0 || out.steep > 0)
+    out.iterations += Solve(hyps, gauge, options, steep, state, &out.report);
   out.final_rms_px = StateRmsPx(*state, hyps);
   out.converged = out.report.find("CONVERGENCE") != std::string::npos;
   return out;

@@ -356,15 +356,20 @@ const char* VerdictName(Verdict v) {
 
 Result<Certificate> ComputeCertificate(const DetectionSession& session, const MapperResult& result,
                                        const MapperOptions& mapper,
-                                       const CertificateOptions& options) {
+                                       const CertificateOptions& options,
+                                       const mapping::HypothesisSet* hypotheses) {
   std::string why;
   if (!options.Check(&why)) return MakeError("certificate options: " + why);
   if (!mapper.Check(&why)) return MakeError("mapper options: " + why);
-  std::map<std::string, int> skipped;
-  auto hyps_or = mapping::BuildHypotheses(session, mapper.tau_e, &skipped);
-  if (!hyps_or) return hyps_or.error();
-  HypothesisSet& hyps = *hyps_or;
-  mapping::DropRareMarkers(mapper.min_marker_observations, &hyps);
+  HypothesisSet built;
+  if (!hypotheses) {
+    std::map<std::string, int> skipped;
+    auto hyps_or = mapping::BuildHypotheses(session, mapper.tau_e, &skipped);
+    if (!hyps_or) return hyps_or.error();
+    built = std::move(*hyps_or);
+    mapping::DropRareMarkers(mapper.min_marker_observations, &built);
+  }
+  const HypothesisSet& hyps = hypotheses ? *hypotheses : built;
 
   Certificate c;
   const MapperSummary& s = result.summary;

@@ -98,8 +98,11 @@ struct Certificate {
 };
 
 // Fails only on inconsistent input (a result that is not of this session, bad options).
+// hypotheses (may be null): RunMapper's for this session and options, to save rebuilding them
+// (~8 % of a recalibration).
 Result<Certificate> ComputeCertificate(const DetectionSession& session, const MapperResult& result,
                                        const MapperOptions& mapper,
-                                       const CertificateOptions& options);
+                                       const CertificateOptions& options,
+                                       const mapping::HypothesisSet* hypotheses = nullptr);
 
 }  // namespace mct

@@ -215,7 +215,8 @@ bool MapperOptions::Check(std::string* why) const {
   return true;
 }
 
-Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options) {
+Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options,
+                               mapping::HypothesisSet* hypotheses) {
   const auto t0 = std::chrono::steady_clock::now();
   std::string why;
   if (!options.Check(&why)) return MakeError("mapper options: " + why);
@@ -241,6 +242,7 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   const std::map<int, int> rare =
       mapping::DropRareMarkers(options.min_marker_observations, &*hyps_or);
   const HypothesisSet& hyps = *hyps_or;
+  if (hypotheses) *hypotheses = hyps;
   bool ref_seen = false;
   for (const Detection& d : hyps.detections) ref_seen |= d.camera == ref_cam;
   if (!ref_seen) return MakeError("reference camera " + ref_id + " has no usable marker detection");

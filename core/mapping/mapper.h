@@ -15,6 +15,9 @@
 #include "core/markers/detection.h"
 
 namespace mct {
+namespace mapping {
+struct HypothesisSet;
+}
 
 struct MapperOptions {
   double tau_e = 2.0;            // keep both IPPE solutions when ambiguity ratio < tau_e (eq. 9)
@@ -102,6 +105,9 @@ struct MapperResult {
 
 // Fails (with a message naming cameras / markers) when nothing sensible can be solved, e.g. the
 // reference camera has no detections or the camera graph is disconnected.
-Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options);
+// hypotheses (may be null) receives the IPPE hypotheses it mapped from (rare markers dropped),
+// for ComputeCertificate, which would otherwise build them again.
+Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options,
+                               mapping::HypothesisSet* hypotheses = nullptr);
 
 }  // namespace mct
