@@ -286,6 +286,8 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                         b_.Number("loss_px", &t.loss_px, Range::Above(0), "px"),
                         b_.Number("outlier_px", &t.outlier_px, Range::Above(0), "px"),
                         b_.Integer("lost_after_frames", &t.lost_after_frames, 1),
+                        b_.Number("velocity_restart_factor", &t.velocity_restart_factor,
+                                  Range::AtLeast(0), "(0: off)"),
                         b_.Boolean("skew_compensation", &t.skew_compensation),
                         BumpDetectorField(b_, &t.bump_detector),
                         b_.Boolean("auto_heal", &t.auto_heal),

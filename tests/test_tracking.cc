@@ -95,6 +95,54 @@ TEST(Tracking, ConstantVelocityPredictionBeatsLastPose) {
   EXPECT_LT(TransErrMm(*pred, next), 0.2 * TransErrMm(last, next));
 }
 
+// The object jumps (20 deg, 20 mm within one period: re-acquired elsewhere, or a looped
+// recording's wrap) and then moves on smoothly from there. The pose after the jump is tracked;
+// the prediction for the frame after it must not extrapolate the jump a second time (the
+// detection threads would search every marker where it is not, docs/benchmarks.md scale-out).
+TEST(Tracking, JumpRestartsTheVelocity) {
+  const synth::TrackingRig rig = synth::MakeTrackingRig({});
+  ObjectTracker tracker(rig.calibration, 0, {});
+  std::mt19937_64 rng(5);
+  const Rigid3d jump(Eigen::Quaterniond(Eigen::AngleAxisd(20.0 * kDeg, Eigen::Vector3d::UnitY())),
+                     Eigen::Vector3d(0.02, 0.0, 0.0));
+  constexpr int kJump = 6;
+  auto truth = [&](int f) {
+    const Rigid3d p = synth::TruthPose(rig, 0, f * kFrameNs * 1e-9);
+    if (f < kJump) return p;
+    return Rigid3d(p.rotation * jump.rotation, p.translation + jump.translation);
+  };
+  for (int f = 0; f < 12; ++f) {
+    const TrackSummary s = tracker.Track(synth::Render(rig, {truth(f)}, 0.1, &rng), f * kFrameNs);
+    ASSERT_TRUE(s.has_pose) << "frame " << f;
+    EXPECT_LT(RotErrDeg(s.rig_from_object, truth(f)), 0.3) << "frame " << f;
+    EXPECT_EQ(s.velocity_restarted, f == kJump) << "frame " << f;  // smooth motion keeps it
+    if (f != kJump) continue;
+    const std::optional<Rigid3d> pred = tracker.Predict((f + 1) * kFrameNs);
+    ASSERT_TRUE(pred);
+    // One period's motion at most (the pose after the jump, not the jump once more: 20 deg).
+    const double step_deg = RotErrDeg(truth(f), truth(f + 1));
+    EXPECT_LT(RotErrDeg(*pred, truth(f + 1)), step_deg + 0.5);
+    EXPECT_LT(TransErrMm(*pred, truth(f + 1)), TransErrMm(truth(f), truth(f + 1)) + 1.0);
+  }
+  // Two frames after the jump the constant velocity is back (the prediction beats the last pose).
+  const std::optional<Rigid3d> pred = tracker.Predict(12 * kFrameNs);
+  ASSERT_TRUE(pred);
+  EXPECT_LT(RotErrDeg(*pred, truth(12)), 0.5 * RotErrDeg(truth(11), truth(12)));
+
+  // What the restart prevents (velocity_restart_factor 0, before it): the jump extrapolated.
+  TrackerOptions off;
+  off.velocity_restart_factor = 0.0;
+  ObjectTracker old(rig.calibration, 0, off);
+  for (int f = 0; f <= kJump; ++f) {
+    const TrackSummary s = old.Track(synth::Render(rig, {truth(f)}, 0.1, &rng), f * kFrameNs);
+    ASSERT_TRUE(s.has_pose) << "frame " << f;
+    EXPECT_FALSE(s.velocity_restarted);
+  }
+  const std::optional<Rigid3d> extrapolated = old.Predict((kJump + 1) * kFrameNs);
+  ASSERT_TRUE(extrapolated);
+  EXPECT_GT(RotErrDeg(*extrapolated, truth(kJump + 1)), 10.0);
+}
+
 // Fresh trackers at many poses: the cold start (max-ratio detection, candidates scored on all
 // corners) must never keep a flipped IPPE solution.
 TEST(Tracking, ColdStartFromMaxRatioIsCorrectAtManyPoses) {

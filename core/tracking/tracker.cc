@@ -209,6 +209,7 @@ TrackSummary ObjectTracker::Track(
     summary.skew_moved = CompensateSkew(camera_offset_ns, t_ns);
   const std::optional<Rigid3d> prediction =
       state_ == TrackState::kTracking ? Predict(t_ns) : std::nullopt;
+  const bool extrapolated = prediction && Extrapolates(t_ns);
   TrackFailure failure = TrackFailure::kNone;
   if (prediction) {
     Attempt warm = SolveWithRejection(*prediction);
@@ -223,6 +224,7 @@ TrackSummary ObjectTracker::Track(
         return summary;
       }
       Accept(warm, t_ns, &summary);
+      RestartVelocityAfterJump(prediction, extrapolated, &summary);
       return summary;
     }
     summary.iterations += warm.iterations;
@@ -241,6 +243,7 @@ TrackSummary ObjectTracker::Track(
     return summary;
   }
   Accept(cold, t_ns, &summary);
+  RestartVelocityAfterJump(prediction, extrapolated, &summary);
   summary.iterations += warm_iterations;
   summary.cold_start = true;
   return summary;
@@ -307,14 +310,39 @@ void ObjectTracker::Miss(TrackFailure failure, TrackSummary* summary) {
   summary->state = state_;
 }
 
-std::optional<Rigid3d> ObjectTracker::Predict(int64_t t_ns) const {
-  if (!has_last_) return std::nullopt;
-  if (options_.motion_model != MotionModel::kConstantVelocity || !has_prev_) return last_pose_;
+bool ObjectTracker::Extrapolates(int64_t t_ns) const {
+  if (!has_last_ || options_.motion_model != MotionModel::kConstantVelocity || !has_prev_)
+    return false;
   const int64_t gap = t_ns - last_t_ns_;
   const int64_t span = last_t_ns_ - prev_t_ns_;
-  if (gap < 0 || gap > options_.max_prediction_gap_ns || span <= 0 ||
-      span > options_.max_prediction_gap_ns)
-    return last_pose_;
+  return gap >= 0 && gap <= options_.max_prediction_gap_ns && span > 0 &&
+         span <= options_.max_prediction_gap_ns;
+}
+
+// Both distances frame-free: the rotation angle and the origin's shift (a left perturbation's
+// translation part would mix in the rotation about the rig origin).
+void ObjectTracker::RestartVelocityAfterJump(const std::optional<Rigid3d>& prediction,
+                                             bool extrapolated, TrackSummary* summary) {
+  const double k = options_.velocity_restart_factor;
+  if (!prediction || !extrapolated || !has_prev_ || k <= 0.0) return;
+  // prev_pose_ is the pose the prediction extrapolated from (Accept moved it there).
+  const double step_rad = RotationAngleBetween(prev_pose_, *prediction);
+  const double step_m = (prediction->translation - prev_pose_.translation).norm();
+  const double miss_rad = RotationAngleBetween(*prediction, last_pose_);
+  const double miss_m = (last_pose_.translation - prediction->translation).norm();
+  const bool jump =
+      miss_rad > std::max(k * step_rad, options_.velocity_restart_min_deg * M_PI / 180.0) ||
+      miss_m > std::max(k * step_m, options_.velocity_restart_min_m);
+  if (!jump) return;
+  has_prev_ = false;  // the next Predict() is last_pose_; the next Accept() makes a new pair
+  summary->velocity_restarted = true;
+}
+
+std::optional<Rigid3d> ObjectTracker::Predict(int64_t t_ns) const {
+  if (!has_last_) return std::nullopt;
+  if (!Extrapolates(t_ns)) return last_pose_;
+  const int64_t gap = t_ns - last_t_ns_;
+  const int64_t span = last_t_ns_ - prev_t_ns_;
   const Vector6d step = PerturbationBetween(prev_pose_, last_pose_) *
                         (static_cast<double>(gap) / static_cast<double>(span));
   return ApplyPerturbation(last_pose_, step);

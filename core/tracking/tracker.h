@@ -69,6 +69,9 @@ struct TrackSummary {
   int skew_moved = 0;           // detections moved to the set's time (skew_compensation)
   int excluded_detections = 0;  // detections of cameras excluded (SetExcludedCameras), unused
   bool cold_start = false;      // the pose came from IPPE candidates, not from the prediction
+  // The pose was too far from the constant-velocity prediction (velocity_restart_factor): the
+  // next prediction is this pose, not the jump extrapolated.
+  bool velocity_restarted = false;
   // Single-camera solves (the others have no planar flip): robust cost of the other, flipped
   // local minimum over the reported one's; +inf when the flip converged back to the same
   // minimum or was not tested (2+ cameras). Below min_ambiguity_ratio: no pose (kAmbiguous),
@@ -114,6 +117,8 @@ class ObjectTracker {
 
   // Warm-start pose for time t_ns from the motion model; nullopt before the first pose.
   std::optional<Rigid3d> Predict(int64_t t_ns) const;
+  // Whether Predict(t_ns) extrapolates a velocity (two poses within max_prediction_gap_ns).
+  bool Extrapolates(int64_t t_ns) const;
   // *out = the object's markers as camera `camera_index` should see them at t_ns (Predict()
   // pose): only markers facing the camera (cos between the face normal and the direction to the
   // camera above options.prediction_min_facing_cos) with all 4 corners in front of it and at
@@ -203,6 +208,10 @@ class ObjectTracker {
                     int* ippe_solved);
   double ScoreAll(const Rigid3d& pose);
   void Accept(const Attempt& attempt, int64_t t_ns, TrackSummary* summary);
+  // After Accept: `prediction` made with a velocity (extrapolated) missed the accepted pose by
+  // a jump (TrackerOptions::velocity_restart_factor): the velocity restarts from it.
+  void RestartVelocityAfterJump(const std::optional<Rigid3d>& prediction, bool extrapolated,
+                                TrackSummary* summary);
   // skew.cc: moves corners_ of cameras with a non-zero offset to t_ns; returns detections moved.
   int CompensateSkew(std::span<const int64_t> camera_offset_ns, int64_t t_ns);
   void Miss(TrackFailure failure, TrackSummary* summary);

@@ -35,6 +35,10 @@ bool TrackerOptions::Check(std::string* why) const {
   if (max_refined_candidates < 1) return fail("max_refined_candidates must be >= 1");
   if (lost_after_frames < 1) return fail("lost_after_frames must be >= 1");
   if (max_prediction_gap_ns < 0) return fail("max_prediction_gap_ns must be >= 0");
+  if (!(velocity_restart_factor >= 0.0) || !std::isfinite(velocity_restart_factor) ||
+      !(velocity_restart_min_deg >= 0.0) || !std::isfinite(velocity_restart_min_deg) ||
+      !(velocity_restart_min_m >= 0.0) || !std::isfinite(velocity_restart_min_m))
+    return fail("velocity_restart_factor and its floors must be >= 0");
   if (max_ambiguous_bridge_ns < 0) return fail("max_ambiguous_bridge_ns must be >= 0");
   if (!std::isfinite(prediction_margin_px)) return fail("prediction_margin_px must be finite");
   if (!(prediction_min_facing_cos >= -1.0 && prediction_min_facing_cos <= 1.0))

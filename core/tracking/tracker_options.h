@@ -86,6 +86,18 @@ struct TrackerOptions {
   // the last pose is at most max_prediction_gap_ns; otherwise the last pose is used.
   MotionModel motion_model = MotionModel::kConstantVelocity;
   int64_t max_prediction_gap_ns = 200'000'000;
+  // A jump is not a velocity: when the accepted pose is farther from the constant-velocity
+  // prediction than velocity_restart_factor times the motion that prediction extrapolated, and
+  // beyond the floors below (rotation or translation), the object did not move on as it had
+  // (re-acquired elsewhere, a teleport): the last two poses' difference would extrapolate the
+  // jump once more into the next frame, whose markers the detection threads then search where
+  // they are not (docs/benchmarks.md, scale-out "set phases"). The velocity restarts from this
+  // pose instead (the next prediction is this pose; the one after uses the two poses from here).
+  // Below the floors (noise, a hand's acceleration over one period) the velocity is kept.
+  // 0: off.
+  double velocity_restart_factor = 2.0;
+  double velocity_restart_min_deg = 2.0;
+  double velocity_restart_min_m = 0.005;
   // Cameras not exposed at the frame set's time (free-running cameras, skews of milliseconds):
   // when the caller gives each camera's offset from the set's time, each corner is moved by the
   // image motion the constant-velocity model predicts over that offset (the set's time minus
