@@ -20,7 +20,11 @@
 # dropped counters and the softnet backlog drops (where a datagram can be lost on the way).
 # Usage: scaleout_cameras.sh [--build DIR] [--cameras "8 16 32 64"] [--duration S] [--fps F]
 #        [--replay-only] [--deadline-ms MS]   (frame_sets.deadline_ms of the fusion node, default 50)
-#        [--one-url] [--recv-buf BYTES] [--per-node] [--rt P]
+#        [--one-url] [--recv-buf BYTES] [--per-node] [--rt P] [--set-phases]
+#        [--velocity-restart F]   (the fusion node's tracker.velocity_restart_factor; 0: off)
+# --set-phases: which stage made each frame set late (bench/set_phases.py: every camera's
+# node_detections_t joined with the poses; with MCTRACKD_TEST_TRACE the nodes' own sent /
+# received stamps too, daemon/trace.h).
 # --per-node: lcm.predictions_per_node (each detection node's predictions on a port of its own).
 # --rt P: the nodes' threads on a frame's path at SCHED_FIFO P (docs/scale-out.md "Real-time
 # threads": node.rt_priority and cameras[i].rt_priority on the real node, node.rt_priority and
@@ -41,6 +45,8 @@ SPLIT=1
 RECV_BUF=
 PER_NODE=false
 RT=
+SETS=0
+VRESTART=
 while [ $# -gt 0 ]; do
   case $1 in
     --build) BUILD=$2; shift 2 ;;
@@ -53,6 +59,8 @@ while [ $# -gt 0 ]; do
     --recv-buf) RECV_BUF=$2; shift 2 ;;
     --per-node) PER_NODE=true; shift ;;
     --rt) RT=$2; shift 2 ;;
+    --set-phases) SETS=1; shift ;;
+    --velocity-restart) VRESTART=$2; shift 2 ;;
     *) echo "usage: $0 [--build DIR] [--cameras \"8 16 32 64\"] [--duration S] [--fps F]" >&2; exit 2 ;;
   esac
 done
@@ -81,7 +89,7 @@ if [ "$SPLIT" = 0 ]; then  # the keys a build without them does not know (MCTRAC
 fi
 NODE_RT="" CAM_RT="" CHRT=""
 [ -z "$RT" ] || { NODE_RT=", rt_priority: $RT"; CAM_RT=", rt_priority: $RT"; CHRT="chrt -f $RT"; }
-export D GEN PY WORK SRC DURATION FPS URL NURL PURL K REAL CHRT
+export D GEN PY WORK SRC DURATION FPS URL NURL PURL K REAL CHRT SETS
 for N in $COUNTS; do
   R=$WORK/n$N
   mkdir -p "$R"
@@ -108,7 +116,10 @@ fuse: {cameras: [$all], fps: $FPS, node_timeout_ms: 300}
 frame_sets: {deadline_ms: $DEADLINE}
 lcm: $LCM_FUSE
 EOF2
-  [ -z "$RT" ] || echo "tracker: {rt_priority: $RT}" >> "$R/fuse.yaml"
+  TRK=""
+  [ -z "$RT" ] || TRK="rt_priority: $RT"
+  [ -z "$VRESTART" ] || TRK="${TRK:+$TRK, }velocity_restart_factor: $VRESTART"
+  [ -z "$TRK" ] || echo "tracker: {$TRK}" >> "$R/fuse.yaml"
   # The replayed cameras cam8.. split over namespaces 2-4.
   rest=$((N - 8))
   groups=("" "" "")
@@ -116,6 +127,9 @@ EOF2
     g=$(( (c - 8) * 3 / (rest > 0 ? rest : 1) ))
     groups[$g]="${groups[$g]:+${groups[$g]},}cam$c"
   done
+  # The nodes' per-message stamps (daemon/trace.h), for set_phases.py.
+  mkdir -p "$R/trace"
+  [ "$SETS" = 0 ] || export MCTRACKD_TEST_TRACE=$R/trace
   N=$N R=$R G1=${groups[0]} G2=${groups[1]} G3=${groups[2]} \
     timeout $((DURATION + 180)) unshare -n bash -c '
     set -euo pipefail
@@ -159,10 +173,16 @@ EOF2
         --seconds $DURATION --cameras cam0,cam1,cam2,cam3,cam4,cam5,cam6,cam7 > "$R/phases" 2>&1 &
       phases=$!
     fi
+    sets=
+    if [ "$SETS" = 1 ]; then
+      "$PY" "$SRC/bench/set_phases.py" --types "$GEN" --url "$NURL" --after 2 \
+        --seconds $DURATION --messages "$R/sets.json" > "$R/sets" 2>&1 &
+      sets=$!
+    fi
     sleep 2
     # CPU accounting per process over the window (utime + stime ticks, /proc/PID/stat).
     cpu_of() { for p in "$@"; do awk "{printf \"%s \", \$14 + \$15}" /proc/$p/stat 2>/dev/null || printf "0 "; done; echo; }
-    procs="$fuse $rec ${det:-} ${pids[*]} ${phases:-}"
+    procs="$fuse $rec ${det:-} ${pids[*]} ${phases:-} ${sets:-}"
     # Over DURATION - 1 s from here (the Python processes end soon after the window).
     cpu_window=$((DURATION - 1))
     ( c0=$(cpu_of $procs); sleep $cpu_window; c1=$(cpu_of $procs); echo "$c0" > "$R/c0"; echo "$c1" > "$R/c1" ) &
@@ -222,7 +242,7 @@ PYC
     sleep 0.3; kill -INT $rec; wait $rec || true
     kill "${kids[@]}" 2>/dev/null || true
   ' >"$R/out" 2>&1 || echo "(the namespace script failed for $N cameras: $R/out)"
-  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, per-node predictions $PER_NODE, recv_buf ${RECV_BUF:-default}, SCHED_FIFO ${RT:-off} (load $(cut -d' ' -f1 /proc/loadavg))"
+  echo "== $N cameras at $FPS Hz, real detection $REAL, deadline $DEADLINE ms, split URLs $SPLIT, per-node predictions $PER_NODE, recv_buf ${RECV_BUF:-default}, SCHED_FIFO ${RT:-off}, velocity restart ${VRESTART:-default} (load $(cut -d' ' -f1 /proc/loadavg))"
   cat "$R/threads" 2>/dev/null || true
   sed 's/^/  /' "$R/drops" 2>/dev/null || true
   cat "$R/cpu_procs" "$R/udp_in" "$R/phases" 2>/dev/null || true
@@ -230,6 +250,8 @@ PYC
     sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  /' | cut -c1-200
   grep -hE " cam[0-7]: .* frames|detections searched|stopped after" "$R/detect.log" |
     sed 's/^[0-9-]* [0-9:.]* mctrackd info: /  real node: /' | cut -c1-160 | head -4 || true
+  [ "$SETS" = 0 ] || "$PY" "$SRC/bench/set_phases.py" --types "$GEN" --report \
+    --messages "$R/sets.json" --poses "$R/poses.csv" --trace "$R/trace" --period-frames $K 2>&1 || true
   "$PY" "$SRC/tests/lcm/compare_trajectory.py" "$R/poses.csv" "$R/s/gt/trajectory.csv" \
     --period-frames $K 2>&1 | sed 's/^/  /' || true
   python3 - "$R" "$N" "$DURATION" <<'PY'

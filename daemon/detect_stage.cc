@@ -242,6 +242,7 @@ bool DetectStage::FollowCalibration(int64_t now_ns, int64_t follow_ns, std::stri
 void DetectStage::Replace(std::shared_ptr<const RigSnapshot> rig) {
   std::lock_guard<std::mutex> lock(rig_mu_);
   rig_ = std::move(rig);
+  rig_version_.fetch_add(1, std::memory_order_release);
 }
 
 std::shared_ptr<const RigSnapshot> DetectStage::snapshot() const {
@@ -256,6 +257,7 @@ void DetectStage::Run() {
     const bool got = in_->PopFor(&item, 5'000'000);
     heartbeat_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
     if (!got) continue;
+    const int64_t popped = options_.trace ? MonotonicNowNs() : 0;
     const std::shared_ptr<const RigSnapshot> rig = snapshot();
     NodeStamp stamp;
     stamp.node_id = &options_.node_id;
@@ -268,7 +270,12 @@ void DetectStage::Run() {
       sent_.fetch_add(1, std::memory_order_relaxed);
     else
       failures_.fetch_add(1, std::memory_order_relaxed);
-    last_sent_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
+    const int64_t sent = MonotonicNowNs();
+    last_sent_ns_.store(sent, std::memory_order_relaxed);
+    if (options_.trace)
+      options_.trace->Add(item.camera, static_cast<int64_t>(item.sequence),
+                          {item.trigger_ns, item.arrival_ns, item.frame_popped_ns,
+                           item.detect_start_ns, item.detect_done_ns, popped, sent});
     if (recorder_) recorder_->OnFrame(item);  // one atomic load unless a snapshot waits
     in_->GiveBack(&item);                     // storage back to the detection threads
   }

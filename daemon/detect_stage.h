@@ -17,6 +17,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 #include "daemon/bounded_queue.h"
+#include "daemon/frame_trace.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/publisher.h"
 #include "daemon/recorder.h"
@@ -47,6 +48,8 @@ struct DetectStageOptions {
   // node.rt_priority: SCHED_FIFO priority of the sending thread, the predictions' listener
   // thread and LCM's receive thread under it (daemon/thread_settings.h); unset: SCHED_OTHER.
   std::optional<int> rt_priority;
+  // MCTRACKD_TEST_TRACE: a row per message sent (borrowed, outlives the stage), or null.
+  FrameTrace* trace = nullptr;
 };
 
 class DetectStage {
@@ -64,6 +67,8 @@ class DetectStage {
   // `mctrack snapshot` on this node: every frame is offered to it (set before Start).
   void SetRecorder(Recorder* recorder) { recorder_ = recorder; }
   std::shared_ptr<const RigSnapshot> snapshot() const;
+  // Bumped by every Replace (after it): DetectionWorkerOptions::snapshot_version.
+  uint64_t rig_version() const { return rig_version_.load(std::memory_order_acquire); }
   int64_t heartbeat_ns() const { return heartbeat_ns_.load(std::memory_order_relaxed); }
   uint64_t sent() const { return sent_.load(std::memory_order_relaxed); }
   uint64_t send_failures() const { return failures_.load(std::memory_order_relaxed); }
@@ -108,6 +113,7 @@ class DetectStage {
   Recorder* recorder_ = nullptr;
   mutable std::mutex rig_mu_;
   std::shared_ptr<const RigSnapshot> rig_;
+  std::atomic<uint64_t> rig_version_{0};
   mctrack::node_detections_t message_;  // reused: its vectors keep their capacity
   PredictionBoard* predictions_;
   std::unique_ptr<lcm::LCM> lcm_;         // predictions in (the listener thread), or null

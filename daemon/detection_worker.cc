@@ -59,6 +59,7 @@ void DetectionWorker::Run() {
   while (!quit_.load(std::memory_order_relaxed)) {
     heartbeat_ns_.store(MonotonicNowNs(), std::memory_order_relaxed);
     capture::FrameHandle frame = pool.PopFor(20'000'000);
+    const int64_t popped = MonotonicNowNs();
     if (!frame) {
       // A stopped pool (camera in error / being restarted) returns at once: do not spin.
       if (pool.stopped()) std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -73,7 +74,7 @@ void DetectionWorker::Run() {
       frame.Reset();  // the buffer is free for the camera again; the next frame is newer
       continue;
     }
-    const std::shared_ptr<const RigSnapshot> rig = snapshot_();
+    const std::shared_ptr<const RigSnapshot> rig = Snapshot();
     // What Push swapped back is an empty shell, unless it was a dropped item: refill the shell
     // with recycled storage (bounded_queue.h).
     if (!item.has_storage()) out_->TakeSpare(&item);
@@ -84,6 +85,8 @@ void DetectionWorker::Run() {
     item.source_frame = meta.source_frame;
     item.trigger_ns = meta.trigger_ns;
     item.arrival_ns = meta.arrival_ns;
+    item.frame_popped_ns = popped;
+    item.detect_start_ns = t0;
     // Read after the slot wait, so that a capped camera gets the newest prediction.
     ReadPredictions(meta.trigger_ns, rig->generation);
     item.rig_generation = rig->generation;
@@ -123,6 +126,11 @@ void DetectionWorker::Run() {
       background_.fetch_add(1, std::memory_order_relaxed);
     frame.Reset();  // the buffer is free for the camera again
   }
+}
+
+std::shared_ptr<const RigSnapshot> DetectionWorker::Snapshot() {
+  if (!options_.snapshot_version) return snapshot_();
+  return rig_.Get(options_.snapshot_version, snapshot_);
 }
 
 namespace {

@@ -48,6 +48,11 @@ struct DetectionWorkerOptions {
   int64_t max_frame_age_ns = 0;
   std::optional<int> cpu;
   std::optional<int> rt_priority;
+  // When set: a counter the snapshot's owner bumps on every replacement; the thread then calls
+  // the snapshot function (a mutex shared by every camera's thread, taken at the same moment
+  // after each trigger: on SCHED_FIFO threads a contended lock costs the waiter a whole other
+  // detection) only when it changed, and keeps its copy otherwise. Unset: once per frame.
+  std::function<uint64_t()> snapshot_version;
 };
 
 class DetectionWorker {
@@ -99,6 +104,8 @@ class DetectionWorker {
   const PredictionBoard* predictions_ = nullptr;
   Discovery* discovery_ = nullptr;
   SnapshotFn snapshot_;
+  SnapshotCache rig_;  // options_.snapshot_version
+  std::shared_ptr<const RigSnapshot> Snapshot();
   std::unique_ptr<TrackingDetector> detector_;
   std::vector<PredictedQuad> quads_;
   std::vector<MarkerObservation> found_;  // the last discovery result

@@ -167,7 +167,12 @@ void NodeReceiver::Handle(const lcm::ReceiveBuffer* rbuf, const std::string& /*c
   }
   // The node's calibration is this one (the id checked above): its frame set may switch.
   item_.rig_generation = rig->generation;
+  const int64_t trigger = item_.trigger_ns;
   out_->Push(std::move(item_));  // a swap; item_ holds an empty shell or the dropped oldest
+  if (options_.trace)  // LCM's receive thread's stamp (CLOCK_REALTIME us), handled, pushed
+    options_.trace->Add(options_.first_camera + r, message_.frame_seq,
+                        {trigger, message_.detect_done_realtime_ns - rt_minus_mono,
+                         rbuf->recv_utime * 1000 - rt_minus_mono, now, MonotonicNowNs()});
 }
 
 NodeReceiver::CameraView NodeReceiver::camera(int r, int64_t now_ns) const {

@@ -27,6 +27,7 @@
 
 #include "core/base/result.h"
 #include "daemon/bounded_queue.h"
+#include "daemon/frame_trace.h"
 #include "daemon/node_clock.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/prediction_routes.h"
@@ -69,6 +70,8 @@ struct NodeReceiverOptions {
   // node.rt_priority: SCHED_FIFO priority of the receiver thread and of LCM's receive thread
   // under it (daemon/thread_settings.h); unset: SCHED_OTHER.
   std::optional<int> rt_priority;
+  // MCTRACKD_TEST_TRACE: a row per message handed on (borrowed, outlives the receiver), or null.
+  FrameTrace* trace = nullptr;
 };
 
 class NodeReceiver final : public CameraNodes {

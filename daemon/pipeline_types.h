@@ -28,6 +28,12 @@ struct CameraDetections {
   int64_t trigger_ns = 0;
   int64_t arrival_ns = 0;
   int64_t detect_done_ns = 0;
+  // Where the frame waited (MCTRACKD_TEST_TRACE only, daemon/frame_trace.h; else unread): the
+  // detection thread took it from the pool, started its detection (after the slot wait), and
+  // the next stage (the node's sender, the tracker) took the detections from the queue.
+  int64_t frame_popped_ns = 0;
+  int64_t detect_start_ns = 0;
+  int64_t queue_popped_ns = 0;
   bool full_frame = true;
   // RigSnapshot::generation of the calibration the markers were searched (predictions) and
   // their hypotheses solved with: after a reload the tracker thread keeps such a frame set on
@@ -68,6 +74,30 @@ struct RigSnapshot {
       if (const MarkerPlacement* m = o.Find(marker_id)) return m->size;
     return 0.0;
   }
+};
+
+// One reader's copy of the current snapshot (a detection thread's): Get() calls fetch() (the
+// owner's mutex) only when version() (a counter the owner bumps after each replacement, read
+// without a lock) changed since the last Get, and otherwise returns the copy it holds. Every
+// camera's thread reads the snapshot at the same moment after a trigger, and on SCHED_FIFO
+// threads one contended mutex costs the waiter a whole other detection (docs/benchmarks.md,
+// scale-out "set phases"). One reader per cache (not thread-safe itself).
+class SnapshotCache {
+ public:
+  template <typename Version, typename Fetch>
+  const std::shared_ptr<const RigSnapshot>& Get(const Version& version, const Fetch& fetch) {
+    // Read before fetching: a replacement between the two is fetched at the next Get.
+    const uint64_t v = version();
+    if (!rig_ || v != version_) {
+      rig_ = fetch();
+      version_ = v;
+    }
+    return rig_;
+  }
+
+ private:
+  std::shared_ptr<const RigSnapshot> rig_;
+  uint64_t version_ = 0;
 };
 
 // Where the tracked objects' markers are expected in the next frame of each camera (tracker ->

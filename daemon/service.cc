@@ -106,6 +106,9 @@ Status Service::Impl::Build() {
     wo.rt_priority = o.cameras[k].rt_priority;
     // role detect: a frame the fusion node's sets will have given up on is not detected.
     if (o.role == Role::kDetect && cameras->paced()) wo.max_frame_age_ns = o.frame_sets.deadline_ns;
+    wo.snapshot_version = [this] {
+      return tracking ? tracking->rig_version() : detect->rig_version();
+    };
     auto w = DetectionWorker::Create(
         wo, &cameras->camera(k), detections.get(), predictions.get(), discovery.get(),
         [this] { return Snapshot(); }, gate.get(), recorder.get());
@@ -193,12 +196,30 @@ Status Service::Impl::OpenControl() {
   return OkStatus();
 }
 
+FrameTrace* Service::Impl::AddTrace(const std::string& kind, std::vector<std::string> stamps,
+                                    const RigSnapshot& rig, int n, size_t capacity) {
+  const std::string dir = FrameTrace::DirFromEnv();
+  if (dir.empty()) return nullptr;
+  std::vector<std::string> ids;
+  for (int k = 0; k < n; ++k) ids.push_back(rig.camera(k).id);
+  traces.emplace_back(dir + "/" + options.node_id + "." + kind + ".csv",
+                      std::make_unique<FrameTrace>(kind, std::move(stamps), ids, capacity));
+  spdlog::warn("MCTRACKD_TEST_TRACE: {} rows traced into {} at the stop (test hook)", kind,
+               traces.back().first);
+  return traces.back().second.get();
+}
+
 // The stage after detection: the tracker (role all, fuse) or the sender (detect); and for
 // fuse the receiver of the detection nodes' detections.
 Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, int n) {
   const DaemonOptions& o = options;
+  constexpr size_t kTraceRows = 400'000;  // MCTRACKD_TEST_TRACE: 32 cameras at 60 Hz for 200 s
   if (o.role == Role::kDetect) {
     DetectStageOptions ds;
+    ds.trace = AddTrace("sent",
+                        {"trigger_ns", "arrival_ns", "frame_popped_ns", "detect_start_ns",
+                         "detect_done_ns", "sender_popped_ns", "sent_ns"},
+                        *rig, n, kTraceRows);
     ds.node_id = o.node_id;
     ds.test_clock_offset_ns = ClockOffsetNsFromEnv();
     if (ds.test_clock_offset_ns != 0)
@@ -235,6 +256,10 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
     ts.first_remote_camera = n - static_cast<int>(o.fuse.cameras.size());
     ts.node_id = o.node_id;
   }
+  ts.trace = AddTrace("set",
+                      {"trigger_ns", "last_received_ns", "last_popped_ns", "emitted_ns",
+                       "solved_ns", "published_ns", "reason", "missing"},
+                      *rig, n, kTraceRows / 8);
   ts.test_hang_after_ns = HangAfterNsFromEnv();
   StallFromEnv(&ts);
   auto stage = TrackingStage::Create(ts, rig, detections.get(), publisher.get(), predictions.get());
@@ -252,6 +277,10 @@ Status Service::Impl::BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, 
   ro.clock_channel = o.lcm.node_clock_channel;
   ro.node_id = o.node_id;
   ro.rt_priority = o.node_rt_priority;
+  ro.trace =
+      AddTrace("received",
+               {"trigger_ns", "node_detect_done_ns", "lcm_received_ns", "handled_ns", "pushed_ns"},
+               *rig, n, kTraceRows);
   if (ro.test_loss_pct > 0.0)
     spdlog::warn("MCTRACKD_TEST_RECEIVE_LOSS_PCT: {} % of the node messages dropped (test hook)",
                  ro.test_loss_pct);
@@ -368,6 +397,14 @@ int Service::Run(const ServiceRunOptions& run) {
   parts.publisher = m.publisher.get();
   parts.late = m.status->LateFrames();
   LogStopSummary(parts);
+  for (const auto& [path, trace] : m.traces) {
+    std::string why;
+    if (!trace->Write(path, &why))
+      spdlog::error("MCTRACKD_TEST_TRACE: {}", why);
+    else if (trace->dropped() > 0)
+      spdlog::warn("MCTRACKD_TEST_TRACE: {}: {} rows beyond its capacity not kept", path,
+                   trace->dropped());
+  }
   return 0;
 }
 

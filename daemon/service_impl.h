@@ -16,6 +16,7 @@
 #include "daemon/detection_gate.h"
 #include "daemon/detection_worker.h"
 #include "daemon/discovery.h"
+#include "daemon/frame_trace.h"
 #include "daemon/node_clock.h"
 #include "daemon/node_receiver.h"
 #include "daemon/notify.h"
@@ -67,6 +68,11 @@ struct Service::Impl {
   bool cameras_abandoned = false;     // Shutdown: the cameras' stop did not end in time
   bool reload_again = false;          // a SIGHUP came while `reload` was reading
   int64_t trim_at_ns = 0;             // ReturnFreedMemory due (0: none), see there
+  // MCTRACKD_TEST_TRACE (daemon/frame_trace.h): each trace and the file it is written to at the
+  // stop; empty without the variable.
+  std::vector<std::pair<std::string, std::unique_ptr<FrameTrace>>> traces;
+  FrameTrace* AddTrace(const std::string& kind, std::vector<std::string> stamps,
+                       const RigSnapshot& rig, int n, size_t capacity);
 
   Status Build();
   Status BuildRoles(const std::shared_ptr<const RigSnapshot>& rig, int n);

@@ -94,6 +94,7 @@ Status TrackingStage::Replace(std::shared_ptr<const RigSnapshot> rig) {
   pending_tracker_ = std::make_unique<MultiObjectTracker>(std::move(*tracker));
   pending_rig_ = rig;
   rig_ = std::move(rig);
+  rig_version_.fetch_add(1, std::memory_order_release);
   return OkStatus();
 }
 
@@ -179,6 +180,7 @@ void TrackingStage::Run() {
     if (got) {
       if (options_.publish_detections)
         publisher_->PublishDetections(active_rig_->camera(item.camera).id, item);
+      item.queue_popped_ns = now;
       capture::FrameSetItem<CameraDetections> fi;
       fi.camera_index = item.camera;
       fi.trigger_ns = item.trigger_ns;
@@ -218,6 +220,8 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
   for (auto& v : per_camera_) v.clear();
   for (auto& v : per_camera_hypotheses_) v.clear();
   int64_t detection_done = 0, first_arrival = INT64_MAX, last_arrival = 0;
+  int critical = -1;  // the camera whose detections came last (MCTRACKD_TEST_TRACE)
+  int64_t critical_popped = 0;
   int64_t seq = -1;
   // The set's time: the trigger's, or for free-running cameras the mean of their frame times.
   const int64_t t_ns = options_.assembler.grouping == capture::FrameSetGrouping::kNearest
@@ -238,6 +242,10 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
     next_frame_ns_[k] = set.camera_trigger_ns[k] + options_.assembler.frame_period_ns;
     if (count_skew) RecordSkew(&counters_.skew[k], skew);
     if (seq < 0) seq = static_cast<int64_t>(slot->sequence);
+    if (slot->detect_done_ns >= detection_done) {
+      critical = k;
+      critical_popped = slot->queue_popped_ns;
+    }
     detection_done = std::max(detection_done, slot->detect_done_ns);
     if (slot->arrival_ns > 0) {
       first_arrival = std::min(first_arrival, slot->arrival_ns);
@@ -311,6 +319,11 @@ void TrackingStage::ProcessSet(capture::AssembledSet<CameraDetections>& set) {
       }
     }
   }
+  if (options_.trace)  // emitted ~ t0 (the set came out of the assembler just before)
+    options_.trace->Add(
+        critical, seq,
+        {t_ns, detection_done, critical_popped, t0, solved, MonotonicNowNs(),
+         static_cast<int64_t>(set.reason), static_cast<int64_t>(set.missing.size())});
   counters_.objects_tracking.store(tracking, std::memory_order_relaxed);
   counters_.sets.fetch_add(1, std::memory_order_relaxed);
   if (!set.complete()) counters_.sets_incomplete.fetch_add(1, std::memory_order_relaxed);

@@ -23,6 +23,7 @@
 #include "daemon/bounded_queue.h"
 #include "daemon/camera_healer.h"
 #include "daemon/camera_health.h"
+#include "daemon/frame_trace.h"
 #include "daemon/latency_histogram.h"
 #include "daemon/pipeline_types.h"
 #include "daemon/prediction_routes.h"
@@ -45,6 +46,8 @@ struct TrackingStageOptions {
   // The installed calibration's path: tracker.auto_heal writes the healed one next to it.
   std::string calibration_path;
   std::optional<int> rt_priority;  // SCHED_FIFO priority of the thread (tracker.rt_priority)
+  // MCTRACKD_TEST_TRACE: a row per frame set (borrowed, outlives the stage), or null.
+  FrameTrace* trace = nullptr;
   int64_t test_hang_after_ns = 0;  // > 0: fault injection, the thread hangs after this long
   // > 0: fault injection, the thread stalls once for test_stall_ns after test_stall_after_ns.
   int64_t test_stall_after_ns = 0;
@@ -105,6 +108,8 @@ class TrackingStage {
   // used from the next frame set on and OK is returned, otherwise nothing changes.
   Status Replace(std::shared_ptr<const RigSnapshot> rig);
   std::shared_ptr<const RigSnapshot> snapshot() const;
+  // Bumped by every successful Replace (after it): DetectionWorkerOptions::snapshot_version.
+  uint64_t rig_version() const { return rig_version_.load(std::memory_order_acquire); }
 
   const TrackingCounters& counters() const { return counters_; }
   RollingStats& solve_us() { return solve_us_; }
@@ -157,6 +162,7 @@ class TrackingStage {
 
   mutable std::mutex rig_mu_;  // guards rig_ / pending_
   std::shared_ptr<const RigSnapshot> rig_;
+  std::atomic<uint64_t> rig_version_{0};
   std::unique_ptr<MultiObjectTracker> pending_tracker_;
   std::shared_ptr<const RigSnapshot> pending_rig_;
   std::unique_ptr<MultiObjectTracker> tracker_;  // tracker thread only

@@ -16,6 +16,7 @@
 #include "core/base/content_id.h"
 #include "core/base/input_file.h"
 #include "daemon/camera_healer.h"
+#include "daemon/detection_gate.h"
 #include "daemon/latency_histogram.h"
 #include "daemon/prediction_routes.h"
 #include "daemon/publisher.h"
@@ -398,6 +399,64 @@ TEST(PredictionBoard, APredictionOfAnotherCalibrationIsNotRead) {
   EXPECT_EQ(out.size(), 1u);
   EXPECT_EQ(board.Read(0, 2, &out), 0);
   EXPECT_TRUE(out.empty());
+}
+
+// A detection thread's snapshot: fetched (the owner's mutex) once per replacement, not per frame.
+TEST(SnapshotCache, FetchesOnlyWhenTheVersionChanged) {
+  auto a = std::make_shared<RigSnapshot>();
+  a->generation = 1;
+  auto b = std::make_shared<RigSnapshot>();
+  b->generation = 2;
+  std::shared_ptr<const RigSnapshot> current = a;
+  uint64_t version = 0;
+  int fetches = 0;
+  SnapshotCache cache;
+  auto get = [&] {
+    return cache
+        .Get([&] { return version; },
+             [&] {
+               ++fetches;
+               return current;
+             })
+        ->generation;
+  };
+  for (int frame = 0; frame < 100; ++frame) EXPECT_EQ(get(), 1u);
+  EXPECT_EQ(fetches, 1);
+  current = b;  // Replace: the new snapshot, then the version
+  ++version;
+  for (int frame = 0; frame < 100; ++frame) EXPECT_EQ(get(), 2u);
+  EXPECT_EQ(fetches, 2);
+}
+
+// Without a cap the gate only counts (no shared lock on every detection thread's path at each
+// trigger); with one it still holds the detections beyond the cap back.
+TEST(DetectionGate, CountsWithoutACapAndHoldsBackBeyondOne) {
+  const std::atomic<bool> quit{false};
+  std::atomic<int64_t> heartbeat{0};
+  auto now = [] { return MonotonicNowNs(); };
+  DetectionGate open(0);
+  EXPECT_FALSE(open.locks());
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(open.Enter(quit, &heartbeat, now));
+  EXPECT_EQ(open.max_active(), 3);
+  for (int i = 0; i < 3; ++i) open.Leave();
+  EXPECT_TRUE(open.Enter(quit, &heartbeat, now));
+  EXPECT_EQ(open.max_active(), 3);
+  open.Leave();
+
+  DetectionGate capped(1);
+  EXPECT_TRUE(capped.locks());
+  ASSERT_TRUE(capped.Enter(quit, &heartbeat, now));
+  std::atomic<bool> entered{false};
+  std::thread second([&] {
+    entered = capped.Enter(quit, &heartbeat, now);
+    capped.Leave();
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  EXPECT_FALSE(entered.load());  // held back while the slot is taken
+  capped.Leave();
+  second.join();
+  EXPECT_TRUE(entered.load());
+  EXPECT_EQ(capped.max_active(), 1);
 }
 
 }  // namespace
