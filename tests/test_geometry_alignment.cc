@@ -7,6 +7,7 @@
 #include <random>
 
 #include "core/geometry/frame_alignment.h"
+#include "core/geometry/pose_information.h"
 
 namespace mct {
 namespace {
@@ -447,6 +448,141 @@ TEST(FrameAlignment, EachCameraJudgedOnThePointItLooksAt) {
       EXPECT_EQ(side.items[i].agrees, i != 3) << "camera " << i << " trial " << trial;
     EXPECT_NEAR(found.items[2].aligned_roll_rad, 2.0 * kDeg, 0.05 * kDeg);
   }
+}
+
+// --- The turn tolerances from the data (core/geometry/pose_information.h, as
+// tools/install_calibration.cc sets them): a pan or tilt about the point a camera looks at barely
+// moves that point, so only the turn itself shows it, against the spread its corners imply.
+
+// A session of the paper-r0.9 kind: an object of 8 markers (2.5 cm, two on each side face of a
+// 6 cm block) wandering +-5 cm and turning up to 35 deg about the vertical in front of the
+// cameras of `world`; a camera sees a marker whose face turns towards it by more than 30 deg.
+PoseGeometry SessionOf(const NamedPoses& world, int frame_sets, double sigma_px,
+                       std::mt19937_64* rng) {
+  PoseGeometry g;
+  for (const auto& [id, p] : world) g.cameras.push_back({p, kFocalPx, sigma_px});
+  for (int m = 0; m < 8; ++m) {
+    const double face = M_PI / 2 * (m / 2), up = m % 2 ? 0.015 : -0.015;
+    const Eigen::Vector3d normal(std::sin(face), 0.0, std::cos(face));
+    const Eigen::Matrix3d r =
+        Eigen::AngleAxisd(face, Eigen::Vector3d::UnitY()).toRotationMatrix();  // z -> normal
+    g.markers.push_back(
+        {Rigid3d::FromMatrix(r, 0.03 * normal + Eigen::Vector3d(0, up, 0)), 0.025, m == 0});
+  }
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int f = 0; f < frame_sets; ++f) {
+    PoseGeometry::FrameSet set;
+    set.rig_from_object = Rigid3d(
+        Eigen::Quaterniond(Eigen::AngleAxisd(35.0 * kDeg * u(*rng), Eigen::Vector3d::UnitY()) *
+                           Eigen::AngleAxisd(10.0 * kDeg * u(*rng), Eigen::Vector3d::UnitX())),
+        0.05 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng)));
+    for (size_t c = 0; c < g.cameras.size(); ++c)
+      for (size_t m = 0; m < g.markers.size(); ++m) {
+        const Rigid3d c_from_marker = g.cameras[c].rig_from_camera.Inverse() * set.rig_from_object *
+                                      g.markers[m].object_from_marker;
+        const Eigen::Vector3d normal = c_from_marker.rotation * Eigen::Vector3d::UnitZ();
+        if (-normal.dot(c_from_marker.translation.normalized()) > 0.5)
+          set.seen.push_back({static_cast<int>(c), static_cast<int>(m)});
+      }
+    g.frame_sets.push_back(set);
+  }
+  return g;
+}
+
+// A turn of `deg` about the axis `across` (camera frame) through the point its distance along its
+// axis (what it looks at: the world origin).
+Rigid3d AboutSight(const Rigid3d& p, const Eigen::Vector3d& across, double deg) {
+  const Eigen::Vector3d c(0, 0, p.translation.norm());
+  const Rigid3d turn(Eigen::Quaterniond(Eigen::AngleAxisd(deg * kDeg, across.normalized())),
+                     Eigen::Vector3d::Zero());
+  return p * Rigid3d(Eigen::Quaterniond::Identity(), c) * turn *
+         Rigid3d(Eigen::Quaterniond::Identity(), -c);
+}
+
+TEST(FrameAlignment, APanAboutThePointACameraLooksAtIsFound) {
+  std::mt19937_64 rng(16);
+  std::normal_distribution<double> n(0.0, 1.0);
+  const NamedPoses world = World(5, 0.9, 0.27);
+  const int kSets = 24;  // the recorded service session's size (cli.install)
+  // Each calibration's error: a draw from the covariance its corners imply (independent corners
+  // of kNoisePx, 2-D RMS), the depths biased within +-0.21 %.
+  const PoseGeometry session = SessionOf(world, kSets, kNoisePx / std::sqrt(2.0), &rng);
+  const auto spread = CameraPoseCovariance(session);
+  ASSERT_TRUE(spread.has_value());
+  // The tolerances as `recalibrate --install` sets them: each camera's spread with the others held
+  // (what an alignment on them leaves), the noise per coordinate twice (a detection counts once,
+  // not four times), 3 sqrt(2) of its turns' and its sight point's spread, never below one
+  // corner's angle (and that times Z).
+  PoseGeometry judged = session;
+  for (PinholeSensor& c : judged.cameras) c.sigma_px = 2.0 * kNoisePx / std::sqrt(2.0);
+  const double k = 3.0 * std::sqrt(2.0), a = k * kNoisePx / kFocalPx;
+  FrameAlignmentOptions o;
+  double loosest = 0.0;
+  const auto given = CameraPoseCovarianceGivenOthers(judged);
+  ASSERT_TRUE(given.has_value());
+  for (size_t i = 0; i < world.size(); ++i) {
+    const double z = world[i].second.translation.norm();
+    const PoseSpread t = SpreadOf((*given)[i], Eigen::Vector3d::UnitZ(), z);
+    FrameTolerance tol;
+    tol.translation_m = std::max(a * z, k * t.aside_m);
+    tol.along_axis_m = a * z + kSizeBias * z;
+    tol.rotation_rad = std::max(a, k * t.about_rad);
+    tol.tilt_rad = std::max(a, k * t.across_rad);
+    tol.sight_m = z;
+    o.per_item[world[i].first] = tol;
+    loosest = std::max(loosest, tol.tilt_rad);
+  }
+  // Drawn jointly (the cameras' errors are correlated through the object and the map).
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(*spread);
+  const Eigen::MatrixXd root =
+      eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
+  // The installed calibration's depths unbiased, the new one's within +-0.21 % (as above).
+  auto calibration = [&](const NamedPoses& truth, bool biased = true) {
+    NamedPoses out =
+        Biased(truth, biased ? Uniform(5, 0.0021, &rng) : std::vector<double>(5, 0.0), &rng);
+    Eigen::VectorXd z(root.cols());
+    for (int j = 0; j < z.size(); ++j) z(j) = n(rng);
+    const Eigen::VectorXd d = root * z;
+    for (size_t i = 0; i < out.size(); ++i)
+      out[i].second =
+          out[i].second * Rigid3d::FromAngleAxis(d.segment<3>(6 * i), d.segment<3>(6 * i + 3));
+    return out;
+  };
+  const int kSeeds = 200;
+  const std::vector<double> pans = {0.1, 0.15, 0.2, 0.25, 0.3, 1.0};
+  std::vector<int> found(pans.size(), 0);
+  int false_alarms = 0, refused = 0;
+  for (int seed = 0; seed < kSeeds; ++seed) {
+    const int reference = seed % 5, panned = (seed / 5) % 5;
+    const NamedPoses prev = InFrameOf(calibration(world, false), 0);
+    const FrameAlignment kept = AlignFrames(prev, InFrameOf(calibration(world), reference), o);
+    refused += kept.consensus == Consensus::kUnique ? 0 : 1;
+    for (const AlignedItem& i : kept.items) {
+      false_alarms += i.within ? 0 : 1;
+      EXPECT_TRUE(i.within) << i.id << " seed " << seed << ": " << i.aligned_lateral_m * 1e3
+                            << " mm aside, " << i.aligned_tilt_rad / kDeg << " deg across";
+    }
+    for (size_t p = 0; p < pans.size(); ++p) {
+      NamedPoses moved = world;
+      moved[panned].second = AboutSight(moved[panned].second, {n(rng), n(rng), 0.0}, pans[p]);
+      const FrameAlignment m = AlignFrames(prev, InFrameOf(calibration(moved), reference), o);
+      bool right = m.consensus == Consensus::kUnique;
+      for (int i = 0; i < 5; ++i) right = right && m.items[i].within == (i != panned);
+      found[p] += right ? 1 : 0;
+    }
+  }
+  std::printf(
+      "%d sets, tolerances across the line of sight up to %.3f deg; %d seeds: %d unmoved "
+      "cameras called moved, %d refused; panned about the point it looks at, found:",
+      kSets, loosest / kDeg, kSeeds, false_alarms, refused);
+  for (size_t p = 0; p < pans.size(); ++p) std::printf(" %.2f deg %d,", pans[p], found[p]);
+  std::printf("\n");
+  EXPECT_EQ(false_alarms, 0);
+  EXPECT_EQ(refused, 0);
+  EXPECT_EQ(found[pans.size() - 2], kSeeds);  // 0.3 deg
+  EXPECT_EQ(found.back(), kSeeds);            // 1 deg
+  // The test can fail: at 0.1 deg the pan is within the noise.
+  EXPECT_LT(found.front(), kSeeds);
 }
 
 }  // namespace

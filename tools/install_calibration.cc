@@ -8,6 +8,7 @@
 #include <set>
 
 #include "core/base/printable_text.h"
+#include "core/geometry/pose_information.h"
 
 namespace mct::tools {
 namespace {
@@ -103,11 +104,20 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
   // certificate of the object it saw most (the noise is the camera's, each object's
   // certificate estimates it from that object's detections).
   std::map<std::string, std::vector<Eigen::Vector3d>> cam_seen;  // marker centres, camera frame
-  std::map<std::string, std::pair<int, double>> noise;           // camera -> (observations, noise)
+  struct Noise {
+    int observations = 0;
+    double noise_px = 0.0, fit_rms_px = 0.0;
+  };
+  std::map<std::string, Noise> noise;
   InstallTolerances t;
   const double spread = options.sigmas * std::sqrt(2.0);
   double fallback_noise = 0.0;
   int fallback_obs = -1;
+  if (objects.empty()) return t;
+  // Every object's posed frame sets and map, for the cameras' pose covariance.
+  const Calibration& rig = objects.front().result->calibration;
+  PoseGeometry geometry;
+  std::map<int, int> marker_index;  // marker id -> geometry.markers
   for (const JudgedObject& j : objects) {
     const Calibration& cal = j.result->calibration;
     const Certificate& cert = *j.cert;
@@ -118,7 +128,8 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
     for (const CertificateEntry& e : cert.cameras) {
       obs += e.fit_observations;
       auto& n = noise[e.id];
-      if (e.noise_px > 0.0 && e.fit_observations > n.first) n = {e.fit_observations, e.noise_px};
+      if (e.noise_px > 0.0 && e.fit_observations > n.observations)
+        n = {e.fit_observations, e.noise_px, e.fit_rms_px};
     }
     if (cert.noise_px > 0.0 && obs > fallback_obs) {
       fallback_obs = obs;
@@ -127,13 +138,21 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
     std::map<int, std::vector<double>> marker_depth, marker_focal;
     const RigidObject* object = cal.objects.empty() ? nullptr : &cal.objects.front();
     if (!object) continue;
+    for (const MarkerPlacement& m : object->markers) {
+      marker_index[m.id] = static_cast<int>(geometry.markers.size());
+      geometry.markers.push_back({m.object_from_marker, m.size, m.id == object->reference_marker});
+    }
     const DetectionSession& session = *j.session;
     for (const FrameSet& f : session.frames) {
       auto pose = rig_from_object.find(f.frame);
       if (pose == rig_from_object.end()) continue;
+      PoseGeometry::FrameSet posed{pose->second, {}};
       for (size_t c = 0; c < f.cameras.size() && c < session.cameras.size(); ++c) {
         const int k = cal.CameraIndex(session.cameras[c].id);
         if (k < 0) continue;
+        const int sensor = rig.CameraIndex(session.cameras[c].id);
+        for (const MarkerObservation& m : f.cameras[c])
+          if (sensor >= 0 && object->Find(m.id)) posed.seen.push_back({sensor, marker_index[m.id]});
         const Rigid3d camera_from_object = cal.cameras[k].rig_from_camera.Inverse() * pose->second;
         for (const MarkerObservation& m : f.cameras[c]) {
           const MarkerPlacement* p = object->Find(m.id);
@@ -145,6 +164,7 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
           marker_focal[m.id].push_back(Focal(cal.cameras[k].camera));
         }
       }
+      if (!posed.seen.empty()) geometry.frame_sets.push_back(std::move(posed));
     }
     // Marker ids are unique across the objects of a calibration: one map holds them all.
     for (const MarkerPlacement& m : object->markers) {
@@ -154,13 +174,39 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
       t.markers.per_item[std::to_string(m.id)] = {pos, pos / (0.5 * m.size)};
     }
   }
-  if (objects.empty()) return t;
-  for (const CalibratedCamera& c : objects.front().result->calibration.cameras) {
+  // The noise behind the cameras' pose covariance, per image coordinate: the larger of the
+  // certificate's two (2-D RMS per corner, hence / sqrt(2)): its planar fits' estimate, which does
+  // not see the errors a marker's pose absorbs (a size bias, a shift: the same for its 4 corners),
+  // and the fit's RMS, which shows some of them. And a detection counts as one observation, not
+  // four (its corners' information / 4: the noise twice): on the simulated service's recording
+  // (the detector's own corners) the unmoved cameras turned up to 4.0 times the spread that
+  // independent corners would give, on exact corners with Gaussian noise (rig3) 0.6-1.1 times
+  // (docs/benchmarks.md).
+  std::vector<double> sigma;
+  for (const CalibratedCamera& c : rig.cameras) {
     const auto n = noise.find(c.camera.id);
-    const double sigma =
-        n != noise.end() && n->second.second > 0.0 ? n->second.second : fallback_noise;
-    auto tol = CameraTolerance(cam_seen[c.camera.id], spread * sigma / Focal(c.camera), options);
-    if (tol) t.cameras.per_item[c.camera.id] = *tol;  // else the options' defaults
+    const bool own = n != noise.end() && n->second.noise_px > 0.0;
+    sigma.push_back(own ? n->second.noise_px : fallback_noise);
+    const double worst = std::max(sigma.back(), own ? n->second.fit_rms_px : 0.0);
+    geometry.cameras.push_back({c.rig_from_camera, Focal(c.camera), 2.0 * worst / std::sqrt(2.0)});
+  }
+  // Each camera with the others held: what an alignment on them leaves of its pose (in the rig's
+  // own least-squares frame the point a camera looks at would seem to wander with that frame).
+  const auto covariance = CameraPoseCovarianceGivenOthers(geometry);
+  for (size_t k = 0; k < rig.cameras.size(); ++k) {
+    const CalibratedCamera& c = rig.cameras[k];
+    const double angle = spread * sigma[k] / Focal(c.camera);
+    auto tol = CameraTolerance(cam_seen[c.camera.id], angle, options);
+    if (!tol) continue;  // the options' defaults
+    // Its turns, and the point it looks at aside, as far as the data determines them (else the
+    // lever rule of CameraTolerance), never below one corner's angle (and that times Z).
+    if (covariance) {
+      const PoseSpread p = SpreadOf((*covariance)[k], tol->axis, tol->sight_m);
+      tol->rotation_rad = std::max(angle, spread * p.about_rad);
+      tol->tilt_rad = std::max(angle, spread * p.across_rad);
+      tol->translation_m = std::max(tol->translation_m, spread * p.aside_m);
+    }
+    t.cameras.per_item[c.camera.id] = *tol;
   }
   return t;
 }

@@ -158,12 +158,34 @@ Hypothesis Search(const std::vector<Pair>& pairs, const std::vector<size_t>& amo
     consider(Fit(pairs, {among[a]}, lever));
     for (size_t b = a + 1; b < among.size(); ++b) consider(Fit(pairs, {among[a], among[b]}, lever));
   }
-  for (int r = 0; r < max_refits && !best.agreeing.empty(); ++r) {
-    Hypothesis h = Evaluate(pairs, among, Fit(pairs, best.agreeing, lever));
-    if (h.agreeing.empty()) break;  // the refit lost every item: keep the proposal
-    const bool same = h.agreeing == best.agreeing;
-    best = std::move(h);
-    if (same) break;
+  auto refit = [&] {
+    for (int r = 0; r < max_refits && !best.agreeing.empty(); ++r) {
+      Hypothesis h = Evaluate(pairs, among, Fit(pairs, best.agreeing, lever));
+      if (h.agreeing.empty()) break;  // the refit lost every item: keep the proposal
+      const bool same = h.agreeing == best.agreeing;
+      best = std::move(h);
+      if (same) break;
+    }
+  };
+  refit();
+  // Grown by one item at a time: a proposal fitted on one or two items carries their errors, and
+  // the set it gathers may leave out an item that a fit on the whole set would keep. Kept only
+  // when the refitted set is larger (so this ends).
+  for (bool grown = true; grown;) {
+    grown = false;
+    for (size_t i : among) {
+      if (std::find(best.agreeing.begin(), best.agreeing.end(), i) != best.agreeing.end()) continue;
+      std::vector<size_t> more = best.agreeing;
+      more.push_back(i);
+      const Hypothesis before = best;
+      best = Evaluate(pairs, among, Fit(pairs, more, lever));
+      refit();
+      if (best.agreeing.size() > before.agreeing.size()) {
+        grown = true;
+        break;
+      }
+      best = before;
+    }
   }
   return best;
 }
