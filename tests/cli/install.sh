@@ -159,6 +159,21 @@ grep -q "cannot keep the installed rig frame: only 2 of 5 cameras agree" "$WORK/
   fail "--size-bias-bound 0: not refused as a minority: $(tail -3 "$WORK/service0.txt")"
 expect_fail "--size-bias-bound must be in [0, 0.1)" install "$SERVICE" --size-bias-bound -1
 echo "ok: the service's session: cam0 found moved, cam1-cam4 unchanged (with --size-bias-bound 0: $(grep -cE "^cam[0-4] moved" "$WORK/service0.txt") moved)"
+# A pan about the point a camera looks at hardly moves that point: only the turn shows it, against
+# the camera's turn tolerance from its pose covariance (core/geometry/pose_information.h; 0.19-0.28
+# deg across on this session, 1.3-2.2 deg by the lever rule before). The installed cam2 panned 0.3
+# deg, cam4 (the loosest, in the direction its own error hides most) 0.35 deg: each found moved
+# beside cam0, the other three kept.
+for pan in "2 0.3" "4 0.35"; do
+  read -r cam deg <<<"$pan"
+  python3 "$SRC/tests/cli/pan_camera.py" "$WORK/p/gt/calibration.yaml" "$WORK/etc3/calibration.yaml" "$cam" "$deg" >/dev/null
+  "$MCTRACK" recalibrate "$SERVICE" --install --config "$WORK/etc3/mctrackd.yaml" "${REC[@]}" --no-reload \
+    >"$WORK/pan.txt" 2>&1 || fail "cam$cam panned: $(tail -3 "$WORK/pan.txt")"
+  grep -q "aligned on 3 of 5: unique" "$WORK/pan.txt" && grep -qE "^cam$cam moved" "$WORK/pan.txt" &&
+    [ "$(grep -cE "^cam[0-4] moved" "$WORK/pan.txt")" = 2 ] ||
+    fail "cam$cam panned $deg deg: $(sed -n '/^cameras against/,/^object/p' "$WORK/pan.txt")"
+  echo "ok: cam$cam panned $deg deg about the point it looks at: $(grep -E "^  cam$cam +moved" "$WORK/pan.txt" | sed "s/; what it looks at/:/")"
+done
 "$MCTRACK" recalibrate --help | grep -- "--accept-failed" >/dev/null || fail "--help lacks --accept-failed"
 "$MCTRACK" rollback --help | grep "a second rollback undoes" >/dev/null || fail "rollback --help"
 

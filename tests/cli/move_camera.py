@@ -48,4 +48,5 @@ def main():
     open(dst, "w").write("\n".join(lines))
 
 
-main()
+if __name__ == "__main__":
+    main()
