@@ -179,8 +179,9 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
   // not see the errors a marker's pose absorbs (a size bias, a shift: the same for its 4 corners),
   // and the fit's RMS, which shows some of them. And a detection counts as one observation, not
   // four (its corners' information / 4: the noise twice): on the simulated service's recording
-  // (the detector's own corners) the unmoved cameras turned up to 4.0 times the spread that
-  // independent corners would give, on exact corners with Gaussian noise (rig3) 0.6-1.1 times
+  // (the detector's own corners) the unmoved cameras turned across their line of sight 0.8-4.0
+  // times the spread that independent corners would give (one calibration against the truth), on
+  // exact corners with Gaussian noise (rig3, two calibrations) 0.8-1.6 times
   // (docs/benchmarks.md).
   std::vector<double> sigma;
   for (const CalibratedCamera& c : rig.cameras) {

@@ -13,7 +13,13 @@
 // Z_c. Its distance along its line of sight also takes a corner size bias of the detector: a
 // marker that looks a fraction b larger puts the camera b Z_c nearer, no residual shows it
 // (docs/benchmarks.md: up to 0.21 % per camera on the simulated service), so that component
-// gets b Z_c more, b = ToleranceOptions::size_bias.
+// gets b Z_c more, b = ToleranceOptions::size_bias. Its turns about and across its line of sight,
+// and the point it looks at aside, are judged against the camera's pose covariance from the
+// session (core/geometry/pose_information.h: every detection's corners, the frame sets' poses
+// and the map estimated with it, the other cameras held; the noise the larger of the
+// certificate's noise and fit RMS, a detection counted once), 3 sqrt(2) of its standard
+// deviation, never below the rule above: a pan about the point a camera looks at moves that
+// point hardly at all, only its turn shows it.
 // A marker: position 3 sqrt(2) sigma Z_m / f (its median distance and focal length), rotation
 // the angle that moves its corners by that much (position / half its side).
 #pragma once
