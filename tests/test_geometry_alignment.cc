@@ -499,6 +499,35 @@ Rigid3d AboutSight(const Rigid3d& p, const Eigen::Vector3d& across, double deg) 
          Rigid3d(Eigen::Quaterniond::Identity(), -c);
 }
 
+TEST(FrameAlignment, PoseCovarianceFollowsTheNoiseAndTheData) {
+  // The spread scales with the corner noise, shrinks as 1 / sqrt(frame sets), and a camera that
+  // saw nothing leaves the problem degenerate (the tool then keeps the lever rule).
+  std::mt19937_64 rng(17);
+  const NamedPoses world = World(5, 0.9, 0.27);
+  PoseGeometry g = SessionOf(world, 96, 0.04, &rng);
+  auto across = [](const PoseGeometry& s, int camera) {
+    const auto c = CameraPoseCovarianceGivenOthers(s);
+    return c ? SpreadOf((*c)[camera], Eigen::Vector3d::UnitZ(), 0.9).across_rad : -1.0;
+  };
+  const double base = across(g, 2);
+  ASSERT_GT(base, 0.0);
+  PoseGeometry noisier = g;
+  for (PinholeSensor& c : noisier.cameras) c.sigma_px *= 2.0;
+  EXPECT_NEAR(across(noisier, 2), 2.0 * base, 1e-6 * base);
+  PoseGeometry quarter = g;
+  quarter.frame_sets.resize(24);
+  EXPECT_NEAR(across(quarter, 2) / base, 2.0, 0.4);
+  PoseGeometry blind = g;
+  for (auto& f : blind.frame_sets)
+    f.seen.erase(std::remove_if(f.seen.begin(), f.seen.end(),
+                                [](const PoseGeometry::Sighting& s) { return s.camera == 4; }),
+                 f.seen.end());
+  EXPECT_FALSE(CameraPoseCovarianceGivenOthers(blind).has_value());
+  EXPECT_FALSE(CameraPoseCovariance(blind).has_value());
+  std::printf("camera 2 across its line of sight: %.4f deg on 96 sets, %.4f on 24\n", base / kDeg,
+              across(quarter, 2) / kDeg);
+}
+
 TEST(FrameAlignment, APanAboutThePointACameraLooksAtIsFound) {
   std::mt19937_64 rng(16);
   std::normal_distribution<double> n(0.0, 1.0);
