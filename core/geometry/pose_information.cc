@@ -38,8 +38,18 @@ std::optional<Eigen::MatrixXd> ReducedInformation(const PoseGeometry& g) {
   Eigen::MatrixXd h = Eigen::MatrixXd::Zero(n, n);
   std::vector<bool> seen(nc, false);
   for (const PoseGeometry::FrameSet& f : g.frame_sets) {
+    // The frame set's coupling with the cameras and markers it saw only (their columns in
+    // `block`): a dense row over all of them would cost n^2 per frame set.
     Matrix6d hff = Matrix6d::Zero();
-    Eigen::MatrixXd hfx = Eigen::MatrixXd::Zero(6, n);
+    std::vector<int> block;
+    std::vector<Matrix6d> hfx;
+    auto coupling = [&](int col) -> Matrix6d& {
+      for (size_t i = 0; i < block.size(); ++i)
+        if (block[i] == col) return hfx[i];
+      block.push_back(col);
+      hfx.push_back(Matrix6d::Zero());
+      return hfx.back();
+    };
     for (const PoseGeometry::Sighting& s : f.seen) {
       if (s.camera < 0 || s.camera >= nc || s.marker < 0 ||
           s.marker >= static_cast<int>(g.markers.size()))
@@ -64,13 +74,13 @@ std::optional<Eigen::MatrixXd> ReducedInformation(const PoseGeometry& g) {
         const int cc = 6 * s.camera, cm = column[s.marker];
         h.block<6, 6>(cc, cc) += jc.transpose() * jc;
         hff += jf.transpose() * jf;
-        hfx.block<6, 6>(0, cc) += jf.transpose() * jc;
+        coupling(cc) += jf.transpose() * jc;
         if (cm >= 0) {
           const Matrix26 jm = proj * Move(rcm, x);
           h.block<6, 6>(cm, cm) += jm.transpose() * jm;
           h.block<6, 6>(cc, cm) += jc.transpose() * jm;
           h.block<6, 6>(cm, cc) += jm.transpose() * jc;
-          hfx.block<6, 6>(0, cm) += jf.transpose() * jm;
+          coupling(cm) += jf.transpose() * jm;
         }
         seen[s.camera] = true;
       }
@@ -78,7 +88,11 @@ std::optional<Eigen::MatrixXd> ReducedInformation(const PoseGeometry& g) {
     // The frame set's pose eliminated: h -= hxf hff^-1 hfx.
     const Eigen::LDLT<Matrix6d> ff(hff);
     if (hff.isZero() || ff.info() != Eigen::Success || !ff.isPositive()) continue;
-    h.noalias() -= hfx.transpose() * ff.solve(hfx);
+    std::vector<Matrix6d> solved;
+    for (const Matrix6d& b : hfx) solved.push_back(ff.solve(b));
+    for (size_t a = 0; a < block.size(); ++a)
+      for (size_t b = 0; b < block.size(); ++b)
+        h.block<6, 6>(block[a], block[b]).noalias() -= hfx[a].transpose() * solved[b];
   }
   for (int c = 0; c < nc; ++c)
     if (!seen[c]) return std::nullopt;
