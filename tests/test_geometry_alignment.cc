@@ -580,7 +580,7 @@ TEST(FrameAlignment, APanAboutThePointACameraLooksAtIsFound) {
   const int kSeeds = 200;
   const std::vector<double> pans = {0.1, 0.15, 0.2, 0.25, 0.3, 1.0};
   std::vector<int> found(pans.size(), 0);
-  int false_alarms = 0, refused = 0;
+  int false_alarms = 0, refused = 0, beside = 0;  // beside: unmoved, called moved beside a pan
   for (int seed = 0; seed < kSeeds; ++seed) {
     const int reference = seed % 5, panned = (seed / 5) % 5;
     const NamedPoses prev = InFrameOf(calibration(world, false), 0);
@@ -596,17 +596,22 @@ TEST(FrameAlignment, APanAboutThePointACameraLooksAtIsFound) {
       moved[panned].second = AboutSight(moved[panned].second, {n(rng), n(rng), 0.0}, pans[p]);
       const FrameAlignment m = AlignFrames(prev, InFrameOf(calibration(moved), reference), o);
       bool right = m.consensus == Consensus::kUnique;
-      for (int i = 0; i < 5; ++i) right = right && m.items[i].within == (i != panned);
+      for (int i = 0; i < 5; ++i) {
+        right = right && m.items[i].within == (i != panned);
+        beside += i != panned && !m.items[i].within ? 1 : 0;
+      }
       found[p] += right ? 1 : 0;
     }
   }
   std::printf(
       "%d sets, tolerances across the line of sight up to %.3f deg; %d seeds: %d unmoved "
-      "cameras called moved, %d refused; panned about the point it looks at, found:",
-      kSets, loosest / kDeg, kSeeds, false_alarms, refused);
+      "cameras called moved (%d beside a panned one), %d refused; panned about the point it "
+      "looks at, found:",
+      kSets, loosest / kDeg, kSeeds, false_alarms, beside, refused);
   for (size_t p = 0; p < pans.size(); ++p) std::printf(" %.2f deg %d,", pans[p], found[p]);
   std::printf("\n");
   EXPECT_EQ(false_alarms, 0);
+  EXPECT_EQ(beside, 0);
   EXPECT_EQ(refused, 0);
   EXPECT_EQ(found[pans.size() - 2], kSeeds);  // 0.3 deg
   EXPECT_EQ(found.back(), kSeeds);            // 1 deg
