@@ -144,6 +144,13 @@ foreach(script ${CLI_TESTS})
     set_tests_properties(cli.${name} PROPERTIES RUN_SERIAL TRUE)
   endif()
 endforeach()
+# Issue 11's chain end to end (the bumped reference camera recorded through the running service,
+# `recalibrate --install`, the reload, cam0 at its new true pose, poses in the original world
+# frame): daemon_bump.sh with MCT_BUMP_E2E=1, which cannot replace the auto-heal run above.
+add_test(NAME cli.daemon_bump_chain COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/daemon_bump.sh
+                                            ${mctrack} ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.daemon_bump_chain PROPERTIES TIMEOUT 600 LABELS cli COST 30
+                     ENVIRONMENT "MCT_BUILD_DIR=${PROJECT_BINARY_DIR};MCT_BUMP_E2E=1")
 # cli.v4l2_vivid boots a kernel under qemu and runs mct_v4l2_check in it: exit 77 = skipped (no
 # qemu or kernel, CI unset). Deferred to the end of this file, where mct_v4l2_check is defined;
 # without that target the test is reported as not run (disabled), not as passed.

@@ -29,8 +29,8 @@ MOVE=120     # trigger of the move: 4 s in, after the 2 s warm-up below
 # confirmed within 0.02-3 s, load 8-17) and 2.5 s of poses on it, then SIGTERM (~15 s); the
 # recording's hand-over runs meanwhile. RUN_S bounds it.
 RUN_S=20
-# MCT_BUMP_E2E=1 (not in CI: ~8-9 s more than this run, which it cannot replace, and cam0 at
-# 0.48-0.80 of its 1 mm, docs/benchmarks.md, session 13): the whole chain, a
+# MCT_BUMP_E2E=1 (ctest cli.daemon_bump_chain since session 14; 30-34 s; cam0 at 0.48-0.80 of
+# its 1 mm, docs/benchmarks.md, session 13): the whole chain, a
 # 3.5 s recording of 90 distinct scene frames (30 give a recalibration ~1 mm off) installed
 # with `recalibrate --install` (the unmoved cameras found: cam0 moved, cam1-cam4 unchanged;
 # the frame kept on the object's poses:
