@@ -24,6 +24,12 @@ add_compile_options(-pthread)
 if(MCT_WERROR)
   add_compile_options(-Werror)
 endif()
+# Programs record only the shared libraries they use. Debian's gcc links with --as-needed by
+# default, but clang does not, and gcc's -fsanitize=thread puts --no-as-needed before the
+# libraries: there every test process loaded ~265-275 shared libraries (SuiteSparse, BLAS and TBB
+# for Ceres, videoio's codecs and GStreamer, ...) instead of ~73, 0.3-0.4 s of CPU per start, and
+# the CI's sanitizer stages start ~500 test processes (docs/ci.md).
+add_link_options(LINKER:--as-needed)
 if(MCT_SANITIZE)
   # -fno-sanitize-recover: a UBSan report aborts the program, so it fails the test that hit it.
   add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
