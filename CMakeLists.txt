@@ -30,6 +30,16 @@ endif()
 # for Ceres, videoio's codecs and GStreamer, ...) instead of ~73, 0.3-0.4 s of CPU per start, and
 # the CI's sanitizer stages start ~500 test processes (docs/ci.md).
 add_link_options(LINKER:--as-needed)
+# lld when installed (tools/setup installs it): a test executable links in 0.2-0.3 s of CPU
+# instead of 1.1-1.6 s with GNU ld (0.8 s for gcc's unsanitized ones), and each CI tree links
+# 20-80 of them (docs/ci.md). gcc and clang both take -fuse-ld=lld. Off: the compiler's default.
+option(MCT_LLD "Link with lld (ld.lld) when it is installed" ON)
+if(MCT_LLD)
+  find_program(MCT_LD_LLD ld.lld)
+  if(MCT_LD_LLD)
+    add_link_options(-fuse-ld=lld)
+  endif()
+endif()
 if(MCT_SANITIZE)
   # -fno-sanitize-recover: a UBSan report aborts the program, so it fails the test that hit it.
   add_compile_options(-fsanitize=${MCT_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
