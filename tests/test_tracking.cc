@@ -101,7 +101,9 @@ TEST(Tracking, ConstantVelocityPredictionBeatsLastPose) {
 // detection threads would search every marker where it is not, docs/benchmarks.md scale-out).
 TEST(Tracking, JumpRestartsTheVelocity) {
   const synth::TrackingRig rig = synth::MakeTrackingRig({});
-  ObjectTracker tracker(rig.calibration, 0, {});
+  TrackerOptions on;
+  on.velocity_restart_factor = 2.0;  // off by default (tracker_options.h)
+  ObjectTracker tracker(rig.calibration, 0, on);
   std::mt19937_64 rng(5);
   const Rigid3d jump(Eigen::Quaterniond(Eigen::AngleAxisd(20.0 * kDeg, Eigen::Vector3d::UnitY())),
                      Eigen::Vector3d(0.02, 0.0, 0.0));
@@ -129,7 +131,7 @@ TEST(Tracking, JumpRestartsTheVelocity) {
   ASSERT_TRUE(pred);
   EXPECT_LT(RotErrDeg(*pred, truth(12)), 0.5 * RotErrDeg(truth(11), truth(12)));
 
-  // What the restart prevents (velocity_restart_factor 0, before it): the jump extrapolated.
+  // What the restart prevents (velocity_restart_factor 0, the default): the jump extrapolated.
   TrackerOptions off;
   off.velocity_restart_factor = 0.0;
   ObjectTracker old(rig.calibration, 0, off);

@@ -318,8 +318,9 @@ TEST(TrackingRobust, AmbiguousSingleCameraPoseIsNotPublished) {
   const synth::TrackingRig rig = synth::MakeTrackingRig({});
   TrackerOptions off;
   off.min_ambiguity_ratio = 1.0;  // the gate off: today's code before the gate
-  // ... and before the velocity restart, which now stops a flip's jump from being extrapolated
-  // into the next set (fewer wrong poses without the gate: the guard below is about the gate).
+  // ... and without the velocity restart (off by default too), which stops a flip's jump from
+  // being extrapolated into the next set (fewer wrong poses without the gate: the guard below is
+  // about the gate).
   off.velocity_restart_factor = 0.0;
   const SingleCameraRun before = TrackOneCamera(rig, 1, off);
   const SingleCameraRun after = TrackOneCamera(rig, 1, {});

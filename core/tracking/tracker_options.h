@@ -94,8 +94,11 @@ struct TrackerOptions {
   // they are not (docs/benchmarks.md, scale-out "set phases"). The velocity restarts from this
   // pose instead (the next prediction is this pose; the one after uses the two poses from here).
   // Below the floors (noise, a hand's acceleration over one period) the velocity is kept.
-  // 0: off.
-  double velocity_restart_factor = 2.0;
+  // 0: off, the default: with 2, TrackingRobust.AmbiguousSingleCameraPoseIsNotPublished failed in
+  // the clang (ASan) build, 5 wrong poses bridged after a restart on a single camera's flip
+  // ambiguity (the zero-velocity prediction after a restart leads the bridge astray); the
+  // 32-camera p99 target is met without it (docs/benchmarks.md, scale-out "set phases").
+  double velocity_restart_factor = 0.0;
   double velocity_restart_min_deg = 2.0;
   double velocity_restart_min_m = 0.005;
   // Cameras not exposed at the frame set's time (free-running cameras, skews of milliseconds):
