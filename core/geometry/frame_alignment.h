@@ -14,9 +14,10 @@
 // lateral positions fix the translation that one item's biased depth would not); the proposal
 // the most items agree with wins (ties: the smaller sum of normalised changes) and is refitted
 // on its agreeing items (weighted least squares of the same normalised changes) until the set is
-// stable, then grown one item at a time (fitted with it, kept when more items agree). The consensus is unique when it holds >= 2 items, at least half of those in common,
-// and no set of as many items outside it agrees on another alignment; with one common item, or
-// two that disagree, nothing tells which one moved.
+// stable, then grown one item at a time (fitted with it, kept when more items agree). The consensus
+// is unique when it holds >= 2 items, at least half of those in common, and no set of as many items
+// outside it agrees on another alignment; with one common item, or two that disagree, nothing tells
+// which one moved.
 #pragma once
 
 #include <map>
