@@ -552,12 +552,11 @@ TEST(FrameAlignment, APanAboutThePointACameraLooksAtIsFound) {
   for (size_t i = 0; i < world.size(); ++i) {
     const double z = world[i].second.translation.norm();
     const PoseSpread t = SpreadOf((*given)[i], Eigen::Vector3d::UnitZ(), z);
-    FrameTolerance tol;
-    tol.translation_m = std::max(a * z, k * t.aside_m);
-    tol.along_axis_m = a * z + kSizeBias * z;
-    tol.rotation_rad = std::max(a, k * t.about_rad);
-    tol.tilt_rad = std::max(a, k * t.across_rad);
-    tol.sight_m = z;
+    FrameTolerance lever;
+    lever.translation_m = a * z;
+    lever.along_axis_m = a * z + kSizeBias * z;
+    lever.sight_m = z;
+    const FrameTolerance tol = ToleranceFromSpread(lever, t, k, a);
     o.per_item[world[i].first] = tol;
     loosest = std::max(loosest, tol.tilt_rad);
   }

@@ -201,12 +201,9 @@ InstallTolerances TolerancesFromCertificates(const std::vector<JudgedObject>& ob
     if (!tol) continue;  // the options' defaults
     // Its turns, and the point it looks at aside, as far as the data determines them (else the
     // lever rule of CameraTolerance), never below one corner's angle (and that times Z).
-    if (covariance) {
-      const PoseSpread p = SpreadOf((*covariance)[k], tol->axis, tol->sight_m);
-      tol->rotation_rad = std::max(angle, spread * p.about_rad);
-      tol->tilt_rad = std::max(angle, spread * p.across_rad);
-      tol->translation_m = std::max(tol->translation_m, spread * p.aside_m);
-    }
+    if (covariance)
+      *tol = ToleranceFromSpread(*tol, SpreadOf((*covariance)[k], tol->axis, tol->sight_m), spread,
+                                 angle);
     t.cameras.per_item[c.camera.id] = *tol;
   }
   return t;

@@ -1,5 +1,6 @@
 #include "core/geometry/pose_information.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <Eigen/Cholesky>
@@ -165,6 +166,14 @@ PoseSpread SpreadOf(const Matrix6d& covariance, const Eigen::Vector3d& axis, dou
   p.aside_m = across(point);
   p.along_m = std::sqrt(std::max(0.0, a.dot(point * a)));
   return p;
+}
+
+FrameTolerance ToleranceFromSpread(FrameTolerance tolerance, const PoseSpread& spread, double k,
+                                   double floor_rad) {
+  tolerance.rotation_rad = std::max(floor_rad, k * spread.about_rad);
+  tolerance.tilt_rad = std::max(floor_rad, k * spread.across_rad);
+  tolerance.translation_m = std::max(tolerance.translation_m, k * spread.aside_m);
+  return tolerance;
 }
 
 }  // namespace mct

@@ -19,6 +19,8 @@
 
 #include <Eigen/Core>
 
+#include "core/geometry/frame_alignment.h"
+
 #include "core/geometry/rigid.h"
 
 namespace mct {
@@ -67,5 +69,11 @@ struct PoseSpread {
   double about_rad = 0.0, across_rad = 0.0, aside_m = 0.0, along_m = 0.0;
 };
 PoseSpread SpreadOf(const Matrix6d& covariance, const Eigen::Vector3d& axis, double sight_m);
+
+// A camera's tolerance tightened or widened to what its data determines: its turns and its sight
+// point's aside at k times their spread, the turns never below floor_rad (one corner's angle) and
+// the aside never below the tolerance's own (recalibrate --install; its tests).
+FrameTolerance ToleranceFromSpread(FrameTolerance tolerance, const PoseSpread& spread, double k,
+                                   double floor_rad);
 
 }  // namespace mct
