@@ -123,6 +123,17 @@ void RandomChain(int seed, double frame_angle, Rigid3d poses[3]) {
   poses[1].translation += Eigen::Vector3d(0, 0, 0.8);
 }
 
+// *d: a marker of nominal `side` whose corners are those of a `true_side` marker seen through the
+// chain (camera_from_rig, rig_from_object, object_from_marker); false if a corner is not imaged.
+bool ProjectMarker(const Camera& cam, const Rigid3d poses[3], double side, double true_side,
+                   Detection* d) {
+  d->side = side;
+  const auto corners = MarkerCorners(true_side);
+  for (int l = 0; l < 4; ++l)
+    if (!Project(cam, poses[0] * poses[1] * poses[2] * corners[l], &d->corners[l])) return false;
+  return true;
+}
+
 // The analytic detection cost must match the autodiff one on the manifold tangent space (the
 // ambient quaternion columns may differ along q, which the manifold never moves along).
 TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
@@ -130,12 +141,8 @@ TEST(MappingBundle, AnalyticJacobianMatchesAutodiff) {
   Rigid3d poses[3];
   RandomChain(9, 0.4, poses);
   Detection d;
-  d.side = 0.04;
-  const auto corners = MarkerCorners(d.side);
-  for (int l = 0; l < 4; ++l) {
-    ASSERT_TRUE(Project(cam, poses[0] * poses[1] * poses[2] * corners[l], &d.corners[l]));
-    d.corners[l] += Eigen::Vector2d(0.3 * l, -0.2 * l);
-  }
+  ASSERT_TRUE(ProjectMarker(cam, poses, 0.04, 0.04, &d));
+  for (int l = 0; l < 4; ++l) d.corners[l] += Eigen::Vector2d(0.3 * l, -0.2 * l);
   double blocks[3][7];
   for (int b = 0; b < 3; ++b) ToBlock(poses[b], blocks[b]);
   const double* params[3] = {blocks[0], blocks[1], blocks[2]};
@@ -165,10 +172,7 @@ TEST(MappingBundle, FreeSizeCostEliminatesTheSize) {
   Rigid3d poses[3];
   RandomChain(11, 0.9, poses);
   Detection d;
-  d.side = 0.04;
-  const auto corners = MarkerCorners(1.02 * d.side);
-  for (int l = 0; l < 4; ++l)
-    ASSERT_TRUE(Project(cam, poses[0] * poses[1] * poses[2] * corners[l], &d.corners[l]));
+  ASSERT_TRUE(ProjectMarker(cam, poses, 0.04, 1.02 * 0.04, &d));
   double blocks[3][7];
   for (int b = 0; b < 3; ++b) ToBlock(poses[b], blocks[b]);
   const double* params[3] = {blocks[0], blocks[1], blocks[2]};
