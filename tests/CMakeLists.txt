@@ -27,7 +27,7 @@ add_library(mct_test_support STATIC support/tracking_synth.cc)
 target_link_libraries(mct_test_support PUBLIC mct_test_support_threaded mct_tracking)
 # The mapping helpers, for the tests outside the ASan set: that stage then builds no mapping or
 # evaluation code at all (CI budget, docs/ci.md).
-add_library(mct_test_support_mapping STATIC support/mapping_synth.cc)
+add_library(mct_test_support_mapping STATIC support/mapping_synth.cc support/rig_ring.cc)
 target_link_libraries(mct_test_support_mapping PUBLIC mct_test_support mct_mapping mct_evaluation)
 # The tests' precompiled headers (GoogleTest and the libraries' ones, cmake/pch.cmake).
 mct_pch_test_target()

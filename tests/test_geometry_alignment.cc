@@ -1,46 +1,19 @@
 // The consensus alignment of two estimates of a rig (core/geometry/frame_alignment.h): cameras
 // moved between two calibrations (the reference camera among them) are found, the others keep
 // the previous frame to within their estimation noise, and a rig that cannot tell is refused.
+// The turn tolerances from the data: tests/test_geometry_turns.cc.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "core/geometry/frame_alignment.h"
-#include "core/geometry/pose_information.h"
+#include "tests/support/rig_ring.h"
 
 namespace mct {
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
-
-Rigid3d Rotation(double deg, const Eigen::Vector3d& axis, const Eigen::Vector3d& t) {
-  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(deg * kDeg, axis.normalized())), t);
-}
-
-// n cameras on a circle of radius r looking at its centre (the world origin), every other one
-// `lift` higher: world_from_camera.
-NamedPoses World(int n, double r = 1.5, double lift = 0.2) {
-  NamedPoses world;
-  for (int i = 0; i < n; ++i) {
-    const double a = 2.0 * M_PI * i / n;
-    const Eigen::Vector3d c(r * std::cos(a), lift * (i % 2), r * std::sin(a));
-    // z towards the centre, y down.
-    const Eigen::Vector3d z = -c.normalized(), y(0, 1, 0);
-    const Eigen::Vector3d x = y.cross(z).normalized();
-    Eigen::Matrix3d R;
-    R << x, z.cross(x), z;
-    world.emplace_back("cam" + std::to_string(i), Rigid3d::FromMatrix(R, c));
-  }
-  return world;
-}
-
-// A rig's calibration: the world in camera `reference`'s frame.
-NamedPoses InFrameOf(NamedPoses world, int reference) {
-  const Rigid3d rig_from_world = world[reference].second.Inverse();
-  for (auto& [id, p] : world) p = rig_from_world * p;
-  return world;
-}
+using namespace synth;  // the rings (tests/support/rig_ring.h)
 
 // n cameras on a circle of radius 1.5 m looking at its centre, camera 0 at the origin frame.
 NamedPoses Ring(int n) { return InFrameOf(World(n), 0); }
@@ -187,7 +160,6 @@ TEST(FrameAlignment, PerItemToleranceDecides) {
 // sight (the optical axis here: the cameras look at the centre) 0.4 % of Z more; along_axis
 // false: isotropic, as before. (`recalibrate --install` judges the point each camera looks at
 // instead, with looser turns: EachCameraJudgedOnThePointItLooksAt below.)
-constexpr double kNoisePx = 0.055, kFocalPx = 520.0, kSizeBias = 0.004;
 
 FrameAlignmentOptions InstallLike(const NamedPoses& world, bool along_axis = true) {
   FrameAlignmentOptions o;
@@ -198,23 +170,6 @@ FrameAlignmentOptions InstallLike(const NamedPoses& world, bool along_axis = tru
                       Eigen::Vector3d::UnitZ()};
   }
   return o;
-}
-
-// An estimate of the world: camera i along its optical axis by bias[i] of its distance (+:
-// nearer the centre), every pose perturbed by a calibration's noise: per axis half a corner's
-// angular noise sigma / f, laterally that times Z (measured on rig3: a mean rotation error of
-// 0.025 deg for sigma / f = 0.031 deg, tools/install_calibration.h).
-NamedPoses Biased(NamedPoses world, const std::vector<double>& bias, std::mt19937_64* rng) {
-  std::normal_distribution<double> n(0.0, 1.0);
-  const double angle = 0.5 * kNoisePx / kFocalPx;
-  for (size_t i = 0; i < world.size(); ++i) {
-    Rigid3d& p = world[i].second;
-    const double z = p.translation.norm();
-    const Eigen::Vector3d aa(n(*rng), n(*rng), n(*rng)), lateral(n(*rng), n(*rng), 0.0);
-    p = p * Rigid3d::FromAngleAxis(aa * angle,
-                                   lateral * angle * z + Eigen::Vector3d(0, 0, bias[i] * z));
-  }
-  return world;
 }
 
 // An alignment's error where the object is (the world origin) and in rotation. prev and cur:
@@ -228,13 +183,6 @@ FrameErr ErrorOf(const FrameAlignment& a, const NamedPoses& prev_world, const Na
   const Eigen::Vector3d centre = prev_world[0].second.Inverse().translation;
   return {(a.current_from_previous * centre - truth * centre).norm(),
           RotationAngleBetween(a.current_from_previous, truth)};
-}
-
-std::vector<double> Uniform(int n, double half, std::mt19937_64* rng) {
-  std::uniform_real_distribution<double> u(-half, half);
-  std::vector<double> v(n);
-  for (double& x : v) x = u(*rng);
-  return v;
 }
 
 TEST(FrameAlignment, CamerasAtTheirBiasedDepthsAreNotCalledMoved) {
@@ -448,174 +396,6 @@ TEST(FrameAlignment, EachCameraJudgedOnThePointItLooksAt) {
       EXPECT_EQ(side.items[i].agrees, i != 3) << "camera " << i << " trial " << trial;
     EXPECT_NEAR(found.items[2].aligned_roll_rad, 2.0 * kDeg, 0.05 * kDeg);
   }
-}
-
-// --- The turn tolerances from the data (core/geometry/pose_information.h, as
-// tools/install_calibration.cc sets them): a pan or tilt about the point a camera looks at barely
-// moves that point, so only the turn itself shows it, against the spread its corners imply.
-
-// A session of the paper-r0.9 kind: an object of 8 markers (2.5 cm, two on each side face of a
-// 6 cm block) wandering +-5 cm and turning up to 35 deg about the vertical in front of the
-// cameras of `world`; a camera sees a marker whose face turns towards it by more than 30 deg.
-PoseGeometry SessionOf(const NamedPoses& world, int frame_sets, double sigma_px,
-                       std::mt19937_64* rng) {
-  PoseGeometry g;
-  for (const auto& [id, p] : world) g.cameras.push_back({p, kFocalPx, sigma_px});
-  for (int m = 0; m < 8; ++m) {
-    const double face = M_PI / 2 * (m / 2), up = m % 2 ? 0.015 : -0.015;
-    const Eigen::Vector3d normal(std::sin(face), 0.0, std::cos(face));
-    const Eigen::Matrix3d r =
-        Eigen::AngleAxisd(face, Eigen::Vector3d::UnitY()).toRotationMatrix();  // z -> normal
-    g.markers.push_back(
-        {Rigid3d::FromMatrix(r, 0.03 * normal + Eigen::Vector3d(0, up, 0)), 0.025, m == 0});
-  }
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  for (int f = 0; f < frame_sets; ++f) {
-    PoseGeometry::FrameSet set;
-    set.rig_from_object = Rigid3d(
-        Eigen::Quaterniond(Eigen::AngleAxisd(35.0 * kDeg * u(*rng), Eigen::Vector3d::UnitY()) *
-                           Eigen::AngleAxisd(10.0 * kDeg * u(*rng), Eigen::Vector3d::UnitX())),
-        0.05 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng)));
-    for (size_t c = 0; c < g.cameras.size(); ++c)
-      for (size_t m = 0; m < g.markers.size(); ++m) {
-        const Rigid3d c_from_marker = g.cameras[c].rig_from_camera.Inverse() * set.rig_from_object *
-                                      g.markers[m].object_from_marker;
-        const Eigen::Vector3d normal = c_from_marker.rotation * Eigen::Vector3d::UnitZ();
-        if (-normal.dot(c_from_marker.translation.normalized()) > 0.5)
-          set.seen.push_back({static_cast<int>(c), static_cast<int>(m)});
-      }
-    g.frame_sets.push_back(set);
-  }
-  return g;
-}
-
-// A turn of `deg` about the axis `across` (camera frame) through the point its distance along its
-// axis (what it looks at: the world origin).
-Rigid3d AboutSight(const Rigid3d& p, const Eigen::Vector3d& across, double deg) {
-  const Eigen::Vector3d c(0, 0, p.translation.norm());
-  const Rigid3d turn(Eigen::Quaterniond(Eigen::AngleAxisd(deg * kDeg, across.normalized())),
-                     Eigen::Vector3d::Zero());
-  return p * Rigid3d(Eigen::Quaterniond::Identity(), c) * turn *
-         Rigid3d(Eigen::Quaterniond::Identity(), -c);
-}
-
-TEST(FrameAlignment, PoseCovarianceFollowsTheNoiseAndTheData) {
-  // The spread scales with the corner noise, shrinks as 1 / sqrt(frame sets), and a camera that
-  // saw nothing leaves the problem degenerate (the tool then keeps the lever rule).
-  std::mt19937_64 rng(17);
-  const NamedPoses world = World(5, 0.9, 0.27);
-  PoseGeometry g = SessionOf(world, 96, 0.04, &rng);
-  auto across = [](const PoseGeometry& s, int camera) {
-    const auto c = CameraPoseCovarianceGivenOthers(s);
-    return c ? SpreadOf((*c)[camera], Eigen::Vector3d::UnitZ(), 0.9).across_rad : -1.0;
-  };
-  const double base = across(g, 2);
-  ASSERT_GT(base, 0.0);
-  PoseGeometry noisier = g;
-  for (PinholeSensor& c : noisier.cameras) c.sigma_px *= 2.0;
-  EXPECT_NEAR(across(noisier, 2), 2.0 * base, 1e-6 * base);
-  PoseGeometry quarter = g;
-  quarter.frame_sets.resize(24);
-  EXPECT_NEAR(across(quarter, 2) / base, 2.0, 0.4);
-  PoseGeometry blind = g;
-  for (auto& f : blind.frame_sets)
-    f.seen.erase(std::remove_if(f.seen.begin(), f.seen.end(),
-                                [](const PoseGeometry::Sighting& s) { return s.camera == 4; }),
-                 f.seen.end());
-  EXPECT_FALSE(CameraPoseCovarianceGivenOthers(blind).has_value());
-  EXPECT_FALSE(CameraPoseCovariance(blind).has_value());
-  std::printf("camera 2 across its line of sight: %.4f deg on 96 sets, %.4f on 24\n", base / kDeg,
-              across(quarter, 2) / kDeg);
-}
-
-TEST(FrameAlignment, APanAboutThePointACameraLooksAtIsFound) {
-  std::mt19937_64 rng(16);
-  std::normal_distribution<double> n(0.0, 1.0);
-  const NamedPoses world = World(5, 0.9, 0.27);
-  const int kSets = 24;  // the recorded service session's size (cli.install)
-  // Each calibration's error: a draw from the covariance its corners imply (independent corners
-  // of kNoisePx, 2-D RMS), the depths biased within +-0.21 %.
-  const PoseGeometry session = SessionOf(world, kSets, kNoisePx / std::sqrt(2.0), &rng);
-  const auto spread = CameraPoseCovariance(session);
-  ASSERT_TRUE(spread.has_value());
-  // The tolerances as `recalibrate --install` sets them: each camera's spread with the others held
-  // (what an alignment on them leaves), the noise per coordinate twice (a detection counts once,
-  // not four times), 3 sqrt(2) of its turns' and its sight point's spread, never below one
-  // corner's angle (and that times Z).
-  PoseGeometry judged = session;
-  for (PinholeSensor& c : judged.cameras) c.sigma_px = 2.0 * kNoisePx / std::sqrt(2.0);
-  const double k = 3.0 * std::sqrt(2.0), a = k * kNoisePx / kFocalPx;
-  FrameAlignmentOptions o;
-  double loosest = 0.0;
-  const auto given = CameraPoseCovarianceGivenOthers(judged);
-  ASSERT_TRUE(given.has_value());
-  for (size_t i = 0; i < world.size(); ++i) {
-    const double z = world[i].second.translation.norm();
-    const PoseSpread t = SpreadOf((*given)[i], Eigen::Vector3d::UnitZ(), z);
-    FrameTolerance lever;
-    lever.translation_m = a * z;
-    lever.along_axis_m = a * z + kSizeBias * z;
-    lever.sight_m = z;
-    const FrameTolerance tol = ToleranceFromSpread(lever, t, k, a);
-    o.per_item[world[i].first] = tol;
-    loosest = std::max(loosest, tol.tilt_rad);
-  }
-  // Drawn jointly (the cameras' errors are correlated through the object and the map).
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(*spread);
-  const Eigen::MatrixXd root =
-      eig.eigenvectors() * eig.eigenvalues().cwiseMax(0.0).cwiseSqrt().asDiagonal();
-  // The installed calibration's depths unbiased, the new one's within +-0.21 % (as above).
-  auto calibration = [&](const NamedPoses& truth, bool biased = true) {
-    NamedPoses out =
-        Biased(truth, biased ? Uniform(5, 0.0021, &rng) : std::vector<double>(5, 0.0), &rng);
-    Eigen::VectorXd z(root.cols());
-    for (int j = 0; j < z.size(); ++j) z(j) = n(rng);
-    const Eigen::VectorXd d = root * z;
-    for (size_t i = 0; i < out.size(); ++i)
-      out[i].second =
-          out[i].second * Rigid3d::FromAngleAxis(d.segment<3>(6 * i), d.segment<3>(6 * i + 3));
-    return out;
-  };
-  const int kSeeds = 200;
-  const std::vector<double> pans = {0.1, 0.15, 0.2, 0.25, 0.3, 1.0};
-  std::vector<int> found(pans.size(), 0);
-  int false_alarms = 0, refused = 0, beside = 0;  // beside: unmoved, called moved beside a pan
-  for (int seed = 0; seed < kSeeds; ++seed) {
-    const int reference = seed % 5, panned = (seed / 5) % 5;
-    const NamedPoses prev = InFrameOf(calibration(world, false), 0);
-    const FrameAlignment kept = AlignFrames(prev, InFrameOf(calibration(world), reference), o);
-    refused += kept.consensus == Consensus::kUnique ? 0 : 1;
-    for (const AlignedItem& i : kept.items) {
-      false_alarms += i.within ? 0 : 1;
-      EXPECT_TRUE(i.within) << i.id << " seed " << seed << ": " << i.aligned_lateral_m * 1e3
-                            << " mm aside, " << i.aligned_tilt_rad / kDeg << " deg across";
-    }
-    for (size_t p = 0; p < pans.size(); ++p) {
-      NamedPoses moved = world;
-      moved[panned].second = AboutSight(moved[panned].second, {n(rng), n(rng), 0.0}, pans[p]);
-      const FrameAlignment m = AlignFrames(prev, InFrameOf(calibration(moved), reference), o);
-      bool right = m.consensus == Consensus::kUnique;
-      for (int i = 0; i < 5; ++i) {
-        right = right && m.items[i].within == (i != panned);
-        beside += i != panned && !m.items[i].within ? 1 : 0;
-      }
-      found[p] += right ? 1 : 0;
-    }
-  }
-  std::printf(
-      "%d sets, tolerances across the line of sight up to %.3f deg; %d seeds: %d unmoved "
-      "cameras called moved (%d beside a panned one), %d refused; panned about the point it "
-      "looks at, found:",
-      kSets, loosest / kDeg, kSeeds, false_alarms, beside, refused);
-  for (size_t p = 0; p < pans.size(); ++p) std::printf(" %.2f deg %d,", pans[p], found[p]);
-  std::printf("\n");
-  EXPECT_EQ(false_alarms, 0);
-  EXPECT_EQ(beside, 0);
-  EXPECT_EQ(refused, 0);
-  EXPECT_EQ(found[pans.size() - 2], kSeeds);  // 0.3 deg
-  EXPECT_EQ(found.back(), kSeeds);            // 1 deg
-  // The test can fail: at 0.1 deg the pan is within the noise.
-  EXPECT_LT(found.front(), kSeeds);
 }
 
 }  // namespace
