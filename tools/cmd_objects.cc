@@ -196,16 +196,22 @@ bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptio
   if (!options.objects.empty()) return true;
   auto pairs = MeasurePairRigidity(session, options.rigidity, options.mapper.tau_e);
   if (!pairs.ok()) return false;  // the mapper reports the session's problem
-  for (const auto& p : *pairs)
-    if (!p.rigid) {
-      char buf[200];
-      std::snprintf(buf, sizeof buf,
-                    "markers %d and %d do not move rigidly together (distance varies by %.1f mm "
-                    "over %d images): mapping the rigid groups as separate objects",
-                    p.a, p.b, 1e3 * p.distance_mad_m, p.images);
-      *note = buf;
-      return true;
-    }
+  // A loose pair that rigid pairs with more images outweigh (small markers seen together in a
+  // few images) is not a second object: the single-object path maps it.
+  for (const auto& p : SeparatingLoosePairs(*pairs)) {
+    char why[80], buf[240];
+    if (p.distance_mad_m > p.tolerance_m)
+      std::snprintf(why, sizeof why, "distance varies by %.1f mm", 1e3 * p.distance_mad_m);
+    else
+      std::snprintf(why, sizeof why, "relative rotation varies by %.1f times its noise",
+                    p.rotation_noise_ratio);
+    std::snprintf(buf, sizeof buf,
+                  "markers %d and %d do not move rigidly together (%s over %d images): mapping "
+                  "the rigid groups as separate objects",
+                  p.a, p.b, why, p.images);
+    *note = buf;
+    return true;
+  }
   return false;
 }
 

@@ -72,9 +72,9 @@ void PrintAccuracy(const AccuracySummary& s, bool json) {
               s.configuration_mm, s.scale_error * 100.0);
   std::printf(
       "frames %d: object translation %.3f mm (median %.3f), rotation %.4f deg "
-      "(median %.4f, max %.3f)\n",
+      "(median %.4f, max %.3f, %d > 1 deg)\n",
       s.frames, s.object_translation_mm, s.object_translation_median_mm, s.object_rotation_deg,
-      s.object_rotation_median_deg, s.object_rotation_max_deg);
+      s.object_rotation_median_deg, s.object_rotation_max_deg, s.object_rotation_over_1deg);
   std::printf("        without alignment (rig = reference camera): %.3f mm, %.4f deg\n",
               s.object_translation_direct_mm, s.object_rotation_direct_deg);
 }

@@ -172,6 +172,7 @@ Json AccuracyJson(const AccuracySummary& s) {
           {"object_translation_median_mm", s.object_translation_median_mm},
           {"object_rotation_median_deg", s.object_rotation_median_deg},
           {"object_rotation_max_deg", s.object_rotation_max_deg},
+          {"object_rotation_over_1deg", s.object_rotation_over_1deg},
           {"object_translation_direct_mm", s.object_translation_direct_mm},
           {"object_rotation_direct_deg", s.object_rotation_direct_deg}};
 }

@@ -110,6 +110,8 @@ Result<AccuracySummary> EvaluateAccuracy(const Calibration& estimate,
   s.object_translation_median_mm = Median(et);
   s.object_rotation_median_deg = Median(er);
   s.object_rotation_max_deg = *std::max_element(er.begin(), er.end());
+  s.object_rotation_over_1deg =
+      static_cast<int>(std::count_if(er.begin(), er.end(), [](double d) { return d > 1.0; }));
   s.object_translation_direct_mm = Mean(dt);
   s.object_rotation_direct_deg = Mean(dr);
   return s;

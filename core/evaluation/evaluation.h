@@ -26,6 +26,7 @@ struct AccuracySummary {
   double object_translation_median_mm = 0.0;
   double object_rotation_median_deg = 0.0;
   double object_rotation_max_deg = 0.0;
+  int object_rotation_over_1deg = 0;  // frames rotated > 1 deg (issue 9's small-marker target)
   // Without any alignment: rig frame = reference camera frame in both (what a user of the
   // tracker gets), object frames aligned by their marker corners only.
   double object_translation_direct_mm = 0.0;  // mean

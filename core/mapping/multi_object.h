@@ -65,7 +65,13 @@ struct PairRigidity {
 Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& session,
                                                       const RigidityOptions& options, double tau_e);
 
-// Markers grouped by which move rigidly together (connected components of rigid pairs); groups
+// The loose pairs (!rigid) whose markers GroupRigidMarkers leaves in different groups; the
+// others are outweighed by rigid pairs with more images joining their groups. Empty: the pairs
+// give no evidence of several objects.
+std::vector<PairRigidity> SeparatingLoosePairs(const std::vector<PairRigidity>& pairs);
+
+// Markers grouped by which move rigidly together (connected components of rigid pairs, two
+// groups joined when their rigid pairs have more images than their loose ones); groups
 // of one marker are left out (a false detection or a marker never seen with another). Objects
 // are named object1, object2, ... in the order of their smallest marker id.
 Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& session,

@@ -308,6 +308,58 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
   return out;
 }
 
+namespace {
+
+// Union-find over the markers of `pairs` (index: marker id -> element), joined by the rigid
+// pairs, most clearly rigid first. Two groups are joined only when the rigid pairs between them
+// have more images than the loose ones: one pair of two objects that happened to move alike
+// for a while must not merge them, and one loose-looking pair of small markers seen together in
+// a few images must not split an object that several rigid pairs with more images hold
+// together (2 cm markers at 0.9 m, 8-11 px at 35-57 deg on adjacent faces, rendered: 3 of the
+// 5 images of one camera 6-9 sigma off in rotation, or a distance MAD above the depth-fraction
+// tolerance made for 4 cm markers; docs/benchmarks.md "Small markers from rendered images").
+std::vector<int> JoinRigidPairs(const std::vector<PairRigidity>& pairs,
+                                const std::map<int, int>& index) {
+  std::vector<int> parent(index.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  std::vector<const PairRigidity*> rigid;
+  for (const auto& p : pairs)
+    if (p.rigid) rigid.push_back(&p);
+  std::stable_sort(rigid.begin(), rigid.end(), [](const PairRigidity* x, const PairRigidity* y) {
+    return x->distance_mad_m / x->tolerance_m < y->distance_mad_m / y->tolerance_m;
+  });
+  for (const PairRigidity* p : rigid) {
+    const int ra = Find(parent, index.at(p->a)), rb = Find(parent, index.at(p->b));
+    if (ra == rb) continue;
+    int rigid_images = 0, loose_images = 0;
+    for (const auto& q : pairs) {
+      const int qa = Find(parent, index.at(q.a)), qb = Find(parent, index.at(q.b));
+      if ((qa == ra && qb == rb) || (qa == rb && qb == ra))
+        (q.rigid ? rigid_images : loose_images) += q.images;
+    }
+    if (rigid_images > loose_images) parent[ra] = rb;
+  }
+  return parent;
+}
+
+std::map<int, int> IndexOfMarkers(const std::vector<PairRigidity>& pairs, std::set<int> ids) {
+  for (const auto& p : pairs) ids.insert(p.a), ids.insert(p.b);
+  std::map<int, int> index;
+  for (int id : ids) index.emplace(id, static_cast<int>(index.size()));
+  return index;
+}
+
+}  // namespace
+
+std::vector<PairRigidity> SeparatingLoosePairs(const std::vector<PairRigidity>& pairs) {
+  const std::map<int, int> index = IndexOfMarkers(pairs, {});
+  std::vector<int> parent = JoinRigidPairs(pairs, index);
+  std::vector<PairRigidity> out;
+  for (const auto& p : pairs)
+    if (!p.rigid && Find(parent, index.at(p.a)) != Find(parent, index.at(p.b))) out.push_back(p);
+  return out;
+}
+
 Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& session,
                                                      const RigidityOptions& options, double tau_e,
                                                      std::vector<std::string>* warnings) {
@@ -317,29 +369,10 @@ Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& ses
   for (const FrameSet& fs : session.frames)
     for (const auto& cam : fs.cameras)
       for (const auto& obs : cam) ids.insert(obs.id);
-  const std::vector<int> id_list(ids.begin(), ids.end());
-  std::map<int, int> index;
-  for (size_t i = 0; i < id_list.size(); ++i) index[id_list[i]] = static_cast<int>(i);
-  std::vector<int> parent(id_list.size());
-  std::iota(parent.begin(), parent.end(), 0);
-  // Most clearly rigid pairs first; two groups are never joined when a pair between them was
-  // judged not rigid (one pair of two objects that happened to move alike for a while must not
-  // merge them).
-  std::vector<const PairRigidity*> rigid, loose;
-  for (const auto& p : *pairs) (p.rigid ? rigid : loose).push_back(&p);
-  std::stable_sort(rigid.begin(), rigid.end(), [](const PairRigidity* x, const PairRigidity* y) {
-    return x->distance_mad_m / x->tolerance_m < y->distance_mad_m / y->tolerance_m;
-  });
-  for (const PairRigidity* p : rigid) {
-    const int ra = Find(parent, index[p->a]), rb = Find(parent, index[p->b]);
-    if (ra == rb) continue;
-    bool apart = false;
-    for (const PairRigidity* q : loose) {
-      const int qa = Find(parent, index[q->a]), qb = Find(parent, index[q->b]);
-      apart |= (qa == ra && qb == rb) || (qa == rb && qb == ra);
-    }
-    if (!apart) parent[ra] = rb;
-  }
+  const std::map<int, int> index = IndexOfMarkers(*pairs, ids);
+  std::vector<int> id_list;
+  for (const auto& [id, i] : index) id_list.push_back(id);
+  std::vector<int> parent = JoinRigidPairs(*pairs, index);
   std::map<int, std::vector<int>> groups;  // root -> ids (ascending)
   for (size_t i = 0; i < id_list.size(); ++i)
     groups[Find(parent, static_cast<int>(i))].push_back(id_list[i]);

@@ -1,0 +1,39 @@
+# Issue 9, item 4 from rendered images and our own detector's detections: the paper prism
+# scaled by 0.5 (2 cm markers, 8-14 px) at 0.9 m, 150 frame sets rendered with blur sigma
+# 0.5 px (where the default detector finds ~6 markers per frame set; at the default 0.8 px it
+# finds 1.4, docs/benchmarks.md "Small markers from rendered images"), `mctrack detect` at its
+# defaults, `recalibrate` without --objects, `report --truth`.
+# Asserted: one object of all 8 markers (a few steep views of 8-11 px markers made pairs of
+# adjacent faces look loose, and the automatic grouping split the prism into 3 objects),
+# <= 5 % of the frame sets with a detection dropped, and counted so in the certificate,
+# configuration <= 0.4 mm. Not asserted (not met here, printed): every posed frame set within
+# 1 deg (4 of 149 are 1.2-3.2 deg off at the end of this short recording; 0 of 300 with 300
+# frame sets) and cameras <= 2 mm (2.5 mm: the marker map's 0.16 % scale error, the corners'
+# size bias on small markers, issue 9 item 2).
+source "$(dirname "$0")/lib.bash"
+"$MCTRACK" simulate --preset paper-r0.9 --frames 1 --no-images --out "$WORK/base" >/dev/null
+python3 "$SRC/bench/small_markers_eval.py" scene "$WORK/base/scene.yaml" "$WORK/scene.yaml" \
+  --scale 0.5 --blur 0.5 --noise 2 --gamma 1
+"$MCTRACK" simulate --scene "$WORK/scene.yaml" --frames 150 --threads 2 --out "$WORK/s" \
+  >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/s/images" --dictionary DICT_4X4_50 --marker-size 0.02 --threads 2 \
+  --out "$WORK/d.jsonl" 2>/dev/null
+rc=0
+"$MCTRACK" recalibrate "$WORK/d.jsonl" --out "$WORK/r" > "$WORK/r.txt" 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate exit $rc: $(tail -n 3 "$WORK/r.txt")"
+"$MCTRACK" report "$WORK/r" --truth "$WORK/s/gt" --json > "$WORK/acc.json"
+python3 "$SRC/bench/small_markers_eval.py" eval --name blur0.5/default --exit $rc \
+  --detections "$WORK/d.jsonl" --summary "$WORK/r/summary.json" --accuracy "$WORK/acc.json" \
+  --out "$WORK/e.json"
+check_json "$WORK/e.json" '"objects" not in j and "error" not in j' "one object"
+python3 - "$WORK/r/calibration.yaml" <<'PY' || fail "the object is not all 8 markers"
+import sys, yaml
+c = yaml.safe_load(open(sys.argv[1]))
+ids = sorted(m["id"] for m in c["objects"][0]["markers"])
+print("object markers", ids)
+sys.exit(len(c["objects"]) != 1 or ids != list(range(8)))
+PY
+check_json "$WORK/e.json" 'j["frames_with_detections"] >= 140 and j["frames_dropped"] <= 0.05 * j["frames_with_detections"]' "<= 5 % dropped"
+check_json "$WORK/e.json" 'j["certificate_dropped"] == j["frames_dropped"]' "dropped counted"
+check_json "$WORK/e.json" 'j["configuration_mm"] <= 0.4' "configuration <= 0.4 mm"
+echo PASS
