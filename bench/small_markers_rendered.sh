@@ -4,7 +4,8 @@
 # --rescue-rejected), recalibrated and compared with the truth. Prints one line per run with the
 # item's figures (tools: bench/small_markers_eval.py). Figures in docs/benchmarks.md ("Small
 # markers from rendered images (issue 9, item 4)").
-# Usage: bench/small_markers_rendered.sh [MCTRACK] [WORKDIR]; FRAMES (300), CHAINS, SEED.
+# Usage: bench/small_markers_rendered.sh [MCTRACK] [WORKDIR]; FRAMES (300), CHAINS, SEED,
+# THREADS (2). NO_RENDER=1 keeps WORKDIR's renders and detections (re-runs the mapper only).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 MCTRACK=${1:-$SRC/build/ci/tools/mctrack}
@@ -22,19 +23,24 @@ for chain in $CHAINS; do
   mkdir -p "$d"
   python3 "$SRC/bench/small_markers_eval.py" scene "$WORK/base/scene.yaml" "$d/scene.yaml" \
     --scale 0.5 --blur "$blur" --noise "$noise" --gamma "$gamma"
-  "$MCTRACK" simulate --scene "$d/scene.yaml" --frames "$FRAMES" --seed "$SEED" \
-    --threads "$THREADS" --out "$d/sim" --overwrite > /dev/null
+  [ -n "${NO_RENDER:-}" ] || "$MCTRACK" simulate --scene "$d/scene.yaml" --frames "$FRAMES" \
+    --seed "$SEED" --threads "$THREADS" --out "$d/sim" --overwrite > /dev/null
   for mode in default rescue; do
     flags=""
     [ $mode = rescue ] && flags=--rescue-rejected
-    "$MCTRACK" detect "$d/sim/images" --dictionary DICT_4X4_50 --marker-size 0.02 $flags \
-      --threads "$THREADS" --out "$d/$mode.jsonl" --overwrite 2> /dev/null
-    rc=0
-    "$MCTRACK" recalibrate "$d/$mode.jsonl" --out "$d/$mode" --overwrite > "$d/$mode.txt" \
-      2> "$d/$mode.err" || rc=$?
-    acc=$d/$mode-acc.json
-    "$MCTRACK" report "$d/$mode" --truth "$d/sim/gt" --json > "$acc" 2> /dev/null || echo null > "$acc"
-    python3 "$SRC/bench/small_markers_eval.py" eval --name "$name/$mode" --exit "$rc" \
-      --detections "$d/$mode.jsonl" --summary "$d/$mode/summary.json" --accuracy "$acc"
+    [ -n "${NO_RENDER:-}" ] || "$MCTRACK" detect "$d/sim/images" --dictionary DICT_4X4_50 \
+      --marker-size 0.02 $flags --threads "$THREADS" --out "$d/$mode.jsonl" --overwrite 2> /dev/null
+    # The mapper's defaults, and frame sets dropped unless their rotation is known to ~1 deg
+    # at 2 sigma (--max-frame-rotation-std 0.5).
+    for std in 5 0.5; do
+      r=$d/$mode-std$std
+      rc=0
+      "$MCTRACK" recalibrate "$d/$mode.jsonl" --out "$r" --overwrite --max-frame-rotation-std $std \
+        > "$r.txt" 2> "$r.err" || rc=$?
+      "$MCTRACK" report "$r" --truth "$d/sim/gt" --json > "$r-acc.json" 2> /dev/null ||
+        echo null > "$r-acc.json"
+      python3 "$SRC/bench/small_markers_eval.py" eval --name "$name/$mode/std$std" --exit "$rc" \
+        --detections "$d/$mode.jsonl" --summary "$r/summary.json" --accuracy "$r-acc.json"
+    done
   done
 done

@@ -201,6 +201,34 @@ TEST(MappingObjects, AMarkerTurningInPlaceIsNotRigid) {
   EXPECT_EQ((*groups)[0].markers, (std::vector<int>{0, 1, 2, 4, 5, 6, 7}));
 }
 
+// Between two groups the images decide: a loose pair seen in few images that rigid pairs with
+// more images outweigh does not separate them (the rendered 2 cm prism's adjacent faces, split
+// into 3 objects before), one rigid pair of two objects that moved alike for a while does not
+// join them when loose pairs have more images.
+TEST(MappingObjects, LoosePairsSeparateGroupsOnlyWhenTheyOutweighTheRigidOnes) {
+  auto pair = [](int a, int b, int images, bool rigid) {
+    PairRigidity p;
+    p.a = a, p.b = b, p.images = images, p.rigid = rigid;
+    p.tolerance_m = 0.02, p.distance_mad_m = rigid ? 0.001 : 0.03;
+    return p;
+  };
+  const std::vector<PairRigidity> one_object = {pair(0, 1, 133, true), pair(2, 3, 232, true),
+                                                pair(0, 2, 11, false), pair(0, 3, 7, true),
+                                                pair(1, 2, 15, true),  pair(1, 3, 17, true)};
+  EXPECT_TRUE(SeparatingLoosePairs(one_object).empty());
+  const std::vector<PairRigidity> two_objects = {pair(0, 1, 133, true), pair(2, 3, 232, true),
+                                                 pair(0, 2, 40, false), pair(1, 3, 12, true),
+                                                 pair(1, 2, 30, false)};
+  const auto apart = SeparatingLoosePairs(two_objects);
+  ASSERT_EQ(apart.size(), 2u);
+  EXPECT_EQ(apart[0].a, 0);
+  EXPECT_EQ(apart[0].b, 2);
+  // Without the rigid pairs across, any loose pair keeps the groups apart.
+  EXPECT_EQ(SeparatingLoosePairs({pair(0, 1, 50, true), pair(2, 3, 50, true), pair(1, 2, 5, false)})
+                .size(),
+            1u);
+}
+
 TEST(MappingObjects, ListedMarkersThatDoNotMoveTogetherAreRefused) {
   const MappingSynth s = Session(2);
   MultiObjectOptions o;

@@ -445,6 +445,12 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "too large, which would move cameras along their line of sight (0: every "
                   "view's size counts; not with --refine-intrinsics)")
       ->capture_default_str();
+  sub->add_option("--max-frame-rotation-std", m.max_frame_rotation_std_deg,
+                  "A frame set whose rotation its own corners determine worse than this (deg, "
+                  "1-sigma at the final corner RMS) is dropped and counted; 0.5 keeps only poses "
+                  "known to ~1 deg at 2 sigma (small markers seen by one or two cameras: "
+                  "docs/benchmarks.md); 0: keep every frame set")
+      ->capture_default_str();
   sub->add_option("--threads", m.num_threads, "Solver threads (1 = bit-for-bit reproducible)")
       ->capture_default_str();
   sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();
