@@ -116,7 +116,7 @@ file(GLOB CLI_TESTS CONFIGURE_DEPENDS cli/*.sh)
 # (11 s on average, the unit test cases well under 1 s) first, the longest of them (25-40 s in
 # session 12's CI run) before the rest, so that no long one starts last and runs alone.
 set(MCT_LONG_CLI_TESTS e2e_rigs daemon_signals realdata_caliscope e2e_paper notify objects record
-    daemon_bump)
+    daemon_bump small_markers)
 set(mctrack $<TARGET_FILE:mctrack>)
 if(MCT_TEST_MCTRACK)
   set(mctrack ${MCT_TEST_MCTRACK})

@@ -205,6 +205,8 @@ bool MapperOptions::Check(std::string* why) const {
   if (!(huber_px > 0.0)) return fail("huber_px must be > 0");
   if (!(max_view_angle_deg >= 0.0 && max_view_angle_deg < 90.0))
     return fail("max_view_angle_deg must be in [0, 90) (0: off)");
+  if (std::isnan(max_frame_rotation_std_deg))
+    return fail("max_frame_rotation_std_deg must be a number (<= 0: keep every frame)");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (!(function_tolerance > 0.0)) return fail("function_tolerance must be > 0");
   if (!(retry_above_rms_px > 0.0)) return fail("retry_above_rms_px must be > 0");

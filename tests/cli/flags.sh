@@ -17,6 +17,7 @@ expect_fail "id 5 given twice" "$MCTRACK" recalibrate "$DET" --marker-sizes 5:0.
 expect_fail "--inverted applies to an image folder" "$MCTRACK" recalibrate "$DET" --inverted --out "$WORK/c"
 expect_fail "are of dictionary" "$MCTRACK" recalibrate "$DET" --dictionary DICT_5X5_50 --out "$WORK/c"
 expect_fail "are of dictionary" "$MCTRACK" recalibrate "$DET" --dictionary NOPE --out "$WORK/c"
+expect_fail "max_frame_rotation_std_deg must be a number" "$MCTRACK" recalibrate "$DET" --max-frame-rotation-std nan --out "$WORK/c"
 [ ! -e "$WORK/c" ] || fail "a refused run created its output"
 # Sizes that apply: the file's 0.04 m, overridden by --marker-size and per id by --marker-sizes.
 "$MCTRACK" recalibrate "$DET" --dictionary "$(python3 -c "import json;print(json.loads(open('$DET').readline())['dictionary'])")" \
