@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/mapping/hypotheses.h"
 #include "core/mapping/mapper.h"
 #include "core/markers/ippe.h"
 #include "tests/support/mapping_synth.h"
@@ -225,6 +226,57 @@ TEST(Mapping, DeterministicBitForBit) {
     EXPECT_TRUE(SameBits(a.calibration.objects[0].markers[i].object_from_marker,
                          b.calibration.objects[0].markers[i].object_from_marker));
   EXPECT_EQ(a.summary.final_rms_px, b.summary.final_rms_px);
+}
+
+void ExpectSameBits(const MapperResult& a, const MapperResult& b) {
+  ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
+  for (size_t i = 0; i < a.trajectory.size(); ++i)
+    EXPECT_TRUE(SameBits(a.trajectory[i].rig_from_object, b.trajectory[i].rig_from_object)) << i;
+  ASSERT_EQ(a.calibration.cameras.size(), b.calibration.cameras.size());
+  for (size_t i = 0; i < a.calibration.cameras.size(); ++i)
+    EXPECT_TRUE(SameBits(a.calibration.cameras[i].rig_from_camera,
+                         b.calibration.cameras[i].rig_from_camera));
+  ASSERT_EQ(a.calibration.objects[0].markers.size(), b.calibration.objects[0].markers.size());
+  for (size_t i = 0; i < a.calibration.objects[0].markers.size(); ++i)
+    EXPECT_TRUE(SameBits(a.calibration.objects[0].markers[i].object_from_marker,
+                         b.calibration.objects[0].markers[i].object_from_marker));
+  EXPECT_EQ(a.summary.final_rms_px, b.summary.final_rms_px);
+  EXPECT_EQ(a.summary.skipped, b.summary.skipped);
+  EXPECT_EQ(a.summary.warnings, b.summary.warnings);
+}
+
+// Hypotheses built before the mapper (recalibrate's several-objects check builds them) are
+// mapped as the mapper's own would be: the same result bit for bit and the same skipped counts;
+// built with another tau_e they are not used.
+TEST(Mapping, PrebuiltHypothesesGiveTheSameResult) {
+  MappingSynthOptions o;
+  o.num_frames = 80;
+  auto s = MakeMappingSynth(o);
+  // An unusable detection (marker 2 twice in one image) and a rare false one (id 33), so that
+  // the skipped counts and the rare-marker drop are compared too.
+  auto& image5 = s.session.frames[5].cameras[0];
+  auto& image9 = s.session.frames[9].cameras[1];
+  ASSERT_FALSE(image5.empty() || image9.empty());
+  image5.push_back(image5.front());
+  image9.push_back({33, image9.front().corners});
+  const MapperResult plain = RunOk(s.session);
+  EXPECT_EQ(plain.summary.skipped.count("detection: marker id seen twice in one image"), 1u);
+  auto built = mapping::BuildHypotheses(s.session, MapperOptions{}.tau_e);
+  ASSERT_TRUE(built.ok());
+  const size_t built_detections = built->set.detections.size();
+  mapping::HypothesisSet used;
+  auto r = RunMapper(s.session, {}, &used, &*built);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ExpectSameBits(plain, *r);
+  EXPECT_EQ(used.detections.size(), built_detections - 1);  // id 33 dropped
+  // Built with another tau_e: ignored, the mapper builds its own.
+  MapperOptions strict;
+  strict.tau_e = 1.5;
+  auto other = mapping::BuildHypotheses(s.session, 3.0);
+  ASSERT_TRUE(other.ok());
+  auto rs = RunMapper(s.session, strict, nullptr, &*other);
+  ASSERT_TRUE(rs.ok());
+  ExpectSameBits(RunOk(s.session, strict), *rs);
 }
 
 TEST(Mapping, RefineIntrinsicsRecoversFocalLength) {

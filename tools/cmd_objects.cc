@@ -192,10 +192,13 @@ int AddObject(const AddObjectArgs& a) {
 }  // namespace
 
 bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptions& options,
-                         std::string* note) {
+                         std::string* note, std::optional<mapping::BuiltHypotheses>* built) {
   if (!options.objects.empty()) return true;
-  auto pairs = MeasurePairRigidity(session, options.rigidity, options.mapper.tau_e);
-  if (!pairs.ok()) return false;  // the mapper reports the session's problem
+  auto hyps = mapping::BuildHypotheses(session, options.mapper.tau_e);
+  if (!hyps.ok()) return false;  // the mapper reports the session's problem
+  auto pairs = MeasurePairRigidity(session, hyps->set, options.rigidity);
+  if (built) *built = std::move(*hyps);
+  if (!pairs.ok()) return false;
   for (const auto& p : *pairs)
     if (!p.rigid) {
       char buf[200];

@@ -2,6 +2,7 @@
 // subcommand (RegisterAddObject in tools/common.h's list).
 #pragma once
 
+#include <optional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -9,6 +10,7 @@
 
 #include "config/output_set.h"
 #include "core/mapping/certificate.h"
+#include "core/mapping/hypotheses.h"
 #include "core/mapping/multi_object.h"
 #include "tools/common.h"
 #include "tools/install_command.h"
@@ -16,9 +18,12 @@
 namespace mct::tools {
 
 // True with --objects, or when some marker pair seen together does not move rigidly (then
-// *note says which); false: the single-object path, unchanged.
+// *note says which); false: the single-object path, unchanged. built (may be null) receives the
+// session's IPPE hypotheses the check was made on (unset with --objects or when they cannot be
+// built), for RunMapper.
 bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptions& options,
-                         std::string* note);
+                         std::string* note,
+                         std::optional<mapping::BuiltHypotheses>* built = nullptr);
 
 // Maps the objects, judges each with the certificate (on its own detections under the joint
 // solution) and writes the set into *out (when given); with a target (--install) installs it as

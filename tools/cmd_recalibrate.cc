@@ -253,7 +253,9 @@ int Recalibrate(const RecalibrateArgs& a) {
     objects.objects = *list;
   }
   std::string note;
-  if (!a.objects.empty() || (a.group_objects && WantsSeveralObjects(*session, objects, &note))) {
+  std::optional<mapping::BuiltHypotheses> built;  // the check's hypotheses, mapped from below
+  if (!a.objects.empty() ||
+      (a.group_objects && WantsSeveralObjects(*session, objects, &note, &built))) {
     if (!note.empty()) std::printf("%s\n", note.c_str());
     if (!a.measured.empty()) return Fail(cmd, "--measured applies to one object");
     return RecalibrateObjects(a.input, a.out, set ? set->value().get() : nullptr, *session, objects,
@@ -274,7 +276,7 @@ int Recalibrate(const RecalibrateArgs& a) {
   std::string why;
   if (!mo.Check(&why)) return Fail(cmd, why);
   mapping::HypothesisSet hypotheses;
-  auto result = RunMapper(*session, mo, &hypotheses);
+  auto result = RunMapper(*session, mo, &hypotheses, built ? &*built : nullptr);
   if (*progress) (*progress)->Done();
   if (!result.ok()) return Fail(cmd, result.error().message);
 

@@ -41,15 +41,17 @@ struct Camera {
 
 // Distortion of a normalised point (x, y) = (X/Z, Y/Z) for radtan; for fisheye, (x, y) is also
 // X/Z, Y/Z but the caller must have z > 0 (use ProjectPoint for general directions).
-template <typename T>
-void DistortNormalized(CameraModel model, const T* d, const T& x, const T& y, T* xd, T* yd) {
+// K: the coefficients' type, T or double (constants of a Jet T: the same values and derivatives
+// as Jet constants would give, without the arithmetic on their zero derivatives).
+template <typename T, typename K = T>
+void DistortNormalized(CameraModel model, const K* d, const T& x, const T& y, T* xd, T* yd) {
   using std::atan;
   using std::sqrt;
   if (model == CameraModel::kPinholeRadTan) {
     const T r2 = x * x + y * y;
     const T radial = T(1) + r2 * (d[0] + r2 * (d[1] + r2 * d[4]));
-    *xd = x * radial + T(2) * d[2] * x * y + d[3] * (r2 + T(2) * x * x);
-    *yd = y * radial + d[2] * (r2 + T(2) * y * y) + T(2) * d[3] * x * y;
+    *xd = x * radial + K(2) * d[2] * x * y + d[3] * (r2 + T(2) * x * x);
+    *yd = y * radial + d[2] * (r2 + T(2) * y * y) + K(2) * d[3] * x * y;
   } else {
     const T r2 = x * x + y * y;
     if (r2 < T(1e-20)) {  // on the axis theta/r -> 1
@@ -69,8 +71,8 @@ void DistortNormalized(CameraModel model, const T* d, const T& x, const T& y, T*
 
 // Projects a point in camera coordinates. Templated for Ceres autodiff.
 // Returns false when the point is behind the camera (z <= 1e-9).
-template <typename T>
-bool ProjectPoint(CameraModel model, const T* intr, const T* p_cam, T* uv) {
+template <typename T, typename K = T>
+bool ProjectPoint(CameraModel model, const K* intr, const T* p_cam, T* uv) {
   if (!(p_cam[2] > T(1e-9))) return false;
   const T x = p_cam[0] / p_cam[2];
   const T y = p_cam[1] / p_cam[2];

@@ -144,8 +144,6 @@ class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
     const double h = scale * side_ / 2.0;
     const double cx[4] = {-h, h, h, -h}, cy[4] = {h, h, -h, -h};
     using Jet3 = ceres::Jet<double, 3>;
-    Jet3 intr[kNumIntrinsics];
-    for (int i = 0; i < kNumIntrinsics; ++i) intr[i] = Jet3(intr_[i]);
     for (int l = 0; l < 4; ++l) {
       const Vec3 x_m = R[2].col(0) * cx[l] + R[2].col(1) * cy[l];  // R_M X
       const Vec3 p_o = x_m + t[2];
@@ -155,7 +153,7 @@ class AnalyticDetectionCost : public ceres::SizedCostFunction<8, 7, 7, 7> {
       const Jet3 p_c[3] = {Jet3(c_r.x() + t[0].x(), 0), Jet3(c_r.y() + t[0].y(), 1),
                            Jet3(c_r.z() + t[0].z(), 2)};
       Jet3 uv[2];
-      if (!ProjectPoint(model_, intr, p_c, uv)) return false;
+      if (!ProjectPoint(model_, intr_.data(), p_c, uv)) return false;  // K = double
       residuals[2 * l] = uv[0].a - obs_[2 * l];
       residuals[2 * l + 1] = uv[1].a - obs_[2 * l + 1];
       if (!jacobians && !dr_ds) continue;

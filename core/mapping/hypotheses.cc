@@ -76,6 +76,15 @@ Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double ta
   return out;
 }
 
+Result<BuiltHypotheses> BuildHypotheses(const DetectionSession& session, double tau_e) {
+  BuiltHypotheses out;
+  out.tau_e = tau_e;
+  auto set = BuildHypotheses(session, tau_e, &out.skipped);
+  if (!set.ok()) return set.error();
+  out.set = std::move(*set);
+  return out;
+}
+
 std::map<int, int> DropRareMarkers(int min_detections, HypothesisSet* hyps) {
   std::map<int, int> dropped;
   for (const auto& [id, n] : hyps->marker_detections)

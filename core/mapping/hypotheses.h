@@ -41,6 +41,16 @@ struct HypothesisSet {
 Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double tau_e,
                                       std::map<std::string, int>* skipped);
 
+// BuildHypotheses' output as one value (before DropRareMarkers), for a caller that needs the
+// hypotheses before the mapper does (the several-objects check, tools/cmd_objects.h): RunMapper
+// then maps from them instead of solving every detection's IPPE poses again.
+struct BuiltHypotheses {
+  HypothesisSet set;
+  std::map<std::string, int> skipped;
+  double tau_e = 0.0;  // the tau_e they were built with
+};
+Result<BuiltHypotheses> BuildHypotheses(const DetectionSession& session, double tau_e);
+
 // Removes the detections of markers with fewer than min_detections usable detections (and
 // their marker_detections entries); returns the removed marker id -> detection count.
 std::map<int, int> DropRareMarkers(int min_detections, HypothesisSet* hyps);

@@ -216,7 +216,8 @@ bool MapperOptions::Check(std::string* why) const {
 }
 
 Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options,
-                               mapping::HypothesisSet* hypotheses) {
+                               mapping::HypothesisSet* hypotheses,
+                               mapping::BuiltHypotheses* built) {
   const auto t0 = std::chrono::steady_clock::now();
   std::string why;
   if (!options.Check(&why)) return MakeError("mapper options: " + why);
@@ -237,7 +238,13 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   MapperSummary& summary = result.summary;
   summary.frames_total = static_cast<int>(session.frames.size());
   Progress(options, "hypotheses", 0.0);
-  auto hyps_or = mapping::BuildHypotheses(session, options.tau_e, &summary.skipped);
+  Result<HypothesisSet> hyps_or = MakeError("no hypotheses");
+  if (built && built->tau_e == options.tau_e) {
+    hyps_or = std::move(built->set);
+    for (const auto& [reason, n] : built->skipped) summary.skipped[reason] += n;
+  } else {
+    hyps_or = mapping::BuildHypotheses(session, options.tau_e, &summary.skipped);
+  }
   if (!hyps_or) return hyps_or.error();
   const std::map<int, int> rare =
       mapping::DropRareMarkers(options.min_marker_observations, &*hyps_or);

@@ -17,7 +17,8 @@
 namespace mct {
 namespace mapping {
 struct HypothesisSet;
-}
+struct BuiltHypotheses;
+}  // namespace mapping
 
 struct MapperOptions {
   double tau_e = 2.0;            // keep both IPPE solutions when ambiguity ratio < tau_e (eq. 9)
@@ -106,8 +107,11 @@ struct MapperResult {
 // Fails (with a message naming cameras / markers) when nothing sensible can be solved, e.g. the
 // reference camera has no detections or the camera graph is disconnected.
 // hypotheses (may be null) receives the IPPE hypotheses it mapped from (rare markers dropped),
-// for ComputeCertificate, which would otherwise build them again.
+// for ComputeCertificate, which would otherwise build them again. built (may be null): the
+// session's hypotheses already built (BuildHypotheses with options.tau_e; moved from), mapped
+// instead of being built again; built with another tau_e, they are built again.
 Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOptions& options,
-                               mapping::HypothesisSet* hypotheses = nullptr);
+                               mapping::HypothesisSet* hypotheses = nullptr,
+                               mapping::BuiltHypotheses* built = nullptr);
 
 }  // namespace mct

@@ -16,6 +16,9 @@
 #include "core/markers/detection.h"
 
 namespace mct {
+namespace mapping {
+struct HypothesisSet;
+}  // namespace mapping
 
 struct ObjectMarkers {
   std::string id;
@@ -64,6 +67,10 @@ struct PairRigidity {
 // Every marker pair seen together in at least min_pair_images images.
 Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& session,
                                                       const RigidityOptions& options, double tau_e);
+// The same from the session's hypotheses (mapping::BuildHypotheses, rare markers kept).
+Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& session,
+                                                      const mapping::HypothesisSet& hyps,
+                                                      const RigidityOptions& options);
 
 // Markers grouped by which move rigidly together (connected components of rigid pairs); groups
 // of one marker are left out (a false detection or a marker never seen with another). Objects

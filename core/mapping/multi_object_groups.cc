@@ -241,12 +241,20 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
   std::map<std::string, int> skipped;
   auto hyps = mapping::BuildHypotheses(session, tau_e, &skipped);
   if (!hyps.ok()) return hyps.error();
+  return MeasurePairRigidity(session, *hyps, options);
+}
+
+Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& session,
+                                                      const mapping::HypothesisSet& hyps,
+                                                      const RigidityOptions& options) {
+  std::string why;
+  if (!options.Check(&why)) return MakeError("rigidity options: " + why);
   struct Samples {
     std::vector<double> distance, depth, angle;
     std::map<int, std::vector<RotationSample>> rotation;  // by camera
   };
   std::map<std::pair<int, int>, Samples> pairs;
-  const auto& dets = hyps->detections;
+  const auto& dets = hyps.detections;
   // The corner noise from the IPPE residuals: 8 coordinates, 6 pose parameters, so the squared
   // residual over sigma^2 is chi-square with 2 dof (median 2 ln 2).
   std::vector<std::array<Linearised, 2>> lin(dets.size());
