@@ -24,7 +24,10 @@ enum class Verdict { kOk = 0, kSuspect = 1, kFailed = 2 };
 const char* VerdictName(Verdict v);  // "ok", "suspect", "failed"
 
 struct CertificateOptions {
-  bool held_out = true;             // false: skip the held-out check (its re-fit costs a BA)
+  bool held_out = true;  // false: skip the held-out check (its re-fit costs a BA)
+  // The held-out check on a second thread beside the certificate's other measurements (the same
+  // result bit for bit: ComputeCertificate); false: all on the calling thread.
+  bool parallel = true;
   double held_out_block_s = 1.0;    // each held-out block spans at least this much time
   double held_out_fraction = 0.15;  // of the recording's duration, in all blocks
   // Final RMS over the estimated noise (both 2-D corner RMS). With an exact model the fit can
