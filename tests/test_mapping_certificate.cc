@@ -105,9 +105,10 @@ void ExpectSameEntries(const std::vector<CertificateEntry>& a,
   }
 }
 
-// The held-out check on its own thread (CertificateOptions::parallel, the default) gives the
-// certificate of the serial run bit for bit, every field; without the check both say why not.
-TEST(MappingCertificate, ParallelHeldOutCheckIsTheSerialOne) {
+// The measurements beside the held-out check on a second thread (CertificateOptions::parallel,
+// the default) give the certificate of the serial run bit for bit, every field; without the
+// held-out check (then all on one thread) both say why not.
+TEST(MappingCertificate, ParallelCertificateIsTheSerialOne) {
   MappingSynthOptions o;
   o.num_frames = 120;
   o.noise_px = 0.3;

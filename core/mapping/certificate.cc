@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <functional>
 #include <future>
 #include <limits>
 #include <system_error>
@@ -385,19 +384,31 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   for (const CameraReport& r : s.cameras) c.cameras.push_back({r.id, r.observations, r.rms_px});
   for (const MarkerReport& r : s.markers)
     if (r.mapped) c.markers.push_back({std::to_string(r.id), r.observations, r.rms_px});
-  // The held-out check (a second bundle adjustment, half of the certificate's time) runs beside
-  // the noise fits and the images posed alone when options.parallel: each part is
-  // single-threaded, reads only its own copy of the state and writes only its own fields of c,
-  // so the certificate is the same bit for bit either way.
-  std::future<void> held_out;
+  // The noise fits, the co-visible counts and the images posed alone run on a second thread
+  // beside the held-out check (a second bundle adjustment, half of the certificate's time) when
+  // options.parallel: each part is single-threaded, reads st (the held-out check a copy) and writes
+  // only its own fields of c, so the certificate is the same bit for bit either way. The bundle
+  // adjustment stays on this thread, whose memory the mapper's has just freed (on the second
+  // thread, in a new malloc arena, it raised the peak RSS by 15 MB at 1200 frame sets).
+  const auto measure = [&] {
+    EstimateNoise(hyps, st, &c);
+    CountCoVisible(hyps, st, &c);
+    FitImagesAlone(hyps, st, mapper.huber_px, &c);
+  };
+  std::future<void> measured;
   if (options.held_out && options.parallel) {
     try {
-      held_out = std::async(std::launch::async, HeldOutCheck, std::cref(session), std::cref(hyps),
-                            st, ref_cam, ref_marker, std::cref(mapper), std::cref(options), &c);
-    } catch (const std::system_error&) {  // no thread to be had: run it below
+      measured = std::async(std::launch::async, measure);
+    } catch (const std::system_error&) {  // no thread to be had: measured below
     }
   }
-  EstimateNoise(hyps, st, &c);
+  if (!measured.valid()) measure();
+  if (options.held_out) {
+    HeldOutCheck(session, hyps, st, ref_cam, ref_marker, mapper, options, &c);
+  } else {
+    c.held_out_note = "not requested";
+  }
+  if (measured.valid()) measured.get();  // rethrows what the thread threw
   c.final_rms_px = s.final_rms_px;
   c.rms_over_noise = c.noise_px > 0 ? s.final_rms_px / c.noise_px : 0.0;
   c.frames_total = s.frames_total;
@@ -412,15 +423,6 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   c.frames_dropped = std::max(0, c.frames_with_detections - c.frames_posed);
   const auto flips = s.skipped.find(certificate::kReSolvedReason);
   c.frames_flipped = flips == s.skipped.end() ? 0 : flips->second;
-  CountCoVisible(hyps, st, &c);
-  FitImagesAlone(hyps, st, mapper.huber_px, &c);
-  if (held_out.valid()) {
-    held_out.get();  // rethrows what the thread threw
-  } else if (options.held_out) {
-    HeldOutCheck(session, hyps, std::move(st), ref_cam, ref_marker, mapper, options, &c);
-  } else {
-    c.held_out_note = "not requested";
-  }
   certificate::Judge(result, options, &c);
   return c;
 }

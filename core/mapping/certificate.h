@@ -25,7 +25,7 @@ const char* VerdictName(Verdict v);  // "ok", "suspect", "failed"
 
 struct CertificateOptions {
   bool held_out = true;  // false: skip the held-out check (its re-fit costs a BA)
-  // The held-out check on a second thread beside the certificate's other measurements (the same
+  // The certificate's other measurements on a second thread beside the held-out check (the same
   // result bit for bit: ComputeCertificate); false: all on the calling thread.
   bool parallel = true;
   double held_out_block_s = 1.0;    // each held-out block spans at least this much time
