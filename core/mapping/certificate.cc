@@ -389,7 +389,7 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   // options.parallel: each part is single-threaded, reads st (the held-out check a copy) and writes
   // only its own fields of c, so the certificate is the same bit for bit either way. The bundle
   // adjustment stays on this thread, whose memory the mapper's has just freed (on the second
-  // thread, in a new malloc arena, it raised the peak RSS by 15 MB at 1200 frame sets).
+  // thread, in a new malloc arena, it raised the peak RSS by 14 MB at 1200 frame sets).
   const auto measure = [&] {
     EstimateNoise(hyps, st, &c);
     CountCoVisible(hyps, st, &c);
