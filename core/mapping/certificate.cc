@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <future>
 #include <limits>
+#include <system_error>
 
 #include "core/mapping/bundle.h"
 #include "core/mapping/certificate_internal.h"
@@ -380,7 +382,33 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   if (!StateFromResult(session, result, hyps, &st, &ref_cam, &ref_marker, &why))
     return MakeError("the result is not of this session: " + why);
   for (const CameraReport& r : s.cameras) c.cameras.push_back({r.id, r.observations, r.rms_px});
-  EstimateNoise(hyps, st, &c);
+  for (const MarkerReport& r : s.markers)
+    if (r.mapped) c.markers.push_back({std::to_string(r.id), r.observations, r.rms_px});
+  // The noise fits, the co-visible counts and the images posed alone run on a second thread
+  // beside the held-out check (a second bundle adjustment, half of the certificate's time) when
+  // options.parallel: each part is single-threaded, reads st (the held-out check a copy) and writes
+  // only its own fields of c, so the certificate is the same bit for bit either way. The bundle
+  // adjustment stays on this thread, whose memory the mapper's has just freed (on the second
+  // thread, in a new malloc arena, it raised the peak RSS by 14 MB at 1200 frame sets).
+  const auto measure = [&] {
+    EstimateNoise(hyps, st, &c);
+    CountCoVisible(hyps, st, &c);
+    FitImagesAlone(hyps, st, mapper.huber_px, &c);
+  };
+  std::future<void> measured;
+  if (options.held_out && options.parallel) {
+    try {
+      measured = std::async(std::launch::async, measure);
+    } catch (const std::system_error&) {  // no thread to be had: measured below
+    }
+  }
+  if (!measured.valid()) measure();
+  if (options.held_out) {
+    HeldOutCheck(session, hyps, st, ref_cam, ref_marker, mapper, options, &c);
+  } else {
+    c.held_out_note = "not requested";
+  }
+  if (measured.valid()) measured.get();  // rethrows what the thread threw
   c.final_rms_px = s.final_rms_px;
   c.rms_over_noise = c.noise_px > 0 ? s.final_rms_px / c.noise_px : 0.0;
   c.frames_total = s.frames_total;
@@ -395,15 +423,6 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   c.frames_dropped = std::max(0, c.frames_with_detections - c.frames_posed);
   const auto flips = s.skipped.find(certificate::kReSolvedReason);
   c.frames_flipped = flips == s.skipped.end() ? 0 : flips->second;
-  for (const MarkerReport& r : s.markers)
-    if (r.mapped) c.markers.push_back({std::to_string(r.id), r.observations, r.rms_px});
-  CountCoVisible(hyps, st, &c);
-  FitImagesAlone(hyps, st, mapper.huber_px, &c);
-  if (options.held_out) {
-    HeldOutCheck(session, hyps, std::move(st), ref_cam, ref_marker, mapper, options, &c);
-  } else {
-    c.held_out_note = "not requested";
-  }
   certificate::Judge(result, options, &c);
   return c;
 }
