@@ -167,7 +167,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, bool tone_fix, Corner
 // Stages of the edge-line estimator switched off for a diagnosis (sweeps markers and synth):
 // MCT_DIAG_SYM_PX (EdgeLineOptions::symmetric_level_px, 0 = per-side min/max levels),
 // MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path),
-// MCT_DIAG_MODEL_LEVELS (model_levels 0/1).
+// MCT_DIAG_MODEL_LEVELS (model_levels 0/1), MCT_DIAG_INTERIOR_DARK (dark_from_interior 0/1).
 void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_SYM_PX")) e->symmetric_level_px = std::atof(v);
   if (const char* v = std::getenv("MCT_DIAG_BIT_LIFT")) e->correct_bit_lift = std::atoi(v) != 0;
@@ -177,6 +177,25 @@ void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_MODEL_ADJ"))
     e->model_adjacent_margins = std::atoi(v) != 0;
   if (const char* v = std::getenv("MCT_DIAG_MODEL_SAMPLING")) e->model_sampling = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_INTERIOR_DARK"))
+    e->dark_from_interior = std::atoi(v) != 0;
+}
+
+// Outward shift (px) of the crossing of level tau across a step (dark 0 inside, white 1 out)
+// blurred by sigma whose white margin ends w px out with level g beyond:
+// I(x) = Phi(x / sigma) - (1 - g) Phi((x - w) / sigma); bisection on [-3 sigma, 3 sigma + 1].
+double MarginShift(double w, double g, double sigma, double tau) {
+  if (!std::isfinite(g)) return NAN;
+  const auto phi = [](double x) { return 0.5 * std::erfc(-x * M_SQRT1_2); };
+  const auto crossing = [&](double gg) {
+    double lo = -3.0 * sigma, hi = 3.0 * sigma + 1.0;
+    for (int it = 0; it < 60; ++it) {
+      const double x = 0.5 * (lo + hi);
+      (phi(x / sigma) - (1.0 - gg) * phi((x - w) / sigma) < tau ? lo : hi) = x;
+    }
+    return 0.5 * (lo + hi);
+  };
+  return crossing(g) - crossing(1.0);
 }
 
 // sweep "markers": one CSV line per detected marker (views <= 70 deg) and side, to find what
@@ -190,19 +209,36 @@ void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
   o.dictionary = scene.dictionary;
   o.edge_lines.correct_tone_bias = tone_fix;
   DiagnosticOptions(&o.edge_lines);
+  // MCT_DIAG_RESCUE=1: MarkerDetectorOptions::rescue_rejected on; "rescued" marks the markers
+  // the default detector does not find.
+  const char* rescue_env = std::getenv("MCT_DIAG_RESCUE");
+  const bool rescue = rescue_env && std::atoi(rescue_env) != 0;
+  MarkerDetectorOptions plain_o = o;
+  o.rescue_rejected = rescue;
   auto det = MarkerDetector::Create(o);
+  auto plain_det = MarkerDetector::Create(plain_o);
   const double margin = scene.render.margin;
-  std::printf("cam,frame,id,side_px,angle,size_err,side,offset,quiet_px,module_px\n");
+  const double black = scene.render.black, white = scene.render.white;
+  // The blur a crossing sees: the render's Gaussian and the pixel's box (variance 1/12).
+  const double sig = std::sqrt(std::pow(scene.render.blur_sigma_px, 2) + 1.0 / 12.0);
+  std::printf(
+      "cam,frame,id,side_px,angle,size_err,side,offset,quiet_px,module_px,rescued,bg,mid,"
+      "pred,cx,cy\n");
   for (int f = 0; f < scene.num_frames; ++f)
     for (size_t c = 0; c < scene.cameras.size(); ++c) {
       const auto view = renderer.Render(static_cast<int>(c), f);
       auto obs = (*det)->Detect(view.image, &scene.cameras[c].camera);
+      const auto plain_obs =
+          rescue ? (*plain_det)->Detect(view.image, &scene.cameras[c].camera) : obs;
       for (size_t v = 0; v < view.visible.size(); ++v) {
         if (view.view_angle_deg[v] > 70.0) continue;
         const MarkerObservation* hit = nullptr;
         for (const auto& ob : obs)
           if (ob.id == view.visible[v].id) hit = &ob;
         if (!hit) continue;
+        bool rescued = true;
+        for (const auto& ob : plain_obs)
+          if (ob.id == view.visible[v].id) rescued = false;
         const auto& t = view.visible[v].corners;
         const auto& d = hit->corners;
         double st = 0, sd = 0;
@@ -219,8 +255,22 @@ void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
           const Eigen::Vector2d mid = 0.5 * (a + b);
           const double quiet = -n.dot(edge_internal::SidePoint(H, i, 0.5, -margin) - mid);
           const double module = n.dot(edge_internal::SidePoint(H, i, 0.5, 1.0 / 6.0) - mid);
-          std::printf("%zu,%d,%d,%.3f,%.1f,%.6f,%d,%.4f,%.3f,%.3f\n", c, f, hit->id, st / 4,
-                      view.view_angle_deg[v], sd / st - 1.0, i, off, quiet, module);
+          // The rendered level beyond the quiet zone (1.5-3 px past its end) and in its middle,
+          // normalised (0 = black, 1 = white), and the outward shift (px) of the 50 % crossing
+          // that a margin of width quiet with that level beyond predicts.
+          const auto level = [&](double s) -> double {
+            float val = 0.0f;
+            const Eigen::Vector2d q = mid - s * n;
+            if (!edge_internal::Bilinear(view.image, q.x(), q.y(), &val)) return NAN;
+            return (val - black) / (white - black);
+          };
+          double bg = 0.0;
+          for (int k = 0; k < 4; ++k) bg += 0.25 * level(quiet + 1.5 + 0.5 * k);
+          const double pred = MarginShift(quiet, bg, sig, 0.5);
+          std::printf("%zu,%d,%d,%.3f,%.1f,%.6f,%d,%.4f,%.3f,%.3f,%d,%.3f,%.3f,%.4f,%.2f,%.2f\n", c,
+                      f, hit->id, st / 4, view.view_angle_deg[v], sd / st - 1.0, i, off, quiet,
+                      module, rescued ? 1 : 0, bg, level(0.5 * quiet), pred, centre.x(),
+                      centre.y());
         }
       }
     }

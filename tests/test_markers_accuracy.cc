@@ -107,7 +107,7 @@ struct SizeBias {
   double relative = 0.0, inward_px = 0.0;
   int markers = 0;
 };
-SizeBias SmallMarkerBias(const EdgeLineOptions& edge) {
+SizeBias SmallMarkerBias(const EdgeLineOptions& edge, bool rescue_rejected = false) {
   auto scene = sim::MakePreset("paper-r1.3", 3);
   EXPECT_TRUE(scene.ok());
   SizeBias out;
@@ -116,6 +116,7 @@ SizeBias SmallMarkerBias(const EdgeLineOptions& edge) {
   MarkerDetectorOptions o;
   o.dictionary = scene->dictionary;
   o.edge_lines = edge;
+  o.rescue_rejected = rescue_rejected;
   auto det = MarkerDetector::Create(o);
   EXPECT_TRUE(det.ok());
   std::vector<double> inward, errors;
@@ -160,6 +161,24 @@ TEST(MarkerAccuracy, SmallMarkersAreNotShrunk) {
   EXPECT_LT(std::abs(ours.relative), 0.0002);
   EXPECT_LT(std::abs(ours.inward_px), 0.008);
   EXPECT_LT(old.relative, -0.001);  // what the corrections remove (measured -0.15 %)
+}
+
+// The markers MarkerDetectorOptions::rescue_rejected adds are steep and blurred 12-14 px views
+// with no clear sample for the symmetric threshold: their border never reaches the print's black
+// and every side went outwards (+0.035 % with the rescue, docs/benchmarks.md "The rescued
+// markers' bias"). EdgeLineOptions::dark_from_interior (experimental, off) reads the black in
+// their solid black modules instead; this holds it to the same limit as the default detector.
+TEST(MarkerAccuracy, RescuedSmallMarkersAreNotGrownWithTheInteriorDark) {
+  EdgeLineOptions interior;
+  interior.dark_from_interior = true;
+  const SizeBias on = SmallMarkerBias(interior, true);
+  const SizeBias off = SmallMarkerBias({}, true);
+  std::printf("rescue on, markers < 18 px: interior dark %+.3f %% (%d), without %+.3f %% (%d)\n",
+              on.relative * 100, on.markers, off.relative * 100, off.markers);
+  ASSERT_GE(on.markers, 400);                // the default detector finds 336 of them
+  EXPECT_LT(std::abs(on.relative), 0.0002);  // measured -0.005 %
+  EXPECT_LT(std::abs(on.inward_px), 0.008);
+  EXPECT_GT(off.relative, 0.0002);  // what it removes (measured +0.035 %)
 }
 
 }  // namespace

@@ -378,4 +378,36 @@ unsigned WideSides(const std::array<Eigen::Vector2d, 4>& c) {
   return mask;
 }
 
+// The print's black from the marker's own pixels: the median value at the centres of the bit
+// modules whose four edge neighbours are border-coloured too (a white bit is then at least a
+// module away across every edge of it); false if the marker has none. On 12-13 px steep views
+// every border profile's minimum stays 15-50 grey above the print's black (white bits in the
+// neighbouring columns and the second row within the blur), and so does v(-W) of the symmetric
+// threshold's samples when none is clear of them (docs/benchmarks.md, "The rescued markers'
+// bias").
+bool InteriorDark(const cv::Mat& gray, const MarkerBits& bits,
+                  const std::array<Eigen::Vector2d, 4>& quad, int polarity, std::vector<float>* tmp,
+                  float* dark) {
+  const int n = bits.n, total = n + 2;
+  const auto black = [&](int r, int j) {
+    return r == 0 || j == 0 || r == total - 1 || j == total - 1 ||
+           bits.BorderColoured(r - 1, j - 1);
+  };
+  const Eigen::Matrix3d H = SquareToQuad(quad);
+  tmp->clear();
+  for (int r = 1; r <= n; ++r)
+    for (int j = 1; j <= n; ++j) {
+      if (!black(r, j) || !black(r - 1, j) || !black(r + 1, j) || !black(r, j - 1) ||
+          !black(r, j + 1))
+        continue;
+      const Eigen::Vector3d q = H * Eigen::Vector3d((j + 0.5) / total, (r + 0.5) / total, 1.0);
+      float v = 0.0f;
+      if (!Bilinear(gray, q.x() / q.z(), q.y() / q.z(), &v)) continue;
+      tmp->push_back(polarity < 0 ? 255.0f - v : v);
+    }
+  if (tmp->empty()) return false;
+  *dark = Median(*tmp);
+  return true;
+}
+
 }  // namespace mct::edge_internal

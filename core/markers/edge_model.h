@@ -59,6 +59,11 @@ void ModelProfileLevels(double sigma, int m, double s0, double step, EdgeLineScr
 int MarkClearSamples(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad,
                      unsigned side_mask, double sigma, double W, EdgeLineScratch* sc);
 int WidestSide(const std::array<Eigen::Vector2d, 4>& c);
+// The print's black (polarity-flipped grey) at the centres of the marker's bit modules whose four
+// edge neighbours are border-coloured too; false if it has none. tmp: reused buffer.
+bool InteriorDark(const cv::Mat& gray, const MarkerBits& bits,
+                  const std::array<Eigen::Vector2d, 4>& quad, int polarity, std::vector<float>* tmp,
+                  float* dark);
 // Homography of the unit square (x right, y down; (0,0) = corner 0) onto the quad, pixels.
 Eigen::Matrix3d SquareToQuad(const std::array<Eigen::Vector2d, 4>& c);
 unsigned WideSides(const std::array<Eigen::Vector2d, 4>& c);

@@ -431,6 +431,15 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       bool measured = false;
       marker_thr = SymmetricThreshold(*sc, wide, clear ? &sc->threshold_use : nullptr, m, half,
                                       window, o, 0.5f * (dark + bright), &measured);
+      // Experimental, off (EdgeLineOptions::dark_from_interior): without clear samples both the
+      // symmetric level and the minima read a border lifted by white bits; the print's black
+      // from the marker's solid black modules instead, the model's offsets at the mid level.
+      float interior = 0.0f;
+      if (o.dark_from_interior && !clear &&
+          InteriorDark(gray, *bits, c, polarity, &sc->levels, &interior)) {
+        marker_thr = 0.5f * (interior + bright);
+        if (model) ModelOffsetsAt(0.5, o, sigma, sc);
+      }
       // Experimental (off by default, see EdgeLineOptions). The model's level over the samples
       // the measured one used: with the adjacent quiet zones modelled, clean samples near a
       // corner are lifted in the model too, and the clear ones (MarkClearSamples) are not.

@@ -63,6 +63,13 @@ struct EdgeLineOptions {
   bool model_adjacent_margins = false;
   // Experimental, off: the model's symmetric levels as the bilinear profile sampler sees them.
   bool model_sampling = false;
+  // Experimental, off (issue 9; docs/benchmarks.md "The rescued markers' bias"): small-module
+  // markers with no clear sample for the symmetric threshold take it as the mid level between
+  // the bright level and the print's black read at the centres of their solid black bit modules
+  // (edge_model.cc, InteriorDark), where it has some. With MarkerDetectorOptions::rescue_rejected
+  // MarkerAccuracy's small-marker size +0.035 -> -0.005 %; but the rescued 45-70 deg views stay
+  // +0.18..+0.6 % large (paper-r1.3 / r0.9), so neither is on by default.
+  bool dark_from_interior = false;
   // Remove the tone curve's bias (issue 9: gamma 2.2 put the corners 0.3-0.5 px inside): the
   // black border measured between the white margin and the white bits behind it is 2 b narrower
   // than the quad's module for a crossing b inside the edge, whatever the curve
