@@ -4,8 +4,18 @@
 // size, RMS, the scale error it implies (2 b / side), and the recalibration's scale and rigid
 // camera errors against the truth. Usage:
 //   bench_imaging [preset=paper-r1.3] [frames=120] [seed=1] [sweep=chains|tone|markers|synth]
-//                 [tone-fix=0|1] [sigma] [margin] [background]
-// tone-fix 1: EdgeLineOptions::correct_tone_bias (the border-width correction, off by default).
+//                 [tone-fix=0|1|oracle|oracle-image|estimate|estimate-sampler] [sigma] [margin]
+//                 [background]
+// tone-fix 1: EdgeLineOptions::correct_tone_bias (the border-width correction, off by default);
+// "oracle": the render's true tone curve inverted into EdgeLineOptions::response_lut, applied
+// by the edge-line sampler (a perfect per-camera linearisation of the corners); "oracle-image":
+// that curve applied to every image (8 bit) before detection, so that OpenCV's candidate search
+// sees linear light too; "estimate": per camera, the response gamma estimated from a first
+// detection pass of all its frames (ResponseEstimator, core/markers/response.h; printed on
+// stderr), then every image linearised by it (ResponseLut8) and detected again, as `mctrack
+// detect --response-gamma auto` does; "estimate-sampler": that gamma applied by the edge-line
+// sampler only (EdgeLineOptions::response_gamma). MCT_RESPONSE_MAX_EXCESS: the estimator's
+// max_model_excess_px.
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (see there). "tone": every blur width 0.5-2 px
 // under every tone curve (gamma 1.0 / 1.8 / 2.2 / 2.6, the inverse 0.45, gamma 2.2 with a
@@ -23,6 +33,9 @@
 #include <thread>
 #include <vector>
 
+#include <opencv2/core.hpp>
+
+#include "capture/sim/imaging.h"
 #include "capture/sim/renderer.h"
 #include "capture/sim/scene.h"
 #include "core/evaluation/evaluation.h"
@@ -30,6 +43,7 @@
 #include "core/markers/detector.h"
 #include "core/markers/dictionary.h"
 #include "core/markers/edge_model.h"
+#include "core/markers/response.h"
 #include "tests/support/markers_synth.h"
 #include "tests/support/sim_util.h"
 
@@ -113,8 +127,71 @@ double Mean(const std::vector<double>& v) {
   return v.empty() ? NAN : s / v.size();
 }
 
+// How corners are made: tone-fix 0 / 1, or a response per camera (oracle / estimate).
+struct ToneMode {
+  bool tone_fix = false;
+  std::vector<EdgeLineOptions> per_camera;  // empty: the default edge-line options
+  // Per camera ("oracle-image", "estimate"): every image linearised (8 bit) before detection.
+  std::vector<cv::Mat> image_lut;
+};
+
+// The render's tone curve inverted (recorded grey -> linear 0..255), increasing beyond the
+// curve's top (a shoulder never reaches 255).
+std::vector<float> InverseToneCurve(double gamma, double shoulder) {
+  std::vector<float> lut(256);
+  const double top = sim::ToneCurve(255.0, gamma, shoulder);
+  for (int r = 0; r < 256; ++r) {
+    if (r >= top) {
+      lut[r] = static_cast<float>(255.0 + (r - top));
+      continue;
+    }
+    double lo = 0.0, hi = 255.0;
+    for (int it = 0; it < 50; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (sim::ToneCurve(mid, gamma, shoulder) < r ? lo : hi) = mid;
+    }
+    lut[r] = static_cast<float>(0.5 * (lo + hi));
+  }
+  for (int r = 1; r < 256; ++r) lut[r] = std::max(lut[r], lut[r - 1] + 1e-3f);
+  return lut;
+}
+
+// First pass of "estimate": every frame detected as by default, the markers pooled per camera.
+std::vector<ResponseEstimateSummary> EstimateResponses(const sim::Scene& scene) {
+  const sim::Renderer renderer(scene);
+  const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName(scene.dictionary));
+  ResponseEstimateOptions ro;
+  if (const char* e = std::getenv("MCT_RESPONSE_MAX_EXCESS")) ro.max_model_excess_px = std::atof(e);
+  std::vector<ResponseEstimator> est(scene.cameras.size(), ResponseEstimator(ro, bits));
+  std::mutex mu;
+  auto work = [&](int first) {
+    MarkerDetectorOptions o;
+    o.dictionary = scene.dictionary;
+    auto det = MarkerDetector::Create(o);
+    for (int f = first; f < scene.num_frames; f += 2)
+      for (size_t c = 0; c < scene.cameras.size(); ++c) {
+        const auto view = renderer.Render(static_cast<int>(c), f);
+        auto obs = (*det)->Detect(view.image, &scene.cameras[c].camera);
+        std::lock_guard<std::mutex> lock(mu);
+        est[c].Add(view.image, obs);
+      }
+  };
+  std::thread t0(work, 0), t1(work, 1);
+  t0.join();
+  t1.join();
+  std::vector<ResponseEstimateSummary> out(est.size());
+  auto estimate = [&](size_t first) {
+    for (size_t c = first; c < est.size(); c += 2) out[c] = est[c].Estimate();
+  };
+  std::thread e0(estimate, 0), e1(estimate, 1);
+  e0.join();
+  e1.join();
+  return out;
+}
+
 // Renders and detects every frame (2 threads); fills the session and the corner statistics.
-DetectionSession RenderAndMeasure(const sim::Scene& scene, bool tone_fix, CornerStats* stats) {
+DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
+                                  CornerStats* stats) {
   const sim::Renderer renderer(scene);
   DetectionSession s;
   s.dictionary = scene.dictionary;
@@ -123,16 +200,24 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, bool tone_fix, Corner
   s.frames.resize(scene.num_frames);
   std::mutex mu;
   auto work = [&](int first) {
-    MarkerDetectorOptions o;
-    o.dictionary = scene.dictionary;
-    o.edge_lines.correct_tone_bias = tone_fix;
-    auto det = MarkerDetector::Create(o);
+    std::vector<std::unique_ptr<MarkerDetector>> dets;
+    for (size_t c = 0; c < scene.cameras.size(); ++c) {
+      MarkerDetectorOptions o;
+      o.dictionary = scene.dictionary;
+      if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
+      o.edge_lines.correct_tone_bias = mode.tone_fix;
+      auto det = MarkerDetector::Create(o);
+      if (!det.ok()) std::abort();
+      dets.push_back(std::move(*det));
+    }
     for (int f = first; f < scene.num_frames; f += 2) {
       s.frames[f].frame = f;
       s.frames[f].t_ns = scene.FrameTimeNs(f);
       for (size_t c = 0; c < scene.cameras.size(); ++c) {
-        const auto view = renderer.Render(static_cast<int>(c), f);
-        auto obs = (*det)->Detect(view.image, &scene.cameras[c].camera);
+        auto view = renderer.Render(static_cast<int>(c), f);
+        if (c < mode.image_lut.size() && !mode.image_lut[c].empty())
+          cv::LUT(view.image, mode.image_lut[c], view.image);
+        auto obs = dets[c]->Detect(view.image, &scene.cameras[c].camera);
         std::lock_guard<std::mutex> lock(mu);
         for (size_t v = 0; v < view.visible.size(); ++v) {
           if (view.view_angle_deg[v] > 70.0) continue;
@@ -296,7 +381,11 @@ int main(int argc, char** argv) {
   const int frames = argc > 2 ? std::atoi(argv[2]) : 120;
   const int seed = argc > 3 ? std::atoi(argv[3]) : 1;
   const std::string sweep = argc > 4 ? argv[4] : "chains";
-  const bool tone_fix = argc > 5 && std::atoi(argv[5]) != 0;
+  const std::string tone_arg = argc > 5 ? argv[5] : "0";
+  const bool sampler = tone_arg == "estimate-sampler";
+  const bool oracle = tone_arg == "oracle", estimate = tone_arg == "estimate" || sampler;
+  const bool oracle_image = tone_arg == "oracle-image";
+  const bool tone_fix = !oracle && !estimate && !oracle_image && std::atoi(tone_arg.c_str()) != 0;
   if (sweep == "markers") {  // argv[6]: blur sigma px (default: the preset's)
     auto scene = sim::MakePreset(preset, seed);
     if (!scene.ok()) return 1;
@@ -317,8 +406,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::printf(
-      "%s, %d frames, seed %d, tone fix %d; corners of views <= 70 deg; bias + = inward\n\n",
-      preset.c_str(), frames, seed, tone_fix ? 1 : 0);
+      "%s, %d frames, seed %d, tone fix %s; corners of views <= 70 deg; bias + = inward\n\n",
+      preset.c_str(), frames, seed, tone_arg.c_str());
   std::printf(
       "| variant | markers | missed | bias px | <15 px | 15-20 | 20-30 | >=30 | RMS px | "
       "2b/s %% | recal scale %% | camera mm | posed |\n|---|---|---|---|---|---|---|---|---|---|"
@@ -338,7 +427,34 @@ int main(int argc, char** argv) {
       return 1;
     }
     CornerStats st;
-    const DetectionSession session = RenderAndMeasure(*scene, tone_fix, &st);
+    ToneMode mode;
+    mode.tone_fix = tone_fix;
+    if (oracle || estimate) mode.per_camera.assign(scene->cameras.size(), EdgeLineOptions{});
+    if (oracle)
+      for (EdgeLineOptions& e : mode.per_camera)
+        if (scene->render.gamma != 1.0 || scene->render.shoulder != 0.0)
+          e.response_lut = InverseToneCurve(scene->render.gamma, scene->render.shoulder);
+    if (oracle_image && (scene->render.gamma != 1.0 || scene->render.shoulder != 0.0)) {
+      const std::vector<float> lut = InverseToneCurve(scene->render.gamma, scene->render.shoulder);
+      cv::Mat lut8(1, 256, CV_8U);
+      for (int i = 0; i < 256; ++i)
+        lut8.at<uchar>(i) = cv::saturate_cast<uchar>(std::lround(lut[i]));
+      mode.image_lut.assign(scene->cameras.size(), lut8);
+    }
+    if (estimate) {
+      const auto est = EstimateResponses(*scene);
+      std::fprintf(stderr, "%s (true gamma %.2f): gamma per camera", v.name, scene->render.gamma);
+      for (size_t c = 0; c < est.size(); ++c) {
+        std::fprintf(stderr, " %.3f+-%.3f (%d mk, %d smp, b1 %+.3f)%s", est[c].gamma,
+                     est[c].gamma_se, est[c].markers_used, est[c].samples, est[c].bias_linear_px,
+                     est[c].ok ? "" : (" FAILED: " + est[c].why).c_str());
+        mode.image_lut.push_back(est[c].ok ? ResponseLut8(est[c].gamma) : cv::Mat());
+        if (est[c].ok && sampler) mode.per_camera[c].response_gamma = est[c].gamma;
+        if (sampler) mode.image_lut.back() = cv::Mat();
+      }
+      std::fprintf(stderr, "\n");
+    }
+    const DetectionSession session = RenderAndMeasure(*scene, mode, &st);
     const auto cs = test::SummariseCornerErrors(st.inward, st.errors);
     MapperOptions mo;
     mo.seed = seed;

@@ -191,7 +191,18 @@ Status DetectionsReader::Header(const json& h, DetectionSession* s) {
     if (!camera_index_.emplace(cam->id, static_cast<int>(i)).second)
       return Fail(where + "duplicate camera id '" + cam->id + "'");
     s->cameras.push_back(std::move(cam.value()));
+    double gamma = 1.0;
+    if (c.contains("response_gamma")) {
+      if (!c["response_gamma"].is_number() ||
+          !(c["response_gamma"].get<double>() >= 0.2 && c["response_gamma"].get<double>() <= 5.0))
+        return Fail(where + "\"response_gamma\" must be a number in [0.2, 5]");
+      gamma = c["response_gamma"].get<double>();
+    }
+    s->response_gamma.push_back(gamma);
   }
+  bool linear = true;
+  for (double g : s->response_gamma) linear = linear && g == 1.0;
+  if (linear) s->response_gamma.clear();  // as written when no camera has a response
   return OkStatus();
 }
 

@@ -36,6 +36,10 @@ std::string CheckSession(const DetectionSession& s) {
     if (id < 0 || !std::isfinite(size) || !(size > 0.0))
       return "marker_sizes entry " + std::to_string(id) + " is invalid";
   if (s.cameras.empty()) return "no cameras";
+  if (!s.response_gamma.empty() && s.response_gamma.size() != s.cameras.size())
+    return "response_gamma must have one entry per camera";
+  for (double g : s.response_gamma)
+    if (!(g >= 0.2 && g <= 5.0)) return "response_gamma must be in [0.2, 5]";
   std::set<std::string> ids;
   for (const auto& c : s.cameras) {
     std::string why;
@@ -62,7 +66,8 @@ std::string DetectionsHeaderLine(const DetectionSession& session) {
   h["marker_sizes"] = nlohmann::ordered_json::object();
   for (const auto& [id, size] : session.marker_sizes) h["marker_sizes"][std::to_string(id)] = size;
   h["cameras"] = nlohmann::ordered_json::array();
-  for (const auto& c : session.cameras) {
+  for (size_t i = 0; i < session.cameras.size(); ++i) {
+    const Camera& c = session.cameras[i];
     nlohmann::ordered_json cj;
     cj["id"] = c.id;
     cj["width"] = c.width;
@@ -70,6 +75,8 @@ std::string DetectionsHeaderLine(const DetectionSession& session) {
     cj["model"] = std::string(CameraModelName(c.model));
     cj["K"] = config_internal::CameraK(c);
     cj["dist"] = config_internal::CameraDist(c);
+    if (i < session.response_gamma.size() && session.response_gamma[i] != 1.0)
+      cj["response_gamma"] = session.response_gamma[i];
     h["cameras"].push_back(std::move(cj));
   }
   return h.dump(-1, ' ', false, kReplace);

@@ -1,5 +1,7 @@
 // mctrack detect: layout-A image folder -> detections JSON Lines (format B).
+#include <charconv>
 #include <cstdio>
+#include <sstream>
 
 #include "config/detections_io.h"
 #include "config/output_set.h"
@@ -16,9 +18,30 @@ struct DetectArgs {
   std::string out;
   DetectFolderOptions options;
   std::string marker_sizes;
-  std::string refinement;  // empty: the detector's default
+  std::string refinement;      // empty: the detector's default
+  std::string response_gamma;  // "auto", one value or one per camera; empty: linear
   bool overwrite = false;
 };
+
+// --response-gamma: "auto" (estimated per camera), G (every camera) or G0,G1,... (per camera in
+// folder order).
+Status ParseResponseGamma(const std::string& text, DetectFolderOptions* o) {
+  if (text.empty()) return OkStatus();
+  if (text == "auto") {
+    o->estimate_response = true;
+    return OkStatus();
+  }
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    double g = 0.0;
+    const auto r = std::from_chars(item.data(), item.data() + item.size(), g);
+    if (r.ec != std::errc() || r.ptr != item.data() + item.size() || !(g >= 0.2 && g <= 5.0))
+      return MakeError("bad --response-gamma '" + item + "' (auto, or numbers in [0.2, 5])");
+    o->response_gamma.push_back(g);
+  }
+  return OkStatus();
+}
 
 int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
@@ -34,8 +57,20 @@ int Detect(const DetectArgs& a) {
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return Fail(cmd, sizes.error().message);
   o.marker_sizes = *sizes;
-  auto session = DetectImageFolder(a.input, o);
+  if (auto s = ParseResponseGamma(a.response_gamma, &o); !s.ok())
+    return Fail(cmd, s.error().message);
+  std::vector<ResponseEstimateSummary> estimates;
+  auto session = DetectImageFolder(a.input, o, &estimates);
   if (!session.ok()) return Fail(cmd, session.error().message);
+  for (size_t c = 0; c < estimates.size(); ++c) {
+    const ResponseEstimateSummary& e = estimates[c];
+    if (e.ok)
+      std::printf("%s: response gamma %.3f +- %.3f (%d markers, %d border samples)\n",
+                  session->cameras[c].id.c_str(), e.gamma, e.gamma_se, e.markers_used, e.samples);
+    else
+      std::printf("%s: response not estimated, kept linear: %s\n", session->cameras[c].id.c_str(),
+                  e.why.c_str());
+  }
   std::string backup;
   if (auto s = KeepBackup(a.out, &backup); !s.ok()) return Fail(cmd, s.error().message);
   if (auto s = WriteDetections(a.out, *session); !s.ok()) return Fail(cmd, s.error().message);
@@ -73,6 +108,11 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
   sub->add_flag("--rescue-rejected", o.detector.rescue_rejected,
                 "Read the candidates OpenCV fails to decode again from their module centres "
                 "(more small markers; their corners can be biased, docs/benchmarks.md)");
+  sub->add_option("--response-gamma", a->response_gamma,
+                  "The cameras' response, linear = (recorded / 255)^G, before the corners are "
+                  "fitted: auto (estimated per camera from its markers' border widths, then the "
+                  "frames detected again), G for every camera or G0,G1,... per camera (default: "
+                  "1, linear). Written to the detections header (docs/formats.md)");
   sub->add_option("--threads", o.threads, "Worker threads (default: all cores)");
   sub->callback([a, exit_code] { *exit_code = Detect(*a); });
 }

@@ -11,6 +11,7 @@
 
 #include "capture/imageio/image_io.h"
 #include "config/image_folder.h"
+#include "core/markers/dictionary.h"
 #include "tools/common.h"
 
 namespace mct::tools {
@@ -41,25 +42,24 @@ Result<std::map<int, double>> ParseMarkerSizes(const std::string& text) {
   return out;
 }
 
-Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectFolderOptions& o) {
-  if (!(o.marker_size > 0.0) || !std::isfinite(o.marker_size))
-    return MakeError("--marker-size must be > 0 (metres)");
-  std::string why;
-  if (!o.detector.Check(&why)) return MakeError(why);
-  auto folder = ReadImageFolder(dir);
-  if (!folder.ok()) return folder.error();
-  DetectionSession session;
-  session.dictionary = o.detector.dictionary;
-  session.marker_size = o.marker_size;
-  session.marker_sizes = o.marker_sizes;
-  for (const auto& c : folder->cameras) session.cameras.push_back(c.camera);
-  const auto& numbers = folder->frame_numbers;
+namespace {
+
+// One pass over the folder's frames (parallel, one detector per thread): each camera's images
+// linearised by its response gamma (ResponseLut8, if not 1), detections into session (if
+// non-null) and, if given, every camera's markers into its estimator.
+Status DetectPass(const ImageFolder& folder, const DetectFolderOptions& o,
+                  const std::vector<double>& gammas, const char* label, DetectionSession* session,
+                  std::vector<ResponseEstimator>* estimators) {
+  const auto& numbers = folder.frame_numbers;
   const int n = static_cast<int>(numbers.size());
-  session.frames.resize(n);
+  std::vector<FrameSet> frames(n);
   std::atomic<int> next{0}, done{0};
   std::mutex mutex;
   std::string first_error;
-  Progress progress("detect", n);
+  std::vector<cv::Mat> luts(folder.cameras.size());
+  for (size_t c = 0; c < gammas.size() && c < luts.size(); ++c)
+    if (gammas[c] != 1.0) luts[c] = ResponseLut8(gammas[c]);
+  Progress progress(label, n);
   auto worker = [&]() {
     auto det = MarkerDetector::Create(o.detector);
     if (!det.ok()) {
@@ -68,13 +68,13 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
       return;
     }
     for (int i; (i = next.fetch_add(1)) < n;) {
-      FrameSet& fs = session.frames[i];
+      FrameSet& fs = frames[i];
       fs.frame = numbers[i];
-      auto t = folder->t_ns.find(fs.frame);
-      fs.t_ns = t != folder->t_ns.end() ? t->second : 0;
-      fs.cameras.resize(folder->cameras.size());
-      for (size_t c = 0; c < folder->cameras.size(); ++c) {
-        const auto& cam = folder->cameras[c];
+      auto t = folder.t_ns.find(fs.frame);
+      fs.t_ns = t != folder.t_ns.end() ? t->second : 0;
+      fs.cameras.resize(folder.cameras.size());
+      for (size_t c = 0; c < folder.cameras.size(); ++c) {
+        const auto& cam = folder.cameras[c];
         auto it = cam.frames.find(fs.frame);
         if (it == cam.frames.end()) continue;  // this camera has no image of the frame
         auto read = imageio::ReadImageGray(it->second);
@@ -84,7 +84,7 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
           next = n;
           return;
         }
-        const cv::Mat& img = *read;
+        cv::Mat& img = *read;
         if (img.cols != cam.camera.width || img.rows != cam.camera.height) {
           std::lock_guard<std::mutex> lock(mutex);
           if (first_error.empty())
@@ -95,7 +95,12 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
           next = n;
           return;
         }
+        if (!luts[c].empty()) cv::LUT(img, luts[c], img);  // linear light for every stage
         fs.cameras[c] = (*det)->Detect(img, &cam.camera);
+        if (estimators) {
+          std::lock_guard<std::mutex> lock(mutex);
+          (*estimators)[c].Add(img, fs.cameras[c]);
+        }
       }
       const int d = ++done;
       std::lock_guard<std::mutex> lock(mutex);
@@ -105,6 +110,52 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
   RunOnThreads(o.threads, worker);
   if (!first_error.empty()) return MakeError(first_error);
   progress.Done();
+  if (session) session->frames = std::move(frames);
+  return OkStatus();
+}
+
+}  // namespace
+
+Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectFolderOptions& o,
+                                           std::vector<ResponseEstimateSummary>* estimates) {
+  if (!(o.marker_size > 0.0) || !std::isfinite(o.marker_size))
+    return MakeError("--marker-size must be > 0 (metres)");
+  std::string why;
+  if (!o.detector.Check(&why)) return MakeError(why);
+  if (o.estimate_response && !o.response.Check(&why)) return MakeError("response: " + why);
+  auto folder = ReadImageFolder(dir);
+  if (!folder.ok()) return folder.error();
+  const size_t cams = folder->cameras.size();
+  if (!o.estimate_response && !o.response_gamma.empty() && o.response_gamma.size() != cams)
+    return MakeError("--response-gamma: " + std::to_string(o.response_gamma.size()) +
+                     " values for " + std::to_string(cams) + " cameras");
+  for (double g : o.response_gamma)
+    if (!(g >= 0.2 && g <= 5.0)) return MakeError("--response-gamma must be in [0.2, 5]");
+  DetectionSession session;
+  session.dictionary = o.detector.dictionary;
+  session.marker_size = o.marker_size;
+  session.marker_sizes = o.marker_sizes;
+  for (const auto& c : folder->cameras) session.cameras.push_back(c.camera);
+  std::vector<double> gammas = o.response_gamma;
+  if (o.estimate_response) {
+    auto dict = DictionaryIdFromName(o.detector.dictionary);
+    ResponseEstimateOptions ro = o.response;
+    ro.edge_lines = o.detector.edge_lines;
+    std::vector<ResponseEstimator> est(cams, ResponseEstimator(ro, DictionaryBits(*dict)));
+    if (auto s = DetectPass(*folder, o, {}, "response", nullptr, &est); !s.ok()) return s.error();
+    gammas.assign(cams, 1.0);
+    std::vector<ResponseEstimateSummary> sums(cams);
+    for (size_t c = 0; c < cams; ++c) {
+      sums[c] = est[c].Estimate();
+      if (sums[c].ok) gammas[c] = sums[c].gamma;
+    }
+    if (estimates) *estimates = sums;
+  }
+  if (auto s = DetectPass(*folder, o, gammas, "detect", &session, nullptr); !s.ok())
+    return s.error();
+  bool linear = true;
+  for (double g : gammas) linear = linear && g == 1.0;
+  if (!linear) session.response_gamma = gammas;
   return session;
 }
 

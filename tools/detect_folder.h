@@ -8,6 +8,7 @@
 #include "core/base/result.h"
 #include "core/markers/detection.h"
 #include "core/markers/detector.h"
+#include "core/markers/response.h"
 
 namespace mct::tools {
 
@@ -16,10 +17,20 @@ struct DetectFolderOptions {
   double marker_size = 0.0;
   std::map<int, double> marker_sizes;
   int threads = 0;  // 0: all cores
+  // Per camera in folder order: its response, linear = 255 (recorded / 255)^response_gamma;
+  // its images are linearised so (ResponseLut8, 8 bit) before detection. Empty: all 1. With
+  // estimate_response: ignored, a first pass estimates each camera's (ResponseEstimator, every
+  // marker of every frame) and the frames are detected again with it.
+  std::vector<double> response_gamma;
+  bool estimate_response = false;
+  ResponseEstimateOptions response;
 };
 
-Result<DetectionSession> DetectImageFolder(const std::string& dir,
-                                           const DetectFolderOptions& options);
+// The session's response_gamma is the one each camera was detected with (empty if all 1).
+// estimates: with estimate_response, each camera's estimate (one per camera).
+Result<DetectionSession> DetectImageFolder(
+    const std::string& dir, const DetectFolderOptions& options,
+    std::vector<ResponseEstimateSummary>* estimates = nullptr);
 
 // "17:0.025,18:0.03" -> {17: 0.025, 18: 0.03}
 Result<std::map<int, double>> ParseMarkerSizes(const std::string& text);

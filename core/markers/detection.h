@@ -31,6 +31,9 @@ struct DetectionSession {
   double marker_size = 0.0;            // default side length, m
   std::map<int, double> marker_sizes;  // per-id overrides, m
   std::vector<Camera> cameras;
+  // Per camera, the response its corners were detected with (EdgeLineOptions::response_gamma,
+  // estimated by `mctrack detect --response-gamma auto`); empty: all 1 (linear, as recorded).
+  std::vector<double> response_gamma;
   std::vector<FrameSet> frames;
 
   double MarkerSize(int id) const {

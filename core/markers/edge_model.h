@@ -26,6 +26,21 @@ inline float BilinearAt(const cv::Mat& g, double x, double y) {
   const float bottom = r1[0] + fx * (r1[1] - r1[0]);
   return top + fy * (bottom - top);
 }
+// The same through a linearising response table (256 entries, EdgeLineOptions::response_gamma or
+// response_lut; null: linear): each pixel is linearised before it is interpolated, as blur mixes
+// light, not recorded grey.
+inline float BilinearAt(const cv::Mat& g, double x, double y, const float* lut) {
+  if (!lut) return BilinearAt(g, x, y);
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const float fx = static_cast<float>(x - x0), fy = static_cast<float>(y - y0);
+  const unsigned char* r0 = g.ptr<unsigned char>(y0) + x0;
+  const unsigned char* r1 = r0 + g.step[0];
+  const float top = lut[r0[0]] + fx * (lut[r0[1]] - lut[r0[0]]);
+  const float bottom = lut[r1[0]] + fx * (lut[r1[1]] - lut[r1[0]]);
+  return top + fy * (bottom - top);
+}
+// The linearising table of o for the refinement (null if linear), cached in sc.
+const float* ResponseTable(const EdgeLineOptions& o, EdgeLineScratch* sc);
 inline bool Bilinear(const cv::Mat& g, double x, double y, float* v) {
   if (!(x >= 0.0 && y >= 0.0 && x < g.cols - 1.0 && y < g.rows - 1.0)) return false;
   *v = BilinearAt(g, x, y);
@@ -77,12 +92,14 @@ double ModelProfile(const EdgeModelCell* cells, int n, double sigma, double s, d
 double ModelCrossing(const EdgeModelCell* cells, int n, double sigma, double tau,
                      const double* adj = nullptr);
 
-// edge_width.cc: the tone-curve bias from the black border's width (see there).
+// tone_bias.cc: the tone-curve bias from the black border's width (see there).
 // Profiles across the border at the white bits of the first row (sc->width_*), with the blur
-// model's width at normalised level tau (the threshold's); their count.
+// model's width at normalised level tau (the threshold's), where the model moves the width by at
+// most max_excess_px (its correction is linear light's); their count.
 int SampleBorderWidths(const cv::Mat& gray, const MarkerBits& bits,
                        const std::array<Eigen::Vector2d, 4>& quad, int polarity, double sigma,
-                       double tau, const EdgeLineOptions& o, EdgeLineScratch* sc);
+                       double tau, const EdgeLineOptions& o, EdgeLineScratch* sc,
+                       const float* lut = nullptr, double max_excess_px = 0.1);
 // Median inward bias (px) of the crossings of thr on the outer edges; false if < 3 samples.
 bool BorderWidthBias(const MarkerBits& bits, float thr, double step, EdgeLineScratch* sc,
                      double* bias);

@@ -62,6 +62,18 @@ bool CleanSample(const MarkerBits& bits, int side, double u, double guard) {
   return true;
 }
 
+const float* ResponseTable(const EdgeLineOptions& o, EdgeLineScratch* sc) {
+  if (!o.response_lut.empty()) return o.response_lut.data();
+  if (o.response_gamma == 1.0) return nullptr;  // the recorded values, bit for bit
+  if (sc->response_table.size() != 256 || sc->response_table_gamma != o.response_gamma) {
+    sc->response_table.resize(256);
+    for (int i = 0; i < 256; ++i)
+      sc->response_table[i] = static_cast<float>(255.0 * std::pow(i / 255.0, o.response_gamma));
+    sc->response_table_gamma = o.response_gamma;
+  }
+  return sc->response_table.data();
+}
+
 float Median(std::vector<float>& v) {
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
@@ -81,7 +93,7 @@ struct Line {
 // profile leaves the image. A profile is a segment: with both ends inside the image every
 // sample is, so the samples are taken without Bilinear's per-sample check.
 bool SampleProfile(const cv::Mat& g, const Eigen::Vector2d& p, const Eigen::Vector2d& n, double s0,
-                   double step, int m, int polarity, float* v) {
+                   double step, int m, int polarity, const float* lut, float* v) {
   const double s1 = s0 + (m - 1) * step;
   const auto inside = [&](double s) {
     const double x = p.x() + s * n.x(), y = p.y() + s * n.y();
@@ -90,7 +102,7 @@ bool SampleProfile(const cv::Mat& g, const Eigen::Vector2d& p, const Eigen::Vect
   if (!inside(s0) || !inside(s1)) return false;
   for (int j = 0; j < m; ++j) {
     const double s = s0 + j * step;
-    v[j] = BilinearAt(g, p.x() + s * n.x(), p.y() + s * n.y());
+    v[j] = BilinearAt(g, p.x() + s * n.x(), p.y() + s * n.y(), lut);
   }
   if (polarity < 0)
     for (int j = 0; j < m; ++j) v[j] = 255.0f - v[j];
@@ -198,6 +210,13 @@ bool EdgeLineOptions::Check(std::string* why) const {
   if (!(max_bit_lift_px > 0.0)) return fail("max_bit_lift_px must be > 0");
   if (!(small_module_px >= 0.0)) return fail("small_module_px must be >= 0");
   if (model_levels_min_samples < 1) return fail("model_levels_min_samples must be >= 1");
+  if (!(response_gamma >= 0.2 && response_gamma <= 5.0))
+    return fail("response_gamma must be in [0.2, 5]");
+  if (!response_lut.empty()) {
+    if (response_lut.size() != 256) return fail("response_lut must have 256 entries");
+    for (size_t i = 1; i < 256; ++i)
+      if (!(response_lut[i] > response_lut[i - 1])) return fail("response_lut must increase");
+  }
   return true;
 }
 
@@ -215,7 +234,7 @@ double InteriorAngle(const std::array<Eigen::Vector2d, 4>& c, int i) {
 // side, so the corner margin grows as 1 / tan(angle).
 bool SampleSide(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c, int side,
                 int polarity, const MarkerBits* bits, const EdgeLineOptions& o, int m, double s0,
-                EdgeLineScratch* sc) {
+                const float* lut, EdgeLineScratch* sc) {
   const Eigen::Vector2d a = c[side], b = c[(side + 1) % 4];
   const double len = (b - a).norm();
   const double reach = o.search_half_width_px + 1.5;  // profile depth + blur clearance
@@ -242,7 +261,7 @@ bool SampleSide(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c, in
     const size_t base = sc->profiles.size();
     sc->profiles.resize(base + m);
     float* v = sc->profiles.data() + base;
-    if (!SampleProfile(gray, p, n, s0, o.profile_step_px, m, polarity, v)) {
+    if (!SampleProfile(gray, p, n, s0, o.profile_step_px, m, polarity, lut, v)) {
       sc->profiles.resize(base);
       continue;
     }
@@ -376,6 +395,7 @@ void EdgeLineScratch::Reserve(const EdgeLineOptions& o) {
   model_dark.reserve(n);
   model_adjacent.reserve(4 * n);
   model_bright.reserve(n);
+  response_table.reserve(256);
 }
 
 bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const MarkerBits* bits,
@@ -387,6 +407,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
   const int m = 2 * static_cast<int>(std::lround(o.search_half_width_px / o.profile_step_px)) + 1;
   const double s0 = -0.5 * (m - 1) * o.profile_step_px;
   const double unit = camera ? 2.0 / (camera->fx() + camera->fy()) : 1.0;  // px -> normalised
+  const float* lut = ResponseTable(o, sc);
   std::array<Eigen::Vector2d, 4> c = *corners;
   for (int iter = 0; iter < o.iterations; ++iter) {
     // From the current quad, not the initial one: aruco's raw quads are 0.5-1 px small, and a
@@ -399,7 +420,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     sc->profiles.clear();
     sc->samples.clear();
     for (int side = 0; side < 4; ++side)
-      if (!SampleSide(gray, c, side, polarity, bits, o, m, s0, sc)) return false;
+      if (!SampleSide(gray, c, side, polarity, bits, o, m, s0, lut, sc)) return false;
     // After the first pass the lines are within a few 0.1 px: search the crossing near s = 0 only.
     const int half = (m - 1) / 2;
     const int window =
@@ -449,13 +470,16 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
         ModelOffsetsAt(0.5 * (mdark + mbright), o, sigma, sc);
       }
     }
+    sc->last_polarity = polarity;
+    sc->last_sigma = sigma;
+    sc->last_tau = model ? sc->model_tau : 0.5;
     // The tone curve's bias from the border's width (last pass: earlier ones place profiles).
     const bool tone =
         bits && bits->n > 0 && o.correct_tone_bias && half_level && iter + 1 == o.iterations;
     if (tone) {
       const double sig = sigma > 0.0 ? sigma : EstimateSigma(*sc, 0xFu, m, o.profile_step_px);
       SampleBorderWidths(gray, *bits, c, polarity, sig > 0.0 ? sig : 1.0,
-                         model ? sc->model_tau : 0.5, o, sc);
+                         model ? sc->model_tau : 0.5, o, sc, lut);
     }
     for (int side = 0; side < 4; ++side) {
       float dark = 0.0f, bright = 0.0f;
@@ -467,6 +491,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       if (tone && BorderWidthBias(*bits, thr, o.profile_step_px, sc, &tone_bias))
         tone_bias = std::clamp(tone_bias, -1.0, 1.0);
       if (side == 0) sc->tone_bias_px = tone_bias;
+      sc->last_threshold[side] = thr;
       const size_t first = sc->points.size();
       for (size_t k = 0; k < sc->samples.size(); ++k) {
         const EdgeSample& e = sc->samples[k];

@@ -71,6 +71,16 @@ struct EdgeLineOptions {
   // (MarkerAccuracy.SmallMarkersAreNotShrunk: -0.064 % size, limit 0.02 %) and it moves the
   // real photo's corners up to 1.04 px from OpenCV's (RealPhotoMatchesOpenCvTutorial: 1.0).
   bool correct_tone_bias = false;
+  // The camera's response (issue 9 item 2: a tone curve is the camera's, constant over a
+  // recording): every pixel the estimator interpolates is first linearised,
+  // linear = 255 (recorded / 255)^response_gamma, so that the blur model and the 50 % crossing
+  // hold as in linear light. 1: linear (the pixels as recorded). Estimated per camera from the
+  // markers' border widths by ResponseEstimator (core/markers/response.h), which uses this;
+  // `mctrack detect` linearises the whole image instead (ResponseLut8), for OpenCV's search too.
+  double response_gamma = 1.0;
+  // Instead of response_gamma when not empty: 256 linearised values (0..255 scale, increasing) of
+  // the recorded grey levels 0..255 (a known curve, e.g. a shoulder).
+  std::vector<float> response_lut;
   bool Check(std::string* why) const;
 };
 
@@ -129,8 +139,15 @@ struct EdgeLineScratch {
     double excess;  // blur model's width of the border at 50 % minus w, px (linear light)
   };
   std::vector<WidthSampleRef> width_samples;
-  double model_tau = 0.5;     // ModelOffsets' normalised threshold of the last marker
-  double tone_bias_px = 0.0;  // of the last refined marker (diagnostics)
+  std::vector<float> response_table;  // ResponseTable's cache (256) ...
+  double response_table_gamma = 1.0;  // ... of this response_gamma
+  double model_tau = 0.5;             // ModelOffsets' normalised threshold of the last marker
+  double tone_bias_px = 0.0;          // of the last refined marker (diagnostics)
+  // The last refined marker's last pass, for ResponseEstimator (response.h): its polarity,
+  // blur estimate (0: none), the blur model's normalised threshold and each side's threshold.
+  int last_polarity = 0;
+  double last_sigma = 0.0, last_tau = 0.5;
+  std::array<float, 4> last_threshold{};
 };
 
 // Refines `corners` (pixels, OpenCV order) in place. gray: CV_8UC1. camera and bits may be

@@ -31,13 +31,12 @@ bool CrossingNear(const float* v, int lo, int hi, float thr, bool rising, double
   return found;
 }
 
-constexpr double kMaxExcessPx = 0.1;
-
 }  // namespace
 
 int SampleBorderWidths(const cv::Mat& gray, const MarkerBits& bits,
                        const std::array<Eigen::Vector2d, 4>& quad, int polarity, double sigma,
-                       double tau, const EdgeLineOptions& o, EdgeLineScratch* sc) {
+                       double tau, const EdgeLineOptions& o, EdgeLineScratch* sc, const float* lut,
+                       double max_excess_px) {
   sc->width_profiles.clear();
   sc->width_samples.clear();
   const int n = bits.n, total = n + 2;
@@ -69,7 +68,7 @@ int SampleBorderWidths(const cv::Mat& gray, const MarkerBits& bits,
         float* v = sc->width_profiles.data() + base;
         for (int k = 0; k < m; ++k) {
           const Eigen::Vector2d q = p0 + (s0 + k * step) * nrm;
-          v[k] = BilinearAt(gray, q.x(), q.y());
+          v[k] = BilinearAt(gray, q.x(), q.y(), lut);
           if (polarity < 0) v[k] = 255.0f - v[k];
         }
         // The blur model of the marker's modules in linear light (edge_model.cc), at the level tau
@@ -89,7 +88,7 @@ int SampleBorderWidths(const cv::Mat& gray, const MarkerBits& bits,
         // Only where the model's correction is small: it is computed in linear light, and a
         // tone curve changes how much a dim white bit moves its crossing (inverse gamma 0.45:
         // with all samples the corners ended 0.1-0.35 px inside).
-        if (std::abs(excess) > kMaxExcessPx) continue;
+        if (std::abs(excess) > max_excess_px) continue;
         sc->width_samples.push_back({base, m, s0, w, excess});
       }
     }
