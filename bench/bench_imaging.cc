@@ -445,10 +445,12 @@ int main(int argc, char** argv) {
       const auto est = EstimateResponses(*scene);
       std::fprintf(stderr, "%s (true gamma %.2f): gamma per camera", v.name, scene->render.gamma);
       for (size_t c = 0; c < est.size(); ++c) {
-        std::fprintf(stderr, " %.3f+-%.3f (%d mk, %d smp, b1 %+.3f)%s", est[c].gamma,
-                     est[c].gamma_se, est[c].markers_used, est[c].samples, est[c].bias_linear_px,
+        std::fprintf(stderr, " %.3f+-%.3f%s (%d mk, %d smp, b1 %+.3f)%s", est[c].estimate,
+                     est[c].gamma_se, est[c].linear ? " linear" : "", est[c].markers_used,
+                     est[c].samples, est[c].bias_linear_px,
                      est[c].ok ? "" : (" FAILED: " + est[c].why).c_str());
-        mode.image_lut.push_back(est[c].ok ? ResponseLut8(est[c].gamma) : cv::Mat());
+        mode.image_lut.push_back(est[c].ok && est[c].gamma != 1.0 ? ResponseLut8(est[c].gamma)
+                                                                  : cv::Mat());
         if (est[c].ok && sampler) mode.per_camera[c].response_gamma = est[c].gamma;
         if (sampler) mode.image_lut.back() = cv::Mat();
       }

@@ -105,6 +105,39 @@ TEST(ConfigDetections, RoundTripIsBitExact) {
             ReadFileToString(dir.File("e.jsonl")).value());
 }
 
+// The per-camera response (`mctrack detect --response-gamma`): written only for cameras whose
+// response is not linear, read back bit-exact, an all-linear session has none; out of range is an
+// error naming the line.
+TEST(ConfigDetections, ResponseGammaRoundTrips) {
+  ConfigTempDir dir;
+  DetectionSession s = RandomSession(3);
+  s.response_gamma = {2.1824950703238, 1.0};
+  ASSERT_TRUE(WriteDetections(dir.File("d.jsonl"), s).ok());
+  const std::string text = ReadFileToString(dir.File("d.jsonl")).value();
+  const std::string header = text.substr(0, text.find('\n'));
+  EXPECT_NE(header.find("\"response_gamma\":2.1824950703238"), std::string::npos) << header;
+  EXPECT_EQ(header.find("response_gamma"), header.rfind("response_gamma"));  // cam0's only
+  auto r = ReadDetections(dir.File("d.jsonl"));
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  EXPECT_EQ(r->response_gamma, s.response_gamma);
+  s.response_gamma = {1.0, 1.0};
+  ASSERT_TRUE(WriteDetections(dir.File("e.jsonl"), s).ok());
+  EXPECT_EQ(ReadFileToString(dir.File("e.jsonl")).value().find("response_gamma"),
+            std::string::npos);
+  r = ReadDetections(dir.File("e.jsonl"));
+  ASSERT_TRUE(r.ok());
+  EXPECT_TRUE(r->response_gamma.empty());
+  s.response_gamma = {2.2};  // not one per camera
+  EXPECT_FALSE(WriteDetections(dir.File("f.jsonl"), s).ok());
+  std::string bad = kHeader;
+  const std::string dist = "\"dist\":[0.1,0,0,0,0]";
+  bad.replace(bad.find(dist), dist.size(), dist + ",\"response_gamma\":9");
+  auto e = ParseDetections("bad.jsonl", bad + "\n" + kFrame0 + "\n");
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("bad.jsonl:1:"), std::string::npos) << e.error().message;
+  EXPECT_NE(e.error().message.find("response_gamma"), std::string::npos) << e.error().message;
+}
+
 TEST(ConfigDetections, FixtureParses) {
   DetectionsReadSummary sum;
   auto r = ReadDetections(kFixtures + "detections_good.jsonl", &sum);

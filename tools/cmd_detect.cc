@@ -64,7 +64,10 @@ int Detect(const DetectArgs& a) {
   if (!session.ok()) return Fail(cmd, session.error().message);
   for (size_t c = 0; c < estimates.size(); ++c) {
     const ResponseEstimateSummary& e = estimates[c];
-    if (e.ok)
+    if (e.ok && e.linear)
+      std::printf("%s: response linear (estimate %.3f +- %.3f cannot be told from 1)\n",
+                  session->cameras[c].id.c_str(), e.estimate, e.gamma_se);
+    else if (e.ok)
       std::printf("%s: response gamma %.3f +- %.3f (%d markers, %d border samples)\n",
                   session->cameras[c].id.c_str(), e.gamma, e.gamma_se, e.markers_used, e.samples);
     else

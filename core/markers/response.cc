@@ -28,6 +28,9 @@ bool ResponseEstimateOptions::Check(std::string* why) const {
   if (max_markers < 1) return fail("max_markers must be >= 1");
   if (patch_margin_px < 4) return fail("patch_margin_px must be >= 4");
   if (!(max_model_excess_px > 0.0)) return fail("max_model_excess_px must be > 0");
+  if (!(max_relative_se > 0.0)) return fail("max_relative_se must be > 0");
+  if (!(min_departure >= 0.0 && min_departure < 0.5))
+    return fail("min_departure must be in [0, 0.5)");
   return true;
 }
 
@@ -92,6 +95,10 @@ double ResponseEstimator::PooledBias(double gamma, int* samples, int* markers_us
     double unused = 0.0;
     BorderWidthBias(bits, thr, o.profile_step_px, &sc, &unused);  // fills sc.levels
     if (sc.levels.empty()) continue;
+    // An inverted print's border is the bright bar: a curve widens it where it narrows a dark
+    // one, so its b has the other sign for the same curve.
+    if (sc.last_polarity < 0)
+      for (float& b : sc.levels) b = -b;
     pooled_.insert(pooled_.end(), sc.levels.begin(), sc.levels.end());
     ++used;
   }
@@ -139,7 +146,7 @@ ResponseEstimateSummary ResponseEstimator::Estimate() const {
   s.gamma = std::exp(0.5 * (lo + hi));
   PooledBias(s.gamma, &s.samples, &s.markers_used);
   // Standard error: the median's (1.2533 sigma / sqrt(n), sigma from the MAD) through the slope
-  // of b in gamma.
+  // of b in gamma, n the markers.
   const float med = Median(pooled_);
   for (float& v : pooled_) v = std::abs(v - med);
   const double spread = 1.4826 * Median(pooled_);
@@ -147,10 +154,22 @@ ResponseEstimateSummary ResponseEstimator::Estimate() const {
   const double slope = (PooledBias(s.gamma * std::exp(h), nullptr, nullptr) -
                         PooledBias(s.gamma * std::exp(-h), nullptr, nullptr)) /
                        (2.0 * h);  // db / d ln gamma
-  const double se_b = 1.2533 * spread / std::sqrt(std::max(1, s.samples));
+  // A marker's samples share its blur, pixel phase and quad: counted as one (measured on the
+  // sim rig at 1.3 m, sigma 1 px: per-sample errors of 0.3-1 % where the estimates were 3-5 %
+  // off on cameras with 18-24 markers).
+  const double se_b = 1.2533 * spread / std::sqrt(std::max(1, s.markers_used));
   s.gamma_se = slope < 0.0 ? s.gamma * se_b / -slope : INFINITY;
-  s.ok = s.samples >= options_.min_samples;
-  if (!s.ok) s.why = "too few border samples at the estimate";
+  s.ok = s.samples >= options_.min_samples && s.gamma_se <= options_.max_relative_se * s.gamma;
+  s.estimate = s.gamma;
+  if (s.ok && (std::abs(s.gamma - 1.0) <= options_.min_departure * s.gamma ||
+               std::abs(s.gamma - 1.0) <= 3.0 * s.gamma_se)) {
+    s.linear = true;
+    s.gamma = 1.0;
+  }
+  if (s.samples < options_.min_samples)
+    s.why = "too few border samples at the estimate";
+  else if (!s.ok)
+    s.why = "undetermined: gamma " + std::to_string(s.gamma) + " +- " + std::to_string(s.gamma_se);
   return s;
 }
 

@@ -33,6 +33,15 @@ struct ResponseEstimateOptions {
   // Border samples only where the blur model moves the width by at most this (a white bit
   // between black ones is dimmer and its crossing deeper; the per-marker correction's 0.1).
   double max_model_excess_px = 0.1;
+  // No estimate (ok false) when its standard error exceeds this fraction of it: an undetermined
+  // curve (real webcam cam0 of caliscope-4cam: 3.2 +- 2.0) must not be applied.
+  double max_relative_se = 0.1;
+  // Linear (gamma 1, ok, `linear` set) unless the estimate departs from 1 by more than this
+  // fraction and 3 standard errors: in linear light the border width itself reads 0.001-0.014 px
+  // narrow (its blur model's limit), which put the estimates at 0.95-1.04 (sim rig, blur sigma
+  // 0.5-1.5 px, 0.9 and 1.3 m; docs/benchmarks.md), and applying them moved linear-light corners
+  // by up to 0.012 px and cost detections.
+  double min_departure = 0.05;
   bool Check(std::string* why) const;
 };
 
@@ -40,11 +49,13 @@ struct ResponseEstimateSummary {
   bool ok = false;
   std::string why;              // if !ok
   double gamma = 1.0;           // EdgeLineOptions::response_gamma
-  double gamma_se = 0.0;        // its standard error (from the median's, through the slope)
+  double gamma_se = 0.0;        // its standard error (the median over markers, through the slope)
   int markers = 0;              // markers added
   int markers_used = 0;         // ... with border samples at the estimate
   int samples = 0;              // border samples pooled at the estimate
   double bias_linear_px = 0.0;  // pooled median b with the pixels as recorded (gamma 1)
+  double estimate = 1.0;        // the root found (gamma is 1 instead when `linear`)
+  bool linear = false;          // the estimate could not be told from 1 (min_departure)
 };
 
 // The recorded grey levels linearised, 8 bit: lut(r) = round(255 (r / 255)^gamma) (CV_8U, 1 x 256),
@@ -63,7 +74,8 @@ class ResponseEstimator {
   void Add(const cv::Mat& gray, const std::vector<MarkerObservation>& observations);
   int markers() const { return static_cast<int>(patches_.size()); }
   ResponseEstimateSummary Estimate() const;
-  // Pooled median b (px, + = crossings inside the edges) and sample count at gamma.
+  // Pooled median b (px, + = crossings inside the edges of a dark-bordered print, the sign of
+  // inverted prints' turned so that + = under-linearised for both) and sample count at gamma.
   double PooledBias(double gamma, int* samples, int* markers_used) const;
 
  private:
