@@ -108,6 +108,54 @@ double ResponseEstimator::PooledBias(double gamma, int* samples, int* markers_us
   return Median(pooled_);
 }
 
+// The root of the pooled b in gamma. Brackets from gamma 1 (most cameras are near it) in steps of
+// 0.2 in ln gamma towards the sign of b1 = b at 1 (b > 0: crossings in the dark, under-
+// linearised), then bisects. The far end of the interval can have no samples at all (a strongly
+// over-linearised marker fails to refine).
+bool ResponseEstimator::Root(double b1, double* gamma, std::string* why) const {
+  const double dir = b1 > 0.0 ? 1.0 : -1.0, step = 0.2;
+  double near = 0.0, far = 0.0;
+  for (;;) {
+    far = std::clamp(near + dir * step, std::log(options_.min_gamma), std::log(options_.max_gamma));
+    if (far == near) {
+      *why = "the border width does not change sign within the gamma interval";
+      return false;
+    }
+    int k = 0;
+    const double b = PooledBias(std::exp(far), &k, nullptr);
+    if (k < options_.min_samples) {
+      *why = "too few border samples near gamma " + std::to_string(std::exp(far));
+      return false;
+    }
+    if ((b > 0.0) != (b1 > 0.0)) break;
+    near = far;
+  }
+  double lo = std::min(near, far), hi = std::max(near, far);
+  while (hi - lo > options_.tolerance) {
+    const double mid = 0.5 * (lo + hi);
+    (PooledBias(std::exp(mid), nullptr, nullptr) > 0.0 ? lo : hi) = mid;
+  }
+  *gamma = std::exp(0.5 * (lo + hi));
+  return true;
+}
+
+// Standard error of the root: the median's (1.2533 sigma / sqrt(n), sigma from the samples' MAD)
+// through the slope of b in ln gamma, n the markers: a marker's samples share its blur, pixel
+// phase and quad (counted per sample it came out 0.3-1 % where the estimates of cameras with
+// 18-24 markers were 3-5 % off, sim rig at 1.3 m, sigma 1 px). pooled_ must hold the samples at
+// gamma.
+double ResponseEstimator::StandardError(double gamma, int markers) const {
+  const float med = Median(pooled_);
+  for (float& v : pooled_) v = std::abs(v - med);
+  const double spread = 1.4826 * Median(pooled_);
+  const double h = 0.05;
+  const double slope = (PooledBias(gamma * std::exp(h), nullptr, nullptr) -
+                        PooledBias(gamma * std::exp(-h), nullptr, nullptr)) /
+                       (2.0 * h);  // db / d ln gamma
+  const double se_b = 1.2533 * spread / std::sqrt(std::max(1, markers));
+  return slope < 0.0 ? gamma * se_b / -slope : INFINITY;
+}
+
 ResponseEstimateSummary ResponseEstimator::Estimate() const {
   ResponseEstimateSummary s;
   s.markers = markers();
@@ -118,47 +166,9 @@ ResponseEstimateSummary ResponseEstimator::Estimate() const {
             std::to_string(options_.min_samples) + ")";
     return s;
   }
-  // Bracket from gamma 1 (most cameras are near it) in steps of 0.2 in ln gamma towards the
-  // sign of b (b > 0: crossings in the dark, under-linearised), then bisect. The far end of the
-  // interval can have no samples at all (a strongly over-linearised marker fails to refine).
-  const double dir = s.bias_linear_px > 0.0 ? 1.0 : -1.0, step = 0.2;
-  double near = 0.0, far = 0.0;
-  for (;;) {
-    far = std::clamp(near + dir * step, std::log(options_.min_gamma), std::log(options_.max_gamma));
-    if (far == near) {
-      s.why = "the border width does not change sign within the gamma interval";
-      return s;
-    }
-    int k = 0;
-    const double b = PooledBias(std::exp(far), &k, nullptr);
-    if (k < options_.min_samples) {
-      s.why = "too few border samples near gamma " + std::to_string(std::exp(far));
-      return s;
-    }
-    if ((b > 0.0) != (s.bias_linear_px > 0.0)) break;
-    near = far;
-  }
-  double lo = std::min(near, far), hi = std::max(near, far);
-  while (hi - lo > options_.tolerance) {
-    const double mid = 0.5 * (lo + hi);
-    (PooledBias(std::exp(mid), nullptr, nullptr) > 0.0 ? lo : hi) = mid;
-  }
-  s.gamma = std::exp(0.5 * (lo + hi));
+  if (!Root(s.bias_linear_px, &s.gamma, &s.why)) return s;
   PooledBias(s.gamma, &s.samples, &s.markers_used);
-  // Standard error: the median's (1.2533 sigma / sqrt(n), sigma from the MAD) through the slope
-  // of b in gamma, n the markers.
-  const float med = Median(pooled_);
-  for (float& v : pooled_) v = std::abs(v - med);
-  const double spread = 1.4826 * Median(pooled_);
-  const double h = 0.05;
-  const double slope = (PooledBias(s.gamma * std::exp(h), nullptr, nullptr) -
-                        PooledBias(s.gamma * std::exp(-h), nullptr, nullptr)) /
-                       (2.0 * h);  // db / d ln gamma
-  // A marker's samples share its blur, pixel phase and quad: counted as one (measured on the
-  // sim rig at 1.3 m, sigma 1 px: per-sample errors of 0.3-1 % where the estimates were 3-5 %
-  // off on cameras with 18-24 markers).
-  const double se_b = 1.2533 * spread / std::sqrt(std::max(1, s.markers_used));
-  s.gamma_se = slope < 0.0 ? s.gamma * se_b / -slope : INFINITY;
+  s.gamma_se = StandardError(s.gamma, s.markers_used);
   s.ok = s.samples >= options_.min_samples && s.gamma_se <= options_.max_relative_se * s.gamma;
   s.estimate = s.gamma;
   if (s.ok && (std::abs(s.gamma - 1.0) <= options_.min_departure * s.gamma ||

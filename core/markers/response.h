@@ -84,6 +84,8 @@ class ResponseEstimator {
     int id = 0;
     std::array<Eigen::Vector2d, 4> corners;  // in the patch
   };
+  bool Root(double b1, double* gamma, std::string* why) const;
+  double StandardError(double gamma, int markers) const;
   ResponseEstimateOptions options_;
   std::vector<MarkerBits> bits_;
   std::vector<Patch> patches_;
