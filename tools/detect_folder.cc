@@ -126,7 +126,9 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
   auto folder = ReadImageFolder(dir);
   if (!folder.ok()) return folder.error();
   const size_t cams = folder->cameras.size();
-  if (!o.estimate_response && !o.response_gamma.empty() && o.response_gamma.size() != cams)
+  std::vector<double> gammas = o.response_gamma;
+  if (gammas.size() == 1) gammas.assign(cams, gammas[0]);  // one value: every camera
+  if (!o.estimate_response && !gammas.empty() && gammas.size() != cams)
     return MakeError("--response-gamma: " + std::to_string(o.response_gamma.size()) +
                      " values for " + std::to_string(cams) + " cameras");
   for (double g : o.response_gamma)
@@ -136,7 +138,6 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
   session.marker_size = o.marker_size;
   session.marker_sizes = o.marker_sizes;
   for (const auto& c : folder->cameras) session.cameras.push_back(c.camera);
-  std::vector<double> gammas = o.response_gamma;
   if (o.estimate_response) {
     auto dict = DictionaryIdFromName(o.detector.dictionary);
     ResponseEstimateOptions ro = o.response;

@@ -18,7 +18,8 @@ struct DetectFolderOptions {
   std::map<int, double> marker_sizes;
   int threads = 0;  // 0: all cores
   // Per camera in folder order: its response, linear = 255 (recorded / 255)^response_gamma;
-  // its images are linearised so (ResponseLut8, 8 bit) before detection. Empty: all 1. With
+  // its images are linearised so (ResponseLut8, 8 bit) before detection. Empty: all 1; one
+  // value: every camera. With
   // estimate_response: ignored, a first pass estimates each camera's (ResponseEstimator, every
   // marker of every frame) and the frames are detected again with it.
   std::vector<double> response_gamma;

@@ -1,0 +1,42 @@
+# mctrack detect --response-gamma (issue 9 item 2): a camera tone curve estimated per camera from
+# its markers and the images linearised before detection, written to the detections header; a
+# linear camera is kept linear (no key); given values and bad ones.
+source "$(dirname "$0")/lib.bash"
+"$MCTRACK" simulate --preset paper-r0.9 --frames 2 --no-images --out "$WORK/p" >/dev/null
+grep -q '^  gamma: 1$' "$WORK/p/scene.yaml" || fail "scene.yaml has no 'gamma: 1' line"
+sed 's/^  gamma: 1$/  gamma: 2.2/' "$WORK/p/scene.yaml" > "$WORK/g22.yaml"
+"$MCTRACK" simulate --scene "$WORK/g22.yaml" --frames 16 --out "$WORK/g" >/dev/null 2>&1
+DET=(--dictionary DICT_4X4_50 --marker-size 0.04)
+"$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --out "$WORK/lin.jsonl" >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma auto --out "$WORK/auto.jsonl" \
+  > "$WORK/auto.txt" 2>/dev/null
+cat "$WORK/auto.txt"
+python3 - "$WORK/lin.jsonl" "$WORK/auto.jsonl" <<'PY' || fail "auto response"
+import json, sys
+def load(p):
+    lines = open(p).read().splitlines()
+    return json.loads(lines[0]), sum(len(v) for l in lines[1:] for v in json.loads(l)["cameras"].values())
+h_lin, n_lin = load(sys.argv[1])
+h, n = load(sys.argv[2])
+assert all("response_gamma" not in c for c in h_lin["cameras"]), "linear detect wrote a response"
+g = [c["response_gamma"] for c in h["cameras"] if "response_gamma" in c]
+print("estimated", g, "detections", n_lin, "->", n)
+assert len(g) >= 4, "fewer than 4 of 5 cameras estimated"
+assert all(abs(x / 2.2 - 1) < 0.05 for x in g), "an estimate more than 5 % from the render's 2.2"
+assert n > n_lin, "linearised images must give more detections than the recorded ones"
+PY
+# A given response is written as given.
+"$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma 2.2 --out "$WORK/given.jsonl" >/dev/null 2>&1
+head -1 "$WORK/given.jsonl" | python3 -c '
+import json, sys; h = json.loads(sys.stdin.readline())
+sys.exit(0 if [c.get("response_gamma") for c in h["cameras"]] == [2.2] * 5 else 1)' \
+  || fail "--response-gamma 2.2 not written per camera"
+# A linear camera stays linear: no key, the same detections as without the option.
+"$MCTRACK" simulate --preset paper-r0.9 --frames 16 --out "$WORK/l" >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/l/images" "${DET[@]}" --response-gamma auto --out "$WORK/l_auto.jsonl" >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/l/images" "${DET[@]}" --out "$WORK/l_lin.jsonl" >/dev/null 2>&1
+cmp "$WORK/l_auto.jsonl" "$WORK/l_lin.jsonl" || fail "auto changed a linear camera's detections"
+expect_fail "--response-gamma" "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma 9 --out "$WORK/x.jsonl"
+expect_fail "--response-gamma" "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma 2.2,1 --out "$WORK/x.jsonl"
+expect_fail "--response-gamma" "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma abc --out "$WORK/x.jsonl"
+echo PASS
