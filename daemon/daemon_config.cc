@@ -221,7 +221,8 @@ Status DaemonYamlReader::Camera(const YAML::Node& n, const std::string& key,
              b.Custom("params", [](const YAML::Node&, const std::string&) { return OkStatus(); }),
              b.Integer("pool_frames", &c->pool_frames, 2, 1024),
              b.Integer("cpu", &c->cpu, 0, 4095, "a CPU number"),
-             b.Integer("rt_priority", &c->rt_priority, 1, 99, "a SCHED_FIFO priority")}));
+             b.Integer("rt_priority", &c->rt_priority, 1, 99, "a SCHED_FIFO priority"),
+             b.Number("response_gamma", &c->response_gamma, Range::Closed(0.2, 5.0))}));
   return BindBackendParams(
       b, n["params"], key + ".params", backend, [this](const std::string& p) { return Resolve(p); },
       &c->backend);

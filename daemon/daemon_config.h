@@ -86,6 +86,11 @@ struct DaemonCameraOptions {
   int pool_frames = 8;             // frame pool buffers
   std::optional<int> cpu;          // the camera's detection thread affinity
   std::optional<int> rt_priority;  // SCHED_FIFO 1..99 (the systemd unit caps it at 20)
+  // The camera's response (tone curve), linear = 255 (recorded / 255)^response_gamma: the
+  // corner estimator linearises the pixels it samples (EdgeLineOptions::response_gamma; the
+  // image itself is searched as recorded). `mctrack detect --response-gamma auto` estimates it
+  // (the detections header's cameras[].response_gamma). 1: linear.
+  double response_gamma = 1.0;
 };
 
 // detector.*: dictionary, refinement, inverted -> markers; full_frame_every_n, refine_tracked ->

@@ -208,6 +208,18 @@ TEST_F(DaemonConfigTest, ValueErrorsNameTheKeyAndLine) {
       "cameras[1].params", "must equal cameras[0]'s");
 }
 
+// cameras[i].response_gamma: the camera's tone curve for its corner estimator (default linear).
+TEST_F(DaemonConfigTest, CameraResponseGamma) {
+  auto d = Read(kMinimal);
+  ASSERT_TRUE(d.ok()) << d.error().message;
+  EXPECT_EQ(d->cameras[0].response_gamma, 1.0);
+  auto g = Read(Append("    response_gamma: 2.18\n"));
+  ASSERT_TRUE(g.ok()) << g.error().message;
+  EXPECT_EQ(g->cameras[0].response_gamma, 2.18);
+  ExpectError(Append("    response_gamma: 9\n"), "cameras[0].response_gamma", "5");
+  ExpectError(Append("    response_gamma: 0\n"), "cameras[0].response_gamma", "0.2");
+}
+
 TEST_F(DaemonConfigTest, LcmUrl) {
   ExpectError(Append("lcm: {url: 'tcp://1.2.3.4:5'}\n"), "lcm.url",
               "unsupported scheme (udpm://, memq://, file://)");
