@@ -62,18 +62,6 @@ bool CleanSample(const MarkerBits& bits, int side, double u, double guard) {
   return true;
 }
 
-const float* ResponseTable(const EdgeLineOptions& o, EdgeLineScratch* sc) {
-  if (!o.response_lut.empty()) return o.response_lut.data();
-  if (o.response_gamma == 1.0) return nullptr;  // the recorded values, bit for bit
-  if (sc->response_table.size() != 256 || sc->response_table_gamma != o.response_gamma) {
-    sc->response_table.resize(256);
-    for (int i = 0; i < 256; ++i)
-      sc->response_table[i] = static_cast<float>(255.0 * std::pow(i / 255.0, o.response_gamma));
-    sc->response_table_gamma = o.response_gamma;
-  }
-  return sc->response_table.data();
-}
-
 float Median(std::vector<float>& v) {
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];

@@ -33,6 +33,20 @@ bool CrossingNear(const float* v, int lo, int hi, float thr, bool rising, double
 
 }  // namespace
 
+// A camera's response (EdgeLineOptions::response_gamma / response_lut): the pixels linearised
+// before they are interpolated.
+const float* ResponseTable(const EdgeLineOptions& o, EdgeLineScratch* sc) {
+  if (!o.response_lut.empty()) return o.response_lut.data();
+  if (o.response_gamma == 1.0) return nullptr;  // the recorded values, bit for bit
+  if (sc->response_table.size() != 256 || sc->response_table_gamma != o.response_gamma) {
+    sc->response_table.resize(256);
+    for (int i = 0; i < 256; ++i)
+      sc->response_table[i] = static_cast<float>(255.0 * std::pow(i / 255.0, o.response_gamma));
+    sc->response_table_gamma = o.response_gamma;
+  }
+  return sc->response_table.data();
+}
+
 int SampleBorderWidths(const cv::Mat& gray, const MarkerBits& bits,
                        const std::array<Eigen::Vector2d, 4>& quad, int polarity, double sigma,
                        double tau, const EdgeLineOptions& o, EdgeLineScratch* sc, const float* lut,
