@@ -1,6 +1,7 @@
 #!/bin/bash
 # Recall, false positives and speed of our detector vs PyPI OpenCV 5.x's ArucoDetector (defaults
 # and set up for small markers), by marker-size bin, on simulated rigs and on ../shared/data.
+# Also by view angle and dictionary family. Our detector at its defaults and with --rescue-rejected.
 # Usage: bench/recall_vs_opencv5.sh [MCTRACK] [WORKDIR]. Installs the pinned OpenCV in a venv
 # under WORKDIR (a benchmark tool, never a product dependency). Prints one JSON line per set and
 # a table; the figures are in docs/benchmarks.md ("Detector recall vs OpenCV 5.x").
@@ -9,6 +10,13 @@ SRC=$(cd "$(dirname "$0")/.." && pwd)
 MCTRACK=${1:-$SRC/build/ci/tools/mctrack}
 WORK=${2:-/tmp/mct_recall_bench}
 FRAMES=${FRAMES:-30}       # frame sets per simulated set (x 5 cameras)
+PRESETS=${PRESETS:-"paper-r0.9 paper-r1.3"}
+SCALES=${SCALES:-"1.0 0.5"} # marker size factor (1.0: the preset's 4 cm, 0.5: 2 cm)
+# Dictionary families, e.g. "DICT_4X4_50 DICT_6X6_250 DICT_APRILTAG_36h11 DICT_APRILTAG_16h5";
+# the scene's markers are drawn in that family (ids 0-7).
+DICTS=${DICTS:-DICT_4X4_50}
+RESCUE=${RESCUE:-1}        # also score `mctrack detect --rescue-rejected`
+REAL=${REAL:-1}            # also the real caliscope-4cam set
 VENV=${VENV:-$WORK/venv}
 OPENCV_PIN="opencv-contrib-python-headless==5.0.0.93"
 mkdir -p "$WORK"
@@ -19,15 +27,28 @@ fi
 PY="$VENV/bin/python $SRC/bench/recall_vs_opencv5.py"
 : > "$WORK/results.jsonl"
 
+# Detects with our detector single-threaded: detect_ours NAME IMAGES OUT [ARGS]; CPU s to CPU_NAME.
+cpu=""
+detect_ours() {
+  local name=$1 images=$2 out=$3
+  shift 3
+  /usr/bin/time -f "%U %S" -o "$WORK/time.txt" "$MCTRACK" detect "$images" "$@" --threads 1 \
+    --out "$out" --overwrite 2> /dev/null
+  cpu="$cpu${cpu:+,}$name=$(awk '{print $1 + $2}' "$WORK/time.txt")"
+}
+
 # Simulated: the paper's prism at 0.9 and 1.3 m, markers 4 cm (preset) and 2 cm (scaled prism).
-for preset in paper-r0.9 paper-r1.3; do
+for dict in $DICTS; do
+for preset in $PRESETS; do
   "$MCTRACK" simulate --preset $preset --frames 1 --no-images --out "$WORK/$preset-base" --overwrite > /dev/null
-  for scale in 1.0 0.5; do
+  for scale in $SCALES; do
     name=$preset-s$scale
-    python3 - "$WORK/$preset-base/scene.yaml" "$WORK/$name.yaml" $scale <<'PY'
+    [ "$dict" = DICT_4X4_50 ] || name=$name-${dict#DICT_}
+    python3 - "$WORK/$preset-base/scene.yaml" "$WORK/$name.yaml" $scale $dict <<'PY'
 import sys, yaml
 s = yaml.safe_load(open(sys.argv[1]))
 k = float(sys.argv[3])
+s["dictionary"] = sys.argv[4]
 for o in s["objects"]:
     for m in o["markers"]:
         m["size"] *= k
@@ -37,29 +58,47 @@ PY
     "$MCTRACK" simulate --scene "$WORK/$name.yaml" --frames $FRAMES --out "$WORK/$name" --overwrite > /dev/null
     "$MCTRACK" simulate --scene "$WORK/$name.yaml" --frames $FRAMES --corners exact --corner-noise 0 \
       --max-view-angle 85 --no-images --out "$WORK/$name-truth" --overwrite > /dev/null
-    "$MCTRACK" detect "$WORK/$name/images" --dictionary DICT_4X4_50 --marker-size 0.04 \
-      --threads 1 --out "$WORK/$name-ours.jsonl" --overwrite 2> /dev/null
-    $PY --name $name --images "$WORK/$name/images" --ours "$WORK/$name-ours.jsonl" \
-      --truth "$WORK/$name-truth/detections.jsonl" --dictionary DICT_4X4_50 >> "$WORK/results.jsonl"
+    cpu=""
+    detect_ours ours "$WORK/$name/images" "$WORK/$name-ours.jsonl" --dictionary $dict --marker-size 0.04
+    rescue=()
+    if [ "$RESCUE" = 1 ]; then
+      detect_ours ours_rescue "$WORK/$name/images" "$WORK/$name-rescue.jsonl" --dictionary $dict \
+        --marker-size 0.04 --rescue-rejected
+      rescue=(--ours-rescue "$WORK/$name-rescue.jsonl")
+    fi
+    $PY --name $name --images "$WORK/$name/images" --ours "$WORK/$name-ours.jsonl" "${rescue[@]}" \
+      --ours-cpu "$cpu" --truth "$WORK/$name-truth/detections.jsonl" --dictionary $dict \
+      >> "$WORK/results.jsonl"
   done
+done
 done
 
 # Real: caliscope-4cam (inverted DICT_4X4_1000 board, ids 0-9), every 3rd frame of 4 webcams.
 DATA=$SRC/../shared/data
-if [ -d "$DATA/caliscope-4cam" ]; then
+if [ "$REAL" = 1 ] && [ -d "$DATA/caliscope-4cam" ]; then
   [ -d "$WORK/cs" ] || "$MCTRACK" import caliscope "$DATA/caliscope-4cam" --out "$WORK/cs" > /dev/null 2>&1
-  "$MCTRACK" detect "$WORK/cs" --dictionary DICT_4X4_1000 --marker-size 0.0405 --inverted \
-    --threads 1 --out "$WORK/cs-ours.jsonl" --overwrite 2> /dev/null
-  $PY --name caliscope-4cam --images "$WORK/cs" --ours "$WORK/cs-ours.jsonl" --true-ids 0-9 \
-    --dictionary DICT_4X4_1000 --inverted --every 3 >> "$WORK/results.jsonl"
+  cs=(--dictionary DICT_4X4_1000 --marker-size 0.0405 --inverted)
+  cpu=""
+  detect_ours ours "$WORK/cs" "$WORK/cs-ours.jsonl" "${cs[@]}"
+  rescue=()
+  if [ "$RESCUE" = 1 ]; then
+    detect_ours ours_rescue "$WORK/cs" "$WORK/cs-rescue.jsonl" "${cs[@]}" --rescue-rejected
+    rescue=(--ours-rescue "$WORK/cs-rescue.jsonl")
+  fi
+  $PY --name caliscope-4cam --images "$WORK/cs" --ours "$WORK/cs-ours.jsonl" "${rescue[@]}" \
+    --ours-cpu "$cpu" --true-ids 0-9 --dictionary DICT_4X4_1000 --inverted --every 3 \
+    >> "$WORK/results.jsonl"
 fi
 python3 - "$WORK/results.jsonl" <<'PY'
 import json, sys
 for line in open(sys.argv[1]):
     r = json.loads(line)
-    print(f"\n{r['name']} ({r['images']} images, OpenCV {r['opencv']}); bins {r['bins']}")
+    print(f"\n{r['name']} ({r['images']} images, {r.get('dictionary')}, OpenCV {r['opencv']}); "
+          f"size bins {r['bins']}, angle bins {r.get('angle_bins')}")
     for n, s in r["stats"].items():
         ms = f"{s['ms_per_image']:.2f} ms" if s["ms_per_image"] else ""
-        vis = f" visible {s['visible']}" if n == "ours" and sum(s["visible"]) else ""
-        print(f"  {n:16s} tp {s['tp_total']:5d} {s['tp']}  fp {s['fp_total']:4d} {s['fp']} {ms}{vis}")
+        vis = f" visible {s['visible']} {s.get('visible_angle')}" if n == "ours" and sum(s["visible"]) else ""
+        ang = f" {s['tp_angle']}" if "tp_angle" in s else ""
+        print(f"  {n:16s} tp {s['tp_total']:5d} {s['tp']}{ang}  fp {s['fp_total']:4d} {s['fp']} {ms}{vis}")
+    print(f"  (PNG decoding {r.get('png_decode_ms_per_image', 0):.2f} ms per image, in ours' ms)")
 PY
