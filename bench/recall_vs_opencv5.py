@@ -160,10 +160,11 @@ def main():
     stats = {n: {"tp": zero(), "fp": zero(), "visible": zero(), "tp_angle": zero_a(),
                  "visible_angle": zero_a(), "seconds": 0.0}
              for n in list(mine) + list(detectors)}
-    images, decode_s = 0, 0.0
+    images, all_images, decode_s = 0, 0, 0.0  # all_images: what `mctrack detect` read
     for k, cam in enumerate(cams):  # layout A: camera folders 0, 1, ... in header order
         folder = os.path.join(a.images, str(k))
         frames = sorted(int(f[:-4]) for f in os.listdir(folder) if f.endswith(".png"))
+        all_images += len(frames)
         for n in frames[:: a.every]:
             t0 = time.process_time()
             gray = cv2.imread(os.path.join(folder, f"{n}.png"), cv2.IMREAD_GRAYSCALE)
@@ -181,8 +182,10 @@ def main():
                 score(dets, t, true_ids, stats[name])
     cpu = dict((k, float(v)) for k, _, v in (p.partition("=") for p in a.ours_cpu.split(",") if p))
     for n, s in stats.items():
-        sec = s.pop("seconds") if n in detectors else cpu.get(n)
-        s["ms_per_image"] = 1e3 * sec / max(images, 1) if sec is not None else None
+        sec, count = s.pop("seconds"), images
+        if n not in detectors:  # `mctrack detect` read every image, --every thins the scoring
+            sec, count = cpu.get(n), all_images
+        s["ms_per_image"] = 1e3 * sec / max(count, 1) if sec is not None else None
         s["tp_total"], s["fp_total"] = sum(s["tp"]), sum(s["fp"])
     print(json.dumps({"name": a.name, "opencv": cv2.__version__, "images": images,
                       "dictionary": a.dictionary, "bins": BIN_NAMES, "angle_bins": ANGLE_NAMES,

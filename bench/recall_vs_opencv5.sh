@@ -98,7 +98,7 @@ for line in open(sys.argv[1]):
     for n, s in r["stats"].items():
         ms = f"{s['ms_per_image']:.2f} ms" if s["ms_per_image"] else ""
         vis = f" visible {s['visible']} {s.get('visible_angle')}" if n == "ours" and sum(s["visible"]) else ""
-        ang = f" {s['tp_angle']}" if "tp_angle" in s else ""
+        ang = f" {s['tp_angle']}" if sum(s.get("visible_angle", [])) else ""
         print(f"  {n:16s} tp {s['tp_total']:5d} {s['tp']}{ang}  fp {s['fp_total']:4d} {s['fp']} {ms}{vis}")
     print(f"  (PNG decoding {r.get('png_decode_ms_per_image', 0):.2f} ms per image, in ours' ms)")
 PY
