@@ -27,7 +27,8 @@ fi
 PY="$VENV/bin/python $SRC/bench/recall_vs_opencv5.py"
 : > "$WORK/results.jsonl"
 
-# Detects with our detector single-threaded: detect_ours NAME IMAGES OUT [ARGS]; CPU s to CPU_NAME.
+# Detects with our detector single-threaded: detect_ours NAME IMAGES OUT [ARGS]; appends
+# NAME=<CPU seconds> to $cpu.
 cpu=""
 detect_ours() {
   local name=$1 images=$2 out=$3
