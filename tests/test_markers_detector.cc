@@ -382,6 +382,43 @@ double ThreadCpuSeconds() {
   return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
+// OpenCV 4.6 ships its AprilTag dictionaries with maxCorrectionBits 0: one wrong bit (blur on
+// ~2 px modules) rejects the marker. GetDictionary restores what each dictionary's minimum
+// distance allows (OpenCV 4.7+'s values); the ArUco families keep theirs.
+TEST(MarkerDetector, AprilTagMarkersWithOneWrongBitAreCorrected) {
+  const std::vector<std::pair<std::string, int>> expected = {
+      {"APRILTAG_16h5", 2},  {"APRILTAG_25h9", 4}, {"APRILTAG_36h10", 4},
+      {"APRILTAG_36h11", 5}, {"4X4_50", 1},        {"6X6_250", 5}};
+  for (const auto& [name, bits] : expected)
+    EXPECT_EQ(GetDictionary(*DictionaryIdFromName(name))->maxCorrectionBits, bits) << name;
+  // One 36h11 marker, 8 x 7.5 px modules, axis-aligned; one inner module painted over.
+  test::SynthOptions so;
+  so.width = so.height = 100;
+  const int dict = *DictionaryIdFromName("APRILTAG_36h11");
+  test::SynthMarker m;
+  m.id = 5;
+  m.corners = {Eigen::Vector2d(20, 20), Eigen::Vector2d(80, 20), Eigen::Vector2d(80, 80),
+               Eigen::Vector2d(20, 80)};
+  cv::Mat img = RenderSynthMarkers(dict, {m}, so, 3);
+  const cv::Rect cell(20 + 3 * 7.5 + 1, 20 + 2 * 7.5 + 1, 6, 6);  // row 2, column 3
+  const bool was_dark = img.at<unsigned char>(cell.y + 3, cell.x + 3) < 125;
+  img(cell).setTo(was_dark ? so.white : so.black);
+  auto ids_found = [&](const cv::Ptr<cv::aruco::Dictionary>& d) {
+    std::vector<std::vector<cv::Point2f>> corners;
+    std::vector<int> ids;
+    cv::aruco::detectMarkers(img, d, corners, ids);
+    return ids;
+  };
+  cv::Ptr<cv::aruco::Dictionary> as_shipped = GetDictionary(dict);
+  as_shipped->maxCorrectionBits = 0;
+  EXPECT_TRUE(ids_found(as_shipped).empty());  // the flipped module is what rejects it
+  EXPECT_EQ(ids_found(GetDictionary(dict)), std::vector<int>{5});
+  const auto obs = MakeDetector("DICT_APRILTAG_36h11", CornerRefinement::kEdgeLines)->Detect(img);
+  ASSERT_EQ(obs.size(), 1u);
+  EXPECT_EQ(obs[0].id, 5);
+  for (int i = 0; i < 4; ++i) EXPECT_LT((obs[0].corners[i] - m.corners[i]).norm(), 0.3) << i;
+}
+
 TEST(MarkerDetector, EdgeLineRefinementIsFastAndAllocationFree) {
   test::SynthOptions so;
   so.width = so.height = 64;
