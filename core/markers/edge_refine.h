@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,10 @@ enum class EdgeLocator {
   kHalfLevel,     // 50% crossing between local dark and bright levels (default: least biased)
   kGradientPeak,  // peak of the directional derivative, sub-sample log-parabola fit
 };
+
+// A camera response's linear value of recorded level v (0..255), 0..255 scale: the one curve
+// EdgeLineOptions::response_gamma names, for the corner sampler's table and the images' LUT.
+inline double LinearFromRecorded(int v, double gamma) { return 255.0 * std::pow(v / 255.0, gamma); }
 
 struct EdgeLineOptions {
   EdgeLocator locator = EdgeLocator::kHalfLevel;

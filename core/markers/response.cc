@@ -38,7 +38,7 @@ cv::Mat ResponseLut8(double gamma) {
   cv::Mat lut(1, 256, CV_8U);
   for (int i = 0; i < 256; ++i)
     lut.at<unsigned char>(i) =
-        cv::saturate_cast<unsigned char>(std::lround(255.0 * std::pow(i / 255.0, gamma)));
+        cv::saturate_cast<unsigned char>(std::lround(LinearFromRecorded(i, gamma)));
   return lut;
 }
 

@@ -41,7 +41,7 @@ const float* ResponseTable(const EdgeLineOptions& o, EdgeLineScratch* sc) {
   if (sc->response_table.size() != 256 || sc->response_table_gamma != o.response_gamma) {
     sc->response_table.resize(256);
     for (int i = 0; i < 256; ++i)
-      sc->response_table[i] = static_cast<float>(255.0 * std::pow(i / 255.0, o.response_gamma));
+      sc->response_table[i] = static_cast<float>(LinearFromRecorded(i, o.response_gamma));
     sc->response_table_gamma = o.response_gamma;
   }
   return sc->response_table.data();
