@@ -24,6 +24,11 @@ int Err(int e) {
 
 FakeV4l2Device::FakeV4l2Device(FakeV4l2Config config) : config_(std::move(config)) {
   pixfmt_ = config_.formats.empty() ? 0 : config_.formats[0];
+  // OpenCV builds its codec list on first use behind a double-checked lock that TSan cannot see
+  // (imgcodecs is not instrumented). Produce encodes on the test thread while the source thread
+  // decodes, so build the list here, before any source thread exists: its creation orders them.
+  std::vector<uint8_t> warm;
+  cv::imencode(".jpg", cv::Mat(8, 8, CV_8UC1, cv::Scalar(0)), warm);
 }
 FakeV4l2Device::~FakeV4l2Device() = default;
 
