@@ -134,6 +134,8 @@ std::string ValidateCameras(const Calibration& cal) {
       return key + ".id: duplicate camera id '" + c.camera.id + "'";
     if (why = CheckPose(c.rig_from_camera); !why.empty()) return key + ".rig_from_camera: " + why;
     if (why = ValidateCameraIntrinsics(c.camera, key); !why.empty()) return why;
+    if (!(c.response_gamma >= 0.2 && c.response_gamma <= 5.0))  // the detections header's range
+      return key + ".response_gamma: " + Num(c.response_gamma) + " (limits 0.2..5)";
   }
   const int ref = cal.CameraIndex(cal.reference_camera);
   if (ref < 0) return "reference_camera: '" + cal.reference_camera + "' is not in cameras";

@@ -18,6 +18,7 @@ namespace {
 using config_internal::FormatDouble;
 
 using bind::Binder;
+using bind::Range;
 
 // The calibration.yaml table. Value checks that need several fields (camera model and its
 // coefficient count, unit quaternions, reference camera and marker) are in CameraFromFields,
@@ -66,6 +67,7 @@ Status YamlReader::Camera(const YAML::Node& n, const std::string& key,
               Binder::Required(b_.Integer("height", &h, 1, 1000000)),
               Binder::Required(b_.String("model", &model)), Binder::Required(Numbers("K", 4, &K)),
               Binder::Required(Numbers("dist", 8, &dist)),
+              b_.Number("response_gamma", &out->response_gamma, Range::Closed(0.2, 5.0)),
               b_.Custom("rig_from_camera",
                         [](const YAML::Node&, const std::string&) { return OkStatus(); })});
   if (!st.ok()) return st;
@@ -210,6 +212,8 @@ std::string CalibrationToYaml(const Calibration& cal) {
     s += "    K: " + List(config_internal::CameraK(c.camera)) + "\n";
     s += "    dist: " + List(config_internal::CameraDist(c.camera)) + "\n";
     s += "    rig_from_camera: " + Pose(c.rig_from_camera) + "\n";
+    if (c.response_gamma != 1.0)
+      s += "    response_gamma: " + FormatDouble(c.response_gamma) + "\n";
   }
   s += cal.objects.empty() ? "objects: []\n" : "objects:\n";
   for (const auto& o : cal.objects) {

@@ -89,8 +89,9 @@ struct DaemonCameraOptions {
   // The camera's response (tone curve), linear = 255 (recorded / 255)^response_gamma: the
   // corner estimator linearises the pixels it samples (EdgeLineOptions::response_gamma; the
   // image itself is searched as recorded). `mctrack detect --response-gamma auto` estimates it
-  // (the detections header's cameras[].response_gamma). 1: linear.
-  double response_gamma = 1.0;
+  // (the detections header's cameras[].response_gamma) and `recalibrate` writes it to the
+  // calibration. Unset: the calibration's (cameras[].response_gamma, 1 if absent).
+  std::optional<double> response_gamma;
 };
 
 // detector.*: dictionary, refinement, inverted -> markers; full_frame_every_n, refine_tracked ->
@@ -186,5 +187,13 @@ struct DaemonOptions {
 };
 
 Result<DaemonOptions> ReadDaemonConfig(const std::string& path);
+
+// cameras[k]'s response for its corner estimator: its own response_gamma if the config sets it,
+// else the calibration's cameras[].response_gamma (1 if the calibration has no such camera).
+inline double CameraResponseGamma(const DaemonOptions& o, size_t k) {
+  if (o.cameras[k].response_gamma) return *o.cameras[k].response_gamma;
+  const int c = o.calibration.CameraIndex(o.cameras[k].id);
+  return c >= 0 ? o.calibration.cameras[c].response_gamma : 1.0;
+}
 
 }  // namespace mct

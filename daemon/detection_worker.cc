@@ -33,6 +33,8 @@ Result<std::unique_ptr<DetectionWorker>> DetectionWorker::Create(
   w->gate_ = gate;
   w->recorder_ = recorder;
   w->detector_ = std::move(*detector);
+  w->tracking_options_ = to;
+  w->response_gamma_ = options.markers.edge_lines.response_gamma;
   w->quads_.reserve(64);  // predicted + discovered markers of one frame: no growth per frame
   w->found_.reserve(64);
   return w;
@@ -75,6 +77,7 @@ void DetectionWorker::Run() {
       continue;
     }
     const std::shared_ptr<const RigSnapshot> rig = Snapshot();
+    if (!options_.response_gamma && rig->generation != response_generation_) FollowResponse(*rig);
     // What Push swapped back is an empty shell, unless it was a dropped item: refill the shell
     // with recycled storage (bounded_queue.h).
     if (!item.has_storage()) out_->TakeSpare(&item);
@@ -126,6 +129,26 @@ void DetectionWorker::Run() {
       background_.fetch_add(1, std::memory_order_relaxed);
     frame.Reset();  // the buffer is free for the camera again
   }
+}
+
+void DetectionWorker::FollowResponse(const RigSnapshot& rig) {
+  response_generation_ = rig.generation;
+  const double g = rig.calibration.cameras[rig.calibration_index[options_.camera]].response_gamma;
+  if (g == response_gamma_) return;
+  // The corner estimator's response table is part of the detector's options: a new detector
+  // (allocates; only on a reload that changed it). Its tracking counters start again.
+  MarkerDetectorOptions m = options_.markers;
+  m.edge_lines.response_gamma = g;
+  auto d = TrackingDetector::Create(m, tracking_options_);
+  if (!d.ok()) {
+    spdlog::error("{}: response gamma {} of the calibration not applied: {}",
+                  source_->config().camera_id, g, d.error().message);
+    return;
+  }
+  detector_ = std::move(*d);
+  spdlog::info("{}: corner estimator response gamma {} -> {} (the calibration's)",
+               source_->config().camera_id, response_gamma_, g);
+  response_gamma_ = g;
 }
 
 std::shared_ptr<const RigSnapshot> DetectionWorker::Snapshot() {

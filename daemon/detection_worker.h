@@ -30,7 +30,11 @@ class Recorder;
 
 struct DetectionWorkerOptions {
   int camera = 0;  // daemon camera index
+  // markers.edge_lines.response_gamma: the camera's response at start. Unless response_gamma
+  // (the config's cameras[i].response_gamma) fixes it, it follows the calibration: a reloaded
+  // calibration with another cameras[].response_gamma rebuilds the detector (once per reload).
   MarkerDetectorOptions markers;
+  std::optional<double> response_gamma;
   // full_frame_every_n, refine_tracked; full_frame_phase staggers the cameras' periodic full
   // frames. Create() sets defer_full_frame (a discovery is given) and, without roi_search, n = 1.
   TrackingDetectorOptions tracking;
@@ -97,6 +101,8 @@ class DetectionWorker {
   void ReadPredictions(int64_t trigger_ns, uint64_t generation);
   void SolveUnpredicted(const RigSnapshot& rig, const Camera& camera, size_t predicted,
                         CameraDetections* item) const;
+  // A new snapshot's response for this camera (options_.response_gamma unset).
+  void FollowResponse(const RigSnapshot& rig);
 
   DetectionWorkerOptions options_;
   capture::CameraSource* source_ = nullptr;
@@ -107,6 +113,9 @@ class DetectionWorker {
   SnapshotCache rig_;  // options_.snapshot_version
   std::shared_ptr<const RigSnapshot> Snapshot();
   std::unique_ptr<TrackingDetector> detector_;
+  TrackingDetectorOptions tracking_options_;  // what detector_ was made with
+  double response_gamma_ = 1.0;               // ... and its response
+  uint64_t response_generation_ = 0;          // the snapshot it was last compared with
   std::vector<PredictedQuad> quads_;
   std::vector<MarkerObservation> found_;  // the last discovery result
   std::atomic<bool> quit_{false};

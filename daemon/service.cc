@@ -97,7 +97,8 @@ Status Service::Impl::Build() {
     DetectionWorkerOptions wo;
     wo.camera = k;
     wo.markers = o.detector.markers;
-    wo.markers.edge_lines.response_gamma = o.cameras[k].response_gamma;
+    wo.markers.edge_lines.response_gamma = CameraResponseGamma(o, k);
+    wo.response_gamma = o.cameras[k].response_gamma;
     wo.tracking = o.detector.tracking;
     wo.roi_search = o.detector.roi_search;
     wo.frame_period_ns = period_ns;

@@ -37,6 +37,7 @@ Calibration RandomCalibration(uint64_t seed) {
     c.camera.params = {600 + u(rng), 600 + u(rng), 320 + u(rng), 240 + u(rng),         u(rng),
                        u(rng),       u(rng),       u(rng),       i == 2 ? 0.0 : u(rng)};
     c.rig_from_camera = i == 1 ? Rigid3d() : RandomPose(&rng);
+    if (i == 2) c.response_gamma = 2.0 + u(rng);  // the others linear: no key
     cal.cameras.push_back(c);
   }
   for (const char* id : {"wand", "0"}) {  // "0" must be quoted to stay a string
@@ -78,7 +79,10 @@ TEST(ConfigCalibration, RoundTripIsBitExact) {
     EXPECT_EQ(r->cameras[i].camera.model, cal.cameras[i].camera.model);
     EXPECT_EQ(r->cameras[i].camera.params, cal.cameras[i].camera.params);
     ExpectPoseBitEqual(cal.cameras[i].rig_from_camera, r->cameras[i].rig_from_camera);
+    EXPECT_EQ(r->cameras[i].response_gamma, cal.cameras[i].response_gamma);
   }
+  EXPECT_EQ(CalibrationToYaml(cal).find("response_gamma"),
+            CalibrationToYaml(cal).rfind("response_gamma"));  // cam2's only
   ASSERT_EQ(r->objects.size(), 2u);
   EXPECT_EQ(r->objects[1].id, "0");
   for (size_t o = 0; o < 2; ++o) {
@@ -141,6 +145,8 @@ TEST(ConfigCalibration, BadYamlNamesKey) {
       {"unknown_pose", edit("t: [0.5, -0.1, 0.25]", "t: [0.5, -0.1, 0.25]\n      s: 1"),
        "cameras[1].rig_from_camera.s: unknown key"},
       {"missing", edit("    width: 640\n", ""), "cameras[0].width: missing"},
+      {"response", edit("    height: 800\n", "    height: 800\n    response_gamma: 0.1\n"),
+       "cameras[1].response_gamma"},
       {"format", edit("mctrack-calibration", "other"), ":2: format: must be"},
       {"version", edit("version: 1", "version: 2"), ":3: version: unsupported"},
       {"K", edit("[400.0, 400.0, 640.0, 400.0]", "[400.0, 400.0, 640.0]"),

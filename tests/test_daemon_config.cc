@@ -208,14 +208,29 @@ TEST_F(DaemonConfigTest, ValueErrorsNameTheKeyAndLine) {
       "cameras[1].params", "must equal cameras[0]'s");
 }
 
-// cameras[i].response_gamma: the camera's tone curve for its corner estimator (default linear).
+// cameras[i].response_gamma: the camera's tone curve for its corner estimator. Unset: the
+// calibration's cameras[].response_gamma (what `recalibrate` wrote), linear if it has none.
 TEST_F(DaemonConfigTest, CameraResponseGamma) {
   auto d = Read(kMinimal);
   ASSERT_TRUE(d.ok()) << d.error().message;
-  EXPECT_EQ(d->cameras[0].response_gamma, 1.0);
+  EXPECT_FALSE(d->cameras[0].response_gamma.has_value());
+  EXPECT_EQ(CameraResponseGamma(*d, 0), 1.0);
   auto g = Read(Append("    response_gamma: 2.18\n"));
   ASSERT_TRUE(g.ok()) << g.error().message;
   EXPECT_EQ(g->cameras[0].response_gamma, 2.18);
+  EXPECT_EQ(CameraResponseGamma(*g, 0), 2.18);
+  // The calibration's, unless the config sets one.
+  std::string cal = Calib();
+  const std::string cam0 = "rig_from_camera: {q: [1.0, 0.0, 0.0, 0.0], t: [0.0, 0.0, 0.0]}\n";
+  ASSERT_NE(cal.find(cam0), std::string::npos);
+  dir_.Write("calibration.yaml",
+             cal.replace(cal.find(cam0), cam0.size(), cam0 + "    response_gamma: 1.7\n"));
+  auto c = Read(kMinimal);
+  ASSERT_TRUE(c.ok()) << c.error().message;
+  EXPECT_EQ(CameraResponseGamma(*c, 0), 1.7);
+  auto both = Read(Append("    response_gamma: 2.18\n"));
+  ASSERT_TRUE(both.ok()) << both.error().message;
+  EXPECT_EQ(CameraResponseGamma(*both, 0), 2.18);
   ExpectError(Append("    response_gamma: 9\n"), "cameras[0].response_gamma", "5");
   ExpectError(Append("    response_gamma: 0\n"), "cameras[0].response_gamma", "0.2");
 }

@@ -1,7 +1,5 @@
 // mctrack detect: layout-A image folder -> detections JSON Lines (format B).
-#include <charconv>
 #include <cstdio>
-#include <sstream>
 
 #include "config/detections_io.h"
 #include "config/output_set.h"
@@ -23,26 +21,6 @@ struct DetectArgs {
   bool overwrite = false;
 };
 
-// --response-gamma: "auto" (estimated per camera), G (every camera) or G0,G1,... (per camera in
-// folder order).
-Status ParseResponseGamma(const std::string& text, DetectFolderOptions* o) {
-  if (text.empty()) return OkStatus();
-  if (text == "auto") {
-    o->estimate_response = true;
-    return OkStatus();
-  }
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    double g = 0.0;
-    const auto r = std::from_chars(item.data(), item.data() + item.size(), g);
-    if (r.ec != std::errc() || r.ptr != item.data() + item.size() || !(g >= 0.2 && g <= 5.0))
-      return MakeError("bad --response-gamma '" + item + "' (auto, or numbers in [0.2, 5])");
-    o->response_gamma.push_back(g);
-  }
-  return OkStatus();
-}
-
 int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
   if (auto s = CheckOutputFile(a.out, a.overwrite); !s.ok()) return Fail(cmd, s.error().message);
@@ -62,18 +40,7 @@ int Detect(const DetectArgs& a) {
   std::vector<ResponseEstimateSummary> estimates;
   auto session = DetectImageFolder(a.input, o, &estimates);
   if (!session.ok()) return Fail(cmd, session.error().message);
-  for (size_t c = 0; c < estimates.size(); ++c) {
-    const ResponseEstimateSummary& e = estimates[c];
-    if (e.ok && e.linear)
-      std::printf("%s: response linear (estimate %.3f +- %.3f cannot be told from 1)\n",
-                  session->cameras[c].id.c_str(), e.estimate, e.gamma_se);
-    else if (e.ok)
-      std::printf("%s: response gamma %.3f +- %.3f (%d markers, %d border samples)\n",
-                  session->cameras[c].id.c_str(), e.gamma, e.gamma_se, e.markers_used, e.samples);
-    else
-      std::printf("%s: response not estimated, kept linear: %s\n", session->cameras[c].id.c_str(),
-                  e.why.c_str());
-  }
+  PrintResponseEstimates(*session, estimates);
   std::string backup;
   if (auto s = KeepBackup(a.out, &backup); !s.ok()) return Fail(cmd, s.error().message);
   if (auto s = WriteDetections(a.out, *session); !s.ok()) return Fail(cmd, s.error().message);

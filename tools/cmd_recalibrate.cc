@@ -36,6 +36,7 @@ struct RecalibrateArgs {
   std::optional<double> marker_size;
   std::string marker_sizes;
   bool inverted = false;
+  std::string response_gamma;  // --response-gamma (image folders): as `mctrack detect`'s
   MapperOptions mapper;
   CertificateOptions certificate;
   std::string measured;  // --measured A-B:metres or A:metres
@@ -179,7 +180,11 @@ Result<DetectionSession> DetectFolder(const RecalibrateArgs& a) {
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return sizes.error();
   o.marker_sizes = *sizes;
-  return DetectImageFolder(a.input, o);
+  if (auto s = ParseResponseGamma(a.response_gamma, &o); !s.ok()) return s.error();
+  std::vector<ResponseEstimateSummary> estimates;
+  auto session = DetectImageFolder(a.input, o, &estimates);
+  if (session.ok()) PrintResponseEstimates(*session, estimates);
+  return session;
 }
 
 // Detections file input: the detection flags either apply (sizes override the file's) or are
@@ -188,6 +193,10 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a, Detection
   if (a.inverted)
     return MakeError("--inverted applies to an image folder; '" + a.input +
                      "' holds detections already made");
+  if (!a.response_gamma.empty())
+    return MakeError("--response-gamma applies to an image folder; '" + a.input +
+                     "' holds detections already made (its header says what response each "
+                     "camera's were made with: cameras[].response_gamma)");
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return sizes.error();
   if (a.marker_size && !(std::isfinite(*a.marker_size) && *a.marker_size > 0.0))
@@ -432,6 +441,11 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "Per-id sizes, e.g. 17:0.025,18:0.03 (override a detections file's)");
   sub->add_flag("--inverted", a->inverted,
                 "Detect inverted (white-on-black) markers (image folders only)");
+  sub->add_option("--response-gamma", a->response_gamma,
+                  "Image folders only: the cameras' response, as `mctrack detect "
+                  "--response-gamma` (auto, G or G0,G1,...; default linear). Either way the "
+                  "response the detections were made with goes into calibration.yaml "
+                  "(cameras[].response_gamma), which mctrackd's corner estimator then uses");
   MapperOptions& m = a->mapper;
   sub->add_option("--reference-camera", m.reference_camera,
                   "Camera whose frame is the rig frame (default: the first)");

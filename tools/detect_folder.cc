@@ -5,6 +5,7 @@
 #include <atomic>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -15,6 +16,40 @@
 #include "tools/common.h"
 
 namespace mct::tools {
+
+Status ParseResponseGamma(const std::string& text, DetectFolderOptions* o) {
+  if (text.empty()) return OkStatus();
+  if (text == "auto") {
+    o->estimate_response = true;
+    return OkStatus();
+  }
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    double g = 0.0;
+    const auto r = std::from_chars(item.data(), item.data() + item.size(), g);
+    if (r.ec != std::errc() || r.ptr != item.data() + item.size() || !(g >= 0.2 && g <= 5.0))
+      return MakeError("bad --response-gamma '" + item + "' (auto, or numbers in [0.2, 5])");
+    o->response_gamma.push_back(g);
+  }
+  return OkStatus();
+}
+
+void PrintResponseEstimates(const DetectionSession& session,
+                            const std::vector<ResponseEstimateSummary>& estimates) {
+  for (size_t c = 0; c < estimates.size(); ++c) {
+    const ResponseEstimateSummary& e = estimates[c];
+    if (e.ok && e.linear)
+      std::printf("%s: response linear (estimate %.3f +- %.3f cannot be told from 1)\n",
+                  session.cameras[c].id.c_str(), e.estimate, e.gamma_se);
+    else if (e.ok)
+      std::printf("%s: response gamma %.3f +- %.3f (%d markers, %d border samples)\n",
+                  session.cameras[c].id.c_str(), e.gamma, e.gamma_se, e.markers_used, e.samples);
+    else
+      std::printf("%s: response not estimated, kept linear: %s\n", session.cameras[c].id.c_str(),
+                  e.why.c_str());
+  }
+}
 
 // Strict: each entry is exactly ID:SIZE (no trailing characters, no overflow, size finite > 0).
 Result<std::map<int, double>> ParseMarkerSizes(const std::string& text) {

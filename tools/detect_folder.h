@@ -33,6 +33,13 @@ Result<DetectionSession> DetectImageFolder(
     const std::string& dir, const DetectFolderOptions& options,
     std::vector<ResponseEstimateSummary>* estimates = nullptr);
 
+// --response-gamma of detect and recalibrate: "auto" (estimate_response), G (every camera) or
+// G0,G1,... (per camera in folder order), each in [0.2, 5]; empty: linear.
+Status ParseResponseGamma(const std::string& text, DetectFolderOptions* o);
+// One line per camera of DetectImageFolder's estimates (none without estimate_response).
+void PrintResponseEstimates(const DetectionSession& session,
+                            const std::vector<ResponseEstimateSummary>& estimates);
+
 // "17:0.025,18:0.03" -> {17: 0.025, 18: 0.03}
 Result<std::map<int, double>> ParseMarkerSizes(const std::string& text);
 

@@ -24,6 +24,9 @@ std::array<Eigen::Vector3d, 4> MarkerCorners(double side);
 struct CalibratedCamera {
   Camera camera;
   Rigid3d rig_from_camera;
+  // The camera's response (tone curve) its detections were made with, linear light =
+  // 255 (recorded / 255)^response_gamma (DetectionSession::response_gamma); 1: linear.
+  double response_gamma = 1.0;
 };
 
 struct MarkerPlacement {

@@ -386,8 +386,9 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   cal.reference_camera = ref_id;
   for (int c = 0; c < num_cams; ++c)
     if (st.camera_mapped[c])
-      cal.cameras.push_back(
-          {st.cameras[c], c == ref_cam ? Rigid3d() : st.camera_from_rig[c].Inverse()});
+      cal.cameras.push_back({st.cameras[c],
+                             c == ref_cam ? Rigid3d() : st.camera_from_rig[c].Inverse(),
+                             session.ResponseGamma(c)});
   RigidObject object;
   object.id = options.object_id;
   object.reference_marker = markers.reference_marker;

@@ -230,7 +230,8 @@ Result<MultiObjectResult> JointAdjust(const DetectionSession& session,
   sum.frames_posed = static_cast<int>(frames_posed.size());
   for (size_t c = 0; c < st.cameras.size(); ++c)
     if (st.camera_mapped[c])
-      res.calibration.cameras.push_back({st.cameras[c], st.camera_from_rig[c].Inverse()});
+      res.calibration.cameras.push_back(
+          {st.cameras[c], st.camera_from_rig[c].Inverse(), session.ResponseGamma(c)});
   return out;
 }
 

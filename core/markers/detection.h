@@ -40,6 +40,9 @@ struct DetectionSession {
     auto it = marker_sizes.find(id);
     return it == marker_sizes.end() ? marker_size : it->second;
   }
+  double ResponseGamma(size_t camera) const {
+    return camera < response_gamma.size() ? response_gamma[camera] : 1.0;
+  }
 };
 
 }  // namespace mct

@@ -100,10 +100,19 @@ yaml.safe_dump(c, open(sys.argv[2], "w"))
 PY
 kill -HUP $PID
 wait_log "reload rejected, calibration $first_id keeps running: .*is on both objects" 5
-# SIGHUP with a good (changed) calibration: taken from the next frame set on.
-cat "$WORK/cal.good" > "$CAL"; echo "# edited" >> "$CAL"
+# SIGHUP with a good (changed) calibration: taken from the next frame set on. The change is
+# cam0's response (as `recalibrate` writes it from `detect --response-gamma`): the config does
+# not set one, so cam0's detector follows the calibration.
+python3 - "$WORK/cal.good" "$CAL" <<'PY'
+import sys, yaml
+c = yaml.safe_load(open(sys.argv[1]))
+c["cameras"][0]["response_gamma"] = 2.2
+yaml.safe_dump(c, open(sys.argv[2], "w"))
+PY
 kill -HUP $PID
 wait_log "in use from the next frame set" 5
+wait_log "cam0: corner estimator response gamma 1 -> 2.2 (the calibration's)" 5
+grep -q "cam[12]: corner estimator response gamma" "$WORK/log" && fail "cam1/cam2 changed response"
 new_id=$(grep -o "calibration [0-9a-f]\{16\} in use" "$WORK/log" | tail -1 | cut -d' ' -f2)
 [ "$new_id" != "$first_id" ] || fail "calibration id did not change"
 # Tracking on it within 1.5 s (polled).

@@ -31,6 +31,28 @@ head -1 "$WORK/given.jsonl" | python3 -c '
 import json, sys; h = json.loads(sys.stdin.readline())
 sys.exit(0 if [c.get("response_gamma") for c in h["cameras"]] == [2.2] * 5 else 1)' \
   || fail "--response-gamma 2.2 not written per camera"
+# recalibrate carries each camera's response into calibration.yaml (mctrackd's corner estimator
+# takes it from there); from an image folder it takes the same option; a detections file says
+# its own, so the option is refused there. Exit 0 or 3 (a certificate `failed` on 16 frame sets
+# still writes its outputs).
+rc=0; "$MCTRACK" recalibrate "$WORK/auto.jsonl" --out "$WORK/cal_auto" >/dev/null 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate auto.jsonl: exit $rc"
+rc=0; "$MCTRACK" recalibrate "$WORK/g/images" "${DET[@]}" --response-gamma 2.2 --out "$WORK/cal_given" \
+  > "$WORK/cal_given.txt" 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate --response-gamma 2.2: exit $rc: $(tail -3 "$WORK/cal_given.txt")"
+python3 - "$WORK/auto.jsonl" "$WORK/cal_auto/calibration.yaml" "$WORK/cal_given/calibration.yaml" <<'PY' || fail "response in calibration.yaml"
+import json, sys, yaml
+h = json.loads(open(sys.argv[1]).readline())
+want = {c["id"]: c.get("response_gamma", 1.0) for c in h["cameras"]}
+got = {c["id"]: c.get("response_gamma", 1.0) for c in yaml.safe_load(open(sys.argv[2]))["cameras"]}
+print("header", want, "calibration", got)
+assert got and all(got[k] == want[k] for k in got), "calibration's response differs from the header's"
+assert any(v != 1.0 for v in got.values()), "no estimated response reached the calibration"
+given = yaml.safe_load(open(sys.argv[3]))["cameras"]
+assert given and all(c.get("response_gamma") == 2.2 for c in given), given
+PY
+expect_fail "applies to an image folder" "$MCTRACK" recalibrate "$WORK/auto.jsonl" --response-gamma 2.2 --out "$WORK/x"
+expect_fail "--response-gamma" "$MCTRACK" recalibrate "$WORK/g/images" "${DET[@]}" --response-gamma 0.1 --out "$WORK/x"
 # A linear camera stays linear: no key, the same detections as without the option.
 "$MCTRACK" simulate --preset paper-r0.9 --frames 16 --out "$WORK/l" >/dev/null 2>&1
 "$MCTRACK" detect "$WORK/l/images" "${DET[@]}" --response-gamma auto --out "$WORK/l_auto.jsonl" >/dev/null 2>&1
