@@ -50,11 +50,19 @@ TEST(MappingObjects, TwoObjectsListedEachWithinTheSingleObjectBounds) {
   const MappingSynth s = Session(2);
   MultiObjectOptions o;
   o.objects = Parse("object:0-7,tool1:10-17");
-  auto r = RunMultiObjectMapper(s.session, o);
+  // The response each camera's corners were made with goes into the calibration (the corners
+  // are used as they are).
+  DetectionSession session = s.session;
+  session.response_gamma = {1.0, 2.2, 1.0, 1.0, 1.5};
+  auto r = RunMultiObjectMapper(session, o);
   ASSERT_TRUE(r.ok()) << r.error().message;
   const MapperResult& res = r->result;
   ASSERT_EQ(res.calibration.objects.size(), 2u);
-  EXPECT_EQ(res.calibration.cameras.size(), 5u);
+  ASSERT_EQ(res.calibration.cameras.size(), 5u);
+  for (size_t c = 0; c < 5; ++c) {
+    EXPECT_EQ(res.calibration.cameras[c].camera.id, session.cameras[c].id);
+    EXPECT_EQ(res.calibration.cameras[c].response_gamma, session.response_gamma[c]);
+  }
   for (const auto& obj : res.calibration.objects) EXPECT_EQ(obj.markers.size(), 8u);
   EXPECT_EQ(res.calibration.objects[1].reference_marker, 10);
   ExpectObjectAccurate(s, res, 0);
