@@ -12,3 +12,7 @@ if(TARGET bench_imaging AND TARGET mct_test_support_threaded)
 elseif(TARGET bench_imaging)
   set_target_properties(bench_imaging PROPERTIES EXCLUDE_FROM_ALL ON)  # MCT_BUILD_TESTS=OFF
 endif()
+# The recall diagnostic reads PNGs and calls aruco directly.
+if(TARGET bench_recall_stages)
+  target_link_libraries(bench_recall_stages PRIVATE opencv_imgcodecs opencv_aruco)
+endif()

@@ -137,7 +137,11 @@ struct MarkerDetector::Impl {
   mutable std::vector<int> cv_ids;
   mutable std::vector<std::vector<cv::Point2f>> cv_rejected;     // candidates 4.6 did not decode
   mutable std::vector<std::array<Eigen::Vector2d, 4>> rejected;  // the same in full-image px
-  int rescue_max_errors = 0;  // OpenCV's own allowance: border + correctable inner bits
+  // OpenCV's own decoding allowance, as module counts: border errors up to
+  // maxErroneousBitsInBorderRate x n^2, inner ones up to maxCorrectionBits x errorCorrectionRate;
+  // the rescue's decoding takes their sum.
+  int border_allowance = 0, inner_allowance = 0;
+  int rescue_max_errors = 0;
   mutable std::vector<int> order;
   mutable EdgeLineScratch scratch;
   mutable int edge_fallbacks = 0;
@@ -146,7 +150,8 @@ struct MarkerDetector::Impl {
   mutable int unverified = 0;
   mutable int wrong_ids = 0;
   mutable int rescued = 0;
-  mutable int rescued_last = 0;  // by the last FinishObservations
+  mutable int rescued_last = 0;              // by the last FinishObservations
+  mutable int rescued_within_allowance = 0;  // rescued with > 1 module off (RescueVerifies)
 };
 
 MarkerDetector::MarkerDetector() : impl_(std::make_unique<Impl>()) {}
@@ -188,9 +193,10 @@ Result<std::unique_ptr<MarkerDetector>> MarkerDetector::Create(
   // errors up to maxErroneousBitsInBorderRate x n^2, inner ones up to maxCorrectionBits x
   // errorCorrectionRate (4X4_50: 5 + 0).
   const int n = im.dictionary->markerSize;
-  im.rescue_max_errors =
-      static_cast<int>(n * n * im.params->maxErroneousBitsInBorderRate) +
+  im.border_allowance = static_cast<int>(n * n * im.params->maxErroneousBitsInBorderRate);
+  im.inner_allowance =
       static_cast<int>(im.dictionary->maxCorrectionBits * im.params->errorCorrectionRate);
+  im.rescue_max_errors = im.border_allowance + im.inner_allowance;
   // Detect's per-call index: grown only by a frame with more decoded candidates than any before,
   // which under load happened after the warm-up (4 allocations on a detection thread in
   // DaemonAlloc); 1024 candidates (4 kB) is more than any image here decodes.
@@ -365,14 +371,39 @@ void MarkerDetector::RescueRejected(const cv::Mat& gray, const Camera* camera, s
     const MarkerBits& bits = im.bits[d.id];
     if (!RefineCornersEdgeLines(gray, camera, &bits, im.edge_options, &im.scratch, &obs.corners))
       continue;
-    if (!ModulesVerifyWithContrast(gray, obs.corners, bits, im.options.inverted, 1,
-                                   im.edge_options.min_contrast) ||
+    int within_allowance = 0;
+    if (!RescueVerifies(gray, obs.corners, bits, &within_allowance) ||
         !IdentityHolds(gray, obs.corners, im.modules, d.id, im.options.inverted))
       continue;
+    im.rescued_within_allowance += within_allowance;
     out->push_back(obs);
   }
   im.rescued_last = static_cast<int>(out->size() - decoded);
   im.rescued += im.rescued_last;
+}
+
+// A rescued quad verifies at its fitted corners as a tracked marker does (at most 1 module off,
+// at the edge-line contrast), or as OpenCV itself accepts a decoded candidate: border and inner
+// modules off within its allowance (border_allowance / inner_allowance). The second is what
+// 8 x 8-module markers of 13-15 px need: at ~1.8 px per module under the blur an isolated module
+// reads wrong at 5 bilinear samples even at the exact corners (paper-r1.3, 6X6_250: all 29
+// markers OpenCV 5.0's small set-up found and the rescue lost had 2-10 modules off at the fitted
+// corners, 1-7 at the true ones, and the right id decoded). Either polarity if inverted.
+// *within_allowance: 1 if only the second held.
+bool MarkerDetector::RescueVerifies(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& c,
+                                    const MarkerBits& bits, int* within_allowance) const {
+  const Impl& im = *impl_;
+  const ModuleCheckSummary check = CheckModules(gray, c, bits);
+  const ModuleCheckSummary inv = im.options.inverted ? check.Inverted() : ModuleCheckSummary{};
+  bool tracked = false, opencv = false;
+  for (const ModuleCheckSummary* m : {&check, &inv}) {
+    if (!m->valid || m->contrast < im.edge_options.min_contrast) continue;
+    tracked = tracked || m->errors <= 1;
+    opencv = opencv ||
+             (m->border_errors <= im.border_allowance && m->InnerErrors() <= im.inner_allowance);
+  }
+  *within_allowance = !tracked && opencv ? 1 : 0;
+  return tracked || opencv;
 }
 
 bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, int id,
@@ -403,5 +434,6 @@ int MarkerDetector::overlaps_merged() const { return impl_->overlaps_merged; }
 int MarkerDetector::unverified_dropped() const { return impl_->unverified; }
 int MarkerDetector::wrong_ids_dropped() const { return impl_->wrong_ids; }
 int MarkerDetector::rejected_rescued() const { return impl_->rescued; }
+int MarkerDetector::rescued_within_allowance() const { return impl_->rescued_within_allowance; }
 
 }  // namespace mct

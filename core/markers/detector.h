@@ -54,13 +54,13 @@ struct MarkerDetectorOptions {
   int pixels_per_module = 4;
   // Candidates OpenCV 4.6 fails to decode (its nearest-neighbour read of 4 px per module, no
   // cell margin) read again from their module centres (DecodeModules, within 4.6's own error
-  // allowance), edge-line fitted and kept if they verify as a tracked marker does and no other
-  // id fits better (MarkerDetector::RescueRejected). Recall bench: 275 / 26 / 177 / 555 ->
-  // 303 / 120 / 254 / 574 true markers, no new false positive (PyPI OpenCV 5.0 set up for small
-  // markers: 291 / 29 / 214 / 574). Off by default: the markers it adds are the oblique and
-  // blurred ones the edge-line estimator biases outward (paper-r1.3: +0.3 to +2 % in size), which
-  // lifts MarkerAccuracy.SmallMarkersAreNotShrunk's mean to +0.035 % (limit 0.02 %) until the
-  // estimator handles them (issue 9 item 2). Needs kEdgeLines.
+  // allowance), edge-line fitted and kept if they verify as a tracked marker does or within
+  // OpenCV's decoding allowance, and no other id fits better (MarkerDetector::RescueRejected).
+  // Recall bench: 275 / 26 / 177 / 555 -> 303 / 120 / 254 / 574 true markers, no new false positive
+  // (PyPI OpenCV 5.0 set up for small markers: 291 / 29 / 214 / 574). Off by default: the markers
+  // it adds are the oblique and blurred ones the edge-line estimator biases outward (paper-r1.3:
+  // +0.3 to +2 % in size), which lifts MarkerAccuracy.SmallMarkersAreNotShrunk's mean to +0.035 %
+  // (limit 0.02 %) until the estimator handles them (issue 9 item 2). Needs kEdgeLines.
   bool rescue_rejected = false;
   EdgeLineOptions edge_lines;  // used by kEdgeLines
   bool Check(std::string* why) const;
@@ -105,6 +105,9 @@ class MarkerDetector {
   // Detections (since Create) of quads OpenCV 4.6 failed to decode, read from their module
   // centres instead and verified at their edge-line corners (RescueRejected).
   int rejected_rescued() const;
+  // Of those, the ones that verified only within OpenCV's own decoding allowance (more than 1
+  // module off at the fitted corners; RescueVerifies).
+  int rescued_within_allowance() const;
 
  private:
   MarkerDetector();
@@ -114,6 +117,8 @@ class MarkerDetector {
   void KeepRejected(const cv::Point& offset) const;
   void RescueRejected(const cv::Mat& gray, const Camera* camera, size_t first,
                       std::vector<MarkerObservation>* out) const;
+  bool RescueVerifies(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& corners,
+                      const MarkerBits& bits, int* within_allowance) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -73,9 +73,13 @@ ModuleCheckSummary Compare(const double* means, const MarkerBits& bits, int rota
   s.modules = total * total;
   s.contrast = light - dark;
   const double thr = 0.5 * (dark + light);
+  s.border_modules = total * total - bits.n * bits.n;
   for (int r = 0; r < total; ++r)
     for (int c = 0; c < total; ++c)
-      if ((means[r * total + c] > thr) != Bright(bits, rotation, r, c)) ++s.errors;
+      if ((means[r * total + c] > thr) != Bright(bits, rotation, r, c)) {
+        ++s.errors;
+        if (r == 0 || c == 0 || r == total - 1 || c == total - 1) ++s.border_errors;
+      }
   return s;
 }
 

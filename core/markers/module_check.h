@@ -15,13 +15,19 @@
 namespace mct {
 
 struct ModuleCheckSummary {
-  bool valid = false;     // the quad's modules could be sampled (inside the image, non-degenerate)
-  int modules = 0;        // (n + 2)^2
-  int errors = 0;         // modules whose colour disagrees with border + bits (black on white)
-  double contrast = 0.0;  // mean of expected-white minus expected-black modules (grey levels)
+  bool valid = false;      // the quad's modules could be sampled (inside the image, non-degenerate)
+  int modules = 0;         // (n + 2)^2
+  int errors = 0;          // modules whose colour disagrees with border + bits (black on white)
+  double contrast = 0.0;   // mean of expected-white minus expected-black modules (grey levels)
+  int border_modules = 0;  // the ring of (n + 2)^2 - n^2 modules around the bits ...
+  int border_errors = 0;   // ... and how many of `errors` are there (OpenCV counts them apart)
   // The same check for a white-on-black print: the two classes swap, their midpoint stays, so
   // every module's verdict flips.
-  ModuleCheckSummary Inverted() const { return {valid, modules, modules - errors, -contrast}; }
+  ModuleCheckSummary Inverted() const {
+    return {valid,     modules,        modules - errors,
+            -contrast, border_modules, border_modules - border_errors};
+  }
+  int InnerErrors() const { return errors - border_errors; }
 };
 
 // gray: CV_8UC1. bits: the marker's expected bits (black-on-white print; Inverted() for the
