@@ -1,9 +1,10 @@
 // Where our detector loses a marker that another detector finds (docs/benchmarks.md, "Where the
 // remaining markers are lost"): for each listed truth marker, the stage of our pipeline that
 // drops it. Input lines "camera_index frame id x0 y0 x1 y1 x2 y2 x3 y3 angle side" (truth
-// corners, OpenCV order); images IMAGES/<camera_index>/<frame>.png. A diagnostic, not a benchmark.
-// Usage: bench_recall_stages IMAGES LIST DICTIONARY [--rescue]. Prints one line per marker and
-// the counts per stage.
+// corners, OpenCV order; bench/recall_lost.py writes them); images
+// IMAGES/<camera_index>/<frame>.png. A diagnostic, not a benchmark. Usage: bench_recall_stages
+// IMAGES LIST DICTIONARY [--rescue | --rescue-tracked]. Prints one line per marker and the counts
+// per stage.
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -46,11 +47,15 @@ int Errors(const cv::Mat& g, const Quad& q, const mct::MarkerBits& bits) {
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr, "usage: %s IMAGES LIST DICTIONARY [--rescue]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s IMAGES LIST DICTIONARY [--rescue | --rescue-tracked]\n",
+                 argv[0]);
     return 2;
   }
   const std::string images = argv[1], dict = argv[3];
-  const bool rescue = argc > 4 && std::string(argv[4]) == "--rescue";
+  // --rescue-tracked: the rescue's verification before it took OpenCV's allowance (<= 1 module).
+  const std::string mode = argc > 4 ? argv[4] : "";
+  const bool rescue = mode == "--rescue" || mode == "--rescue-tracked";
+  const bool tracked_only = mode == "--rescue-tracked";
   mct::MarkerDetectorOptions o;
   o.dictionary = dict;
   o.rescue_rejected = rescue;
@@ -70,8 +75,10 @@ int main(int argc, char** argv) {
   p->perspectiveRemovePixelPerCell = o.pixels_per_module;
   p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
   const int n = dictionary->markerSize;
-  const int allowance = static_cast<int>(n * n * p->maxErroneousBitsInBorderRate) +
-                        static_cast<int>(dictionary->maxCorrectionBits * p->errorCorrectionRate);
+  const int border_allowance = static_cast<int>(n * n * p->maxErroneousBitsInBorderRate);
+  const int inner_allowance =
+      static_cast<int>(dictionary->maxCorrectionBits * p->errorCorrectionRate);
+  const int allowance = border_allowance + inner_allowance;
   mct::EdgeLineScratch scratch;
   scratch.Reserve(o.edge_lines);
   std::map<std::string, int> counts;
@@ -105,7 +112,7 @@ int main(int argc, char** argv) {
       if (d < best) best = d, turn = tk, q = FromCv(c), decoded_id = k < acc.size() ? ids[k] : -1;
     }
     std::string stage;
-    int rough = -1, fitted = -1, at_truth = Errors(g, t, bits[id]);
+    int rough = -1, fitted = -1, fitted_border = -1, at_truth = Errors(g, t, bits[id]);
     mct::ModuleDecode dm;
     bool holds = false;
     double contrast = 0.0;
@@ -128,6 +135,7 @@ int main(int argc, char** argv) {
       if (refined) {
         const auto s = mct::CheckModules(g, f, bits[id]);
         fitted = s.valid ? s.errors : -1;
+        fitted_border = s.border_errors;
         contrast = s.contrast;
         holds = mct::IdentityHolds(g, f, modules, id, false);
       }
@@ -148,8 +156,9 @@ int main(int argc, char** argv) {
         stage = "b: rescue, errors > allowance";
       } else if (!refined) {
         stage = "d: rescue, fit failed";
-      } else if (fitted > 1) {
-        stage = "c: rescue, > 1 module off at fitted corners";
+      } else if (fitted > 1 && (tracked_only || fitted_border > border_allowance ||
+                                fitted - fitted_border > inner_allowance)) {
+        stage = "c: rescue, > 1 module off and beyond the allowance at fitted corners";
       } else if (contrast < o.edge_lines.min_contrast) {
         stage = "c: rescue, contrast";
       } else if (!holds) {
@@ -161,8 +170,8 @@ int main(int argc, char** argv) {
     ++counts[stage];
     std::printf(
         "%d %d id %d side %.1f angle %.0f | cand %.2f px dec %d | truth %d rough %d fitted %d"
-        " | decode %s id %d err %d (allow %d) | ours there %s | %s\n",
-        cam, frame, id, side, angle, best, decoded_id, at_truth, rough, fitted,
+        " (border %d) | decode %s id %d err %d (allow %d) | ours there %s | %s\n",
+        cam, frame, id, side, angle, best, decoded_id, at_truth, rough, fitted, fitted_border,
         dm.valid ? "ok" : "no", dm.id, dm.errors, allowance, there.c_str(), stage.c_str());
   }
   for (const auto& [s, c] : counts) std::printf("%4d  %s\n", c, s.c_str());

@@ -313,16 +313,17 @@ cv::Mat RenderGrid(int dict_id, double side, std::mt19937_64& rng, uint64_t seed
   return img;
 }
 
-GridRecall MeasureGrid(const MarkerDetector& det, int images) {
+GridRecall MeasureGrid(const MarkerDetector& det, int images,
+                       const std::string& dict_name = "4X4_50", double min_side = 10.0) {
   GridRecall r;
-  const int dict_id = *DictionaryIdFromName("4X4_50");
+  const int dict_id = *DictionaryIdFromName(dict_name);
   const cv::Ptr<cv::aruco::Dictionary> dict = GetDictionary(dict_id);
   const cv::Ptr<cv::aruco::DetectorParameters> defaults = cv::aruco::DetectorParameters::create();
   std::mt19937_64 rng(77);
   for (int k = 0; k < images; ++k) {
     std::vector<test::SynthMarker> grid;
-    const cv::Mat img =
-        RenderGrid(dict_id, 10.0 + 5.0 * k / std::max(1, images - 1), rng, 500 + 100 * k, &grid);
+    const cv::Mat img = RenderGrid(dict_id, min_side + 5.0 * k / std::max(1, images - 1), rng,
+                                   500 + 100 * k, &grid);
     if (std::getenv("MCT_DUMP_GRID"))
       cv::imwrite("/tmp/markers_grid" + std::to_string(k) + ".png", img);
     r.placed += static_cast<int>(grid.size());
@@ -358,7 +359,8 @@ TEST(MarkerDetector, FindsClosePackedSmallMarkers) {
 
 // The candidates OpenCV 4.6 fails to decode on the same grids (4 px per module, nearest
 // neighbour, no cell margin), read again from their module centres (rescue_rejected): measured
-// (2026-12-24) 169 of 200 with no wrong detection, against 101 without. Corners within 1.5 px
+// (2026-12-24) 169 of 200 with no wrong detection, against 101 without (175 since the rescue
+// also verifies within OpenCV's decoding allowance). Corners within 1.5 px
 // (CountMatches); the edge-line fit and the tracked-marker verification run on every one.
 TEST(MarkerDetector, RescuedCandidatesFindMoreClosePackedSmallMarkers) {
   MarkerDetectorOptions o = Options(CornerRefinement::kEdgeLines);
@@ -373,6 +375,31 @@ TEST(MarkerDetector, RescuedCandidatesFindMoreClosePackedSmallMarkers) {
   EXPECT_EQ(plain->rejected_rescued(), 0);
   EXPECT_GE(on.found, off.found + on.placed / 5);
   EXPECT_GE((*rescue)->rejected_rescued(), on.found - off.found);
+  EXPECT_LE(on.wrong, off.wrong);
+}
+
+// 8 x 8-module markers (6X6_250) of 13-18 px on the same grids: at 1.6-2.3 px per module under
+// the blur an isolated module reads wrong at 5 bilinear samples even at the exact corners, so a
+// rescued quad with 2-5 modules off at its fitted corners is kept when that is within OpenCV's
+// own decoding allowance (border / inner modules off, RescueVerifies) and no other id fits
+// better. Measured (2026-12-24): rescue on 172 of 200 (22 within the allowance), without the
+// allowance 150, rescue off 131 (OpenCV 4.6 defaults 98); no wrong detection in any.
+TEST(MarkerDetector, RescuedSixBySixMarkersVerifyWithinOpenCvsAllowance) {
+  MarkerDetectorOptions o = Options(CornerRefinement::kEdgeLines, "6X6_250");
+  o.rescue_rejected = true;
+  auto rescue = MarkerDetector::Create(o);
+  ASSERT_TRUE(rescue.ok());
+  const auto plain = MakeDetector("6X6_250", CornerRefinement::kEdgeLines);
+  const GridRecall on = MeasureGrid(**rescue, 4, "6X6_250", 13.0);
+  const GridRecall off = MeasureGrid(*plain, 4, "6X6_250", 13.0);
+  std::printf(
+      "close-packed 13-18 px 6X6_250: rescue on %d (wrong %d, rescued %d, %d within the "
+      "allowance), off %d (wrong %d), opencv 4.6 defaults %d\n",
+      on.found, on.wrong, (*rescue)->rejected_rescued(), (*rescue)->rescued_within_allowance(),
+      off.found, off.wrong, off.opencv_found);
+  EXPECT_EQ(plain->rescued_within_allowance(), 0);
+  EXPECT_GE((*rescue)->rescued_within_allowance(), on.placed / 20);
+  EXPECT_GE(on.found, off.found + on.placed * 3 / 20);  // without the allowance: 150 < 161
   EXPECT_LE(on.wrong, off.wrong);
 }
 
