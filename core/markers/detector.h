@@ -56,8 +56,9 @@ struct MarkerDetectorOptions {
   // cell margin) read again from their module centres (DecodeModules, within 4.6's own error
   // allowance), edge-line fitted and kept if they verify as a tracked marker does or within
   // OpenCV's decoding allowance, and no other id fits better (MarkerDetector::RescueRejected).
-  // Recall bench: 275 / 26 / 177 / 555 -> 303 / 120 / 254 / 574 true markers, no new false positive
-  // (PyPI OpenCV 5.0 set up for small markers: 291 / 29 / 214 / 574). Off by default: the markers
+  // Recall bench (4X4_50): 275 / 26 / 177 / 555 -> 308 / 123 / 258 / 574 true markers, no new
+  // false positive (PyPI OpenCV 5.0 set up for small markers: 291 / 29 / 214 / 574); 6X6_250 and
+  // APRILTAG_36h11 at 1.3 m 106 / 96 -> 172 / 198 (5.0: 131 / 120). Off by default: the markers
   // it adds are the oblique and blurred ones the edge-line estimator biases outward (paper-r1.3:
   // +0.3 to +2 % in size), which lifts MarkerAccuracy.SmallMarkersAreNotShrunk's mean to +0.035 %
   // (limit 0.02 %) until the estimator handles them (issue 9 item 2). Needs kEdgeLines.
