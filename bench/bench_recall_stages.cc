@@ -65,19 +65,10 @@ int main(int argc, char** argv) {
   const auto dictionary = mct::GetDictionary(dict_id);
   const auto bits = mct::DictionaryBits(dict_id);
   const auto modules = mct::DictionaryModules::FromBits(bits);
-  // The detector's own 4.6 parameters (MarkerDetector::Create).
-  auto p = cv::aruco::DetectorParameters::create();
-  p->minMarkerPerimeterRate = o.min_perimeter_rate;
-  p->adaptiveThreshWinSizeMin = o.threshold_window_min;
-  p->adaptiveThreshWinSizeMax = o.threshold_window_max;
-  p->adaptiveThreshWinSizeStep = o.threshold_window_step;
-  p->minMarkerDistanceRate = o.min_marker_distance_rate;
-  p->perspectiveRemovePixelPerCell = o.pixels_per_module;
-  p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
-  const int n = dictionary->markerSize;
-  const int border_allowance = static_cast<int>(n * n * p->maxErroneousBitsInBorderRate);
-  const int inner_allowance =
-      static_cast<int>(dictionary->maxCorrectionBits * p->errorCorrectionRate);
+  // The detector's own 4.6 parameters and allowance.
+  auto p = cv::makePtr<cv::aruco::DetectorParameters>((*det)->aruco_parameters());
+  const int border_allowance = (*det)->border_allowance();
+  const int inner_allowance = (*det)->inner_allowance();
   const int allowance = border_allowance + inner_allowance;
   mct::EdgeLineScratch scratch;
   scratch.Reserve(o.edge_lines);

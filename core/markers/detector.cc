@@ -435,5 +435,10 @@ int MarkerDetector::unverified_dropped() const { return impl_->unverified; }
 int MarkerDetector::wrong_ids_dropped() const { return impl_->wrong_ids; }
 int MarkerDetector::rejected_rescued() const { return impl_->rescued; }
 int MarkerDetector::rescued_within_allowance() const { return impl_->rescued_within_allowance; }
+const cv::aruco::DetectorParameters& MarkerDetector::aruco_parameters() const {
+  return *impl_->params;
+}
+int MarkerDetector::border_allowance() const { return impl_->border_allowance; }
+int MarkerDetector::inner_allowance() const { return impl_->inner_allowance; }
 
 }  // namespace mct

@@ -15,6 +15,10 @@
 #include "core/markers/detection.h"
 #include "core/markers/edge_refine.h"
 
+namespace cv::aruco {
+struct DetectorParameters;
+}
+
 namespace mct {
 
 enum class CornerRefinement {
@@ -109,6 +113,12 @@ class MarkerDetector {
   // Of those, the ones that verified only within OpenCV's own decoding allowance (more than 1
   // module off at the fitted corners; RescueVerifies).
   int rescued_within_allowance() const;
+  // The OpenCV 4.6 parameters detectMarkers runs with (the full frame's), and OpenCV's decoding
+  // allowance as module counts (border errors, correctable inner ones): for diagnostics that
+  // replay the pipeline (bench/bench_recall_stages.cc).
+  const cv::aruco::DetectorParameters& aruco_parameters() const;
+  int border_allowance() const;
+  int inner_allowance() const;
 
  private:
   MarkerDetector();
