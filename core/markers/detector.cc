@@ -352,8 +352,8 @@ void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camer
 // we did not were such rejected candidates, 31 of them with 0 modules off at 5 bilinear samples
 // per module). Each rejected quad at a place no detection holds is read again from its module
 // centres (DecodeModules) within OpenCV's own error allowance, then edge-line fitted and kept
-// only if it verifies as a tracked marker does (RefinePredicted's default: at most 1 module
-// disagrees, at the edge-line contrast) and no other reading fits better (IdentityHolds).
+// only if it verifies at the fitted corners (RescueVerifies: as a tracked marker does, or within
+// OpenCV's allowance) and no other reading fits better (IdentityHolds).
 void MarkerDetector::RescueRejected(const cv::Mat& gray, const Camera* camera, size_t first,
                                     std::vector<MarkerObservation>* out) const {
   Impl& im = *impl_;
