@@ -192,13 +192,16 @@ int AddObject(const AddObjectArgs& a) {
 }  // namespace
 
 bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptions& options,
-                         std::string* note, std::optional<mapping::BuiltHypotheses>* built) {
+                         std::string* note, std::optional<mapping::BuiltHypotheses>* built,
+                         std::optional<std::vector<PairRigidity>>* measured) {
   if (!options.objects.empty()) return true;
-  auto hyps = mapping::BuildHypotheses(session, options.mapper.tau_e);
+  auto hyps =
+      mapping::BuildHypotheses(session, options.mapper.tau_e, options.mapper.geometry_threads);
   if (!hyps.ok()) return false;  // the mapper reports the session's problem
   auto pairs = MeasurePairRigidity(session, hyps->set, options.rigidity);
   if (built) *built = std::move(*hyps);
   if (!pairs.ok()) return false;
+  if (measured) *measured = *pairs;
   // A loose pair that rigid pairs with more images outweigh (small markers seen together in a
   // few images) is not a second object: the single-object path maps it.
   for (const auto& p : SeparatingLoosePairs(*pairs)) {
@@ -221,7 +224,7 @@ bool WantsSeveralObjects(const DetectionSession& session, const MultiObjectOptio
 int RecalibrateObjects(const std::string& input, const std::string& out_dir, OutputSet* out,
                        const DetectionSession& session, const MultiObjectOptions& options,
                        const CertificateOptions& certificate, InstallTarget* target,
-                       const InstallArgs& install) {
+                       const InstallArgs& install, const std::vector<PairRigidity>* pairs) {
   const std::string cmd = "recalibrate";
   if (target && target->installed && !options.objects.empty()) {
     // A listed marker on an installed object that is not listed: refused before the work.
@@ -233,7 +236,7 @@ int RecalibrateObjects(const std::string& input, const std::string& out_dir, Out
     if (auto st = KeepInstalledObjects(*target->installed, &listed); !st.ok())
       return Fail(cmd, st.error().message + "; nothing done");
   }
-  auto r = RunMultiObjectMapper(session, options);
+  auto r = RunMultiObjectMapper(session, options, pairs);
   if (!r.ok()) return Fail(cmd, r.error().message);
   std::vector<std::string> names;
   if (target && target->installed && options.objects.empty())

@@ -247,19 +247,22 @@ int Recalibrate(const RecalibrateArgs& a) {
   // Several objects: listed, or found because some markers do not move rigidly together.
   MultiObjectOptions objects;
   objects.mapper = a.mapper;
+  objects.rigidity.geometry_threads = a.mapper.geometry_threads;
   if (!a.objects.empty()) {
     auto list = ParseObjectMarkers(a.objects);
     if (!list.ok()) return Fail(cmd, list.error().message);
     objects.objects = *list;
   }
   std::string note;
-  std::optional<mapping::BuiltHypotheses> built;  // the check's hypotheses, mapped from below
+  std::optional<mapping::BuiltHypotheses> built;   // the check's hypotheses, mapped from below
+  std::optional<std::vector<PairRigidity>> pairs;  // ... and its pairs, grouped from
   if (!a.objects.empty() ||
-      (a.group_objects && WantsSeveralObjects(*session, objects, &note, &built))) {
+      (a.group_objects && WantsSeveralObjects(*session, objects, &note, &built, &pairs))) {
     if (!note.empty()) std::printf("%s\n", note.c_str());
     if (!a.measured.empty()) return Fail(cmd, "--measured applies to one object");
     return RecalibrateObjects(a.input, a.out, set ? set->value().get() : nullptr, *session, objects,
-                              a.certificate, target ? &*target : nullptr, a.install);
+                              a.certificate, target ? &*target : nullptr, a.install,
+                              pairs ? &*pairs : nullptr);
   }
 
   MapperOptions mo = a.mapper;
@@ -453,7 +456,13 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "known to ~1 deg at 2 sigma (small markers seen by one or two cameras: "
                   "docs/benchmarks.md); 0: keep every frame set")
       ->capture_default_str();
-  sub->add_option("--threads", m.num_threads, "Solver threads (1 = bit-for-bit reproducible)")
+  sub->add_option("--threads", m.num_threads,
+                  "Bundle adjustment threads (1 = bit-for-bit reproducible)")
+      ->capture_default_str();
+  sub->add_option("--geometry-threads", m.geometry_threads,
+                  "Threads of the work around the bundle adjustment (frame poses, resection, "
+                  "re-checks, the certificate's fits; the same result for every count; 0: one "
+                  "per core)")
       ->capture_default_str();
   sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();
   sub->add_option("--object-id", m.object_id, "Id of the object in the output")

@@ -15,6 +15,7 @@
 #include "core/mapping/frame_check.h"
 #include "core/mapping/frame_poses.h"
 #include "core/mapping/hypotheses.h"
+#include "core/mapping/parallel.h"
 #include "core/mapping/state.h"
 
 namespace mct {
@@ -127,15 +128,22 @@ double NoisePx(const std::vector<double>& ss) {
   return std::sqrt(2.0 * Median(ss) / (2.0 * std::log(2.0)));
 }
 
-void EstimateNoise(const HypothesisSet& hyps, const MapState& st, Certificate* out) {
-  std::vector<double> ss;
-  std::vector<std::vector<double>> per_camera(st.cameras.size());
-  for (const Detection& d : hyps.detections) {
+// The fits on `threads` (each detection alone), collected in detection order.
+void EstimateNoise(const HypothesisSet& hyps, const MapState& st, int threads, Certificate* out) {
+  std::vector<double> fit(hyps.detections.size());
+  mapping::ForEachIndex(static_cast<int>(fit.size()), threads, [&](int k) {
+    const Detection& d = hyps.detections[k];
     Rigid3d start = d.camera_from_marker[0];
     if (st.frame_posed[d.frame] && mapping::DetectionMapped(st, d))
       start = st.camera_from_rig[d.camera] * st.rig_from_object[d.frame] *
               st.object_from_marker.at(d.marker);
-    const double e = FitMarkerAlone(st.cameras[d.camera], d, start);
+    fit[k] = FitMarkerAlone(st.cameras[d.camera], d, start);
+  });
+  std::vector<double> ss;
+  std::vector<std::vector<double>> per_camera(st.cameras.size());
+  for (size_t k = 0; k < fit.size(); ++k) {
+    const Detection& d = hyps.detections[k];
+    const double e = fit[k];
     if (!std::isfinite(e)) continue;
     ss.push_back(e);
     per_camera[d.camera].push_back(e);
@@ -145,52 +153,66 @@ void EstimateNoise(const HypothesisSet& hyps, const MapState& st, Certificate* o
   for (size_t c = 0; c < per_camera.size(); ++c) out->cameras[c].noise_px = NoisePx(per_camera[c]);
 }
 
-// Each image (frame, camera) with a mapped marker, posed alone with the map fixed.
-void FitImagesAlone(const HypothesisSet& hyps, const MapState& st, double huber_px,
+// Frame f's images (one camera each) with a mapped marker, each posed alone with the map fixed:
+// the squared errors of their counted corners, in detection order, with their camera.
+std::vector<std::pair<int, double>> FrameImagesAlone(const HypothesisSet& hyps, const MapState& st,
+                                                     int f, double huber_px) {
+  std::vector<std::pair<int, double>> out;
+  for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1];) {
+    const int cam = hyps.detections[k].camera;
+    std::vector<mapping::PoseObservation> obs;
+    Rigid3d start;
+    bool have_start = false;
+    for (; k < hyps.frame_begin[f + 1] && hyps.detections[k].camera == cam; ++k) {
+      const Detection& d = hyps.detections[k];
+      if (!mapping::DetectionMapped(st, d)) continue;
+      mapping::PoseObservation o;
+      o.camera = &st.cameras[cam];
+      o.R_ct = Eigen::Matrix3d::Identity();
+      const Rigid3d& object_from_marker = st.object_from_marker.at(d.marker);
+      const auto corners = MarkerCorners(d.side);
+      for (int l = 0; l < 4; ++l) o.points[l] = object_from_marker * corners[l];
+      o.observed = &d.corners;
+      obs.push_back(o);
+      if (!have_start && st.frame_posed[f]) {
+        start = st.camera_from_rig[cam] * st.rig_from_object[f];
+        have_start = true;
+      } else if (!have_start) {
+        start = d.camera_from_marker[0] * object_from_marker.Inverse();
+        have_start = true;
+      }
+    }
+    if (obs.empty()) continue;
+    const Rigid3d pose = mapping::RefinePose(obs, start, huber_px, 10);
+    for (const auto& o : obs)
+      for (int l = 0; l < 4; ++l) {
+        Eigen::Vector2d uv;
+        if (!Project(*o.camera, pose * o.points[l], &uv)) continue;
+        const double e2 = (uv - (*o.observed)[l]).squaredNorm();
+        // The BA's outlier rule in spirit: a corner 3 Huber scales off is not counted.
+        if (e2 > 9.0 * huber_px * huber_px) continue;
+        out.push_back({cam, e2});
+      }
+  }
+  return out;
+}
+
+// Every frame's images posed alone (on `threads`), summed in frame order.
+void FitImagesAlone(const HypothesisSet& hyps, const MapState& st, double huber_px, int threads,
                     Certificate* out) {
+  const int num_frames = static_cast<int>(hyps.frame_begin.size()) - 1;
+  std::vector<std::vector<std::pair<int, double>>> errors(std::max(0, num_frames));
+  mapping::ForEachIndex(num_frames, threads,
+                        [&](int f) { errors[f] = FrameImagesAlone(hyps, st, f, huber_px); });
   double sq = 0.0;
   long n = 0;
   std::vector<double> cam_sq(st.cameras.size(), 0.0);
   std::vector<long> cam_n(st.cameras.size(), 0);
-  for (size_t f = 0; f + 1 < hyps.frame_begin.size(); ++f) {
-    for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1];) {
-      const int cam = hyps.detections[k].camera;
-      std::vector<mapping::PoseObservation> obs;
-      Rigid3d start;
-      bool have_start = false;
-      for (; k < hyps.frame_begin[f + 1] && hyps.detections[k].camera == cam; ++k) {
-        const Detection& d = hyps.detections[k];
-        if (!mapping::DetectionMapped(st, d)) continue;
-        mapping::PoseObservation o;
-        o.camera = &st.cameras[cam];
-        o.R_ct = Eigen::Matrix3d::Identity();
-        const Rigid3d& object_from_marker = st.object_from_marker.at(d.marker);
-        const auto corners = MarkerCorners(d.side);
-        for (int l = 0; l < 4; ++l) o.points[l] = object_from_marker * corners[l];
-        o.observed = &d.corners;
-        obs.push_back(o);
-        if (!have_start && st.frame_posed[f]) {
-          start = st.camera_from_rig[cam] * st.rig_from_object[f];
-          have_start = true;
-        } else if (!have_start) {
-          start = d.camera_from_marker[0] * object_from_marker.Inverse();
-          have_start = true;
-        }
-      }
-      if (obs.empty()) continue;
-      const Rigid3d pose = mapping::RefinePose(obs, start, huber_px, 10);
-      for (const auto& o : obs)
-        for (int l = 0; l < 4; ++l) {
-          Eigen::Vector2d uv;
-          if (!Project(*o.camera, pose * o.points[l], &uv)) continue;
-          const double e2 = (uv - (*o.observed)[l]).squaredNorm();
-          // The BA's outlier rule in spirit: a corner 3 Huber scales off is not counted.
-          if (e2 > 9.0 * huber_px * huber_px) continue;
-          sq += e2, ++n;
-          cam_sq[cam] += e2, ++cam_n[cam];
-        }
+  for (const auto& frame : errors)
+    for (const auto& [cam, e2] : frame) {
+      sq += e2, ++n;
+      cam_sq[cam] += e2, ++cam_n[cam];
     }
-  }
   out->image_rms_px = n > 0 ? std::sqrt(sq / n) : 0.0;
   for (size_t c = 0; c < st.cameras.size(); ++c)
     out->cameras[c].image_rms_px = cam_n[c] > 0 ? std::sqrt(cam_sq[c] / cam_n[c]) : 0.0;
@@ -289,12 +311,14 @@ void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, Ma
   for (size_t k = 0; k < hyps.detections.size(); ++k)
     if (held_det[k]) ho.detection_active[k] = true;
   std::map<std::string, int> skipped;
-  mapping::InitFramePoses(hyps, mapper.huber_px, &ho, &skipped);
+  const int threads = mapping::ResolveThreads(mapper.geometry_threads);
+  mapping::InitFramePoses(hyps, mapper.huber_px, &ho, &skipped, threads);
   // ... and re-scored against their IPPE alternatives as the solve does after its BA: without
   // it one mirrored held-out frame of 60 raised two cameras' ratios to 1.45 (rig3, 4 s, seed 5).
   if (mapper.recheck_frames) {
     mapping::FrameCheckOptions fo;
     fo.huber_px = mapper.huber_px;
+    fo.geometry_threads = threads;
     std::vector<int64_t> t_ns;
     for (const FrameSet& fs : session.frames) t_ns.push_back(fs.t_ns);
     mapping::RecheckFramePoses(hyps, fo, &t_ns, &ho);
@@ -366,7 +390,8 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   HypothesisSet built;
   if (!hypotheses) {
     std::map<std::string, int> skipped;
-    auto hyps_or = mapping::BuildHypotheses(session, mapper.tau_e, &skipped);
+    auto hyps_or =
+        mapping::BuildHypotheses(session, mapper.tau_e, &skipped, mapper.geometry_threads);
     if (!hyps_or) return hyps_or.error();
     built = std::move(*hyps_or);
     mapping::DropRareMarkers(mapper.min_marker_observations, &built);
@@ -390,10 +415,11 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   // only its own fields of c, so the certificate is the same bit for bit either way. The bundle
   // adjustment stays on this thread, whose memory the mapper's has just freed (on the second
   // thread, in a new malloc arena, it raised the peak RSS by 14 MB at 1200 frame sets).
+  const int threads = mapping::ResolveThreads(mapper.geometry_threads);
   const auto measure = [&] {
-    EstimateNoise(hyps, st, &c);
+    EstimateNoise(hyps, st, threads, &c);
     CountCoVisible(hyps, st, &c);
-    FitImagesAlone(hyps, st, mapper.huber_px, &c);
+    FitImagesAlone(hyps, st, mapper.huber_px, threads, &c);
   };
   std::future<void> measured;
   if (options.held_out && options.parallel) {

@@ -12,6 +12,7 @@
 #include "core/geometry/calibration.h"
 #include "core/mapping/frame_poses.h"
 #include "core/mapping/initializer.h"
+#include "core/mapping/parallel.h"
 
 namespace mct::mapping {
 namespace {
@@ -79,6 +80,7 @@ bool FrameCheckOptions::Check(std::string* why) const {
   if (!(ambiguous_rms_factor >= 1.0)) return fail("ambiguous_rms_factor must be >= 1");
   if (!(ambiguous_floor_px >= 0.0)) return fail("ambiguous_floor_px must be >= 0");
   if (max_neighbour_gap_ns < 0) return fail("max_neighbour_gap_ns must be >= 0");
+  if (geometry_threads < 0) return fail("geometry_threads must be >= 0 (0: one per core)");
   return true;
 }
 
@@ -109,6 +111,39 @@ void Replace(const HypothesisSet& hyps, int f, const Rigid3d& pose, MapState* st
     if (DetectionMapped(*state, hyps.detections[k])) state->detection_active[k] = true;
 }
 
+// One frame's score against its alternatives: kReplace (pose wins outright), kAmbiguous (pose
+// is as good: the neighbours decide), else kKeep. Reads the state only.
+enum class Score : char { kKeep, kReplace, kAmbiguous };
+struct FrameScore {
+  bool checked = false;
+  Score score = Score::kKeep;
+  Rigid3d pose;
+};
+
+FrameScore ScoreFrame(const HypothesisSet& hyps, const FrameCheckOptions& options,
+                      const MapState& state, int f) {
+  FrameScore out;
+  if (!state.frame_posed[f]) return out;
+  const std::vector<PoseObservation> obs =
+      FrameObservations(state, hyps, f, /*include_inactive=*/true);
+  if (obs.empty()) return out;
+  out.checked = true;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double current = PoseCost(obs, state.rig_from_object[f], options.huber_px, inf);
+  const auto [cost, pose] = BestAlternative(state, hyps, f, obs, options);
+  if (!(cost < inf)) return out;
+  out.pose = pose;
+  if (cost < options.max_cost_ratio * current) {
+    out.score = Score::kReplace;
+    return out;
+  }
+  // Costs are sums over 4 corners per detection: compare RMS-like quantities.
+  const double floor = 4.0 * obs.size() * options.ambiguous_floor_px * options.ambiguous_floor_px;
+  const double factor = options.ambiguous_rms_factor * options.ambiguous_rms_factor;
+  if (cost <= factor * std::max(current, floor)) out.score = Score::kAmbiguous;
+  return out;
+}
+
 }  // namespace
 
 FrameCheckSummary RecheckFramePoses(const HypothesisSet& hyps, const FrameCheckOptions& options,
@@ -117,27 +152,20 @@ FrameCheckSummary RecheckFramePoses(const HypothesisSet& hyps, const FrameCheckO
   const int num_frames = static_cast<int>(state->frame_posed.size());
   std::vector<bool> ambiguous(num_frames, false), changed(num_frames, false);
   std::vector<Rigid3d> alternative(num_frames);
-  const double inf = std::numeric_limits<double>::infinity();
+  // A frame's score reads only its own pose (and every mapped detection, active or not), so all
+  // are scored from the state as it was, then applied in frame order.
+  std::vector<FrameScore> scores(num_frames);
+  const MapState& st = *state;
+  ForEachIndex(num_frames, ResolveThreads(options.geometry_threads),
+               [&](int f) { scores[f] = ScoreFrame(hyps, options, st, f); });
   for (int f = 0; f < num_frames; ++f) {
-    if (!state->frame_posed[f]) continue;
-    const std::vector<PoseObservation> obs =
-        FrameObservations(*state, hyps, f, /*include_inactive=*/true);
-    if (obs.empty()) continue;
-    ++out.frames_checked;
-    const double current = PoseCost(obs, state->rig_from_object[f], options.huber_px, inf);
-    const auto [cost, pose] = BestAlternative(*state, hyps, f, obs, options);
-    if (!(cost < inf)) continue;
-    if (cost < options.max_cost_ratio * current) {
-      Replace(hyps, f, pose, state);
+    out.frames_checked += scores[f].checked;
+    if (scores[f].score == Score::kReplace) {
+      Replace(hyps, f, scores[f].pose, state);
       changed[f] = true;
-      continue;
-    }
-    // Costs are sums over 4 corners per detection: compare RMS-like quantities.
-    const double floor = 4.0 * obs.size() * options.ambiguous_floor_px * options.ambiguous_floor_px;
-    const double factor = options.ambiguous_rms_factor * options.ambiguous_rms_factor;
-    if (cost <= factor * std::max(current, floor)) {
+    } else if (scores[f].score == Score::kAmbiguous) {
       ambiguous[f] = true;
-      alternative[f] = pose;
+      alternative[f] = scores[f].pose;
     }
   }
   for (int f = 0; f < num_frames; ++f) {

@@ -28,6 +28,9 @@ struct FrameCheckOptions {
   double ambiguous_rms_factor = 2.0;
   double ambiguous_floor_px = 0.25;
   int64_t max_neighbour_gap_ns = 250000000;
+  // Frames scored on this many threads (parallel.h; 0: one per core; MapperOptions'): the same
+  // result for every count.
+  int geometry_threads = 1;
   bool Check(std::string* why) const;
 };
 

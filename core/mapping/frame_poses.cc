@@ -10,6 +10,7 @@
 #include <Eigen/LU>
 
 #include "core/geometry/calibration.h"
+#include "core/mapping/parallel.h"
 
 namespace mct::mapping {
 namespace {
@@ -155,42 +156,56 @@ double PoseRotationStdDeg(const std::vector<PoseObservation>& obs, const Rigid3d
   return std::sqrt(std::max(0.0, max_var)) * 180.0 / M_PI;
 }
 
-void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,
-                    std::map<std::string, int>* skipped) {
-  const int num_frames = static_cast<int>(hyps.frame_begin.size()) - 1;
-  state->frame_posed.assign(num_frames, false);
-  state->rig_from_object.assign(num_frames, Rigid3d());
+namespace {
+
+// The best candidate of frame f, refined; false if no detection of the frame is usable.
+bool PoseFrame(const HypothesisSet& hyps, const MapState& state, int f, double huber_px,
+               Rigid3d* pose) {
+  const std::vector<PoseObservation> obs = FrameObservations(state, hyps, f);
+  if (obs.empty()) return false;
+  // Most confident candidates first, so that the early exit of Cost prunes the others.
   std::vector<std::pair<double, Rigid3d>> candidates;
+  for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1]; ++k) {
+    const Detection& d = hyps.detections[k];
+    if (!Usable(state, d, k)) continue;
+    const Rigid3d rig_from_camera = state.camera_from_rig[d.camera].Inverse();
+    const Rigid3d marker_from_object = state.object_from_marker.at(d.marker).Inverse();
+    for (int h = 0; h < d.num_hypotheses; ++h)
+      candidates.push_back({h == 0 ? d.ambiguity_ratio : 0.0,
+                            rig_from_camera * d.camera_from_marker[h] * marker_from_object});
+  }
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  double best = std::numeric_limits<double>::infinity();
+  Rigid3d best_pose;
+  for (const auto& [ratio, candidate] : candidates) {
+    const double c = PoseCost(obs, candidate, huber_px, best);
+    if (c < best) {
+      best = c;
+      best_pose = candidate;
+    }
+  }
+  *pose = RefinePose(obs, best_pose, huber_px, 5);
+  return true;
+}
+
+}  // namespace
+
+void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,
+                    std::map<std::string, int>* skipped, int threads) {
+  const int num_frames = static_cast<int>(hyps.frame_begin.size()) - 1;
+  // Frames are posed independently from the state's map and rig (frame_posed is a
+  // std::vector<bool>: written here, after the threads).
+  std::vector<char> posed(num_frames, 0);
+  std::vector<Rigid3d> poses(num_frames);
+  const MapState& st = *state;
+  ForEachIndex(num_frames, threads,
+               [&](int f) { posed[f] = PoseFrame(hyps, st, f, huber_px, &poses[f]); });
+  state->frame_posed.assign(num_frames, false);
+  state->rig_from_object = std::move(poses);
   for (int f = 0; f < num_frames; ++f) {
-    const std::vector<PoseObservation> obs = FrameObservations(*state, hyps, f);
-    if (obs.empty()) {
-      ++(*skipped)["frame: no detection of a mapped marker in a mapped camera"];
-      continue;
-    }
-    // Most confident candidates first, so that the early exit of Cost prunes the others.
-    candidates.clear();
-    for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1]; ++k) {
-      const Detection& d = hyps.detections[k];
-      if (!Usable(*state, d, k)) continue;
-      const Rigid3d rig_from_camera = state->camera_from_rig[d.camera].Inverse();
-      const Rigid3d marker_from_object = state->object_from_marker.at(d.marker).Inverse();
-      for (int h = 0; h < d.num_hypotheses; ++h)
-        candidates.push_back({h == 0 ? d.ambiguity_ratio : 0.0,
-                              rig_from_camera * d.camera_from_marker[h] * marker_from_object});
-    }
-    std::stable_sort(candidates.begin(), candidates.end(),
-                     [](const auto& a, const auto& b) { return a.first > b.first; });
-    double best = std::numeric_limits<double>::infinity();
-    Rigid3d best_pose;
-    for (const auto& [ratio, candidate] : candidates) {
-      const double c = PoseCost(obs, candidate, huber_px, best);
-      if (c < best) {
-        best = c;
-        best_pose = candidate;
-      }
-    }
-    state->frame_posed[f] = true;
-    state->rig_from_object[f] = RefinePose(obs, best_pose, huber_px, 5);
+    state->frame_posed[f] = posed[f] != 0;
+    if (!posed[f]) ++(*skipped)["frame: no detection of a mapped marker in a mapped camera"];
   }
 }
 

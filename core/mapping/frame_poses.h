@@ -53,8 +53,9 @@ double FrameCost(const MapState& state, const HypothesisSet& hyps, int frame,
 Rigid3d RefineFramePose(const MapState& state, const HypothesisSet& hyps, int frame,
                         const Rigid3d& rig_from_object, double delta, int iterations);
 
-// Fills state->frame_posed / rig_from_object for every frame; counts skipped frames.
+// Fills state->frame_posed / rig_from_object for every frame; counts skipped frames. The frames
+// are posed on `threads` threads (parallel.h), the same poses for every count.
 void InitFramePoses(const HypothesisSet& hyps, double huber_px, MapState* state,
-                    std::map<std::string, int>* skipped);
+                    std::map<std::string, int>* skipped, int threads = 1);
 
 }  // namespace mct::mapping

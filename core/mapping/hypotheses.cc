@@ -3,7 +3,9 @@
 #include "core/mapping/hypotheses.h"
 
 #include <algorithm>
+#include <optional>
 
+#include "core/mapping/parallel.h"
 #include "core/markers/ippe.h"
 
 namespace mct::mapping {
@@ -15,10 +17,31 @@ bool CornersFinite(const std::array<Eigen::Vector2d, 4>& c) {
   return true;
 }
 
+using Solved = std::vector<std::vector<std::optional<MarkerPoseHypotheses>>>;  // [camera][obs]
+
+// Frame fs's IPPE poses, each observation alone, in its camera's list order (solved for every
+// observation the loop below may use; frames it refuses are left empty).
+Solved SolveFrame(const DetectionSession& session, const FrameSet& fs) {
+  Solved out;
+  if (fs.cameras.size() > session.cameras.size()) return out;
+  out.resize(fs.cameras.size());
+  for (size_t c = 0; c < fs.cameras.size(); ++c)
+    for (const MarkerObservation& o : fs.cameras[c]) {
+      const double side = o.id < 0 ? 0.0 : session.MarkerSize(o.id);
+      out[c].push_back(side > 0.0 && CornersFinite(o.corners)
+                           ? SolveMarkerPose(session.cameras[c], o.corners, side)
+                           : std::nullopt);
+    }
+  return out;
+}
+
 }  // namespace
 
 Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double tau_e,
-                                      std::map<std::string, int>* skipped) {
+                                      std::map<std::string, int>* skipped, int threads) {
+  std::vector<Solved> solved(session.frames.size());
+  ForEachIndex(static_cast<int>(solved.size()), ResolveThreads(threads),
+               [&](int f) { solved[f] = SolveFrame(session, session.frames[f]); });
   HypothesisSet out;
   const int num_cameras = static_cast<int>(session.cameras.size());
   out.frame_begin.reserve(session.frames.size() + 1);
@@ -35,6 +58,7 @@ Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double ta
       std::stable_sort(obs.begin(), obs.end(), [](auto* a, auto* b) { return a->id < b->id; });
       for (size_t k = 0; k < obs.size(); ++k) {
         const MarkerObservation& o = *obs[k];
+        const size_t listed = obs[k] - fs.cameras[c].data();  // its index in the camera's list
         const bool dup =
             (k > 0 && obs[k - 1]->id == o.id) || (k + 1 < obs.size() && obs[k + 1]->id == o.id);
         if (dup) {
@@ -52,7 +76,7 @@ Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double ta
         const double side = session.MarkerSize(o.id);
         if (!(side > 0.0))
           return MakeError("marker " + std::to_string(o.id) + " has no positive size");
-        const auto hyp = SolveMarkerPose(session.cameras[c], o.corners, side);
+        const std::optional<MarkerPoseHypotheses>& hyp = solved[f][c][listed];
         if (!hyp) {
           ++(*skipped)["detection: IPPE failed (degenerate or not undistortable)"];
           continue;
@@ -76,10 +100,11 @@ Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double ta
   return out;
 }
 
-Result<BuiltHypotheses> BuildHypotheses(const DetectionSession& session, double tau_e) {
+Result<BuiltHypotheses> BuildHypotheses(const DetectionSession& session, double tau_e,
+                                        int threads) {
   BuiltHypotheses out;
   out.tau_e = tau_e;
-  auto set = BuildHypotheses(session, tau_e, &out.skipped);
+  auto set = BuildHypotheses(session, tau_e, &out.skipped, threads);
   if (!set.ok()) return set.error();
   out.set = std::move(*set);
   return out;

@@ -37,9 +37,10 @@ struct HypothesisSet {
 };
 
 // Fails on malformed sessions (more detection lists than cameras, non-positive marker size).
-// Unusable detections are counted in *skipped by reason.
+// Unusable detections are counted in *skipped by reason. The IPPE poses are solved on `threads`
+// (parallel.h; 0: one per core), the same set for every count.
 Result<HypothesisSet> BuildHypotheses(const DetectionSession& session, double tau_e,
-                                      std::map<std::string, int>* skipped);
+                                      std::map<std::string, int>* skipped, int threads = 1);
 
 // BuildHypotheses' output as one value (before DropRareMarkers), for a caller that needs the
 // hypotheses before the mapper does (the several-objects check, tools/cmd_objects.h): RunMapper
@@ -49,7 +50,8 @@ struct BuiltHypotheses {
   std::map<std::string, int> skipped;
   double tau_e = 0.0;  // the tau_e they were built with
 };
-Result<BuiltHypotheses> BuildHypotheses(const DetectionSession& session, double tau_e);
+Result<BuiltHypotheses> BuildHypotheses(const DetectionSession& session, double tau_e,
+                                        int threads = 1);
 
 // Removes the detections of markers with fewer than min_detections usable detections (and
 // their marker_detections entries); returns the removed marker id -> detection count.

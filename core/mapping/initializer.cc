@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "core/mapping/medoid.h"
+#include "core/mapping/parallel.h"
 #include "core/mapping/pose_graph.h"
 
 namespace mct::mapping {
@@ -23,13 +24,26 @@ using PairLists = std::map<std::pair<int, int>, std::vector<Rigid3d>>;
 std::vector<GraphEdge> BuildEdges(const PairLists& pairs, double probe_scale,
                                   const MapperOptions& options, uint64_t salt = 0) {
   const auto probes = ProbePoints(probe_scale);
+  // Each pair's medoid alone (its own seed) on the threads, one pair per chunk (a pair of cameras
+  // holds thousands of hypotheses), the edges in the map's order.
+  std::vector<const PairLists::value_type*> list;
+  for (const auto& entry : pairs) list.push_back(&entry);
+  std::vector<MedoidResult> medoid(list.size());
+  ForEachIndex(
+      static_cast<int>(list.size()), ResolveThreads(options.geometry_threads),
+      [&](int i) {
+        const auto& [key, hyps] = *list[i];
+        medoid[i] = SampledMedoid(hyps, probes, options.medoid_samples,
+                                  PairSeed(options.seed + salt, key.first, key.second));
+      },
+      /*chunk=*/1);
   std::vector<GraphEdge> edges;
-  for (const auto& [key, list] : pairs) {
-    const MedoidResult m = SampledMedoid(list, probes, options.medoid_samples,
-                                         PairSeed(options.seed + salt, key.first, key.second));
+  for (size_t i = 0; i < list.size(); ++i) {
+    const auto& [key, hyps] = *list[i];
+    const MedoidResult& m = medoid[i];
     if (m.index < 0) continue;
     edges.push_back(
-        {key.first, key.second, EdgeWeight(m.distance_sum, m.count, options.tau_n), list[m.index]});
+        {key.first, key.second, EdgeWeight(m.distance_sum, m.count, options.tau_n), hyps[m.index]});
   }
   return edges;
 }

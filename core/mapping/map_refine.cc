@@ -9,6 +9,7 @@
 
 #include "core/geometry/calibration.h"
 #include "core/mapping/frame_poses.h"
+#include "core/mapping/parallel.h"
 
 namespace mct::mapping {
 namespace {
@@ -29,56 +30,87 @@ std::vector<int> Sample(int size, int n, std::mt19937_64& rng) {
   return idx;
 }
 
-// Picks the best of `candidates` (plus `current`) on a sample of obs, then refines on all.
-Rigid3d Resect(const std::vector<PoseObservation>& obs, const std::vector<Rigid3d>& candidates,
-               const Rigid3d& current, double delta, std::mt19937_64& rng) {
+// One marker's or camera's resection: its observations and IPPE-derived candidate poses, and the
+// samples of both drawn for it (in the serial order of the items, before any is solved).
+struct Resection {
+  std::vector<PoseObservation> obs;
+  std::vector<Rigid3d> candidates;
+  std::vector<int> eval_sample, candidate_sample;
+  void DrawSamples(std::mt19937_64& rng) {
+    eval_sample = Sample(static_cast<int>(obs.size()), kEvalObs, rng);
+    candidate_sample = Sample(static_cast<int>(candidates.size()), kCandidates, rng);
+  }
+};
+
+// Picks the best of the sampled candidates (plus `current`) on the sampled obs, then refines on
+// all.
+Rigid3d Resect(const Resection& r, const Rigid3d& current, double delta) {
   std::vector<PoseObservation> eval;
-  for (int i : Sample(static_cast<int>(obs.size()), kEvalObs, rng)) eval.push_back(obs[i]);
+  for (int i : r.eval_sample) eval.push_back(r.obs[i]);
   double best = PoseCost(eval, current, delta, std::numeric_limits<double>::max());
   Rigid3d best_pose = current;
-  for (int i : Sample(static_cast<int>(candidates.size()), kCandidates, rng)) {
-    const double c = PoseCost(eval, candidates[i], delta, best);
+  for (int i : r.candidate_sample) {
+    const double c = PoseCost(eval, r.candidates[i], delta, best);
     if (c < best) {
       best = c;
-      best_pose = candidates[i];
+      best_pose = r.candidates[i];
     }
   }
-  return RefinePose(obs, best_pose, delta, kIterations);
+  return RefinePose(r.obs, best_pose, delta, kIterations);
 }
 
 bool Usable(const MapState& s, const Detection& d, size_t k) {
   return s.detection_active[k] && s.frame_posed[d.frame] && DetectionMapped(s, d);
 }
 
+// Each item's samples are drawn in item order, as one serial loop drawing and solving item by
+// item would, then the items (independent given the frame poses) are solved on `threads`.
+void SolveResections(std::vector<Resection>* items, std::vector<Rigid3d*> poses, double delta,
+                     std::mt19937_64& rng, int threads) {
+  for (Resection& r : *items)
+    if (!r.obs.empty()) r.DrawSamples(rng);
+  ForEachIndex(
+      static_cast<int>(items->size()), threads,
+      [&](int i) {
+        const Resection& r = (*items)[i];
+        if (!r.obs.empty()) *poses[i] = Resect(r, *poses[i], delta);
+      },
+      /*chunk=*/1);
+}
+
 void RefineMarkers(const HypothesisSet& hyps, int reference_marker, double delta,
-                   std::mt19937_64& rng, MapState* state) {
+                   std::mt19937_64& rng, int threads, MapState* state) {
+  std::map<int, int> index;  // marker id -> item
+  std::vector<Rigid3d*> poses;
   for (auto& [id, object_from_marker] : state->object_from_marker) {
     if (id == reference_marker) continue;
-    std::vector<PoseObservation> obs;
-    std::vector<Rigid3d> candidates;
-    for (size_t k = 0; k < hyps.detections.size(); ++k) {
-      const Detection& d = hyps.detections[k];
-      if (d.marker != id || !Usable(*state, d, k)) continue;
-      PoseObservation o;
-      o.camera = &state->cameras[d.camera];
-      o.camera_from_target = state->camera_from_rig[d.camera] * state->rig_from_object[d.frame];
-      o.R_ct = o.camera_from_target.rotation.toRotationMatrix();
-      o.points = MarkerCorners(d.side);
-      o.observed = &d.corners;
-      obs.push_back(o);
-      const Rigid3d object_from_camera = o.camera_from_target.Inverse();
-      for (int h = 0; h < d.num_hypotheses; ++h)
-        candidates.push_back(object_from_camera * d.camera_from_marker[h]);
-    }
-    if (!obs.empty()) object_from_marker = Resect(obs, candidates, object_from_marker, delta, rng);
+    index[id] = static_cast<int>(poses.size());
+    poses.push_back(&object_from_marker);
   }
+  std::vector<Resection> items(poses.size());
+  for (size_t k = 0; k < hyps.detections.size(); ++k) {
+    const Detection& d = hyps.detections[k];
+    const auto it = index.find(d.marker);
+    if (it == index.end() || !Usable(*state, d, k)) continue;
+    Resection& r = items[it->second];
+    PoseObservation o;
+    o.camera = &state->cameras[d.camera];
+    o.camera_from_target = state->camera_from_rig[d.camera] * state->rig_from_object[d.frame];
+    o.R_ct = o.camera_from_target.rotation.toRotationMatrix();
+    o.points = MarkerCorners(d.side);
+    o.observed = &d.corners;
+    r.obs.push_back(o);
+    const Rigid3d object_from_camera = o.camera_from_target.Inverse();
+    for (int h = 0; h < d.num_hypotheses; ++h)
+      r.candidates.push_back(object_from_camera * d.camera_from_marker[h]);
+  }
+  SolveResections(&items, poses, delta, rng, threads);
 }
 
 void RefineCameras(const HypothesisSet& hyps, int reference_camera, double delta,
-                   std::mt19937_64& rng, MapState* state) {
+                   std::mt19937_64& rng, int threads, MapState* state) {
   const int num_cameras = static_cast<int>(state->cameras.size());
-  std::vector<std::vector<PoseObservation>> obs(num_cameras);
-  std::vector<std::vector<Rigid3d>> candidates(num_cameras);
+  std::vector<Resection> items(num_cameras);
   for (size_t k = 0; k < hyps.detections.size(); ++k) {
     const Detection& d = hyps.detections[k];
     if (d.camera == reference_camera || !Usable(*state, d, k)) continue;
@@ -91,15 +123,14 @@ void RefineCameras(const HypothesisSet& hyps, int reference_camera, double delta
     const auto corners = MarkerCorners(d.side);
     for (int l = 0; l < 4; ++l) o.points[l] = rig_from_marker * corners[l];
     o.observed = &d.corners;
-    obs[d.camera].push_back(o);
+    items[d.camera].obs.push_back(o);
     const Rigid3d marker_from_rig = rig_from_marker.Inverse();
     for (int h = 0; h < d.num_hypotheses; ++h)
-      candidates[d.camera].push_back(d.camera_from_marker[h] * marker_from_rig);
+      items[d.camera].candidates.push_back(d.camera_from_marker[h] * marker_from_rig);
   }
-  for (int c = 0; c < num_cameras; ++c)
-    if (!obs[c].empty())
-      state->camera_from_rig[c] =
-          Resect(obs[c], candidates[c], state->camera_from_rig[c], delta, rng);
+  std::vector<Rigid3d*> poses;
+  for (int c = 0; c < num_cameras; ++c) poses.push_back(&state->camera_from_rig[c]);
+  SolveResections(&items, poses, delta, rng, threads);
 }
 
 }  // namespace
@@ -108,9 +139,10 @@ void RefineMapByResection(const HypothesisSet& hyps, int reference_camera, int r
                           const MapperOptions& options, MapState* state) {
   std::mt19937_64 rng(options.seed ^ 0x5EC7105ull);
   std::map<std::string, int> ignored;  // frames were counted by the first InitFramePoses
-  RefineMarkers(hyps, reference_marker, options.huber_px, rng, state);
-  RefineCameras(hyps, reference_camera, options.huber_px, rng, state);
-  InitFramePoses(hyps, options.huber_px, state, &ignored);
+  const int threads = ResolveThreads(options.geometry_threads);
+  RefineMarkers(hyps, reference_marker, options.huber_px, rng, threads, state);
+  RefineCameras(hyps, reference_camera, options.huber_px, rng, threads, state);
+  InitFramePoses(hyps, options.huber_px, state, &ignored, threads);
 }
 
 }  // namespace mct::mapping

@@ -15,6 +15,7 @@
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/initializer.h"
 #include "core/mapping/map_refine.h"
+#include "core/mapping/parallel.h"
 #include "core/mapping/state.h"
 
 namespace mct {
@@ -131,7 +132,8 @@ Attempt RunAttempt(const DetectionSession& session, const HypothesisSet& hyps,
   st.object_from_marker = markers.object_from_marker;
   st.detection_active.assign(hyps.detections.size(), true);
   Progress(options, "frame poses", 0.5);
-  mapping::InitFramePoses(hyps, options.huber_px, &st, &out.skipped);
+  const int threads = mapping::ResolveThreads(options.geometry_threads);
+  mapping::InitFramePoses(hyps, options.huber_px, &st, &out.skipped, threads);
   // Markers without a marker-pair edge to the reference (never in one image with a linked
   // marker) are placed through the cameras: the first resection picks, among the IPPE solutions
   // of all their detections in posed frames, the one that reprojects best (the identity start
@@ -151,6 +153,7 @@ Attempt RunAttempt(const DetectionSession& session, const HypothesisSet& hyps,
   if (options.recheck_frames) {
     mapping::FrameCheckOptions fo;
     fo.huber_px = options.huber_px;
+    fo.geometry_threads = threads;
     const auto inactive = [&st] {
       return std::count(st.detection_active.begin(), st.detection_active.end(), false);
     };
@@ -213,6 +216,7 @@ bool MapperOptions::Check(std::string* why) const {
   if (max_attempts < 1) return fail("max_attempts must be >= 1");
   if (medoid_samples < 1) return fail("medoid_samples must be >= 1");
   if (num_threads < 1) return fail("num_threads must be >= 1");
+  if (geometry_threads < 0) return fail("geometry_threads must be >= 0 (0: one per core)");
   if (object_id.empty()) return fail("object_id must not be empty");
   return true;
 }
@@ -245,7 +249,8 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
     hyps_or = std::move(built->set);
     for (const auto& [reason, n] : built->skipped) summary.skipped[reason] += n;
   } else {
-    hyps_or = mapping::BuildHypotheses(session, options.tau_e, &summary.skipped);
+    hyps_or = mapping::BuildHypotheses(session, options.tau_e, &summary.skipped,
+                                       options.geometry_threads);
   }
   if (!hyps_or) return hyps_or.error();
   const std::map<int, int> rare =
@@ -370,11 +375,16 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   if (options.max_frame_rotation_std_deg > 0.0) {
     // final_rms_px is the RMS of the 2-D corner error; the covariance needs sigma per axis.
     const double sigma = std::max(ba.final_rms_px / std::sqrt(2.0), 0.05);
+    std::vector<double> sd(st.frame_posed.size(), 0.0);
+    mapping::ForEachIndex(static_cast<int>(sd.size()),
+                          mapping::ResolveThreads(options.geometry_threads), [&](int f) {
+                            if (!st.frame_posed[f]) return;
+                            const auto obs = mapping::FrameObservations(st, hyps, f);
+                            sd[f] = mapping::PoseRotationStdDeg(obs, st.rig_from_object[f], sigma);
+                          });
     for (size_t f = 0; f < st.frame_posed.size(); ++f) {
       if (!st.frame_posed[f]) continue;
-      const auto obs = mapping::FrameObservations(st, hyps, static_cast<int>(f));
-      const double sd = mapping::PoseRotationStdDeg(obs, st.rig_from_object[f], sigma);
-      if (sd > options.max_frame_rotation_std_deg) {
+      if (sd[f] > options.max_frame_rotation_std_deg) {
         st.frame_posed[f] = false;
         ++summary.skipped["frame: rotation not determined by its own corners (dropped)"];
       }

@@ -57,7 +57,11 @@ struct MapperOptions {
   int max_iterations = 100;
   double function_tolerance = 1e-9;
   int medoid_samples = 64;  // candidates of the sampled medoid (exact when s <= this)
-  int num_threads = 1;      // >1 is faster but not bit-for-bit reproducible
+  int num_threads = 1;      // the bundle adjustment's (Ceres): >1 is faster but not reproducible
+  // The work outside the bundle adjustment (frame poses, resection, re-checks, the certificate's
+  // fits) on this many threads, each item alone and reduced in order: the same result bit for bit
+  // for every count. 0: one per core.
+  int geometry_threads = 0;
   uint64_t seed = 1;
   // false: a camera that cannot be mapped is an Error (a calibration missing a camera is
   // useless); true: it is left out of the calibration and reported.

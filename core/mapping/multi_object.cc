@@ -35,14 +35,12 @@ std::vector<int> DetectionsPerCamera(const DetectionSession& session) {
 }
 
 // Listed markers that do not move rigidly together: an error naming the object and the pair.
-Status CheckObjectsRigid(const DetectionSession& session, const std::vector<ObjectMarkers>& objs,
-                         const RigidityOptions& options, double tau_e) {
-  auto pairs = MeasurePairRigidity(session, options, tau_e);
-  if (!pairs.ok()) return pairs.error();
+Status CheckObjectsRigid(const std::vector<PairRigidity>& pairs,
+                         const std::vector<ObjectMarkers>& objs) {
   std::map<int, std::string> owner;
   for (const auto& o : objs)
     for (int id : o.markers) owner[id] = o.id;
-  for (const auto& p : *pairs) {
+  for (const auto& p : pairs) {
     if (p.rigid || !owner.count(p.a) || !owner.count(p.b) || owner[p.a] != owner[p.b]) continue;
     char buf[256];
     std::snprintf(
@@ -57,6 +55,13 @@ Status CheckObjectsRigid(const DetectionSession& session, const std::vector<Obje
                      "): they are on different objects, or one is loose");
   }
   return OkStatus();
+}
+
+Status CheckObjectsRigid(const DetectionSession& session, const std::vector<ObjectMarkers>& objs,
+                         const RigidityOptions& options, double tau_e) {
+  auto pairs = MeasurePairRigidity(session, options, tau_e);
+  if (!pairs.ok()) return pairs.error();
+  return CheckObjectsRigid(*pairs, objs);
 }
 
 // One object mapped alone, its rig expressed in the common rig frame.
@@ -122,7 +127,7 @@ Result<MultiObjectResult> JointAdjust(const DetectionSession& session,
       virt.frames.push_back(std::move(fs));
     }
   std::map<std::string, int> skipped;
-  auto hyps_or = mapping::BuildHypotheses(virt, options.tau_e, &skipped);
+  auto hyps_or = mapping::BuildHypotheses(virt, options.tau_e, &skipped, options.geometry_threads);
   if (!hyps_or.ok()) return hyps_or.error();  // the runs built the same detections already
   const mapping::HypothesisSet& hyps = *hyps_or;
 
@@ -270,19 +275,26 @@ bool MultiObjectOptions::Check(std::string* why) const {
 }
 
 Result<MultiObjectResult> RunMultiObjectMapper(const DetectionSession& session,
-                                               const MultiObjectOptions& options) {
+                                               const MultiObjectOptions& options,
+                                               const std::vector<PairRigidity>* pairs) {
   const auto t0 = std::chrono::steady_clock::now();
   std::string why;
   if (!options.Check(&why)) return MakeError("multi-object options: " + why);
   if (session.cameras.empty()) return MakeError("the session has no cameras");
+  std::vector<PairRigidity> measured;
+  if (!pairs) {
+    auto m = MeasurePairRigidity(session, options.rigidity, options.mapper.tau_e);
+    if (!m.ok()) return m.error();
+    measured = std::move(*m);
+    pairs = &measured;
+  }
   std::vector<std::string> warnings;
   std::vector<ObjectMarkers> objects = options.objects;
   if (objects.empty()) {
-    auto g = GroupRigidMarkers(session, options.rigidity, options.mapper.tau_e, &warnings);
+    auto g = GroupRigidMarkers(session, *pairs, &warnings);
     if (!g.ok()) return g.error();
     objects = *g;
-  } else if (Status s = CheckObjectsRigid(session, objects, options.rigidity, options.mapper.tau_e);
-             !s.ok()) {
+  } else if (Status s = CheckObjectsRigid(*pairs, objects); !s.ok()) {
     return s.error();
   }
   for (const auto& o : objects)

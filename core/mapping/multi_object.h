@@ -49,6 +49,9 @@ struct RigidityOptions {
   double depth_fraction = 0.02;
   double rotation_noise_factor = 3.0;
   double min_corner_noise_px = 0.05;  // floor of the estimated corner noise (exact corners)
+  // Detections and pairs measured on this many threads, each alone (MapperOptions'; 0: one per
+  // core): the same pairs for every count.
+  int geometry_threads = 0;
   bool Check(std::string* why) const;
 };
 
@@ -84,6 +87,10 @@ std::vector<PairRigidity> SeparatingLoosePairs(const std::vector<PairRigidity>& 
 Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& session,
                                                      const RigidityOptions& options, double tau_e,
                                                      std::vector<std::string>* warnings);
+// The same from the session's pairs measured already (MeasurePairRigidity).
+Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& session,
+                                                     const std::vector<PairRigidity>& pairs,
+                                                     std::vector<std::string>* warnings);
 
 struct MultiObjectOptions {
   MapperOptions mapper;                // object_id and reference_marker are per object here
@@ -114,8 +121,11 @@ ObjectView ViewOfObject(const DetectionSession& session, const MultiObjectResult
 
 // Errors name the object: listed markers that do not move rigidly together, an object never
 // seen or with fewer than 2 mapped markers, an object no camera connects to the others.
+// pairs (may be null): MeasurePairRigidity's of this session with options.rigidity and
+// options.mapper.tau_e (the several-objects check measured them), not measured again.
 Result<MultiObjectResult> RunMultiObjectMapper(const DetectionSession& session,
-                                               const MultiObjectOptions& options);
+                                               const MultiObjectOptions& options,
+                                               const std::vector<PairRigidity>* pairs = nullptr);
 
 struct AddObjectOptions {
   MapperOptions mapper;

@@ -15,6 +15,7 @@
 #include "core/geometry/camera.h"
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/multi_object.h"
+#include "core/mapping/parallel.h"
 
 namespace mct {
 namespace {
@@ -186,6 +187,7 @@ bool RigidityOptions::Check(std::string* why) const {
   if (!(depth_fraction >= 0.0)) return fail("depth_fraction must be >= 0");
   if (!(rotation_noise_factor >= 1.0)) return fail("rotation_noise_factor must be >= 1");
   if (!(min_corner_noise_px > 0.0)) return fail("min_corner_noise_px must be > 0");
+  if (geometry_threads < 0) return fail("geometry_threads must be >= 0 (0: one per core)");
   return true;
 }
 
@@ -239,7 +241,7 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
   std::string why;
   if (!options.Check(&why)) return MakeError("rigidity options: " + why);
   std::map<std::string, int> skipped;
-  auto hyps = mapping::BuildHypotheses(session, tau_e, &skipped);
+  auto hyps = mapping::BuildHypotheses(session, tau_e, &skipped, options.geometry_threads);
   if (!hyps.ok()) return hyps.error();
   return MeasurePairRigidity(session, *hyps, options);
 }
@@ -255,23 +257,28 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
   };
   std::map<std::pair<int, int>, Samples> pairs;
   const auto& dets = hyps.detections;
+  // Each detection alone on the threads (parallel.h), collected in detection order.
+  const int threads = mapping::ResolveThreads(options.geometry_threads);
+  const int num_dets = static_cast<int>(dets.size());
+  std::vector<std::array<Linearised, 2>> lin(dets.size());
+  mapping::ForEachIndex(num_dets, threads, [&](int i) {
+    for (int k = 0; k < dets[i].num_solutions && k < 2; ++k)
+      lin[i][k] = Linearise(session.cameras[dets[i].camera], dets[i], k);
+  });
   // The corner noise from the IPPE residuals: 8 coordinates, 6 pose parameters, so the squared
   // residual over sigma^2 is chi-square with 2 dof (median 2 ln 2).
-  std::vector<std::array<Linearised, 2>> lin(dets.size());
   std::vector<double> rss;
   for (size_t i = 0; i < dets.size(); ++i)
-    for (int k = 0; k < dets[i].num_solutions && k < 2; ++k) {
-      lin[i][k] = Linearise(session.cameras[dets[i].camera], dets[i], k);
-      if (k == 0 && lin[i][k].ok) rss.push_back(lin[i][k].rss_px2);
-    }
+    if (dets[i].num_solutions > 0 && lin[i][0].ok) rss.push_back(lin[i][0].rss_px2);
   const double sigma_px =
       std::max(options.min_corner_noise_px, rss.empty() ? 0.0 : std::sqrt(Median(rss) / M_LN2 / 2));
   // Each detection's rotation covariance per IPPE solution (!ok: the corners do not fix it).
   std::vector<std::array<Eigen::Matrix3d, 2>> cov(dets.size());
-  for (size_t i = 0; i < dets.size(); ++i)
+  mapping::ForEachIndex(num_dets, threads, [&](int i) {
     for (int k = 0; k < 2; ++k)
       if (lin[i][k].ok && !RotationCovariance(lin[i][k].normal, sigma_px, &cov[i][k]))
         lin[i][k].ok = false;
+  });
   // Detections are sorted by (frame, camera, marker): an image is a run of equal (frame, camera).
   for (size_t i = 0; i < dets.size(); ++i)
     for (size_t j = i + 1;
@@ -297,22 +304,30 @@ Result<std::vector<PairRigidity>> MeasurePairRigidity(const DetectionSession& se
         }
       if (!sample.empty()) s.rotation[dets[i].camera].push_back(std::move(sample));
     }
-  std::vector<PairRigidity> out;
-  for (const auto& [ab, s] : pairs) {
-    if (static_cast<int>(s.distance.size()) < options.min_pair_images) continue;
-    PairRigidity p;
-    p.a = ab.first, p.b = ab.second;
-    p.images = static_cast<int>(s.distance.size());
-    p.distance_mad_m = Mad(s.distance);
-    p.tolerance_m = options.distance_mad_m + options.depth_fraction * Median(s.depth);
-    if (static_cast<int>(s.angle.size()) >= options.min_pair_images)
-      p.rotation_mad_deg = Mad(s.angle);
-    p.rotation_noise_ratio = RotationNoiseRatio(s.rotation, options.min_pair_images);
-    p.rigid =
-        p.distance_mad_m <= p.tolerance_m &&
-        (p.rotation_noise_ratio < 0 || p.rotation_noise_ratio <= options.rotation_noise_factor);
-    out.push_back(p);
-  }
+  // Each pair judged alone on the threads (one per chunk: up to 40 x 40 rotation logs), in the
+  // map's order.
+  std::vector<std::pair<std::pair<int, int>, const Samples*>> judged;
+  for (const auto& [ab, s] : pairs)
+    if (static_cast<int>(s.distance.size()) >= options.min_pair_images) judged.push_back({ab, &s});
+  std::vector<PairRigidity> out(judged.size());
+  mapping::ForEachIndex(
+      static_cast<int>(judged.size()), threads,
+      [&](int i) {
+        const auto& [ab, samples] = judged[i];
+        const Samples& s = *samples;
+        PairRigidity& p = out[i];
+        p.a = ab.first, p.b = ab.second;
+        p.images = static_cast<int>(s.distance.size());
+        p.distance_mad_m = Mad(s.distance);
+        p.tolerance_m = options.distance_mad_m + options.depth_fraction * Median(s.depth);
+        if (static_cast<int>(s.angle.size()) >= options.min_pair_images)
+          p.rotation_mad_deg = Mad(s.angle);
+        p.rotation_noise_ratio = RotationNoiseRatio(s.rotation, options.min_pair_images);
+        p.rigid =
+            p.distance_mad_m <= p.tolerance_m &&
+            (p.rotation_noise_ratio < 0 || p.rotation_noise_ratio <= options.rotation_noise_factor);
+      },
+      /*chunk=*/1);
   return out;
 }
 
@@ -373,14 +388,20 @@ Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& ses
                                                      std::vector<std::string>* warnings) {
   auto pairs = MeasurePairRigidity(session, options, tau_e);
   if (!pairs.ok()) return pairs.error();
+  return GroupRigidMarkers(session, *pairs, warnings);
+}
+
+Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& session,
+                                                     const std::vector<PairRigidity>& pairs,
+                                                     std::vector<std::string>* warnings) {
   std::set<int> ids;
   for (const FrameSet& fs : session.frames)
     for (const auto& cam : fs.cameras)
       for (const auto& obs : cam) ids.insert(obs.id);
-  const std::map<int, int> index = IndexOfMarkers(*pairs, ids);
+  const std::map<int, int> index = IndexOfMarkers(pairs, ids);
   std::vector<int> id_list;
   for (const auto& [id, i] : index) id_list.push_back(id);
-  std::vector<int> parent = JoinRigidPairs(*pairs, index);
+  std::vector<int> parent = JoinRigidPairs(pairs, index);
   std::map<int, std::vector<int>> groups;  // root -> ids (ascending)
   for (size_t i = 0; i < id_list.size(); ++i)
     groups[Find(parent, static_cast<int>(i))].push_back(id_list[i]);
@@ -402,7 +423,7 @@ Result<std::vector<ObjectMarkers>> GroupRigidMarkers(const DetectionSession& ses
   std::map<int, size_t> group_of;
   for (size_t g = 0; g < out.size(); ++g)
     for (int id : out[g].markers) group_of[id] = g;
-  for (const auto& p : *pairs)
+  for (const auto& p : pairs)
     if (!p.rigid && group_of.count(p.a) && group_of.count(p.b) && group_of[p.a] == group_of[p.b] &&
         warnings)
       warnings->push_back("markers " + std::to_string(p.a) + " and " + std::to_string(p.b) +
