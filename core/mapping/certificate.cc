@@ -414,21 +414,23 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   // options.parallel: each part is single-threaded, reads st (the held-out check a copy) and writes
   // only its own fields of c, so the certificate is the same bit for bit either way. The bundle
   // adjustment stays on this thread, whose memory the mapper's has just freed (on the second
-  // thread, in a new malloc arena, it raised the peak RSS by 14 MB at 1200 frame sets).
+  // thread, in a new malloc arena, it raised the peak RSS by 14 MB at 1200 frame sets). Beside
+  // it the measurements take one thread fewer than the geometry's (the same result on any
+  // count): the bundle adjustment, single-threaded, is the longer of the two.
   const int threads = mapping::ResolveThreads(mapper.geometry_threads);
-  const auto measure = [&] {
-    EstimateNoise(hyps, st, threads, &c);
+  const auto measure = [&](int n) {
+    EstimateNoise(hyps, st, n, &c);
     CountCoVisible(hyps, st, &c);
-    FitImagesAlone(hyps, st, mapper.huber_px, threads, &c);
+    FitImagesAlone(hyps, st, mapper.huber_px, n, &c);
   };
   std::future<void> measured;
   if (options.held_out && options.parallel) {
     try {
-      measured = std::async(std::launch::async, measure);
+      measured = std::async(std::launch::async, measure, std::max(1, threads - 1));
     } catch (const std::system_error&) {  // no thread to be had: measured below
     }
   }
-  if (!measured.valid()) measure();
+  if (!measured.valid()) measure(threads);
   if (options.held_out) {
     HeldOutCheck(session, hyps, st, ref_cam, ref_marker, mapper, options, &c);
   } else {
