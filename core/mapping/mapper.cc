@@ -1,6 +1,8 @@
 // RunMapper: hypotheses -> marker map -> rig -> frame poses -> bundle adjustment -> reports.
-// Everything iterates ordered containers and seeded samples, single-threaded by default, so the
-// same session gives the same result bit for bit.
+// Everything iterates ordered containers and seeded samples; the work around the bundle
+// adjustment runs on geometry_threads item by item and is reduced in order (parallel.h), the
+// bundle adjustment on one thread by default, so the same session gives the same result bit for
+// bit.
 #include "core/mapping/mapper.h"
 
 #include <algorithm>
