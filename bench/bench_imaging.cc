@@ -15,7 +15,8 @@
 // stderr), then every image linearised by it (ResponseLut8) and detected again, as `mctrack
 // detect --response-gamma auto` does; "estimate-sampler": that gamma applied by the edge-line
 // sampler only (EdgeLineOptions::response_gamma). MCT_RESPONSE_MAX_EXCESS: the estimator's
-// max_model_excess_px.
+// max_model_excess_px. MCT_RESCUE_REJECTED=1: MarkerDetectorOptions::rescue_rejected on in
+// every detection pass (`mctrack detect --rescue-rejected`); with "estimate", the first pass too.
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (see there). "tone": every blur width 0.5-2 px
 // under every tone curve (gamma 1.0 / 1.8 / 2.2 / 2.6, the inverse 0.45, gamma 2.2 with a
@@ -57,18 +58,23 @@ struct Variant {
 };
 
 // The sweep, one step at a time from the preset's chain (4x supersampling, Gaussian
-// sigma 0.8 px, noise 2 grey levels), plus two combined "consumer camera" chains.
+// sigma 0.8 px, noise 2 grey levels), plus two combined "consumer camera" chains. Blur 1.1 / 1.3,
+// motion 1.5 and gamma 1.8 (session 16) sit between the end points, where recall falls.
 std::vector<Variant> Variants() {
   using R = sim::RenderOptions;
   return {
       {"preset (sigma 0.8, ss 4, noise 2)", [](R*) {}},
       {"blur sigma 0.3", [](R* r) { r->blur_sigma_px = 0.3; }},
+      {"blur sigma 1.1", [](R* r) { r->blur_sigma_px = 1.1; }},
+      {"blur sigma 1.3", [](R* r) { r->blur_sigma_px = 1.3; }},
       {"blur sigma 1.5", [](R* r) { r->blur_sigma_px = 1.5; }},
       {"defocus disc r 1.5 (sigma 0.3)",
        [](R* r) { r->blur_sigma_px = 0.3, r->defocus_radius_px = 1.5; }},
+      {"motion 1.5 px at 30 deg", [](R* r) { r->motion_blur_px = 1.5, r->motion_blur_deg = 30; }},
       {"motion 3 px at 30 deg", [](R* r) { r->motion_blur_px = 3.0, r->motion_blur_deg = 30; }},
       {"supersample 1", [](R* r) { r->supersample = 1; }},
       {"supersample 8", [](R* r) { r->supersample = 8; }},
+      {"gamma 1.8", [](R* r) { r->gamma = 1.8; }},
       {"gamma 2.2", [](R* r) { r->gamma = 2.2; }},
       {"gamma 2.2 + shoulder 0.3", [](R* r) { r->gamma = 2.2, r->shoulder = 0.3; }},
       {"vignetting 0.5", [](R* r) { r->vignetting = 0.5; }},
@@ -113,6 +119,12 @@ std::vector<Variant> ToneVariants() {
 }
 
 constexpr std::array<double, 5> kSizeBins = {0, 15, 20, 30, 1e9};  // mean side px
+
+// MCT_RESCUE_REJECTED=1: the detector's rescue of rejected candidates (off by default).
+bool RescueRejected() {
+  const char* e = std::getenv("MCT_RESCUE_REJECTED");
+  return e && std::atoi(e) != 0;
+}
 
 struct CornerStats {
   std::vector<double> inward, errors;
@@ -167,6 +179,7 @@ std::vector<ResponseEstimateSummary> EstimateResponses(const sim::Scene& scene) 
   auto work = [&](int first) {
     MarkerDetectorOptions o;
     o.dictionary = scene.dictionary;
+    o.rescue_rejected = RescueRejected();
     auto det = MarkerDetector::Create(o);
     for (int f = first; f < scene.num_frames; f += 2)
       for (size_t c = 0; c < scene.cameras.size(); ++c) {
@@ -204,6 +217,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
     for (size_t c = 0; c < scene.cameras.size(); ++c) {
       MarkerDetectorOptions o;
       o.dictionary = scene.dictionary;
+      o.rescue_rejected = RescueRejected();
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
       auto det = MarkerDetector::Create(o);
@@ -294,10 +308,9 @@ void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
   o.dictionary = scene.dictionary;
   o.edge_lines.correct_tone_bias = tone_fix;
   DiagnosticOptions(&o.edge_lines);
-  // MCT_DIAG_RESCUE=1: MarkerDetectorOptions::rescue_rejected on; "rescued" marks the markers
-  // the default detector does not find.
-  const char* rescue_env = std::getenv("MCT_DIAG_RESCUE");
-  const bool rescue = rescue_env && std::atoi(rescue_env) != 0;
+  // MCT_RESCUE_REJECTED=1: MarkerDetectorOptions::rescue_rejected on; "rescued" marks the
+  // markers the default detector does not find.
+  const bool rescue = RescueRejected();
   MarkerDetectorOptions plain_o = o;
   o.rescue_rejected = rescue;
   auto det = MarkerDetector::Create(o);
@@ -456,8 +469,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::printf(
-      "%s, %d frames, seed %d, tone fix %s; corners of views <= 70 deg; bias + = inward\n\n",
-      preset.c_str(), frames, seed, tone_arg.c_str());
+      "%s, %d frames, seed %d, tone fix %s, rescue_rejected %d; corners of views <= 70 deg; "
+      "bias + = inward\n\n",
+      preset.c_str(), frames, seed, tone_arg.c_str(), RescueRejected() ? 1 : 0);
   std::printf(
       "| variant | markers | missed | bias px | <15 px | 15-20 | 20-30 | >=30 | RMS px | "
       "2b/s %% | recal scale %% | camera mm | posed |\n|---|---|---|---|---|---|---|---|---|---|"

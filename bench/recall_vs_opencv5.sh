@@ -15,6 +15,9 @@ SCALES=${SCALES:-"1.0 0.5"} # marker size factor (1.0: the preset's 4 cm, 0.5: 2
 # Dictionary families, e.g. "DICT_4X4_50 DICT_6X6_250 DICT_APRILTAG_36h11 DICT_APRILTAG_16h5";
 # the scene's markers are drawn in that family (ids 0-7).
 DICTS=${DICTS:-DICT_4X4_50}
+# Gaussian blur widths px (the scene's render.blur_sigma_px), e.g. "1.1 1.3 1.5"; empty: the
+# preset's 0.8. Each width is its own set, named ...-b<sigma>.
+BLURS=${BLURS:-}
 RESCUE=${RESCUE:-1}        # also score `mctrack detect --rescue-rejected`
 REAL=${REAL:-1}            # also the real caliscope-4cam set
 VENV=${VENV:-$WORK/venv}
@@ -43,13 +46,17 @@ for dict in $DICTS; do
 for preset in $PRESETS; do
   "$MCTRACK" simulate --preset $preset --frames 1 --no-images --out "$WORK/$preset-base" --overwrite > /dev/null
   for scale in $SCALES; do
+  for blur in ${BLURS:-preset}; do
     name=$preset-s$scale
     [ "$dict" = DICT_4X4_50 ] || name=$name-${dict#DICT_}
-    python3 - "$WORK/$preset-base/scene.yaml" "$WORK/$name.yaml" $scale $dict <<'PY'
+    [ "$blur" = preset ] || name=$name-b$blur
+    python3 - "$WORK/$preset-base/scene.yaml" "$WORK/$name.yaml" $scale $dict $blur <<'PY'
 import sys, yaml
 s = yaml.safe_load(open(sys.argv[1]))
 k = float(sys.argv[3])
 s["dictionary"] = sys.argv[4]
+if sys.argv[5] != "preset":
+    s.setdefault("render", {})["blur_sigma_px"] = float(sys.argv[5])
 for o in s["objects"]:
     for m in o["markers"]:
         m["size"] *= k
@@ -70,6 +77,7 @@ PY
     $PY --name $name --images "$WORK/$name/images" --ours "$WORK/$name-ours.jsonl" "${rescue[@]}" \
       --ours-cpu "$cpu" --truth "$WORK/$name-truth/detections.jsonl" --dictionary $dict \
       >> "$WORK/results.jsonl"
+  done
   done
 done
 done
