@@ -252,7 +252,8 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
 // Stages of the edge-line estimator switched off for a diagnosis (sweeps markers and synth):
 // MCT_DIAG_SYM_PX (EdgeLineOptions::symmetric_level_px, 0 = per-side min/max levels),
 // MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path),
-// MCT_DIAG_MODEL_LEVELS (model_levels 0/1), MCT_DIAG_INTERIOR_DARK (dark_from_interior 0/1).
+// MCT_DIAG_MODEL_LEVELS (model_levels 0/1), MCT_DIAG_INTERIOR_DARK (dark_from_interior 0/1),
+// MCT_DIAG_FIT_LEVELS (fit_model_levels 0/1).
 void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_SYM_PX")) e->symmetric_level_px = std::atof(v);
   if (const char* v = std::getenv("MCT_DIAG_BIT_LIFT")) e->correct_bit_lift = std::atoi(v) != 0;
@@ -264,6 +265,7 @@ void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_MODEL_SAMPLING")) e->model_sampling = std::atoi(v) != 0;
   if (const char* v = std::getenv("MCT_DIAG_INTERIOR_DARK"))
     e->dark_from_interior = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_FIT_LEVELS")) e->fit_model_levels = std::atoi(v) != 0;
 }
 
 // Outward shift (px) of the crossing of level tau across a step (dark 0 inside, white 1 out)

@@ -136,27 +136,27 @@ bool WhiteModule(const MarkerBits& bits, int side, int r, int j) {
   }
 }
 
-// White modules within the blur reach of sample e at fraction u of its side (depth rows 1-2,
-// the sample's column and its neighbours), with depth intervals along e's normal.
+// White modules within the blur reach of sample e at fraction u of its side (depth rows 1-rows,
+// the sample's column +-columns), with depth intervals along e's normal; at most max_cells.
 int NearbyWhiteCells(const MarkerBits& bits, const Eigen::Matrix3d& H, const EdgeSample& e,
-                     double u, double sigma, Cell* cells) {
+                     double u, double sigma, Cell* cells, int rows, int columns, int max_cells) {
   const int total = bits.n + 2;
   const Eigen::Vector2d dir(-e.normal.y(), e.normal.x());
   const int col = std::clamp(static_cast<int>(u * total), 0, total - 1);
   int n = 0;
-  for (int r = 1; r <= std::min(2, bits.n); ++r) {
+  for (int r = 1; r <= std::min(rows, bits.n); ++r) {
     const double a = (SidePoint(H, e.side, u, (r + 1.0) / total) - e.base).dot(e.normal);
     const double b =
         (SidePoint(H, e.side, u, static_cast<double>(r) / total) - e.base).dot(e.normal);
     if (b < -4.0 * sigma - 2.5) break;
-    for (int j = std::max(1, col - 1); j <= std::min(bits.n, col + 1); ++j) {
+    for (int j = std::max(1, col - columns); j <= std::min(bits.n, col + columns); ++j) {
       if (!WhiteModule(bits, e.side, r, j)) continue;
       const double dm = (r + 0.5) / total;
       const double t1 =
           (SidePoint(H, e.side, static_cast<double>(j) / total, dm) - e.base).dot(dir);
       const double t2 = (SidePoint(H, e.side, (j + 1.0) / total, dm) - e.base).dot(dir);
       const double along = std::abs(Phi(t2 / sigma) - Phi(t1 / sigma));
-      if (along > 1e-4) cells[n++] = {a, b, along};
+      if (along > 1e-4 && n < max_cells) cells[n++] = {a, b, along};
     }
   }
   return n;

@@ -87,7 +87,8 @@ unsigned WideSides(const std::array<Eigen::Vector2d, 4>& c);
 Eigen::Vector2d SidePoint(const Eigen::Matrix3d& H, int side, double u, double d);
 bool WhiteModule(const MarkerBits& bits, int side, int r, int j);
 int NearbyWhiteCells(const MarkerBits& bits, const Eigen::Matrix3d& H, const EdgeSample& e,
-                     double u, double sigma, EdgeModelCell* cells);
+                     double u, double sigma, EdgeModelCell* cells, int rows = 2, int columns = 1,
+                     int max_cells = kMaxEdgeModelCells);
 // adj: {d0, k} of the two adjacent sides (signed distance d0 + k s, px, > 0 outside that side),
 // d0 <= kNoAdjacent: that side's quiet zone is out of reach.
 constexpr double kNoAdjacent = -1e8;
@@ -96,6 +97,23 @@ double ModelProfile(const EdgeModelCell* cells, int n, double sigma, double s, d
                     const double* adj = nullptr);
 double ModelCrossing(const EdgeModelCell* cells, int n, double sigma, double tau,
                      const double* adj = nullptr);
+
+// edge_fit.cc: the print's levels and blur fitted to every profile value of every sample through
+// the blur model (black + (white - black) f_k(s - shift[side] - turn[side] t; sigma), with the
+// white margin's end, a quiet zone of `quiet` modules, and level `beyond` past it); false if
+// < 8 samples fit or the contrast is < min_contrast. Also the crossing offsets of the mid level
+// (sc->offsets, clamped to +-max_offset_px) through the same model.
+struct ModelLevelFit {
+  double black = 0.0, white = 255.0, sigma = 0.0;
+  std::array<double, 4> shift{};     // px along each side's outward normal, at its middle
+  std::array<double, 4> turn{};      // ... its change per px along the side
+  int samples = 0;                   // samples that fit (after one round of rejection)
+  double rms = 0.0;                  // median per-sample RMS residual, grey
+  double quiet = 0.0, beyond = 0.0;  // the quiet zone (modules) and the level beyond (0..1)
+};
+bool FitModelLevels(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& quad, int m,
+                    double s0, double step, double min_contrast, double max_offset_px,
+                    EdgeLineScratch* sc, ModelLevelFit* fit);
 
 // tone_bias.cc: the tone-curve bias from the black border's width (see there).
 // Profiles across the border at the white bits of the first row (sc->width_*), with the blur

@@ -426,8 +426,22 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     // all four sides' clean samples then, so that the model below still applies.
     if (small_modules && half_level && sigma == 0.0 && o.model_levels)
       sigma = EstimateSigma(*sc, 0xFu, m, o.profile_step_px, o.model_levels_min_samples);
-    const bool model = small_modules && o.correct_bit_lift && iter + 1 == o.iterations &&
-                       half_level && ModelOffsets(*bits, c, wide, o, sigma, sc);
+    // Experimental, off (EdgeLineOptions::fit_model_levels): no blur estimate from the wide
+    // sides; the print's levels and the blur fitted to all profiles through the model instead.
+    ModelLevelFit fit;
+    const bool fitted = small_modules && half_level && sigma == 0.0 && o.fit_model_levels &&
+                        iter + 1 == o.iterations &&
+                        FitModelLevels(*bits, c, m, s0, o.profile_step_px, o.min_contrast,
+                                       o.max_bit_lift_px, sc, &fit);
+    if (fitted) sigma = fit.sigma;
+    sc->last_fitted = fitted;
+    sc->last_black = fitted ? fit.black : 0.0;
+    sc->last_white = fitted ? fit.white : 0.0;
+    // The fit's offsets are its own model's (FitModelLevels); the stages below that re-solve the
+    // offsets of ModelOffsets' cells are for the markers it did not fit.
+    const bool model = fitted ? o.correct_bit_lift
+                              : small_modules && o.correct_bit_lift && iter + 1 == o.iterations &&
+                                    half_level && ModelOffsets(*bits, c, wide, o, sigma, sc);
     // Small modules: one threshold per marker, from the sides whose quiet zone and border are
     // widest across (see WideSides).
     const bool symmetric = small_modules && half_level && o.symmetric_level_px > 0.0;
@@ -444,7 +458,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       // symmetric level and the minima read a border lifted by white bits; the print's black
       // from the marker's solid black modules instead, the model's offsets at the mid level.
       float interior = 0.0f;
-      if (o.dark_from_interior && !clear &&
+      if (o.dark_from_interior && !clear && !fitted &&
           InteriorDark(gray, *bits, c, polarity, &sc->levels, &interior)) {
         marker_thr = 0.5f * (interior + bright);
         if (model) ModelOffsetsAt(0.5, o, sigma, sc);
@@ -452,13 +466,13 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       // Experimental (off by default, see EdgeLineOptions). The model's level over the samples
       // the measured one used: with the adjacent quiet zones modelled, clean samples near a
       // corner are lifted in the model too, and the clear ones (MarkClearSamples) are not.
-      if (model && measured && clear && o.model_adjacent_margins)
+      if (model && !fitted && measured && clear && o.model_adjacent_margins)
         ModelOffsetsAt(ModelSymmetricLevel(wide, &sc->threshold_use, o.symmetric_level_px, sigma,
                                            o.model_sampling, sc),
                        o, sigma, sc);
       // Without a symmetric threshold it is the plain mid level of the measured minima and
       // maxima, which the model predicts per sample: the offsets of that level's model value.
-      if (model && !measured && o.model_levels) {
+      if (model && !fitted && !measured && o.model_levels) {
         ModelProfileLevels(sigma, m, s0, o.profile_step_px, sc);
         float mdark = 0.0f, mbright = 1.0f;
         SideLevelsOf(
@@ -466,6 +480,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
             [&](size_t k) { return sc->model_bright[k]; }, &mdark, &mbright);
         ModelOffsetsAt(0.5 * (mdark + mbright), o, sigma, sc);
       }
+      if (fitted) marker_thr = static_cast<float>(0.5 * (fit.black + fit.white));
     }
     sc->last_polarity = polarity;
     sc->last_sigma = sigma;

@@ -75,6 +75,16 @@ struct EdgeLineOptions {
   // MarkerAccuracy's small-marker size +0.035 -> -0.005 %; but the rescued 45-70 deg views stay
   // +0.18..+0.6 % large (paper-r1.3 / r0.9), so neither is on by default.
   bool dark_from_interior = false;
+  // Experimental, off (issue 9; docs/benchmarks.md "The black level fitted through the blur
+  // model"): small-module markers whose wide sides give no blur estimate (< 8 clean samples) get
+  // the print's black, white and blur fitted to every profile value of every sample through the
+  // blur model (edge_fit.cc), the threshold at their mid level and the model's crossing offsets
+  // of that level. With the rescue: the fitted markers from +0.1..+1.2 % to within 0.05 % in
+  // every view-angle bin but one (paper-r1.3 default-found 55-71 deg -0.106 %), markers > 1 %
+  // large 69 / 50 -> 4 (paper-r1.3 / r0.9); but MarkerAccuracy's small-marker size -0.061 %
+  // (limit 0.02 %), paper-r1.3 cam3 +0.024 -> -0.189 %, and at 1.1 px blur on 15 px, 60 deg
+  // markers -0.9 % (the threshold right, the offsets too large), so it is off.
+  bool fit_model_levels = false;
   // Remove the tone curve's bias (issue 9: gamma 2.2 put the corners 0.3-0.5 px inside): the
   // black border measured between the white margin and the white bits behind it is 2 b narrower
   // than the quad's module for a crossing b inside the edge, whatever the curve
@@ -160,6 +170,9 @@ struct EdgeLineScratch {
   int last_polarity = 0;
   double last_sigma = 0.0, last_tau = 0.5;
   std::array<float, 4> last_threshold{};
+  // Whether the last marker's levels were fitted (EdgeLineOptions::fit_model_levels), and them.
+  bool last_fitted = false;
+  double last_black = 0.0, last_white = 0.0;
 };
 
 // Refines `corners` (pixels, OpenCV order) in place. gray: CV_8UC1. camera and bits may be
