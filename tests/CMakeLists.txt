@@ -8,6 +8,9 @@ set(MCT_THREADED_UNIT "^test_(capture_|daemon_|config_atomic$)")
 # daemon_e2e is not among them (CI budget, docs/ci.md): it drives the same threads as daemon_signals
 # (sim cameras, detection, tracker, publisher, reload) and runs under ASan+UBSan+LSan instead.
 set(MCT_THREADED_CLI "^daemon_signals$")
+# The mapping's worker threads (core/mapping/parallel.h) too: that one test links the mapping
+# helpers, so the TSan stage builds the mapping for it.
+set(MCT_THREADED_MAPPING "^test_mapping_parallel$")
 # The CLI scripts' mctrack (they use it to simulate test data). The TSan stage points it at the
 # main build's so that it need not build the tools.
 set(MCT_TEST_MCTRACK "" CACHE FILEPATH "mctrack used by tests/cli (default: this build's)")
@@ -68,6 +71,10 @@ foreach(src ${TEST_SRC})
   set(label unit)
   if(name MATCHES "${MCT_THREADED_UNIT}")
     set(support mct_test_support_threaded)
+    set(label unit-threaded)
+    add_dependencies(mct_threaded_tests ${name})
+  endif()
+  if(name MATCHES "${MCT_THREADED_MAPPING}")
     set(label unit-threaded)
     add_dependencies(mct_threaded_tests ${name})
   endif()
