@@ -36,6 +36,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "bench/edge_split.h"
 #include "capture/sim/imaging.h"
 #include "capture/sim/renderer.h"
 #include "capture/sim/scene.h"
@@ -267,7 +268,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
 // MCT_DIAG_SYM_PX (EdgeLineOptions::symmetric_level_px, 0 = per-side min/max levels),
 // MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path),
 // MCT_DIAG_MODEL_LEVELS (model_levels 0/1), MCT_DIAG_INTERIOR_DARK (dark_from_interior 0/1),
-// MCT_DIAG_FIT_LEVELS (fit_model_levels 0/1).
+// MCT_DIAG_FIT_LEVELS (fit_model_levels 0/1), MCT_DIAG_ITERATIONS (iterations).
 void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_SYM_PX")) e->symmetric_level_px = std::atof(v);
   if (const char* v = std::getenv("MCT_DIAG_BIT_LIFT")) e->correct_bit_lift = std::atoi(v) != 0;
@@ -280,6 +281,7 @@ void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_INTERIOR_DARK"))
     e->dark_from_interior = std::atoi(v) != 0;
   if (const char* v = std::getenv("MCT_DIAG_FIT_LEVELS")) e->fit_model_levels = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_ITERATIONS")) e->iterations = std::atoi(v);
 }
 
 // Outward shift (px) of the crossing of level tau across a step (dark 0 inside, white 1 out)
@@ -321,9 +323,19 @@ void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
   const double black = scene.render.black, white = scene.render.white;
   // The blur a crossing sees: the render's Gaussian and the pixel's box (variance 1/12).
   const double sig = std::sqrt(std::pow(scene.render.blur_sigma_px, 2) + 1.0 / 12.0);
+  // MCT_DIAG_STEEP=1: each side's error split into the estimator's stages (bench/edge_split.h).
+  const char* steep_env = std::getenv("MCT_DIAG_STEEP");
+  const bool steep = steep_env && std::atoi(steep_env) != 0;
+  // MCT_DIAG_STEEP_SIGMA: the blur the split takes as true (default: the render's and the pixel's).
+  const char* steep_sigma_env = std::getenv("MCT_DIAG_STEEP_SIGMA");
+  const double steep_sigma = steep_sigma_env ? std::atof(steep_sigma_env) : sig;
+  const std::vector<MarkerBits> all_bits = DictionaryBits(*DictionaryIdFromName(scene.dictionary));
   std::printf(
       "cam,frame,id,side_px,angle,size_err,side,offset,quiet_px,module_px,rescued,bg,mid,"
-      "pred,cx,cy\n");
+      "pred,cx,cy%s\n",
+      steep ? ",model,rerun,sigma,tau_hat,tau_meas,tau_true,error,e_model,e_thr,e_blur,e_fit,v0,v_"
+              "adj,v_wide,v_both,v_both_tm,v0_tm,v0_clear,v_sall,v_sclear,sigma_all,sigma_clear"
+            : "");
   for (int f = 0; f < scene.num_frames; ++f)
     for (size_t c = 0; c < scene.cameras.size(); ++c) {
       const auto view = renderer.Render(static_cast<int>(c), f);
@@ -344,6 +356,10 @@ void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
         double st = 0, sd = 0;
         for (int i = 0; i < 4; ++i)
           st += (t[(i + 1) % 4] - t[i]).norm(), sd += (d[(i + 1) % 4] - d[i]).norm();
+        std::array<bench::SideSplit, 4> split{};
+        if (steep && hit->id < static_cast<int>(all_bits.size()))
+          split = bench::SplitSides(view.image, &scene.cameras[c].camera, all_bits[hit->id],
+                                    o.edge_lines, d, t, black, white, steep_sigma);
         const Eigen::Matrix3d H = edge_internal::SquareToQuad(t);
         const Eigen::Vector2d centre = 0.25 * (t[0] + t[1] + t[2] + t[3]);
         for (int i = 0; i < 4; ++i) {
@@ -367,10 +383,19 @@ void DumpMarkers(const sim::Scene& scene, bool tone_fix) {
           double bg = 0.0;
           for (int k = 0; k < 4; ++k) bg += 0.25 * level(quiet + 1.5 + 0.5 * k);
           const double pred = MarginShift(quiet, bg, sig, 0.5);
-          std::printf("%zu,%d,%d,%.3f,%.1f,%.6f,%d,%.4f,%.3f,%.3f,%d,%.3f,%.3f,%.4f,%.2f,%.2f\n", c,
+          std::printf("%zu,%d,%d,%.3f,%.1f,%.6f,%d,%.4f,%.3f,%.3f,%d,%.3f,%.3f,%.4f,%.2f,%.2f", c,
                       f, hit->id, st / 4, view.view_angle_deg[v], sd / st - 1.0, i, off, quiet,
                       module, rescued ? 1 : 0, bg, level(0.5 * quiet), pred, centre.x(),
                       centre.y());
+          if (steep) {
+            const bench::SideSplit& r = split[i];
+            std::printf(",%d,%.4f,%.3f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f", r.valid ? 1 : 0,
+                        r.rerun, r.sigma, r.tau_hat, r.tau_meas, r.tau_true, r.error, r.model,
+                        r.threshold, r.blur, r.fit);
+            for (double x : r.variant) std::printf(",%.4f", x);
+            std::printf(",%.3f,%.3f", r.sigma_all, r.sigma_clear);
+          }
+          std::printf("\n");
         }
       }
     }

@@ -409,6 +409,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     sc->samples.clear();
     for (int side = 0; side < 4; ++side)
       if (!SampleSide(gray, c, side, polarity, bits, o, m, s0, lut, sc)) return false;
+    sc->last_quad = c;
     // After the first pass the lines are within a few 0.1 px: search the crossing near s = 0 only.
     const int half = (m - 1) / 2;
     const int window =

@@ -173,6 +173,8 @@ struct EdgeLineScratch {
   // Whether the last marker's levels were fitted (EdgeLineOptions::fit_model_levels), and them.
   bool last_fitted = false;
   double last_black = 0.0, last_white = 0.0;
+  // The quad the last pass sampled around (its model's geometry; diagnostics).
+  std::array<Eigen::Vector2d, 4> last_quad{};
 };
 
 // Refines `corners` (pixels, OpenCV order) in place. gray: CV_8UC1. camera and bits may be
