@@ -10,6 +10,7 @@
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/mapper.h"
 #include "core/mapping/measured_scale.h"
+#include "tests/support/certificate_match.h"
 #include "tests/support/mapping_synth.h"
 
 namespace mct {
@@ -87,24 +88,6 @@ TEST(MappingCertificate, GoodRecordingIsOk) {
     EXPECT_EQ(alone->cameras[k].fit_rms_px, c.cameras[k].fit_rms_px);
 }
 
-void ExpectSameEntries(const std::vector<CertificateEntry>& a,
-                       const std::vector<CertificateEntry>& b) {
-  ASSERT_EQ(a.size(), b.size());
-  for (size_t k = 0; k < a.size(); ++k) {
-    SCOPED_TRACE(a[k].id);
-    EXPECT_EQ(a[k].id, b[k].id);
-    EXPECT_EQ(a[k].fit_observations, b[k].fit_observations);
-    EXPECT_EQ(a[k].fit_rms_px, b[k].fit_rms_px);
-    EXPECT_EQ(a[k].noise_px, b[k].noise_px);
-    EXPECT_EQ(a[k].image_rms_px, b[k].image_rms_px);
-    EXPECT_EQ(a[k].held_out_observations, b[k].held_out_observations);
-    EXPECT_EQ(a[k].held_out_fit_rms_px, b[k].held_out_fit_rms_px);
-    EXPECT_EQ(a[k].held_out_rms_px, b[k].held_out_rms_px);
-    EXPECT_EQ(a[k].held_out_ratio, b[k].held_out_ratio);
-    EXPECT_EQ(a[k].co_visible_images, b[k].co_visible_images);
-  }
-}
-
 // The measurements beside the held-out check on a second thread (CertificateOptions::parallel,
 // the default) give the certificate of the serial run bit for bit, every field; without the
 // held-out check (then all on one thread) both say why not.
@@ -124,22 +107,7 @@ TEST(MappingCertificate, ParallelCertificateIsTheSerialOne) {
     auto b = ComputeCertificate(s.session, run.result, {}, parallel);
     ASSERT_TRUE(a.ok() && b.ok());
     EXPECT_EQ(a->held_out_done, held_out);
-    EXPECT_EQ(a->verdict, b->verdict);
-    EXPECT_EQ(a->reasons, b->reasons);
-    EXPECT_EQ(a->record_next, b->record_next);
-    EXPECT_EQ(a->noise_px, b->noise_px);
-    EXPECT_EQ(a->noise_detections, b->noise_detections);
-    EXPECT_EQ(a->rms_over_noise, b->rms_over_noise);
-    EXPECT_EQ(a->image_rms_px, b->image_rms_px);
-    EXPECT_EQ(a->frames_posed, b->frames_posed);
-    EXPECT_EQ(a->held_out_done, b->held_out_done);
-    EXPECT_EQ(a->held_out_note, b->held_out_note);
-    EXPECT_EQ(a->held_out_blocks, b->held_out_blocks);
-    EXPECT_EQ(a->held_out_frames, b->held_out_frames);
-    EXPECT_EQ(a->held_out_frames_posed, b->held_out_frames_posed);
-    EXPECT_EQ(a->held_out_rms_px, b->held_out_rms_px);
-    ExpectSameEntries(a->cameras, b->cameras);
-    ExpectSameEntries(a->markers, b->markers);
+    testing::ExpectSameCertificate(*a, *b);
   }
 }
 

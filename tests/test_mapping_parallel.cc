@@ -17,6 +17,7 @@
 #include "core/mapping/mapper.h"
 #include "core/mapping/multi_object.h"
 #include "core/mapping/parallel.h"
+#include "tests/support/certificate_match.h"
 #include "tests/support/mapping_synth.h"
 
 namespace mct {
@@ -198,27 +199,7 @@ TEST(MappingParallel, CertificateIsTheSameOnAnyNumberOfThreads) {
   auto c = ComputeCertificate(s.session, *r, three, {});  // its own hypotheses, on 3 threads
   ASSERT_TRUE(a.ok() && b.ok() && c.ok());
   ASSERT_TRUE(a->held_out_done);
-  for (const Certificate* x : {&*b, &*c}) {
-    EXPECT_EQ(a->verdict, x->verdict);
-    EXPECT_EQ(a->reasons, x->reasons);
-    EXPECT_EQ(a->noise_px, x->noise_px);
-    EXPECT_EQ(a->noise_detections, x->noise_detections);
-    EXPECT_EQ(a->image_rms_px, x->image_rms_px);
-    EXPECT_EQ(a->held_out_frames_posed, x->held_out_frames_posed);
-    EXPECT_EQ(a->held_out_rms_px, x->held_out_rms_px);
-    ASSERT_EQ(a->cameras.size(), x->cameras.size());
-    for (size_t i = 0; i < a->cameras.size(); ++i) {
-      EXPECT_EQ(a->cameras[i].noise_px, x->cameras[i].noise_px);
-      EXPECT_EQ(a->cameras[i].image_rms_px, x->cameras[i].image_rms_px);
-      EXPECT_EQ(a->cameras[i].held_out_rms_px, x->cameras[i].held_out_rms_px);
-      EXPECT_EQ(a->cameras[i].held_out_fit_rms_px, x->cameras[i].held_out_fit_rms_px);
-    }
-    ASSERT_EQ(a->markers.size(), x->markers.size());
-    for (size_t i = 0; i < a->markers.size(); ++i) {
-      EXPECT_EQ(a->markers[i].held_out_rms_px, x->markers[i].held_out_rms_px);
-      EXPECT_EQ(a->markers[i].co_visible_images, x->markers[i].co_visible_images);
-    }
-  }
+  for (const Certificate* x : {&*b, &*c}) testing::ExpectSameCertificate(*a, *x);
 }
 
 // The rigidity check's pairs (two objects and a marker spinning on one: loose pairs too), and
