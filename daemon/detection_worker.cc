@@ -91,9 +91,11 @@ void DetectionWorker::Run() {
     item.frame_popped_ns = popped;
     item.detect_start_ns = t0;
     // Read after the slot wait, so that a capped camera gets the newest prediction.
-    ReadPredictions(meta.trigger_ns, rig->generation);
+    const bool carried = ReadPredictions(meta.trigger_ns, *rig);
     item.rig_generation = rig->generation;
-    const size_t predicted = quads_.size();  // from the tracker (the rest: discovered)
+    // From the tracker (the rest: discovered). A previous calibration's tracker predicted
+    // them, not the one that will solve this set: it starts cold and needs every hypothesis.
+    const size_t predicted = carried ? 0 : quads_.size();
     if (discovery_ && !quads_.empty()) AddDiscovered(meta.trigger_ns);
     TrackingDetectSummary summary;
     const Camera& camera = rig->camera(options_.camera);
@@ -178,16 +180,18 @@ bool Predicted(const std::vector<PredictedQuad>& quads, size_t n, int id) {
 // then (5-10x a region search) would put it further behind, until every camera searches full
 // frames at a fraction of the rate; so a late prediction is still used, its quads grown about
 // their centres by half a quad per period of lateness, and only a very old one is dropped.
-void DetectionWorker::ReadPredictions(int64_t trigger_ns, uint64_t generation) {
-  const int64_t for_t = predictions_->Read(options_.camera, generation, &quads_);
-  if (quads_.empty()) return;
+bool DetectionWorker::ReadPredictions(int64_t trigger_ns, const RigSnapshot& rig) {
+  bool carried = false;
+  const int64_t for_t = predictions_->Read(options_.camera, rig.generation,
+                                           rig.regions_from_generation, &quads_, &carried);
+  if (quads_.empty()) return false;
   const double late =
       std::llabs(for_t - trigger_ns) / static_cast<double>(options_.frame_period_ns);
-  if (late <= 1.5) return;
+  if (late <= 1.5) return carried;
   if (late > options_.max_late_periods) {
     quads_.clear();
     old_predictions_.fetch_add(1, std::memory_order_relaxed);
-    return;
+    return false;
   }
   const double grow = 1.0 + 0.5 * (late - 1.0);
   for (PredictedQuad& q : quads_) {
@@ -195,6 +199,7 @@ void DetectionWorker::ReadPredictions(int64_t trigger_ns, uint64_t generation) {
     q.precise = false;  // places a region only
   }
   late_predictions_.fetch_add(1, std::memory_order_relaxed);
+  return carried;
 }
 
 // IPPE for the markers no tracker prediction covered: their object is not tracked (or they are

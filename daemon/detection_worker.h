@@ -97,8 +97,9 @@ class DetectionWorker {
   DetectionWorker() = default;
   void Run();
   void AddDiscovered(int64_t trigger_ns);
-  // The board's prediction for this camera if made with calibration `generation`.
-  void ReadPredictions(int64_t trigger_ns, uint64_t generation);
+  // The board's prediction for this camera if made with `rig`'s calibration, or with the one
+  // before it whose predictions place its regions (then returns true).
+  bool ReadPredictions(int64_t trigger_ns, const RigSnapshot& rig);
   void SolveUnpredicted(const RigSnapshot& rig, const Camera& camera, size_t predicted,
                         CameraDetections* item) const;
   // A new snapshot's response for this camera (options_.response_gamma unset).

@@ -67,6 +67,14 @@ struct RigSnapshot {
   // Which load of a calibration this is (MakeRigSnapshot counts them, from 1): unlike the id it
   // also tells a reload of the same file apart. Tags detections and predictions.
   uint64_t generation = 0;
+  // The load before this one when its predictions may still place this one's search regions
+  // (0: none). A reload changes the calibration, not the scene: the markers are where the
+  // previous tracker predicted them in the images, so the detection threads search there instead
+  // of the full frame on every camera at once (a 100-200 ms stall of all cameras on 2 cores,
+  // partial frame sets, docs/benchmarks.md). Only when this load tracks no marker the previous
+  // one did not (RegionsFromGeneration): an object the reload adds is not predicted, so the full
+  // frame is searched for it as at start.
+  uint64_t regions_from_generation = 0;
   const Camera& camera(int k) const { return calibration.cameras[calibration_index[k]].camera; }
   // Side length of a tracked object's marker; 0 if no configured object has it.
   double MarkerSize(int marker_id) const {
@@ -104,7 +112,8 @@ class SnapshotCache {
 // detection threads). One slot per camera; the writer replaces, readers copy, under a mutex.
 // Each prediction carries the generation of the calibration it was made with: a reader on
 // another one gets none (it searches the full frame, as at start: the tracker of the previous
-// calibration does not predict the markers of an object the new one adds).
+// calibration does not predict the markers of an object the new one adds), unless its snapshot
+// names that generation as regions_from_generation (then the quads place regions only).
 using PredictedQuad = PredictedMarker;  // core/markers/roi_detector.h
 
 class PredictionBoard {
@@ -120,10 +129,22 @@ class PredictionBoard {
   // Copies the camera's prediction into *out (capacity reused) if it was made with calibration
   // `generation` (else *out empty); returns its time (0: none).
   int64_t Read(int camera, uint64_t generation, std::vector<PredictedQuad>* out) const {
+    bool carried = false;
+    return Read(camera, generation, 0, out, &carried);
+  }
+  // The same, or one made with `regions_from` (!= 0, RigSnapshot::regions_from_generation): then
+  // *carried is set and every quad is imprecise (it places a region; the previous calibration's
+  // corners are not refined in place).
+  int64_t Read(int camera, uint64_t generation, uint64_t regions_from,
+               std::vector<PredictedQuad>* out, bool* carried) const {
     std::lock_guard<std::mutex> lock(slots_[camera].mu);
     out->clear();
-    if (slots_[camera].generation != generation) return 0;
+    const uint64_t made = slots_[camera].generation;
+    *carried = made != generation && regions_from != 0 && made == regions_from;
+    if (made != generation && !*carried) return 0;
     out->assign(slots_[camera].quads.begin(), slots_[camera].quads.end());
+    if (*carried)
+      for (PredictedQuad& q : *out) q.precise = false;
     return slots_[camera].t_ns;
   }
 

@@ -27,8 +27,16 @@ struct ServiceRunOptions {
 // Reads and parses the calibration file once and builds its snapshot for the configured cameras
 // and objects, the id from the very bytes parsed (an install renaming a new file in between must
 // not give the old calibration the new id); error naming what does not match (start, reload).
+// A reload passes the snapshot it replaces: its generation becomes the new one's
+// regions_from_generation when RegionsFromGeneration allows it.
 Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& options,
-                                                           const std::string& calibration_file);
+                                                           const std::string& calibration_file,
+                                                           const RigSnapshot* previous = nullptr);
+
+// `previous.generation` if the detection threads may search where `previous`'s tracker
+// predicted the markers for a set detected under `next`: the same cameras, and no marker of
+// next's objects that previous's objects lack (the previous tracker never predicts it); else 0.
+uint64_t RegionsFromGeneration(const RigSnapshot& previous, const RigSnapshot& next);
 
 class Service {
  public:

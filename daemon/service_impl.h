@@ -34,6 +34,7 @@ namespace mct::daemon {
 // Service::Impl holds one (gcc's -Wsubobject-linkage once the file is compiled in a batch).
 struct ReloadJob {
   DaemonOptions options;  // a copy: the cameras and objects the snapshot must match
+  std::shared_ptr<const RigSnapshot> previous;  // the snapshot in use when the reload began
   std::atomic<bool> done{false};
   std::optional<Result<std::shared_ptr<const RigSnapshot>>> result;  // set before `done`
 };

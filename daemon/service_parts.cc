@@ -71,8 +71,17 @@ class NoCameras : public CameraGroup {
 
 std::unique_ptr<CameraGroup> MakeNoCameras(double fps) { return std::make_unique<NoCameras>(fps); }
 
+uint64_t RegionsFromGeneration(const RigSnapshot& previous, const RigSnapshot& next) {
+  if (previous.calibration_index.size() != next.calibration_index.size()) return 0;
+  for (const RigidObject& o : next.calibration.objects)
+    for (const MarkerPlacement& m : o.markers)
+      if (!(previous.MarkerSize(m.id) > 0.0)) return 0;
+  return previous.generation;
+}
+
 Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& o,
-                                                           const std::string& file) {
+                                                           const std::string& file,
+                                                           const RigSnapshot* previous) {
   auto bytes = ReadInputFile(file, kMaxConfigFileBytes);
   if (!bytes.ok()) return bytes.error();
   auto parsed = ParseCalibration(file, *bytes);
@@ -114,6 +123,7 @@ Result<std::shared_ptr<const RigSnapshot>> MakeRigSnapshot(const DaemonOptions& 
   rig->calibration_id = ContentId(*bytes);
   static std::atomic<uint64_t> generations{0};
   rig->generation = ++generations;
+  if (previous) rig->regions_from_generation = RegionsFromGeneration(*previous, *rig);
   return std::shared_ptr<const RigSnapshot>(std::move(rig));
 }
 

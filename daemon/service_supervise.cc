@@ -19,12 +19,14 @@ namespace mct::daemon {
 
 namespace {
 
-std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options) {
+std::shared_ptr<ReloadJob> StartReload(const DaemonOptions& options,
+                                       std::shared_ptr<const RigSnapshot> previous) {
   auto job = std::make_shared<ReloadJob>();
   job->options = options;
+  job->previous = std::move(previous);  // reloads run one at a time: still the one in use after
   std::thread([job] {
     ReloadDelayFromEnv();
-    job->result = MakeRigSnapshot(job->options, job->options.calibration_path);
+    job->result = MakeRigSnapshot(job->options, job->options.calibration_path, job->previous.get());
     job->done.store(true, std::memory_order_release);
   }).detach();
   return job;
@@ -41,7 +43,7 @@ void Service::Impl::Reload(const std::string& why) {
   }
   notifier.Reloading();
   spdlog::info("{}: reloading the calibration {}", why, options.calibration_path);
-  reload = StartReload(options);
+  reload = StartReload(options, Snapshot());
 }
 
 // The supervisor's half of a reload, once its thread is done: swap the tracker's calibration.

@@ -20,6 +20,7 @@
 #include "daemon/latency_histogram.h"
 #include "daemon/prediction_routes.h"
 #include "daemon/publisher.h"
+#include "daemon/service.h"
 #include "daemon/stats.h"
 #include "daemon/tracking_stage.h"
 #include "tests/support/config_temp_dir.h"
@@ -399,6 +400,60 @@ TEST(PredictionBoard, APredictionOfAnotherCalibrationIsNotRead) {
   EXPECT_EQ(out.size(), 1u);
   EXPECT_EQ(board.Read(0, 2, &out), 0);
   EXPECT_TRUE(out.empty());
+}
+
+// After a reload that adds no marker (RegionsFromGeneration), the previous calibration's
+// prediction is read, as regions only; a third calibration's is not.
+TEST(PredictionBoard, ThePreviousCalibrationsPredictionPlacesRegionsOnly) {
+  PredictionBoard board(1);
+  PredictedQuad q{};
+  q.id = 3;
+  q.precise = true;
+  for (auto& c : q.corners) c = Eigen::Vector2d(10, 20);
+  board.Write(0, {q}, 42, 1);
+  std::vector<PredictedQuad> out;
+  bool carried = true;
+  EXPECT_EQ(board.Read(0, 1, 0, &out, &carried), 42);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_FALSE(carried);
+  EXPECT_TRUE(out[0].precise);
+  EXPECT_EQ(board.Read(0, 2, 1, &out, &carried), 42);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(carried);
+  EXPECT_FALSE(out[0].precise);
+  EXPECT_EQ(out[0].corners[2], Eigen::Vector2d(10, 20));
+  EXPECT_EQ(board.Read(0, 3, 2, &out, &carried), 0);
+  EXPECT_TRUE(out.empty());
+  EXPECT_FALSE(carried);
+  EXPECT_EQ(board.Read(0, 2, 0, &out, &carried), 0);
+  EXPECT_TRUE(out.empty());
+}
+
+// The previous load's predictions place the regions unless the new one tracks a marker the old
+// one did not (an added object: never predicted) or has other cameras.
+TEST(RegionsFromGeneration, OnlyWhenNoMarkerIsAddedAndTheCamerasAreTheSame) {
+  auto object = [](const std::string& id, std::vector<int> markers) {
+    RigidObject o;
+    o.id = id;
+    for (int m : markers) o.markers.push_back({m, 0.04, Rigid3d()});
+    return o;
+  };
+  RigSnapshot before;
+  before.generation = 7;
+  before.calibration_index = {0, 1};
+  before.calibration.objects = {object("tool", {1, 2, 3})};
+  RigSnapshot after = before;
+  after.generation = 8;
+  EXPECT_EQ(RegionsFromGeneration(before, after), 7u);  // a recalibration of the same object
+  after.calibration.objects = {object("tool", {1, 3})};
+  EXPECT_EQ(RegionsFromGeneration(before, after), 7u);  // a marker removed
+  after.calibration.objects = {object("tool", {1, 2, 3}), object("probe", {9})};
+  EXPECT_EQ(RegionsFromGeneration(before, after), 0u);  // an object added
+  after.calibration.objects = {object("tool", {1, 2, 3, 4})};
+  EXPECT_EQ(RegionsFromGeneration(before, after), 0u);  // a marker added
+  after.calibration.objects = before.calibration.objects;
+  after.calibration_index = {0};
+  EXPECT_EQ(RegionsFromGeneration(before, after), 0u);
 }
 
 // A detection thread's snapshot: fetched (the owner's mutex) once per replacement, not per frame.

@@ -122,6 +122,23 @@ for ((i = 0; i < 15; i++)); do
 done
 tail -3 "$WORK/log" | grep -q "tracking 1/1 objects.*calibration ${new_id:0:8}" ||
   grep -q "status: tracking 1/1 objects.*calibration ${new_id:0:8}" "$WORK/log" || fail "new calibration not tracking"
+# Two more good reloads (back to the first file, then cam0's response again): a reload changes
+# the calibration, not the scene, so the cameras search where the previous calibration's tracker
+# predicted the markers, never the full frame on every camera at once (a 100-200 ms stall of
+# all cameras, partial frame sets, docs/benchmarks.md). Each reload used to add >= 1 full frame
+# per camera: with 3 reloads cam1 (never re-armed) would have searched >= 4, the start's 1-2 now.
+for f in "$WORK/cal.good" "$WORK/cal.gamma"; do
+  [ "$f" = "$WORK/cal.good" ] && cp "$CAL" "$WORK/cal.gamma"
+  cp "$f" "$CAL"
+  n=$(grep -c "in use from the next frame set" "$WORK/log")
+  kill -HUP $PID
+  for ((i = 0; i < 50 * SLOW; i++)); do
+    [ "$(grep -c "in use from the next frame set" "$WORK/log")" -gt "$n" ] && break
+    sleep 0.1
+  done
+  [ "$(grep -c "in use from the next frame set" "$WORK/log")" -gt "$n" ] || fail "reload of $f not in use"
+  tracks_on "$(sets_now)" 15 || fail "tracking stopped after the reload of $f"
+done
 # SIGTERM: clean exit 0 within 1 s.
 t0=$(date +%s%N)
 kill -TERM $PID
@@ -131,6 +148,11 @@ ms=$(( ($(date +%s%N) - t0) / 1000000 ))
 [ $ms -le $((1000 * SLOW)) ] || fail "SIGTERM took $ms ms"
 grep -q "stopped after" "$WORK/log" || fail "no stop summary"
 echo "SIGTERM -> exit 0 in $ms ms"
+if [ -z "${MCT_SANITIZER:-}" ]; then  # the start's full frames: >= 3 only when far behind
+  grep "cam1: .* frames," "$WORK/log" >"$WORK/cam1.summary"
+  python3 "$SRC/tests/cli/stop_summary.py" "$WORK/cam1.summary" 1 "inline <= 3" ||
+    fail "a reload made the cameras search the full frame (see above)"
+fi
 
 # The tracker stalls once for 180 ms (5.4 frame periods): the cameras' predictions go late. They
 # must still be searched as (grown) regions, not as full frames on the latency path (which
