@@ -185,6 +185,8 @@ void BM_Tracking(benchmark::State& state) {
   t.full_frame_every_n = static_cast<int>(state.range(0));
   t.full_frame_on_loss = t.full_frame_every_n > 0;
   t.refine_tracked = state.range(3) != 0;
+  // MCT_BENCH_FIT_MID=1: EdgeLineOptions::fit_mid_level (experimental) on, for its cost.
+  if (const char* v = std::getenv("MCT_BENCH_FIT_MID")) o.edge_lines.fit_mid_level = *v == '1';
   // One detector per camera, as the daemon's per-camera threads.
   const auto make = [&] {
     std::vector<std::unique_ptr<TrackingDetector>> v;

@@ -106,6 +106,7 @@ TEST(MarkerAccuracy, Fisheye) { CheckPreset("fisheye", 20, 13); }
 struct SizeBias {
   double relative = 0.0, inward_px = 0.0;
   int markers = 0;
+  int large = 0, small = 0;  // markers more than 1 % too large / too small
 };
 SizeBias SmallMarkerBias(const EdgeLineOptions& edge, bool rescue_rejected = false) {
   auto scene = sim::MakePreset("paper-r1.3", 3);
@@ -137,6 +138,8 @@ SizeBias SmallMarkerBias(const EdgeLineOptions& edge, bool rescue_rejected = fal
         }
         if (side >= 18.0) continue;
         out.relative += (measured - side) / side;
+        out.large += (measured - side) / side > 0.01;
+        out.small += (measured - side) / side < -0.01;
         ++out.markers;
         test::AccumulateCornerErrors(t, it->corners, &inward, &errors);
       }
@@ -179,6 +182,31 @@ TEST(MarkerAccuracy, RescuedSmallMarkersAreNotGrownWithTheInteriorDark) {
   EXPECT_LT(std::abs(on.relative), 0.0002);  // measured -0.005 %
   EXPECT_LT(std::abs(on.inward_px), 0.008);
   EXPECT_GT(off.relative, 0.0002);  // what it removes (measured +0.035 %)
+}
+
+// EdgeLineOptions::fit_mid_level (experimental, off; core/markers/edge_mid.cc): every small
+// marker's threshold at the print's mid level fitted to its edge band through the blur model.
+// With the rescue on it brings the rescued markers to the default detector's bound (+0.035 ->
+// +0.016 %, markers > 1 % large 14 -> 0); it is off because without the rescue it moves the
+// default markers -0.008 -> +0.038 % and the 45-71 deg views (not in this measure) inwards by
+// 0.2-0.6 % (docs/benchmarks.md "The fitted mid level, fast").
+TEST(MarkerAccuracy, FittedMidLevelKeepsRescuedSmallMarkersTrue) {
+  EdgeLineOptions mid;
+  mid.fit_mid_level = true;
+  const SizeBias on = SmallMarkerBias(mid, true);
+  const SizeBias off = SmallMarkerBias({}, true);
+  std::printf(
+      "rescue on, markers < 18 px: fitted mid level %+.3f %% %+.4f px (%d, > 1 %%: %d, < -1 %%: "
+      "%d), without %+.3f %% %+.4f px (%d, > 1 %%: %d, < -1 %%: %d)\n",
+      on.relative * 100, on.inward_px, on.markers, on.large, on.small, off.relative * 100,
+      off.inward_px, off.markers, off.large, off.small);
+  ASSERT_GE(on.markers, 400);                // the default detector finds 336 of them
+  EXPECT_LT(std::abs(on.relative), 0.0002);  // measured +0.016 %
+  EXPECT_LT(std::abs(on.inward_px), 0.008);  // measured -0.0031 px
+  EXPECT_LE(on.large, 2);                    // measured 0
+  EXPECT_LE(on.small, off.small + 2);        // measured 2 and 2
+  EXPECT_GT(off.relative, 0.0002);           // what it removes (measured +0.035 %)
+  EXPECT_GE(off.large, 5);                   // measured 14
 }
 
 }  // namespace

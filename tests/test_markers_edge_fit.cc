@@ -23,12 +23,16 @@ struct Levels {
 };
 
 // 15 px markers at 58-62 deg (where the wide sides have < 8 clean samples), started from the
-// exact corners; the means over the views whose levels were fitted (fit) or all views (!fit).
-Levels Measure(double blur, double margin, bool fit) {
+// exact corners; the means over the views whose levels were fitted (mode kFit: fit_model_levels,
+// kMid: fit_mid_level) or all views (kNone). tilt_deg: the view angle (+-2 deg).
+enum Mode { kNone, kFit, kMid };
+Levels Measure(double blur, double margin, Mode mode, double tilt_deg = 60.0) {
+  const bool fit = mode != kNone;
   const int dict = *DictionaryIdFromName("4X4_50");
   const std::vector<MarkerBits> bits = DictionaryBits(dict);
   EdgeLineOptions o;
-  o.fit_model_levels = fit;
+  o.fit_model_levels = mode == kFit;
+  o.fit_mid_level = mode == kMid;
   EdgeLineScratch sc;
   sc.Reserve(o);
   test::SynthOptions so;
@@ -45,12 +49,12 @@ Levels Measure(double blur, double margin, bool fit) {
     do {
       m.corners = test::RandomMarkerQuad(rng, Eigen::Vector2d(31.5 + u(rng), 31.5 + u(rng)), 15.0,
                                          63.0, &tilt);
-    } while (std::abs(tilt - 60.0) > 2.0);
+    } while (std::abs(tilt - tilt_deg) > 2.0);
     const cv::Mat img = test::RenderSynthMarkers(dict, {m}, so, rng());
     std::array<Eigen::Vector2d, 4> c = m.corners;
     ++out.views;
     if (!RefineCornersEdgeLines(img, nullptr, &bits[m.id], o, &sc, &c)) continue;
-    if (fit && !sc.last_fitted) continue;
+    if (fit && !(mode == kFit ? sc.last_fitted : sc.last_mid)) continue;
     ++out.fitted;
     out.black += sc.last_black, out.white += sc.last_white, out.sigma += sc.last_sigma;
     out.thr += sc.last_threshold[0];
@@ -67,7 +71,7 @@ Levels Measure(double blur, double margin, bool fit) {
 TEST(EdgeFit, FitsThePrintsLevelsWhateverTheBlurAndQuietZone) {
   for (double margin : {0.25, 0.6})
     for (double blur : {0.5, 0.8, 1.1}) {
-      const Levels on = Measure(blur, margin, true), off = Measure(blur, margin, false);
+      const Levels on = Measure(blur, margin, kFit), off = Measure(blur, margin, kNone);
       // The blur a crossing sees: the render's Gaussian and the pixel's box (variance 1/12).
       const double sig = std::sqrt(blur * blur + 1.0 / 12.0);
       std::printf(
@@ -88,6 +92,36 @@ TEST(EdgeFit, FitsThePrintsLevelsWhateverTheBlurAndQuietZone) {
       EXPECT_LT(on.black, 45.0) << what;
       EXPECT_GT(on.white, 205.0) << what;
     }
+}
+
+// EdgeLineOptions::fit_mid_level (edge_mid.cc) on 15 px markers at 30 and 60 deg. Asserted where
+// it holds: at 30 deg the threshold within 1.5 % of the contrast of the print's mid level
+// (measured 125.1-127.7) and the size within 0.25 % (measured -0.04..+0.23 %, the measured levels
+// -1.04..+0.42 %); at 60 deg with a wide quiet zone (0.6 of the side) the threshold closer to 125
+// than the measured one. Not asserted, and why it is off: at 60 deg with a quarter-side quiet zone
+// (1.9 px across the short sides, inside the profiles) the white is fitted 196-214 for 225 and the
+// sides go 0.4-2.3 % inwards (docs/benchmarks.md "The fitted mid level, fast").
+TEST(EdgeFit, FitsTheMidLevelFast) {
+  for (double tilt : {30.0, 60.0})
+    for (double margin : {0.25, 0.6})
+      for (double blur : {0.5, 0.8, 1.1}) {
+        const Levels on = Measure(blur, margin, kMid, tilt),
+                     off = Measure(blur, margin, kNone, tilt);
+        std::printf(
+            "tilt %.0f margin %.2f blur %.1f: fitted %d/%d, black %.1f white %.1f sigma %.3f thr "
+            "%.1f size %+.3f %%; without: thr %.1f size %+.3f %%\n",
+            tilt, margin, blur, on.fitted, on.views, on.black, on.white, on.sigma, on.thr,
+            100 * on.size, off.thr, 100 * off.size);
+        const std::string what = "tilt " + std::to_string(tilt) + " margin " +
+                                 std::to_string(margin) + " blur " + std::to_string(blur);
+        ASSERT_GE(on.fitted, 30) << what;
+        if (tilt < 45.0) {
+          EXPECT_NEAR(on.thr, 125.0, 3.0) << what;
+          EXPECT_LT(std::abs(on.size), 0.0025) << what;
+        } else if (margin > 0.5) {
+          EXPECT_LT(std::abs(on.thr - 125.0), std::abs(off.thr - 125.0)) << what;
+        }
+      }
 }
 
 }  // namespace

@@ -115,6 +115,18 @@ bool FitModelLevels(const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>
                     double s0, double step, double min_contrast, double max_offset_px,
                     EdgeLineScratch* sc, ModelLevelFit* fit);
 
+// edge_mid.cc: the print's black and contrast (and with fit_sigma the blur) fitted to the points
+// within +-band_px of every sample's edge through the blur model's cells of ModelOffsets (which
+// must have run on the same samples), one shift per sample; false if < 8 samples fit, the
+// contrast is < min_contrast or the blur leaves (0.3, 2.5) px.
+struct MidLevelFit {
+  double black = 0.0, white = 255.0, sigma = 0.0;
+  int samples = 0;   // samples that fit (after one round of rejection)
+  double rms = 0.0;  // median per-sample RMS residual, grey
+};
+bool FitMidLevel(double sigma, bool fit_sigma, int m, double s0, double step, double band_px,
+                 double min_contrast, EdgeLineScratch* sc, MidLevelFit* fit);
+
 // tone_bias.cc: the tone-curve bias from the black border's width (see there).
 // Profiles across the border at the white bits of the first row (sc->width_*), with the blur
 // model's width at normalised level tau (the threshold's), where the model moves the width by at

@@ -376,7 +376,10 @@ void EdgeLineScratch::Reserve(const EdgeLineOptions& o) {
   levels.reserve(n);
   points.reserve(n);
   side_points.reserve(n);
-  for (auto* v : {&weights, &residuals, &offsets, &threshold_use, &side_weights}) v->reserve(n);
+  for (auto* v : {&weights, &residuals, &offsets, &threshold_use, &side_weights, &mid_shift,
+                  &mid_use, &mid_rms, &mid_hdd})
+    v->reserve(n);
+  mid_terms.reserve(4 * n);
   point_side.reserve(n);
   model_cells.reserve(n * kMaxEdgeModelCells);
   model_cell_counts.reserve(n);
@@ -435,6 +438,14 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
                         FitModelLevels(*bits, c, m, s0, o.profile_step_px, o.min_contrast,
                                        o.max_bit_lift_px, sc, &fit);
     if (fitted) sigma = fit.sigma;
+    // Experimental, off (EdgeLineOptions::fit_mid_level): the mid level fitted below needs the
+    // model's cells; without a blur estimate from the wide sides, all sides' (or 1 px) to start.
+    const bool mid = small_modules && half_level && iter + 1 == o.iterations && !fitted &&
+                     o.fit_mid_level && o.symmetric_level_px > 0.0;
+    const bool mid_sigma = mid && (o.fit_mid_level_sigma || sigma == 0.0);
+    if (mid && sigma == 0.0) sigma = EstimateSigma(*sc, 0xFu, m, o.profile_step_px, 3);
+    if (mid && !(sigma > 0.3 && sigma < 2.5)) sigma = 1.0;
+    sc->last_mid = false;
     sc->last_fitted = fitted;
     sc->last_black = fitted ? fit.black : 0.0;
     sc->last_white = fitted ? fit.white : 0.0;
@@ -447,6 +458,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
     // widest across (see WideSides).
     const bool symmetric = small_modules && half_level && o.symmetric_level_px > 0.0;
     float marker_thr = 0.0f;
+    sc->last_levels_clear = !small_modules;
     if (symmetric) {
       float dark = 0.0f, bright = 0.0f;
       SideLevels(*sc, WidestSide(c), sc->levels, &dark, &bright);
@@ -455,6 +467,7 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
       bool measured = false;
       marker_thr = SymmetricThreshold(*sc, wide, clear ? &sc->threshold_use : nullptr, m, half,
                                       window, o, 0.5f * (dark + bright), &measured);
+      sc->last_levels_clear = clear && measured;  // (the bit-lift model: checked below)
       // Experimental, off (EdgeLineOptions::dark_from_interior): without clear samples both the
       // symmetric level and the minima read a border lifted by white bits; the print's black
       // from the marker's solid black modules instead, the model's offsets at the mid level.
@@ -482,7 +495,20 @@ bool RefineCornersEdgeLines(const cv::Mat& gray, const Camera* camera, const Mar
         ModelOffsetsAt(0.5 * (mdark + mbright), o, sigma, sc);
       }
       if (fitted) marker_thr = static_cast<float>(0.5 * (fit.black + fit.white));
+      MidLevelFit mf;
+      if (mid && model &&
+          FitMidLevel(sigma, mid_sigma, m, s0, o.profile_step_px, o.symmetric_level_px,
+                      o.min_contrast, sc, &mf)) {
+        // The cells' along-side weights follow the blur: re-solved at the fitted one.
+        if (mf.sigma != sigma) ModelOffsets(*bits, c, wide, o, sigma = mf.sigma, sc);
+        ModelOffsetsAt(0.5, o, sigma, sc);
+        marker_thr = static_cast<float>(0.5 * (mf.black + mf.white));
+        sc->last_mid = true;
+        sc->last_black = mf.black;
+        sc->last_white = mf.white;
+      }
     }
+    if (small_modules && o.correct_bit_lift && !model) sc->last_levels_clear = false;
     sc->last_polarity = polarity;
     sc->last_sigma = sigma;
     sc->last_tau = model ? sc->model_tau : 0.5;

@@ -85,6 +85,20 @@ struct EdgeLineOptions {
   // (limit 0.02 %), paper-r1.3 cam3 +0.024 -> -0.189 %, and at 1.1 px blur on 15 px, 60 deg
   // markers -0.9 % (the threshold right, the offsets too large), so it is off.
   bool fit_model_levels = false;
+  // Experimental, off (issue 9; docs/benchmarks.md "The fitted mid level, fast (session 17,
+  // h/mid)"): every small-module marker's threshold is the print's mid level fitted to its edge
+  // band (+-symmetric_level_px) through the blur model (edge_mid.cc: black, contrast and a shift
+  // per sample by Gauss-Newton, the model's cells fixed), and its offsets the model's crossings of
+  // that level (0.5), so that the level never follows the model's own symmetric level. Markers
+  // without a blur estimate from the wide sides take one from all sides (or 1 px) to start from.
+  // Measured with the rescue: MarkerAccuracy's small-marker size +0.035 -> +0.016 % and markers
+  // > 1 % large 76 -> 6 (paper-r1.3 dump); but without the rescue -0.008 -> +0.038 %, the 45-71
+  // deg views 0.2-0.6 % small where a quarter-side quiet zone ends inside the band, and +1.2-1.4
+  // ms CPU per tracked 640x480 frame (~0.45 ms per marker), so it is off.
+  bool fit_mid_level = false;
+  // ... with the blur fitted too (the 25-75 % rise of the short wide sides' narrow modules reads
+  // steep; docs/benchmarks.md "What shrinks the steep markers"); always for markers without one.
+  bool fit_mid_level_sigma = false;
   // Remove the tone curve's bias (issue 9: gamma 2.2 put the corners 0.3-0.5 px inside): the
   // black border measured between the white margin and the white bits behind it is 2 b narrower
   // than the quad's module for a crossing b inside the edge, whatever the curve
@@ -169,10 +183,19 @@ struct EdgeLineScratch {
   // blur estimate (0: none), the blur model's normalised threshold and each side's threshold.
   int last_polarity = 0;
   double last_sigma = 0.0, last_tau = 0.5;
+  // Whether the last marker's threshold level was measured where its bias is modelled: modules
+  // of small_module_px or wider (plain levels), or the symmetric level of clear samples under a
+  // blur estimate. False: small modules without one (the outward-biased views of the rescue,
+  // docs/benchmarks.md "The rescued markers' bias").
+  bool last_levels_clear = false;
   std::array<float, 4> last_threshold{};
   // Whether the last marker's levels were fitted (EdgeLineOptions::fit_model_levels), and them.
   bool last_fitted = false;
   double last_black = 0.0, last_white = 0.0;
+  // FitMidLevel's per-sample state (edge_mid.cc): shift px, in use, RMS, Schur terms (6 each),
+  // module depth.
+  std::vector<double> mid_shift, mid_use, mid_rms, mid_terms, mid_hdd;
+  bool last_mid = false;  // the last marker's threshold was the fitted mid level
   // The quad the last pass sampled around (its model's geometry; diagnostics).
   std::array<Eigen::Vector2d, 4> last_quad{};
 };
