@@ -3,8 +3,10 @@
 // drops it. Input lines "camera_index frame id x0 y0 x1 y1 x2 y2 x3 y3 angle side" (truth
 // corners, OpenCV order; bench/recall_lost.py writes them); images
 // IMAGES/<camera_index>/<frame>.png. A diagnostic, not a benchmark. Usage: bench_recall_stages
-// IMAGES LIST DICTIONARY [--rescue | --rescue-tracked]. Prints one line per marker and the counts
-// per stage.
+// IMAGES LIST DICTIONARY [--rescue | --rescue-tracked | --no-rescue]: without a flag the detector
+// with rescue_clear (rescued only where the levels are measured clear), then every rescue
+// (rescue_rejected), or none (OpenCV 4.6's decoding alone, today's default). Prints one line per
+// marker and the counts per stage.
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -47,7 +49,8 @@ int Errors(const cv::Mat& g, const Quad& q, const mct::MarkerBits& bits) {
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    std::fprintf(stderr, "usage: %s IMAGES LIST DICTIONARY [--rescue | --rescue-tracked]\n",
+    std::fprintf(stderr,
+                 "usage: %s IMAGES LIST DICTIONARY [--rescue | --rescue-tracked | --no-rescue]\n",
                  argv[0]);
     return 2;
   }
@@ -56,9 +59,11 @@ int main(int argc, char** argv) {
   const std::string mode = argc > 4 ? argv[4] : "";
   const bool rescue = mode == "--rescue" || mode == "--rescue-tracked";
   const bool tracked_only = mode == "--rescue-tracked";
+  const bool clear_only = mode.empty();  // MarkerDetectorOptions::rescue_clear
   mct::MarkerDetectorOptions o;
   o.dictionary = dict;
   o.rescue_rejected = rescue;
+  o.rescue_clear = clear_only;
   auto det = mct::MarkerDetector::Create(o);
   if (!det.ok()) return 2;
   const int dict_id = *mct::DictionaryIdFromName(dict);
@@ -105,7 +110,7 @@ int main(int argc, char** argv) {
     std::string stage;
     int rough = -1, fitted = -1, fitted_border = -1, at_truth = Errors(g, t, bits[id]);
     mct::ModuleDecode dm;
-    bool holds = false;
+    bool holds = false, clear = false;
     double contrast = 0.0;
     // What our output holds at that place (another id, or this id too far off).
     std::string there = "-";
@@ -124,6 +129,7 @@ int main(int argc, char** argv) {
       const bool refined =
           mct::RefineCornersEdgeLines(g, nullptr, &bits[id], o.edge_lines, &scratch, &f);
       if (refined) {
+        clear = scratch.last_levels_clear;
         const auto s = mct::CheckModules(g, f, bits[id]);
         fitted = s.valid ? s.errors : -1;
         fitted_border = s.border_errors;
@@ -137,7 +143,7 @@ int main(int argc, char** argv) {
                          : "c: decoded, dropped (overlap?)";
       } else if (decoded_id >= 0) {
         stage = "b: 4.6 decoded another id";
-      } else if (!rescue) {
+      } else if (!rescue && !clear_only) {
         stage = "b: rejected by 4.6";
       } else if (!dm.valid) {
         stage = "b: rescue, no strict best reading";
@@ -147,6 +153,8 @@ int main(int argc, char** argv) {
         stage = "b: rescue, errors > allowance";
       } else if (!refined) {
         stage = "d: rescue, fit failed";
+      } else if (clear_only && !clear) {
+        stage = "c: rescue, levels not measured clear (rescue_clear)";
       } else if (fitted > 1 && (tracked_only || fitted_border > border_allowance ||
                                 fitted - fitted_border > inner_allowance)) {
         stage = "c: rescue, > 1 module off and beyond the allowance at fitted corners";

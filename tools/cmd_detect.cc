@@ -78,6 +78,10 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
   sub->add_flag("--rescue-rejected", o.detector.rescue_rejected,
                 "Read the candidates OpenCV fails to decode again from their module centres "
                 "(more small markers; their corners can be biased, docs/benchmarks.md)");
+  sub->add_flag("--rescue-clear", o.detector.rescue_clear,
+                "The same, but keep only the rescued markers whose edge levels are measured "
+                "clear (most blurred small markers; not yet under tone curves, "
+                "docs/benchmarks.md)");
   sub->add_option("--response-gamma", a->response_gamma,
                   "The cameras' response, linear = (recorded / 255)^G, before the corners are "
                   "fitted: auto (estimated per camera from its markers' border widths, then the "

@@ -218,7 +218,7 @@ void MarkerDetector::Detect(const cv::Mat& gray, const Camera* camera,
   im.cv_corners.clear();
   im.cv_ids.clear();
   im.cv_rejected.clear();
-  if (im.options.rescue_rejected)
+  if (im.options.rescue_rejected || im.options.rescue_clear)
     cv::aruco::detectMarkers(gray, im.dictionary, im.cv_corners, im.cv_ids, im.params,
                              im.cv_rejected);
   else
@@ -271,7 +271,7 @@ void MarkerDetector::DetectInRegion(const cv::Mat& gray, const cv::Rect& region,
   im.cv_corners.clear();
   im.cv_ids.clear();
   im.cv_rejected.clear();
-  if (im.options.rescue_rejected)
+  if (im.options.rescue_rejected || im.options.rescue_clear)
     cv::aruco::detectMarkers(gray(r), im.dictionary, im.cv_corners, im.cv_ids, im.params,
                              im.cv_rejected);
   else
@@ -358,7 +358,7 @@ void MarkerDetector::RescueRejected(const cv::Mat& gray, const Camera* camera, s
                                     std::vector<MarkerObservation>* out) const {
   Impl& im = *impl_;
   const size_t decoded = out->size();
-  if (!im.options.rescue_rejected) return;
+  if (!im.options.rescue_rejected && !im.options.rescue_clear) return;
   for (const auto& q : im.rejected) {
     bool taken = false;
     for (size_t k = first; k < out->size() && !taken; ++k) taken = SamePlace((*out)[k].corners, q);
@@ -371,6 +371,7 @@ void MarkerDetector::RescueRejected(const cv::Mat& gray, const Camera* camera, s
     const MarkerBits& bits = im.bits[d.id];
     if (!RefineCornersEdgeLines(gray, camera, &bits, im.edge_options, &im.scratch, &obs.corners))
       continue;
+    if (!im.options.rescue_rejected && !im.scratch.last_levels_clear) continue;
     int within_allowance = 0;
     if (!RescueVerifies(gray, obs.corners, bits, &within_allowance) ||
         !IdentityHolds(gray, obs.corners, im.modules, d.id, im.options.inverted))

@@ -62,11 +62,27 @@ struct MarkerDetectorOptions {
   // OpenCV's decoding allowance, and no other id fits better (MarkerDetector::RescueRejected).
   // Recall bench (4X4_50): 275 / 26 / 177 / 555 -> 308 / 123 / 258 / 574 true markers, no new
   // false positive (PyPI OpenCV 5.0 set up for small markers: 291 / 29 / 214 / 574); 6X6_250 and
-  // APRILTAG_36h11 at 1.3 m 106 / 96 -> 172 / 198 (5.0: 131 / 120). Off by default: the markers
+  // APRILTAG_36h11 at 1.3 m 106 / 96 -> 172 / 198 (5.0: 131 / 120). Off by default (all of them;
+  // rescue_clear, on, keeps the ones whose levels are measured clear): the markers
   // it adds are the oblique and blurred ones the edge-line estimator biases outward (paper-r1.3:
   // +0.3 to +2 % in size), which lifts MarkerAccuracy.SmallMarkersAreNotShrunk's mean to +0.035 %
   // (limit 0.02 %) until the estimator handles them (issue 9 item 2). Needs kEdgeLines.
   bool rescue_rejected = false;
+  // The same rescue, but a rescued marker is kept only where the edge-line fit measured its
+  // levels clear (EdgeLineScratch::last_levels_clear: modules >= small_module_px, or the
+  // symmetric threshold of clear samples under the marker's own blur estimate and its bit-lift
+  // model), so not the views without a blur estimate that carry the rescue's outward bias. Under
+  // blur 4.6's 0-margin 4-px cell read rejects most small markers (paper-r1.3, sigma 1.1 px: all
+  // 20 that OpenCV 5.0's small set-up found and we did not), while their module centres read
+  // cleanly. Recall bench, paper-r1.3 4 cm at blur 0.8 / 1.1 / 1.3 / 1.5 px: 177 / 42 / 6 / 0 ->
+  // 213 / 142 / 76 / 23 (5.0 small set-up: 214 / 48 / 7 / 0), no false positive; caliscope 555
+  // -> 571 (574), fp 1 (12); MarkerAccuracy.SmallMarkersAreNotShrunk -0.018 % (limit 0.02 %).
+  // Off by default (docs/benchmarks.md, session 17): under tone curves the markers it adds are
+  // biased (MarkerTone.CornersAreUnbiasedUnderGammaAndInverseGamma, gamma 2.2, sigma 1.5 px, 22
+  // px at 45 deg with the tone correction: +0.40 px, limit 0.1; MarkerResponse's gamma 0.45,
+  // sigma 1.2 cell 0.0302 px from the oracle, limit 0.03). `mctrack detect --rescue-clear`.
+  // rescue_rejected (all) includes these. Needs kEdgeLines.
+  bool rescue_clear = false;
   EdgeLineOptions edge_lines;  // used by kEdgeLines
   bool Check(std::string* why) const;
 };
