@@ -19,6 +19,7 @@
 #include "core/mapping/parallel.h"
 #include "tests/support/certificate_match.h"
 #include "tests/support/mapping_synth.h"
+#include "tests/support/sanitizer.h"
 
 namespace mct {
 namespace {
@@ -134,7 +135,11 @@ TEST(MappingParallel, MapperIsTheSameOnAnyNumberOfThreads) {
       skipped.count("frame: re-solved from another IPPE solution after the bundle "
                     "adjustment"))
       << "no re-solved frame";
-  for (int threads : {2, 3}) {
+  // Under TSan (the CI's threaded stage, ~10x slower) 3 threads only: 2 adds no other
+  // interleaving of the chunks' writes, only 11 s of the stage.
+  const std::vector<int> counts =
+      mct::testing::UnderSanitizer() ? std::vector<int>{3} : std::vector<int>{2, 3};
+  for (int threads : counts) {
     SCOPED_TRACE(std::to_string(threads) + " threads");
     ExpectSameResult(serial, Map(s.session, threads));
   }

@@ -10,6 +10,7 @@
 #include <limits>
 #include <system_error>
 
+#include "core/mapping/basin_check.h"
 #include "core/mapping/bundle.h"
 #include "core/mapping/certificate_internal.h"
 #include "core/mapping/frame_check.h"
@@ -70,60 +71,6 @@ bool StateFromResult(const DetectionSession& session, const MapperResult& result
 // solution that fits it best would favour the noise draws that fit either (measured 8 % low on
 // the 5-camera synthetic rig; keeping only unambiguous detections, up to 8x low). The camera
 // model undistorts, so an intrinsics error leaks in a little, far less than into the BA.
-// Sum of squared corner residuals of a marker of side `side` at camera_from_marker; +inf if a
-// corner does not project.
-double MarkerSquaredError(const Camera& cam, const std::array<Eigen::Vector3d, 4>& corners,
-                          const std::array<Eigen::Vector2d, 4>& observed, const Rigid3d& pose,
-                          Eigen::Matrix<double, 8, 1>* r) {
-  for (int l = 0; l < 4; ++l) {
-    Eigen::Vector2d uv;
-    if (!Project(cam, pose * corners[l], &uv)) return std::numeric_limits<double>::infinity();
-    r->segment<2>(2 * l) = uv - observed[l];
-  }
-  return r->squaredNorm();
-}
-
-// Levenberg-Marquardt on one marker's pose (left perturbation, forward-difference Jacobian):
-// a single small marker's cost is far from quadratic along its mirror ambiguity, where plain
-// Gauss-Newton (RefinePose) overshoots and stops at its start.
-double FitMarkerAlone(const Camera& cam, const Detection& d, Rigid3d pose) {
-  const auto corners = MarkerCorners(d.side);
-  Eigen::Matrix<double, 8, 1> r, rn;
-  double cost = MarkerSquaredError(cam, corners, d.corners, pose, &r);
-  double lambda = 1e-3;
-  for (int it = 0; it < 50 && std::isfinite(cost); ++it) {
-    Eigen::Matrix<double, 8, 6> J;
-    const double h[2] = {1e-7, 1e-7 * std::max(1.0, pose.translation.norm())};
-    for (int k = 0; k < 6; ++k) {
-      Eigen::Matrix<double, 6, 1> e = Eigen::Matrix<double, 6, 1>::Zero();
-      e[k] = h[k / 3];
-      const Rigid3d dp = Rigid3d::FromAngleAxis(e.head<3>(), e.tail<3>());
-      MarkerSquaredError(cam, corners, d.corners, dp * pose, &rn);
-      J.col(k) = (rn - r) / h[k / 3];
-    }
-    const Eigen::Matrix<double, 6, 6> H = J.transpose() * J;
-    const Eigen::Matrix<double, 6, 1> g = J.transpose() * r;
-    bool improved = false;
-    for (int tries = 0; tries < 10 && !improved; ++tries) {
-      Eigen::Matrix<double, 6, 6> A = H;
-      A.diagonal() += lambda * (H.diagonal().array() + 1e-12).matrix();
-      const Eigen::Matrix<double, 6, 1> step = -A.ldlt().solve(g);
-      if (!step.allFinite()) return cost;
-      const Rigid3d next = Rigid3d::FromAngleAxis(step.head<3>(), step.tail<3>()) * pose;
-      const double c = MarkerSquaredError(cam, corners, d.corners, next, &rn);
-      if (c < cost) {
-        const bool converged = cost - c <= 1e-12 * (1.0 + cost);
-        pose = next, cost = c, r = rn, lambda = std::max(1e-9, lambda * 0.3), improved = true;
-        if (converged) return cost;
-      } else {
-        lambda *= 10.0;
-      }
-    }
-    if (!improved) break;
-  }
-  return cost;
-}
-
 double NoisePx(const std::vector<double>& ss) {
   return std::sqrt(2.0 * Median(ss) / (2.0 * std::log(2.0)));
 }
@@ -137,7 +84,7 @@ void EstimateNoise(const HypothesisSet& hyps, const MapState& st, int threads, C
     if (st.frame_posed[d.frame] && mapping::DetectionMapped(st, d))
       start = st.camera_from_rig[d.camera] * st.rig_from_object[d.frame] *
               st.object_from_marker.at(d.marker);
-    fit[k] = FitMarkerAlone(st.cameras[d.camera], d, start);
+    fit[k] = mapping::FitMarkerAlone(st.cameras[d.camera], d, start);
   });
   std::vector<double> ss;
   std::vector<std::vector<double>> per_camera(st.cameras.size());
@@ -420,6 +367,19 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   const int threads = mapping::ResolveThreads(mapper.geometry_threads);
   const auto measure = [&](int n) {
     EstimateNoise(hyps, st, n, &c);
+    if (s.basin_detections >= 0) {  // the mapper's vote on this very solution
+      c.basin_detections = s.basin_detections;
+      c.basin_for = s.basin_for;
+      c.basin_against = s.basin_against;
+    } else {
+      mapping::BasinCheckOptions bo;
+      bo.threads = n;
+      std::vector<double> own_fits;
+      const mapping::BasinCheckSummary basins = mapping::CheckBasins(hyps, st, bo, &own_fits);
+      c.basin_detections = basins.detections;
+      c.basin_for = basins.for_solution;
+      c.basin_against = basins.against_solution;
+    }
     CountCoVisible(hyps, st, &c);
     FitImagesAlone(hyps, st, mapper.huber_px, n, &c);
   };

@@ -56,6 +56,10 @@ struct CertificateOptions {
   double failed_posed_fraction = 0.8;
   // Frame sets re-solved from another IPPE solution after the BA (flips), of those posed.
   double suspect_flip_fraction = 0.05;
+  // The detections contradict the solution (mapping::CheckBasins): more of them decisively
+  // prefer another IPPE basin than prefer the solution's, and more than this fraction of them
+  // (a mirrored optimum; the mapper re-initialises on the same test first).
+  double failed_contradicted_fraction = 0.05;
   bool Check(std::string* why) const;
 };
 
@@ -90,6 +94,9 @@ struct Certificate {
   double posed_fraction = 0.0;  // frames_posed / frames_with_detections
   int frames_dropped = 0;       // frame sets with detections that were not posed
   int frames_flipped = 0;       // re-solved from another IPPE solution after the BA
+  int basin_detections = 0;     // mapped detections of posed frames judged by CheckBasins
+  int basin_for = 0;            // ... whose own fits decisively prefer the solution's basin
+  int basin_against = 0;        // ... decisively prefer another basin
   bool held_out_done = false;
   std::string held_out_note;  // why it was not done, when !held_out_done
   int held_out_blocks = 0;

@@ -169,6 +169,16 @@ void Judge(const MapperResult& result, const CertificateOptions& o, Certificate*
               "(mirror-ambiguous marker poses)",
               c->frames_flipped, c->frames_posed),
           "record with larger markers in the image, or more cameras seeing the object at once");
+  if (c->basin_against > c->basin_for &&
+      c->basin_against > o.failed_contradicted_fraction * c->basin_detections)
+    j.Add(Verdict::kFailed,
+          Fmt("%.0f of the %.0f detections fit their own corners decisively better in another IPPE "
+              "solution than in the calibration's, only %.0f decisively better in it: a mirrored "
+              "solution (small or distant markers, each pose ambiguous), not the object and rig "
+              "seen",
+              c->basin_against, c->basin_detections, c->basin_for),
+          "record with larger markers in the image, seen at an angle, or more cameras seeing the "
+          "object at once");
   for (const CertificateEntry& e : c->cameras) JudgeHeldOut(o, true, e, &j);
   for (const CertificateEntry& e : c->markers) JudgeHeldOut(o, false, e, &j);
   for (const CertificateEntry& e : c->markers)
@@ -198,6 +208,8 @@ bool CertificateOptions::Check(std::string* why) const {
     return false;
   };
   if (!(held_out_block_s >= 1.0)) return fail("held_out_block_s must be >= 1 (s)");
+  if (!(failed_contradicted_fraction >= 0.0))
+    return fail("failed_contradicted_fraction must be >= 0 (>= 1: never)");
   if (!(held_out_fraction > 0.0 && held_out_fraction < 0.5))
     return fail("held_out_fraction must be in (0, 0.5)");
   if (!(suspect_rms_over_noise >= 1.0 && failed_rms_over_noise >= suspect_rms_over_noise))

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <set>
 
+#include "core/mapping/basin_check.h"
 #include "core/mapping/bundle.h"
 #include "core/mapping/certificate_internal.h"
 #include "core/mapping/frame_check.h"
@@ -215,6 +216,8 @@ bool MapperOptions::Check(std::string* why) const {
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (!(function_tolerance > 0.0)) return fail("function_tolerance must be > 0");
   if (!(retry_above_rms_px > 0.0)) return fail("retry_above_rms_px must be > 0");
+  if (!(retry_contradicted_fraction >= 0.0))
+    return fail("retry_contradicted_fraction must be >= 0 (>= 1: not checked)");
   if (max_attempts < 1) return fail("max_attempts must be >= 1");
   if (medoid_samples < 1) return fail("medoid_samples must be >= 1");
   if (num_threads < 1) return fail("num_threads must be >= 1");
@@ -315,7 +318,24 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   // noise level (a wrong IPPE optimum, see kVariants), and the lowest robust cost wins.
   Attempt best = RunAttempt(session, hyps, markers, rig, ref_cam, options);
   const int attempts = std::min(options.max_attempts, 1 + static_cast<int>(kVariants.size()));
-  for (int a = 1; a < attempts && best.ba.final_rms_px > options.retry_above_rms_px; ++a) {
+  // A wrong optimum far above the noise shows in the RMS; a mirrored one of small far markers,
+  // consistent over the rig at ~2x the noise, only in its detections: most of them fit their own
+  // corners better in another IPPE basin than the solution's (basin_check.h).
+  mapping::BasinCheckOptions bo;
+  bo.threads = options.geometry_threads;
+  std::vector<double> own_fits;
+  mapping::BasinCheckSummary best_basins;  // of `best`, when checked
+  bool basins_checked = false;
+  const auto wrong = [&](const Attempt& at) {
+    basins_checked = false;
+    if (at.ba.final_rms_px > options.retry_above_rms_px) return true;
+    if (!(options.retry_contradicted_fraction < 1.0)) return false;
+    best_basins = mapping::CheckBasins(hyps, at.st, bo, &own_fits);
+    basins_checked = true;
+    return best_basins.Contradicted(options.retry_contradicted_fraction);
+  };
+  bool best_wrong = wrong(best);
+  for (int a = 1; a < attempts && best_wrong; ++a) {
     const mapping::MarkerMapVariant& v = kVariants[(a - 1) % kVariants.size()];
     MapperOptions o = options;
     o.seed = options.seed + 1000003ull * v.seed_salt;
@@ -331,9 +351,22 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
     if (alt_rig.mapped != rig.mapped || alt->reference_marker != markers.reference_marker)
       continue;  // same components by construction; guard the reports' consistency anyway
     Attempt next = RunAttempt(session, hyps, *alt, alt_rig, ref_cam, o);
-    ++summary.skipped["attempt: re-initialised after a high final RMS"];
-    if (next.cost < best.cost) best = std::move(next);
+    ++summary.skipped
+          [best.ba.final_rms_px > options.retry_above_rms_px
+               ? "attempt: re-initialised after a high final RMS"
+               : "attempt: re-initialised: its detections contradict it (another IPPE basin)"];
+    if (next.cost < best.cost) {
+      best = std::move(next);
+      best_wrong = wrong(best);
+    }
   }
+  if (best_wrong && best.ba.final_rms_px <= options.retry_above_rms_px)
+    summary.warnings.push_back(
+        "more detections fit their own corners decisively better in another IPPE solution than "
+        "in the result after " +
+        std::to_string(attempts) + " initialisations: probably a mirrored " +
+        "optimum (small or distant markers); record views with larger markers or more cameras " +
+        "at once");
   if (best.ba.final_rms_px > options.retry_above_rms_px)
     summary.warnings.push_back(
         "final RMS " + std::to_string(best.ba.final_rms_px) + " px is above retry_above_rms_px " +
@@ -356,6 +389,11 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   summary.solve_seconds = best.solve_seconds;
   summary.initial_rms_px = ba.initial_rms_px;
   summary.final_rms_px = ba.final_rms_px;
+  if (basins_checked) {  // the certificate reuses it instead of fitting every sample again
+    summary.basin_detections = best_basins.detections;
+    summary.basin_for = best_basins.for_solution;
+    summary.basin_against = best_basins.against_solution;
+  }
   summary.iterations = ba.iterations;
   if (ba.outliers > 0) summary.skipped["detection: outlier after bundle adjustment"] = ba.outliers;
   summary.size_free_detections = ba.steep;

@@ -36,6 +36,12 @@ struct MapperOptions {
   // differently, up to max_attempts runs in all (each costs a full run), keeps the lowest robust
   // cost. 2.5 px sits between real-data noise floors and the lowest wrong optimum seen.
   double retry_above_rms_px = 2.5;
+  // ... and when its detections contradict it (mapping::CheckBasins): more of them decisively
+  // prefer another IPPE basin than the solution's, one by one, than prefer its, and more than
+  // this fraction of them. Measured (docs/benchmarks.md): right solutions 30 against / 129 for
+  // (2 cm markers), 25 / 61 (caliscope); a mirrored optimum at 2.1x the noise 234 / 53. The
+  // fraction keeps a handful of decisive detections from deciding; >= 1: not checked.
+  double retry_contradicted_fraction = 0.05;
   int max_attempts = 6;
   double huber_px = 2.0;  // robust loss scale on a detection's corner RMS, px
   // > 0: after the first bundle adjustment, a detection seen more steeply than this (deg between
@@ -97,6 +103,12 @@ struct MapperSummary {
   std::vector<std::string> warnings;
   double initial_rms_px = 0.0;
   double final_rms_px = 0.0;
+  // The final solution's basin vote (mapping::CheckBasins, as retry_contradicted_fraction
+  // judged it): judged detections, for, against; -1 when not checked (the certificate then
+  // votes itself).
+  int basin_detections = -1;
+  int basin_for = 0;
+  int basin_against = 0;
   int iterations = 0;
   double init_seconds = 0.0;
   double solve_seconds = 0.0;

@@ -37,6 +37,9 @@ inline void ExpectSameCertificate(const Certificate& a, const Certificate& b) {
   EXPECT_EQ(a.rms_over_noise, b.rms_over_noise);
   EXPECT_EQ(a.image_rms_px, b.image_rms_px);
   EXPECT_EQ(a.frames_posed, b.frames_posed);
+  EXPECT_EQ(a.basin_detections, b.basin_detections);
+  EXPECT_EQ(a.basin_for, b.basin_for);
+  EXPECT_EQ(a.basin_against, b.basin_against);
   EXPECT_EQ(a.held_out_done, b.held_out_done);
   EXPECT_EQ(a.held_out_note, b.held_out_note);
   EXPECT_EQ(a.held_out_blocks, b.held_out_blocks);
