@@ -216,7 +216,9 @@ void Recorder::Record(const RecordRequest& r, const PeerCredentials& peer, Contr
     return;
   }
   const std::string dir = options_.sessions_dir + "/" + SessionName();
-  auto writer = capture::SessionWriter::Begin(dir, false, options_.header, options_.writer);
+  capture::SessionHeader header = options_.header;
+  if (options_.response_gamma) header.detections.response_gamma = options_.response_gamma();
+  auto writer = capture::SessionWriter::Begin(dir, false, header, options_.writer);
   if (!writer.ok()) {
     c.Send("error: " + writer.error().message + "\n");
     return;

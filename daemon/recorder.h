@@ -45,6 +45,9 @@ struct RecorderOptions {
   std::vector<std::string> camera_ids;
   std::vector<std::pair<int, int>> image_sizes;  // width, height per camera
   capture::SessionHeader header;                 // detections header, config, calibration
+  // Per camera, the response its live corners are made with when a recording starts (its
+  // header's cameras[].response_gamma; empty: all linear). Null: the header's as it is.
+  std::function<std::vector<double>()> response_gamma;
   capture::SessionWriterOptions writer;
   double progress_period_s = 1.0;
   double snapshot_timeout_s = 2.0;

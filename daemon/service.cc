@@ -153,6 +153,20 @@ Status Service::Impl::BuildRecorder() {
   }
   auto header =
       capture::SessionHeaderFor(o.calibration, ro.camera_ids, o.detector.markers.dictionary);
+  // Each recording's header states the response each camera's live corners are made with: the
+  // config's, else the running calibration's (as the detection workers follow it on a reload),
+  // so that `recalibrate` of the session writes it (docs/formats.md).
+  ro.response_gamma = [this, n = ro.camera_ids.size()] {
+    const std::shared_ptr<const RigSnapshot> rig = Snapshot();
+    std::vector<double> g;
+    bool linear = true;
+    for (size_t k = 0; k < n; ++k) {
+      const double rg = rig->calibration.cameras[rig->calibration_index[k]].response_gamma;
+      g.push_back(options.cameras[k].response_gamma.value_or(rg));
+      linear = linear && g.back() == 1.0;
+    }
+    return linear ? std::vector<double>{} : g;
+  };
   // A calibration without markers cannot be recorded for; tracking is not affected. A detection
   // or fusion node holds only part of the rig's frame sets (docs/scale-out.md): record with the
   // standalone tool there, or on a `role: all` service.

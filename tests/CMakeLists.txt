@@ -108,6 +108,8 @@ target_include_directories(mct_charuco_session PRIVATE ${PROJECT_SOURCE_DIR})
 # mctrack record's coverage guidance and session writer (capture/record/).
 target_link_libraries(test_tools_record PRIVATE mct_capture_record)
 target_include_directories(test_tools_record PRIVATE ${PROJECT_SOURCE_DIR})
+# recalibrate's carried-over responses and its priority beside the service.
+target_link_libraries(test_tools_recalibrate PRIVATE mct_tools_recalibrate)
 # The service's stages (daemon/CMakeLists.txt: mct_daemon, the objects mctrackd links).
 foreach(t test_daemon_discovery test_daemon_control_socket test_daemon_stats test_daemon_recorder
           test_daemon_alloc test_tracking_fuse)

@@ -13,12 +13,14 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
 #include "capture/record/session_transfer.h"
+#include "config/detections_io.h"
 #include "core/base/clock.h"
 
 namespace fs = std::filesystem;
@@ -337,6 +339,45 @@ TEST_F(RecorderTest, TheServiceStoppingEndsARecordingAndHandsItOver) {
   EXPECT_TRUE(Has(r, "fault: mctrackd is stopping")) << r.error;
   EXPECT_TRUE(fs::exists(dir_ / "stopping/timestamps.csv"));
   EXPECT_TRUE(SessionsEmpty());
+}
+
+// The response each camera's live corners are made with is asked for when a recording starts
+// (the service: the running calibration's, as its detection workers follow a reload) and
+// stated in that session's detections header, which `recalibrate` copies into calibration.yaml.
+class RecorderResponseTest : public RecorderTest {
+  void Tweak(RecorderOptions* o) override {
+    o->response_gamma = [this] {
+      std::lock_guard<std::mutex> lock(response_mu_);
+      return response_;
+    };
+  }
+
+ protected:
+  void SetResponse(std::vector<double> g) {
+    std::lock_guard<std::mutex> lock(response_mu_);
+    response_ = std::move(g);
+  }
+  std::mutex response_mu_;  // the recorder asks from its connection's thread
+  std::vector<double> response_;
+};
+
+TEST_F(RecorderResponseTest, EachRecordingStatesTheResponseInUseThen) {
+  auto header = [&](const fs::path& out) {
+    std::ifstream in(out / "detections.jsonl");
+    std::string line;
+    std::getline(in, line);
+    return line;
+  };
+  SetResponse({1.0, 2.2});
+  ASSERT_TRUE(Ask(path(), "record duration_s=0.2", dir_ / "a").error.empty());
+  auto a = ReadDetections((dir_ / "a/detections.jsonl").string());
+  ASSERT_TRUE(a.ok()) << a.error().message;
+  EXPECT_EQ(a->response_gamma, (std::vector<double>{1.0, 2.2})) << header(dir_ / "a");
+  SetResponse({});  // a reload back to linear cameras
+  ASSERT_TRUE(Ask(path(), "record duration_s=0.2", dir_ / "b").error.empty());
+  auto b = ReadDetections((dir_ / "b/detections.jsonl").string());
+  ASSERT_TRUE(b.ok()) << b.error().message;
+  EXPECT_TRUE(b->response_gamma.empty()) << header(dir_ / "b");
 }
 
 // A full disk (the writer's free-space check, made to fail at once): a fault, said, and the

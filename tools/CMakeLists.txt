@@ -45,8 +45,16 @@ add_library(mct_tools_intrinsics STATIC ${INTRINSICS_SRC})
 target_link_libraries(mct_tools_intrinsics PUBLIC mct_geometry opencv_core
                       PRIVATE mct_markers opencv_aruco opencv_calib3d)
 
+# mct_tools_recalibrate: what `mctrack recalibrate` decides beside an installed calibration and a
+# running service (tools/install_response.h, tools/service_yield.h; tests/test_tools_recalibrate.cc).
+set(RECALIBRATE_SRC ${CMAKE_CURRENT_SOURCE_DIR}/install_response.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/service_yield.cc)
+add_library(mct_tools_recalibrate STATIC ${RECALIBRATE_SRC})
+target_link_libraries(mct_tools_recalibrate PUBLIC mct_base mct_geometry mct_markers)
+target_include_directories(mct_tools_recalibrate PUBLIC ${PROJECT_SOURCE_DIR})
+
 file(GLOB SRC CONFIGURE_DEPENDS *.cc)
-list(REMOVE_ITEM SRC ${IO_SRC} ${REPORT_SRC} ${SHEET_SRC} ${INTRINSICS_SRC})
+list(REMOVE_ITEM SRC ${IO_SRC} ${REPORT_SRC} ${SHEET_SRC} ${INTRINSICS_SRC} ${RECALIBRATE_SRC})
 add_executable(mctrack ${SRC})
 # The subcommands compile in batches of 7 (unity build): each cmd_*.cc includes CLI11, whose
 # header-only implementation cost ~10 s of compile per file; 253 s for the 18 files alone,
@@ -55,7 +63,7 @@ set_target_properties(mctrack PROPERTIES UNITY_BUILD_BATCH_SIZE 7)
 # mct_lcmtypes: the generated <mctrack/*.hpp> and liblcm (mctrack listen); the lcm section of a
 # mctrackd config is read by mct_config (config/lcm_config.h).
 target_link_libraries(mctrack PRIVATE mct_capture_record mct_daemon_cameras mct_daemon_config
-                      mct_capture mct_tools_io mct_tools_intrinsics mct_tools_report mct_tools_sheet mct_geometry mct_markers mct_mapping mct_tracking mct_evaluation mct_config mct_sim
+                      mct_capture mct_tools_io mct_tools_intrinsics mct_tools_recalibrate mct_tools_report mct_tools_sheet mct_geometry mct_markers mct_mapping mct_tracking mct_evaluation mct_config mct_sim
                       mct_imageio mct_lcmtypes yaml-cpp
                       CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json
                       opencv_core opencv_imgproc)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <optional>
 
 #include <nlohmann/json.hpp>
@@ -18,10 +19,13 @@
 #include "core/mapping/mapper.h"
 #include "core/mapping/measured_scale.h"
 #include "core/markers/dictionary.h"
+#include "tools/certificate_output.h"
 #include "tools/cmd_objects.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
 #include "tools/install_command.h"
+#include "tools/install_response.h"
+#include "tools/service_client.h"
 
 namespace fs = std::filesystem;
 
@@ -57,49 +61,6 @@ nlohmann::ordered_json ReadJson(const DetectionsReadSummary& r) {
           {"skipped_duplicate", r.skipped_duplicate},
           {"warning_count", r.warning_count},
           {"warnings", r.warnings}};
-}
-
-nlohmann::ordered_json EntriesJson(const std::vector<CertificateEntry>& entries) {
-  auto a = nlohmann::ordered_json::array();
-  for (const auto& e : entries)
-    a.push_back({{"id", e.id},
-                 {"fit_observations", e.fit_observations},
-                 {"fit_rms_px", e.fit_rms_px},
-                 {"noise_px", e.noise_px},
-                 {"image_rms_px", e.image_rms_px},
-                 {"held_out_observations", e.held_out_observations},
-                 {"held_out_fit_rms_px", e.held_out_fit_rms_px},
-                 {"held_out_rms_px", e.held_out_rms_px},
-                 {"held_out_ratio", e.held_out_ratio},
-                 {"co_visible_images", e.co_visible_images}});
-  return a;
-}
-
-nlohmann::ordered_json CertificateJson(const Certificate& c) {
-  nlohmann::ordered_json j;
-  j["verdict"] = VerdictName(c.verdict);
-  j["reasons"] = c.reasons;
-  j["record_next"] = c.record_next;
-  j["noise_px"] = c.noise_px;
-  j["noise_detections"] = c.noise_detections;
-  j["final_rms_px"] = c.final_rms_px;
-  j["rms_over_noise"] = c.rms_over_noise;
-  j["image_rms_px"] = c.image_rms_px;
-  j["frames_total"] = c.frames_total;
-  j["frames_with_detections"] = c.frames_with_detections;
-  j["frames_posed"] = c.frames_posed;
-  j["posed_fraction"] = c.posed_fraction;
-  j["frames_dropped"] = c.frames_dropped;
-  j["frames_flipped"] = c.frames_flipped;
-  j["held_out"] = {{"done", c.held_out_done},
-                   {"note", c.held_out_note},
-                   {"blocks", c.held_out_blocks},
-                   {"frames", c.held_out_frames},
-                   {"frames_posed", c.held_out_frames_posed},
-                   {"rms_px", c.held_out_rms_px}};
-  j["cameras"] = EntriesJson(c.cameras);
-  j["markers"] = EntriesJson(c.markers);
-  return j;
 }
 
 std::string SummaryJson(const std::string& input, const DetectionsReadSummary* read,
@@ -143,34 +104,10 @@ void PrintSummary(const MapperSummary& s) {
   for (const auto& w : s.warnings) std::printf("warning: %s\n", w.c_str());
 }
 
-void PrintCertificate(const Certificate& c) {
-  std::printf("certificate: %s\n", VerdictName(c.verdict));
-  std::printf("  corner noise %.3f px (from %d detections' own fits), final RMS %.3f px = %.2fx\n",
-              c.noise_px, c.noise_detections, c.final_rms_px, c.rms_over_noise);
-  std::printf("  each camera image posed alone against the marker map: %.3f px\n", c.image_rms_px);
-  std::printf(
-      "  frame sets posed %d of %d with detections (%.1f %%), %d dropped, %d re-solved "
-      "(IPPE flip)\n",
-      c.frames_posed, c.frames_with_detections, 100.0 * c.posed_fraction, c.frames_dropped,
-      c.frames_flipped);
-  if (c.held_out_done) {
-    std::printf("  held out: %d blocks, %d frame sets (%d posed), RMS %.3f px\n", c.held_out_blocks,
-                c.held_out_frames, c.held_out_frames_posed, c.held_out_rms_px);
-  } else {
-    std::printf("  held out: not done (%s)\n", c.held_out_note.c_str());
-  }
-  std::printf("  %-12s %8s %8s %8s %8s %8s %8s %8s\n", "camera", "noise", "fit_rms", "alone",
-              "held_obs", "ho_fit", "held_rms", "ratio");
-  for (const auto& e : c.cameras)
-    std::printf("  %-12s %8.3f %8.3f %8.3f %8d %8.3f %8.3f %8.2f\n", e.id.c_str(), e.noise_px,
-                e.fit_rms_px, e.image_rms_px, e.held_out_observations, e.held_out_fit_rms_px,
-                e.held_out_rms_px, e.held_out_ratio);
-  for (const auto& r : c.reasons) std::printf("  %s\n", r.c_str());
-  for (const auto& n : c.record_next) std::printf("  record next: %s\n", n.c_str());
-}
-
-// Image folder input: detect with --dictionary, --marker-size(s), --inverted.
-Result<DetectionSession> DetectFolder(const RecalibrateArgs& a) {
+// Image folder input: detect with --dictionary, --marker-size(s), --inverted, --response-gamma;
+// a camera that gets no response from it is detected with installed's (--install).
+Result<DetectionSession> DetectFolder(const RecalibrateArgs& a,
+                                      const std::map<std::string, double>& installed) {
   if (a.dictionary.empty() || !a.marker_size)
     return MakeError("an image folder needs --dictionary and --marker-size (> 0)");
   DetectFolderOptions o;
@@ -181,15 +118,24 @@ Result<DetectionSession> DetectFolder(const RecalibrateArgs& a) {
   if (!sizes.ok()) return sizes.error();
   o.marker_sizes = *sizes;
   if (auto s = ParseResponseGamma(a.response_gamma, &o); !s.ok()) return s.error();
+  o.installed_response_gamma = installed;
+  o.threads = a.mapper.geometry_threads;  // per-frame work, as the mapper's
   std::vector<ResponseEstimateSummary> estimates;
-  auto session = DetectImageFolder(a.input, o, &estimates);
-  if (session.ok()) PrintResponseEstimates(*session, estimates);
+  std::vector<std::string> kept;
+  auto session = DetectImageFolder(a.input, o, &estimates, &kept);
+  if (!session.ok()) return session;
+  PrintResponseEstimates(*session, estimates);
+  for (const std::string& id : kept)
+    std::printf("%s\n", KeptResponseLine(id, installed.at(id), "").c_str());
   return session;
 }
 
 // Detections file input: the detection flags either apply (sizes override the file's) or are
-// refused; none is silently ignored.
-Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a, DetectionsReadSummary* rs) {
+// refused; none is silently ignored. A camera whose header states no response takes installed's
+// (--install) into the calibration, though its corners were made linear: said per camera.
+Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a,
+                                             const std::map<std::string, double>& installed,
+                                             DetectionsReadSummary* rs) {
   if (a.inverted)
     return MakeError("--inverted applies to an image folder; '" + a.input +
                      "' holds detections already made");
@@ -213,6 +159,8 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a, Detection
                  rs->skipped_detections, a.input.c_str());
   if (a.marker_size) session->marker_size = *a.marker_size;
   for (const auto& [id, size] : *sizes) session->marker_sizes[id] = size;
+  for (const std::string& id : KeepInstalledResponses(installed, &*session))
+    std::printf("%s\n", KeptResponseLine(id, installed.at(id), a.input).c_str());
   return session;
 }
 
@@ -242,13 +190,17 @@ int Recalibrate(const RecalibrateArgs& a) {
     if (!m.ok()) return Fail(cmd, m.error().message);
     measured = *m;
   }
+  YieldToRunningService(a.install.config);
+  // The installed cameras' responses, for the cameras this recalibration gives none.
+  const auto installed = target && target->installed ? InstalledResponses(*target->installed)
+                                                     : std::map<std::string, double>{};
   Result<DetectionSession> session = MakeError("no input");
   DetectionsReadSummary rs;
   const DetectionsReadSummary* read = nullptr;
   if (fs::is_directory(a.input)) {
-    session = DetectFolder(a);
+    session = DetectFolder(a, installed);
   } else {  // a file: ReadDetections refuses FIFOs, devices and oversized files
-    session = ReadDetectionsInput(a, &rs);
+    session = ReadDetectionsInput(a, installed, &rs);
     if (session.ok()) read = &rs;
   }
   if (!session.ok()) return Fail(cmd, session.error().message);
@@ -448,7 +400,9 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "Image folders only: the cameras' response, as `mctrack detect "
                   "--response-gamma` (auto, G or G0,G1,...; default linear). Either way the "
                   "response the detections were made with goes into calibration.yaml "
-                  "(cameras[].response_gamma), which mctrackd's corner estimator then uses");
+                  "(cameras[].response_gamma), which mctrackd's corner estimator then uses; with "
+                  "--install a camera given none keeps the installed calibration's (said per "
+                  "camera)");
   MapperOptions& m = a->mapper;
   sub->add_option("--reference-camera", m.reference_camera,
                   "Camera whose frame is the rig frame (default: the first)");
@@ -474,9 +428,11 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "Bundle adjustment threads (1 = bit-for-bit reproducible)")
       ->capture_default_str();
   sub->add_option("--geometry-threads", m.geometry_threads,
-                  "Threads of the work around the bundle adjustment (frame poses, resection, "
-                  "re-checks, the certificate's fits; the same result for every count; 0: one "
-                  "per core)")
+                  "Threads of the per-frame work around the bundle adjustment (an image folder's "
+                  "detection, frame poses, resection, re-checks, the certificate's fits; the "
+                  "same result for every count; 0: one "
+                  "per core). Beside a running mctrackd (its control socket answers) every "
+                  "thread runs at nice 10")
       ->capture_default_str();
   sub->add_option("--seed", m.seed, "Seed of the sampled medoids")->capture_default_str();
   sub->add_option("--object-id", m.object_id, "Id of the object in the output")

@@ -14,6 +14,7 @@
 #include "config/image_folder.h"
 #include "core/markers/dictionary.h"
 #include "tools/common.h"
+#include "tools/install_response.h"
 
 namespace mct::tools {
 
@@ -45,9 +46,11 @@ void PrintResponseEstimates(const DetectionSession& session,
     else if (e.ok)
       std::printf("%s: response gamma %.3f +- %.3f (%d markers, %d border samples)\n",
                   session.cameras[c].id.c_str(), e.gamma, e.gamma_se, e.markers_used, e.samples);
-    else
+    else if (session.ResponseGamma(c) == 1.0)
       std::printf("%s: response not estimated, kept linear: %s\n", session.cameras[c].id.c_str(),
                   e.why.c_str());
+    else  // the installed calibration's instead (said by the caller)
+      std::printf("%s: response not estimated: %s\n", session.cameras[c].id.c_str(), e.why.c_str());
   }
 }
 
@@ -152,7 +155,8 @@ Status DetectPass(const ImageFolder& folder, const DetectFolderOptions& o,
 }  // namespace
 
 Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectFolderOptions& o,
-                                           std::vector<ResponseEstimateSummary>* estimates) {
+                                           std::vector<ResponseEstimateSummary>* estimates,
+                                           std::vector<std::string>* kept) {
   if (!(o.marker_size > 0.0) || !std::isfinite(o.marker_size))
     return MakeError("--marker-size must be > 0 (metres)");
   std::string why;
@@ -172,21 +176,23 @@ Result<DetectionSession> DetectImageFolder(const std::string& dir, const DetectF
   session.dictionary = o.detector.dictionary;
   session.marker_size = o.marker_size;
   session.marker_sizes = o.marker_sizes;
-  for (const auto& c : folder->cameras) session.cameras.push_back(c.camera);
+  std::vector<std::string> ids;
+  for (const auto& c : folder->cameras) {
+    session.cameras.push_back(c.camera);
+    ids.push_back(c.camera.id);
+  }
+  std::vector<ResponseEstimateSummary> sums;
   if (o.estimate_response) {
     auto dict = DictionaryIdFromName(o.detector.dictionary);
     ResponseEstimateOptions ro = o.response;
     ro.edge_lines = o.detector.edge_lines;
     std::vector<ResponseEstimator> est(cams, ResponseEstimator(ro, DictionaryBits(*dict)));
     if (auto s = DetectPass(*folder, o, {}, "response", nullptr, &est); !s.ok()) return s.error();
-    gammas.assign(cams, 1.0);
-    std::vector<ResponseEstimateSummary> sums(cams);
-    for (size_t c = 0; c < cams; ++c) {
-      sums[c] = est[c].Estimate();
-      if (sums[c].ok) gammas[c] = sums[c].gamma;
-    }
+    gammas.clear();  // ignored: every camera estimated
+    for (size_t c = 0; c < cams; ++c) sums.push_back(est[c].Estimate());
     if (estimates) *estimates = sums;
   }
+  gammas = ChooseResponses(ids, gammas, sums, o.installed_response_gamma, kept);
   if (auto s = DetectPass(*folder, o, gammas, "detect", &session, nullptr); !s.ok())
     return s.error();
   bool linear = true;

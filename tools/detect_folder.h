@@ -25,13 +25,19 @@ struct DetectFolderOptions {
   std::vector<double> response_gamma;
   bool estimate_response = false;
   ResponseEstimateOptions response;
+  // By camera id (`recalibrate --install`: the installed calibration's, install_response.h):
+  // the response of a camera that response_gamma and estimate_response leave without one (none
+  // given, or its estimate failed); its images are detected with it.
+  std::map<std::string, double> installed_response_gamma;
 };
 
 // The session's response_gamma is the one each camera was detected with (empty if all 1).
-// estimates: with estimate_response, each camera's estimate (one per camera).
+// estimates: with estimate_response, each camera's estimate (one per camera). kept: the ids
+// detected with their installed_response_gamma.
 Result<DetectionSession> DetectImageFolder(
     const std::string& dir, const DetectFolderOptions& options,
-    std::vector<ResponseEstimateSummary>* estimates = nullptr);
+    std::vector<ResponseEstimateSummary>* estimates = nullptr,
+    std::vector<std::string>* kept = nullptr);
 
 // --response-gamma of detect and recalibrate: "auto" (estimate_response), G (every camera) or
 // G0,G1,... (per camera in folder order), each in [0.2, 5]; empty: linear.

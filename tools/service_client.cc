@@ -14,7 +14,9 @@
 
 #include "capture/record/session_transfer.h"
 #include "config/output_set.h"
+#include "daemon/daemon_config.h"
 #include "tools/common.h"
+#include "tools/service_yield.h"
 
 namespace fs = std::filesystem;
 
@@ -69,6 +71,27 @@ Result<int> ConnectService(const std::string& socket, bool* absent) {
     return MakeError(why);
   }
   return fd;
+}
+
+void YieldToRunningService(const std::string& config) {
+  auto o = ReadDaemonConfig(config);
+  const std::string socket = ClientControlSocket(o.ok() ? o->control : DaemonControlOptions{});
+  bool absent = false;
+  auto fd = ConnectService(socket, &absent);
+  if (!fd.ok()) return;  // no service, or not ours to ask: nothing to yield to
+  ::close(*fd);
+  auto nice = LowerPriority();
+  if (nice.ok()) {
+    std::printf(
+        "mctrackd is running (%s answers): recalibrating at nice %d so that its threads come "
+        "first (--geometry-threads N uses at most N cores)\n",
+        socket.c_str(), *nice);
+    std::fflush(stdout);  // before the minutes of work it is about
+  } else {
+    std::fprintf(stderr,
+                 "warning: mctrackd is running, but recalibrate's priority is not lowered: %s\n",
+                 nice.error().message.c_str());
+  }
 }
 
 int RecordThroughService(int fd_in, const ServiceRecordArgs& a) {

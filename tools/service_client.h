@@ -14,6 +14,12 @@ namespace mct::tools {
 // caller may work standalone. Other errors (e.g. permission: not in the group) are returned.
 Result<int> ConnectService(const std::string& socket, bool* absent);
 
+// `recalibrate` beside a running mctrackd: when the service's control socket answers (found as
+// `record` finds it: config's control.socket, else the unit's), every thread started after this
+// runs at nice 10 (tools/service_yield.h), said in one line on stdout. Call it before any worker
+// thread exists.
+void YieldToRunningService(const std::string& config);
+
 struct ServiceRecordArgs {
   std::string out;
   bool overwrite = false;

@@ -24,8 +24,10 @@ std::array<Eigen::Vector3d, 4> MarkerCorners(double side);
 struct CalibratedCamera {
   Camera camera;
   Rigid3d rig_from_camera;
-  // The camera's response (tone curve) its detections were made with, linear light =
-  // 255 (recorded / 255)^response_gamma (DetectionSession::response_gamma); 1: linear.
+  // The camera's response (tone curve), linear light = 255 (recorded / 255)^response_gamma; 1:
+  // linear. The one its detections were made with (DetectionSession::response_gamma), or, from
+  // `recalibrate --install` of detections stating none, the installed calibration's (it says
+  // so): the live detector uses it either way.
   double response_gamma = 1.0;
 };
 

@@ -61,4 +61,50 @@ cmp "$WORK/l_auto.jsonl" "$WORK/l_lin.jsonl" || fail "auto changed a linear came
 expect_fail "--response-gamma" "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma 9 --out "$WORK/x.jsonl"
 expect_fail "--response-gamma" "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma 2.2,1 --out "$WORK/x.jsonl"
 expect_fail "--response-gamma" "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma abc --out "$WORK/x.jsonl"
+# recalibrate --install of an image folder given no --response-gamma: each camera is detected
+# with the installed calibration's response (cal_given's 2.2, cam0's removed: linear), said per
+# camera, and written into calibration.yaml: the same observations as recalibrate of `detect
+# --response-gamma 1,2.2,2.2,2.2,2.2` (the corners made with the kept values, not only the value
+# written). --accept-failed: a certificate on 16 frame sets may say failed.
+mkdir "$WORK/etc"
+python3 - "$WORK/cal_given/calibration.yaml" "$WORK/etc/calibration.yaml" <<'PY'
+import sys, yaml
+cams = [c["id"] for c in yaml.safe_load(open(sys.argv[1]))["cameras"]]
+assert cams[0] == "cam0" and len(cams) == 5, cams
+text = open(sys.argv[1]).read().split("\n")
+out, cam = [], None
+for line in text:
+    if line.startswith("  - id: "): cam = line.split(": ", 1)[1].strip('"')
+    if line == "    response_gamma: 2.2" and cam == "cam0": continue
+    out.append(line)
+open(sys.argv[2], "w").write("\n".join(out))
+PY
+printf 'calibration: calibration.yaml\nlcm: {url: "memq://"}\ncameras:\n  - {id: cam0, backend: sim, params: {preset: paper-r0.9}}\n' >"$WORK/etc/mctrackd.yaml"
+"$MCTRACK" recalibrate "$WORK/g/images" "${DET[@]}" --install --config "$WORK/etc/mctrackd.yaml" --no-reload \
+  --accept-failed --threads 1 --out "$WORK/cal_kept" >"$WORK/kept.txt" 2>&1 || fail "--install, response kept: $(tail -3 "$WORK/kept.txt")"
+grep "kept from the installed" "$WORK/kept.txt"
+for c in cam1 cam2 cam3 cam4; do
+  grep -qx "$c: response gamma 2.2 kept from the installed calibration (its images detected with it)" "$WORK/kept.txt" || fail "no kept line for $c"
+done
+! grep -q "^cam0: response gamma" "$WORK/kept.txt" || fail "cam0 (linear installed) said kept"
+"$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma 1,2.2,2.2,2.2,2.2 --out "$WORK/mixed.jsonl" >/dev/null 2>&1
+rc=0; "$MCTRACK" recalibrate "$WORK/mixed.jsonl" --threads 1 --out "$WORK/cal_mixed" >/dev/null 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate mixed.jsonl: exit $rc"
+python3 - "$WORK/cal_kept" "$WORK/cal_mixed" "$WORK/etc/calibration.yaml" <<'PY' || fail "kept responses"
+import json, sys, yaml
+def resp(p): return {c["id"]: c.get("response_gamma", 1.0) for c in yaml.safe_load(open(p))["cameras"]}
+def obs(d): return [(c["id"], c["observations"]) for c in json.load(open(d + "/summary.json"))["cameras"]]
+want = {"cam0": 1.0, "cam1": 2.2, "cam2": 2.2, "cam3": 2.2, "cam4": 2.2}
+for p in (sys.argv[1] + "/calibration.yaml", sys.argv[2] + "/calibration.yaml", sys.argv[3]):
+    assert resp(p) == want, (p, resp(p))
+print("observations kept", obs(sys.argv[1]), "detected 1,2.2,...", obs(sys.argv[2]))
+assert obs(sys.argv[1]) == obs(sys.argv[2]), "the folder was not detected with the kept responses"
+PY
+# An explicit --response-gamma wins over the installed one (now cal_kept's; --new-frame: the
+# linear corners of these images put the cameras elsewhere, so the frame may not be kept).
+rc=0; "$MCTRACK" recalibrate "$WORK/g/images" "${DET[@]}" --response-gamma 1 --install --new-frame --config "$WORK/etc/mctrackd.yaml" \
+  --no-reload --accept-failed --threads 1 --out "$WORK/cal_one" >"$WORK/one.txt" 2>&1 || fail "--response-gamma 1 --install: $(tail -3 "$WORK/one.txt")"
+! grep -q "kept from the installed" "$WORK/one.txt" && ! grep -q response_gamma "$WORK/cal_one/calibration.yaml" ||
+  fail "--response-gamma 1 did not win over the installed response"
+echo "ok: --install kept the installed responses for an image folder (detected with them); --response-gamma wins"
 echo PASS

@@ -285,5 +285,86 @@ grep -E "^world frame kept on the object's poses: 240 frame sets posed by the un
   fail "--frame-on-poses: $(grep -i "world frame" "$WORK/poses.txt")"
 grep -qE "^cam0 moved (9|10)\.[0-9] mm, (0\.9|1\.0)[0-9] deg$" "$WORK/poses.txt" || fail "--frame-on-poses: cam0 not reported moved"
 expect_fail "--new-frame and --frame-on-poses exclude each other" install "$WORK/b/detections.jsonl" --no-reload --frame-on-poses --new-frame
+# A camera's response carried over (docs/maintenance.md, "Carried over by --install"): the
+# installed cam2 has response gamma 2.2 (an earlier recalibration's); b's detections header
+# states none, so the new calibration (installed, and in --out) keeps 2.2 for cam2 and says that
+# b's corners were made linear; cam0 and cam1 stay linear. A header that states cam2's own
+# response wins. Without --install nothing is carried over.
+cp "$WORK/v1.yaml" "$CAL"; rm -f "$CAL.prev"
+python3 - "$CAL" <<'PY'
+import re, sys
+out, cam = [], None
+for line in open(sys.argv[1]).read().splitlines():
+    m = re.match(r'^  - id: "?([^"]*)"?$', line)
+    cam = m.group(1) if m else cam
+    out.append(line)
+    if cam == "cam2" and line.startswith("    rig_from_camera:"):
+        out.append("    response_gamma: 2.2")
+open(sys.argv[1], "w").write("\n".join(out) + "\n")
+PY
+grep -q "response_gamma: 2.2" "$CAL" || fail "the installed cam2 has no response"
+install "$WORK/b/detections.jsonl" --no-reload --out "$WORK/resp" >"$WORK/resp.txt" || fail "response kept: $(tail -3 "$WORK/resp.txt")"
+grep -x "cam2: response gamma 2.2 kept from the installed calibration, but its corners in $WORK/b/detections.jsonl were made linear (the header states no response): for corners made with it, \`mctrack detect --response-gamma 2.2\`, then recalibrate that file" "$WORK/resp.txt" ||
+  fail "no kept line for cam2: $(grep -i response "$WORK/resp.txt")"
+[ "$(grep -c "response gamma" "$WORK/resp.txt")" = 1 ] || fail "a kept line for another camera"
+responses() { python3 -c 'import sys, yaml; print(" ".join("%s=%s" % (c["id"], c.get("response_gamma", 1)) for c in yaml.safe_load(open(sys.argv[1]))["cameras"]))' "$1"; }
+[ "$(responses "$CAL")" = "cam0=1 cam1=1 cam2=2.2" ] || fail "installed responses: $(responses "$CAL")"
+[ "$(responses "$WORK/resp/calibration.yaml")" = "cam0=1 cam1=1 cam2=2.2" ] || fail "--out responses: $(responses "$WORK/resp/calibration.yaml")"
+python3 - "$WORK/b/detections.jsonl" "$WORK/b15.jsonl" <<'PY'
+import json, sys
+lines = open(sys.argv[1]).read().split("\n")
+h = json.loads(lines[0]); h["cameras"][2]["response_gamma"] = 1.5; lines[0] = json.dumps(h)
+open(sys.argv[2], "w").write("\n".join(lines))
+PY
+install "$WORK/b15.jsonl" --no-reload >"$WORK/resp15.txt" || fail "stated response: $(tail -3 "$WORK/resp15.txt")"
+! grep -q "kept from the installed" "$WORK/resp15.txt" || fail "a stated response was overridden"
+[ "$(responses "$CAL")" = "cam0=1 cam1=1 cam2=1.5" ] || fail "stated response not installed: $(responses "$CAL")"
+"$MCTRACK" recalibrate "$WORK/b/detections.jsonl" --config "$ETC/mctrackd.yaml" "${REC[@]}" --out "$WORK/resp_out" >"$WORK/resp_out.txt" ||
+  fail "--out only: $(tail -3 "$WORK/resp_out.txt")"
+! grep -q "kept from the installed" "$WORK/resp_out.txt" && [ "$(responses "$WORK/resp_out/calibration.yaml")" = "cam0=1 cam1=1 cam2=1" ] ||
+  fail "--out without --install carried a response over"
+echo "ok: the installed cam2's response kept over a header stating none (said), a stated one wins"
+
+# Beside a running service (its control socket answers: a stub that accepts and closes, at the
+# config's control.socket): recalibrate says so and every thread it runs is at nice 10 (read from
+# /proc while it runs, --geometry-threads 2 --threads 2: worker threads exist); none of the runs
+# above (no socket) said it.
+! grep -q "^mctrackd is running (" "$WORK/first.txt" "$WORK/second.txt" "$WORK/resp.txt" || fail "yielded without a service"
+SOCK=$WORK/ctl.sock
+python3 - "$SOCK" <<'PY' &
+import socket, sys
+s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM); s.bind(sys.argv[1]); s.listen(8)
+while True:
+    c, _ = s.accept(); c.close()
+PY
+stub=$!
+for ((i = 0; i < 100; i++)); do [ -S "$SOCK" ] && break; sleep 0.05; done
+cp "$ETC/mctrackd.yaml" "$WORK/ctl.yaml"
+sed -i "s|^calibration: calibration.yaml|calibration: $CAL|" "$WORK/ctl.yaml"
+printf 'control: {socket: %s}\n' "$SOCK" >>"$WORK/ctl.yaml"
+"$MCTRACK" recalibrate "$SERVICE" --config "$WORK/ctl.yaml" --no-held-out --threads 2 --geometry-threads 2 \
+  --out "$WORK/yield" >"$WORK/yield.txt" 2>&1 &
+pid=$!
+declare -A nices
+threads=0
+while kill -0 $pid 2>/dev/null; do
+  # From the line on (flushed before the work): every thread is the recalibration's.
+  grep -q "^mctrackd is running (" "$WORK/yield.txt" || { sleep 0.01; continue; }
+  n=0
+  for st in /proc/$pid/task/*/stat; do
+    v=$(sed 's/.*) //' "$st" 2>/dev/null | awk '{print $17}') || continue
+    [ -n "$v" ] || continue
+    nices[$v]=1; n=$((n + 1))
+  done
+  [ $n -gt $threads ] && threads=$n
+  sleep 0.02
+done
+wait $pid || fail "recalibrate beside the stub: $(tail -3 "$WORK/yield.txt")"
+kill $stub; wait $stub 2>/dev/null || true
+grep -qx "mctrackd is running ($SOCK answers): recalibrating at nice 10 so that its threads come first (--geometry-threads N uses at most N cores)" "$WORK/yield.txt" ||
+  fail "no yield line: $(head -3 "$WORK/yield.txt")"
+[ "$threads" -ge 2 ] || fail "no worker thread seen while it ran (at most $threads threads)"
+[ "${!nices[*]}" = 10 ] || fail "thread nice values seen: ${!nices[*]} (want only 10)"
+echo "ok: beside the service's socket: the line said, up to $threads threads seen, all at nice 10"
 echo "ok: 15 kills: old file ${counts[old]}, new file ${counts[new]} times, never anything else; $temps temp files seen after kills, removed by the next install"
 echo PASS
