@@ -27,6 +27,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <functional>
 #include <mutex>
 #include <random>
@@ -40,7 +41,10 @@
 #include "capture/sim/imaging.h"
 #include "capture/sim/renderer.h"
 #include "capture/sim/scene.h"
+#include "config/calibration_io.h"
+#include "config/detections_io.h"
 #include "core/evaluation/evaluation.h"
+#include "core/mapping/certificate.h"
 #include "core/mapping/mapper.h"
 #include "core/markers/detector.h"
 #include "core/markers/dictionary.h"
@@ -268,7 +272,8 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
 // MCT_DIAG_SYM_PX (EdgeLineOptions::symmetric_level_px, 0 = per-side min/max levels),
 // MCT_DIAG_BIT_LIFT (correct_bit_lift 0/1), MCT_DIAG_SMALL_MODULE_PX (0 = no small-module path),
 // MCT_DIAG_MODEL_LEVELS (model_levels 0/1), MCT_DIAG_INTERIOR_DARK (dark_from_interior 0/1),
-// MCT_DIAG_FIT_LEVELS (fit_model_levels 0/1), MCT_DIAG_ITERATIONS (iterations).
+// MCT_DIAG_FIT_LEVELS (fit_model_levels 0/1), MCT_DIAG_ITERATIONS (iterations),
+// MCT_DIAG_FIT_MID (fit_mid_level 0/1), MCT_DIAG_FIT_MID_SIGMA (fit_mid_level_sigma 0/1).
 void DiagnosticOptions(EdgeLineOptions* e) {
   if (const char* v = std::getenv("MCT_DIAG_SYM_PX")) e->symmetric_level_px = std::atof(v);
   if (const char* v = std::getenv("MCT_DIAG_BIT_LIFT")) e->correct_bit_lift = std::atoi(v) != 0;
@@ -282,6 +287,9 @@ void DiagnosticOptions(EdgeLineOptions* e) {
     e->dark_from_interior = std::atoi(v) != 0;
   if (const char* v = std::getenv("MCT_DIAG_FIT_LEVELS")) e->fit_model_levels = std::atoi(v) != 0;
   if (const char* v = std::getenv("MCT_DIAG_ITERATIONS")) e->iterations = std::atoi(v);
+  if (const char* v = std::getenv("MCT_DIAG_FIT_MID")) e->fit_mid_level = std::atoi(v) != 0;
+  if (const char* v = std::getenv("MCT_DIAG_FIT_MID_SIGMA"))
+    e->fit_mid_level_sigma = std::atoi(v) != 0;
 }
 
 // Outward shift (px) of the crossing of level tau across a step (dark 0 inside, white 1 out)
@@ -501,7 +509,8 @@ int main(int argc, char** argv) {
       preset.c_str(), frames, seed, tone_arg.c_str(), RescueRejected() ? 1 : 0);
   std::printf(
       "| variant | markers | missed | bias px | <15 px | 15-20 | 20-30 | >=30 | RMS px | "
-      "2b/s %% | recal scale %% | camera mm | posed |\n|---|---|---|---|---|---|---|---|---|---|"
+      "2b/s %% | recal scale %% | camera mm | posed | certificate "
+      "|\n|---|---|---|---|---|---|---|---|---|---|---|"
       "---|---|---|\n");
   const char* only = std::getenv("MCT_VARIANTS");  // substring filter of the variant names
   for (const Variant& v : sweep == "tone" ? ToneVariants() : Variants()) {
@@ -548,6 +557,21 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "\n");
     }
     const DetectionSession session = RenderAndMeasure(*scene, mode, &st);
+    // MCT_WRITE_DIR=D: each variant's detections and truth to D/<variant>/ (mctrack recalibrate
+    // and report read them), for a case that needs looking into.
+    if (const char* dir = std::getenv("MCT_WRITE_DIR")) {
+      std::string sub = std::string(dir) + "/" + v.name;
+      for (char& ch : sub)
+        if (ch == ' ' || ch == ',' || ch == ':') ch = '_';
+      std::filesystem::create_directories(sub + "/gt");
+      const Status w = WriteDetections(sub + "/detections.jsonl", session);
+      const Status g =
+          WriteCalibration(sub + "/gt/calibration.yaml", scene->GroundTruthCalibration());
+      const Status t = WriteTrajectory(sub + "/gt/trajectory.csv", scene->GroundTruthTrajectory());
+      if (!t.ok()) std::fprintf(stderr, "MCT_WRITE_DIR: %s\n", t.error().message.c_str());
+      if (!w.ok() || !g.ok())
+        std::fprintf(stderr, "MCT_WRITE_DIR: %s\n", (w.ok() ? g : w).error().message.c_str());
+    }
     const auto cs = test::SummariseCornerErrors(st.inward, st.errors);
     MapperOptions mo;
     mo.seed = seed;
@@ -560,11 +584,21 @@ int main(int argc, char** argv) {
     std::printf("| %s | %d | %d | %+.4f |", v.name, st.markers, st.missed, cs.mean_inward_px);
     for (const auto& b : st.inward_by_size) std::printf(" %+.3f |", Mean(b));
     std::printf(" %.3f | %+.3f |", cs.rms_px, 100.0 * st.sum_scale / std::max(1, st.markers));
-    if (acc.ok())
-      std::printf(" %.3f | %.2f | %d/%d |\n", 100.0 * acc->scale_error, acc->camera_translation_mm,
+    if (acc.ok()) {
+      std::printf(" %.3f | %.2f | %d/%d |", 100.0 * acc->scale_error, acc->camera_translation_mm,
                   res->summary.frames_posed, frames);
-    else
+      // What the user would be told: does the certificate catch a wrong result?
+      const auto cert = ComputeCertificate(session, *res, mo, CertificateOptions{});
+      if (cert.ok()) {
+        std::printf(" %s, final %.3f / images alone %.3f / noise %.3f px |\n",
+                    VerdictName(cert->verdict), cert->final_rms_px, cert->image_rms_px,
+                    cert->noise_px);
+        for (const std::string& why : cert->reasons) std::fprintf(stderr, "  %s\n", why.c_str());
+      } else
+        std::printf(" error: %.40s |\n", cert.error().message.c_str());
+    } else
       std::printf(" failed: %.40s | | |\n", acc.error().message.c_str());
+    if (!acc.ok()) std::fprintf(stderr, "%s: %s\n", v.name, acc.error().message.c_str());
     std::fflush(stdout);
   }
   return 0;
