@@ -45,9 +45,9 @@ refused() {
   err=$("$D" --check-config "$(config_for "$cal")" 2>&1 >/dev/null) || rc=$?
   last=$(printf '%s\n' "$err" | tail -n 1)
   [ "$rc" -eq 1 ] || fail "--check-config accepted $2: $3 ($4): exit $rc: $err"
-  printf '%s' "$last" | grep -qE '^mctrackd: error: ' || fail "unclear error: $last"
-  printf '%s' "$last" | grep -qF -- "$key" || fail "--check-config error lacks '$key': $last"
-  printf '%s' "$last" | grep -qF -- "$want" || fail "--check-config error lacks '$want': $last"
+  in_text "$last" -qE '^mctrackd: error: ' || fail "unclear error: $last"
+  in_text "$last" -qF -- "$key" || fail "--check-config error lacks '$key': $last"
+  in_text "$last" -qF -- "$want" || fail "--check-config error lacks '$want': $last"
   echo "ok: $last"
   mkdir -p "$WORK/r$n" && cp "$cal" "$WORK/r$n/calibration.yaml" && cp "$WORK/s/gt/trajectory.csv" "$WORK/r$n/"
   expect_fail "$want" "$MCTRACK" report "$WORK/r$n" --truth "$WORK/s/gt"
@@ -90,8 +90,8 @@ s[i + 5] = "    dist: [0.0, 250.0, 0.0, 0.0]"
 open(sys.argv[2], "w").write("\n".join(s))
 PY
 err=$("$D" --check-config "$(config_for "$WORK/fish.yaml")" 2>&1) && fail "fisheye k2 = 250 accepted"
-printf '%s' "$err" | grep -qF "cameras[1]" || fail "fisheye bound: $err"
-printf '%s' "$err" | grep -qF "dist[1] (k2): 250 is outside +-100 for fisheye-equidistant" ||
+in_text "$err" -qF "cameras[1]" || fail "fisheye bound: $err"
+in_text "$err" -qF "dist[1] (k2): 250 is outside +-100 for fisheye-equidistant" ||
   fail "fisheye bound: $err"
 echo "ok: $err"
 # The same intrinsics check holds for every camera model read, e.g. a detections header: a

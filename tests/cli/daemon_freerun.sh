@@ -26,7 +26,7 @@ grep -F "status: " "$WORK/log" | tail -n 2
 # The status line of a full second: both skews as set, sets at ~30/s (one per frame pair).
 line=$(grep -F "status: " "$WORK/log" | tail -n 1)
 # Mean skews: -4.0 / +4.0 (only sets with both cameras count: a camera alone has skew 0).
-printf '%s' "$line" | grep -qF "skew ms (free-running) cam0 -4.0 cam1 +4.0" ||
+in_text "$line" -qF "skew ms (free-running) cam0 -4.0 cam1 +4.0" ||
   fail "status line lacks the skews cam0 -4.0 cam1 +4.0: $line"
 rate=$(printf '%s' "$line" | sed -n 's/.* \([0-9.]*\) frame sets\/s.*/\1/p')
 # Under a sanitizer (MCT_SANITIZER, code several times slower) only the skews are asserted.

@@ -129,7 +129,7 @@ sent=$(cat "$WORK/detect1.log" "$WORK/detect2.log" |
   sed -n 's/.*stopped after .* s: \([0-9]*\) detection messages sent.*/\1/p' | awk "{s += \$1} END {print s + 0}")
 line=$(grep "node det-a: [0-9]* detections received" "$WORK/fuse.log")
 received=$(printf '%s' "$line" | sed 's/.*: \([0-9]*\) detections received.*/\1/')
-printf '%s' "$line" | grep -q ", 0 refused, " || fail "detections refused: $line"
+in_text "$line" -q ", 0 refused, " || fail "detections refused: $line"
 [ "$received" = "$sent" ] || fail "$sent detection messages sent, $received received: $line"
 # The gaps are the node's own drops (under load): never more than its cameras dropped (its
 # pools, and the frames older than frame_sets.deadline_ms it did not detect).

@@ -29,8 +29,8 @@ daemon_fail() {  # daemon_fail "substring" config: exit 1, last stderr line name
   err=$("$D" --config "$2" 2>&1 >/dev/null) || rc=$?
   [ "$rc" -eq 1 ] || fail "expected exit 1 for $2, got $rc: $err"
   local last; last=$(printf '%s\n' "$err" | tail -n 1)
-  printf '%s' "$last" | grep -qE '^mctrackd: error: ' || fail "unclear error: $last"
-  printf '%s' "$last" | grep -qF -- "$want" || fail "error lacks '$want': $last"
+  in_text "$last" -qE '^mctrackd: error: ' || fail "unclear error: $last"
+  in_text "$last" -qF -- "$want" || fail "error lacks '$want': $last"
   echo "ok: $last"
 }
 # --- Bad configs: nothing starts, one clear line.

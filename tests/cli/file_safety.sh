@@ -35,7 +35,7 @@ expect_fail "calib.xml': is a FIFO" $T "$MCTRACK" detect "$WORK/img" "${D[@]}" -
 rm "$WORK/img/0/calib.xml" && printf '<?xml version="1.0"?>\n<opencv_storage>\n<camera_matrix>5</camera_matrix>\n' > "$WORK/img/0/calib.xml"
 expect_fail "0/calib.xml:" $T "$MCTRACK" detect "$WORK/img" "${D[@]}" --out "$WORK/x.jsonl"
 err=$($T "$MCTRACK" detect "$WORK/img" "${D[@]}" --out "$WORK/x.jsonl" 2>&1 || true)
-printf '%s' "$err" | grep -qE 'OpenCV\(|in function|Assertion' && fail "OpenCV text reached the user: $err"
+in_text "$err" -qE 'OpenCV\(|in function|Assertion' && fail "OpenCV text reached the user: $err"
 # The caliscope importer: each of its inputs a FIFO in turn (the others valid), then the video.
 mkdir -p "$WORK/cs"
 good_camera_array='[cameras.0]

@@ -19,7 +19,7 @@ plant() {
   got=$(python3 "$CHECK" "$COPY") || rc=$?
   cp "$WORK/saved" "$COPY/$file"
   [ "$rc" -eq 1 ] || fail "planted '$line' in $file: exit $rc, expected 1: $got"
-  printf '%s\n' "$got" | grep -qE "^$file:[0-9]+: .*$want" ||
+  in_text "$got" -qE "^$file:[0-9]+: .*$want" ||
     fail "planted '$line' in $file: no '$file:LINE: ...$want' in: $got"
   echo "ok: $(printf '%s\n' "$got" | head -n 1)"
 }
@@ -68,7 +68,7 @@ plant tools/CMakeLists.txt 'target_link_libraries(mctrack PRIVATE mctrackd)' 'mu
 # A new folder outside the table: a library under core/, a folder the build adds.
 mkdir "$COPY/core/extra" && echo '#include "daemon/service.h"' > "$COPY/core/extra/x.cc"
 got=$(python3 "$CHECK" "$COPY") && fail "core/extra (not in the table) passed"
-printf '%s\n' "$got" | grep -q "^core/extra: folder core/extra is not in the layer table" ||
+in_text "$got" -q "^core/extra: folder core/extra is not in the layer table" ||
   fail "core/extra not named: $got"
 rm -r "$COPY/core/extra"
 plant CMakeLists.txt 'add_subdirectory(plugins)' 'folder plugins is not in the layer table'

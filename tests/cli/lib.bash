@@ -1,14 +1,22 @@
 # Shared helpers of the CLI end-to-end tests: $1 = mctrack binary, $2 = source dir.
 set -euo pipefail
 # With pipefail, `PROGRAM | grep -q X` fails at random when grep exits at the match and PROGRAM
-# writes again (SIGPIPE): use `PROGRAM | grep X >/dev/null`; `printf ... | grep -q` is
-# safe (one write, already in the pipe).
+# writes again (SIGPIPE): use `PROGRAM | grep X >/dev/null`. `printf '%s' "$V" | grep -q` too:
+# a write of more than 4 KiB (PIPE_BUF) reaches the pipe in parts, and grep can match and exit
+# before the last (cli.package, a 6 KiB listing: 4 of 3000 such greps failed); grep a shell
+# value with `in_text "$V" GREP_ARGS...` instead (a here-string, no pipe).
 MCTRACK=$1
 SRC=$2
 # MCT_WORK_PARENT: where the work dir goes (default /tmp; long benchmarks keep theirs elsewhere).
 WORK=$(mktemp -d "${MCT_WORK_PARENT:-/tmp}/mctrack-cli.XXXXXX")
 trap '[ -n "${KEEP_WORK:-}" ] || rm -rf "$WORK"' EXIT
 fail() { echo "FAIL: $*" >&2; exit 1; }
+# in_text VALUE GREP_ARGS...: grep VALUE (a shell string) without a pipe (see above).
+in_text() {
+  local text=$1
+  shift
+  grep "$@" <<<"$text"
+}
 # expect_fail "substring" cmd... : the command must exit non-zero with substring on stderr.
 expect_fail() {
   local want=$1; shift

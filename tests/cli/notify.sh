@@ -35,11 +35,11 @@ run() {  # run LABEL harness-args... ; prints the harness output, fails with the
   local label=$1 out; shift
   out=$($H --watchdog-sec 2 --main-pid-only --log "$WORK/$label.log" --record "$WORK/$label.jsonl" \
     "$@" -- "$D" --config "$CONF" 2>&1) ||
-    fail "$label: $(printf '%s\n' "$out" | grep '^FAIL' || printf '%s' "$out")
+    fail "$label: $(in_text "$out" '^FAIL' || printf '%s' "$out")
 --- mctrackd log (tail):
 $(tail -n 15 "$WORK/$label.log")"
   printf '%s\n' "$out" | sed "s/^/$label: /"
-  printf '%s\n' "$out" | grep -qx PASS || fail "$label: no PASS"
+  in_text "$out" -qx PASS || fail "$label: no PASS"
   LAST_OUT=$out
 }
 

@@ -165,8 +165,8 @@ echo "ok: NoNewPrivs=1, seccomp filter on, no capabilities (effective and boundi
 # DevicePolicy=closed: only the DeviceAllow= majors (video4linux is char 81), not "a *:* rwm".
 devs=$(get devices)
 if [ -n "$devs" ]; then
-  printf '%s' "$devs" | grep -q 'a \*:\* rwm' && fail "device cgroup allows everything: $devs"
-  printf '%s' "$devs" | grep -q 'c 81:\* rw' || fail "device cgroup lacks video4linux (c 81:* rw): $devs"
+  in_text "$devs" -q 'a \*:\* rwm' && fail "device cgroup allows everything: $devs"
+  in_text "$devs" -q 'c 81:\* rw' || fail "device cgroup lacks video4linux (c 81:* rw): $devs"
   echo "ok: device cgroup: $devs"
 else
   # On a cgroup-v1 host nspawn delegates only name=systemd: the service stays in devices:/

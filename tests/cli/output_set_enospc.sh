@@ -22,7 +22,7 @@ unshare -m bash -euo pipefail -c '
     err=$("$MCTRACK" recalibrate "$WORK/b/detections.jsonl" --out "$out" $extra 2>&1 >/dev/null) || rc=$?
     [ $rc -ne 0 ] || fail "recalibrate on a full disk succeeded"
     last=$(printf "%s\n" "$err" | tail -n 1)
-    printf "%s" "$last" | grep -qE "^mctrack recalibrate: error: .*No space left on device" ||
+    grep -qE "^mctrack recalibrate: error: .*No space left on device" <<<"$last" ||
       fail "unclear error: $last"
     echo "ok (exit $rc): $last"
     (cd "$D/cal" && sha256sum -c --quiet "$WORK/old.sha") || fail "the old set was changed"

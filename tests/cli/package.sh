@@ -51,7 +51,7 @@ out=$(verify)
 [ -z "$out" ] || fail "systemd-analyze verify on the installed unit: $out"
 mv "$R/usr/bin/mctrackd" "$WORK/mctrackd.moved"
 out=$(verify)
-printf '%s' "$out" | grep -q /usr/bin/mctrackd || fail "verify ignores a missing /usr/bin/mctrackd: $out"
+in_text "$out" -q /usr/bin/mctrackd || fail "verify ignores a missing /usr/bin/mctrackd: $out"
 mv "$WORK/mctrackd.moved" "$R/usr/bin/mctrackd"
 echo "ok: systemd-analyze verify silent on the installed unit (and reports a missing binary)"
 
@@ -84,19 +84,19 @@ deps=$(field Depends)
 for d in 'libopencv-core[0-9]' 'libopencv-contrib[0-9]' 'libopencv-imgcodecs[0-9]' \
   'libopencv-videoio[0-9]' 'liblcm[0-9]' 'libsystemd0' 'libc6 \(>= ' \
   'libstdc\+\+6' 'libyaml-cpp[0-9]' 'libspdlog'; do
-  printf '%s' "$deps" | grep -qE "(^|, )$d" || fail "Depends lacks $d: $deps"
+  in_text "$deps" -qE "(^|, )$d" || fail "Depends lacks $d: $deps"
 done
 echo "ok: control: mctrack $VERSION $arch, $(printf '%s' "$deps" | tr ',' '\n' | wc -l) Depends from dpkg-shlibdeps"
 
 list=$(dpkg-deb -c "$DEB")
 for f in "${want[@]}"; do
-  printf '%s\n' "$list" | grep -qE " \./$f\$" || fail "not in the package: /$f"
+  in_text "$list" -qE " \./$f\$" || fail "not in the package: /$f"
 done
-printf '%s\n' "$list" | grep -qE ' \./(etc|usr/local|opt|home|tmp)/' && fail "package has files outside /usr"
+in_text "$list" -qE ' \./(etc|usr/local|opt|home|tmp)/' && fail "package has files outside /usr"
 bad=$(printf '%s\n' "$list" | awk '$2 != "root/root"')
 [ -z "$bad" ] || fail "files not owned by root/root: $bad"
-printf '%s\n' "$list" | grep -qE '^-rwxr-xr-x .* \./usr/bin/mctrackd$' || fail "mctrackd mode: $list"
-printf '%s\n' "$list" | grep -qE '^-rw-r--r-- .* \./usr/lib/systemd/system/mctrackd.service$' ||
+in_text "$list" -qE '^-rwxr-xr-x .* \./usr/bin/mctrackd$' || fail "mctrackd mode: $list"
+in_text "$list" -qE '^-rw-r--r-- .* \./usr/lib/systemd/system/mctrackd.service$' ||
   fail "unit mode"
 dpkg-deb -x "$DEB" "$WORK/x"
 cmp -s "$WORK/x/usr/lib/systemd/system/mctrackd.service" "$SRC/daemon/systemd/mctrackd.service" ||
@@ -120,7 +120,7 @@ grep -q "image I/O plugin not found: looked in $WORK/x/usr/lib/mctrack/" "$WORK/
   fail "missing plugin: $(cat "$WORK/det2.log")"
 mv "$WORK/plugin.moved" "$WORK/x/usr/lib/mctrack"
 echo "ok: image I/O plugin: packaged mctrack links no codec library, simulate + detect PNGs through /usr/lib/mctrack"
-echo "ok: contents: $(printf '%s\n' "$list" | grep -c '^-') files, root/root, unit as in the source, binaries run"
+echo "ok: contents: $(in_text "$list" -c '^-') files, root/root, unit as in the source, binaries run"
 
 dpkg-deb -e "$DEB" "$WORK/ctl"
 for s in postinst prerm postrm; do

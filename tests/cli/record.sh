@@ -59,7 +59,7 @@ PY
 # --- A recording, recalibrated from its folder and from its detections.
 out=$("$MCTRACK" record --config "$WORK/rig3.yaml" --out "$WORK/sess" --duration 2 2>"$WORK/err")
 echo "$out"
-printf '%s\n' "$out" | grep -q "^stopped: --duration reached" || fail "no clean stop: $out"
+in_text "$out" -q "^stopped: --duration reached" || fail "no clean stop: $out"
 grep -q "^record: .* sets | cam0 " "$WORK/err" || fail "no progress lines: $(cat "$WORK/err")"
 grep -q "missing: " "$WORK/err" || fail "no advice in the progress: $(cat "$WORK/err")"
 check_session "$WORK/sess" 3 10
@@ -177,7 +177,7 @@ echo "ok: replay: 12 frame sets, every image identical to the source's (lossless
 out=$("$MCTRACK" record --config "$WORK/box.yaml" --out "$WORK/cov" --duration 60 --until-covered \
   --min-pair-observations 10 2>/dev/null)
 printf '%s\n' "$out" | tail -n 2
-printf '%s\n' "$out" | grep -q "^stopped: covered" || fail "--until-covered did not stop: $out"
+in_text "$out" -q "^stopped: covered" || fail "--until-covered did not stop: $out"
 printf '%s\n' "$out" | head -n 1 | grep -q "| covered$" || fail "not covered: $out"
 check_session "$WORK/cov" 5 1
 echo PASS

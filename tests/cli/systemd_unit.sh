@@ -39,8 +39,8 @@ echo "ok: systemd-analyze verify silent"
 make_root "$WORK/bad" "$WORK/bad.service"
 rm "$WORK/bad/usr/bin/mctrackd"
 out=$(verify_in "$WORK/bad")
-printf '%s' "$out" | grep -q "BogusKey" || fail "verify did not report an unknown key: $out"
-printf '%s' "$out" | grep -q "/usr/bin/mctrackd" || fail "verify did not report ExecStart: $out"
+in_text "$out" -q "BogusKey" || fail "verify did not report an unknown key: $out"
+in_text "$out" -q "/usr/bin/mctrackd" || fail "verify did not report ExecStart: $out"
 echo "ok: verify reports a broken copy"
 
 # Exposure: "→ Overall exposure level for mctrackd.service: 1.6 OK 🙂"
@@ -49,6 +49,6 @@ sec=$(cd "$WORK" && systemd-analyze security --offline=yes "$UNIT" 2>&1) ||
 level=$(printf '%s\n' "$sec" | sed -n 's/.*Overall exposure level for mctrackd.service: \([0-9.]*\).*/\1/p')
 [ -n "$level" ] || fail "no 'Overall exposure level' line: $(printf '%s' "$sec" | tail -n 3)"
 awk -v l="$level" -v m="$MAX_EXPOSURE" 'BEGIN { exit !(l + 0 <= m + 0) }' ||
-  fail "exposure $level > $MAX_EXPOSURE: $(printf '%s\n' "$sec" | grep '✗')"
+  fail "exposure $level > $MAX_EXPOSURE: $(in_text "$sec" '✗')"
 echo "ok: exposure $level <= $MAX_EXPOSURE"
 echo PASS
