@@ -8,6 +8,7 @@ foreach(src ${BENCH_SRC})
 endforeach()
 # The imaging sweep measures corners with the tests' matchers (tests/support).
 if(TARGET bench_imaging AND TARGET mct_test_support_threaded)
+  target_sources(bench_imaging PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/imaging_diagnostics.cc)
   target_link_libraries(bench_imaging PRIVATE mct_test_support_threaded)
 elseif(TARGET bench_imaging)
   set_target_properties(bench_imaging PROPERTIES EXCLUDE_FROM_ALL ON)  # MCT_BUILD_TESTS=OFF
