@@ -269,6 +269,7 @@ std::vector<Field> DaemonYamlReader::Sections(DaemonOptions* o) const {
                                   "corner refinement"),
                         b_.Boolean("inverted", &d.markers.inverted),
                         b_.Boolean("rescue_rejected", &d.markers.rescue_rejected),
+                        b_.Boolean("rescue_clear", &d.markers.rescue_clear),
                         b_.Boolean("roi_search", &d.roi_search),
                         b_.Integer("full_frame_every_n", &d.tracking.full_frame_every_n, 1),
                         b_.Choice("full_frame_search", &d.background_full_frame,

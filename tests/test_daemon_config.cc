@@ -58,6 +58,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_EQ(r->tracker.lost_after_frames, 5);
   EXPECT_FALSE(r->tracker_rt_priority.has_value());  // SCHED_OTHER unless given
   EXPECT_EQ(r->watchdog_stall_ms, 250.0);
+  EXPECT_FALSE(r->detector.markers.rescue_rejected || r->detector.markers.rescue_clear);
 
   const std::string scene = dir_.Write("sub/scene.yaml", "x: 1\n");
   std::filesystem::create_directories(dir_.File("rec"));
@@ -68,7 +69,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
       "  - {id: cam1, backend: sim, params: {scene: sub/scene.yaml, fps: 60}, pool_frames: 3}\n"
       "  - {id: cam0, backend: sim, params: {scene: sub/../sub/scene.yaml, fps: 60}}\n"
       "detector: {dictionary: 4X4_100, refinement: contour, inverted: true, roi_search: off,\n"
-      "           rescue_rejected: true,\n"
+      "           rescue_rejected: true, rescue_clear: true,\n"
       "           full_frame_every_n: 1, full_frame_search: inline, refine_tracked: no}\n"
       "tracker: {loss: cauchy, loss_px: 1.5, outlier_px: 4, lost_after_frames: 2,\n"
       "          rt_priority: 12}\n"
@@ -86,6 +87,7 @@ TEST_F(DaemonConfigTest, DefaultsAndExplicitValues) {
   EXPECT_EQ(e->detector.markers.refinement, CornerRefinement::kContour);
   EXPECT_TRUE(e->detector.markers.inverted);
   EXPECT_TRUE(e->detector.markers.rescue_rejected);
+  EXPECT_TRUE(e->detector.markers.rescue_clear);
   EXPECT_FALSE(e->detector.roi_search);
   EXPECT_FALSE(e->detector.tracking.refine_tracked);
   EXPECT_EQ(e->tracker.loss, RobustLoss::kCauchy);
