@@ -152,6 +152,18 @@ Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptio
     else
       out.unconnected.push_back(ids[k]);
   }
+  // The rest by component, each rooted at its smallest id (ids are sorted).
+  std::vector<bool> placed = tree.reached;
+  for (int s = 0; s < n; ++s) {
+    if (placed[s]) continue;
+    const SpanningTree t = MinimumSpanningTree(n, edges, s);
+    auto& component = out.loose_components.emplace_back();
+    for (int k = 0; k < n; ++k)
+      if (t.reached[k]) {
+        component[ids[k]] = t.root_from_node[k];
+        placed[k] = true;
+      }
+  }
   return out;
 }
 
@@ -160,34 +172,122 @@ RigInit InitRig(const HypothesisSet& hyps, const MarkerMapInit& markers, int num
   // camera_from_object hypotheses per (frame, camera), then for camera pairs i < j in the same
   // frame every combination camera_i_from_camera_j = ci_from_o * (cj_from_o)^-1. For a marker
   // seen by both cameras this is exactly eq. 10; other markers add the links of method-note 8.
+  // Component 0 is the object (linked markers), 1.. the loose components.
+  std::map<int, std::pair<int, Rigid3d>> piece;  // marker -> component, component_from_marker
+  for (const auto& [id, o_from_m] : markers.object_from_marker) piece[id] = {0, o_from_m};
+  for (size_t c = 0; c < markers.loose_components.size(); ++c)
+    for (const auto& [id, c_from_m] : markers.loose_components[c])
+      piece[id] = {static_cast<int>(c) + 1, c_from_m};
   std::map<std::pair<int, int>, std::vector<Rigid3d>> pairs;
   const auto& det = hyps.detections;
-  std::vector<std::vector<Rigid3d>> per_camera(num_cameras);
+  // (camera, component) -> camera_from_component hypotheses of the frame.
+  std::map<std::pair<int, int>, std::vector<Rigid3d>> per_camera;
   for (size_t f = 0; f + 1 < hyps.frame_begin.size(); ++f) {
-    for (auto& v : per_camera) v.clear();
+    per_camera.clear();
     for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1]; ++k) {
-      auto it = markers.object_from_marker.find(det[k].marker);
-      if (it == markers.object_from_marker.end()) continue;
-      const Rigid3d marker_from_object = it->second.Inverse();
+      auto it = piece.find(det[k].marker);
+      if (it == piece.end()) continue;
+      const auto& [component, c_from_m] = it->second;
+      const Rigid3d marker_from_component = c_from_m.Inverse();
+      auto& list = per_camera[{det[k].camera, component}];
       for (int h = 0; h < det[k].num_hypotheses; ++h)
-        per_camera[det[k].camera].push_back(det[k].camera_from_marker[h] * marker_from_object);
+        list.push_back(det[k].camera_from_marker[h] * marker_from_component);
     }
-    for (int i = 0; i < num_cameras; ++i) {
-      if (per_camera[i].empty()) continue;
-      for (int j = i + 1; j < num_cameras; ++j) {
-        if (per_camera[j].empty()) continue;
-        auto& list = pairs[{i, j}];
-        for (const auto& ci_from_o : per_camera[i])
-          for (const auto& cj_from_o : per_camera[j])
-            list.push_back(ci_from_o * cj_from_o.Inverse());
+    for (const auto& [ki, hi] : per_camera)
+      for (const auto& [kj, hj] : per_camera) {
+        if (ki.second != kj.second || ki.first >= kj.first) continue;
+        auto& list = pairs[{ki.first, kj.first}];
+        for (const auto& ci_from_o : hi)
+          for (const auto& cj_from_o : hj) list.push_back(ci_from_o * cj_from_o.Inverse());
       }
-    }
   }
   const auto edges = BuildEdges(pairs, /*probe_scale=*/1.0, options);
   const SpanningTree tree = MinimumSpanningTree(num_cameras, edges, reference_camera);
   RigInit out;
   out.mapped = tree.reached;
   out.rig_from_camera = tree.root_from_node;
+  return out;
+}
+
+int PlaceMarkersThroughRig(const HypothesisSet& hyps, const RigInit& rig,
+                           const MapperOptions& options, MarkerMapInit* markers) {
+  if (markers->loose_components.empty()) return 0;
+  std::map<int, std::pair<int, Rigid3d>> loose;  // marker -> component, component_from_marker
+  for (size_t c = 0; c < markers->loose_components.size(); ++c)
+    for (const auto& [id, c_from_m] : markers->loose_components[c])
+      loose[id] = {static_cast<int>(c), c_from_m};
+  const auto& det = hyps.detections;
+  // Per frame: rig_from_object through each mapped camera (linked markers) and rig_from_C through
+  // each mapped camera (loose components); one camera never sees both in one image (they would
+  // be linked), so every candidate pairs two cameras.
+  PairLists candidates;  // key {-1, component}: object_from_component
+  std::vector<Rigid3d> rig_from_object;
+  std::vector<std::pair<int, Rigid3d>> rig_from_loose;
+  double side_sum = 0.0;
+  for (const Detection& d : det) side_sum += d.side;
+  for (size_t f = 0; f + 1 < hyps.frame_begin.size(); ++f) {
+    rig_from_object.clear();
+    rig_from_loose.clear();
+    for (int k = hyps.frame_begin[f]; k < hyps.frame_begin[f + 1]; ++k) {
+      const Detection& d = det[k];
+      if (!rig.mapped[d.camera]) continue;
+      const Rigid3d& rig_from_cam = rig.rig_from_camera[d.camera];
+      const auto linked = markers->object_from_marker.find(d.marker);
+      const auto piece = loose.find(d.marker);
+      for (int h = 0; h < d.num_hypotheses; ++h) {
+        const Rigid3d rig_from_marker = rig_from_cam * d.camera_from_marker[h];
+        if (linked != markers->object_from_marker.end())
+          rig_from_object.push_back(rig_from_marker * linked->second.Inverse());
+        else if (piece != loose.end())
+          rig_from_loose.push_back(
+              {piece->second.first, rig_from_marker * piece->second.second.Inverse()});
+      }
+    }
+    for (const Rigid3d& r_from_o : rig_from_object)
+      for (const auto& [c, r_from_c] : rig_from_loose)
+        candidates[{-1, c}].push_back(r_from_o.Inverse() * r_from_c);
+  }
+  if (candidates.empty()) return 0;
+  const auto edges =
+      BuildEdges(candidates, side_sum / static_cast<double>(det.size()), options, /*salt=*/1);
+  int placed = 0;
+  std::vector<std::map<int, Rigid3d>> still;
+  for (size_t c = 0; c < markers->loose_components.size(); ++c) {
+    const auto e = std::find_if(edges.begin(), edges.end(),
+                                [c](const GraphEdge& g) { return g.b == static_cast<int>(c); });
+    if (e == edges.end()) {
+      still.push_back(std::move(markers->loose_components[c]));
+      continue;
+    }
+    for (const auto& [id, c_from_m] : markers->loose_components[c]) {
+      markers->object_from_marker[id] = e->a_from_b * c_from_m;
+      ++placed;
+    }
+  }
+  markers->loose_components = std::move(still);
+  markers->unconnected.clear();
+  for (const auto& component : markers->loose_components)
+    for (const auto& [id, unused] : component) markers->unconnected.push_back(id);
+  std::sort(markers->unconnected.begin(), markers->unconnected.end());
+  return placed;
+}
+
+Result<MapRigInit> InitMapAndRig(const HypothesisSet& hyps, const MapperOptions& options,
+                                 const MarkerMapVariant& variant, int num_cameras,
+                                 int reference_camera) {
+  auto markers = InitMarkerMap(hyps, options, variant);
+  if (!markers) return markers.error();
+  MapRigInit out;
+  out.markers = std::move(*markers);
+  out.rig = InitRig(hyps, out.markers, num_cameras, reference_camera, options);
+  // Each round places the loose markers some mapped camera sees beside a mapped camera seeing
+  // the object, then links the cameras that see them; at most one round per marker.
+  for (size_t round = 0; round < hyps.marker_detections.size(); ++round) {
+    const int placed = PlaceMarkersThroughRig(hyps, out.rig, options, &out.markers);
+    if (placed == 0) break;
+    out.placed_through_rig += placed;
+    out.rig = InitRig(hyps, out.markers, num_cameras, reference_camera, options);
+  }
   return out;
 }
 

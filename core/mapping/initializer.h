@@ -17,6 +17,9 @@ struct MarkerMapInit {
   int reference_marker = -1;
   std::map<int, Rigid3d> object_from_marker;  // mapped markers only (object = reference marker)
   std::vector<int> unconnected;               // detected but not linked to the reference
+  // The unconnected markers by marker-pair component, each in its smallest id's frame
+  // (component_from_marker): rigid pieces of the object whose place on it is not yet known.
+  std::vector<std::map<int, Rigid3d>> loose_components;
 };
 
 struct RigInit {
@@ -41,8 +44,30 @@ struct MarkerMapVariant {
 Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptions& options,
                                     const MarkerMapVariant& variant = {});
 
-// camera_i_from_camera_j candidates from every frame where both cameras see mapped markers.
+// camera_i_from_camera_j candidates from every frame where both cameras see mapped markers, or
+// markers of the same loose component (a rigid piece: its own frame serves as well).
 RigInit InitRig(const HypothesisSet& hyps, const MarkerMapInit& markers, int num_cameras,
                 int reference_camera, const MapperOptions& options);
+
+// Loose components (markers never in one image with a linked marker: the object's faces each
+// seen alone, as small or blurred markers are when only near-frontal views decode) placed through
+// the rig: in a frame where mapped camera i sees linked markers and mapped camera j sees loose
+// component C, object_from_C = (rig_from_ci ci_from_object)^-1 rig_from_cj cj_from_C for every
+// IPPE combination, reduced to its sampled medoid as a marker pair is. Returns the number of
+// markers placed (moved from `unconnected` to `object_from_marker`).
+int PlaceMarkersThroughRig(const HypothesisSet& hyps, const RigInit& rig,
+                           const MapperOptions& options, MarkerMapInit* markers);
+
+struct MapRigInit {
+  MarkerMapInit markers;
+  RigInit rig;
+  int placed_through_rig = 0;  // markers PlaceMarkersThroughRig added, over all rounds
+};
+
+// InitMarkerMap, InitRig, then rounds of PlaceMarkersThroughRig and InitRig on the grown map while
+// markers are placed: the cameras that see only placed markers are then linked too.
+Result<MapRigInit> InitMapAndRig(const HypothesisSet& hyps, const MapperOptions& options,
+                                 const MarkerMapVariant& variant, int num_cameras,
+                                 int reference_camera);
 
 }  // namespace mct::mapping

@@ -267,9 +267,12 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
   if (!ref_seen) return MakeError("reference camera " + ref_id + " has no usable marker detection");
 
   Progress(options, "marker map", 0.2);
-  auto markers_or = mapping::InitMarkerMap(hyps, options);
-  if (!markers_or) return markers_or.error();
-  const mapping::MarkerMapInit& markers = *markers_or;
+  const int num_cams = static_cast<int>(session.cameras.size());
+  auto init_or = mapping::InitMapAndRig(hyps, options, {}, num_cams, ref_cam);
+  if (!init_or) return init_or.error();
+  const mapping::MarkerMapInit& markers = init_or->markers;
+  // Markers placed through the rig (init_or->placed_through_rig) are reported as any mapped
+  // marker; the certificate names those seen with another marker in few images.
   for (const auto& [id, n] : hyps.marker_detections) {
     MarkerReport r;
     r.id = id;
@@ -297,8 +300,7 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
             [](const MarkerReport& a, const MarkerReport& b) { return a.id < b.id; });
 
   Progress(options, "rig", 0.4);
-  const int num_cams = static_cast<int>(session.cameras.size());
-  const mapping::RigInit rig = mapping::InitRig(hyps, markers, num_cams, ref_cam, options);
+  const mapping::RigInit& rig = init_or->rig;
   summary.cameras.resize(num_cams);
   for (int c = 0; c < num_cams; ++c) {
     summary.cameras[c].id = session.cameras[c].id;
@@ -345,12 +347,13 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
       for (Detection& d : best_only.detections) d.num_hypotheses = 1;
     }
     const HypothesisSet& init_hyps = v.best_only ? best_only : hyps;
-    auto alt = mapping::InitMarkerMap(init_hyps, o, v);
+    auto alt = mapping::InitMapAndRig(init_hyps, o, v, num_cams, ref_cam);
     if (!alt) continue;
-    const mapping::RigInit alt_rig = mapping::InitRig(init_hyps, *alt, num_cams, ref_cam, o);
-    if (alt_rig.mapped != rig.mapped || alt->reference_marker != markers.reference_marker)
+    if (alt->rig.mapped != rig.mapped ||
+        alt->markers.reference_marker != markers.reference_marker ||
+        alt->markers.unconnected != markers.unconnected)
       continue;  // same components by construction; guard the reports' consistency anyway
-    Attempt next = RunAttempt(session, hyps, *alt, alt_rig, ref_cam, o);
+    Attempt next = RunAttempt(session, hyps, alt->markers, alt->rig, ref_cam, o);
     ++summary.skipped
           [best.ba.final_rms_px > options.retry_above_rms_px
                ? "attempt: re-initialised after a high final RMS"
