@@ -17,6 +17,7 @@
 // sampler only (EdgeLineOptions::response_gamma). MCT_RESPONSE_MAX_EXCESS: the estimator's
 // max_model_excess_px. MCT_RESCUE_REJECTED=1: MarkerDetectorOptions::rescue_rejected on in
 // every detection pass (`mctrack detect --rescue-rejected`); with "estimate", the first pass too.
+// MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear the same way (`--rescue-clear`).
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (both in bench/imaging_diagnostics.cc, with
 // the MCT_DIAG_* switches). "tone": every blur width 0.5-2 px
@@ -60,6 +61,7 @@ using namespace mct;
 using bench::DiagnosticOptions;
 using bench::DumpMarkers;
 using bench::Mean;
+using bench::RescueClear;
 using bench::RescueRejected;
 using bench::SynthSweep;
 
@@ -179,6 +181,7 @@ std::vector<ResponseEstimateSummary> EstimateResponses(const sim::Scene& scene) 
     MarkerDetectorOptions o;
     o.dictionary = scene.dictionary;
     o.rescue_rejected = RescueRejected();
+    o.rescue_clear = RescueClear();
     auto det = MarkerDetector::Create(o);
     for (int f = first; f < scene.num_frames; f += 2)
       for (size_t c = 0; c < scene.cameras.size(); ++c) {
@@ -217,6 +220,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
       MarkerDetectorOptions o;
       o.dictionary = scene.dictionary;
       o.rescue_rejected = RescueRejected();
+      o.rescue_clear = RescueClear();
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
       auto det = MarkerDetector::Create(o);
@@ -294,9 +298,11 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::printf(
-      "%s, %d frames, seed %d, tone fix %s, rescue_rejected %d; corners of views <= 70 deg; "
+      "%s, %d frames, seed %d, tone fix %s, rescue_rejected %d, rescue_clear %d; corners of views "
+      "<= 70 deg; "
       "bias + = inward\n\n",
-      preset.c_str(), frames, seed, tone_arg.c_str(), RescueRejected() ? 1 : 0);
+      preset.c_str(), frames, seed, tone_arg.c_str(), RescueRejected() ? 1 : 0,
+      RescueClear() ? 1 : 0);
   std::printf(
       "| variant | markers | missed | bias px | <15 px | 15-20 | 20-30 | >=30 | RMS px | "
       "2b/s %% | recal scale %% | camera mm | posed | certificate "

@@ -27,6 +27,11 @@ bool RescueRejected() {
   return e && std::atoi(e) != 0;
 }
 
+bool RescueClear() {
+  const char* e = std::getenv("MCT_RESCUE_CLEAR");
+  return e && std::atoi(e) != 0;
+}
+
 double Mean(const std::vector<double>& v) {
   double s = 0;
   for (double x : v) s += x;

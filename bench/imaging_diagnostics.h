@@ -12,6 +12,8 @@ namespace mct::bench {
 
 // MCT_RESCUE_REJECTED=1: the detector's rescue of rejected candidates (off by default).
 bool RescueRejected();
+// MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear (off by default).
+bool RescueClear();
 double Mean(const std::vector<double>& v);  // NAN when empty
 
 // Stages of the edge-line estimator switched off by environment variables (see the .cc).
