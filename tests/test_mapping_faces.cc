@@ -49,7 +49,7 @@ TEST(MappingFaces, LooseMarkersArePlacedThroughTheTrueRig) {
   auto markers = mapping::InitMarkerMap(*hyps, options);
   ASSERT_TRUE(markers.ok()) << markers.error().message;
   ASSERT_EQ(markers->object_from_marker.size(), 1u);  // the reference marker alone
-  const size_t loose = markers->unconnected.size();
+  const size_t loose = mapping::UnconnectedMarkers(*markers).size();
   ASSERT_GE(loose, 3u);
   ASSERT_EQ(markers->loose_components.size(), loose);  // one component per marker
   mapping::RigInit rig;
@@ -59,7 +59,7 @@ TEST(MappingFaces, LooseMarkersArePlacedThroughTheTrueRig) {
   }
   const int placed = mapping::PlaceMarkersThroughRig(*hyps, rig, options, &*markers);
   EXPECT_EQ(placed, static_cast<int>(loose));
-  EXPECT_TRUE(markers->unconnected.empty());
+  EXPECT_TRUE(markers->loose_components.empty());
   const RigidObject& truth = s.truth.objects.at(0);
   const Rigid3d ref_from_object =
       truth.Find(markers->reference_marker)->object_from_marker.Inverse();

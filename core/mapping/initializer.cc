@@ -146,12 +146,8 @@ Result<MarkerMapInit> InitMarkerMap(const HypothesisSet& hyps, const MapperOptio
       if (tree.reached[k]) tree.root_from_node[k] = ref_from_alt * tree.root_from_node[k];
     tree.root_from_node[root] = Rigid3d();
   }
-  for (int k = 0; k < n; ++k) {
-    if (tree.reached[k])
-      out.object_from_marker[ids[k]] = tree.root_from_node[k];
-    else
-      out.unconnected.push_back(ids[k]);
-  }
+  for (int k = 0; k < n; ++k)
+    if (tree.reached[k]) out.object_from_marker[ids[k]] = tree.root_from_node[k];
   // The rest by component, each rooted at its smallest id (ids are sorted).
   std::vector<bool> placed = tree.reached;
   for (int s = 0; s < n; ++s) {
@@ -265,11 +261,15 @@ int PlaceMarkersThroughRig(const HypothesisSet& hyps, const RigInit& rig,
     }
   }
   markers->loose_components = std::move(still);
-  markers->unconnected.clear();
-  for (const auto& component : markers->loose_components)
-    for (const auto& [id, unused] : component) markers->unconnected.push_back(id);
-  std::sort(markers->unconnected.begin(), markers->unconnected.end());
   return placed;
+}
+
+std::vector<int> UnconnectedMarkers(const MarkerMapInit& markers) {
+  std::vector<int> ids;
+  for (const auto& component : markers.loose_components)
+    for (const auto& [id, unused] : component) ids.push_back(id);
+  std::sort(ids.begin(), ids.end());
+  return ids;
 }
 
 Result<MapRigInit> InitMapAndRig(const HypothesisSet& hyps, const MapperOptions& options,

@@ -16,11 +16,14 @@ namespace mct::mapping {
 struct MarkerMapInit {
   int reference_marker = -1;
   std::map<int, Rigid3d> object_from_marker;  // mapped markers only (object = reference marker)
-  std::vector<int> unconnected;               // detected but not linked to the reference
-  // The unconnected markers by marker-pair component, each in its smallest id's frame
-  // (component_from_marker): rigid pieces of the object whose place on it is not yet known.
+  // The markers detected but not linked to the reference, by marker-pair component, each in its
+  // smallest id's frame (component_from_marker): rigid pieces whose place on the object is not
+  // yet known.
   std::vector<std::map<int, Rigid3d>> loose_components;
 };
+
+// The loose components' marker ids, sorted.
+std::vector<int> UnconnectedMarkers(const MarkerMapInit& markers);
 
 struct RigInit {
   std::vector<bool> mapped;              // per session camera
@@ -54,7 +57,7 @@ RigInit InitRig(const HypothesisSet& hyps, const MarkerMapInit& markers, int num
 // the rig: in a frame where mapped camera i sees linked markers and mapped camera j sees loose
 // component C, object_from_C = (rig_from_ci ci_from_object)^-1 rig_from_cj cj_from_C for every
 // IPPE combination, reduced to its sampled medoid as a marker pair is. Returns the number of
-// markers placed (moved from `unconnected` to `object_from_marker`).
+// markers placed (moved from `loose_components` to `object_from_marker`).
 int PlaceMarkersThroughRig(const HypothesisSet& hyps, const RigInit& rig,
                            const MapperOptions& options, MarkerMapInit* markers);
 

@@ -141,7 +141,7 @@ Attempt RunAttempt(const DetectionSession& session, const HypothesisSet& hyps,
   // marker) are placed through the cameras: the first resection picks, among the IPPE solutions
   // of all their detections in posed frames, the one that reprojects best (the identity start
   // loses to any sensible candidate). Those never seen in a posed frame stay unmapped.
-  for (int id : markers.unconnected) {
+  for (int id : mapping::UnconnectedMarkers(markers)) {
     bool seen = false;
     for (const Detection& d : hyps.detections)
       seen |= d.marker == id && st.frame_posed[d.frame] && st.camera_mapped[d.camera];
@@ -351,7 +351,7 @@ Result<MapperResult> RunMapper(const DetectionSession& session, const MapperOpti
     if (!alt) continue;
     if (alt->rig.mapped != rig.mapped ||
         alt->markers.reference_marker != markers.reference_marker ||
-        alt->markers.unconnected != markers.unconnected)
+        mapping::UnconnectedMarkers(alt->markers) != mapping::UnconnectedMarkers(markers))
       continue;  // same components by construction; guard the reports' consistency anyway
     Attempt next = RunAttempt(session, hyps, alt->markers, alt->rig, ref_cam, o);
     ++summary.skipped
