@@ -37,10 +37,13 @@ std::string ClientSays(int fd, std::string* buf) {
   return line == "stop" ? "stop" : "gone";
 }
 
+// Unique within the process: two short recordings can start in the same second, and a session
+// whose hand-over failed stays behind under its name.
 std::string SessionName() {
+  static std::atomic<int> sequence{0};
   const auto now = std::chrono::system_clock::now().time_since_epoch();
   return "record-" + std::to_string(std::chrono::duration_cast<std::chrono::seconds>(now).count()) +
-         "-" + std::to_string(::getpid());
+         "-" + std::to_string(::getpid()) + "-" + std::to_string(sequence.fetch_add(1));
 }
 
 }  // namespace
@@ -201,9 +204,12 @@ void Recorder::Record(const RecordRequest& r, const PeerCredentials& peer, Contr
     c.Send("error: a recording is already running in mctrackd (one at a time); wait for it\n");
     return;
   }
+  // Released before the last word to the client: a client told "ok" (or the error) may ask for
+  // the next recording at once and must not be refused as busy.
   struct Release {
     std::atomic<bool>* b;
-    ~Release() { b->store(false); }
+    void Now() { b->store(false); }
+    ~Release() { Now(); }
   } release{&busy_};
   if (!options_.unavailable.empty()) {
     c.Send("error: mctrackd cannot record: " + options_.unavailable + "\n");
@@ -277,11 +283,13 @@ void Recorder::Record(const RecordRequest& r, const PeerCredentials& peer, Contr
               sets_incomplete_.load() - incomplete0);
   std::error_code ec;
   if (gone) {
+    release.Now();  // before the sessions directory empties: whoever sees it empty may record
     fs::remove_all(dir, ec);
     spdlog::warn("record: {} deleted (nobody to hand it to)", dir);
     return;
   }
   if (!finished.ok()) {
+    release.Now();
     c.Send("error: stopped: " + reason + "; " + finished.error().message + "\n");
     return;
   }
@@ -303,8 +311,9 @@ void Recorder::Record(const RecordRequest& r, const PeerCredentials& peer, Contr
     auto ack = in.ReadLine(c.stopping() ? 3'000 : 60'000, 64);
     if (ack.ok() && *ack == "received") {
       fs::remove_all(dir, ec);
-      c.Send("ok\n");
       spdlog::info("record: handed over and deleted {}", dir);
+      release.Now();
+      c.Send("ok\n");
       return;
     }
     sent = MakeError(ack.ok() ? "unexpected '" + *ack + "'" : ack.error().message);

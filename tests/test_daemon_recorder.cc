@@ -250,6 +250,42 @@ TEST_F(RecorderTest, ClientGoneStopsAndDeletes) {
   EXPECT_TRUE(Has(r, "stopped: --duration reached")) << (r.lines.empty() ? r.error : r.lines[0]);
 }
 
+// A client told "ok" may record again at once (scripts record back to back): the recorder is
+// free before that last word, not some time after it.
+TEST_F(RecorderTest, RecordingsBackToBackAreNeverRefusedAsBusy) {
+  for (int i = 0; i < 8; ++i) {
+    const fs::path out = dir_ / ("run" + std::to_string(i));
+    const Reply r = Ask(path(), "record duration_s=0.05", out);
+    ASSERT_TRUE(r.error.empty()) << i << ": " << r.error << " / "
+                                 << (r.lines.empty() ? "" : r.lines[0]);
+    EXPECT_EQ(r.lines.back(), "ok") << i;
+  }
+  EXPECT_TRUE(SessionsEmpty());
+}
+
+// A session whose hand-over failed stays in the state directory under its name; the next
+// recording, started within the same second, must not collide with it.
+TEST_F(RecorderTest, AFailedHandOverDoesNotBlockTheNextRecording) {
+  const int fd = Connect(path());
+  ASSERT_GE(fd, 0);
+  capture::SendAll(fd, "record duration_s=0.05\n");
+  capture::LineReader in(fd);
+  for (;;) {  // read up to the folder and go away without "received"
+    auto line = in.ReadLine(5000);
+    ASSERT_TRUE(line.ok()) << line.error().message;
+    if (line->rfind("file ", 0) == 0 || line->rfind("end ", 0) == 0) break;
+  }
+  close(fd);
+  for (int i = 0; i < 300 && recorder_->WantImage(0); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // the server sees the EOF
+  EXPECT_FALSE(SessionsEmpty());                               // the failed one stays
+  const Reply r = Ask(path(), "record duration_s=0.05", dir_ / "next");
+  ASSERT_TRUE(r.error.empty()) << r.error << " / " << (r.lines.empty() ? "" : r.lines[0]);
+  EXPECT_EQ(r.lines.back(), "ok");
+  EXPECT_TRUE(fs::exists(dir_ / "next/timestamps.csv"));
+}
+
 TEST_F(RecorderTest, StopFromTheClientStillHandsOver) {
   const int fd = Connect(path());
   ASSERT_GE(fd, 0);
