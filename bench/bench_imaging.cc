@@ -18,6 +18,7 @@
 // max_model_excess_px. MCT_RESCUE_REJECTED=1: MarkerDetectorOptions::rescue_rejected on in
 // every detection pass (`mctrack detect --rescue-rejected`); with "estimate", the first pass too.
 // MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear the same way (`--rescue-clear`).
+// MCT_MODEL_FIT=1: MarkerDetectorOptions::model_fit in the detection passes.
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (both in bench/imaging_diagnostics.cc, with
 // the MCT_DIAG_* switches). "tone": every blur width 0.5-2 px
@@ -61,6 +62,7 @@ using namespace mct;
 using bench::DiagnosticOptions;
 using bench::DumpMarkers;
 using bench::Mean;
+using bench::ModelFit;
 using bench::RescueClear;
 using bench::RescueRejected;
 using bench::SynthSweep;
@@ -221,6 +223,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
       o.dictionary = scene.dictionary;
       o.rescue_rejected = RescueRejected();
       o.rescue_clear = RescueClear();
+      o.model_fit = ModelFit();
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
       auto det = MarkerDetector::Create(o);

@@ -27,6 +27,11 @@ bool RescueRejected() {
   return e && std::atoi(e) != 0;
 }
 
+bool ModelFit() {
+  const char* e = std::getenv("MCT_MODEL_FIT");
+  return e && std::atoi(e) != 0;
+}
+
 bool RescueClear() {
   const char* e = std::getenv("MCT_RESCUE_CLEAR");
   return e && std::atoi(e) != 0;

@@ -14,6 +14,7 @@ namespace mct::bench {
 bool RescueRejected();
 // MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear (off by default).
 bool RescueClear();
+bool ModelFit();                            // MCT_MODEL_FIT=1: MarkerDetectorOptions::model_fit
 double Mean(const std::vector<double>& v);  // NAN when empty
 
 // Stages of the edge-line estimator switched off by environment variables (see the .cc).

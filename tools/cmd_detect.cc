@@ -82,6 +82,10 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
                 "The same, but keep only the rescued markers whose edge levels are measured "
                 "clear (most blurred small markers; not yet under tone curves, "
                 "docs/benchmarks.md)");
+  sub->add_flag("--model-fit", o.detector.model_fit,
+                "Refine every marker's corners by fitting a model of the whole marker (its bits, "
+                "border and quiet zone under a fitted blur) to its pixels: scale-true corners "
+                "of small blurred markers, a few ms per marker (docs/benchmarks.md)");
   sub->add_option("--response-gamma", a->response_gamma,
                   "The cameras' response, linear = (recorded / 255)^G, before the corners are "
                   "fitted: auto (estimated per camera from its markers' border widths, then the "

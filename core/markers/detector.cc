@@ -10,6 +10,7 @@
 #include <opencv2/aruco.hpp>
 
 #include "core/markers/dictionary.h"
+#include "core/markers/edge_model.h"
 #include "core/markers/edge_refine.h"
 #include "core/markers/module_check.h"
 #include "core/markers/overlaps.h"
@@ -122,6 +123,10 @@ bool MarkerDetectorOptions::Check(std::string* why) const {
     if (why) *why = "edge_lines: " + edge_why;
     return false;
   }
+  if (model_fit && !model.Check(&edge_why)) {
+    if (why) *why = "model: " + edge_why;
+    return false;
+  }
   return true;
 }
 
@@ -144,6 +149,8 @@ struct MarkerDetector::Impl {
   int rescue_max_errors = 0;
   mutable std::vector<int> order;
   mutable EdgeLineScratch scratch;
+  mutable MarkerModelFitScratch model_scratch;
+  mutable int model_fits = 0, model_fit_failures = 0;
   mutable int edge_fallbacks = 0;
   mutable int overlaps_merged = 0;
   mutable OverlapScratch overlap_scratch;  // ResolveOverlaps' buffers, reused per call
@@ -344,6 +351,17 @@ void MarkerDetector::FinishObservations(const cv::Mat& gray, const Camera* camer
   }
   out->resize(w);
   RescueRejected(gray, camera, first, out);
+  if (!im.options.model_fit) return;
+  const float* lut = edge_internal::ResponseTable(im.edge_options, &im.scratch);
+  for (size_t k = first; k < out->size(); ++k) {
+    MarkerObservation& obs = (*out)[k];
+    if (obs.id >= static_cast<int>(im.bits.size())) continue;
+    if (FitMarkerModel(gray, camera, im.bits[obs.id], lut, im.options.model, &im.model_scratch,
+                       &obs.corners))
+      ++im.model_fits;
+    else
+      ++im.model_fit_failures;
+  }
 }
 
 // OpenCV 4.6 reads a candidate's bits at 4 px per module from a nearest-neighbour warp with no

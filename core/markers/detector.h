@@ -14,6 +14,7 @@
 #include "core/geometry/camera.h"
 #include "core/markers/detection.h"
 #include "core/markers/edge_refine.h"
+#include "core/markers/model_fit.h"
 
 namespace cv::aruco {
 struct DetectorParameters;
@@ -84,6 +85,12 @@ struct MarkerDetectorOptions {
   // rescue_rejected (all) includes these. Needs kEdgeLines.
   bool rescue_clear = false;
   EdgeLineOptions edge_lines;  // used by kEdgeLines
+  // Experimental, off (issue 9 item 2): after the edge lines, every decoded marker's corners from
+  // a model of the whole marker (bits, border, quiet zone, a fitted Gaussian blur and levels)
+  // fitted to its pixels (model_fit.h), in the response's linear light; a marker whose fit fails
+  // keeps its edge-line corners. Offline cost (a few ms per marker). Needs kEdgeLines.
+  bool model_fit = false;
+  MarkerModelFitOptions model;
   bool Check(std::string* why) const;
 };
 

@@ -56,6 +56,16 @@ cv::Mat RenderSynthMarkers(int dictionary_id, const std::vector<SynthMarker>& ma
   return out;
 }
 
+std::array<Eigen::Vector2d, 4> MarkerQuadAtTilt(std::mt19937_64& rng, const Eigen::Vector2d& centre,
+                                                double side_px, double tilt_deg) {
+  double tilt = 0.0;
+  std::array<Eigen::Vector2d, 4> q;
+  do {
+    q = RandomMarkerQuad(rng, centre, side_px, tilt_deg + 1.0, &tilt);
+  } while (std::abs(tilt - tilt_deg) > 3.0);
+  return q;
+}
+
 std::array<Eigen::Vector2d, 4> RandomMarkerQuad(std::mt19937_64& rng, const Eigen::Vector2d& centre,
                                                 double side_px, double max_tilt_deg,
                                                 double* view_angle_deg) {

@@ -49,6 +49,11 @@ std::array<Eigen::Vector2d, 4> RandomMarkerQuad(std::mt19937_64& rng, const Eige
 
 // Mean inward bias and error statistics of detected vs true corners (see docs/corner-accuracy.md):
 // inward bias = (detected - true) . unit(true centre - true corner); centre = diagonal crossing.
+// RandomMarkerQuad redrawn until its view angle is within 3 deg of tilt_deg (it tilts by
+// max * sqrt(u): asking for the tilt itself).
+std::array<Eigen::Vector2d, 4> MarkerQuadAtTilt(std::mt19937_64& rng, const Eigen::Vector2d& centre,
+                                                double side_px, double tilt_deg);
+
 struct CornerErrorStats {
   int markers = 0;
   double mean_inward_px = 0.0;

@@ -1,0 +1,68 @@
+// Marker corners from a model of the whole marker fitted to its pixels: the decoded bitmap with
+// its border and a white quiet zone, mapped by the homography of the four corners (pixels, OpenCV
+// order; (0,0) of the unit square = corner 0), blurred by an isotropic Gaussian of fitted sigma
+// and integrated over each pixel, at a fitted black level and contrast (either polarity).
+#pragma once
+
+#include <array>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/geometry/camera.h"
+#include "core/markers/edge_refine.h"
+
+namespace mct {
+
+struct MarkerModelFitOptions {
+  // White quiet zone around the marker, modules: the model is white out to this, and the fit
+  // uses pixels out to half of it (beyond, the print's surroundings are unknown).
+  double quiet_zone_modules = 1.0;
+  // The model is fitted on the pixel grid first, then again on supersample x supersample
+  // sub-pixels per pixel where the blur found is below supersample_below_sigma_px (a Gaussian
+  // sampled once per pixel is not one there).
+  int supersample = 2;
+  double supersample_below_sigma_px = 1.6;
+  int max_iterations = 20;     // Levenberg-Marquardt steps
+  double max_shift_px = 1.5;   // a corner moved further than this from its start: failed
+  double min_contrast = 20.0;  // grey levels (linear light) between black and white
+  double min_sigma_px = 0.2;   // the blur is kept within [min, max]
+  double max_sigma_px = 2.5;
+  double start_sigma_px = 0.8;
+  bool Check(std::string* why) const;
+};
+
+struct MarkerModelFitSummary {
+  bool converged = false;
+  int iterations = 0;
+  int pixels = 0;
+  double sigma_px = 0.0;
+  double black = 0.0, contrast = 0.0;  // linear-light grey; contrast < 0 for inverted prints
+  double rms = 0.0;                    // residual grey level RMS
+};
+
+// Reusable buffers (one per detector / thread).
+struct MarkerModelFitScratch {
+  std::vector<float> cover;  // 10 planes of the sub-pixel grid: coverage and its 9 derivatives
+  std::vector<float> pixel;  // the same per pixel after blur and integration
+  std::vector<float> image;  // linearised grey of the region
+  std::vector<unsigned char> used;
+  std::vector<double> ideal;         // sub-pixel centres in ideal (undistorted) pixels, x y
+  std::vector<double> ideal_pixels;  // the same for the pixel grid
+  std::vector<Eigen::Vector2d> nodes;
+  cv::Mat tmp_a, tmp_b;
+};
+
+// Refines `corners` in place (raw pixels); false (corners unchanged) if the region leaves the
+// image, the fit does not converge, moves a corner more than max_shift_px or finds too little
+// contrast. camera (may be null): the homography holds in its undistorted pixels (K x the
+// normalised point), where a marker's sides are straight. lut: 256 linearising values of the
+// recorded grey (null: the pixels as recorded).
+bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits& bits,
+                    const float* lut, const MarkerModelFitOptions& options,
+                    MarkerModelFitScratch* scratch, std::array<Eigen::Vector2d, 4>* corners,
+                    MarkerModelFitSummary* summary = nullptr);
+
+}  // namespace mct

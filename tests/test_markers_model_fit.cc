@@ -1,0 +1,226 @@
+// The whole-marker model fit (core/markers/model_fit.h): corners and size unbiased whatever the
+// blur, where the edge lines' per-edge model of small modules is not (issue 9 item 2). Views of
+// one marker rendered by tests/support/markers_synth (8x supersampled, Gaussian blur, noise 2).
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "capture/sim/renderer.h"
+#include "capture/sim/scene.h"
+#include "core/markers/detector.h"
+#include "core/markers/dictionary.h"
+#include "core/markers/model_fit.h"
+#include "tests/support/markers_synth.h"
+
+namespace mct {
+namespace {
+
+struct Cell {
+  double sigma, side_px, tilt_deg;
+};
+
+struct Both {
+  test::CornerErrorStats edge, model;
+  int fitted = 0;
+  double sigma = 0.0;  // mean fitted blur
+  double ms = 0.0;     // fit time, all calls
+  int calls = 0;
+};
+
+Both Measure(const MarkerDetector& det, const Cell& c, int views) {
+  const int dict_id = *DictionaryIdFromName("4X4_50");
+  const std::vector<MarkerBits> bits = DictionaryBits(dict_id);
+  std::mt19937_64 rng(static_cast<uint64_t>(100 * c.sigma + c.side_px + 7 * c.tilt_deg));
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  test::SynthOptions so;
+  so.width = so.height = 100;
+  so.blur_sigma_px = c.sigma;
+  std::vector<double> in_e, er_e, in_m, er_m;
+  Both b;
+  MarkerModelFitScratch sc;
+  for (int v = 0; v < views; ++v) {
+    test::SynthMarker m;
+    m.id = static_cast<int>(u(rng) * 50);
+    const Eigen::Vector2d centre(49.5 + u(rng), 49.5 + u(rng));
+    m.corners = test::MarkerQuadAtTilt(rng, centre, c.side_px, c.tilt_deg);
+    const cv::Mat img = RenderSynthMarkers(dict_id, {m}, so, 9000 + v);
+    const auto obs = det.Detect(img);
+    if (obs.size() != 1 || obs[0].id != m.id) continue;
+    test::AccumulateCornerErrors(m.corners, obs[0].corners, &in_e, &er_e);
+    auto corners = obs[0].corners;
+    MarkerModelFitSummary s;
+    MarkerModelFitOptions mo;
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool ok = FitMarkerModel(img, nullptr, bits[m.id], nullptr, mo, &sc, &corners, &s);
+    b.ms +=
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ++b.calls;
+    if (ok) {
+      ++b.fitted;
+      b.sigma += s.sigma_px;
+      test::AccumulateCornerErrors(m.corners, corners, &in_m, &er_m);
+    } else if (std::getenv("MCT_DEBUG")) {
+      double worst = 0;
+      for (int k = 0; k < 4; ++k) worst = std::max(worst, (corners[k] - m.corners[k]).norm());
+      std::printf("  declined: converged %d after %d, sigma %.2f, contrast %.0f, start off %.2f\n",
+                  s.converged, s.iterations, s.sigma_px, s.contrast, worst);
+    }
+  }
+  b.edge = test::SummariseCornerErrors(in_e, er_e);
+  b.model = test::SummariseCornerErrors(in_m, er_m);
+  if (b.fitted) b.sigma /= b.fitted;
+  return b;
+}
+
+TEST(MarkerModelFit, CornersAreUnbiasedWhateverTheBlur) {
+  MarkerDetectorOptions o;
+  o.dictionary = "4X4_50";
+  auto det = MarkerDetector::Create(o);
+  ASSERT_TRUE(det.ok());
+  std::printf(
+      "sigma side tilt | found fitted | edge bias rms | model bias rms | model sigma | ms\n");
+  for (const double sigma : {0.5, 1.1, 1.5})
+    for (const double side : {14.0, 20.0, 30.0})
+      for (const double tilt : {0.0, 50.0}) {
+        const Cell c{sigma, side, tilt};
+        const Both b = Measure(**det, c, 16);
+        std::printf("%.1f %4.0f %4.0f | %2d %2d | %+.4f %.4f | %+.4f %.4f | %.3f | %.2f\n", sigma,
+                    side, tilt, b.edge.markers, b.fitted, b.edge.mean_inward_px, b.edge.rms_px,
+                    b.model.mean_inward_px, b.model.rms_px, b.sigma,
+                    b.calls ? b.ms / b.calls : 0.0);
+        if (b.fitted < 8) continue;  // too few found by the detector to judge a mean
+        // Measured 2026-12-25 (sigma 1.1 / 1.5, 20-30 px, 0 and 50 deg): |bias| <= 0.002 px, RMS
+        // 0.011-0.019 px, sigma within 0.2 %; the edge lines +0.010..+0.110 px, RMS 0.02-0.15.
+        // At sigma 0.5 px this renderer's blur is OpenCV's kernel sampled per pixel (peaked,
+        // not a Gaussian): +0.003..+0.012 px inwards, the model's Gaussian fitted at ~0.38 px.
+        EXPECT_LE(std::abs(b.model.mean_inward_px), sigma < 1.0 ? 0.016 : 0.008)
+            << sigma << " " << side << " " << tilt;
+        EXPECT_LE(b.model.rms_px, 0.035) << sigma << " " << side << " " << tilt;
+        EXPECT_GE(b.fitted, b.edge.markers - 1) << "fits that failed";
+        if (sigma > 1.0) {
+          EXPECT_NEAR(b.sigma, sigma, 0.02 * sigma);
+        }
+      }
+}
+
+TEST(MarkerModelFit, OptionsAreChecked) {
+  MarkerModelFitOptions o;
+  std::string why;
+  EXPECT_TRUE(o.Check(&why)) << why;
+  for (auto bad : std::vector<std::function<void(MarkerModelFitOptions*)>>{
+           [](MarkerModelFitOptions* x) { x->quiet_zone_modules = 0; },
+           [](MarkerModelFitOptions* x) { x->supersample = 0; },
+           [](MarkerModelFitOptions* x) { x->max_iterations = 0; },
+           [](MarkerModelFitOptions* x) { x->min_sigma_px = 3.0; },
+           [](MarkerModelFitOptions* x) { x->start_sigma_px = 5.0; }}) {
+    MarkerModelFitOptions b;
+    bad(&b);
+    EXPECT_FALSE(b.Check(&why));
+    MarkerDetectorOptions d;
+    d.model_fit = true;
+    d.model = b;
+    EXPECT_FALSE(MarkerDetector::Create(d).ok());
+  }
+}
+
+// A marker too close to the image's edge for the model's region, and a blank patch: the fit
+// declines and leaves the corners as they were.
+TEST(MarkerModelFit, DeclinesWithoutTouchingTheCorners) {
+  const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("4X4_50"));
+  MarkerModelFitScratch sc;
+  cv::Mat blank(80, 80, CV_8UC1, cv::Scalar(128));
+  std::array<Eigen::Vector2d, 4> c = {Eigen::Vector2d(30, 30), Eigen::Vector2d(50, 30),
+                                      Eigen::Vector2d(50, 50), Eigen::Vector2d(30, 50)};
+  const auto before = c;
+  EXPECT_FALSE(FitMarkerModel(blank, nullptr, bits[3], nullptr, {}, &sc, &c));
+  EXPECT_EQ(c, before);
+  std::array<Eigen::Vector2d, 4> edge = {Eigen::Vector2d(1, 1), Eigen::Vector2d(21, 1),
+                                         Eigen::Vector2d(21, 21), Eigen::Vector2d(1, 21)};
+  const auto edge_before = edge;
+  EXPECT_FALSE(FitMarkerModel(blank, nullptr, bits[3], nullptr, {}, &sc, &edge));
+  EXPECT_EQ(edge, edge_before);
+}
+
+// Mean relative side-length error (the scale a recalibration inherits) of the detections matched
+// to the renderer's truth (id, all corners within 1.5 px), and their corner RMS.
+struct SizeError {
+  int found = 0;
+  double size = 0.0, sq = 0.0;
+};
+void ScoreSizes(const sim::RenderedView& view, const std::vector<MarkerObservation>& dets,
+                SizeError* e) {
+  for (const auto& o : dets)
+    for (const auto& v : view.visible) {
+      if (v.id != o.id) continue;
+      double worst = 0.0, side = 0.0, measured = 0.0, sq = 0.0;
+      for (int i = 0; i < 4; ++i) {
+        worst = std::max(worst, (o.corners[i] - v.corners[i]).norm());
+        sq += (o.corners[i] - v.corners[i]).squaredNorm();
+        side += (v.corners[(i + 1) % 4] - v.corners[i]).norm();
+        measured += (o.corners[(i + 1) % 4] - o.corners[i]).norm();
+      }
+      if (worst > 1.5) continue;
+      ++e->found;
+      e->size += (measured - side) / side;
+      e->sq += sq / 4;
+    }
+}
+
+// The paper replica at 1.3 m (4 cm markers, 12-20 px) through the simulator's own chain (a
+// different renderer from the one above: supersampled, the blur applied before integration):
+// Gaussian blur 0.8 (the preset) and 1.3 px (with rescue_clear, which keeps markers there), and
+// 1.5 px motion blur, which the model does not contain. The markers' mean size is what the
+// recalibration's scale inherits (issue 9: <= 0.05 %).
+TEST(MarkerModelFit, SimulatedRigMarkersKeepTheirSizeUnderBlur) {
+  struct Chain {
+    const char* name;
+    double sigma, motion;
+    bool rescue;
+  };
+  for (const Chain ch : {Chain{"sigma 0.8", 0.8, 0.0, false}, Chain{"sigma 1.3", 1.3, 0.0, true},
+                         Chain{"motion 1.5 px", 0.8, 1.5, false}}) {
+    auto scene = sim::MakePreset("paper-r1.3", 5);
+    ASSERT_TRUE(scene.ok());
+    scene->render.blur_sigma_px = ch.sigma;
+    scene->render.motion_blur_px = ch.motion;
+    scene->render.motion_blur_deg = 30.0;
+    const sim::Renderer renderer(*scene);
+    MarkerDetectorOptions o;
+    o.dictionary = scene->dictionary;
+    o.rescue_clear = ch.rescue;
+    auto edge = MarkerDetector::Create(o);
+    o.model_fit = true;
+    auto model = MarkerDetector::Create(o);
+    ASSERT_TRUE(edge.ok() && model.ok());
+    SizeError e, m;
+    for (int f = 0; f < 10; ++f)
+      for (size_t ci = 0; ci < scene->cameras.size(); ++ci) {
+        const sim::RenderedView view = renderer.Render(static_cast<int>(ci), f * 11);
+        const Camera* camera = &scene->cameras[ci].camera;
+        ScoreSizes(view, (*edge)->Detect(view.image, camera), &e);
+        ScoreSizes(view, (*model)->Detect(view.image, camera), &m);
+      }
+    ASSERT_GT(m.found, 20) << ch.name;
+    const double es = 100 * e.size / std::max(1, e.found), ms = 100 * m.size / m.found;
+    std::printf(
+        "%s: edge lines %d markers, size %+.3f %%, RMS %.3f px; model fit %d, %+.3f %%, "
+        "RMS %.3f px\n",
+        ch.name, e.found, es, std::sqrt(e.sq / std::max(1, e.found)), m.found, ms,
+        std::sqrt(m.sq / m.found));
+    // Measured 2026-12-25: -0.015 / +0.078 / +0.045 %, RMS 0.034 / 0.046 / 0.063 px (the edge
+    // lines: +0.006 / -1.143 / -0.116 %, 0.075 / 0.179 / 0.098 px). One marker's size is
+    // ~0.3 % uncertain here, so the mean of 40-86 ~0.04-0.05 %: the bound is 3 x that.
+    EXPECT_LE(std::abs(ms), 0.15) << ch.name;
+    EXPECT_LE(std::sqrt(m.sq / m.found), 0.07) << ch.name;
+  }
+}
+
+}  // namespace
+}  // namespace mct
