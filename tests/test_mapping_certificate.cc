@@ -172,6 +172,26 @@ TEST(MappingCertificate, GrossIntrinsicsErrorFails) {
   EXPECT_FALSE(c.record_next.empty());
 }
 
+// Corners far more precise than any intrinsics (0.01 px noise, the whole-marker fit's class) and
+// a camera whose aspect is 0.5 % off: its 0.07 px are 4.6x its 0.015 px noise, which
+// without the floor (CertificateOptions::min_noise_px) fails a calibration good to that level.
+TEST(MappingCertificate, HundredthsOfAPixelOverPreciseCornersDoNotFail) {
+  MappingSynthOptions o;
+  o.num_frames = 120;
+  o.noise_px = 0.01;
+  auto s = MakeMappingSynth(o);
+  s.session.cameras[2].params[1] *= 1.005;
+  const Certificate floored = Certify(s.session).cert;
+  EXPECT_NE(floored.verdict, Verdict::kFailed);
+  EXPECT_DOUBLE_EQ(floored.judged_noise_px, 0.05);
+  CertificateOptions none;
+  none.min_noise_px = 0.0;
+  const Certificate raw = Certify(s.session, {}, none).cert;
+  EXPECT_EQ(raw.verdict, Verdict::kFailed);  // what the floor is for
+  EXPECT_TRUE(HasReason(raw, "failed: camera cam2 reprojects at"));
+  EXPECT_LT(raw.final_rms_px, 0.05);
+}
+
 // A sheet printed 0.4 % large: the nominal side makes every length 0.4 % short; the measured
 // distance between two marker centres restores it (issue 9 item 5).
 TEST(MeasuredScale, MeasuredCentreDistanceFixesAPrinterScale) {

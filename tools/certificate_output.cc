@@ -32,6 +32,7 @@ nlohmann::ordered_json CertificateJson(const Certificate& c) {
   j["noise_px"] = c.noise_px;
   j["noise_detections"] = c.noise_detections;
   j["final_rms_px"] = c.final_rms_px;
+  j["judged_noise_px"] = c.judged_noise_px;
   j["rms_over_noise"] = c.rms_over_noise;
   j["image_rms_px"] = c.image_rms_px;
   j["frames_total"] = c.frames_total;
@@ -56,8 +57,12 @@ nlohmann::ordered_json CertificateJson(const Certificate& c) {
 
 void PrintCertificate(const Certificate& c) {
   std::printf("certificate: %s\n", VerdictName(c.verdict));
-  std::printf("  corner noise %.3f px (from %d detections' own fits), final RMS %.3f px = %.2fx\n",
-              c.noise_px, c.noise_detections, c.final_rms_px, c.rms_over_noise);
+  char floor[64] = "";
+  if (c.judged_noise_px > c.noise_px)
+    std::snprintf(floor, sizeof(floor), " its floor %.3f px", c.judged_noise_px);
+  std::printf(
+      "  corner noise %.3f px (from %d detections' own fits), final RMS %.3f px = %.2fx%s\n",
+      c.noise_px, c.noise_detections, c.final_rms_px, c.rms_over_noise, floor);
   std::printf("  each camera image posed alone against the marker map: %.3f px\n", c.image_rms_px);
   std::printf(
       "  frame sets posed %d of %d with detections (%.1f %%), %d dropped, %d re-solved "

@@ -398,7 +398,8 @@ Result<Certificate> ComputeCertificate(const DetectionSession& session, const Ma
   }
   if (measured.valid()) measured.get();  // rethrows what the thread threw
   c.final_rms_px = s.final_rms_px;
-  c.rms_over_noise = c.noise_px > 0 ? s.final_rms_px / c.noise_px : 0.0;
+  c.judged_noise_px = std::max(c.noise_px, options.min_noise_px);
+  c.rms_over_noise = c.noise_px > 0 ? s.final_rms_px / c.judged_noise_px : 0.0;
   c.frames_total = s.frames_total;
   for (const FrameSet& fs : session.frames) {
     bool any = false;

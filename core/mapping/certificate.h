@@ -37,6 +37,13 @@ struct CertificateOptions {
   // camera among five barely moves the total; measured 1.75x for a 3 % aspect error of fy).
   double suspect_rms_over_noise = 1.5;
   double failed_rms_over_noise = 3.0;
+  // The noise the fit is judged against is at least this (px, 2-D corner RMS): a detection's
+  // own fit cannot see an error that moves or scales its marker as a whole, so corners far more
+  // precise than that (the whole-marker model fit's ~0.02 px on sharp renders) would fail a
+  // calibration that meets its targets for a few hundredths of a pixel of such error (measured:
+  // supersample 8, 0.034 % / 0.63 mm, a camera at 0.079 px over its 0.018 px noise). The same
+  // floor as MultiObjectOptions::min_corner_noise_px; 0: none.
+  double min_noise_px = 0.05;
   // Held-out over fit RMS per camera / marker. With an exact model both estimate the same noise
   // (the ratio's sampling spread is a few % at the held-out counts here), so a ratio above 1 is
   // the error of the map and rig where they were not fitted.
@@ -83,7 +90,8 @@ struct Certificate {
   double noise_px = 0.0;                 // estimated corner noise, 2-D RMS per corner
   int noise_detections = 0;              // detections it was estimated from
   double final_rms_px = 0.0;
-  double rms_over_noise = 0.0;
+  double judged_noise_px = 0.0;  // max(noise_px, CertificateOptions::min_noise_px)
+  double rms_over_noise = 0.0;   // final_rms_px / judged_noise_px
   // Each camera image posed alone against the result's marker map (6 dof per image, Huber as
   // the BA): its RMS holds the map's and intrinsics' errors but not the rig's or the cameras'
   // synchronisation. final >> image ~ noise: the cameras disagree (not synchronous, rig moved).

@@ -83,6 +83,12 @@ std::string DisagreeCause(bool disagree, bool held_out_holds, double image_rms_p
   return s;
 }
 
+// The noise a fit is judged against (CertificateOptions::min_noise_px), and how it is said.
+double Judged(double noise, const CertificateOptions& o) { return std::max(noise, o.min_noise_px); }
+std::string JudgedNote(double noise, const CertificateOptions& o) {
+  return noise < o.min_noise_px ? Fmt(" (judged against its floor %.3f px)", o.min_noise_px) : "";
+}
+
 void JudgeRms(const CertificateOptions& o, Judgement* j) {
   const Certificate& c = *j->c;
   if (c.noise_px <= 0.0) return;
@@ -93,8 +99,9 @@ void JudgeRms(const CertificateOptions& o, Judgement* j) {
   if (v == Verdict::kOk) return;
   j->Add(v,
          Fmt("the final reprojection RMS %.3f px is %.1fx the corner noise %.3f px estimated from "
-             "the detections themselves: the solution does not explain the data",
+             "the detections themselves",
              c.final_rms_px, r, c.noise_px) +
+             JudgedNote(c.noise_px, o) + ": the solution does not explain the data" +
              DisagreeCause(disagree, holds, c.image_rms_px, "the cameras'"),
          disagree ? "synchronise the cameras (hardware trigger) or move the object slowly; "
                     "keep the cameras fixed during the recording"
@@ -107,7 +114,7 @@ void JudgeRms(const CertificateOptions& o, Judgement* j) {
 // stands out (1.5x the whole fit's ratio) is named: the others share the whole fit's cause.
 void JudgeCameraRms(const CertificateOptions& o, const CertificateEntry& e, Judgement* j) {
   if (e.noise_px <= 0.0 || e.fit_observations == 0) return;
-  const double r = e.fit_rms_px / e.noise_px;
+  const double r = e.fit_rms_px / Judged(e.noise_px, o);
   const double whole = j->c->rms_over_noise;
   if (whole > o.suspect_rms_over_noise && r <= 1.5 * whole) return;
   const bool disagree = CamerasDisagree(e.image_rms_px, e.fit_rms_px);
@@ -118,7 +125,7 @@ void JudgeCameraRms(const CertificateOptions& o, const CertificateEntry& e, Judg
          "camera " + e.id +
              Fmt(" reprojects at %.3f px, %.1fx the corner noise %.3f px of its own detections",
                  e.fit_rms_px, r, e.noise_px) +
-             DisagreeCause(disagree, holds, e.image_rms_px, "its"),
+             JudgedNote(e.noise_px, o) + DisagreeCause(disagree, holds, e.image_rms_px, "its"),
          disagree ? "check that camera " + e.id +
                         " is synchronised with the others and did not move during the recording"
                   : "check camera " + e.id +
@@ -128,7 +135,7 @@ void JudgeCameraRms(const CertificateOptions& o, const CertificateEntry& e, Judg
 void JudgeHeldOut(const CertificateOptions& o, bool is_camera, const CertificateEntry& e,
                   Judgement* j) {
   if (e.held_out_ratio <= o.suspect_held_out_ratio) return;
-  const double noise = j->c->noise_px;
+  const double noise = Judged(j->c->noise_px, o);
   const double excess = std::sqrt(std::max(
       0.0, e.held_out_rms_px * e.held_out_rms_px - e.held_out_fit_rms_px * e.held_out_fit_rms_px));
   const bool failed = e.held_out_ratio > o.failed_held_out_ratio &&
@@ -216,6 +223,7 @@ bool CertificateOptions::Check(std::string* why) const {
     return fail("need 1 <= suspect_rms_over_noise <= failed_rms_over_noise");
   if (!(suspect_held_out_ratio >= 1.0 && failed_held_out_ratio >= suspect_held_out_ratio))
     return fail("need 1 <= suspect_held_out_ratio <= failed_held_out_ratio");
+  if (!(min_noise_px >= 0.0)) return fail("min_noise_px must be >= 0");
   if (!(failed_held_out_excess_over_noise >= 0.0))
     return fail("failed_held_out_excess_over_noise must be >= 0");
   if (min_co_visible_images < 0) return fail("min_co_visible_images must be >= 0");

@@ -28,6 +28,7 @@ struct Grid {
   // Each sub-pixel's centre in ideal (undistorted) pixels, x y interleaved: the model's
   // homography holds there, not across a distorted image.
   const std::vector<double>* ideal = nullptr;
+  int ux0 = 0, uy0 = 0, ux1 = 0, uy1 = 0;  // bounding box of the pixels in use, [0, 1)
 };
 
 Eigen::Matrix3d ModuleFromPixel(const std::array<Eigen::Vector2d, 4>& c, int n) {
@@ -82,7 +83,11 @@ inline float Coverage(const MarkerBits& bits, double U, double V, double h, doub
 // derivatives in the 8 corner coordinates (planes 1-8) and sigma (plane 9).
 void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& c,
             double sigma, bool derivs, MarkerModelFitScratch* sc) {
-  const int sw = g.w * g.s, sh = g.h * g.s, sub = sw * sh, pix = g.w * g.h;
+  // Only the pixels in use are read: the model is rendered over their box and the blur's reach.
+  const int reach = static_cast<int>(std::ceil(3.5 * sigma)) + 1;
+  const int rx0 = std::max(0, g.ux0 - reach), ry0 = std::max(0, g.uy0 - reach);
+  const int rw = std::min(g.w, g.ux1 + reach) - rx0, rh = std::min(g.h, g.uy1 + reach) - ry0;
+  const int sw = rw * g.s, sh = rh * g.s, sub = sw * sh, pix = g.w * g.h, stride = g.w * g.s;
   const int planes = derivs ? kPlanes : 1;
   sc->cover.resize(static_cast<size_t>(sub) * kPlanes);
   sc->pixel.resize(static_cast<size_t>(pix) * kPlanes);
@@ -100,8 +105,9 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
   float* cov = sc->cover.data();
   const double* ideal = g.ideal->data();
   for (int k = 0; k < sh; ++k) {
+    const double* row = ideal + 2 * (static_cast<size_t>(ry0 * g.s + k) * stride + rx0 * g.s);
     for (int i = 0; i < sw; ++i) {
-      const double x = ideal[2 * (k * sw + i)], y = ideal[2 * (k * sw + i) + 1];
+      const double x = row[2 * i], y = row[2 * i + 1];
       const Eigen::Vector3d q = M * Eigen::Vector3d(x, y, 1.0);
       const double U = q.x() / q.z(), V = q.y() / q.z();
       double gu, gv;
@@ -121,19 +127,27 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
   }
   const double ss = sigma * g.s;
   const int ks = 2 * static_cast<int>(std::ceil(3.5 * ss)) + 1;
+  const cv::Rect box(rx0, ry0, rw, rh);
   auto blur_down = [&](int plane_in, int plane_out, double sig) {
     cv::Mat in(sh, sw, CV_32F, cov + static_cast<size_t>(plane_in) * sub);
     cv::GaussianBlur(in, sc->tmp_a, cv::Size(ks, ks), sig, sig, cv::BORDER_REPLICATE);
-    cv::Mat out(g.h, g.w, CV_32F, sc->pixel.data() + static_cast<size_t>(plane_out) * pix);
-    cv::resize(sc->tmp_a, out, out.size(), 0, 0, cv::INTER_AREA);
+    cv::Mat out =
+        cv::Mat(g.h, g.w, CV_32F, sc->pixel.data() + static_cast<size_t>(plane_out) * pix)(box);
+    if (g.s == 1)
+      sc->tmp_a.copyTo(out);
+    else
+      cv::resize(sc->tmp_a, out, out.size(), 0, 0,
+                 cv::INTER_AREA);  // in place: size and type match
   };
   for (int p = 0; p < std::min(planes, 9); ++p) blur_down(p, p, ss);
   if (derivs) {  // sigma: a forward difference of the blurred coverage
     const double ds = std::max(1e-3, 0.01 * sigma);
     blur_down(0, 9, (sigma + ds) * g.s);
-    float* p9 = sc->pixel.data() + 9 * static_cast<size_t>(pix);
-    const float* p0 = sc->pixel.data();
-    for (int i = 0; i < pix; ++i) p9[i] = static_cast<float>((p9[i] - p0[i]) / ds);
+    for (int y = ry0; y < ry0 + rh; ++y) {
+      float* p9 = sc->pixel.data() + 9 * static_cast<size_t>(pix) + y * g.w;
+      const float* p0 = sc->pixel.data() + static_cast<size_t>(y) * g.w;
+      for (int x = rx0; x < rx0 + rw; ++x) p9[x] = static_cast<float>((p9[x] - p0[x]) / ds);
+    }
   }
 }
 
@@ -393,6 +407,13 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
     }
   }
   if (used < 16) return false;
+  g.ux0 = g.w, g.uy0 = g.h, g.ux1 = 0, g.uy1 = 0;
+  for (int y = 0; y < g.h; ++y)
+    for (int x = 0; x < g.w; ++x)
+      if (sc->used[y * g.w + x]) {
+        g.ux0 = std::min(g.ux0, x), g.ux1 = std::max(g.ux1, x + 1);
+        g.uy0 = std::min(g.uy0, y), g.uy1 = std::max(g.uy1, y + 1);
+      }
 
   // First on the pixel grid (pixel integration exact to the box in module coordinates, the
   // blur sampled per pixel), then, where the blur is narrower than a pixel or two, where a
