@@ -18,7 +18,8 @@
 // max_model_excess_px. MCT_RESCUE_REJECTED=1: MarkerDetectorOptions::rescue_rejected on in
 // every detection pass (`mctrack detect --rescue-rejected`); with "estimate", the first pass too.
 // MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear the same way (`--rescue-clear`).
-// MCT_MODEL_FIT=1: MarkerDetectorOptions::model_fit in the detection passes.
+// MCT_MODEL_FIT=1: MarkerDetectorOptions::model_fit in the detection passes (MCT_MODEL_PSF=1: with
+// MarkerModelFitOptions::psf_shape).
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (both in bench/imaging_diagnostics.cc, with
 // the MCT_DIAG_* switches). "tone": every blur width 0.5-2 px
@@ -224,6 +225,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
       o.rescue_rejected = RescueRejected();
       o.rescue_clear = RescueClear();
       o.model_fit = ModelFit();
+      o.model.psf_shape = std::getenv("MCT_MODEL_PSF") != nullptr;
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
       auto det = MarkerDetector::Create(o);

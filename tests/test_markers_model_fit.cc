@@ -34,7 +34,8 @@ struct Both {
   int calls = 0;
 };
 
-Both Measure(const MarkerDetector& det, const Cell& c, int views) {
+Both Measure(const MarkerDetector& det, const Cell& c, int views,
+             const MarkerModelFitOptions& mo = {}) {
   const int dict_id = *DictionaryIdFromName("4X4_50");
   const std::vector<MarkerBits> bits = DictionaryBits(dict_id);
   std::mt19937_64 rng(static_cast<uint64_t>(100 * c.sigma + c.side_px + 7 * c.tilt_deg));
@@ -56,7 +57,6 @@ Both Measure(const MarkerDetector& det, const Cell& c, int views) {
     test::AccumulateCornerErrors(m.corners, obs[0].corners, &in_e, &er_e);
     auto corners = obs[0].corners;
     MarkerModelFitSummary s;
-    MarkerModelFitOptions mo;
     const auto t0 = std::chrono::steady_clock::now();
     const bool ok = FitMarkerModel(img, nullptr, bits[m.id], nullptr, mo, &sc, &corners, &s);
     b.ms +=
@@ -110,6 +110,29 @@ TEST(MarkerModelFit, CornersAreUnbiasedWhateverTheBlur) {
       }
 }
 
+// The peaked blur above (OpenCV's sigma 0.5 px kernel sampled per pixel: 0.79 in the centre,
+// 0.11 either side) with the PSF's shape fitted too (psf_shape: a second, narrower Gaussian with
+// its own weight): the inward bias the single Gaussian leaves there goes. Measured 2026-12-25:
+// -0.0010..+0.0030 px (one Gaussian: +0.0025..+0.0123), RMS 0.007-0.021 px, the wide
+// Gaussian at ~0.56 px.
+TEST(MarkerModelFit, ThePsfShapeRemovesThePeakedBlursBias) {
+  MarkerDetectorOptions o;
+  o.dictionary = "4X4_50";
+  auto det = MarkerDetector::Create(o);
+  ASSERT_TRUE(det.ok());
+  MarkerModelFitOptions mo;
+  mo.psf_shape = true;
+  for (const double side : {14.0, 20.0, 30.0})
+    for (const double tilt : {0.0, 50.0}) {
+      const Both b = Measure(**det, Cell{0.5, side, tilt}, 16, mo);
+      std::printf("0.5 %4.0f %4.0f | %2d %2d | %+.4f %.4f | sigma %.3f\n", side, tilt,
+                  b.edge.markers, b.fitted, b.model.mean_inward_px, b.model.rms_px, b.sigma);
+      EXPECT_GE(b.fitted, b.edge.markers - 1) << side << " " << tilt;
+      EXPECT_LE(std::abs(b.model.mean_inward_px), 0.005) << side << " " << tilt;
+      EXPECT_LE(b.model.rms_px, 0.025) << side << " " << tilt;
+    }
+}
+
 TEST(MarkerModelFit, OptionsAreChecked) {
   MarkerModelFitOptions o;
   std::string why;
@@ -119,7 +142,8 @@ TEST(MarkerModelFit, OptionsAreChecked) {
            [](MarkerModelFitOptions* x) { x->supersample = 0; },
            [](MarkerModelFitOptions* x) { x->max_iterations = 0; },
            [](MarkerModelFitOptions* x) { x->min_sigma_px = 3.0; },
-           [](MarkerModelFitOptions* x) { x->start_sigma_px = 5.0; }}) {
+           [](MarkerModelFitOptions* x) { x->start_sigma_px = 5.0; },
+           [](MarkerModelFitOptions* x) { x->psf_narrow = 1.0; }}) {
     MarkerModelFitOptions b;
     bad(&b);
     EXPECT_FALSE(b.Check(&why));
@@ -197,6 +221,7 @@ TEST(MarkerModelFit, SimulatedRigMarkersKeepTheirSizeUnderBlur) {
     o.rescue_clear = ch.rescue;
     auto edge = MarkerDetector::Create(o);
     o.model_fit = true;
+    o.model.psf_shape = std::getenv("MCT_PSF") != nullptr;
     auto model = MarkerDetector::Create(o);
     ASSERT_TRUE(edge.ok() && model.ok());
     SizeError e, m;

@@ -29,6 +29,10 @@ struct Grid {
   // homography holds there, not across a distorted image.
   const std::vector<double>* ideal = nullptr;
   int ux0 = 0, uy0 = 0, ux1 = 0, uy1 = 0;  // bounding box of the pixels in use, [0, 1)
+  // PSF components: Gaussians of sigma x kappa[k] (kappa[0] = 1), each with its own linear level
+  // (MarkerModelFitOptions::psf_shape): their weights give the blur's shape.
+  int components = 1;
+  double kappa[2] = {1.0, 0.5};
 };
 
 Eigen::Matrix3d ModuleFromPixel(const std::array<Eigen::Vector2d, 4>& c, int n) {
@@ -90,7 +94,7 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
   const int sw = rw * g.s, sh = rh * g.s, sub = sw * sh, pix = g.w * g.h, stride = g.w * g.s;
   const int planes = derivs ? kPlanes : 1;
   sc->cover.resize(static_cast<size_t>(sub) * kPlanes);
-  sc->pixel.resize(static_cast<size_t>(pix) * kPlanes);
+  sc->pixel.resize(static_cast<size_t>(pix) * kPlanes * g.components);
   const Eigen::Matrix3d M = ModuleFromPixel(c, bits.n);
   std::array<Eigen::Matrix3d, 8> dM;
   if (derivs)
@@ -125,10 +129,10 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
       }
     }
   }
-  const double ss = sigma * g.s;
-  const int ks = 2 * static_cast<int>(std::ceil(3.5 * ss)) + 1;
   const cv::Rect box(rx0, ry0, rw, rh);
-  auto blur_down = [&](int plane_in, int plane_out, double sig) {
+  auto blur_down = [&](int plane_in, int plane_out, double sig_px) {
+    const double sig = sig_px * g.s;
+    const int ks = 2 * static_cast<int>(std::ceil(3.5 * sig)) + 1;
     cv::Mat in(sh, sw, CV_32F, cov + static_cast<size_t>(plane_in) * sub);
     cv::GaussianBlur(in, sc->tmp_a, cv::Size(ks, ks), sig, sig, cv::BORDER_REPLICATE);
     cv::Mat out =
@@ -136,71 +140,68 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
     if (g.s == 1)
       sc->tmp_a.copyTo(out);
     else
-      cv::resize(sc->tmp_a, out, out.size(), 0, 0,
-                 cv::INTER_AREA);  // in place: size and type match
+      cv::resize(sc->tmp_a, out, out.size(), 0, 0, cv::INTER_AREA);  // in place: size, type match
   };
-  for (int p = 0; p < std::min(planes, 9); ++p) blur_down(p, p, ss);
-  if (derivs) {  // sigma: a forward difference of the blurred coverage
+  for (int k = 0; k < g.components; ++k) {
+    const double sk = sigma * g.kappa[k];
+    for (int p = 0; p < std::min(planes, 9); ++p) blur_down(p, k * kPlanes + p, sk);
+    if (!derivs) continue;
+    // sigma: a forward difference of the blurred coverage
     const double ds = std::max(1e-3, 0.01 * sigma);
-    blur_down(0, 9, (sigma + ds) * g.s);
+    const int p9 = k * kPlanes + 9, p0 = k * kPlanes;
+    blur_down(0, p9, (sigma + ds) * g.kappa[k]);
     for (int y = ry0; y < ry0 + rh; ++y) {
-      float* p9 = sc->pixel.data() + 9 * static_cast<size_t>(pix) + y * g.w;
-      const float* p0 = sc->pixel.data() + static_cast<size_t>(y) * g.w;
-      for (int x = rx0; x < rx0 + rw; ++x) p9[x] = static_cast<float>((p9[x] - p0[x]) / ds);
+      float* d9 = sc->pixel.data() + p9 * static_cast<size_t>(pix) + y * g.w;
+      const float* d0 = sc->pixel.data() + p0 * static_cast<size_t>(pix) + y * g.w;
+      for (int x = rx0; x < rx0 + rw; ++x) d9[x] = static_cast<float>((d9[x] - d0[x]) / ds);
     }
   }
 }
 
+// The linear levels: black and one contrast per PSF component.
+struct Levels {
+  int n = 2;
+  double v[3] = {0, 0, 0};  // black, contrast of component 0, (of component 1)
+  double Model(const MarkerModelFitScratch& sc, int pix, int i) const {
+    double m = v[0];
+    for (int k = 1; k < n; ++k)
+      m += v[k] * sc.pixel[static_cast<size_t>(k - 1) * kPlanes * pix + i];
+    return m;
+  }
+  double Contrast() const { return n == 2 ? v[1] : v[1] + v[2]; }
+};
+
 // Levels by least squares over the used pixels; returns the sum of squared residuals.
-double SolveLevels(const MarkerModelFitScratch& sc, int pix, double* black, double* contrast) {
-  double n = 0, sa = 0, saa = 0, si = 0, sai = 0;
+double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
+  const int pix = g.w * g.h;
+  L->n = 1 + g.components;
+  Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  int used = 0;
   for (int i = 0; i < pix; ++i) {
     if (!sc.used[i]) continue;
-    const double a = sc.pixel[i], v = sc.image[i];
-    n += 1;
-    sa += a;
-    saa += a * a;
-    si += v;
-    sai += a * v;
+    Eigen::Vector3d a(1.0, sc.pixel[i], g.components > 1 ? sc.pixel[kPlanes * pix + i] : 0.0);
+    A += a * a.transpose();
+    b += a * sc.image[i];
+    ++used;
   }
-  const double det = n * saa - sa * sa;
-  if (n < 8 || std::abs(det) < 1e-9 * n * n) {
-    *black = *contrast = 0.0;
+  const int n = L->n;
+  Eigen::MatrixXd An = A.topLeftCorner(n, n);
+  Eigen::LDLT<Eigen::MatrixXd> ldlt(An);
+  if (used < 8 || ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-12)) {
+    *L = Levels();
     return 1e300;
   }
-  *contrast = (n * sai - sa * si) / det;
-  *black = (si - *contrast * sa) / n;
+  const Eigen::VectorXd x = ldlt.solve(b.head(n));
+  for (int k = 0; k < n; ++k) L->v[k] = x(k);
   double ssr = 0;
   for (int i = 0; i < pix; ++i) {
     if (!sc.used[i]) continue;
-    const double r = sc.image[i] - *black - *contrast * sc.pixel[i];
+    const double r = sc.image[i] - L->Model(sc, pix, i);
     ssr += r * r;
   }
   return ssr;
 }
-
-}  // namespace model_fit_internal
-
-using namespace model_fit_internal;
-
-bool MarkerModelFitOptions::Check(std::string* why) const {
-  auto fail = [&](const char* m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (!(quiet_zone_modules > 0.0 && quiet_zone_modules <= 4.0))
-    return fail("quiet_zone_modules must be in (0, 4]");
-  if (supersample < 1 || supersample > 8) return fail("supersample must be in 1..8");
-  if (max_iterations < 1) return fail("max_iterations must be >= 1");
-  if (!(max_shift_px > 0.0)) return fail("max_shift_px must be > 0");
-  if (!(min_sigma_px > 0.0 && max_sigma_px > min_sigma_px))
-    return fail("0 < min_sigma_px < max_sigma_px required");
-  if (!(start_sigma_px >= min_sigma_px && start_sigma_px <= max_sigma_px))
-    return fail("start_sigma_px must lie within [min_sigma_px, max_sigma_px]");
-  return true;
-}
-
-namespace model_fit_internal {
 
 // Ideal pixels: K of the camera applied to the undistorted normalised point (the identity
 // without a camera).
@@ -275,35 +276,41 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
   std::array<Eigen::Vector2d, 4>& c = *c_io;
   double& sigma = *sigma_io;
   const int pix = g.w * g.h;
-  double black = 0, contrast = 0, lambda = 1e-3;
+  double lambda = 1e-3;
+  Levels L;
   Render(g, bits, c, sigma, true, sc);
-  double cost = SolveLevels(*sc, pix, &black, &contrast);
+  double cost = SolveLevels(*sc, g, &L);
   MarkerModelFitSummary s;
+  const int nl = 1 + g.components, nt = kParams + nl;
   for (s.iterations = 0; s.iterations < o.max_iterations; ++s.iterations) {
     // Kaufman's variable projection: the Jacobian's columns without their part along the levels'
-    // basis {1, A}, which the closed-form levels absorb (without it the blur's column, much of
+    // basis {1, A_k}, which the closed-form levels absorb (without it the blur's column, much of
     // which is a contrast change, steps ~4x too short).
-    Eigen::Matrix<double, kParams + 2, kParams + 2> G =
-        Eigen::Matrix<double, kParams + 2, kParams + 2>::Zero();
-    Eigen::Matrix<double, kParams + 2, 1> Gr = Eigen::Matrix<double, kParams + 2, 1>::Zero();
+    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(nt, nt);
+    Eigen::VectorXd Gr = Eigen::VectorXd::Zero(nt);
+    Eigen::VectorXd J(nt);
     for (int i = 0; i < pix; ++i) {
       if (!sc->used[i]) continue;
-      Eigen::Matrix<double, kParams + 2, 1> J;
-      for (int j = 0; j < kParams; ++j) J(j) = contrast * sc->pixel[(1 + j) * pix + i];
+      for (int j = 0; j < kParams; ++j) {
+        double v = 0.0;
+        for (int k = 0; k < g.components; ++k)
+          v += L.v[1 + k] * sc->pixel[(static_cast<size_t>(k) * kPlanes + 1 + j) * pix + i];
+        J(j) = v;
+      }
       J(kParams) = 1.0;
-      J(kParams + 1) = sc->pixel[i];
-      const double r = sc->image[i] - black - contrast * sc->pixel[i];
+      for (int k = 0; k < g.components; ++k)
+        J(kParams + 1 + k) = sc->pixel[static_cast<size_t>(k) * kPlanes * pix + i];
+      const double r = sc->image[i] - L.Model(*sc, pix, i);
       G.selfadjointView<Eigen::Lower>().rankUpdate(J);
       Gr += J * r;
     }
     G = G.selfadjointView<Eigen::Lower>();
     // Schur complement of the levels' block: the projected normal equations.
-    const Eigen::Matrix2d Gll = G.bottomRightCorner<2, 2>();
-    const Eigen::Matrix<double, kParams, 2> Gpl = G.topRightCorner<kParams, 2>();
-    const Eigen::Matrix2d Gll_inv = Gll.inverse();
+    const Eigen::MatrixXd Gll_inv = G.bottomRightCorner(nl, nl).inverse();
+    const Eigen::MatrixXd Gpl = G.topRightCorner(kParams, nl);
     const Eigen::Matrix<double, kParams, kParams> JtJ =
-        G.topLeftCorner<kParams, kParams>() - Gpl * Gll_inv * Gpl.transpose();
-    const Eigen::Matrix<double, kParams, 1> Jtr = Gr.head<kParams>() - Gpl * Gll_inv * Gr.tail<2>();
+        G.topLeftCorner(kParams, kParams) - Gpl * Gll_inv * Gpl.transpose();
+    const Eigen::Matrix<double, kParams, 1> Jtr = Gr.head(kParams) - Gpl * Gll_inv * Gr.tail(nl);
     bool stepped = false;
     const double cost_before = cost;
     Eigen::Matrix<double, kParams, 1> d;
@@ -315,14 +322,13 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
       for (int j = 0; j < 8; ++j) ct[j / 2][j % 2] += d(j);
       const double st = std::clamp(sigma + d(8), o.min_sigma_px, o.max_sigma_px);
       Render(g, bits, ct, st, false, sc);
-      double bt, ctr;
-      const double cost_t = SolveLevels(*sc, pix, &bt, &ctr);
+      Levels Lt;
+      const double cost_t = SolveLevels(*sc, g, &Lt);
       if (cost_t <= cost) {
         c = ct;
         sigma = st;
         cost = cost_t;
-        black = bt;
-        contrast = ctr;
+        L = Lt;
         lambda = std::max(1e-7, lambda / 3);
         stepped = true;
       } else {
@@ -335,23 +341,43 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     }
     // Steps well below the corners' noise (~0.01 px), or a cost that no longer falls (steep views
     // under strong blur zig-zag along a flat valley at ~1e-3 px): the minimum.
-    if ((d.head<8>().cwiseAbs().maxCoeff() < 2e-4 && std::abs(d(8)) < 1e-3) ||
-        cost_before - cost < 1e-5 * cost) {
+    if (d.head<8>().cwiseAbs().maxCoeff() < 2e-4 || cost_before - cost < 1e-5 * cost) {
       s.converged = true;
       break;
     }
     Render(g, bits, c, sigma, true, sc);
-    SolveLevels(*sc, pix, &black, &contrast);
+    SolveLevels(*sc, g, &L);
   }
   s.sigma_px = sigma;
-  s.black = black;
-  s.contrast = contrast;
+  s.black = L.v[0];
+  s.contrast = L.Contrast();
+  s.narrow_weight = g.components > 1 ? L.v[2] / L.Contrast() : 0.0;
   for (int i = 0; i < pix; ++i) s.pixels += sc->used[i];
   s.rms = std::sqrt(cost / std::max(1, s.pixels));
   return s;
 }
 
 }  // namespace model_fit_internal
+
+using namespace model_fit_internal;
+
+bool MarkerModelFitOptions::Check(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(quiet_zone_modules > 0.0 && quiet_zone_modules <= 4.0))
+    return fail("quiet_zone_modules must be in (0, 4]");
+  if (supersample < 1 || supersample > 8) return fail("supersample must be in 1..8");
+  if (max_iterations < 1) return fail("max_iterations must be >= 1");
+  if (!(max_shift_px > 0.0)) return fail("max_shift_px must be > 0");
+  if (!(psf_narrow > 0.0 && psf_narrow < 1.0)) return fail("psf_narrow must be in (0, 1)");
+  if (!(min_sigma_px > 0.0 && max_sigma_px > min_sigma_px))
+    return fail("0 < min_sigma_px < max_sigma_px required");
+  if (!(start_sigma_px >= min_sigma_px && start_sigma_px <= max_sigma_px))
+    return fail("start_sigma_px must lie within [min_sigma_px, max_sigma_px]");
+  return true;
+}
 
 bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits& bits,
                     const float* lut, const MarkerModelFitOptions& o, MarkerModelFitScratch* sc,
@@ -377,6 +403,8 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   const double pad = 3.5 * o.max_sigma_px + o.max_shift_px + 2.0;
   Grid g;
   g.n = bits.n;
+  g.components = o.psf_shape ? 2 : 1;
+  g.kappa[1] = o.psf_narrow;
   g.x0 = static_cast<int>(std::floor(xmin - pad));
   g.y0 = static_cast<int>(std::floor(ymin - pad));
   g.w = static_cast<int>(std::ceil(xmax + pad)) - g.x0 + 1;

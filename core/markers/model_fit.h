@@ -25,12 +25,17 @@ struct MarkerModelFitOptions {
   // sampled once per pixel is not one there).
   int supersample = 2;
   double supersample_below_sigma_px = 1.6;
-  int max_iterations = 20;     // Levenberg-Marquardt steps
+  int max_iterations = 30;     // Levenberg-Marquardt steps
   double max_shift_px = 1.5;   // a corner moved further than this from its start: failed
   double min_contrast = 20.0;  // grey levels (linear light) between black and white
   double min_sigma_px = 0.2;   // the blur is kept within [min, max]
   double max_sigma_px = 2.5;
   double start_sigma_px = 0.8;
+  // The blur's shape too: a second Gaussian of psf_narrow x sigma with its own weight (a linear
+  // level, so no parameter to iterate): a positive weight is a peaked PSF (in focus, diffraction
+  // and aberrations), a negative one a flat-topped one (defocus, the pixel's own aperture).
+  bool psf_shape = false;
+  double psf_narrow = 0.5;
   bool Check(std::string* why) const;
 };
 
@@ -41,6 +46,7 @@ struct MarkerModelFitSummary {
   double sigma_px = 0.0;
   double black = 0.0, contrast = 0.0;  // linear-light grey; contrast < 0 for inverted prints
   double rms = 0.0;                    // residual grey level RMS
+  double narrow_weight = 0.0;          // psf_shape: the narrow Gaussian's share of the contrast
 };
 
 // Reusable buffers (one per detector / thread).
