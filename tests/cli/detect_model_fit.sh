@@ -1,0 +1,51 @@
+# mctrack detect --model-fit (issue 9 item 2): every marker's corners from a model of the whole
+# marker fitted to its pixels. On the paper replica at 1.3 m under 1.1 px blur (12-20 px markers,
+# where the edge lines' per-edge model of small modules leaves the markers ~0.4 % large): the
+# same markers, their sizes against the renderer's exact corners (simulate --corners exact,
+# same seed and trajectory) within 0.15 %, and more accurate corners than without it.
+source "$(dirname "$0")/lib.bash"
+"$MCTRACK" simulate --preset paper-r1.3 --frames 2 --no-images --out "$WORK/p" >/dev/null
+grep -q '^  blur_sigma_px: 0.8' "$WORK/p/scene.yaml" || fail "scene.yaml has no blur_sigma_px line"
+sed 's/^  blur_sigma_px: .*$/  blur_sigma_px: 1.1/' "$WORK/p/scene.yaml" > "$WORK/b11.yaml"
+"$MCTRACK" simulate --scene "$WORK/b11.yaml" --frames 24 --out "$WORK/s" >/dev/null 2>&1
+"$MCTRACK" simulate --scene "$WORK/b11.yaml" --frames 24 --corners exact --corner-noise 0 \
+  --max-view-angle 90 --out "$WORK/x" >/dev/null 2>&1
+DET=(--dictionary DICT_4X4_50 --marker-size 0.04)
+"$MCTRACK" detect --help | grep -q -- "--model-fit" || fail "--help does not list --model-fit"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --out "$WORK/edge.jsonl" >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --out "$WORK/model.jsonl" \
+  >/dev/null 2>&1 || fail "detect --model-fit failed"
+python3 - "$WORK/x/detections.jsonl" "$WORK/edge.jsonl" "$WORK/model.jsonl" <<'PY' || fail "model fit"
+import json, math, sys
+def load(p):
+    out = {}
+    for i, line in enumerate(open(p)):
+        if i == 0:
+            continue
+        j = json.loads(line)
+        for cam, dets in j["cameras"].items():
+            for d in dets:
+                out[(j["frame"], cam, d["id"])] = d["corners"]
+    return out
+truth, edge, model = (load(p) for p in sys.argv[1:])
+assert set(edge) == set(model), "the model fit must keep every detection"
+def score(dets):
+    size, sq, n = 0.0, 0.0, 0
+    for k, c in dets.items():
+        t = truth.get(k)
+        if t is None or max(math.dist(a, b) for a, b in zip(c, t)) > 1.5:
+            continue
+        side = lambda q: sum(math.dist(q[i], q[(i + 1) % 4]) for i in range(4))
+        size += side(c) / side(t) - 1
+        sq += sum(math.dist(a, b) ** 2 for a, b in zip(c, t)) / 4
+        n += 1
+    return 100 * size / n, math.sqrt(sq / n), n
+es, er, en = score(edge)
+ms, mr, mn = score(model)
+print(f"edge lines: {en} markers, size {es:+.3f} %, RMS {er:.3f} px; model fit: {mn}, "
+      f"{ms:+.3f} %, RMS {mr:.3f} px")
+assert mn >= 30 and mn == en, "markers matched to the truth"
+assert abs(ms) <= 0.15, "model-fit marker size more than 0.15 % off"
+assert mr < er, "model-fit corners not more accurate than the edge lines'"
+PY
+echo PASS
