@@ -86,6 +86,9 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
                 "Refine every marker's corners by fitting a model of the whole marker (its bits, "
                 "border and quiet zone under a fitted blur) to its pixels: scale-true corners "
                 "of small blurred markers, a few ms per marker (docs/benchmarks.md)");
+  sub->add_flag("--model-psf-shape", o.detector.model.psf_shape,
+                "With --model-fit: fit the blur's shape too (a peaked or flat-topped PSF, e.g. "
+                "defocus), not only its width");
   sub->add_option("--response-gamma", a->response_gamma,
                   "The cameras' response, linear = (recorded / 255)^G, before the corners are "
                   "fitted: auto (estimated per camera from its markers' border widths, then the "

@@ -40,6 +40,7 @@ struct RecalibrateArgs {
   std::optional<double> marker_size;
   std::string marker_sizes;
   bool inverted = false;
+  bool model_fit = false, model_psf_shape = false;  // --model-fit, --model-psf-shape
   std::string response_gamma;  // --response-gamma (image folders): as `mctrack detect`'s
   MapperOptions mapper;
   CertificateOptions certificate;
@@ -113,6 +114,8 @@ Result<DetectionSession> DetectFolder(const RecalibrateArgs& a,
   DetectFolderOptions o;
   o.detector.dictionary = a.dictionary;
   o.detector.inverted = a.inverted;
+  o.detector.model_fit = a.model_fit;
+  o.detector.model.psf_shape = a.model_psf_shape;
   o.marker_size = *a.marker_size;
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return sizes.error();
@@ -139,6 +142,10 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a,
   if (a.inverted)
     return MakeError("--inverted applies to an image folder; '" + a.input +
                      "' holds detections already made");
+  if (a.model_fit || a.model_psf_shape)
+    return MakeError("--model-fit applies to an image folder; '" + a.input +
+                     "' holds detections already made (run `mctrack detect --model-fit` on the "
+                     "images)");
   if (!a.response_gamma.empty())
     return MakeError("--response-gamma applies to an image folder; '" + a.input +
                      "' holds detections already made (its header says what response each "
@@ -396,6 +403,11 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "Per-id sizes, e.g. 17:0.025,18:0.03 (override a detections file's)");
   sub->add_flag("--inverted", a->inverted,
                 "Detect inverted (white-on-black) markers (image folders only)");
+  sub->add_flag("--model-fit", a->model_fit,
+                "Image folders only: corners from a model of the whole marker fitted to its "
+                "pixels, as `mctrack detect --model-fit` (scale-true under blur; slower)");
+  sub->add_flag("--model-psf-shape", a->model_psf_shape,
+                "Image folders only, with --model-fit: fit the blur's shape too");
   sub->add_option("--response-gamma", a->response_gamma,
                   "Image folders only: the cameras' response, as `mctrack detect "
                   "--response-gamma` (auto, G or G0,G1,...; default linear). Either way the "

@@ -48,4 +48,19 @@ assert mn >= 30 and mn == en, "markers matched to the truth"
 assert abs(ms) <= 0.15, "model-fit marker size more than 0.15 % off"
 assert mr < er, "model-fit corners not more accurate than the edge lines'"
 PY
+# recalibrate takes it for an image folder (the same corners as detect's: same calibration as from
+# its detections; the preset's 0.8 px blur, as 24 frame sets at 1.1 px join too few cameras) and
+# refuses it for a detections file, whose corners are made already.
+"$MCTRACK" simulate --preset paper-r1.3 --frames 24 --out "$WORK/p24" >/dev/null 2>&1
+"$MCTRACK" detect "$WORK/p24/images" "${DET[@]}" --model-fit --out "$WORK/p24.jsonl" >/dev/null 2>&1
+rc=0; "$MCTRACK" recalibrate "$WORK/p24/images" "${DET[@]}" --model-fit --out "$WORK/cal_dir" \
+  >/dev/null 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate --model-fit on a folder: exit $rc"
+rc=0; "$MCTRACK" recalibrate "$WORK/p24.jsonl" --out "$WORK/cal_file" >/dev/null 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate model.jsonl: exit $rc"
+cmp -s "$WORK/cal_dir/calibration.yaml" "$WORK/cal_file/calibration.yaml" ||
+  fail "recalibrate --model-fit on the folder differs from detect --model-fit then recalibrate"
+expect_fail "--model-fit applies to an image folder" "$MCTRACK" recalibrate "$WORK/model.jsonl" \
+  --model-fit --out "$WORK/cal_refused"
+[ -e "$WORK/cal_refused" ] && fail "a refused recalibration wrote its output"
 echo PASS
