@@ -5,7 +5,9 @@
 # item's figures (tools: bench/small_markers_eval.py). Figures in docs/benchmarks.md ("Small
 # markers from rendered images (issue 9, item 4)").
 # Usage: bench/small_markers_rendered.sh [MCTRACK] [WORKDIR]; FRAMES (300), CHAINS, SEED,
-# THREADS (2). NO_RENDER=1 keeps WORKDIR's renders and detections (re-runs the mapper only).
+# THREADS (2), MODES ("default rescue": the detector as is and with --rescue-rejected), DETECT_FLAGS
+# (more `mctrack detect` flags for every mode, e.g. --model-fit). NO_RENDER=1 keeps WORKDIR's
+# renders and detections (re-runs the mapper only).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
 MCTRACK=${1:-$SRC/build/ci/tools/mctrack}
@@ -25,9 +27,9 @@ for chain in $CHAINS; do
     --scale 0.5 --blur "$blur" --noise "$noise" --gamma "$gamma"
   [ -n "${NO_RENDER:-}" ] || "$MCTRACK" simulate --scene "$d/scene.yaml" --frames "$FRAMES" \
     --seed "$SEED" --threads "$THREADS" --out "$d/sim" --overwrite > /dev/null
-  for mode in default rescue; do
-    flags=""
-    [ $mode = rescue ] && flags=--rescue-rejected
+  for mode in ${MODES:-default rescue}; do
+    flags="${DETECT_FLAGS:-}"
+    [ $mode = rescue ] && flags="$flags --rescue-rejected"
     [ -n "${NO_RENDER:-}" ] || "$MCTRACK" detect "$d/sim/images" --dictionary DICT_4X4_50 \
       --marker-size 0.02 $flags --threads "$THREADS" --out "$d/$mode.jsonl" --overwrite 2> /dev/null
     # The mapper's defaults, and frame sets dropped unless their rotation is known to ~1 deg
