@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "capture/sim/renderer.h"
 #include "capture/sim/scene.h"
@@ -245,6 +246,53 @@ TEST(MarkerModelFit, SimulatedRigMarkersKeepTheirSizeUnderBlur) {
     EXPECT_LE(std::abs(ms), 0.15) << ch.name;
     EXPECT_LE(std::sqrt(m.sq / m.found), 0.07) << ch.name;
   }
+}
+
+}  // namespace
+}  // namespace mct
+
+namespace mct {
+namespace {
+
+// A real photo (OpenCV's tutorial, ../shared/data/opencv-aruco-photos: six 6X6_250 markers of
+// 25-45 px, JPEG): the model fits every marker (none declined) and its corners stay within a
+// fraction of a pixel of the edge lines'. The camera sharpened it: one Gaussian fits at its
+// lower bound (0.2 px) and 7-10 grey RMS; with psf_shape the narrow Gaussian's weight comes out
+// above 1 (the wide one's negative: an unsharp mask) and the residual drops to 5-7 grey.
+TEST(MarkerModelFit, RealPhotoMarkersAreFittedAndItsSharpeningSeen) {
+  const cv::Mat img = cv::imread(MCT_SHARED_DATA "/opencv-aruco-photos/singlemarkersoriginal.jpg",
+                                 cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(img.empty());
+  MarkerDetectorOptions o;
+  o.dictionary = "DICT_6X6_250";
+  auto edge = MarkerDetector::Create(o);
+  o.model_fit = true;
+  auto model = MarkerDetector::Create(o);
+  ASSERT_TRUE(edge.ok() && model.ok());
+  const auto e = (*edge)->Detect(img), m = (*model)->Detect(img);
+  ASSERT_EQ(e.size(), 6u);
+  ASSERT_EQ(m.size(), e.size());
+  const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("DICT_6X6_250"));
+  MarkerModelFitScratch sc;
+  MarkerModelFitOptions shaped;
+  shaped.psf_shape = true;
+  double worst = 0.0;
+  for (size_t k = 0; k < e.size(); ++k) {
+    ASSERT_EQ(m[k].id, e[k].id);
+    for (int i = 0; i < 4; ++i) worst = std::max(worst, (m[k].corners[i] - e[k].corners[i]).norm());
+    auto c1 = e[k].corners, c2 = e[k].corners;
+    MarkerModelFitSummary one, two;
+    EXPECT_TRUE(FitMarkerModel(img, nullptr, bits[e[k].id], nullptr, {}, &sc, &c1, &one));
+    EXPECT_TRUE(FitMarkerModel(img, nullptr, bits[e[k].id], nullptr, shaped, &sc, &c2, &two));
+    std::printf(
+        "id %d: one Gaussian sigma %.2f px, rms %.1f; shaped sigma %.2f, narrow weight "
+        "%.2f, rms %.1f; corner 0 moved %.3f px from the edge lines\n",
+        e[k].id, one.sigma_px, one.rms, two.sigma_px, two.narrow_weight, two.rms,
+        (m[k].corners[0] - e[k].corners[0]).norm());
+    EXPECT_LT(two.rms, one.rms) << e[k].id;
+    EXPECT_GT(two.narrow_weight, 1.0) << e[k].id;
+  }
+  EXPECT_LT(worst, 0.5);
 }
 
 }  // namespace
