@@ -357,6 +357,38 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
   return s;
 }
 
+// The region: the quad with the fitted quiet zone and the widest blur's reach; false if it
+// leaves the image.
+bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
+              const MarkerBits& bits, const MarkerModelFitOptions& o, Grid* out) {
+  const Eigen::Matrix3d M0 = ModuleFromPixel(start, bits.n);
+  const Eigen::Matrix3d P0 = M0.inverse();
+  const double q_fit = 0.5 * o.quiet_zone_modules;
+  double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
+  const int N = bits.n + 2;
+  for (const Eigen::Vector2d& m :
+       {Eigen::Vector2d(-q_fit, -q_fit), Eigen::Vector2d(N + q_fit, -q_fit),
+        Eigen::Vector2d(N + q_fit, N + q_fit), Eigen::Vector2d(-q_fit, N + q_fit)}) {
+    const Eigen::Vector3d p = P0 * Eigen::Vector3d(m.x(), m.y(), 1.0);
+    if (!(p.z() > 0 || p.z() < 0)) return false;
+    xmin = std::min(xmin, p.x() / p.z());
+    xmax = std::max(xmax, p.x() / p.z());
+    ymin = std::min(ymin, p.y() / p.z());
+    ymax = std::max(ymax, p.y() / p.z());
+  }
+  const double pad = 3.5 * o.max_sigma_px + o.max_shift_px + 2.0;
+  Grid& g = *out;
+  g.n = bits.n;
+  g.components = o.psf_shape ? 2 : 1;
+  g.kappa[1] = o.psf_narrow;
+  g.x0 = static_cast<int>(std::floor(xmin - pad));
+  g.y0 = static_cast<int>(std::floor(ymin - pad));
+  g.w = static_cast<int>(std::ceil(xmax + pad)) - g.x0 + 1;
+  g.h = static_cast<int>(std::ceil(ymax + pad)) - g.y0 + 1;
+  if (g.x0 < 0 || g.y0 < 0 || g.x0 + g.w > gray.cols || g.y0 + g.h > gray.rows) return false;
+  return g.w <= 400 && g.h <= 400;  // larger markers: the edge lines suffice
+}
+
 }  // namespace model_fit_internal
 
 using namespace model_fit_internal;
@@ -384,33 +416,10 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
                     std::array<Eigen::Vector2d, 4>* corners, MarkerModelFitSummary* summary) {
   if (bits.n <= 0 || gray.type() != CV_8UC1) return false;
   const std::array<Eigen::Vector2d, 4> start = *corners;
-  // The region: the quad with the fitted quiet zone and the widest blur's reach.
-  const Eigen::Matrix3d M0 = ModuleFromPixel(start, bits.n);
-  const Eigen::Matrix3d P0 = M0.inverse();
-  const double q_fit = 0.5 * o.quiet_zone_modules;
-  double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
-  const int N = bits.n + 2;
-  for (const Eigen::Vector2d& m :
-       {Eigen::Vector2d(-q_fit, -q_fit), Eigen::Vector2d(N + q_fit, -q_fit),
-        Eigen::Vector2d(N + q_fit, N + q_fit), Eigen::Vector2d(-q_fit, N + q_fit)}) {
-    const Eigen::Vector3d p = P0 * Eigen::Vector3d(m.x(), m.y(), 1.0);
-    if (!(p.z() > 0 || p.z() < 0)) return false;
-    xmin = std::min(xmin, p.x() / p.z());
-    xmax = std::max(xmax, p.x() / p.z());
-    ymin = std::min(ymin, p.y() / p.z());
-    ymax = std::max(ymax, p.y() / p.z());
-  }
-  const double pad = 3.5 * o.max_sigma_px + o.max_shift_px + 2.0;
   Grid g;
-  g.n = bits.n;
-  g.components = o.psf_shape ? 2 : 1;
-  g.kappa[1] = o.psf_narrow;
-  g.x0 = static_cast<int>(std::floor(xmin - pad));
-  g.y0 = static_cast<int>(std::floor(ymin - pad));
-  g.w = static_cast<int>(std::ceil(xmax + pad)) - g.x0 + 1;
-  g.h = static_cast<int>(std::ceil(ymax + pad)) - g.y0 + 1;
-  if (g.x0 < 0 || g.y0 < 0 || g.x0 + g.w > gray.cols || g.y0 + g.h > gray.rows) return false;
-  if (g.w > 400 || g.h > 400) return false;  // large markers: the edge lines suffice
+  if (!RegionOf(gray, start, bits, o, &g)) return false;
+  const double q_fit = 0.5 * o.quiet_zone_modules;
+  const int N = bits.n + 2;
   const int pix = g.w * g.h;
   int nx = 0;
   if (!IdealNodes(camera, g, &sc->nodes, &nx)) return false;
