@@ -234,6 +234,9 @@ TEST(MarkerModelFit, SimulatedRigMarkersKeepTheirSizeUnderBlur) {
         ScoreSizes(view, (*model)->Detect(view.image, camera), &m);
       }
     ASSERT_GT(m.found, 20) << ch.name;
+    // Every marker is fitted: a decline keeps edge-line corners, which would pass unseen here.
+    EXPECT_LE((*model)->model_fits_declined(), (*model)->model_fits() / 50) << ch.name;
+    EXPECT_GE((*model)->model_fits(), m.found) << ch.name;
     const double es = 100 * e.size / std::max(1, e.found), ms = 100 * m.size / m.found;
     std::printf(
         "%s: edge lines %d markers, size %+.3f %%, RMS %.3f px; model fit %d, %+.3f %%, "

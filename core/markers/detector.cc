@@ -448,6 +448,9 @@ bool MarkerDetector::RefinePredicted(const cv::Mat& gray, const Camera* camera, 
   return true;
 }
 
+int MarkerDetector::model_fits() const { return impl_->model_fits; }
+int MarkerDetector::model_fits_declined() const { return impl_->model_fit_failures; }
+
 int MarkerDetector::edge_line_fallbacks() const { return impl_->edge_fallbacks; }
 int MarkerDetector::overlaps_merged() const { return impl_->overlaps_merged; }
 int MarkerDetector::unverified_dropped() const { return impl_->unverified; }

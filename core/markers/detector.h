@@ -136,6 +136,10 @@ class MarkerDetector {
   // Of those, the ones that verified only within OpenCV's own decoding allowance (more than 1
   // module off at the fitted corners; RescueVerifies).
   int rescued_within_allowance() const;
+  // Detections (since Create) whose corners came from the whole-marker fit (model_fit), and
+  // those whose fit declined (they kept their edge-line corners).
+  int model_fits() const;
+  int model_fits_declined() const;
   // The OpenCV 4.6 parameters detectMarkers runs with (the full frame's), and OpenCV's decoding
   // allowance as module counts (border errors, correctable inner ones): for diagnostics that
   // replay the pipeline (bench/bench_recall_stages.cc).
