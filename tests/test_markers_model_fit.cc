@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <functional>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -171,6 +172,24 @@ TEST(MarkerModelFit, DeclinesWithoutTouchingTheCorners) {
   const auto edge_before = edge;
   EXPECT_FALSE(FitMarkerModel(blank, nullptr, bits[3], nullptr, {}, &sc, &edge));
   EXPECT_EQ(edge, edge_before);
+  // Degenerate quads (a hostile or broken caller): collinear, NaN, a bow tie, a point.
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& q : std::vector<std::array<Eigen::Vector2d, 4>>{
+           {Eigen::Vector2d(30, 30), Eigen::Vector2d(40, 40), Eigen::Vector2d(50, 50),
+            Eigen::Vector2d(35, 35)},
+           {Eigen::Vector2d(nan, 30), Eigen::Vector2d(50, 30), Eigen::Vector2d(50, 50),
+            Eigen::Vector2d(30, 50)},
+           {Eigen::Vector2d(30, 30), Eigen::Vector2d(50, 50), Eigen::Vector2d(50, 30),
+            Eigen::Vector2d(30, 50)},
+           {Eigen::Vector2d(40, 40), Eigen::Vector2d(40, 40), Eigen::Vector2d(40, 40),
+            Eigen::Vector2d(40, 40)}}) {
+    auto d = q;
+    if (FitMarkerModel(blank, nullptr, bits[3], nullptr, {}, &sc, &d))
+      for (const auto& p : d) EXPECT_TRUE(p.allFinite());
+    else
+      for (int i = 0; i < 4; ++i)
+        EXPECT_TRUE(d[i] == q[i] || (std::isnan(q[i].x()) && std::isnan(d[i].x())));
+  }
 }
 
 // Mean relative side-length error (the scale a recalibration inherits) of the detections matched

@@ -3,7 +3,8 @@
 // blurred by the Gaussian and averaged back to pixels, so pixel integration is exact and sigma is
 // the optics' blur alone. Levels enter linearly and are solved in closed form at every step
 // (variable projection); corners and sigma by Levenberg-Marquardt with analytic coverage
-// derivatives (blurred like the coverage) and a numerical one for sigma.
+// derivatives (blurred like the coverage) and a numerical one for sigma, first on the pixel grid,
+// then on sub-pixels. psf_shape adds a second Gaussian, one more linear level.
 #include "core/markers/model_fit.h"
 
 #include <algorithm>
@@ -114,9 +115,10 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
       const double x = row[2 * i], y = row[2 * i + 1];
       const Eigen::Vector3d q = M * Eigen::Vector3d(x, y, 1.0);
       const double U = q.x() / q.z(), V = q.y() / q.z();
-      double gu, gv;
+      double gu = 0.0, gv = 0.0;
       const int idx = k * sw + i;
-      cov[idx] = Coverage(bits, U, V, h, &gu, &gv);
+      // Far outside (or past the horizon of a degenerate trial step): the quiet zone's white.
+      cov[idx] = std::abs(U) < 1e4 && std::abs(V) < 1e4 ? Coverage(bits, U, V, h, &gu, &gv) : 1.0f;
       if (!derivs || (gu == 0.0 && gv == 0.0)) {
         if (derivs)
           for (int j = 0; j < 8; ++j) cov[(1 + j) * sub + idx] = 0.0f;
@@ -366,16 +368,22 @@ bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
   const double q_fit = 0.5 * o.quiet_zone_modules;
   double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
   const int N = bits.n + 2;
+  int positive = 0;
   for (const Eigen::Vector2d& m :
        {Eigen::Vector2d(-q_fit, -q_fit), Eigen::Vector2d(N + q_fit, -q_fit),
         Eigen::Vector2d(N + q_fit, N + q_fit), Eigen::Vector2d(-q_fit, N + q_fit)}) {
     const Eigen::Vector3d p = P0 * Eigen::Vector3d(m.x(), m.y(), 1.0);
     if (!(p.z() > 0 || p.z() < 0)) return false;
+    positive += p.z() > 0;
     xmin = std::min(xmin, p.x() / p.z());
     xmax = std::max(xmax, p.x() / p.z());
     ymin = std::min(ymin, p.y() / p.z());
     ymax = std::max(ymax, p.y() / p.z());
   }
+  // The plane's horizon through the region (a degenerate quad): no homography to fit.
+  if (positive != 0 && positive != 4) return false;
+  if (!(std::isfinite(xmin) && std::isfinite(xmax) && std::isfinite(ymin) && std::isfinite(ymax)))
+    return false;
   const double pad = 3.5 * o.max_sigma_px + o.max_shift_px + 2.0;
   Grid& g = *out;
   g.n = bits.n;
