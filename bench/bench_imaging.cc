@@ -98,6 +98,7 @@ std::vector<Variant> Variants() {
       {"noise 6", [](R* r) { r->noise_sigma = 6.0; }},
       {"JPEG 80", [](R* r) { r->jpeg_quality = 80; }},
       {"Bayer demosaic", [](R* r) { r->bayer = true; }},
+      {"sharpen 1 (unsharp mask, 1 px)", [](R* r) { r->sharpen = 1.0; }},
       {"webcam: Bayer, gamma 2.2, JPEG 80, sigma 1.2",
        [](R* r) { r->bayer = true, r->gamma = 2.2, r->jpeg_quality = 80, r->blur_sigma_px = 1.2; }},
       {"defocus r 2 + motion 2 px + gamma 1.8",

@@ -253,6 +253,7 @@ TEST_F(SimSceneFile, RoundTripEveryPreset) {
     s.render.bayer = true;
     s.render.jpeg_quality = 80;
     s.render.motion_blur_deg = -30;
+    s.render.sharpen = 0.75;
     const std::string p = Path(name + ".yaml");
     ASSERT_TRUE(WriteScene(p, s).ok());
     const auto back = ReadScene(p);
@@ -263,6 +264,7 @@ TEST_F(SimSceneFile, RoundTripEveryPreset) {
     EXPECT_TRUE(back->render.bayer);
     EXPECT_EQ(back->render.jpeg_quality, 80);
     EXPECT_EQ(back->render.motion_blur_deg, -30);
+    EXPECT_EQ(back->render.sharpen, 0.75);
   }
   // No temp files left behind.
   for (const auto& e : std::filesystem::directory_iterator(dir_))

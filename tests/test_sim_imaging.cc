@@ -82,6 +82,10 @@ TEST(SimImaging, FlatFieldsKeepTheirLevel) {
   out = ApplyImagingChain(Flat(140), o, 1);
   EXPECT_NEAR(cv::mean(out)[0], 140, 1.0);
   o.jpeg_quality = 0;
+  o.sharpen = 1.0;  // a flat field stays flat
+  out = ApplyImagingChain(Flat(140), o, 1);
+  EXPECT_NEAR(cv::mean(out)[0], 140, 0.5);
+  o.sharpen = 0.0;
   o.vignetting = 0.5;  // the corners lose half the light, the centre none
   out = ApplyImagingChain(Flat(200), o, 1);
   EXPECT_NEAR(out.at<uint8_t>(0, 0), 100, 1);
@@ -121,6 +125,15 @@ TEST(SimImaging, SymmetricStepsStayPutAndGammaMovesTheCrossingIntoTheDark) {
   EXPECT_NEAR(Crossing(ApplyImagingChain(step, o, 1), 32), edge, 0.03);
   o.bayer = true;
   EXPECT_NEAR(Crossing(ApplyImagingChain(step, o, 1), 32), edge, 0.1);
+  // The unsharp mask keeps a symmetric step's crossing and overshoots beside it.
+  o = RenderOptions();
+  o.noise_sigma = 0.0;
+  o.blur_sigma_px = 1.0;
+  o.sharpen = 1.0;
+  const cv::Mat sharp = ApplyImagingChain(step, o, 1);
+  EXPECT_NEAR(Crossing(sharp, 32), edge, 0.03);
+  EXPECT_LT(sharp.at<uint8_t>(32, 46), 25);   // darker than the print's 25 just inside
+  EXPECT_GT(sharp.at<uint8_t>(32, 49), 225);  // brighter than its 225 just outside
   o = RenderOptions();
   o.noise_sigma = 0.0;
   o.blur_sigma_px = 1.0;
@@ -185,6 +198,9 @@ TEST(SimImaging, DefaultsKeepTheFastPath) {
   EXPECT_FALSE(DefaultImagingChain(o));
   o = RenderOptions();
   o.jpeg_quality = 90;
+  EXPECT_FALSE(DefaultImagingChain(o));
+  o = RenderOptions();
+  o.sharpen = 0.5;
   EXPECT_FALSE(DefaultImagingChain(o));
   std::string why;
   o.shoulder = 0.6;

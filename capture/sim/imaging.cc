@@ -93,7 +93,8 @@ void JpegRoundTrip(int quality, cv::Mat* img) {
 
 bool DefaultImagingChain(const RenderOptions& o) {
   return o.defocus_radius_px == 0.0 && o.motion_blur_px == 0.0 && o.gamma == 1.0 &&
-         o.shoulder == 0.0 && o.vignetting == 0.0 && !o.bayer && o.jpeg_quality == 0;
+         o.shoulder == 0.0 && o.vignetting == 0.0 && !o.bayer && o.jpeg_quality == 0 &&
+         o.sharpen == 0.0;
 }
 
 cv::Mat DiscKernel(double radius_px) {
@@ -169,6 +170,11 @@ cv::Mat ApplyImagingChain(const cv::Mat& radiance, const RenderOptions& opt, uin
       for (int c = 0; c < img.cols; ++c)
         row[c] = static_cast<float>(ToneCurve(row[c], opt.gamma, opt.shoulder));
     }
+  }
+  if (opt.sharpen > 0.0) {  // the ISP's unsharp mask, on the recorded (tone-mapped) values
+    cv::Mat smooth;
+    cv::GaussianBlur(img, smooth, cv::Size(0, 0), 1.0, 1.0, cv::BORDER_REFLECT);
+    img += opt.sharpen * (img - smooth);
   }
   cv::Mat out;
   img.convertTo(out, CV_8U);  // rounds and saturates

@@ -18,7 +18,8 @@ bool DefaultImagingChain(const RenderOptions& opt);
 
 // The full chain, in physical order: vignetting, PSFs (Gaussian, disc, motion) in linear float,
 // the sensor's Gaussian noise (seeded), the Bayer mosaic with raw channel gains and OpenCV's
-// bilinear demosaic back to grey, the tone curve (gamma, soft shoulder), 8-bit rounding, JPEG.
+// bilinear demosaic back to grey, the tone curve (gamma, soft shoulder), the unsharp mask,
+// 8-bit rounding, JPEG.
 cv::Mat ApplyImagingChain(const cv::Mat& radiance, const RenderOptions& opt, uint64_t seed);
 
 // The defocus disc (pillbox, area-sampled edge) and the linear motion kernel, normalised to sum 1.

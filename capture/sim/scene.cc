@@ -59,6 +59,7 @@ bool RenderOptions::Check(std::string* why) const {
   if (!(shoulder >= 0.0 && shoulder <= 0.5)) return fail("shoulder must be in [0, 0.5]");
   if (!(vignetting >= 0.0 && vignetting <= 0.8)) return fail("vignetting must be in [0, 0.8]");
   if (jpeg_quality < 0 || jpeg_quality > 100) return fail("jpeg_quality must be in 0..100");
+  if (!(sharpen >= 0.0 && sharpen <= 3.0)) return fail("sharpen must be in [0, 3]");
   return true;
 }
 

@@ -51,6 +51,9 @@ struct RenderOptions {
   double vignetting = 0.0;         // relative illumination lost at the image corners (0..0.8)
   bool bayer = false;              // RGGB colour sensor: mosaic, bilinear demosaic, luma
   int jpeg_quality = 0;            // 0: lossless; 1..100: baseline JPEG's DCT quantisation
+  // The ISP's unsharp mask after the tone curve: y = x + sharpen (x - G_1px * x) (0: none; the
+  // cameras' 0.5-1.5 steepens edges and rings beside them).
+  double sharpen = 0.0;
   bool Check(std::string* why = nullptr) const;
 };
 

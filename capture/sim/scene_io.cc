@@ -69,21 +69,22 @@ class SceneReader {
 };
 
 Status SceneReader::Render(const YAML::Node& n, const std::string& key, RenderOptions* o) const {
-  MCT_TRY(b_.Map(
-      n, key,
-      {b_.Integer("supersample", &o->supersample, 1, 16),
-       b_.Number("blur_sigma_px", &o->blur_sigma_px, Range::Closed(0, 10), "px"),
-       b_.Number("noise_sigma", &o->noise_sigma, Range::Closed(0, 100), "grey levels"),
-       b_.Integer("black", &o->black, 0, 255), b_.Integer("white", &o->white, 0, 255),
-       b_.Number("margin", &o->margin, Range::Closed(0, 2), "of the marker side"),
-       b_.Integer("background_texture", &o->background_texture, 0, 1),
-       b_.Number("defocus_radius_px", &o->defocus_radius_px, Range::Closed(0, 10), "px"),
-       b_.Number("motion_blur_px", &o->motion_blur_px, Range::Closed(0, 20), "px"),
-       b_.Number("motion_blur_deg", &o->motion_blur_deg, Range::Closed(-360, 360), "deg"),
-       b_.Number("gamma", &o->gamma, Range::Closed(0.2, 5)),
-       b_.Number("shoulder", &o->shoulder, Range::Closed(0, 0.5), "of the range"),
-       b_.Number("vignetting", &o->vignetting, Range::Closed(0, 0.8)),
-       b_.Boolean("bayer", &o->bayer), b_.Integer("jpeg_quality", &o->jpeg_quality, 0, 100)}));
+  MCT_TRY(
+      b_.Map(n, key,
+             {b_.Integer("supersample", &o->supersample, 1, 16),
+              b_.Number("blur_sigma_px", &o->blur_sigma_px, Range::Closed(0, 10), "px"),
+              b_.Number("noise_sigma", &o->noise_sigma, Range::Closed(0, 100), "grey levels"),
+              b_.Integer("black", &o->black, 0, 255), b_.Integer("white", &o->white, 0, 255),
+              b_.Number("margin", &o->margin, Range::Closed(0, 2), "of the marker side"),
+              b_.Integer("background_texture", &o->background_texture, 0, 1),
+              b_.Number("defocus_radius_px", &o->defocus_radius_px, Range::Closed(0, 10), "px"),
+              b_.Number("motion_blur_px", &o->motion_blur_px, Range::Closed(0, 20), "px"),
+              b_.Number("motion_blur_deg", &o->motion_blur_deg, Range::Closed(-360, 360), "deg"),
+              b_.Number("gamma", &o->gamma, Range::Closed(0.2, 5)),
+              b_.Number("shoulder", &o->shoulder, Range::Closed(0, 0.5), "of the range"),
+              b_.Number("vignetting", &o->vignetting, Range::Closed(0, 0.8)),
+              b_.Boolean("bayer", &o->bayer), b_.Integer("jpeg_quality", &o->jpeg_quality, 0, 100),
+              b_.Number("sharpen", &o->sharpen, Range::Closed(0, 3))}));
   std::string why;
   if (!o->Check(&why)) return b_.Fail(n, key, why);
   return OkStatus();
@@ -281,7 +282,8 @@ std::string EmitScene(const Scene& s) {
   e << YAML::Key << "shoulder" << YAML::Value << r.shoulder;
   e << YAML::Key << "vignetting" << YAML::Value << r.vignetting;
   e << YAML::Key << "bayer" << YAML::Value << r.bayer;
-  e << YAML::Key << "jpeg_quality" << YAML::Value << r.jpeg_quality << YAML::EndMap;
+  e << YAML::Key << "jpeg_quality" << YAML::Value << r.jpeg_quality;
+  e << YAML::Key << "sharpen" << YAML::Value << r.sharpen << YAML::EndMap;
   e << YAML::Key << "cameras" << YAML::Value << YAML::BeginSeq;
   for (const auto& c : s.cameras) {
     e << YAML::BeginMap;
