@@ -41,9 +41,8 @@ struct CertificateOptions {
   // own fit cannot see an error that moves or scales its marker as a whole, so corners far more
   // precise than that (the whole-marker model fit's ~0.02 px on sharp renders) would fail a
   // calibration that meets its targets for a few hundredths of a pixel of such error (measured:
-  // supersample 8, 0.034 % / 0.63 mm, a camera at 0.079 px over its 0.018 px noise). The same
-  // floor as MultiObjectOptions::min_corner_noise_px; 0: none.
-  double min_noise_px = 0.05;
+  // supersample 8, 0.034 % / 0.63 mm, a camera at 0.079 px over its 0.018 px noise). 0: none.
+  double min_noise_px = kCornerNoiseFloorPx;
   // Held-out over fit RMS per camera / marker. With an exact model both estimate the same noise
   // (the ratio's sampling spread is a few % at the held-out counts here), so a ratio above 1 is
   // the error of the map and rig where they were not fitted.

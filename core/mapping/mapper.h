@@ -15,6 +15,12 @@
 #include "core/markers/detection.h"
 
 namespace mct {
+
+// The smallest corner noise (px, 2-D RMS per corner) a recording's own estimate is taken as:
+// per-detection fits cannot see errors that move or scale a whole marker, so estimates below
+// this (exact corners, very precise ones) are not what a bundle adjustment meets. Shared by the
+// certificate's judgement and the grouping of objects.
+constexpr double kCornerNoiseFloorPx = 0.05;
 namespace mapping {
 struct HypothesisSet;
 struct BuiltHypotheses;

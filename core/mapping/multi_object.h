@@ -48,7 +48,7 @@ struct RigidityOptions {
   double distance_mad_m = 0.01;
   double depth_fraction = 0.02;
   double rotation_noise_factor = 3.0;
-  double min_corner_noise_px = 0.05;  // floor of the estimated corner noise (exact corners)
+  double min_corner_noise_px = kCornerNoiseFloorPx;  // floor of the estimated corner noise
   // Detections and pairs measured on this many threads, each alone (MapperOptions'; 0: one per
   // core): the same pairs for every count.
   int geometry_threads = 0;

@@ -21,6 +21,11 @@ namespace model_fit_internal {  // named: the unity build shares anonymous names
 constexpr int kParams = 9;            // 8 corner coordinates, sigma
 constexpr int kPlanes = 10;           // coverage, its 8 corner derivatives, (after blur) sigma's
 constexpr double kCornerStep = 1e-3;  // px, for the homography's derivatives
+constexpr int kMaxLevels = 3;         // black and up to two contrasts
+// Fixed capacity, dynamic size: the normal equations need no heap.
+using MatN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kParams + kMaxLevels,
+                           kParams + kMaxLevels>;
+using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kParams + kMaxLevels, 1>;
 
 struct Grid {
   int x0 = 0, y0 = 0, w = 0, h = 0;  // pixels
@@ -188,13 +193,13 @@ double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
     ++used;
   }
   const int n = L->n;
-  Eigen::MatrixXd An = A.topLeftCorner(n, n);
-  Eigen::LDLT<Eigen::MatrixXd> ldlt(An);
+  const MatN An = A.topLeftCorner(n, n);
+  Eigen::LDLT<MatN> ldlt(An);
   if (used < 8 || ldlt.info() != Eigen::Success || !(ldlt.rcond() > 1e-12)) {
     *L = Levels();
     return 1e300;
   }
-  const Eigen::VectorXd x = ldlt.solve(b.head(n));
+  const VecN x = ldlt.solve(b.head(n));
   for (int k = 0; k < n; ++k) L->v[k] = x(k);
   double ssr = 0;
   for (int i = 0; i < pix; ++i) {
@@ -288,9 +293,9 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     // Kaufman's variable projection: the Jacobian's columns without their part along the levels'
     // basis {1, A_k}, which the closed-form levels absorb (without it the blur's column, much of
     // which is a contrast change, steps ~4x too short).
-    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(nt, nt);
-    Eigen::VectorXd Gr = Eigen::VectorXd::Zero(nt);
-    Eigen::VectorXd J(nt);
+    MatN G = MatN::Zero(nt, nt);
+    VecN Gr = VecN::Zero(nt);
+    VecN J(nt);
     for (int i = 0; i < pix; ++i) {
       if (!sc->used[i]) continue;
       for (int j = 0; j < kParams; ++j) {
@@ -308,8 +313,8 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     }
     G = G.selfadjointView<Eigen::Lower>();
     // Schur complement of the levels' block: the projected normal equations.
-    const Eigen::MatrixXd Gll_inv = G.bottomRightCorner(nl, nl).inverse();
-    const Eigen::MatrixXd Gpl = G.topRightCorner(kParams, nl);
+    const MatN Gll_inv = G.bottomRightCorner(nl, nl).inverse();
+    const MatN Gpl = G.topRightCorner(kParams, nl);
     const Eigen::Matrix<double, kParams, kParams> JtJ =
         G.topLeftCorner(kParams, kParams) - Gpl * Gll_inv * Gpl.transpose();
     const Eigen::Matrix<double, kParams, 1> Jtr = Gr.head(kParams) - Gpl * Gll_inv * Gr.tail(nl);
@@ -347,8 +352,8 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
       s.converged = true;
       break;
     }
+    // The derivatives at the accepted trial (its plane 0 is rendered the same, so L still holds).
     Render(g, bits, c, sigma, true, sc);
-    SolveLevels(*sc, g, &L);
   }
   s.sigma_px = sigma;
   s.black = L.v[0];
