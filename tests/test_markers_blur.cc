@@ -15,6 +15,7 @@
 #include "capture/sim/scene.h"
 #include "core/markers/detector.h"
 #include "core/markers/dictionary.h"
+#include "tests/support/sim_util.h"
 
 namespace mct {
 namespace {
@@ -24,29 +25,12 @@ struct BlurRecall {
   double size_error = 0.0;  // mean relative side-length error of the true detections
 };
 
-// id matched to a visible marker, all corners within 1.5 px; *relative: its size error.
-bool Matches(const sim::RenderedView& view, const MarkerObservation& o, double* relative) {
-  for (const auto& v : view.visible) {
-    if (v.id != o.id) continue;
-    double worst = 0.0, side = 0.0, measured = 0.0;
-    for (int i = 0; i < 4; ++i) {
-      worst = std::max(worst, (o.corners[i] - v.corners[i]).norm());
-      side += (v.corners[(i + 1) % 4] - v.corners[i]).norm();
-      measured += (o.corners[(i + 1) % 4] - o.corners[i]).norm();
-    }
-    if (worst > 1.5) continue;
-    *relative = (measured - side) / side;
-    return true;
-  }
-  return false;
-}
-
 void Score(const sim::RenderedView& view, const std::vector<MarkerObservation>& dets,
            BlurRecall* r) {
   r->visible += static_cast<int>(view.visible.size());
   for (const auto& o : dets) {
     double relative = 0.0;
-    if (Matches(view, o, &relative)) {
+    if (sim::testing::MatchTruth(view.visible, o, 1.5, &relative)) {
       ++r->found;
       r->size_error += relative;
     } else {

@@ -20,6 +20,7 @@
 #include "core/markers/dictionary.h"
 #include "core/markers/model_fit.h"
 #include "tests/support/markers_synth.h"
+#include "tests/support/sim_util.h"
 
 namespace mct {
 namespace {
@@ -37,20 +38,22 @@ struct Both {
 };
 
 Both Measure(const MarkerDetector& det, const Cell& c, int views,
-             const MarkerModelFitOptions& mo = {}) {
-  const int dict_id = *DictionaryIdFromName("4X4_50");
+             const MarkerModelFitOptions& mo = {}, const std::string& dictionary = "4X4_50",
+             bool inverted = false) {
+  const int dict_id = *DictionaryIdFromName(dictionary);
   const std::vector<MarkerBits> bits = DictionaryBits(dict_id);
   std::mt19937_64 rng(static_cast<uint64_t>(100 * c.sigma + c.side_px + 7 * c.tilt_deg));
   std::uniform_real_distribution<double> u(0.0, 1.0);
   test::SynthOptions so;
   so.width = so.height = 100;
   so.blur_sigma_px = c.sigma;
+  so.inverted = inverted;
   std::vector<double> in_e, er_e, in_m, er_m;
   Both b;
   MarkerModelFitScratch sc;
   for (int v = 0; v < views; ++v) {
     test::SynthMarker m;
-    m.id = static_cast<int>(u(rng) * 50);
+    m.id = static_cast<int>(u(rng) * 50);  // every family here has at least 50 ids
     const Eigen::Vector2d centre(49.5 + u(rng), 49.5 + u(rng));
     m.corners = test::MarkerQuadAtTilt(rng, centre, c.side_px, c.tilt_deg);
     const cv::Mat img = RenderSynthMarkers(dict_id, {m}, so, 9000 + v);
@@ -135,6 +138,38 @@ TEST(MarkerModelFit, ThePsfShapeRemovesThePeakedBlursBias) {
     }
 }
 
+// Other families and an inverted print, not what the model was developed on: 6X6_250 (8
+// modules across: 2.5 px at 20 px), AprilTag 36h11 (its 1-module border and 6x6 bits) and
+// inverted 4X4_50 (white border on a dark margin: the contrast's sign), blur 1.1 px. Measured
+// 2026-12-25 (cells with >= 8 found): model -0.0011..+0.0026 px, RMS 0.009-0.014; edge lines
+// -0.030..+0.006 px, RMS 0.020-0.058. The 20 px, 50 deg views are rarely found (1-2 of 16).
+TEST(MarkerModelFit, OtherFamiliesAndInvertedPrintsAreUnbiasedToo) {
+  struct Family {
+    const char* dictionary;
+    bool inverted;
+  };
+  for (const Family f :
+       {Family{"6X6_250", false}, Family{"APRILTAG_36h11", false}, Family{"4X4_50", true}}) {
+    MarkerDetectorOptions o;
+    o.dictionary = f.dictionary;
+    o.inverted = f.inverted;
+    auto det = MarkerDetector::Create(o);
+    ASSERT_TRUE(det.ok());
+    for (const double side : {20.0, 30.0})
+      for (const double tilt : {0.0, 50.0}) {
+        const Both b = Measure(**det, Cell{1.1, side, tilt}, 16, {}, f.dictionary, f.inverted);
+        std::printf("%s%s %4.0f %4.0f | %2d %2d | %+.4f %.4f | %+.4f %.4f | %.3f\n", f.dictionary,
+                    f.inverted ? " inverted" : "", side, tilt, b.edge.markers, b.fitted,
+                    b.edge.mean_inward_px, b.edge.rms_px, b.model.mean_inward_px, b.model.rms_px,
+                    b.sigma);
+        if (b.fitted < 8) continue;
+        EXPECT_GE(b.fitted, b.edge.markers - 1) << f.dictionary << " " << side << " " << tilt;
+        EXPECT_LE(std::abs(b.model.mean_inward_px), 0.008) << f.dictionary << " " << side;
+        EXPECT_LE(b.model.rms_px, 0.035) << f.dictionary << " " << side << " " << tilt;
+      }
+  }
+}
+
 TEST(MarkerModelFit, OptionsAreChecked) {
   MarkerModelFitOptions o;
   std::string why;
@@ -200,21 +235,13 @@ struct SizeError {
 };
 void ScoreSizes(const sim::RenderedView& view, const std::vector<MarkerObservation>& dets,
                 SizeError* e) {
-  for (const auto& o : dets)
-    for (const auto& v : view.visible) {
-      if (v.id != o.id) continue;
-      double worst = 0.0, side = 0.0, measured = 0.0, sq = 0.0;
-      for (int i = 0; i < 4; ++i) {
-        worst = std::max(worst, (o.corners[i] - v.corners[i]).norm());
-        sq += (o.corners[i] - v.corners[i]).squaredNorm();
-        side += (v.corners[(i + 1) % 4] - v.corners[i]).norm();
-        measured += (o.corners[(i + 1) % 4] - o.corners[i]).norm();
-      }
-      if (worst > 1.5) continue;
-      ++e->found;
-      e->size += (measured - side) / side;
-      e->sq += sq / 4;
-    }
+  for (const auto& o : dets) {
+    double relative = 0.0, sq = 0.0;
+    if (!sim::testing::MatchTruth(view.visible, o, 1.5, &relative, &sq)) continue;
+    ++e->found;
+    e->size += relative;
+    e->sq += sq;
+  }
 }
 
 // The paper replica at 1.3 m (4 cm markers, 12-20 px) through the simulator's own chain (a

@@ -5,6 +5,25 @@
 
 namespace mct::sim::testing {
 
+bool MatchTruth(const std::vector<MarkerObservation>& visible, const MarkerObservation& o,
+                double max_px, double* relative_size, double* mean_sq_px) {
+  for (const auto& v : visible) {
+    if (v.id != o.id) continue;
+    double worst = 0.0, side = 0.0, measured = 0.0, sq = 0.0;
+    for (int i = 0; i < 4; ++i) {
+      worst = std::max(worst, (o.corners[i] - v.corners[i]).norm());
+      sq += (o.corners[i] - v.corners[i]).squaredNorm();
+      side += (v.corners[(i + 1) % 4] - v.corners[i]).norm();
+      measured += (o.corners[(i + 1) % 4] - o.corners[i]).norm();
+    }
+    if (worst > max_px) continue;
+    *relative_size = (measured - side) / side;
+    if (mean_sq_px) *mean_sq_px = sq / 4;
+    return true;
+  }
+  return false;
+}
+
 double MeanSidePx(const MarkerObservation& obs) {
   double sum = 0.0;
   for (int k = 0; k < 4; ++k) sum += (obs.corners[(k + 1) % 4] - obs.corners[k]).norm();

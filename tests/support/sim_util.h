@@ -12,6 +12,12 @@ namespace mct::sim::testing {
 double MeanSidePx(const MarkerObservation& obs);
 double MaxSidePx(const MarkerObservation& obs);
 
+// The truth marker of `visible` that detection o matches (same id, all four corners within
+// max_px); false if none. *relative_size: o's perimeter over the truth's, minus 1 (the scale a
+// recalibration inherits); *mean_sq_px (may be null): o's mean squared corner error.
+bool MatchTruth(const std::vector<MarkerObservation>& visible, const MarkerObservation& o,
+                double max_px, double* relative_size, double* mean_sq_px = nullptr);
+
 // One 640x480 pinhole camera at the rig origin looking down +z, no distortion, and one static
 // object whose markers are given in the camera frame (rig_from_object = identity).
 Scene SingleCameraScene(const std::vector<MarkerPlacement>& markers);
