@@ -180,7 +180,8 @@ TEST(MarkerModelFit, OptionsAreChecked) {
            [](MarkerModelFitOptions* x) { x->max_iterations = 0; },
            [](MarkerModelFitOptions* x) { x->min_sigma_px = 3.0; },
            [](MarkerModelFitOptions* x) { x->start_sigma_px = 5.0; },
-           [](MarkerModelFitOptions* x) { x->psf_narrow = 1.0; }}) {
+           [](MarkerModelFitOptions* x) { x->start_psf_width_ratio = 5.0; },
+           [](MarkerModelFitOptions* x) { x->min_psf_width_ratio = 1.0; }}) {
     MarkerModelFitOptions b;
     bad(&b);
     EXPECT_FALSE(b.Check(&why));
@@ -297,6 +298,54 @@ TEST(MarkerModelFit, SimulatedRigMarkersKeepTheirSizeUnderBlur) {
   }
 }
 
+// Sharpening (the ISP's unsharp mask, RenderOptions::sharpen, of 1 px on the recorded values)
+// gives the PSF a negative lobe that no single Gaussian has: the model fit's markers come out
+// ~0.3 % large. psf_shape fits a second Gaussian of free width and weight, which holds the
+// unsharp mask's wider negative one; the same fit must keep unsharpened markers' size too.
+TEST(MarkerModelFit, ThePsfShapeKeepsSharpenedMarkersTheirSize) {
+  struct Chain {
+    const char* name;
+    double sigma, sharpen;
+  };
+  for (const Chain ch :
+       {Chain{"sharpen 1, sigma 0.8", 0.8, 1.0}, Chain{"sharpen 0.5, sigma 1.1", 1.1, 0.5},
+        Chain{"no sharpening, sigma 0.8", 0.8, 0.0}}) {
+    auto scene = sim::MakePreset("paper-r1.3", 5);
+    ASSERT_TRUE(scene.ok());
+    scene->render.blur_sigma_px = ch.sigma;
+    scene->render.sharpen = ch.sharpen;
+    const sim::Renderer renderer(*scene);
+    MarkerDetectorOptions o;
+    o.dictionary = scene->dictionary;
+    o.rescue_clear = ch.sigma > 1.0;  // keeps markers at that blur
+    o.model_fit = true;
+    auto one = MarkerDetector::Create(o);
+    o.model.psf_shape = true;
+    auto shaped = MarkerDetector::Create(o);
+    ASSERT_TRUE(one.ok() && shaped.ok());
+    SizeError e1, e2;
+    for (int f = 0; f < 10; ++f)
+      for (size_t ci = 0; ci < scene->cameras.size(); ++ci) {
+        const sim::RenderedView view = renderer.Render(static_cast<int>(ci), f * 11);
+        const Camera* camera = &scene->cameras[ci].camera;
+        ScoreSizes(view, (*one)->Detect(view.image, camera), &e1);
+        ScoreSizes(view, (*shaped)->Detect(view.image, camera), &e2);
+      }
+    ASSERT_GT(e2.found, 40) << ch.name;
+    EXPECT_LE((*shaped)->model_fits_declined(), (*shaped)->model_fits() / 50) << ch.name;
+    const double s1 = 100 * e1.size / std::max(1, e1.found), s2 = 100 * e2.size / e2.found;
+    std::printf(
+        "%s: one Gaussian %d markers, size %+.3f %%, RMS %.3f px; psf_shape %d, %+.3f %%, "
+        "RMS %.3f px\n",
+        ch.name, e1.found, s1, std::sqrt(e1.sq / std::max(1, e1.found)), e2.found, s2,
+        std::sqrt(e2.sq / e2.found));
+    // Measured 2026-12-25 (one Gaussian / psf_shape): see docs/benchmarks.md. The bound is the
+    // one above (3 x a mean's sampling spread).
+    EXPECT_LE(std::abs(s2), 0.15) << ch.name;
+    EXPECT_LE(std::sqrt(e2.sq / e2.found), 0.07) << ch.name;
+  }
+}
+
 }  // namespace
 }  // namespace mct
 
@@ -306,8 +355,9 @@ namespace {
 // A real photo (OpenCV's tutorial, ../shared/data/opencv-aruco-photos: six 6X6_250 markers of
 // 25-45 px, JPEG): the model fits every marker (none declined) and its corners stay within a
 // fraction of a pixel of the edge lines'. The camera sharpened it: one Gaussian fits at its
-// lower bound (0.2 px) and 7-10 grey RMS; with psf_shape the narrow Gaussian's weight comes out
-// above 1 (the wide one's negative: an unsharp mask) and the residual drops to 5-7 grey.
+// lower bound (0.2 px) and 7-10 grey RMS; with psf_shape the wider of the two Gaussians comes out
+// with a negative weight (an unsharp mask; fitted 1.0-1.2x the narrower's width) and the
+// residual drops to 5-7 grey.
 TEST(MarkerModelFit, RealPhotoMarkersAreFittedAndItsSharpeningSeen) {
   const cv::Mat img = cv::imread(MCT_SHARED_DATA "/opencv-aruco-photos/singlemarkersoriginal.jpg",
                                  cv::IMREAD_GRAYSCALE);
@@ -334,12 +384,12 @@ TEST(MarkerModelFit, RealPhotoMarkersAreFittedAndItsSharpeningSeen) {
     EXPECT_TRUE(FitMarkerModel(img, nullptr, bits[e[k].id], nullptr, {}, &sc, &c1, &one));
     EXPECT_TRUE(FitMarkerModel(img, nullptr, bits[e[k].id], nullptr, shaped, &sc, &c2, &two));
     std::printf(
-        "id %d: one Gaussian sigma %.2f px, rms %.1f; shaped sigma %.2f, narrow weight "
-        "%.2f, rms %.1f; corner 0 moved %.3f px from the edge lines\n",
-        e[k].id, one.sigma_px, one.rms, two.sigma_px, two.narrow_weight, two.rms,
-        (m[k].corners[0] - e[k].corners[0]).norm());
+        "id %d: one Gaussian sigma %.2f px, rms %.1f; shaped sigma %.2f, width ratio %.2f, wide "
+        "weight %.2f, rms %.1f; corner 0 moved %.3f px from the edge lines\n",
+        e[k].id, one.sigma_px, one.rms, two.sigma_px, two.psf_width_ratio, two.psf_wide_weight,
+        two.rms, (m[k].corners[0] - e[k].corners[0]).norm());
     EXPECT_LT(two.rms, one.rms) << e[k].id;
-    EXPECT_GT(two.narrow_weight, 1.0) << e[k].id;
+    EXPECT_LT(two.psf_wide_weight, 0.0) << e[k].id;  // a negative lobe
   }
   EXPECT_LT(worst, 0.5);
 }

@@ -88,7 +88,7 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
                 "of small blurred markers, a few ms per marker (docs/benchmarks.md)");
   sub->add_flag("--model-psf-shape", o.detector.model.psf_shape,
                 "With --model-fit: fit the blur's shape too (a peaked or flat-topped PSF, e.g. "
-                "defocus), not only its width");
+                "defocus, or a camera's sharpening), not only its width; about twice the cost");
   sub->add_option("--response-gamma", a->response_gamma,
                   "The cameras' response, linear = (recorded / 255)^G, before the corners are "
                   "fitted: auto (estimated per camera from its markers' border widths, then the "

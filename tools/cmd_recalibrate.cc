@@ -407,7 +407,8 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                 "Image folders only: corners from a model of the whole marker fitted to its "
                 "pixels, as `mctrack detect --model-fit` (scale-true under blur; slower)");
   sub->add_flag("--model-psf-shape", a->model_psf_shape,
-                "Image folders only, with --model-fit: fit the blur's shape too");
+                "Image folders only, with --model-fit: fit the blur's shape too (defocus, "
+                "sharpening)");
   sub->add_option("--response-gamma", a->response_gamma,
                   "Image folders only: the cameras' response, as `mctrack detect "
                   "--response-gamma` (auto, G or G0,G1,...; default linear). Either way the "

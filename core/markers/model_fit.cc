@@ -1,169 +1,22 @@
-// Whole-marker model fit (model_fit.h). The model is rendered on a sub-pixel grid: each sub-pixel
-// is the print's white fraction over its footprint (a box in module coordinates), the grid is
-// blurred by the Gaussian and averaged back to pixels, so pixel integration is exact and sigma is
-// the optics' blur alone. Levels enter linearly and are solved in closed form at every step
-// (variable projection); corners and sigma by Levenberg-Marquardt with analytic coverage
-// derivatives (blurred like the coverage) and a numerical one for sigma, first on the pixel grid,
-// then on sub-pixels. psf_shape adds a second Gaussian, one more linear level.
+// Whole-marker model fit (model_fit.h), the solver; the model is rendered by
+// model_fit_render.cc. Levels enter linearly and are solved in closed form at every step
+// (variable projection); corners, sigma and (psf_shape) the second Gaussian's width ratio kappa
+// by Levenberg-Marquardt, first on the pixel grid, then on sub-pixels.
 #include "core/markers/model_fit.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include <Eigen/Dense>
-#include <opencv2/imgproc.hpp>
 
-#include "core/markers/edge_model.h"
+#include "core/markers/model_fit_internal.h"
 
 namespace mct {
-namespace model_fit_internal {  // named: the unity build shares anonymous namespaces
-
-constexpr int kParams = 9;            // 8 corner coordinates, sigma
-constexpr int kPlanes = 10;           // coverage, its 8 corner derivatives, (after blur) sigma's
-constexpr double kCornerStep = 1e-3;  // px, for the homography's derivatives
-constexpr int kMaxLevels = 3;         // black and up to two contrasts
+namespace model_fit_internal {
 // Fixed capacity, dynamic size: the normal equations need no heap.
 using MatN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kParams + kMaxLevels,
                            kParams + kMaxLevels>;
 using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kParams + kMaxLevels, 1>;
-
-struct Grid {
-  int x0 = 0, y0 = 0, w = 0, h = 0;  // pixels
-  int s = 2;                         // sub-pixels per pixel side
-  int n = 4;                         // bits per side
-  // Each sub-pixel's centre in ideal (undistorted) pixels, x y interleaved: the model's
-  // homography holds there, not across a distorted image.
-  const std::vector<double>* ideal = nullptr;
-  int ux0 = 0, uy0 = 0, ux1 = 0, uy1 = 0;  // bounding box of the pixels in use, [0, 1)
-  // PSF components: Gaussians of sigma x kappa[k] (kappa[0] = 1), each with its own linear level
-  // (MarkerModelFitOptions::psf_shape): their weights give the blur's shape.
-  int components = 1;
-  double kappa[2] = {1.0, 0.5};
-};
-
-Eigen::Matrix3d ModuleFromPixel(const std::array<Eigen::Vector2d, 4>& c, int n) {
-  const Eigen::Matrix3d unit_from_pixel = edge_internal::SquareToQuad(c).inverse();
-  return Eigen::DiagonalMatrix<double, 3>(n + 2.0, n + 2.0, 1.0) * unit_from_pixel;
-}
-
-// The print at module cell (iu, iv): 1 white (quiet zone, white bits), 0 border-coloured.
-inline float Cell(const MarkerBits& bits, int iu, int iv) {
-  const int N = bits.n + 2;
-  if (iu < 0 || iv < 0 || iu >= N || iv >= N) return 1.0f;
-  if (iu == 0 || iv == 0 || iu == N - 1 || iv == N - 1) return 0.0f;
-  return bits.BorderColoured(iv - 1, iu - 1) ? 0.0f : 1.0f;
-}
-
-// Weights of cells i-1, i, i+1 of a box [x - h, x + h] (h < 0.5) and their derivatives in x.
-inline void BoxWeights(double x, double h, int* i, double w[3], double dw[3]) {
-  *i = static_cast<int>(std::floor(x));
-  const double f = x - *i, inv = 0.5 / h;
-  const double l = h - f, r = f + h - 1.0;
-  w[0] = l > 0 ? l * inv : 0.0;
-  w[2] = r > 0 ? r * inv : 0.0;
-  w[1] = 1.0 - w[0] - w[2];
-  dw[0] = l > 0 ? -inv : 0.0;
-  dw[2] = r > 0 ? inv : 0.0;
-  dw[1] = -dw[0] - dw[2];
-}
-
-// White fraction of the box around (U, V) and its gradient.
-inline float Coverage(const MarkerBits& bits, double U, double V, double h, double* gu,
-                      double* gv) {
-  int iu, iv;
-  double wu[3], dwu[3], wv[3], dwv[3];
-  BoxWeights(U, h, &iu, wu, dwu);
-  BoxWeights(V, h, &iv, wv, dwv);
-  double val = 0.0;
-  *gu = *gv = 0.0;
-  for (int b = 0; b < 3; ++b) {
-    if (wv[b] == 0.0 && dwv[b] == 0.0) continue;
-    for (int a = 0; a < 3; ++a) {
-      const float c = Cell(bits, iu + a - 1, iv + b - 1);
-      if (c == 0.0f) continue;
-      val += wu[a] * wv[b];
-      *gu += dwu[a] * wv[b];
-      *gv += wu[a] * dwv[b];
-    }
-  }
-  return static_cast<float>(val);
-}
-
-// Renders the model's white fraction per pixel (plane 0 of sc->pixel) and, with derivs, its
-// derivatives in the 8 corner coordinates (planes 1-8) and sigma (plane 9).
-void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& c,
-            double sigma, bool derivs, MarkerModelFitScratch* sc) {
-  // Only the pixels in use are read: the model is rendered over their box and the blur's reach.
-  const int reach = static_cast<int>(std::ceil(3.5 * sigma)) + 1;
-  const int rx0 = std::max(0, g.ux0 - reach), ry0 = std::max(0, g.uy0 - reach);
-  const int rw = std::min(g.w, g.ux1 + reach) - rx0, rh = std::min(g.h, g.uy1 + reach) - ry0;
-  const int sw = rw * g.s, sh = rh * g.s, sub = sw * sh, pix = g.w * g.h, stride = g.w * g.s;
-  const int planes = derivs ? kPlanes : 1;
-  sc->cover.resize(static_cast<size_t>(sub) * kPlanes);
-  sc->pixel.resize(static_cast<size_t>(pix) * kPlanes * g.components);
-  const Eigen::Matrix3d M = ModuleFromPixel(c, bits.n);
-  std::array<Eigen::Matrix3d, 8> dM;
-  if (derivs)
-    for (int j = 0; j < 8; ++j) {
-      auto cj = c;
-      cj[j / 2][j % 2] += kCornerStep;
-      dM[j] = (ModuleFromPixel(cj, bits.n) - M) / kCornerStep;
-    }
-  const double side = 0.25 * ((c[1] - c[0]).norm() + (c[2] - c[1]).norm() + (c[3] - c[2]).norm() +
-                              (c[0] - c[3]).norm());
-  const double h = std::min(0.45, 0.5 / g.s * (bits.n + 2) / std::max(side, 1.0));
-  float* cov = sc->cover.data();
-  const double* ideal = g.ideal->data();
-  for (int k = 0; k < sh; ++k) {
-    const double* row = ideal + 2 * (static_cast<size_t>(ry0 * g.s + k) * stride + rx0 * g.s);
-    for (int i = 0; i < sw; ++i) {
-      const double x = row[2 * i], y = row[2 * i + 1];
-      const Eigen::Vector3d q = M * Eigen::Vector3d(x, y, 1.0);
-      const double U = q.x() / q.z(), V = q.y() / q.z();
-      double gu = 0.0, gv = 0.0;
-      const int idx = k * sw + i;
-      // Far outside (or past the horizon of a degenerate trial step): the quiet zone's white.
-      cov[idx] = std::abs(U) < 1e4 && std::abs(V) < 1e4 ? Coverage(bits, U, V, h, &gu, &gv) : 1.0f;
-      if (!derivs || (gu == 0.0 && gv == 0.0)) {
-        if (derivs)
-          for (int j = 0; j < 8; ++j) cov[(1 + j) * sub + idx] = 0.0f;
-        continue;
-      }
-      for (int j = 0; j < 8; ++j) {  // d(U, V) / d corner coordinate j, quotient rule
-        const Eigen::Vector3d dq = dM[j] * Eigen::Vector3d(x, y, 1.0);
-        const double dU = (dq.x() - U * dq.z()) / q.z(), dV = (dq.y() - V * dq.z()) / q.z();
-        cov[(1 + j) * sub + idx] = static_cast<float>(gu * dU + gv * dV);
-      }
-    }
-  }
-  const cv::Rect box(rx0, ry0, rw, rh);
-  auto blur_down = [&](int plane_in, int plane_out, double sig_px) {
-    const double sig = sig_px * g.s;
-    const int ks = 2 * static_cast<int>(std::ceil(3.5 * sig)) + 1;
-    cv::Mat in(sh, sw, CV_32F, cov + static_cast<size_t>(plane_in) * sub);
-    cv::GaussianBlur(in, sc->tmp_a, cv::Size(ks, ks), sig, sig, cv::BORDER_REPLICATE);
-    cv::Mat out =
-        cv::Mat(g.h, g.w, CV_32F, sc->pixel.data() + static_cast<size_t>(plane_out) * pix)(box);
-    if (g.s == 1)
-      sc->tmp_a.copyTo(out);
-    else
-      cv::resize(sc->tmp_a, out, out.size(), 0, 0, cv::INTER_AREA);  // in place: size, type match
-  };
-  for (int k = 0; k < g.components; ++k) {
-    const double sk = sigma * g.kappa[k];
-    for (int p = 0; p < std::min(planes, 9); ++p) blur_down(p, k * kPlanes + p, sk);
-    if (!derivs) continue;
-    // sigma: a forward difference of the blurred coverage
-    const double ds = std::max(1e-3, 0.01 * sigma);
-    const int p9 = k * kPlanes + 9, p0 = k * kPlanes;
-    blur_down(0, p9, (sigma + ds) * g.kappa[k]);
-    for (int y = ry0; y < ry0 + rh; ++y) {
-      float* d9 = sc->pixel.data() + p9 * static_cast<size_t>(pix) + y * g.w;
-      const float* d0 = sc->pixel.data() + p0 * static_cast<size_t>(pix) + y * g.w;
-      for (int x = rx0; x < rx0 + rw; ++x) d9[x] = static_cast<float>((d9[x] - d0[x]) / ds);
-    }
-  }
-}
 
 // The linear levels: black and one contrast per PSF component.
 struct Levels {
@@ -175,7 +28,7 @@ struct Levels {
       m += v[k] * sc.pixel[static_cast<size_t>(k - 1) * kPlanes * pix + i];
     return m;
   }
-  double Contrast() const { return n == 2 ? v[1] : v[1] + v[2]; }
+  double Contrast() const { return v[1]; }  // D (component 1) has no net mass
 };
 
 // Levels by least squares over the used pixels; returns the sum of squared residuals.
@@ -210,85 +63,24 @@ double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
   return ssr;
 }
 
-// Ideal pixels: K of the camera applied to the undistorted normalised point (the identity
-// without a camera).
-bool IdealFromRaw(const Camera* cam, const Eigen::Vector2d& raw, Eigen::Vector2d* ideal) {
-  if (!cam) {
-    *ideal = raw;
-    return true;
-  }
-  Eigen::Vector2d xy;
-  if (!Unproject(*cam, raw, &xy)) return false;
-  *ideal = {cam->params[0] * xy.x() + cam->params[2], cam->params[1] * xy.y() + cam->params[3]};
-  return true;
-}
-
-bool RawFromIdeal(const Camera* cam, const Eigen::Vector2d& ideal, Eigen::Vector2d* raw) {
-  if (!cam) {
-    *raw = ideal;
-    return true;
-  }
-  const Eigen::Vector3d p((ideal.x() - cam->params[2]) / cam->params[0],
-                          (ideal.y() - cam->params[3]) / cam->params[1], 1.0);
-  return Project(*cam, p, raw);
-}
-
-constexpr int kNodeStep = 2;  // px between the undistortion's nodes
-
-// The undistortion at nodes every kNodeStep px over g's region (from its top-left pixel's
-// corner); bilinear between them: its curvature over 2 px is ~1e-3 px on the rigs' lenses.
-bool IdealNodes(const Camera* cam, const Grid& g, std::vector<Eigen::Vector2d>* nodes, int* nx) {
-  *nx = g.w / kNodeStep + 2;
-  const int ny = g.h / kNodeStep + 2;
-  nodes->resize(static_cast<size_t>(*nx) * ny);
-  for (int j = 0; j < ny; ++j)
-    for (int i = 0; i < *nx; ++i)
-      if (!IdealFromRaw(cam,
-                        Eigen::Vector2d(g.x0 - 0.5 + i * kNodeStep, g.y0 - 0.5 + j * kNodeStep),
-                        &(*nodes)[j * *nx + i]))
-        return false;
-  return true;
-}
-
-// The ideal position of the point (x, y) px from the region's top-left pixel corner.
-Eigen::Vector2d IdealAt(const std::vector<Eigen::Vector2d>& nodes, int nx, double x, double y) {
-  const int ny = static_cast<int>(nodes.size()) / nx;
-  const double u = x / kNodeStep, v = y / kNodeStep;
-  const int i = std::min(static_cast<int>(u), nx - 2), j = std::min(static_cast<int>(v), ny - 2);
-  const double fx = u - i, fy = v - j;
-  const Eigen::Vector2d& a = nodes[j * nx + i];
-  const Eigen::Vector2d& b = nodes[j * nx + i + 1];
-  const Eigen::Vector2d& c = nodes[(j + 1) * nx + i];
-  const Eigen::Vector2d& d = nodes[(j + 1) * nx + i + 1];
-  return (1 - fy) * ((1 - fx) * a + fx * b) + fy * ((1 - fx) * c + fx * d);
-}
-
-// Every sub-pixel centre of g (at its g.s) in ideal pixels.
-void IdealGrid(const Grid& g, const std::vector<Eigen::Vector2d>& nodes, int nx,
-               std::vector<double>* out) {
-  const int sw = g.w * g.s, sh = g.h * g.s;
-  out->resize(2 * static_cast<size_t>(sw) * sh);
-  for (int k = 0; k < sh; ++k)
-    for (int i = 0; i < sw; ++i) {
-      const Eigen::Vector2d p = IdealAt(nodes, nx, (i + 0.5) / g.s, (k + 0.5) / g.s);
-      (*out)[2 * (k * sw + i)] = p.x();
-      (*out)[2 * (k * sw + i) + 1] = p.y();
-    }
-}
-
-// Levenberg-Marquardt over the corners c (ideal px) and sigma on g's pixels in use.
+// Levenberg-Marquardt over the corners c (ideal px), sigma and (psf_shape) kappa on g's pixels
+// in use.
 MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerModelFitOptions& o,
                             MarkerModelFitScratch* sc, std::array<Eigen::Vector2d, 4>* c_io,
-                            double* sigma_io) {
+                            double* sigma_io, double* kappa_io) {
   std::array<Eigen::Vector2d, 4>& c = *c_io;
   double& sigma = *sigma_io;
+  double& kappa = *kappa_io;
   const int pix = g.w * g.h;
   double lambda = 1e-3;
   Levels L;
-  Render(g, bits, c, sigma, true, sc);
+  Render(g, bits, c, sigma, kappa, true, sc);
   double cost = SolveLevels(*sc, g, &L);
   MarkerModelFitSummary s;
-  const int nl = 1 + g.components, nt = kParams + nl;
+  const int np = g.components > 1 ? kParams : kParams - 1, nl = 1 + g.components, nt = np + nl;
+  auto plane = [&](int component, int p) {
+    return sc->pixel.data() + (static_cast<size_t>(component) * kPlanes + p) * pix;
+  };
   for (s.iterations = 0; s.iterations < o.max_iterations; ++s.iterations) {
     // Kaufman's variable projection: the Jacobian's columns without their part along the levels'
     // basis {1, A_k}, which the closed-form levels absorb (without it the blur's column, much of
@@ -298,15 +90,14 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     VecN J(nt);
     for (int i = 0; i < pix; ++i) {
       if (!sc->used[i]) continue;
-      for (int j = 0; j < kParams; ++j) {
+      for (int j = 0; j < kParams - 1; ++j) {  // corners (planes 1-8) and sigma (9)
         double v = 0.0;
-        for (int k = 0; k < g.components; ++k)
-          v += L.v[1 + k] * sc->pixel[(static_cast<size_t>(k) * kPlanes + 1 + j) * pix + i];
+        for (int k = 0; k < g.components; ++k) v += L.v[1 + k] * plane(k, 1 + j)[i];
         J(j) = v;
       }
-      J(kParams) = 1.0;
-      for (int k = 0; k < g.components; ++k)
-        J(kParams + 1 + k) = sc->pixel[static_cast<size_t>(k) * kPlanes * pix + i];
+      if (np == kParams) J(kParams - 1) = L.v[2] * plane(1, 10)[i];
+      J(np) = 1.0;
+      for (int k = 0; k < g.components; ++k) J(np + 1 + k) = plane(k, 0)[i];
       const double r = sc->image[i] - L.Model(*sc, pix, i);
       G.selfadjointView<Eigen::Lower>().rankUpdate(J);
       Gr += J * r;
@@ -314,26 +105,27 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     G = G.selfadjointView<Eigen::Lower>();
     // Schur complement of the levels' block: the projected normal equations.
     const MatN Gll_inv = G.bottomRightCorner(nl, nl).inverse();
-    const MatN Gpl = G.topRightCorner(kParams, nl);
-    const Eigen::Matrix<double, kParams, kParams> JtJ =
-        G.topLeftCorner(kParams, kParams) - Gpl * Gll_inv * Gpl.transpose();
-    const Eigen::Matrix<double, kParams, 1> Jtr = Gr.head(kParams) - Gpl * Gll_inv * Gr.tail(nl);
+    const MatN Gpl = G.topRightCorner(np, nl);
+    const MatN JtJ = G.topLeftCorner(np, np) - Gpl * Gll_inv * Gpl.transpose();
+    const VecN Jtr = Gr.head(np) - Gpl * Gll_inv * Gr.tail(nl);
     bool stepped = false;
     const double cost_before = cost;
-    Eigen::Matrix<double, kParams, 1> d;
+    VecN d(np);
     for (int tries = 0; tries < 8 && !stepped; ++tries) {
-      Eigen::Matrix<double, kParams, kParams> A = JtJ;
+      MatN A = JtJ;
       A.diagonal() += lambda * JtJ.diagonal().cwiseMax(1e-9);
       d = A.ldlt().solve(Jtr);
       std::array<Eigen::Vector2d, 4> ct = c;
       for (int j = 0; j < 8; ++j) ct[j / 2][j % 2] += d(j);
       const double st = std::clamp(sigma + d(8), o.min_sigma_px, o.max_sigma_px);
-      Render(g, bits, ct, st, false, sc);
+      const double kt = np == kParams ? ClampKappa(g, kappa + d(9)) : kappa;
+      Render(g, bits, ct, st, kt, false, sc);
       Levels Lt;
       const double cost_t = SolveLevels(*sc, g, &Lt);
       if (cost_t <= cost) {
         c = ct;
         sigma = st;
+        kappa = kt;
         cost = cost_t;
         L = Lt;
         lambda = std::max(1e-7, lambda / 3);
@@ -348,17 +140,22 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     }
     // Steps well below the corners' noise (~0.01 px), or a cost that no longer falls (steep views
     // under strong blur zig-zag along a flat valley at ~1e-3 px): the minimum.
-    if (d.head<8>().cwiseAbs().maxCoeff() < 2e-4 || cost_before - cost < 1e-5 * cost) {
+    if (d.head(8).cwiseAbs().maxCoeff() < 2e-4 || cost_before - cost < 1e-5 * cost) {
       s.converged = true;
       break;
     }
     // The derivatives at the accepted trial (its plane 0 is rendered the same, so L still holds).
-    Render(g, bits, c, sigma, true, sc);
+    Render(g, bits, c, sigma, kappa, true, sc);
   }
   s.sigma_px = sigma;
   s.black = L.v[0];
   s.contrast = L.Contrast();
-  s.narrow_weight = g.components > 1 ? L.v[2] / L.Contrast() : 0.0;
+  if (g.components > 1) {
+    // v1 G(sigma) + v2 D = (v1 - v2 / e) G(sigma) + (v2 / e) G(kappa sigma)
+    const double w_kappa = L.v[2] / ((kappa - 1.0) * L.v[1]);
+    s.psf_width_ratio = std::max(kappa, 1.0 / kappa);
+    s.psf_wide_weight = kappa > 1.0 ? w_kappa : 1.0 - w_kappa;
+  }
   for (int i = 0; i < pix; ++i) s.pixels += sc->used[i];
   s.rms = std::sqrt(cost / std::max(1, s.pixels));
   return s;
@@ -393,7 +190,8 @@ bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
   Grid& g = *out;
   g.n = bits.n;
   g.components = o.psf_shape ? 2 : 1;
-  g.kappa[1] = o.psf_narrow;
+  g.min_kappa = o.min_psf_width_ratio;
+  g.max_kappa = o.max_psf_width_ratio;
   g.x0 = static_cast<int>(std::floor(xmin - pad));
   g.y0 = static_cast<int>(std::floor(ymin - pad));
   g.w = static_cast<int>(std::ceil(xmax + pad)) - g.x0 + 1;
@@ -416,7 +214,12 @@ bool MarkerModelFitOptions::Check(std::string* why) const {
   if (supersample < 1 || supersample > 8) return fail("supersample must be in 1..8");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
   if (!(max_shift_px > 0.0)) return fail("max_shift_px must be > 0");
-  if (!(psf_narrow > 0.0 && psf_narrow < 1.0)) return fail("psf_narrow must be in (0, 1)");
+  if (!(min_psf_width_ratio > 0.05 && max_psf_width_ratio <= 10.0 &&
+        min_psf_width_ratio < 1.0 - kKappaGap && max_psf_width_ratio > 1.0 + kKappaGap))
+    return fail("psf width ratios: 0.05 < min < 1 < max <= 10 required");
+  if (!(start_psf_width_ratio >= min_psf_width_ratio &&
+        start_psf_width_ratio <= max_psf_width_ratio))
+    return fail("start_psf_width_ratio must lie within [min, max]_psf_width_ratio");
   if (!(min_sigma_px > 0.0 && max_sigma_px > min_sigma_px))
     return fail("0 < min_sigma_px < max_sigma_px required");
   if (!(start_sigma_px >= min_sigma_px && start_sigma_px <= max_sigma_px))
@@ -439,6 +242,7 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   std::array<Eigen::Vector2d, 4> c;  // the fit's corners, ideal pixels
   for (int k = 0; k < 4; ++k)
     if (!IdealFromRaw(camera, start[k], &c[k])) return false;
+  const std::array<Eigen::Vector2d, 4> start_ideal = c;
   const Eigen::Matrix3d M0i = ModuleFromPixel(c, bits.n);
   sc->image.resize(pix);
   sc->used.assign(pix, 0);
@@ -450,7 +254,10 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
       const Eigen::Vector2d centre = IdealAt(sc->nodes, nx, x + 0.5, y + 0.5);
       const Eigen::Vector3d q = M0i * Eigen::Vector3d(centre.x(), centre.y(), 1.0);
       const double U = q.x() / q.z(), V = q.y() / q.z();
-      if (U >= -q_fit && V >= -q_fit && U <= N + q_fit && V <= N + q_fit) {
+      // A saturated pixel (0 or 255) says only that the light was beyond the range: censored,
+      // not a measurement the model could match (sharpening's overshoot, a bright print).
+      const bool clipped = o.skip_saturated && (row[x] == 0 || row[x] == 255);
+      if (!clipped && U >= -q_fit && V >= -q_fit && U <= N + q_fit && V <= N + q_fit) {
         sc->used[y * g.w + x] = 1;
         ++used;
       }
@@ -468,20 +275,45 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   // First on the pixel grid (pixel integration exact to the box in module coordinates, the
   // blur sampled per pixel), then, where the blur is narrower than a pixel or two, where a
   // pixel-spaced Gaussian is no longer one, on sub-pixels from there.
-  double sigma = o.start_sigma_px;
   g.s = 1;
   g.ideal = &sc->ideal_pixels;
   IdealGrid(g, sc->nodes, nx, &sc->ideal_pixels);
-  MarkerModelFitSummary s = Solve(g, bits, o, sc, &c, &sigma);
-  if (s.converged && o.supersample > 1 && sigma < o.supersample_below_sigma_px) {
-    Grid fine = g;
-    fine.s = o.supersample;
-    fine.ideal = &sc->ideal;
-    IdealGrid(fine, sc->nodes, nx, &sc->ideal);
-    const int first = s.iterations;
-    s = Solve(fine, bits, o, sc, &c, &sigma);
-    s.iterations += first;
+  Grid fine = g;
+  fine.s = o.supersample;
+  fine.ideal = &sc->ideal;
+  bool fine_grid = false;  // sc->ideal holds fine's sub-pixel centres
+  struct Fit {
+    MarkerModelFitSummary s;
+    std::array<Eigen::Vector2d, 4> c;
+    double sigma, kappa;
+  };
+  auto pixel_fit = [&](double kappa0) {
+    Fit f{{}, start_ideal, o.start_sigma_px, ClampKappa(g, kappa0)};
+    f.s = Solve(g, bits, o, sc, &f.c, &f.sigma, &f.kappa);
+    return f;
+  };
+  auto fine_fit = [&](Fit* f) {
+    if (!f->s.converged || o.supersample <= 1 || f->sigma >= o.supersample_below_sigma_px) return;
+    if (!fine_grid) IdealGrid(fine, sc->nodes, nx, &sc->ideal), fine_grid = true;
+    const int first = f->s.iterations;
+    f->s = Solve(fine, bits, o, sc, &f->c, &f->sigma, &f->kappa);
+    f->s.iterations += first;
+  };
+  auto better = [](const Fit& a, const Fit& b) {  // a lower cost than b's
+    return a.s.converged && (!b.s.converged || a.s.rms < b.s.rms);
+  };
+  Fit best = pixel_fit(o.start_psf_width_ratio);
+  if (o.psf_shape) {
+    // The shape's cost has a minimum on either side of kappa = 1 (a narrower or a wider second
+    // Gaussian; measured: from 0.5 alone a sharpened print's fit stays narrow, 0.2 % too large),
+    // so the pixel grid's fit also starts from the reciprocal ratio and the lower cost goes on
+    // (taking both on to the sub-pixels changed the sizes by <= 0.01 % at twice the cost).
+    const Fit other = pixel_fit(1.0 / o.start_psf_width_ratio);
+    if (better(other, best)) best = other;
   }
+  fine_fit(&best);
+  const MarkerModelFitSummary& s = best.s;
+  c = best.c;
   if (summary) *summary = s;
   if (!s.converged || std::abs(s.contrast) < o.min_contrast) return false;
   std::array<Eigen::Vector2d, 4> out;

@@ -31,11 +31,14 @@ struct MarkerModelFitOptions {
   double min_sigma_px = 0.2;   // the blur is kept within [min, max]
   double max_sigma_px = 2.5;
   double start_sigma_px = 0.8;
-  // The blur's shape too: a second Gaussian of psf_narrow x sigma with its own weight (a linear
-  // level, so no parameter to iterate): a positive weight is a peaked PSF (in focus, diffraction
-  // and aberrations), a negative one a flat-topped one (defocus, the pixel's own aperture).
+  // The blur's shape too: a second Gaussian of a fitted width ratio to the first, with its own
+  // weight (a linear level). A narrower one with a positive weight is a peaked PSF (in focus,
+  // diffraction, aberrations), with a negative one a flat-topped PSF (defocus, the pixel's own
+  // aperture); a wider one with a negative weight is sharpening (the ISP's unsharp mask).
   bool psf_shape = false;
-  double psf_narrow = 0.5;
+  bool skip_saturated = true;          // pixels recorded at 0 or 255 are left out of the fit
+  double start_psf_width_ratio = 0.5;  // second Gaussian's sigma / the first's, fitted within
+  double min_psf_width_ratio = 0.3, max_psf_width_ratio = 3.0;
   bool Check(std::string* why) const;
 };
 
@@ -46,12 +49,15 @@ struct MarkerModelFitSummary {
   double sigma_px = 0.0;
   double black = 0.0, contrast = 0.0;  // linear-light grey; contrast < 0 for inverted prints
   double rms = 0.0;                    // residual grey level RMS
-  double narrow_weight = 0.0;          // psf_shape: the narrow Gaussian's share of the contrast
+  // psf_shape: the wider Gaussian's sigma / the narrower's, and its share of the contrast
+  // (negative: the PSF has a negative lobe, sharpening; above 1: flat-topped).
+  double psf_width_ratio = 0.0;
+  double psf_wide_weight = 0.0;
 };
 
 // Reusable buffers (one per detector / thread).
 struct MarkerModelFitScratch {
-  std::vector<float> cover;  // 10 planes of the sub-pixel grid: coverage and its 9 derivatives
+  std::vector<float> cover;  // 9 planes of the sub-pixel grid: coverage and its 8 derivatives
   std::vector<float> pixel;  // the same per pixel after blur and integration
   std::vector<float> image;  // linearised grey of the region
   std::vector<unsigned char> used;
