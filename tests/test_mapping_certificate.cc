@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "core/mapping/certificate.h"
+#include "core/mapping/certificate_internal.h"
 #include "core/mapping/hypotheses.h"
 #include "core/mapping/mapper.h"
 #include "core/mapping/measured_scale.h"
@@ -75,6 +76,9 @@ TEST(MappingCertificate, GoodRecordingIsOk) {
   for (const auto& e : c.cameras) {
     EXPECT_GT(e.held_out_ratio, 0.8) << e.id;
     EXPECT_LT(e.held_out_ratio, 1.2) << e.id;
+    // At the markers: the cameras stand 0.9 m from the object's path at 520 px focal length.
+    EXPECT_NEAR(e.held_out_rms_m / e.held_out_rms_px, 0.9 / 520, 0.25 * 0.9 / 520) << e.id;
+    EXPECT_NEAR(e.held_out_fit_rms_m / e.held_out_fit_rms_px, 0.9 / 520, 0.25 * 0.9 / 520);
   }
   // The mapper's hypotheses handed over give the certificate built from the session alone.
   auto alone = ComputeCertificate(s.session, run.result, {}, {});
@@ -192,6 +196,40 @@ TEST(MappingCertificate, HundredthsOfAPixelOverPreciseCornersDoNotFail) {
   EXPECT_LT(raw.final_rms_px, 0.05);
 }
 
+// The held-out rule's failure needs an excess that matters at the markers too. Item 4's
+// recalibration (model-fit corners, 0.03 px noise; cameras good to 0.5 mm) had a camera whose
+// held-out frames were 2.5x its fit, 0.097 px over it (above 1.5 x the 0.05 px floor), which is
+// 0.15 mm at 0.9 m: suspect, not failed. The same pixels 3x further away (0.44 mm) fail.
+TEST(MappingCertificate, HeldOutExcessFailsOnlyWhenItMattersAtTheMarkers) {
+  for (const double m_per_px : {1.5e-3, 4.5e-3}) {
+    Certificate c;
+    c.noise_px = 0.03;
+    c.held_out_done = true;
+    CertificateEntry cam;
+    cam.id = "cam1";
+    cam.held_out_observations = 400;
+    cam.held_out_fit_rms_px = 0.045;
+    cam.held_out_rms_px = 0.1125;
+    cam.held_out_ratio = 2.5;
+    cam.held_out_fit_rms_m = m_per_px * cam.held_out_fit_rms_px;
+    cam.held_out_rms_m = m_per_px * cam.held_out_rms_px;
+    c.cameras.push_back(cam);
+    certificate::Judge(MapperResult{}, CertificateOptions{}, &c);
+    const double excess_mm = 1e3 * m_per_px * std::sqrt(0.1125 * 0.1125 - 0.045 * 0.045);
+    SCOPED_TRACE(excess_mm);
+    ASSERT_EQ(c.reasons.size(), 1u);
+    EXPECT_TRUE(HasReason(c, "camera cam1: frame sets left out of the fit"));
+    EXPECT_TRUE(HasReason(c, "mm at the markers"));
+    EXPECT_EQ(c.verdict, excess_mm < 0.25 ? Verdict::kSuspect : Verdict::kFailed);
+    CertificateOptions px_only;  // the pixel rules alone fail both
+    px_only.failed_held_out_excess_m = 0.0;
+    Certificate d = c;
+    d.reasons.clear(), d.record_next.clear();
+    certificate::Judge(MapperResult{}, px_only, &d);
+    EXPECT_EQ(d.verdict, Verdict::kFailed);
+  }
+}
+
 // A sheet printed 0.4 % large: the nominal side makes every length 0.4 % short; the measured
 // distance between two marker centres restores it (issue 9 item 5).
 TEST(MeasuredScale, MeasuredCentreDistanceFixesAPrinterScale) {
@@ -238,6 +276,10 @@ TEST(MappingCertificate, OptionsCheck) {
   o = {};
   o.failed_rms_over_noise = 1.2;  // below the suspect bound
   EXPECT_FALSE(o.Check(&why));
+  o = {};
+  o.failed_held_out_excess_m = 0.25;  // metres, not millimetres
+  EXPECT_FALSE(o.Check(&why));
+  EXPECT_NE(why.find("failed_held_out_excess_m"), std::string::npos);
 }
 
 }  // namespace

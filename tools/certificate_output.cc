@@ -18,6 +18,8 @@ nlohmann::ordered_json EntriesJson(const std::vector<CertificateEntry>& entries)
                  {"held_out_fit_rms_px", e.held_out_fit_rms_px},
                  {"held_out_rms_px", e.held_out_rms_px},
                  {"held_out_ratio", e.held_out_ratio},
+                 {"held_out_fit_rms_m", e.held_out_fit_rms_m},
+                 {"held_out_rms_m", e.held_out_rms_m},
                  {"co_visible_images", e.co_visible_images}});
   return a;
 }
@@ -79,12 +81,12 @@ void PrintCertificate(const Certificate& c) {
   } else {
     std::printf("  held out: not done (%s)\n", c.held_out_note.c_str());
   }
-  std::printf("  %-12s %8s %8s %8s %8s %8s %8s %8s\n", "camera", "noise", "fit_rms", "alone",
-              "held_obs", "ho_fit", "held_rms", "ratio");
+  std::printf("  %-12s %8s %8s %8s %8s %8s %8s %8s %8s\n", "camera", "noise", "fit_rms", "alone",
+              "held_obs", "ho_fit", "held_rms", "ratio", "held_mm");
   for (const auto& e : c.cameras)
-    std::printf("  %-12s %8.3f %8.3f %8.3f %8d %8.3f %8.3f %8.2f\n", e.id.c_str(), e.noise_px,
+    std::printf("  %-12s %8.3f %8.3f %8.3f %8d %8.3f %8.3f %8.2f %8.3f\n", e.id.c_str(), e.noise_px,
                 e.fit_rms_px, e.image_rms_px, e.held_out_observations, e.held_out_fit_rms_px,
-                e.held_out_rms_px, e.held_out_ratio);
+                e.held_out_rms_px, e.held_out_ratio, 1e3 * e.held_out_rms_m);
   for (const auto& r : c.reasons) std::printf("  %s\n", r.c_str());
   for (const auto& n : c.record_next) std::printf("  record next: %s\n", n.c_str());
 }

@@ -217,9 +217,21 @@ std::vector<bool> HeldOutFrames(const DetectionSession& s, const CertificateOpti
 
 struct Accum {
   double sq = 0.0;
+  double sq_m = 0.0;  // the same at the markers (m^2)
   int n = 0;
   double Rms() const { return n > 0 ? std::sqrt(sq / (4.0 * n)) : 0.0; }
+  double RmsM() const { return n > 0 ? std::sqrt(sq_m / (4.0 * n)) : 0.0; }
+  void Add(double e, double m_per_px) { sq += e, sq_m += e * m_per_px * m_per_px, ++n; }
 };
+
+// Metres at the marker per pixel of image error: its centre's depth over the focal length.
+double MetresPerPixel(const MapState& st, const Detection& d) {
+  const Eigen::Vector3d centre = (st.camera_from_rig[d.camera] * st.rig_from_object[d.frame] *
+                                  st.object_from_marker.at(d.marker))
+                                     .translation;
+  const Camera& cam = st.cameras[d.camera];
+  return std::abs(centre.z()) / (0.5 * (cam.params[0] + cam.params[1]));
+}
 
 // The held-out check: a re-fit of map and rig without the held-out frames (BA from the result,
 // with its outlier pass), the held-out frames posed with it fixed. Detections above the re-fit's
@@ -249,8 +261,9 @@ void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, Ma
       continue;
     const double e = mapping::DetectionSquaredError(st, d);
     if (e < 0) continue;
-    cam_fit[d.camera].sq += e, ++cam_fit[d.camera].n;
-    mk_fit[d.marker].sq += e, ++mk_fit[d.marker].n;
+    const double m = MetresPerPixel(st, d);
+    cam_fit[d.camera].Add(e, m);
+    mk_fit[d.marker].Add(e, m);
     fit_rms.push_back(std::sqrt(e / 4.0));
   }
   // The held-out frames: every mapped detection active again, posed as InitFramePoses does.
@@ -292,9 +305,10 @@ void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, Ma
     const double e = mapping::DetectionSquaredError(ho, d);
     if (e < 0 || std::sqrt(e / 4.0) > threshold) continue;
     posed[d.frame] = true;
-    cam_ho[d.camera].sq += e, ++cam_ho[d.camera].n;
-    mk_ho[d.marker].sq += e, ++mk_ho[d.marker].n;
-    all.sq += e, ++all.n;
+    const double m = MetresPerPixel(ho, d);
+    cam_ho[d.camera].Add(e, m);
+    mk_ho[d.marker].Add(e, m);
+    all.Add(e, m);
   }
   out->held_out_frames_posed = static_cast<int>(std::count(posed.begin(), posed.end(), true));
   out->held_out_rms_px = all.Rms();
@@ -303,6 +317,8 @@ void HeldOutCheck(const DetectionSession& session, const HypothesisSet& hyps, Ma
     e->held_out_observations = h.n;
     e->held_out_fit_rms_px = fit.Rms();
     e->held_out_rms_px = h.Rms();
+    e->held_out_fit_rms_m = fit.RmsM();
+    e->held_out_rms_m = h.RmsM();
     if (h.n >= o.min_held_out_observations && fit.n > 0 && fit.Rms() > 0)
       e->held_out_ratio = h.Rms() / fit.Rms();
   };

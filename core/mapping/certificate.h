@@ -52,6 +52,11 @@ struct CertificateOptions {
   // a camera that fits 4x below the noise (few observations, many parameters) may double on
   // held-out frames and still sit at the noise.
   double failed_held_out_excess_over_noise = 1.5;
+  // ... nor one below this at the observed markers (m, the excess scaled by each detection's
+  // depth / focal length): corners precise to a few hundredths of a pixel make 2x their fit of
+  // an error far below what a tracker of sub-millimetre accuracy can see (measured: a calibration
+  // good to 0.5 mm whose held-out frames were 0.1 px, 0.15 mm, over their fit). 0: none.
+  double failed_held_out_excess_m = 0.25e-3;
   int min_held_out_observations = 20;  // per camera / marker, to judge its held-out ratio
   // A marker seen together with another mapped marker in fewer images than this has its place on
   // the object from few views (the paper's tau_n, eq. 16: the count below which a marker-pair
@@ -79,7 +84,10 @@ struct CertificateEntry {  // one camera or marker
   double held_out_fit_rms_px = 0.0;  // the held-out re-fit's, on the frames it was fitted to
   double held_out_rms_px = 0.0;      // the held-out frames, posed with that map and rig fixed
   double held_out_ratio = 0.0;       // held_out_rms_px / held_out_fit_rms_px (0: not judged)
-  int co_visible_images = 0;         // markers: images where it is seen with another mapped marker
+  // The same two at the observed markers: each corner's error x its marker's depth / focal length.
+  double held_out_fit_rms_m = 0.0;
+  double held_out_rms_m = 0.0;
+  int co_visible_images = 0;  // markers: images where it is seen with another mapped marker
 };
 
 struct Certificate {

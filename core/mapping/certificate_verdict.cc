@@ -136,19 +136,23 @@ void JudgeHeldOut(const CertificateOptions& o, bool is_camera, const Certificate
                   Judgement* j) {
   if (e.held_out_ratio <= o.suspect_held_out_ratio) return;
   const double noise = Judged(j->c->noise_px, o);
-  const double excess = std::sqrt(std::max(
-      0.0, e.held_out_rms_px * e.held_out_rms_px - e.held_out_fit_rms_px * e.held_out_fit_rms_px));
+  auto excess_of = [](double held, double fit) {
+    return std::sqrt(std::max(0.0, held * held - fit * fit));
+  };
+  const double excess = excess_of(e.held_out_rms_px, e.held_out_fit_rms_px);
+  const double excess_m = excess_of(e.held_out_rms_m, e.held_out_fit_rms_m);
   const bool failed = e.held_out_ratio > o.failed_held_out_ratio &&
-                      excess > o.failed_held_out_excess_over_noise * noise;
+                      excess > o.failed_held_out_excess_over_noise * noise &&
+                      excess_m > o.failed_held_out_excess_m;
   const std::string what = (is_camera ? "camera " : "marker ") + e.id;
   j->Add(failed ? Verdict::kFailed : Verdict::kSuspect,
          what +
              Fmt(": frame sets left out of the fit reproject at %.3f px, %.1fx the %.3f px of "
                  "the frames fitted (an excess of %.3f px",
                  e.held_out_rms_px, e.held_out_ratio, e.held_out_fit_rms_px, excess) +
-             Fmt(" against a corner noise of %.3f px): the calibration fits the frames it was "
-                 "made from but does not predict others as well",
-                 noise),
+             Fmt(" against a corner noise of %.3f px, %.2f mm at the markers): the calibration "
+                 "fits the frames it was made from but does not predict others as well",
+                 noise, 1e3 * excess_m),
          is_camera ? "record longer, moving the object through all of camera " + e.id +
                          "'s view, so that every part of its image is seen in many frame sets"
                    : "record more views of marker " + e.id +
@@ -226,6 +230,8 @@ bool CertificateOptions::Check(std::string* why) const {
   if (!(min_noise_px >= 0.0)) return fail("min_noise_px must be >= 0");
   if (!(failed_held_out_excess_over_noise >= 0.0))
     return fail("failed_held_out_excess_over_noise must be >= 0");
+  if (!(failed_held_out_excess_m >= 0.0 && failed_held_out_excess_m < 0.1))
+    return fail("failed_held_out_excess_m must be in [0, 0.1) (m)");
   if (min_co_visible_images < 0) return fail("min_co_visible_images must be >= 0");
   if (min_held_out_observations < 1) return fail("min_held_out_observations must be >= 1");
   if (!(failed_posed_fraction >= 0.0 && failed_posed_fraction <= suspect_posed_fraction &&

@@ -22,6 +22,8 @@ inline void ExpectSameEntries(const std::vector<CertificateEntry>& a,
     EXPECT_EQ(a[k].image_rms_px, b[k].image_rms_px);
     EXPECT_EQ(a[k].held_out_observations, b[k].held_out_observations);
     EXPECT_EQ(a[k].held_out_fit_rms_px, b[k].held_out_fit_rms_px);
+    EXPECT_EQ(a[k].held_out_fit_rms_m, b[k].held_out_fit_rms_m);
+    EXPECT_EQ(a[k].held_out_rms_m, b[k].held_out_rms_m);
     EXPECT_EQ(a[k].held_out_rms_px, b[k].held_out_rms_px);
     EXPECT_EQ(a[k].held_out_ratio, b[k].held_out_ratio);
     EXPECT_EQ(a[k].co_visible_images, b[k].co_visible_images);
