@@ -18,6 +18,7 @@ struct DetectArgs {
   std::string marker_sizes;
   std::string refinement;      // empty: the detector's default
   std::string response_gamma;  // "auto", one value or one per camera; empty: linear
+  bool no_model_fit = false, model_psf_shape = false, no_model_psf_shape = false;
   bool overwrite = false;
 };
 
@@ -25,6 +26,13 @@ int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
   if (auto s = CheckOutputFile(a.out, a.overwrite); !s.ok()) return Fail(cmd, s.error().message);
   DetectFolderOptions o = a.options;
+  if (a.no_model_psf_shape) o.detector.model.psf_shape = false;
+  if (a.no_model_fit) {
+    if (a.model_psf_shape)
+      return Fail(cmd, "--model-psf-shape refines the model fit that --no-model-fit turns off");
+    o.detector.model_fit = false;
+    o.detector.model.psf_shape = false;
+  }
   if (!a.refinement.empty()) {
     auto ref = CornerRefinementFromName(a.refinement);
     if (!ref)
@@ -83,12 +91,20 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
                 "clear (most blurred small markers; not yet under tone curves, "
                 "docs/benchmarks.md)");
   sub->add_flag("--model-fit", o.detector.model_fit,
-                "Refine every marker's corners by fitting a model of the whole marker (its bits, "
-                "border and quiet zone under a fitted blur) to its pixels: scale-true corners "
-                "of small blurred markers, a few ms per marker (docs/benchmarks.md)");
-  sub->add_flag("--model-psf-shape", o.detector.model.psf_shape,
-                "With --model-fit: fit the blur's shape too (a peaked or flat-topped PSF, e.g. "
-                "defocus, or a camera's sharpening), not only its width; about twice the cost");
+                "The default: refine every marker's corners by fitting a model of the whole "
+                "marker (its bits, border and quiet zone under a fitted blur) to its pixels: "
+                "scale-true corners of small blurred markers (docs/benchmarks.md)");
+  sub->add_flag("--no-model-fit", a->no_model_fit,
+                "Keep the --refinement corners (edge lines: the tracking service's, ~5x faster "
+                "offline, biased by up to ~0.3 % under strong blur or sharpening)")
+      ->excludes("--model-fit");
+  sub->add_flag("--model-psf-shape", a->model_psf_shape,
+                "The default with the model fit: fit the blur's shape too (a peaked or "
+                "flat-topped PSF, e.g. defocus, or a camera's sharpening), not only its width");
+  sub->add_flag("--no-model-psf-shape", a->no_model_psf_shape,
+                "A Gaussian blur of fitted width only: half the model fit's cost (~12 instead of "
+                "~24 ms per marker), biased under sharpening and defocus")
+      ->excludes("--model-psf-shape");
   sub->add_option("--response-gamma", a->response_gamma,
                   "The cameras' response, linear = (recorded / 255)^G, before the corners are "
                   "fitted: auto (estimated per camera from its markers' border widths, then the "

@@ -40,7 +40,9 @@ struct RecalibrateArgs {
   std::optional<double> marker_size;
   std::string marker_sizes;
   bool inverted = false;
-  bool model_fit = false, model_psf_shape = false;  // --model-fit, --model-psf-shape
+  // --model-fit (the default for image folders, as `mctrack detect`'s), --no-model-fit,
+  // --model-psf-shape: each refused for a detections file.
+  bool model_fit = false, no_model_fit = false, model_psf_shape = false, no_model_psf_shape = false;
   std::string response_gamma;  // --response-gamma (image folders): as `mctrack detect`'s
   MapperOptions mapper;
   CertificateOptions certificate;
@@ -114,8 +116,10 @@ Result<DetectionSession> DetectFolder(const RecalibrateArgs& a,
   DetectFolderOptions o;
   o.detector.dictionary = a.dictionary;
   o.detector.inverted = a.inverted;
-  o.detector.model_fit = a.model_fit;
-  o.detector.model.psf_shape = a.model_psf_shape;
+  if (a.no_model_fit && a.model_psf_shape)
+    return MakeError("--model-psf-shape refines the model fit that --no-model-fit turns off");
+  o.detector.model_fit = !a.no_model_fit;
+  o.detector.model.psf_shape = !a.no_model_fit && !a.no_model_psf_shape;
   o.marker_size = *a.marker_size;
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return sizes.error();
@@ -142,10 +146,11 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a,
   if (a.inverted)
     return MakeError("--inverted applies to an image folder; '" + a.input +
                      "' holds detections already made");
-  if (a.model_fit || a.model_psf_shape)
-    return MakeError("--model-fit applies to an image folder; '" + a.input +
-                     "' holds detections already made (run `mctrack detect --model-fit` on the "
-                     "images)");
+  if (a.model_fit || a.no_model_fit || a.model_psf_shape || a.no_model_psf_shape)
+    return MakeError("--[no-]model-fit and --[no-]model-psf-shape apply to an image folder; '" +
+                     a.input +
+                     "' holds detections already made (their corners are made: run `mctrack "
+                     "detect` on the images with the flag instead)");
   if (!a.response_gamma.empty())
     return MakeError("--response-gamma applies to an image folder; '" + a.input +
                      "' holds detections already made (its header says what response each "
@@ -404,11 +409,18 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
   sub->add_flag("--inverted", a->inverted,
                 "Detect inverted (white-on-black) markers (image folders only)");
   sub->add_flag("--model-fit", a->model_fit,
-                "Image folders only: corners from a model of the whole marker fitted to its "
-                "pixels, as `mctrack detect --model-fit` (scale-true under blur; slower)");
+                "Image folders only, the default: corners from a model of the whole marker "
+                "fitted to its pixels, as `mctrack detect`'s (scale-true under blur)");
+  sub->add_flag("--no-model-fit", a->no_model_fit,
+                "Image folders only: edge-line corners, as `mctrack detect --no-model-fit` "
+                "(~4x faster detection, biased under strong blur or sharpening)")
+      ->excludes("--model-fit");
   sub->add_flag("--model-psf-shape", a->model_psf_shape,
-                "Image folders only, with --model-fit: fit the blur's shape too (defocus, "
-                "sharpening)");
+                "Image folders only, the default with the model fit: fit the blur's shape too "
+                "(defocus, sharpening)");
+  sub->add_flag("--no-model-psf-shape", a->no_model_psf_shape,
+                "Image folders only: a Gaussian blur of fitted width only (half the cost)")
+      ->excludes("--model-psf-shape");
   sub->add_option("--response-gamma", a->response_gamma,
                   "Image folders only: the cameras' response, as `mctrack detect "
                   "--response-gamma` (auto, G or G0,G1,...; default linear). Either way the "

@@ -12,8 +12,18 @@
 
 namespace mct::tools {
 
+// Offline detection's detector: the tracking one with the whole-marker model fit on, its PSF's
+// shape fitted too (scale-true corners under blur, defocus and sharpening, ~24 ms per marker;
+// docs/benchmarks.md). The tracking service keeps the edge lines alone (cost).
+inline MarkerDetectorOptions OfflineDetectorOptions() {
+  MarkerDetectorOptions o;
+  o.model_fit = true;
+  o.model.psf_shape = true;
+  return o;
+}
+
 struct DetectFolderOptions {
-  MarkerDetectorOptions detector;
+  MarkerDetectorOptions detector = OfflineDetectorOptions();
   double marker_size = 0.0;
   std::map<int, double> marker_sizes;
   int threads = 0;  // 0: all cores

@@ -1,5 +1,6 @@
-# mctrack detect --model-fit (issue 9 item 2): every marker's corners from a model of the whole
-# marker fitted to its pixels. On the paper replica at 1.3 m under 1.1 px blur (12-20 px markers,
+# mctrack detect's model fit (issue 9 item 2; the default offline with the PSF's shape fitted,
+# --no-model-fit: edge lines, --no-model-psf-shape: one Gaussian): every marker's corners from a
+# model of the whole marker fitted to its pixels. On the paper replica at 1.3 m under 1.1 px blur (12-20 px markers,
 # where the edge lines' per-edge model of small modules leaves the markers ~0.4 % large): the
 # same markers, their sizes against the renderer's exact corners (simulate --corners exact,
 # same seed and trajectory) within 0.15 %, and more accurate corners than without it.
@@ -11,11 +12,24 @@ sed 's/^  blur_sigma_px: .*$/  blur_sigma_px: 1.1/' "$WORK/p/scene.yaml" > "$WOR
 "$MCTRACK" simulate --scene "$WORK/b11.yaml" --frames 24 --corners exact --corner-noise 0 \
   --max-view-angle 90 --out "$WORK/x" >/dev/null 2>&1
 DET=(--dictionary DICT_4X4_50 --marker-size 0.04)
-"$MCTRACK" detect --help | grep -q -- "--model-fit" || fail "--help does not list --model-fit"
-"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --out "$WORK/edge.jsonl" >/dev/null 2>&1
-"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --out "$WORK/model.jsonl" \
+"$MCTRACK" detect --help | grep -q -- "--no-model-fit" || fail "--help does not list --no-model-fit"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-fit --out "$WORK/edge.jsonl" \
+  >/dev/null 2>&1 || fail "detect --no-model-fit failed"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --out "$WORK/model.jsonl" >/dev/null 2>&1 ||
+  fail "detect failed"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --out "$WORK/model2.jsonl" \
   >/dev/null 2>&1 || fail "detect --model-fit failed"
-python3 - "$WORK/x/detections.jsonl" "$WORK/edge.jsonl" "$WORK/model.jsonl" <<'PY' || fail "model fit"
+cmp -s "$WORK/model.jsonl" "$WORK/model2.jsonl" || fail "--model-fit is not the default"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-psf-shape --out "$WORK/gauss.jsonl" \
+  >/dev/null 2>&1 || fail "detect --no-model-psf-shape failed"
+cmp -s "$WORK/model.jsonl" "$WORK/gauss.jsonl" && fail "--no-model-psf-shape changed nothing"
+# Both: refused by the command line's parser (its own message and --help hint).
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --no-model-fit --out "$WORK/both.jsonl" \
+  2> "$WORK/both.err" && fail "--model-fit with --no-model-fit accepted"
+grep -q -- "--model-fit excludes --no-model-fit" "$WORK/both.err" || fail "$(cat "$WORK/both.err")"
+expect_fail "--no-model-fit turns off" "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" \
+  --no-model-fit --model-psf-shape --out "$WORK/both.jsonl"
+python3 - "$WORK/x/detections.jsonl" "$WORK/edge.jsonl" "$WORK/model.jsonl" "$WORK/gauss.jsonl" <<'PY' || fail "model fit"
 import json, math, sys
 def load(p):
     out = {}
@@ -27,8 +41,8 @@ def load(p):
             for d in dets:
                 out[(j["frame"], cam, d["id"])] = d["corners"]
     return out
-truth, edge, model = (load(p) for p in sys.argv[1:])
-assert set(edge) == set(model), "the model fit must keep every detection"
+truth, edge, model, gauss = (load(p) for p in sys.argv[1:])
+assert set(edge) == set(model) == set(gauss), "the model fit must keep every detection"
 def score(dets):
     size, sq, n = 0.0, 0.0, 0
     for k, c in dets.items():
@@ -42,25 +56,35 @@ def score(dets):
     return 100 * size / n, math.sqrt(sq / n), n
 es, er, en = score(edge)
 ms, mr, mn = score(model)
+gs, gr, gn = score(gauss)
 print(f"edge lines: {en} markers, size {es:+.3f} %, RMS {er:.3f} px; model fit: {mn}, "
-      f"{ms:+.3f} %, RMS {mr:.3f} px")
-assert mn >= 30 and mn == en, "markers matched to the truth"
-assert abs(ms) <= 0.15, "model-fit marker size more than 0.15 % off"
-assert mr < er, "model-fit corners not more accurate than the edge lines'"
+      f"{ms:+.3f} %, RMS {mr:.3f} px; one Gaussian: {gn}, {gs:+.3f} %, RMS {gr:.3f} px")
+assert mn >= 30 and mn == en == gn, "markers matched to the truth"
+for s, r, what in ((ms, mr, "model fit"), (gs, gr, "one Gaussian")):
+    assert abs(s) <= 0.15, f"{what}: marker size more than 0.15 % off"
+    assert r < er, f"{what}: corners not more accurate than the edge lines'"
 PY
-# recalibrate takes it for an image folder (the same corners as detect's: same calibration as from
-# its detections; the preset's 0.8 px blur, as 24 frame sets at 1.1 px join too few cameras) and
-# refuses it for a detections file, whose corners are made already.
+# recalibrate fits it for an image folder by default (the same corners as detect's: same
+# calibration as from its detections; the preset's 0.8 px blur, as 24 frame sets at 1.1 px join
+# too few cameras), not with --no-model-fit, and refuses both flags for a detections file, whose
+# corners are made already.
 "$MCTRACK" simulate --preset paper-r1.3 --frames 24 --out "$WORK/p24" >/dev/null 2>&1
-"$MCTRACK" detect "$WORK/p24/images" "${DET[@]}" --model-fit --out "$WORK/p24.jsonl" >/dev/null 2>&1
-rc=0; "$MCTRACK" recalibrate "$WORK/p24/images" "${DET[@]}" --model-fit --out "$WORK/cal_dir" \
+"$MCTRACK" detect "$WORK/p24/images" "${DET[@]}" --out "$WORK/p24.jsonl" >/dev/null 2>&1
+rc=0; "$MCTRACK" recalibrate "$WORK/p24/images" "${DET[@]}" --out "$WORK/cal_dir" \
   >/dev/null 2>&1 || rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate --model-fit on a folder: exit $rc"
 rc=0; "$MCTRACK" recalibrate "$WORK/p24.jsonl" --out "$WORK/cal_file" >/dev/null 2>&1 || rc=$?
 [ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate model.jsonl: exit $rc"
 cmp -s "$WORK/cal_dir/calibration.yaml" "$WORK/cal_file/calibration.yaml" ||
-  fail "recalibrate --model-fit on the folder differs from detect --model-fit then recalibrate"
-expect_fail "--model-fit applies to an image folder" "$MCTRACK" recalibrate "$WORK/model.jsonl" \
-  --model-fit --out "$WORK/cal_refused"
-[ -e "$WORK/cal_refused" ] && fail "a refused recalibration wrote its output"
+  fail "recalibrate on the folder differs from detect then recalibrate"
+rc=0; "$MCTRACK" recalibrate "$WORK/p24/images" "${DET[@]}" --no-model-fit --out "$WORK/cal_edge" \
+  >/dev/null 2>&1 || rc=$?
+[ $rc -eq 0 ] || [ $rc -eq 3 ] || fail "recalibrate --no-model-fit on a folder: exit $rc"
+cmp -s "$WORK/cal_dir/calibration.yaml" "$WORK/cal_edge/calibration.yaml" &&
+  fail "recalibrate --no-model-fit gave the model fit's calibration"
+for flag in --model-fit --no-model-fit; do
+  expect_fail "apply to an image folder" "$MCTRACK" recalibrate "$WORK/model.jsonl" \
+    $flag --out "$WORK/cal_refused"
+  [ -e "$WORK/cal_refused" ] && fail "a refused recalibration wrote its output"
+done
 echo PASS

@@ -6,7 +6,8 @@ source "$(dirname "$0")/lib.bash"
 grep -q '^  gamma: 1$' "$WORK/p/scene.yaml" || fail "scene.yaml has no 'gamma: 1' line"
 sed 's/^  gamma: 1$/  gamma: 2.2/' "$WORK/p/scene.yaml" > "$WORK/g22.yaml"
 "$MCTRACK" simulate --scene "$WORK/g22.yaml" --frames 16 --out "$WORK/g" >/dev/null 2>&1
-DET=(--dictionary DICT_4X4_50 --marker-size 0.04)
+# One Gaussian in the model fit (half its cost): the response, not the PSF, is tested here.
+DET=(--dictionary DICT_4X4_50 --marker-size 0.04 --no-model-psf-shape)
 "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --out "$WORK/lin.jsonl" >/dev/null 2>&1
 "$MCTRACK" detect "$WORK/g/images" "${DET[@]}" --response-gamma auto --out "$WORK/auto.jsonl" \
   > "$WORK/auto.txt" 2>/dev/null

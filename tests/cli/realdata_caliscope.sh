@@ -15,12 +15,12 @@ done
 [ "$(wc -l < "$WORK/cs/timestamps.csv")" -eq 112 ] || fail "timestamps.csv rows"
 DET=(--dictionary DICT_4X4_1000 --marker-size 0.0405 --inverted)
 
-# The brief's plain command (intrinsics kept from camera_array.toml), straight from the folder.
-"$MCTRACK" recalibrate "$WORK/cs" "${DET[@]}" --out "$WORK/plain" > "$WORK/plain.txt"
-# The same detections as a file, for the transfer error; recalibrating from it gives the same.
+# The detections as a file (the defaults: the model fit with the PSF's shape), for the transfer
+# error, and the plain recalibration from it (intrinsics kept from camera_array.toml). Straight
+# from the folder it is the same calibration (tests/cli/detect_model_fit.sh); detecting these
+# 1700 markers once keeps this test's CI time down.
 "$MCTRACK" detect "$WORK/cs" "${DET[@]}" --out "$WORK/det.jsonl" 2>/dev/null
-"$MCTRACK" recalibrate "$WORK/det.jsonl" --out "$WORK/plain2" > /dev/null
-cmp "$WORK/plain/calibration.yaml" "$WORK/plain2/calibration.yaml" || fail "folder and jsonl differ"
+"$MCTRACK" recalibrate "$WORK/det.jsonl" --out "$WORK/plain" > "$WORK/plain.txt"
 # With intrinsics refined and a tighter robust loss (the webcams are not exactly synchronous).
 "$MCTRACK" recalibrate "$WORK/det.jsonl" --refine-intrinsics --huber 1 --out "$WORK/refined" > /dev/null
 
@@ -48,7 +48,8 @@ def check(cond, what):
     ok &= bool(cond)
 # Same corners for all three: the layouts hold markers 0-9 and every camera is calibrated.
 check(ref["corners"] == plain["corners"] == refined["corners"] > 15000, "same corners evaluated")
-check(0.2 < ref["source_fit"]["median_px"] < 0.5, "the known board layout fits single cameras")
+# (Edge-line corners: 0.24 px; the model fit's: 0.15, docs/benchmarks.md.)
+check(0.1 < ref["source_fit"]["median_px"] < 0.5, "the known board layout fits single cameras")
 check(1.5 < ref["median_px"] < 3.5, "caliscope's own calibration is in its expected range")
 check(plain["median_px"] < ref["median_px"], "plain recalibration beats caliscope (median)")
 check(refined["median_px"] < ref["median_px"] and refined["median_px"] < 1.9,
