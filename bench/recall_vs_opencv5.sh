@@ -31,7 +31,11 @@ PY="$VENV/bin/python $SRC/bench/recall_vs_opencv5.py"
 : > "$WORK/results.jsonl"
 
 # Detects with our detector single-threaded: detect_ours NAME IMAGES OUT [ARGS]; appends
-# NAME=<CPU seconds> to $cpu.
+# NAME=<CPU seconds> to $cpu. "ours" is the tracking service's detector (`--no-rescue
+# --no-model-fit`), "ours_rescue" with the rescue (`--no-model-fit`; the offline default since
+# session 20 also fits the marker model, which moves corners only, at ~24 ms per marker).
+OURS=(--no-rescue --no-model-fit)
+RESCUED=(--no-model-fit)
 cpu=""
 detect_ours() {
   local name=$1 images=$2 out=$3
@@ -67,11 +71,12 @@ PY
     "$MCTRACK" simulate --scene "$WORK/$name.yaml" --frames $FRAMES --corners exact --corner-noise 0 \
       --max-view-angle 85 --no-images --out "$WORK/$name-truth" --overwrite > /dev/null
     cpu=""
-    detect_ours ours "$WORK/$name/images" "$WORK/$name-ours.jsonl" --dictionary $dict --marker-size 0.04
+    detect_ours ours "$WORK/$name/images" "$WORK/$name-ours.jsonl" --dictionary $dict --marker-size 0.04 \
+      "${OURS[@]}"
     rescue=()
     if [ "$RESCUE" = 1 ]; then
       detect_ours ours_rescue "$WORK/$name/images" "$WORK/$name-rescue.jsonl" --dictionary $dict \
-        --marker-size 0.04 --rescue-rejected
+        --marker-size 0.04 "${RESCUED[@]}"
       rescue=(--ours-rescue "$WORK/$name-rescue.jsonl")
     fi
     $PY --name $name --images "$WORK/$name/images" --ours "$WORK/$name-ours.jsonl" "${rescue[@]}" \
@@ -88,10 +93,10 @@ if [ "$REAL" = 1 ] && [ -d "$DATA/caliscope-4cam" ]; then
   [ -d "$WORK/cs" ] || "$MCTRACK" import caliscope "$DATA/caliscope-4cam" --out "$WORK/cs" > /dev/null 2>&1
   cs=(--dictionary DICT_4X4_1000 --marker-size 0.0405 --inverted)
   cpu=""
-  detect_ours ours "$WORK/cs" "$WORK/cs-ours.jsonl" "${cs[@]}"
+  detect_ours ours "$WORK/cs" "$WORK/cs-ours.jsonl" "${cs[@]}" "${OURS[@]}"
   rescue=()
   if [ "$RESCUE" = 1 ]; then
-    detect_ours ours_rescue "$WORK/cs" "$WORK/cs-rescue.jsonl" "${cs[@]}" --rescue-rejected
+    detect_ours ours_rescue "$WORK/cs" "$WORK/cs-rescue.jsonl" "${cs[@]}" "${RESCUED[@]}"
     rescue=(--ours-rescue "$WORK/cs-rescue.jsonl")
   fi
   $PY --name caliscope-4cam --images "$WORK/cs" --ours "$WORK/cs-ours.jsonl" "${rescue[@]}" \

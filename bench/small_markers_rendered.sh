@@ -1,12 +1,14 @@
 #!/bin/bash
 # Issue 9, item 4 from rendered images: the paper prism scaled by 0.5 (2 cm markers) at 0.9 m,
-# rendered under several imaging chains, detected by our own detector (default and
-# --rescue-rejected), recalibrated and compared with the truth. Prints one line per run with the
+# rendered under several imaging chains, detected by our own detector, recalibrated and compared
+# with the truth. Prints one line per run with the
 # item's figures (tools: bench/small_markers_eval.py). Figures in docs/benchmarks.md ("Small
 # markers from rendered images (issue 9, item 4)").
 # Usage: bench/small_markers_rendered.sh [MCTRACK] [WORKDIR]; FRAMES (300), CHAINS, SEED,
-# THREADS (2), MODES ("default rescue": the detector as is and with --rescue-rejected), DETECT_FLAGS
-# (more `mctrack detect` flags for every mode, e.g. --model-fit). NO_RENDER=1 keeps WORKDIR's
+# THREADS (2), MODES ("tracking default"; tracking: the tracking service's detector, `--no-rescue
+# --no-model-fit`, the "default" of the tables before session 20; rescue: `--no-model-fit`, the
+# rescue with edge-line corners; default: `mctrack detect`'s defaults since session 20, the rescue
+# and the model fit), DETECT_FLAGS (more `mctrack detect` flags for every mode). NO_RENDER=1 keeps WORKDIR's
 # renders and detections (re-runs the mapper only).
 set -euo pipefail
 SRC=$(cd "$(dirname "$0")/.." && pwd)
@@ -27,9 +29,10 @@ for chain in $CHAINS; do
     --scale 0.5 --blur "$blur" --noise "$noise" --gamma "$gamma"
   [ -n "${NO_RENDER:-}" ] || "$MCTRACK" simulate --scene "$d/scene.yaml" --frames "$FRAMES" \
     --seed "$SEED" --threads "$THREADS" --out "$d/sim" --overwrite > /dev/null
-  for mode in ${MODES:-default rescue}; do
+  for mode in ${MODES:-tracking default}; do
     flags="${DETECT_FLAGS:-}"
-    [ $mode = rescue ] && flags="$flags --rescue-rejected"
+    [ $mode = tracking ] && flags="$flags --no-rescue --no-model-fit"
+    [ $mode = rescue ] && flags="$flags --no-model-fit"
     [ -n "${NO_RENDER:-}" ] || "$MCTRACK" detect "$d/sim/images" --dictionary DICT_4X4_50 \
       --marker-size 0.02 $flags --threads "$THREADS" --out "$d/$mode.jsonl" --overwrite 2> /dev/null
     # The mapper's defaults, and frame sets dropped unless their rotation is known to ~1 deg

@@ -19,6 +19,7 @@ struct DetectArgs {
   std::string refinement;      // empty: the detector's default
   std::string response_gamma;  // "auto", one value or one per camera; empty: linear
   bool no_model_fit = false, model_psf_shape = false, no_model_psf_shape = false;
+  bool rescue_clear = false, no_rescue = false;
   bool overwrite = false;
 };
 
@@ -26,6 +27,8 @@ int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
   if (auto s = CheckOutputFile(a.out, a.overwrite); !s.ok()) return Fail(cmd, s.error().message);
   DetectFolderOptions o = a.options;
+  if (a.no_rescue || a.rescue_clear) o.detector.rescue_rejected = false;
+  o.detector.rescue_clear = a.rescue_clear;
   if (a.no_model_psf_shape) o.detector.model.psf_shape = false;
   if (a.no_model_fit) {
     if (a.model_psf_shape)
@@ -84,12 +87,16 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
                   "Corner estimator: edge-lines (unbiased, default), subpix, contour, none");
   sub->add_flag("--inverted", o.detector.inverted, "Also detect inverted (white-on-black) markers");
   sub->add_flag("--rescue-rejected", o.detector.rescue_rejected,
-                "Read the candidates OpenCV fails to decode again from their module centres "
-                "(more small markers; their corners can be biased, docs/benchmarks.md)");
-  sub->add_flag("--rescue-clear", o.detector.rescue_clear,
-                "The same, but keep only the rescued markers whose edge levels are measured "
-                "clear (most blurred small markers; not yet under tone curves, "
-                "docs/benchmarks.md)");
+                "The default: read the candidates OpenCV fails to decode again from their module "
+                "centres (small, blurred and close-packed markers; verified like tracked ones)");
+  sub->add_flag("--rescue-clear", a->rescue_clear,
+                "Of those, keep only the rescued markers whose edge levels are measured clear "
+                "(fewer markers, each better measured; docs/benchmarks.md)")
+      ->excludes("--rescue-rejected");
+  sub->add_flag("--no-rescue", a->no_rescue,
+                "Only the markers OpenCV's own decoding finds (the tracking service's)")
+      ->excludes("--rescue-rejected")
+      ->excludes("--rescue-clear");
   sub->add_flag("--model-fit", o.detector.model_fit,
                 "The default: refine every marker's corners by fitting a model of the whole "
                 "marker (its bits, border and quiet zone under a fitted blur) to its pixels: "

@@ -43,6 +43,7 @@ struct RecalibrateArgs {
   // --model-fit (the default for image folders, as `mctrack detect`'s), --no-model-fit,
   // --model-psf-shape: each refused for a detections file.
   bool model_fit = false, no_model_fit = false, model_psf_shape = false, no_model_psf_shape = false;
+  bool no_rescue = false;      // --no-rescue (image folders)
   std::string response_gamma;  // --response-gamma (image folders): as `mctrack detect`'s
   MapperOptions mapper;
   CertificateOptions certificate;
@@ -118,6 +119,7 @@ Result<DetectionSession> DetectFolder(const RecalibrateArgs& a,
   o.detector.inverted = a.inverted;
   if (a.no_model_fit && a.model_psf_shape)
     return MakeError("--model-psf-shape refines the model fit that --no-model-fit turns off");
+  o.detector.rescue_rejected = !a.no_rescue;
   o.detector.model_fit = !a.no_model_fit;
   o.detector.model.psf_shape = !a.no_model_fit && !a.no_model_psf_shape;
   o.marker_size = *a.marker_size;
@@ -145,6 +147,9 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a,
                                              DetectionsReadSummary* rs) {
   if (a.inverted)
     return MakeError("--inverted applies to an image folder; '" + a.input +
+                     "' holds detections already made");
+  if (a.no_rescue)
+    return MakeError("--no-rescue applies to an image folder; '" + a.input +
                      "' holds detections already made");
   if (a.model_fit || a.no_model_fit || a.model_psf_shape || a.no_model_psf_shape)
     return MakeError("--[no-]model-fit and --[no-]model-psf-shape apply to an image folder; '" +
@@ -408,6 +413,10 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "Per-id sizes, e.g. 17:0.025,18:0.03 (override a detections file's)");
   sub->add_flag("--inverted", a->inverted,
                 "Detect inverted (white-on-black) markers (image folders only)");
+  sub->add_flag("--no-rescue", a->no_rescue,
+                "Image folders only: only the markers OpenCV's own decoding finds, as `mctrack "
+                "detect --no-rescue` (by default the candidates it fails to decode are read "
+                "again)");
   sub->add_flag("--model-fit", a->model_fit,
                 "Image folders only, the default: corners from a model of the whole marker "
                 "fitted to its pixels, as `mctrack detect`'s (scale-true under blur)");

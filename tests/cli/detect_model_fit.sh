@@ -23,6 +23,19 @@ cmp -s "$WORK/model.jsonl" "$WORK/model2.jsonl" || fail "--model-fit is not the 
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-psf-shape --out "$WORK/gauss.jsonl" \
   >/dev/null 2>&1 || fail "detect --no-model-psf-shape failed"
 cmp -s "$WORK/model.jsonl" "$WORK/gauss.jsonl" && fail "--no-model-psf-shape changed nothing"
+# The rescue of candidates OpenCV did not decode is on by default too: --no-rescue finds fewer
+# here (1.1 px blur), --rescue-clear (the rescued with clear edge levels only) no more.
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-fit --no-rescue --out "$WORK/plain.jsonl" \
+  >/dev/null 2>&1 || fail "detect --no-rescue failed"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-fit --rescue-clear --out "$WORK/clear.jsonl" \
+  >/dev/null 2>&1 || fail "detect --rescue-clear failed"
+python3 - "$WORK/plain.jsonl" "$WORK/clear.jsonl" "$WORK/edge.jsonl" <<'PY' || fail "rescue counts"
+import json, sys
+n = [sum(len(d) for line in list(open(p))[1:] for d in json.loads(line)["cameras"].values())
+     for p in sys.argv[1:]]
+print("detections: --no-rescue", n[0], "--rescue-clear", n[1], "default", n[2])
+assert n[0] < n[2] and n[0] <= n[1] <= n[2]
+PY
 # Both: refused by the command line's parser (its own message and --help hint).
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --no-model-fit --out "$WORK/both.jsonl" \
   2> "$WORK/both.err" && fail "--model-fit with --no-model-fit accepted"

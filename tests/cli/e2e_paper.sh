@@ -18,7 +18,7 @@ check_json "$WORK/cal/summary.json" 'j["frames_posed"] >= 140 and j["final_rms_p
 # calib.xml and its first 30 PNGs, the first 30 rows of timestamps.csv) against detect's lines of
 # those sets (det.jsonl's header and first 30 lines: what detect writes for that folder):
 # equality needs no more, and detecting the whole folder a third time was a third of this test
-# (cli.realdata_caliscope checks the same on a whole real recording).
+# (cli.detect_model_fit checks it again for the model fit's flags).
 SUB=$WORK/sub
 for k in 0 1 2 3 4; do
   mkdir -p "$SUB/$k"

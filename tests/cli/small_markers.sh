@@ -1,15 +1,14 @@
 # Issue 9, item 4 from rendered images and our own detector's detections: the paper prism
 # scaled by 0.5 (2 cm markers, 8-14 px) at 0.9 m, 150 frame sets rendered with blur sigma
-# 0.5 px (where the default detector finds ~6 markers per frame set; at the default 0.8 px it
-# finds 1.4, docs/benchmarks.md "Small markers from rendered images"), `mctrack detect` at its
-# defaults, `recalibrate` without --objects, `report --truth`.
-# Asserted: one object of all 8 markers (a few steep views of 8-11 px markers made pairs of
-# adjacent faces look loose, and the automatic grouping split the prism into 3 objects),
-# <= 5 % of the frame sets with a detection dropped, and counted so in the certificate,
-# configuration <= 0.4 mm. Not asserted (not met here, printed): every posed frame set within
-# 1 deg (4 of 149 are 1.2-3.2 deg off at the end of this short recording; 0 of 300 with 300
-# frame sets) and cameras <= 2 mm (2.5 mm: the marker map's 0.16 % scale error, the corners'
-# size bias on small markers, issue 9 item 2).
+# 0.5 px, `mctrack detect` at its defaults (offline since session 20: the rescue of undecoded
+# candidates and the whole-marker model fit with the PSF's shape), `recalibrate` without
+# --objects, `report --truth`. Asserted, the item's bounds: one object of all 8 markers (a few
+# steep views of 8-11 px markers once made pairs of adjacent faces look loose, and the automatic
+# grouping split the prism into 3 objects), <= 5 % of the frame sets with a detection dropped,
+# and counted so in the certificate, every posed frame set within 1 deg, cameras <= 2 mm,
+# configuration <= 0.4 mm. Measured 2026-12-25: 1581 detections, 150/150 posed, worst 0.16 deg,
+# cameras 0.14 mm, configuration 0.023 mm (with the edge lines and no rescue: ~6 markers per
+# frame set, 4 of 149 frame sets 1.2-3.2 deg off, cameras 2.5 mm).
 source "$(dirname "$0")/lib.bash"
 "$MCTRACK" simulate --preset paper-r0.9 --frames 1 --no-images --out "$WORK/base" >/dev/null
 python3 "$SRC/bench/small_markers_eval.py" scene "$WORK/base/scene.yaml" "$WORK/scene.yaml" \
@@ -35,5 +34,7 @@ sys.exit(len(c["objects"]) != 1 or ids != list(range(8)))
 PY
 check_json "$WORK/e.json" 'j["frames_with_detections"] >= 140 and j["frames_dropped"] <= 0.05 * j["frames_with_detections"]' "<= 5 % dropped"
 check_json "$WORK/e.json" 'j["certificate_dropped"] == j["frames_dropped"]' "dropped counted"
+check_json "$WORK/e.json" 'j["frames_over_1deg"] == 0' "every posed frame set within 1 deg"
+check_json "$WORK/e.json" 'j["camera_mm"] <= 2.0' "cameras <= 2 mm"
 check_json "$WORK/e.json" 'j["configuration_mm"] <= 0.4' "configuration <= 0.4 mm"
 echo PASS
