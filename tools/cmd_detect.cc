@@ -42,6 +42,11 @@ int Detect(const DetectArgs& a) {
       return Fail(
           cmd, "unknown --refinement '" + a.refinement + "' (edge-lines, subpix, contour, none)");
     o.detector.refinement = *ref;
+    // Another estimator's corners are asked for as they are: the model fit would replace them.
+    if (*ref != CornerRefinement::kEdgeLines) {
+      o.detector.model_fit = false;
+      o.detector.model.psf_shape = false;
+    }
   }
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return Fail(cmd, sizes.error().message);
@@ -84,7 +89,9 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
   sub->add_option("--marker-size", o.marker_size, "Default marker side length, metres")->required();
   sub->add_option("--marker-sizes", a->marker_sizes, "Per-id sizes, e.g. 17:0.025,18:0.03");
   sub->add_option("--refinement", a->refinement,
-                  "Corner estimator: edge-lines (unbiased, default), subpix, contour, none");
+                  "Corner estimator: edge-lines (unbiased, default; then refined by the model fit "
+                  "unless --no-model-fit), subpix, contour, none (OpenCV's, as they are: no "
+                  "model fit)");
   sub->add_flag("--inverted", o.detector.inverted, "Also detect inverted (white-on-black) markers");
   sub->add_flag("--rescue-rejected", o.detector.rescue_rejected,
                 "The default: read the candidates OpenCV fails to decode again from their module "

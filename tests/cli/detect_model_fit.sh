@@ -23,6 +23,13 @@ cmp -s "$WORK/model.jsonl" "$WORK/model2.jsonl" || fail "--model-fit is not the 
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-psf-shape --out "$WORK/gauss.jsonl" \
   >/dev/null 2>&1 || fail "detect --no-model-psf-shape failed"
 cmp -s "$WORK/model.jsonl" "$WORK/gauss.jsonl" && fail "--no-model-psf-shape changed nothing"
+# Another --refinement's corners come as that estimator makes them (no model fit after them).
+for r in "" --no-model-fit; do
+  "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --refinement subpix $r --out "$WORK/subpix$r.jsonl" \
+    >/dev/null 2>&1 || fail "detect --refinement subpix $r failed"
+done
+cmp -s "$WORK/subpix.jsonl" "$WORK/subpix--no-model-fit.jsonl" || fail "subpix corners were refined"
+cmp -s "$WORK/subpix.jsonl" "$WORK/model.jsonl" && fail "--refinement subpix changed nothing"
 # The rescue of candidates OpenCV did not decode is on by default too: --no-rescue finds fewer
 # here (1.1 px blur), --rescue-clear (the rescued with clear edge levels only) no more.
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-fit --no-rescue --out "$WORK/plain.jsonl" \
