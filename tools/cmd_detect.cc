@@ -5,6 +5,7 @@
 #include "config/output_set.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
+#include "tools/detector_flags.h"
 
 namespace mct::tools {
 namespace {
@@ -16,10 +17,9 @@ struct DetectArgs {
   std::string out;
   DetectFolderOptions options;
   std::string marker_sizes;
-  std::string refinement;      // empty: the detector's default
-  std::string response_gamma;  // "auto", one value or one per camera; empty: linear
-  bool no_model_fit = false, model_psf_shape = false, no_model_psf_shape = false;
-  bool rescue_clear = false, no_rescue = false;
+  std::string refinement;         // empty: the detector's default
+  std::string response_gamma;     // "auto", one value or one per camera; empty: linear
+  OfflineDetectorFlags detector;  // --[no-]rescue..., --[no-]model-fit, --[no-]model-psf-shape
   bool overwrite = false;
 };
 
@@ -27,15 +27,8 @@ int Detect(const DetectArgs& a) {
   const std::string cmd = "detect";
   if (auto s = CheckOutputFile(a.out, a.overwrite); !s.ok()) return Fail(cmd, s.error().message);
   DetectFolderOptions o = a.options;
-  if (a.no_rescue || a.rescue_clear) o.detector.rescue_rejected = false;
-  o.detector.rescue_clear = a.rescue_clear;
-  if (a.no_model_psf_shape) o.detector.model.psf_shape = false;
-  if (a.no_model_fit) {
-    if (a.model_psf_shape)
-      return Fail(cmd, "--model-psf-shape refines the model fit that --no-model-fit turns off");
-    o.detector.model_fit = false;
-    o.detector.model.psf_shape = false;
-  }
+  if (auto s = ApplyOfflineDetectorFlags(a.detector, &o.detector); !s.ok())
+    return Fail(cmd, s.error().message);
   if (!a.refinement.empty()) {
     auto ref = CornerRefinementFromName(a.refinement);
     if (!ref)
@@ -93,32 +86,7 @@ void RegisterDetect(CLI::App& app, int* exit_code) {
                   "unless --no-model-fit), subpix, contour, none (OpenCV's, as they are: no "
                   "model fit)");
   sub->add_flag("--inverted", o.detector.inverted, "Also detect inverted (white-on-black) markers");
-  sub->add_flag("--rescue-rejected", o.detector.rescue_rejected,
-                "The default: read the candidates OpenCV fails to decode again from their module "
-                "centres (small, blurred and close-packed markers; verified like tracked ones)");
-  sub->add_flag("--rescue-clear", a->rescue_clear,
-                "Of those, keep only the rescued markers whose edge levels are measured clear "
-                "(fewer markers, each better measured; docs/benchmarks.md)")
-      ->excludes("--rescue-rejected");
-  sub->add_flag("--no-rescue", a->no_rescue,
-                "Only the markers OpenCV's own decoding finds (the tracking service's)")
-      ->excludes("--rescue-rejected")
-      ->excludes("--rescue-clear");
-  sub->add_flag("--model-fit", o.detector.model_fit,
-                "The default: refine every marker's corners by fitting a model of the whole "
-                "marker (its bits, border and quiet zone under a fitted blur) to its pixels: "
-                "scale-true corners of small blurred markers (docs/benchmarks.md)");
-  sub->add_flag("--no-model-fit", a->no_model_fit,
-                "Keep the --refinement corners (edge lines: the tracking service's, ~5x faster "
-                "offline, biased by up to ~0.3 % under strong blur or sharpening)")
-      ->excludes("--model-fit");
-  sub->add_flag("--model-psf-shape", a->model_psf_shape,
-                "The default with the model fit: fit the blur's shape too (a peaked or "
-                "flat-topped PSF, e.g. defocus, or a camera's sharpening), not only its width");
-  sub->add_flag("--no-model-psf-shape", a->no_model_psf_shape,
-                "A Gaussian blur of fitted width only: half the model fit's cost (~12 instead of "
-                "~24 ms per marker), biased under sharpening and defocus")
-      ->excludes("--model-psf-shape");
+  AddOfflineDetectorFlags(sub, &a->detector, "");
   sub->add_option("--response-gamma", a->response_gamma,
                   "The cameras' response, linear = (recorded / 255)^G, before the corners are "
                   "fitted: auto (estimated per camera from its markers' border widths, then the "

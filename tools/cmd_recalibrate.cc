@@ -23,6 +23,7 @@
 #include "tools/cmd_objects.h"
 #include "tools/common.h"
 #include "tools/detect_folder.h"
+#include "tools/detector_flags.h"
 #include "tools/install_command.h"
 #include "tools/install_response.h"
 #include "tools/service_client.h"
@@ -40,11 +41,8 @@ struct RecalibrateArgs {
   std::optional<double> marker_size;
   std::string marker_sizes;
   bool inverted = false;
-  // --model-fit (the default for image folders, as `mctrack detect`'s), --no-model-fit,
-  // --model-psf-shape: each refused for a detections file.
-  bool model_fit = false, no_model_fit = false, model_psf_shape = false, no_model_psf_shape = false;
-  bool no_rescue = false;      // --no-rescue (image folders)
-  std::string response_gamma;  // --response-gamma (image folders): as `mctrack detect`'s
+  OfflineDetectorFlags detector;  // as `mctrack detect`'s; refused for a detections file
+  std::string response_gamma;     // --response-gamma (image folders): as `mctrack detect`'s
   MapperOptions mapper;
   CertificateOptions certificate;
   std::string measured;  // --measured A-B:metres or A:metres
@@ -117,11 +115,7 @@ Result<DetectionSession> DetectFolder(const RecalibrateArgs& a,
   DetectFolderOptions o;
   o.detector.dictionary = a.dictionary;
   o.detector.inverted = a.inverted;
-  if (a.no_model_fit && a.model_psf_shape)
-    return MakeError("--model-psf-shape refines the model fit that --no-model-fit turns off");
-  o.detector.rescue_rejected = !a.no_rescue;
-  o.detector.model_fit = !a.no_model_fit;
-  o.detector.model.psf_shape = !a.no_model_fit && !a.no_model_psf_shape;
+  if (auto s = ApplyOfflineDetectorFlags(a.detector, &o.detector); !s.ok()) return s.error();
   o.marker_size = *a.marker_size;
   auto sizes = ParseMarkerSizes(a.marker_sizes);
   if (!sizes.ok()) return sizes.error();
@@ -148,14 +142,13 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a,
   if (a.inverted)
     return MakeError("--inverted applies to an image folder; '" + a.input +
                      "' holds detections already made");
-  if (a.no_rescue)
-    return MakeError("--no-rescue applies to an image folder; '" + a.input +
-                     "' holds detections already made");
-  if (a.model_fit || a.no_model_fit || a.model_psf_shape || a.no_model_psf_shape)
-    return MakeError("--[no-]model-fit and --[no-]model-psf-shape apply to an image folder; '" +
-                     a.input +
-                     "' holds detections already made (their corners are made: run `mctrack "
-                     "detect` on the images with the flag instead)");
+  if (a.detector.Any())
+    return MakeError(
+        "--[no-]rescue..., --[no-]model-fit and --[no-]model-psf-shape apply to an "
+        "image folder; '" +
+        a.input +
+        "' holds detections already made (their corners are made: run `mctrack "
+        "detect` on the images with the flag instead)");
   if (!a.response_gamma.empty())
     return MakeError("--response-gamma applies to an image folder; '" + a.input +
                      "' holds detections already made (its header says what response each "
@@ -413,23 +406,7 @@ void RegisterRecalibrate(CLI::App& app, int* exit_code) {
                   "Per-id sizes, e.g. 17:0.025,18:0.03 (override a detections file's)");
   sub->add_flag("--inverted", a->inverted,
                 "Detect inverted (white-on-black) markers (image folders only)");
-  sub->add_flag("--no-rescue", a->no_rescue,
-                "Image folders only: only the markers OpenCV's own decoding finds, as `mctrack "
-                "detect --no-rescue` (by default the candidates it fails to decode are read "
-                "again)");
-  sub->add_flag("--model-fit", a->model_fit,
-                "Image folders only, the default: corners from a model of the whole marker "
-                "fitted to its pixels, as `mctrack detect`'s (scale-true under blur)");
-  sub->add_flag("--no-model-fit", a->no_model_fit,
-                "Image folders only: edge-line corners, as `mctrack detect --no-model-fit` "
-                "(~4x faster detection, biased under strong blur or sharpening)")
-      ->excludes("--model-fit");
-  sub->add_flag("--model-psf-shape", a->model_psf_shape,
-                "Image folders only, the default with the model fit: fit the blur's shape too "
-                "(defocus, sharpening)");
-  sub->add_flag("--no-model-psf-shape", a->no_model_psf_shape,
-                "Image folders only: a Gaussian blur of fitted width only (half the cost)")
-      ->excludes("--model-psf-shape");
+  AddOfflineDetectorFlags(sub, &a->detector, "Image folders only: ");
   sub->add_option("--response-gamma", a->response_gamma,
                   "Image folders only: the cameras' response, as `mctrack detect "
                   "--response-gamma` (auto, G or G0,G1,...; default linear). Either way the "

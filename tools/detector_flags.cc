@@ -1,0 +1,58 @@
+// AddOfflineDetectorFlags, ApplyOfflineDetectorFlags (tools/detector_flags.h).
+#include "tools/detector_flags.h"
+
+#include <cctype>
+
+namespace mct::tools {
+
+bool OfflineDetectorFlags::Any() const {
+  return rescue_rejected || rescue_clear || no_rescue || model_fit || no_model_fit ||
+         model_psf_shape || no_model_psf_shape;
+}
+
+void AddOfflineDetectorFlags(CLI::App* sub, OfflineDetectorFlags* f, const std::string& scope) {
+  const auto help = [&scope](std::string text) {
+    if (scope.empty()) text[0] = static_cast<char>(std::toupper(text[0]));
+    return scope + text;
+  };
+  sub->add_flag("--rescue-rejected", f->rescue_rejected,
+                help("the default: read the candidates OpenCV fails to decode again from their "
+                     "module centres (small, blurred and close-packed markers; verified like "
+                     "tracked ones)"));
+  sub->add_flag("--rescue-clear", f->rescue_clear,
+                help("of those, keep only the rescued markers whose edge levels are measured clear "
+                     "(fewer markers, each better measured; docs/benchmarks.md)"))
+      ->excludes("--rescue-rejected");
+  sub->add_flag("--no-rescue", f->no_rescue,
+                help("only the markers OpenCV's own decoding finds (the tracking service's)"))
+      ->excludes("--rescue-rejected")
+      ->excludes("--rescue-clear");
+  sub->add_flag("--model-fit", f->model_fit,
+                help("the default: refine every marker's corners by fitting a model of the whole "
+                     "marker (its bits, border and quiet zone under a fitted blur) to its pixels: "
+                     "scale-true corners of small blurred markers (docs/benchmarks.md)"));
+  sub->add_flag("--no-model-fit", f->no_model_fit,
+                help("keep the --refinement corners (edge lines: the tracking service's, ~5x "
+                     "faster offline, biased by up to ~0.3 % under strong blur or sharpening)"))
+      ->excludes("--model-fit");
+  sub->add_flag(
+      "--model-psf-shape", f->model_psf_shape,
+      help("the default with the model fit: fit the blur's shape too (a peaked or "
+           "flat-topped PSF, e.g. defocus, or a camera's sharpening), not only its width"));
+  sub->add_flag("--no-model-psf-shape", f->no_model_psf_shape,
+                help("a Gaussian blur of fitted width only: half the model fit's cost (~12 instead "
+                     "of ~24 ms per marker), biased under sharpening and defocus"))
+      ->excludes("--model-psf-shape");
+}
+
+Status ApplyOfflineDetectorFlags(const OfflineDetectorFlags& f, MarkerDetectorOptions* o) {
+  if (f.no_model_fit && f.model_psf_shape)
+    return MakeError("--model-psf-shape refines the model fit that --no-model-fit turns off");
+  if (f.no_rescue || f.rescue_clear) o->rescue_rejected = false;
+  if (f.rescue_clear) o->rescue_clear = true;
+  if (f.no_model_fit) o->model_fit = false;
+  if (f.no_model_fit || f.no_model_psf_shape) o->model.psf_shape = false;
+  return OkStatus();
+}
+
+}  // namespace mct::tools
