@@ -298,6 +298,50 @@ TEST(MarkerModelFit, SimulatedRigMarkersKeepTheirSizeUnderBlur) {
   }
 }
 
+// Two model-fit detectors on the paper replica at 1.3 m through one imaging chain of the
+// simulator: `base`, and `base` changed by `variant`; their markers' size errors over `frames`
+// frame sets, each view and the variant's detections also handed to `each` (may be empty).
+struct ChainComparison {
+  SizeError base, variant;
+  int variant_fits = 0, variant_declined = 0;
+  double BasePercent() const { return 100 * base.size / std::max(1, base.found); }
+  double VariantPercent() const { return 100 * variant.size / std::max(1, variant.found); }
+  double BaseRms() const { return std::sqrt(base.sq / std::max(1, base.found)); }
+  double VariantRms() const { return std::sqrt(variant.sq / std::max(1, variant.found)); }
+};
+using ViewCheck = std::function<void(const sim::RenderedView&, const Camera*,
+                                     const std::vector<MarkerObservation>&)>;
+ChainComparison CompareOnChain(const std::function<void(sim::RenderOptions*)>& chain,
+                               MarkerDetectorOptions base,
+                               const std::function<void(MarkerDetectorOptions*)>& variant,
+                               int frames, const ViewCheck& each = {}) {
+  auto scene = sim::MakePreset("paper-r1.3", 5);
+  EXPECT_TRUE(scene.ok());
+  if (!scene.ok()) return {};
+  chain(&scene->render);
+  const sim::Renderer renderer(*scene);
+  base.dictionary = scene->dictionary;
+  base.model_fit = true;
+  MarkerDetectorOptions changed = base;
+  variant(&changed);
+  auto a = MarkerDetector::Create(base), b = MarkerDetector::Create(changed);
+  EXPECT_TRUE(a.ok() && b.ok());
+  if (!a.ok() || !b.ok()) return {};
+  ChainComparison out;
+  for (int f = 0; f < frames; ++f)
+    for (size_t ci = 0; ci < scene->cameras.size(); ++ci) {
+      const sim::RenderedView view = renderer.Render(static_cast<int>(ci), f * 11);
+      const Camera* camera = &scene->cameras[ci].camera;
+      ScoreSizes(view, (*a)->Detect(view.image, camera), &out.base);
+      const auto dets = (*b)->Detect(view.image, camera);
+      ScoreSizes(view, dets, &out.variant);
+      if (each) each(view, camera, dets);
+    }
+  out.variant_fits = (*b)->model_fits();
+  out.variant_declined = (*b)->model_fits_declined();
+  return out;
+}
+
 // Sharpening (the ISP's unsharp mask, RenderOptions::sharpen, of 1 px on the recorded values)
 // gives the PSF a negative lobe that no single Gaussian has: the model fit's markers come out
 // ~0.3 % large. psf_shape fits a second Gaussian of free width and weight, which holds the
@@ -310,39 +354,85 @@ TEST(MarkerModelFit, ThePsfShapeKeepsSharpenedMarkersTheirSize) {
   for (const Chain ch :
        {Chain{"sharpen 1, sigma 0.8", 0.8, 1.0}, Chain{"sharpen 0.5, sigma 1.1", 1.1, 0.5},
         Chain{"no sharpening, sigma 0.8", 0.8, 0.0}}) {
-    auto scene = sim::MakePreset("paper-r1.3", 5);
-    ASSERT_TRUE(scene.ok());
-    scene->render.blur_sigma_px = ch.sigma;
-    scene->render.sharpen = ch.sharpen;
-    const sim::Renderer renderer(*scene);
     MarkerDetectorOptions o;
-    o.dictionary = scene->dictionary;
     o.rescue_clear = ch.sigma > 1.0;  // keeps markers at that blur
-    o.model_fit = true;
-    auto one = MarkerDetector::Create(o);
-    o.model.psf_shape = true;
-    auto shaped = MarkerDetector::Create(o);
-    ASSERT_TRUE(one.ok() && shaped.ok());
-    SizeError e1, e2;
-    for (int f = 0; f < 10; ++f)
-      for (size_t ci = 0; ci < scene->cameras.size(); ++ci) {
-        const sim::RenderedView view = renderer.Render(static_cast<int>(ci), f * 11);
-        const Camera* camera = &scene->cameras[ci].camera;
-        ScoreSizes(view, (*one)->Detect(view.image, camera), &e1);
-        ScoreSizes(view, (*shaped)->Detect(view.image, camera), &e2);
-      }
-    ASSERT_GT(e2.found, 40) << ch.name;
-    EXPECT_LE((*shaped)->model_fits_declined(), (*shaped)->model_fits() / 50) << ch.name;
-    const double s1 = 100 * e1.size / std::max(1, e1.found), s2 = 100 * e2.size / e2.found;
+    const ChainComparison c = CompareOnChain(
+        [&](sim::RenderOptions* r) { r->blur_sigma_px = ch.sigma, r->sharpen = ch.sharpen; }, o,
+        [](MarkerDetectorOptions* x) { x->model.psf_shape = true; }, 10);
+    ASSERT_GT(c.variant.found, 40) << ch.name;
+    EXPECT_LE(c.variant_declined, c.variant_fits / 50) << ch.name;
     std::printf(
         "%s: one Gaussian %d markers, size %+.3f %%, RMS %.3f px; psf_shape %d, %+.3f %%, "
         "RMS %.3f px\n",
-        ch.name, e1.found, s1, std::sqrt(e1.sq / std::max(1, e1.found)), e2.found, s2,
-        std::sqrt(e2.sq / e2.found));
+        ch.name, c.base.found, c.BasePercent(), c.BaseRms(), c.variant.found, c.VariantPercent(),
+        c.VariantRms());
     // Measured 2026-12-25 (one Gaussian / psf_shape): see docs/benchmarks.md. The bound is the
     // one above (3 x a mean's sampling spread).
-    EXPECT_LE(std::abs(s2), 0.15) << ch.name;
-    EXPECT_LE(std::sqrt(e2.sq / e2.found), 0.07) << ch.name;
+    EXPECT_LE(std::abs(c.VariantPercent()), 0.15) << ch.name;
+    EXPECT_LE(c.VariantRms(), 0.07) << ch.name;
+  }
+}
+
+// Motion blur (a 3 px streak, RenderOptions::motion_blur_px) elongates the PSF along one
+// direction, which no round Gaussian holds: the corners scatter twice as far (and a sweep's
+// markers come out ~0.1 % small). psf_oriented fits the covariance's traceless part too; in two
+// directions, and without motion it must keep the size and find the PSF round. Per chain: the
+// size with and without it, and on a few markers the fitted major axis (motion's direction,
+// modulo 180 deg) and elongation.
+TEST(MarkerModelFit, TheOrientedPsfKeepsMotionBlurredMarkersTheirSize) {
+  struct Chain {
+    const char* name;
+    double motion, deg;
+  };
+  for (const Chain ch :
+       {Chain{"motion 3 px at 30 deg", 3.0, 30.0}, Chain{"motion 3 px at 115 deg", 3.0, 115.0},
+        Chain{"no motion", 0.0, 0.0}}) {
+    MarkerDetectorOptions o;
+    o.rescue_rejected = true;  // the offline default: markers at this blur
+    o.model.psf_shape = true;
+    MarkerModelFitOptions oriented = o.model;
+    oriented.psf_oriented = true;
+    const std::vector<MarkerBits> bits = DictionaryBits(*DictionaryIdFromName("DICT_4X4_50"));
+    MarkerModelFitScratch sc;
+    double axis_off = 0.0, elongation = 0.0;
+    int axes = 0;
+    const ChainComparison c = CompareOnChain(
+        [&](sim::RenderOptions* r) { r->motion_blur_px = ch.motion, r->motion_blur_deg = ch.deg; },
+        o, [](MarkerDetectorOptions* x) { x->model.psf_oriented = true; }, 8,
+        [&](const sim::RenderedView& view, const Camera* camera,
+            const std::vector<MarkerObservation>& dets) {
+          for (const auto& d : dets) {
+            if (d.id < 0 || d.id >= static_cast<int>(bits.size()) || axes >= 40) continue;
+            auto corners = d.corners;
+            MarkerModelFitSummary s;
+            if (!FitMarkerModel(view.image, camera, bits[d.id], nullptr, oriented, &sc, &corners,
+                                &s))
+              continue;
+            const double off = std::remainder(s.psf_major_axis_deg - ch.deg, 180.0);
+            axis_off = std::max(axis_off, std::abs(off));
+            elongation += s.psf_elongation;
+            ++axes;
+          }
+        });
+    ASSERT_GT(c.variant.found, 40) << ch.name;
+    ASSERT_GT(axes, 20) << ch.name;
+    EXPECT_LE(c.variant_declined, c.variant_fits / 50) << ch.name;
+    elongation /= axes;
+    std::printf(
+        "%s: round %d markers, size %+.3f %%, RMS %.3f px; oriented %d, %+.3f %%, RMS %.3f px, "
+        "elongation %.2f, axis off by <= %.1f deg\n",
+        ch.name, c.base.found, c.BasePercent(), c.BaseRms(), c.variant.found, c.VariantPercent(),
+        c.VariantRms(), elongation, axis_off);
+    // Measured 2026-12-25: see docs/benchmarks.md. Bounds as above (3 x a mean's spread).
+    EXPECT_LE(std::abs(c.VariantPercent()), 0.15) << ch.name;
+    EXPECT_LE(c.VariantRms(), 0.07) << ch.name;
+    if (ch.motion > 0.0) {
+      // A 3 px box on sigma 0.8: variances 0.64 + 0.75 and 0.64, sqrt(ratio) 1.47.
+      EXPECT_GT(elongation, 1.3) << ch.name;
+      EXPECT_LE(axis_off, 15.0) << ch.name;
+    } else {
+      EXPECT_LT(elongation, 1.15) << ch.name;
+    }
   }
 }
 

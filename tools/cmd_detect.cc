@@ -19,7 +19,7 @@ struct DetectArgs {
   std::string marker_sizes;
   std::string refinement;         // empty: the detector's default
   std::string response_gamma;     // "auto", one value or one per camera; empty: linear
-  OfflineDetectorFlags detector;  // --[no-]rescue..., --[no-]model-fit, --[no-]model-psf-shape
+  OfflineDetectorFlags detector;  // --[no-]rescue..., --[no-]model-fit, --[no-]model-psf-...
   bool overwrite = false;
 };
 
@@ -38,7 +38,7 @@ int Detect(const DetectArgs& a) {
     // Another estimator's corners are asked for as they are: the model fit would replace them.
     if (*ref != CornerRefinement::kEdgeLines) {
       o.detector.model_fit = false;
-      o.detector.model.psf_shape = false;
+      o.detector.model.psf_shape = o.detector.model.psf_oriented = false;
     }
   }
   auto sizes = ParseMarkerSizes(a.marker_sizes);

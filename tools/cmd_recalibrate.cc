@@ -144,7 +144,7 @@ Result<DetectionSession> ReadDetectionsInput(const RecalibrateArgs& a,
                      "' holds detections already made");
   if (a.detector.Any())
     return MakeError(
-        "--[no-]rescue..., --[no-]model-fit and --[no-]model-psf-shape apply to an "
+        "--[no-]rescue..., --[no-]model-fit and --[no-]model-psf-... apply to an "
         "image folder; '" +
         a.input +
         "' holds detections already made (their corners are made: run `mctrack "

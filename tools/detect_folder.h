@@ -14,13 +14,15 @@ namespace mct::tools {
 
 // Offline detection's detector: the tracking one with the candidates OpenCV fails to decode read
 // again (rescue_rejected: issue 9's recall) and the whole-marker model fit on, its PSF's shape
-// fitted too (scale-true corners under blur, defocus and sharpening, ~24 ms per marker;
-// docs/benchmarks.md). The tracking service keeps the edge lines alone (cost).
+// and elongation fitted too (scale-true corners under blur, defocus, sharpening and motion blur,
+// ~70 ms per marker single-threaded; docs/benchmarks.md). The tracking service keeps the edge lines
+// alone (cost).
 inline MarkerDetectorOptions OfflineDetectorOptions() {
   MarkerDetectorOptions o;
   o.rescue_rejected = true;
   o.model_fit = true;
   o.model.psf_shape = true;
+  o.model.psf_oriented = true;
   return o;
 }
 

@@ -7,7 +7,7 @@ namespace mct::tools {
 
 bool OfflineDetectorFlags::Any() const {
   return rescue_rejected || rescue_clear || no_rescue || model_fit || no_model_fit ||
-         model_psf_shape || no_model_psf_shape;
+         model_psf_shape || no_model_psf_shape || model_psf_oriented || no_model_psf_oriented;
 }
 
 void AddOfflineDetectorFlags(CLI::App* sub, OfflineDetectorFlags* f, const std::string& scope) {
@@ -39,19 +39,29 @@ void AddOfflineDetectorFlags(CLI::App* sub, OfflineDetectorFlags* f, const std::
       "--model-psf-shape", f->model_psf_shape,
       help("the default with the model fit: fit the blur's shape too (a peaked or "
            "flat-topped PSF, e.g. defocus, or a camera's sharpening), not only its width"));
-  sub->add_flag("--no-model-psf-shape", f->no_model_psf_shape,
-                help("a Gaussian blur of fitted width only: half the model fit's cost (~12 instead "
-                     "of ~24 ms per marker), biased under sharpening and defocus"))
+  sub->add_flag(
+         "--no-model-psf-shape", f->no_model_psf_shape,
+         help("one Gaussian of fitted width (and elongation) only: half the model fit's cost, "
+              "biased under sharpening and defocus"))
       ->excludes("--model-psf-shape");
+  sub->add_flag("--model-psf-oriented", f->model_psf_oriented,
+                help("the default with the model fit: let the blur be longer along one direction "
+                     "(motion during the exposure, astigmatism), fitted per marker"));
+  sub->add_flag("--no-model-psf-oriented", f->no_model_psf_oriented,
+                help("a round blur only: ~25 instead of ~70 ms per marker (with the PSF's shape; "
+                     "docs/benchmarks.md), biased under motion blur"))
+      ->excludes("--model-psf-oriented");
 }
 
 Status ApplyOfflineDetectorFlags(const OfflineDetectorFlags& f, MarkerDetectorOptions* o) {
-  if (f.no_model_fit && f.model_psf_shape)
-    return MakeError("--model-psf-shape refines the model fit that --no-model-fit turns off");
+  if (f.no_model_fit && (f.model_psf_shape || f.model_psf_oriented))
+    return MakeError(std::string(f.model_psf_shape ? "--model-psf-shape" : "--model-psf-oriented") +
+                     " refines the model fit that --no-model-fit turns off");
   if (f.no_rescue || f.rescue_clear) o->rescue_rejected = false;
   if (f.rescue_clear) o->rescue_clear = true;
   if (f.no_model_fit) o->model_fit = false;
   if (f.no_model_fit || f.no_model_psf_shape) o->model.psf_shape = false;
+  if (f.no_model_fit || f.no_model_psf_oriented) o->model.psf_oriented = false;
   return OkStatus();
 }
 

@@ -63,21 +63,28 @@ double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
   return ssr;
 }
 
-// Levenberg-Marquardt over the corners c (ideal px), sigma and (psf_shape) kappa on g's pixels
-// in use.
+// Levenberg-Marquardt over the corners c (ideal px) and the PSF (sigma; kappa with psf_shape;
+// a, b when g.oriented) on g's pixels in use.
 MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerModelFitOptions& o,
                             MarkerModelFitScratch* sc, std::array<Eigen::Vector2d, 4>* c_io,
-                            double* sigma_io, double* kappa_io) {
+                            Psf* psf_io) {
   std::array<Eigen::Vector2d, 4>& c = *c_io;
-  double& sigma = *sigma_io;
-  double& kappa = *kappa_io;
+  Psf& psf = *psf_io;
+  psf = ClampPsf(g, psf);
   const int pix = g.w * g.h;
   double lambda = 1e-3;
   Levels L;
-  Render(g, bits, c, sigma, kappa, true, sc);
+  Render(g, bits, c, psf, true, sc);
   double cost = SolveLevels(*sc, g, &L);
   MarkerModelFitSummary s;
-  const int np = g.components > 1 ? kParams : kParams - 1, nl = 1 + g.components, nt = np + nl;
+  // The parameters' planes: corners 1-8, sigma 9, then kappa 10 and a, b 11, 12 when fitted.
+  int plane_of[kParams], np = 0;
+  for (int p = 1; p <= 9; ++p) plane_of[np++] = p;
+  const int i_kappa = g.components > 1 ? np : -1;
+  if (i_kappa >= 0) plane_of[np++] = 10;
+  const int i_a = g.oriented ? np : -1;
+  if (i_a >= 0) plane_of[np++] = 11, plane_of[np++] = 12;
+  const int nl = 1 + g.components, nt = np + nl;
   auto plane = [&](int component, int p) {
     return sc->pixel.data() + (static_cast<size_t>(component) * kPlanes + p) * pix;
   };
@@ -90,12 +97,12 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     VecN J(nt);
     for (int i = 0; i < pix; ++i) {
       if (!sc->used[i]) continue;
-      for (int j = 0; j < kParams - 1; ++j) {  // corners (planes 1-8) and sigma (9)
+      for (int j = 0; j < np; ++j) {
+        const int p = plane_of[j];
         double v = 0.0;
-        for (int k = 0; k < g.components; ++k) v += L.v[1 + k] * plane(k, 1 + j)[i];
+        for (int k = p == 10 ? 1 : 0; k < g.components; ++k) v += L.v[1 + k] * plane(k, p)[i];
         J(j) = v;
       }
-      if (np == kParams) J(kParams - 1) = L.v[2] * plane(1, 10)[i];
       J(np) = 1.0;
       for (int k = 0; k < g.components; ++k) J(np + 1 + k) = plane(k, 0)[i];
       const double r = sc->image[i] - L.Model(*sc, pix, i);
@@ -117,15 +124,17 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
       d = A.ldlt().solve(Jtr);
       std::array<Eigen::Vector2d, 4> ct = c;
       for (int j = 0; j < 8; ++j) ct[j / 2][j % 2] += d(j);
-      const double st = std::clamp(sigma + d(8), o.min_sigma_px, o.max_sigma_px);
-      const double kt = np == kParams ? ClampKappa(g, kappa + d(9)) : kappa;
-      Render(g, bits, ct, st, kt, false, sc);
+      Psf pt = psf;
+      pt.sigma += d(8);
+      if (i_kappa >= 0) pt.kappa += d(i_kappa);
+      if (i_a >= 0) pt.a += d(i_a), pt.b += d(i_a + 1);
+      pt = ClampPsf(g, pt);
+      Render(g, bits, ct, pt, false, sc);
       Levels Lt;
       const double cost_t = SolveLevels(*sc, g, &Lt);
       if (cost_t <= cost) {
         c = ct;
-        sigma = st;
-        kappa = kt;
+        psf = pt;
         cost = cost_t;
         L = Lt;
         lambda = std::max(1e-7, lambda / 3);
@@ -145,17 +154,20 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
       break;
     }
     // The derivatives at the accepted trial (its plane 0 is rendered the same, so L still holds).
-    Render(g, bits, c, sigma, kappa, true, sc);
+    Render(g, bits, c, psf, true, sc);
   }
-  s.sigma_px = sigma;
+  s.sigma_px = psf.sigma;
   s.black = L.v[0];
   s.contrast = L.Contrast();
   if (g.components > 1) {
     // v1 G(sigma) + v2 D = (v1 - v2 / e) G(sigma) + (v2 / e) G(kappa sigma)
-    const double w_kappa = L.v[2] / ((kappa - 1.0) * L.v[1]);
+    const double kappa = psf.kappa, w_kappa = L.v[2] / ((kappa - 1.0) * L.v[1]);
     s.psf_width_ratio = std::max(kappa, 1.0 / kappa);
     s.psf_wide_weight = kappa > 1.0 ? w_kappa : 1.0 - w_kappa;
   }
+  const double s2 = psf.sigma * psf.sigma, r = psf.Anisotropy();
+  s.psf_elongation = std::sqrt((s2 + r) / std::max(1e-12, s2 - r));
+  s.psf_major_axis_deg = r > 0.0 ? 0.5 * std::atan2(psf.b, psf.a) * 180.0 / M_PI : 0.0;
   for (int i = 0; i < pix; ++i) s.pixels += sc->used[i];
   s.rms = std::sqrt(cost / std::max(1, s.pixels));
   return s;
@@ -192,6 +204,8 @@ bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
   g.components = o.psf_shape ? 2 : 1;
   g.min_kappa = o.min_psf_width_ratio;
   g.max_kappa = o.max_psf_width_ratio;
+  g.min_sigma = o.min_sigma_px;
+  g.max_sigma = o.max_sigma_px;
   g.x0 = static_cast<int>(std::floor(xmin - pad));
   g.y0 = static_cast<int>(std::floor(ymin - pad));
   g.w = static_cast<int>(std::ceil(xmax + pad)) - g.x0 + 1;
@@ -285,18 +299,20 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   struct Fit {
     MarkerModelFitSummary s;
     std::array<Eigen::Vector2d, 4> c;
-    double sigma, kappa;
+    Psf psf;
   };
   auto pixel_fit = [&](double kappa0) {
-    Fit f{{}, start_ideal, o.start_sigma_px, ClampKappa(g, kappa0)};
-    f.s = Solve(g, bits, o, sc, &f.c, &f.sigma, &f.kappa);
+    Fit f{{}, start_ideal, {o.start_sigma_px, kappa0, 0.0, 0.0}};
+    f.s = Solve(g, bits, o, sc, &f.c, &f.psf);
     return f;
   };
   auto fine_fit = [&](Fit* f) {
-    if (!f->s.converged || o.supersample <= 1 || f->sigma >= o.supersample_below_sigma_px) return;
+    const Psf& q = f->psf;  // the narrowest direction decides
+    const double minor = std::sqrt(std::max(0.0, q.sigma * q.sigma - q.Anisotropy()));
+    if (!f->s.converged || o.supersample <= 1 || minor >= o.supersample_below_sigma_px) return;
     if (!fine_grid) IdealGrid(fine, sc->nodes, nx, &sc->ideal), fine_grid = true;
     const int first = f->s.iterations;
-    f->s = Solve(fine, bits, o, sc, &f->c, &f->sigma, &f->kappa);
+    f->s = Solve(fine, bits, o, sc, &f->c, &f->psf);
     f->s.iterations += first;
   };
   auto better = [](const Fit& a, const Fit& b) {  // a lower cost than b's
@@ -310,6 +326,14 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
     // (taking both on to the sub-pixels changed the sizes by <= 0.01 % at twice the cost).
     const Fit other = pixel_fit(1.0 / o.start_psf_width_ratio);
     if (better(other, best)) best = other;
+  }
+  if (o.psf_oriented && best.s.converged) {
+    // The elongation from the round PSF's fit on (a = b = 0 is no stationary point: the cost's
+    // derivative there is that of the blur's spread along each direction).
+    g.oriented = fine.oriented = true;
+    const int first = best.s.iterations;
+    best.s = Solve(g, bits, o, sc, &best.c, &best.psf);
+    best.s.iterations += first;
   }
   fine_fit(&best);
   const MarkerModelFitSummary& s = best.s;

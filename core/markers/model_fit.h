@@ -1,7 +1,8 @@
 // Marker corners from a model of the whole marker fitted to its pixels: the decoded bitmap with
 // its border and a white quiet zone, mapped by the homography of the four corners (pixels, OpenCV
-// order; (0,0) of the unit square = corner 0), blurred by an isotropic Gaussian of fitted sigma
-// and integrated over each pixel, at a fitted black level and contrast (either polarity).
+// order; (0,0) of the unit square = corner 0), blurred by a Gaussian of fitted sigma (optionally
+// elongated, and a second component for the PSF's shape) and integrated over each pixel, at a
+// fitted black level and contrast (either polarity).
 #pragma once
 
 #include <array>
@@ -36,6 +37,9 @@ struct MarkerModelFitOptions {
   // diffraction, aberrations), with a negative one a flat-topped PSF (defocus, the pixel's own
   // aperture); a wider one with a negative weight is sharpening (the ISP's unsharp mask).
   bool psf_shape = false;
+  // An elongated PSF (motion along one direction, astigmatism): the Gaussians' covariance gets a
+  // fitted traceless part, from the round fit's result on (2D kernels by DFT: ~2.5x the cost).
+  bool psf_oriented = false;
   bool skip_saturated = true;          // pixels recorded at 0 or 255 are left out of the fit
   double start_psf_width_ratio = 0.5;  // second Gaussian's sigma / the first's, fitted within
   double min_psf_width_ratio = 0.3, max_psf_width_ratio = 3.0;
@@ -53,6 +57,10 @@ struct MarkerModelFitSummary {
   // (negative: the PSF has a negative lobe, sharpening; above 1: flat-topped).
   double psf_width_ratio = 0.0;
   double psf_wide_weight = 0.0;
+  // The covariance's axes: sqrt(major / minor eigenvalue) (1: round) and the major axis's
+  // direction in the image, degrees from +x towards +y.
+  double psf_elongation = 1.0;
+  double psf_major_axis_deg = 0.0;
 };
 
 // Reusable buffers (one per detector / thread).
@@ -65,6 +73,8 @@ struct MarkerModelFitScratch {
   std::vector<double> ideal_pixels;  // the same for the pixel grid
   std::vector<Eigen::Vector2d> nodes;
   cv::Mat tmp_a, tmp_b;
+  std::vector<cv::Mat> spectra;  // psf_oriented: the coverage planes' and a kernel's spectra
+  cv::Mat kernel, kernel_spectrum, product;
 };
 
 // Refines `corners` in place (raw pixels); false (corners unchanged) if the region leaves the

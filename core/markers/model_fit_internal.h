@@ -14,14 +14,23 @@
 
 namespace mct::model_fit_internal {  // named: the unity build shares anonymous namespaces
 
-constexpr int kParams = 10;  // 8 corner coordinates, sigma, (psf_shape) the width ratio kappa
-// Per PSF component: the blurred coverage, its 8 corner derivatives, sigma's and kappa's.
-constexpr int kPlanes = 11;
+// 8 corner coordinates, sigma, (psf_shape) the width ratio kappa, (psf_oriented) a and b.
+constexpr int kParams = 12;
+// Per PSF component: the blurred coverage, its 8 corner derivatives, sigma's, kappa's, a's, b's.
+constexpr int kPlanes = 13;
 constexpr int kCoverPlanes = 9;       // before blur: coverage and its 8 corner derivatives
 constexpr double kCornerStep = 1e-3;  // px, for the homography's derivatives
 constexpr double kKappaStep = 0.01;   // for kappa's derivative, away from 1
 constexpr double kKappaGap = 0.005;   // |kappa - 1| kept above this (the basis divides by it)
 constexpr int kMaxLevels = 3;         // black and up to two contrasts
+
+// The PSF: Gaussian components of covariance sigma^2 I + [[a, b], [b, -a]] (px^2; a = b = 0
+// unless Grid::oriented: an elongated blur, motion along one direction), the second (psf_shape)
+// scaled by kappa^2.
+struct Psf {
+  double sigma = 0.8, kappa = 0.5, a = 0.0, b = 0.0;
+  double Anisotropy() const { return std::hypot(a, b); }  // px^2: half the eigenvalues' spread
+};
 
 struct Grid {
   int x0 = 0, y0 = 0, w = 0, h = 0;  // pixels
@@ -37,6 +46,8 @@ struct Grid {
   // so kappa moves smoothly between a narrower and a wider second Gaussian.
   int components = 1;
   double min_kappa = 0.3, max_kappa = 3.0;
+  bool oriented = false;  // a and b fitted (2D kernels instead of separable blurs)
+  double min_sigma = 0.2, max_sigma = 2.5;
 };
 
 // kappa within its bounds and off 1 by kKappaGap.
@@ -46,13 +57,26 @@ inline double ClampKappa(const Grid& g, double kappa) {
   return kappa;
 }
 
+// The PSF within its bounds: sigma in [min, max], kappa (ClampKappa), and both eigenvalues
+// sigma^2 -+ |(a, b)| within [min_sigma^2, max_sigma^2].
+Psf ClampPsf(const Grid& g, Psf p);
+
+// a's and b's forward difference, px^2: within the smallest eigenvalue ClampPsf allows.
+inline double AnisotropyStep(const Grid& g) {
+  return std::min(0.01, 0.5 * g.min_sigma * g.min_sigma);
+}
+
+// The spectrum of an oriented component's 2D kernel (Render): scale x the PSF's size in
+// sub-pixels, on an h x w plane; kernel is its scratch.
+void OrientedSpectrum(const Psf& q, double scale, int h, int w, cv::Mat* kernel, cv::Mat* spec);
+
 // Module coordinates (0..n+2 across the border) from pixels of the quad c (OpenCV order).
 Eigen::Matrix3d ModuleFromPixel(const std::array<Eigen::Vector2d, 4>& c, int n);
 
 // The model's blurred white fraction per pixel of g (plane 0 of each component in sc->pixel) at
-// corners c (ideal px), sigma and kappa; with derivs also its derivatives (planes 1-10).
+// corners c (ideal px) and the PSF; with derivs also its derivatives (planes 1-12).
 void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& c,
-            double sigma, double kappa, bool derivs, MarkerModelFitScratch* sc);
+            const Psf& psf, bool derivs, MarkerModelFitScratch* sc);
 
 // Ideal (undistorted, K x normalised) pixels from raw ones and back; cam null: the identity.
 bool IdealFromRaw(const Camera* cam, const Eigen::Vector2d& raw, Eigen::Vector2d* ideal);

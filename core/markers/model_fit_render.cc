@@ -61,13 +61,53 @@ inline float Coverage(const MarkerBits& bits, double U, double V, double h, doub
   return static_cast<float>(val);
 }
 
+Psf ClampPsf(const Grid& g, Psf p) {
+  p.sigma = std::clamp(p.sigma, g.min_sigma, g.max_sigma);
+  p.kappa = ClampKappa(g, p.kappa);
+  const double s2 = p.sigma * p.sigma, r = p.Anisotropy();
+  const double r_max = std::min(s2 - g.min_sigma * g.min_sigma, g.max_sigma * g.max_sigma - s2);
+  if (!g.oriented || !(r_max > 0.0)) {
+    p.a = p.b = 0.0;
+  } else if (r > r_max) {
+    p.a *= r_max / r;
+    p.b *= r_max / r;
+  }
+  return p;
+}
+
+// The spectrum (OpenCV's packed CCS) of the sampled Gaussian of covariance
+// scale^2 (q.sigma^2 I + [[q.a, q.b], [q.b, -q.a]]) (sub-pixels), normalised to sum 1, out to 3.5
+// standard deviations along its major axis, wrapped around the origin of an h x w plane.
+void OrientedSpectrum(const Psf& q, double scale, int h, int w, cv::Mat* kernel, cv::Mat* spec) {
+  const double s2 = scale * scale, v = q.sigma * q.sigma;
+  const double cxx = s2 * (v + q.a), cyy = s2 * (v - q.a), cxy = s2 * q.b;
+  const double det = cxx * cyy - cxy * cxy;
+  const int half =
+      std::min({static_cast<int>(std::ceil(3.5 * std::sqrt(s2 * (v + q.Anisotropy())))),
+                (h - 1) / 2, (w - 1) / 2});
+  kernel->create(h, w, CV_32F);
+  kernel->setTo(0.0f);
+  double sum = 0.0;
+  for (int y = -half; y <= half; ++y)
+    for (int x = -half; x <= half; ++x) {
+      const double k = std::exp(-0.5 * (cyy * x * x - 2.0 * cxy * x * y + cxx * y * y) / det);
+      kernel->at<float>((y + h) % h, (x + w) % w) = static_cast<float>(k);
+      sum += k;
+    }
+  *kernel *= 1.0 / sum;
+  cv::dft(*kernel, *spec);
+}
+
 // Renders the model's blurred white fraction per pixel (plane 0 of each component in
 // sc->pixel) and, with derivs, its derivatives in the 8 corner coordinates (planes 1-8), sigma
-// (9) and kappa (10, component 1).
+// (9), kappa (10, component 1), a and b (11, 12; g.oriented).
 void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vector2d, 4>& c,
-            double sigma, double kappa, bool derivs, MarkerModelFitScratch* sc) {
+            const Psf& psf, bool derivs, MarkerModelFitScratch* sc) {
+  const double sigma = psf.sigma, kappa = psf.kappa;
+  const double da = AnisotropyStep(g);
   // Only the pixels in use are read: the model is rendered over their box and the blur's reach.
-  const double widest = sigma * (g.components > 1 ? std::max(1.0, kappa + kKappaStep) : 1.0);
+  const double major = std::sqrt(sigma * sigma + psf.Anisotropy() + (g.oriented ? da : 0.0));
+  const double widest = major * (g.components > 1 ? std::max(1.0, kappa + kKappaStep) : 1.0);
   const int reach = static_cast<int>(std::ceil(3.5 * widest)) + 1;
   const int rx0 = std::max(0, g.ux0 - reach), ry0 = std::max(0, g.uy0 - reach);
   const int rw = std::min(g.w, g.ux1 + reach) - rx0, rh = std::min(g.h, g.uy1 + reach) - ry0;
@@ -113,16 +153,48 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
   auto plane = [&](int component, int p) {
     return sc->pixel.data() + (static_cast<size_t>(component) * kPlanes + p) * pix;
   };
-  auto blur_down = [&](int plane_in, int component, int p, double sig_px) {
-    const double sig = sig_px * g.s;
-    const int ks = 2 * static_cast<int>(std::ceil(3.5 * sig)) + 1;
-    cv::Mat in(sh, sw, CV_32F, cov + static_cast<size_t>(plane_in) * sub);
-    cv::GaussianBlur(in, sc->tmp_a, cv::Size(ks, ks), sig, sig, cv::BORDER_REPLICATE);
+  // A component's blur of a sub-pixel plane, averaged back to pixels: the Gaussian of
+  // covariance scale^2 (q.sigma^2 I + [[q.a, q.b], [q.b, -q.a]]), separable unless g.oriented.
+  // Oriented: the planes' spectra (a 2D kernel is ~10x a separable blur, by DFT ~2x). The
+  // convolution is circular; the pixels in use lie a blur's reach inside the box, so none wraps.
+  const int dh = g.oriented ? cv::getOptimalDFTSize(sh) : 0;
+  const int dw = g.oriented ? cv::getOptimalDFTSize(sw) : 0;
+  const int planes = derivs ? kCoverPlanes : 1;
+  if (g.oriented) {
+    sc->spectra.resize(kCoverPlanes);
+    for (int p = 0; p < planes; ++p) {
+      cv::Mat in(sh, sw, CV_32F, cov + static_cast<size_t>(p) * sub);
+      cv::copyMakeBorder(in, sc->tmp_a, 0, dh - sh, 0, dw - sw, cv::BORDER_REPLICATE);
+      cv::dft(sc->tmp_a, sc->spectra[p]);
+    }
+  }
+  Psf kernel_psf{-1.0, 0.0, 0.0, 0.0};  // the kernel whose spectrum sc->kernel_spectrum holds
+  double kernel_scale = 0.0;
+  // A component's blur of a sub-pixel plane, averaged back to pixels: the Gaussian of
+  // covariance scale^2 (q.sigma^2 I + [[q.a, q.b], [q.b, -q.a]]), separable unless g.oriented.
+  auto blur_down = [&](int plane_in, int component, int p, const Psf& q, double scale) {
+    cv::Mat blurred;  // sw x sh
+    if (!g.oriented) {
+      cv::Mat in(sh, sw, CV_32F, cov + static_cast<size_t>(plane_in) * sub);
+      const double sig = scale * q.sigma * g.s;
+      const int ks = 2 * static_cast<int>(std::ceil(3.5 * sig)) + 1;
+      cv::GaussianBlur(in, sc->tmp_a, cv::Size(ks, ks), sig, sig, cv::BORDER_REPLICATE);
+      blurred = sc->tmp_a;
+    } else {
+      if (scale != kernel_scale || q.sigma != kernel_psf.sigma || q.a != kernel_psf.a ||
+          q.b != kernel_psf.b) {
+        OrientedSpectrum(q, scale * g.s, dh, dw, &sc->kernel, &sc->kernel_spectrum);
+        kernel_psf = q, kernel_scale = scale;
+      }
+      cv::mulSpectrums(sc->spectra[plane_in], sc->kernel_spectrum, sc->product, 0);
+      cv::dft(sc->product, sc->tmp_b, cv::DFT_INVERSE | cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
+      blurred = sc->tmp_b(cv::Rect(0, 0, sw, sh));
+    }
     cv::Mat out = cv::Mat(g.h, g.w, CV_32F, plane(component, p))(box);
     if (g.s == 1)
-      sc->tmp_a.copyTo(out);
+      blurred.copyTo(out);
     else
-      cv::resize(sc->tmp_a, out, out.size(), 0, 0, cv::INTER_AREA);  // in place: size, type match
+      cv::resize(blurred, out, out.size(), 0, 0, cv::INTER_AREA);  // in place: size, type match
   };
   // Over the box: out = (a - b) * scale (any of the three may alias).
   auto combine = [&](float* out, const float* a, const float* b, double scale) {
@@ -130,24 +202,35 @@ void Render(const Grid& g, const MarkerBits& bits, const std::array<Eigen::Vecto
       for (int x = rx0 + y * g.w, end = x + rw; x < end; ++x)
         out[x] = static_cast<float>((a[x] - b[x]) * scale);
   };
-  const int planes = derivs ? kCoverPlanes : 1;
   const double ds = std::max(1e-3, 0.01 * sigma);  // sigma's forward difference
-  for (int p = 0; p < planes; ++p) blur_down(p, 0, p, sigma);
-  if (derivs) blur_down(0, 0, 9, sigma + ds);  // G(sigma + ds), differenced below
+  Psf at_s = psf, at_a = psf, at_b = psf;
+  at_s.sigma += ds;
+  at_a.a += da;
+  at_b.b += da;
+  for (int p = 0; p < planes; ++p) blur_down(p, 0, p, psf, 1.0);
+  if (derivs) blur_down(0, 0, 9, at_s, 1.0);  // G(sigma + ds), differenced below
+  if (derivs && g.oriented) blur_down(0, 0, 11, at_a, 1.0), blur_down(0, 0, 12, at_b, 1.0);
   if (g.components > 1) {
     const double e = kappa - 1.0, dk = e > 0 ? kKappaStep : -kKappaStep;
-    for (int p = 0; p < planes; ++p) blur_down(p, 1, p, kappa * sigma);
+    for (int p = 0; p < planes; ++p) blur_down(p, 1, p, psf, kappa);
     for (int p = 0; p < planes; ++p) combine(plane(1, p), plane(1, p), plane(0, p), 1.0 / e);
     if (derivs) {
-      blur_down(0, 1, 9, kappa * (sigma + ds));
-      combine(plane(1, 9), plane(1, 9), plane(0, 9), 1.0 / e);  // D at sigma + ds
-      combine(plane(1, 9), plane(1, 9), plane(1, 0), 1.0 / ds);
-      blur_down(0, 1, 10, (kappa + dk) * sigma);
+      // D at a shifted parameter, less D, over the step: component 1's derivative plane p.
+      auto d_plane = [&](int p, const Psf& q, int g0_plane, double step) {
+        blur_down(0, 1, p, q, kappa);
+        combine(plane(1, p), plane(1, p), plane(0, g0_plane), 1.0 / e);
+        combine(plane(1, p), plane(1, p), plane(1, 0), 1.0 / step);
+      };
+      d_plane(9, at_s, 9, ds);
+      blur_down(0, 1, 10, psf, kappa + dk);
       combine(plane(1, 10), plane(1, 10), plane(0, 0), 1.0 / (e + dk));  // D at kappa + dk
       combine(plane(1, 10), plane(1, 10), plane(1, 0), 1.0 / dk);
+      if (g.oriented) d_plane(11, at_a, 11, da), d_plane(12, at_b, 12, da);
     }
   }
   if (derivs) combine(plane(0, 9), plane(0, 9), plane(0, 0), 1.0 / ds);
+  if (derivs && g.oriented)
+    for (int p : {11, 12}) combine(plane(0, p), plane(0, p), plane(0, 0), 1.0 / da);
 }
 
 // Ideal pixels: K of the camera applied to the undistorted normalised point (the identity

@@ -1,5 +1,6 @@
-# mctrack detect's model fit (issue 9 item 2; the default offline with the PSF's shape fitted,
-# --no-model-fit: edge lines, --no-model-psf-shape: one Gaussian): every marker's corners from a
+# mctrack detect's model fit (issue 9 item 2; the default offline with the PSF's shape and
+# elongation fitted, --no-model-fit: edge lines, --no-model-psf-shape: one Gaussian,
+# --no-model-psf-oriented: a round one): every marker's corners from a
 # model of the whole marker fitted to its pixels. On the paper replica at 1.3 m under 1.1 px blur (12-20 px markers,
 # where the edge lines' per-edge model of small modules leaves the markers ~0.4 % large): the
 # same markers, their sizes against the renderer's exact corners (simulate --corners exact,
@@ -23,6 +24,9 @@ cmp -s "$WORK/model.jsonl" "$WORK/model2.jsonl" || fail "--model-fit is not the 
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-psf-shape --out "$WORK/gauss.jsonl" \
   >/dev/null 2>&1 || fail "detect --no-model-psf-shape failed"
 cmp -s "$WORK/model.jsonl" "$WORK/gauss.jsonl" && fail "--no-model-psf-shape changed nothing"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-psf-oriented --out "$WORK/round.jsonl" \
+  >/dev/null 2>&1 || fail "detect --no-model-psf-oriented failed"
+cmp -s "$WORK/model.jsonl" "$WORK/round.jsonl" && fail "--no-model-psf-oriented changed nothing"
 # Another --refinement's corners come as that estimator makes them (no model fit after them).
 for r in "" --no-model-fit; do
   "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --refinement subpix $r --out "$WORK/subpix$r.jsonl" \
@@ -47,9 +51,12 @@ PY
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --no-model-fit --out "$WORK/both.jsonl" \
   2> "$WORK/both.err" && fail "--model-fit with --no-model-fit accepted"
 grep -q -- "--model-fit excludes --no-model-fit" "$WORK/both.err" || fail "$(cat "$WORK/both.err")"
-expect_fail "--no-model-fit turns off" "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" \
-  --no-model-fit --model-psf-shape --out "$WORK/both.jsonl"
-python3 - "$WORK/x/detections.jsonl" "$WORK/edge.jsonl" "$WORK/model.jsonl" "$WORK/gauss.jsonl" <<'PY' || fail "model fit"
+for flag in --model-psf-shape --model-psf-oriented; do
+  expect_fail "$flag refines the model fit that --no-model-fit turns off" "$MCTRACK" detect \
+    "$WORK/s/images" "${DET[@]}" --no-model-fit $flag --out "$WORK/both.jsonl"
+done
+python3 - "$WORK/x/detections.jsonl" "$WORK/edge.jsonl" "$WORK/model.jsonl" "$WORK/gauss.jsonl" \
+  "$WORK/round.jsonl" <<'PY' || fail "model fit"
 import json, math, sys
 def load(p):
     out = {}
@@ -61,8 +68,8 @@ def load(p):
             for d in dets:
                 out[(j["frame"], cam, d["id"])] = d["corners"]
     return out
-truth, edge, model, gauss = (load(p) for p in sys.argv[1:])
-assert set(edge) == set(model) == set(gauss), "the model fit must keep every detection"
+truth, edge, model, gauss, round_ = (load(p) for p in sys.argv[1:])
+assert set(edge) == set(model) == set(gauss) == set(round_), "the model fit must keep every detection"
 def score(dets):
     size, sq, n = 0.0, 0.0, 0
     for k, c in dets.items():
@@ -77,10 +84,12 @@ def score(dets):
 es, er, en = score(edge)
 ms, mr, mn = score(model)
 gs, gr, gn = score(gauss)
+rs, rr, rn = score(round_)
 print(f"edge lines: {en} markers, size {es:+.3f} %, RMS {er:.3f} px; model fit: {mn}, "
-      f"{ms:+.3f} %, RMS {mr:.3f} px; one Gaussian: {gn}, {gs:+.3f} %, RMS {gr:.3f} px")
-assert mn >= 30 and mn == en == gn, "markers matched to the truth"
-for s, r, what in ((ms, mr, "model fit"), (gs, gr, "one Gaussian")):
+      f"{ms:+.3f} %, RMS {mr:.3f} px; one Gaussian: {gn}, {gs:+.3f} %, RMS {gr:.3f} px; "
+      f"round: {rn}, {rs:+.3f} %, RMS {rr:.3f} px")
+assert mn >= 30 and mn == en == gn == rn, "markers matched to the truth"
+for s, r, what in ((ms, mr, "model fit"), (gs, gr, "one Gaussian"), (rs, rr, "round")):
     assert abs(s) <= 0.15, f"{what}: marker size more than 0.15 % off"
     assert r < er, f"{what}: corners not more accurate than the edge lines'"
 PY
