@@ -228,6 +228,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
       o.model_fit = ModelFit();
       o.model.psf_shape = std::getenv("MCT_MODEL_PSF") != nullptr;
       o.model.psf_oriented = std::getenv("MCT_MODEL_ORIENTED") != nullptr;
+      o.model.fit_response = std::getenv("MCT_MODEL_RESPONSE") != nullptr;
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
       auto det = MarkerDetector::Create(o);

@@ -436,6 +436,37 @@ TEST(MarkerModelFit, TheOrientedPsfKeepsMotionBlurredMarkersTheirSize) {
   }
 }
 
+// Images recorded through a tone curve (RenderOptions::gamma, shoulder; not linearised, no
+// --response-gamma) bend each edge's profile, which no PSF holds: fit_response fits the
+// response's exponent per marker. Per chain: the size without and with it.
+TEST(MarkerModelFit, TheFittedResponseKeepsUnlinearisedMarkersTheirSize) {
+  struct Chain {
+    const char* name;
+    double gamma, shoulder, sigma;
+  };
+  for (const Chain ch :
+       {Chain{"gamma 1.8", 1.8, 0.0, 0.8}, Chain{"gamma 2.2, sigma 1.1", 2.2, 0.0, 1.1},
+        Chain{"gamma 2.2 + shoulder 0.3", 2.2, 0.3, 0.8}, Chain{"linear", 1.0, 0.0, 0.8}}) {
+    MarkerDetectorOptions o;
+    o.rescue_rejected = true;
+    o.model.psf_shape = true;
+    const ChainComparison c = CompareOnChain(
+        [&](sim::RenderOptions* r) {
+          r->gamma = ch.gamma, r->shoulder = ch.shoulder, r->blur_sigma_px = ch.sigma;
+        },
+        o, [](MarkerDetectorOptions* x) { x->model.fit_response = true; }, 8);
+    ASSERT_GT(c.variant.found, 40) << ch.name;
+    EXPECT_LE(c.variant_declined, c.variant_fits / 50) << ch.name;
+    std::printf(
+        "%s: without %d markers, size %+.3f %%, RMS %.3f px; fit_response %d, %+.3f %%, RMS "
+        "%.3f px\n",
+        ch.name, c.base.found, c.BasePercent(), c.BaseRms(), c.variant.found, c.VariantPercent(),
+        c.VariantRms());
+    EXPECT_LE(std::abs(c.VariantPercent()), 0.15) << ch.name;
+    EXPECT_LE(c.VariantRms(), 0.07) << ch.name;
+  }
+}
+
 }  // namespace
 }  // namespace mct
 

@@ -39,6 +39,7 @@ int Detect(const DetectArgs& a) {
     if (*ref != CornerRefinement::kEdgeLines) {
       o.detector.model_fit = false;
       o.detector.model.psf_shape = o.detector.model.psf_oriented = false;
+      o.detector.model.fit_response = false;
     }
   }
   auto sizes = ParseMarkerSizes(a.marker_sizes);

@@ -7,7 +7,8 @@ namespace mct::tools {
 
 bool OfflineDetectorFlags::Any() const {
   return rescue_rejected || rescue_clear || no_rescue || model_fit || no_model_fit ||
-         model_psf_shape || no_model_psf_shape || model_psf_oriented || no_model_psf_oriented;
+         model_psf_shape || no_model_psf_shape || model_psf_oriented || no_model_psf_oriented ||
+         model_response;
 }
 
 void AddOfflineDetectorFlags(CLI::App* sub, OfflineDetectorFlags* f, const std::string& scope) {
@@ -51,17 +52,24 @@ void AddOfflineDetectorFlags(CLI::App* sub, OfflineDetectorFlags* f, const std::
                 help("a round blur only: ~25 instead of ~70 ms per marker (with the PSF's shape; "
                      "docs/benchmarks.md), biased under motion blur"))
       ->excludes("--model-psf-oriented");
+  sub->add_flag("--model-response", f->model_response,
+                help("with the model fit, fit each marker's response too: the recorded grey a "
+                     "power of the light, its exponent as --response-gamma's (off by default: "
+                     "right for gamma curves, wrong for a knee; docs/benchmarks.md)"));
 }
 
 Status ApplyOfflineDetectorFlags(const OfflineDetectorFlags& f, MarkerDetectorOptions* o) {
-  if (f.no_model_fit && (f.model_psf_shape || f.model_psf_oriented))
-    return MakeError(std::string(f.model_psf_shape ? "--model-psf-shape" : "--model-psf-oriented") +
+  if (f.no_model_fit && (f.model_psf_shape || f.model_psf_oriented || f.model_response))
+    return MakeError(std::string(f.model_psf_shape      ? "--model-psf-shape"
+                                 : f.model_psf_oriented ? "--model-psf-oriented"
+                                                        : "--model-response") +
                      " refines the model fit that --no-model-fit turns off");
   if (f.no_rescue || f.rescue_clear) o->rescue_rejected = false;
   if (f.rescue_clear) o->rescue_clear = true;
   if (f.no_model_fit) o->model_fit = false;
   if (f.no_model_fit || f.no_model_psf_shape) o->model.psf_shape = false;
   if (f.no_model_fit || f.no_model_psf_oriented) o->model.psf_oriented = false;
+  if (f.model_response) o->model.fit_response = true;
   return OkStatus();
 }
 

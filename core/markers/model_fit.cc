@@ -18,11 +18,13 @@ using MatN = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kParams + 
                            kParams + kMaxLevels>;
 using VecN = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kParams + kMaxLevels, 1>;
 
-// The linear levels: black and one contrast per PSF component.
+// The levels: black and one contrast per PSF component, linear in the light; with g.response
+// the recorded grey is that light through the response, 255 (light / 255)^(1 / gamma).
 struct Levels {
   int n = 2;
   double v[3] = {0, 0, 0};  // black, contrast of component 0, (of component 1)
-  double Model(const MarkerModelFitScratch& sc, int pix, int i) const {
+  double gamma = 1.0;       // the response's exponent (1: linear)
+  double Model(const MarkerModelFitScratch& sc, int pix, int i) const {  // light
     double m = v[0];
     for (int k = 1; k < n; ++k)
       m += v[k] * sc.pixel[static_cast<size_t>(k - 1) * kPlanes * pix + i];
@@ -31,18 +33,38 @@ struct Levels {
   double Contrast() const { return v[1]; }  // D (component 1) has no net mass
 };
 
-// Levels by least squares over the used pixels; returns the sum of squared residuals.
+// Grey: light (and recorded grey) below is taken as this (the power's slope at 0 is infinite).
+constexpr double kMinLight = 0.5;
+
+// The recorded grey of light u, and its derivative in u.
+inline double Recorded(double u, double gamma, double* slope) {
+  const double x = std::max(u, kMinLight) / 255.0, y = 255.0 * std::pow(x, 1.0 / gamma);
+  *slope = y / (gamma * std::max(u, kMinLight));
+  return y;
+}
+
+// Levels by least squares over the used pixels; returns the sum of squared residuals (of the
+// recorded grey). With g.response, at L->gamma: least squares of the light the pixels say,
+// weighted by the response's slope there (to first order the recorded grey's).
 double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
   const int pix = g.w * g.h;
   L->n = 1 + g.components;
+  const double gamma = g.response ? L->gamma : 1.0;
   Eigen::Matrix3d A = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   int used = 0;
   for (int i = 0; i < pix; ++i) {
     if (!sc.used[i]) continue;
     Eigen::Vector3d a(1.0, sc.pixel[i], g.components > 1 ? sc.pixel[kPlanes * pix + i] : 0.0);
-    A += a * a.transpose();
-    b += a * sc.image[i];
+    double z = sc.image[i], w = 1.0;
+    if (g.response) {  // the light the pixel says, and the response's slope there: y / (gamma z)
+      const double y = std::max(static_cast<double>(sc.image[i]), kMinLight);
+      z = 255.0 * std::exp(gamma * sc.log_image[i]);
+      w = y / (gamma * z);
+      w *= w;
+    }
+    A += w * a * a.transpose();
+    b += w * a * z;
     ++used;
   }
   const int n = L->n;
@@ -54,10 +76,12 @@ double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
   }
   const VecN x = ldlt.solve(b.head(n));
   for (int k = 0; k < n; ++k) L->v[k] = x(k);
-  double ssr = 0;
+  L->gamma = gamma;
+  double ssr = 0, slope;
   for (int i = 0; i < pix; ++i) {
     if (!sc.used[i]) continue;
-    const double r = sc.image[i] - L->Model(sc, pix, i);
+    const double u = L->Model(sc, pix, i);
+    const double r = sc.image[i] - (g.response ? Recorded(u, gamma, &slope) : u);
     ssr += r * r;
   }
   return ssr;
@@ -67,13 +91,14 @@ double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
 // a, b when g.oriented) on g's pixels in use.
 MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerModelFitOptions& o,
                             MarkerModelFitScratch* sc, std::array<Eigen::Vector2d, 4>* c_io,
-                            Psf* psf_io) {
+                            Psf* psf_io, double* gamma_io) {
   std::array<Eigen::Vector2d, 4>& c = *c_io;
   Psf& psf = *psf_io;
   psf = ClampPsf(g, psf);
   const int pix = g.w * g.h;
   double lambda = 1e-3;
   Levels L;
+  L.gamma = *gamma_io;
   Render(g, bits, c, psf, true, sc);
   double cost = SolveLevels(*sc, g, &L);
   MarkerModelFitSummary s;
@@ -84,6 +109,7 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
   if (i_kappa >= 0) plane_of[np++] = 10;
   const int i_a = g.oriented ? np : -1;
   if (i_a >= 0) plane_of[np++] = 11, plane_of[np++] = 12;
+  const int i_gamma = g.response ? np++ : -1;  // no plane: its derivative is the response's
   const int nl = 1 + g.components, nt = np + nl;
   auto plane = [&](int component, int p) {
     return sc->pixel.data() + (static_cast<size_t>(component) * kPlanes + p) * pix;
@@ -97,15 +123,23 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     VecN J(nt);
     for (int i = 0; i < pix; ++i) {
       if (!sc->used[i]) continue;
+      // The light's derivatives, through the response's slope to the recorded grey's.
+      const double u = L.Model(*sc, pix, i);
+      double slope = 1.0, y = u;
+      if (g.response) y = Recorded(u, L.gamma, &slope);
       for (int j = 0; j < np; ++j) {
+        if (j == i_gamma) {
+          J(j) = -y * std::log(std::max(u, kMinLight) / 255.0) / (L.gamma * L.gamma);
+          continue;
+        }
         const int p = plane_of[j];
         double v = 0.0;
         for (int k = p == 10 ? 1 : 0; k < g.components; ++k) v += L.v[1 + k] * plane(k, p)[i];
-        J(j) = v;
+        J(j) = slope * v;
       }
-      J(np) = 1.0;
-      for (int k = 0; k < g.components; ++k) J(np + 1 + k) = plane(k, 0)[i];
-      const double r = sc->image[i] - L.Model(*sc, pix, i);
+      J(np) = slope;
+      for (int k = 0; k < g.components; ++k) J(np + 1 + k) = slope * plane(k, 0)[i];
+      const double r = sc->image[i] - y;
       G.selfadjointView<Eigen::Lower>().rankUpdate(J);
       Gr += J * r;
     }
@@ -131,6 +165,7 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
       pt = ClampPsf(g, pt);
       Render(g, bits, ct, pt, false, sc);
       Levels Lt;
+      Lt.gamma = i_gamma >= 0 ? std::clamp(L.gamma + d(i_gamma), kMinGamma, kMaxGamma) : L.gamma;
       const double cost_t = SolveLevels(*sc, g, &Lt);
       if (cost_t <= cost) {
         c = ct;
@@ -156,6 +191,8 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
     // The derivatives at the accepted trial (its plane 0 is rendered the same, so L still holds).
     Render(g, bits, c, psf, true, sc);
   }
+  *gamma_io = L.gamma;
+  s.response_gamma = L.gamma;
   s.sigma_px = psf.sigma;
   s.black = L.v[0];
   s.contrast = L.Contrast();
@@ -204,6 +241,7 @@ bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
   g.components = o.psf_shape ? 2 : 1;
   g.min_kappa = o.min_psf_width_ratio;
   g.max_kappa = o.max_psf_width_ratio;
+  g.response = o.fit_response;
   g.min_sigma = o.min_sigma_px;
   g.max_sigma = o.max_sigma_px;
   g.x0 = static_cast<int>(std::floor(xmin - pad));
@@ -259,12 +297,17 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   const std::array<Eigen::Vector2d, 4> start_ideal = c;
   const Eigen::Matrix3d M0i = ModuleFromPixel(c, bits.n);
   sc->image.resize(pix);
+  if (o.fit_response) sc->log_image.resize(pix);
   sc->used.assign(pix, 0);
   int used = 0;
   for (int y = 0; y < g.h; ++y) {
     const unsigned char* row = gray.ptr<unsigned char>(g.y0 + y) + g.x0;
     for (int x = 0; x < g.w; ++x) {
-      sc->image[y * g.w + x] = lut ? lut[row[x]] : static_cast<float>(row[x]);
+      const float grey = lut ? lut[row[x]] : static_cast<float>(row[x]);
+      sc->image[y * g.w + x] = grey;
+      if (o.fit_response)
+        sc->log_image[y * g.w + x] =
+            std::log(std::max(grey, static_cast<float>(kMinLight)) / 255.0f);
       const Eigen::Vector2d centre = IdealAt(sc->nodes, nx, x + 0.5, y + 0.5);
       const Eigen::Vector3d q = M0i * Eigen::Vector3d(centre.x(), centre.y(), 1.0);
       const double U = q.x() / q.z(), V = q.y() / q.z();
@@ -300,10 +343,11 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
     MarkerModelFitSummary s;
     std::array<Eigen::Vector2d, 4> c;
     Psf psf;
+    double gamma = 1.0;  // fit_response: the response's exponent
   };
   auto pixel_fit = [&](double kappa0) {
     Fit f{{}, start_ideal, {o.start_sigma_px, kappa0, 0.0, 0.0}};
-    f.s = Solve(g, bits, o, sc, &f.c, &f.psf);
+    f.s = Solve(g, bits, o, sc, &f.c, &f.psf, &f.gamma);
     return f;
   };
   auto fine_fit = [&](Fit* f) {
@@ -312,7 +356,7 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
     if (!f->s.converged || o.supersample <= 1 || minor >= o.supersample_below_sigma_px) return;
     if (!fine_grid) IdealGrid(fine, sc->nodes, nx, &sc->ideal), fine_grid = true;
     const int first = f->s.iterations;
-    f->s = Solve(fine, bits, o, sc, &f->c, &f->psf);
+    f->s = Solve(fine, bits, o, sc, &f->c, &f->psf, &f->gamma);
     f->s.iterations += first;
   };
   auto better = [](const Fit& a, const Fit& b) {  // a lower cost than b's
@@ -332,7 +376,7 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
     // derivative there is that of the blur's spread along each direction).
     g.oriented = fine.oriented = true;
     const int first = best.s.iterations;
-    best.s = Solve(g, bits, o, sc, &best.c, &best.psf);
+    best.s = Solve(g, bits, o, sc, &best.c, &best.psf, &best.gamma);
     best.s.iterations += first;
   }
   fine_fit(&best);

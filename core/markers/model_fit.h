@@ -40,6 +40,10 @@ struct MarkerModelFitOptions {
   // An elongated PSF (motion along one direction, astigmatism): the Gaussians' covariance gets a
   // fitted traceless part, from the round fit's result on (2D kernels by DFT: ~2.5x the cost).
   bool psf_oriented = false;
+  // The camera's response too, per marker: the recorded grey as the model's light through
+  // 255 (light / 255)^(1 / gamma), gamma fitted (1: linear; the meaning of --response-gamma),
+  // for images not linearised before (a lut given: on top of it).
+  bool fit_response = false;
   bool skip_saturated = true;          // pixels recorded at 0 or 255 are left out of the fit
   double start_psf_width_ratio = 0.5;  // second Gaussian's sigma / the first's, fitted within
   double min_psf_width_ratio = 0.3, max_psf_width_ratio = 3.0;
@@ -61,13 +65,15 @@ struct MarkerModelFitSummary {
   // direction in the image, degrees from +x towards +y.
   double psf_elongation = 1.0;
   double psf_major_axis_deg = 0.0;
+  double response_gamma = 1.0;  // fit_response: the fitted exponent
 };
 
 // Reusable buffers (one per detector / thread).
 struct MarkerModelFitScratch {
-  std::vector<float> cover;  // 9 planes of the sub-pixel grid: coverage and its 8 derivatives
-  std::vector<float> pixel;  // the same per pixel after blur and integration
-  std::vector<float> image;  // linearised grey of the region
+  std::vector<float> cover;      // 9 planes of the sub-pixel grid: coverage and its 8 derivatives
+  std::vector<float> pixel;      // the same per pixel after blur and integration
+  std::vector<float> image;      // linearised grey of the region
+  std::vector<float> log_image;  // fit_response: log(grey / 255)
   std::vector<unsigned char> used;
   std::vector<double> ideal;         // sub-pixel centres in ideal (undistorted) pixels, x y
   std::vector<double> ideal_pixels;  // the same for the pixel grid

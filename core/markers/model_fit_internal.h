@@ -15,7 +15,7 @@
 namespace mct::model_fit_internal {  // named: the unity build shares anonymous namespaces
 
 // 8 corner coordinates, sigma, (psf_shape) the width ratio kappa, (psf_oriented) a and b.
-constexpr int kParams = 12;
+constexpr int kParams = 13;  // and (fit_response) the response's exponent
 // Per PSF component: the blurred coverage, its 8 corner derivatives, sigma's, kappa's, a's, b's.
 constexpr int kPlanes = 13;
 constexpr int kCoverPlanes = 9;       // before blur: coverage and its 8 corner derivatives
@@ -23,6 +23,7 @@ constexpr double kCornerStep = 1e-3;  // px, for the homography's derivatives
 constexpr double kKappaStep = 0.01;   // for kappa's derivative, away from 1
 constexpr double kKappaGap = 0.005;   // |kappa - 1| kept above this (the basis divides by it)
 constexpr int kMaxLevels = 3;         // black and up to two contrasts
+constexpr double kMinGamma = 0.3, kMaxGamma = 3.5;  // fit_response's exponent kept within
 
 // The PSF: Gaussian components of covariance sigma^2 I + [[a, b], [b, -a]] (px^2; a = b = 0
 // unless Grid::oriented: an elongated blur, motion along one direction), the second (psf_shape)
@@ -47,6 +48,7 @@ struct Grid {
   int components = 1;
   double min_kappa = 0.3, max_kappa = 3.0;
   bool oriented = false;  // a and b fitted (2D kernels instead of separable blurs)
+  bool response = false;  // the response's exponent fitted (MarkerModelFitOptions::fit_response)
   double min_sigma = 0.2, max_sigma = 2.5;
 };
 

@@ -1,6 +1,7 @@
 # mctrack detect's model fit (issue 9 item 2; the default offline with the PSF's shape and
 # elongation fitted, --no-model-fit: edge lines, --no-model-psf-shape: one Gaussian,
-# --no-model-psf-oriented: a round one): every marker's corners from a
+# --no-model-psf-oriented: a round one, --model-response: the response's exponent too): every
+# marker's corners from a
 # model of the whole marker fitted to its pixels. On the paper replica at 1.3 m under 1.1 px blur (12-20 px markers,
 # where the edge lines' per-edge model of small modules leaves the markers ~0.4 % large): the
 # same markers, their sizes against the renderer's exact corners (simulate --corners exact,
@@ -27,6 +28,9 @@ cmp -s "$WORK/model.jsonl" "$WORK/gauss.jsonl" && fail "--no-model-psf-shape cha
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --no-model-psf-oriented --out "$WORK/round.jsonl" \
   >/dev/null 2>&1 || fail "detect --no-model-psf-oriented failed"
 cmp -s "$WORK/model.jsonl" "$WORK/round.jsonl" && fail "--no-model-psf-oriented changed nothing"
+"$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-response --out "$WORK/response.jsonl" \
+  >/dev/null 2>&1 || fail "detect --model-response failed"
+cmp -s "$WORK/model.jsonl" "$WORK/response.jsonl" && fail "--model-response changed nothing"
 # Another --refinement's corners come as that estimator makes them (no model fit after them).
 for r in "" --no-model-fit; do
   "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --refinement subpix $r --out "$WORK/subpix$r.jsonl" \
@@ -51,12 +55,12 @@ PY
 "$MCTRACK" detect "$WORK/s/images" "${DET[@]}" --model-fit --no-model-fit --out "$WORK/both.jsonl" \
   2> "$WORK/both.err" && fail "--model-fit with --no-model-fit accepted"
 grep -q -- "--model-fit excludes --no-model-fit" "$WORK/both.err" || fail "$(cat "$WORK/both.err")"
-for flag in --model-psf-shape --model-psf-oriented; do
+for flag in --model-psf-shape --model-psf-oriented --model-response; do
   expect_fail "$flag refines the model fit that --no-model-fit turns off" "$MCTRACK" detect \
     "$WORK/s/images" "${DET[@]}" --no-model-fit $flag --out "$WORK/both.jsonl"
 done
 python3 - "$WORK/x/detections.jsonl" "$WORK/edge.jsonl" "$WORK/model.jsonl" "$WORK/gauss.jsonl" \
-  "$WORK/round.jsonl" <<'PY' || fail "model fit"
+  "$WORK/round.jsonl" "$WORK/response.jsonl" <<'PY' || fail "model fit"
 import json, math, sys
 def load(p):
     out = {}
@@ -68,8 +72,9 @@ def load(p):
             for d in dets:
                 out[(j["frame"], cam, d["id"])] = d["corners"]
     return out
-truth, edge, model, gauss, round_ = (load(p) for p in sys.argv[1:])
-assert set(edge) == set(model) == set(gauss) == set(round_), "the model fit must keep every detection"
+truth, edge, model, gauss, round_, response = (load(p) for p in sys.argv[1:])
+assert set(edge) == set(model) == set(gauss) == set(round_) == set(response), \
+    "the model fit must keep every detection"
 def score(dets):
     size, sq, n = 0.0, 0.0, 0
     for k, c in dets.items():
@@ -85,11 +90,13 @@ es, er, en = score(edge)
 ms, mr, mn = score(model)
 gs, gr, gn = score(gauss)
 rs, rr, rn = score(round_)
+ls, lr, ln = score(response)
 print(f"edge lines: {en} markers, size {es:+.3f} %, RMS {er:.3f} px; model fit: {mn}, "
       f"{ms:+.3f} %, RMS {mr:.3f} px; one Gaussian: {gn}, {gs:+.3f} %, RMS {gr:.3f} px; "
-      f"round: {rn}, {rs:+.3f} %, RMS {rr:.3f} px")
-assert mn >= 30 and mn == en == gn == rn, "markers matched to the truth"
-for s, r, what in ((ms, mr, "model fit"), (gs, gr, "one Gaussian"), (rs, rr, "round")):
+      f"round: {rn}, {rs:+.3f} %, RMS {rr:.3f} px; response: {ln}, {ls:+.3f} %, RMS {lr:.3f} px")
+assert mn >= 30 and mn == en == gn == rn == ln, "markers matched to the truth"
+for s, r, what in ((ms, mr, "model fit"), (gs, gr, "one Gaussian"), (rs, rr, "round"),
+                   (ls, lr, "response")):
     assert abs(s) <= 0.15, f"{what}: marker size more than 0.15 % off"
     assert r < er, f"{what}: corners not more accurate than the edge lines'"
 PY
