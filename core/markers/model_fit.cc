@@ -1,7 +1,8 @@
 // Whole-marker model fit (model_fit.h), the solver; the model is rendered by
 // model_fit_render.cc. Levels enter linearly and are solved in closed form at every step
-// (variable projection); corners, sigma and (psf_shape) the second Gaussian's width ratio kappa
-// by Levenberg-Marquardt, first on the pixel grid, then on sub-pixels.
+// (variable projection); corners, sigma, (psf_shape) the second Gaussian's width ratio kappa,
+// (psf_oriented) the covariance's elongation and (fit_response) the response's exponent by
+// Levenberg-Marquardt, first on the pixel grid, then on sub-pixels.
 #include "core/markers/model_fit.h"
 
 #include <algorithm>
@@ -87,8 +88,8 @@ double SolveLevels(const MarkerModelFitScratch& sc, const Grid& g, Levels* L) {
   return ssr;
 }
 
-// Levenberg-Marquardt over the corners c (ideal px) and the PSF (sigma; kappa with psf_shape;
-// a, b when g.oriented) on g's pixels in use.
+// Levenberg-Marquardt over the corners c (ideal px), the PSF (sigma; kappa with psf_shape; a, b
+// when g.oriented) and the response's exponent (g.response) on g's pixels in use.
 MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerModelFitOptions& o,
                             MarkerModelFitScratch* sc, std::array<Eigen::Vector2d, 4>* c_io,
                             Psf* psf_io, double* gamma_io) {

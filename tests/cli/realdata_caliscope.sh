@@ -15,7 +15,7 @@ done
 [ "$(wc -l < "$WORK/cs/timestamps.csv")" -eq 112 ] || fail "timestamps.csv rows"
 DET=(--dictionary DICT_4X4_1000 --marker-size 0.0405 --inverted)
 
-# The detections as a file (the defaults: the model fit with the PSF's shape), for the transfer
+# The detections as a file (the defaults: the model fit with the PSF's shape and elongation), for the transfer
 # error, and the plain recalibration from it (intrinsics kept from camera_array.toml). Straight
 # from the folder it is the same calibration (cli.e2e_paper, cli.detect_model_fit); detecting these
 # 1700 markers once keeps this test's CI time down.
