@@ -377,6 +377,13 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "MCT_WRITE_DIR: %s\n", (w.ok() ? g : w).error().message.c_str());
     }
     const auto cs = test::SummariseCornerErrors(st.inward, st.errors);
+    if (std::getenv("MCT_ERROR_QUANTILES") && !st.errors.empty()) {  // outliers or a spread?
+      std::vector<double> e = st.errors;
+      std::sort(e.begin(), e.end());
+      auto q = [&e](double f) { return e[static_cast<size_t>(f * (e.size() - 1))]; };
+      std::fprintf(stderr, "%s: corner error p50 %.3f p90 %.3f p99 %.3f max %.3f px (%zu)\n",
+                   v.name, q(0.5), q(0.9), q(0.99), e.back(), e.size());
+    }
     MapperOptions mo;
     mo.seed = seed;
     if (const char* e = std::getenv("MCT_MAX_VIEW_DEG")) mo.max_view_angle_deg = std::atof(e);
