@@ -380,10 +380,8 @@ int Service::Run(const ServiceRunOptions& run) {
       m.notifier.Ready();
       spdlog::info("ready: every camera streams and waits for its hardware trigger");
     }
-    if (wd_period > 0 && now - last_watchdog >= wd_period && m.Healthy(now)) {
-      m.notifier.Watchdog();
+    if (wd_period > 0 && now - last_watchdog >= wd_period && m.PingWatchdog(now))
       last_watchdog = now;
-    }
     m.RearmCameras(now);
     m.ReturnFreedMemory(now);
     m.status->Supervise(now);  // detection nodes gone / back / refused: logged at once

@@ -69,6 +69,7 @@ struct Service::Impl {
   bool cameras_abandoned = false;     // Shutdown: the cameras' stop did not end in time
   bool reload_again = false;          // a SIGHUP came while `reload` was reading
   int64_t trim_at_ns = 0;             // ReturnFreedMemory due (0: none), see there
+  int64_t withheld_ns = 0;            // since when WATCHDOG=1 is withheld (0: it is not)
   // MCTRACKD_TEST_TRACE (daemon/frame_trace.h): each trace and the file it is written to at the
   // stop; empty without the variable.
   std::vector<std::pair<std::string, std::unique_ptr<FrameTrace>>> traces;
@@ -87,7 +88,8 @@ struct Service::Impl {
   Status OpenControl();
   void Reload(const std::string& why = "SIGHUP");
   void FinishReload();
-  bool Healthy(int64_t now) const;
+  bool Healthy(int64_t now, std::string* why = nullptr) const;
+  bool PingWatchdog(int64_t now);  // WATCHDOG=1 if Healthy (true), logs when it is withheld
   void RearmCameras(int64_t now);
   void ScheduleTrim(int64_t now);
   void ReturnFreedMemory(int64_t now);

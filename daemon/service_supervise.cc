@@ -67,13 +67,18 @@ void Service::Impl::FinishReload() {
   }
 }
 
-bool Service::Impl::Healthy(int64_t now) const {
+bool Service::Impl::Healthy(int64_t now, std::string* why) const {
   const int64_t stall = static_cast<int64_t>(options.watchdog_stall_ms * 1e6);
+  auto stuck = [&](const char* what, int64_t beat) {
+    if (why) *why = fmt::format("{} without progress for {:.0f} ms", what, (now - beat) * 1e-6);
+    return false;
+  };
   const int64_t beat = tracking ? tracking->counters().heartbeat_ns.load() : detect->heartbeat_ns();
-  if (now - beat > stall) return false;  // tracker (sender) thread stuck
-  if (receiver && now - receiver->heartbeat_ns() > stall) return false;  // receiver stuck
+  if (now - beat > stall) return stuck(tracking ? "the tracker" : "the sender", beat);
+  if (receiver && now - receiver->heartbeat_ns() > stall)
+    return stuck("the receiver", receiver->heartbeat_ns());
   for (const auto& w : workers)
-    if (now - w->heartbeat_ns() > stall) return false;  // a detection thread stuck
+    if (now - w->heartbeat_ns() > stall) return stuck("a detection thread", w->heartbeat_ns());
   // A fusion node with no camera of its own waits for its detection nodes: while none is heard
   // no set can be made, and a restart would not help (the status says which are gone).
   if (receiver && cameras->num_cameras() == 0) {
@@ -86,7 +91,26 @@ bool Service::Impl::Healthy(int64_t now) const {
   if (status->AllWaiting(now)) return true;
   // Frame sets (detections sent) must flow; the first gets a grace period.
   const int64_t last = LastOutputNs();
-  return last == 0 ? true : now - last <= std::max<int64_t>(stall, 4e9 / cameras->fps());
+  if (last == 0 || now - last <= std::max<int64_t>(stall, 4e9 / cameras->fps())) return true;
+  return stuck(tracking ? "frame sets" : "detections", last);
+}
+
+// Why WATCHDOG=1 is withheld, once when it starts and once when it ends: the journal then says
+// which stage made systemd's watchdog fire, or how long a short stall (a loaded machine) lasted.
+bool Service::Impl::PingWatchdog(int64_t now) {
+  std::string why;
+  if (!Healthy(now, &why)) {
+    if (withheld_ns == 0) {
+      spdlog::warn("watchdog withheld: {}", why);
+      withheld_ns = now;
+    }
+    return false;
+  }
+  if (withheld_ns != 0)
+    spdlog::warn("watchdog resumed after {:.0f} ms withheld", (now - withheld_ns) * 1e-6);
+  withheld_ns = 0;
+  notifier.Watchdog();
+  return true;
 }
 
 void Service::Impl::RearmCameras(int64_t now) {
@@ -133,6 +157,12 @@ void Service::Impl::ReturnFreedMemory(int64_t now) {
   if (trim_at_ns == 0 || now < trim_at_ns) return;
   trim_at_ns = 0;
   malloc_trim(0);
+  // It runs on the supervisor thread, between two watchdog pings: say when it took long.
+  const double ms = (MonotonicNowNs() - now) * 1e-6;
+  if (ms > 100.0)
+    spdlog::warn("returning freed memory (malloc_trim) took {:.0f} ms", ms);
+  else
+    spdlog::debug("returning freed memory (malloc_trim) took {:.1f} ms", ms);
 }
 
 // The re-arms' join and the cameras' Stop, bounded: a gone camera's driver calls block for

@@ -7,7 +7,8 @@
 #   run 1: READY=1, healthy (WATCHDOG=1 every ~1 s, STATUS= ~1/s), SIGHUP -> RELOADING=1 then
 #          READY=1, healthy again, SIGTERM -> STOPPING=1 and exit 0 within 1 s;
 #   run 2: MCTRACKD_TEST_HANG_AFTER_S=S -> WATCHDOG=1 stops within WatchdogSec of S while the
-#          process lives and STATUS= keeps coming (what makes systemd's watchdog fire).
+#          process lives and STATUS= keeps coming (what makes systemd's watchdog fire), and
+#          the log says once which stage stalled.
 source "$(dirname "$0")/lib.bash"
 B=${MCT_BUILD_DIR:?MCT_BUILD_DIR unset}
 D="$B/daemon/mctrackd"
@@ -52,6 +53,10 @@ hang=$(awk -v r="$ready" 'BEGIN { printf "%d", 1.5 * r + 5.99 }')
 watch=$(awk -v r="$ready" 'BEGIN { printf "%.1f", 4 + 1.5 * r + 1 }')
 echo "READY=1 after $ready s; hang fault at $hang s, watched for $watch s"
 run hang --hang-after "$hang" --plan ready:30 healthy:2.5 "hang:$watch" kill
+# The journal says why the watchdog stopped: the stage that stalled, once.
+n=$(grep -c 'watchdog withheld: the tracker without progress for' "$WORK/hang.log" || true)
+[ "$n" = 1 ] || fail "hang: want one 'watchdog withheld: the tracker ...' line, got $n:
+$(tail -n 5 "$WORK/hang.log")"
 rc=0
 wait $SELFTEST || rc=$?
 sed 's/^/self-test: /' "$WORK/selftest.log"
