@@ -33,7 +33,7 @@ void AddOfflineDetectorFlags(CLI::App* sub, OfflineDetectorFlags* f, const std::
                      "marker (its bits, border and quiet zone under a fitted blur) to its pixels: "
                      "scale-true corners of small blurred markers (docs/benchmarks.md)"));
   sub->add_flag("--no-model-fit", f->no_model_fit,
-                help("keep the --refinement corners (edge lines: the tracking service's, ~5x "
+                help("keep the --refinement corners (edge lines: the tracking service's, ~30x "
                      "faster offline, biased by up to ~0.3 % under strong blur or sharpening)"))
       ->excludes("--model-fit");
   sub->add_flag(
