@@ -81,5 +81,21 @@ bg expect_fail "slow stop" "still running 1.0 s after SIGTERM" --plan ready:2 te
 bg expect_fail "bad exit code" "exit 3, want exit 0" --plan ready:2 term:1 -- $FAKE --exit-code 3
 bg expect_fail "READY=1 from a forked child" "not from the main pid" --main-pid-only \
   --plan ready:2 -- $FAKE --notify-from-child
+# The harness itself stopped for 0.6 s (a loaded machine) while a correct daemon pings every
+# 0.2 s: the kernel's stamps keep the gaps it measures the daemon's, not its own stall.
+stalled_harness() {
+  local out rc=0
+  $H "${W[@]}" --plan ready:2 healthy:2.2 -- $FAKE >"$OUT/stalled.out" 2>&1 &
+  local h=$!
+  sleep 0.8
+  kill -STOP $h
+  sleep 0.6
+  kill -CONT $h
+  wait $h || rc=$?
+  out=$(cat "$OUT/stalled.out")
+  [ $rc -eq 0 ] || fail "a correct daemon failed while the harness was stopped: $out"
+  echo "ok: passes a correct daemon while the harness is stopped 0.6 s"
+}
+bg stalled_harness
 finish
 echo "ok: harness self-test"

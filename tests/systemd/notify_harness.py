@@ -20,7 +20,8 @@ steps run in order:
   kill           SIGKILL the child (no check)
 
 --main-pid-only fails when a datagram comes from another pid (what NotifyAccess=main rejects).
-Exit 0 when every step passed, 1 with "FAIL: <step>: <why>" otherwise. Times are monotonic.
+Exit 0 when every step passed, 1 with "FAIL: <step>: <why>" otherwise. Times are monotonic; a
+datagram's is the kernel's stamp of its queueing, not when this process got to read it.
 """
 import argparse
 import json
@@ -28,13 +29,14 @@ import os
 import signal
 import socket
 import statistics
+import struct
 import sys
 import tempfile
 import threading
 import time
 
-
 SENTINEL = b"\0mct-notify-harness: child reaped"
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # SCM_TIMESTAMPNS is the same value
 
 
 class Harness:
@@ -52,6 +54,9 @@ class Harness:
         self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
         self.sock.bind(self.path)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_PASSCRED, 1)
+        # The kernel stamps each datagram as it is queued: the times below are the child's
+        # sending times even when this process is slow to read them (a loaded machine).
+        self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         self.sock.settimeout(0.05)
         self.stop = False
 
@@ -86,7 +91,8 @@ class Harness:
         threading.Thread(target=self.reap, daemon=True).start()
 
     def receive(self):
-        cmsg_len = socket.CMSG_SPACE(12) + socket.CMSG_SPACE(16 * 4)  # creds + up to 16 fds
+        # creds + a timespec + up to 16 fds
+        cmsg_len = socket.CMSG_SPACE(12) + socket.CMSG_SPACE(16) + socket.CMSG_SPACE(16 * 4)
         while not self.stop:
             try:
                 data, anc, _flags, _addr = self.sock.recvmsg(65536, cmsg_len)
@@ -95,7 +101,10 @@ class Harness:
             t = self.now()
             sender = None
             for level, kind, payload in anc:
-                if level == socket.SOL_SOCKET and kind == socket.SCM_CREDENTIALS:
+                if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) == 16:
+                    sec, nsec = struct.unpack("qq", payload)  # CLOCK_REALTIME, as monotonic:
+                    t = min(t, sec + nsec * 1e-9 - (time.time() - time.monotonic()) - self.t0)
+                elif level == socket.SOL_SOCKET and kind == socket.SCM_CREDENTIALS:
                     sender = int.from_bytes(payload[0:4], sys.byteorder)
                 elif level == socket.SOL_SOCKET and kind == socket.SCM_RIGHTS:
                     # systemd-notify's BARRIER=1 passes a pipe; closing it releases the barrier.
@@ -124,7 +133,7 @@ class Harness:
             return self.status is None
 
     def times(self, field, t_from=0.0, t_to=float("inf")):
-        """Receive times of datagrams holding FIELD (e.g. 'READY=1', or 'STATUS=' as a prefix)."""
+        """Queueing times (kernel stamps) of datagrams holding FIELD (e.g. 'READY=1', or 'STATUS=' as a prefix)."""
         with self.cond:
             return [t for t, _, fs in self.msgs if t_from <= t < t_to
                     and any(f == field or (field.endswith("=") and f.startswith(field)) for f in fs)]
