@@ -19,7 +19,9 @@
 // every detection pass (`mctrack detect --rescue-rejected`); with "estimate", the first pass too.
 // MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear the same way (`--rescue-clear`).
 // MCT_MODEL_FIT=1: MarkerDetectorOptions::model_fit in the detection passes (MCT_MODEL_PSF=1: with
-// MarkerModelFitOptions::psf_shape).
+// MarkerModelFitOptions::psf_shape). MCT_MODEL_SMALL_MODULE_SHIFT=PX: its
+// small_module_max_shift_px (1.5: the move allowed before session 22). MCT_OUTLIER_PX=X: each
+// marker with a corner more than X px off is looked into on stderr (bench/imaging_diagnostics.h).
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (both in bench/imaging_diagnostics.cc, with
 // the MCT_DIAG_* switches). "tone": every blur width 0.5-2 px
@@ -64,6 +66,8 @@ using bench::DiagnosticOptions;
 using bench::DumpMarkers;
 using bench::Mean;
 using bench::ModelFit;
+using bench::OutlierPx;
+using bench::ReportOutlier;
 using bench::RescueClear;
 using bench::RescueRejected;
 using bench::SynthSweep;
@@ -210,7 +214,7 @@ std::vector<ResponseEstimateSummary> EstimateResponses(const sim::Scene& scene) 
 
 // Renders and detects every frame (2 threads); fills the session and the corner statistics.
 DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
-                                  CornerStats* stats) {
+                                  const char* variant, CornerStats* stats) {
   const sim::Renderer renderer(scene);
   DetectionSession s;
   s.dictionary = scene.dictionary;
@@ -220,6 +224,7 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
   std::mutex mu;
   auto work = [&](int first) {
     std::vector<std::unique_ptr<MarkerDetector>> dets;
+    std::vector<MarkerDetectorOptions> options;
     for (size_t c = 0; c < scene.cameras.size(); ++c) {
       MarkerDetectorOptions o;
       o.dictionary = scene.dictionary;
@@ -229,8 +234,11 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
       o.model.psf_shape = std::getenv("MCT_MODEL_PSF") != nullptr;
       o.model.psf_oriented = std::getenv("MCT_MODEL_ORIENTED") != nullptr;
       o.model.fit_response = std::getenv("MCT_MODEL_RESPONSE") != nullptr;
+      if (const char* e = std::getenv("MCT_MODEL_SMALL_MODULE_SHIFT"))
+        o.model.small_module_max_shift_px = std::atof(e);
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
+      options.push_back(o);
       auto det = MarkerDetector::Create(o);
       if (!det.ok()) std::abort();
       dets.push_back(std::move(*det));
@@ -252,6 +260,15 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
           if (!hit) {
             ++stats->missed;
             continue;
+          }
+          if (const double worst = OutlierPx(); worst > 0.0) {
+            double e = 0.0;
+            for (int i = 0; i < 4; ++i)
+              e = std::max(e, (hit->corners[i] - view.visible[v].corners[i]).norm());
+            if (e > worst)
+              ReportOutlier(variant, static_cast<int>(c), f, view.image, scene.cameras[c].camera,
+                            options[c], *hit, view.visible[v].corners,
+                            sim::testing::MeanSidePx(view.visible[v]), view.view_angle_deg[v]);
           }
           const size_t before = stats->inward.size();
           test::AccumulateCornerErrors(view.visible[v].corners, hit->corners, &stats->inward,
@@ -360,7 +377,7 @@ int main(int argc, char** argv) {
       }
       std::fprintf(stderr, "\n");
     }
-    const DetectionSession session = RenderAndMeasure(*scene, mode, &st);
+    const DetectionSession session = RenderAndMeasure(*scene, mode, v.name, &st);
     // MCT_WRITE_DIR=D: each variant's detections and truth to D/<variant>/ (mctrack recalibrate
     // and report read them), for a case that needs looking into.
     if (const char* dir = std::getenv("MCT_WRITE_DIR")) {

@@ -17,6 +17,7 @@
 #include "core/markers/detector.h"
 #include "core/markers/dictionary.h"
 #include "core/markers/edge_model.h"
+#include "core/markers/model_fit.h"
 #include "tests/support/markers_synth.h"
 #include "tests/support/sim_util.h"
 
@@ -35,6 +36,86 @@ bool ModelFit() {
 bool RescueClear() {
   const char* e = std::getenv("MCT_RESCUE_CLEAR");
   return e && std::atoi(e) != 0;
+}
+
+double OutlierPx() {
+  const char* e = std::getenv("MCT_OUTLIER_PX");
+  return e ? std::atof(e) : 0.0;
+}
+
+namespace {
+
+double WorstCornerPx(const std::array<Eigen::Vector2d, 4>& a,
+                     const std::array<Eigen::Vector2d, 4>& b) {
+  double worst = 0.0;
+  for (int i = 0; i < 4; ++i) worst = std::max(worst, (a[i] - b[i]).norm());
+  return worst;
+}
+
+// The model fit from `start`: its worst corner error against the truth and its summary.
+std::string FitFrom(const cv::Mat& image, const Camera& camera, const MarkerBits& bits,
+                    const MarkerModelFitOptions& o, std::array<Eigen::Vector2d, 4> start,
+                    const std::array<Eigen::Vector2d, 4>& truth) {
+  MarkerModelFitScratch scratch;
+  MarkerModelFitSummary s;
+  const bool ok = FitMarkerModel(image, &camera, bits, nullptr, o, &scratch, &start, &s);
+  char line[256];
+  std::snprintf(line, sizeof line,
+                "%s err %.2f rms %.1f sigma %.2f contrast %.0f black %.0f elong %.2f ratio %.2f "
+                "gamma %.2f it %d",
+                ok ? "ok" : "FAILED", WorstCornerPx(start, truth), s.rms, s.sigma_px, s.contrast,
+                s.black, s.psf_elongation, s.psf_width_ratio, s.response_gamma, s.iterations);
+  return line;
+}
+
+}  // namespace
+
+void ReportOutlier(const char* variant, int camera_index, int frame, const cv::Mat& image,
+                   const Camera& camera, const MarkerDetectorOptions& detector_options,
+                   const MarkerObservation& hit, const std::array<Eigen::Vector2d, 4>& truth,
+                   double side_px, double view_deg) {
+  MarkerDetectorOptions edge = detector_options;
+  edge.model_fit = false;
+  auto det = MarkerDetector::Create(edge);
+  if (!det.ok()) std::abort();
+  const auto obs = (*det)->Detect(image, &camera);
+  std::string edge_text = "edge: not found";
+  std::array<Eigen::Vector2d, 4> edge_corners = truth;
+  for (const auto& ob : obs)
+    if (ob.id == hit.id) {
+      edge_corners = ob.corners;
+      edge_text = "edge corner errors";
+      for (int i = 0; i < 4; ++i) {
+        char c[48];
+        std::snprintf(c, sizeof c, " (%+.2f %+.2f)", ob.corners[i].x() - truth[i].x(),
+                      ob.corners[i].y() - truth[i].y());
+        edge_text += c;
+      }
+    }
+  MarkerDetectorOptions raw = edge;
+  raw.refinement = CornerRefinement::kNone;
+  auto raw_det = MarkerDetector::Create(raw);
+  if (!raw_det.ok()) std::abort();
+  std::array<Eigen::Vector2d, 4> raw_corners = truth;
+  bool raw_found = false;
+  for (const auto& ob : (*raw_det)->Detect(image, &camera))
+    if (ob.id == hit.id) raw_corners = ob.corners, raw_found = true;
+  const auto bits = DictionaryBits(*DictionaryIdFromName(detector_options.dictionary));
+  MarkerModelFitOptions wide = detector_options.model;
+  wide.max_shift_px = 6.0;
+  wide.max_iterations = 100;
+  std::fprintf(
+      stderr,
+      "outlier %s cam %d frame %d id %d: side %.1f px view %.0f deg err %.2f px; %s\n"
+      "  from edge: %s\n  from edge, shift 6: %s\n  from truth: %s\n"
+      "  from OpenCV's corners (%s, err %.2f): %s\n",
+      variant, camera_index, frame, hit.id, side_px, view_deg, WorstCornerPx(hit.corners, truth),
+      edge_text.c_str(),
+      FitFrom(image, camera, bits[hit.id], detector_options.model, edge_corners, truth).c_str(),
+      FitFrom(image, camera, bits[hit.id], wide, edge_corners, truth).c_str(),
+      FitFrom(image, camera, bits[hit.id], detector_options.model, truth, truth).c_str(),
+      raw_found ? "found" : "not found", WorstCornerPx(raw_corners, truth),
+      FitFrom(image, camera, bits[hit.id], detector_options.model, raw_corners, truth).c_str());
 }
 
 double Mean(const std::vector<double>& v) {

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "capture/sim/scene.h"
+#include "core/markers/detector.h"
 #include "core/markers/edge_refine.h"
 
 namespace mct::bench {
@@ -19,6 +20,16 @@ double Mean(const std::vector<double>& v);  // NAN when empty
 
 // Stages of the edge-line estimator switched off by environment variables (see the .cc).
 void DiagnosticOptions(EdgeLineOptions* e);
+// MCT_OUTLIER_PX=X: a detected marker whose worst corner is more than X px from the truth is
+// looked into (ReportOutlier); 0 when unset.
+double OutlierPx();
+// Prints on stderr one line for such a marker: its size, view angle and error, the edge-line
+// corners' error (model fit off), and the model fit's summary started from them and from the
+// true corners (a wrong basin or a wrong model?). detector_options: the sweep's.
+void ReportOutlier(const char* variant, int camera_index, int frame, const cv::Mat& image,
+                   const Camera& camera, const MarkerDetectorOptions& detector_options,
+                   const MarkerObservation& hit, const std::array<Eigen::Vector2d, 4>& truth,
+                   double side_px, double view_deg);
 // sweep "markers": one CSV line per detected marker and side.
 void DumpMarkers(const sim::Scene& scene, bool tone_fix);
 // sweep "synth": single tilted synthetic markers by tilt and size.

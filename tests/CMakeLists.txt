@@ -54,9 +54,10 @@ set(MCT_ASAN_UNIT
 # OpenCV's calibration numerics, not input handling: kept out of the ASan budget.
 # markers_tone renders 480 supersampled views to measure corner bias (numerics, 3 s uninstrumented);
 # markers_response 720 (the per-camera response estimate); markers_blur 120 (recall under blur);
-# markers_model_fit 330 (the whole-marker fit's bias).
+# markers_model_fit 330 (the whole-marker fit's bias); markers_model_fit_shift 2 x 150 (its
+# moves on small modules).
 set(MCT_ASAN_SKIP
-    "^test_(markers_accuracy|markers_blur|markers_model_fit|markers_tone|markers_response|daemon_alloc|tracking_alloc|sim_render|tools_intrinsics)$")
+    "^test_(markers_accuracy|markers_blur|markers_model_fit|markers_model_fit_shift|markers_tone|markers_response|daemon_alloc|tracking_alloc|sim_render|tools_intrinsics)$")
 add_custom_target(mct_asan_tests)
 add_dependencies(mct_asan_tests mctrackd mct_lcmtypes_gen)
 

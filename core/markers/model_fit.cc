@@ -211,10 +211,19 @@ MarkerModelFitSummary Solve(const Grid& g, const MarkerBits& bits, const MarkerM
   return s;
 }
 
-// The region: the quad with the fitted quiet zone and the widest blur's reach; false if it
-// leaves the image.
+// How far the fit may move a corner from `start` (raw pixels): the start's modules, its mean
+// side over n + 2, decide (MarkerModelFitOptions::small_module_px).
+double MaxShiftPx(const std::array<Eigen::Vector2d, 4>& start, int n,
+                  const MarkerModelFitOptions& o) {
+  double side = 0.0;
+  for (int k = 0; k < 4; ++k) side += 0.25 * (start[(k + 1) % 4] - start[k]).norm();
+  return side / (n + 2) < o.small_module_px ? o.small_module_max_shift_px : o.max_shift_px;
+}
+
+// The region: the quad with the fitted quiet zone, the widest blur's reach and the largest move;
+// false if it leaves the image.
 bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
-              const MarkerBits& bits, const MarkerModelFitOptions& o, Grid* out) {
+              const MarkerBits& bits, const MarkerModelFitOptions& o, double max_shift, Grid* out) {
   const Eigen::Matrix3d M0 = ModuleFromPixel(start, bits.n);
   const Eigen::Matrix3d P0 = M0.inverse();
   const double q_fit = 0.5 * o.quiet_zone_modules;
@@ -236,7 +245,7 @@ bool RegionOf(const cv::Mat& gray, const std::array<Eigen::Vector2d, 4>& start,
   if (positive != 0 && positive != 4) return false;
   if (!(std::isfinite(xmin) && std::isfinite(xmax) && std::isfinite(ymin) && std::isfinite(ymax)))
     return false;
-  const double pad = 3.5 * o.max_sigma_px + o.max_shift_px + 2.0;
+  const double pad = 3.5 * o.max_sigma_px + max_shift + 2.0;
   Grid& g = *out;
   g.n = bits.n;
   g.components = o.psf_shape ? 2 : 1;
@@ -266,7 +275,9 @@ bool MarkerModelFitOptions::Check(std::string* why) const {
     return fail("quiet_zone_modules must be in (0, 4]");
   if (supersample < 1 || supersample > 8) return fail("supersample must be in 1..8");
   if (max_iterations < 1) return fail("max_iterations must be >= 1");
-  if (!(max_shift_px > 0.0)) return fail("max_shift_px must be > 0");
+  if (!(max_shift_px > 0.0 && small_module_max_shift_px > 0.0))
+    return fail("max_shift_px and small_module_max_shift_px must be > 0");
+  if (!(small_module_px >= 0.0)) return fail("small_module_px must be >= 0");
   if (!(min_psf_width_ratio > 0.05 && max_psf_width_ratio <= 10.0 &&
         min_psf_width_ratio < 1.0 - kKappaGap && max_psf_width_ratio > 1.0 + kKappaGap))
     return fail("psf width ratios: 0.05 < min < 1 < max <= 10 required");
@@ -286,7 +297,8 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   if (bits.n <= 0 || gray.type() != CV_8UC1) return false;
   const std::array<Eigen::Vector2d, 4> start = *corners;
   Grid g;
-  if (!RegionOf(gray, start, bits, o, &g)) return false;
+  const double max_shift = MaxShiftPx(start, bits.n, o);
+  if (!RegionOf(gray, start, bits, o, max_shift, &g)) return false;
   const double q_fit = 0.5 * o.quiet_zone_modules;
   const int N = bits.n + 2;
   const int pix = g.w * g.h;
@@ -388,7 +400,7 @@ bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits&
   std::array<Eigen::Vector2d, 4> out;
   for (int k = 0; k < 4; ++k) {
     if (!RawFromIdeal(camera, c[k], &out[k])) return false;
-    if ((out[k] - start[k]).norm() > o.max_shift_px) return false;
+    if ((out[k] - start[k]).norm() > max_shift) return false;
   }
   *corners = out;
   return true;

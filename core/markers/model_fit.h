@@ -26,8 +26,18 @@ struct MarkerModelFitOptions {
   // sampled once per pixel is not one there).
   int supersample = 2;
   double supersample_below_sigma_px = 1.6;
-  int max_iterations = 30;     // Levenberg-Marquardt steps
-  double max_shift_px = 1.5;   // a corner moved further than this from its start: failed
+  int max_iterations = 30;  // Levenberg-Marquardt steps
+  // A corner moved further than this from its start: failed. The start (edge-line corners) and
+  // the fit then disagree, and on real prints such fits followed a quiet zone that is not
+  // uniform (caliscope: 7 of 1761 markers, 1.6-2.9 px, modules of 4-11 px).
+  double max_shift_px = 1.5;
+  // Where the start's modules are narrower than small_module_px (EdgeLineOptions's own limit,
+  // below which the edge lines' per-edge model is biased) the start is less sure and the fit may
+  // move a corner up to small_module_max_shift_px: on 2.7 px modules the edge-line corners were
+  // measured up to 1.7 px inside the marker (webcam chain, blur 0.3 px) where the fit from them
+  // ends within 0.25 px of the truth.
+  double small_module_px = 4.0;
+  double small_module_max_shift_px = 3.0;
   double min_contrast = 20.0;  // grey levels (linear light) between black and white
   double min_sigma_px = 0.2;   // the blur is kept within [min, max]
   double max_sigma_px = 2.5;
@@ -84,10 +94,10 @@ struct MarkerModelFitScratch {
 };
 
 // Refines `corners` in place (raw pixels); false (corners unchanged) if the region leaves the
-// image, the fit does not converge, moves a corner more than max_shift_px or finds too little
-// contrast. camera (may be null): the homography holds in its undistorted pixels (K x the
-// normalised point), where a marker's sides are straight. lut: 256 linearising values of the
-// recorded grey (null: the pixels as recorded).
+// image, the fit does not converge, moves a corner too far (max_shift_px, small_module_*) or
+// finds too little contrast. camera (may be null): the homography holds in its undistorted pixels
+// (K x the normalised point), where a marker's sides are straight. lut: 256 linearising values of
+// the recorded grey (null: the pixels as recorded).
 bool FitMarkerModel(const cv::Mat& gray, const Camera* camera, const MarkerBits& bits,
                     const float* lut, const MarkerModelFitOptions& options,
                     MarkerModelFitScratch* scratch, std::array<Eigen::Vector2d, 4>* corners,
