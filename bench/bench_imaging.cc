@@ -20,8 +20,9 @@
 // MCT_RESCUE_CLEAR=1: MarkerDetectorOptions::rescue_clear the same way (`--rescue-clear`).
 // MCT_MODEL_FIT=1: MarkerDetectorOptions::model_fit in the detection passes (MCT_MODEL_PSF=1: with
 // MarkerModelFitOptions::psf_shape). MCT_MODEL_SMALL_MODULE_SHIFT=PX: its
-// small_module_max_shift_px (1.5: the move allowed before session 22). MCT_OUTLIER_PX=X: each
-// marker with a corner more than X px off is looked into on stderr (bench/imaging_diagnostics.h).
+// small_module_max_shift_px (1.5: the move allowed before session 22); MCT_MODEL_MAX_ITERATIONS=N:
+// its max_iterations. MCT_OUTLIER_PX=X: each marker with a corner more than X px off is looked
+// into on stderr (bench/imaging_diagnostics.h).
 // "markers": per-marker, per-side CSV of one chain (sigma, margin, background texture 0/1);
 // "synth": single synthetic markers by tilt and size (both in bench/imaging_diagnostics.cc, with
 // the MCT_DIAG_* switches). "tone": every blur width 0.5-2 px
@@ -236,6 +237,8 @@ DetectionSession RenderAndMeasure(const sim::Scene& scene, const ToneMode& mode,
       o.model.fit_response = std::getenv("MCT_MODEL_RESPONSE") != nullptr;
       if (const char* e = std::getenv("MCT_MODEL_SMALL_MODULE_SHIFT"))
         o.model.small_module_max_shift_px = std::atof(e);
+      if (const char* e = std::getenv("MCT_MODEL_MAX_ITERATIONS"))
+        o.model.max_iterations = std::atoi(e);
       if (!mode.per_camera.empty()) o.edge_lines = mode.per_camera[c];
       o.edge_lines.correct_tone_bias = mode.tone_fix;
       options.push_back(o);

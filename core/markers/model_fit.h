@@ -26,7 +26,10 @@ struct MarkerModelFitOptions {
   // sampled once per pixel is not one there).
   int supersample = 2;
   double supersample_below_sigma_px = 1.6;
-  int max_iterations = 30;  // Levenberg-Marquardt steps
+  // Levenberg-Marquardt steps per stage. A fit still moving at the limit is declined: with 30,
+  // steep (66 deg) 11 px views and tone-curved ones were (paper-r1.3 sweep: corner max 1.2-1.6
+  // px, docs/benchmarks.md), with 60 they converge; most fits take 10-25.
+  int max_iterations = 60;
   // A corner moved further than this from its start: failed. The start (edge-line corners) and
   // the fit then disagree, and on real prints such fits followed a quiet zone that is not
   // uniform (caliscope: 7 of 1761 markers, 1.6-2.9 px, modules of 4-11 px).
