@@ -73,9 +73,9 @@ TEST(MarkerModelFitShift, SmallModulesKeepTheFitsCornersUnderAWebcamChain) {
       def.markers, defaults.small_module_max_shift_px, def.over_1px, def.worst_px,
       defaults.max_shift_px, old.over_1px, old.worst_px);
   ASSERT_GT(def.markers, 50);
-  // Measured 2026-12-25 (84 markers): 1 over 1 px (1.01 px: a fit that did not converge in
-  // max_iterations, its edge-line corners kept), with 1.5 px 8 over 1 px (edge-line corners
-  // 1.0-1.6 px inside, the fits from them declined for moving that far), worst 1.60 px.
+  // Measured 2026-12-25 (84 markers): 0 over 1 px, worst 0.38 px (max_iterations 30: 1, 1.01 px,
+  // a fit still moving at the limit); with 1.5 px 7 over 1 px (edge-line corners 1.0-1.6 px
+  // inside, the fits from them declined for moving that far), worst 1.60 px.
   EXPECT_LE(def.over_1px, 2);
   EXPECT_LT(def.worst_px, 1.3);
   EXPECT_GE(old.over_1px, def.over_1px + 4);  // the case this guards is present in these frames
